@@ -1,0 +1,67 @@
+# rgbd-recon: offline batch RGB-D reconstruction.
+# C is enabled on purpose: PCL's VTK config asks for MPI::MPI_C at generate time.
+cmake_minimum_required(VERSION 3.18)
+project(rgbd_recon VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+find_program(CCACHE ccache)
+if(CCACHE)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE})
+endif()
+
+option(RECON_WITH_PCL "Build the PCL-based ICP refinement and PLY read-back" ON)
+option(RECON_BUILD_TESTS "Build unit and e2e tests" ON)
+option(RECON_BUILD_BENCHMARKS "Build google-benchmark runtime benchmarks" ON)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(RECON_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder with the shared real data (data/)")
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d rgbd)
+find_package(OpenMP REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(OpenEXR REQUIRED)
+find_package(Ceres REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(nlohmann_json REQUIRED)
+if(RECON_WITH_PCL)
+  find_package(PCL 1.10 REQUIRED COMPONENTS common io kdtree search registration filters features)
+endif()
+
+include(cmake/recon_helpers.cmake)
+
+# One library per pipeline module (pipeline/<module>/*.cc); dependency direction as in DESIGN.md:
+# core -> io/config -> algorithms -> stages -> driver.
+recon_module(core      DEPS Eigen3::Eigen opencv_core)
+recon_module(io        DEPS recon_core OpenEXR::OpenEXR yaml-cpp opencv_imgcodecs)
+recon_module(config    DEPS recon_core recon_io yaml-cpp)
+recon_module(sources   DEPS recon_core recon_io recon_config opencv_imgproc opencv_imgcodecs opencv_calib3d)
+recon_module(features  DEPS recon_core recon_io opencv_features2d opencv_imgproc)
+recon_module(correspondence DEPS recon_core recon_io recon_features)
+recon_module(registration   DEPS recon_core recon_io recon_correspondence)
+recon_module(optim     DEPS recon_core recon_io recon_registration Ceres::ceres)
+recon_module(fusion    DEPS recon_core recon_io)
+recon_module(eval      DEPS recon_core recon_io opencv_imgproc opencv_imgcodecs)
+recon_module(driver    DEPS recon_core recon_io recon_config)
+if(RECON_WITH_PCL AND TARGET recon_registration)
+  target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})
+  target_compile_definitions(recon_registration PUBLIC RECON_WITH_PCL=1)
+endif()
+
+# Stages: stages/<stage>/<stage>.cc (library) + main.cc (thin CLI shell).
+add_subdirectory(stages)
+add_subdirectory(apps)
+
+if(RECON_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(RECON_BUILD_BENCHMARKS)
+  add_subdirectory(benchmarks)
+endif()

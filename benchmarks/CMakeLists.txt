@@ -1,0 +1,22 @@
+# Runtime benchmarks (google-benchmark): benchmarks/runtime/<module>_<what>_bench.cc links recon_<module>.
+# Run on demand (make bench), never as tests.
+find_package(benchmark REQUIRED)
+file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/*_bench.cc)
+foreach(b ${benches})
+  get_filename_component(n ${b} NAME_WE)
+  string(REGEX MATCH "^[a-z]+" module ${n})
+  add_executable(${n} ${b})
+  target_link_libraries(${n} PRIVATE recon_${module} ${RECON_ALL_STAGE_LIBS} benchmark::benchmark)
+  target_compile_definitions(${n} PRIVATE RECON_SHARED_DATA="${RECON_SHARED_DIR}/data")
+  set_target_properties(${n} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+endforeach()
+# Accuracy / quality benchmarks are plain executables: benchmarks/accuracy/<module>_<what>.cc
+file(GLOB accs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/accuracy/*.cc)
+foreach(b ${accs})
+  get_filename_component(n ${b} NAME_WE)
+  string(REGEX MATCH "^[a-z]+" module ${n})
+  add_executable(${n} ${b})
+  target_link_libraries(${n} PRIVATE recon_${module} ${RECON_ALL_STAGE_LIBS} recon_sources)
+  target_compile_definitions(${n} PRIVATE RECON_SHARED_DATA="${RECON_SHARED_DIR}/data")
+  set_target_properties(${n} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
+endforeach()

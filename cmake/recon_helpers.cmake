@@ -1,0 +1,48 @@
+# Helpers: one per kind of target (DESIGN.md convention 10).
+
+set(RECON_WARNINGS -Wall -Wextra -Wno-unused-parameter)
+
+# recon_module(NAME DEPS ...): library recon_NAME from pipeline/NAME/*.cc (header-only if none).
+function(recon_module name)
+  cmake_parse_arguments(M "" "" "DEPS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/pipeline/${name}/*.cc)
+  if(srcs)
+    add_library(recon_${name} STATIC ${srcs})
+    target_include_directories(recon_${name} PUBLIC ${CMAKE_SOURCE_DIR})
+    target_link_libraries(recon_${name} PUBLIC ${M_DEPS} OpenMP::OpenMP_CXX)
+    target_compile_options(recon_${name} PRIVATE ${RECON_WARNINGS})
+    target_compile_definitions(recon_${name} PUBLIC RECON_VERSION="${PROJECT_VERSION}")
+  else()
+    add_library(recon_${name} INTERFACE)
+    target_include_directories(recon_${name} INTERFACE ${CMAKE_SOURCE_DIR})
+    target_link_libraries(recon_${name} INTERFACE ${M_DEPS} OpenMP::OpenMP_CXX)
+  endif()
+endfunction()
+
+# recon_stage(NAME BIN DEPS ...): library recon_stage_NAME from stages/NAME/NAME.cc and
+# executable build/bin/BIN from stages/NAME/main.cc.
+function(recon_stage name bin)
+  cmake_parse_arguments(S "" "" "DEPS" ${ARGN})
+  set(dir ${CMAKE_SOURCE_DIR}/stages/${name})
+  add_library(recon_stage_${name} STATIC ${dir}/${name}.cc)
+  target_include_directories(recon_stage_${name} PUBLIC ${CMAKE_SOURCE_DIR})
+  target_link_libraries(recon_stage_${name} PUBLIC recon_driver ${S_DEPS})
+  target_compile_options(recon_stage_${name} PRIVATE ${RECON_WARNINGS})
+  add_executable(${bin} ${dir}/main.cc)
+  target_link_libraries(${bin} PRIVATE recon_stage_${name} recon_driver CLI11::CLI11)
+  target_compile_options(${bin} PRIVATE ${RECON_WARNINGS})
+endfunction()
+
+# recon_test(FILE DEPS ...): one gtest executable per test file, registered with ctest.
+function(recon_test file)
+  cmake_parse_arguments(T "" "" "DEPS;LABELS" ${ARGN})
+  get_filename_component(tname ${file} NAME_WE)
+  add_executable(${tname} ${file})
+  target_link_libraries(${tname} PRIVATE ${T_DEPS} recon_test_support GTest::gtest GTest::gtest_main)
+  target_compile_options(${tname} PRIVATE ${RECON_WARNINGS})
+  target_compile_definitions(${tname} PRIVATE
+    RECON_SHARED_DATA="${RECON_SHARED_DIR}/data"
+    RECON_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+    RECON_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+  gtest_discover_tests(${tname} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
+endfunction()

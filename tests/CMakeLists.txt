@@ -1,0 +1,29 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Test support (synthetic fixtures, pose matchers, temp folders): tests/support/*.cc
+file(GLOB support_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cc)
+if(support_srcs)
+  add_library(recon_test_support STATIC ${support_srcs})
+  target_link_libraries(recon_test_support PUBLIC recon_core recon_io recon_sources GTest::gtest)
+else()
+  add_library(recon_test_support INTERFACE)
+endif()
+target_include_directories(recon_test_support INTERFACE ${CMAKE_SOURCE_DIR})
+
+# Unit tests: tests/unit/<module>_<what>_test.cc links recon_<module> (and what it depends on).
+file(GLOB unit_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*_test.cc)
+foreach(t ${unit_tests})
+  get_filename_component(n ${t} NAME_WE)
+  string(REGEX MATCH "^[a-z]+" module ${n})
+  if(NOT TARGET recon_${module})
+    message(FATAL_ERROR "unit test ${n}: no pipeline module '${module}' (name tests <module>_<what>_test.cc)")
+  endif()
+  recon_test(${t} DEPS recon_${module} LABELS unit)
+endforeach()
+
+# End-to-end tests: run stage libraries and executables on synthetic and shared real data.
+file(GLOB e2e_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)
+foreach(t ${e2e_tests})
+  recon_test(${t} DEPS ${RECON_ALL_STAGE_LIBS} recon_driver LABELS e2e)
+endforeach()
