@@ -19,18 +19,16 @@ function(recon_module name)
   endif()
 endfunction()
 
-# recon_stage(NAME BIN DEPS ...): library recon_stage_NAME from stages/NAME/NAME.cc and
-# executable build/bin/BIN from stages/NAME/main.cc.
-function(recon_stage name bin)
+# recon_stage(NAME DEPS ...): library recon_stage_NAME from stages/NAME/*.cc except main.cc.
+# The executable (stages/NAME/main.cc) is added by stages/CMakeLists.txt after the registry.
+function(recon_stage name)
   cmake_parse_arguments(S "" "" "DEPS" ${ARGN})
-  set(dir ${CMAKE_SOURCE_DIR}/stages/${name})
-  add_library(recon_stage_${name} STATIC ${dir}/${name}.cc)
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/stages/${name}/*.cc)
+  list(FILTER srcs EXCLUDE REGEX ".*/main\\.cc$")
+  add_library(recon_stage_${name} STATIC ${srcs})
   target_include_directories(recon_stage_${name} PUBLIC ${CMAKE_SOURCE_DIR})
   target_link_libraries(recon_stage_${name} PUBLIC recon_driver ${S_DEPS})
   target_compile_options(recon_stage_${name} PRIVATE ${RECON_WARNINGS})
-  add_executable(${bin} ${dir}/main.cc)
-  target_link_libraries(${bin} PRIVATE recon_stage_${name} recon_driver CLI11::CLI11)
-  target_compile_options(${bin} PRIVATE ${RECON_WARNINGS})
 endfunction()
 
 # recon_test(FILE DEPS ...): one gtest executable per test file, registered with ctest.

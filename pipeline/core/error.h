@@ -33,7 +33,8 @@ class ReconError : public std::runtime_error {
 class ConfigError : public ReconError {
  public:
   ConfigError(const std::string& message, const std::string& key = "", const std::string& file = "", int line = 0)
-      : ReconError(Format(message, key, file, line), kExitUsage), key_(key), file_(file), line_(line) {}
+      : ReconError(Format(message, key, file, line), kExitUsage), message_(message), key_(key), file_(file), line_(line) {}
+  const std::string& message() const { return message_; }  // without file, line and key
   const std::string& key() const { return key_; }
   const std::string& file() const { return file_; }
   int line() const { return line_; }
@@ -45,7 +46,7 @@ class ConfigError : public ReconError {
     if (!key.empty()) s += "key '" + key + "': ";
     return s + m;
   }
-  std::string key_, file_;
+  std::string message_, key_, file_;
   int line_;
 };
 

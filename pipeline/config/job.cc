@@ -1,0 +1,268 @@
+#include "pipeline/config/job.h"
+
+#include <algorithm>
+#include <set>
+
+#include "pipeline/io/file_util.h"
+
+namespace recon {
+namespace {
+
+const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
+const std::vector<std::string> kSessionKeys = {"name", "source", "path", "camera", "depth_scale", "frames", "synthetic"};
+const std::vector<std::string> kSources = {"tum", "sevenscenes", "open3d", "synthetic", "uos_scans", "points"};
+const std::vector<std::string> kImplementedSources = {"tum", "sevenscenes", "open3d", "synthetic"};
+
+struct CameraFields {
+  Intrinsics* k;
+};
+template <class V> void Visit(V& v, CameraFields& c) {
+  v("fx", c.k->fx, "px", "focal length x", Positive());
+  v("fy", c.k->fy, "px", "focal length y", Positive());
+  v("cx", c.k->cx, "px", "principal point x");
+  v("cy", c.k->cy, "px", "principal point y");
+  v("width", c.k->width, "px", "image width", Min(1));
+  v("height", c.k->height, "px", "image height", Min(1));
+}
+
+bool SafeSessionName(const std::string& n) {
+  if (n.empty() || n == "." || n == ".." || n[0] == '.') return false;
+  for (char c : n)
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.')) return false;
+  return n.find("..") == std::string::npos;
+}
+
+SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& file, const std::string& dir) {
+  const std::string where = "sessions[" + std::to_string(index) + "]";
+  if (!n.IsMap()) throw ConfigError("expected a map with name, source, path", where, file, YamlLine(n));
+  SessionSpec s;
+  s.line = YamlLine(n);
+  for (const auto& kv : n) {
+    const std::string k = kv.first.as<std::string>();
+    if (std::find(kSessionKeys.begin(), kSessionKeys.end(), k) == kSessionKeys.end()) {
+      const std::string close = ClosestKey(k, kSessionKeys);
+      throw ConfigError("unknown key" + (close.empty() ? std::string() : "; did you mean '" + close + "'?"),
+                        where + "." + k, file, YamlLine(kv.first));
+    }
+  }
+  YamlOptionReader r(n, where, file);
+  if (!n["name"]) throw ConfigError("missing (every session needs a name)", where + ".name", file, s.line);
+  s.name = r.Parse<std::string>(n["name"], where + ".name");
+  if (!SafeSessionName(s.name))
+    throw ConfigError("session name '" + s.name +
+                          "' is not a plain folder name (letters, digits, _ - . only; no '/', no '..', not hidden)",
+                      where + ".name", file, YamlLine(n["name"]));
+  const std::string key = "sessions." + s.name;
+  if (!n["source"]) throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, s.line);
+  s.source = r.Parse<std::string>(n["source"], key + ".source");
+  if (std::find(kSources.begin(), kSources.end(), s.source) == kSources.end()) {
+    const std::string close = ClosestKey(s.source, kSources);
+    throw ConfigError("unknown source '" + s.source + "' (one of tum|sevenscenes|open3d|synthetic|uos_scans|points)" +
+                          (close.empty() ? "" : "; did you mean '" + close + "'?"),
+                      key + ".source", file, YamlLine(n["source"]));
+  }
+  if (std::find(kImplementedSources.begin(), kImplementedSources.end(), s.source) == kImplementedSources.end())
+    throw ConfigError("source '" + s.source + "' is not implemented yet (tum|sevenscenes|open3d|synthetic are)",
+                      key + ".source", file, YamlLine(n["source"]));
+  if (n["path"]) {
+    s.path = AbsolutePath(JoinPath(dir, r.Parse<std::string>(n["path"], key + ".path")));
+  } else if (s.source != "synthetic") {
+    throw ConfigError("missing (the session folder)", key + ".path", file, s.line);
+  }  // synthetic without a path: rendered into <workspace>/<session>/00_source (set by LoadJob)
+  if (s.source != "synthetic" && !DirExists(s.path))
+    throw ConfigError("session folder '" + s.path + "' does not exist", key + ".path", file, YamlLine(n["path"]));
+  if (const YAML::Node c = n["camera"]) {
+    if (c.IsScalar() && c.Scalar() == "from_source") {
+      s.camera.from_source = true;
+    } else if (c.IsMap()) {
+      s.camera.from_source = false;
+      YamlOptionReader cr(c, key + ".camera", file);
+      CameraFields f{&s.camera.intrinsics};
+      Visit(cr, f);
+      std::vector<double> dist;
+      cr("distortion", dist, "", "k1 k2 p1 p2 k3 (OpenCV order)");
+      cr.Finish();
+      if (!dist.empty()) {
+        if (dist.size() != 5)
+          throw ConfigError("expected 5 values k1 k2 p1 p2 k3, got " + std::to_string(dist.size()),
+                            key + ".camera.distortion", file, YamlLine(c["distortion"]));
+        std::copy(dist.begin(), dist.end(), s.camera.intrinsics.distortion.begin());
+      }
+    } else {
+      throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}",
+                        key + ".camera", file, YamlLine(c));
+    }
+  }
+  if (const YAML::Node d = n["depth_scale"]) {
+    s.depth_scale = r.Parse<double>(d, key + ".depth_scale");
+    if (s.depth_scale < 0) throw ConfigError("must be >= 0 (0 = the source's own)", key + ".depth_scale", file, YamlLine(d));
+  }
+  ReadOptions(n["frames"], key + ".frames", file, &s.frames);
+  if (s.frames.last >= 0 && s.frames.last < s.frames.first)
+    throw ConfigError("last (" + std::to_string(s.frames.last) + ") is before first (" +
+                          std::to_string(s.frames.first) + ")",
+                      key + ".frames.last", file, YamlLine(n["frames"]));
+  if (n["synthetic"] && s.source != "synthetic")
+    throw ConfigError("only sessions with source: synthetic take synthetic options", key + ".synthetic", file,
+                      YamlLine(n["synthetic"]));
+  s.synthetic = n["synthetic"] ? YAML::Clone(n["synthetic"]) : YAML::Node();
+  return s;
+}
+
+}  // namespace
+
+const SessionSpec* JobSpec::FindSession(const std::string& name) const {
+  for (const auto& s : sessions)
+    if (s.name == name) return &s;
+  return nullptr;
+}
+std::string JobSpec::SessionDir(const SessionSpec& s) const { return JoinPath(job.workspace, s.name); }
+YAML::Node JobSpec::StageNode(const std::string& stage) const {
+  auto it = stages.find(stage);
+  return it == stages.end() ? YAML::Node() : it->second;
+}
+
+void ApplyOverride(YAML::Node* root, const std::string& assignment) {
+  const size_t eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw ConfigError("expected key.path=value, got '" + assignment + "'", "", "--set");
+  const std::string path = assignment.substr(0, eq), value = assignment.substr(eq + 1);
+  std::vector<std::string> parts;
+  for (size_t a = 0, b; a <= path.size(); a = b + 1) {
+    b = path.find('.', a);
+    if (b == std::string::npos) b = path.size();
+    parts.push_back(path.substr(a, b - a));
+  }
+  for (const auto& p : parts)
+    if (p.empty()) throw ConfigError("empty component in key path", path, "--set");
+  YAML::Node parsed;
+  try {
+    parsed = YAML::Load(value);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(std::string("value is not valid YAML: ") + e.what(), path, "--set");
+  }
+  YAML::Node cur = *root;
+  size_t i = 0;
+  if (parts[0] == "sessions") {
+    if (parts.size() < 3) throw ConfigError("address sessions as sessions.<name>.<key>", path, "--set");
+    YAML::Node list = (*root)["sessions"];
+    YAML::Node found;
+    if (list && list.IsSequence())
+      for (auto s : list)
+        if (s.IsMap() && s["name"] && s["name"].as<std::string>() == parts[1]) found.reset(s);
+    if (!found) throw ConfigError("no session named '" + parts[1] + "'", path, "--set");
+    cur.reset(found);
+    i = 2;
+  }
+  for (; i + 1 < parts.size(); ++i) {
+    YAML::Node next = cur[parts[i]];
+    if (!next || next.IsNull()) {
+      cur[parts[i]] = YAML::Node(YAML::NodeType::Map);
+      next = cur[parts[i]];
+    }
+    if (!next.IsMap()) throw ConfigError("'" + parts[i] + "' is not a map", path, "--set");
+    cur.reset(next);
+  }
+  cur[parts.back()] = parsed;
+}
+
+JobSpec LoadJobFromString(const std::string& text, const std::string& file, const std::vector<std::string>& overrides,
+                          const std::vector<std::string>& known_stages) {
+  JobSpec job;
+  job.file = file;
+  job.dir = AbsolutePath(ParentDir(file));
+  try {
+    job.root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    throw ConfigError(std::string("not valid YAML: ") + e.msg, "", file, e.mark.line + 1);
+  }
+  if (!job.root.IsMap()) throw ConfigError("a job file is a map with schema_version, job, sessions, stages", "", file);
+  for (const auto& o : overrides) ApplyOverride(&job.root, o);
+  const YAML::Node& root = job.root;
+  for (const auto& kv : root) {
+    const std::string k = kv.first.as<std::string>();
+    if (std::find(kTopKeys.begin(), kTopKeys.end(), k) == kTopKeys.end()) {
+      const std::string close = ClosestKey(k, kTopKeys);
+      throw ConfigError("unknown top-level key" + (close.empty() ? std::string() : "; did you mean '" + close + "'?"), k,
+                        file, YamlLine(kv.first));
+    }
+  }
+  YamlOptionReader top(root, "", file);
+  if (!root["schema_version"]) throw ConfigError("missing (this build reads schema_version 1)", "schema_version", file, 1);
+  job.schema_version = top.Parse<int>(root["schema_version"], "schema_version");
+  if (job.schema_version != kJobSchemaVersion)
+    throw ConfigError("schema_version " + std::to_string(job.schema_version) + " is not supported (this build reads " +
+                          std::to_string(kJobSchemaVersion) + ")",
+                      "schema_version", file, YamlLine(root["schema_version"]));
+  ReadOptions(root["job"], "job", file, &job.job);
+  if (job.job.workspace.empty()) throw ConfigError("must not be empty", "job.workspace", file, YamlLine(root["job"]));
+  job.job.workspace = AbsolutePath(JoinPath(job.dir, job.job.workspace));
+
+  const YAML::Node sessions = root["sessions"];
+  if (!sessions || !sessions.IsSequence() || sessions.size() == 0)
+    throw ConfigError("expected a non-empty list of sessions", "sessions", file, YamlLine(sessions));
+  std::set<std::string> names;
+  for (size_t i = 0; i < sessions.size(); ++i) {
+    SessionSpec s = ParseSession(sessions[i], i, file, job.dir);
+    if (!names.insert(s.name).second)
+      throw ConfigError("duplicate session name '" + s.name + "'", "sessions[" + std::to_string(i) + "].name", file,
+                        s.line);
+    if (s.path.empty()) s.path = JoinPath(JoinPath(job.job.workspace, s.name), "00_source");
+    job.sessions.push_back(std::move(s));
+  }
+  if (const YAML::Node st = root["stages"]) {
+    if (!st.IsMap() && !st.IsNull()) throw ConfigError("expected a map of stage sections", "stages", file, YamlLine(st));
+    if (st.IsMap())
+      for (const auto& kv : st) {
+        const std::string k = kv.first.as<std::string>();
+        if (std::find(known_stages.begin(), known_stages.end(), k) == known_stages.end()) {
+          const std::string close = ClosestKey(k, known_stages);
+          throw ConfigError("unknown stage" + (close.empty() ? std::string() : "; did you mean '" + close + "'?"),
+                            "stages." + k, file, YamlLine(kv.first));
+        }
+        job.stages[k] = kv.second;
+      }
+  }
+  return job;
+}
+
+JobSpec LoadJob(const std::string& path, const std::vector<std::string>& overrides,
+                const std::vector<std::string>& known_stages) {
+  if (!FileExists(path)) throw ConfigError("job file not found", "", path);
+  return LoadJobFromString(ReadFileToString(path), path, overrides, known_stages);
+}
+
+void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
+  *e << YAML::Key << "schema_version" << YAML::Value << job.schema_version;
+  JobOptions jo = job.job;
+  *e << YAML::Key << "job" << YAML::Value;
+  EmitOptions(e, jo);
+  *e << YAML::Key << "sessions" << YAML::Value << YAML::BeginSeq;
+  for (const auto& s : job.sessions) {
+    *e << YAML::BeginMap;
+    *e << YAML::Key << "name" << YAML::Value << s.name;
+    *e << YAML::Key << "source" << YAML::Value << s.source;
+    *e << YAML::Key << "path" << YAML::Value << s.path;
+    if (s.camera.from_source) {
+      *e << YAML::Key << "camera" << YAML::Value << "from_source";
+    } else {
+      const Intrinsics& k = s.camera.intrinsics;
+      *e << YAML::Key << "camera" << YAML::Value << YAML::BeginMap;
+      *e << YAML::Key << "fx" << YAML::Value << k.fx << YAML::Key << "fy" << YAML::Value << k.fy;
+      *e << YAML::Key << "cx" << YAML::Value << k.cx << YAML::Key << "cy" << YAML::Value << k.cy;
+      *e << YAML::Key << "width" << YAML::Value << k.width << YAML::Key << "height" << YAML::Value << k.height;
+      *e << YAML::Key << "distortion" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (double d : k.distortion) *e << d;
+      *e << YAML::EndSeq << YAML::EndMap;
+    }
+    *e << YAML::Key << "depth_scale" << YAML::Value << s.depth_scale;
+    FrameRangeOptions fr = s.frames;
+    *e << YAML::Key << "frames" << YAML::Value;
+    EmitOptions(e, fr);
+    if (s.synthetic) *e << YAML::Key << "synthetic" << YAML::Value << s.synthetic;
+    *e << YAML::EndMap;
+  }
+  *e << YAML::EndSeq;
+}
+
+}  // namespace recon

@@ -1,0 +1,100 @@
+// The YAML job description (DESIGN.md "The contract"): four top-level keys
+//
+//   schema_version: 1
+//   job:      {name, workspace, threads, seed}
+//   sessions: [{name, source, path, camera, depth_scale, frames: {first, last, stride}, synthetic}]
+//   stages:   {<stage name>: {...stage options...}}
+//
+// LoadJob checks the top level, `job` and `sessions` (types, ranges, unknown keys with the
+// closest known key, duplicate or escaping session names, missing paths) and keeps each stage's
+// section as YAML, to be bound by that stage's own options (stages/registry.h validates them all
+// before anything runs). Relative paths resolve against the job file's folder. Overrides
+// `--set a.b.c=value` are applied to the YAML before any checking, so they get the same errors
+// (reported against "--set").
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pipeline/config/options.h"
+#include "pipeline/core/camera.h"
+
+namespace recon {
+
+constexpr int kJobSchemaVersion = 1;
+
+struct JobOptions {
+  std::string name = "job";              // label in reports
+  std::string workspace = "workspace";   // output root; relative to the job file's folder
+  int threads = 0;                       // OpenMP threads for every stage, 0 = all cores
+  int64_t seed = 42;                     // seed of every random generator (mixed with item ids)
+};
+template <class V> void Visit(V& v, JobOptions& o) {
+  v("name", o.name, "", "job label used in reports");
+  v("workspace", o.workspace, "path", "output root, one folder per session; relative to the job file");
+  v("threads", o.threads, "threads", "OpenMP threads per stage, 0 = all cores", Min(0));
+  v("seed", o.seed, "", "seed of every random generator, mixed with frame/pair ids");
+}
+
+// Camera of a session: "from_source" (default) or explicit values.
+struct CameraSpec {
+  bool from_source = true;
+  Intrinsics intrinsics;
+};
+
+struct FrameRangeOptions {
+  int first = 0;    // first listed frame to use (0-based index in the source's list)
+  int last = -1;    // last listed frame to use, inclusive; -1 = until the end
+  int stride = 1;   // keep every stride-th frame of [first, last]
+};
+template <class V> void Visit(V& v, FrameRangeOptions& o) {
+  v("first", o.first, "frames", "first frame of the source listing to use (0-based)", Min(0));
+  v("last", o.last, "frames", "last frame to use, inclusive; -1 = until the end", Min(-1));
+  v("stride", o.stride, "frames", "keep every stride-th frame of [first, last]", Min(1));
+}
+
+struct SessionSpec {
+  std::string name;             // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
+  std::string source;           // tum | sevenscenes | open3d | synthetic | uos_scans | points
+  std::string path;             // absolute; synthetic: where the rendered TUM folder goes (default <workspace>/<name>/00_source)
+  CameraSpec camera;
+  double depth_scale = 0;       // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
+  FrameRangeOptions frames;
+  YAML::Node synthetic;         // options of the synthetic source (bound by sources/synthetic)
+  int line = 0;                 // line of the session in the job file
+};
+
+struct JobSpec {
+  int schema_version = kJobSchemaVersion;
+  JobOptions job;
+  std::vector<SessionSpec> sessions;
+  std::map<std::string, YAML::Node> stages;  // stage name -> its section (may be absent)
+  std::string file;                          // job file path as given
+  std::string dir;                           // absolute folder of the job file
+  YAML::Node root;                           // the job after --set overrides
+
+  const SessionSpec* FindSession(const std::string& name) const;
+  std::string SessionDir(const SessionSpec& s) const;  // <workspace>/<session>
+  // The stage's section; a null node when the job has none (all defaults).
+  YAML::Node StageNode(const std::string& stage) const;
+};
+
+// known_stages: names accepted under `stages:` (others are errors naming the closest).
+JobSpec LoadJob(const std::string& path, const std::vector<std::string>& overrides,
+                const std::vector<std::string>& known_stages);
+// Same, from text (file used for messages and to resolve relative paths).
+JobSpec LoadJobFromString(const std::string& text, const std::string& file, const std::vector<std::string>& overrides,
+                          const std::vector<std::string>& known_stages);
+
+// Applies one "a.b.c=value" override to a YAML tree (value parsed as YAML). Sessions are
+// addressed by name: "sessions.<name>.key=value". Throws ConfigError naming "--set".
+void ApplyOverride(YAML::Node* root, const std::string& assignment);
+
+// Emits the job's top part (schema_version, job, sessions) resolved, as a YAML map body.
+void EmitJobHead(YAML::Emitter* e, const JobSpec& job);
+
+}  // namespace recon

@@ -1,0 +1,78 @@
+#include "pipeline/io/exr_depth.h"
+
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfThreading.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstdio>
+#include <mutex>
+
+#include "pipeline/core/error.h"
+#include "pipeline/io/file_util.h"
+
+namespace recon {
+namespace {
+void DisableExrThreads() {
+  static std::once_flag once;
+  std::call_once(once, [] { Imf::setGlobalThreadCount(0); });
+}
+}  // namespace
+
+void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
+  RECON_CHECK(depth_m.type() == CV_32FC1);
+  DisableExrThreads();
+  static std::atomic<uint64_t> counter{0};
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+  cv::Mat src = depth_m.isContinuous() ? depth_m : depth_m.clone();
+  try {
+    Imf::Header header(src.cols, src.rows);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+    Imf::OutputFile file(tmp.c_str(), header);
+    Imf::FrameBuffer fb;
+    fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src.ptr<float>()), sizeof(float),
+                              sizeof(float) * src.cols));
+    file.setFrameBuffer(fb);
+    file.writePixels(src.rows);
+  } catch (const std::exception& e) {
+    std::remove(tmp.c_str());
+    throw InputError(path, std::string("cannot write EXR: ") + e.what());
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    std::remove(tmp.c_str());
+    throw InputError(path, "cannot rename temporary EXR into place");
+  }
+}
+
+cv::Mat ReadDepthExr(const std::string& path) {
+  DisableExrThreads();
+  if (!FileExists(path)) throw InputError(path, "missing depth EXR");
+  try {
+    Imf::InputFile file(path.c_str());
+    const Imath::Box2i dw = file.header().dataWindow();
+    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    const Imf::ChannelList& ch = file.header().channels();
+    const Imf::Channel* z = ch.findChannel("Z");
+    if (!z) throw InputError(path, "EXR has no 'Z' channel");
+    if (z->type != Imf::FLOAT) throw InputError(path, "EXR channel 'Z' is not float32");
+    cv::Mat depth(h, w, CV_32FC1);
+    Imf::FrameBuffer fb;
+    char* base = reinterpret_cast<char*>(depth.ptr<float>()) -
+                 (static_cast<ptrdiff_t>(dw.min.x) + static_cast<ptrdiff_t>(dw.min.y) * w) * sizeof(float);
+    fb.insert("Z", Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * w));
+    file.setFrameBuffer(fb);
+    file.readPixels(dw.min.y, dw.max.y);
+    return depth;
+  } catch (const InputError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw InputError(path, std::string("corrupt or not an EXR file: ") + e.what());
+  }
+}
+
+}  // namespace recon

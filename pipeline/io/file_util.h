@@ -1,0 +1,52 @@
+// Small file-system helpers shared by every stage: atomic writes, whole-file reads, digests.
+//
+// Atomic write: data goes to "<path>.tmp.<pid>.<tid>" in the same folder, is flushed and then
+// renamed over <path>, so a reader sees either the old complete file or the new complete file,
+// never a partial one. Thread safe (distinct paths).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace recon {
+
+// Throws InputError(path, reason) on failure.
+void WriteFileAtomic(const std::string& path, const void* data, size_t size);
+void WriteFileAtomic(const std::string& path, const std::string& text);
+// Throws InputError(path, "cannot open ...") when missing or unreadable.
+std::string ReadFileToString(const std::string& path);
+bool FileExists(const std::string& path);
+bool DirExists(const std::string& path);
+// Creates the folder and its parents; throws InputError on failure.
+void MakeDirs(const std::string& path);
+uint64_t FileSizeBytes(const std::string& path);  // 0 when missing
+// Modification time in nanoseconds since the epoch (0 when missing).
+int64_t FileMtimeNs(const std::string& path);
+// Joins a and b with one '/', b absolute wins.
+std::string JoinPath(const std::string& a, const std::string& b);
+std::string ParentDir(const std::string& path);
+std::string AbsolutePath(const std::string& path);
+
+// SHA-256 as 64 lowercase hex characters.
+std::string Sha256Hex(const void* data, size_t size);
+std::string Sha256Hex(const std::string& data);
+std::string Sha256File(const std::string& path);  // throws InputError when unreadable
+
+// Incremental SHA-256 (for digests over many pieces, e.g. a config hash over sections).
+class Sha256 {
+ public:
+  Sha256();
+  void Update(const void* data, size_t size);
+  void Update(const std::string& s) { Update(s.data(), s.size()); }
+  std::string HexDigest();  // finalises; the object must not be updated afterwards
+
+ private:
+  void Block(const uint8_t* p);
+  uint32_t h_[8];
+  uint8_t buf_[64];
+  uint64_t bytes_ = 0;
+  size_t fill_ = 0;
+};
+
+}  // namespace recon

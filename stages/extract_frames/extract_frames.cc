@@ -1,0 +1,323 @@
+#include "stages/extract_frames/extract_frames.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "pipeline/core/error.h"
+#include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+#include "pipeline/io/tum_trajectory.h"
+#include "pipeline/sources/frame_source.h"
+#include "pipeline/sources/synthetic_session.h"
+
+namespace recon {
+namespace {
+
+constexpr const char* kStage = "extract_frames";
+
+// The frames a session contributes, after range/stride/max_frames, with the camera resolved.
+struct Selection {
+  SessionSource source;
+  Intrinsics intrinsics;
+  double depth_scale = 5000;
+};
+
+Intrinsics ResolveIntrinsics(const SessionSpec& s, const SessionSource& src, const std::string& job_file) {
+  if (!s.camera.from_source) return s.camera.intrinsics;
+  if (src.intrinsics) return *src.intrinsics;
+  if (auto k = TumIntrinsicsFromFolderName(src.root)) return *k;
+  throw ConfigError("the source gives no intrinsics and the folder name names no known TUM camera "
+                    "(freiburg1/2/3): set camera {fx, fy, cx, cy, width, height, distortion}",
+                    "sessions." + s.name + ".camera", job_file, s.line);
+}
+
+Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOptions& o) {
+  Selection sel;
+  SourceOptions so;
+  so.association_max_dt_s = o.association_max_dt_s;
+  const std::string type = s.source == "synthetic" ? "tum" : s.source;
+  sel.source = OpenSession(type, s.path, so);
+  std::vector<FrameRecord> kept;
+  const int n = static_cast<int>(sel.source.frames.size());
+  const int last = s.frames.last < 0 ? n - 1 : std::min(s.frames.last, n - 1);
+  for (int i = s.frames.first; i <= last; i += s.frames.stride) {
+    if (o.max_frames > 0 && static_cast<int>(kept.size()) >= o.max_frames) break;
+    kept.push_back(sel.source.frames[i]);
+    kept.back().id = static_cast<frame_id_t>(kept.size() - 1);
+  }
+  if (kept.empty())
+    throw InputError(s.path, "no frames selected (source lists " + std::to_string(n) + ", frames.first = " +
+                                 std::to_string(s.frames.first) + ")");
+  sel.source.frames = std::move(kept);
+  sel.source.has_ground_truth =
+      std::all_of(sel.source.frames.begin(), sel.source.frames.end(), [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
+  sel.intrinsics = ResolveIntrinsics(s, sel.source, job.file);
+  sel.depth_scale = s.depth_scale > 0 ? s.depth_scale : sel.source.depth_scale;
+  return sel;
+}
+
+std::string OptionsYaml(const JobSpec& job, const SessionSpec& s) {
+  ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
+  std::string y = OptionsToYaml(o);
+  if (s.source == "synthetic") y += "\nsynthetic:\n" + ResolvedSyntheticYaml(job, s);
+  return y;
+}
+
+StagePlan Plan(const StageContext& ctx) {
+  const JobSpec& job = *ctx.job;
+  const SessionSpec& s = *ctx.session;
+  StagePlan p;
+  p.config_hash = ConfigHash(kStage, OptionsYaml(job, s), s);
+  if (s.source == "synthetic") {
+    // Rendered from the options alone: the config hash covers them.
+    p.inputs["source"] = "synthetic";
+    return p;
+  }
+  const Selection sel = Select(job, s, ExtractFramesOptionsFromJob(job));
+  // Fingerprint of the selected source files (name, size, mtime), as make would: cheap, and any
+  // replaced file reruns the stage.
+  Sha256 h;
+  for (const auto& f : sel.source.frames) {
+    std::ostringstream ss;
+    ss << f.id << ' ' << f.timestamp_ns << ' ' << f.color_path << ' ' << FileSizeBytes(f.color_path) << ' '
+       << FileMtimeNs(f.color_path) << ' ' << f.depth_path << ' ' << FileSizeBytes(f.depth_path) << ' '
+       << FileMtimeNs(f.depth_path) << ' ' << (f.world_from_cam ? 1 : 0) << '\n';
+    h.Update(ss.str());
+  }
+  for (const char* aux : {"groundtruth.txt", "intrinsics.txt", "camera-intrinsics.txt", "trajectory.log"}) {
+    const std::string path = JoinPath(s.path, aux);
+    h.Update(std::string(aux) + ' ' + std::to_string(FileSizeBytes(path)) + ' ' + std::to_string(FileMtimeNs(path)) + '\n');
+  }
+  p.inputs["source"] = h.HexDigest();
+  return p;
+}
+
+struct FrameResult {
+  FrameEntry entry;
+  std::string color_sha, depth_sha;
+  std::string detail;
+};
+
+FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const ExtractFramesOptions& o, bool undistort,
+                       const cv::Mat& map1, const cv::Mat& map2, const std::string& dir) {
+  FrameResult r;
+  FrameEntry& e = r.entry;
+  e.id = rec.id;
+  e.timestamp_ns = rec.timestamp_ns;
+  e.has_pose = rec.world_from_cam.has_value();
+  if (e.has_pose) e.world_from_cam = *rec.world_from_cam;
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06u", rec.id);
+  e.color_file = std::string("color/") + name + ".png";
+  e.depth_file = std::string("depth/") + name + ".exr";
+  cv::Mat color, depth;
+  try {
+    color = LoadColor(rec.color_path);
+  } catch (const InputError& err) {
+    e.status = FileExists(rec.color_path) ? FrameStatus::kCorruptColor : FrameStatus::kMissingColor;
+    r.detail = err.what();
+    return r;
+  }
+  try {
+    depth = LoadDepthMetres(rec.depth_path, sel.depth_scale);
+  } catch (const InputError& err) {
+    e.status = FileExists(rec.depth_path) ? FrameStatus::kCorruptDepth : FrameStatus::kMissingDepth;
+    r.detail = err.what();
+    return r;
+  }
+  if (color.size() != depth.size() || color.cols != sel.intrinsics.width || color.rows != sel.intrinsics.height) {
+    e.status = FrameStatus::kSizeMismatch;
+    r.detail = rec.color_path + ": colour " + std::to_string(color.cols) + "x" + std::to_string(color.rows) +
+               ", depth " + std::to_string(depth.cols) + "x" + std::to_string(depth.rows) + ", camera " +
+               std::to_string(sel.intrinsics.width) + "x" + std::to_string(sel.intrinsics.height);
+    return r;
+  }
+  if (undistort) {
+    cv::Mat c2, d2;
+    cv::remap(color, c2, map1, map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    // Nearest neighbour: interpolating across a depth edge would invent surfaces.
+    cv::remap(depth, d2, map1, map2, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+    color = c2;
+    depth = d2;
+  }
+  std::vector<float> valid;
+  valid.reserve(depth.total());
+  for (int v = 0; v < depth.rows; ++v) {
+    float* row = depth.ptr<float>(v);
+    for (int u = 0; u < depth.cols; ++u) {
+      float& z = row[u];
+      if (!std::isfinite(z) || z < o.min_depth_m || z > o.max_depth_m) z = 0.0f;
+      if (z > 0) valid.push_back(z);
+    }
+  }
+  e.valid_depth_pixels = static_cast<uint32_t>(valid.size());
+  if (valid.empty()) {
+    e.status = FrameStatus::kNoValidDepth;
+    r.detail = rec.depth_path + ": no valid depth in [" + std::to_string(o.min_depth_m) + ", " +
+               std::to_string(o.max_depth_m) + "] m";
+    return r;
+  }
+  std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+  e.median_depth_m = valid[valid.size() / 2];
+  std::vector<uchar> png;
+  cv::imencode(".png", color, png, {cv::IMWRITE_PNG_COMPRESSION, o.png_compression});
+  const std::string cpath = JoinPath(dir, e.color_file), dpath = JoinPath(dir, e.depth_file);
+  WriteFileAtomic(cpath, png.data(), png.size());
+  r.color_sha = Sha256Hex(png.data(), png.size());
+  WriteDepthExr(dpath, depth);
+  r.depth_sha = Sha256File(dpath);
+  e.content_digest = Sha256Hex(r.color_sha + r.depth_sha);
+  return r;
+}
+
+std::string IntrinsicsYaml(const Intrinsics& k) {
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  e << YAML::Comment("intrinsics of the extracted (undistorted) images; pixels, u right, v down");
+  e << YAML::Key << "width" << YAML::Value << k.width << YAML::Key << "height" << YAML::Value << k.height;
+  e << YAML::Key << "fx" << YAML::Value << k.fx << YAML::Key << "fy" << YAML::Value << k.fy;
+  e << YAML::Key << "cx" << YAML::Value << k.cx << YAML::Key << "cy" << YAML::Value << k.cy;
+  e << YAML::Key << "distortion" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (double d : k.distortion) e << d;
+  e << YAML::EndSeq << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  const JobSpec& job = *ctx.job;
+  const SessionSpec& s = *ctx.session;
+  const ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
+  StageReport report;
+  const auto t0 = std::chrono::steady_clock::now();
+  if (s.source == "synthetic" && EnsureSyntheticFolder(job, s))
+    report.manifest.timings_s["render_synthetic"] = SecondsSince(t0);
+  const Selection sel = Select(job, s, o);
+  const bool undistort = o.undistort == "on" || (o.undistort == "auto" && sel.intrinsics.HasDistortion());
+  Intrinsics out_k = sel.intrinsics;
+  cv::Mat map1, map2;
+  if (undistort) {
+    const Intrinsics& k = sel.intrinsics;
+    const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+    const cv::Mat D = (cv::Mat_<double>(1, 5) << k.distortion[0], k.distortion[1], k.distortion[2], k.distortion[3],
+                       k.distortion[4]);
+    // Same K for the undistorted images: pixel scale unchanged, border pixels without a source go to 0.
+    cv::initUndistortRectifyMap(K, D, cv::noArray(), K, cv::Size(k.width, k.height), CV_32FC1, map1, map2);
+    out_k.distortion = {0, 0, 0, 0, 0};
+  }
+  MakeDirs(JoinPath(ctx.stage_dir, "color"));
+  MakeDirs(JoinPath(ctx.stage_dir, "depth"));
+  const auto& frames = sel.source.frames;
+  const int n = static_cast<int>(frames.size());
+  std::vector<FrameResult> results(n);
+  Progress progress(std::string(kStage) + " " + s.name, n, "frames", ctx.quiet);
+  std::vector<std::string> fatal(n);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    try {
+      results[i] = ExtractOne(frames[i], sel, o, undistort, map1, map2, ctx.stage_dir);
+    } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
+      fatal[i] = e.what();
+    }
+    progress.Tick();
+  }
+  progress.Done();
+  for (const auto& f : fatal)
+    if (!f.empty()) throw InputError(ctx.stage_dir, "cannot write extracted frames: " + f);
+  FrameIndex index;
+  index.session = s.name;
+  index.intrinsics = out_k;
+  std::ostringstream tsv;
+  tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\n";
+  std::vector<StampedPose> reference;
+  int64_t ok = 0;
+  for (int i = 0; i < n; ++i) {
+    FrameResult& r = results[i];
+    index.frames.push_back(r.entry);
+    const FrameEntry& e = r.entry;
+    char line[512];
+    std::snprintf(line, sizeof(line), "%u\t%.6f\t%s\t%s\t%s\t%.4f\t%u\n", e.id, e.timestamp_ns * 1e-9, ToString(e.status),
+                  e.ok() ? e.color_file.c_str() : "-", e.ok() ? e.depth_file.c_str() : "-", e.median_depth_m,
+                  e.valid_depth_pixels);
+    tsv << line;
+    if (!e.ok()) {
+      report.failures.push_back({static_cast<int64_t>(e.id), ToString(e.status), r.detail});
+      continue;
+    }
+    ++ok;
+    report.manifest.outputs[e.color_file] = r.color_sha;
+    report.manifest.outputs[e.depth_file] = r.depth_sha;
+    if (e.has_pose) reference.push_back({e.timestamp_ns * 1e-9, e.world_from_cam});
+  }
+  const double failed_fraction = static_cast<double>(report.failures.size()) / n;
+  report.manifest.counts["frames"] = ok;
+  report.manifest.counts["frames_listed"] = n;
+  report.manifest.counts["undistorted"] = undistort ? 1 : 0;
+  report.manifest.outputs[kFrameIndexName] = WriteFrameIndex(JoinPath(ctx.stage_dir, kFrameIndexName), index);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "frames.tsv"), tsv.str());
+  report.manifest.outputs["frames.tsv"] = Sha256Hex(tsv.str());
+  const std::string ky = IntrinsicsYaml(out_k);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "intrinsics.yaml"), ky);
+  report.manifest.outputs["intrinsics.yaml"] = Sha256Hex(ky);
+  if (sel.source.has_ground_truth && static_cast<int64_t>(reference.size()) == ok) {
+    const std::string ref = FormatTumTrajectory(reference, "reference poses (ground truth) of the extracted frames, world_from_cam");
+    WriteFileAtomic(JoinPath(ctx.stage_dir, "reference.tum"), ref);
+    report.manifest.outputs["reference.tum"] = Sha256Hex(ref);
+  }
+  report.manifest.timings_s["extract"] = SecondsSince(t0);
+  std::ostringstream sum;
+  sum << ok << "/" << n << " frames, " << out_k.width << "x" << out_k.height << (undistort ? ", undistorted" : "")
+      << (sel.source.has_ground_truth ? ", with reference poses" : "");
+  if (ok == 0 || failed_fraction > o.max_failed_fraction) {
+    report.status = StageStatus::kFailed;
+    sum << "; " << report.failures.size() << " frames unreadable (> max_failed_fraction " << o.max_failed_fraction
+        << ")";
+  }
+  report.summary = sum.str();
+  return report;
+}
+
+}  // namespace
+
+void ExtractFramesOptions::Check() const {
+  if (max_depth_m <= min_depth_m)
+    throw ConfigError("max_depth_m (" + std::to_string(max_depth_m) + ") must exceed min_depth_m (" +
+                          std::to_string(min_depth_m) + ")",
+                      "stages.extract_frames.max_depth_m");
+}
+
+ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) {
+  ExtractFramesOptions o;
+  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
+  o.Check();
+  return o;
+}
+
+const StageDef& ExtractFramesStage() {
+  static const StageDef def = [] {
+    StageDef d;
+    d.name = kStage;
+    d.folder = "10_frames";
+    d.binary = "recon-extract-frames";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " frames/1";
+    d.summary = "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses";
+    d.plan = Plan;
+    d.execute = Execute;
+    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
+      ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
+      EmitOptions(e, o);
+    };
+    d.list_options = [] { return ListOptions("", ExtractFramesOptions{}); };
+    return d;
+  }();
+  return def;
+}
+
+}  // namespace recon
