@@ -96,7 +96,8 @@ std::string ResolvedJobYaml(const JobSpec& job, const SessionSpec& session) {
   e << YAML::BeginMap;
   JobSpec one = job;
   one.sessions = {session};
-  if (session.source == "synthetic") one.sessions[0].synthetic = YAML::Load(ResolvedSyntheticYaml(job, session));
+  // reset(), not operator=: yaml-cpp nodes share storage, and assignment would rewrite the job's own node.
+  if (session.source == "synthetic") one.sessions[0].synthetic.reset(YAML::Load(ResolvedSyntheticYaml(job, session)));
   EmitJobHead(&e, one);
   e << YAML::Key << "stages" << YAML::Value << YAML::BeginMap;
   for (const auto& slot : StageSlots()) {
@@ -104,8 +105,11 @@ std::string ResolvedJobYaml(const JobSpec& job, const SessionSpec& session) {
     if (slot.def) {
       slot.def->resolve(job, &e);
     } else {
-      YAML::Node raw = job.StageNode(slot.name);
-      e << (raw ? raw : YAML::Node(YAML::NodeType::Map));
+      const YAML::Node raw = job.StageNode(slot.name);
+      if (raw && raw.IsMap() && raw.size() > 0)
+        e << raw;  // not built yet: kept as written, unchecked
+      else
+        e << YAML::Flow << YAML::BeginMap << YAML::EndMap;
     }
   }
   e << YAML::EndMap << YAML::EndMap;
@@ -184,6 +188,9 @@ void PrintReport(const StageReport& r) {
 // Runs slots [from, to] for each session; returns the exit code.
 int RunRange(const JobSpec& job, const CommonArgs& a, size_t from, size_t to) {
   int code = kExitOk;
+  for (const auto& skipped : job.skipped_sessions)
+    std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
+  if (job.sessions.empty()) throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   const auto& slots = StageSlots();
   for (const SessionSpec* s : SelectSessions(job, a.sessions)) {
     WriteResolvedJob(job, *s);
@@ -255,6 +262,7 @@ std::string DefaultsYaml() {
   out << "  - name: example                             # string; folder under the workspace: letters, digits, _ - . only\n";
   out << "    source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of the folder\n";
   out << "    path: ../shared/data/tum_fr1_desk_9frames # path; session folder (synthetic: where it is rendered, default <workspace>/<name>/00_source)\n";
+  out << "    optional: false                           # boolean; skip the session (with a note) when its path does not exist\n";
   out << "    camera: from_source                       # from_source, or {fx, fy, cx, cy (px), width, height (px), distortion: [k1, k2, p1, p2, k3]}\n";
   out << "    depth_scale: 0                            # number, raw units per metre; 0 = the source's (TUM 5000, 7-Scenes/Open3D 1000)\n";
   out << "    frames:                                   # which listed frames to use\n";

@@ -9,7 +9,8 @@ namespace recon {
 namespace {
 
 const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
-const std::vector<std::string> kSessionKeys = {"name", "source", "path", "camera", "depth_scale", "frames", "synthetic"};
+const std::vector<std::string> kSessionKeys = {"name",        "source", "path",     "optional",
+                                               "camera",      "depth_scale", "frames", "synthetic"};
 const std::vector<std::string> kSources = {"tum", "sevenscenes", "open3d", "synthetic", "uos_scans", "points"};
 const std::vector<std::string> kImplementedSources = {"tum", "sevenscenes", "open3d", "synthetic"};
 
@@ -69,7 +70,8 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
   } else if (s.source != "synthetic") {
     throw ConfigError("missing (the session folder)", key + ".path", file, s.line);
   }  // synthetic without a path: rendered into <workspace>/<session>/00_source (set by LoadJob)
-  if (s.source != "synthetic" && !DirExists(s.path))
+  if (const YAML::Node o = n["optional"]) s.optional = r.Parse<bool>(o, key + ".optional");
+  if (s.source != "synthetic" && !DirExists(s.path) && !s.optional)
     throw ConfigError("session folder '" + s.path + "' does not exist", key + ".path", file, YamlLine(n["path"]));
   if (const YAML::Node c = n["camera"]) {
     if (c.IsScalar() && c.Scalar() == "from_source") {
@@ -109,6 +111,8 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
   return s;
 }
 
+void ParseRoot(JobSpec* job, const std::vector<std::string>& known_stages);
+
 }  // namespace
 
 const SessionSpec* JobSpec::FindSession(const std::string& name) const {
@@ -146,12 +150,14 @@ void ApplyOverride(YAML::Node* root, const std::string& assignment) {
   if (parts[0] == "sessions") {
     if (parts.size() < 3) throw ConfigError("address sessions as sessions.<name>.<key>", path, "--set");
     YAML::Node list = (*root)["sessions"];
-    YAML::Node found;
+    bool found = false;
     if (list && list.IsSequence())
       for (auto s : list)
-        if (s.IsMap() && s["name"] && s["name"].as<std::string>() == parts[1]) found.reset(s);
+        if (s.IsMap() && s["name"] && s["name"].IsScalar() && s["name"].Scalar() == parts[1]) {
+          cur.reset(s);
+          found = true;
+        }
     if (!found) throw ConfigError("no session named '" + parts[1] + "'", path, "--set");
-    cur.reset(found);
     i = 2;
   }
   for (; i + 1 < parts.size(); ++i) {
@@ -178,6 +184,24 @@ JobSpec LoadJobFromString(const std::string& text, const std::string& file, cons
   }
   if (!job.root.IsMap()) throw ConfigError("a job file is a map with schema_version, job, sessions, stages", "", file);
   for (const auto& o : overrides) ApplyOverride(&job.root, o);
+  try {
+    ParseRoot(&job, known_stages);
+  } catch (const ConfigError& e) {
+    // An error in an overridden key is reported against the --set that put it there.
+    for (const auto& o : overrides) {
+      const std::string k = o.substr(0, o.find('='));
+      if (!e.key().empty() && (e.key() == k || e.key().rfind(k + ".", 0) == 0))
+        throw ConfigError(e.message(), e.key(), "--set " + o);
+    }
+    throw;
+  }
+  return job;
+}
+
+namespace {
+void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
+  JobSpec& job = *job_out;
+  const std::string& file = job.file;
   const YAML::Node& root = job.root;
   for (const auto& kv : root) {
     const std::string k = kv.first.as<std::string>();
@@ -208,6 +232,10 @@ JobSpec LoadJobFromString(const std::string& text, const std::string& file, cons
       throw ConfigError("duplicate session name '" + s.name + "'", "sessions[" + std::to_string(i) + "].name", file,
                         s.line);
     if (s.path.empty()) s.path = JoinPath(JoinPath(job.job.workspace, s.name), "00_source");
+    if (s.source != "synthetic" && !DirExists(s.path)) {  // optional and absent
+      job.skipped_sessions.push_back(s.name + " (" + s.path + " not found)");
+      continue;
+    }
     job.sessions.push_back(std::move(s));
   }
   if (const YAML::Node st = root["stages"]) {
@@ -223,8 +251,8 @@ JobSpec LoadJobFromString(const std::string& text, const std::string& file, cons
         job.stages[k] = kv.second;
       }
   }
-  return job;
 }
+}  // namespace
 
 JobSpec LoadJob(const std::string& path, const std::vector<std::string>& overrides,
                 const std::vector<std::string>& known_stages) {
@@ -243,6 +271,7 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     *e << YAML::Key << "name" << YAML::Value << s.name;
     *e << YAML::Key << "source" << YAML::Value << s.source;
     *e << YAML::Key << "path" << YAML::Value << s.path;
+    *e << YAML::Key << "optional" << YAML::Value << (s.optional ? "true" : "false");
     if (s.camera.from_source) {
       *e << YAML::Key << "camera" << YAML::Value << "from_source";
     } else {
@@ -259,7 +288,7 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     FrameRangeOptions fr = s.frames;
     *e << YAML::Key << "frames" << YAML::Value;
     EmitOptions(e, fr);
-    if (s.synthetic) *e << YAML::Key << "synthetic" << YAML::Value << s.synthetic;
+    if (s.synthetic && !s.synthetic.IsNull()) *e << YAML::Key << "synthetic" << YAML::Value << s.synthetic;
     *e << YAML::EndMap;
   }
   *e << YAML::EndSeq;

@@ -2,7 +2,7 @@
 //
 //   schema_version: 1
 //   job:      {name, workspace, threads, seed}
-//   sessions: [{name, source, path, camera, depth_scale, frames: {first, last, stride}, synthetic}]
+//   sessions: [{name, source, path, optional, camera, depth_scale, frames: {first, last, stride}, synthetic}]
 //   stages:   {<stage name>: {...stage options...}}
 //
 // LoadJob checks the top level, `job` and `sessions` (types, ranges, unknown keys with the
@@ -61,6 +61,7 @@ struct SessionSpec {
   std::string name;             // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
   std::string source;           // tum | sevenscenes | open3d | synthetic | uos_scans | points
   std::string path;             // absolute; synthetic: where the rendered TUM folder goes (default <workspace>/<name>/00_source)
+  bool optional = false;        // when true and path is missing, the session is skipped (with a note)
   CameraSpec camera;
   double depth_scale = 0;       // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
   FrameRangeOptions frames;
@@ -71,7 +72,8 @@ struct SessionSpec {
 struct JobSpec {
   int schema_version = kJobSchemaVersion;
   JobOptions job;
-  std::vector<SessionSpec> sessions;
+  std::vector<SessionSpec> sessions;          // sessions to run (optional ones whose folder is missing left out)
+  std::vector<std::string> skipped_sessions;  // "name (path not found)" of those left out
   std::map<std::string, YAML::Node> stages;  // stage name -> its section (may be absent)
   std::string file;                          // job file path as given
   std::string dir;                           // absolute folder of the job file

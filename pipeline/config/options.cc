@@ -57,7 +57,8 @@ std::string KeyPath(const std::string& prefix, const std::string& key) {
 }
 
 YamlOptionReader::YamlOptionReader(const YAML::Node& node, std::string key_path, std::string file)
-    : node_(node), path_(std::move(key_path)), file_(std::move(file)) {}
+    : node_(node ? node : YAML::Node()), path_(std::move(key_path)), file_(std::move(file)) {}
+// (An absent key's node is "invalid" in yaml-cpp and throws on any query: keep a null node instead.)
 
 void YamlOptionReader::Finish() const {
   if (!node_.IsMap()) return;
@@ -85,7 +86,7 @@ T ParseInteger(const YAML::Node& n, const std::string& key, const std::string& f
   if (s.empty() || *end != '\0' || errno == ERANGE) TypeError(n, key, file, "an integer");
   if (std::is_unsigned<T>::value && v < 0) throw ConfigError("must be >= 0, got " + s, key, file, YamlLine(n));
   if (v < static_cast<long long>(std::numeric_limits<T>::lowest()) ||
-      static_cast<unsigned long long>(v) > static_cast<unsigned long long>(std::numeric_limits<T>::max()))
+      (v > 0 && static_cast<unsigned long long>(v) > static_cast<unsigned long long>(std::numeric_limits<T>::max())))
     throw ConfigError("out of range for an integer field, got " + s, key, file, YamlLine(n));
   return static_cast<T>(v);
 }
@@ -146,19 +147,22 @@ std::vector<double> YamlOptionReader::Parse<std::vector<double>>(const YAML::Nod
 }
 
 std::string YamlOptionWriter::FormatNumber(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  // Shortest text that reads back to the same double.
-  for (int p = 1; p <= 17; ++p) {
-    char t[64];
-    std::snprintf(t, sizeof(t), "%.*g", p, v);
-    if (std::strtod(t, nullptr) == v) {
-      std::string s = t;
-      if (s.find_first_of(".eEn") == std::string::npos) s += ".0";
-      return s;
+  // Shortest text that reads back to the same double; plain decimals (no exponent) in the range
+  // people write by hand, so resolved jobs read like the job files.
+  char t[64];
+  const double a = std::abs(v);
+  if (v == 0 || (a >= 1e-6 && a < 1e15)) {
+    for (int p = 1; p <= 20; ++p) {
+      std::snprintf(t, sizeof(t), "%.*f", p, v);
+      if (std::strtod(t, nullptr) == v) return t;
     }
   }
-  return buf;
+  for (int p = 1; p <= 17; ++p) {
+    std::snprintf(t, sizeof(t), "%.*g", p, v);
+    if (std::strtod(t, nullptr) == v) return t;
+  }
+  std::snprintf(t, sizeof(t), "%.17g", v);
+  return t;
 }
 
 }  // namespace recon

@@ -40,7 +40,7 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
     ss << k.fx << "," << k.fy << "," << k.cx << "," << k.cy << "," << k.width << "," << k.height;
     for (double d : k.distortion) ss << "," << d;
   }
-  if (s.synthetic) {
+  if (s.synthetic && !s.synthetic.IsNull()) {
     YAML::Emitter e;
     e << s.synthetic;
     ss << "\nsynthetic=" << e.c_str();

@@ -61,7 +61,7 @@ void AttachGroundTruth(const std::string& gt_file, const std::vector<double>& st
       ++attached;
     }
   }
-  s->has_ground_truth = attached == s->frames.size() && attached > 0;
+  s->has_ground_truth = attached > 0;
 }
 
 std::optional<Intrinsics> ReadIntrinsicsTxt(const std::string& file) {

@@ -39,7 +39,7 @@ struct SessionSource {
   std::optional<Intrinsics> intrinsics;  // as given by the source files, when they give one
   double depth_scale = 5000.0;      // raw depth units per metre (TUM 5000, 7-Scenes/Open3D 1000)
   std::vector<FrameRecord> frames;  // in capture order
-  bool has_ground_truth = false;    // every frame has world_from_cam
+  bool has_ground_truth = false;    // some frames have world_from_cam (motion capture can have gaps)
 };
 
 struct SourceOptions {

@@ -58,7 +58,7 @@ Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOp
                                  std::to_string(s.frames.first) + ")");
   sel.source.frames = std::move(kept);
   sel.source.has_ground_truth =
-      std::all_of(sel.source.frames.begin(), sel.source.frames.end(), [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
+      std::any_of(sel.source.frames.begin(), sel.source.frames.end(), [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
   sel.intrinsics = ResolveIntrinsics(s, sel.source, job.file);
   sel.depth_scale = s.depth_scale > 0 ? s.depth_scale : sel.source.depth_scale;
   return sel;
@@ -266,7 +266,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const std::string ky = IntrinsicsYaml(out_k);
   WriteFileAtomic(JoinPath(ctx.stage_dir, "intrinsics.yaml"), ky);
   report.manifest.outputs["intrinsics.yaml"] = Sha256Hex(ky);
-  if (sel.source.has_ground_truth && static_cast<int64_t>(reference.size()) == ok) {
+  report.manifest.counts["frames_with_reference_pose"] = static_cast<int64_t>(reference.size());
+  if (!reference.empty()) {  // frames without a pose (motion-capture gaps) are simply absent
     const std::string ref = FormatTumTrajectory(reference, "reference poses (ground truth) of the extracted frames, world_from_cam");
     WriteFileAtomic(JoinPath(ctx.stage_dir, "reference.tum"), ref);
     report.manifest.outputs["reference.tum"] = Sha256Hex(ref);
@@ -274,7 +275,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.timings_s["extract"] = SecondsSince(t0);
   std::ostringstream sum;
   sum << ok << "/" << n << " frames, " << out_k.width << "x" << out_k.height << (undistort ? ", undistorted" : "")
-      << (sel.source.has_ground_truth ? ", with reference poses" : "");
+      << (reference.empty() ? "" : ", " + std::to_string(reference.size()) + " with reference poses");
   if (ok == 0 || failed_fraction > o.max_failed_fraction) {
     report.status = StageStatus::kFailed;
     sum << "; " << report.failures.size() << " frames unreadable (> max_failed_fraction " << o.max_failed_fraction

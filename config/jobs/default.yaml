@@ -1,0 +1,24 @@
+# The default job (`make run`): a synthetic session with exact ground truth, always, and the shared
+# real TUM fr1/rpy session when ../shared/data is next to this checkout.
+# Every key and its default: config/defaults.yaml. Paths are relative to this file.
+schema_version: 1
+job:
+  name: default
+  workspace: ../../workspace/default
+  threads: 0
+  seed: 42
+sessions:
+  - name: synthetic_middle_trail
+    source: synthetic
+    synthetic:
+      preset: middle
+      trajectory: trail
+      num_frames: 60
+      noise: {enabled: true}
+  - name: tum_fr1_rpy
+    source: tum
+    path: ../../../shared/data/tum_fr1_rpy_450_649
+    optional: true
+stages:
+  extract_frames:
+    max_depth_m: 8.0

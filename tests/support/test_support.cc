@@ -1,0 +1,75 @@
+#include "tests/support/test_support.h"
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace recon::testing {
+namespace fs = std::filesystem;
+
+TempDir::TempDir() {
+  const char* base = std::getenv("TMPDIR");
+  std::string tmpl = std::string(base && *base ? base : "/tmp") + "/recon_test_XXXXXX";
+  std::vector<char> buf(tmpl.begin(), tmpl.end());
+  buf.push_back('\0');
+  if (!mkdtemp(buf.data())) throw std::runtime_error("mkdtemp failed for " + tmpl);
+  path_ = buf.data();
+}
+
+TempDir::~TempDir() {
+  const char* keep = std::getenv("RECON_KEEP_TEST_DIRS");
+  if (keep && std::string(keep) == "1") return;
+  std::error_code ec;
+  fs::remove_all(path_, ec);
+}
+
+std::string SharedDataset(const std::string& name) {
+#ifdef RECON_SHARED_DATA
+  const std::string p = std::string(RECON_SHARED_DATA) + "/" + name;
+  std::error_code ec;
+  if (fs::is_directory(p, ec)) return fs::canonical(p).string();
+#endif
+  return "";
+}
+
+void WriteText(const std::string& path, const std::string& text) {
+  fs::create_directories(fs::path(path).parent_path());
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+std::string ReadText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+int RunCommand(const std::string& command, std::string* output) {
+  const std::string cmd = command + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return -1;
+  std::array<char, 4096> buf;
+  std::string out;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int status = pclose(p);
+  if (output) *output = out;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+std::string BinPath(const std::string& name) {
+#ifdef RECON_BIN_DIR
+  return std::string(RECON_BIN_DIR) + "/" + name;
+#else
+  return name;
+#endif
+}
+
+}  // namespace recon::testing

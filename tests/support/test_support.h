@@ -1,0 +1,38 @@
+// Helpers shared by tests: fresh temporary folders, the shared real data, running executables.
+#pragma once
+
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+namespace recon::testing {
+
+// A fresh folder under $TMPDIR (or /tmp), removed when the object goes out of scope unless the
+// environment sets RECON_KEEP_TEST_DIRS=1.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::string& path() const { return path_; }
+  std::string operator/(const std::string& rel) const { return path_ + "/" + rel; }
+
+ private:
+  std::string path_;
+};
+
+// Absolute path of a folder in ../shared/data, or "" when absent.
+std::string SharedDataset(const std::string& name);
+void WriteText(const std::string& path, const std::string& text);
+std::string ReadText(const std::string& path);
+// Runs a command line through /bin/sh; returns its exit code; stdout+stderr go to *output.
+int RunCommand(const std::string& command, std::string* output);
+// Path of an executable in build/bin.
+std::string BinPath(const std::string& name);
+
+}  // namespace recon::testing
+
+// Skips the test with a visible line when a shared real data set is missing.
+#define RECON_REQUIRE_DATASET(var, name)                                                     \
+  const std::string var = ::recon::testing::SharedDataset(name);                             \
+  if (var.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data/" << name << " not found"

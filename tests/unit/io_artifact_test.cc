@@ -1,0 +1,240 @@
+// Binary artifacts, manifests, EXR depth and the frame index: round trips, and the documented
+// errors for truncated, wrong-magic, newer-version and corrupted files.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <opencv2/core.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/io/artifact.h"
+#include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+#include "pipeline/io/manifest.h"
+#include "tests/support/test_support.h"
+
+namespace recon {
+namespace {
+
+const char kMagic[8] = {'R', 'C', 'T', 'E', 'S', 'T', '0', '1'};
+
+std::string WriteSample(const std::string& path, uint32_t version = 1) {
+  ArtifactWriter w(kMagic, version);
+  w.Put<uint32_t>(7);
+  w.Put<double>(-1.25);
+  w.PutString("hello");
+  return w.WriteTo(path, 1);
+}
+
+std::string ErrorReading(const std::string& path) {
+  try {
+    ArtifactReader r(path, kMagic, 1);
+    r.Get<uint32_t>();
+    r.Get<double>();
+    r.GetString();
+    r.ExpectEnd();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), path);
+    return e.reason();
+  }
+  return "";
+}
+
+TEST(Artifact, RoundTrip) {
+  testing::TempDir d;
+  const std::string digest = WriteSample(d / "a.bin");
+  EXPECT_EQ(digest, Sha256File(d / "a.bin"));
+  ArtifactReader r(d / "a.bin", kMagic, 1);
+  EXPECT_EQ(r.version(), 1u);
+  EXPECT_EQ(r.record_count(), 1u);
+  EXPECT_EQ(r.Get<uint32_t>(), 7u);
+  EXPECT_EQ(r.Get<double>(), -1.25);
+  EXPECT_EQ(r.GetString(), "hello");
+  EXPECT_TRUE(r.AtEnd());
+  EXPECT_FALSE(FileExists(d / "a.bin.tmp"));
+}
+
+TEST(Artifact, DocumentedErrors) {
+  testing::TempDir d;
+  const std::string p = d / "a.bin";
+  WriteSample(p);
+  const std::string good = ReadFileToString(p);
+  // Truncated.
+  WriteFileAtomic(p, good.substr(0, good.size() - 3));
+  EXPECT_NE(ErrorReading(p).find("truncated"), std::string::npos);
+  WriteFileAtomic(p, good.substr(0, 10));
+  EXPECT_NE(ErrorReading(p).find("truncated"), std::string::npos);
+  // Wrong magic.
+  std::string bad = good;
+  bad[0] = 'X';
+  WriteFileAtomic(p, bad);
+  EXPECT_NE(ErrorReading(p).find("wrong magic 'XCTEST01', expected 'RCTEST01'"), std::string::npos) << ErrorReading(p);
+  // Newer version.
+  WriteSample(p, 2);
+  EXPECT_NE(ErrorReading(p).find("schema version 2 is not supported"), std::string::npos) << ErrorReading(p);
+  // Flipped payload byte.
+  bad = good;
+  bad[kArtifactHeaderBytes + 2] ^= 0x10;
+  WriteFileAtomic(p, bad);
+  EXPECT_NE(ErrorReading(p).find("checksum mismatch"), std::string::npos);
+  // Trailing garbage.
+  WriteFileAtomic(p, good + "zz");
+  EXPECT_NE(ErrorReading(p).find("corrupt"), std::string::npos);
+  // Missing.
+  EXPECT_NE(ErrorReading(d / "none.bin").find("cannot open"), std::string::npos);
+}
+
+TEST(Artifact, ReaderBoundsChecked) {
+  testing::TempDir d;
+  WriteSample(d / "a.bin");
+  ArtifactReader r(d / "a.bin", kMagic, 1);
+  r.Get<uint32_t>();
+  r.Get<double>();
+  r.GetString();
+  EXPECT_THROW(r.Get<uint64_t>(), InputError);
+}
+
+TEST(Sha256, KnownVectors) {
+  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  std::string million(1000000, 'a');
+  EXPECT_EQ(Sha256Hex(million), "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
+  Sha256 inc;  // incremental == one shot, across block boundaries
+  for (int i = 0; i < 1000; ++i) inc.Update(million.data(), 1000);
+  EXPECT_EQ(inc.HexDigest(), Sha256Hex(million));
+}
+
+TEST(Manifest, RoundTripAndFreshness) {
+  testing::TempDir d;
+  Manifest m;
+  m.stage = "extract_frames";
+  m.producer_version = "v1";
+  m.config_hash = "abc";
+  m.inputs["source"] = "d1";
+  m.outputs["f.bin"] = WriteSample(d / "f.bin");
+  m.counts["frames"] = 3;
+  m.timings_s["total"] = 0.5;
+  WriteManifest(d.path(), &m);
+  const Manifest r = ReadManifest(d.path());
+  EXPECT_EQ(r.digest, m.digest);
+  EXPECT_EQ(r.counts.at("frames"), 3);
+  EXPECT_EQ(r.inputs.at("source"), "d1");
+  EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d1"}}).state, Freshness::kUpToDate);
+  EXPECT_EQ(CheckFreshness(d.path(), "v2", "abc", {{"source", "d1"}}).reason, "producer version changed (v1 -> v2)");
+  EXPECT_EQ(CheckFreshness(d.path(), "v1", "abd", {{"source", "d1"}}).reason, "configuration changed");
+  EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d2"}}).reason, "input 'source' changed");
+  // Content verification notices a modified output; the plain check notices a missing one.
+  WriteSample(d / "f.bin", 1);
+  WriteFileAtomic(d / "f.bin", std::string("changed"));
+  EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d1"}}, true).reason, "output 'f.bin' modified");
+  std::remove((d / "f.bin").c_str());
+  EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d1"}}).reason, "output 'f.bin' missing");
+  EXPECT_EQ(CheckFreshness(d / "empty", "v1", "abc", {}).state, Freshness::kMissing);
+}
+
+TEST(Manifest, FlippedDigestByteIsReported) {
+  testing::TempDir d;
+  Manifest m;
+  m.stage = "s";
+  m.producer_version = "v";
+  m.config_hash = "c";
+  WriteManifest(d.path(), &m);
+  std::string text = ReadFileToString(d / "manifest.yaml");
+  const size_t at = text.find("digest: ") + 8;
+  text[at] = text[at] == 'a' ? 'b' : 'a';
+  WriteFileAtomic(d / "manifest.yaml", text);
+  try {
+    ReadManifest(d.path());
+    FAIL() << "corrupt manifest accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(e.reason().find("does not match its content"), std::string::npos) << e.what();
+    EXPECT_EQ(e.path(), d / "manifest.yaml");
+  }
+  const FreshnessReport f = CheckFreshness(d.path(), "v", "c", {});
+  EXPECT_EQ(f.state, Freshness::kStale);
+  EXPECT_NE(f.reason.find("corrupt manifest"), std::string::npos);
+}
+
+TEST(ExrDepth, RoundTripIsBitExact) {
+  testing::TempDir d;
+  cv::Mat depth(37, 53, CV_32FC1);
+  cv::RNG rng(3);
+  rng.fill(depth, cv::RNG::UNIFORM, 0.0, 9.0);
+  depth.at<float>(0, 0) = 0.0f;
+  depth.at<float>(1, 1) = 1e-7f;
+  depth.at<float>(2, 2) = std::numeric_limits<float>::quiet_NaN();
+  WriteDepthExr(d / "d.exr", depth);
+  const cv::Mat back = ReadDepthExr(d / "d.exr");
+  ASSERT_EQ(back.size(), depth.size());
+  ASSERT_EQ(back.type(), CV_32FC1);
+  for (int v = 0; v < depth.rows; ++v)
+    for (int u = 0; u < depth.cols; ++u) {
+      const float a = depth.at<float>(v, u), b = back.at<float>(v, u);
+      if (std::isnan(a))
+        EXPECT_TRUE(std::isnan(b));
+      else
+        ASSERT_EQ(a, b) << u << "," << v;
+    }
+}
+
+TEST(ExrDepth, CorruptAndMissing) {
+  testing::TempDir d;
+  EXPECT_THROW(ReadDepthExr(d / "none.exr"), InputError);
+  WriteFileAtomic(d / "bad.exr", std::string("not an exr file at all"));
+  try {
+    ReadDepthExr(d / "bad.exr");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), d / "bad.exr");
+  }
+  cv::Mat depth(8, 8, CV_32FC1, cv::Scalar(1.5));
+  WriteDepthExr(d / "t.exr", depth);
+  const std::string full = ReadFileToString(d / "t.exr");
+  WriteFileAtomic(d / "t.exr", full.substr(0, full.size() / 2));
+  EXPECT_THROW(ReadDepthExr(d / "t.exr"), InputError);
+}
+
+TEST(FrameIndex, RoundTrip) {
+  testing::TempDir d;
+  FrameIndex idx;
+  idx.session = "s";
+  idx.intrinsics.fx = 517.3;
+  idx.intrinsics.distortion = {0.1, 0.2, 0.3, 0.4, 0.5};
+  for (int i = 0; i < 3; ++i) {
+    FrameEntry e;
+    e.id = i;
+    e.timestamp_ns = 1305031453359684000LL + i;
+    e.status = i == 1 ? FrameStatus::kNoValidDepth : FrameStatus::kOk;
+    e.has_pose = i != 2;
+    e.world_from_cam = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d(1, 2, 3).normalized())),
+                               Eigen::Vector3d(i, -i, 0.5));
+    e.color_file = "color/00000" + std::to_string(i) + ".png";
+    e.depth_file = "depth/00000" + std::to_string(i) + ".exr";
+    e.content_digest = Sha256Hex(std::to_string(i));
+    e.valid_depth_pixels = 1000 * i;
+    e.median_depth_m = 1.5f;
+    idx.frames.push_back(e);
+  }
+  WriteFrameIndex(d / "frames.idx", idx);
+  const FrameIndex r = ReadFrameIndex(d / "frames.idx");
+  EXPECT_EQ(r.session, "s");
+  EXPECT_EQ(r.intrinsics, idx.intrinsics);
+  ASSERT_EQ(r.frames.size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(r.frames[i].timestamp_ns, idx.frames[i].timestamp_ns);
+    EXPECT_EQ(r.frames[i].status, idx.frames[i].status);
+    EXPECT_EQ(r.frames[i].has_pose, idx.frames[i].has_pose);
+    EXPECT_TRUE(r.frames[i].world_from_cam.ToMatrix().isApprox(idx.frames[i].world_from_cam.ToMatrix(), 1e-15));
+    EXPECT_EQ(r.frames[i].color_file, idx.frames[i].color_file);
+    EXPECT_EQ(r.frames[i].content_digest, idx.frames[i].content_digest);
+  }
+  EXPECT_EQ(r.OkFrames().size(), 2u);
+  // A truncated index is reported, not read as garbage.
+  const std::string full = ReadFileToString(d / "frames.idx");
+  WriteFileAtomic(d / "frames.idx", full.substr(0, full.size() - 20));
+  EXPECT_THROW(ReadFrameIndex(d / "frames.idx"), InputError);
+}
+
+}  // namespace
+}  // namespace recon
