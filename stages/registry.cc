@@ -350,12 +350,18 @@ int ReconMain(int argc, char** argv) {
     const JobSpec job = LoadCheckedJob(status_args.job_file, status_args.sets);
     for (const SessionSpec* s : SelectSessions(job, status_args.sessions)) {
       std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
+      std::string not_current;  // first earlier stage that is not up to date
       for (const auto& slot : StageSlots()) {
         if (!slot.def) {
           std::printf("  %-24s %-12s\n", slot.name.c_str(), "not built");
           continue;
         }
-        const FreshnessReport f = StageFreshness(*slot.def, MakeContext(job, *s, slot, status_args));
+        FreshnessReport f = StageFreshness(*slot.def, MakeContext(job, *s, slot, status_args));
+        if (f.state == Freshness::kUpToDate && !not_current.empty()) {
+          f.state = Freshness::kStale;
+          f.reason = "upstream stage " + not_current + " is not up to date";
+        }
+        if (f.state != Freshness::kUpToDate && not_current.empty()) not_current = slot.name;
         std::printf("  %-24s %-12s %s\n", slot.name.c_str(), ToString(f.state), f.reason.c_str());
       }
     }
