@@ -21,7 +21,9 @@
 #include <set>
 #include <sstream>
 #include <string>
+#include <initializer_list>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "pipeline/core/error.h"
@@ -40,6 +42,23 @@ inline Limits Min(double v) { Limits l; l.min = v; return l; }
 inline Limits Positive() { Limits l; l.min = 0; l.min_open = true; return l; }
 inline Limits Range(double a, double b) { Limits l; l.min = a; l.max = b; return l; }
 inline Limits OneOf(std::vector<std::string> c) { Limits l; l.choices = std::move(c); return l; }
+
+// Named values of an enum field: v("method", o.method, "", "help", Choices<M>({{"brute", M::kBrute}, ...})).
+template <class E>
+struct Choices {
+  std::vector<std::pair<std::string, E>> items;
+  Choices(std::initializer_list<std::pair<std::string, E>> l) : items(l) {}
+  std::string NameOf(E e) const {
+    for (const auto& [n, v] : items)
+      if (v == e) return n;
+    return "?";
+  }
+  Limits AsLimits() const {
+    Limits l;
+    for (const auto& it : items) l.choices.push_back(it.first);
+    return l;
+  }
+};
 
 // Levenshtein-closest of candidates to key ("" when none is close).
 std::string ClosestKey(const std::string& key, const std::vector<std::string>& candidates);
@@ -72,6 +91,21 @@ class YamlOptionReader {
     if (!n) return;
     value = Parse<T>(n, KeyPath(path_, key));
     CheckLimits(value, lim, n, KeyPath(path_, key));
+  }
+  template <class E>
+  void operator()(const char* key, E& value, const char* unit, const char* help, const Choices<E>& choices) {
+    known_.push_back(key);
+    if (!node_.IsMap()) return;
+    const YAML::Node n = node_[key];
+    if (!n) return;
+    const std::string name = Parse<std::string>(n, KeyPath(path_, key));
+    for (const auto& [c, v] : choices.items)
+      if (c == name) {
+        value = v;
+        return;
+      }
+    throw ConfigError("must be " + choices.AsLimits().Describe() + ", got '" + name + "'", KeyPath(path_, key), file_,
+                      YamlLine(n));
   }
   template <class S>
   void Section(const char* key, S& sub, const char* help) {
@@ -129,6 +163,10 @@ class YamlOptionWriter {
       Emit(value);
     }
   }
+  template <class E>
+  void operator()(const char* key, E& value, const char*, const char*, const Choices<E>& choices) {
+    *e_ << YAML::Key << key << YAML::Value << choices.NameOf(value);
+  }
   template <class S>
   void Section(const char* key, S& sub, const char*) {
     *e_ << YAML::Key << key << YAML::Value << YAML::BeginMap;
@@ -174,6 +212,11 @@ class OptionLister {
     while (!text.empty() && text[0] == ' ') text.erase(0, 1);
     rows_.push_back({KeyPath(prefix_, key), FieldTraits<T>::Name(), text, unit, help,
                      lim.choices.empty() && std::isinf(lim.min) && std::isinf(lim.max) ? "" : lim.Describe(), false});
+  }
+  template <class E>
+  void operator()(const char* key, E& value, const char* unit, const char* help, const Choices<E>& choices) {
+    rows_.push_back({KeyPath(prefix_, key), "string", choices.NameOf(value), unit, help,
+                     choices.AsLimits().Describe(), false});
   }
   template <class S>
   void Section(const char* key, S& sub, const char* help) {

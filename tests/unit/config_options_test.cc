@@ -93,3 +93,30 @@ TEST(Options, ClosestKey) {
 
 }  // namespace
 }  // namespace recon
+
+namespace recon {
+namespace {
+enum class Speed { kFast, kSlow };
+struct WithEnum {
+  Speed speed = Speed::kFast;
+};
+template <class V> void Visit(V& v, WithEnum& o) {
+  v("speed", o.speed, "", "how fast", Choices<Speed>({{"fast", Speed::kFast}, {"slow", Speed::kSlow}}));
+}
+TEST(Options, EnumFieldsReadWriteAndList) {
+  WithEnum o;
+  ReadOptions(YAML::Load("speed: slow"), "s", "f.yaml", &o);
+  EXPECT_EQ(o.speed, Speed::kSlow);
+  EXPECT_NE(OptionsToYaml(o).find("speed: slow"), std::string::npos);
+  const auto rows = ListOptions("", WithEnum{});
+  EXPECT_EQ(rows[0].default_text, "fast");
+  EXPECT_EQ(rows[0].limits, "one of fast|slow");
+  try {
+    ReadOptions(YAML::Load("speed: medium"), "s", "f.yaml", &o);
+    FAIL();
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(std::string(e.what()), "f.yaml:1: key 's.speed': must be one of fast|slow, got 'medium'");
+  }
+}
+}  // namespace
+}  // namespace recon

@@ -1,0 +1,75 @@
+#include "pipeline/features/feature_file.h"
+
+#include "pipeline/core/error.h"
+#include "pipeline/io/artifact.h"
+
+namespace recon {
+
+static const char kMagic[8] = {'R', 'C', 'F', 'E', 'A', 'T', '0', '1'};
+
+std::string WriteFeatureFile(const std::string& path, const FeatureFile& f) {
+  const FeatureSet& fs = f.features;
+  RECON_CHECK(fs.has_depth());
+  RECON_CHECK(fs.descriptors.rows == static_cast<int>(fs.size()));
+  ArtifactWriter w(kMagic, kFeatureFileVersion);
+  w.PutString(f.cache_key);
+  w.Put<uint32_t>(f.frame_id);
+  w.PutString(fs.detector);
+  w.Put<uint8_t>(static_cast<uint8_t>(fs.kind));
+  w.Put<uint32_t>(static_cast<uint32_t>(fs.descriptors.cols));
+  for (size_t i = 0; i < fs.size(); ++i) {
+    const Keypoint& k = fs.keypoints[i];
+    for (float v : {k.x, k.y, k.size, k.angle_deg, k.response}) w.Put<float>(v);
+    w.Put<int16_t>(k.octave);
+    w.Put<int8_t>(k.laplacian_sign);
+    w.Put<float>(fs.depth_m[i]);
+    for (int c = 0; c < 3; ++c) w.Put<float>(fs.points_cam[i][c]);
+  }
+  if (!fs.descriptors.empty()) {
+    const cv::Mat d = fs.descriptors.isContinuous() ? fs.descriptors : fs.descriptors.clone();
+    w.PutBytes(d.data, d.total() * d.elemSize());
+  }
+  return w.WriteTo(path, fs.size());
+}
+
+FeatureFile ReadFeatureFile(const std::string& path) {
+  ArtifactReader r(path, kMagic, kFeatureFileVersion);
+  FeatureFile f;
+  f.cache_key = r.GetString();
+  f.frame_id = r.Get<uint32_t>();
+  FeatureSet& fs = f.features;
+  fs.detector = r.GetString();
+  const uint8_t kind = r.Get<uint8_t>();
+  if (kind > 1) throw InputError(path, "corrupt: unknown descriptor kind " + std::to_string(kind));
+  fs.kind = static_cast<DescriptorKind>(kind);
+  const uint32_t cols = r.Get<uint32_t>();
+  const uint64_t n = r.record_count();
+  if (cols > 4096 || n > 10000000) throw InputError(path, "corrupt: implausible sizes");
+  fs.keypoints.resize(n);
+  fs.depth_m.resize(n);
+  fs.points_cam.resize(n);
+  for (uint64_t i = 0; i < n; ++i) {
+    Keypoint& k = fs.keypoints[i];
+    k.x = r.Get<float>();
+    k.y = r.Get<float>();
+    k.size = r.Get<float>();
+    k.angle_deg = r.Get<float>();
+    k.response = r.Get<float>();
+    k.octave = r.Get<int16_t>();
+    k.laplacian_sign = r.Get<int8_t>();
+    fs.depth_m[i] = r.Get<float>();
+    for (int c = 0; c < 3; ++c) fs.points_cam[i][c] = r.Get<float>();
+  }
+  fs.descriptors = cv::Mat(static_cast<int>(n), static_cast<int>(cols),
+                           fs.kind == DescriptorKind::kFloat32 ? CV_32F : CV_8U);
+  r.GetBytes(fs.descriptors.data, fs.descriptors.total() * fs.descriptors.elemSize());
+  r.ExpectEnd();
+  return f;
+}
+
+std::string ReadFeatureCacheKey(const std::string& path) {
+  ArtifactReader r(path, kMagic, kFeatureFileVersion);
+  return r.GetString();
+}
+
+}  // namespace recon

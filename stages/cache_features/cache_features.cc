@@ -1,0 +1,168 @@
+#include "stages/cache_features/cache_features.h"
+
+#include <opencv2/core/utility.hpp>
+#include <sstream>
+
+#include "pipeline/core/error.h"
+#include "pipeline/features/feature_file.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+
+namespace recon {
+namespace {
+
+constexpr const char* kStage = "cache_features";
+std::string Producer() { return std::string("rgbd-recon ") + RECON_VERSION + " features/1"; }
+
+StagePlan Plan(const StageContext& ctx) {
+  StagePlan p;
+  CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
+  p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
+  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
+  return p;
+}
+
+struct FrameOutcome {
+  std::string sha;
+  size_t keypoints = 0, with_depth = 0;
+  double seconds = 0;
+  bool reused = false;
+  std::string error;  // an output that could not be written
+};
+
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  const std::vector<const FrameEntry*> frames = index.OkFrames();
+  if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");
+  // The key of each frame's cache entry: its content and everything that shapes the detection.
+  const std::string options_key = Sha256Hex(OptionsToYaml(o) + "\n" + Producer());
+  StageReport report;
+  const int n = static_cast<int>(frames.size());
+  std::vector<FrameOutcome> out(n);
+  std::vector<ItemFailure> failures(n);
+  Progress progress(std::string(kStage) + " " + ctx.session->name, n, "frames", ctx.quiet);
+  const int cv_threads = cv::getNumThreads();
+  cv::setNumThreads(1);  // one thread budget: OpenMP over frames, no nesting
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    const FrameEntry& e = *frames[i];
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06u.feat", e.id);
+    const std::string path = JoinPath(ctx.stage_dir, name);
+    const std::string key = Sha256Hex(e.content_digest + options_key);
+    const auto t0 = std::chrono::steady_clock::now();
+    try {
+      if (FileExists(path)) {
+        try {
+          if (ReadFeatureCacheKey(path) == key) {
+            const FeatureFile ff = ReadFeatureFile(path);
+            out[i].reused = true;
+            out[i].sha = Sha256File(path);
+            out[i].keypoints = ff.features.size();
+            for (size_t k = 0; k < ff.features.size(); ++k) out[i].with_depth += ff.features.HasDepth(k);
+          }
+        } catch (const InputError&) {
+          // Corrupt or older entry: recomputed below.
+        }
+      }
+      if (!out[i].reused) {
+        const Frame frame = LoadExtractedFrame(frames_dir, index, e);
+        FeatureFile ff;
+        ff.cache_key = key;
+        ff.frame_id = e.id;
+        ff.features = DetectFeatures(frame.color, o.detector);
+        AttachDepth(frame.depth_m, frame.intrinsics, o.depth_window_px, &ff.features);
+        out[i].sha = WriteFeatureFile(path, ff);
+        out[i].keypoints = ff.features.size();
+        for (size_t k = 0; k < ff.features.size(); ++k) out[i].with_depth += ff.features.HasDepth(k);
+      }
+    } catch (const InputError& err) {
+      failures[i] = {static_cast<int64_t>(e.id), "unreadable_frame", err.what()};
+    } catch (const std::exception& err) {
+      out[i].error = err.what();
+    }
+    out[i].seconds = SecondsSince(t0);
+    progress.Tick();
+  }
+  cv::setNumThreads(cv_threads);
+  progress.Done();
+  std::ostringstream tsv;
+  tsv << "# id\tkeypoints\twith_depth\tseconds\tsource\n";
+  int64_t reused = 0, total_kp = 0, zero = 0;
+  double detect_s = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!out[i].error.empty()) throw InputError(ctx.stage_dir, "cannot write features: " + out[i].error);
+    if (!failures[i].reason.empty()) {
+      report.failures.push_back(failures[i]);
+      continue;
+    }
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06u.feat", frames[i]->id);
+    report.manifest.outputs[name] = out[i].sha;
+    reused += out[i].reused;
+    total_kp += static_cast<int64_t>(out[i].keypoints);
+    zero += out[i].keypoints == 0;
+    if (!out[i].reused) detect_s += out[i].seconds;
+    char line[160];
+    std::snprintf(line, sizeof(line), "%u\t%zu\t%zu\t%.4f\t%s\n", frames[i]->id, out[i].keypoints, out[i].with_depth,
+                  out[i].seconds, out[i].reused ? "cache" : "computed");
+    tsv << line;
+  }
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "features.tsv"), tsv.str());
+  report.manifest.outputs["features.tsv"] = Sha256Hex(tsv.str());
+  report.manifest.counts["frames"] = n - static_cast<int64_t>(report.failures.size());
+  report.manifest.counts["frames_reused"] = reused;
+  report.manifest.counts["frames_without_features"] = zero;
+  report.manifest.counts["keypoints"] = total_kp;
+  report.manifest.timings_s["detect_thread_seconds"] = detect_s;
+  std::ostringstream s;
+  const int64_t done = n - static_cast<int64_t>(report.failures.size());
+  s << done << " frames (" << reused << " from cache), " << o.detector.type << ", "
+    << (done ? total_kp / done : 0) << " keypoints/frame";
+  if (zero) s << ", " << zero << " frames without features";
+  report.summary = s.str();
+  if (done == 0) report.status = StageStatus::kFailed;
+  return report;
+}
+
+}  // namespace
+
+void CacheFeaturesOptions::Check() const {
+  try {
+    detector.Check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), "stages.cache_features.detector." + e.key());
+  }
+}
+
+CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) {
+  CacheFeaturesOptions o;
+  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
+  o.Check();
+  return o;
+}
+
+const StageDef& CacheFeaturesStage() {
+  static const StageDef def = [] {
+    StageDef d;
+    d.name = kStage;
+    d.folder = "20_features";
+    d.binary = "recon-cache-features";
+    d.producer = Producer();
+    d.summary = "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached";
+    d.upstream = {"extract_frames"};
+    d.plan = Plan;
+    d.execute = Execute;
+    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
+      CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(job);
+      EmitOptions(e, o);
+    };
+    d.list_options = [] { return ListOptions("", CacheFeaturesOptions{}); };
+    return d;
+  }();
+  return def;
+}
+
+}  // namespace recon

@@ -1,0 +1,256 @@
+#include "stages/filter_correspondences/filter_correspondences.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "pipeline/core/error.h"
+#include "pipeline/correspondence/corr_file.h"
+#include "pipeline/correspondence/curvature.h"
+#include "pipeline/correspondence/draw_matches.h"
+#include "pipeline/correspondence/seeding.h"
+#include "pipeline/features/feature_file.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+
+namespace recon {
+namespace {
+
+constexpr const char* kStage = "filter_correspondences";
+
+StagePlan Plan(const StageContext& ctx) {
+  StagePlan p;
+  FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  p.config_hash = ConfigHash(kStage, OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed), *ctx.session);
+  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
+  p.inputs["features"] = UpstreamDigest(ctx, "20_features", "cache_features");
+  return p;
+}
+
+struct FrameData {
+  FeatureSet features;
+  FrameKeypoints keypoints;
+  std::vector<int8_t> laplacian;
+  std::string error;
+};
+
+struct PairOutcome {
+  PairCorrespondences corr;
+  FilterChainResult chain;
+  MatchStats match_stats;
+  double match_us = 0;
+  std::string sha, picture_sha, error;
+};
+
+std::vector<FramePair> SelectPairs(const std::vector<frame_id_t>& ids, const PairSelectionOptions& o) {
+  std::vector<FramePair> pairs;
+  const int k = o.mode == "consecutive" ? 1 : o.window;
+  for (size_t a = 0; a < ids.size(); ++a)
+    for (size_t b = a + 1; b <= a + static_cast<size_t>(k) && b < ids.size(); ++b) pairs.push_back({ids[a], ids[b]});
+  return pairs;
+}
+
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const std::string feat_dir = JoinPath(ctx.session_dir, "20_features");
+  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  // Frames that have features (a frame the feature stage skipped has no .feat file).
+  std::vector<const FrameEntry*> frames;
+  for (const FrameEntry* e : index.OkFrames()) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "%06u.feat", e->id);
+    if (FileExists(JoinPath(feat_dir, name))) frames.push_back(e);
+  }
+  if (frames.size() < 2) throw InputError(feat_dir, "fewer than two frames with features: no pair to match");
+  std::vector<frame_id_t> ids;
+  for (const FrameEntry* e : frames) ids.push_back(e->id);
+  const std::vector<FramePair> pairs = SelectPairs(ids, o.pairs);
+  const bool need_curvature =
+      std::find(o.filters.steps.begin(), o.filters.steps.end(), "curvature") != o.filters.steps.end();
+
+  // Per frame, once: features, lifted points (from the .feat depth), curvatures.
+  StageReport report;
+  const int nf = static_cast<int>(frames.size());
+  std::vector<FrameData> data(nf);
+  std::vector<int> slot_of(index.frames.size() + 1, -1);
+  for (int f = 0; f < nf; ++f) slot_of[frames[f]->id] = f;
+  const auto t_frames = std::chrono::steady_clock::now();
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int f = 0; f < nf; ++f) {
+    FrameData& d = data[f];
+    try {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06u.feat", frames[f]->id);
+      d.features = ReadFeatureFile(JoinPath(feat_dir, name)).features;
+      const size_t n = d.features.size();
+      d.keypoints.image_width = index.intrinsics.width;
+      d.keypoints.pixels.resize(n);
+      d.keypoints.points.resize(n);
+      d.laplacian.resize(n);
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      for (size_t k = 0; k < n; ++k) {
+        d.keypoints.pixels[k] = Eigen::Vector2f(d.features.keypoints[k].x, d.features.keypoints[k].y);
+        d.keypoints.points[k] = d.features.HasDepth(k) ? d.features.points_cam[k].cast<double>()
+                                                        : Eigen::Vector3d(nan, nan, nan);
+        d.laplacian[k] = d.features.keypoints[k].laplacian_sign;
+      }
+      if (need_curvature) {
+        const cv::Mat depth = LoadExtractedFrame(frames_dir, index, *frames[f]).depth_m;
+        d.keypoints.curvatures = ComputeKeypointCurvatures(depth, index.intrinsics, d.keypoints.pixels, o.filters.curvature);
+      }
+    } catch (const std::exception& e) {
+      d.error = e.what();
+    }
+  }
+  report.manifest.timings_s["per_frame_prepare"] = SecondsSince(t_frames);
+  for (const FrameData& d : data)
+    if (!d.error.empty()) throw InputError(feat_dir, d.error);
+
+  const int np = static_cast<int>(pairs.size());
+  std::vector<PairOutcome> out(np);
+  MakeDirs(JoinPath(ctx.stage_dir, "pictures"));
+  Progress progress(std::string(kStage) + " " + ctx.session->name, np, "pairs", ctx.quiet);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int p = 0; p < np; ++p) {
+    PairOutcome& r = out[p];
+    const FramePair pr = pairs[p];
+    const FrameData& s = data[slot_of[pr.i]];
+    const FrameData& t = data[slot_of[pr.j]];
+    try {
+      const auto t0 = std::chrono::steady_clock::now();
+      const std::vector<Match> matches = MatchDescriptors(s.features.descriptors, t.features.descriptors, s.laplacian,
+                                                          t.laplacian, o.matching, &r.match_stats);
+      r.match_us = SecondsSince(t0) * 1e6;
+      r.chain = ApplyFilterChain(o.filters, matches, s.keypoints, t.keypoints, PairSeed(ctx.job->job.seed, pr.i, pr.j));
+      r.corr.pair = pr;
+      r.corr.status = r.chain.status;
+      r.corr.matches = matches;
+      r.corr.reasons = r.chain.reasons;
+      r.corr.has_transform = r.chain.has_transform;
+      r.corr.j_from_i = r.chain.target_from_source;
+      r.sha = WriteCorrFile(JoinPath(ctx.stage_dir, CorrFileName(pr)), r.corr);
+      if (o.picture_every > 0 && p % o.picture_every == 0) {
+        const Frame fs = LoadExtractedFrame(frames_dir, index, index.frames[pr.i]);
+        const Frame ft = LoadExtractedFrame(frames_dir, index, index.frames[pr.j]);
+        const cv::Mat pic = DrawMatchPicture(fs.color, ft.color, s.keypoints.pixels, t.keypoints.pixels, matches, r.chain.reasons);
+        std::vector<uchar> png;
+        cv::imencode(".png", pic, png, {cv::IMWRITE_PNG_COMPRESSION, 3});
+        const std::string name = CorrFileName(pr);
+        const std::string rel = "pictures/" + name.substr(0, name.size() - 5) + ".png";
+        WriteFileAtomic(JoinPath(ctx.stage_dir, rel), png.data(), png.size());
+        r.picture_sha = rel + " " + Sha256Hex(png.data(), png.size());
+      }
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+    progress.Tick();
+  }
+  progress.Done();
+
+  std::ostringstream pairs_tsv, stats;
+  pairs_tsv << "# i\tj\treason\n";
+  stats << "i,j,status,queries,matches";
+  for (const auto& step : o.filters.steps) stats << ",after_" << step;
+  stats << ",kept,match_us";
+  for (const auto& step : o.filters.steps) stats << "," << step << "_us";
+  stats << ",filters_total_us\n";
+  int64_t failed = 0, kept_total = 0;
+  double filter_us = 0, match_us = 0;
+  for (int p = 0; p < np; ++p) {
+    const PairOutcome& r = out[p];
+    if (!r.error.empty()) throw InputError(ctx.stage_dir, "pair " + std::to_string(pairs[p].i) + "-" +
+                                                              std::to_string(pairs[p].j) + ": " + r.error);
+    pairs_tsv << pairs[p].i << '\t' << pairs[p].j << '\t' << (o.pairs.mode == "consecutive" ? "consecutive" : "window")
+              << '\n';
+    report.manifest.outputs[CorrFileName(pairs[p])] = r.sha;
+    if (!r.picture_sha.empty()) {
+      const size_t sp = r.picture_sha.find(' ');
+      report.manifest.outputs[r.picture_sha.substr(0, sp)] = r.picture_sha.substr(sp + 1);
+    }
+    stats << pairs[p].i << ',' << pairs[p].j << ',' << ToString(r.chain.status) << ',' << r.match_stats.queries << ','
+          << r.corr.matches.size();
+    for (const auto& st : r.chain.steps) stats << ',' << (st.ran ? st.input - st.rejected : -1);
+    stats << ',' << r.chain.kept.size() << ',' << static_cast<int64_t>(r.match_us);
+    for (const auto& st : r.chain.steps) stats << ',' << static_cast<int64_t>(st.time_us);
+    stats << ',' << static_cast<int64_t>(r.chain.total_time_us) << '\n';
+    if (r.chain.status != PairStatus::kOk) {
+      ++failed;
+      report.failures.push_back({static_cast<int64_t>(p), ToString(r.chain.status),
+                                 "pair " + std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j) + ": " +
+                                     std::to_string(r.corr.matches.size()) + " matches, " +
+                                     std::to_string(r.chain.kept.size()) + " kept"});
+    }
+    kept_total += static_cast<int64_t>(r.chain.kept.size());
+    filter_us += r.chain.total_time_us;
+    match_us += r.match_us;
+  }
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "pairs.tsv"), pairs_tsv.str());
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.csv"), stats.str());
+  report.manifest.outputs["pairs.tsv"] = Sha256Hex(pairs_tsv.str());
+  report.manifest.outputs["stats.csv"] = Sha256Hex(stats.str());
+  report.manifest.counts["pairs"] = np;
+  report.manifest.counts["pairs_failed"] = failed;
+  report.manifest.counts["kept_correspondences"] = kept_total;
+  report.manifest.timings_s["matching_thread_seconds"] = match_us * 1e-6;
+  report.manifest.timings_s["filtering_thread_seconds"] = filter_us * 1e-6;
+  std::ostringstream sum;
+  sum << np << " pairs, " << failed << " failed, " << (np ? kept_total / np : 0) << " kept/pair, match "
+      << (np ? match_us / np / 1000 : 0) << " ms + filters " << (np ? filter_us / np / 1000 : 0) << " ms per pair";
+  report.summary = sum.str();
+  if (static_cast<double>(failed) / np > o.max_failed_fraction) {
+    report.status = StageStatus::kFailed;
+    report.summary += " (failed share > max_failed_fraction)";
+  }
+  return report;
+}
+
+}  // namespace
+
+void FilterCorrespondencesOptions::Check() const {
+  const std::string k = "stages.filter_correspondences.";
+  try {
+    matching.Check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), k + "matching." + e.key());
+  }
+  try {
+    filters.Check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), k + "filters." + e.key());
+  }
+}
+
+FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) {
+  FilterCorrespondencesOptions o;
+  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
+  o.Check();
+  return o;
+}
+
+const StageDef& FilterCorrespondencesStage() {
+  static const StageDef def = [] {
+    StageDef d;
+    d.name = kStage;
+    d.folder = "30_correspondences";
+    d.binary = "recon-filter-correspondences";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " correspondences/1";
+    d.summary = "pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures";
+    d.upstream = {"extract_frames", "cache_features"};
+    d.plan = Plan;
+    d.execute = Execute;
+    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
+      FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(job);
+      EmitOptions(e, o);
+    };
+    d.list_options = [] { return ListOptions("", FilterCorrespondencesOptions{}); };
+    return d;
+  }();
+  return def;
+}
+
+}  // namespace recon
