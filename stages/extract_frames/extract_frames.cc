@@ -267,6 +267,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   WriteFileAtomic(JoinPath(ctx.stage_dir, "intrinsics.yaml"), ky);
   report.manifest.outputs["intrinsics.yaml"] = Sha256Hex(ky);
   report.manifest.counts["frames_with_reference_pose"] = static_cast<int64_t>(reference.size());
+  std::remove(JoinPath(ctx.stage_dir, "reference.tum").c_str());  // never leave an older run's poses
   if (!reference.empty()) {  // frames without a pose (motion-capture gaps) are simply absent
     const std::string ref = FormatTumTrajectory(reference, "reference poses (ground truth) of the extracted frames, world_from_cam");
     WriteFileAtomic(JoinPath(ctx.stage_dir, "reference.tum"), ref);

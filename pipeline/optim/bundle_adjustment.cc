@@ -1,0 +1,405 @@
+#include "pipeline/optim/bundle_adjustment.h"
+
+#include <ceres/ceres.h>
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <numeric>
+
+#include "pipeline/core/error.h"
+#include "pipeline/optim/solver_util.h"
+
+namespace recon {
+namespace {
+
+// Poses are optimised as cam_from_world (q, t): projecting a landmark is then one rotation.
+template <typename T>
+Eigen::Matrix<T, 3, 1> ToCamera(const T* q, const T* t, const T* x) {
+  const Eigen::Map<const Eigen::Quaternion<T>> qm(q);
+  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> tm(t), xm(x);
+  return qm * xm + tm;
+}
+
+struct ReprojectionCost {
+  ReprojectionCost(const Eigen::Vector2d& uv, const Intrinsics& k, double inv_sigma)
+      : u(uv.x()), v(uv.y()), fx(k.fx), fy(k.fy), cx(k.cx), cy(k.cy), inv_sigma(inv_sigma) {}
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* x, T* r) const {
+    const Eigen::Matrix<T, 3, 1> p = ToCamera(q, t, x);
+    if (!(p.z() > T(1e-6))) return false;  // behind the camera: reject the step
+    r[0] = (T(fx) * p.x() / p.z() + T(cx) - T(u)) * T(inv_sigma);
+    r[1] = (T(fy) * p.y() / p.z() + T(cy) - T(v)) * T(inv_sigma);
+    return true;
+  }
+  double u, v, fx, fy, cx, cy, inv_sigma;
+};
+
+// Reprojection and depth of one observation in one residual block of 3: uniform 3-row blocks with
+// 3-wide parameter blocks (tangent of q, t, landmark) let Ceres use its fixed-size <3,3,3> Schur
+// eliminator instead of the dynamic one (about 2x faster). Without a valid depth the third
+// residual is a constant 0.
+struct ReprojectionDepthCost {
+  ReprojectionDepthCost(const Eigen::Vector2d& uv, const Intrinsics& k, double inv_sigma_px, double depth,
+                        double inv_sigma_depth)
+      : reprojection(uv, k, inv_sigma_px), depth(depth), inv_sigma_depth(inv_sigma_depth) {}
+  template <typename T>
+  bool operator()(const T* q, const T* t, const T* x, T* r) const {
+    if (!reprojection(q, t, x, r)) return false;
+    r[2] = inv_sigma_depth > 0 ? (ToCamera(q, t, x).z() - T(depth)) * T(inv_sigma_depth) : T(0);
+    return true;
+  }
+  ReprojectionCost reprojection;
+  double depth, inv_sigma_depth;  // inv_sigma_depth 0: no depth residual
+};
+
+struct UnionFind {
+  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), size_t{0}); }
+  size_t Find(size_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void Union(size_t a, size_t b) {
+    a = Find(a);
+    b = Find(b);
+    if (a == b) return;
+    if (b < a) std::swap(a, b);
+    parent[b] = a;
+  }
+  std::vector<size_t> parent;
+};
+
+struct Obs {
+  frame_id_t frame;
+  uint32_t kp;
+};
+
+}  // namespace
+
+void BundleAdjustmentOptions::Check() const {
+  auto num = [](double v) { return std::to_string(v); };
+  if (!(pixel_sigma_px > 0)) throw ConfigError("must be > 0; got " + num(pixel_sigma_px), "bundle_adjustment.pixel_sigma_px");
+  if (!(depth_sigma_coeff_per_m >= 0))
+    throw ConfigError("must be >= 0; got " + num(depth_sigma_coeff_per_m), "bundle_adjustment.depth_sigma_coeff_per_m");
+  if (!(depth_sigma_min_m > 0))
+    throw ConfigError("must be > 0; got " + num(depth_sigma_min_m), "bundle_adjustment.depth_sigma_min_m");
+  if (!(huber_scale >= 0)) throw ConfigError("must be >= 0; got " + num(huber_scale), "bundle_adjustment.huber_scale");
+  if (min_track_length < 2)
+    throw ConfigError("must be >= 2; got " + std::to_string(min_track_length), "bundle_adjustment.min_track_length");
+  if (conflict_policy != "drop" && conflict_policy != "prune")
+    throw ConfigError("must be one of drop, prune; got '" + conflict_policy + "'", "bundle_adjustment.conflict_policy");
+  if (!(min_depth_m > 0)) throw ConfigError("must be > 0; got " + num(min_depth_m), "bundle_adjustment.min_depth_m");
+  if (max_iterations < 1)
+    throw ConfigError("must be >= 1; got " + std::to_string(max_iterations), "bundle_adjustment.max_iterations");
+  if (num_threads < 1)
+    throw ConfigError("must be >= 1; got " + std::to_string(num_threads), "bundle_adjustment.num_threads");
+  optim_internal::CheckLinearSolverName(linear_solver, /*allow_schur=*/true, "bundle_adjustment.linear_solver");
+  if (!(function_tolerance > 0))
+    throw ConfigError("must be > 0; got " + num(function_tolerance), "bundle_adjustment.function_tolerance");
+  if (!(gradient_tolerance > 0))
+    throw ConfigError("must be > 0; got " + num(gradient_tolerance), "bundle_adjustment.gradient_tolerance");
+  if (!(parameter_tolerance > 0))
+    throw ConfigError("must be > 0; got " + num(parameter_tolerance), "bundle_adjustment.parameter_tolerance");
+}
+
+BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
+                                           const std::vector<BaFrameObservations>& frames,
+                                           const std::vector<BaMatchList>& matches,
+                                           const BundleAdjustmentOptions& options) {
+  options.Check();
+  const size_t n = initial.size();
+  if (frames.size() != n)
+    throw InputError("bundle_adjustment.frames", "got " + std::to_string(frames.size()) + " frames for " +
+                                                     std::to_string(n) + " poses");
+  if (!(K.fx > 0 && K.fy > 0 && std::isfinite(K.cx) && std::isfinite(K.cy)))
+    throw InputError("bundle_adjustment.intrinsics", "fx, fy must be > 0 and cx, cy finite");
+  std::vector<size_t> offset(n + 1, 0);
+  for (size_t f = 0; f < n; ++f) {
+    const BaFrameObservations& fo = frames[f];
+    const std::string where = "bundle_adjustment.frames[" + std::to_string(f) + "]";
+    if (fo.depth_m.size() != fo.keypoints_px.size())
+      throw InputError(where, std::to_string(fo.keypoints_px.size()) + " keypoints but " +
+                                  std::to_string(fo.depth_m.size()) + " depths");
+    for (size_t k = 0; k < fo.keypoints_px.size(); ++k)
+      if (!fo.keypoints_px[k].allFinite()) throw InputError(where, "keypoint " + std::to_string(k) + " is not finite");
+    if (!initial[f].translation.allFinite() || !initial[f].rotation.coeffs().allFinite())
+      throw InputError(where, "initial pose is not finite");
+    offset[f + 1] = offset[f] + fo.keypoints_px.size();
+  }
+
+  // --- Tracks: union-find over (frame, keypoint) nodes.
+  UnionFind uf(offset[n]);
+  std::vector<bool> touched(offset[n], false);
+  for (size_t mi = 0; mi < matches.size(); ++mi) {
+    const BaMatchList& ml = matches[mi];
+    const std::string where = "bundle_adjustment.matches[" + std::to_string(mi) + "]";
+    if (ml.i >= n || ml.j >= n || ml.i == ml.j)
+      throw InputError(where, "frames (" + std::to_string(ml.i) + ", " + std::to_string(ml.j) +
+                                  ") invalid for " + std::to_string(n) + " frames");
+    const size_t ni = frames[ml.i].keypoints_px.size(), nj = frames[ml.j].keypoints_px.size();
+    for (const auto& [a, b] : ml.matches) {
+      if (a >= ni || b >= nj)
+        throw InputError(where, "match (" + std::to_string(a) + ", " + std::to_string(b) +
+                                    ") beyond the keypoint counts (" + std::to_string(ni) + ", " + std::to_string(nj) +
+                                    ")");
+      const size_t na = offset[ml.i] + a, nb = offset[ml.j] + b;
+      touched[na] = touched[nb] = true;
+      uf.Union(na, nb);
+    }
+  }
+  // Node index order is (frame, keypoint) order, so every track lists its observations by frame.
+  std::vector<int> track_of_root(offset[n], -1);
+  std::vector<std::vector<Obs>> raw_tracks;
+  {
+    frame_id_t f = 0;
+    for (size_t node = 0; node < offset[n]; ++node) {
+      while (node >= offset[f + 1]) ++f;
+      if (!touched[node]) continue;
+      const size_t root = uf.Find(node);
+      if (track_of_root[root] < 0) {
+        track_of_root[root] = static_cast<int>(raw_tracks.size());
+        raw_tracks.emplace_back();
+      }
+      raw_tracks[track_of_root[root]].push_back({f, static_cast<uint32_t>(node - offset[f])});
+    }
+  }
+
+  BundleAdjustmentResult res;
+  res.tracks.num_tracks_built = static_cast<int>(raw_tracks.size());
+  std::vector<std::vector<Obs>> tracks;
+  tracks.reserve(raw_tracks.size());
+  for (std::vector<Obs>& tr : raw_tracks) {
+    std::vector<bool> conflict(tr.size(), false);
+    bool any_conflict = false;
+    for (size_t k = 1; k < tr.size(); ++k)
+      if (tr[k].frame == tr[k - 1].frame) conflict[k] = conflict[k - 1] = any_conflict = true;
+    if (any_conflict) {
+      if (options.conflict_policy == "drop") {
+        ++res.tracks.num_dropped_conflict;
+        continue;
+      }
+      std::vector<Obs> kept;
+      for (size_t k = 0; k < tr.size(); ++k)
+        if (!conflict[k]) kept.push_back(tr[k]);
+      if (static_cast<int>(kept.size()) < options.min_track_length) {
+        ++res.tracks.num_dropped_conflict;
+        continue;
+      }
+      ++res.tracks.num_pruned_conflict;
+      tr.swap(kept);
+    }
+    if (static_cast<int>(tr.size()) < options.min_track_length) {
+      ++res.tracks.num_dropped_short;
+      continue;
+    }
+    bool has_depth = false;
+    for (const Obs& o : tr) {
+      const double d = frames[o.frame].depth_m[o.kp];
+      has_depth = has_depth || (std::isfinite(d) && d > 0);
+    }
+    if (!has_depth) {
+      ++res.tracks.num_dropped_no_depth;
+      continue;
+    }
+    tracks.push_back(std::move(tr));
+  }
+
+  // --- Landmark initialisation and the visibility check under the initial poses.
+  std::vector<Rigid3d> cam_from_world(n);
+  for (size_t f = 0; f < n; ++f) cam_from_world[f] = initial[f].Inverse();
+  auto valid_depth = [&](const Obs& o) {
+    const double d = frames[o.frame].depth_m[o.kp];
+    return std::isfinite(d) && d > 0;
+  };
+  std::vector<Eigen::Vector3d> landmarks;
+  std::vector<std::vector<Obs>> landmark_obs;
+  for (const std::vector<Obs>& tr : tracks) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int cnt = 0;
+    for (const Obs& o : tr) {
+      if (!valid_depth(o)) continue;
+      const Eigen::Vector2d& uv = frames[o.frame].keypoints_px[o.kp];
+      sum += initial[o.frame] * K.Backproject(uv.x(), uv.y(), frames[o.frame].depth_m[o.kp]);
+      ++cnt;
+    }
+    const Eigen::Vector3d X = sum / cnt;
+    std::vector<Obs> kept;
+    for (const Obs& o : tr) {
+      if ((cam_from_world[o.frame] * X).z() >= options.min_depth_m)
+        kept.push_back(o);
+      else
+        ++res.tracks.num_dropped_observations;
+    }
+    if (kept.size() < 2) {
+      ++res.tracks.num_dropped_short;
+      continue;
+    }
+    landmarks.push_back(X);
+    landmark_obs.push_back(std::move(kept));
+  }
+
+  // --- Gauge: the largest set of frames linked by landmarks.
+  UnionFind fuf(n);
+  std::vector<int> frame_obs_count(n, 0);
+  for (const std::vector<Obs>& lo : landmark_obs)
+    for (const Obs& o : lo) {
+      fuf.Union(lo.front().frame, o.frame);
+      ++frame_obs_count[o.frame];
+    }
+  size_t main_root = static_cast<size_t>(-1);
+  {
+    std::vector<size_t> size(n, 0);
+    for (size_t f = 0; f < n; ++f)
+      if (frame_obs_count[f] > 0) ++size[fuf.Find(f)];
+    size_t best = 0;
+    for (size_t f = 0; f < n; ++f)
+      if (size[f] > best) {
+        best = size[f];
+        main_root = f;
+      }
+  }
+  res.optimised.assign(n, false);
+  for (size_t f = 0; f < n; ++f)
+    res.optimised[f] = main_root != static_cast<size_t>(-1) && frame_obs_count[f] > 0 && fuf.Find(f) == main_root;
+
+  // Keep only landmarks of the main component.
+  {
+    size_t w = 0;
+    for (size_t l = 0; l < landmarks.size(); ++l) {
+      if (!res.optimised[landmark_obs[l].front().frame]) continue;
+      if (w != l) {  // no self-move: it would empty the list
+        landmarks[w] = landmarks[l];
+        landmark_obs[w] = std::move(landmark_obs[l]);
+      }
+      ++w;
+    }
+    landmarks.resize(w);
+    landmark_obs.resize(w);
+  }
+
+  // --- Parameters.
+  // One buffer in a fixed layout: Ceres orders the blocks of an ordering group by address, so
+  // separate allocations would let the heap layout change the elimination order (and the bits).
+  std::vector<double> params(7 * n + 3 * landmarks.size());
+  double* q = params.data();  // cam_from_world rotation, x y z w, 4 per frame
+  double* t = q + 4 * n;      // cam_from_world translation, 3 per frame
+  double* x = t + 3 * n;      // landmarks, world frame, 3 each
+  for (size_t f = 0; f < n; ++f) {
+    Eigen::Vector4d::Map(&q[4 * f]) = cam_from_world[f].rotation.normalized().coeffs();
+    Eigen::Vector3d::Map(&t[3 * f]) = cam_from_world[f].translation;
+  }
+  for (size_t l = 0; l < landmarks.size(); ++l) Eigen::Vector3d::Map(&x[3 * l]) = landmarks[l];
+
+  auto depth_inv_sigma = [&](double d) {
+    return 1.0 / std::max(options.depth_sigma_min_m, options.depth_sigma_coeff_per_m * d * d);
+  };
+  // Direct error statistics (no loss, no weights), for the before/after report.
+  auto rmse = [&](double* pix_rmse, double* depth_rmse) {
+    double se = 0, sd = 0;
+    size_t ne = 0, nd = 0;
+    for (size_t l = 0; l < landmark_obs.size(); ++l) {
+      const Eigen::Vector3d X(&x[3 * l]);
+      for (const Obs& o : landmark_obs[l]) {
+        const Eigen::Quaterniond qq(Eigen::Vector4d::Map(&q[4 * o.frame]));
+        const Eigen::Vector3d p = qq * X + Eigen::Vector3d(&t[3 * o.frame]);
+        se += (K.Project(p) - frames[o.frame].keypoints_px[o.kp]).squaredNorm();
+        ++ne;
+        if (options.use_depth_residual && valid_depth(o)) {
+          const double dz = p.z() - frames[o.frame].depth_m[o.kp];
+          sd += dz * dz;
+          ++nd;
+        }
+      }
+    }
+    *pix_rmse = ne ? std::sqrt(se / ne) : 0.0;
+    *depth_rmse = nd ? std::sqrt(sd / nd) : 0.0;
+  };
+  rmse(&res.reprojection_rmse_before_px, &res.depth_rmse_before_m);
+
+  size_t anchor = 0;
+  while (anchor < n && !res.optimised[anchor]) ++anchor;
+
+  ceres::Problem problem;
+  const double inv_pix = 1.0 / options.pixel_sigma_px;
+  auto loss = [&]() -> ceres::LossFunction* {
+    return options.huber_scale > 0 ? new ceres::HuberLoss(options.huber_scale) : nullptr;
+  };
+  for (size_t l = 0; l < landmark_obs.size(); ++l) {
+    for (const Obs& o : landmark_obs[l]) {
+      double* qf = &q[4 * o.frame];
+      double* tf = &t[3 * o.frame];
+      const Eigen::Vector2d& uv = frames[o.frame].keypoints_px[o.kp];
+      if (options.use_depth_residual) {
+        const double d = valid_depth(o) ? frames[o.frame].depth_m[o.kp] : 0.0;
+        const double inv_sigma_d = valid_depth(o) ? depth_inv_sigma(d) : 0.0;
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionDepthCost, 3, 4, 3, 3>(
+                                     new ReprojectionDepthCost(uv, K, inv_pix, d, inv_sigma_d)),
+                                 loss(), qf, tf, &x[3 * l]);
+        if (valid_depth(o)) ++res.num_depth_residuals;
+      } else {
+        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(
+                                     new ReprojectionCost(uv, K, inv_pix)),
+                                 loss(), qf, tf, &x[3 * l]);
+      }
+      ++res.num_observations;
+    }
+    res.landmark_num_observations.push_back(static_cast<int>(landmark_obs[l].size()));
+  }
+  res.num_landmarks = static_cast<int>(landmarks.size());
+
+  if (problem.NumResidualBlocks() > 0) {
+    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+    for (size_t l = 0; l < landmarks.size(); ++l) ordering->AddElementToGroup(&x[3 * l], 0);
+    for (size_t f = 0; f < n; ++f) {
+      if (!res.optimised[f]) continue;
+      problem.SetManifold(&q[4 * f], new ceres::EigenQuaternionManifold);
+      ordering->AddElementToGroup(&q[4 * f], 1);
+      ordering->AddElementToGroup(&t[3 * f], 1);
+    }
+    problem.SetParameterBlockConstant(&q[4 * anchor]);
+    problem.SetParameterBlockConstant(&t[3 * anchor]);
+
+    ceres::Solver::Options so;
+    so.minimizer_type = ceres::TRUST_REGION;
+    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    so.linear_solver_type = static_cast<ceres::LinearSolverType>(optim_internal::LinearSolverTypeId(options.linear_solver));
+    so.sparse_linear_algebra_library_type =
+        static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
+    if (ceres::IsSchurType(so.linear_solver_type)) so.linear_solver_ordering = ordering;
+    if (so.linear_solver_type == ceres::ITERATIVE_SCHUR) so.preconditioner_type = ceres::SCHUR_JACOBI;
+    so.max_num_iterations = options.max_iterations;
+    // Ceres' multi-threaded Schur elimination adds the contributions of landmark chunks into the
+    // reduced camera matrix in scheduling order, so with > 1 thread the result varies in its last
+    // bits between runs (seen in tests/unit/optim_bundle_adjustment_test.cc): 1 thread unless allowed.
+    so.num_threads = options.allow_thread_nondeterminism ? options.num_threads : 1;
+    so.function_tolerance = options.function_tolerance;
+    so.gradient_tolerance = options.gradient_tolerance;
+    so.parameter_tolerance = options.parameter_tolerance;
+    so.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(so, &problem, &summary);
+    res.iterations = static_cast<int>(summary.iterations.size());
+    res.initial_cost = summary.initial_cost;
+    res.final_cost = summary.final_cost;
+    res.converged = summary.termination_type == ceres::CONVERGENCE;
+    res.brief_report = summary.BriefReport();
+    res.full_report = summary.FullReport();
+  } else {
+    res.converged = true;
+    res.brief_report = "no residuals: nothing to optimise";
+  }
+  rmse(&res.reprojection_rmse_after_px, &res.depth_rmse_after_m);
+
+  res.world_from_cam = initial;
+  for (size_t f = 0; f < n; ++f) {
+    if (!res.optimised[f] || f == anchor) continue;  // the anchor was held fixed: keep it bit-exact
+    const Rigid3d cw(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&q[4 * f])),
+                     Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&t[3 * f])));
+    res.world_from_cam[f] = cw.Inverse();
+  }
+  res.landmarks_world.resize(landmarks.size());
+  for (size_t l = 0; l < landmarks.size(); ++l) res.landmarks_world[l] = Eigen::Vector3d(&x[3 * l]);
+  return res;
+}
+
+}  // namespace recon

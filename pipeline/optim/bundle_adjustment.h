@@ -1,0 +1,121 @@
+// RGB-D bundle adjustment: camera poses and 3-D landmarks refined jointly from feature tracks.
+//
+// Tracks: every (frame, keypoint index) observation is a node; each pairwise match (i, a)-(j, b)
+// joins two nodes (union-find); a track is a connected set. A track naming two different keypoints
+// of the same frame is inconsistent (a wrong match somewhere): with conflict_policy "drop" the
+// whole track is dropped; with "prune" the observations of the conflicting frames are removed and
+// the rest kept (if still >= min_track_length frames). Tracks shorter than min_track_length frames
+// or with no valid depth are dropped.
+//
+// Landmarks (world frame, metres) start at the mean of the back-projections
+// world_from_cam_f * Backproject(u, v, depth) of the track's observations with valid depth, under
+// the initial poses. Observations whose initial landmark lies less than min_depth_m in front of the
+// camera are dropped (they cannot be projected).
+//
+// Residuals per observation (camera frame: x right, y down, z forward; pixels: see core/camera.h):
+//   reprojection  (Project(cam_from_world * X) - (u, v)) / pixel_sigma_px            (2 values)
+//   depth         (z_cam(X) - depth) / sigma_z,  sigma_z = max(depth_sigma_min_m,
+//                 depth_sigma_coeff_per_m * depth^2)   (0 where depth is invalid)    (1 value)
+// in one block per observation with one Huber loss (scale huber_scale, in sigma units, over the
+// norm of the 3 values; none when huber_scale == 0). Without use_depth_residual the block has the
+// 2 reprojection values only.
+// Intrinsics (fx, fy, cx, cy) are fixed; keypoints must already be undistorted.
+// Solver: Ceres SPARSE_SCHUR by default (landmarks eliminated first), Levenberg-Marquardt.
+// Gauge: only frames connected to each other through tracks can be refined together: the largest
+// such component (ties: the one holding the smallest frame id) is optimised with its first frame
+// held fixed; other frames keep their initial pose and are flagged.
+//
+// Determinism: identical inputs give bit-identical outputs for any num_threads unless
+// allow_thread_nondeterminism is set (see that option; checked 1 vs 2 threads in
+// tests/unit/optim_bundle_adjustment_test.cc). Thread safety: reentrant.
+// Failure behaviour: bad options throw ConfigError; malformed input (match to a keypoint or frame
+// that does not exist, size mismatch, non-finite keypoint) throws InputError("bundle_adjustment...", reason).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipeline/core/camera.h"
+#include "pipeline/core/types.h"
+
+namespace recon {
+
+// Keypoints of one frame, as used by the matches below.
+struct BaFrameObservations {
+  std::vector<Eigen::Vector2d> keypoints_px;  // undistorted pixel (u, v)
+  std::vector<double> depth_m;                // depth at the keypoint, metres along z; 0 (or <= 0) = invalid;
+                                              // same length as keypoints_px
+};
+
+// Matches between keypoints of frames i and j (any i != j): (index in frame i, index in frame j).
+struct BaMatchList {
+  frame_id_t i = 0;
+  frame_id_t j = 0;
+  std::vector<std::pair<uint32_t, uint32_t>> matches;
+};
+
+struct BundleAdjustmentOptions {
+  double pixel_sigma_px = 1.0;            // standard deviation of keypoint positions, px; > 0
+  double depth_sigma_coeff_per_m = 1.425e-3;  // depth sigma = coeff * depth^2 (Kinect, Khoshelham 2012), 1/m; >= 0
+  double depth_sigma_min_m = 1e-3;        // floor of the depth sigma, m; > 0
+  bool use_depth_residual = true;         // add the depth residual where depth is valid
+  double huber_scale = 2.0;               // Huber loss scale in sigma units; 0 = plain least squares; >= 0
+  int min_track_length = 2;               // minimum frames per track; >= 2
+  std::string conflict_policy = "drop";   // track with 2 keypoints in one frame: "drop" | "prune"
+  double min_depth_m = 0.05;              // observations whose initial landmark is nearer (z_cam) are dropped, m; > 0
+  int max_iterations = 50;                // Ceres iterations; >= 1
+  int num_threads = 1;                    // Ceres threads, used only with allow_thread_nondeterminism; >= 1
+  // Ceres' multi-threaded Schur elimination sums in scheduling order: with > 1 thread the result
+  // changes in its last bits from run to run. false (default): the solve runs on 1 thread, so the
+  // result is bit-identical for any num_threads; true: num_threads are used (faster, not bit-stable).
+  bool allow_thread_nondeterminism = false;
+  std::string linear_solver = "sparse_schur";  // "sparse_schur" | "iterative_schur" | "dense_schur" | "sparse_normal_cholesky"
+  double function_tolerance = 1e-8;       // Ceres relative cost-change tolerance; > 0
+  double gradient_tolerance = 1e-12;      // Ceres gradient tolerance; > 0
+  double parameter_tolerance = 1e-10;     // Ceres relative step tolerance; > 0
+
+  // Throws ConfigError(message, "bundle_adjustment.<field>").
+  void Check() const;
+};
+
+struct BaTrackStats {
+  int num_tracks_built = 0;          // connected sets of >= 2 observations
+  int num_dropped_conflict = 0;      // dropped because of conflicting keypoints ("drop") or too short after "prune"
+  int num_pruned_conflict = 0;       // kept after removing conflicting frames ("prune")
+  int num_dropped_short = 0;         // fewer than min_track_length frames
+  int num_dropped_no_depth = 0;      // no observation with valid depth
+  int num_dropped_observations = 0;  // observations dropped by min_depth_m
+};
+
+struct BundleAdjustmentResult {
+  std::vector<Rigid3d> world_from_cam;   // refined poses, one per input frame
+  std::vector<bool> optimised;           // false: frame not in the optimised component (pose = initial)
+  std::vector<Eigen::Vector3d> landmarks_world;  // refined landmark positions, metres
+  std::vector<int> landmark_num_observations;    // observations per landmark
+  int num_landmarks = 0;
+  int num_observations = 0;              // observations with a reprojection residual
+  int num_depth_residuals = 0;
+  BaTrackStats tracks;
+  double reprojection_rmse_before_px = 0.0;  // RMS of the pixel error over all observations, initial state
+  double reprojection_rmse_after_px = 0.0;   // the same after the solve
+  double depth_rmse_before_m = 0.0;          // RMS of z_cam - depth over depth residuals
+  double depth_rmse_after_m = 0.0;
+  int iterations = 0;
+  double initial_cost = 0.0;
+  double final_cost = 0.0;
+  bool converged = false;
+  std::string brief_report;
+  std::string full_report;
+};
+
+// initial_world_from_cam and frames are indexed by frame_id_t (same length).
+BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& intrinsics,
+                                           const std::vector<Rigid3d>& initial_world_from_cam,
+                                           const std::vector<BaFrameObservations>& frames,
+                                           const std::vector<BaMatchList>& matches,
+                                           const BundleAdjustmentOptions& options = {});
+
+}  // namespace recon

@@ -1,0 +1,256 @@
+#include "stages/align_pairs/align_pairs.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "pipeline/core/error.h"
+#include "pipeline/correspondence/corr_file.h"
+#include "pipeline/eval/plots.h"
+#include "pipeline/features/feature_file.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+#include "pipeline/io/tum_trajectory.h"
+#include "pipeline/registration/edge_file.h"
+
+namespace recon {
+namespace {
+
+constexpr const char* kStage = "align_pairs";
+
+StagePlan Plan(const StageContext& ctx) {
+  StagePlan p;
+  AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
+  p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
+  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
+  p.inputs["features"] = UpstreamDigest(ctx, "20_features", "cache_features");
+  p.inputs["correspondences"] = UpstreamDigest(ctx, "30_correspondences", "filter_correspondences");
+  return p;
+}
+
+std::string FeatPath(const StageContext& ctx, frame_id_t id) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06u.feat", id);
+  return JoinPath(JoinPath(ctx.session_dir, "20_features"), name);
+}
+
+// Aligns one pair from its kept correspondences (and optionally its depth images).
+PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                  const PairCorrespondences& c) {
+  PairEdge e;
+  e.pair = c.pair;
+  if (c.status != PairStatus::kOk) {
+    e.reason = ToString(c.status);
+    return e;
+  }
+  const FeatureSet fs = ReadFeatureFile(FeatPath(ctx, c.pair.i)).features;
+  const FeatureSet ft = ReadFeatureFile(FeatPath(ctx, c.pair.j)).features;
+  std::vector<Eigen::Vector3d> src, dst;
+  for (int k : c.Kept()) {
+    const Match& m = c.matches[k];
+    if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(fs.size()) || m.t >= static_cast<int>(ft.size()))
+      throw InputError(JoinPath(ctx.session_dir, "30_correspondences/" + CorrFileName(c.pair)),
+                       "match index outside the frames' keypoints (features changed? rerun filter_correspondences)");
+    if (!fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
+    src.push_back(fs.points_cam[m.s].cast<double>());
+    dst.push_back(ft.points_cam[m.t].cast<double>());
+  }
+  e.correspondences = static_cast<int>(src.size());
+  const IterativeFitResult fit = FitRigidIterative(src, dst, o.fit);
+  e.iterations = fit.iterations;
+  e.inliers = fit.num_inliers;
+  if (fit.status == IterativeFitStatus::kTooFewPoints || fit.status == IterativeFitStatus::kDegenerate) {
+    e.reason = ToString(fit.status);
+    return e;
+  }
+  e.ok = true;
+  e.reason = "ok";
+  e.converged = fit.ok();
+  e.j_from_i = fit.target_from_source;
+  e.inlier_rmse_m = std::sqrt(fit.mse_m2);
+  e.fitness = src.empty() ? 0.0 : static_cast<double>(fit.num_inliers) / src.size();
+  e.information = PointToPointInformation(src, e.j_from_i, o.information_sigma_m, fit.inlier_mask);
+  if (o.refine == "icp") {
+    const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+    const Frame a = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.i]);
+    const Frame b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
+    const IcpResult icp = RefineIcpDepth(a.depth_m, a.intrinsics, b.depth_m, b.intrinsics, e.j_from_i, o.icp);
+    if (icp.status == "converged" || icp.status == "max_iterations") {
+      e.method = "svd+icp";
+      e.j_from_i = icp.target_from_source;
+      e.converged = icp.converged;
+      e.fitness = icp.fitness;
+      e.inlier_rmse_m = icp.inlier_rmse_m;
+      e.iterations += icp.iterations;
+      e.information = icp.information;
+    } else {
+      e.method = "svd (icp " + icp.status + ")";
+    }
+  }
+  return e;
+}
+
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const std::string corr_dir = JoinPath(ctx.session_dir, "30_correspondences");
+  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  const Manifest corr_manifest = ReadManifest(corr_dir);
+  std::vector<std::string> corr_files;
+  for (const auto& [file, digest] : corr_manifest.outputs)
+    if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
+  if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
+  const int np = static_cast<int>(corr_files.size());
+  std::vector<PairEdge> edges(np);
+  std::vector<std::string> errors(np);
+  Progress progress(std::string(kStage) + " " + ctx.session->name, np, "pairs", ctx.quiet);
+  const auto t0 = std::chrono::steady_clock::now();
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int p = 0; p < np; ++p) {
+    try {
+      edges[p] = AlignOne(ctx, o, index, ReadCorrFile(JoinPath(corr_dir, corr_files[p])));
+    } catch (const std::exception& e) {
+      errors[p] = e.what();
+    }
+    progress.Tick();
+  }
+  progress.Done();
+  for (const auto& err : errors)
+    if (!err.empty()) throw InputError(ctx.stage_dir, err);
+  StageReport report;
+  report.manifest.timings_s["align"] = SecondsSince(t0);
+
+  // Chain the consecutive edges: world = camera of the first frame.
+  std::vector<const FrameEntry*> frames = index.OkFrames();
+  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
+  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
+  std::vector<StampedPose> trajectory;
+  std::vector<std::string> notes;
+  Rigid3d world_from_cam;  // identity for the first frame
+  Rigid3d last_motion;     // j_from_i of the last good step
+  int64_t bridged = 0;
+  for (size_t f = 0; f < frames.size(); ++f) {
+    if (f > 0) {
+      auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+      Rigid3d step;
+      if (it != by_pair.end() && it->second->ok) {
+        step = it->second->j_from_i;
+        last_motion = step;
+      } else {
+        ++bridged;
+        step = o.fallback == "constant_velocity" ? last_motion : Rigid3d();
+        notes.push_back("frame " + std::to_string(frames[f]->id) + ": pair failed (" +
+                        (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " + o.fallback);
+      }
+      world_from_cam = world_from_cam * step.Inverse();
+    }
+    trajectory.push_back({frames[f]->timestamp_ns * 1e-9, world_from_cam});
+  }
+  std::string header = "odometry of session " + ctx.session->name +
+                       ": camera-to-world, world = first frame's camera; chained consecutive pairs";
+  for (const auto& n : notes) header += "\nbridged: " + n;
+  const std::string traj_text = FormatTumTrajectory(trajectory, header);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "trajectory.tum"), traj_text);
+  report.manifest.outputs["trajectory.tum"] = Sha256Hex(traj_text);
+  report.manifest.outputs["edges.bin"] = WriteEdgeFile(JoinPath(ctx.stage_dir, "edges.bin"), edges);
+  std::ostringstream tsv;
+  tsv << "# i\tj\tok\treason\tmethod\tcorrespondences\tinliers\titerations\tconverged\tfitness\tinlier_rmse_m\t"
+         "rotation_deg\ttranslation_m\n";
+  int64_t failed = 0;
+  for (const PairEdge& e : edges) {
+    failed += !e.ok;
+    char line[512];
+    std::snprintf(line, sizeof(line), "%u\t%u\t%d\t%s\t%s\t%d\t%d\t%d\t%d\t%.4f\t%.6f\t%.4f\t%.5f\n", e.pair.i,
+                  e.pair.j, e.ok ? 1 : 0, e.reason.c_str(), e.method.c_str(), e.correspondences, e.inliers,
+                  e.iterations, e.converged ? 1 : 0, e.fitness, e.inlier_rmse_m, e.j_from_i.AngleRad() * 180 / M_PI,
+                  e.j_from_i.translation.norm());
+    tsv << line;
+    if (!e.ok)
+      report.failures.push_back({static_cast<int64_t>(e.pair.i), e.reason,
+                                 "pair " + std::to_string(e.pair.i) + "-" + std::to_string(e.pair.j)});
+  }
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "edges.tsv"), tsv.str());
+  report.manifest.outputs["edges.tsv"] = Sha256Hex(tsv.str());
+  report.manifest.counts["pairs"] = np;
+  report.manifest.counts["pairs_failed"] = failed;
+  report.manifest.counts["frames_bridged"] = bridged;
+  std::ostringstream sum;
+  sum << np << " pairs, " << failed << " failed, " << bridged << " bridged";
+
+  // Only what the frames manifest lists is current (a file left by an older run is not).
+  const std::string ref = JoinPath(frames_dir, "reference.tum");
+  if (ReadManifest(frames_dir).outputs.count("reference.tum")) {
+    const std::vector<StampedPose> gt = ReadTumTrajectory(ref);
+    try {
+      const TrajectoryEvaluation ev = EvaluateTrajectory(trajectory, gt, o.evaluation);
+      const std::string json = TrajectoryEvaluationToJson(ev) + "\n";
+      const std::string text = TrajectoryEvaluationToText(ev);
+      WriteFileAtomic(JoinPath(ctx.stage_dir, "metrics.json"), json);
+      WriteFileAtomic(JoinPath(ctx.stage_dir, "metrics.txt"), text);
+      report.manifest.outputs["metrics.json"] = Sha256Hex(json);
+      report.manifest.outputs["metrics.txt"] = Sha256Hex(text);
+      WriteAtePlots(ev.ate, JoinPath(ctx.stage_dir, "trajectory_top.png"), JoinPath(ctx.stage_dir, "ate_error.png"));
+      report.manifest.outputs["trajectory_top.png"] = Sha256File(JoinPath(ctx.stage_dir, "trajectory_top.png"));
+      report.manifest.outputs["ate_error.png"] = Sha256File(JoinPath(ctx.stage_dir, "ate_error.png"));
+      char buf[256];
+      std::snprintf(buf, sizeof(buf), "; ATE RMSE %.2f cm (max %.2f cm), RPE 1 s %.2f cm / %.2f deg (%d poses)",
+                    ev.ate.trans_m.rmse * 100, ev.ate.trans_m.max * 100, ev.rpe_seconds.trans_m.rmse * 100,
+                    ev.rpe_seconds.rot_deg.rmse, ev.num_associated);
+      sum << buf;
+    } catch (const InputError& e) {
+      sum << "; no evaluation (" << e.reason() << ")";
+    }
+  }
+  report.summary = sum.str();
+  if (static_cast<double>(failed) / np > o.max_failed_fraction) {
+    report.status = StageStatus::kFailed;
+    report.summary += " (failed share > max_failed_fraction)";
+  }
+  return report;
+}
+
+}  // namespace
+
+void AlignPairsOptions::Check() const {
+  const std::string k = "stages.align_pairs.";
+  try {
+    fit.Check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), k + "fit." + e.key());
+  }
+  try {
+    icp.Check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), k + e.key());
+  }
+}
+
+AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) {
+  AlignPairsOptions o;
+  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
+  o.Check();
+  return o;
+}
+
+const StageDef& AlignPairsStage() {
+  static const StageDef def = [] {
+    StageDef d;
+    d.name = kStage;
+    d.folder = "40_pairwise";
+    d.binary = "recon-align-pairs";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " pairwise/1";
+    d.summary = "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE";
+    d.upstream = {"extract_frames", "cache_features", "filter_correspondences"};
+    d.plan = Plan;
+    d.execute = Execute;
+    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
+      AlignPairsOptions o = AlignPairsOptionsFromJob(job);
+      EmitOptions(e, o);
+    };
+    d.list_options = [] { return ListOptions("", AlignPairsOptions{}); };
+    return d;
+  }();
+  return def;
+}
+
+}  // namespace recon

@@ -1,0 +1,94 @@
+// Stage align_pairs: 30_correspondences/ (+ frames, features) -> 40_pairwise/.
+//
+// Per pair: the closed-form SVD fit of the kept 3-D correspondences, iterated as in seed 000
+// (drop the worst pairs, refit, until the MSE is under max_mse_m2), optionally refined by ICP on
+// the two depth images (point-to-point, point-to-plane, generalized; PCL), with a 6x6
+// information matrix (translation first, then rotation; registration/information.h), fitness,
+// inlier RMSE, iterations and a converged flag. The chained odometry (consecutive pairs) is the
+// trajectory; a failed pair is bridged by the documented fallback and marked.
+// Artifacts (in <workspace>/<session>/40_pairwise/):
+//   edges.bin        every pair's edge (pipeline/registration/edge_file.h)
+//   edges.tsv        the same as text
+//   trajectory.tum   odometry, camera-to-world (world = first frame's camera), source timestamps
+//   metrics.json / metrics.txt, trajectory_top.png, ate_error.png   when reference poses exist:
+//                    ATE (TUM protocol) and RPE per frame and per second, and plots
+//   manifest.yaml    written last
+// OpenMP over pairs; identical output for any thread count.
+#pragma once
+
+#include "pipeline/config/options.h"
+#include "pipeline/driver/stage.h"
+#include "pipeline/eval/trajectory_metrics.h"
+#include "pipeline/registration/icp.h"
+#include "pipeline/registration/iterative_fit.h"
+
+namespace recon {
+
+struct AlignPairsOptions {
+  IterativeFitOptions fit;
+  std::string refine = "none";                  // none | icp
+  IcpOptions icp;
+  double information_sigma_m = 0.01;            // m, noise of one feature correspondence for the information
+  std::string fallback = "constant_velocity";   // failed pair: constant_velocity | identity
+  TrajectoryMetricsOptions evaluation;
+  double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
+  void Check() const;
+};
+
+template <class V> void Visit(V& v, IterativeFitOptions& o) {
+  v("max_mse_m2", o.max_mse_m2, "m^2", "converged when the inliers' mean squared residual is below", Positive());
+  v("max_mean_residual_m", o.max_mean_residual_m, "m", "also require mean |residual| (eq. 3) below this (0 = off)", Min(0));
+  v("max_iterations", o.max_iterations, "", "fits at most", Min(1));
+  v("rejection", o.rejection, "", "which pairs are dropped between fits",
+    Choices<OutlierRejection>({{"sigma", OutlierRejection::kSigma}, {"fraction", OutlierRejection::kFraction}}));
+  v("sigma_factor", o.sigma_factor, "", "sigma: drop residuals above this many RMS", Positive());
+  v("drop_fraction", o.drop_fraction, "", "fraction: drop this share of the worst per fit", Range(1e-6, 0.999999));
+  v("min_inliers", o.min_inliers, "", "never fit fewer points", Min(3));
+  v("min_inlier_fraction", o.min_inlier_fraction, "", "never keep fewer than this share of the input", Range(0, 1));
+}
+template <class V> void Visit(V& v, DepthCloudOptions& o) {
+  v("pixel_stride", o.pixel_stride, "px", "sample every n-th pixel", Min(1));
+  v("voxel_size_m", o.voxel_size_m, "m", "voxel-grid downsampling after sampling (0 = off)", Min(0));
+  v("min_depth_m", o.min_depth_m, "m", "ignore depth below", Min(0));
+  v("max_depth_m", o.max_depth_m, "m", "ignore depth above", Positive());
+  v("compute_normals", o.compute_normals, "", "estimate normals (needed by point_to_plane)");
+  v("normal_radius_px", o.normal_radius_px, "px", "normal window radius", Min(1));
+  v("normal_max_depth_jump", o.normal_max_depth_jump, "", "window pixels off by more than this share of z are ignored", Positive());
+  v("normal_min_neighbors", o.normal_min_neighbors, "", "minimum valid window pixels for a normal", Min(3));
+}
+template <class V> void Visit(V& v, IcpOptions& o) {
+  v("method", o.method, "", "ICP cost",
+    Choices<IcpMethod>({{"point_to_point", IcpMethod::kPointToPoint},
+                        {"point_to_plane", IcpMethod::kPointToPlane},
+                        {"generalized", IcpMethod::kGeneralized}}));
+  v("max_correspondence_distance_m", o.max_correspondence_distance_m, "m", "pairs farther apart are ignored", Positive());
+  v("max_iterations", o.max_iterations, "", "ICP iterations", Min(1));
+  v("transformation_epsilon", o.transformation_epsilon, "", "stop when the last step moved less", Min(0));
+  v("fitness_epsilon", o.fitness_epsilon, "", "stop when the MSE changes relatively less", Min(0));
+  v("gicp_k_neighbors", o.gicp_k_neighbors, "", "GICP covariance neighbours", Min(3));
+  v("information_sigma_m", o.information_sigma_m, "m", "noise of one ICP residual for the information", Positive());
+  v.Section("cloud", o.cloud, "how depth images become clouds");
+}
+template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
+  v("max_dt_s", o.max_dt_s, "s", "estimate/ground-truth association tolerance (TUM: 0.02)", Positive());
+  v("offset_s", o.offset_s, "s", "time offset added to the ground-truth stamps");
+  v("with_scale", o.with_scale, "", "align in Sim(3) instead of SE(3)");
+  v("rpe_delta_frames", o.rpe_delta_frames, "frames", "RPE delta in frames", Min(1));
+  v("rpe_delta_s", o.rpe_delta_s, "s", "RPE delta in seconds", Positive());
+  v("rpe_time_tolerance_s", o.rpe_time_tolerance_s, "s", "partner of t + delta must be this close", Positive());
+}
+template <class V> void Visit(V& v, AlignPairsOptions& o) {
+  v.Section("fit", o.fit, "closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)");
+  v("refine", o.refine, "", "dense refinement after the feature fit: none or icp", OneOf({"none", "icp"}));
+  v.Section("icp", o.icp, "ICP refinement (PCL)");
+  v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
+    Positive());
+  v("fallback", o.fallback, "", "motion assumed for a failed pair", OneOf({"constant_velocity", "identity"}));
+  v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
+  v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
+}
+
+AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job);
+const StageDef& AlignPairsStage();
+
+}  // namespace recon

@@ -1,0 +1,112 @@
+// filter_correspondences + align_pairs end to end on synthetic sessions with exact ground truth:
+// per-pair accuracy, the chained trajectory and its evaluation, per-filter counts, pictures,
+// failed pairs recorded with a reason, determinism across thread counts.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "pipeline/correspondence/corr_file.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/frame_index.h"
+#include "pipeline/io/manifest.h"
+#include "pipeline/io/tum_trajectory.h"
+#include "pipeline/registration/edge_file.h"
+#include "stages/registry.h"
+#include "tests/support/test_support.h"
+
+namespace recon {
+namespace {
+
+int Recon(const std::string& args, std::string* out) {
+  return testing::RunCommand(testing::BinPath("recon") + " " + args, out);
+}
+
+std::string WriteJob(const testing::TempDir& d, const std::string& synthetic, const std::string& stages = "") {
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job, "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - name: s\n    source: synthetic\n"
+                          "    synthetic: " + synthetic + "\n" + (stages.empty() ? "" : "stages:\n" + stages));
+  return job;
+}
+
+TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: loop, num_frames: 6, step_m: 0.02, step_deg: 1.0}");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
+  const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
+  const auto edges = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
+  ASSERT_EQ(edges.size(), 5u);
+  for (const PairEdge& e : edges) {
+    ASSERT_TRUE(e.ok) << e.reason;
+    const Rigid3d truth = idx.frames[e.pair.j].world_from_cam.Inverse() * idx.frames[e.pair.i].world_from_cam;
+    const Rigid3d err = truth.Inverse() * e.j_from_i;
+    EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.01) << e.pair.i;
+    EXPECT_LT(err.translation.norm(), 1e-4) << e.pair.i;
+    // Information: symmetric, positive definite (rank 6 from many points).
+    EXPECT_LT((e.information - e.information.transpose()).norm(), 1e-6 * e.information.norm());
+    EXPECT_EQ(InformationRank(e.information), 6);
+  }
+  // The chained odometry matches the reference up to the ATE alignment.
+  const std::string metrics = testing::ReadText(d / "ws/s/40_pairwise/metrics.json");
+  EXPECT_NE(metrics.find("\"ate\""), std::string::npos);
+  const auto traj = ReadTumTrajectory(d / "ws/s/40_pairwise/trajectory.tum");
+  ASSERT_EQ(traj.size(), 6u);
+  EXPECT_TRUE(FileExists(d / "ws/s/40_pairwise/trajectory_top.png"));
+  // Per-filter counts: a header with every step, one row per pair.
+  std::ifstream stats(d / "ws/s/30_correspondences/stats.csv");
+  std::string header;
+  std::getline(stats, header);
+  for (const char* col : {"after_angle", "after_lift", "after_distance", "after_area", "after_curvature", "after_ransac",
+                          "match_us", "ransac_us"})
+    EXPECT_NE(header.find(col), std::string::npos) << col;
+  EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/pictures/000000_000001.png"));
+}
+
+TEST(OdometryChain, ByteIdenticalWithOneAndTwoThreads) {
+  testing::TempDir a, b;
+  const std::string syn = "{preset: near, trajectory: trail, num_frames: 4, noise: {enabled: true}}";
+  const std::string ja = WriteJob(a, syn), jb = WriteJob(b, syn);
+  std::string out;
+  ASSERT_EQ(Recon("run " + ja + " --until align_pairs --threads 1 --quiet", &out), 0) << out;
+  ASSERT_EQ(Recon("run " + jb + " --until align_pairs --threads 2 --quiet", &out), 0) << out;
+  for (const std::string f : {"30_correspondences/000000_000001.corr", "30_correspondences/000002_000003.corr",
+                              "30_correspondences/stats.csv", "40_pairwise/edges.bin", "40_pairwise/trajectory.tum"}) {
+    if (f == "30_correspondences/stats.csv") continue;  // holds timings
+    EXPECT_EQ(Sha256File(a / ("ws/s/" + f)), Sha256File(b / ("ws/s/" + f))) << f;
+  }
+}
+
+TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
+  testing::TempDir d;
+  // min_matches far above what any pair has: every pair fails with a reason code, the stage
+  // records them, and with max_failed_fraction 1 the chain is bridged by constant velocity.
+  const std::string job = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
+                                   "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
+                                   "  align_pairs: {max_failed_fraction: 1.0}\n");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
+  const PairCorrespondences c = ReadCorrFile(d / "ws/s/30_correspondences/000000_000001.corr");
+  EXPECT_EQ(c.status, PairStatus::kTooFewMatches);
+  const auto edges = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
+  ASSERT_EQ(edges.size(), 2u);
+  EXPECT_FALSE(edges[0].ok);
+  EXPECT_EQ(edges[0].reason, "too_few_matches");
+  EXPECT_NE(testing::ReadText(d / "ws/s/40_pairwise/trajectory.tum").find("bridged: frame 1"), std::string::npos);
+  // With the default threshold the same failures fail the stage: exit 1, no manifest.
+  const std::string job2 = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
+                                    "  filter_correspondences: {filters: {min_matches: 100000}}\n");
+  EXPECT_EQ(Recon("run " + job2 + " --until align_pairs --quiet", &out), 1) << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+}
+
+TEST(OdometryChain, BadFilterOrderIsAJobError) {
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{num_frames: 2}", "  filter_correspondences: {filters: {steps: [distance, lift]}}\n");
+  std::string out;
+  EXPECT_EQ(Recon("run " + job + " --quiet", &out), 2) << out;
+  EXPECT_NE(out.find("stages.filter_correspondences.filters.steps"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace recon
