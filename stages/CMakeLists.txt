@@ -18,7 +18,7 @@ add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion)
 
 # The stage registry (stages/registry.cc) knows every built stage; each define RECON_HAVE_<STAGE>.
 add_library(recon_stage_registry STATIC ${CMAKE_CURRENT_SOURCE_DIR}/registry.cc)
-target_link_libraries(recon_stage_registry PUBLIC ${all_stage_libs} recon_driver recon_sources CLI11::CLI11)
+target_link_libraries(recon_stage_registry PUBLIC ${all_stage_libs} recon_driver recon_sources recon_eval CLI11::CLI11)
 target_compile_options(recon_stage_registry PRIVATE ${RECON_WARNINGS})
 foreach(lib ${all_stage_libs})
   string(REPLACE "recon_stage_" "" s ${lib})

@@ -8,6 +8,8 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/eval/trajectory_metrics.h"
+#include "pipeline/io/tum_trajectory.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/sources/synthetic_session.h"
 #ifdef RECON_HAVE_EXTRACT_FRAMES
@@ -316,6 +318,14 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--only", only, "run just this stage");
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
+  std::string eval_est, eval_gt, eval_json;
+  TrajectoryMetricsOptions eval_opts;
+  CLI::App* eval = app.add_subcommand("eval", "ATE/RPE (TUM protocol) of a TUM trajectory against a reference");
+  eval->add_option("estimate", eval_est, "estimated trajectory (TUM text)")->required();
+  eval->add_option("reference", eval_gt, "reference trajectory (TUM text)")->required();
+  eval->add_option("--json", eval_json, "also write the metrics as JSON to this file");
+  eval->add_option("--max-dt", eval_opts.max_dt_s, "association tolerance, s (default 0.02)");
+  eval->add_flag("--sim3", eval_opts.with_scale, "align in Sim(3)");
   CLI::App* defaults = app.add_subcommand("defaults", "print every job key with default, unit and meaning");
   CLI::App* stages = app.add_subcommand("stages", "list the stages, their folders and whether they are built");
   try {
@@ -327,6 +337,12 @@ int ReconMain(int argc, char** argv) {
   return Guard([&]() -> int {
     if (defaults->parsed()) {
       std::fputs(DefaultsYaml().c_str(), stdout);
+      return kExitOk;
+    }
+    if (eval->parsed()) {
+      const TrajectoryEvaluation ev = EvaluateTrajectory(ReadTumTrajectory(eval_est), ReadTumTrajectory(eval_gt), eval_opts);
+      std::fputs(TrajectoryEvaluationToText(ev).c_str(), stdout);
+      if (!eval_json.empty()) WriteFileAtomic(eval_json, TrajectoryEvaluationToJson(ev) + "\n");
       return kExitOk;
     }
     if (stages->parsed()) {
