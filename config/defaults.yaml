@@ -54,8 +54,152 @@ stages:
     association_max_dt_s: 0.02                # number, s, > 0; TUM rgb/depth and ground-truth association tolerance
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
     png_compression: 1                        # integer, in [0, 9]; zlib level 0..9 of the colour PNGs
-  cache_features: {}                          # not built yet
-  filter_correspondences: {}                  # not built yet
-  align_pairs: {}                             # not built yet
+  cache_features:                           # per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached
+    detector:                                 # 2-D feature detector and descriptor
+      type: surf                              # string, one of surf|orb|sift|akaze; detector: surf (ours), orb, sift, akaze
+      max_keypoints: 1500                     # integer, keypoints, >= 0; keep the strongest N per frame (0 = all)
+      grid_cols: 0                            # integer, cells, >= 0; bucketing grid columns (0 or 1 with grid_rows 0 or 1 = off)
+      grid_rows: 0                            # integer, cells, >= 0; bucketing grid rows
+      grid_fill: true                         # boolean; give unused cell quota to the strongest leftovers
+      surf:                                   # our SURF (Bay et al. 2006/2008)
+        pyramid: true                         # boolean; scale space on a Gaussian image pyramid (false = the paper's growing box filters)
+        pre_blur_sigma: 1.7                   # number, px, >= 0; Gaussian blur of the detection image (pyramid only); 0 = none
+        hessian_threshold: 0.5                # number, >= 0; minimum det(H) response (0..255 intensities, area-normalised)
+        octaves: 4                            # integer, >= 1; number of octaves
+        intervals: 4                          # integer, >= 3; filter sizes per octave
+        initial_step: 1                       # integer, px, >= 1; sampling step of octave 0 (doubles every octave)
+        max_interp_offset: 1.0                # number, steps, > 0; reject maxima the quadratic fit moves farther
+        scale_dependent_weight: false         # boolean; Dxy weight 0.9 scaled by the filters' moment ratio
+        edge_ratio: 8.0                       # number, >= 0; reject edge-like maxima with trace^2/det > (r+1)^2/r; 0 = off
+        upright: false                        # boolean; U-SURF: no orientation, upright descriptor
+        extended: false                       # boolean; 128-value descriptor instead of 64
+      orb:                                    # OpenCV ORB
+        scale_factor: 1.2000000476837158      # number, in [1.0001, 4]; pyramid decimation ratio
+        levels: 8                             # integer, >= 1; pyramid levels
+        edge_threshold: 31                    # integer, px, >= 0; border without features
+        fast_threshold: 20                    # integer, in [0, 255]; FAST intensity threshold (0..255)
+        patch_size: 31                        # integer, px, >= 2; BRIEF patch side
+      sift:                                   # OpenCV SIFT
+        octave_layers: 3                      # integer, >= 1; layers per octave
+        contrast_threshold: 0.04              # number, >= 0; DoG contrast threshold
+        edge_threshold: 10.0                  # number, > 0; principal curvature ratio limit
+        sigma: 1.6                            # number, px, > 0; Gaussian sigma of octave 0
+      akaze:                                  # OpenCV AKAZE
+        threshold: 0.0010000000474974513      # number, > 0; detector response threshold (image in [0, 1])
+        octaves: 4                            # integer, >= 1; maximum octave evolution
+        octave_layers: 4                      # integer, >= 1; sublevels per octave
+    depth_window_px: 2                        # integer, px, in [0, 10]; radius of the window searched for a valid depth at a keypoint
+  filter_correspondences:                   # pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures
+    pairs:                                    # which frame pairs
+      mode: consecutive                       # string, one of consecutive|window; consecutive (i, i+1), or window (i with the next `window` frames)
+      window: 1                               # integer, frames, >= 1; partners per frame in window mode
+    matching:                                 # descriptor matching
+      ratio: 0.800000011920929                # number, in [1e-06, 1]; Lowe ratio test (1 = off)
+      mutual: true                            # boolean; keep only mutual best matches
+      method: brute                           # string, one of brute|kdtree; nearest-neighbour search
+      use_laplacian: true                     # boolean; match only keypoints with the same Laplacian sign (SURF)
+      max_distance: 0.0                       # number, >= 0; reject best matches farther than this (0 = no limit)
+      kdtree_trees: 4                         # integer, >= 1; randomised k-d trees
+      kdtree_checks: 64                       # integer, >= 1; leaves visited per query
+    filters:                                  # the correspondence filter chain
+      steps: [angle, lift, distance, area, curvature, ransac]  # list of strings; filters in order: angle, lift, distance, rigid_distance, area, curvature, ransac
+      angle:                                  # 2-D angle filter (seed 000 eq. 1)
+        threshold_deg: 5.0                    # number, deg, > 0; reject |angle - centre| > max(threshold, std_factor * sigma)
+        std_factor: 0.0                       # number, >= 0; widening by the standard deviation (0 = paper)
+        centre: mean                          # string, one of mean|median; centre of the angles (paper: mean)
+        max_iterations: 20                    # integer, >= 1; passes at most
+        min_pairs: 3                          # integer, >= 2; no pass with fewer kept pairs
+      lift:                                   # lift to 3-D with depth
+        min_depth_m: 0.0                      # number, m, >= 0; a point needs z > this
+        max_depth_m: 0.0                      # number, m, >= 0; and z <= this (0 = no limit)
+      distance:                               # 3-D distance filter (seed 000 eq. 2)
+        threshold_m: 0.1                      # number, m, > 0; reject |d - centre| > max(threshold, std_factor * sigma)
+        std_factor: 0.0                       # number, >= 0; widening by the standard deviation (0 = paper)
+        centre: median                        # string, one of mean|median; centre of the distances
+        max_iterations: 20                    # integer, >= 1; passes at most
+        min_pairs: 3                          # integer, >= 2; no pass with fewer kept pairs
+      rigid_distance:                         # rigid-invariant pairwise distance filter
+        tolerance_m: 0.03                     # number, m, >= 0; absolute edge-length tolerance
+        relative_tolerance: 0.05              # number, >= 0; plus this fraction of the longer edge
+        partners: 40                          # integer, >= 1; partners per entry
+        min_agree_fraction: 0.5               # number, in [1e-09, 1]; reject entries agreeing with fewer partners
+        max_iterations: 3                     # integer, >= 1; passes at most
+        min_pairs: 4                          # integer, >= 3; no pass with fewer kept pairs
+      area:                                   # triangle area filter
+        threshold_m2: 0.000025                # number, m^2, >= 0; absolute triangle-area tolerance (paper 0.25 cm^2)
+        relative_tolerance: 0.1               # number, >= 0; plus this fraction of the larger area (0 = paper)
+        selection: random                     # string, one of random|nearest; how triangles are chosen
+        triangles_per_point: 24               # integer, >= 1; triangles an entry takes part in
+        max_bad_fraction: 0.75                # number, in [0, 0.999999]; reject entries in more bad triangles than this
+        adaptive: true                        # boolean; lower the limit with the set's median bad fraction
+        max_iterations: 5                     # integer, >= 1; passes at most
+        min_pairs: 5                          # integer, >= 3; no pass with fewer kept pairs
+      curvature:                              # surface curvature filter
+        radius_m: 0.04                        # number, m, > 0; neighbourhood radius in the frame's cloud
+        max_samples_per_axis: 11              # integer, >= 3; window subsampled to this many rows/columns
+        min_neighbors: 8                      # integer, >= 3; fewer neighbours: curvature undefined
+        max_difference: 0.06                  # number, > 0; reject |c_s - c_t| > this (curvature in [0, 1/3])
+        reject_undefined: false               # boolean; also reject when a curvature is undefined
+      ransac:                                 # RANSAC with quadruples, GOODSAC, K-means (seed 004)
+        method: paper_goodsac                 # string, one of paper_goodsac|adaptive; paper_goodsac (seed 004 quadruples) or adaptive (3-point)
+        inlier_threshold_m: 0.15              # number, m, > 0; inlier distance
+        p_good: 0.8                           # number, in [1e-06, 0.999999]; probability a correspondence is good (L = log p_fail / log(1 - p_good^4))
+        p_fail: 0.0001                        # number, in [1e-12, 0.999999]; accepted failure probability
+        goodsac_candidates: 50                # integer, >= 1; candidate quadruples from the inlier set
+        goodsac_max_kept: 50                  # integer, >= 2; cluster until fewer candidates remain
+        goodsac_min_spread_m: 0.05            # number, m, >= 0; minimum source distance inside a sample
+        kmeans_rotation_scale_m: 1.0          # number, m/rad, > 0; rotation weight in the K-means feature
+        confidence: 0.9999                    # number, in [1e-06, 1]; adaptive: confidence
+        min_iterations: 10                    # integer, >= 1; adaptive: minimum samples
+        max_iterations: 2000                  # integer, >= 1; adaptive: maximum samples
+        refine: true                          # boolean; robust refit loop on the inliers
+        refine_iterations: 2                  # integer, >= 1; refits
+        refine_sigma_factor: 3.0              # number, > 0; gate of the refits in robust sigmas
+        refine_min_threshold_m: 0.002         # number, m, > 0; smallest refit gate
+        residual_scale: depth_squared         # string, one of none|depth_squared; noise scale of the gates
+        kept_sigma_factor: 5.0                # number, >= 0; tight gate of the kept set (0 = paper threshold)
+      min_matches: 8                          # integer, matches, >= 0; fewer input matches: pair fails (too_few_matches)
+      min_with_depth: 6                       # integer, matches, >= 0; fewer after lift: too_few_with_depth
+      min_inliers: 6                          # integer, matches, >= 0; fewer after a later step: too_few_inliers
+    picture_every: 50                         # integer, pairs, >= 0; draw every n-th pair as a PNG (0 = none)
+    max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
+  align_pairs:                              # closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE
+    fit:                                      # closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)
+      max_mse_m2: 0.0004                      # number, m^2, > 0; converged when the inliers' mean squared residual is below
+      max_mean_residual_m: 0.0                # number, m, >= 0; also require mean |residual| (eq. 3) below this (0 = off)
+      max_iterations: 20                      # integer, >= 1; fits at most
+      rejection: sigma                        # string, one of sigma|fraction; which pairs are dropped between fits
+      sigma_factor: 2.5                       # number, > 0; sigma: drop residuals above this many RMS
+      drop_fraction: 0.1                      # number, in [1e-06, 0.999999]; fraction: drop this share of the worst per fit
+      min_inliers: 6                          # integer, >= 3; never fit fewer points
+      min_inlier_fraction: 0.2                # number, in [0, 1]; never keep fewer than this share of the input
+    refine: none                              # string, one of none|icp; dense refinement after the feature fit: none or icp
+    icp:                                      # ICP refinement (PCL)
+      method: point_to_plane                  # string, one of point_to_point|point_to_plane|generalized; ICP cost
+      max_correspondence_distance_m: 0.05     # number, m, > 0; pairs farther apart are ignored
+      max_iterations: 30                      # integer, >= 1; ICP iterations
+      transformation_epsilon: 1e-10           # number, >= 0; stop when the last step moved less
+      fitness_epsilon: 1e-07                  # number, >= 0; stop when the MSE changes relatively less
+      gicp_k_neighbors: 20                    # integer, >= 3; GICP covariance neighbours
+      information_sigma_m: 0.01               # number, m, > 0; noise of one ICP residual for the information
+      cloud:                                  # how depth images become clouds
+        pixel_stride: 4                       # integer, px, >= 1; sample every n-th pixel
+        voxel_size_m: 0.0                     # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+        min_depth_m: 0.1                      # number, m, >= 0; ignore depth below
+        max_depth_m: 8.0                      # number, m, > 0; ignore depth above
+        compute_normals: true                 # boolean; estimate normals (needed by point_to_plane)
+        normal_radius_px: 3                   # integer, px, >= 1; normal window radius
+        normal_max_depth_jump: 0.05           # number, > 0; window pixels off by more than this share of z are ignored
+        normal_min_neighbors: 6               # integer, >= 3; minimum valid window pixels for a normal
+    information_sigma_m: 0.01                 # number, m, > 0; noise of one feature correspondence (information matrix)
+    fallback: constant_velocity               # string, one of constant_velocity|identity; motion assumed for a failed pair
+    evaluation:                               # ATE/RPE against the reference poses (TUM protocol)
+      max_dt_s: 0.02                          # number, s, > 0; estimate/ground-truth association tolerance (TUM: 0.02)
+      offset_s: 0.0                           # number, s; time offset added to the ground-truth stamps
+      with_scale: false                       # boolean; align in Sim(3) instead of SE(3)
+      rpe_delta_frames: 1                     # integer, frames, >= 1; RPE delta in frames
+      rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
+      rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
+    max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
   refine_bundle: {}                           # not built yet
   fuse_map: {}                                # not built yet

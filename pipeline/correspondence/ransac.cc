@@ -1,0 +1,457 @@
+#include "pipeline/correspondence/ransac.h"
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "pipeline/core/error.h"
+#include "pipeline/core/rigid_fit.h"
+
+namespace recon {
+namespace {
+
+using Points = std::vector<Eigen::Vector3d>;
+
+std::string Num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), "%g", v);
+  return buf;
+}
+
+void Require(bool ok, const std::string& what, double value, const std::string& key) {
+  if (!ok) throw ConfigError(what + ", got " + Num(value), key);
+}
+
+inline int UniformIndex(std::mt19937_64& rng, int n) {
+  return static_cast<int>((static_cast<unsigned __int128>(rng()) * static_cast<unsigned>(n)) >> 64);
+}
+
+// k distinct indices in [0, n), k <= n (rejection; k is 3 or 4).
+void SampleDistinct(std::mt19937_64& rng, int n, int k, int* out) {
+  for (int a = 0; a < k; ++a) {
+    int v;
+    bool dup;
+    do {
+      v = UniformIndex(rng, n);
+      dup = false;
+      for (int b = 0; b < a; ++b) dup |= out[b] == v;
+    } while (dup);
+    out[a] = v;
+  }
+}
+
+bool WellSpread(const Points& src, const int* idx, int k, double min_spread2) {
+  for (int a = 0; a < k; ++a)
+    for (int b = a + 1; b < k; ++b)
+      if ((src[idx[a]] - src[idx[b]]).squaredNorm() < min_spread2) return false;
+  return true;
+}
+
+bool FitSubset(const Points& src, const Points& tgt, const int* idx, int k, Rigid3d* out) {
+  thread_local Points s, t;  // reused: minimal fits are the hot path
+  s.resize(k);
+  t.resize(k);
+  for (int a = 0; a < k; ++a) {
+    s[a] = src[idx[a]];
+    t[a] = tgt[idx[a]];
+  }
+  const RigidFitResult r = FitRigid(s, t);
+  if (!r.ok()) return false;
+  *out = r.target_from_source;
+  return true;
+}
+
+bool FitIndices(const Points& src, const Points& tgt, const std::vector<int>& idx, RigidFitResult* out) {
+  if (idx.size() < 3) return false;
+  Points s, t;
+  s.reserve(idx.size());
+  t.reserve(idx.size());
+  for (int i : idx) {
+    s.push_back(src[i]);
+    t.push_back(tgt[i]);
+  }
+  *out = FitRigid(s, t);
+  return out->ok();
+}
+
+// Float structure-of-arrays copy of the correspondences for the hot residual loops (vectorised;
+// float resolves 1e-6 m at 10 m, far below any gate). Fits stay in double (FitRigid).
+struct Packed {
+  std::vector<float> sx, sy, sz, tx, ty, tz;
+  Packed(const Points& src, const Points& tgt) {
+    const size_t n = src.size();
+    for (auto* v : {&sx, &sy, &sz, &tx, &ty, &tz}) v->resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      sx[i] = static_cast<float>(src[i].x()), sy[i] = static_cast<float>(src[i].y()), sz[i] = static_cast<float>(src[i].z());
+      tx[i] = static_cast<float>(tgt[i].x()), ty[i] = static_cast<float>(tgt[i].y()), tz[i] = static_cast<float>(tgt[i].z());
+    }
+  }
+  size_t size() const { return sx.size(); }
+};
+
+// Squared residuals |t_i - (R s_i + t)|^2 into r2 (float).
+void SquaredResiduals(const Packed& p, const Rigid3d& T, std::vector<float>* r2) {
+  const Eigen::Matrix3f R = T.R().cast<float>();
+  const Eigen::Vector3f t = T.translation.cast<float>();
+  const size_t n = p.size();
+  r2->resize(n);
+  const float r00 = R(0, 0), r01 = R(0, 1), r02 = R(0, 2), r10 = R(1, 0), r11 = R(1, 1), r12 = R(1, 2), r20 = R(2, 0),
+              r21 = R(2, 1), r22 = R(2, 2), t0 = t.x(), t1 = t.y(), t2 = t.z();
+  const float *sx = p.sx.data(), *sy = p.sy.data(), *sz = p.sz.data();
+  const float *tx = p.tx.data(), *ty = p.ty.data(), *tz = p.tz.data();
+  float* out = r2->data();
+  for (size_t i = 0; i < n; ++i) {
+    const float ex = tx[i] - (r00 * sx[i] + r01 * sy[i] + r02 * sz[i] + t0);
+    const float ey = ty[i] - (r10 * sx[i] + r11 * sy[i] + r12 * sz[i] + t1);
+    const float ez = tz[i] - (r20 * sx[i] + r21 * sy[i] + r22 * sz[i] + t2);
+    out[i] = ex * ex + ey * ey + ez * ez;
+  }
+}
+
+// Number of residuals within sqrt(thr2); indices when `inliers` is given.
+int CountInliers(const Packed& p, const Rigid3d& T, double thr2, std::vector<int>* inliers) {
+  thread_local std::vector<float> r2;
+  SquaredResiduals(p, T, &r2);
+  const float t2 = static_cast<float>(thr2);
+  int count = 0;
+  for (size_t i = 0; i < r2.size(); ++i) count += r2[i] <= t2;
+  if (inliers) {
+    inliers->clear();
+    inliers->reserve(count);
+    for (size_t i = 0; i < r2.size(); ++i)
+      if (r2[i] <= t2) inliers->push_back(static_cast<int>(i));
+  }
+  return count;
+}
+
+using Feature = Eigen::Matrix<double, 6, 1>;
+
+Feature TransformFeature(const Rigid3d& T, double rot_scale) {
+  const Eigen::AngleAxisd aa(T.rotation);
+  Feature f;
+  f.head<3>() = T.translation;
+  f.tail<3>() = aa.angle() * aa.axis() * rot_scale;
+  return f;
+}
+
+// Two-means over the features of `members` (indices into feats); returns the larger cluster
+// (ties: the first, the one seeded at the medoid). Empty when the members cannot be split.
+std::vector<int> LargerOfTwoMeans(const std::vector<Feature>& feats, const std::vector<int>& members) {
+  const int m = static_cast<int>(members.size());
+  // First centre: the candidate nearest the coordinate-wise median (ties: first); O(m log m).
+  Feature med;
+  std::vector<double> col(m);
+  for (int d = 0; d < 6; ++d) {
+    for (int a = 0; a < m; ++a) col[a] = feats[members[a]][d];
+    std::nth_element(col.begin(), col.begin() + m / 2, col.end());
+    med[d] = col[m / 2];
+  }
+  int medoid = 0;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (int a = 0; a < m; ++a) {
+    const double d = (feats[members[a]] - med).squaredNorm();
+    if (d < best_d) {
+      best_d = d;
+      medoid = a;
+    }
+  }
+  int far = -1;
+  double far_d = 0;
+  for (int a = 0; a < m; ++a) {
+    const double d = (feats[members[a]] - feats[members[medoid]]).squaredNorm();
+    if (d > far_d) {
+      far_d = d;
+      far = a;
+    }
+  }
+  if (far < 0) return {};  // all identical
+  Feature c[2] = {feats[members[medoid]], feats[members[far]]};
+  std::vector<int> label(m, -1);
+  for (int iter = 0; iter < 100; ++iter) {
+    bool changed = false;
+    for (int a = 0; a < m; ++a) {
+      const Feature& f = feats[members[a]];
+      const int l = (f - c[1]).squaredNorm() < (f - c[0]).squaredNorm() ? 1 : 0;
+      changed |= l != label[a];
+      label[a] = l;
+    }
+    if (!changed) break;
+    Feature sum[2] = {Feature::Zero(), Feature::Zero()};
+    int cnt[2] = {0, 0};
+    for (int a = 0; a < m; ++a) {
+      sum[label[a]] += feats[members[a]];
+      ++cnt[label[a]];
+    }
+    if (cnt[0] == 0 || cnt[1] == 0) return {};
+    c[0] = sum[0] / cnt[0];
+    c[1] = sum[1] / cnt[1];
+  }
+  const int n1 = static_cast<int>(std::count(label.begin(), label.end(), 1));
+  const int keep = n1 > m - n1 ? 1 : 0;
+  std::vector<int> out;
+  for (int a = 0; a < m; ++a)
+    if (label[a] == keep) out.push_back(members[a]);
+  return out;
+}
+
+double MedianOf(std::vector<double> v) {
+  const size_t n = v.size();
+  if (n == 0) return 0.0;
+  std::nth_element(v.begin(), v.begin() + n / 2, v.end());
+  return v[n / 2];
+}
+
+// Noise scale s_i of each correspondence (header).
+std::vector<double> NoiseScales(const Points& src, const Points& tgt, ResidualScale mode) {
+  std::vector<double> s(src.size(), 1.0);
+  if (mode == ResidualScale::kDepthSquared) {
+    for (size_t i = 0; i < src.size(); ++i) {
+      const double z = std::max(0.1, 0.5 * (src[i].z() + tgt[i].z()));
+      s[i] = z * z;
+    }
+  }
+  return s;
+}
+
+// Residuals r_i of every correspondence under T, m.
+void Residuals(const Packed& p, const Rigid3d& T, std::vector<double>* r) {
+  thread_local std::vector<float> r2;
+  SquaredResiduals(p, T, &r2);
+  r->resize(r2.size());
+  for (size_t i = 0; i < r2.size(); ++i) (*r)[i] = std::sqrt(static_cast<double>(r2[i]));
+}
+
+// m = median of r_i / s_i over `set`.
+double NormalisedMedian(const std::vector<double>& r, const std::vector<double>& scale, const std::vector<int>& set) {
+  std::vector<double> e;
+  e.reserve(set.size());
+  for (int i : set) e.push_back(r[i] / scale[i]);
+  return MedianOf(std::move(e));
+}
+
+// Indices passing the tight gate r_i <= min(thr, max(min_thr, factor * m * s_i)).
+void TightGate(const std::vector<double>& r, const std::vector<double>& scale, double m, double factor,
+               const RansacOptions& opts, std::vector<int>* out) {
+  out->clear();
+  for (size_t i = 0; i < r.size(); ++i) {
+    const double gate = std::min(opts.inlier_threshold_m, std::max(opts.refine_min_threshold_m, factor * m * scale[i]));
+    if (r[i] <= gate) out->push_back(static_cast<int>(i));
+  }
+}
+
+// Final refit and kept set (header): false when no fit could be made from the inliers of T.
+bool Refine(const Points& src, const Points& tgt, const Packed& packed, const RansacOptions& opts, Rigid3d* T,
+            RansacResult* res) {
+  const double thr2 = opts.inlier_threshold_m * opts.inlier_threshold_m;
+  std::vector<int> set;
+  CountInliers(packed, *T, thr2, &set);
+  RigidFitResult fit;
+  if (!FitIndices(src, tgt, set, &fit)) return false;
+  *T = fit.target_from_source;
+  double mse = fit.mse;
+  const std::vector<double> scale = NoiseScales(src, tgt, opts.residual_scale);
+  std::vector<double> r;
+  Residuals(packed, *T, &r);
+  if (opts.refine) {
+    std::vector<int> next;
+    for (int it = 0; it < opts.refine_iterations; ++it) {
+      TightGate(r, scale, NormalisedMedian(r, scale, set), opts.refine_sigma_factor, opts, &next);
+      if (next == set || next.size() < 3) break;
+      RigidFitResult f2;
+      if (!FitIndices(src, tgt, next, &f2)) break;
+      ++res->refine_iterations;
+      *T = f2.target_from_source;
+      mse = f2.mse;
+      set.swap(next);
+      Residuals(packed, *T, &r);
+    }
+  }
+  res->refit_points = static_cast<int>(set.size());
+  res->rmse_m = std::sqrt(mse);
+  res->residual_scale = NormalisedMedian(r, scale, set);
+  if (opts.kept_sigma_factor > 0)
+    TightGate(r, scale, res->residual_scale, opts.kept_sigma_factor, opts, &res->inliers);
+  else
+    CountInliers(packed, *T, thr2, &res->inliers);
+  return true;
+}
+
+}  // namespace
+
+const char* ToString(ResidualScale r) { return r == ResidualScale::kNone ? "none" : "depth_squared"; }
+
+ResidualScale ParseResidualScale(const std::string& name, const std::string& key) {
+  if (name == "none") return ResidualScale::kNone;
+  if (name == "depth_squared") return ResidualScale::kDepthSquared;
+  throw ConfigError("unknown residual scale '" + name + "' (expected none | depth_squared)", key);
+}
+
+const char* ToString(RansacMethod m) { return m == RansacMethod::kPaperGoodsac ? "paper_goodsac" : "adaptive"; }
+
+RansacMethod ParseRansacMethod(const std::string& name, const std::string& key) {
+  if (name == "paper_goodsac" || name == "paper") return RansacMethod::kPaperGoodsac;
+  if (name == "adaptive") return RansacMethod::kAdaptive;
+  throw ConfigError("unknown RANSAC method '" + name + "' (expected paper_goodsac | adaptive)", key);
+}
+
+void RansacOptions::Check() const {
+  Require(inlier_threshold_m > 0, "inlier_threshold_m must be > 0", inlier_threshold_m, "ransac.inlier_threshold_m");
+  Require(p_good > 0 && p_good < 1, "p_good must be in (0, 1)", p_good, "ransac.p_good");
+  Require(p_fail > 0 && p_fail < 1, "p_fail must be in (0, 1)", p_fail, "ransac.p_fail");
+  Require(goodsac_candidates >= 1, "goodsac_candidates must be >= 1", goodsac_candidates, "ransac.goodsac_candidates");
+  Require(goodsac_max_kept >= 2, "goodsac_max_kept must be >= 2", goodsac_max_kept, "ransac.goodsac_max_kept");
+  Require(goodsac_min_spread_m >= 0, "goodsac_min_spread_m must be >= 0", goodsac_min_spread_m,
+          "ransac.goodsac_min_spread_m");
+  Require(kmeans_rotation_scale_m > 0, "kmeans_rotation_scale_m must be > 0", kmeans_rotation_scale_m,
+          "ransac.kmeans_rotation_scale_m");
+  Require(confidence > 0 && confidence < 1, "confidence must be in (0, 1)", confidence, "ransac.confidence");
+  Require(min_iterations >= 1, "min_iterations must be >= 1", min_iterations, "ransac.min_iterations");
+  Require(max_iterations >= min_iterations, "max_iterations must be >= min_iterations (" + std::to_string(min_iterations) + ")",
+          max_iterations, "ransac.max_iterations");
+  Require(refine_iterations >= 1, "refine_iterations must be >= 1", refine_iterations, "ransac.refine_iterations");
+  Require(refine_sigma_factor > 0, "refine_sigma_factor must be > 0", refine_sigma_factor, "ransac.refine_sigma_factor");
+  Require(kept_sigma_factor >= 0, "kept_sigma_factor must be >= 0 (0 = paper)", kept_sigma_factor,
+          "ransac.kept_sigma_factor");
+  Require(refine_min_threshold_m > 0, "refine_min_threshold_m must be > 0", refine_min_threshold_m,
+          "ransac.refine_min_threshold_m");
+}
+
+int PaperRansacIterations(double p_good, double p_fail, int sample_size) {
+  RECON_CHECK(p_good > 0 && p_good < 1 && p_fail > 0 && p_fail < 1 && sample_size >= 1);
+  const double l = std::log(p_fail) / std::log(1.0 - std::pow(p_good, sample_size));
+  return std::max(1, static_cast<int>(std::ceil(l)));
+}
+
+RansacResult EstimateRigidRansac(const Points& src, const Points& tgt, const RansacOptions& opts, uint64_t seed) {
+  RECON_CHECK(src.size() == tgt.size());
+  RansacResult res;
+  const int n = static_cast<int>(src.size());
+  const double thr2 = opts.inlier_threshold_m * opts.inlier_threshold_m;
+  const double spread2 = opts.goodsac_min_spread_m * opts.goodsac_min_spread_m;
+  std::mt19937_64 rng(seed);
+  const Packed packed(src, tgt);
+  Rigid3d best_T;
+  int best_count = -1;
+  std::vector<int> best_inliers;
+
+  if (opts.method == RansacMethod::kPaperGoodsac) {
+    if (n < 4) return res;
+    const int L = PaperRansacIterations(opts.p_good, opts.p_fail, 4);
+    int idx[4];
+    for (int k = 0; k < L; ++k) {
+      ++res.iterations;
+      SampleDistinct(rng, n, 4, idx);
+      Rigid3d T;
+      if (!FitSubset(src, tgt, idx, 4, &T)) continue;
+      const int c = CountInliers(packed, T, thr2, nullptr);
+      if (c > best_count) {
+        best_count = c;
+        best_T = T;
+      }
+    }
+    if (best_count < 0) return res;
+    CountInliers(packed, best_T, thr2, &best_inliers);
+    // GOODSAC candidates from the inlier set.
+    const int m = static_cast<int>(best_inliers.size());
+    std::vector<Rigid3d> cands;
+    if (m >= 4) {
+      for (int c = 0; c < opts.goodsac_candidates; ++c) {
+        int q[4], g[4];
+        bool found = false;
+        for (int attempt = 0; attempt < 10 && !found; ++attempt) {
+          SampleDistinct(rng, m, 4, q);
+          for (int a = 0; a < 4; ++a) g[a] = best_inliers[q[a]];
+          found = WellSpread(src, g, 4, spread2);
+        }
+        Rigid3d T;
+        if (found && FitSubset(src, tgt, g, 4, &T)) cands.push_back(T);
+      }
+    }
+    res.candidates = static_cast<int>(cands.size());
+    if (!cands.empty()) {
+      std::vector<Feature> feats;
+      feats.reserve(cands.size());
+      for (const Rigid3d& T : cands) feats.push_back(TransformFeature(T, opts.kmeans_rotation_scale_m));
+      std::vector<int> members(cands.size());
+      for (size_t i = 0; i < members.size(); ++i) members[i] = static_cast<int>(i);
+      while (static_cast<int>(members.size()) >= opts.goodsac_max_kept) {
+        std::vector<int> bigger = LargerOfTwoMeans(feats, members);
+        if (bigger.empty() || bigger.size() == members.size()) break;
+        members.swap(bigger);
+      }
+      res.candidates_kept = static_cast<int>(members.size());
+      // The kept cluster's representative: the candidate nearest its centroid (ties: first).
+      Feature centroid = Feature::Zero();
+      for (int i : members) centroid += feats[i];
+      centroid /= static_cast<double>(members.size());
+      double best_d = std::numeric_limits<double>::infinity();
+      for (int i : members) {
+        const double d = (feats[i] - centroid).squaredNorm();
+        if (d < best_d) {
+          best_d = d;
+          best_T = cands[i];
+        }
+      }
+    }
+  } else {
+    if (n < 3) return res;
+    int idx[3];
+    long needed = opts.max_iterations;
+    while (res.iterations < opts.min_iterations ||
+           (res.iterations < needed && res.iterations < opts.max_iterations)) {
+      ++res.iterations;
+      SampleDistinct(rng, n, 3, idx);
+      if (!WellSpread(src, idx, 3, spread2)) continue;
+      Rigid3d T;
+      if (!FitSubset(src, tgt, idx, 3, &T)) continue;
+      const int c = CountInliers(packed, T, thr2, nullptr);
+      if (c > best_count) {
+        best_count = c;
+        best_T = T;
+        const double w3 = std::pow(double(c) / n, 3);
+        needed = w3 >= 1.0 ? 0 : static_cast<long>(std::ceil(std::log(1.0 - opts.confidence) / std::log(1.0 - w3)));
+      }
+    }
+    if (best_count < 0) return res;
+  }
+
+  Rigid3d T = best_T;
+  if (!Refine(src, tgt, packed, opts, &T, &res)) return res;
+  res.ok = true;
+  res.target_from_source = T;
+  return res;
+}
+
+FilterStats RansacFilter(const RansacOptions& opts, uint64_t seed, CorrespondenceSet* set, RansacResult* result) {
+  FilterStats st;
+  st.iterations = 1;
+  const std::vector<int> kept = set->KeptIndices();
+  st.input = static_cast<int>(kept.size());
+  Points s, t;
+  s.reserve(kept.size());
+  t.reserve(kept.size());
+  for (int i : kept) {
+    s.push_back(set->point_s[i]);
+    t.push_back(set->point_t[i]);
+  }
+  RansacResult local;
+  RansacResult& r = result ? *result : local;
+  r = EstimateRigidRansac(s, t, opts, seed);
+  st.iterations = r.iterations;
+  if (!r.ok) return st;
+  std::vector<char> in(kept.size(), 0);
+  for (int i : r.inliers) in[i] = 1;
+  for (size_t a = 0; a < kept.size(); ++a) {
+    if (!in[a]) {
+      set->reason[kept[a]] = RejectReason::kRansac;
+      ++st.rejected;
+    }
+  }
+  // Report inliers as indices into the set, not into the kept subset.
+  for (int& i : r.inliers) i = kept[i];
+  return st;
+}
+
+}  // namespace recon

@@ -1,0 +1,48 @@
+// PNG plots drawn with OpenCV only (no Python, no matplotlib): trajectory top view and error over
+// time, for report/.
+//
+// Top view: the two world axes with the largest extent of the plotted points (ground truth and
+// estimate together), drawn with equal scale; the lower-index axis is horizontal (so x-y for a
+// z-up motion-capture world like TUM's, x-z for a y-down camera-style world). Ground truth black,
+// estimate blue, start marked by a circle; axis labels name the axes ("x [m]", "z [m]").
+// Error over time: time since the first stamp (s) against the error (m), y from 0.
+// Both have ticks at 1/2/5 x 10^k steps, a light grid, a legend and an optional title.
+// Files are written atomically (encoded in memory, then temp file + rename, io/file_util.h);
+// throws InputError(path, reason) on empty or mismatched input or a write failure,
+// ConfigError from options.Check(). Thread safe.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipeline/eval/trajectory_metrics.h"
+
+namespace recon {
+
+struct PlotOptions {
+  int width_px = 800;   // image width, px; >= 200
+  int height_px = 600;  // image height, px; >= 150
+  std::string title;    // drawn at the top when non-empty (ASCII)
+  // Throws ConfigError naming "plot.<field>" and the value.
+  void Check() const;
+};
+
+// The (horizontal, vertical) axis indices (0 = x, 1 = y, 2 = z) the top view uses.
+std::pair<int, int> TopViewAxes(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b);
+
+// Positions in metres, same world frame (e.g. AteResult::ground_truth_m / estimate_aligned_m).
+void WriteTrajectoryTopViewPng(const std::string& path, const std::vector<Eigen::Vector3d>& ground_truth_m,
+                               const std::vector<Eigen::Vector3d>& estimate_m, const PlotOptions& options = {});
+
+// time_s and error_m of equal, non-zero length; time_s non-decreasing.
+void WriteErrorOverTimePng(const std::string& path, const std::vector<double>& time_s,
+                           const std::vector<double>& error_m, const PlotOptions& options = {},
+                           const std::string& error_label = "ATE [m]");
+
+// Both plots of an ATE result: top view and translational error over time.
+void WriteAtePlots(const AteResult& ate, const std::string& top_view_path, const std::string& error_path,
+                   const PlotOptions& options = {});
+
+}  // namespace recon

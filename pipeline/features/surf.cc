@@ -1,0 +1,743 @@
+#include "pipeline/features/surf.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "pipeline/core/error.h"
+
+namespace recon {
+
+SurfOptions SurfOptions::Paper() {
+  SurfOptions o;
+  o.pyramid = false;
+  o.levels_per_octave = 1;
+  o.pre_blur_sigma = 0.0;
+  o.hessian_threshold = 8.0;
+  o.octaves = 4;
+  o.intervals = 4;
+  o.initial_step = 2;
+  o.max_interp_offset = 0.5;
+  o.scale_dependent_weight = false;
+  o.refine_iterations = 0;
+  o.edge_ratio = 0.0;
+  return o;
+}
+
+void SurfOptions::Check() const {
+  auto fail = [](const std::string& key, const std::string& what) { throw ConfigError(what, "surf." + key); };
+  if (!(hessian_threshold >= 0.0) || !std::isfinite(hessian_threshold))
+    fail("hessian_threshold", "must be finite and >= 0, got " + std::to_string(hessian_threshold));
+  if (octaves < 1 || octaves > 8) fail("octaves", "must be in [1, 8], got " + std::to_string(octaves));
+  if (intervals < 3 || intervals > 8) fail("intervals", "must be in [3, 8], got " + std::to_string(intervals));
+  if (levels_per_octave < 1 || levels_per_octave > 4)
+    fail("levels_per_octave", "must be in [1, 4], got " + std::to_string(levels_per_octave));
+  if (!(pre_blur_sigma >= 0.0 && pre_blur_sigma <= 10.0))
+    fail("pre_blur_sigma", "must be in [0, 10] px, got " + std::to_string(pre_blur_sigma));
+  if (initial_step < 1 || initial_step > 8)
+    fail("initial_step", "must be in [1, 8] px, got " + std::to_string(initial_step));
+  if (!(max_interp_offset > 0.0 && max_interp_offset <= 2.0))
+    fail("max_interp_offset", "must be in (0, 2] grid steps, got " + std::to_string(max_interp_offset));
+  if (refine_iterations < 0 || refine_iterations > 10)
+    fail("refine_iterations", "must be in [0, 10], got " + std::to_string(refine_iterations));
+  if (!(edge_ratio == 0.0 || (edge_ratio >= 1.0 && std::isfinite(edge_ratio))))
+    fail("edge_ratio", "must be 0 (off) or >= 1, got " + std::to_string(edge_ratio));
+  if (max_keypoints < 0) fail("max_keypoints", "must be >= 0 (0 = no cap), got " + std::to_string(max_keypoints));
+  if (grid_cols < 0) fail("grid_cols", "must be >= 0, got " + std::to_string(grid_cols));
+  if (grid_rows < 0) fail("grid_rows", "must be >= 0, got " + std::to_string(grid_rows));
+  if ((grid_cols > 1 || grid_rows > 1) && (grid_cols < 1 || grid_rows < 1))
+    fail("grid_cols", "bucketing needs both grid_cols and grid_rows >= 1, got " + std::to_string(grid_cols) + " x " +
+                          std::to_string(grid_rows));
+  if (threads < 1) fail("threads", "must be >= 1, got " + std::to_string(threads));
+}
+
+std::vector<int> SelectKeypoints(const std::vector<Keypoint>& kps, int width, int height, int max_keypoints,
+                                 int grid_cols, int grid_rows, bool grid_fill) {
+  const int n = static_cast<int>(kps.size());
+  std::vector<int> order(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    const Keypoint& ka = kps[a];
+    const Keypoint& kb = kps[b];
+    if (ka.response != kb.response) return ka.response > kb.response;
+    if (ka.y != kb.y) return ka.y < kb.y;
+    if (ka.x != kb.x) return ka.x < kb.x;
+    return a < b;
+  });
+  if (max_keypoints <= 0 || n <= max_keypoints) return order;
+  const int cells = std::max(grid_cols, 1) * std::max(grid_rows, 1);
+  if (cells <= 1 || width <= 0 || height <= 0) {
+    order.resize(static_cast<size_t>(max_keypoints));
+    return order;
+  }
+  const int quota = std::max(1, max_keypoints / cells);
+  std::vector<int> per_cell(static_cast<size_t>(cells), 0);
+  std::vector<char> keep(static_cast<size_t>(n), 0);
+  int kept = 0;
+  for (int idx : order) {
+    const Keypoint& k = kps[idx];
+    const int cx = std::clamp(static_cast<int>(k.x * grid_cols / width), 0, grid_cols - 1);
+    const int cy = std::clamp(static_cast<int>(k.y * grid_rows / height), 0, grid_rows - 1);
+    int& c = per_cell[static_cast<size_t>(cy * grid_cols + cx)];
+    if (c < quota) {
+      ++c;
+      keep[idx] = 1;
+      ++kept;
+    }
+  }
+  if (grid_fill) {
+    for (int idx : order) {
+      if (kept >= max_keypoints) break;
+      if (!keep[idx]) {
+        keep[idx] = 1;
+        ++kept;
+      }
+    }
+  }
+  std::vector<int> out;
+  out.reserve(static_cast<size_t>(std::min(kept, max_keypoints)));
+  for (int idx : order)
+    if (keep[idx] && static_cast<int>(out.size()) < max_keypoints) out.push_back(idx);
+  return out;
+}
+
+namespace {
+
+// Integral image with a zero first row and column: at(y, x) = sum of pixels [0, x) x [0, y).
+struct Integral {
+  std::vector<int32_t> data;
+  int width = 0, height = 0, stride = 0;  // stride = width + 1
+  const int32_t* Row(int y) const { return data.data() + static_cast<size_t>(y) * stride; }
+};
+
+void ComputeIntegral(const cv::Mat& gray, Integral* ii) {
+  ii->width = gray.cols;
+  ii->height = gray.rows;
+  ii->stride = gray.cols + 1;
+  ii->data.resize(static_cast<size_t>(ii->stride) * (gray.rows + 1));  // capacity reused across calls
+  std::fill(ii->data.begin(), ii->data.begin() + ii->stride, 0);
+  for (int y = 0; y < gray.rows; ++y) {
+    const uint8_t* src = gray.ptr<uint8_t>(y);
+    const int32_t* prev = ii->data.data() + static_cast<size_t>(y) * ii->stride;
+    int32_t* cur = ii->data.data() + static_cast<size_t>(y + 1) * ii->stride;
+    int32_t run = 0;
+    cur[0] = 0;
+    for (int x = 0; x < gray.cols; ++x) {
+      run += src[x];
+      cur[x + 1] = prev[x + 1] + run;
+    }
+  }
+}
+
+// Rounds to nearest (ties up) for values > -kRoundBias without a libm call.
+constexpr int kRoundBias = 1 << 14;
+inline int RoundToInt(float v) { return static_cast<int>(v + (0.5f + kRoundBias)) - kRoundBias; }
+
+// Weight of Dxy in det = Dxx Dyy - (w Dxy)^2. The box Dxx (lobes l wide, 2 l - 1 tall) and Dxy
+// (l x l quadrants, 1 px apart) respond to the quadratic patches a x^2 / 2 and b x y with
+// moments that grow differently with l (0.94 : 1 at L = 9, 1.53 : 1 at L = 27); a constant w makes
+// det prefer diagonal ridges at large scales. With scale_dependent_weight the paper's 0.9 at L = 9
+// is scaled by the ratio of the two moments at L over that at 9, which keeps det(H) of a rotated
+// quadratic patch invariant at every filter size.
+double DxyWeight(int L, bool scale_dependent) {
+  if (!scale_dependent) return 0.9;
+  auto ratio = [](int size) {
+    const int l = size / 3, half = (size - 1) / 2, lh = (l - 1) / 2;
+    double mxx = 0.0;
+    for (int x = -half; x <= half; ++x) mxx += (std::abs(x) <= lh ? -2.0 : 1.0) * x * x;
+    mxx *= (2 * l - 1) * 0.5;
+    const double sum_x = 0.5 * l * (l + 1);
+    const double mxy = 4.0 * sum_x * sum_x;
+    return mxx / mxy;
+  };
+  return 0.9 * ratio(L) / ratio(9);
+}
+
+// One Fast-Hessian layer: det(H) of box filter side L on the grid (r * step, c * step).
+struct Layer {
+  int L = 0;
+  int step = 0;
+  int rows = 0, cols = 0;
+  int c_min = 0, c_max = -1, r_min = 0, r_max = -1;  // grid range where the filter fits
+  std::vector<float> det;
+  const float* Row(int r) const { return det.data() + static_cast<size_t>(r) * cols; }
+};
+
+void LayerGeometry(int L, int step, int width, int height, Layer* layer) {
+  layer->L = L;
+  layer->step = step;
+  layer->cols = (width - 1) / step + 1;
+  layer->rows = (height - 1) / step + 1;
+  const int half = (L - 1) / 2;
+  // Filter at pixel p covers [p - half, p + half]: needs p >= half and p + half <= size - 1.
+  layer->c_min = (half + step - 1) / step;
+  layer->r_min = (half + step - 1) / step;
+  layer->c_max = width - 1 - half >= 0 ? (width - 1 - half) / step : -1;
+  layer->r_max = height - 1 - half >= 0 ? (height - 1 - half) / step : -1;
+}
+
+// kUnitStep: step 1, so the column loop reads contiguous integral entries and vectorises.
+template <bool kUnitStep>
+void ComputeLayerImpl(const Integral& ii, float w2, Layer* layer) {
+  const int L = layer->L, step = kUnitStep ? 1 : layer->step;
+  const int l = L / 3;
+  const int half = (L - 1) / 2;  // of the full lobe extent (3 l)
+  const int lh = (l - 1) / 2;    // of the middle lobe
+  const float inv_area = 1.f / static_cast<float>(L * L);
+  for (int r = layer->r_min; r <= layer->r_max; ++r) {
+    const int y = r * step;
+    // Dxx: rows [y - l + 1, y + l - 1] -> integral rows y - l + 1, y + l.
+    const int32_t* xr0 = ii.Row(y - l + 1);
+    const int32_t* xr1 = ii.Row(y + l);
+    // Dyy: integral rows y - half, y - lh, y + lh + 1, y + half + 1.
+    const int32_t* yr0 = ii.Row(y - half);
+    const int32_t* yr1 = ii.Row(y - lh);
+    const int32_t* yr2 = ii.Row(y + lh + 1);
+    const int32_t* yr3 = ii.Row(y + half + 1);
+    // Dxy: integral rows y - l, y, y + 1, y + l + 1.
+    const int32_t* dr0 = ii.Row(y - l);
+    const int32_t* dr1 = ii.Row(y);
+    const int32_t* dr2 = ii.Row(y + 1);
+    const int32_t* dr3 = ii.Row(y + l + 1);
+    float* out = layer->det.data() + static_cast<size_t>(r) * layer->cols;
+    for (int c = layer->c_min; c <= layer->c_max; ++c) {
+      const int x = c * step;
+      // Dxx = outer box (L wide) - 3 * middle lobe.
+      const int xa = x - half, xb = x - lh, xc = x + lh + 1, xd = x + half + 1;
+      const int32_t outer_x = xr1[xd] - xr1[xa] - xr0[xd] + xr0[xa];
+      const int32_t inner_x = xr1[xc] - xr1[xb] - xr0[xc] + xr0[xb];
+      const int32_t dxx = outer_x - 3 * inner_x;
+      const int ca = x - l + 1, cb = x + l;  // Dyy columns [x - l + 1, x + l - 1]
+      const int32_t outer_y = yr3[cb] - yr3[ca] - yr0[cb] + yr0[ca];
+      const int32_t inner_y = yr2[cb] - yr2[ca] - yr1[cb] + yr1[ca];
+      const int32_t dyy = outer_y - 3 * inner_y;
+      const int q0 = x - l, q1 = x, q2 = x + 1, q3 = x + l + 1;
+      const int32_t tl = dr1[q1] - dr1[q0] - dr0[q1] + dr0[q0];
+      const int32_t tr = dr1[q3] - dr1[q2] - dr0[q3] + dr0[q2];
+      const int32_t bl = dr3[q1] - dr3[q0] - dr2[q1] + dr2[q0];
+      const int32_t br = dr3[q3] - dr3[q2] - dr2[q3] + dr2[q2];
+      const int32_t dxy = tl + br - tr - bl;
+      const float fxx = static_cast<float>(dxx) * inv_area;
+      const float fyy = static_cast<float>(dyy) * inv_area;
+      const float fxy = static_cast<float>(dxy) * inv_area;
+      out[c] = fxx * fyy - w2 * fxy * fxy;
+    }
+  }
+}
+
+void ComputeLayer(const Integral& ii, float w2, Layer* layer) {
+  // Only the border where the filter does not fit is zeroed: the buffer keeps its capacity across
+  // calls (no page faults), and the valid part is written below.
+  layer->det.resize(static_cast<size_t>(layer->rows) * layer->cols);
+  const bool any = layer->c_max >= layer->c_min && layer->r_max >= layer->r_min;
+  for (int r = 0; r < layer->rows; ++r) {
+    float* row = layer->det.data() + static_cast<size_t>(r) * layer->cols;
+    if (!any || r < layer->r_min || r > layer->r_max) {
+      std::fill(row, row + layer->cols, 0.f);
+    } else {
+      std::fill(row, row + layer->c_min, 0.f);
+      std::fill(row + layer->c_max + 1, row + layer->cols, 0.f);
+    }
+  }
+  if (!any) return;
+  if (layer->step == 1)
+    ComputeLayerImpl<true>(ii, w2, layer);
+  else
+    ComputeLayerImpl<false>(ii, w2, layer);
+}
+
+// Every other sample of a layer of the previous octave with the same filter side.
+void SubsampleLayer(const Layer& fine, Layer* coarse) {
+  coarse->det.resize(static_cast<size_t>(coarse->rows) * coarse->cols);
+  for (int r = 0; r < coarse->rows; ++r) {
+    const float* src = fine.Row(2 * r);
+    float* dst = coarse->det.data() + static_cast<size_t>(r) * coarse->cols;
+    for (int c = 0; c < coarse->cols; ++c) dst[c] = src[2 * c];
+  }
+}
+
+// Box-filter Hessian (Dxx, Dyy, Dxy, area-normalised) at pixel (x, y) for filter side L; the filter
+// must lie inside the image (checked by the caller).
+struct Hessian2 {
+  float dxx, dyy, dxy;
+};
+Hessian2 BoxHessian(const Integral& ii, int x, int y, int L) {
+  const int l = L / 3, half = (L - 1) / 2, lh = (l - 1) / 2;
+  auto box = [&](int x0, int y0, int x1, int y1) {  // pixels [x0, x1) x [y0, y1)
+    return ii.Row(y1)[x1] - ii.Row(y1)[x0] - ii.Row(y0)[x1] + ii.Row(y0)[x0];
+  };
+  const int32_t dxx = box(x - half, y - l + 1, x + half + 1, y + l) - 3 * box(x - lh, y - l + 1, x + lh + 1, y + l);
+  const int32_t dyy = box(x - l + 1, y - half, x + l, y + half + 1) - 3 * box(x - l + 1, y - lh, x + l, y + lh + 1);
+  const int32_t dxy = box(x - l, y - l, x, y) + box(x + 1, y + 1, x + l + 1, y + l + 1) - box(x + 1, y - l, x + l + 1, y) -
+                      box(x - l, y + 1, x, y + l + 1);
+  const float inv_area = 1.f / static_cast<float>(L * L);
+  return {dxx * inv_area, dyy * inv_area, dxy * inv_area};
+}
+
+struct Candidate {
+  Keypoint kp;
+  float scale = 0.f;  // s, px
+};
+
+// Quadratic interpolation of the det maximum at (r, c) of `mid` between `below` and `above`.
+// Returns false when the fit is degenerate or moves further than max_offset.
+bool Interpolate(const Layer& below, const Layer& mid, const Layer& above, int r, int c, double max_offset,
+                 double offset_out[3], double* value_out) {
+  const float* m0 = mid.Row(r - 1);
+  const float* m1 = mid.Row(r);
+  const float* m2 = mid.Row(r + 1);
+  const float* b0 = below.Row(r - 1);
+  const float* b1 = below.Row(r);
+  const float* b2 = below.Row(r + 1);
+  const float* a0 = above.Row(r - 1);
+  const float* a1 = above.Row(r);
+  const float* a2 = above.Row(r + 1);
+  const double v = m1[c];
+  const double gx = 0.5 * (m1[c + 1] - m1[c - 1]);
+  const double gy = 0.5 * (m2[c] - m0[c]);
+  const double gs = 0.5 * (a1[c] - b1[c]);
+  const double hxx = m1[c + 1] + m1[c - 1] - 2.0 * v;
+  const double hyy = m2[c] + m0[c] - 2.0 * v;
+  const double hss = a1[c] + b1[c] - 2.0 * v;
+  const double hxy = 0.25 * (m2[c + 1] - m2[c - 1] - m0[c + 1] + m0[c - 1]);
+  const double hxs = 0.25 * (a1[c + 1] - a1[c - 1] - b1[c + 1] + b1[c - 1]);
+  const double hys = 0.25 * (a2[c] - a0[c] - b2[c] + b0[c]);
+  // Solve H * off = -g by Cramer's rule (H symmetric 3x3).
+  const double det = hxx * (hyy * hss - hys * hys) - hxy * (hxy * hss - hys * hxs) + hxs * (hxy * hys - hyy * hxs);
+  if (!(std::abs(det) > 1e-12)) return false;
+  const double inv = 1.0 / det;
+  // Adjugate of the symmetric matrix.
+  const double i00 = (hyy * hss - hys * hys), i01 = -(hxy * hss - hxs * hys), i02 = (hxy * hys - hxs * hyy);
+  const double i11 = (hxx * hss - hxs * hxs), i12 = -(hxx * hys - hxs * hxy);
+  const double i22 = (hxx * hyy - hxy * hxy);
+  const double ox = -(i00 * gx + i01 * gy + i02 * gs) * inv;
+  const double oy = -(i01 * gx + i11 * gy + i12 * gs) * inv;
+  const double os = -(i02 * gx + i12 * gy + i22 * gs) * inv;
+  if (!(std::abs(ox) <= max_offset && std::abs(oy) <= max_offset && std::abs(os) <= max_offset)) return false;
+  offset_out[0] = ox;
+  offset_out[1] = oy;
+  offset_out[2] = os;
+  *value_out = v + 0.5 * (gx * ox + gy * oy + gs * os);
+  return true;
+}
+
+// Maxima of one octave's layers. `factor` maps the octave image's pixels to the input image's
+// (1 for the paper's filter-growing scale space, 2^octave on the image pyramid).
+void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const SurfOptions& opts, int octave,
+                  double factor, double offset, int first_detect, std::vector<Keypoint>* out) {
+  const float thr = static_cast<float>(opts.hessian_threshold);
+  const float r = static_cast<float>(opts.edge_ratio);
+  const float edge_limit = r > 0.f ? (r + 1.f) * (r + 1.f) / r : 0.f;  // trace^2 / det bound
+  const int n = static_cast<int>(layers.size());
+  for (int i = std::max(1, first_detect); i + 1 < n; ++i) {
+    const Layer& b = layers[i - 1];
+    const Layer& m = layers[i];
+    const Layer& a = layers[i + 1];
+    // The largest filter (above) must fit at the candidate and its neighbours.
+    const int c0 = a.c_min + 1, c1 = a.c_max - 1, r0 = a.r_min + 1, r1 = a.r_max - 1;
+    std::vector<uint8_t> pass(static_cast<size_t>(std::max(0, c1 + 2)));
+    for (int r = r0; r <= r1; ++r) {
+      const float* mr = m.Row(r);
+      const float* mu = m.Row(r - 1);
+      const float* md = m.Row(r + 1);
+      // Branch-free pre-pass (vectorises): threshold and the 4 in-layer axis neighbours, with the
+      // same tie rule as the full test below.
+      for (int c = c0; c <= c1; ++c) {
+        const float v = mr[c];
+        pass[c] = static_cast<uint8_t>((v > thr) & (v >= mr[c - 1]) & (v > mr[c + 1]) & (v >= mu[c]) & (v > md[c]));
+      }
+      for (int c = c0; c <= c1; ++c) {
+        if (!pass[c]) continue;
+        const float v = mr[c];
+        // Strict maximum over the 26 neighbours; an exact tie is won by the sample later in
+        // (layer, row, column) order, so a plateau of two equal samples still gives one keypoint.
+        bool is_max = true;
+        for (int k = 0; k < 3 && is_max; ++k) {
+          const Layer& lk = k == 0 ? b : (k == 1 ? m : a);
+          for (int dr = -1; dr <= 1 && is_max; ++dr) {
+            const float* p = lk.Row(r + dr) + c;
+            for (int dc = -1; dc <= 1; ++dc) {
+              const int order = k * 9 + (dr + 1) * 3 + (dc + 1);  // centre = 13
+              if (order == 13) continue;
+              if (order < 13 ? !(v >= p[dc]) : !(v > p[dc])) {
+                is_max = false;
+                break;
+              }
+            }
+          }
+        }
+        if (!is_max) continue;
+        // Quadratic fit; while it points more than half a sample away, move there and refit
+        // (Lowe 2004), at most refine_iterations times; then accept within max_interp_offset.
+        double off[3], value = 0.0;
+        int ci = c, ri = r, li = i;
+        bool ok = false;
+        for (int it = 0;; ++it) {
+          if (!Interpolate(layers[li - 1], layers[li], layers[li + 1], ri, ci, 1e30, off, &value)) break;
+          const double m_off = std::max({std::abs(off[0]), std::abs(off[1]), std::abs(off[2])});
+          if (m_off <= 0.5) {
+            ok = true;
+            break;
+          }
+          if (it >= opts.refine_iterations) {
+            ok = m_off <= opts.max_interp_offset;
+            break;
+          }
+          const int nc = ci + (off[0] > 0.5 ? 1 : (off[0] < -0.5 ? -1 : 0));
+          const int nr = ri + (off[1] > 0.5 ? 1 : (off[1] < -0.5 ? -1 : 0));
+          const int nl = li + (off[2] > 0.5 ? 1 : (off[2] < -0.5 ? -1 : 0));
+          if (nl < std::max(1, first_detect) || nl + 1 >= n) break;
+          const Layer& top = layers[nl + 1];
+          if (nc < top.c_min + 1 || nc > top.c_max - 1 || nr < top.r_min + 1 || nr > top.r_max - 1) break;
+          ci = nc, ri = nr, li = nl;
+        }
+        if (!ok || !(value > thr)) continue;
+        const Layer& mm = layers[li];
+        const double step = mm.step;
+        const double L = mm.L + off[2] * (layers[li + 1].L - mm.L);
+        const double s = 1.2 * L / 9.0 * factor;
+        Keypoint kp;
+        kp.x = static_cast<float>((ci + off[0]) * step * factor + offset);
+        kp.y = static_cast<float>((ri + off[1]) * step * factor + offset);
+        kp.size = static_cast<float>(2.0 * s);
+        kp.angle_deg = -1.f;
+        kp.response = static_cast<float>(value);
+        kp.octave = static_cast<int16_t>(octave);
+        const Hessian2 h = BoxHessian(ii, ci * mm.step, ri * mm.step, mm.L);
+        const float trace = h.dxx + h.dyy;
+        if (edge_limit > 0.f) {
+          const float w = static_cast<float>(DxyWeight(mm.L, opts.scale_dependent_weight));
+          const float det_h = h.dxx * h.dyy - w * w * h.dxy * h.dxy;
+          if (!(det_h > 0.f) || trace * trace > edge_limit * det_h) continue;
+        }
+        kp.laplacian_sign = trace >= 0.f ? int8_t{1} : int8_t{-1};
+        out->push_back(kp);
+      }
+    }
+  }
+}
+
+// atan2 approximation in [0, 2 pi), max error about 1e-4 rad; only used to place samples in the
+// sliding orientation window (the final angle uses std::atan2 of the summed vector).
+inline float FastAtan2(float y, float x) {
+  const float ax = std::abs(x), ay = std::abs(y);
+  const float mx = std::max(ax, ay), mn = std::min(ax, ay);
+  if (mx == 0.f) return 0.f;
+  const float a = mn / mx;
+  const float s = a * a;
+  float r = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
+  if (ay > ax) r = 1.57079637f - r;
+  if (x < 0.f) r = 3.14159274f - r;
+  if (y < 0.f) r = 6.28318548f - r;
+  return r;
+}
+
+// Haar wavelet pair of side 2 h + 1 centred on pixel (x, y): dx = right - left, dy = bottom - top
+// (the centre row / column is skipped so the wavelet is symmetric about the pixel). Returns false
+// (responses 0) when the box leaves the image.
+inline bool Haar(const Integral& ii, int x, int y, int h, float* dx, float* dy) {
+  if (x - h < 0 || y - h < 0 || x + h + 1 > ii.width || y + h + 1 > ii.height) {
+    *dx = 0.f;
+    *dy = 0.f;
+    return false;
+  }
+  const int32_t* r0 = ii.Row(y - h);
+  const int32_t* r1 = ii.Row(y);
+  const int32_t* r2 = ii.Row(y + 1);
+  const int32_t* r3 = ii.Row(y + h + 1);
+  const int x0 = x - h, x1 = x, x2 = x + 1, x3 = x + h + 1;
+  const int32_t left = r3[x1] - r3[x0] - r0[x1] + r0[x0];
+  const int32_t right = r3[x3] - r3[x2] - r0[x3] + r0[x2];
+  const int32_t top = r1[x3] - r1[x0] - r0[x3] + r0[x0];
+  const int32_t bottom = r3[x3] - r3[x0] - r2[x3] + r2[x0];
+  *dx = static_cast<float>(right - left);
+  *dy = static_cast<float>(bottom - top);
+  return true;
+}
+
+struct OrientationTables {
+  std::array<int8_t, 109> di{}, dj{};
+  std::array<float, 109> weight{};
+  int count = 0;
+  OrientationTables() {
+    for (int j = -6; j <= 6; ++j)
+      for (int i = -6; i <= 6; ++i)
+        if (i * i + j * j < 36) {
+          di[count] = static_cast<int8_t>(i);
+          dj[count] = static_cast<int8_t>(j);
+          weight[count] = static_cast<float>(std::exp(-(i * i + j * j) / (2.0 * 2.0 * 2.0)));  // sigma 2 s
+          ++count;
+        }
+  }
+};
+
+struct DescriptorTables {
+  std::array<float, 400> weight{};  // 20 x 20 samples, Gaussian sigma 3.3 s about the centre
+  DescriptorTables() {
+    for (int k = 0; k < 20; ++k)
+      for (int m = 0; m < 20; ++m) {
+        const double u = m - 9.5, v = k - 9.5;
+        weight[k * 20 + m] = static_cast<float>(std::exp(-(u * u + v * v) / (2.0 * 3.3 * 3.3)));
+      }
+  }
+};
+
+const OrientationTables& OrientTab() {
+  static const OrientationTables t;
+  return t;
+}
+const DescriptorTables& DescTab() {
+  static const DescriptorTables t;
+  return t;
+}
+
+// Orientation of the dominant 60-degree window of Gaussian-weighted Haar responses, degrees [0, 360).
+float Orientation(const Integral& ii, const Keypoint& kp) {
+  const OrientationTables& t = OrientTab();
+  const float s = kp.size * 0.5f;
+  const int h = std::max(1, RoundToInt(2.f * s));  // Haar side 2 h + 1 ~ 4 s
+  // Responses binned by angle (5-degree bins); the 60-degree window slides in 5-degree steps
+  // (as OpenSURF / OpenCV do), 72 positions, wrapping around.
+  constexpr int kBins = 72, kWindowBins = 12;
+  std::array<double, kBins> bx{}, by{};
+  int n = 0;
+  for (int k = 0; k < t.count; ++k) {
+    const int x = RoundToInt(kp.x + t.di[k] * s);
+    const int y = RoundToInt(kp.y + t.dj[k] * s);
+    float dx, dy;
+    if (!Haar(ii, x, y, h, &dx, &dy)) continue;
+    if (dx == 0.f && dy == 0.f) continue;
+    const float gx = t.weight[k] * dx, gy = t.weight[k] * dy;
+    const int bin = std::min(kBins - 1, static_cast<int>(FastAtan2(gy, gx) * (kBins / 6.28318548f)));
+    bx[bin] += gx;
+    by[bin] += gy;
+    ++n;
+  }
+  if (n == 0) return 0.f;
+  double sx = 0.0, sy = 0.0;
+  for (int b = 0; b < kWindowBins; ++b) {
+    sx += bx[b];
+    sy += by[b];
+  }
+  double best = -1.0, best_x = 0.0, best_y = 0.0;
+  for (int start = 0; start < kBins; ++start) {
+    const double mag = sx * sx + sy * sy;
+    if (mag > best) {
+      best = mag;
+      best_x = sx;
+      best_y = sy;
+    }
+    const int add = (start + kWindowBins) % kBins;
+    sx += bx[add] - bx[start];
+    sy += by[add] - by[start];
+  }
+  double deg = std::atan2(best_y, best_x) * (180.0 / M_PI);
+  if (deg < 0.0) deg += 360.0;
+  if (deg >= 360.0) deg -= 360.0;
+  return static_cast<float>(deg);
+}
+
+// SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
+void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool extended, float* out) {
+  const DescriptorTables& t = DescTab();
+  const float s = kp.size * 0.5f;
+  const int h = std::max(1, RoundToInt(s));  // Haar side 2 h + 1 ~ 2 s
+  float co = 1.f, si = 0.f;
+  if (!upright && kp.angle_deg >= 0.f) {
+    const double a = kp.angle_deg * (M_PI / 180.0);
+    co = static_cast<float>(std::cos(a));
+    si = static_cast<float>(std::sin(a));
+  }
+  const int dim = extended ? 128 : 64;
+  std::fill(out, out + dim, 0.f);
+  // Step along a window row (u) and a window column (v), image pixels.
+  const float ux = s * co, uy = s * si;
+  const float vx = -s * si, vy = s * co;
+  for (int k = 0; k < 20; ++k) {
+    const float v = k - 9.5f;
+    const float row_x = kp.x + v * vx - 9.5f * ux;
+    const float row_y = kp.y + v * vy - 9.5f * uy;
+    const float* wrow = t.weight.data() + k * 20;
+    float* sub_row = out + (k / 5) * 4 * (extended ? 8 : 4);
+    for (int m = 0; m < 20; ++m) {
+      const int x = RoundToInt(row_x + m * ux);
+      const int y = RoundToInt(row_y + m * uy);
+      float rx, ry;
+      if (!Haar(ii, x, y, h, &rx, &ry)) continue;
+      const float w = wrow[m];
+      const float dx = w * (rx * co + ry * si);
+      const float dy = w * (-rx * si + ry * co);
+      if (!extended) {
+        float* d = sub_row + (m / 5) * 4;
+        d[0] += dx;
+        d[1] += dy;
+        d[2] += std::abs(dx);
+        d[3] += std::abs(dy);
+      } else {
+        float* d = sub_row + (m / 5) * 8;
+        if (dy < 0.f) {
+          d[0] += dx;
+          d[1] += std::abs(dx);
+        } else {
+          d[2] += dx;
+          d[3] += std::abs(dx);
+        }
+        if (dx < 0.f) {
+          d[4] += dy;
+          d[5] += std::abs(dy);
+        } else {
+          d[6] += dy;
+          d[7] += std::abs(dy);
+        }
+      }
+    }
+  }
+  double norm2 = 0.0;
+  for (int i = 0; i < dim; ++i) norm2 += static_cast<double>(out[i]) * out[i];
+  if (norm2 > 0.0) {
+    const float inv = static_cast<float>(1.0 / std::sqrt(norm2));
+    for (int i = 0; i < dim; ++i) out[i] *= inv;
+  }
+}
+
+cv::Mat ToGray8(const cv::Mat& image) {
+  if (image.type() == CV_8UC1) return image;
+  cv::Mat gray;
+  if (image.type() == CV_8UC3) {
+    cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  } else if (image.type() == CV_8UC4) {
+    cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
+  } else {
+    throw InputError("image", "SURF expects an 8-bit grey, BGR or BGRA image, got OpenCV type " +
+                                  std::to_string(image.type()));
+  }
+  return gray;
+}
+
+// Per-thread buffers kept between calls: large fresh allocations cost page faults that were a
+// third of the run time.
+struct Workspace {
+  Integral ii, lii;
+  std::vector<Layer> layers, prev;
+};
+Workspace& ThreadWorkspace() {
+  thread_local Workspace ws;
+  return ws;
+}
+
+}  // namespace
+
+FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
+  opts.Check();
+  FeatureSet fs;
+  fs.kind = DescriptorKind::kFloat32;
+  fs.detector = "surf";
+  const int dim = opts.extended ? 128 : 64;
+  fs.descriptors = cv::Mat(0, dim, CV_32F);
+  if (image.empty()) return fs;
+  const cv::Mat gray = ToGray8(image);
+  if (gray.cols < 9 || gray.rows < 9) return fs;
+
+  Workspace& ws = ThreadWorkspace();
+  Integral& ii = ws.ii;  // of the input image: orientation and descriptors
+  ComputeIntegral(gray, &ii);
+
+  std::vector<Keypoint> candidates;
+  if (opts.pyramid) {
+    // Levels j = 0, 1, ...: the image reduced by 2^(-j / levels_per_octave), each blurred to
+    // pre_blur_sigma of its own pixels, so the box filters see the same relative smoothing at
+    // every level. Level pixel x maps to input pixel (x + 0.5) * f - 0.5, f = input / level size.
+    const int per = opts.levels_per_octave;
+    // (base must not share gray's buffer when blurred: gray may be the caller's image.)
+    cv::Mat base;
+    const double target = opts.pre_blur_sigma;
+    if (target > 0.0)
+      cv::GaussianBlur(gray, base, cv::Size(0, 0), target);
+    else
+      base = gray;
+    std::vector<cv::Mat> levels;
+    std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
+    Integral& lii = ws.lii;
+    const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
+    for (int j = 0; j < opts.octaves * per; ++j) {
+      cv::Mat level;
+      double a = 1.0, b = 0.0;
+      if (j == 0) {
+        level = base;
+      } else if (j >= per) {
+        cv::pyrDown(levels[j - per], level);  // level pixel x sits on pixel 2 x of the finer level
+        a = 2.0 * map_scale[j - per];
+        b = map_offset[j - per];
+        const double have = 0.5 * std::sqrt(target * target + 1.0);
+        if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
+      } else {
+        const double f = std::pow(2.0, -static_cast<double>(j) / per);
+        cv::resize(base, level, cv::Size(static_cast<int>(std::lround(gray.cols * f)), static_cast<int>(std::lround(gray.rows * f))),
+                   0, 0, cv::INTER_LINEAR);
+        const double have = target * f;
+        if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
+        a = static_cast<double>(gray.cols) / level.cols;  // cv::resize maps pixel centres
+        b = 0.5 * a - 0.5;
+      }
+      levels.push_back(level);
+      map_scale.push_back(a);
+      map_offset.push_back(b);
+      const int largest = sides.back();
+      if (level.cols < largest + 2 * opts.initial_step + 2 || level.rows < largest + 2 * opts.initial_step + 2) break;
+      const Integral* src = &ii;
+      if (j > 0 || target > 0.0) {
+        ComputeIntegral(level, &lii);
+        src = &lii;
+      }
+      std::vector<Layer>& layers = ws.layers;
+      layers.resize(sides.size());
+      for (size_t i = 0; i < sides.size(); ++i) {
+        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, &layers[i]);
+        ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2)), &layers[i]);
+      }
+      DetectOctave(*src, layers, opts, j, a, b, 1, &candidates);
+    }
+  } else {
+    std::vector<Layer>& prev = ws.prev;
+    std::vector<Layer>& layers = ws.layers;
+    for (int o = 0; o < opts.octaves; ++o) {
+      const int step = opts.initial_step << o;
+      if ((gray.cols - 1) / step < 3 || (gray.rows - 1) / step < 3) break;
+      layers.resize(static_cast<size_t>(opts.intervals));
+      for (int i = 0; i < opts.intervals; ++i) {
+        const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
+        LayerGeometry(L, step, gray.cols, gray.rows, &layers[i]);
+        const int fine = 2 * i + 1;  // same L in the previous octave
+        if (o > 0 && fine < opts.intervals && prev[fine].L == L)
+          SubsampleLayer(prev[fine], &layers[i]);
+        else
+          ComputeLayer(ii, static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2)), &layers[i]);
+      }
+      DetectOctave(ii, layers, opts, o, 1.0, 0.0, 1, &candidates);
+      std::swap(prev, layers);
+    }
+  }
+
+  const std::vector<int> keep = SelectKeypoints(candidates, gray.cols, gray.rows, opts.max_keypoints, opts.grid_cols,
+                                                opts.grid_rows, opts.grid_fill);
+  fs.keypoints.reserve(keep.size());
+  for (int idx : keep) fs.keypoints.push_back(candidates[idx]);
+
+  const int n = static_cast<int>(fs.keypoints.size());
+  fs.descriptors = cv::Mat(n, dim, CV_32F);
+  const bool upright = opts.upright;
+  const bool extended = opts.extended;
+#pragma omp parallel for num_threads(opts.threads) schedule(dynamic, 16) if (opts.threads > 1)
+  for (int i = 0; i < n; ++i) {
+    Keypoint& kp = fs.keypoints[i];
+    kp.angle_deg = upright ? -1.f : Orientation(ii, kp);
+    Descriptor(ii, kp, upright, extended, fs.descriptors.ptr<float>(i));
+  }
+  return fs;
+}
+
+}  // namespace recon

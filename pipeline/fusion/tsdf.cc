@@ -1,0 +1,519 @@
+#include "pipeline/fusion/tsdf.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <unordered_map>
+#include <vector>
+
+#include "pipeline/core/error.h"
+#include "pipeline/fusion/marching_cubes_table.h"
+#include "pipeline/fusion/voxel_key.h"
+
+namespace recon {
+
+using fusion_internal::HashKey;
+using fusion_internal::kCentroid;
+using fusion_internal::kEmptyKey;
+using fusion_internal::MarchingCubesTable;
+using fusion_internal::McCase;
+using fusion_internal::PackKey;
+using fusion_internal::UnpackKey;
+
+namespace {
+
+constexpr int kSide = TsdfVolume::kBlockSide;
+constexpr int kVoxelsPerBlock = kSide * kSide * kSide;
+// Block coordinates are limited so that global voxel coordinates fit the 20-bit fields of the
+// mesh edge keys.
+constexpr int64_t kMaxBlockCoord = int64_t{1} << 16;
+constexpr int64_t kEdgeOffset = int64_t{1} << 19;
+
+std::string Str(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+struct Block {
+  float tsdf[kVoxelsPerBlock];
+  float weight[kVoxelsPerBlock];
+  float color[kVoxelsPerBlock][3];  // R, G, B
+  float color_weight[kVoxelsPerBlock];  // weight of the near-surface observations that set `color`
+  Block() {
+    std::fill(std::begin(tsdf), std::end(tsdf), 1.0f);
+    std::fill(std::begin(weight), std::end(weight), 0.0f);
+    std::fill(std::begin(color_weight), std::end(color_weight), 0.0f);
+    for (auto& c : color) c[0] = c[1] = c[2] = 0.0f;
+  }
+};
+
+inline int64_t FloorDiv(int64_t a, int64_t b) {
+  const int64_t q = a / b;
+  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+// floor() for the block range; inlined (std::floor is a libm call without SSE4.1).
+inline int64_t FastFloor(float x) {
+  const int64_t i = static_cast<int64_t>(x);
+  return (static_cast<float>(i) > x) ? i - 1 : i;
+}
+inline int LocalIndex(int x, int y, int z) { return x + kSide * (y + kSide * z); }
+
+// Mesh edge key: global voxel coordinates of the edge's lower corner (20 bits each) and the axis.
+inline uint64_t EdgeKey(int64_t gx, int64_t gy, int64_t gz, int axis) {
+  return static_cast<uint64_t>(gx + kEdgeOffset) | (static_cast<uint64_t>(gy + kEdgeOffset) << 20) |
+         (static_cast<uint64_t>(gz + kEdgeOffset) << 40) | (static_cast<uint64_t>(axis) << 60);
+}
+
+}  // namespace
+
+void TsdfOptions::Check() const {
+  if (!(voxel_size_m > 0.0005 && voxel_size_m <= 1.0))
+    throw ConfigError("must be in (0.0005, 1] m, got " + Str(voxel_size_m), "voxel_size_m");
+  if (!(truncation_m >= 2.0 * voxel_size_m && truncation_m <= 100.0 * voxel_size_m))
+    throw ConfigError("must be in [2, 100] * voxel_size_m (" + Str(voxel_size_m) + "), got " + Str(truncation_m),
+                      "truncation_m");
+  depth_filter.Check("depth_filter.");
+  noise.Check("noise.");
+  if (!(behind_full_weight_m >= 0.0))
+    throw ConfigError("must be >= 0, got " + Str(behind_full_weight_m), "behind_full_weight_m");
+  if (!(max_behind_m > 0.0)) throw ConfigError("must be > 0, got " + Str(max_behind_m), "max_behind_m");
+  if (!(max_weight >= 0.0)) throw ConfigError("must be >= 0 (0 = no cap), got " + Str(max_weight), "max_weight");
+  if (!(min_weight > 0.0)) throw ConfigError("must be > 0, got " + Str(min_weight), "min_weight");
+}
+
+struct TsdfVolume::Impl {
+  std::unordered_map<uint64_t, uint32_t> index;  // block key -> blocks[i]
+  std::vector<std::unique_ptr<Block>> blocks;
+  std::vector<uint64_t> keys;                     // keys[i] of blocks[i]
+  std::vector<std::vector<uint64_t>> row_keys;    // per-frame scratch
+
+  const Block* Find(uint64_t key) const {
+    auto it = index.find(key);
+    return it == index.end() ? nullptr : blocks[it->second].get();
+  }
+  // Voxel at global voxel coordinates, or null when its block is not allocated.
+  bool Voxel(int64_t gx, int64_t gy, int64_t gz, const Block** b, int* local) const {
+    const int64_t bx = FloorDiv(gx, kSide), by = FloorDiv(gy, kSide), bz = FloorDiv(gz, kSide);
+    if (std::abs(bx) >= kMaxBlockCoord || std::abs(by) >= kMaxBlockCoord || std::abs(bz) >= kMaxBlockCoord)
+      return false;
+    *b = Find(PackKey(bx, by, bz));
+    if (!*b) return false;
+    *local = LocalIndex(static_cast<int>(gx - bx * kSide), static_cast<int>(gy - by * kSide),
+                        static_cast<int>(gz - bz * kSide));
+    return true;
+  }
+};
+
+TsdfVolume::TsdfVolume(const TsdfOptions& options) : options_(options), impl_(new Impl) { options_.Check(); }
+TsdfVolume::~TsdfVolume() = default;
+TsdfVolume::TsdfVolume(TsdfVolume&&) noexcept = default;
+TsdfVolume& TsdfVolume::operator=(TsdfVolume&&) noexcept = default;
+
+size_t TsdfVolume::NumBlocks() const { return impl_->blocks.size(); }
+
+size_t TsdfVolume::MemoryBytes() const {
+  size_t bytes = sizeof(Impl) + impl_->blocks.size() * (sizeof(Block) + sizeof(void*) + sizeof(uint64_t));
+  // unordered_map: one node (key, value, next pointer, cached hash) per block plus the bucket array.
+  bytes += impl_->index.size() * (sizeof(uint64_t) * 2 + sizeof(void*) * 2) + impl_->index.bucket_count() * sizeof(void*);
+  for (const auto& r : impl_->row_keys) bytes += r.capacity() * sizeof(uint64_t);
+  return bytes;
+}
+
+TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& K,
+                                         const Rigid3d& world_from_cam) {
+  if (depth_m.type() != CV_32FC1) throw InputError("fusion input", "depth must be CV_32FC1 metres");
+  if (color_bgr.type() != CV_8UC3) throw InputError("fusion input", "colour must be CV_8UC3 BGR");
+  if (depth_m.cols != K.width || depth_m.rows != K.height || color_bgr.size() != depth_m.size())
+    throw InputError("fusion input", "colour/depth image sizes differ from the intrinsics " + std::to_string(K.width) +
+                                         "x" + std::to_string(K.height));
+  if (!(K.fx > 0 && K.fy > 0)) throw InputError("fusion input", "intrinsics fx, fy must be > 0");
+
+  TsdfIntegrateStats stats;
+  const cv::Mat depth = FilterDepth(depth_m, options_.depth_filter, &stats.filter);
+  const int width = K.width, height = K.height;
+  const double vs = options_.voxel_size_m;
+  const double trunc = options_.truncation_m;
+  const double block_m = vs * kSide;
+  const double inv_block = 1.0 / block_m;
+  const Eigen::Matrix3d R = world_from_cam.R();
+  const Eigen::Vector3d t = world_from_cam.translation;
+
+  // 1. Blocks touched by the band [depth - truncation, depth + max_behind] of every valid pixel's
+  // ray. Pixels are taken in tiles of kTile x kTile: a tile whose depths span less than the
+  // truncation claims the blocks of the bounding box of its frustum slice (pixel edges, from
+  // min depth - truncation to max depth + max_behind), which covers every voxel that projects
+  // into the tile within the band; other tiles (depth edges, grazing surfaces) claim per pixel
+  // the bounding box of the two band ends along the ray. Each row of tiles drops repeats with a
+  // small direct-mapped cache; then all keys are sorted and made unique.
+  constexpr int kTile = 8;
+  const int tiles_x = (width + kTile - 1) / kTile, tiles_y = (height + kTile - 1) / kTile;
+  auto& chunk_keys = impl_->row_keys;
+  chunk_keys.resize(tiles_y);
+  std::vector<size_t> out_of_range(tiles_y, 0);
+  const double band_behind = std::min(options_.max_behind_m, trunc);
+  const float inv_block_f = static_cast<float>(inv_block);
+  const Eigen::Matrix3f Rf = R.cast<float>();
+  const Eigen::Vector3f tf = t.cast<float>();
+  std::vector<float> xs(width + 1), ys(height + 1), xe(width + 1), ye(height + 1);
+  for (int u = 0; u < width; ++u) xs[u] = static_cast<float>((u - K.cx) / K.fx);
+  for (int v = 0; v < height; ++v) ys[v] = static_cast<float>((v - K.cy) / K.fy);
+  for (int u = 0; u <= width; ++u) xe[u] = static_cast<float>((u - 0.5 - K.cx) / K.fx);  // left pixel edges
+  for (int v = 0; v <= height; ++v) ye[v] = static_cast<float>((v - 0.5 - K.cy) / K.fy);
+  const float front_f = static_cast<float>(trunc), behind_f = static_cast<float>(band_behind);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int ty = 0; ty < tiles_y; ++ty) {
+    auto& keys = chunk_keys[ty];
+    keys.clear();
+    constexpr int kCache = 1024;
+    std::vector<uint64_t> recent(kCache, kEmptyKey);
+    auto claim = [&](const int64_t* lo, const int64_t* hi) {
+      for (int64_t bz = lo[2]; bz <= hi[2]; ++bz)
+        for (int64_t by = lo[1]; by <= hi[1]; ++by)
+          for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) {
+            const uint64_t key = PackKey(bx, by, bz);
+            uint64_t& slot = recent[HashKey(key) & (kCache - 1)];
+            if (slot == key) continue;
+            slot = key;
+            keys.push_back(key);
+          }
+    };
+    // Block range of a set of world points; false when it leaves the key range.
+    auto range_of = [&](const Eigen::Vector3f* p, int n, int64_t* lo, int64_t* hi) {
+      for (int k = 0; k < 3; ++k) {
+        float mn = p[0][k], mx = p[0][k];
+        for (int i = 1; i < n; ++i) {
+          mn = std::min(mn, p[i][k]);
+          mx = std::max(mx, p[i][k]);
+        }
+        lo[k] = FastFloor(mn * inv_block_f);
+        hi[k] = FastFloor(mx * inv_block_f);
+        if (lo[k] <= -kMaxBlockCoord || hi[k] >= kMaxBlockCoord) return false;
+      }
+      return true;
+    };
+    const int v0 = ty * kTile, v1 = std::min(height, v0 + kTile);
+    for (int tx = 0; tx < tiles_x; ++tx) {
+      const int u0 = tx * kTile, u1 = std::min(width, u0 + kTile);
+      float zmin = std::numeric_limits<float>::max(), zmax = 0.0f;
+      for (int v = v0; v < v1; ++v) {
+        const float* zrow = depth.ptr<float>(v);
+        for (int u = u0; u < u1; ++u) {
+          const float z = zrow[u];
+          if (z == 0.0f) continue;
+          zmin = std::min(zmin, z);
+          zmax = std::max(zmax, z);
+        }
+      }
+      if (zmax == 0.0f) continue;
+      int64_t lo[3], hi[3];
+      if (zmax - zmin <= front_f) {
+        const float za = std::max(zmin - front_f, 1e-3f), zb = zmax + behind_f;
+        Eigen::Vector3f p[8];
+        int n = 0;
+        for (float zz : {za, zb})
+          for (int cu : {u0, u1})
+            for (int cv : {v0, v1}) p[n++] = Rf * Eigen::Vector3f(xe[cu] * zz, ye[cv] * zz, zz) + tf;
+        if (range_of(p, 8, lo, hi)) claim(lo, hi);
+        else ++out_of_range[ty];
+        continue;
+      }
+      for (int v = v0; v < v1; ++v) {
+        const float* zrow = depth.ptr<float>(v);
+        for (int u = u0; u < u1; ++u) {
+          const float z = zrow[u];
+          if (z == 0.0f) continue;
+          // Along the unit ray, depth z is at range z * |ray|; the band ends are range -/+ margins.
+          const Eigen::Vector3f ray(xs[u], ys[v], 1.0f);
+          const float len = ray.norm();
+          const Eigen::Vector3f dir = Rf * (ray / len);
+          const float range = z * len;
+          const Eigen::Vector3f p[2] = {tf + std::max(range - front_f, 0.0f) * dir, tf + (range + behind_f) * dir};
+          if (range_of(p, 2, lo, hi)) claim(lo, hi);
+          else ++out_of_range[ty];
+        }
+      }
+    }
+  }
+  for (size_t n : out_of_range) stats.out_of_range += n;
+  std::vector<uint64_t> touched;
+  {
+    size_t total = 0;
+    for (const auto& r : chunk_keys) total += r.size();
+    touched.reserve(total);
+    for (const auto& r : chunk_keys) touched.insert(touched.end(), r.begin(), r.end());
+  }
+  std::sort(touched.begin(), touched.end());
+  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+
+  // 2. Allocate in key order (deterministic block indices).
+  std::vector<Block*> work(touched.size());
+  for (size_t i = 0; i < touched.size(); ++i) {
+    auto it = impl_->index.find(touched[i]);
+    if (it == impl_->index.end()) {
+      it = impl_->index.emplace(touched[i], static_cast<uint32_t>(impl_->blocks.size())).first;
+      impl_->blocks.emplace_back(new Block);
+      impl_->keys.push_back(touched[i]);
+      ++stats.blocks_allocated;
+    }
+    work[i] = impl_->blocks[it->second].get();
+  }
+  stats.blocks_touched = work.size();
+
+  // 3. Projective update, one block per iteration. Camera-frame voxel centres are stepped
+  // incrementally from the block origin.
+  const Eigen::Matrix3f Rt = Rf.transpose();
+  const Eigen::Vector3f cam_t = -(Rt * tf);
+  const float vsf = static_cast<float>(vs);
+  const Eigen::Vector3f ax = Rt.col(0) * vsf, ay = Rt.col(1) * vsf, az = Rt.col(2) * vsf;
+  const float trunc_f = static_cast<float>(trunc);
+  const float behind_trunc = static_cast<float>(band_behind);
+  const float behind_full = static_cast<float>(std::min(options_.behind_full_weight_m, band_behind));
+  const float behind_span = behind_trunc - behind_full;
+  const float max_w = static_cast<float>(options_.max_weight);
+  const bool depth_weighting = options_.depth_weighting;
+  const DepthNoiseModel noise = options_.noise;
+  const float s1 = static_cast<float>(noise.SigmaM(1.0));
+  const float sig0 = static_cast<float>(noise.sigma_base_m), sigk = static_cast<float>(noise.sigma_quadratic_per_m),
+              zref = static_cast<float>(noise.z_ref_m);
+  auto weight_at = [&](float z) {
+    const float d = z - zref;
+    const float s = sig0 + sigk * d * d;
+    return (s1 * s1) / (s * s);
+  };
+  const float fx = static_cast<float>(K.fx), fy = static_cast<float>(K.fy);
+  const float cx = static_cast<float>(K.cx), cy = static_cast<float>(K.cy);
+  const float u_max = width - 0.5f, v_max = height - 0.5f;
+#pragma omp parallel for schedule(dynamic, 4)
+  for (long bi = 0; bi < static_cast<long>(work.size()); ++bi) {
+    Block& blk = *work[bi];
+    int64_t bx, by, bz;
+    UnpackKey(touched[bi], &bx, &by, &bz);
+    const Eigen::Vector3f origin_w((bx * kSide + 0.5) * vs, (by * kSide + 0.5) * vs, (bz * kSide + 0.5) * vs);
+    const Eigen::Vector3f origin_c = Rt * origin_w + cam_t;
+    for (int z = 0; z < kSide; ++z)
+      for (int y = 0; y < kSide; ++y) {
+        Eigen::Vector3f pc = origin_c + static_cast<float>(y) * ay + static_cast<float>(z) * az;
+        for (int x = 0; x < kSide; ++x, pc += ax) {
+          if (pc.z() <= 1e-4f) continue;
+          const float inv_z = 1.0f / pc.z();
+          const float xn = pc.x() * inv_z, yn = pc.y() * inv_z;
+          const float uf = fx * xn + cx, vf = fy * yn + cy;
+          if (!(uf >= -0.5f && vf >= -0.5f && uf < u_max && vf < v_max)) continue;
+          const int u = static_cast<int>(uf + 0.5f), v = static_cast<int>(vf + 0.5f);
+          const float d = depth.ptr<float>(v)[u];
+          if (d == 0.0f) continue;
+          const float sdf = (d - pc.z()) * std::sqrt(1.0f + xn * xn + yn * yn);
+          if (sdf < -behind_trunc) continue;
+          // Near the surface the observation is as good as the measured depth; a voxel well in
+          // front of it (free space) is known to be empty about as well as a surface at the
+          // voxel's own depth would be measured.
+          float w = depth_weighting ? weight_at(sdf < trunc_f ? d : pc.z()) : 1.0f;
+          if (sdf < -behind_full) w *= (behind_trunc + sdf) / behind_span;
+          if (!(w > 0.0f)) continue;
+          const int i = LocalIndex(x, y, z);
+          const float tsdf = std::min(1.0f, sdf / trunc_f);
+          float w_new = blk.weight[i] + w;
+          const float f = w / w_new;
+          blk.tsdf[i] += f * (tsdf - blk.tsdf[i]);
+          if (sdf < trunc_f) {
+            const cv::Vec3b bgr = color_bgr.ptr<cv::Vec3b>(v)[u];
+            float* c = blk.color[i];
+            // Colour is averaged over near-surface observations only (free-space ones carry none).
+            float cw = blk.color_weight[i] + w;
+            const float fc = w / cw;
+            if (max_w > 0.0f && cw > max_w) cw = max_w;
+            blk.color_weight[i] = cw;
+            c[0] += fc * (bgr[2] - c[0]);
+            c[1] += fc * (bgr[1] - c[1]);
+            c[2] += fc * (bgr[0] - c[2]);
+          }
+          if (max_w > 0.0f && w_new > max_w) w_new = max_w;
+          blk.weight[i] = w_new;
+        }
+      }
+  }
+  ++num_frames_;
+  return stats;
+}
+
+bool TsdfVolume::SignedDistanceAt(const Eigen::Vector3d& p, double* sdf_m) const {
+  const double vs = options_.voxel_size_m;
+  const Eigen::Vector3d g = p / vs - Eigen::Vector3d::Constant(0.5);
+  const int64_t gx = static_cast<int64_t>(std::floor(g.x())), gy = static_cast<int64_t>(std::floor(g.y())),
+                gz = static_cast<int64_t>(std::floor(g.z()));
+  const double fx = g.x() - gx, fy = g.y() - gy, fz = g.z() - gz;
+  double acc = 0;
+  for (int c = 0; c < 8; ++c) {
+    const int dx = c & 1, dy = (c >> 1) & 1, dz = (c >> 2) & 1;
+    const Block* b;
+    int li;
+    if (!impl_->Voxel(gx + dx, gy + dy, gz + dz, &b, &li) || b->weight[li] < options_.min_weight) return false;
+    const double w = (dx ? fx : 1 - fx) * (dy ? fy : 1 - fy) * (dz ? fz : 1 - fz);
+    acc += w * b->tsdf[li];
+  }
+  *sdf_m = acc * options_.truncation_m;
+  return true;
+}
+
+namespace {
+struct MeshVertex {
+  uint64_t key;  // edge key, or kEmptyKey for a polygon centre (never welded)
+  float pos[3];
+  float col[3];
+};
+}  // namespace
+
+TriangleMesh TsdfVolume::ExtractMesh() const {
+  const auto& table = MarchingCubesTable();
+  std::vector<uint32_t> order(impl_->keys.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return impl_->keys[a] < impl_->keys[b]; });
+
+  const float vs = static_cast<float>(options_.voxel_size_m);
+  const float min_w = static_cast<float>(options_.min_weight);
+  // Per block: triangle corners, three MeshVertex entries per triangle.
+  std::vector<std::vector<MeshVertex>> per_block(order.size());
+#pragma omp parallel for schedule(dynamic, 4)
+  for (long oi = 0; oi < static_cast<long>(order.size()); ++oi) {
+    const uint64_t key = impl_->keys[order[oi]];
+    int64_t bx, by, bz;
+    UnpackKey(key, &bx, &by, &bz);
+    const Block* nb[2][2][2];
+    for (int dz = 0; dz < 2; ++dz)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx)
+          nb[dz][dy][dx] = (dx | dy | dz) ? impl_->Find(PackKey(bx + dx, by + dy, bz + dz)) : impl_->blocks[order[oi]].get();
+    auto& out = per_block[oi];
+    for (int z = 0; z < kSide; ++z)
+      for (int y = 0; y < kSide; ++y)
+        for (int x = 0; x < kSide; ++x) {
+          float val[8];
+          const float* col[8];
+          int mask = 0;
+          bool ok = true;
+          for (int c = 0; c < 8 && ok; ++c) {
+            const int cx = x + (c & 1), cy = y + ((c >> 1) & 1), cz = z + ((c >> 2) & 1);
+            const Block* b = nb[cz >= kSide][cy >= kSide][cx >= kSide];
+            if (!b) {
+              ok = false;
+              break;
+            }
+            const int li = LocalIndex(cx % kSide, cy % kSide, cz % kSide);
+            if (b->weight[li] < min_w) {
+              ok = false;
+              break;
+            }
+            val[c] = b->tsdf[li];
+            col[c] = b->color[li];
+            if (val[c] < 0.0f) mask |= 1 << c;
+          }
+          if (!ok || mask == 0 || mask == 255) continue;
+          const McCase& mc = table.cases[mask];
+          const int64_t gx = bx * kSide + x, gy = by * kSide + y, gz = bz * kSide + z;
+          MeshVertex edge_vertex[12];
+          bool have[12] = {false};
+          auto vertex_of_edge = [&](int e) -> const MeshVertex& {
+            if (!have[e]) {
+              const int c0 = table.edge_corner[e], axis = table.edge_axis[e];
+              const int c1 = c0 | (1 << axis);
+              const float a = val[c0], b = val[c1];
+              const float s = a / (a - b);  // signs differ, so a != b
+              MeshVertex& mv = edge_vertex[e];
+              const int64_t ex = gx + (c0 & 1), ey = gy + ((c0 >> 1) & 1), ez = gz + ((c0 >> 2) & 1);
+              mv.key = EdgeKey(ex, ey, ez, axis);
+              mv.pos[0] = (static_cast<float>(ex) + 0.5f) * vs;
+              mv.pos[1] = (static_cast<float>(ey) + 0.5f) * vs;
+              mv.pos[2] = (static_cast<float>(ez) + 0.5f) * vs;
+              mv.pos[axis] += s * vs;
+              for (int k = 0; k < 3; ++k) mv.col[k] = col[c0][k] + s * (col[c1][k] - col[c0][k]);
+              have[e] = true;
+            }
+            return edge_vertex[e];
+          };
+          MeshVertex centre[4];
+          for (int p = 0; p < mc.num_polygons; ++p) {
+            bool needed = false;
+            for (int ti = 0; ti < mc.num_triangles; ++ti)
+              if (mc.triangle_polygon[ti] == p && mc.triangles[ti][0] == kCentroid) needed = true;
+            if (!needed) continue;
+            MeshVertex& cv = centre[p];
+            cv.key = kEmptyKey;
+            for (int k = 0; k < 3; ++k) cv.pos[k] = cv.col[k] = 0.0f;
+            const int n = mc.polygon_size[p];
+            for (int j = 0; j < n; ++j) {
+              const MeshVertex& ev = vertex_of_edge(mc.polygon_edges[p][j]);
+              for (int k = 0; k < 3; ++k) {
+                cv.pos[k] += ev.pos[k] / n;
+                cv.col[k] += ev.col[k] / n;
+              }
+            }
+          }
+          for (int ti = 0; ti < mc.num_triangles; ++ti)
+            for (int j = 0; j < 3; ++j) {
+              const int id = mc.triangles[ti][j];
+              out.push_back(id == kCentroid ? centre[mc.triangle_polygon[ti]] : vertex_of_edge(id));
+            }
+        }
+  }
+
+  // Serial weld in block order.
+  TriangleMesh mesh;
+  std::unordered_map<uint64_t, int32_t> weld;
+  std::vector<Eigen::Vector3f> col_sum;
+  for (const auto& corners : per_block) {
+    for (size_t i = 0; i + 2 < corners.size(); i += 3) {
+      std::array<int32_t, 3> tri;
+      for (int j = 0; j < 3; ++j) {
+        const MeshVertex& mv = corners[i + j];
+        int32_t idx;
+        auto add = [&]() {
+          mesh.vertices.emplace_back(mv.pos[0], mv.pos[1], mv.pos[2]);
+          col_sum.emplace_back(mv.col[0], mv.col[1], mv.col[2]);
+          return static_cast<int32_t>(mesh.vertices.size() - 1);
+        };
+        if (mv.key == kEmptyKey) {
+          idx = add();
+        } else {
+          auto it = weld.find(mv.key);
+          if (it == weld.end()) {
+            idx = add();
+            weld.emplace(mv.key, idx);
+          } else {
+            idx = it->second;
+          }
+        }
+        tri[j] = idx;
+      }
+      mesh.triangles.push_back(tri);
+    }
+  }
+  // Area-weighted vertex normals; triangles are oriented towards positive tsdf (free space).
+  mesh.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
+  for (const auto& tri : mesh.triangles) {
+    const Eigen::Vector3f n =
+        (mesh.vertices[tri[1]] - mesh.vertices[tri[0]]).cross(mesh.vertices[tri[2]] - mesh.vertices[tri[0]]);
+    for (int j = 0; j < 3; ++j) mesh.normals[tri[j]] += n;
+  }
+  for (auto& n : mesh.normals) {
+    const float len = n.norm();
+    n = len > 0 ? Eigen::Vector3f(n / len) : Eigen::Vector3f::Zero();
+  }
+  mesh.colors_rgb.resize(mesh.vertices.size());
+  for (size_t i = 0; i < col_sum.size(); ++i)
+    for (int k = 0; k < 3; ++k)
+      mesh.colors_rgb[i][k] = static_cast<uint8_t>(std::clamp(std::lround(col_sum[i][k]), 0l, 255l));
+  return mesh;
+}
+
+PointCloud TsdfVolume::ExtractPoints() const {
+  TriangleMesh mesh = ExtractMesh();
+  PointCloud cloud;
+  cloud.points = std::move(mesh.vertices);
+  cloud.normals = std::move(mesh.normals);
+  cloud.colors_rgb = std::move(mesh.colors_rgb);
+  return cloud;
+}
+
+}  // namespace recon

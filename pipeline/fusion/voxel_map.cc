@@ -1,0 +1,579 @@
+#include "pipeline/fusion/voxel_map.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+#include <unordered_map>
+
+#include "pipeline/core/error.h"
+#include "pipeline/fusion/voxel_key.h"
+
+namespace recon {
+
+using fusion_internal::CellIndex;
+using fusion_internal::HashKey;
+using fusion_internal::kEmptyKey;
+using fusion_internal::PackKey;
+using fusion_internal::UnpackKey;
+
+namespace {
+
+std::string Str(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+// The shard count is fixed (not the thread count) so that the partition, and with it every
+// floating-point summation order, is the same for any number of threads.
+constexpr int kShardBits = 6;
+constexpr int kNumShards = 1 << kShardBits;
+
+struct Slot {
+  uint64_t key = kEmptyKey;
+  float pos[3];
+  float nrm[3];
+  float col[3];  // R, G, B in [0, 255]
+  float weight;
+  uint32_t count;
+};
+
+// The pixels of one image tile that fell into one voxel: weighted means and total weight.
+struct Contribution {
+  uint64_t key;
+  float pos[3];   // world, m
+  float nrm[3];   // world (mean of unit normals or zeros)
+  float col[3];   // R, G, B
+  float weight;   // sum of the pixel weights
+  uint32_t count; // pixels
+};
+constexpr int kTile = 8;
+
+// Open addressing, linear probing, load factor <= 1/2. Slots store the voxel in place so a lookup
+// touches one cache line.
+class Shard {
+ public:
+  Shard() { slots_.resize(kInitialSlots); }
+
+  Slot* FindOrInsert(uint64_t key, uint64_t hash, bool* inserted) {
+    if (2 * (size_ + 1) > slots_.size()) Grow();
+    const size_t mask = slots_.size() - 1;
+    size_t i = hash & mask;
+    while (true) {
+      Slot& s = slots_[i];
+      if (s.key == key) {
+        *inserted = false;
+        return &s;
+      }
+      if (s.key == kEmptyKey) {
+        s.key = key;
+        s.weight = 0.0f;
+        s.count = 0;
+        for (int a = 0; a < 3; ++a) s.pos[a] = s.nrm[a] = s.col[a] = 0.0f;
+        ++size_;
+        *inserted = true;
+        return &s;
+      }
+      i = (i + 1) & mask;
+    }
+  }
+  const Slot* Find(uint64_t key, uint64_t hash) const {
+    const size_t mask = slots_.size() - 1;
+    size_t i = hash & mask;
+    while (true) {
+      const Slot& s = slots_[i];
+      if (s.key == key) return &s;
+      if (s.key == kEmptyKey) return nullptr;
+      i = (i + 1) & mask;
+    }
+  }
+  size_t size() const { return size_; }
+  size_t bytes() const { return slots_.capacity() * sizeof(Slot); }
+  const std::vector<Slot>& slots() const { return slots_; }
+
+ private:
+  static constexpr size_t kInitialSlots = 1024;
+  void Grow() {
+    std::vector<Slot> old;
+    old.swap(slots_);
+    slots_.assign(old.size() * 2, Slot{});
+    const size_t mask = slots_.size() - 1;
+    for (const Slot& s : old) {
+      if (s.key == kEmptyKey) continue;
+      size_t i = HashKey(s.key) & mask;
+      while (slots_[i].key != kEmptyKey) i = (i + 1) & mask;
+      slots_[i] = s;
+    }
+  }
+  std::vector<Slot> slots_;
+  size_t size_ = 0;
+};
+
+// floor() without the libm call (std::floor is not inlined without SSE4.1). |x| < 2^20 here.
+inline int64_t FastFloor(float x) {
+  const int64_t i = static_cast<int64_t>(x);
+  return (static_cast<float>(i) > x) ? i - 1 : i;
+}
+
+inline int ShardOf(uint64_t hash) { return static_cast<int>(hash >> (64 - kShardBits)); }
+
+}  // namespace
+
+void OutlierRemovalOptions::Check(const std::string& p) const {
+  if (k_neighbours < 1 || k_neighbours > 256)
+    throw ConfigError("must be in [1, 256], got " + std::to_string(k_neighbours), p + "k_neighbours");
+  if (!(std_ratio > 0.0)) throw ConfigError("must be > 0, got " + Str(std_ratio), p + "std_ratio");
+  if (search_radius_voxels < 1 || search_radius_voxels > 5)
+    throw ConfigError("must be in [1, 5], got " + std::to_string(search_radius_voxels), p + "search_radius_voxels");
+}
+
+void VoxelFusionOptions::Check() const {
+  if (!(voxel_size_m > 0.0005 && voxel_size_m <= 1.0))
+    throw ConfigError("must be in (0.0005, 1] m, got " + Str(voxel_size_m), "voxel_size_m");
+  depth_filter.Check("depth_filter.");
+  noise.Check("noise.");
+  if (normal_radius_px < 1 || normal_radius_px > 10)
+    throw ConfigError("must be in [1, 10], got " + std::to_string(normal_radius_px), "normal_radius_px");
+  if (pixel_stride < 1 || pixel_stride > 16)
+    throw ConfigError("must be in [1, 16], got " + std::to_string(pixel_stride), "pixel_stride");
+  if (min_observations < 1) throw ConfigError("must be >= 1, got 0", "min_observations");
+  if (!(surface_projection_radius_m == 0.0 ||
+        (surface_projection_radius_m >= voxel_size_m && surface_projection_radius_m <= 20 * voxel_size_m)))
+    throw ConfigError("must be 0 (off) or in [1, 20] * voxel_size_m (" + Str(voxel_size_m) + "), got " +
+                          Str(surface_projection_radius_m),
+                      "surface_projection_radius_m");
+  outlier_removal.Check("outlier_removal.");
+}
+
+struct VoxelMap::Impl {
+  Shard shards[kNumShards];
+  std::vector<std::vector<Contribution>> tile_rows;             // per-frame scratch, per row of tiles
+  std::vector<std::vector<const Contribution*>> buckets{kNumShards};  // per-frame scratch, per shard
+};
+
+VoxelMap::VoxelMap(const VoxelFusionOptions& options) : options_(options), impl_(new Impl) { options_.Check(); }
+VoxelMap::~VoxelMap() = default;
+VoxelMap::VoxelMap(VoxelMap&&) noexcept = default;
+VoxelMap& VoxelMap::operator=(VoxelMap&&) noexcept = default;
+
+namespace {
+void CheckFrame(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& k) {
+  if (depth_m.type() != CV_32FC1) throw InputError("fusion input", "depth must be CV_32FC1 metres");
+  if (color_bgr.type() != CV_8UC3) throw InputError("fusion input", "colour must be CV_8UC3 BGR");
+  if (depth_m.cols != k.width || depth_m.rows != k.height || color_bgr.size() != depth_m.size())
+    throw InputError("fusion input", "image sizes (colour " + std::to_string(color_bgr.cols) + "x" +
+                                         std::to_string(color_bgr.rows) + ", depth " + std::to_string(depth_m.cols) +
+                                         "x" + std::to_string(depth_m.rows) + ") differ from the intrinsics " +
+                                         std::to_string(k.width) + "x" + std::to_string(k.height));
+  if (!(k.fx > 0 && k.fy > 0)) throw InputError("fusion input", "intrinsics fx, fy must be > 0");
+}
+}  // namespace
+
+VoxelIntegrateStats VoxelMap::Integrate(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& K,
+                                        const Rigid3d& world_from_cam) {
+  CheckFrame(color_bgr, depth_m, K);
+  VoxelIntegrateStats stats;
+  const cv::Mat depth = FilterDepth(depth_m, options_.depth_filter, &stats.filter);
+
+  const int stride = options_.pixel_stride;
+  const int width = K.width, height = K.height;
+  // Pixels are processed in tiles of kTile x kTile used pixels; the pixels of a tile that fall
+  // into one voxel are merged first (weighted means, in pixel order), which cuts the hash updates
+  // by the number of pixels per voxel. Tiles are fixed by the image, not by the threads.
+  const int span = kTile * stride;
+  const int tiles_x = (width + span - 1) / span, tiles_y = (height + span - 1) / span;
+  auto& rows = impl_->tile_rows;
+  rows.resize(tiles_y);
+
+  const Eigen::Matrix3f R = world_from_cam.R().cast<float>();
+  const Eigen::Vector3f t = world_from_cam.translation.cast<float>();
+  const float fx = static_cast<float>(K.fx), fy = static_cast<float>(K.fy);
+  std::vector<float> xs(width), ys(height);
+  for (int u = 0; u < width; ++u) xs[u] = static_cast<float>((u - K.cx) / K.fx);
+  for (int v = 0; v < height; ++v) ys[v] = static_cast<float>((v - K.cy) / K.fy);
+  const float inv_voxel = static_cast<float>(1.0 / options_.voxel_size_m);
+  const int nr = options_.normal_radius_px;
+  const float jump = static_cast<float>(
+      (options_.depth_filter.edge_jump_ratio > 0 ? options_.depth_filter.edge_jump_ratio : 0.1) * nr);
+  const DepthNoiseModel noise = options_.noise;
+  const float s1 = static_cast<float>(noise.SigmaM(1.0));
+  const float sig0 = static_cast<float>(noise.sigma_base_m), sigk = static_cast<float>(noise.sigma_quadratic_per_m),
+              zref = static_cast<float>(noise.z_ref_m);
+  std::vector<size_t> out_of_range(tiles_y, 0);
+
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int ty = 0; ty < tiles_y; ++ty) {
+    auto& out = rows[ty];
+    out.clear();
+    Contribution acc[kTile * kTile];
+    for (int tx = 0; tx < tiles_x; ++tx) {
+      int n_acc = 0, last = -1;
+      for (int j = 0; j < kTile; ++j) {
+        const int v = (ty * kTile + j) * stride;
+        if (v >= height) break;
+        const float* zrow = depth.ptr<float>(v);
+        const cv::Vec3b* crow = color_bgr.ptr<cv::Vec3b>(v);
+        for (int i = 0; i < kTile; ++i) {
+          const int u = (tx * kTile + i) * stride;
+          if (u >= width) break;
+          const float z = zrow[u];
+          if (z == 0.0f) continue;
+          const Eigen::Vector3f pc(xs[u] * z, ys[v] * z, z);
+          const Eigen::Vector3f pw = R * pc + t;
+          const float gx = pw.x() * inv_voxel, gy = pw.y() * inv_voxel, gz = pw.z() * inv_voxel;
+          constexpr float kLimit = static_cast<float>(fusion_internal::kKeyOffset) - 1.0f;
+          if (!(std::fabs(gx) < kLimit && std::fabs(gy) < kLimit && std::fabs(gz) < kLimit)) {
+            ++out_of_range[ty];
+            continue;
+          }
+          const int64_t ix = FastFloor(gx), iy = FastFloor(gy), iz = FastFloor(gz);
+          // Normal from the depth gradient (central or one-sided differences over nr pixels;
+          // neighbours across a depth jump are ignored). For P = z (xs, ys, 1):
+          // dP/du x dP/dv ~ (-z_u fx, -z_v fy, z_u fx xs + z_v fy ys + z), pointing away from the
+          // camera; it is negated so that normals face the camera.
+          const float lim = jump * z;
+          auto neighbour = [&](int uu, int vv) -> float {
+            if (uu < 0 || vv < 0 || uu >= width || vv >= height) return 0.0f;
+            const float zn = depth.ptr<float>(vv)[uu];
+            return (zn != 0.0f && std::fabs(zn - z) <= lim) ? zn : 0.0f;
+          };
+          auto gradient = [&](float zm, float zp, float* g) {
+            if (zm != 0.0f && zp != 0.0f) *g = (zp - zm) * (0.5f / nr);
+            else if (zp != 0.0f) *g = (zp - z) * (1.0f / nr);
+            else if (zm != 0.0f) *g = (z - zm) * (1.0f / nr);
+            else return false;
+            return true;
+          };
+          float zu, zv;
+          Eigen::Vector3f n = Eigen::Vector3f::Zero();
+          if (gradient(neighbour(u - nr, v), neighbour(u + nr, v), &zu) &&
+              gradient(neighbour(u, v - nr), neighbour(u, v + nr), &zv)) {
+            const Eigen::Vector3f nc(zu * fx, zv * fy, -(zu * fx * xs[u] + zv * fy * ys[v] + z));
+            const float len = nc.norm();
+            if (len > 0.0f) n = R * (nc / len);
+          }
+          const float dz = z - zref;
+          const float sigma = sig0 + sigk * dz * dz;
+          const float w = (s1 * s1) / (sigma * sigma);
+          const cv::Vec3b bgr = crow[u];
+          const uint64_t key = PackKey(ix, iy, iz);
+          int e = last;
+          if (e < 0 || acc[e].key != key) {
+            e = -1;
+            for (int k = 0; k < n_acc; ++k)
+              if (acc[k].key == key) {
+                e = k;
+                break;
+              }
+            if (e < 0) {
+              e = n_acc++;
+              Contribution& c = acc[e];
+              c.key = key;
+              c.weight = 0.0f;
+              c.count = 0;
+              for (int k = 0; k < 3; ++k) c.pos[k] = c.nrm[k] = c.col[k] = 0.0f;
+            }
+            last = e;
+          }
+          // Weighted sums here; divided by the weight when the tile is emitted.
+          Contribution& c = acc[e];
+          c.weight += w;
+          ++c.count;
+          for (int k = 0; k < 3; ++k) {
+            c.pos[k] += w * pw[k];
+            c.nrm[k] += w * n[k];
+          }
+          c.col[0] += w * bgr[2];
+          c.col[1] += w * bgr[1];
+          c.col[2] += w * bgr[0];
+        }
+      }
+      for (int k = 0; k < n_acc; ++k) {
+        Contribution c = acc[k];
+        const float inv = 1.0f / c.weight;
+        for (int m = 0; m < 3; ++m) {
+          c.pos[m] *= inv;
+          c.nrm[m] *= inv;
+          c.col[m] *= inv;
+        }
+        out.push_back(c);
+      }
+    }
+  }
+  for (size_t n : out_of_range) stats.out_of_range += n;
+
+  // Bucket the merged contributions by shard, in tile order.
+  for (auto& b : impl_->buckets) b.clear();
+  for (int ty = 0; ty < tiles_y; ++ty)
+    for (const Contribution& c : rows[ty]) {
+      impl_->buckets[ShardOf(HashKey(c.key))].push_back(&c);
+      stats.points_integrated += c.count;
+    }
+
+  std::vector<size_t> created(kNumShards, 0);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int s = 0; s < kNumShards; ++s) {
+    Shard& shard = impl_->shards[s];
+    for (const Contribution* cb : impl_->buckets[s]) {
+      bool inserted;
+      Slot* slot = shard.FindOrInsert(cb->key, HashKey(cb->key), &inserted);
+      if (inserted) ++created[s];
+      const float w_new = slot->weight + cb->weight;
+      const float f = cb->weight / w_new;
+      for (int k = 0; k < 3; ++k) {
+        slot->pos[k] += f * (cb->pos[k] - slot->pos[k]);
+        slot->nrm[k] += f * (cb->nrm[k] - slot->nrm[k]);
+        slot->col[k] += f * (cb->col[k] - slot->col[k]);
+      }
+      slot->weight = w_new;
+      slot->count += cb->count;
+    }
+  }
+  for (size_t n : created) stats.new_voxels += n;
+  ++num_frames_;
+  return stats;
+}
+
+size_t VoxelMap::NumVoxels() const {
+  size_t n = 0;
+  for (const Shard& s : impl_->shards) n += s.size();
+  return n;
+}
+
+size_t VoxelMap::MemoryBytes() const {
+  size_t bytes = sizeof(Impl);
+  for (const auto& r : impl_->tile_rows) bytes += r.capacity() * sizeof(Contribution);
+  for (const Shard& s : impl_->shards) bytes += s.bytes();
+  for (const auto& b : impl_->buckets) bytes += b.capacity() * sizeof(void*);
+  return bytes;
+}
+
+PointCloud VoxelMap::ExtractPoints() const {
+  std::vector<const Slot*> kept;
+  kept.reserve(NumVoxels());
+  for (const Shard& shard : impl_->shards)
+    for (const Slot& s : shard.slots())
+      if (s.key != kEmptyKey && s.count >= options_.min_observations) kept.push_back(&s);
+  std::sort(kept.begin(), kept.end(), [](const Slot* a, const Slot* b) { return a->key < b->key; });
+
+  PointCloud cloud;
+  cloud.points.resize(kept.size());
+  cloud.normals.resize(kept.size());
+  cloud.colors_rgb.resize(kept.size());
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < static_cast<long>(kept.size()); ++i) {
+    const Slot& s = *kept[i];
+    cloud.points[i] = Eigen::Vector3f(s.pos[0], s.pos[1], s.pos[2]);
+    Eigen::Vector3f n(s.nrm[0], s.nrm[1], s.nrm[2]);
+    const float len = n.norm();
+    cloud.normals[i] = len > 1e-6f ? Eigen::Vector3f(n / len) : Eigen::Vector3f::Zero();
+    for (int k = 0; k < 3; ++k)
+      cloud.colors_rgb[i][k] = static_cast<uint8_t>(std::clamp(std::lround(s.col[k]), 0l, 255l));
+  }
+  if (options_.surface_projection_radius_m > 0) {
+    std::vector<float> weights(kept.size());
+    for (size_t i = 0; i < kept.size(); ++i) weights[i] = kept[i]->weight;
+    cloud = ProjectOntoLocalPlanes(cloud, weights, options_.surface_projection_radius_m, options_.voxel_size_m);
+  }
+  if (!options_.outlier_removal.enabled) return cloud;
+
+  const std::vector<size_t> inliers =
+      StatisticalOutlierInliers(cloud.points, options_.voxel_size_m, options_.outlier_removal);
+  PointCloud out;
+  out.points.reserve(inliers.size());
+  out.normals.reserve(inliers.size());
+  out.colors_rgb.reserve(inliers.size());
+  for (size_t i : inliers) {
+    out.points.push_back(cloud.points[i]);
+    out.normals.push_back(cloud.normals[i]);
+    out.colors_rgb.push_back(cloud.colors_rgb[i]);
+  }
+  return out;
+}
+
+PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights, double radius_m,
+                                  double voxel_size_m) {
+  RECON_CHECK(radius_m > 0 && voxel_size_m > 0);
+  RECON_CHECK(weights.size() == cloud.size() && cloud.normals.size() == cloud.size() &&
+              cloud.colors_rgb.size() == cloud.size());
+  const size_t n = cloud.size();
+  const double inv_r = 1.0 / radius_m;
+  // Neighbour grid with cells of the radius: the 27 cells around a point hold all neighbours.
+  std::vector<std::array<int64_t, 3>> cell(n);
+  std::vector<uint64_t> key(n);
+  for (size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) cell[i][k] = static_cast<int64_t>(std::floor(cloud.points[i][k] * inv_r));
+    key[i] = PackKey(cell[i][0], cell[i][1], cell[i][2]);
+  }
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
+  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;
+  range.reserve(n / 4 + 1);
+  for (size_t j = 0; j < n;) {
+    size_t e = j;
+    while (e < n && key[order[e]] == key[order[j]]) ++e;
+    range[key[order[j]]] = {static_cast<uint32_t>(j), static_cast<uint32_t>(e)};
+    j = e;
+  }
+  const float r2 = static_cast<float>(radius_m * radius_m);
+  std::vector<Eigen::Vector3f> projected(n), normal(n);
+#pragma omp parallel for schedule(dynamic, 256)
+  for (long li = 0; li < static_cast<long>(n); ++li) {
+    const size_t i = static_cast<size_t>(li);
+    const Eigen::Vector3f p = cloud.points[i];
+    projected[i] = p;
+    normal[i] = cloud.normals[i];
+    double sw = 0;
+    Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+    int count = 0;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          auto it = range.find(PackKey(cell[i][0] + dx, cell[i][1] + dy, cell[i][2] + dz));
+          if (it == range.end()) continue;
+          for (uint32_t j = it->second.first; j < it->second.second; ++j) {
+            const uint32_t q = order[j];
+            const float d2 = (cloud.points[q] - p).squaredNorm();
+            if (d2 >= r2) continue;
+            const float k = 1.0f - d2 / r2;
+            const double w = double(weights[q]) * k * k;  // observation weight x smooth kernel
+            const Eigen::Vector3d x = cloud.points[q].cast<double>();
+            sw += w;
+            s1 += w * x;
+            s2 += w * x * x.transpose();
+            ++count;
+          }
+        }
+    if (count < 6 || !(sw > 0)) continue;
+    const Eigen::Vector3d mean = s1 / sw;
+    const Eigen::Matrix3d cov = s2 / sw - mean * mean.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(cov);
+    const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+    // Only where the neighbourhood is a surface patch (not an edge, corner or blob).
+    if (ev[0] > 0.1 * (ev[0] + ev[1] + ev[2])) continue;
+    Eigen::Vector3d nrm = es.eigenvectors().col(0);
+    if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
+    const Eigen::Vector3d pd = p.cast<double>();
+    projected[i] = (pd - (pd - mean).dot(nrm) * nrm).cast<float>();
+    normal[i] = nrm.cast<float>();
+  }
+  // Re-bin at the voxel size so that the collapsed layers become one point per voxel
+  // (weighted means, in the input order).
+  const double inv_v = 1.0 / voxel_size_m;
+  std::vector<uint64_t> vkey(n);
+  for (size_t i = 0; i < n; ++i)
+    vkey[i] = PackKey(static_cast<int64_t>(std::floor(projected[i].x() * inv_v)),
+                      static_cast<int64_t>(std::floor(projected[i].y() * inv_v)),
+                      static_cast<int64_t>(std::floor(projected[i].z() * inv_v)));
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return vkey[a] < vkey[b]; });
+  PointCloud out;
+  for (size_t j = 0; j < n;) {
+    size_t e = j;
+    double sw = 0;
+    Eigen::Vector3d sp = Eigen::Vector3d::Zero(), sn = Eigen::Vector3d::Zero(), sc = Eigen::Vector3d::Zero();
+    while (e < n && vkey[order[e]] == vkey[order[j]]) {
+      const uint32_t q = order[e++];
+      const double w = weights[q];
+      sw += w;
+      sp += w * projected[q].cast<double>();
+      sn += w * normal[q].cast<double>();
+      sc += w * Eigen::Vector3d(cloud.colors_rgb[q][0], cloud.colors_rgb[q][1], cloud.colors_rgb[q][2]);
+    }
+    j = e;
+    if (!(sw > 0)) continue;
+    out.points.push_back((sp / sw).cast<float>());
+    const double len = sn.norm();
+    out.normals.push_back(len > 1e-9 ? Eigen::Vector3f((sn / len).cast<float>()) : Eigen::Vector3f::Zero());
+    std::array<uint8_t, 3> c;
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<uint8_t>(std::clamp(std::lround(sc[k] / sw), 0l, 255l));
+    out.colors_rgb.push_back(c);
+  }
+  return out;
+}
+
+std::vector<size_t> StatisticalOutlierInliers(const std::vector<Eigen::Vector3f>& points, double cell_m,
+                                              const OutlierRemovalOptions& o) {
+  RECON_CHECK(cell_m > 0);
+  const size_t n = points.size();
+  const double inv = 1.0 / cell_m;
+  // Cells: points sorted by cell key, then a map key -> [begin, end) in that order.
+  std::vector<uint64_t> keys(n);
+  std::vector<std::array<int64_t, 3>> cells(n);
+  std::vector<char> valid(n, 1);
+  for (size_t i = 0; i < n; ++i) {
+    int64_t c[3] = {0, 0, 0};
+    for (int k = 0; k < 3; ++k)
+      if (!CellIndex(points[i][k], inv, &c[k])) valid[i] = 0;
+    if (!valid[i]) {
+      keys[i] = kEmptyKey;
+      continue;
+    }
+    cells[i] = {c[0], c[1], c[2]};
+    keys[i] = PackKey(c[0], c[1], c[2]);
+  }
+  std::vector<size_t> order(n);
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
+  std::unordered_map<uint64_t, std::pair<size_t, size_t>> range;
+  range.reserve(n);
+  for (size_t j = 0; j < n;) {
+    size_t e = j;
+    while (e < n && keys[order[e]] == keys[order[j]]) ++e;
+    if (keys[order[j]] != kEmptyKey) range[keys[order[j]]] = {j, e};
+    j = e;
+  }
+
+  const int k = o.k_neighbours;
+  const float missing = static_cast<float>((o.search_radius_voxels + 1) * cell_m);
+  std::vector<float> mean_dist(n, missing);
+#pragma omp parallel for schedule(dynamic, 1024)
+  for (long li = 0; li < static_cast<long>(n); ++li) {
+    const size_t i = static_cast<size_t>(li);
+    if (!valid[i]) continue;
+    std::vector<float> d;
+    d.reserve(64);
+    for (int rad = 1; rad <= o.search_radius_voxels; ++rad) {
+      d.clear();
+      for (int dz = -rad; dz <= rad; ++dz)
+        for (int dy = -rad; dy <= rad; ++dy)
+          for (int dx = -rad; dx <= rad; ++dx) {
+            const int64_t cx = cells[i][0] + dx, cy = cells[i][1] + dy, cz = cells[i][2] + dz;
+            if (!fusion_internal::InKeyRange(cx) || !fusion_internal::InKeyRange(cy) ||
+                !fusion_internal::InKeyRange(cz))
+              continue;
+            auto it = range.find(PackKey(cx, cy, cz));
+            if (it == range.end()) continue;
+            for (size_t j = it->second.first; j < it->second.second; ++j)
+              if (order[j] != i) d.push_back((points[order[j]] - points[i]).norm());
+          }
+      if (static_cast<int>(d.size()) >= k) break;
+    }
+    if (d.empty()) continue;
+    const size_t m = std::min<size_t>(k, d.size());
+    std::partial_sort(d.begin(), d.begin() + m, d.end());
+    double s = 0;
+    for (size_t j = 0; j < m; ++j) s += d[j];
+    mean_dist[i] = static_cast<float>(s / m);
+  }
+  double sum = 0, sum2 = 0;
+  for (float d : mean_dist) {
+    sum += d;
+    sum2 += double(d) * d;
+  }
+  const double mean = n ? sum / n : 0.0;
+  const double var = n ? std::max(0.0, sum2 / n - mean * mean) : 0.0;
+  const double limit = mean + o.std_ratio * std::sqrt(var);
+  std::vector<size_t> inliers;
+  inliers.reserve(n);
+  for (size_t i = 0; i < n; ++i)
+    if (valid[i] && mean_dist[i] <= limit) inliers.push_back(i);
+  return inliers;
+}
+
+}  // namespace recon

@@ -1,0 +1,56 @@
+// Point clouds for registration, built from depth images without PCL types (PCL stays inside
+// registration/icp_pcl.cc).
+//
+// Frames: CloudFromDepth returns points in the camera frame of the depth image (x right, y down,
+// z forward, metres). TransformCloud maps a cloud into another frame (e.g. world, for metascans).
+// Normals are unit vectors oriented towards the sensor that observed them.
+// Thread safe (pure functions). Lens distortion is ignored: depth images are expected to be
+// undistorted and registered to the intrinsics given (as Frame::depth_m is).
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "pipeline/core/camera.h"
+#include "pipeline/core/types.h"
+
+namespace recon {
+
+struct RegistrationCloud {
+  std::vector<Eigen::Vector3d> points;   // metres
+  std::vector<Eigen::Vector3d> normals;  // unit; empty, or one per point
+  size_t size() const { return points.size(); }
+  bool has_normals() const { return !normals.empty() && normals.size() == points.size(); }
+};
+
+struct DepthCloudOptions {
+  int pixel_stride = 4;                // sample every n-th pixel in u and v; >= 1
+  double voxel_size_m = 0.0;           // > 0: voxel-grid downsample (centroid per voxel) after sampling, m; 0 = off
+  double min_depth_m = 0.1;            // ignore depth below this, m; >= 0
+  double max_depth_m = 8.0;            // ignore depth above this, m; > min_depth_m
+  bool compute_normals = true;         // estimate normals (points without a normal are dropped)
+  int normal_radius_px = 3;            // normal: PCA of the (2r+1)^2 full-resolution window; >= 1
+  double normal_max_depth_jump = 0.05; // window pixels deeper/shallower than this fraction of the centre depth are ignored; > 0
+  int normal_min_neighbors = 6;        // minimum valid window pixels for a normal; >= 3
+  // Throws ConfigError naming "cloud.<field>" and the value.
+  void Check() const;
+};
+
+// depth_m: CV_32FC1 metres, 0 (or non-finite) = invalid; its size must equal the intrinsics'
+// (throws InputError("depth image", ...) otherwise). Point order: row-major over the sampled
+// pixels (before voxel filtering), deterministic.
+RegistrationCloud CloudFromDepth(const cv::Mat& depth_m, const Intrinsics& intrinsics,
+                                 const DepthCloudOptions& options = {});
+
+// Centroid (and renormalised mean normal) per voxel of edge voxel_size_m > 0; output sorted by
+// voxel index, so it does not depend on the input order within a voxel.
+RegistrationCloud VoxelDownsample(const RegistrationCloud& cloud, double voxel_size_m);
+
+// a_from_b applied to points and (rotated) normals.
+RegistrationCloud TransformCloud(const RegistrationCloud& cloud_in_b, const Rigid3d& a_from_b);
+
+// Concatenation; the result has normals only if every input has them.
+RegistrationCloud MergeClouds(const std::vector<RegistrationCloud>& clouds);
+
+}  // namespace recon
