@@ -162,6 +162,7 @@ stages:
       min_with_depth: 6                       # integer, matches, >= 0; fewer after lift: too_few_with_depth
       min_inliers: 6                          # integer, matches, >= 0; fewer after a later step: too_few_inliers
     picture_every: 50                         # integer, pairs, >= 0; draw every n-th pair as a PNG (0 = none)
+    true_inlier_m: 0.02                       # number, m, > 0; with reference poses: true inlier distance for precision/recall
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
   align_pairs:                              # closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE
     fit:                                      # closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)

@@ -38,7 +38,16 @@ struct FrameData {
   std::string error;
 };
 
+// Ground-truth check of one pair (when both frames have reference poses): a match is a true
+// inlier when the true motion maps its source point within true_inlier_m of its target point.
+struct PairQuality {
+  bool evaluated = false;
+  int with_depth = 0, true_inliers = 0, kept_true = 0, kept_false = 0;
+  int rejected_true[kNumRejectReasons] = {0}, rejected_false[kNumRejectReasons] = {0};
+};
+
 struct PairOutcome {
+  PairQuality quality;
   PairCorrespondences corr;
   FilterChainResult chain;
   MatchStats match_stats;
@@ -134,6 +143,27 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       r.corr.has_transform = r.chain.has_transform;
       r.corr.j_from_i = r.chain.target_from_source;
       r.sha = WriteCorrFile(JoinPath(ctx.stage_dir, CorrFileName(pr)), r.corr);
+      const FrameEntry& ei = index.frames[pr.i];
+      const FrameEntry& ej = index.frames[pr.j];
+      if (ei.has_pose && ej.has_pose) {
+        const Rigid3d j_from_i = ej.world_from_cam.Inverse() * ei.world_from_cam;
+        PairQuality& q = r.quality;
+        q.evaluated = true;
+        for (size_t k = 0; k < matches.size(); ++k) {
+          const Eigen::Vector3d& a = s.keypoints.points[matches[k].s];
+          const Eigen::Vector3d& b = t.keypoints.points[matches[k].t];
+          if (!a.allFinite() || !b.allFinite()) continue;
+          ++q.with_depth;
+          const bool truth = (j_from_i * a - b).norm() <= o.true_inlier_m;
+          q.true_inliers += truth;
+          const RejectReason why = r.chain.reasons[k];
+          if (why == RejectReason::kKept) {
+            (truth ? q.kept_true : q.kept_false)++;
+          } else {
+            (truth ? q.rejected_true : q.rejected_false)[static_cast<int>(why)]++;
+          }
+        }
+      }
       if (o.picture_every > 0 && p % o.picture_every == 0) {
         const Frame fs = LoadExtractedFrame(frames_dir, index, index.frames[pr.i]);
         const Frame ft = LoadExtractedFrame(frames_dir, index, index.frames[pr.j]);
@@ -189,6 +219,51 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     filter_us += r.chain.total_time_us;
     match_us += r.match_us;
   }
+  // Precision / recall against the reference poses (matches with depth on both sides only).
+  int64_t q_pairs = 0, q_true = 0, q_kept_true = 0, q_kept_false = 0;
+  int64_t rej_true[kNumRejectReasons] = {0}, rej_false[kNumRejectReasons] = {0};
+  std::ostringstream qcsv;
+  qcsv << "i,j,with_depth,true_inliers,kept_true,kept_false";
+  for (const auto& step : o.filters.steps) qcsv << "," << step << "_rejected_true," << step << "_rejected_false";
+  qcsv << "\n";
+  for (int p = 0; p < np; ++p) {
+    const PairQuality& q = out[p].quality;
+    if (!q.evaluated) continue;
+    ++q_pairs;
+    q_true += q.true_inliers;
+    q_kept_true += q.kept_true;
+    q_kept_false += q.kept_false;
+    qcsv << pairs[p].i << ',' << pairs[p].j << ',' << q.with_depth << ',' << q.true_inliers << ',' << q.kept_true << ','
+         << q.kept_false;
+    for (const auto& step : o.filters.steps) {
+      RejectReason rr = RejectReason::kKept;
+      const std::string reason_name = step == "lift" ? "no_depth" : step;
+      if (ParseRejectReason(reason_name, &rr)) {
+        qcsv << ',' << q.rejected_true[static_cast<int>(rr)] << ',' << q.rejected_false[static_cast<int>(rr)];
+      } else {
+        qcsv << ",0,0";
+      }
+    }
+    qcsv << "\n";
+    for (int k = 0; k < kNumRejectReasons; ++k) {
+      rej_true[k] += q.rejected_true[k];
+      rej_false[k] += q.rejected_false[k];
+    }
+  }
+  if (q_pairs > 0) {
+    WriteFileAtomic(JoinPath(ctx.stage_dir, "quality.csv"), qcsv.str());
+    report.manifest.outputs["quality.csv"] = Sha256Hex(qcsv.str());
+    report.manifest.counts["quality_pairs"] = q_pairs;
+    report.manifest.counts["quality_true_inliers"] = q_true;
+    report.manifest.counts["quality_kept_true"] = q_kept_true;
+    report.manifest.counts["quality_kept_false"] = q_kept_false;
+    for (int k = 1; k < kNumRejectReasons; ++k) {
+      if (rej_true[k] + rej_false[k] == 0) continue;
+      const std::string n = ToString(static_cast<RejectReason>(k));
+      report.manifest.counts["quality_" + n + "_rejected_true"] = rej_true[k];
+      report.manifest.counts["quality_" + n + "_rejected_false"] = rej_false[k];
+    }
+  }
   WriteFileAtomic(JoinPath(ctx.stage_dir, "pairs.tsv"), pairs_tsv.str());
   WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.csv"), stats.str());
   report.manifest.outputs["pairs.tsv"] = Sha256Hex(pairs_tsv.str());
@@ -201,6 +276,13 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::ostringstream sum;
   sum << np << " pairs, " << failed << " failed, " << (np ? kept_total / np : 0) << " kept/pair, match "
       << (np ? match_us / np / 1000 : 0) << " ms + filters " << (np ? filter_us / np / 1000 : 0) << " ms per pair";
+  if (q_pairs > 0) {
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "; vs reference poses (%.0f cm): precision %.4f, recall %.4f", o.true_inlier_m * 100,
+                  q_kept_true + q_kept_false ? double(q_kept_true) / (q_kept_true + q_kept_false) : 0.0,
+                  q_true ? double(q_kept_true) / q_true : 0.0);
+    sum << buf;
+  }
   report.summary = sum.str();
   if (static_cast<double>(failed) / np > o.max_failed_fraction) {
     report.status = StageStatus::kFailed;

@@ -8,6 +8,8 @@
 //   pairs.tsv                 i, j, why the pair was chosen
 //   NNNNNN_NNNNNN.corr        matches with the filter that rejected each (corr_file.h)
 //   stats.csv                 per pair: status, counts after every step, time per step (us)
+//   quality.csv               with reference poses: per pair, true inliers among the matches with
+//                             depth, kept true/false, and per filter the true/false matches it removed
 //   pictures/NNNNNN_NNNNNN.png  chosen pairs drawn as in the paper's Figs. 5-7
 //   manifest.yaml             written last
 // A pair that fails (too few matches / with depth / inliers) is recorded with its reason code and
@@ -32,6 +34,8 @@ struct FilterCorrespondencesOptions {
   MatchOptions matching;
   FilterChainOptions filters;
   int picture_every = 50;            // draw pair k when k % picture_every == 0 (0 = no pictures)
+  double true_inlier_m = 0.02;       // m, with reference poses: a match is true when the true motion
+                                     // maps it within this distance (quality.csv, precision/recall)
   double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
   void Check() const;
 };
@@ -138,6 +142,7 @@ template <class V> void Visit(V& v, FilterCorrespondencesOptions& o) {
   v.Section("matching", o.matching, "descriptor matching");
   v.Section("filters", o.filters, "the correspondence filter chain");
   v("picture_every", o.picture_every, "pairs", "draw every n-th pair as a PNG (0 = none)", Min(0));
+  v("true_inlier_m", o.true_inlier_m, "m", "with reference poses: true inlier distance for precision/recall", Positive());
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
 }
 

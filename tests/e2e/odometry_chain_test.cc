@@ -61,6 +61,12 @@ TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
                           "match_us", "ransac_us"})
     EXPECT_NE(header.find(col), std::string::npos) << col;
   EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/pictures/000000_000001.png"));
+  // Against the exact reference poses every kept correspondence is a true inlier.
+  const Manifest m = ReadManifest(d / "ws/s/30_correspondences");
+  EXPECT_EQ(m.counts.at("quality_pairs"), 5);
+  EXPECT_GT(m.counts.at("quality_kept_true"), 5 * 100);
+  EXPECT_LE(m.counts.at("quality_kept_false"), m.counts.at("quality_kept_true") / 100);
+  EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/quality.csv"));
 }
 
 TEST(OdometryChain, ByteIdenticalWithOneAndTwoThreads) {
