@@ -1,5 +1,7 @@
 #include "pipeline/eval/trajectory_metrics.h"
 
+#include <Eigen/SVD>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -148,9 +150,19 @@ AteResult ComputeAte(const std::vector<StampedPose>& estimate, const std::vector
       me += pe[k];
       mg += pg[k];
     }
-    r.gt_from_estimate = Rigid3d(Eigen::Quaterniond::Identity(), (mg - me) / double(pe.size()));
+    // Positions on a line (or one point) leave the rotation about the line free. Take the rotation
+    // from the orientations instead: the chordal mean of R_gt R_est^T (projected onto SO(3)), then
+    // the least-squares translation for that rotation.
+    Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+    for (const auto& [e, g] : associations) sum += ground_truth[g].world_from_cam.R() * estimate[e].world_from_cam.R().transpose();
+    Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+    if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
+    const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();
+    const double n = double(pe.size());
+    r.gt_from_estimate = Rigid3d(R, Eigen::Vector3d(mg / n - R * (me / n)));
     r.scale = 1.0;
-    r.alignment_status = "degenerate_translation_only";
+    r.alignment_status = "degenerate_rotation_from_orientations";
   }
   const Eigen::Quaterniond& qa = r.gt_from_estimate.rotation;
   for (size_t k = 0; k < associations.size(); ++k) {

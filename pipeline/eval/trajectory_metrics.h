@@ -54,7 +54,8 @@ ErrorStats ComputeErrorStats(const std::vector<double>& values);  // all zero fo
 
 struct AteResult {
   std::string alignment = "se3";        // "se3" | "sim3"
-  std::string alignment_status = "ok";  // "ok" | "degenerate_translation_only"
+  std::string alignment_status = "ok";  // "ok" | "degenerate_rotation_from_orientations" (positions
+                                        // collinear: rotation from the orientations, see ComputeAte)
   Rigid3d gt_from_estimate;             // the alignment (rotation, translation applied after scaling)
   double scale = 1.0;                   // Sim(3) scale (1 for SE(3))
   ErrorStats trans_m;                   // translational error, m

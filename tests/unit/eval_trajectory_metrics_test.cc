@@ -161,8 +161,28 @@ TEST(TrajectoryMetrics, DegenerateAndTooFewPoses) {
     est.push_back(Pose(k, {0.5 * k + 0.1, 0.2, 0}));  // constant offset along a straight line
   }
   const TrajectoryEvaluation ev = EvaluateTrajectory(est, gt);
-  EXPECT_EQ(ev.ate.alignment_status, "degenerate_translation_only");
+  EXPECT_EQ(ev.ate.alignment_status, "degenerate_rotation_from_orientations");
   EXPECT_LT(ev.ate.trans_m.max, 1e-12);
+  // A straight trail expressed in a world rotated 30 deg about an axis off the line: positions
+  // alone cannot recover the rotation about the line, the orientations do; an exact estimate
+  // scores 0 (translation-only alignment would leave centimetres to metres).
+  const Rigid3d w(Eigen::Quaterniond(Eigen::AngleAxisd(0.5236, Eigen::Vector3d(0.3, 0.5, 0.8).normalized())),
+                  Eigen::Vector3d(1, -2, 0.5));
+  std::vector<StampedPose> gt2, est2;
+  for (int k = 0; k < 6; ++k) {
+    StampedPose g;
+    g.timestamp_s = k;
+    g.world_from_cam = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.05 * k, Eigen::Vector3d::UnitY())),
+                               Eigen::Vector3d(0.1 * k, 0, 0));
+    gt2.push_back(g);
+    StampedPose e = g;
+    e.world_from_cam = w * g.world_from_cam;
+    est2.push_back(e);
+  }
+  const TrajectoryEvaluation ev2 = EvaluateTrajectory(est2, gt2);
+  EXPECT_EQ(ev2.ate.alignment_status, "degenerate_rotation_from_orientations");
+  EXPECT_LT(ev2.ate.trans_m.max, 1e-9);
+  EXPECT_LT(ev2.ate.rot_deg.max, 1e-6);
   const std::vector<StampedPose> two(est.begin(), est.begin() + 2);
   EXPECT_THROW(EvaluateTrajectory(two, gt), InputError);
   TrajectoryMetricsOptions o;
