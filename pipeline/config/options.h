@@ -232,6 +232,18 @@ class OptionLister {
   std::vector<OptionRow> rows_;
 };
 
+// Runs check() (an options struct's Check(), whose ConfigError keys are relative to the struct) and
+// rethrows its error with the key under prefix, e.g. "stages.align_pairs.fit." + "max_mse_m2".
+// file / line name where the options came from when the error itself does not say.
+template <class F>
+void CheckUnder(const std::string& prefix, F&& check, const std::string& file = "", int line = 0) {
+  try {
+    check();
+  } catch (const ConfigError& e) {
+    throw ConfigError(e.message(), prefix + e.key(), e.file().empty() ? file : e.file(), e.file().empty() ? line : e.line());
+  }
+}
+
 // Helpers for a whole options struct.
 template <class S>
 void ReadOptions(const YAML::Node& node, const std::string& key_path, const std::string& file, S* out) {

@@ -56,6 +56,14 @@ std::string UpstreamDigest(const StageContext& ctx, const std::string& folder, c
   return ReadManifest(dir).digest;
 }
 
+void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what,
+                       StageReport* report) {
+  if (total > 0 && static_cast<double>(failed) / total <= max_fraction) return;
+  report->status = StageStatus::kFailed;
+  report->summary += "; " + std::to_string(failed) + "/" + std::to_string(total) + " " + what +
+                     " failed (> max_failed_fraction " + std::to_string(max_fraction) + ")";
+}
+
 FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
   StagePlan plan;
   try {

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "pipeline/config/job.h"
+#include "pipeline/config/options.h"
 #include "pipeline/io/manifest.h"
 
 namespace recon {
@@ -73,6 +74,26 @@ struct StageDef {
   // Every option key (relative to stages.<name>) with type, default, unit, meaning.
   std::function<std::vector<OptionRow>()> list_options;
 };
+
+// The options of stage `stage` from the job: its section bound with ReadOptions, then Check().
+template <class O>
+O StageOptionsFromJob(const JobSpec& job, const std::string& stage) {
+  O o;
+  ReadOptions(job.StageNode(stage), "stages." + stage, job.file, &o);
+  o.Check();
+  return o;
+}
+// Fills def->resolve and def->list_options from an options type and its from-job function.
+template <class O>
+void BindStageOptions(StageDef* def, O (*from_job)(const JobSpec&)) {
+  def->resolve = [from_job](const JobSpec& job, YAML::Emitter* e) {
+    O o = from_job(job);
+    EmitOptions(e, o);
+  };
+  def->list_options = [] { return ListOptions("", O{}); };
+}
+// Marks the report failed (and says so in its summary) when failed / total > max_fraction.
+void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what, StageReport* report);
 
 // Plan, compare with the manifest, execute if needed, write the manifest. Throws ReconError on a
 // bad job or input that stops the whole stage; per-item problems are in report.failures.

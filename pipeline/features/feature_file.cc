@@ -1,11 +1,19 @@
 #include "pipeline/features/feature_file.h"
 
+#include <cstdio>
+
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
 
 namespace recon {
 
 static const char kMagic[8] = {'R', 'C', 'F', 'E', 'A', 'T', '0', '1'};
+
+std::string FeatureFileName(frame_id_t id) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "%06u.feat", id);
+  return name;
+}
 
 std::string WriteFeatureFile(const std::string& path, const FeatureFile& f) {
   const FeatureSet& fs = f.features;

@@ -21,6 +21,8 @@ struct FeatureFile {
 };
 
 constexpr uint32_t kFeatureFileVersion = 1;
+// "000012.feat": the file of frame `id` in 20_features/.
+std::string FeatureFileName(frame_id_t id);
 
 // Atomic write; returns the file's SHA-256. features must have depth attached.
 std::string WriteFeatureFile(const std::string& path, const FeatureFile& file);

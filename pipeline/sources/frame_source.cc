@@ -81,6 +81,18 @@ std::optional<Intrinsics> ReadIntrinsicsTxt(const std::string& file) {
   throw InputError(file, "no intrinsics line");
 }
 
+// Reads a row-major N x N matrix of whitespace-separated numbers from in; throws InputError(path,
+// where + "expected a NxN matrix") when the stream runs out or holds something else.
+template <int N>
+Eigen::Matrix<double, N, N> ReadMatrix(std::istream& in, const std::string& path, const std::string& where = "") {
+  Eigen::Matrix<double, N, N> m;
+  for (int r = 0; r < N; ++r)
+    for (int c = 0; c < N; ++c)
+      if (!(in >> m(r, c)))
+        throw InputError(path, where + "expected a " + std::to_string(N) + "x" + std::to_string(N) + " matrix");
+  return m;
+}
+
 std::vector<std::string> SortedFiles(const std::string& dir) {
   std::vector<std::string> out;
   if (!DirExists(dir)) return out;
@@ -194,10 +206,7 @@ SessionSource OpenSevenScenesFolder(const std::string& root, const SourceOptions
     const std::string pose = bases[i] + ".pose.txt";
     if (FileExists(pose)) {
       std::ifstream in(pose);
-      Eigen::Matrix4d m;
-      for (int r = 0; r < 4; ++r)
-        for (int c = 0; c < 4; ++c)
-          if (!(in >> m(r, c))) throw InputError(pose, "expected a 4x4 matrix");
+      const Eigen::Matrix4d m = ReadMatrix<4>(in, pose);
       // Orthonormalise: the shipped rotations are orthonormal only to ~3e-4.
       Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.topLeftCorner<3, 3>(), Eigen::ComputeFullU | Eigen::ComputeFullV);
       Eigen::Matrix3d R = svd.matrixU() * svd.matrixV().transpose();
@@ -211,10 +220,7 @@ SessionSource OpenSevenScenesFolder(const std::string& root, const SourceOptions
   const std::string kfile = JoinPath(root, "camera-intrinsics.txt");
   if (FileExists(kfile)) {
     std::ifstream in(kfile);
-    Eigen::Matrix3d K;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c)
-        if (!(in >> K(r, c))) throw InputError(kfile, "expected a 3x3 matrix");
+    const Eigen::Matrix3d K = ReadMatrix<3>(in, kfile);
     Intrinsics k;
     k.fx = K(0, 0);
     k.fy = K(1, 1);
@@ -271,10 +277,7 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions&) {
     size_t n = 0;
     int a, b, c;
     while (in >> a >> b >> c) {
-      Eigen::Matrix4d m;
-      for (int r = 0; r < 4; ++r)
-        for (int cc = 0; cc < 4; ++cc)
-          if (!(in >> m(r, cc))) throw InputError(log, "entry " + std::to_string(n) + ": expected a 4x4 matrix");
+      const Eigen::Matrix4d m = ReadMatrix<4>(in, log, "entry " + std::to_string(n) + ": ");
       if (a >= 0 && static_cast<size_t>(a) < s.frames.size()) s.frames[a].world_from_cam = Rigid3d::FromMatrix(m);
       ++n;
     }

@@ -50,11 +50,7 @@ std::vector<OptionRow> SyntheticOptionRows() { return ListOptions("", SyntheticO
 SyntheticOptions SyntheticOptionsFromSession(const JobSpec& job, const SessionSpec& s) {
   SyntheticOptions o;
   ReadOptions(s.synthetic, "sessions." + s.name + ".synthetic", job.file, &o);
-  try {
-    o.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), "sessions." + s.name + "." + e.key(), job.file, s.line);
-  }
+  CheckUnder("sessions." + s.name + ".", [&] { o.Check(); }, job.file, s.line);
   return o;
 }
 

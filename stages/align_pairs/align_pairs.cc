@@ -29,9 +29,7 @@ StagePlan Plan(const StageContext& ctx) {
 }
 
 std::string FeatPath(const StageContext& ctx, frame_id_t id) {
-  char name[32];
-  std::snprintf(name, sizeof(name), "%06u.feat", id);
-  return JoinPath(JoinPath(ctx.session_dir, "20_features"), name);
+  return JoinPath(JoinPath(ctx.session_dir, "20_features"), FeatureFileName(id));
 }
 
 // Aligns one pair from its kept correspondences (and optionally its depth images).
@@ -202,35 +200,18 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     }
   }
   report.summary = sum.str();
-  if (static_cast<double>(failed) / np > o.max_failed_fraction) {
-    report.status = StageStatus::kFailed;
-    report.summary += " (failed share > max_failed_fraction)";
-  }
+  FailAboveFraction(failed, np, o.max_failed_fraction, "pairs", &report);
   return report;
 }
 
 }  // namespace
 
 void AlignPairsOptions::Check() const {
-  const std::string k = "stages.align_pairs.";
-  try {
-    fit.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), k + "fit." + e.key());
-  }
-  try {
-    icp.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), k + e.key());
-  }
+  CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
+  CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
 }
 
-AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) {
-  AlignPairsOptions o;
-  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
-  o.Check();
-  return o;
-}
+AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<AlignPairsOptions>(job, kStage); }
 
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
@@ -243,11 +224,7 @@ const StageDef& AlignPairsStage() {
     d.upstream = {"extract_frames", "cache_features", "filter_correspondences"};
     d.plan = Plan;
     d.execute = Execute;
-    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
-      AlignPairsOptions o = AlignPairsOptionsFromJob(job);
-      EmitOptions(e, o);
-    };
-    d.list_options = [] { return ListOptions("", AlignPairsOptions{}); };
+    BindStageOptions(&d, AlignPairsOptionsFromJob);
     return d;
   }();
   return def;

@@ -48,9 +48,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
     const FrameEntry& e = *frames[i];
-    char name[32];
-    std::snprintf(name, sizeof(name), "%06u.feat", e.id);
-    const std::string path = JoinPath(ctx.stage_dir, name);
+    const std::string path = JoinPath(ctx.stage_dir, FeatureFileName(e.id));
     const std::string key = Sha256Hex(e.content_digest + options_key);
     const auto t0 = std::chrono::steady_clock::now();
     try {
@@ -98,9 +96,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       report.failures.push_back(failures[i]);
       continue;
     }
-    char name[32];
-    std::snprintf(name, sizeof(name), "%06u.feat", frames[i]->id);
-    report.manifest.outputs[name] = out[i].sha;
+    report.manifest.outputs[FeatureFileName(frames[i]->id)] = out[i].sha;
     reused += out[i].reused;
     total_kp += static_cast<int64_t>(out[i].keypoints);
     zero += out[i].keypoints == 0;
@@ -130,19 +126,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 }  // namespace
 
 void CacheFeaturesOptions::Check() const {
-  try {
-    detector.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), "stages.cache_features.detector." + e.key());
-  }
+  CheckUnder("stages.cache_features.detector.", [&] { detector.Check(); });
 }
 
-CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) {
-  CacheFeaturesOptions o;
-  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
-  o.Check();
-  return o;
-}
+CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<CacheFeaturesOptions>(job, kStage); }
 
 const StageDef& CacheFeaturesStage() {
   static const StageDef def = [] {
@@ -155,11 +142,7 @@ const StageDef& CacheFeaturesStage() {
     d.upstream = {"extract_frames"};
     d.plan = Plan;
     d.execute = Execute;
-    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
-      CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(job);
-      EmitOptions(e, o);
-    };
-    d.list_options = [] { return ListOptions("", CacheFeaturesOptions{}); };
+    BindStageOptions(&d, CacheFeaturesOptionsFromJob);
     return d;
   }();
   return def;

@@ -295,12 +295,7 @@ void ExtractFramesOptions::Check() const {
                       "stages.extract_frames.max_depth_m");
 }
 
-ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) {
-  ExtractFramesOptions o;
-  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
-  o.Check();
-  return o;
-}
+ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<ExtractFramesOptions>(job, kStage); }
 
 const StageDef& ExtractFramesStage() {
   static const StageDef def = [] {
@@ -312,11 +307,7 @@ const StageDef& ExtractFramesStage() {
     d.summary = "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses";
     d.plan = Plan;
     d.execute = Execute;
-    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
-      ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
-      EmitOptions(e, o);
-    };
-    d.list_options = [] { return ListOptions("", ExtractFramesOptions{}); };
+    BindStageOptions(&d, ExtractFramesOptionsFromJob);
     return d;
   }();
   return def;

@@ -71,9 +71,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   // Frames that have features (a frame the feature stage skipped has no .feat file).
   std::vector<const FrameEntry*> frames;
   for (const FrameEntry* e : index.OkFrames()) {
-    char name[32];
-    std::snprintf(name, sizeof(name), "%06u.feat", e->id);
-    if (FileExists(JoinPath(feat_dir, name))) frames.push_back(e);
+    if (FileExists(JoinPath(feat_dir, FeatureFileName(e->id)))) frames.push_back(e);
   }
   if (frames.size() < 2) throw InputError(feat_dir, "fewer than two frames with features: no pair to match");
   std::vector<frame_id_t> ids;
@@ -93,9 +91,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (int f = 0; f < nf; ++f) {
     FrameData& d = data[f];
     try {
-      char name[32];
-      std::snprintf(name, sizeof(name), "%06u.feat", frames[f]->id);
-      d.features = ReadFeatureFile(JoinPath(feat_dir, name)).features;
+      d.features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
       const size_t n = d.features.size();
       d.keypoints.image_width = index.intrinsics.width;
       d.keypoints.pixels.resize(n);
@@ -284,35 +280,18 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     sum << buf;
   }
   report.summary = sum.str();
-  if (static_cast<double>(failed) / np > o.max_failed_fraction) {
-    report.status = StageStatus::kFailed;
-    report.summary += " (failed share > max_failed_fraction)";
-  }
+  FailAboveFraction(failed, np, o.max_failed_fraction, "pairs", &report);
   return report;
 }
 
 }  // namespace
 
 void FilterCorrespondencesOptions::Check() const {
-  const std::string k = "stages.filter_correspondences.";
-  try {
-    matching.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), k + "matching." + e.key());
-  }
-  try {
-    filters.Check();
-  } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), k + "filters." + e.key());
-  }
+  CheckUnder("stages.filter_correspondences.matching.", [&] { matching.Check(); });
+  CheckUnder("stages.filter_correspondences.filters.", [&] { filters.Check(); });
 }
 
-FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) {
-  FilterCorrespondencesOptions o;
-  ReadOptions(job.StageNode(kStage), std::string("stages.") + kStage, job.file, &o);
-  o.Check();
-  return o;
-}
+FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FilterCorrespondencesOptions>(job, kStage); }
 
 const StageDef& FilterCorrespondencesStage() {
   static const StageDef def = [] {
@@ -325,11 +304,7 @@ const StageDef& FilterCorrespondencesStage() {
     d.upstream = {"extract_frames", "cache_features"};
     d.plan = Plan;
     d.execute = Execute;
-    d.resolve = [](const JobSpec& job, YAML::Emitter* e) {
-      FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(job);
-      EmitOptions(e, o);
-    };
-    d.list_options = [] { return ListOptions("", FilterCorrespondencesOptions{}); };
+    BindStageOptions(&d, FilterCorrespondencesOptionsFromJob);
     return d;
   }();
   return def;
