@@ -202,5 +202,69 @@ stages:
       rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
-  refine_bundle: {}                           # not built yet
+  refine_bundle:                            # loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment
+    loops:                                    # loop closures by place recognition (seed 004)
+      enabled: true                           # boolean; search loop closures by place recognition
+      keyframe_every: 1                       # integer, frames, >= 1; every n-th frame with features is a keyframe
+      min_separation_frames: 30               # integer, frames, >= 1; candidates lie at least this far back
+      top_k: 3                                # integer, >= 1; candidates verified per keyframe
+      min_similarity: 0.05                    # number, in [0, 1]; BoW cosine below this is not verified
+      ransac_inlier_threshold_m: 0.0          # number, m, >= 0; RANSAC inlier distance for loop pairs (0 = stages.filter_correspondences' value)
+      min_inliers: 20                         # integer, >= 3; an accepted loop needs this many inliers of the alignment fit
+      max_inlier_rmse_m: 0.02                 # number, m, > 0; and an inlier RMSE at most this
+      vocabulary:                             # bag-of-words vocabulary trained on the session's keyframes
+        words: 256                            # integer, >= 2; visual words (k-means centres)
+        max_training_descriptors: 20000       # integer, >= 2; k-means on at most this many descriptors
+        iterations: 10                        # integer, >= 1; Lloyd iterations
+      score:                                  # seed 004's place-recognition score S
+        cone_angle_deg: 3.0                   # number, deg, in [1e-06, 179.999]; Theta: cone half-angle of a valid pair
+        butterworth_order: 3                  # integer, >= 1; N of the range weight 1 / (1 + (D / D_max)^(2N))
+        d_max_m: 0.0                          # number, m, >= 0; D_max (0 = farthest candidate point)
+        min_valid_pairs: 17                   # integer, >= 0; fewer valid pairs: Gaussian penalty
+        penalty_variance: 9.0                 # number, > 0; the 3 x 3 of exp(-(n - 17)^2 / (3 x 3))
+        normalise_by_all: false               # boolean; divide by all pairs instead of the valid ones
+        accept_threshold: 0.5                 # number, in [0, 1]; same place when S >= this
+    window_edges: robust                      # string, one of robust|trusted; non-consecutive align_pairs edges: robust (as loops) or trusted (as odometry)
+    pose_graph:                               # Ceres pose graph (seed 001 global relaxation)
+      robust_loss: huber                      # string, one of huber|cauchy|none; loss on loop edges
+      loss_scale: 3.0                         # number, > 0; robust loss scale (Mahalanobis distance)
+      robust_loss_on_odometry: false          # boolean; also on odometry edges
+      outlier_rejection: switchable           # string, one of switchable|prune|none; wrong-loop handling
+      switch_prior_weight: 16.81              # number, > 0; switchable: weight of the (1 - s)^2 prior
+      switch_inactive_below: 0.5              # number, in [1e-09, 0.999999]; switchable: s below this = inactive
+      switch_warm_start: true                 # boolean; switchable: first solve with every switch at 1
+      resolve_without_inactive: true          # boolean; switchable: re-solve without inactive loops
+      prune_chi2_threshold: 16.81             # number, > 0; prune: disable loop edges with chi2 above
+      max_prune_rounds: 3                     # integer, >= 1; prune: rounds at most
+      max_iterations: 100                     # integer, >= 1; Ceres iterations per solve
+      num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
+      allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)
+      linear_solver: sparse_normal_cholesky   # string, one of sparse_normal_cholesky|dense_normal_cholesky|dense_qr|cgnr; Ceres linear solver
+      function_tolerance: 1e-12               # number, > 0; Ceres relative cost-change tolerance
+      gradient_tolerance: 1e-14               # number, > 0; Ceres gradient tolerance
+      parameter_tolerance: 1e-12              # number, > 0; Ceres relative step tolerance
+    bundle_adjustment:                        # RGB-D bundle adjustment after the pose graph
+      enabled: true                           # boolean; run bundle adjustment after the pose graph
+      pixel_sigma_px: 1.0                     # number, px, > 0; keypoint position noise
+      depth_sigma_coeff_per_m: 0.001425       # number, 1/m, >= 0; depth sigma = coeff * z^2
+      depth_sigma_min_m: 0.001                # number, m, > 0; floor of the depth sigma
+      use_depth_residual: true                # boolean; add the depth residual where depth is valid
+      huber_scale: 2.0                        # number, >= 0; Huber scale in sigma units (0 = least squares)
+      min_track_length: 2                     # integer, frames, >= 2; shorter tracks are dropped
+      conflict_policy: drop                   # string, one of drop|prune; track with two keypoints in one frame
+      min_depth_m: 0.05                       # number, m, > 0; observations nearer than this are dropped
+      max_iterations: 50                      # integer, >= 1; Ceres iterations
+      num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
+      allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)
+      linear_solver: sparse_schur             # string, one of sparse_schur|iterative_schur|dense_schur|sparse_normal_cholesky; Ceres linear solver
+      function_tolerance: 1e-08               # number, > 0; Ceres relative cost-change tolerance
+      gradient_tolerance: 1e-12               # number, > 0; Ceres gradient tolerance
+      parameter_tolerance: 1e-10              # number, > 0; Ceres relative step tolerance
+    evaluation:                               # ATE/RPE against the reference poses (TUM protocol)
+      max_dt_s: 0.02                          # number, s, > 0; estimate/ground-truth association tolerance (TUM: 0.02)
+      offset_s: 0.0                           # number, s; time offset added to the ground-truth stamps
+      with_scale: false                       # boolean; align in Sim(3) instead of SE(3)
+      rpe_delta_frames: 1                     # integer, frames, >= 1; RPE delta in frames
+      rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
+      rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
   fuse_map: {}                                # not built yet

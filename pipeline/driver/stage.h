@@ -90,7 +90,10 @@ void BindStageOptions(StageDef* def, O (*from_job)(const JobSpec&)) {
     O o = from_job(job);
     EmitOptions(e, o);
   };
-  def->list_options = [] { return ListOptions("", O{}); };
+  def->list_options = [] {
+    O defaults;  // default member initialisers (not O{}: GCC 12 warns on aggregates with a base)
+    return ListOptions("", defaults);
+  };
 }
 // Marks the report failed (and says so in its summary) when failed / total > max_fraction.
 void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what, StageReport* report);

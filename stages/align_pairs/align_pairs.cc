@@ -35,9 +35,9 @@ std::string FeatPath(const StageContext& ctx, frame_id_t id) {
 // Aligns one pair from its kept correspondences (and optionally its depth images).
 PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
                   const PairCorrespondences& c) {
-  PairEdge e;
-  e.pair = c.pair;
   if (c.status != PairStatus::kOk) {
+    PairEdge e;
+    e.pair = c.pair;
     e.reason = ToString(c.status);
     return e;
   }
@@ -53,39 +53,15 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
     src.push_back(fs.points_cam[m.s].cast<double>());
     dst.push_back(ft.points_cam[m.t].cast<double>());
   }
-  e.correspondences = static_cast<int>(src.size());
-  const IterativeFitResult fit = FitRigidIterative(src, dst, o.fit);
-  e.iterations = fit.iterations;
-  e.inliers = fit.num_inliers;
-  if (fit.status == IterativeFitStatus::kTooFewPoints || fit.status == IterativeFitStatus::kDegenerate) {
-    e.reason = ToString(fit.status);
-    return e;
-  }
-  e.ok = true;
-  e.reason = "ok";
-  e.converged = fit.ok();
-  e.j_from_i = fit.target_from_source;
-  e.inlier_rmse_m = std::sqrt(fit.mse_m2);
-  e.fitness = src.empty() ? 0.0 : static_cast<double>(fit.num_inliers) / src.size();
-  e.information = PointToPointInformation(src, e.j_from_i, o.information_sigma_m, fit.inlier_mask);
+  Frame a, b;
+  PairDepth depth;
   if (o.refine == "icp") {
     const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-    const Frame a = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.i]);
-    const Frame b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
-    const IcpResult icp = RefineIcpDepth(a.depth_m, a.intrinsics, b.depth_m, b.intrinsics, e.j_from_i, o.icp);
-    if (icp.status == "converged" || icp.status == "max_iterations") {
-      e.method = "svd+icp";
-      e.j_from_i = icp.target_from_source;
-      e.converged = icp.converged;
-      e.fitness = icp.fitness;
-      e.inlier_rmse_m = icp.inlier_rmse_m;
-      e.iterations += icp.iterations;
-      e.information = icp.information;
-    } else {
-      e.method = "svd (icp " + icp.status + ")";
-    }
+    a = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.i]);
+    b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
+    depth = {&a, &b};
   }
-  return e;
+  return AlignCorrespondences(c.pair, src, dst, o, depth);
 }
 
 StageReport Execute(const StageContext& ctx, const StagePlan&) {

@@ -19,16 +19,12 @@
 #include "pipeline/config/options.h"
 #include "pipeline/driver/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
-#include "pipeline/registration/icp.h"
-#include "pipeline/registration/iterative_fit.h"
+#include "pipeline/registration/pair_alignment.h"
 
 namespace recon {
 
-struct AlignPairsOptions {
-  IterativeFitOptions fit;
-  std::string refine = "none";                  // none | icp
-  IcpOptions icp;
-  double information_sigma_m = 0.01;            // m, noise of one feature correspondence for the information
+// fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
+struct AlignPairsOptions : PairAlignmentOptions {
   std::string fallback = "constant_velocity";   // failed pair: constant_velocity | identity
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails

@@ -10,8 +10,8 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
-#include "pipeline/correspondence/curvature.h"
 #include "pipeline/correspondence/draw_matches.h"
+#include "pipeline/correspondence/pair_matcher.h"
 #include "pipeline/correspondence/seeding.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
@@ -32,9 +32,7 @@ StagePlan Plan(const StageContext& ctx) {
 }
 
 struct FrameData {
-  FeatureSet features;
-  FrameKeypoints keypoints;
-  std::vector<int8_t> laplacian;
+  PreparedFrame prepared;
   std::string error;
 };
 
@@ -77,9 +75,6 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<frame_id_t> ids;
   for (const FrameEntry* e : frames) ids.push_back(e->id);
   const std::vector<FramePair> pairs = SelectPairs(ids, o.pairs);
-  const bool need_curvature =
-      std::find(o.filters.steps.begin(), o.filters.steps.end(), "curvature") != o.filters.steps.end();
-
   // Per frame, once: features, lifted points (from the .feat depth), curvatures.
   StageReport report;
   const int nf = static_cast<int>(frames.size());
@@ -91,23 +86,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (int f = 0; f < nf; ++f) {
     FrameData& d = data[f];
     try {
-      d.features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
-      const size_t n = d.features.size();
-      d.keypoints.image_width = index.intrinsics.width;
-      d.keypoints.pixels.resize(n);
-      d.keypoints.points.resize(n);
-      d.laplacian.resize(n);
-      const double nan = std::numeric_limits<double>::quiet_NaN();
-      for (size_t k = 0; k < n; ++k) {
-        d.keypoints.pixels[k] = Eigen::Vector2f(d.features.keypoints[k].x, d.features.keypoints[k].y);
-        d.keypoints.points[k] = d.features.HasDepth(k) ? d.features.points_cam[k].cast<double>()
-                                                        : Eigen::Vector3d(nan, nan, nan);
-        d.laplacian[k] = d.features.keypoints[k].laplacian_sign;
-      }
-      if (need_curvature) {
-        const cv::Mat depth = LoadExtractedFrame(frames_dir, index, *frames[f]).depth_m;
-        d.keypoints.curvatures = ComputeKeypointCurvatures(depth, index.intrinsics, d.keypoints.pixels, o.filters.curvature);
-      }
+      FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
+      const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedFrame(frames_dir, index, *frames[f]).depth_m
+                                                           : cv::Mat();
+      d.prepared = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
     } catch (const std::exception& e) {
       d.error = e.what();
     }
@@ -124,14 +106,14 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (int p = 0; p < np; ++p) {
     PairOutcome& r = out[p];
     const FramePair pr = pairs[p];
-    const FrameData& s = data[slot_of[pr.i]];
-    const FrameData& t = data[slot_of[pr.j]];
+    const PreparedFrame& s = data[slot_of[pr.i]].prepared;
+    const PreparedFrame& t = data[slot_of[pr.j]].prepared;
     try {
-      const auto t0 = std::chrono::steady_clock::now();
-      const std::vector<Match> matches = MatchDescriptors(s.features.descriptors, t.features.descriptors, s.laplacian,
-                                                          t.laplacian, o.matching, &r.match_stats);
-      r.match_us = SecondsSince(t0) * 1e6;
-      r.chain = ApplyFilterChain(o.filters, matches, s.keypoints, t.keypoints, PairSeed(ctx.job->job.seed, pr.i, pr.j));
+      PairMatch pm = MatchPair(s, t, o.matching, o.filters, PairSeed(ctx.job->job.seed, pr.i, pr.j));
+      r.match_stats = pm.match_stats;
+      r.match_us = pm.match_us;
+      r.chain = std::move(pm.chain);
+      const std::vector<Match>& matches = pm.matches;
       r.corr.pair = pr;
       r.corr.status = r.chain.status;
       r.corr.matches = matches;

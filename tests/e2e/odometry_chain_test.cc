@@ -18,15 +18,9 @@
 namespace recon {
 namespace {
 
-int Recon(const std::string& args, std::string* out) {
-  return testing::RunCommand(testing::BinPath("recon") + " " + args, out);
-}
-
+int Recon(const std::string& args, std::string* out) { return testing::RunRecon(args, out); }
 std::string WriteJob(const testing::TempDir& d, const std::string& synthetic, const std::string& stages = "") {
-  const std::string job = d / "job.yaml";
-  testing::WriteText(job, "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - name: s\n    source: synthetic\n"
-                          "    synthetic: " + synthetic + "\n" + (stages.empty() ? "" : "stages:\n" + stages));
-  return job;
+  return testing::WriteSyntheticJob(d, synthetic, stages);
 }
 
 TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {

@@ -72,4 +72,13 @@ std::string BinPath(const std::string& name) {
 #endif
 }
 
+int RunRecon(const std::string& args, std::string* output) { return RunCommand(BinPath("recon") + " " + args, output); }
+
+std::string WriteSyntheticJob(const TempDir& d, const std::string& synthetic, const std::string& stages) {
+  const std::string job = d / "job.yaml";
+  WriteText(job, "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - name: s\n    source: synthetic\n"
+                 "    synthetic: " + synthetic + "\n" + (stages.empty() ? "" : "stages:\n" + stages));
+  return job;
+}
+
 }  // namespace recon::testing

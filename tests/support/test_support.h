@@ -29,6 +29,11 @@ std::string ReadText(const std::string& path);
 int RunCommand(const std::string& command, std::string* output);
 // Path of an executable in build/bin.
 std::string BinPath(const std::string& name);
+// Runs `recon <args>` (build/bin/recon); returns its exit code, output in *output.
+int RunRecon(const std::string& args, std::string* output);
+// Writes <dir>/job.yaml: workspace <dir>/ws, 2 threads, one synthetic session "s" with the given
+// `synthetic:` flow map, and (optional) the given YAML lines under `stages:`. Returns its path.
+std::string WriteSyntheticJob(const TempDir& dir, const std::string& synthetic, const std::string& stages = "");
 
 }  // namespace recon::testing
 

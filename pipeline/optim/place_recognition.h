@@ -1,0 +1,70 @@
+// Place recognition for RGB-D keyframes: a bag-of-visual-words global descriptor and the ranking
+// of earlier keyframes as loop-closure candidates (the cheap first step of seed 004's place
+// recognition; candidates are then verified by matching, the filter chain, RANSAC and the score S
+// of loop_score.h).
+//
+// Global descriptor (our choice for RGB-D frames; seed 004's coverage-area feature is for laser
+// scans): a vocabulary of K visual words is trained per session by k-means (k-means++ seeding
+// from a seeded mt19937_64, Lloyd iterations, squared Euclidean distance) on a deterministic
+// subsample of the keyframes' local descriptors (float descriptors as they are; binary ones
+// unpacked to 0/1 per bit). A frame's descriptor is its word histogram weighted by TF-IDF
+// (tf = count / keypoints, idf = ln((N + 1) / frames containing the word): a word seen in every
+// frame still counts a little), L2-normalised; the
+// similarity of two frames is the dot product (cosine, in [0, 1]).
+// Ranking: for query keyframe q, the keyframes c with order[q] - order[c] >= min_separation (order:
+// e.g. the frame's position in the session), by
+// similarity descending (ties: earlier position first); the first top_k with similarity >=
+// min_similarity are candidates.
+// Measured: tests/unit/optim_place_recognition_test.cc (synthetic loop: the true revisit is in the
+// top K). Determinism: bit-identical for any thread count (no threads inside; the order of the
+// inputs fixes everything). Failure behaviour: bad options throw ConfigError; descriptors of
+// different widths or kinds throw InputError("place_recognition", ...).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <vector>
+
+namespace recon {
+
+struct VocabularyOptions {
+  int words = 256;                    // K visual words; >= 2
+  int max_training_descriptors = 20000;  // subsample (every n-th descriptor) to at most this many; >= words
+  int iterations = 10;                // Lloyd iterations; >= 1
+  void Check() const;                 // ConfigError("...", "loops.vocabulary.<field>")
+};
+
+class BowVocabulary {
+ public:
+  // descriptors: one CV_32F or CV_8U matrix (rows = keypoints) per keyframe, all of the same width.
+  static BowVocabulary Train(const std::vector<cv::Mat>& descriptors, const VocabularyOptions& options, uint64_t seed);
+  int words() const { return static_cast<int>(centres_.rows()); }
+  // Word index of each row of desc (nearest centre).
+  std::vector<int> Assign(const cv::Mat& desc) const;
+  // TF-IDF weighted, L2-normalised histograms, one per frame (idf from these frames).
+  std::vector<Eigen::VectorXf> Describe(const std::vector<cv::Mat>& descriptors) const;
+
+ private:
+  Eigen::MatrixXf centres_;  // K x D
+  bool binary_ = false;
+  int width_ = 0;            // columns of the input descriptor matrices
+};
+
+// Float rows of a descriptor matrix (binary: one 0/1 value per bit, most significant bit first).
+Eigen::MatrixXf DescriptorsAsFloat(const cv::Mat& desc);
+
+struct LoopCandidate {
+  int query = 0;      // keyframe position (index into the descriptors)
+  int candidate = 0;  // earlier keyframe position
+  int rank = 0;       // 1 = most similar
+  double similarity = 0;
+};
+
+// For every query position, its candidates as described above, queries in order.
+// order: one increasing value per descriptor (same length).
+std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>& descriptors,
+                                              const std::vector<int>& order, int min_separation, int top_k,
+                                              double min_similarity);
+
+}  // namespace recon

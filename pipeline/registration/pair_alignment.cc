@@ -1,0 +1,49 @@
+#include "pipeline/registration/pair_alignment.h"
+
+#include <cmath>
+
+#include "pipeline/core/error.h"
+#include "pipeline/registration/information.h"
+
+namespace recon {
+
+PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
+                              const std::vector<Eigen::Vector3d>& dst, const PairAlignmentOptions& o,
+                              const PairDepth& depth) {
+  PairEdge e;
+  e.pair = pair;
+  e.correspondences = static_cast<int>(src.size());
+  const IterativeFitResult fit = FitRigidIterative(src, dst, o.fit);
+  e.iterations = fit.iterations;
+  e.inliers = fit.num_inliers;
+  if (fit.status == IterativeFitStatus::kTooFewPoints || fit.status == IterativeFitStatus::kDegenerate) {
+    e.reason = ToString(fit.status);
+    return e;
+  }
+  e.ok = true;
+  e.reason = "ok";
+  e.converged = fit.ok();
+  e.j_from_i = fit.target_from_source;
+  e.inlier_rmse_m = std::sqrt(fit.mse_m2);
+  e.fitness = src.empty() ? 0.0 : static_cast<double>(fit.num_inliers) / src.size();
+  e.information = PointToPointInformation(src, e.j_from_i, o.information_sigma_m, fit.inlier_mask);
+  if (o.refine == "icp") {
+    if (!depth.source || !depth.target) throw InputError("pair_alignment", "refine = icp needs the depth images");
+    const IcpResult icp = RefineIcpDepth(depth.source->depth_m, depth.source->intrinsics, depth.target->depth_m,
+                                         depth.target->intrinsics, e.j_from_i, o.icp);
+    if (icp.status == "converged" || icp.status == "max_iterations") {
+      e.method = "svd+icp";
+      e.j_from_i = icp.target_from_source;
+      e.converged = icp.converged;
+      e.fitness = icp.fitness;
+      e.inlier_rmse_m = icp.inlier_rmse_m;
+      e.iterations += icp.iterations;
+      e.information = icp.information;
+    } else {
+      e.method = "svd (icp " + icp.status + ")";
+    }
+  }
+  return e;
+}
+
+}  // namespace recon

@@ -1,0 +1,41 @@
+// The rigid motion of one frame pair from its filtered 3-D correspondences: what align_pairs does
+// per odometry pair and refine_bundle per accepted loop (one piece of code for both).
+//
+// The closed-form SVD fit iterated to an MSE threshold (seed 000 step 9, iterative_fit.h), then
+// optionally ICP on the two depth images initialised by it (icp.h), and the edge's quality: a 6x6
+// information matrix (translation first, then rotation; information.h), fitness, inlier RMSE,
+// iterations and a converged flag (edge_file.h PairEdge).
+// src: points in the source camera frame i, dst: the matched points in the target camera frame j
+// (metres); the result's j_from_i maps src onto dst. A fit on too few or degenerate points gives
+// ok = false with the fit's reason code; an ICP that does not converge keeps the SVD fit and says
+// so in `method`. Pure and thread safe.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pipeline/core/frame.h"
+#include "pipeline/registration/edge_file.h"
+#include "pipeline/registration/icp.h"
+#include "pipeline/registration/iterative_fit.h"
+
+namespace recon {
+
+struct PairAlignmentOptions {
+  IterativeFitOptions fit;
+  std::string refine = "none";        // none | icp
+  IcpOptions icp;
+  double information_sigma_m = 0.01;  // m, noise of one feature correspondence for the information
+};
+
+// Depth images of the pair, needed only when options.refine == "icp" (may be null otherwise).
+struct PairDepth {
+  const Frame* source = nullptr;
+  const Frame* target = nullptr;
+};
+
+PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
+                              const std::vector<Eigen::Vector3d>& dst, const PairAlignmentOptions& options,
+                              const PairDepth& depth = {});
+
+}  // namespace recon
