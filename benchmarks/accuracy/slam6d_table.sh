@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# The slam6d scenarios (seed 001: stationary, known motion, trail, loop; synthetic with exact
+# ground truth, real where ../shared has it): runs config/experiments/slam6d_*.yaml up to
+# refine_bundle and prints one table of ATE RMSE for odometry only, pose graph, and pose graph +
+# bundle adjustment, with the loop counts, from each session's 50_refined/metrics.json + manifest.
+#   bash benchmarks/accuracy/slam6d_table.sh [BUILD=build] [THREADS=2]
+set -euo pipefail
+build=${1:-build}
+threads=${2:-2}
+cd "$(dirname "$0")/../.."
+printf '| scenario | session | frames | loops accepted / active | ATE odometry (cm) | pose graph (cm) | PG + BA (cm) | refine_bundle s |\n'
+printf '|---|---|---|---|---|---|---|---|\n'
+for job in config/experiments/slam6d_*.yaml; do
+  scenario=$(basename "$job" .yaml)
+  scenario=${scenario#slam6d_}
+  "$build/bin/recon" run "$job" --until refine_bundle --threads "$threads" --quiet >/dev/null 2>&1 ||
+    echo "| $scenario | (run failed: $build/bin/recon run $job --until refine_bundle) | | | | | | |"
+  ws=workspace/$(basename "$job" .yaml)
+  for dir in "$ws"/*/50_refined; do
+    [ -f "$dir/manifest.yaml" ] || continue
+    /usr/bin/python3 - "$scenario" "$dir" <<'PY'
+import json, sys, re
+scenario, d = sys.argv[1], sys.argv[2]
+session = d.split('/')[-2]
+m = open(d + '/manifest.yaml').read()
+def count(k):
+    r = re.search(r'^\s*' + k + r':\s*([0-9.]+)', m, re.M)
+    return r.group(1) if r else '-'
+try:
+    j = json.load(open(d + '/metrics.json'))
+    ate = ['%.2f' % (100 * j[k]['ate']['trans_m']['rmse']) for k in ('odometry', 'pose_graph', 'final')]
+except (OSError, KeyError):
+    ate = ['-'] * 3
+print('| %s | %s | %s | %s / %s | %s | %s | %s | %s |' % (scenario, session, count('frames'), count('loops_accepted'),
+      count('loops_active'), ate[0], ate[1], ate[2], count('total')))
+PY
+  done
+done
