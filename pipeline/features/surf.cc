@@ -25,6 +25,7 @@ SurfOptions SurfOptions::Paper() {
   o.scale_dependent_weight = false;
   o.refine_iterations = 0;
   o.edge_ratio = 0.0;
+  o.mirror_border = false;
   return o;
 }
 
@@ -52,6 +53,8 @@ void SurfOptions::Check() const {
   if ((grid_cols > 1 || grid_rows > 1) && (grid_cols < 1 || grid_rows < 1))
     fail("grid_cols", "bucketing needs both grid_cols and grid_rows >= 1, got " + std::to_string(grid_cols) + " x " +
                           std::to_string(grid_rows));
+  if (border_margin < 0 || border_margin > 64)
+    fail("border_margin", "must be in [0, 64] px, got " + std::to_string(border_margin));
   if (threads < 1) fail("threads", "must be >= 1, got " + std::to_string(threads));
 }
 
@@ -107,28 +110,47 @@ std::vector<int> SelectKeypoints(const std::vector<Keypoint>& kps, int width, in
 
 namespace {
 
-// Integral image with a zero first row and column: at(y, x) = sum of pixels [0, x) x [0, y).
+// Integral image with a zero first row and column: at(y, x) = sum of pixels [0, x) x [0, y) of the
+// image extended by `pad` mirrored pixels on every side (BORDER_REFLECT_101, as SIFT's Gaussian
+// filtering does), so x and y run from -pad to size + pad; width and height are the image's own.
 struct Integral {
   std::vector<int32_t> data;
-  int width = 0, height = 0, stride = 0;  // stride = width + 1
-  const int32_t* Row(int y) const { return data.data() + static_cast<size_t>(y) * stride; }
+  int width = 0, height = 0, stride = 0, pad = 0;  // stride = width + 2 pad + 1
+  const int32_t* Row(int y) const { return data.data() + static_cast<size_t>(y + pad) * stride + pad; }
 };
 
-void ComputeIntegral(const cv::Mat& gray, Integral* ii) {
+// Index of padded coordinate p (-pad .. n - 1 + pad) in an image of n pixels, mirrored about the
+// first and last pixel (reflect-101); pad < n.
+inline int Reflect101(int p, int n) { return p < 0 ? -p : (p >= n ? 2 * (n - 1) - p : p); }
+
+void ComputeIntegral(const cv::Mat& gray, Integral* ii, int pad = 0) {
+  pad = std::max(0, std::min(pad, std::min(gray.cols, gray.rows) - 1));
   ii->width = gray.cols;
   ii->height = gray.rows;
-  ii->stride = gray.cols + 1;
-  ii->data.resize(static_cast<size_t>(ii->stride) * (gray.rows + 1));  // capacity reused across calls
+  ii->pad = pad;
+  const int w = gray.cols + 2 * pad, h = gray.rows + 2 * pad;
+  ii->stride = w + 1;
+  ii->data.resize(static_cast<size_t>(ii->stride) * (h + 1));  // capacity reused across calls
   std::fill(ii->data.begin(), ii->data.begin() + ii->stride, 0);
-  for (int y = 0; y < gray.rows; ++y) {
-    const uint8_t* src = gray.ptr<uint8_t>(y);
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* src = gray.ptr<uint8_t>(Reflect101(y - pad, gray.rows));
     const int32_t* prev = ii->data.data() + static_cast<size_t>(y) * ii->stride;
     int32_t* cur = ii->data.data() + static_cast<size_t>(y + 1) * ii->stride;
     int32_t run = 0;
     cur[0] = 0;
+    for (int x = 0; x < pad; ++x) {
+      run += src[pad - x];
+      cur[x + 1] = prev[x + 1] + run;
+    }
+    const int32_t* prev_in = prev + pad;
+    int32_t* cur_in = cur + pad;
     for (int x = 0; x < gray.cols; ++x) {
       run += src[x];
-      cur[x + 1] = prev[x + 1] + run;
+      cur_in[x + 1] = prev_in[x + 1] + run;
+    }
+    for (int x = gray.cols; x < gray.cols + pad; ++x) {
+      run += src[2 * (gray.cols - 1) - x];
+      cur[x + pad + 1] = prev[x + pad + 1] + run;
     }
   }
 }
@@ -167,17 +189,19 @@ struct Layer {
   const float* Row(int r) const { return det.data() + static_cast<size_t>(r) * cols; }
 };
 
-void LayerGeometry(int L, int step, int width, int height, Layer* layer) {
+// pad: mirrored pixels the integral image has beyond each border (Integral::pad).
+void LayerGeometry(int L, int step, int width, int height, int pad, Layer* layer) {
   layer->L = L;
   layer->step = step;
   layer->cols = (width - 1) / step + 1;
   layer->rows = (height - 1) / step + 1;
   const int half = (L - 1) / 2;
-  // Filter at pixel p covers [p - half, p + half]: needs p >= half and p + half <= size - 1.
-  layer->c_min = (half + step - 1) / step;
-  layer->r_min = (half + step - 1) / step;
-  layer->c_max = width - 1 - half >= 0 ? (width - 1 - half) / step : -1;
-  layer->r_max = height - 1 - half >= 0 ? (height - 1 - half) / step : -1;
+  // Filter at pixel p covers [p - half, p + half]: needs p >= half - pad and p + half <= size - 1 + pad.
+  const int lo = std::max(0, half - pad);
+  layer->c_min = (lo + step - 1) / step;
+  layer->r_min = (lo + step - 1) / step;
+  layer->c_max = width - 1 + pad - half >= 0 ? std::min(layer->cols - 1, (width - 1 + pad - half) / step) : -1;
+  layer->r_max = height - 1 + pad - half >= 0 ? std::min(layer->rows - 1, (height - 1 + pad - half) / step) : -1;
 }
 
 // kUnitStep: step 1, so the column loop reads contiguous integral entries and vectorises.
@@ -337,8 +361,11 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
     const Layer& b = layers[i - 1];
     const Layer& m = layers[i];
     const Layer& a = layers[i + 1];
-    // The largest filter (above) must fit at the candidate and its neighbours.
-    const int c0 = a.c_min + 1, c1 = a.c_max - 1, r0 = a.r_min + 1, r1 = a.r_max - 1;
+    // The largest filter (above) must fit (in the mirror-padded image) at the candidate and its
+    // neighbours, and the candidate must be border_margin px inside the image.
+    const int margin = (opts.border_margin + a.step - 1) / a.step;
+    const int c0 = std::max(a.c_min + 1, margin), c1 = std::min(a.c_max - 1, a.cols - 1 - margin);
+    const int r0 = std::max(a.r_min + 1, margin), r1 = std::min(a.r_max - 1, a.rows - 1 - margin);
     std::vector<uint8_t> pass(static_cast<size_t>(std::max(0, c1 + 2)));
     for (int r = r0; r <= r1; ++r) {
       const float* mr = m.Row(r);
@@ -392,7 +419,9 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
           const int nl = li + (off[2] > 0.5 ? 1 : (off[2] < -0.5 ? -1 : 0));
           if (nl < std::max(1, first_detect) || nl + 1 >= n) break;
           const Layer& top = layers[nl + 1];
-          if (nc < top.c_min + 1 || nc > top.c_max - 1 || nr < top.r_min + 1 || nr > top.r_max - 1) break;
+          if (nc < std::max(top.c_min + 1, margin) || nc > std::min(top.c_max - 1, top.cols - 1 - margin) ||
+              nr < std::max(top.r_min + 1, margin) || nr > std::min(top.r_max - 1, top.rows - 1 - margin))
+            break;
           ci = nc, ri = nr, li = nl;
         }
         if (!ok || !(value > thr)) continue;
@@ -663,6 +692,7 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
     std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
     Integral& lii = ws.lii;
     const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
+    const int pad = opts.mirror_border ? (sides.back() - 1) / 2 + 1 : 0;
     for (int j = 0; j < opts.octaves * per; ++j) {
       cv::Mat level;
       double a = 1.0, b = 0.0;
@@ -689,14 +719,14 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       const int largest = sides.back();
       if (level.cols < largest + 2 * opts.initial_step + 2 || level.rows < largest + 2 * opts.initial_step + 2) break;
       const Integral* src = &ii;
-      if (j > 0 || target > 0.0) {
-        ComputeIntegral(level, &lii);
+      if (j > 0 || target > 0.0 || pad > 0) {
+        ComputeIntegral(level, &lii, pad);
         src = &lii;
       }
       std::vector<Layer>& layers = ws.layers;
       layers.resize(sides.size());
       for (size_t i = 0; i < sides.size(); ++i) {
-        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, &layers[i]);
+        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, src->pad, &layers[i]);
         ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2)), &layers[i]);
       }
       DetectOctave(*src, layers, opts, j, a, b, 1, &candidates);
@@ -704,20 +734,25 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   } else {
     std::vector<Layer>& prev = ws.prev;
     std::vector<Layer>& layers = ws.layers;
+    const Integral* src = &ii;
+    if (opts.mirror_border) {  // pad by half the largest filter
+      ComputeIntegral(gray, &ws.lii, (3 * ((1 << opts.octaves) * opts.intervals + 1) - 1) / 2 + 1);
+      src = &ws.lii;
+    }
     for (int o = 0; o < opts.octaves; ++o) {
       const int step = opts.initial_step << o;
       if ((gray.cols - 1) / step < 3 || (gray.rows - 1) / step < 3) break;
       layers.resize(static_cast<size_t>(opts.intervals));
       for (int i = 0; i < opts.intervals; ++i) {
         const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
-        LayerGeometry(L, step, gray.cols, gray.rows, &layers[i]);
+        LayerGeometry(L, step, gray.cols, gray.rows, src->pad, &layers[i]);
         const int fine = 2 * i + 1;  // same L in the previous octave
         if (o > 0 && fine < opts.intervals && prev[fine].L == L)
           SubsampleLayer(prev[fine], &layers[i]);
         else
-          ComputeLayer(ii, static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2)), &layers[i]);
+          ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2)), &layers[i]);
       }
-      DetectOctave(ii, layers, opts, o, 1.0, 0.0, 1, &candidates);
+      DetectOctave(*src, layers, opts, o, 1.0, 0.0, 1, &candidates);
       std::swap(prev, layers);
     }
   }

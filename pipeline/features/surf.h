@@ -72,6 +72,11 @@ struct SurfOptions {
                                    //   sample (Lowe), 0..10; 0 = off
   double edge_ratio = 8.0;         // reject edge-like maxima: trace^2 / det > (r + 1)^2 / r; 0 = off
                                    //   (the paper has none; box filters respond to diagonal edges)
+  bool mirror_border = true;       // box filters read the image mirrored beyond its border
+                                   //   (reflect-101, as SIFT's Gaussians), so maxima are searched up
+                                   //   to border_margin px from it; false: only where the largest
+                                   //   filter of the octave fits inside the image
+  int border_margin = 5;           // min distance of a maximum from the border, level px (SIFT: 5)
   bool scale_dependent_weight = false;  // Dxy weight 0.9 at L = 9 scaled by the filters' moment
                                         //   ratio at L (the paper keeps 0.9 for all L)
   // Description.
