@@ -185,6 +185,8 @@ struct Layer {
   int step = 0;
   int rows = 0, cols = 0;
   int c_min = 0, c_max = -1, r_min = 0, r_max = -1;  // grid range where the filter fits
+  float w2 = 0.81f;    // squared Dxy weight
+  bool dense = false;  // det filled on the whole grid (else computed per sample when needed)
   std::vector<float> det;
   const float* Row(int r) const { return det.data() + static_cast<size_t>(r) * cols; }
 };
@@ -253,7 +255,9 @@ void ComputeLayerImpl(const Integral& ii, float w2, Layer* layer) {
   }
 }
 
-void ComputeLayer(const Integral& ii, float w2, Layer* layer) {
+void ComputeLayer(const Integral& ii, Layer* layer) {
+  const float w2 = layer->w2;
+  layer->dense = true;
   // Only the border where the filter does not fit is zeroed: the buffer keeps its capacity across
   // calls (no page faults), and the valid part is written below.
   layer->det.resize(static_cast<size_t>(layer->rows) * layer->cols);
@@ -276,6 +280,7 @@ void ComputeLayer(const Integral& ii, float w2, Layer* layer) {
 
 // Every other sample of a layer of the previous octave with the same filter side.
 void SubsampleLayer(const Layer& fine, Layer* coarse) {
+  coarse->dense = true;
   coarse->det.resize(static_cast<size_t>(coarse->rows) * coarse->cols);
   for (int r = 0; r < coarse->rows; ++r) {
     const float* src = fine.Row(2 * r);
@@ -302,24 +307,39 @@ Hessian2 BoxHessian(const Integral& ii, int x, int y, int L) {
   return {dxx * inv_area, dyy * inv_area, dxy * inv_area};
 }
 
-struct Candidate {
-  Keypoint kp;
-  float scale = 0.f;  // s, px
+// det(H) of grid sample (r, c) of a layer: the same arithmetic as ComputeLayerImpl, so a sparse
+// layer gives the values a dense one would.
+float LayerDet(const Integral& ii, const Layer& layer, int r, int c) {
+  if (layer.dense) return layer.Row(r)[c];
+  const Hessian2 h = BoxHessian(ii, c * layer.step, r * layer.step, layer.L);
+  return h.dxx * h.dyy - layer.w2 * h.dxy * h.dxy;
+}
+
+// det(H) in the 3 x 3 x 3 neighbourhood of sample (r, c) of layer i: v[k][dr + 1][dc + 1] for
+// layers i - 1 + k.
+struct Cube {
+  float v[3][3][3];
 };
+void FillCube(const Integral& ii, const std::vector<Layer>& layers, int i, int r, int c, Cube* q) {
+  for (int k = 0; k < 3; ++k)
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc) q->v[k][dr + 1][dc + 1] = LayerDet(ii, layers[i - 1 + k], r + dr, c + dc);
+}
 
 // Quadratic interpolation of the det maximum at (r, c) of `mid` between `below` and `above`.
 // Returns false when the fit is degenerate or moves further than max_offset.
-bool Interpolate(const Layer& below, const Layer& mid, const Layer& above, int r, int c, double max_offset,
-                 double offset_out[3], double* value_out) {
-  const float* m0 = mid.Row(r - 1);
-  const float* m1 = mid.Row(r);
-  const float* m2 = mid.Row(r + 1);
-  const float* b0 = below.Row(r - 1);
-  const float* b1 = below.Row(r);
-  const float* b2 = below.Row(r + 1);
-  const float* a0 = above.Row(r - 1);
-  const float* a1 = above.Row(r);
-  const float* a2 = above.Row(r + 1);
+bool Interpolate(const Cube& q, double max_offset, double offset_out[3], double* value_out) {
+  // Rows of the cube indexed like the layer rows around column c = 1.
+  const float* m0 = q.v[1][0];
+  const float* m1 = q.v[1][1];
+  const float* m2 = q.v[1][2];
+  const float* b0 = q.v[0][0];
+  const float* b1 = q.v[0][1];
+  const float* b2 = q.v[0][2];
+  const float* a0 = q.v[2][0];
+  const float* a1 = q.v[2][1];
+  const float* a2 = q.v[2][2];
+  const int c = 1;
   const double v = m1[c];
   const double gx = 0.5 * (m1[c + 1] - m1[c - 1]);
   const double gy = 0.5 * (m2[c] - m0[c]);
@@ -358,7 +378,6 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
   const float edge_limit = r > 0.f ? (r + 1.f) * (r + 1.f) / r : 0.f;  // trace^2 / det bound
   const int n = static_cast<int>(layers.size());
   for (int i = std::max(1, first_detect); i + 1 < n; ++i) {
-    const Layer& b = layers[i - 1];
     const Layer& m = layers[i];
     const Layer& a = layers[i + 1];
     // The largest filter (above) must fit (in the mirror-padded image) at the candidate and its
@@ -382,20 +401,13 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
         const float v = mr[c];
         // Strict maximum over the 26 neighbours; an exact tie is won by the sample later in
         // (layer, row, column) order, so a plateau of two equal samples still gives one keypoint.
+        Cube cube;
+        FillCube(ii, layers, i, r, c, &cube);
         bool is_max = true;
-        for (int k = 0; k < 3 && is_max; ++k) {
-          const Layer& lk = k == 0 ? b : (k == 1 ? m : a);
-          for (int dr = -1; dr <= 1 && is_max; ++dr) {
-            const float* p = lk.Row(r + dr) + c;
-            for (int dc = -1; dc <= 1; ++dc) {
-              const int order = k * 9 + (dr + 1) * 3 + (dc + 1);  // centre = 13
-              if (order == 13) continue;
-              if (order < 13 ? !(v >= p[dc]) : !(v > p[dc])) {
-                is_max = false;
-                break;
-              }
-            }
-          }
+        for (int order = 0; order < 27 && is_max; ++order) {  // centre = 13
+          if (order == 13) continue;
+          const float p = cube.v[order / 9][(order / 3) % 3][order % 3];
+          is_max = order < 13 ? v >= p : v > p;
         }
         if (!is_max) continue;
         // Quadratic fit; while it points more than half a sample away, move there and refit
@@ -404,7 +416,8 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
         int ci = c, ri = r, li = i;
         bool ok = false;
         for (int it = 0;; ++it) {
-          if (!Interpolate(layers[li - 1], layers[li], layers[li + 1], ri, ci, 1e30, off, &value)) break;
+          if (it > 0) FillCube(ii, layers, li, ri, ci, &cube);
+          if (!Interpolate(cube, 1e30, off, &value)) break;
           const double m_off = std::max({std::abs(off[0]), std::abs(off[1]), std::abs(off[2])});
           if (m_off <= 0.5) {
             ok = true;
@@ -727,7 +740,11 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       layers.resize(sides.size());
       for (size_t i = 0; i < sides.size(); ++i) {
         LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, src->pad, &layers[i]);
-        ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2)), &layers[i]);
+        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2));
+        layers[i].dense = false;
+        // The outer layers only serve the 3 x 3 x 3 test and fit of the few candidates that pass
+        // the in-layer pre-test: computed there (LayerDet), not on the whole grid.
+        if (i > 0 && i + 1 < sides.size()) ComputeLayer(*src, &layers[i]);
       }
       DetectOctave(*src, layers, opts, j, a, b, 1, &candidates);
     }
@@ -746,11 +763,12 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       for (int i = 0; i < opts.intervals; ++i) {
         const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
         LayerGeometry(L, step, gray.cols, gray.rows, src->pad, &layers[i]);
+        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2));
         const int fine = 2 * i + 1;  // same L in the previous octave
         if (o > 0 && fine < opts.intervals && prev[fine].L == L)
           SubsampleLayer(prev[fine], &layers[i]);
         else
-          ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2)), &layers[i]);
+          ComputeLayer(*src, &layers[i]);
       }
       DetectOctave(*src, layers, opts, o, 1.0, 0.0, 1, &candidates);
       std::swap(prev, layers);
