@@ -71,8 +71,11 @@ stages:
         max_interp_offset: 1.0                # number, steps, > 0; reject maxima the quadratic fit moves farther
         scale_dependent_weight: false         # boolean; Dxy weight 0.9 scaled by the filters' moment ratio
         edge_ratio: 8.0                       # number, >= 0; reject edge-like maxima with trace^2/det > (r+1)^2/r; 0 = off
+        mirror_border: true                   # boolean; box filters see the image mirrored beyond its border (maxima up to border_margin)
+        border_margin: 5                      # integer, px, in [0, 64]; min distance of a maximum from the image border (level px)
         upright: false                        # boolean; U-SURF: no orientation, upright descriptor
         extended: false                       # boolean; 128-value descriptor instead of 64
+        msurf: false                          # boolean; M-SURF descriptor window (24 s, overlapping sub-regions) instead of the paper's 20 s
       orb:                                    # OpenCV ORB
         scale_factor: 1.2000000476837158      # number, in [1.0001, 4]; pyramid decimation ratio
         levels: 8                             # integer, >= 1; pyramid levels

@@ -63,6 +63,11 @@ recon::DetectorOptions Opts(const std::string& type, bool upright = false) {
 }
 
 void BM_Surf(benchmark::State& s) { Run(s, Opts("surf")); }
+void BM_SurfMsurf(benchmark::State& s) {
+  recon::DetectorOptions o = Opts("surf");
+  o.surf.msurf = true;
+  Run(s, o);
+}
 void BM_SurfUpright(benchmark::State& s) { Run(s, Opts("surf", true)); }
 void BM_SurfPaper(benchmark::State& s) {
   recon::DetectorOptions o = Opts("surf");
@@ -109,6 +114,7 @@ void BM_SurfOverSiftRatio(benchmark::State& state) {
 
 BENCHMARK(BM_SurfOverSiftRatio)->Unit(benchmark::kMillisecond)->Iterations(60);
 BENCHMARK(BM_Surf)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_SurfMsurf)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_SurfUpright)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_SurfPaper)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_Sift)->Unit(benchmark::kMillisecond)->MinTime(2.0);

@@ -517,13 +517,44 @@ struct OrientationTables {
   }
 };
 
-struct DescriptorTables {
-  std::array<float, 400> weight{};  // 20 x 20 samples, Gaussian sigma 3.3 s about the centre
-  DescriptorTables() {
-    for (int k = 0; k < 20; ++k)
-      for (int m = 0; m < 20; ++m) {
-        const double u = m - 9.5, v = k - 9.5;
-        weight[k * 20 + m] = static_cast<float>(std::exp(-(u * u + v * v) / (2.0 * 3.3 * 3.3)));
+// Sampling layout of the descriptor window along one axis (the same for rows and columns): sample k
+// sits at t[k] s from the keypoint and adds to up to two of the 4 sub-regions, q[k][0 .. count - 1],
+// with separable weights w[k][.]; sub_weight[qv * 4 + qu] scales sub-region (qv, qu) at the end.
+//  - paper (Bay et al.): 20 samples, t = -9.5 .. 9.5, sub-region k / 5, weight the Gaussian
+//    sigma 3.3 s about the keypoint (separable: g(t_u) g(t_v)); sub-region weights 1.
+//  - M-SURF (Agrawal, Konolige, Blas, ECCV 2008): 24 samples, t = -11.5 .. 11.5; sub-region q
+//    (centre -7.5 + 5 q) takes the 9 samples within 4.5 s of its centre (neighbours overlap by 2 s
+//    each side), weighted by a Gaussian sigma 2.5 s about the sub-region centre; the sub-region
+//    vectors are weighted by a Gaussian sigma 1.5 (sub-region units) about the window centre.
+//    A sample moving across a sub-region border then changes the descriptor smoothly.
+struct DescriptorLayout {
+  int n = 0;
+  std::array<float, 24> t{};
+  std::array<std::array<int8_t, 2>, 24> q{};
+  std::array<std::array<float, 2>, 24> w{};
+  std::array<int8_t, 24> count{};
+  std::array<float, 16> sub_weight{};
+  explicit DescriptorLayout(bool msurf) {
+    n = msurf ? 24 : 20;
+    for (int k = 0; k < n; ++k) {
+      t[k] = static_cast<float>(k - (n - 1) * 0.5);
+      count[k] = 0;
+      for (int qi = 0; qi < 4; ++qi) {
+        if (msurf) {
+          const double d = t[k] - (-7.5 + 5.0 * qi);
+          if (std::abs(d) > 4.5) continue;
+          w[k][count[k]] = static_cast<float>(std::exp(-d * d / (2.0 * 2.5 * 2.5)));
+        } else {
+          if (k / 5 != qi) continue;
+          w[k][count[k]] = static_cast<float>(std::exp(-double(t[k]) * t[k] / (2.0 * 3.3 * 3.3)));
+        }
+        q[k][count[k]++] = static_cast<int8_t>(qi);
+      }
+    }
+    for (int qv = 0; qv < 4; ++qv)
+      for (int qu = 0; qu < 4; ++qu) {
+        const double d2 = (qu - 1.5) * (qu - 1.5) + (qv - 1.5) * (qv - 1.5);
+        sub_weight[qv * 4 + qu] = msurf ? static_cast<float>(std::exp(-d2 / (2.0 * 1.5 * 1.5))) : 1.f;
       }
   }
 };
@@ -532,9 +563,9 @@ const OrientationTables& OrientTab() {
   static const OrientationTables t;
   return t;
 }
-const DescriptorTables& DescTab() {
-  static const DescriptorTables t;
-  return t;
+const DescriptorLayout& DescLayout(bool msurf) {
+  static const DescriptorLayout paper(false), m(true);
+  return msurf ? m : paper;
 }
 
 // Orientation of the dominant 60-degree window of Gaussian-weighted Haar responses, degrees [0, 360).
@@ -584,8 +615,8 @@ float Orientation(const Integral& ii, const Keypoint& kp) {
 }
 
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
-void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool extended, float* out) {
-  const DescriptorTables& t = DescTab();
+void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool extended, bool msurf, float* out) {
+  const DescriptorLayout& t = DescLayout(msurf);
   const float s = kp.size * 0.5f;
   const int h = std::max(1, RoundToInt(s));  // Haar side 2 h + 1 ~ 2 s
   float co = 1.f, si = 0.f;
@@ -595,49 +626,54 @@ void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool exten
     si = static_cast<float>(std::sin(a));
   }
   const int dim = extended ? 128 : 64;
+  const int per = extended ? 8 : 4;  // values per sub-region
   std::fill(out, out + dim, 0.f);
   // Step along a window row (u) and a window column (v), image pixels.
   const float ux = s * co, uy = s * si;
   const float vx = -s * si, vy = s * co;
-  for (int k = 0; k < 20; ++k) {
-    const float v = k - 9.5f;
-    const float row_x = kp.x + v * vx - 9.5f * ux;
-    const float row_y = kp.y + v * vy - 9.5f * uy;
-    const float* wrow = t.weight.data() + k * 20;
-    float* sub_row = out + (k / 5) * 4 * (extended ? 8 : 4);
-    for (int m = 0; m < 20; ++m) {
+  const float t0 = t.t[0];
+  for (int k = 0; k < t.n; ++k) {
+    const float v = t.t[k];
+    const float row_x = kp.x + v * vx + t0 * ux;
+    const float row_y = kp.y + v * vy + t0 * uy;
+    for (int m = 0; m < t.n; ++m) {
       const int x = RoundToInt(row_x + m * ux);
       const int y = RoundToInt(row_y + m * uy);
       float rx, ry;
       if (!Haar(ii, x, y, h, &rx, &ry)) continue;
-      const float w = wrow[m];
-      const float dx = w * (rx * co + ry * si);
-      const float dy = w * (-rx * si + ry * co);
-      if (!extended) {
-        float* d = sub_row + (m / 5) * 4;
-        d[0] += dx;
-        d[1] += dy;
-        d[2] += std::abs(dx);
-        d[3] += std::abs(dy);
-      } else {
-        float* d = sub_row + (m / 5) * 8;
-        if (dy < 0.f) {
-          d[0] += dx;
-          d[1] += std::abs(dx);
-        } else {
-          d[2] += dx;
-          d[3] += std::abs(dx);
+      const float dx0 = rx * co + ry * si;
+      const float dy0 = -rx * si + ry * co;
+      for (int a = 0; a < t.count[k]; ++a)
+        for (int b = 0; b < t.count[m]; ++b) {
+          const float w = t.w[k][a] * t.w[m][b];
+          const float dx = w * dx0, dy = w * dy0;
+          float* d = out + (t.q[k][a] * 4 + t.q[m][b]) * per;
+          if (!extended) {
+            d[0] += dx;
+            d[1] += dy;
+            d[2] += std::abs(dx);
+            d[3] += std::abs(dy);
+          } else {
+            if (dy < 0.f) {
+              d[0] += dx;
+              d[1] += std::abs(dx);
+            } else {
+              d[2] += dx;
+              d[3] += std::abs(dx);
+            }
+            if (dx < 0.f) {
+              d[4] += dy;
+              d[5] += std::abs(dy);
+            } else {
+              d[6] += dy;
+              d[7] += std::abs(dy);
+            }
+          }
         }
-        if (dx < 0.f) {
-          d[4] += dy;
-          d[5] += std::abs(dy);
-        } else {
-          d[6] += dy;
-          d[7] += std::abs(dy);
-        }
-      }
     }
   }
+  for (int r = 0; r < 16; ++r)
+    for (int i = 0; i < per; ++i) out[r * per + i] *= t.sub_weight[r];
   double norm2 = 0.0;
   for (int i = 0; i < dim; ++i) norm2 += static_cast<double>(out[i]) * out[i];
   if (norm2 > 0.0) {
@@ -788,7 +824,7 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   for (int i = 0; i < n; ++i) {
     Keypoint& kp = fs.keypoints[i];
     kp.angle_deg = upright ? -1.f : Orientation(ii, kp);
-    Descriptor(ii, kp, upright, extended, fs.descriptors.ptr<float>(i));
+    Descriptor(ii, kp, upright, extended, opts.msurf, fs.descriptors.ptr<float>(i));
   }
   return fs;
 }

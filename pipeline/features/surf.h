@@ -19,6 +19,15 @@
 //       (features_homography: 38-46 % vs 73 % at 15-45 degrees with the paper scale space), because
 //       large box filters are anisotropic (diagonal edges fire) and the 2 px grid aliases; small
 //       filters on blurred, densely sampled levels keep the box filters but fix both (75-85 %).
+//     Border (mirror_border, default): the box filters read the image mirrored beyond its border
+//     (reflect-101, as SIFT's Gaussian filtering), so maxima are searched up to border_margin level
+//     px from it. Without it (the paper setting) a maximum needs the largest filter of its octave
+//     inside the image: 11 level px on the pyramid, i.e. 22 input px at level 3 and 88 at level 9.
+//     Why: under a 2x zoom the keypoints of A near the edge of the common region lie next to B's
+//     border at twice their scale; B could not detect them (features_homography scale 2
+//     repeatability 69.8 -> 80.0 %, SIFT 76.6 %).
+//     On the pyramid only the middle layer (L = 15) is computed on the whole grid; L = 9 and 21 are
+//     evaluated at the 3 x 3 neighbourhoods of the samples that pass its in-layer pre-test.
 //  3. Candidates: det > hessian_threshold and greater than its 26 neighbours in the 3 x 3 x 3
 //     (x, y, layer) neighbourhood, inner layers only (an exact tie is won by the later sample);
 //     optionally edge-like maxima rejected as in SIFT (trace^2 / det > (r + 1)^2 / r, r = edge_ratio).
@@ -32,7 +41,10 @@
 //     (step s, positions rounded to pixels), Haar side ~2 s, Gaussian sigma 3.3 s about the
 //     keypoint, sums (dx, dy, |dx|, |dy|) of the rotated responses per sub-region -> 64 floats
 //     (extended: dx, |dx| split by the sign of dy and dy, |dy| by the sign of dx -> 128), unit L2
-//     norm. Orientation and descriptor use the input image (not the blurred levels).
+//     norm. msurf: Agrawal et al.'s M-SURF window instead: 24 s, 4 x 4 sub-regions of 9 x 9
+//     samples overlapping by 2 s, each weighted by a Gaussian sigma 2.5 s about its own centre, the
+//     sub-region vectors by a Gaussian sigma 1.5 (sub-region units) about the keypoint.
+//     Orientation and descriptor use the input image (not the blurred levels).
 //     Haar samples whose box leaves the image contribute zero.
 // Scale: s = 1.2 L / 9 in the pixels of the level the keypoint was found on, times the level's
 // reduction (pyramid) -> input pixels; Keypoint::size = 2 s (see feature_set.h). A Gaussian blob of
@@ -82,6 +94,10 @@ struct SurfOptions {
   // Description.
   bool upright = false;            // U-SURF: no orientation (angle_deg = -1), upright descriptor
   bool extended = false;           // 128-float descriptor instead of 64
+  bool msurf = false;              // M-SURF window (Agrawal et al. 2008): 24 s, overlapping 9 s
+                                   //   sub-regions, two Gaussian weightings; false: the paper's 20 s
+                                   //   (features_homography: matching score +2..+4 under rotation,
+                                   //   +5..+10 under blur, but -8 at scale 0.5, -5 at scale 2)
   // Selection.
   int max_keypoints = 1500;        // keep the strongest N by response; 0 = no cap
   int grid_cols = 0;               // bucketing grid (0 or 1 with grid_rows 0 or 1 = off): each cell

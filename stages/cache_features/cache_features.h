@@ -33,8 +33,11 @@ template <class V> void Visit(V& v, SurfOptions& o) {
   v("max_interp_offset", o.max_interp_offset, "steps", "reject maxima the quadratic fit moves farther", Positive());
   v("scale_dependent_weight", o.scale_dependent_weight, "", "Dxy weight 0.9 scaled by the filters' moment ratio");
   v("edge_ratio", o.edge_ratio, "", "reject edge-like maxima with trace^2/det > (r+1)^2/r; 0 = off", Min(0));
+  v("mirror_border", o.mirror_border, "", "box filters see the image mirrored beyond its border (maxima up to border_margin)");
+  v("border_margin", o.border_margin, "px", "min distance of a maximum from the image border (level px)", Range(0, 64));
   v("upright", o.upright, "", "U-SURF: no orientation, upright descriptor");
   v("extended", o.extended, "", "128-value descriptor instead of 64");
+  v("msurf", o.msurf, "", "M-SURF descriptor window (24 s, overlapping sub-regions) instead of the paper's 20 s");
 }
 template <class V> void Visit(V& v, OrbOptions& o) {
   v("scale_factor", o.scale_factor, "", "pyramid decimation ratio", Range(1.0001, 4));

@@ -154,6 +154,9 @@ TEST(Surf, RejectsUnsupportedImageTypeAndBadOptions) {
   o.grid_cols = 4;  // rows missing
   EXPECT_THROW(o.Check(), ConfigError);
   o = SurfOptions();
+  o.border_margin = -1;
+  EXPECT_THROW(o.Check(), ConfigError);
+  o = SurfOptions();
   o.threads = 0;
   EXPECT_THROW(DetectSurf(Texture(64, 64, 1), o), ConfigError);
   EXPECT_NO_THROW(SurfOptions().Check());
@@ -370,6 +373,155 @@ TEST(Surf, InputImageIsNotModified) {
     DetectSurf(img, o);
     EXPECT_EQ(cv::norm(img, copy, cv::NORM_INF), 0.0);
   }
+}
+
+// mirror_border: a blob 13 px from the left border (sigma 4: found on pyramid level 2-3, where the
+// largest filter needs 11 level px = 17-22 px) is found with the mirrored border, not without it.
+TEST(Surf, MirroredBorderFindsBlobsNearTheBorder) {
+  const double cx = 13.2, cy = 100.4, sigma = 4.0;
+  SurfOptions o;
+  o.max_keypoints = 0;
+  const FeatureSet mirrored = DetectSurf(Blob(200, cx, cy, sigma, -100.0), o);
+  const Keypoint* k = Nearest(mirrored, cx, cy, 0.5f);
+  ASSERT_NE(k, nullptr);
+  EXPECT_NEAR(k->size / 2.0 / sigma, 0.9, 0.08);
+  o.mirror_border = false;
+  const FeatureSet inside = DetectSurf(Blob(200, cx, cy, sigma, -100.0), o);
+  EXPECT_EQ(Nearest(inside, cx, cy, 3.f), nullptr);
+  // No keypoint closer to the border than border_margin level px (level 0: 5 px).
+  o = SurfOptions();
+  o.max_keypoints = 0;
+  for (const Keypoint& kp : DetectSurf(Texture(320, 240, 29), o).keypoints) {
+    EXPECT_GE(kp.x, 4.99f);
+    EXPECT_GE(kp.y, 4.99f);
+    EXPECT_LE(kp.x, 320 - 1 - 4.99f);
+    EXPECT_LE(kp.y, 240 - 1 - 4.99f);
+  }
+}
+
+// The same blob in the image enlarged 2x: found at the mapped position with twice the scale.
+TEST(Surf, BlobInTheImageEnlarged2xHasTwiceTheScale) {
+  for (double sigma : {2.5, 5.0}) {
+    const double cx = 64.3, cy = 63.6;
+    const cv::Mat a = Blob(128, cx, cy, sigma, -100.0);
+    cv::Mat b;
+    cv::resize(a, b, cv::Size(256, 256), 0, 0, cv::INTER_LINEAR);  // pixel x -> 2 x + 0.5
+    SurfOptions o;
+    o.max_keypoints = 0;
+    const FeatureSet fa = DetectSurf(a, o), fb = DetectSurf(b, o);
+    ASSERT_FALSE(fa.empty());
+    ASSERT_FALSE(fb.empty());
+    const Keypoint& ka = fa.keypoints[0];
+    const Keypoint& kb = fb.keypoints[0];
+    EXPECT_NEAR(kb.x, 2 * ka.x + 0.5, 0.4) << "sigma " << sigma;
+    EXPECT_NEAR(kb.y, 2 * ka.y + 0.5, 0.4) << "sigma " << sigma;
+    EXPECT_NEAR(kb.size / ka.size, 2.0, 0.2) << "sigma " << sigma;
+  }
+}
+
+// A real frame zoomed 2x about its centre (the features_homography "scale 2" case): the keypoints
+// of A that fall in B are found in B within 1.5 px (A pixels) with about twice the scale, and the
+// mirrored border is what makes the ones near B's border repeat.
+double Zoom2xRepeatability(const cv::Mat& a, const SurfOptions& o) {
+  const cv::Point2d c((a.cols - 1) * 0.5, (a.rows - 1) * 0.5);
+  cv::Mat b;
+  cv::warpAffine(a, b, cv::getRotationMatrix2D(c, 0.0, 2.0), a.size(), cv::INTER_LINEAR);
+  const FeatureSet fa = DetectSurf(a, o), fb = DetectSurf(b, o);
+  int common = 0, repeated = 0;
+  for (const Keypoint& k : fa.keypoints) {
+    const double bx = 2 * (k.x - c.x) + c.x, by = 2 * (k.y - c.y) + c.y;
+    if (bx < 5 || by < 5 || bx > a.cols - 6 || by > a.rows - 6) continue;
+    ++common;
+    const Keypoint* kb = Nearest(fb, static_cast<float>(bx), static_cast<float>(by), 3.f);
+    if (kb != nullptr && std::abs(kb->size / k.size - 2.0) < 0.4) ++repeated;
+  }
+  EXPECT_GT(common, 50);
+  return repeated / std::max(1.0, double(common));
+}
+
+TEST(Surf, RealFrameZoom2xRepeatsWithTwiceTheScale) {
+  const std::string path = DeskFrame(0);
+  if (path.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data not found";
+  const cv::Mat a = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  SurfOptions o;
+  o.max_keypoints = 0;
+  const double with_mirror = Zoom2xRepeatability(a, o);
+  o.mirror_border = false;
+  const double without = Zoom2xRepeatability(a, o);
+  EXPECT_GE(with_mirror, 0.75);
+  EXPECT_GT(with_mirror, without + 0.04) << with_mirror << " vs " << without;
+}
+
+// Keypoints of a real frame rotated by 30 degrees (not a multiple of 90: the box filters and the
+// sampling grid are not rotation-symmetric) keep their orientation relative to the image.
+// Returns the median descriptor distance of the repeated keypoints whose orientation is within 5
+// degrees.
+double CheckRotation30(const cv::Mat& a, const SurfOptions& o) {
+  const cv::Point2d c((a.cols - 1) * 0.5, (a.rows - 1) * 0.5);
+  const cv::Mat R = cv::getRotationMatrix2D(c, -30.0, 1.0);  // (x, y) -> rotated by +30 deg, y down
+  cv::Mat b;
+  cv::warpAffine(a, b, R, a.size(), cv::INTER_LINEAR);
+  const FeatureSet fa = DetectSurf(a, o), fb = DetectSurf(b, o);
+  std::vector<double> errors, dists;
+  for (size_t i = 0; i < fa.size(); ++i) {
+    const Keypoint& k = fa.keypoints[i];
+    const double bx = R.at<double>(0, 0) * k.x + R.at<double>(0, 1) * k.y + R.at<double>(0, 2);
+    const double by = R.at<double>(1, 0) * k.x + R.at<double>(1, 1) * k.y + R.at<double>(1, 2);
+    if (bx < 30 || by < 30 || bx > a.cols - 31 || by > a.rows - 31) continue;
+    int j = -1;
+    const Keypoint* kb = Nearest(fb, static_cast<float>(bx), static_cast<float>(by), 1.f, &j);
+    if (kb == nullptr || std::abs(kb->size / k.size - 1.0) > 0.1) continue;
+    double d = std::fmod(kb->angle_deg - k.angle_deg - 30.0 + 720.0, 360.0);
+    if (d > 180.0) d -= 360.0;
+    errors.push_back(std::abs(d));
+    if (std::abs(d) < 5.0) dists.push_back(DescriptorDistance(fa.descriptors, static_cast<int>(i), fb.descriptors, j));
+  }
+  EXPECT_GT(errors.size(), 100u);
+  if (errors.empty() || dists.empty()) return 1.0;
+  std::sort(errors.begin(), errors.end());
+  std::sort(dists.begin(), dists.end());
+  const double within10 = std::lower_bound(errors.begin(), errors.end(), 10.0) - errors.begin();
+  EXPECT_LE(errors[errors.size() / 2], 6.0);  // median orientation error, degrees
+  EXPECT_GE(within10 / errors.size(), 0.65);
+  return dists[dists.size() / 2];
+}
+
+TEST(Surf, Rotation30OrientationAndMsurfDescriptor) {
+  const std::string path = DeskFrame(1);
+  if (path.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data not found";
+  const cv::Mat a = cv::imread(path, cv::IMREAD_GRAYSCALE);
+  SurfOptions o;
+  const double paper = CheckRotation30(a, o);
+  o.msurf = true;
+  const double msurf = CheckRotation30(a, o);
+  // The overlapping, doubly weighted M-SURF window tolerates the residual orientation and sampling
+  // error better than the paper's 20 s window.
+  EXPECT_LT(msurf, paper);
+  EXPECT_LT(paper, 0.16);
+}
+
+TEST(Surf, MsurfDescriptorIsUnitLengthAndLeavesTheKeypoints) {
+  const cv::Mat img = Texture(320, 240, 31);
+  SurfOptions o;
+  const FeatureSet paper = DetectSurf(img, o);
+  o.msurf = true;
+  const FeatureSet m = DetectSurf(img, o);
+  o.extended = true;
+  const FeatureSet m128 = DetectSurf(img, o);
+  ASSERT_GT(paper.size(), 20u);
+  ASSERT_EQ(paper.size(), m.size());
+  ASSERT_EQ(m128.descriptors.cols, 128);
+  double diff = 0.0;
+  for (size_t i = 0; i < m.size(); ++i) {
+    const Keypoint &kp = paper.keypoints[i], &km = m.keypoints[i];
+    EXPECT_TRUE(kp.x == km.x && kp.y == km.y && kp.size == km.size && kp.angle_deg == km.angle_deg &&
+                kp.response == km.response)
+        << i;
+    EXPECT_NEAR(cv::norm(m.descriptors.row(static_cast<int>(i))), 1.0, 1e-4);
+    EXPECT_NEAR(cv::norm(m128.descriptors.row(static_cast<int>(i))), 1.0, 1e-4);
+    diff += DescriptorDistance(paper.descriptors, static_cast<int>(i), m.descriptors, static_cast<int>(i));
+  }
+  EXPECT_GT(diff / m.size(), 0.2);  // a different descriptor, not the paper's renamed
 }
 
 TEST(SelectKeypoints, TiesAreBrokenByPosition) {
