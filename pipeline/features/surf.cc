@@ -653,21 +653,13 @@ void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool exten
             d[1] += dy;
             d[2] += std::abs(dx);
             d[3] += std::abs(dy);
-          } else {
-            if (dy < 0.f) {
-              d[0] += dx;
-              d[1] += std::abs(dx);
-            } else {
-              d[2] += dx;
-              d[3] += std::abs(dx);
-            }
-            if (dx < 0.f) {
-              d[4] += dy;
-              d[5] += std::abs(dy);
-            } else {
-              d[6] += dy;
-              d[7] += std::abs(dy);
-            }
+          } else {  // (sum, sum of abs) of dx for dy < 0, then dy >= 0; the same for dy by dx's sign
+            float* ex = d + (dy < 0.f ? 0 : 2);
+            float* ey = d + (dx < 0.f ? 4 : 6);
+            ex[0] += dx;
+            ex[1] += std::abs(dx);
+            ey[0] += dy;
+            ey[1] += std::abs(dy);
           }
         }
     }

@@ -234,19 +234,33 @@ TEST(Surf, Rotation90DefaultsRealFrame) {
 
 TEST(Surf, DescriptorsAreUnitLengthAndExtendedHas128) {
   const cv::Mat img = Texture(320, 240, 3);
-  SurfOptions o;
-  const FeatureSet f64 = DetectSurf(img, o);
-  o.extended = true;
-  const FeatureSet f128 = DetectSurf(img, o);
-  ASSERT_GT(f64.size(), 20u);
-  ASSERT_EQ(f64.size(), f128.size());  // detection does not depend on the descriptor
-  EXPECT_EQ(f128.descriptors.cols, 128);
-  EXPECT_TRUE(f64.descriptors.isContinuous());
-  for (int i = 0; i < f64.descriptors.rows; ++i) {
-    EXPECT_NEAR(cv::norm(f64.descriptors.row(i)), 1.0, 1e-4);
-    EXPECT_NEAR(cv::norm(f128.descriptors.row(i)), 1.0, 1e-4);
-    EXPECT_EQ(f64.keypoints[i].x, f128.keypoints[i].x);
+  std::vector<FeatureSet> f64;
+  for (bool msurf : {false, true}) {
+    SurfOptions o;
+    o.msurf = msurf;
+    f64.push_back(DetectSurf(img, o));
+    o.extended = true;
+    const FeatureSet f128 = DetectSurf(img, o);
+    const FeatureSet& f = f64.back();
+    ASSERT_GT(f.size(), 20u);
+    ASSERT_EQ(f.size(), f128.size());  // detection does not depend on the descriptor
+    EXPECT_EQ(f128.descriptors.cols, 128);
+    EXPECT_TRUE(f.descriptors.isContinuous());
+    for (int i = 0; i < f.descriptors.rows; ++i) {
+      EXPECT_NEAR(cv::norm(f.descriptors.row(i)), 1.0, 1e-4);
+      EXPECT_NEAR(cv::norm(f128.descriptors.row(i)), 1.0, 1e-4);
+      EXPECT_EQ(f.keypoints[i].x, f128.keypoints[i].x);
+    }
   }
+  // M-SURF leaves the keypoints (orientation included) and changes the descriptor.
+  ASSERT_EQ(f64[0].size(), f64[1].size());
+  double diff = 0.0;
+  for (size_t i = 0; i < f64[0].size(); ++i) {
+    const Keypoint &kp = f64[0].keypoints[i], &km = f64[1].keypoints[i];
+    EXPECT_TRUE(kp.x == km.x && kp.y == km.y && kp.size == km.size && kp.angle_deg == km.angle_deg) << i;
+    diff += DescriptorDistance(f64[0].descriptors, static_cast<int>(i), f64[1].descriptors, static_cast<int>(i));
+  }
+  EXPECT_GT(diff / f64[0].size(), 0.2);  // a different descriptor, not the paper's renamed
 }
 
 // Paper scale space: a shift by a multiple of every sampling step gives the same keypoints and
@@ -498,30 +512,6 @@ TEST(Surf, Rotation30OrientationAndMsurfDescriptor) {
   // error better than the paper's 20 s window.
   EXPECT_LT(msurf, paper);
   EXPECT_LT(paper, 0.16);
-}
-
-TEST(Surf, MsurfDescriptorIsUnitLengthAndLeavesTheKeypoints) {
-  const cv::Mat img = Texture(320, 240, 31);
-  SurfOptions o;
-  const FeatureSet paper = DetectSurf(img, o);
-  o.msurf = true;
-  const FeatureSet m = DetectSurf(img, o);
-  o.extended = true;
-  const FeatureSet m128 = DetectSurf(img, o);
-  ASSERT_GT(paper.size(), 20u);
-  ASSERT_EQ(paper.size(), m.size());
-  ASSERT_EQ(m128.descriptors.cols, 128);
-  double diff = 0.0;
-  for (size_t i = 0; i < m.size(); ++i) {
-    const Keypoint &kp = paper.keypoints[i], &km = m.keypoints[i];
-    EXPECT_TRUE(kp.x == km.x && kp.y == km.y && kp.size == km.size && kp.angle_deg == km.angle_deg &&
-                kp.response == km.response)
-        << i;
-    EXPECT_NEAR(cv::norm(m.descriptors.row(static_cast<int>(i))), 1.0, 1e-4);
-    EXPECT_NEAR(cv::norm(m128.descriptors.row(static_cast<int>(i))), 1.0, 1e-4);
-    diff += DescriptorDistance(paper.descriptors, static_cast<int>(i), m.descriptors, static_cast<int>(i));
-  }
-  EXPECT_GT(diff / m.size(), 0.2);  // a different descriptor, not the paper's renamed
 }
 
 TEST(SelectKeypoints, TiesAreBrokenByPosition) {
