@@ -74,6 +74,7 @@ stages:
         mirror_border: true                   # boolean; box filters see the image mirrored beyond its border (maxima up to border_margin)
         border_margin: 5                      # integer, px, in [0, 64]; min distance of a maximum from the image border (level px)
         upright: false                        # boolean; U-SURF: no orientation, upright descriptor
+        gradients_from_levels: true           # boolean; orientation and descriptor from the gradient of the keypoint's pyramid level (false = Haar wavelets on the image)
         extended: false                       # boolean; 128-value descriptor instead of 64
         msurf: false                          # boolean; M-SURF descriptor window (24 s, overlapping sub-regions) instead of the paper's 20 s
       orb:                                    # OpenCV ORB

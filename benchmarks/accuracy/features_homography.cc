@@ -218,6 +218,7 @@ void SetSurfOption(const std::string& kv, SurfOptions* o) {
   else if (k == "levels_per_octave") o->levels_per_octave = static_cast<int>(v);
   else if (k == "pre_blur_sigma") o->pre_blur_sigma = v;
   else if (k == "msurf") o->msurf = v != 0.0;
+  else if (k == "gradients_from_levels") o->gradients_from_levels = v != 0.0;
   else if (k == "mirror_border") o->mirror_border = v != 0.0;
   else if (k == "border_margin") o->border_margin = static_cast<int>(v);
   else throw std::runtime_error("--surf: unknown key " + k);

@@ -26,6 +26,7 @@ SurfOptions SurfOptions::Paper() {
   o.refine_iterations = 0;
   o.edge_ratio = 0.0;
   o.mirror_border = false;
+  o.gradients_from_levels = false;
   return o;
 }
 
@@ -320,10 +321,29 @@ float LayerDet(const Integral& ii, const Layer& layer, int r, int c) {
 struct Cube {
   float v[3][3][3];
 };
+void FillCubeLayer(const Integral& ii, const std::vector<Layer>& layers, int i, int k, int r, int c, Cube* q) {
+  for (int dr = -1; dr <= 1; ++dr)
+    for (int dc = -1; dc <= 1; ++dc) q->v[k][dr + 1][dc + 1] = LayerDet(ii, layers[i - 1 + k], r + dr, c + dc);
+}
 void FillCube(const Integral& ii, const std::vector<Layer>& layers, int i, int r, int c, Cube* q) {
-  for (int k = 0; k < 3; ++k)
-    for (int dr = -1; dr <= 1; ++dr)
-      for (int dc = -1; dc <= 1; ++dc) q->v[k][dr + 1][dc + 1] = LayerDet(ii, layers[i - 1 + k], r + dr, c + dc);
+  for (int k = 0; k < 3; ++k) FillCubeLayer(ii, layers, i, k, r, c, q);
+}
+
+// Whether the centre of the cube is a strict maximum of its 26 neighbours; an exact tie is won by
+// the sample later in (layer, row, column) order, so a plateau of two equal samples still gives one
+// keypoint. The middle layer is filled and tested first, the others only when it passes.
+bool IsCubeMax(const Integral& ii, const std::vector<Layer>& layers, int i, int r, int c, Cube* q) {
+  const float v = layers[i].Row(r)[c];
+  for (int k : {1, 0, 2}) {
+    FillCubeLayer(ii, layers, i, k, r, c, q);
+    for (int cell = 0; cell < 9; ++cell) {
+      const int order = k * 9 + cell;  // centre = 13
+      if (order == 13) continue;
+      const float p = q->v[k][cell / 3][cell % 3];
+      if (!(order < 13 ? v >= p : v > p)) return false;
+    }
+  }
+  return true;
 }
 
 // Quadratic interpolation of the det maximum at (r, c) of `mid` between `below` and `above`.
@@ -398,18 +418,8 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
       }
       for (int c = c0; c <= c1; ++c) {
         if (!pass[c]) continue;
-        const float v = mr[c];
-        // Strict maximum over the 26 neighbours; an exact tie is won by the sample later in
-        // (layer, row, column) order, so a plateau of two equal samples still gives one keypoint.
         Cube cube;
-        FillCube(ii, layers, i, r, c, &cube);
-        bool is_max = true;
-        for (int order = 0; order < 27 && is_max; ++order) {  // centre = 13
-          if (order == 13) continue;
-          const float p = cube.v[order / 9][(order / 3) % 3][order % 3];
-          is_max = order < 13 ? v >= p : v > p;
-        }
-        if (!is_max) continue;
+        if (!IsCubeMax(ii, layers, i, r, c, &cube)) continue;
         // Quadratic fit; while it points more than half a sample away, move there and refit
         // (Lowe 2004), at most refine_iterations times; then accept within max_interp_offset.
         double off[3], value = 0.0;
@@ -501,6 +511,57 @@ inline bool Haar(const Integral& ii, int x, int y, int h, float* dx, float* dy) 
   return true;
 }
 
+// Response samplers for orientation and descriptor: (x, y) in the sampler's own pixels ->
+// (dx, dy); false (and no contribution) where the sample leaves the image.
+// HaarSampler: the paper's Haar wavelets of side 2 h + 1 on the input image's integral, at the
+// rounded position.
+struct HaarSampler {
+  const Integral& ii;
+  int h;
+  bool operator()(float x, float y, float* dx, float* dy) const { return Haar(ii, RoundToInt(x), RoundToInt(y), h, dx, dy); }
+};
+
+// Central-difference gradient (dx = I(x + 1) - I(x - 1), same in y; 0 on the border pixels) of one
+// blurred pyramid level, interleaved (gx, gy) per pixel.
+struct Gradient {
+  int width = 0, height = 0;
+  std::vector<int16_t> g;
+};
+void ComputeGradient(const cv::Mat& level, Gradient* out) {
+  out->width = level.cols;
+  out->height = level.rows;
+  out->g.resize(static_cast<size_t>(level.cols) * level.rows * 2);  // capacity reused across calls
+  std::fill(out->g.begin(), out->g.begin() + level.cols * 2, int16_t{0});
+  std::fill(out->g.end() - level.cols * 2, out->g.end(), int16_t{0});
+  for (int y = 1; y + 1 < level.rows; ++y) {
+    const uint8_t* up = level.ptr<uint8_t>(y - 1);
+    const uint8_t* row = level.ptr<uint8_t>(y);
+    const uint8_t* down = level.ptr<uint8_t>(y + 1);
+    int16_t* g = out->g.data() + static_cast<size_t>(y) * level.cols * 2;
+    g[0] = g[1] = g[2 * level.cols - 2] = g[2 * level.cols - 1] = 0;
+    for (int x = 1; x + 1 < level.cols; ++x) {
+      g[2 * x] = static_cast<int16_t>(row[x + 1] - row[x - 1]);
+      g[2 * x + 1] = static_cast<int16_t>(down[x] - up[x]);
+    }
+  }
+}
+
+// GradientSampler: the level's gradient, bilinearly interpolated at the exact position (level px).
+struct GradientSampler {
+  const Gradient& grad;
+  bool operator()(float x, float y, float* dx, float* dy) const {
+    if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const float fx = x - x0, fy = y - y0;
+    const int16_t* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
+    const int16_t* q = p + static_cast<size_t>(grad.width) * 2;
+    const float w00 = (1.f - fx) * (1.f - fy), w01 = fx * (1.f - fy), w10 = (1.f - fx) * fy, w11 = fx * fy;
+    *dx = w00 * p[0] + w01 * p[2] + w10 * q[0] + w11 * q[2];
+    *dy = w00 * p[1] + w01 * p[3] + w10 * q[1] + w11 * q[3];
+    return true;
+  }
+};
+
 struct OrientationTables {
   std::array<int8_t, 109> di{}, dj{};
   std::array<float, 109> weight{};
@@ -568,21 +629,19 @@ const DescriptorLayout& DescLayout(bool msurf) {
   return msurf ? m : paper;
 }
 
-// Orientation of the dominant 60-degree window of Gaussian-weighted Haar responses, degrees [0, 360).
-float Orientation(const Integral& ii, const Keypoint& kp) {
+// Orientation of the dominant 60-degree window of Gaussian-weighted responses, degrees [0, 360).
+// (cx, cy) and s: the keypoint's position and scale in the sampler's pixels.
+template <class Sampler>
+float Orientation(const Sampler& sample, float cx, float cy, float s) {
   const OrientationTables& t = OrientTab();
-  const float s = kp.size * 0.5f;
-  const int h = std::max(1, RoundToInt(2.f * s));  // Haar side 2 h + 1 ~ 4 s
   // Responses binned by angle (5-degree bins); the 60-degree window slides in 5-degree steps
   // (as OpenSURF / OpenCV do), 72 positions, wrapping around.
   constexpr int kBins = 72, kWindowBins = 12;
   std::array<double, kBins> bx{}, by{};
   int n = 0;
   for (int k = 0; k < t.count; ++k) {
-    const int x = RoundToInt(kp.x + t.di[k] * s);
-    const int y = RoundToInt(kp.y + t.dj[k] * s);
     float dx, dy;
-    if (!Haar(ii, x, y, h, &dx, &dy)) continue;
+    if (!sample(cx + t.di[k] * s, cy + t.dj[k] * s, &dx, &dy)) continue;
     if (dx == 0.f && dy == 0.f) continue;
     const float gx = t.weight[k] * dx, gy = t.weight[k] * dy;
     const int bin = std::min(kBins - 1, static_cast<int>(FastAtan2(gy, gx) * (kBins / 6.28318548f)));
@@ -615,10 +674,11 @@ float Orientation(const Integral& ii, const Keypoint& kp) {
 }
 
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
-void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool extended, bool msurf, float* out) {
+// (cx, cy) and s as for Orientation.
+template <class Sampler>
+void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoint& kp, bool upright, bool extended,
+                bool msurf, float* out) {
   const DescriptorLayout& t = DescLayout(msurf);
-  const float s = kp.size * 0.5f;
-  const int h = std::max(1, RoundToInt(s));  // Haar side 2 h + 1 ~ 2 s
   float co = 1.f, si = 0.f;
   if (!upright && kp.angle_deg >= 0.f) {
     const double a = kp.angle_deg * (M_PI / 180.0);
@@ -634,13 +694,11 @@ void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool exten
   const float t0 = t.t[0];
   for (int k = 0; k < t.n; ++k) {
     const float v = t.t[k];
-    const float row_x = kp.x + v * vx + t0 * ux;
-    const float row_y = kp.y + v * vy + t0 * uy;
+    const float row_x = cx + v * vx + t0 * ux;
+    const float row_y = cy + v * vy + t0 * uy;
     for (int m = 0; m < t.n; ++m) {
-      const int x = RoundToInt(row_x + m * ux);
-      const int y = RoundToInt(row_y + m * uy);
       float rx, ry;
-      if (!Haar(ii, x, y, h, &rx, &ry)) continue;
+      if (!sample(row_x + m * ux, row_y + m * uy, &rx, &ry)) continue;
       const float dx0 = rx * co + ry * si;
       const float dy0 = -rx * si + ry * co;
       for (int a = 0; a < t.count[k]; ++a)
@@ -693,6 +751,7 @@ cv::Mat ToGray8(const cv::Mat& image) {
 struct Workspace {
   Integral ii, lii;
   std::vector<Layer> layers, prev;
+  std::vector<Gradient> grads;  // per pyramid level
 };
 Workspace& ThreadWorkspace() {
   thread_local Workspace ws;
@@ -717,6 +776,8 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   ComputeIntegral(gray, &ii);
 
   std::vector<Keypoint> candidates;
+  std::vector<cv::Mat> levels;                // pyramid levels (blurred)
+  std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
   if (opts.pyramid) {
     // Levels j = 0, 1, ...: the image reduced by 2^(-j / levels_per_octave), each blurred to
     // pre_blur_sigma of its own pixels, so the box filters see the same relative smoothing at
@@ -729,8 +790,6 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       cv::GaussianBlur(gray, base, cv::Size(0, 0), target);
     else
       base = gray;
-    std::vector<cv::Mat> levels;
-    std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
     Integral& lii = ws.lii;
     const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
     const int pad = opts.mirror_border ? (sides.back() - 1) / 2 + 1 : 0;
@@ -812,11 +871,42 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   fs.descriptors = cv::Mat(n, dim, CV_32F);
   const bool upright = opts.upright;
   const bool extended = opts.extended;
+  const bool from_levels = opts.pyramid && opts.gradients_from_levels;
+  std::vector<Gradient>& grads = ws.grads;
+  if (from_levels) {  // gradients of the levels that have keypoints (serially: deterministic)
+    grads.resize(levels.size());
+    std::vector<char> used(levels.size(), 0);
+    for (const Keypoint& kp : fs.keypoints) used[static_cast<size_t>(kp.octave)] = 1;
+    for (size_t j = 0; j < levels.size(); ++j)
+      if (used[j]) ComputeGradient(levels[j], &grads[j]);
+  }
+  // Visited by level, then row: neighbouring keypoints read the same gradient / integral rows
+  // (cache), the results do not depend on the order.
+  std::vector<int> visit(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) visit[i] = i;
+  std::sort(visit.begin(), visit.end(), [&](int p, int q) {
+    const Keypoint &kp = fs.keypoints[p], &kq = fs.keypoints[q];
+    if (kp.octave != kq.octave) return kp.octave < kq.octave;
+    if (kp.y != kq.y) return kp.y < kq.y;
+    return p < q;
+  });
 #pragma omp parallel for num_threads(opts.threads) schedule(dynamic, 16) if (opts.threads > 1)
-  for (int i = 0; i < n; ++i) {
+  for (int v = 0; v < n; ++v) {
+    const int i = visit[v];
     Keypoint& kp = fs.keypoints[i];
-    kp.angle_deg = upright ? -1.f : Orientation(ii, kp);
-    Descriptor(ii, kp, upright, extended, opts.msurf, fs.descriptors.ptr<float>(i));
+    float* desc = fs.descriptors.ptr<float>(i);
+    const float s = kp.size * 0.5f;
+    if (from_levels) {
+      const size_t j = static_cast<size_t>(kp.octave);
+      const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
+      const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
+      const GradientSampler sampler{grads[j]};
+      kp.angle_deg = upright ? -1.f : Orientation(sampler, cx, cy, sl);
+      Descriptor(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
+    } else {
+      kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
+      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
+    }
   }
   return fs;
 }

@@ -34,18 +34,29 @@
 //  4. Interpolation: quadratic fit of det in (x, y, L) (Brown & Lowe 2002), rejected when the
 //     offset exceeds max_interp_offset samples in any dimension (optional re-centring).
 //  5. Selection: strongest max_keypoints by response; optionally grid bucketing first.
-//  6. Orientation (unless upright): Haar wavelets of side ~4 s at the samples of step s within
-//     radius 6 s, Gaussian weights sigma 2 s, binned by angle (5 degrees); the 60-degree window
-//     (sliding in 5-degree steps) with the longest summed response vector gives the angle.
+//  6. Orientation (unless upright): responses (see "Responses" below; the paper: Haar wavelets of
+//     side ~4 s) at the samples of step s within radius 6 s, Gaussian weights sigma 2 s, binned by
+//     angle (5 degrees); the 60-degree window (sliding in 5-degree steps) with the longest summed
+//     response vector gives the angle.
 //  7. Descriptor: 20 s window rotated to the orientation, 4 x 4 sub-regions of 5 x 5 samples
-//     (step s, positions rounded to pixels), Haar side ~2 s, Gaussian sigma 3.3 s about the
+//     (step s), responses as below (paper: Haar side ~2 s), Gaussian sigma 3.3 s about the
 //     keypoint, sums (dx, dy, |dx|, |dy|) of the rotated responses per sub-region -> 64 floats
 //     (extended: dx, |dx| split by the sign of dy and dy, |dy| by the sign of dx -> 128), unit L2
 //     norm. msurf: Agrawal et al.'s M-SURF window instead: 24 s, 4 x 4 sub-regions of 9 x 9
 //     samples overlapping by 2 s, each weighted by a Gaussian sigma 2.5 s about its own centre, the
 //     sub-region vectors by a Gaussian sigma 1.5 (sub-region units) about the keypoint.
-//     Orientation and descriptor use the input image (not the blurred levels).
-//     Haar samples whose box leaves the image contribute zero.
+//     Responses (gradients_from_levels, default on the pyramid): instead of the Haar wavelets on the
+//     input image at positions rounded to pixels, the central-difference gradient of the keypoint's
+//     own blurred level (sigma pre_blur_sigma ~ 0.85 s level px), bilinear at the exact (rotated)
+//     sample positions, for orientation and descriptor alike. Why: the 4 s Haar takes differences
+//     over 4 s, where the image is not linear, so its direction is pulled towards the axes (on real
+//     frames rotated by 30 degrees: an error of -3 sin(4 phi) degrees plus scatter, 45 % of repeated
+//     keypoints within 5 degrees against 75 % from the level's gradient); the smoothing the Haar
+//     boxes gave comes from the level's Gaussian instead (features_homography matching score under
+//     15-60 degrees rotation 37-53 % -> 60-71 %, SIFT 62-67 %). Without the pyramid, and with
+//     gradients_from_levels = false, the paper's Haar wavelets (side ~4 s orientation, ~2 s
+//     descriptor) on the input image are used.
+//     Samples whose Haar box leaves the image, or outside the level, contribute zero.
 // Scale: s = 1.2 L / 9 in the pixels of the level the keypoint was found on, times the level's
 // reduction (pyramid) -> input pixels; Keypoint::size = 2 s (see feature_set.h). A Gaussian blob of
 // standard deviation sigma (px) is detected at its centre (within 0.1 px) with s = 0.88 .. 0.92 sigma
@@ -93,11 +104,14 @@ struct SurfOptions {
                                         //   ratio at L (the paper keeps 0.9 for all L)
   // Description.
   bool upright = false;            // U-SURF: no orientation (angle_deg = -1), upright descriptor
+  bool gradients_from_levels = true;  // pyramid: orientation and descriptor from the gradient of
+                                   //   the keypoint's blurred level, bilinear at the exact sample
+                                   //   positions; false: the paper's Haar wavelets on the input
   bool extended = false;           // 128-float descriptor instead of 64
   bool msurf = false;              // M-SURF window (Agrawal et al. 2008): 24 s, overlapping 9 s
                                    //   sub-regions, two Gaussian weightings; false: the paper's 20 s
-                                   //   (features_homography: matching score +2..+4 under rotation,
-                                   //   +5..+10 under blur, but -8 at scale 0.5, -5 at scale 2)
+                                   //   (features_homography with gradients_from_levels: matching
+                                   //   score -3..-4 under rotation, -9 at scale 0.5, +2..+7 under blur)
   // Selection.
   int max_keypoints = 1500;        // keep the strongest N by response; 0 = no cap
   int grid_cols = 0;               // bucketing grid (0 or 1 with grid_rows 0 or 1 = off): each cell

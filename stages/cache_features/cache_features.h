@@ -36,6 +36,8 @@ template <class V> void Visit(V& v, SurfOptions& o) {
   v("mirror_border", o.mirror_border, "", "box filters see the image mirrored beyond its border (maxima up to border_margin)");
   v("border_margin", o.border_margin, "px", "min distance of a maximum from the image border (level px)", Range(0, 64));
   v("upright", o.upright, "", "U-SURF: no orientation, upright descriptor");
+  v("gradients_from_levels", o.gradients_from_levels, "",
+    "orientation and descriptor from the gradient of the keypoint's pyramid level (false = Haar wavelets on the image)");
   v("extended", o.extended, "", "128-value descriptor instead of 64");
   v("msurf", o.msurf, "", "M-SURF descriptor window (24 s, overlapping sub-regions) instead of the paper's 20 s");
 }

@@ -467,10 +467,12 @@ TEST(Surf, RealFrameZoom2xRepeatsWithTwiceTheScale) {
 }
 
 // Keypoints of a real frame rotated by 30 degrees (not a multiple of 90: the box filters and the
-// sampling grid are not rotation-symmetric) keep their orientation relative to the image.
-// Returns the median descriptor distance of the repeated keypoints whose orientation is within 5
-// degrees.
-double CheckRotation30(const cv::Mat& a, const SurfOptions& o) {
+// sampling grid are not rotation-symmetric): orientation error (degrees) of the repeated keypoints,
+// median and fraction within 10 degrees, and the median descriptor distance of those within 5.
+struct Rotation30 {
+  double median_error = 180.0, within10 = 0.0, median_distance = 2.0;
+};
+Rotation30 MeasureRotation30(const cv::Mat& a, const SurfOptions& o) {
   const cv::Point2d c((a.cols - 1) * 0.5, (a.rows - 1) * 0.5);
   const cv::Mat R = cv::getRotationMatrix2D(c, -30.0, 1.0);  // (x, y) -> rotated by +30 deg, y down
   cv::Mat b;
@@ -491,27 +493,33 @@ double CheckRotation30(const cv::Mat& a, const SurfOptions& o) {
     if (std::abs(d) < 5.0) dists.push_back(DescriptorDistance(fa.descriptors, static_cast<int>(i), fb.descriptors, j));
   }
   EXPECT_GT(errors.size(), 100u);
-  if (errors.empty() || dists.empty()) return 1.0;
+  Rotation30 r;
+  if (errors.empty() || dists.empty()) return r;
   std::sort(errors.begin(), errors.end());
   std::sort(dists.begin(), dists.end());
-  const double within10 = std::lower_bound(errors.begin(), errors.end(), 10.0) - errors.begin();
-  EXPECT_LE(errors[errors.size() / 2], 6.0);  // median orientation error, degrees
-  EXPECT_GE(within10 / errors.size(), 0.65);
-  return dists[dists.size() / 2];
+  r.median_error = errors[errors.size() / 2];
+  r.within10 = double(std::lower_bound(errors.begin(), errors.end(), 10.0) - errors.begin()) / errors.size();
+  r.median_distance = dists[dists.size() / 2];
+  return r;
 }
 
-TEST(Surf, Rotation30OrientationAndMsurfDescriptor) {
+// gradients_from_levels: the level's gradient at the exact sample positions follows the rotation
+// more closely than the paper's Haar wavelets (4 s / 2 s differences on the input image at rounded
+// positions), in orientation and in descriptor.
+TEST(Surf, Rotation30OrientationAndDescriptorFollowTheRotation) {
   const std::string path = DeskFrame(1);
   if (path.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data not found";
   const cv::Mat a = cv::imread(path, cv::IMREAD_GRAYSCALE);
   SurfOptions o;
-  const double paper = CheckRotation30(a, o);
-  o.msurf = true;
-  const double msurf = CheckRotation30(a, o);
-  // The overlapping, doubly weighted M-SURF window tolerates the residual orientation and sampling
-  // error better than the paper's 20 s window.
-  EXPECT_LT(msurf, paper);
-  EXPECT_LT(paper, 0.16);
+  const Rotation30 levels = MeasureRotation30(a, o);
+  o.gradients_from_levels = false;
+  const Rotation30 haar = MeasureRotation30(a, o);
+  EXPECT_LE(levels.median_error, 3.0);
+  EXPECT_GE(levels.within10, 0.8);
+  EXPECT_LE(haar.median_error, 6.0);
+  EXPECT_GE(haar.within10, 0.65);
+  EXPECT_LT(levels.median_error, 0.75 * haar.median_error);
+  EXPECT_LT(levels.median_distance, 0.75 * haar.median_distance);
 }
 
 TEST(SelectKeypoints, TiesAreBrokenByPosition) {
