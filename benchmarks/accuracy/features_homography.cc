@@ -15,10 +15,15 @@
 //    SURF only among keypoints of equal Laplacian sign, as in Bay et al.), ratio test 0.8. A match
 //    is correct when its error < eps. matching score = correct / min(nA, nB); precision =
 //    correct / matches.
+//  - --overlap: instead of the distance, a pair is correct when the overlap error of its regions is
+//    below 40 % (Mikolajczyk et al. 2005, circles): each keypoint's region is a circle of radius
+//    3 * size / 2 (size = 2 scale for SURF and SIFT), B's mapped into A (centre H^-1 b, radius / scale(H)),
+//    both scaled so that A's radius is 30 px; error = 1 - intersection / union. This also checks the
+//    scale, which the distance criterion ignores.
 // Every detector gets the same keypoint cap (--max-keypoints, default 1500 = DetectorOptions).
 //
 // Usage: features_homography [--csv FILE] [--max-keypoints N] [--eps PX] [--detectors a,b,...]
-//                            [--surf KEY=VALUE]... [--images N] [--extra]
+//                            [--surf KEY=VALUE]... [--images N] [--extra] [--overlap]
 // (--extra adds shifts by 0.5, 1 and 2 px.)
 // (--surf sets a SurfOptions field for SURF and U-SURF, e.g. --surf hessian_threshold=6;
 //  --surf paper=1 first switches to SurfOptions::Paper().)
@@ -114,8 +119,17 @@ int DistBinary(const uint8_t* a, const uint8_t* b, int d) {
   return s;
 }
 
+// Area of the intersection of two circles of radii r1, r2 whose centres are d apart.
+double CircleIntersection(double r1, double r2, double d) {
+  if (d >= r1 + r2) return 0.0;
+  if (d <= std::abs(r1 - r2)) return M_PI * std::min(r1, r2) * std::min(r1, r2);
+  const double a1 = std::acos(std::clamp((d * d + r1 * r1 - r2 * r2) / (2 * d * r1), -1.0, 1.0));
+  const double a2 = std::acos(std::clamp((d * d + r2 * r2 - r1 * r1) / (2 * d * r2), -1.0, 1.0));
+  return r1 * r1 * (a1 - std::sin(2 * a1) / 2) + r2 * r2 * (a2 - std::sin(2 * a2) / 2);
+}
+
 Score Evaluate(const FeatureSet& A, const FeatureSet& B, const cv::Matx33d& H, const cv::Mat& valid_b, cv::Size size_a,
-               double eps, double margin) {
+               double eps, double margin, bool overlap) {
   const cv::Matx33d Hi = H.inv();
   const double scale = std::sqrt(std::abs(H(0, 0) * H(1, 1) - H(0, 1) * H(1, 0)));
   const double to_coarse = std::min(1.0, scale);
@@ -136,9 +150,18 @@ Score Evaluate(const FeatureSet& A, const FeatureSet& B, const cv::Matx33d& H, c
   Score s;
   const double nmin = static_cast<double>(std::min(ia.size(), ib.size()));
   if (nmin == 0) return s;
+  // Distance in the coarser image, or (overlap) eps * overlap error / 0.4, so that "< eps" is the
+  // 40 % overlap criterion.
   auto err = [&](int i, int j) {
     const double dx = b_in_a[j].x - A.keypoints[i].x, dy = b_in_a[j].y - A.keypoints[i].y;
-    return std::sqrt(dx * dx + dy * dy) * to_coarse;
+    const double d = std::sqrt(dx * dx + dy * dy);
+    if (!overlap) return d * to_coarse;
+    const double ra = 1.5 * A.keypoints[i].size, rb = 1.5 * B.keypoints[j].size / scale;
+    if (!(ra > 0.0 && rb > 0.0)) return 1e30;
+    const double k = 30.0 / ra;
+    const double inter = CircleIntersection(30.0, rb * k, d * k);
+    const double uni = M_PI * (30.0 * 30.0 + rb * k * rb * k) - inter;
+    return eps * (1.0 - inter / uni) / 0.4;
   };
   // Repeatability.
   std::vector<char> b_hit(B.size(), 0);
@@ -232,7 +255,7 @@ int main(int argc, char** argv) {
   double eps = 1.5, margin = 5.0;
   std::string detectors = "surf,usurf,sift,orb,akaze";
   int max_images = 4;
-  bool extra = false;
+  bool extra = false, overlap = false;
   std::vector<std::string> surf_settings;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -250,9 +273,10 @@ int main(int argc, char** argv) {
     else if (a == "--surf") surf_settings.push_back(next());
     else if (a == "--images") max_images = std::stoi(next());
     else if (a == "--extra") extra = true;
+    else if (a == "--overlap") overlap = true;
     else {
       std::fprintf(stderr, "usage: %s [--csv FILE] [--max-keypoints N] [--eps PX] [--detectors surf,usurf,sift,orb,akaze]"
-                   " [--surf KEY=VALUE]... [--images N] [--extra]\n", argv[0]);
+                   " [--surf KEY=VALUE]... [--images N] [--extra] [--overlap]\n", argv[0]);
       return 2;
     }
   }
@@ -307,7 +331,7 @@ int main(int argc, char** argv) {
       if (tr.brightness != 0) B.convertTo(B, CV_8U, 1.0, tr.brightness);
       for (size_t c = 0; c < configs.size(); ++c) {
         const FeatureSet fb = DetectFeatures(B, configs[c].opts);
-        const Score s = Evaluate(fa[c], fb, tr.H, valid, A.size(), eps, margin);
+        const Score s = Evaluate(fa[c], fb, tr.H, valid, A.size(), eps, margin, overlap);
         Score& acc = table[t][c];
         acc.rep += s.rep;
         acc.ms += s.ms;
@@ -318,8 +342,12 @@ int main(int argc, char** argv) {
     }
   }
 
-  std::printf("Repeatability / matching score / precision, %%, mean over %zu images, eps %.1f px, cap %d keypoints\n",
-              images.size(), eps, max_keypoints);
+  if (overlap)
+    std::printf("Repeatability / matching score / precision, %%, mean over %zu images, overlap error < 40 %%, cap %d keypoints\n",
+                images.size(), max_keypoints);
+  else
+    std::printf("Repeatability / matching score / precision, %%, mean over %zu images, eps %.1f px, cap %d keypoints\n",
+                images.size(), eps, max_keypoints);
   std::printf("%-11s", "transform");
   for (const Config& c : configs) std::printf(" | %-17s", c.label.c_str());
   std::printf("\n%-11s", "");
