@@ -25,6 +25,8 @@ SurfOptions SurfOptions::Paper() {
   o.scale_dependent_weight = false;
   o.refine_iterations = 0;
   o.edge_ratio = 0.0;
+  o.mirror_border = false;
+  o.gradients_from_levels = false;
   return o;
 }
 
@@ -52,6 +54,8 @@ void SurfOptions::Check() const {
   if ((grid_cols > 1 || grid_rows > 1) && (grid_cols < 1 || grid_rows < 1))
     fail("grid_cols", "bucketing needs both grid_cols and grid_rows >= 1, got " + std::to_string(grid_cols) + " x " +
                           std::to_string(grid_rows));
+  if (border_margin < 0 || border_margin > 64)
+    fail("border_margin", "must be in [0, 64] px, got " + std::to_string(border_margin));
   if (threads < 1) fail("threads", "must be >= 1, got " + std::to_string(threads));
 }
 
@@ -107,28 +111,47 @@ std::vector<int> SelectKeypoints(const std::vector<Keypoint>& kps, int width, in
 
 namespace {
 
-// Integral image with a zero first row and column: at(y, x) = sum of pixels [0, x) x [0, y).
+// Integral image with a zero first row and column: at(y, x) = sum of pixels [0, x) x [0, y) of the
+// image extended by `pad` mirrored pixels on every side (BORDER_REFLECT_101, as SIFT's Gaussian
+// filtering does), so x and y run from -pad to size + pad; width and height are the image's own.
 struct Integral {
   std::vector<int32_t> data;
-  int width = 0, height = 0, stride = 0;  // stride = width + 1
-  const int32_t* Row(int y) const { return data.data() + static_cast<size_t>(y) * stride; }
+  int width = 0, height = 0, stride = 0, pad = 0;  // stride = width + 2 pad + 1
+  const int32_t* Row(int y) const { return data.data() + static_cast<size_t>(y + pad) * stride + pad; }
 };
 
-void ComputeIntegral(const cv::Mat& gray, Integral* ii) {
+// Index of padded coordinate p (-pad .. n - 1 + pad) in an image of n pixels, mirrored about the
+// first and last pixel (reflect-101); pad < n.
+inline int Reflect101(int p, int n) { return p < 0 ? -p : (p >= n ? 2 * (n - 1) - p : p); }
+
+void ComputeIntegral(const cv::Mat& gray, Integral* ii, int pad = 0) {
+  pad = std::max(0, std::min(pad, std::min(gray.cols, gray.rows) - 1));
   ii->width = gray.cols;
   ii->height = gray.rows;
-  ii->stride = gray.cols + 1;
-  ii->data.resize(static_cast<size_t>(ii->stride) * (gray.rows + 1));  // capacity reused across calls
+  ii->pad = pad;
+  const int w = gray.cols + 2 * pad, h = gray.rows + 2 * pad;
+  ii->stride = w + 1;
+  ii->data.resize(static_cast<size_t>(ii->stride) * (h + 1));  // capacity reused across calls
   std::fill(ii->data.begin(), ii->data.begin() + ii->stride, 0);
-  for (int y = 0; y < gray.rows; ++y) {
-    const uint8_t* src = gray.ptr<uint8_t>(y);
+  for (int y = 0; y < h; ++y) {
+    const uint8_t* src = gray.ptr<uint8_t>(Reflect101(y - pad, gray.rows));
     const int32_t* prev = ii->data.data() + static_cast<size_t>(y) * ii->stride;
     int32_t* cur = ii->data.data() + static_cast<size_t>(y + 1) * ii->stride;
     int32_t run = 0;
     cur[0] = 0;
+    for (int x = 0; x < pad; ++x) {
+      run += src[pad - x];
+      cur[x + 1] = prev[x + 1] + run;
+    }
+    const int32_t* prev_in = prev + pad;
+    int32_t* cur_in = cur + pad;
     for (int x = 0; x < gray.cols; ++x) {
       run += src[x];
-      cur[x + 1] = prev[x + 1] + run;
+      cur_in[x + 1] = prev_in[x + 1] + run;
+    }
+    for (int x = gray.cols; x < gray.cols + pad; ++x) {
+      run += src[2 * (gray.cols - 1) - x];
+      cur[x + pad + 1] = prev[x + pad + 1] + run;
     }
   }
 }
@@ -163,21 +186,25 @@ struct Layer {
   int step = 0;
   int rows = 0, cols = 0;
   int c_min = 0, c_max = -1, r_min = 0, r_max = -1;  // grid range where the filter fits
+  float w2 = 0.81f;    // squared Dxy weight
+  bool dense = false;  // det filled on the whole grid (else computed per sample when needed)
   std::vector<float> det;
   const float* Row(int r) const { return det.data() + static_cast<size_t>(r) * cols; }
 };
 
-void LayerGeometry(int L, int step, int width, int height, Layer* layer) {
+// pad: mirrored pixels the integral image has beyond each border (Integral::pad).
+void LayerGeometry(int L, int step, int width, int height, int pad, Layer* layer) {
   layer->L = L;
   layer->step = step;
   layer->cols = (width - 1) / step + 1;
   layer->rows = (height - 1) / step + 1;
   const int half = (L - 1) / 2;
-  // Filter at pixel p covers [p - half, p + half]: needs p >= half and p + half <= size - 1.
-  layer->c_min = (half + step - 1) / step;
-  layer->r_min = (half + step - 1) / step;
-  layer->c_max = width - 1 - half >= 0 ? (width - 1 - half) / step : -1;
-  layer->r_max = height - 1 - half >= 0 ? (height - 1 - half) / step : -1;
+  // Filter at pixel p covers [p - half, p + half]: needs p >= half - pad and p + half <= size - 1 + pad.
+  const int lo = std::max(0, half - pad);
+  layer->c_min = (lo + step - 1) / step;
+  layer->r_min = (lo + step - 1) / step;
+  layer->c_max = width - 1 + pad - half >= 0 ? std::min(layer->cols - 1, (width - 1 + pad - half) / step) : -1;
+  layer->r_max = height - 1 + pad - half >= 0 ? std::min(layer->rows - 1, (height - 1 + pad - half) / step) : -1;
 }
 
 // kUnitStep: step 1, so the column loop reads contiguous integral entries and vectorises.
@@ -229,7 +256,9 @@ void ComputeLayerImpl(const Integral& ii, float w2, Layer* layer) {
   }
 }
 
-void ComputeLayer(const Integral& ii, float w2, Layer* layer) {
+void ComputeLayer(const Integral& ii, Layer* layer) {
+  const float w2 = layer->w2;
+  layer->dense = true;
   // Only the border where the filter does not fit is zeroed: the buffer keeps its capacity across
   // calls (no page faults), and the valid part is written below.
   layer->det.resize(static_cast<size_t>(layer->rows) * layer->cols);
@@ -252,6 +281,7 @@ void ComputeLayer(const Integral& ii, float w2, Layer* layer) {
 
 // Every other sample of a layer of the previous octave with the same filter side.
 void SubsampleLayer(const Layer& fine, Layer* coarse) {
+  coarse->dense = true;
   coarse->det.resize(static_cast<size_t>(coarse->rows) * coarse->cols);
   for (int r = 0; r < coarse->rows; ++r) {
     const float* src = fine.Row(2 * r);
@@ -278,24 +308,58 @@ Hessian2 BoxHessian(const Integral& ii, int x, int y, int L) {
   return {dxx * inv_area, dyy * inv_area, dxy * inv_area};
 }
 
-struct Candidate {
-  Keypoint kp;
-  float scale = 0.f;  // s, px
+// det(H) of grid sample (r, c) of a layer: the same arithmetic as ComputeLayerImpl, so a sparse
+// layer gives the values a dense one would.
+float LayerDet(const Integral& ii, const Layer& layer, int r, int c) {
+  if (layer.dense) return layer.Row(r)[c];
+  const Hessian2 h = BoxHessian(ii, c * layer.step, r * layer.step, layer.L);
+  return h.dxx * h.dyy - layer.w2 * h.dxy * h.dxy;
+}
+
+// det(H) in the 3 x 3 x 3 neighbourhood of sample (r, c) of layer i: v[k][dr + 1][dc + 1] for
+// layers i - 1 + k.
+struct Cube {
+  float v[3][3][3];
 };
+void FillCubeLayer(const Integral& ii, const std::vector<Layer>& layers, int i, int k, int r, int c, Cube* q) {
+  for (int dr = -1; dr <= 1; ++dr)
+    for (int dc = -1; dc <= 1; ++dc) q->v[k][dr + 1][dc + 1] = LayerDet(ii, layers[i - 1 + k], r + dr, c + dc);
+}
+void FillCube(const Integral& ii, const std::vector<Layer>& layers, int i, int r, int c, Cube* q) {
+  for (int k = 0; k < 3; ++k) FillCubeLayer(ii, layers, i, k, r, c, q);
+}
+
+// Whether the centre of the cube is a strict maximum of its 26 neighbours; an exact tie is won by
+// the sample later in (layer, row, column) order, so a plateau of two equal samples still gives one
+// keypoint. The middle layer is filled and tested first, the others only when it passes.
+bool IsCubeMax(const Integral& ii, const std::vector<Layer>& layers, int i, int r, int c, Cube* q) {
+  const float v = layers[i].Row(r)[c];
+  for (int k : {1, 0, 2}) {
+    FillCubeLayer(ii, layers, i, k, r, c, q);
+    for (int cell = 0; cell < 9; ++cell) {
+      const int order = k * 9 + cell;  // centre = 13
+      if (order == 13) continue;
+      const float p = q->v[k][cell / 3][cell % 3];
+      if (!(order < 13 ? v >= p : v > p)) return false;
+    }
+  }
+  return true;
+}
 
 // Quadratic interpolation of the det maximum at (r, c) of `mid` between `below` and `above`.
 // Returns false when the fit is degenerate or moves further than max_offset.
-bool Interpolate(const Layer& below, const Layer& mid, const Layer& above, int r, int c, double max_offset,
-                 double offset_out[3], double* value_out) {
-  const float* m0 = mid.Row(r - 1);
-  const float* m1 = mid.Row(r);
-  const float* m2 = mid.Row(r + 1);
-  const float* b0 = below.Row(r - 1);
-  const float* b1 = below.Row(r);
-  const float* b2 = below.Row(r + 1);
-  const float* a0 = above.Row(r - 1);
-  const float* a1 = above.Row(r);
-  const float* a2 = above.Row(r + 1);
+bool Interpolate(const Cube& q, double max_offset, double offset_out[3], double* value_out) {
+  // Rows of the cube indexed like the layer rows around column c = 1.
+  const float* m0 = q.v[1][0];
+  const float* m1 = q.v[1][1];
+  const float* m2 = q.v[1][2];
+  const float* b0 = q.v[0][0];
+  const float* b1 = q.v[0][1];
+  const float* b2 = q.v[0][2];
+  const float* a0 = q.v[2][0];
+  const float* a1 = q.v[2][1];
+  const float* a2 = q.v[2][2];
+  const int c = 1;
   const double v = m1[c];
   const double gx = 0.5 * (m1[c + 1] - m1[c - 1]);
   const double gy = 0.5 * (m2[c] - m0[c]);
@@ -334,11 +398,13 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
   const float edge_limit = r > 0.f ? (r + 1.f) * (r + 1.f) / r : 0.f;  // trace^2 / det bound
   const int n = static_cast<int>(layers.size());
   for (int i = std::max(1, first_detect); i + 1 < n; ++i) {
-    const Layer& b = layers[i - 1];
     const Layer& m = layers[i];
     const Layer& a = layers[i + 1];
-    // The largest filter (above) must fit at the candidate and its neighbours.
-    const int c0 = a.c_min + 1, c1 = a.c_max - 1, r0 = a.r_min + 1, r1 = a.r_max - 1;
+    // The largest filter (above) must fit (in the mirror-padded image) at the candidate and its
+    // neighbours, and the candidate must be border_margin px inside the image.
+    const int margin = (opts.border_margin + a.step - 1) / a.step;
+    const int c0 = std::max(a.c_min + 1, margin), c1 = std::min(a.c_max - 1, a.cols - 1 - margin);
+    const int r0 = std::max(a.r_min + 1, margin), r1 = std::min(a.r_max - 1, a.rows - 1 - margin);
     std::vector<uint8_t> pass(static_cast<size_t>(std::max(0, c1 + 2)));
     for (int r = r0; r <= r1; ++r) {
       const float* mr = m.Row(r);
@@ -352,32 +418,16 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
       }
       for (int c = c0; c <= c1; ++c) {
         if (!pass[c]) continue;
-        const float v = mr[c];
-        // Strict maximum over the 26 neighbours; an exact tie is won by the sample later in
-        // (layer, row, column) order, so a plateau of two equal samples still gives one keypoint.
-        bool is_max = true;
-        for (int k = 0; k < 3 && is_max; ++k) {
-          const Layer& lk = k == 0 ? b : (k == 1 ? m : a);
-          for (int dr = -1; dr <= 1 && is_max; ++dr) {
-            const float* p = lk.Row(r + dr) + c;
-            for (int dc = -1; dc <= 1; ++dc) {
-              const int order = k * 9 + (dr + 1) * 3 + (dc + 1);  // centre = 13
-              if (order == 13) continue;
-              if (order < 13 ? !(v >= p[dc]) : !(v > p[dc])) {
-                is_max = false;
-                break;
-              }
-            }
-          }
-        }
-        if (!is_max) continue;
+        Cube cube;
+        if (!IsCubeMax(ii, layers, i, r, c, &cube)) continue;
         // Quadratic fit; while it points more than half a sample away, move there and refit
         // (Lowe 2004), at most refine_iterations times; then accept within max_interp_offset.
         double off[3], value = 0.0;
         int ci = c, ri = r, li = i;
         bool ok = false;
         for (int it = 0;; ++it) {
-          if (!Interpolate(layers[li - 1], layers[li], layers[li + 1], ri, ci, 1e30, off, &value)) break;
+          if (it > 0) FillCube(ii, layers, li, ri, ci, &cube);
+          if (!Interpolate(cube, 1e30, off, &value)) break;
           const double m_off = std::max({std::abs(off[0]), std::abs(off[1]), std::abs(off[2])});
           if (m_off <= 0.5) {
             ok = true;
@@ -392,7 +442,9 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
           const int nl = li + (off[2] > 0.5 ? 1 : (off[2] < -0.5 ? -1 : 0));
           if (nl < std::max(1, first_detect) || nl + 1 >= n) break;
           const Layer& top = layers[nl + 1];
-          if (nc < top.c_min + 1 || nc > top.c_max - 1 || nr < top.r_min + 1 || nr > top.r_max - 1) break;
+          if (nc < std::max(top.c_min + 1, margin) || nc > std::min(top.c_max - 1, top.cols - 1 - margin) ||
+              nr < std::max(top.r_min + 1, margin) || nr > std::min(top.r_max - 1, top.rows - 1 - margin))
+            break;
           ci = nc, ri = nr, li = nl;
         }
         if (!ok || !(value > thr)) continue;
@@ -459,6 +511,57 @@ inline bool Haar(const Integral& ii, int x, int y, int h, float* dx, float* dy) 
   return true;
 }
 
+// Response samplers for orientation and descriptor: (x, y) in the sampler's own pixels ->
+// (dx, dy); false (and no contribution) where the sample leaves the image.
+// HaarSampler: the paper's Haar wavelets of side 2 h + 1 on the input image's integral, at the
+// rounded position.
+struct HaarSampler {
+  const Integral& ii;
+  int h;
+  bool operator()(float x, float y, float* dx, float* dy) const { return Haar(ii, RoundToInt(x), RoundToInt(y), h, dx, dy); }
+};
+
+// Central-difference gradient (dx = I(x + 1) - I(x - 1), same in y; 0 on the border pixels) of one
+// blurred pyramid level, interleaved (gx, gy) per pixel.
+struct Gradient {
+  int width = 0, height = 0;
+  std::vector<int16_t> g;
+};
+void ComputeGradient(const cv::Mat& level, Gradient* out) {
+  out->width = level.cols;
+  out->height = level.rows;
+  out->g.resize(static_cast<size_t>(level.cols) * level.rows * 2);  // capacity reused across calls
+  std::fill(out->g.begin(), out->g.begin() + level.cols * 2, int16_t{0});
+  std::fill(out->g.end() - level.cols * 2, out->g.end(), int16_t{0});
+  for (int y = 1; y + 1 < level.rows; ++y) {
+    const uint8_t* up = level.ptr<uint8_t>(y - 1);
+    const uint8_t* row = level.ptr<uint8_t>(y);
+    const uint8_t* down = level.ptr<uint8_t>(y + 1);
+    int16_t* g = out->g.data() + static_cast<size_t>(y) * level.cols * 2;
+    g[0] = g[1] = g[2 * level.cols - 2] = g[2 * level.cols - 1] = 0;
+    for (int x = 1; x + 1 < level.cols; ++x) {
+      g[2 * x] = static_cast<int16_t>(row[x + 1] - row[x - 1]);
+      g[2 * x + 1] = static_cast<int16_t>(down[x] - up[x]);
+    }
+  }
+}
+
+// GradientSampler: the level's gradient, bilinearly interpolated at the exact position (level px).
+struct GradientSampler {
+  const Gradient& grad;
+  bool operator()(float x, float y, float* dx, float* dy) const {
+    if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const float fx = x - x0, fy = y - y0;
+    const int16_t* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
+    const int16_t* q = p + static_cast<size_t>(grad.width) * 2;
+    const float w00 = (1.f - fx) * (1.f - fy), w01 = fx * (1.f - fy), w10 = (1.f - fx) * fy, w11 = fx * fy;
+    *dx = w00 * p[0] + w01 * p[2] + w10 * q[0] + w11 * q[2];
+    *dy = w00 * p[1] + w01 * p[3] + w10 * q[1] + w11 * q[3];
+    return true;
+  }
+};
+
 struct OrientationTables {
   std::array<int8_t, 109> di{}, dj{};
   std::array<float, 109> weight{};
@@ -475,13 +578,44 @@ struct OrientationTables {
   }
 };
 
-struct DescriptorTables {
-  std::array<float, 400> weight{};  // 20 x 20 samples, Gaussian sigma 3.3 s about the centre
-  DescriptorTables() {
-    for (int k = 0; k < 20; ++k)
-      for (int m = 0; m < 20; ++m) {
-        const double u = m - 9.5, v = k - 9.5;
-        weight[k * 20 + m] = static_cast<float>(std::exp(-(u * u + v * v) / (2.0 * 3.3 * 3.3)));
+// Sampling layout of the descriptor window along one axis (the same for rows and columns): sample k
+// sits at t[k] s from the keypoint and adds to up to two of the 4 sub-regions, q[k][0 .. count - 1],
+// with separable weights w[k][.]; sub_weight[qv * 4 + qu] scales sub-region (qv, qu) at the end.
+//  - paper (Bay et al.): 20 samples, t = -9.5 .. 9.5, sub-region k / 5, weight the Gaussian
+//    sigma 3.3 s about the keypoint (separable: g(t_u) g(t_v)); sub-region weights 1.
+//  - M-SURF (Agrawal, Konolige, Blas, ECCV 2008): 24 samples, t = -11.5 .. 11.5; sub-region q
+//    (centre -7.5 + 5 q) takes the 9 samples within 4.5 s of its centre (neighbours overlap by 2 s
+//    each side), weighted by a Gaussian sigma 2.5 s about the sub-region centre; the sub-region
+//    vectors are weighted by a Gaussian sigma 1.5 (sub-region units) about the window centre.
+//    A sample moving across a sub-region border then changes the descriptor smoothly.
+struct DescriptorLayout {
+  int n = 0;
+  std::array<float, 24> t{};
+  std::array<std::array<int8_t, 2>, 24> q{};
+  std::array<std::array<float, 2>, 24> w{};
+  std::array<int8_t, 24> count{};
+  std::array<float, 16> sub_weight{};
+  explicit DescriptorLayout(bool msurf) {
+    n = msurf ? 24 : 20;
+    for (int k = 0; k < n; ++k) {
+      t[k] = static_cast<float>(k - (n - 1) * 0.5);
+      count[k] = 0;
+      for (int qi = 0; qi < 4; ++qi) {
+        if (msurf) {
+          const double d = t[k] - (-7.5 + 5.0 * qi);
+          if (std::abs(d) > 4.5) continue;
+          w[k][count[k]] = static_cast<float>(std::exp(-d * d / (2.0 * 2.5 * 2.5)));
+        } else {
+          if (k / 5 != qi) continue;
+          w[k][count[k]] = static_cast<float>(std::exp(-double(t[k]) * t[k] / (2.0 * 3.3 * 3.3)));
+        }
+        q[k][count[k]++] = static_cast<int8_t>(qi);
+      }
+    }
+    for (int qv = 0; qv < 4; ++qv)
+      for (int qu = 0; qu < 4; ++qu) {
+        const double d2 = (qu - 1.5) * (qu - 1.5) + (qv - 1.5) * (qv - 1.5);
+        sub_weight[qv * 4 + qu] = msurf ? static_cast<float>(std::exp(-d2 / (2.0 * 1.5 * 1.5))) : 1.f;
       }
   }
 };
@@ -490,26 +624,24 @@ const OrientationTables& OrientTab() {
   static const OrientationTables t;
   return t;
 }
-const DescriptorTables& DescTab() {
-  static const DescriptorTables t;
-  return t;
+const DescriptorLayout& DescLayout(bool msurf) {
+  static const DescriptorLayout paper(false), m(true);
+  return msurf ? m : paper;
 }
 
-// Orientation of the dominant 60-degree window of Gaussian-weighted Haar responses, degrees [0, 360).
-float Orientation(const Integral& ii, const Keypoint& kp) {
+// Orientation of the dominant 60-degree window of Gaussian-weighted responses, degrees [0, 360).
+// (cx, cy) and s: the keypoint's position and scale in the sampler's pixels.
+template <class Sampler>
+float Orientation(const Sampler& sample, float cx, float cy, float s) {
   const OrientationTables& t = OrientTab();
-  const float s = kp.size * 0.5f;
-  const int h = std::max(1, RoundToInt(2.f * s));  // Haar side 2 h + 1 ~ 4 s
   // Responses binned by angle (5-degree bins); the 60-degree window slides in 5-degree steps
   // (as OpenSURF / OpenCV do), 72 positions, wrapping around.
   constexpr int kBins = 72, kWindowBins = 12;
   std::array<double, kBins> bx{}, by{};
   int n = 0;
   for (int k = 0; k < t.count; ++k) {
-    const int x = RoundToInt(kp.x + t.di[k] * s);
-    const int y = RoundToInt(kp.y + t.dj[k] * s);
     float dx, dy;
-    if (!Haar(ii, x, y, h, &dx, &dy)) continue;
+    if (!sample(cx + t.di[k] * s, cy + t.dj[k] * s, &dx, &dy)) continue;
     if (dx == 0.f && dy == 0.f) continue;
     const float gx = t.weight[k] * dx, gy = t.weight[k] * dy;
     const int bin = std::min(kBins - 1, static_cast<int>(FastAtan2(gy, gx) * (kBins / 6.28318548f)));
@@ -542,10 +674,11 @@ float Orientation(const Integral& ii, const Keypoint& kp) {
 }
 
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
-void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool extended, float* out) {
-  const DescriptorTables& t = DescTab();
-  const float s = kp.size * 0.5f;
-  const int h = std::max(1, RoundToInt(s));  // Haar side 2 h + 1 ~ 2 s
+// (cx, cy) and s as for Orientation.
+template <class Sampler>
+void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoint& kp, bool upright, bool extended,
+                bool msurf, float* out) {
+  const DescriptorLayout& t = DescLayout(msurf);
   float co = 1.f, si = 0.f;
   if (!upright && kp.angle_deg >= 0.f) {
     const double a = kp.angle_deg * (M_PI / 180.0);
@@ -553,49 +686,44 @@ void Descriptor(const Integral& ii, const Keypoint& kp, bool upright, bool exten
     si = static_cast<float>(std::sin(a));
   }
   const int dim = extended ? 128 : 64;
+  const int per = extended ? 8 : 4;  // values per sub-region
   std::fill(out, out + dim, 0.f);
   // Step along a window row (u) and a window column (v), image pixels.
   const float ux = s * co, uy = s * si;
   const float vx = -s * si, vy = s * co;
-  for (int k = 0; k < 20; ++k) {
-    const float v = k - 9.5f;
-    const float row_x = kp.x + v * vx - 9.5f * ux;
-    const float row_y = kp.y + v * vy - 9.5f * uy;
-    const float* wrow = t.weight.data() + k * 20;
-    float* sub_row = out + (k / 5) * 4 * (extended ? 8 : 4);
-    for (int m = 0; m < 20; ++m) {
-      const int x = RoundToInt(row_x + m * ux);
-      const int y = RoundToInt(row_y + m * uy);
+  const float t0 = t.t[0];
+  for (int k = 0; k < t.n; ++k) {
+    const float v = t.t[k];
+    const float row_x = cx + v * vx + t0 * ux;
+    const float row_y = cy + v * vy + t0 * uy;
+    for (int m = 0; m < t.n; ++m) {
       float rx, ry;
-      if (!Haar(ii, x, y, h, &rx, &ry)) continue;
-      const float w = wrow[m];
-      const float dx = w * (rx * co + ry * si);
-      const float dy = w * (-rx * si + ry * co);
-      if (!extended) {
-        float* d = sub_row + (m / 5) * 4;
-        d[0] += dx;
-        d[1] += dy;
-        d[2] += std::abs(dx);
-        d[3] += std::abs(dy);
-      } else {
-        float* d = sub_row + (m / 5) * 8;
-        if (dy < 0.f) {
-          d[0] += dx;
-          d[1] += std::abs(dx);
-        } else {
-          d[2] += dx;
-          d[3] += std::abs(dx);
+      if (!sample(row_x + m * ux, row_y + m * uy, &rx, &ry)) continue;
+      const float dx0 = rx * co + ry * si;
+      const float dy0 = -rx * si + ry * co;
+      for (int a = 0; a < t.count[k]; ++a)
+        for (int b = 0; b < t.count[m]; ++b) {
+          const float w = t.w[k][a] * t.w[m][b];
+          const float dx = w * dx0, dy = w * dy0;
+          float* d = out + (t.q[k][a] * 4 + t.q[m][b]) * per;
+          if (!extended) {
+            d[0] += dx;
+            d[1] += dy;
+            d[2] += std::abs(dx);
+            d[3] += std::abs(dy);
+          } else {  // (sum, sum of abs) of dx for dy < 0, then dy >= 0; the same for dy by dx's sign
+            float* ex = d + (dy < 0.f ? 0 : 2);
+            float* ey = d + (dx < 0.f ? 4 : 6);
+            ex[0] += dx;
+            ex[1] += std::abs(dx);
+            ey[0] += dy;
+            ey[1] += std::abs(dy);
+          }
         }
-        if (dx < 0.f) {
-          d[4] += dy;
-          d[5] += std::abs(dy);
-        } else {
-          d[6] += dy;
-          d[7] += std::abs(dy);
-        }
-      }
     }
   }
+  for (int r = 0; r < 16; ++r)
+    for (int i = 0; i < per; ++i) out[r * per + i] *= t.sub_weight[r];
   double norm2 = 0.0;
   for (int i = 0; i < dim; ++i) norm2 += static_cast<double>(out[i]) * out[i];
   if (norm2 > 0.0) {
@@ -623,6 +751,7 @@ cv::Mat ToGray8(const cv::Mat& image) {
 struct Workspace {
   Integral ii, lii;
   std::vector<Layer> layers, prev;
+  std::vector<Gradient> grads;  // per pyramid level
 };
 Workspace& ThreadWorkspace() {
   thread_local Workspace ws;
@@ -647,6 +776,8 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   ComputeIntegral(gray, &ii);
 
   std::vector<Keypoint> candidates;
+  std::vector<cv::Mat> levels;                // pyramid levels (blurred)
+  std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
   if (opts.pyramid) {
     // Levels j = 0, 1, ...: the image reduced by 2^(-j / levels_per_octave), each blurred to
     // pre_blur_sigma of its own pixels, so the box filters see the same relative smoothing at
@@ -659,10 +790,9 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       cv::GaussianBlur(gray, base, cv::Size(0, 0), target);
     else
       base = gray;
-    std::vector<cv::Mat> levels;
-    std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
     Integral& lii = ws.lii;
     const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
+    const int pad = opts.mirror_border ? (sides.back() - 1) / 2 + 1 : 0;
     for (int j = 0; j < opts.octaves * per; ++j) {
       cv::Mat level;
       double a = 1.0, b = 0.0;
@@ -689,35 +819,45 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       const int largest = sides.back();
       if (level.cols < largest + 2 * opts.initial_step + 2 || level.rows < largest + 2 * opts.initial_step + 2) break;
       const Integral* src = &ii;
-      if (j > 0 || target > 0.0) {
-        ComputeIntegral(level, &lii);
+      if (j > 0 || target > 0.0 || pad > 0) {
+        ComputeIntegral(level, &lii, pad);
         src = &lii;
       }
       std::vector<Layer>& layers = ws.layers;
       layers.resize(sides.size());
       for (size_t i = 0; i < sides.size(); ++i) {
-        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, &layers[i]);
-        ComputeLayer(*src, static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2)), &layers[i]);
+        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, src->pad, &layers[i]);
+        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2));
+        layers[i].dense = false;
+        // The outer layers only serve the 3 x 3 x 3 test and fit of the few candidates that pass
+        // the in-layer pre-test: computed there (LayerDet), not on the whole grid.
+        if (i > 0 && i + 1 < sides.size()) ComputeLayer(*src, &layers[i]);
       }
       DetectOctave(*src, layers, opts, j, a, b, 1, &candidates);
     }
   } else {
     std::vector<Layer>& prev = ws.prev;
     std::vector<Layer>& layers = ws.layers;
+    const Integral* src = &ii;
+    if (opts.mirror_border) {  // pad by half the largest filter
+      ComputeIntegral(gray, &ws.lii, (3 * ((1 << opts.octaves) * opts.intervals + 1) - 1) / 2 + 1);
+      src = &ws.lii;
+    }
     for (int o = 0; o < opts.octaves; ++o) {
       const int step = opts.initial_step << o;
       if ((gray.cols - 1) / step < 3 || (gray.rows - 1) / step < 3) break;
       layers.resize(static_cast<size_t>(opts.intervals));
       for (int i = 0; i < opts.intervals; ++i) {
         const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
-        LayerGeometry(L, step, gray.cols, gray.rows, &layers[i]);
+        LayerGeometry(L, step, gray.cols, gray.rows, src->pad, &layers[i]);
+        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2));
         const int fine = 2 * i + 1;  // same L in the previous octave
         if (o > 0 && fine < opts.intervals && prev[fine].L == L)
           SubsampleLayer(prev[fine], &layers[i]);
         else
-          ComputeLayer(ii, static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2)), &layers[i]);
+          ComputeLayer(*src, &layers[i]);
       }
-      DetectOctave(ii, layers, opts, o, 1.0, 0.0, 1, &candidates);
+      DetectOctave(*src, layers, opts, o, 1.0, 0.0, 1, &candidates);
       std::swap(prev, layers);
     }
   }
@@ -731,11 +871,42 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   fs.descriptors = cv::Mat(n, dim, CV_32F);
   const bool upright = opts.upright;
   const bool extended = opts.extended;
+  const bool from_levels = opts.pyramid && opts.gradients_from_levels;
+  std::vector<Gradient>& grads = ws.grads;
+  if (from_levels) {  // gradients of the levels that have keypoints (serially: deterministic)
+    grads.resize(levels.size());
+    std::vector<char> used(levels.size(), 0);
+    for (const Keypoint& kp : fs.keypoints) used[static_cast<size_t>(kp.octave)] = 1;
+    for (size_t j = 0; j < levels.size(); ++j)
+      if (used[j]) ComputeGradient(levels[j], &grads[j]);
+  }
+  // Visited by level, then row: neighbouring keypoints read the same gradient / integral rows
+  // (cache), the results do not depend on the order.
+  std::vector<int> visit(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) visit[i] = i;
+  std::sort(visit.begin(), visit.end(), [&](int p, int q) {
+    const Keypoint &kp = fs.keypoints[p], &kq = fs.keypoints[q];
+    if (kp.octave != kq.octave) return kp.octave < kq.octave;
+    if (kp.y != kq.y) return kp.y < kq.y;
+    return p < q;
+  });
 #pragma omp parallel for num_threads(opts.threads) schedule(dynamic, 16) if (opts.threads > 1)
-  for (int i = 0; i < n; ++i) {
+  for (int v = 0; v < n; ++v) {
+    const int i = visit[v];
     Keypoint& kp = fs.keypoints[i];
-    kp.angle_deg = upright ? -1.f : Orientation(ii, kp);
-    Descriptor(ii, kp, upright, extended, fs.descriptors.ptr<float>(i));
+    float* desc = fs.descriptors.ptr<float>(i);
+    const float s = kp.size * 0.5f;
+    if (from_levels) {
+      const size_t j = static_cast<size_t>(kp.octave);
+      const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
+      const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
+      const GradientSampler sampler{grads[j]};
+      kp.angle_deg = upright ? -1.f : Orientation(sampler, cx, cy, sl);
+      Descriptor(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
+    } else {
+      kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
+      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
+    }
   }
   return fs;
 }
