@@ -158,6 +158,8 @@ stages:
         refine_min_threshold_m: 0.002         # number, m, > 0; smallest refit gate
         residual_scale: depth_squared         # string, one of none|depth_squared; noise scale of the gates
         kept_sigma_factor: 5.0                # number, >= 0; tight gate of the kept set (0 = paper threshold)
+        kept_max_residual_m: 0.0              # number, m, >= 0; kept set: at most this residual to the final transform (0 = no cap)
+        weighted_refit: false                 # boolean; final refits weighted by the inverse noise variance 1 / s_i^2
       min_matches: 8                          # integer, matches, >= 0; fewer input matches: pair fails (too_few_matches)
       min_with_depth: 6                       # integer, matches, >= 0; fewer after lift: too_few_with_depth
       min_inliers: 6                          # integer, matches, >= 0; fewer after a later step: too_few_inliers

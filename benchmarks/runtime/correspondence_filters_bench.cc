@@ -5,6 +5,11 @@
 //    median aggregate). Target: total <= 2 ms median, no step above half of the total.
 //  - BM_ChainStep/<k>: step k of the default chain alone on the set it sees in the chain (CPU
 //    time is robust against a loaded machine, unlike the wall-time counters).
+//  - BM_PaperChain: FilterChainOptions::Paper() (seed 000 exactly: nearest-triangle area filter,
+//    no RANSAC) on the same pair, with the same per-step counters.
+//  - BM_Neighbours/<0 brute force, 1 k-d tree>: the nearest-triangle neighbour search of the area
+//    filter (9 neighbours of each kept point) on the set the paper chain's area step sees.
+//  - BM_MinimalFit/<0 FitRigid (SVD), 1 FitMinimalSample (closed form)>: one 4-point fit.
 //  - BM_LiftKeypoints / BM_KeypointCurvatures: the per-frame work shared by all pairs of a frame.
 //  - Matching, 1000 x 1000 64-float descriptors (700 true matches): ours brute force and k-d tree,
 //    with the peers OpenCV BFMatcher and FlannBasedMatcher measured in the same run (ratio 0.8 and
@@ -23,7 +28,9 @@
 #endif
 
 #include "pipeline/correspondence/curvature.h"
+#include "pipeline/core/rigid_fit.h"
 #include "pipeline/correspondence/filter_chain.h"
+#include "pipeline/correspondence/knn.h"
 #include "pipeline/correspondence/matching.h"
 #include "pipeline/correspondence/seeding.h"
 #include "pipeline/correspondence/synthetic_pair.h"
@@ -51,25 +58,30 @@ const Fixture& F() {
   return f;
 }
 
-void BM_FilterChain(benchmark::State& state) {
+void RunChain(benchmark::State& state, const FilterChainOptions& opts) {
   const Fixture& f = F();
-  std::vector<double> step_us(f.opts.steps.size(), 0.0);
+  std::vector<double> step_us(opts.steps.size(), 0.0);
   double total_us = 0;
   size_t kept = 0;
   for (auto _ : state) {
-    const FilterChainResult r = ApplyFilterChain(f.opts, f.pair.matches, f.source, f.target, 12345);
+    const FilterChainResult r = ApplyFilterChain(opts, f.pair.matches, f.source, f.target, 12345);
     for (size_t k = 0; k < r.steps.size(); ++k) step_us[k] += r.steps[k].time_us;
     total_us += r.total_time_us;
     kept = r.kept.size();
     benchmark::DoNotOptimize(r.reasons.data());
   }
   for (size_t k = 0; k < step_us.size(); ++k)
-    state.counters[f.opts.steps[k] + "_us"] = benchmark::Counter(step_us[k], benchmark::Counter::kAvgIterations);
+    state.counters[opts.steps[k] + "_us"] = benchmark::Counter(step_us[k], benchmark::Counter::kAvgIterations);
   state.counters["total_us"] = benchmark::Counter(total_us, benchmark::Counter::kAvgIterations);
   state.counters["matches"] = static_cast<double>(f.pair.matches.size());
   state.counters["kept"] = static_cast<double>(kept);
 }
+
+void BM_FilterChain(benchmark::State& state) { RunChain(state, F().opts); }
 BENCHMARK(BM_FilterChain)->Unit(benchmark::kMicrosecond);
+
+void BM_PaperChain(benchmark::State& state) { RunChain(state, FilterChainOptions::Paper()); }
+BENCHMARK(BM_PaperChain)->Unit(benchmark::kMicrosecond);
 
 // One step of the default chain on exactly the set it sees inside the chain (the earlier steps
 // applied once, outside the timing); the copy of the set is excluded with PauseTiming.
@@ -104,6 +116,51 @@ void BM_ChainStep(benchmark::State& state) {
   state.counters["input"] = input;
 }
 BENCHMARK(BM_ChainStep)->DenseRange(0, 5)->Unit(benchmark::kMicrosecond);
+
+void BM_Neighbours(benchmark::State& state) {
+  const Fixture& f = F();
+  const FilterChainOptions paper = FilterChainOptions::Paper();
+  CorrespondenceSet set = GatherCorrespondences(f.pair.matches, f.source.pixels, f.target.pixels, f.source.points,
+                                                f.target.points, f.source.curvatures, f.target.curvatures);
+  for (const std::string& step : {"angle", "lift", "distance"}) RunStep(step, paper, f.source, 12345, &set);
+  std::vector<Eigen::Vector3d> points;
+  for (int i : set.KeptIndices()) points.push_back(set.point_s[i]);
+  const int k = (paper.area.triangles_per_point + 2) / 3 + 1;
+  std::vector<int> nn;
+  for (auto _ : state) {
+    if (state.range(0) == 0)
+      NearestNeighboursBruteForce(points, k, &nn);
+    else
+      NearestNeighbours(points, k, &nn);
+    benchmark::DoNotOptimize(nn.data());
+  }
+  state.SetLabel(state.range(0) == 0 ? "brute_force" : "kd_tree");
+  state.counters["points"] = static_cast<double>(points.size());
+}
+BENCHMARK(BM_Neighbours)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
+
+void BM_MinimalFit(benchmark::State& state) {
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const Rigid3d T(Eigen::AngleAxisd(0.3, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix(),
+                  Eigen::Vector3d(0.1, 0, 0.05));
+  std::vector<Eigen::Vector3d> s(4), t(4);
+  for (int a = 0; a < 4; ++a) {
+    s[a] = Eigen::Vector3d(u(rng), u(rng), 2 + u(rng));
+    t[a] = T * s[a] + 0.003 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+  }
+  const int idx[4] = {0, 1, 2, 3};
+  for (auto _ : state) {
+    Rigid3d out;
+    if (state.range(0) == 0)
+      out = FitRigid(s, t).target_from_source;
+    else
+      FitMinimalSample(s, t, idx, 4, &out);
+    benchmark::DoNotOptimize(out.translation.data());
+  }
+  state.SetLabel(state.range(0) == 0 ? "svd" : "closed_form");
+}
+BENCHMARK(BM_MinimalFit)->Arg(0)->Arg(1)->Unit(benchmark::kNanosecond);
 
 void BM_LiftKeypoints(benchmark::State& state) {
   const Fixture& f = F();

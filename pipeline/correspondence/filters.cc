@@ -9,6 +9,7 @@
 #include <random>
 
 #include "pipeline/core/error.h"
+#include "pipeline/correspondence/knn.h"
 
 namespace recon {
 namespace {
@@ -362,7 +363,6 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
   const size_t nt = size_t(n) * per_point;
   std::vector<std::array<int, 3>> tri(nt);
   std::vector<char> bad(nt);
-  std::vector<std::pair<double, int>> nn;
   // Compact float copies of the kept points (cache friendly; float is ample for areas of m^2 scale
   // against a 2.5e-5 m^2 tolerance).
   std::vector<Eigen::Vector3f> ps(n), pt(n);
@@ -371,16 +371,17 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
     pt[a] = set->point_t[kept[a]].cast<float>();
   }
   const float thr = static_cast<float>(opts.threshold_m2), rel = static_cast<float>(opts.relative_tolerance);
+  // kNearest: the per_point + 1 nearest kept neighbours of each entry in the source frame, by
+  // (distance, index) as a brute-force scan would give them (k-d tree, knn.h).
+  std::vector<int> nn;
+  const int k_nn = per_point + 1;
+  if (opts.selection == TriangleSelection::kNearest) {
+    std::vector<Eigen::Vector3d> src(n);
+    for (int a = 0; a < n; ++a) src[a] = set->point_s[kept[a]];
+    NearestNeighbours(src, k_nn, &nn);
+  }
   for (int a = 0; a < n; ++a) {
     const Eigen::Vector3f s0 = ps[a], t0 = pt[a];
-    if (opts.selection == TriangleSelection::kNearest) {
-      // Nearest neighbours in the source frame (brute force: this option is for small sets).
-      nn.clear();
-      for (int b = 0; b < n; ++b)
-        if (b != a) nn.emplace_back((set->point_s[kept[b]] - set->point_s[kept[a]]).squaredNorm(), b);
-      std::nth_element(nn.begin(), nn.begin() + per_point, nn.end());
-      std::sort(nn.begin(), nn.begin() + per_point + 1);
-    }
     for (int m = 0; m < per_point; ++m) {
       int b, c;
       if (opts.selection == TriangleSelection::kRandom) {
@@ -393,8 +394,8 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
         if (c >= lo) ++c;
         if (c >= hi) ++c;
       } else {
-        b = nn[m].second;
-        c = nn[m + 1].second;
+        b = nn[size_t(a) * k_nn + m];
+        c = nn[size_t(a) * k_nn + m + 1];
       }
       const float as = 0.5f * (ps[b] - s0).cross(ps[c] - s0).norm();
       const float at = 0.5f * (pt[b] - t0).cross(pt[c] - t0).norm();

@@ -49,10 +49,92 @@ bool WellSpread(const Points& src, const int* idx, int k, double min_spread2) {
   return true;
 }
 
-bool FitSubset(const Points& src, const Points& tgt, const int* idx, int k, Rigid3d* out) {
-  thread_local Points s, t;  // reused: minimal fits are the hot path
-  s.resize(k);
-  t.resize(k);
+// Least-squares rigid fit of a minimal sample (3 or 4 correspondences) without the general SVD:
+// Horn's quaternion form, its largest eigenvalue by Newton's method on the characteristic
+// quartic from the upper bound (G_s + G_t) / 2 (QCP, Theobald 2005), the eigenvector from the
+// cofactors of N - lambda I. Same optimum as FitRigid (rigid_fit.h) up to rounding; false when
+// either side is (nearly) collinear or the eigenvector is ill-conditioned (the caller then uses
+// FitRigid, which decides degeneracy).
+bool FastFitSample(const Points& src, const Points& tgt, const int* idx, int k, Rigid3d* out) {
+  Eigen::Vector3d ms = Eigen::Vector3d::Zero(), mt = Eigen::Vector3d::Zero();
+  for (int a = 0; a < k; ++a) {
+    ms += src[idx[a]];
+    mt += tgt[idx[a]];
+  }
+  ms /= k;
+  mt /= k;
+  Eigen::Matrix3d S = Eigen::Matrix3d::Zero();  // S(r, c) = sum s'_r t'_c
+  double gs = 0, gt = 0;
+  Eigen::Vector3d ds[4], dt[4];
+  for (int a = 0; a < k; ++a) {
+    ds[a] = src[idx[a]] - ms;
+    dt[a] = tgt[idx[a]] - mt;
+    S += ds[a] * dt[a].transpose();
+    gs += ds[a].squaredNorm();
+    gt += dt[a].squaredNorm();
+  }
+  // Collinear or coincident on either side: rotation about the line undetermined.
+  double cs = 0, ct = 0;
+  for (int a = 0; a < k; ++a)
+    for (int b = a + 1; b < k; ++b) {
+      cs = std::max(cs, ds[a].cross(ds[b]).squaredNorm());
+      ct = std::max(ct, dt[a].cross(dt[b]).squaredNorm());
+    }
+  if (!(cs > 1e-12 * gs * gs) || !(ct > 1e-12 * gt * gt)) return false;
+  const double sxx = S(0, 0), sxy = S(0, 1), sxz = S(0, 2), syx = S(1, 0), syy = S(1, 1), syz = S(1, 2), szx = S(2, 0),
+               szy = S(2, 1), szz = S(2, 2);
+  Eigen::Matrix4d N;
+  N << sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,  //
+      syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,   //
+      szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,  //
+      sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz;
+  // det(N - l I) = l^4 + c2 l^2 + c1 l + c0 (trace N = 0).
+  const double c2 = -2.0 * S.squaredNorm();
+  const double c1 = -8.0 * S.determinant();
+  const double c0 = N.determinant();
+  double l = 0.5 * (gs + gt);
+  for (int it = 0; it < 50; ++it) {
+    const double l2 = l * l;
+    const double f = (l2 + c2) * l2 + c1 * l + c0;
+    const double df = 4.0 * l2 * l + 2.0 * c2 * l + c1;
+    if (!(df != 0)) break;
+    const double step = f / df;
+    l -= step;
+    if (std::abs(step) <= 1e-15 * std::abs(l)) break;
+  }
+  const Eigen::Matrix4d A = N - l * Eigen::Matrix4d::Identity();
+  // Null vector of A (rank 3): cofactors of the row triple with the largest result.
+  Eigen::Vector4d q = Eigen::Vector4d::Zero();
+  for (int skip = 0; skip < 4; ++skip) {
+    Eigen::Matrix<double, 3, 4> m;
+    for (int r = 0, o = 0; r < 4; ++r)
+      if (r != skip) m.row(o++) = A.row(r);
+    Eigen::Vector4d v;
+    for (int c = 0; c < 4; ++c) {
+      Eigen::Matrix3d minor;
+      for (int cc = 0, o = 0; cc < 4; ++cc)
+        if (cc != c) minor.col(o++) = m.col(cc);
+      v[c] = ((c % 2) ? -1.0 : 1.0) * minor.determinant();
+    }
+    if (v.squaredNorm() > q.squaredNorm()) q = v;
+  }
+  const double qn = q.norm();
+  const double scale = std::max(gs, gt);
+  if (!(qn > 1e-10 * scale * scale * scale)) return false;
+  q /= qn;
+  const Eigen::Quaterniond rot(q[0], q[1], q[2], q[3]);
+  out->rotation = rot.normalized();
+  out->translation = mt - out->rotation * ms;
+  return true;
+}
+
+}  // namespace
+
+bool FitMinimalSample(const Points& src, const Points& tgt, const int* idx, int k, Rigid3d* out) {
+  RECON_CHECK(k == 3 || k == 4);
+  if (FastFitSample(src, tgt, idx, k, out)) return true;
+  // Near-degenerate samples: the general SVD path decides (and rejects the degenerate ones).
+  Points s(k), t(k);
   for (int a = 0; a < k; ++a) {
     s[a] = src[idx[a]];
     t[a] = tgt[idx[a]];
@@ -63,16 +145,24 @@ bool FitSubset(const Points& src, const Points& tgt, const int* idx, int k, Rigi
   return true;
 }
 
-bool FitIndices(const Points& src, const Points& tgt, const std::vector<int>& idx, RigidFitResult* out) {
+namespace {
+
+// Least-squares fit on the correspondences idx; weights (per correspondence, indexed like src)
+// empty = unweighted.
+bool FitIndices(const Points& src, const Points& tgt, const std::vector<int>& idx, const std::vector<double>& weights,
+                RigidFitResult* out) {
   if (idx.size() < 3) return false;
   Points s, t;
+  std::vector<double> w;
   s.reserve(idx.size());
   t.reserve(idx.size());
+  if (!weights.empty()) w.reserve(idx.size());
   for (int i : idx) {
     s.push_back(src[i]);
     t.push_back(tgt[i]);
+    if (!weights.empty()) w.push_back(weights[i]);
   }
-  *out = FitRigid(s, t);
+  *out = FitRigid(s, t, w);
   return out->ok();
 }
 
@@ -247,11 +337,17 @@ bool Refine(const Points& src, const Points& tgt, const Packed& packed, const Ra
   const double thr2 = opts.inlier_threshold_m * opts.inlier_threshold_m;
   std::vector<int> set;
   CountInliers(packed, *T, thr2, &set);
+  const std::vector<double> scale = NoiseScales(src, tgt, opts.residual_scale);
+  // Weighted refits: weight 1 / s_i^2, the inverse noise variance (header).
+  std::vector<double> weights;
+  if (opts.weighted_refit && opts.residual_scale != ResidualScale::kNone) {
+    weights.resize(scale.size());
+    for (size_t i = 0; i < scale.size(); ++i) weights[i] = 1.0 / (scale[i] * scale[i]);
+  }
   RigidFitResult fit;
-  if (!FitIndices(src, tgt, set, &fit)) return false;
+  if (!FitIndices(src, tgt, set, weights, &fit)) return false;
   *T = fit.target_from_source;
   double mse = fit.mse;
-  const std::vector<double> scale = NoiseScales(src, tgt, opts.residual_scale);
   std::vector<double> r;
   Residuals(packed, *T, &r);
   if (opts.refine) {
@@ -260,7 +356,7 @@ bool Refine(const Points& src, const Points& tgt, const Packed& packed, const Ra
       TightGate(r, scale, NormalisedMedian(r, scale, set), opts.refine_sigma_factor, opts, &next);
       if (next == set || next.size() < 3) break;
       RigidFitResult f2;
-      if (!FitIndices(src, tgt, next, &f2)) break;
+      if (!FitIndices(src, tgt, next, weights, &f2)) break;
       ++res->refine_iterations;
       *T = f2.target_from_source;
       mse = f2.mse;
@@ -275,6 +371,10 @@ bool Refine(const Points& src, const Points& tgt, const Packed& packed, const Ra
     TightGate(r, scale, res->residual_scale, opts.kept_sigma_factor, opts, &res->inliers);
   else
     CountInliers(packed, *T, thr2, &res->inliers);
+  if (opts.kept_max_residual_m > 0) {
+    std::vector<int>& in = res->inliers;
+    in.erase(std::remove_if(in.begin(), in.end(), [&](int i) { return r[i] > opts.kept_max_residual_m; }), in.end());
+  }
   return true;
 }
 
@@ -314,6 +414,8 @@ void RansacOptions::Check() const {
   Require(refine_sigma_factor > 0, "refine_sigma_factor must be > 0", refine_sigma_factor, "ransac.refine_sigma_factor");
   Require(kept_sigma_factor >= 0, "kept_sigma_factor must be >= 0 (0 = paper)", kept_sigma_factor,
           "ransac.kept_sigma_factor");
+  Require(kept_max_residual_m >= 0, "kept_max_residual_m must be >= 0 (0 = no cap)", kept_max_residual_m,
+          "ransac.kept_max_residual_m");
   Require(refine_min_threshold_m > 0, "refine_min_threshold_m must be > 0", refine_min_threshold_m,
           "ransac.refine_min_threshold_m");
 }
@@ -344,7 +446,7 @@ RansacResult EstimateRigidRansac(const Points& src, const Points& tgt, const Ran
       ++res.iterations;
       SampleDistinct(rng, n, 4, idx);
       Rigid3d T;
-      if (!FitSubset(src, tgt, idx, 4, &T)) continue;
+      if (!FitMinimalSample(src, tgt, idx, 4, &T)) continue;
       const int c = CountInliers(packed, T, thr2, nullptr);
       if (c > best_count) {
         best_count = c;
@@ -366,7 +468,7 @@ RansacResult EstimateRigidRansac(const Points& src, const Points& tgt, const Ran
           found = WellSpread(src, g, 4, spread2);
         }
         Rigid3d T;
-        if (found && FitSubset(src, tgt, g, 4, &T)) cands.push_back(T);
+        if (found && FitMinimalSample(src, tgt, g, 4, &T)) cands.push_back(T);
       }
     }
     res.candidates = static_cast<int>(cands.size());
@@ -405,7 +507,7 @@ RansacResult EstimateRigidRansac(const Points& src, const Points& tgt, const Ran
       SampleDistinct(rng, n, 3, idx);
       if (!WellSpread(src, idx, 3, spread2)) continue;
       Rigid3d T;
-      if (!FitSubset(src, tgt, idx, 3, &T)) continue;
+      if (!FitMinimalSample(src, tgt, idx, 3, &T)) continue;
       const int c = CountInliers(packed, T, thr2, nullptr);
       if (c > best_count) {
         best_count = c;

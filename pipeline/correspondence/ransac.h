@@ -36,6 +36,19 @@
 //  pairs after the default chain: the paper's 0.15 m kept set had precision 0.986-0.997 (wrong
 //  matches 6-12 cm off at 0.6-1.1 m depth), the depth-scaled gate 1.000 at recall 0.92-0.94.
 //  Use residual_scale = kNone for sensors with depth-independent noise (e.g. laser scans).
+//  weighted_refit (with kDepthSquared): the refits weight correspondence i by 1 / s_i^2, the
+//  inverse of its depth-noise variance, so the far, noisy points pull less on the transform.
+//  Off by default: on tum_fr1_rpy_450_649 (179 pairs with a transform, default job) it worsened
+//  the median pair error against the reference poses from 0.504 deg / 5.3 mm to 0.528 deg /
+//  6.3 mm (the near points alone constrain the rotation less), although it fits the near matches
+//  better (kept-set precision with a 1.5 cm cap 0.964 instead of 0.952).
+//  kept_max_residual_m > 0 additionally caps the kept set's residual r_i at that distance: the
+//  kept set then claims "these matches agree with the motion within X". Measured on
+//  tum_fr1_rpy_450_649 (183 pairs, default job, 2 cm truth as in quality.csv): kept matches beyond
+//  2 m depth have median residuals of 2-3 cm against the reference poses (Kinect noise and depth
+//  quantisation; residuals grow smoothly with depth, gross errors > 10 cm are 0.14% of the kept
+//  set), so the uncapped kept set has precision 0.802 at recall 0.950; caps of 1.25 / 1.4 / 1.5 cm
+//  give 0.964 / 0.957 / 0.952 at recall 0.843 / 0.876 / 0.892.
 //
 // Randomness: std::mt19937_64 seeded with `seed` only; results are identical across runs and
 // thread counts. Failure: fewer than 4 (paper) / 3 (adaptive) correspondences, or no sample with a
@@ -81,8 +94,19 @@ struct RansacOptions {
   double refine_min_threshold_m = 0.002;// m, > 0
   ResidualScale residual_scale = ResidualScale::kDepthSquared;  // noise scale s_i of the tight gates
   double kept_sigma_factor = 5.0;       // tight gate of the kept set; 0 = paper (inlier_threshold_m), >= 0
+  double kept_max_residual_m = 0.0;     // and at most this residual (0 = no cap), m, >= 0 (header)
+  bool weighted_refit = false;          // refits weighted by 1 / s_i^2 (with kDepthSquared; header)
   void Check() const;
 };
+
+// The minimal fits of both methods (k = 3 or 4 correspondences src[idx[a]] -> tgt[idx[a]]): the
+// least-squares rigid transform in closed form (Horn's quaternion matrix, its largest eigenvalue
+// by Newton's method on the characteristic quartic from the bound (G_s + G_t) / 2, QCP, the
+// eigenvector from cofactors: no SVD, no allocation), equal to FitRigid's up to rounding; samples
+// with (nearly) collinear points on either side go through FitRigid, which rejects the degenerate
+// ones. False when degenerate.
+bool FitMinimalSample(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& tgt, const int* idx,
+                      int k, Rigid3d* out);
 
 // L of seed 004: ceil(log(p_fail) / log(1 - p_good^sample_size)), at least 1.
 int PaperRansacIterations(double p_good, double p_fail, int sample_size = 4);

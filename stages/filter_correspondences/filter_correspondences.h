@@ -123,6 +123,9 @@ template <class V> void Visit(V& v, RansacOptions& o) {
   v("residual_scale", o.residual_scale, "", "noise scale of the gates",
     Choices<ResidualScale>({{"none", ResidualScale::kNone}, {"depth_squared", ResidualScale::kDepthSquared}}));
   v("kept_sigma_factor", o.kept_sigma_factor, "", "tight gate of the kept set (0 = paper threshold)", Min(0));
+  v("kept_max_residual_m", o.kept_max_residual_m, "m", "kept set: at most this residual to the final transform (0 = no cap)",
+    Min(0));
+  v("weighted_refit", o.weighted_refit, "", "final refits weighted by the inverse noise variance 1 / s_i^2");
 }
 template <class V> void Visit(V& v, FilterChainOptions& o) {
   v("steps", o.steps, "", "filters in order: angle, lift, distance, rigid_distance, area, curvature, ransac");

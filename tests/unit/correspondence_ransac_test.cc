@@ -7,6 +7,7 @@
 #include <random>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/rigid_fit.h"
 #include "pipeline/correspondence/ransac.h"
 
 namespace recon {
@@ -208,6 +209,88 @@ TEST(CorrespondenceRansac, FilterMarksOnlyKeptOutliers) {
   for (int i : r.inliers) EXPECT_EQ(s.reason[i], RejectReason::kKept);
 }
 
+TEST(CorrespondenceRansac, FastMinimalFitEqualsTheSvdFit) {
+  // Random 3- and 4-point samples, random rotations (up to 180 deg) and noise (so the 4-point fit
+  // is a true least-squares problem): the closed-form minimal fit equals FitRigid.
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::normal_distribution<double> g(0, 1);
+  int compared = 0;
+  for (int trial = 0; trial < 4000; ++trial) {
+    const int k = 3 + trial % 2;
+    const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    const Rigid3d T(Eigen::AngleAxisd(M_PI * (0.5 + 0.5 * u(rng)), axis).toRotationMatrix(),
+                    Eigen::Vector3d(u(rng), u(rng), u(rng)));
+    const double noise = (trial % 3) * 0.01;
+    std::vector<Eigen::Vector3d> s(k), t(k);
+    for (int a = 0; a < k; ++a) {
+      s[a] = Eigen::Vector3d(u(rng), u(rng), 2 + u(rng));
+      t[a] = T * s[a] + noise * Eigen::Vector3d(g(rng), g(rng), g(rng));
+    }
+    const int idx[4] = {0, 1, 2, 3};
+    Rigid3d fast;
+    const bool ok = FitMinimalSample(s, t, idx, k, &fast);
+    const RigidFitResult svd = FitRigid(s, t);
+    ASSERT_EQ(ok, svd.ok()) << trial;
+    if (!ok) continue;
+    ++compared;
+    EXPECT_LT((fast * svd.target_from_source.Inverse()).AngleRad(), 1e-9) << trial;
+    EXPECT_LT((fast.translation - svd.target_from_source.translation).norm(), 1e-9) << trial;
+    if (noise == 0) {
+      EXPECT_LT((fast * T.Inverse()).AngleRad(), 1e-9) << trial;
+    }
+  }
+  EXPECT_EQ(compared, 4000);
+}
+
+TEST(CorrespondenceRansac, MinimalFitRejectsCollinearSamples) {
+  const std::vector<Eigen::Vector3d> s = {{0, 0, 1}, {0.1, 0, 1}, {0.3, 0, 1}, {0.7, 0, 1}};
+  const int idx[4] = {0, 1, 2, 3};
+  Rigid3d T;
+  EXPECT_FALSE(FitMinimalSample(s, s, idx, 3, &T));
+  EXPECT_FALSE(FitMinimalSample(s, s, idx, 4, &T));
+}
+
+TEST(CorrespondenceRansac, KeptResidualCapBoundsTheKeptSet) {
+  const Problem p = MakeProblem(600, 0.3, 0.0, 21, /*kinect=*/true);
+  RansacOptions o;
+  const RansacResult loose = EstimateRigidRansac(p.src, p.tgt, o, 3);
+  o.kept_max_residual_m = 0.01;
+  const RansacResult capped = EstimateRigidRansac(p.src, p.tgt, o, 3);
+  ASSERT_TRUE(loose.ok && capped.ok);
+  EXPECT_LT(capped.inliers.size(), loose.inliers.size());
+  EXPECT_GT(capped.inliers.size(), 100u);
+  for (int i : capped.inliers) EXPECT_LE((capped.target_from_source * p.src[i] - p.tgt[i]).norm(), 0.01 + 1e-6) << i;
+  // The cap only removes: every capped inlier is a loose one.
+  for (int i : capped.inliers) EXPECT_TRUE(std::binary_search(loose.inliers.begin(), loose.inliers.end(), i)) << i;
+}
+
+TEST(CorrespondenceRansac, WeightedRefitFollowsThePreciseNearPoints) {
+  // 200 near points (0.6-1 m, 1 mm noise) and 200 far ones (3-4 m) whose targets are all off by
+  // 1.5 cm in x (inside every gate at that depth): the unweighted refit splits the difference,
+  // the 1 / z^4-weighted one follows the near points.
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> u(-1, 1);
+  std::normal_distribution<double> g(0, 1);
+  const Rigid3d T(Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.1, 1, 0).normalized()).toRotationMatrix(),
+                  Eigen::Vector3d(0.02, 0.01, -0.01));
+  std::vector<Eigen::Vector3d> src, tgt;
+  for (int i = 0; i < 400; ++i) {
+    const bool far = i % 2;
+    const double z = far ? 3.5 + 0.5 * u(rng) : 0.8 + 0.2 * u(rng);
+    const Eigen::Vector3d s(0.5 * z * u(rng), 0.4 * z * u(rng), z);
+    src.push_back(s);
+    tgt.push_back(T * s + 0.001 * Eigen::Vector3d(g(rng), g(rng), g(rng)) + (far ? Eigen::Vector3d(0.015, 0, 0) : Eigen::Vector3d::Zero()));
+  }
+  RansacOptions weighted, plain;
+  weighted.weighted_refit = true;
+  const RansacResult w = EstimateRigidRansac(src, tgt, weighted, 5);
+  const RansacResult q = EstimateRigidRansac(src, tgt, plain, 5);
+  ASSERT_TRUE(w.ok && q.ok);
+  EXPECT_LT(TransErrM(w.target_from_source, T), 0.002);
+  EXPECT_GT(TransErrM(q.target_from_source, T), 0.004);
+}
+
 TEST(CorrespondenceRansac, OptionsCheck) {
   EXPECT_NO_THROW(RansacOptions{}.Check());
   RansacOptions o;
@@ -218,6 +301,9 @@ TEST(CorrespondenceRansac, OptionsCheck) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "ransac.p_good");
   }
+  o = RansacOptions{};
+  o.kept_max_residual_m = -0.01;
+  EXPECT_THROW(o.Check(), ConfigError);
   o = RansacOptions{};
   o.max_iterations = 5;  // below min_iterations 10
   EXPECT_THROW(o.Check(), ConfigError);
