@@ -27,5 +27,6 @@ stages:
       # The kept set claims its matches agree with the estimated motion within 1.4 cm. Without the
       # cap, kept Kinect matches beyond 2 m (depth noise and quantisation of 2-3 cm there) fail the
       # 2 cm truth of quality.csv: on tum_fr1_rpy precision 0.802 / recall 0.950 uncapped,
-      # 0.957 / 0.876 with it (pipeline/correspondence/ransac.h).
+      # 0.957 / 0.876 with it, and align_pairs (unweighted fits on the kept set) improves from ATE
+      # RMSE 2.47 cm / RPE(1 s) 4.12 cm to 1.97 cm / 2.97 cm (pipeline/correspondence/ransac.h).
       ransac: {kept_max_residual_m: 0.014}

@@ -154,7 +154,7 @@ FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t
 // A = half the cross-product norm of the triangle's 3-D points in each frame.
 // Triangles: each kept entry i draws ceil(triangles_per_point / 3) triangles (i, j, k): kRandom
 // with j != k != i uniform among the kept entries (seeded); kNearest from i's nearest kept
-// neighbours in the source frame n1, n2, ... as (i, n_m, n_m+1). Every triangle votes for its
+// neighbours in the source frame n1, n2, ... as (i, n_m, n_m+1) (exact k-d tree search, knn.h). Every triangle votes for its
 // three vertices, so an entry takes part in about triangles_per_point triangles. Triangles are
 // drawn and tested once.
 // Voting: an entry is rejected when more than `limit` of the triangles it takes part in (among

@@ -48,7 +48,9 @@
 //  2 m depth have median residuals of 2-3 cm against the reference poses (Kinect noise and depth
 //  quantisation; residuals grow smoothly with depth, gross errors > 10 cm are 0.14% of the kept
 //  set), so the uncapped kept set has precision 0.802 at recall 0.950; caps of 1.25 / 1.4 / 1.5 cm
-//  give 0.964 / 0.957 / 0.952 at recall 0.843 / 0.876 / 0.892.
+//  give 0.964 / 0.957 / 0.952 at recall 0.843 / 0.876 / 0.892. The 1.4 cm cap (default job) also
+//  helps align_pairs, whose fits on the kept set are unweighted: ATE RMSE 2.47 -> 1.97 cm, RPE over
+//  1 s 4.12 -> 2.97 cm on the same session.
 //
 // Randomness: std::mt19937_64 seeded with `seed` only; results are identical across runs and
 // thread counts. Failure: fewer than 4 (paper) / 3 (adaptive) correspondences, or no sample with a
