@@ -3,6 +3,8 @@
 # a synthetic scene at 2.5 / 1.5 / 0.8 m and a real session at a similar depth), plus what the paper
 # lacked: precision and recall after each filter against the reference poses, and time per pair.
 #   benchmarks/accuracy/paper_table.sh [BUILD=build]     (runs the experiments first)
+#   FORCE=1 benchmarks/accuracy/paper_table.sh            (reruns filter_correspondences even when up
+#                                                          to date, for fresh timings)
 # Table 1 (stats.csv, medians over the session's consecutive pairs): SURF matches, after angle,
 #   3-D pairs (after lift), after the three filters (distance, area, curvature), filter time per pair.
 # Table 2 (quality.csv, summed over the pairs; only matches with depth in both frames can be
@@ -14,7 +16,11 @@ build=${1:-build}
 cd "$(dirname "$0")/../.."
 scenes=(far middle near)
 for scene in "${scenes[@]}"; do
-  "$build/bin/recon" run "config/experiments/paper_$scene.yaml" --until filter_correspondences --quiet >/dev/null
+  job=config/experiments/paper_$scene.yaml
+  "$build/bin/recon" run "$job" --until filter_correspondences --quiet >/dev/null
+  if [ "${FORCE:-0}" = 1 ]; then
+    "$build/bin/recon" run "$job" --only filter_correspondences --force --quiet >/dev/null
+  fi
 done
 
 printf '| experiment | session | pairs | SURF matches | after angle | 3-D pairs | after 3 filters | filters ms/pair (median) |\n'
