@@ -404,27 +404,21 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
       bad[e] = std::abs(as - at) > thr + rel * std::max(as, at);
     }
   }
-  // Votes of the triangles whose three vertices are kept: counted once, then updated by
-  // subtracting the triangles of the entries each pass drops (vertex -> triangle lists), which
-  // gives the counts a full recount would.
   std::vector<char> alive(n, 1);
-  std::vector<int> nbad(n, 0), total(n, 0);
-  std::vector<int> first(n + 1, 0), member(3 * nt);
-  for (size_t e = 0; e < nt; ++e)
-    for (int v : tri[e]) {
-      nbad[v] += bad[e];
-      ++total[v];
-    }
-  for (int a = 0; a < n; ++a) first[a + 1] = first[a] + total[a];
-  {
-    std::vector<int> fill(first.begin(), first.end() - 1);
-    for (size_t e = 0; e < nt; ++e)
-      for (int v : tri[e]) member[fill[v]++] = static_cast<int>(e);
-  }
-  std::vector<char> tri_alive(nt, 1);
+  std::vector<int> nbad(n), total(n);
   int alive_count = n;
   while (st.iterations < opts.max_iterations && alive_count >= opts.min_pairs) {
     ++st.iterations;
+    std::fill(nbad.begin(), nbad.end(), 0);
+    std::fill(total.begin(), total.end(), 0);
+    for (size_t e = 0; e < nt; ++e) {
+      const auto& t = tri[e];
+      if (!alive[t[0]] || !alive[t[1]] || !alive[t[2]]) continue;
+      for (int v : t) {
+        nbad[v] += bad[e];
+        ++total[v];
+      }
+    }
     double limit = opts.max_bad_fraction;
     if (opts.adaptive) {
       // Midway between the typical (true) entry's bad fraction and 1 (header).
@@ -441,15 +435,6 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
     for (int a : drop) {
       alive[a] = 0;
       set->reason[kept[a]] = RejectReason::kArea;
-      for (int m = first[a]; m < first[a + 1]; ++m) {
-        const int e = member[m];
-        if (!tri_alive[e]) continue;
-        tri_alive[e] = 0;
-        for (int v : tri[e]) {
-          nbad[v] -= bad[e];
-          --total[v];
-        }
-      }
     }
     st.rejected += static_cast<int>(drop.size());
     alive_count -= static_cast<int>(drop.size());
