@@ -203,4 +203,39 @@ stages:
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
   refine_bundle: {}                           # not built yet
-  fuse_map: {}                                # not built yet
+  fuse_map:                                 # streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews
+    poses: refined                            # string, one of refined|odometry|reference; trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)
+    pose_max_dt_s: 0.02                       # number, s, > 0; frame/pose timestamp tolerance
+    depth_filter:                             # depth range and edge (flying pixel) filter, for voxel and tsdf
+      min_depth_m: 0.3                        # number, m, >= 0; depth below this is ignored
+      max_depth_m: 4.0                        # number, m, > 0; depth above this is ignored
+      edge_jump_ratio: 0.04                   # number, >= 0; drop pixels next to a depth jump larger than this * z (0 = off)
+      edge_radius_px: 1                       # integer, px, in [1, 5]; neighbourhood half-size of the edge test
+    noise:                                    # depth noise model sigma(z) = base + quadratic * (z - z_ref)^2 (weights)
+      sigma_base_m: 0.0012                    # number, m, > 0; axial depth noise at z_ref_m
+      sigma_quadratic_per_m: 0.0019           # number, 1/m, >= 0; growth of the noise with (z - z_ref)^2
+      z_ref_m: 0.4                            # number, m, >= 0; depth of least noise
+    voxel:                                    # voxel map: weighted mean point, colour and normal per voxel -> map.ply
+      voxel_size_m: 0.01                      # number, m, in [0.0005, 1]; voxel edge length
+      normal_radius_px: 2                     # integer, px, in [1, 10]; offset of the central differences for normals
+      pixel_stride: 1                         # integer, px, in [1, 16]; use every n-th pixel in u and v
+      min_observations: 1                     # integer, pixels, >= 1; voxels seen by fewer pixels are not output
+      surface_projection_radius_m: 0.06       # number, m, >= 0; project points onto local planes fitted within this radius (0 = off; else 1-20 voxels)
+      outlier_removal:                        # statistical outlier removal on the fused points
+        enabled: false                        # boolean; remove statistical outliers from the fused points
+        k_neighbours: 8                       # integer, in [1, 256]; neighbours per point
+        std_ratio: 2.0                        # number, > 0; remove points farther than mean + std_ratio * std
+        search_radius_voxels: 2               # integer, voxels, in [1, 5]; neighbour search half-size
+    mesh: false                               # boolean; also fuse a TSDF and write mesh.ply (marching cubes)
+    tsdf:                                     # TSDF volume for mesh.ply
+      voxel_size_m: 0.01                      # number, m, in [0.0005, 1]; TSDF voxel edge length
+      truncation_m: 0.04                      # number, m, > 0; truncation distance (2-100 voxels)
+      depth_weighting: true                   # boolean; weigh observations by the noise model (else 1)
+      behind_full_weight_m: 0.0               # number, m, >= 0; full weight up to this far behind the surface
+      max_behind_m: 0.04                      # number, m, > 0; voxels farther behind the surface are not updated
+      max_weight: 0.0                         # number, >= 0; cap of the accumulated weight per voxel (0 = none)
+      min_weight: 0.000001                    # number, > 0; voxels with less weight count as unobserved
+    preview: true                             # boolean; write preview_top.png and preview_camera.png
+    preview_max_px: 1024                      # integer, px, in [64, 8192]; longer side of preview_top.png
+    preview_top_clip_m: 0.5                   # number, m, >= 0; top view leaves out points this far above the highest camera
+    max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails

@@ -14,7 +14,7 @@ add_stage(cache_features         recon-cache-features         DEPS recon_feature
 add_stage(filter_correspondences recon-filter-correspondences DEPS recon_correspondence)
 add_stage(align_pairs            recon-align-pairs            DEPS recon_registration recon_eval)
 add_stage(refine_bundle          recon-refine-bundle          DEPS recon_optim)
-add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion)
+add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion opencv_imgproc)
 
 # The stage registry (stages/registry.cc) knows every built stage; each define RECON_HAVE_<STAGE>.
 add_library(recon_stage_registry STATIC ${CMAKE_CURRENT_SOURCE_DIR}/registry.cc)

@@ -5,6 +5,8 @@
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -130,6 +132,7 @@ struct CommonArgs {
   std::string job_file;
   std::vector<std::string> sessions;
   std::vector<std::string> sets;
+  std::map<std::string, std::string> alias_values;  // StageDef::cli_aliases flag -> value given
   bool force = false;
   bool quiet = false;
   int threads = -1;  // -1: the job's
@@ -145,6 +148,30 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
   app->add_flag("--force", a->force, "rerun even when up to date");
   app->add_option("--threads", a->threads, "OpenMP threads (default: job.threads; 0 = all cores)")->check(CLI::NonNegativeNumber);
   app->add_flag("--quiet", a->quiet, "no progress lines");
+}
+
+// The option shorthands of the given stages (the first stage declaring a flag owns it).
+void AddAliases(CLI::App* app, CommonArgs* a, const std::vector<const StageDef*>& defs) {
+  for (const StageDef* d : defs)
+    for (const auto& al : d->cli_aliases)
+      if (!app->get_option_no_throw(al.flag))
+        app->add_option(al.flag, a->alias_values[al.flag], al.help + " (= --set " + al.key + "=VALUE)");
+}
+// After parsing: every shorthand given becomes a --set override, after the explicit ones.
+void ApplyAliases(CommonArgs* a, const std::vector<const StageDef*>& defs) {
+  std::set<std::string> done;
+  for (const StageDef* d : defs)
+    for (const auto& al : d->cli_aliases) {
+      const auto it = a->alias_values.find(al.flag);
+      if (it == a->alias_values.end() || it->second.empty() || !done.insert(al.flag).second) continue;
+      a->sets.push_back(al.key + "=" + it->second);
+    }
+}
+std::vector<const StageDef*> BuiltStages() {
+  std::vector<const StageDef*> v;
+  for (const auto& s : StageSlots())
+    if (s.def) v.push_back(s.def);
+  return v;
 }
 
 std::vector<const SessionSpec*> SelectSessions(const JobSpec& job, const std::vector<std::string>& names) {
@@ -199,9 +226,10 @@ int RunRange(const JobSpec& job, const CommonArgs& a, size_t from, size_t to) {
     for (size_t i = from; i <= to; ++i) {
       const StageSlot& slot = slots[i];
       if (!slot.def) {
-        std::fprintf(stdout, "%-24s %-20s %-10s not built yet: this and later stages skipped\n", slot.name.c_str(),
-                     s->name.c_str(), "-");
-        break;
+        // Skipped, not the end of the run: a later stage that reads this one's folder says so
+        // (fuse_map with poses: odometry does not need refine_bundle).
+        std::fprintf(stdout, "%-24s %-20s %-10s not built yet: skipped\n", slot.name.c_str(), s->name.c_str(), "-");
+        continue;
       }
       if (!a.quiet) LogHeading(slot.name + " [" + s->name + "]");
       const StageReport r = RunStage(*slot.def, MakeContext(job, *s, slot, a));
@@ -292,12 +320,14 @@ int StageMain(const std::string& stage, int argc, char** argv) {
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   CommonArgs a;
   AddCommon(&app, &a, false);
+  AddAliases(&app, &a, {slot->def});
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : kExitUsage;
   }
+  ApplyAliases(&a, {slot->def});
   return Guard([&] {
     const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
     const size_t i = SlotIndex(stage, "stage");
@@ -318,6 +348,8 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--only", only, "run just this stage");
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
+  AddAliases(run, &run_args, BuiltStages());
+  AddAliases(status, &status_args, BuiltStages());
   std::string eval_est, eval_gt, eval_json;
   TrajectoryMetricsOptions eval_opts;
   CLI::App* eval = app.add_subcommand("eval", "ATE/RPE (TUM protocol) of a TUM trajectory against a reference");
@@ -334,6 +366,8 @@ int ReconMain(int argc, char** argv) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : kExitUsage;
   }
+  ApplyAliases(&run_args, BuiltStages());
+  ApplyAliases(&status_args, BuiltStages());
   return Guard([&]() -> int {
     if (defaults->parsed()) {
       std::fputs(DefaultsYaml().c_str(), stdout);

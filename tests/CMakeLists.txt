@@ -29,3 +29,10 @@ file(GLOB e2e_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)
 foreach(t ${e2e_tests})
   recon_test(${t} DEPS ${RECON_ALL_STAGE_LIBS} recon_driver LABELS e2e)
 endforeach()
+
+# fuse_map_test reads map.ply back with PCL (its only PCL include); PCL stays private to it.
+if(RECON_WITH_PCL AND TARGET fuse_map_test)
+  target_include_directories(fuse_map_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(fuse_map_test PRIVATE ${PCL_LIBRARIES})
+  target_compile_definitions(fuse_map_test PRIVATE RECON_TEST_WITH_PCL=1)
+endif()

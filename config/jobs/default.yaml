@@ -22,3 +22,5 @@ sessions:
 stages:
   extract_frames:
     max_depth_m: 8.0
+  fuse_map:
+    poses: odometry        # refined (50_refined) once refine_bundle is built

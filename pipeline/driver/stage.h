@@ -67,6 +67,12 @@ struct StageDef {
   std::string producer;   // producer version: rgbd-recon version + artifact schema of this stage
   std::string summary;    // one line for --help and `recon status`
   std::vector<std::string> upstream;  // stages whose folders it reads
+  // Command-line shorthands of option keys, e.g. {"--poses", "stages.fuse_map.poses", help}: on the
+  // stage's executable and on `recon run` / `recon status`, `--poses X` is `--set key=X`.
+  struct CliAlias {
+    std::string flag, key, help;
+  };
+  std::vector<CliAlias> cli_aliases;
   std::function<StagePlan(const StageContext&)> plan;
   std::function<StageReport(const StageContext&, const StagePlan&)> execute;
   // Binds and checks the options (throws ConfigError); returns their resolved YAML (a map).

@@ -1,0 +1,115 @@
+// Stage fuse_map: 10_frames/ + a trajectory -> 60_map/.
+//
+// Inputs: the extracted frames (10_frames/frames.idx, colour PNG, depth EXR in metres, undistorted
+// intrinsics) and camera-to-world poses (TUM text, seconds) chosen by `poses`:
+//   refined    50_refined/trajectory.tum   (stage refine_bundle)
+//   odometry   40_pairwise/trajectory.tum  (stage align_pairs)
+//   reference  10_frames/reference.tum     (ground truth, when the source has it)
+// Only a trajectory listed in its stage's manifest outputs, with the SHA-256 recorded there, is
+// read (a file left by an older run is never used). Frames are matched to poses by timestamp
+// (nearest within pose_max_dt_s); frames without a pose are skipped and counted.
+// Frames are streamed: a batch of threads-many frames is loaded and depth-filtered in parallel,
+// then integrated one by one in frame order (pipeline/fusion: VoxelMap, and TsdfVolume when
+// mesh), and dropped. Memory grows with the map, not with the number of frames.
+// Artifacts (in <workspace>/<session>/60_map/; world frame = the trajectory's, metres):
+//   map.ply             binary PLY: fused voxel points x y z (m), normals, red green blue
+//   mesh.ply            when mesh: TSDF marching-cubes mesh, vertex normals and colours
+//   stats.yaml          frames fused / without pose / failed, voxels, points, triangles, map and
+//                       TSDF memory bytes, peak RSS bytes, seconds per frame (load, integrate)
+//   preview_top.png     when preview: the map seen from above (orthographic; "up" = minus the mean
+//                       camera y axis), each pixel the highest point, in its colour
+//   preview_camera.png  when preview: the map rendered through the first fused frame's
+//                       intrinsics and pose (point splats, z-buffer)
+//   manifest.yaml       written last
+// Errors: a missing pose stage names its manifest (and suggests poses: odometry); an unreadable,
+// unlisted or changed trajectory names the file; exit 3, and no map.ply is written.
+// Determinism: integration order is frame order and the fusion library is thread-count
+// independent, so map.ply and mesh.ply are byte-identical for any thread count.
+#pragma once
+
+#include <string>
+
+#include "pipeline/config/options.h"
+#include "pipeline/driver/stage.h"
+#include "pipeline/fusion/tsdf.h"
+#include "pipeline/fusion/voxel_map.h"
+
+namespace recon {
+
+struct FuseMapOptions {
+  std::string poses = "refined";        // refined | odometry | reference: which trajectory places the frames
+  double pose_max_dt_s = 0.02;          // s, frame/pose timestamp tolerance
+  DepthFilterOptions depth_filter;      // depth range and edge filter (shared by voxel and tsdf)
+  DepthNoiseModel noise;                // observation weights (shared by voxel and tsdf)
+  VoxelFusionOptions voxel;             // its depth_filter / noise come from the two above
+  bool mesh = false;                    // also fuse a TSDF and write mesh.ply
+  TsdfOptions tsdf;                     // its depth_filter / noise come from the two above
+  bool preview = true;                  // write preview_top.png and preview_camera.png
+  int preview_max_px = 1024;            // px, longer side of preview_top.png
+  double preview_top_clip_m = 0.5;      // m, top view omits points this far above the highest camera
+  double max_failed_fraction = 0.1;     // share of unreadable frames above which the stage fails
+  void Check() const;
+
+  // The library options with the shared sections filled in.
+  VoxelFusionOptions VoxelOptions() const;
+  TsdfOptions TsdfVolumeOptions() const;
+};
+
+template <class V> void Visit(V& v, DepthFilterOptions& o) {
+  v("min_depth_m", o.min_depth_m, "m", "depth below this is ignored", Min(0));
+  v("max_depth_m", o.max_depth_m, "m", "depth above this is ignored", Positive());
+  v("edge_jump_ratio", o.edge_jump_ratio, "", "drop pixels next to a depth jump larger than this * z (0 = off)", Min(0));
+  v("edge_radius_px", o.edge_radius_px, "px", "neighbourhood half-size of the edge test", Range(1, 5));
+}
+template <class V> void Visit(V& v, DepthNoiseModel& o) {
+  v("sigma_base_m", o.sigma_base_m, "m", "axial depth noise at z_ref_m", Positive());
+  v("sigma_quadratic_per_m", o.sigma_quadratic_per_m, "1/m", "growth of the noise with (z - z_ref)^2", Min(0));
+  v("z_ref_m", o.z_ref_m, "m", "depth of least noise", Min(0));
+}
+template <class V> void Visit(V& v, OutlierRemovalOptions& o) {
+  v("enabled", o.enabled, "", "remove statistical outliers from the fused points");
+  v("k_neighbours", o.k_neighbours, "", "neighbours per point", Range(1, 256));
+  v("std_ratio", o.std_ratio, "", "remove points farther than mean + std_ratio * std", Positive());
+  v("search_radius_voxels", o.search_radius_voxels, "voxels", "neighbour search half-size", Range(1, 5));
+}
+// VoxelFusionOptions without depth_filter and noise (FuseMapOptions shares those with the TSDF).
+template <class V> void Visit(V& v, VoxelFusionOptions& o) {
+  v("voxel_size_m", o.voxel_size_m, "m", "voxel edge length", Range(0.0005, 1));
+  v("normal_radius_px", o.normal_radius_px, "px", "offset of the central differences for normals", Range(1, 10));
+  v("pixel_stride", o.pixel_stride, "px", "use every n-th pixel in u and v", Range(1, 16));
+  v("min_observations", o.min_observations, "pixels", "voxels seen by fewer pixels are not output", Min(1));
+  v("surface_projection_radius_m", o.surface_projection_radius_m, "m",
+    "project points onto local planes fitted within this radius (0 = off; else 1-20 voxels)", Min(0));
+  v.Section("outlier_removal", o.outlier_removal, "statistical outlier removal on the fused points");
+}
+// TsdfOptions without depth_filter and noise.
+template <class V> void Visit(V& v, TsdfOptions& o) {
+  v("voxel_size_m", o.voxel_size_m, "m", "TSDF voxel edge length", Range(0.0005, 1));
+  v("truncation_m", o.truncation_m, "m", "truncation distance (2-100 voxels)", Positive());
+  v("depth_weighting", o.depth_weighting, "", "weigh observations by the noise model (else 1)");
+  v("behind_full_weight_m", o.behind_full_weight_m, "m", "full weight up to this far behind the surface", Min(0));
+  v("max_behind_m", o.max_behind_m, "m", "voxels farther behind the surface are not updated", Positive());
+  v("max_weight", o.max_weight, "", "cap of the accumulated weight per voxel (0 = none)", Min(0));
+  v("min_weight", o.min_weight, "", "voxels with less weight count as unobserved", Positive());
+}
+template <class V> void Visit(V& v, FuseMapOptions& o) {
+  v("poses", o.poses, "", "trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)",
+    OneOf({"refined", "odometry", "reference"}));
+  v("pose_max_dt_s", o.pose_max_dt_s, "s", "frame/pose timestamp tolerance", Positive());
+  v.Section("depth_filter", o.depth_filter, "depth range and edge (flying pixel) filter, for voxel and tsdf");
+  v.Section("noise", o.noise, "depth noise model sigma(z) = base + quadratic * (z - z_ref)^2 (weights)");
+  v.Section("voxel", o.voxel, "voxel map: weighted mean point, colour and normal per voxel -> map.ply");
+  v("mesh", o.mesh, "", "also fuse a TSDF and write mesh.ply (marching cubes)");
+  v.Section("tsdf", o.tsdf, "TSDF volume for mesh.ply");
+  v("preview", o.preview, "", "write preview_top.png and preview_camera.png");
+  v("preview_max_px", o.preview_max_px, "px", "longer side of preview_top.png", Range(64, 8192));
+  v("preview_top_clip_m", o.preview_top_clip_m, "m", "top view leaves out points this far above the highest camera",
+    Min(0));
+  v("max_failed_fraction", o.max_failed_fraction, "", "share of unreadable frames above which the stage fails",
+    Range(0, 1));
+}
+
+FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job);
+const StageDef& FuseMapStage();
+
+}  // namespace recon
