@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
@@ -214,8 +215,13 @@ struct LoadedFrame {
   double seconds = 0;
 };
 
+constexpr const char* kOutputs[] = {"map.ply", "mesh.ply", "stats.yaml", "preview_top.png", "preview_camera.png"};
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const FuseMapOptions o = FuseMapOptionsFromJob(*ctx.job);
+  // This stage's own files from an earlier run go first: a run that fails leaves no map behind
+  // that could pass for current (nothing else in the folder is touched).
+  for (const char* f : kOutputs) std::remove(JoinPath(ctx.stage_dir, f).c_str());
   const std::string frames_dir = JoinPath(ctx.session_dir, kFramesDir);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
   std::string poses_path;

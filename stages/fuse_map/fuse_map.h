@@ -22,7 +22,8 @@
 //                       intrinsics and pose (point splats, z-buffer)
 //   manifest.yaml       written last
 // Errors: a missing pose stage names its manifest (and suggests poses: odometry); an unreadable,
-// unlisted or changed trajectory names the file; exit 3, and no map.ply is written.
+// unlisted or changed trajectory names the file; exit 3. A run removes this stage's own artifacts
+// of an earlier run first, so a failed run leaves no map.ply.
 // Determinism: integration order is frame order and the fusion library is thread-count
 // independent, so map.ply and mesh.ply are byte-identical for any thread count.
 #pragma once

@@ -9,6 +9,7 @@
 #include <pcl/point_types.h>
 #endif
 
+#include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/io/file_util.h"
@@ -22,7 +23,7 @@
 namespace recon {
 namespace {
 
-constexpr const char* kSynthetic = "{preset: middle, trajectory: trail, num_frames: 8, noise: {enabled: true}}";
+constexpr const char* kSynthetic = "{preset: middle, trajectory: trail, num_frames: 6, noise: {enabled: true}}";
 
 std::string WriteJob(const testing::TempDir& d, const std::string& fuse_map) {
   const std::string job = d / "job.yaml";
@@ -59,7 +60,7 @@ TEST(FuseMap, ReferencePosesPutTheMapOnTheTrueSurface) {
   ASSERT_EQ(Exec("recon", "run " + job + " --until fuse_map --quiet", &out), 0) << out;
   const std::string dir = d / "ws/s/60_map";
   const Manifest m = ReadManifest(dir);
-  EXPECT_EQ(m.counts.at("frames_fused"), 8);
+  EXPECT_EQ(m.counts.at("frames_fused"), 6);
   EXPECT_EQ(m.counts.at("frames_without_pose"), 0);
   for (const char* f : {"map.ply", "mesh.ply", "stats.yaml", "preview_top.png", "preview_camera.png"}) {
     ASSERT_TRUE(m.outputs.count(f)) << f;
@@ -89,7 +90,7 @@ TEST(FuseMap, ReferencePosesPutTheMapOnTheTrueSurface) {
 
   // stats.yaml carries the figures.
   const YAML::Node stats = YAML::LoadFile(dir + "/stats.yaml");
-  EXPECT_EQ(stats["frames_fused"].as<int>(), 8);
+  EXPECT_EQ(stats["frames_fused"].as<int>(), 6);
   EXPECT_EQ(stats["points"].as<size_t>(), map.size());
   EXPECT_GT(stats["peak_rss_bytes"].as<int64_t>(), 0);
   EXPECT_GT(stats["map_memory_bytes"].as<int64_t>(), 0);
@@ -154,20 +155,24 @@ TEST(FuseMap, ByteIdenticalWithOneAndTwoThreads) {
   EXPECT_FALSE(FileExists(a / "ws/s/60_map/preview_top.png"));
 }
 
+// recon-fuse-map on the job exits 3 with every one of `needles` in its output and writes no map.
+void ExpectBadInput(const testing::TempDir& d, const std::string& job, const std::string& args,
+                    const std::vector<std::string>& needles) {
+  std::string out;
+  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + args + " --quiet", &out), 3) << out;
+  for (const auto& n : needles) EXPECT_NE(out.find(n), std::string::npos) << "'" << n << "' not in: " << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply"));
+  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
+}
+
 TEST(FuseMap, MissingPoseStageIsAnErrorNamingItsManifest) {
   testing::TempDir d;
   std::string out;
-  // Default poses (refined) without refine_bundle: names 50_refined/manifest.yaml, suggests odometry.
   const std::string job = WriteJob(d, "{}");
   ASSERT_EQ(Exec("recon", "run " + job + " --until extract_frames --quiet", &out), 0) << out;
-  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --quiet", &out), 3) << out;
-  EXPECT_NE(out.find("50_refined/manifest.yaml"), std::string::npos) << out;
-  EXPECT_NE(out.find("--set stages.fuse_map.poses=odometry"), std::string::npos) << out;
-  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --set stages.fuse_map.poses=odometry --quiet", &out), 3) << out;
-  EXPECT_NE(out.find("40_pairwise/manifest.yaml"), std::string::npos) << out;
-  EXPECT_NE(out.find("align_pairs"), std::string::npos) << out;
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply"));
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
+  // Default poses (refined) without refine_bundle: names 50_refined/manifest.yaml, suggests odometry.
+  ExpectBadInput(d, job, "", {"50_refined/manifest.yaml", "--set stages.fuse_map.poses=odometry"});
+  ExpectBadInput(d, job, " --set stages.fuse_map.poses=odometry", {"40_pairwise/manifest.yaml", "align_pairs"});
 }
 
 TEST(FuseMap, CorruptOrUnlistedTrajectoryIsAnErrorNamingTheFile) {
@@ -178,18 +183,13 @@ TEST(FuseMap, CorruptOrUnlistedTrajectoryIsAnErrorNamingTheFile) {
   const std::string ref = d / "ws/s/10_frames/reference.tum";
   const std::string good = testing::ReadText(ref);
   testing::WriteText(ref, good.substr(0, good.size() / 2) + "\n1000.1 0 0 zero 0 0 0 1\n");
-  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --quiet", &out), 3) << out;
-  EXPECT_NE(out.find("10_frames/reference.tum"), std::string::npos) << out;
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply"));
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
+  ExpectBadInput(d, job, "", {"10_frames/reference.tum: content differs from the SHA-256 in 10_frames/manifest.yaml"});
   // A trajectory that is present but not listed in the manifest (left by an older run) is not used.
   testing::WriteText(ref, good);
   Manifest m = ReadManifest(d / "ws/s/10_frames");
   m.outputs.erase("reference.tum");
   WriteManifest(d / "ws/s/10_frames", &m);
-  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --quiet", &out), 3) << out;
-  EXPECT_NE(out.find("10_frames/reference.tum: not listed in 10_frames/manifest.yaml"), std::string::npos) << out;
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply"));
+  ExpectBadInput(d, job, "", {"10_frames/reference.tum: not listed in 10_frames/manifest.yaml"});
 }
 
 TEST(FuseMap, OdometryPosesFromAlignPairs) {
@@ -198,7 +198,7 @@ TEST(FuseMap, OdometryPosesFromAlignPairs) {
   const std::string job = WriteJob(d, "{poses: odometry, preview: false}");
   ASSERT_EQ(Exec("recon", "run " + job + " --until fuse_map --quiet", &out), 0) << out;
   const Manifest m = ReadManifest(d / "ws/s/60_map");
-  EXPECT_EQ(m.counts.at("frames_fused"), 8);
+  EXPECT_EQ(m.counts.at("frames_fused"), 6);
   EXPECT_TRUE(m.inputs.count("poses"));
   EXPECT_GT(m.counts.at("points"), 20000);
   // Up to date on a second run; a changed option reruns.
@@ -207,6 +207,15 @@ TEST(FuseMap, OdometryPosesFromAlignPairs) {
   ASSERT_EQ(Exec("recon", "run " + job + " --only fuse_map --set stages.fuse_map.voxel.voxel_size_m=0.02 --quiet", &out), 0)
       << out;
   EXPECT_LT(ReadManifest(d / "ws/s/60_map").counts.at("points"), m.counts.at("points"));
+  // The --poses shorthand is --set stages.fuse_map.poses=...: reference poses need no pose stage.
+  ASSERT_EQ(Exec("recon-fuse-map", "--job " + job + " --poses reference --quiet", &out), 0) << out;
+  EXPECT_FALSE(ReadManifest(d / "ws/s/60_map").inputs.count("poses"));
+  // The listed odometry file removed: an error naming it.
+  std::remove((d / "ws/s/40_pairwise/trajectory.tum").c_str());
+  EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --force --quiet", &out), 3) << out;
+  EXPECT_NE(out.find("40_pairwise/trajectory.tum: missing"), std::string::npos) << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
+  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply")) << "the earlier run's map is removed";
 }
 
 TEST(FuseMap, BadOptionIsAJobErrorNamingTheKey) {
