@@ -252,10 +252,10 @@ stages:
     bundle_adjustment:                        # RGB-D bundle adjustment after the pose graph
       enabled: true                           # boolean; run bundle adjustment after the pose graph
       pixel_sigma_px: 1.0                     # number, px, > 0; keypoint position noise
-      depth_sigma_coeff_per_m: 0.001425       # number, 1/m, >= 0; depth sigma = coeff * z^2
-      depth_sigma_min_m: 0.001                # number, m, > 0; floor of the depth sigma
+      depth_sigma_coeff_per_m: 0.005          # number, 1/m, >= 0; depth sigma = coeff * z^2
+      depth_sigma_min_m: 0.01                 # number, m, > 0; floor of the depth sigma
       use_depth_residual: true                # boolean; add the depth residual where depth is valid
-      huber_scale: 2.0                        # number, >= 0; Huber scale in sigma units (0 = least squares)
+      huber_scale: 1.0                        # number, >= 0; Huber scale in sigma units (0 = least squares)
       min_track_length: 2                     # integer, frames, >= 2; shorter tracks are dropped
       conflict_policy: drop                   # string, one of drop|prune; track with two keypoints in one frame
       min_depth_m: 0.05                       # number, m, > 0; observations nearer than this are dropped

@@ -63,9 +63,21 @@ struct LoopDetectionOptions {
   LoopScoreOptions score;
 };
 
+// The stage's BA defaults differ from the library's Kinect model (sigma_z = 1.425e-3 z^2, floor
+// 1 mm): real keypoint depths scatter about 3x that model (tum_fr1_rpy residuals against the
+// reference, benchmarks/accuracy/correspondence_truth_histograms.sh), and with the library's
+// sigmas BA pulled fr1/rpy from 1.86 to 2.82 cm ATE; with 5e-3 z^2 and a 1 cm floor it reaches
+// 1.51 cm without loops and 1.21 cm with them.
+inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
+  BundleAdjustmentOptions o;
+  o.depth_sigma_coeff_per_m = 5e-3;
+  o.depth_sigma_min_m = 0.01;
+  o.huber_scale = 1.0;
+  return o;
+}
 struct BundleAdjustmentStageOptions {
   bool enabled = true;
-  BundleAdjustmentOptions solver;
+  BundleAdjustmentOptions solver = StageBundleAdjustmentDefaults();
 };
 
 struct RefineBundleOptions {
