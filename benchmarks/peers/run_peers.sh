@@ -17,6 +17,13 @@
 #   O3D_MAX_PAIRS  Open3D runs on the first N pairs of each session only (default 40; 0 = all):
 #                  it takes seconds per pair here. Our trajectory is also scored on the same span.
 #   OUT            results file (default benchmarks/peers/results/<date>.md)
+#   O3D_RECON_DATASETS  space-separated TUM-layout folders (associations.txt, groundtruth.txt): after
+#                  the table, Open3D's whole reconstruction system runs once on each
+#                  (open3d_reconstruction.py: fragments, registration, refinement, integration; minutes
+#                  per set) and is scored with `recon eval` against the set's groundtruth.txt. Off by
+#                  default. Results in O3D_RECON_OUT/<set>/ (default /work/scratch/o3d_recon), outside
+#                  the repository; one summary line per set. Alone:
+#                    /usr/bin/python3 benchmarks/peers/open3d_reconstruction.py --dataset DIR --recon BUILD/bin/recon
 #
 # Protocol, per run (RUNS runs; each run does every session and every method in turn so that the
 # machine's load drifts over all of them alike):
@@ -115,3 +122,11 @@ for s in "${sessions[@]}"; do args+=("$s=${ws[$s]}"); done
   --command "${RECON_BIN:+RECON_BIN=$RECON_BIN }${PEER_BIN:+PEER_BIN=$PEER_BIN }benchmarks/peers/run_peers.sh $* (THREADS=$threads O3D_MAX_PAIRS=$o3d_max${SESSIONS:+ SESSIONS=\"$SESSIONS\"})" \
   --out "$out" "${args[@]}"
 echo "== wrote $out"
+
+if [[ -n "${O3D_RECON_DATASETS:-}" && "$have_o3d" == 1 ]]; then
+  for ds in $O3D_RECON_DATASETS; do
+    echo "== Open3D reconstruction system on $ds"
+    /usr/bin/python3 "$here/open3d_reconstruction.py" --dataset "$ds" --recon "$recon" --threads "$threads" \
+      --out "${O3D_RECON_OUT:-/work/scratch/o3d_recon}/$(basename "$ds")" || echo "   FAILED (see its logs/)"
+  done
+fi
