@@ -23,6 +23,10 @@ stages:
   extract_frames:
     max_depth_m: 8.0
   filter_correspondences:
+    # Each frame with the next two: the odometry still chains the consecutive pairs; the (i, i+2)
+    # pairs add redundant edges and longer feature tracks for refine_bundle's bundle adjustment
+    # (tum_fr1_rpy refined ATE 1.17 cm with consecutive pairs, 1.08 cm with window 2).
+    pairs: {mode: window, window: 2}
     filters:
       # The kept set claims its matches agree with the estimated motion within 1.4 cm. Without the
       # cap, kept Kinect matches beyond 2 m (depth noise and quantisation of 2-3 cm there) fail the
