@@ -36,3 +36,6 @@ sessions:
 stages:
   extract_frames:
     max_depth_m: 8.0
+  filter_correspondences:
+    filters:
+      ransac: {kept_max_residual_m: 0.014}   # as config/jobs/default.yaml (kept-set cap, issue 4)
