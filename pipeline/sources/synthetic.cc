@@ -357,7 +357,8 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
   std::ostringstream s;
   const Intrinsics& K = o.intrinsics;
   const SyntheticNoiseOptions& n = o.noise;
-  s << "# rgbd-recon synthetic session (sources/synthetic.h), producer version " << RECON_VERSION << "\n"
+  s << "# rgbd-recon synthetic session (sources/synthetic.h), producer version " << RECON_VERSION
+    << ", renderer revision " << kSyntheticRendererRevision << "\n"
     << "preset = " << o.preset << "\ntrajectory = " << o.trajectory << "\nnum_frames = " << o.num_frames
     << "\nintrinsics = " << K.width << " " << K.height << " " << Num(K.fx) << " " << Num(K.fy) << " " << Num(K.cx)
     << " " << Num(K.cy) << "\nstep_m = " << Num(o.step_m) << "\nstep_deg = " << Num(o.step_deg)

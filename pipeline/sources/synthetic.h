@@ -117,8 +117,12 @@ class SyntheticSession {
 // SyntheticSession when rendering several frames). Bytes equal SyntheticSession::RenderFrame.
 void RenderFrame(const SyntheticOptions& opts, int index, cv::Mat* color_bgr8, cv::Mat* depth_m32f);
 
-// Canonical text of every option (key = value lines, doubles with 17 digits); stored in the
-// written folder as synthetic_options.txt and usable as a config digest.
+// Revision of the renderer: part of SyntheticOptionsText, so a folder rendered by an older renderer
+// is re-rendered. Bump it whenever the bytes rendered for the same options change.
+constexpr int kSyntheticRendererRevision = 2;
+
+// Canonical text of every option (key = value lines, doubles with 17 digits) and the renderer
+// revision; stored in the written folder as synthetic_options.txt and usable as a config digest.
 std::string SyntheticOptionsText(const SyntheticOptions& opts);
 
 // Writes a TUM-layout folder:

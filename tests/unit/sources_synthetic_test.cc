@@ -483,6 +483,21 @@ TEST(SyntheticWriter, WritesACompleteTumFolderThatParsesBack) {
   o.num_frames = 5;
   WriteSyntheticTumFolder(o, dir.string());
   EXPECT_EQ(DataLines(dir / "groundtruth.txt").size(), 5u);
+  // A folder rendered by another renderer revision (same options) is rendered again.
+  {
+    std::string marker;
+    {
+      std::ifstream in(dir / "synthetic_options.txt");
+      marker.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    }
+    const std::string rev = "renderer revision " + std::to_string(kSyntheticRendererRevision);
+    ASSERT_NE(marker.find(rev), std::string::npos);
+    marker.replace(marker.find(rev), rev.size(), "renderer revision 0");
+    std::ofstream(dir / "synthetic_options.txt") << marker;
+    std::ofstream(dir / "groundtruth.txt") << "# stale\n";
+    WriteSyntheticTumFolder(o, dir.string());
+    EXPECT_EQ(DataLines(dir / "groundtruth.txt").size(), 5u);
+  }
   const fs::path foreign = root / "foreign";
   fs::create_directories(foreign);
   std::ofstream(foreign / "keep.txt") << "not ours\n";
