@@ -16,6 +16,7 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/sources/frame_source.h"
+#include "pipeline/sources/synthetic.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
@@ -77,8 +78,9 @@ StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   p.config_hash = ConfigHash(kStage, OptionsYaml(job, s), s);
   if (s.source == "synthetic") {
-    // Rendered from the options alone: the config hash covers them.
-    p.inputs["source"] = "synthetic";
+    // Rendered from the options alone: the config hash covers them; the renderer revision
+    // (synthetic.h) reruns the stage when the renderer's output changes.
+    p.inputs["source"] = "synthetic renderer revision " + std::to_string(kSyntheticRendererRevision);
     return p;
   }
   const Selection sel = Select(job, s, ExtractFramesOptionsFromJob(job));
