@@ -9,15 +9,9 @@
 #include <cstdint>
 #include <string>
 
-namespace recon {
+#include "pipeline/core/seed.h"
 
-// SplitMix64 finaliser: a bijective 64-bit mix with good avalanche.
-inline uint64_t MixSeed64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
+namespace recon {
 
 // Seed of the frame pair (i, j) of a job with seed job_seed.
 inline uint64_t PairSeed(uint64_t job_seed, uint32_t i, uint32_t j) {

@@ -53,21 +53,7 @@ struct ReprojectionDepthCost {
   double depth, inv_sigma_depth;  // inv_sigma_depth 0: no depth residual
 };
 
-struct UnionFind {
-  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), size_t{0}); }
-  size_t Find(size_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void Union(size_t a, size_t b) {
-    a = Find(a);
-    b = Find(b);
-    if (a == b) return;
-    if (b < a) std::swap(a, b);
-    parent[b] = a;
-  }
-  std::vector<size_t> parent;
-};
+using optim_internal::UnionFind;
 
 struct Obs {
   frame_id_t frame;

@@ -96,21 +96,7 @@ Matrix6d SqrtInformation(const Matrix6d& info, size_t edge_index) {
   return sq.asDiagonal() * es.eigenvectors().transpose();
 }
 
-struct UnionFind {
-  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), size_t{0}); }
-  size_t Find(size_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  }
-  void Union(size_t a, size_t b) {
-    a = Find(a);
-    b = Find(b);
-    if (a == b) return;
-    if (b < a) std::swap(a, b);
-    parent[b] = a;  // the smaller index is the root: deterministic
-  }
-  std::vector<size_t> parent;
-};
+using optim_internal::UnionFind;
 
 // Membership of the component containing `anchor` (or, if anchor == npos, the largest one; ties:
 // the one holding the smallest frame id) over the edges with use[k] set.

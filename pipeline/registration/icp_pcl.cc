@@ -237,6 +237,37 @@ void IcpOptions::Check() const {
   cloud.Check();
 }
 
+namespace {
+
+// Point-to-point and point-to-plane ICP share everything but the point type: a radius-grid search
+// on the target, the options' stopping rules, and the reading of PCL's convergence state.
+template <class IcpT, class CloudPtr>
+Matrix4 AlignIcp(IcpT* icp, const CloudPtr& source, const CloudPtr& target, const Matrix4& guess, const IcpOptions& o,
+                 IcpResult* r) {
+  using Point = typename CloudPtr::element_type::PointType;
+  icp->setInputSource(source);
+  icp->setInputTarget(target);
+  auto grid = std::make_shared<RadiusGridSearch<Point>>(o.max_correspondence_distance_m);
+  grid->setInputCloud(target);
+  icp->setSearchMethodTarget(grid, /*force_no_recompute=*/true);
+  icp->setMaxCorrespondenceDistance(o.max_correspondence_distance_m);
+  icp->setMaximumIterations(o.max_iterations);
+  icp->setTransformationEpsilon(o.transformation_epsilon);
+  icp->setEuclideanFitnessEpsilon(o.fitness_epsilon);
+  pcl::PointCloud<Point> aligned;
+  icp->align(aligned, guess);
+  r->iterations = icp->Iterations();
+  const int state = icp->State();
+  r->converged = icp->hasConverged() && state != ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS;
+  r->status = state == ConvergenceState::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES ? "no_correspondences"
+              : state == ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS      ? "max_iterations"
+              : r->converged                                                       ? "converged"
+                                                                                   : "failed";
+  return icp->getFinalTransformation();
+}
+
+}  // namespace
+
 IcpResult RefineIcp(const RegistrationCloud& source_in, const RegistrationCloud& target_in,
                     const Rigid3d& initial_target_from_source, const IcpOptions& o) {
   o.Check();
@@ -256,47 +287,10 @@ IcpResult RefineIcp(const RegistrationCloud& source_in, const RegistrationCloud&
   auto target_xyz = ToXyz(target);
   if (o.method == IcpMethod::kPointToPlane) {
     Icp<pcl::IterativeClosestPointWithNormals<pcl::PointNormal, pcl::PointNormal, double>> icp;
-    icp.setInputSource(ToPointNormal(source));
-    const auto target_pn = ToPointNormal(target);
-    icp.setInputTarget(target_pn);
-    auto grid = std::make_shared<RadiusGridSearch<pcl::PointNormal>>(o.max_correspondence_distance_m);
-    grid->setInputCloud(target_pn);
-    icp.setSearchMethodTarget(grid, /*force_no_recompute=*/true);
-    icp.setMaxCorrespondenceDistance(o.max_correspondence_distance_m);
-    icp.setMaximumIterations(o.max_iterations);
-    icp.setTransformationEpsilon(o.transformation_epsilon);
-    icp.setEuclideanFitnessEpsilon(o.fitness_epsilon);
-    pcl::PointCloud<pcl::PointNormal> aligned;
-    icp.align(aligned, guess);
-    final_m = icp.getFinalTransformation();
-    r.iterations = icp.Iterations();
-    const int state = icp.State();
-    r.converged = icp.hasConverged() && state != ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS;
-    r.status = state == ConvergenceState::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES ? "no_correspondences"
-               : state == ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS      ? "max_iterations"
-               : r.converged                                                        ? "converged"
-                                                                                    : "failed";
+    final_m = AlignIcp(&icp, ToPointNormal(source), ToPointNormal(target), guess, o, &r);
   } else if (o.method == IcpMethod::kPointToPoint) {
     Icp<pcl::IterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ, double>> icp;
-    icp.setInputSource(ToXyz(source));
-    icp.setInputTarget(target_xyz);
-    auto grid = std::make_shared<RadiusGridSearch<pcl::PointXYZ>>(o.max_correspondence_distance_m);
-    grid->setInputCloud(target_xyz);
-    icp.setSearchMethodTarget(grid, /*force_no_recompute=*/true);
-    icp.setMaxCorrespondenceDistance(o.max_correspondence_distance_m);
-    icp.setMaximumIterations(o.max_iterations);
-    icp.setTransformationEpsilon(o.transformation_epsilon);
-    icp.setEuclideanFitnessEpsilon(o.fitness_epsilon);
-    pcl::PointCloud<pcl::PointXYZ> aligned;
-    icp.align(aligned, guess);
-    final_m = icp.getFinalTransformation();
-    r.iterations = icp.Iterations();
-    const int state = icp.State();
-    r.converged = icp.hasConverged() && state != ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS;
-    r.status = state == ConvergenceState::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES ? "no_correspondences"
-               : state == ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS      ? "max_iterations"
-               : r.converged                                                        ? "converged"
-                                                                                    : "failed";
+    final_m = AlignIcp(&icp, ToXyz(source), target_xyz, guess, o, &r);
   } else {
     Gicp<pcl::GeneralizedIterativeClosestPoint<pcl::PointXYZ, pcl::PointXYZ, double>> gicp;
     gicp.setInputSource(ToXyz(source));

@@ -1,4 +1,5 @@
 #include "pipeline/sources/synthetic.h"
+#include "pipeline/core/seed.h"
 
 #include <unistd.h>
 
@@ -17,13 +18,6 @@
 namespace recon {
 namespace fs = std::filesystem;
 namespace {
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
 
 std::string Num(double v) {
   char buf[64];
@@ -73,7 +67,7 @@ struct Wobble {
 // Sinusoidal wobble with RMS angular rate step_deg per frame: sum_k (A_k w_k)^2 / 2 = rate^2.
 // For the loop every period divides num_frames, so the wobble closes with the loop.
 Wobble MakeWobble(const SyntheticOptions& opts, bool periodic) {
-  std::mt19937_64 rng(SplitMix64(opts.seed ^ 0x3077B1Eull));
+  std::mt19937_64 rng(MixSeed64(opts.seed ^ 0x3077B1Eull));
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   const double w[3] = {0.7, 0.55, 0.45};
   const double wn = std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
@@ -164,7 +158,7 @@ void SyntheticOptions::Check() const {
 }
 
 uint64_t SyntheticFrameSeed(uint64_t session_seed, int index) {
-  return SplitMix64(SplitMix64(session_seed) ^ (0xF4A3E5ull + uint64_t(uint32_t(index)) * 0x9E3779B97F4A7C15ull));
+  return MixSeed64(MixSeed64(session_seed) ^ (0xF4A3E5ull + uint64_t(uint32_t(index)) * 0x9E3779B97F4A7C15ull));
 }
 
 double SyntheticTimestampS(const SyntheticOptions& opts, int index) {
@@ -260,7 +254,7 @@ const GaussTable& Gauss() {
 }
 
 // Counter-based random bits of item i in a stream: independent of visiting order.
-inline uint64_t Bits(uint64_t stream, uint64_t i) { return SplitMix64(stream + i * 0xD1B54A32D192ED03ull); }
+inline uint64_t Bits(uint64_t stream, uint64_t i) { return MixSeed64(stream + i * 0xD1B54A32D192ED03ull); }
 inline float Unit(uint32_t bits) { return float(bits >> 8) * (1.0f / 16777216.0f); }  // [0, 1)
 
 }  // namespace
@@ -271,7 +265,7 @@ void ApplySyntheticNoise(const SyntheticNoiseOptions& noise, uint64_t frame_seed
   const GaussTable& gauss = Gauss();
   if (depth_m32f != nullptr && !depth_m32f->empty()) {
     RECON_CHECK(depth_m32f->type() == CV_32FC1);
-    const uint64_t stream = SplitMix64(frame_seed ^ 0xDE97Bull);
+    const uint64_t stream = MixSeed64(frame_seed ^ 0xDE97Bull);
     const cv::Mat clean = depth_m32f->clone();  // discontinuities are judged on the clean depth
     const int H = clean.rows, W = clean.cols;
     const float q = float(noise.depth_quantisation_per_m);
@@ -305,7 +299,7 @@ void ApplySyntheticNoise(const SyntheticNoiseOptions& noise, uint64_t frame_seed
   }
   if (color_bgr8 != nullptr && !color_bgr8->empty() && noise.color_sigma > 0.0) {
     RECON_CHECK(color_bgr8->type() == CV_8UC3);
-    const uint64_t stream = SplitMix64(frame_seed ^ 0xC0102ull);
+    const uint64_t stream = MixSeed64(frame_seed ^ 0xC0102ull);
     const float s = float(noise.color_sigma);
     const int W = color_bgr8->cols;
     for (int r = 0; r < color_bgr8->rows; ++r) {

@@ -1,4 +1,5 @@
 #include "pipeline/sources/synthetic_scene.h"
+#include "pipeline/core/seed.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -29,13 +30,6 @@ inline float FastLog2(float x) {
   float m;
   std::memcpy(&m, &bits, sizeof(m));
   return float(e) + (m - 1.0f);
-}
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
 }
 
 std::string Num(double v) {
@@ -216,7 +210,7 @@ void SyntheticSceneOptions::Check() const {
 SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) {
   opts_.Check();
   const double d = opts_.wall_distance_m;
-  std::mt19937_64 rng(SplitMix64(opts_.seed ^ 0x5CE4E0000ull));
+  std::mt19937_64 rng(MixSeed64(opts_.seed ^ 0x5CE4E0000ull));
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
 
@@ -312,7 +306,7 @@ SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) 
       t.levels.emplace_back(4, 4, CV_8UC3, cv::Scalar(128, 128, 128));
       continue;
     }
-    t.levels.push_back(GenerateTexture(cols, rows, texel[s], SplitMix64(opts_.seed * 0x100000001B3ull + uint64_t(s))));
+    t.levels.push_back(GenerateTexture(cols, rows, texel[s], MixSeed64(opts_.seed * 0x100000001B3ull + uint64_t(s))));
     while (std::min(t.levels.back().cols, t.levels.back().rows) >= 8) {
       cv::Mat next;
       cv::pyrDown(t.levels.back(), next);

@@ -144,6 +144,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
   // Loop closures.
   std::vector<LoopOutcome> loops;
+  std::vector<PreparedFrame> kf;            // keyframes' features (also reused by the BA below)
+  std::vector<int> kf_slot(n_ids, -1);      // frame id -> index in kf
   int64_t n_keyframes = 0;
   if (o.loops.enabled) {
     const auto t_loops = std::chrono::steady_clock::now();
@@ -152,7 +154,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       if (feat_manifest.outputs.count(FeatureFileName(frames[p]))) keyframes.push_back(frames[p]);
     n_keyframes = static_cast<int64_t>(keyframes.size());
     const int nk = static_cast<int>(keyframes.size());
-    std::vector<PreparedFrame> kf(nk);
+    kf.resize(nk);
+    for (int k = 0; k < nk; ++k) kf_slot[keyframes[k]] = k;
     std::vector<std::string> errors(nk);
 #pragma omp parallel for schedule(dynamic, 1)
     for (int k = 0; k < nk; ++k) {
@@ -278,11 +281,16 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       const frame_id_t id = static_cast<frame_id_t>(frames[p]);
       if (!feat_manifest.outputs.count(FeatureFileName(id))) continue;
       try {
-        const FeatureSet fs = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
+        FeatureSet read;  // keyframes' features are in memory already
+        const FeatureSet* fs = kf_slot[id] >= 0 ? &kf[kf_slot[id]].features : nullptr;
+        if (!fs) {
+          read = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
+          fs = &read;
+        }
         BaFrameObservations& ob = obs[id];
-        for (size_t k = 0; k < fs.size(); ++k) {
-          ob.keypoints_px.push_back({fs.keypoints[k].x, fs.keypoints[k].y});
-          ob.depth_m.push_back(fs.HasDepth(k) ? fs.depth_m[k] : 0.0);
+        for (size_t k = 0; k < fs->size(); ++k) {
+          ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
+          ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
         }
       } catch (const std::exception& ex) {
         errors[id] = ex.what();
