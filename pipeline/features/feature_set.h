@@ -64,6 +64,21 @@ struct FeatureSet {
   bool HasDepth(size_t i) const { return i < depth_m.size() && depth_m[i] > 0.f; }
 };
 
+// The window search of AttachDepth at one sub-pixel position (x, y) of a CV_32FC1 metres image:
+// the depth of the nearest valid pixel as below, 0 when there is none. Thread safe once built;
+// throws ConfigError when window_radius_px < 0.
+class DepthWindowLookup {
+ public:
+  explicit DepthWindowLookup(int window_radius_px);
+  float operator()(const cv::Mat& depth_m, double x, double y) const;
+
+ private:
+  struct Offset {
+    int dx, dy, d2;
+  };
+  std::vector<Offset> offsets_;
+};
+
 // Depth lookup for every keypoint. For keypoint (x, y) the pixel (round(x), round(y)) and its
 // neighbours within a (2 r + 1) x (2 r + 1) window (r = window_radius_px, Chebyshev) are searched,
 // nearest first (Euclidean pixel distance, ties in a fixed order: smaller dy, then smaller dx); the

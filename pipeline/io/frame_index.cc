@@ -42,6 +42,7 @@ std::string WriteFrameIndex(const std::string& path, const FrameIndex& idx) {
   for (const auto& f : idx.frames) {
     w.Put<uint32_t>(f.id);
     w.Put<int64_t>(f.timestamp_ns);
+    w.Put<int64_t>(f.depth_timestamp_ns);
     w.Put<uint8_t>(static_cast<uint8_t>(f.status));
     w.Put<uint8_t>(f.has_pose ? 1 : 0);
     const Eigen::Vector3d& t = f.world_from_cam.translation;
@@ -74,6 +75,7 @@ FrameIndex ReadFrameIndex(const std::string& path) {
     FrameEntry f;
     f.id = r.Get<uint32_t>();
     f.timestamp_ns = r.Get<int64_t>();
+    f.depth_timestamp_ns = r.version() >= 2 ? r.Get<int64_t>() : f.timestamp_ns;
     const uint8_t st = r.Get<uint8_t>();
     if (st > static_cast<uint8_t>(FrameStatus::kSizeMismatch))
       throw InputError(path, "corrupt: frame " + std::to_string(i) + " has unknown status " + std::to_string(st));
@@ -97,6 +99,7 @@ Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, 
   Frame f;
   f.id = e.id;
   f.timestamp_ns = e.timestamp_ns;
+  f.depth_timestamp_ns = e.depth_timestamp_ns;
   f.intrinsics = index.intrinsics;
   if (e.has_pose) f.world_from_cam = e.world_from_cam;
   const std::string cpath = JoinPath(stage_dir, e.color_file);

@@ -1,6 +1,6 @@
 // 10_frames/frames.idx: the index of an extracted session (binary artifact "RCFRAMES", v1).
 //
-// Per frame: id, source timestamp (ns), status (0 = ok, else a FrameStatus reason code), the
+// Per frame: id, source timestamp (ns) of the colour image and (v2) of the depth image, status (0 = ok, else a FrameStatus reason code), the
 // reference pose world_from_cam when the source has ground truth, the colour PNG and depth EXR
 // file names relative to the stage folder with their SHA-256 (the frame's content digest that
 // the feature cache keys on), and depth statistics. The header block holds the intrinsics of the
@@ -31,7 +31,8 @@ const char* ToString(FrameStatus s);
 
 struct FrameEntry {
   frame_id_t id = 0;
-  timestamp_ns_t timestamp_ns = 0;
+  timestamp_ns_t timestamp_ns = 0;        // colour image timestamp (the frame's time)
+  timestamp_ns_t depth_timestamp_ns = 0;  // depth image timestamp (= timestamp_ns when the source has none)
   FrameStatus status = FrameStatus::kOk;
   bool has_pose = false;
   Rigid3d world_from_cam;      // valid when has_pose
@@ -50,7 +51,8 @@ struct FrameIndex {
   std::vector<const FrameEntry*> OkFrames() const;
 };
 
-constexpr uint32_t kFrameIndexVersion = 1;
+// v2 added depth_timestamp_ns; v1 files still read (depth time = colour time).
+constexpr uint32_t kFrameIndexVersion = 2;
 constexpr const char* kFrameIndexName = "frames.idx";
 
 // Atomic write; returns the file's SHA-256.

@@ -147,6 +147,7 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
         throw InputError(assoc, "line " + std::to_string(n) + ": expected 'rgb_ts rgb_path depth_ts depth_path'");
       FrameRecord f;
       f.timestamp_ns = ToNs(t1);
+      f.depth_timestamp_ns = ToNs(t2);
       f.color_path = JoinPath(root, p1);
       f.depth_path = JoinPath(root, p2);
       s.frames.push_back(f);
@@ -165,6 +166,7 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
     for (const auto& [i, j] : AssociateTimestamps(ta, tb, opts.association_max_dt_s)) {
       FrameRecord f;
       f.timestamp_ns = ToNs(rgb[i].t);
+      f.depth_timestamp_ns = ToNs(depth[j].t);
       f.color_path = JoinPath(root, rgb[i].path);
       f.depth_path = JoinPath(root, depth[j].path);
       s.frames.push_back(f);

@@ -28,6 +28,7 @@ namespace recon {
 struct FrameRecord {
   frame_id_t id = 0;                      // dense index in the listed order (after range/stride)
   timestamp_ns_t timestamp_ns = 0;        // colour image timestamp
+  timestamp_ns_t depth_timestamp_ns = 0;  // depth image timestamp; 0 = unknown (taken as the colour's)
   std::string color_path;                 // absolute or relative to the process cwd
   std::string depth_path;
   std::optional<Rigid3d> world_from_cam;  // reference pose, when the source has ground truth

@@ -2,16 +2,21 @@
 
 #include <cmath>
 #include <limits>
+#include <map>
+#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/eval/plots.h"
 #include "pipeline/features/feature_file.h"
+#include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "pipeline/registration/depth_delay.h"
 #include "pipeline/registration/edge_file.h"
+#include "stages/cache_features/cache_features.h"
 
 namespace recon {
 namespace {
@@ -32,17 +37,20 @@ std::string FeatPath(const StageContext& ctx, frame_id_t id) {
   return JoinPath(JoinPath(ctx.session_dir, "20_features"), FeatureFileName(id));
 }
 
+// Feature sets of the frames the pairs use, by frame id (read once; read-only afterwards).
+using FeatureSets = std::map<frame_id_t, FeatureSet>;
+
 // Aligns one pair from its kept correspondences (and optionally its depth images).
 PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                  const PairCorrespondences& c) {
+                  const FeatureSets& sets, const PairCorrespondences& c) {
   if (c.status != PairStatus::kOk) {
     PairEdge e;
     e.pair = c.pair;
     e.reason = ToString(c.status);
     return e;
   }
-  const FeatureSet fs = ReadFeatureFile(FeatPath(ctx, c.pair.i)).features;
-  const FeatureSet ft = ReadFeatureFile(FeatPath(ctx, c.pair.j)).features;
+  const FeatureSet& fs = sets.at(c.pair.i);
+  const FeatureSet& ft = sets.at(c.pair.j);
   std::vector<Eigen::Vector3d> src, dst;
   for (int k : c.Kept()) {
     const Match& m = c.matches[k];
@@ -64,6 +72,108 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
   return AlignCorrespondences(c.pair, src, dst, o, depth);
 }
 
+// Aligns every pair (OpenMP, one pair per iteration; each result lands in its own slot).
+std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                               const FeatureSets& sets, const std::vector<PairCorrespondences>& corr,
+                               const std::string& label) {
+  const int np = static_cast<int>(corr.size());
+  std::vector<PairEdge> edges(np);
+  std::vector<std::string> errors(np);
+  Progress progress(std::string(kStage) + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int p = 0; p < np; ++p) {
+    try {
+      edges[p] = AlignOne(ctx, o, index, sets, corr[p]);
+    } catch (const std::exception& e) {
+      errors[p] = e.what();
+    }
+    progress.Tick();
+  }
+  progress.Done();
+  for (const auto& err : errors)
+    if (!err.empty()) throw InputError(ctx.stage_dir, err);
+  return edges;
+}
+
+// The odometry: consecutive edges chained, world = camera of the first frame; a failed pair is
+// bridged by the fallback (link_ok false there).
+struct Chain {
+  std::vector<StampedPose> trajectory;
+  std::vector<bool> link_ok;  // per step f-1 -> f
+  std::vector<std::string> notes;
+  int64_t bridged = 0;
+};
+
+Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vector<PairEdge>& edges,
+                    const std::string& fallback) {
+  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
+  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
+  Chain c;
+  Rigid3d world_from_cam;  // identity for the first frame
+  Rigid3d last_motion;     // j_from_i of the last good step
+  for (size_t f = 0; f < frames.size(); ++f) {
+    if (f > 0) {
+      auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+      Rigid3d step;
+      if (it != by_pair.end() && it->second->ok) {
+        step = it->second->j_from_i;
+        last_motion = step;
+        c.link_ok.push_back(true);
+      } else {
+        ++c.bridged;
+        c.link_ok.push_back(false);
+        step = fallback == "constant_velocity" ? last_motion : Rigid3d();
+        c.notes.push_back("frame " + std::to_string(frames[f]->id) + ": pair failed (" +
+                          (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " + fallback);
+      }
+      world_from_cam = world_from_cam * step.Inverse();
+    }
+    c.trajectory.push_back({frames[f]->timestamp_ns * 1e-9, world_from_cam});
+  }
+  return c;
+}
+
+// Depth delay compensation (registration/depth_delay.h): every frame's keypoint points are
+// resampled in its depth image at the pose the odometry chain gives the depth's capture time.
+// Returns the number of frames changed; frames without a delay or a twist keep their points.
+int CompensateDepthDelay(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                         const std::vector<const FrameEntry*>& frames, const Chain& chain, FeatureSets* sets,
+                         const FeatureSets& measured) {
+  std::vector<double> t;
+  std::vector<Rigid3d> poses;
+  for (const StampedPose& p : chain.trajectory) {
+    t.push_back(p.timestamp_s);
+    poses.push_back(p.world_from_cam);
+  }
+  const auto twists = TwistsFromTrajectory(t, poses, chain.link_ok);
+  const DepthWindowLookup lookup(CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const int n = static_cast<int>(frames.size());
+  std::vector<std::string> errors(n);
+  std::vector<int> changed(n, 0);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int f = 0; f < n; ++f) {
+    const FrameEntry& e = *frames[f];
+    const double delay_s = (e.depth_timestamp_ns - e.timestamp_ns) * 1e-9;
+    auto it = sets->find(e.id);
+    if (it == sets->end() || !twists[f] || std::abs(delay_s) < o.depth_delay.min_delay_s) continue;
+    try {
+      FeatureSet fs = measured.at(e.id);  // always from the cached (uncompensated) points
+      const cv::Mat depth = ReadDepthExr(JoinPath(frames_dir, e.depth_file));
+      ResampleDepthAtDelay(depth, index.intrinsics, lookup, *twists[f], {delay_s, o.depth_delay.colour_readout_s, o.depth_delay.depth_readout_s}, &fs);
+      it->second = std::move(fs);
+      changed[f] = 1;
+    } catch (const std::exception& ex) {
+      errors[f] = ex.what();
+    }
+  }
+  for (const auto& err : errors)
+    if (!err.empty()) throw InputError(ctx.stage_dir, err);
+  int total = 0;
+  for (int c : changed) total += c;
+  return total;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
   const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
@@ -75,51 +185,50 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
   if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
   const int np = static_cast<int>(corr_files.size());
-  std::vector<PairEdge> edges(np);
-  std::vector<std::string> errors(np);
-  Progress progress(std::string(kStage) + " " + ctx.session->name, np, "pairs", ctx.quiet);
   const auto t0 = std::chrono::steady_clock::now();
-#pragma omp parallel for schedule(dynamic, 1)
+  std::vector<PairCorrespondences> corr(np);
+  std::set<frame_id_t> used;
   for (int p = 0; p < np; ++p) {
-    try {
-      edges[p] = AlignOne(ctx, o, index, ReadCorrFile(JoinPath(corr_dir, corr_files[p])));
-    } catch (const std::exception& e) {
-      errors[p] = e.what();
-    }
-    progress.Tick();
+    corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p]));
+    if (corr[p].status != PairStatus::kOk) continue;
+    used.insert(corr[p].pair.i);
+    used.insert(corr[p].pair.j);
   }
-  progress.Done();
+  FeatureSets measured;
+  for (frame_id_t id : used) measured[id];  // the map's shape is fixed before the parallel fill
+  std::vector<FeatureSets::iterator> slots;
+  for (auto it = measured.begin(); it != measured.end(); ++it) slots.push_back(it);
+  std::vector<std::string> errors(slots.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int k = 0; k < static_cast<int>(slots.size()); ++k) {
+    try {
+      slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first)).features;
+    } catch (const std::exception& e) {
+      errors[k] = e.what();
+    }
+  }
   for (const auto& err : errors)
     if (!err.empty()) throw InputError(ctx.stage_dir, err);
-  StageReport report;
-  report.manifest.timings_s["align"] = SecondsSince(t0);
 
-  // Chain the consecutive edges: world = camera of the first frame.
-  std::vector<const FrameEntry*> frames = index.OkFrames();
-  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
-  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
-  std::vector<StampedPose> trajectory;
-  std::vector<std::string> notes;
-  Rigid3d world_from_cam;  // identity for the first frame
-  Rigid3d last_motion;     // j_from_i of the last good step
-  int64_t bridged = 0;
-  for (size_t f = 0; f < frames.size(); ++f) {
-    if (f > 0) {
-      auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
-      Rigid3d step;
-      if (it != by_pair.end() && it->second->ok) {
-        step = it->second->j_from_i;
-        last_motion = step;
-      } else {
-        ++bridged;
-        step = o.fallback == "constant_velocity" ? last_motion : Rigid3d();
-        notes.push_back("frame " + std::to_string(frames[f]->id) + ": pair failed (" +
-                        (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " + o.fallback);
-      }
-      world_from_cam = world_from_cam * step.Inverse();
+  std::vector<PairEdge> edges = AlignAll(ctx, o, index, measured, corr, "");
+  const std::vector<const FrameEntry*> frames = index.OkFrames();
+  Chain chain = ChainOdometry(frames, edges, o.fallback);
+  StageReport report;
+  int compensated_frames = 0;
+  if (o.depth_delay.compensate) {
+    FeatureSets sets = measured;
+    for (int pass = 0; pass < o.depth_delay.passes; ++pass) {
+      compensated_frames = CompensateDepthDelay(ctx, o, index, frames, chain, &sets, measured);
+      if (compensated_frames == 0) break;
+      edges = AlignAll(ctx, o, index, sets, corr, " (depth delay)");
+      chain = ChainOdometry(frames, edges, o.fallback);
     }
-    trajectory.push_back({frames[f]->timestamp_ns * 1e-9, world_from_cam});
   }
+  report.manifest.timings_s["align"] = SecondsSince(t0);
+  report.manifest.counts["frames_depth_delay_compensated"] = compensated_frames;
+  const std::vector<StampedPose>& trajectory = chain.trajectory;
+  const std::vector<std::string>& notes = chain.notes;
+  const int64_t bridged = chain.bridged;
   std::string header = "odometry of session " + ctx.session->name +
                        ": camera-to-world, world = first frame's camera; chained consecutive pairs";
   for (const auto& n : notes) header += "\nbridged: " + n;

@@ -4,7 +4,9 @@
 // (drop the worst pairs, refit, until the MSE is under max_mse_m2), optionally refined by ICP on
 // the two depth images (point-to-point, point-to-plane, generalized; PCL), with a 6x6
 // information matrix (translation first, then rotation; registration/information.h), fitness,
-// inlier RMSE, iterations and a converged flag. The chained odometry (consecutive pairs) is the
+// inlier RMSE, iterations and a converged flag. When a frame's depth image was taken at another
+// time than its colour image (TUM), the keypoints' 3-D points are resampled at the depth's capture
+// time with the motion of a first pass and every pair is aligned again (depth_delay). The chained odometry (consecutive pairs) is the
 // trajectory; a failed pair is bridged by the documented fallback and marked.
 // Artifacts (in <workspace>/<session>/40_pairwise/):
 //   edges.bin        every pair's edge (pipeline/registration/edge_file.h)
@@ -23,8 +25,21 @@
 
 namespace recon {
 
+// Colour/depth capture-time offset compensation (pipeline/registration/depth_delay.h): after a
+// first pass, each frame's keypoint points are resampled in its depth image at the pose the
+// odometry gives the depth's capture time, and every pair is aligned again. Frames whose depth
+// and colour timestamps agree (synthetic, 7-Scenes, Open3D folders) are left as they are.
+struct DepthDelayOptions {
+  bool compensate = true;     // resample keypoint depth at the depth image's capture time
+  int passes = 1;             // resample-and-realign passes after the first alignment
+  double min_delay_s = 5e-4;  // s, frames with a smaller |depth - colour| time offset are left alone
+  double colour_readout_s = 0; // s, rolling-shutter readout of the colour image (0 = global)
+  double depth_readout_s = 0;  // s, of the depth image
+};
+
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
+  DepthDelayOptions depth_delay;
   std::string fallback = "constant_velocity";   // failed pair: constant_velocity | identity
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
@@ -73,6 +88,13 @@ template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
   v("rpe_delta_s", o.rpe_delta_s, "s", "RPE delta in seconds", Positive());
   v("rpe_time_tolerance_s", o.rpe_time_tolerance_s, "s", "partner of t + delta must be this close", Positive());
 }
+template <class V> void Visit(V& v, DepthDelayOptions& o) {
+  v("compensate", o.compensate, "", "resample keypoint depth where the depth image saw it (colour/depth time offset)");
+  v("passes", o.passes, "", "resample-and-realign passes after the first alignment", Range(1, 5));
+  v("min_delay_s", o.min_delay_s, "s", "frames with a smaller depth-colour time offset are left alone", Min(0));
+  v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global shutter)", Min(0));
+  v("depth_readout_s", o.depth_readout_s, "s", "rolling-shutter readout time of the depth image (0 = global shutter)", Min(0));
+}
 template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v.Section("fit", o.fit, "closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)");
   v("refine", o.refine, "", "dense refinement after the feature fit: none or icp", OneOf({"none", "icp"}));
@@ -80,6 +102,7 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
     Positive());
   v("fallback", o.fallback, "", "motion assumed for a failed pair", OneOf({"constant_velocity", "identity"}));
+  v.Section("depth_delay", o.depth_delay, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
 }

@@ -77,6 +77,8 @@ StagePlan Plan(const StageContext& ctx) {
   const SessionSpec& s = *ctx.session;
   StagePlan p;
   p.config_hash = ConfigHash(kStage, OptionsYaml(job, s), s);
+  // The index format: a workspace extracted by an older version is re-extracted.
+  p.inputs["frame_index"] = "frames.idx v" + std::to_string(kFrameIndexVersion);
   if (s.source == "synthetic") {
     // Rendered from the options alone: the config hash covers them; the renderer revision
     // (synthetic.h) reruns the stage when the renderer's output changes.
@@ -89,7 +91,7 @@ StagePlan Plan(const StageContext& ctx) {
   Sha256 h;
   for (const auto& f : sel.source.frames) {
     std::ostringstream ss;
-    ss << f.id << ' ' << f.timestamp_ns << ' ' << f.color_path << ' ' << FileSizeBytes(f.color_path) << ' '
+    ss << f.id << ' ' << f.timestamp_ns << ' ' << f.depth_timestamp_ns << ' ' << f.color_path << ' ' << FileSizeBytes(f.color_path) << ' '
        << FileMtimeNs(f.color_path) << ' ' << f.depth_path << ' ' << FileSizeBytes(f.depth_path) << ' '
        << FileMtimeNs(f.depth_path) << ' ' << (f.world_from_cam ? 1 : 0) << '\n';
     h.Update(ss.str());
@@ -114,6 +116,7 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
   FrameEntry& e = r.entry;
   e.id = rec.id;
   e.timestamp_ns = rec.timestamp_ns;
+  e.depth_timestamp_ns = rec.depth_timestamp_ns != 0 ? rec.depth_timestamp_ns : rec.timestamp_ns;
   e.has_pose = rec.world_from_cam.has_value();
   if (e.has_pose) e.world_from_cam = *rec.world_from_cam;
   char name[32];
@@ -237,7 +240,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   index.session = s.name;
   index.intrinsics = out_k;
   std::ostringstream tsv;
-  tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\n";
+  tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\tdepth_delay_ms\n";
   std::vector<StampedPose> reference;
   int64_t ok = 0;
   for (int i = 0; i < n; ++i) {
@@ -245,9 +248,9 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     index.frames.push_back(r.entry);
     const FrameEntry& e = r.entry;
     char line[512];
-    std::snprintf(line, sizeof(line), "%u\t%.6f\t%s\t%s\t%s\t%.4f\t%u\n", e.id, e.timestamp_ns * 1e-9, ToString(e.status),
+    std::snprintf(line, sizeof(line), "%u\t%.6f\t%s\t%s\t%s\t%.4f\t%u\t%.3f\n", e.id, e.timestamp_ns * 1e-9, ToString(e.status),
                   e.ok() ? e.color_file.c_str() : "-", e.ok() ? e.depth_file.c_str() : "-", e.median_depth_m,
-                  e.valid_depth_pixels);
+                  e.valid_depth_pixels, (e.depth_timestamp_ns - e.timestamp_ns) * 1e-6);
     tsv << line;
     if (!e.ok()) {
       report.failures.push_back({static_cast<int64_t>(e.id), ToString(e.status), r.detail});

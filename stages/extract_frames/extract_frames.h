@@ -3,7 +3,8 @@
 // Artifacts (in <workspace>/<session>/10_frames/):
 //   frames.idx        binary frame index (pipeline/io/frame_index.h): ids, timestamps, status,
 //                     reference poses, file names, content digests
-//   frames.tsv        the same as text: id, timestamp_s, status, colour, depth, median depth
+//   frames.tsv        the same as text: id, timestamp_s, status, colour, depth, median depth,
+//                     valid depth pixels, depth_delay_ms (depth minus colour timestamp)
 //   color/NNNNNN.png  8-bit BGR colour, undistorted when the camera has distortion
 //   depth/NNNNNN.exr  float32 depth in metres along the optical axis, 0 = invalid, registered
 //                     to colour, undistorted with the same map (nearest neighbour)
