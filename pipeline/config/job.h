@@ -46,6 +46,18 @@ struct CameraSpec {
   Intrinsics intrinsics;
 };
 
+// Capture timing of the sensor's images, beyond their timestamps: rolling-shutter readout time
+// (first to last row; the timestamp is taken as the time of the centre row). 0 = global shutter.
+// Used by align_pairs' depth delay compensation (registration/capture_timing.h).
+struct SensorTimingOptions {
+  double colour_readout_s = 0.0;  // s, >= 0
+  double depth_readout_s = 0.0;   // s, >= 0
+};
+template <class V> void Visit(V& v, SensorTimingOptions& o) {
+  v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global)", Min(0));
+  v("depth_readout_s", o.depth_readout_s, "s", "rolling-shutter readout time of the depth image (0 = global)", Min(0));
+}
+
 struct FrameRangeOptions {
   int first = 0;    // first listed frame to use (0-based index in the source's list)
   int last = -1;    // last listed frame to use, inclusive; -1 = until the end
@@ -65,6 +77,7 @@ struct SessionSpec {
   CameraSpec camera;
   double depth_scale = 0;       // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
   FrameRangeOptions frames;
+  SensorTimingOptions sensor_timing;
   YAML::Node synthetic;         // options of the synthetic source (bound by sources/synthetic)
   int line = 0;                 // line of the session in the job file
 };

@@ -40,6 +40,8 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
     ss << k.fx << "," << k.fy << "," << k.cx << "," << k.cy << "," << k.width << "," << k.height;
     for (double d : k.distortion) ss << "," << d;
   }
+  if (s.sensor_timing.colour_readout_s != 0 || s.sensor_timing.depth_readout_s != 0)
+    ss << "\nsensor_timing=" << s.sensor_timing.colour_readout_s << "," << s.sensor_timing.depth_readout_s;
   if (s.synthetic && !s.synthetic.IsNull()) {
     YAML::Emitter e;
     e << s.synthetic;

@@ -39,6 +39,8 @@ std::string WriteFrameIndex(const std::string& path, const FrameIndex& idx) {
   w.Put<int32_t>(k.height);
   for (double v : {k.fx, k.fy, k.cx, k.cy}) w.Put<double>(v);
   for (double d : k.distortion) w.Put<double>(d);
+  w.Put<double>(idx.colour_readout_s);
+  w.Put<double>(idx.depth_readout_s);
   for (const auto& f : idx.frames) {
     w.Put<uint32_t>(f.id);
     w.Put<int64_t>(f.timestamp_ns);
@@ -69,6 +71,10 @@ FrameIndex ReadFrameIndex(const std::string& path) {
   k.cx = r.Get<double>();
   k.cy = r.Get<double>();
   for (double& d : k.distortion) d = r.Get<double>();
+  if (r.version() >= 2) {
+    idx.colour_readout_s = r.Get<double>();
+    idx.depth_readout_s = r.Get<double>();
+  }
   if (k.width <= 0 || k.height <= 0 || !(k.fx > 0) || !(k.fy > 0))
     throw InputError(path, "corrupt: invalid intrinsics in the header");
   for (uint64_t i = 0; i < r.record_count(); ++i) {

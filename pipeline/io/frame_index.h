@@ -47,6 +47,8 @@ struct FrameEntry {
 struct FrameIndex {
   std::string session;
   Intrinsics intrinsics;  // of the extracted images (distortion all zero after undistortion)
+  double colour_readout_s = 0;  // rolling-shutter readout of the colour images, s (0 = global shutter; v2)
+  double depth_readout_s = 0;   // of the depth images, s (v2)
   std::vector<FrameEntry> frames;
   std::vector<const FrameEntry*> OkFrames() const;
 };

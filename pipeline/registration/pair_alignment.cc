@@ -8,8 +8,8 @@
 namespace recon {
 
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
-                              const std::vector<Eigen::Vector3d>& dst, const PairAlignmentOptions& o,
-                              const PairDepth& depth) {
+                              const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
+                              const PairAlignmentOptions& o, const PairDepth& depth) {
   PairEdge e;
   e.pair = pair;
   e.correspondences = static_cast<int>(src.size());
@@ -27,6 +27,14 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
   e.inlier_rmse_m = std::sqrt(fit.mse_m2);
   e.fitness = src.empty() ? 0.0 : static_cast<double>(fit.num_inliers) / src.size();
   e.information = PointToPointInformation(src, e.j_from_i, o.information_sigma_m, fit.inlier_mask);
+  if (o.weighted_fit.enabled) {
+    const AnisotropicFitResult w = FitRigidAnisotropic(src, dst, intrinsics, e.j_from_i, o.weighted_fit.fit, fit.inlier_mask);
+    if (w.ok) {
+      e.method = "svd+weighted";
+      e.j_from_i = w.target_from_source;
+      e.iterations += w.iterations;
+    }
+  }
   if (o.refine == "icp") {
     if (!depth.source || !depth.target) throw InputError("pair_alignment", "refine = icp needs the depth images");
     const IcpResult icp = RefineIcpDepth(depth.source->depth_m, depth.source->intrinsics, depth.target->depth_m,

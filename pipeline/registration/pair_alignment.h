@@ -2,7 +2,8 @@
 // per odometry pair and refine_bundle per accepted loop (one piece of code for both).
 //
 // The closed-form SVD fit iterated to an MSE threshold (seed 000 step 9, iterative_fit.h), then
-// optionally ICP on the two depth images initialised by it (icp.h), and the edge's quality: a 6x6
+// (weighted_fit) the maximum-likelihood fit under the depth sensor's noise model on its inliers
+// (anisotropic_fit.h; its Hessian is then the edge's information), then optionally ICP on the two depth images initialised by it (icp.h), and the edge's quality: a 6x6
 // information matrix (translation first, then rotation; information.h), fitness, inlier RMSE,
 // iterations and a converged flag (edge_file.h PairEdge).
 // src: points in the source camera frame i, dst: the matched points in the target camera frame j
@@ -15,14 +16,22 @@
 #include <vector>
 
 #include "pipeline/core/frame.h"
+#include "pipeline/registration/anisotropic_fit.h"
 #include "pipeline/registration/edge_file.h"
 #include "pipeline/registration/icp.h"
 #include "pipeline/registration/iterative_fit.h"
 
 namespace recon {
 
+// The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
+struct WeightedFitOptions {
+  bool enabled = true;
+  AnisotropicFitOptions fit;
+};
+
 struct PairAlignmentOptions {
   IterativeFitOptions fit;
+  WeightedFitOptions weighted_fit;
   std::string refine = "none";        // none | icp
   IcpOptions icp;
   double information_sigma_m = 0.01;  // m, noise of one feature correspondence for the information
@@ -34,8 +43,9 @@ struct PairDepth {
   const Frame* target = nullptr;
 };
 
+// intrinsics: of both frames' (undistorted) images, for the noise model of weighted_fit.
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
-                              const std::vector<Eigen::Vector3d>& dst, const PairAlignmentOptions& options,
-                              const PairDepth& depth = {});
+                              const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
+                              const PairAlignmentOptions& options, const PairDepth& depth = {});
 
 }  // namespace recon

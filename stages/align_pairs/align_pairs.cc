@@ -10,11 +10,10 @@
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/eval/plots.h"
 #include "pipeline/features/feature_file.h"
-#include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
-#include "pipeline/registration/depth_delay.h"
+#include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/edge_file.h"
 #include "stages/cache_features/cache_features.h"
 
@@ -69,7 +68,7 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
     b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
     depth = {&a, &b};
   }
-  return AlignCorrespondences(c.pair, src, dst, o, depth);
+  return AlignCorrespondences(c.pair, src, dst, index.intrinsics, o, depth);
 }
 
 // Aligns every pair (OpenMP, one pair per iteration; each result lands in its own slot).
@@ -133,38 +132,31 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
   return c;
 }
 
-// Depth delay compensation (registration/depth_delay.h): every frame's keypoint points are
-// resampled in its depth image at the pose the odometry chain gives the depth's capture time.
-// Returns the number of frames changed; frames without a delay or a twist keep their points.
-int CompensateDepthDelay(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                         const std::vector<const FrameEntry*>& frames, const Chain& chain, FeatureSets* sets,
-                         const FeatureSets& measured) {
-  std::vector<double> t;
+// Capture-time compensation (registration/capture_timing.h): every frame's keypoints resampled
+// from its cached features with the motion of `chain`. Returns the number of frames changed.
+int CompensateCaptureTiming(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                            const std::vector<const FrameEntry*>& frames, const Chain& chain,
+                            const FeatureSets& measured, FeatureSets* sets) {
   std::vector<Rigid3d> poses;
-  for (const StampedPose& p : chain.trajectory) {
-    t.push_back(p.timestamp_s);
-    poses.push_back(p.world_from_cam);
-  }
-  const auto twists = TwistsFromTrajectory(t, poses, chain.link_ok);
-  const DepthWindowLookup lookup(CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px);
-  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-  const int n = static_cast<int>(frames.size());
+  for (const StampedPose& p : chain.trajectory) poses.push_back(p.world_from_cam);
+  const CaptureTimingCompensator comp(index, JoinPath(ctx.session_dir, "10_frames"), frames, poses, chain.link_ok,
+                                      CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
+                                      o.capture_timing.min_delay_s);
+  std::vector<FeatureSets::iterator> slots;
+  for (auto it = sets->begin(); it != sets->end(); ++it) slots.push_back(it);
+  const int n = static_cast<int>(slots.size());
   std::vector<std::string> errors(n);
   std::vector<int> changed(n, 0);
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int f = 0; f < n; ++f) {
-    const FrameEntry& e = *frames[f];
-    const double delay_s = (e.depth_timestamp_ns - e.timestamp_ns) * 1e-9;
-    auto it = sets->find(e.id);
-    if (it == sets->end() || !twists[f] || std::abs(delay_s) < o.depth_delay.min_delay_s) continue;
+  for (int k = 0; k < n; ++k) {
     try {
-      FeatureSet fs = measured.at(e.id);  // always from the cached (uncompensated) points
-      const cv::Mat depth = ReadDepthExr(JoinPath(frames_dir, e.depth_file));
-      ResampleDepthAtDelay(depth, index.intrinsics, lookup, *twists[f], {delay_s, o.depth_delay.colour_readout_s, o.depth_delay.depth_readout_s}, &fs);
-      it->second = std::move(fs);
-      changed[f] = 1;
+      FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
+      if (comp.Apply(slots[k]->first, &fs)) {
+        slots[k]->second = std::move(fs);
+        changed[k] = 1;
+      }
     } catch (const std::exception& ex) {
-      errors[f] = ex.what();
+      errors[k] = ex.what();
     }
   }
   for (const auto& err : errors)
@@ -215,17 +207,17 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   Chain chain = ChainOdometry(frames, edges, o.fallback);
   StageReport report;
   int compensated_frames = 0;
-  if (o.depth_delay.compensate) {
+  if (o.capture_timing.compensate) {
     FeatureSets sets = measured;
-    for (int pass = 0; pass < o.depth_delay.passes; ++pass) {
-      compensated_frames = CompensateDepthDelay(ctx, o, index, frames, chain, &sets, measured);
+    for (int pass = 0; pass < o.capture_timing.passes; ++pass) {
+      compensated_frames = CompensateCaptureTiming(ctx, o, index, frames, chain, measured, &sets);
       if (compensated_frames == 0) break;
-      edges = AlignAll(ctx, o, index, sets, corr, " (depth delay)");
+      edges = AlignAll(ctx, o, index, sets, corr, " (capture timing)");
       chain = ChainOdometry(frames, edges, o.fallback);
     }
   }
   report.manifest.timings_s["align"] = SecondsSince(t0);
-  report.manifest.counts["frames_depth_delay_compensated"] = compensated_frames;
+  report.manifest.counts["frames_capture_timing_compensated"] = compensated_frames;
   const std::vector<StampedPose>& trajectory = chain.trajectory;
   const std::vector<std::string>& notes = chain.notes;
   const int64_t bridged = chain.bridged;
@@ -304,7 +296,7 @@ const StageDef& AlignPairsStage() {
     d.name = kStage;
     d.folder = "40_pairwise";
     d.binary = "recon-align-pairs";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " pairwise/1";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " pairwise/2";
     d.summary = "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE";
     d.upstream = {"extract_frames", "cache_features", "filter_correspondences"};
     d.plan = Plan;

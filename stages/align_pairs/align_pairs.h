@@ -6,7 +6,7 @@
 // information matrix (translation first, then rotation; registration/information.h), fitness,
 // inlier RMSE, iterations and a converged flag. When a frame's depth image was taken at another
 // time than its colour image (TUM), the keypoints' 3-D points are resampled at the depth's capture
-// time with the motion of a first pass and every pair is aligned again (depth_delay). The chained odometry (consecutive pairs) is the
+// time with the motion of a first pass and every pair is aligned again (capture_timing). The chained odometry (consecutive pairs) is the
 // trajectory; a failed pair is bridged by the documented fallback and marked.
 // Artifacts (in <workspace>/<session>/40_pairwise/):
 //   edges.bin        every pair's edge (pipeline/registration/edge_file.h)
@@ -25,21 +25,19 @@
 
 namespace recon {
 
-// Colour/depth capture-time offset compensation (pipeline/registration/depth_delay.h): after a
+// Colour/depth capture-time offset compensation (pipeline/registration/capture_timing.h): after a
 // first pass, each frame's keypoint points are resampled in its depth image at the pose the
 // odometry gives the depth's capture time, and every pair is aligned again. Frames whose depth
 // and colour timestamps agree (synthetic, 7-Scenes, Open3D folders) are left as they are.
-struct DepthDelayOptions {
+struct CaptureTimingOptions {
   bool compensate = true;     // resample keypoint depth at the depth image's capture time
   int passes = 1;             // resample-and-realign passes after the first alignment
   double min_delay_s = 5e-4;  // s, frames with a smaller |depth - colour| time offset are left alone
-  double colour_readout_s = 0; // s, rolling-shutter readout of the colour image (0 = global)
-  double depth_readout_s = 0;  // s, of the depth image
 };
 
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
-  DepthDelayOptions depth_delay;
+  CaptureTimingOptions capture_timing;
   std::string fallback = "constant_velocity";   // failed pair: constant_velocity | identity
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
@@ -88,21 +86,31 @@ template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
   v("rpe_delta_s", o.rpe_delta_s, "s", "RPE delta in seconds", Positive());
   v("rpe_time_tolerance_s", o.rpe_time_tolerance_s, "s", "partner of t + delta must be this close", Positive());
 }
-template <class V> void Visit(V& v, DepthDelayOptions& o) {
+template <class V> void Visit(V& v, PointNoiseModel& o) {
+  v("pixel_sigma_px", o.pixel_sigma_px, "px", "keypoint position noise", Positive());
+  v("depth_sigma_coeff_per_m", o.depth_sigma_coeff_per_m, "1/m", "depth noise sigma = coeff * z^2", Min(0));
+  v("depth_sigma_min_m", o.depth_sigma_min_m, "m", "floor of the depth noise sigma", Positive());
+}
+template <class V> void Visit(V& v, WeightedFitOptions& o) {
+  v("enabled", o.enabled, "", "refit the SVD inliers by maximum likelihood under the depth noise model");
+  v.Section("noise", o.fit.noise, "noise of a keypoint's 3-D point: pixel and depth (Kinect model)");
+  v("max_iterations", o.fit.max_iterations, "", "Gauss-Newton steps", Min(1));
+  v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)", Min(0));
+}
+template <class V> void Visit(V& v, CaptureTimingOptions& o) {
   v("compensate", o.compensate, "", "resample keypoint depth where the depth image saw it (colour/depth time offset)");
   v("passes", o.passes, "", "resample-and-realign passes after the first alignment", Range(1, 5));
   v("min_delay_s", o.min_delay_s, "s", "frames with a smaller depth-colour time offset are left alone", Min(0));
-  v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global shutter)", Min(0));
-  v("depth_readout_s", o.depth_readout_s, "s", "rolling-shutter readout time of the depth image (0 = global shutter)", Min(0));
 }
 template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v.Section("fit", o.fit, "closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)");
+  v.Section("weighted_fit", o.weighted_fit, "maximum-likelihood refit of the SVD inliers under the sensor noise model");
   v("refine", o.refine, "", "dense refinement after the feature fit: none or icp", OneOf({"none", "icp"}));
   v.Section("icp", o.icp, "ICP refinement (PCL)");
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
     Positive());
   v("fallback", o.fallback, "", "motion assumed for a failed pair", OneOf({"constant_velocity", "identity"}));
-  v.Section("depth_delay", o.depth_delay, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
+  v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
 }

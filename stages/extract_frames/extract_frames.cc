@@ -77,8 +77,6 @@ StagePlan Plan(const StageContext& ctx) {
   const SessionSpec& s = *ctx.session;
   StagePlan p;
   p.config_hash = ConfigHash(kStage, OptionsYaml(job, s), s);
-  // The index format: a workspace extracted by an older version is re-extracted.
-  p.inputs["frame_index"] = "frames.idx v" + std::to_string(kFrameIndexVersion);
   if (s.source == "synthetic") {
     // Rendered from the options alone: the config hash covers them; the renderer revision
     // (synthetic.h) reruns the stage when the renderer's output changes.
@@ -239,6 +237,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   FrameIndex index;
   index.session = s.name;
   index.intrinsics = out_k;
+  index.colour_readout_s = s.sensor_timing.colour_readout_s;
+  index.depth_readout_s = s.sensor_timing.depth_readout_s;
   std::ostringstream tsv;
   tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\tdepth_delay_ms\n";
   std::vector<StampedPose> reference;
@@ -308,7 +308,7 @@ const StageDef& ExtractFramesStage() {
     d.name = kStage;
     d.folder = "10_frames";
     d.binary = "recon-extract-frames";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " frames/1";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " frames/2";
     d.summary = "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses";
     d.plan = Plan;
     d.execute = Execute;

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <optional>
+#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -15,8 +17,10 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/optim/g2o.h"
+#include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/edge_file.h"
 #include "pipeline/registration/pair_alignment.h"
+#include "stages/cache_features/cache_features.h"
 #include "stages/filter_correspondences/filter_correspondences.h"
 
 namespace recon {
@@ -142,6 +146,30 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     graph_source.push_back(&e);
   }
 
+  // Keypoints at their capture times (as align_pairs used them), with the odometry's motion.
+  std::optional<CaptureTimingCompensator> timing;
+  if (ao.capture_timing.compensate) {
+    std::vector<const FrameEntry*> entries;
+    std::vector<Rigid3d> poses;
+    std::vector<bool> link_ok;
+    std::set<std::pair<frame_id_t, frame_id_t>> measured;
+    for (const PairEdge& e : pw_edges)
+      if (e.ok) measured.insert({e.pair.i, e.pair.j});
+    for (size_t p = 0; p < frames.size(); ++p) {
+      entries.push_back(&index.frames[frames[p]]);
+      poses.push_back(initial[frames[p]]);
+      if (p > 0) link_ok.push_back(measured.count({frame_id_t(frames[p - 1]), frame_id_t(frames[p])}) > 0);
+    }
+    timing.emplace(index, frames_dir, entries, poses, link_ok, CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
+                   ao.capture_timing.min_delay_s);
+  }
+  // A frame's cached features, at their capture times.
+  auto read_features = [&](frame_id_t id) {
+    FeatureSet fs = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
+    if (timing) timing->Apply(id, &fs);
+    return fs;
+  };
+
   // Loop closures.
   std::vector<LoopOutcome> loops;
   std::vector<PreparedFrame> kf;            // keyframes' features (also reused by the BA below)
@@ -161,7 +189,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     for (int k = 0; k < nk; ++k) {
       try {
         const FrameEntry& e = index.frames[keyframes[k]];
-        FeatureSet fs = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(e.id))).features;
+        FeatureSet fs = read_features(e.id);
         const cv::Mat depth =
             ChainNeedsCurvature(fo.filters) ? LoadExtractedFrame(frames_dir, index, e).depth_m : cv::Mat();
         kf[k] = PrepareFrame(std::move(fs), depth, index.intrinsics, fo.filters);
@@ -222,7 +250,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
               b = LoadExtractedFrame(frames_dir, index, index.frames[L.pair.j]);
               depth = {&a, &b};
             }
-            L.edge = AlignCorrespondences(L.pair, src, dst, ao, depth);
+            L.edge = AlignCorrespondences(L.pair, src, dst, index.intrinsics, ao, depth);
             if (!L.edge.ok) {
               L.reason = "alignment_" + L.edge.reason;
             } else if (L.edge.inliers < o.loops.min_inliers) {
@@ -284,7 +312,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
         FeatureSet read;  // keyframes' features are in memory already
         const FeatureSet* fs = kf_slot[id] >= 0 ? &kf[kf_slot[id]].features : nullptr;
         if (!fs) {
-          read = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
+          read = read_features(id);
           fs = &read;
         }
         BaFrameObservations& ob = obs[id];
@@ -464,7 +492,7 @@ const StageDef& RefineBundleStage() {
     d.name = kStage;
     d.folder = "50_refined";
     d.binary = "recon-refine-bundle";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " refined/1";
+    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " refined/2";
     d.summary = "loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment";
     d.upstream = {"extract_frames", "cache_features", "filter_correspondences", "align_pairs"};
     d.plan = Plan;

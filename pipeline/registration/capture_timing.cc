@@ -1,9 +1,11 @@
-#include "pipeline/registration/depth_delay.h"
+#include "pipeline/registration/capture_timing.h"
 
 #include <Eigen/Geometry>
 #include <cmath>
 
 #include "pipeline/core/error.h"
+#include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
 
 namespace recon {
 namespace {
@@ -42,18 +44,15 @@ std::vector<std::optional<CameraTwist>> TwistsFromTrajectory(const std::vector<d
   return out;
 }
 
-Rigid3d DepthFromColour(const CameraTwist& twist, double delay_s) {
-  const Eigen::Vector3d phi = twist.w_radps * delay_s;
+Rigid3d MotionOver(const CameraTwist& twist, double dt_s) {
+  const Eigen::Vector3d phi = twist.w_radps * dt_s;
   const double angle = phi.norm();
   const Eigen::Quaterniond q =
       angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, phi / angle)) : Eigen::Quaterniond::Identity();
-  const Rigid3d colour_from_depth(q, twist.v_mps * delay_s);
-  return colour_from_depth.Inverse();
+  return Rigid3d(q, twist.v_mps * dt_s);
 }
 
-Rigid3d MotionOver(const CameraTwist& twist, double dt_s) { return DepthFromColour(twist, dt_s).Inverse(); }
-
-int ResampleDepthAtDelay(const cv::Mat& depth_m, const Intrinsics& k, const DepthWindowLookup& lookup,
+int ResampleAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k, const DepthWindowLookup& lookup,
                          const CameraTwist& twist, const DelayModel& m, FeatureSet* f) {
   RECON_CHECK(f != nullptr);
   if (depth_m.empty() || depth_m.type() != CV_32FC1)
@@ -93,9 +92,12 @@ int ResampleDepthAtDelay(const cv::Mat& depth_m, const Intrinsics& k, const Dept
       }
       xg = frame_from_row * k.Backproject(kp.x, kp.y, z);
     }
-    if (ok) {
+    if (ok && xg.z() > 0) {
       f->depth_m[i] = static_cast<float>(xg.z());
       f->points_cam[i] = xg.cast<float>();
+      const Eigen::Vector2d px = k.Project(xg);  // where a global shutter at the frame time saw it
+      f->keypoints[i].x = static_cast<float>(px.x());
+      f->keypoints[i].y = static_cast<float>(px.y());
       ++resampled;
     } else {
       f->depth_m[i] = 0.f;
@@ -103,6 +105,37 @@ int ResampleDepthAtDelay(const cv::Mat& depth_m, const Intrinsics& k, const Dept
     }
   }
   return resampled;
+}
+
+CaptureTimingCompensator::CaptureTimingCompensator(const FrameIndex& index, std::string frames_dir,
+                                                   const std::vector<const FrameEntry*>& frames,
+                                                   const std::vector<Rigid3d>& world_from_cam,
+                                                   const std::vector<bool>& link_ok, int depth_window_px,
+                                                   double min_delay_s)
+    : index_(index), frames_dir_(std::move(frames_dir)), lookup_(depth_window_px), min_delay_s_(min_delay_s) {
+  RECON_CHECK(frames.size() == world_from_cam.size());
+  std::vector<double> t;
+  for (const FrameEntry* f : frames) t.push_back(f->timestamp_ns * 1e-9);
+  const auto twists = TwistsFromTrajectory(t, world_from_cam, link_ok);
+  twist_by_id_.resize(index.frames.size());
+  for (size_t k = 0; k < frames.size(); ++k)
+    if (frames[k]->id < twist_by_id_.size()) twist_by_id_[frames[k]->id] = twists[k];
+}
+
+bool CaptureTimingCompensator::Applies(frame_id_t id) const {
+  if (id >= twist_by_id_.size() || !twist_by_id_[id]) return false;
+  const FrameEntry& e = index_.frames[id];
+  const bool rolling = index_.colour_readout_s > 0 || index_.depth_readout_s > 0;
+  return rolling || std::abs((e.depth_timestamp_ns - e.timestamp_ns) * 1e-9) >= min_delay_s_;
+}
+
+bool CaptureTimingCompensator::Apply(frame_id_t id, FeatureSet* fs) const {
+  if (!Applies(id)) return false;
+  const FrameEntry& e = index_.frames[id];
+  const cv::Mat depth = ReadDepthExr(JoinPath(frames_dir_, e.depth_file));
+  const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.colour_readout_s, index_.depth_readout_s};
+  ResampleAtCaptureTime(depth, index_.intrinsics, lookup_, *twist_by_id_[id], m, fs);
+  return true;
 }
 
 }  // namespace recon
