@@ -45,6 +45,7 @@ sessions:                                     # list, one entry per recorded ses
       fps: 30.0                               # number, Hz, > 0; frame rate of the timestamps
       first_timestamp_s: 1000.0               # number, s, >= 0; timestamp of frame 0
       max_depth_m: 10.0                       # number, m, in [0.1, 13]; depth beyond is invalid (<= 13: 16-bit PNG at scale 5000)
+      depth_delay_max_s: 0.0                  # number, s, >= 0; depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)
 stages:
   extract_frames:                           # recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses
     max_frames: 0                             # integer, frames, >= 0; stop after this many selected frames (0 = all)
@@ -180,6 +181,14 @@ stages:
       drop_fraction: 0.1                      # number, in [1e-06, 0.999999]; fraction: drop this share of the worst per fit
       min_inliers: 6                          # integer, >= 3; never fit fewer points
       min_inlier_fraction: 0.2                # number, in [0, 1]; never keep fewer than this share of the input
+    weighted_fit:                             # maximum-likelihood refit of the SVD inliers under the sensor noise model
+      enabled: true                           # boolean; refit the SVD inliers by maximum likelihood under the depth noise model
+      noise:                                  # noise of a keypoint's 3-D point: pixel and depth (Kinect model)
+        pixel_sigma_px: 1.0                   # number, px, > 0; keypoint position noise
+        depth_sigma_coeff_per_m: 0.01         # number, 1/m, >= 0; depth noise sigma = coeff * z^2
+        depth_sigma_min_m: 0.001              # number, m, > 0; floor of the depth noise sigma
+      max_iterations: 10                      # integer, >= 1; Gauss-Newton steps
+      huber_scale: 2.0                        # number, >= 0; Huber threshold on the Mahalanobis residual, sigma units (0 = none)
     refine: none                              # string, one of none|icp; dense refinement after the feature fit: none or icp
     icp:                                      # ICP refinement (PCL)
       method: point_to_plane                  # string, one of point_to_point|point_to_plane|generalized; ICP cost
@@ -200,6 +209,10 @@ stages:
         normal_min_neighbors: 6               # integer, >= 3; minimum valid window pixels for a normal
     information_sigma_m: 0.01                 # number, m, > 0; noise of one feature correspondence (information matrix)
     fallback: constant_velocity               # string, one of constant_velocity|identity; motion assumed for a failed pair
+    capture_timing:                           # colour/depth capture-time offset compensation (TUM: up to 20 ms)
+      compensate: true                        # boolean; resample keypoint depth where the depth image saw it (colour/depth time offset)
+      passes: 1                               # integer, in [1, 5]; resample-and-realign passes after the first alignment
+      min_delay_s: 0.0005                     # number, s, >= 0; frames with a smaller depth-colour time offset are left alone
     evaluation:                               # ATE/RPE against the reference poses (TUM protocol)
       max_dt_s: 0.02                          # number, s, > 0; estimate/ground-truth association tolerance (TUM: 0.02)
       offset_s: 0.0                           # number, s; time offset added to the ground-truth stamps

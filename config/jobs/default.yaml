@@ -19,6 +19,11 @@ sessions:
     source: tum
     path: ../../../shared/data/tum_fr1_rpy_450_649
     optional: true
+    # TUM fr1's Kinect colour camera has a rolling shutter; a 30 ms readout (top to bottom row) is
+    # what the data support: align_pairs' odometry on this session, ATE RMSE / per-frame RPE,
+    # 1.48 / 0.61 cm without it, 0.88 / 0.39 cm with it (pipeline/registration/capture_timing.h).
+    # The depth/colour time offsets (up to 19 ms here) come from associations.txt.
+    sensor_timing: {colour_readout_s: 0.03}
 stages:
   extract_frames:
     max_depth_m: 8.0

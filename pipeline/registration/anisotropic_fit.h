@@ -17,6 +17,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <string>
 #include <vector>
 
 #include "pipeline/core/camera.h"

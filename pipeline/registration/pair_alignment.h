@@ -24,9 +24,19 @@
 namespace recon {
 
 // The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
+// Default noise: the effective noise of an RGB-D keypoint's depth is far larger than the sensor's
+// random depth error (Khoshelham: 1.425e-3 z^2): depth/colour misregistration at edges, quantisation
+// and residual timing error add to it. Measured on tum_fr1_rpy_450_649 (default job, capture timing
+// compensated with a 30 ms colour readout), odometry ATE RMSE / per-frame RPE translation RMSE:
+// unweighted SVD 2.02 / 0.60 cm; coefficient 1.425e-3: 1.77 / 0.57; 3e-3: 1.25 / 0.44;
+// 5e-3: 1.02 / 0.40; 7e-3: 0.93 / 0.39; 1e-2: 0.88 / 0.39; 2e-2: 0.87 / 0.41; 5e-2: 0.90 / 0.42.
 struct WeightedFitOptions {
   bool enabled = true;
-  AnisotropicFitOptions fit;
+  AnisotropicFitOptions fit = [] {
+    AnisotropicFitOptions f;
+    f.noise.depth_sigma_coeff_per_m = 1e-2;
+    return f;
+  }();
 };
 
 struct PairAlignmentOptions {

@@ -128,6 +128,8 @@ double SyntheticPresetDistanceM(const std::string& preset) {
 
 void SyntheticOptions::Check() const {
   SyntheticPresetDistanceM(preset);
+  Require(depth_delay_max_s >= 0 && depth_delay_max_s <= 0.5 / fps, "in [0, 0.5 / fps] s", "synthetic.depth_delay_max_s",
+          depth_delay_max_s);
   if (trajectory != "stationary" && trajectory != "trail" && trajectory != "loop")
     throw ConfigError("must be one of stationary, trail, loop (got '" + trajectory + "')", "synthetic.trajectory");
   Require(num_frames >= 1 && num_frames <= 100000, "in [1, 100000]", "synthetic.num_frames", num_frames);
@@ -197,6 +199,32 @@ std::vector<Rigid3d> MakeTrajectory(const SyntheticOptions& opts) {
   }
   return poses;
 }
+
+double SyntheticDepthDelayS(const SyntheticOptions& opts, int index) {
+  if (opts.depth_delay_max_s <= 0) return 0.0;
+  const uint64_t b = MixSeed64(SyntheticFrameSeed(opts.seed, index) ^ 0xDE1A7ull);
+  const double u = double(b >> 11) * (1.0 / 9007199254740992.0);  // [0, 1)
+  return std::round((2.0 * u - 1.0) * opts.depth_delay_max_s * 1e6) * 1e-6;
+}
+
+namespace {
+
+// The camera at frame time index + delay * fps: linear between the neighbouring frame poses
+// (rotation by slerp), extrapolated from the last step past either end.
+Rigid3d PoseAtDelay(const std::vector<Rigid3d>& traj, int index, double delay_s, double fps) {
+  const double f = delay_s * fps;
+  if (f == 0.0 || traj.size() < 2) return traj[size_t(index)];
+  const int n = int(traj.size());
+  int a = f > 0 ? index : index - 1;
+  a = std::clamp(a, 0, n - 2);
+  const double s = double(index) + f - double(a);  // position between a and a + 1
+  const Rigid3d& A = traj[size_t(a)];
+  const Rigid3d& B = traj[size_t(a + 1)];
+  const Eigen::Quaterniond q = A.rotation.slerp(s, B.rotation);
+  return Rigid3d(q, A.translation + s * (B.translation - A.translation));
+}
+
+}  // namespace
 
 SyntheticSceneOptions MakeSceneOptions(const SyntheticOptions& opts) {
   const std::vector<Rigid3d> poses = MakeTrajectory(opts);
@@ -326,6 +354,12 @@ SyntheticSession::SyntheticSession(const SyntheticOptions& opts) : opts_(opts) {
 void SyntheticSession::RenderFrame(int index, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const {
   RECON_CHECK(index >= 0 && index < opts_.num_frames);
   scene_->Render(trajectory_[size_t(index)], opts_.intrinsics, color_bgr8, depth_m32f, opts_.max_depth_m);
+  const double delay_s = SyntheticDepthDelayS(opts_, index);
+  if (delay_s != 0.0) {  // the depth image from where the camera was at the depth's capture time
+    cv::Mat unused_color;
+    scene_->Render(PoseAtDelay(trajectory_, index, delay_s, opts_.fps), opts_.intrinsics, &unused_color, depth_m32f,
+                   opts_.max_depth_m);
+  }
   ApplySyntheticNoise(opts_.noise, SyntheticFrameSeed(opts_.seed, index), color_bgr8, depth_m32f);
 }
 
@@ -333,6 +367,7 @@ Frame SyntheticSession::MakeFrame(int index) const {
   Frame f;
   f.id = frame_id_t(index);
   f.timestamp_ns = SyntheticTimestampNs(opts_, index);
+  f.depth_timestamp_ns = f.timestamp_ns + timestamp_ns_t(std::llround(SyntheticDepthDelayS(opts_, index) * 1e9));
   RenderFrame(index, &f.color, &f.depth_m);
   f.intrinsics = opts_.intrinsics;
   f.world_from_cam = trajectory_[size_t(index)];
@@ -364,6 +399,7 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
     << "\nnoise.hole_fraction = " << Num(n.hole_fraction) << "\nnoise.edge_hole_probability = "
     << Num(n.edge_hole_probability) << "\nnoise.edge_jump_fraction = " << Num(n.edge_jump_fraction)
     << "\nnoise.color_sigma = " << Num(n.color_sigma) << "\n";
+  if (o.depth_delay_max_s > 0) s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
   return s.str();
 }
 
@@ -402,11 +438,14 @@ void WriteSyntheticTumFolder(const SyntheticOptions& opts, const std::string& di
 
   const SyntheticSession session(opts);
   const int n = opts.num_frames;
-  std::vector<std::string> stamps(static_cast<size_t>(n)), errors(static_cast<size_t>(n));
+  std::vector<std::string> stamps(static_cast<size_t>(n)), depth_stamps(static_cast<size_t>(n)),
+      errors(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     char buf[64];
     std::snprintf(buf, sizeof(buf), "%.6f", SyntheticTimestampS(opts, i));
     stamps[size_t(i)] = buf;
+    std::snprintf(buf, sizeof(buf), "%.6f", SyntheticTimestampS(opts, i) + SyntheticDepthDelayS(opts, i));
+    depth_stamps[size_t(i)] = buf;
   }
 #pragma omp parallel for schedule(dynamic)
   for (int i = 0; i < n; ++i) {
@@ -423,7 +462,7 @@ void WriteSyntheticTumFolder(const SyntheticOptions& opts, const std::string& di
         }
       }
       const std::string rgb_path = (tmp / "rgb" / (stamps[size_t(i)] + ".png")).string();
-      const std::string depth_path = (tmp / "depth" / (stamps[size_t(i)] + ".png")).string();
+      const std::string depth_path = (tmp / "depth" / (depth_stamps[size_t(i)] + ".png")).string();
       if (!cv::imwrite(rgb_path, color)) throw InputError(rgb_path, "cannot write PNG");
       if (!cv::imwrite(depth_path, depth16)) throw InputError(depth_path, "cannot write PNG");
     } catch (const std::exception& e) {
@@ -446,8 +485,9 @@ void WriteSyntheticTumFolder(const SyntheticOptions& opts, const std::string& di
   for (int i = 0; i < n; ++i) {
     const std::string& s = stamps[size_t(i)];
     rgb << s << " rgb/" << s << ".png\n";
-    depth << s << " depth/" << s << ".png\n";
-    assoc << s << " rgb/" << s << ".png " << s << " depth/" << s << ".png\n";
+    const std::string& ds = depth_stamps[size_t(i)];
+    depth << ds << " depth/" << ds << ".png\n";
+    assoc << s << " rgb/" << s << ".png " << ds << " depth/" << ds << ".png\n";
     const Rigid3d& p = session.trajectory()[size_t(i)];
     Eigen::Quaterniond q = p.rotation.normalized();
     if (q.w() < 0) q.coeffs() *= -1.0;

@@ -62,6 +62,12 @@ struct SyntheticOptions {
   double fps = 30.0;                   // frame rate for timestamps, Hz
   double first_timestamp_s = 1000.0;   // timestamp of frame 0, s
   double max_depth_m = 10.0;           // depth beyond this is 0 (invalid), m; <= 13 (16-bit PNG at scale 5000)
+  // Colour/depth capture-time offset, as TUM's fr1/fr2 Kinect has: each frame's depth image is
+  // rendered at the pose the camera has depth_delay s after the colour image, the delay drawn
+  // uniformly in [-depth_delay_max_s, depth_delay_max_s] per frame (seeded; SyntheticDepthDelayS),
+  // and the depth timestamp is the colour's plus that delay. The camera moves between frame poses
+  // linearly (rotation by slerp). 0 = colour and depth at one instant. s, in [0, 0.5 / fps].
+  double depth_delay_max_s = 0.0;
   // Throws ConfigError("...", "synthetic.<field>") naming the violated constraint and the value.
   void Check() const;
 };
@@ -79,6 +85,10 @@ timestamp_ns_t SyntheticTimestampNs(const SyntheticOptions& opts, int index);
 
 // Camera poses world_from_cam of all frames (cheap; no scene is built). Calls opts.Check().
 std::vector<Rigid3d> MakeTrajectory(const SyntheticOptions& opts);
+
+// Depth delay of frame `index` (depth minus colour time), s, rounded to whole microseconds; 0 when
+// opts.depth_delay_max_s is 0.
+double SyntheticDepthDelayS(const SyntheticOptions& opts, int index);
 
 // Scene options that cover the trajectory of opts (room size, dressing distance, texel size).
 SyntheticSceneOptions MakeSceneOptions(const SyntheticOptions& opts);

@@ -43,6 +43,8 @@ template <class V> void Visit(V& v, SyntheticOptions& o) {
   v("fps", o.fps, "Hz", "frame rate of the timestamps", Positive());
   v("first_timestamp_s", o.first_timestamp_s, "s", "timestamp of frame 0", Min(0));
   v("max_depth_m", o.max_depth_m, "m", "depth beyond is invalid (<= 13: 16-bit PNG at scale 5000)", Range(0.1, 13));
+  v("depth_delay_max_s", o.depth_delay_max_s, "s",
+    "depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)", Min(0));
 }
 
 std::vector<OptionRow> SyntheticOptionRows() { return ListOptions("", SyntheticOptions{}); }

@@ -25,7 +25,11 @@ std::string WriteJob(const testing::TempDir& d, const std::string& synthetic, co
 
 TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
   testing::TempDir d;
-  const std::string job = WriteJob(d, "{preset: middle, trajectory: loop, num_frames: 6, step_m: 0.02, step_deg: 1.0}");
+  // The noise model of the weighted fit told that the depth is exact (as it is here): the default
+  // (Kinect-like depth noise, 1 cm at 1 m) would rather trust the keypoints' sub-pixel positions.
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: loop, num_frames: 6, step_m: 0.02, step_deg: 1.0}",
+                                   "  align_pairs:\n    weighted_fit: {noise: {depth_sigma_coeff_per_m: 0, "
+                                   "depth_sigma_min_m: 1.0e-4}}\n");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
@@ -61,6 +65,31 @@ TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
   EXPECT_GT(m.counts.at("quality_kept_true"), 5 * 100);
   EXPECT_LE(m.counts.at("quality_kept_false"), m.counts.at("quality_kept_true") / 100);
   EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/quality.csv"));
+}
+
+TEST(OdometryChain, CaptureTimingCompensationUndoesADepthDelay) {
+  // Each depth image rendered up to 15 ms off its colour image, as TUM fr1 records them, while the
+  // camera turns about 2 deg per frame: the odometry with compensation is much closer to the truth.
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 30, step_deg: 2.0, "
+                                      "noise: {enabled: true}, depth_delay_max_s: 0.015}");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.capture_timing.compensate=false",
+                  &out), 0) << out;
+  const double off = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
+  const double on = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
+  EXPECT_LT(on, 0.8 * off) << "ATE RMSE without " << off << " m, with " << on << " m";
+  // The frame index carries each depth image's own timestamp; every frame with a delay of at least
+  // min_delay_s (0.5 ms) was compensated.
+  const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
+  int delayed = 0;
+  for (const FrameEntry& e : idx.frames) {
+    EXPECT_LE(std::abs(e.depth_timestamp_ns - e.timestamp_ns), 15000000);
+    delayed += std::abs(e.depth_timestamp_ns - e.timestamp_ns) >= 500000;
+  }
+  EXPECT_GT(delayed, 20);
+  EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("frames_capture_timing_compensated"), delayed);
 }
 
 TEST(OdometryChain, ByteIdenticalWithOneAndTwoThreads) {

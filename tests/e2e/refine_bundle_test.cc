@@ -55,13 +55,8 @@ std::vector<LoopRow> ReadLoops(const std::string& path) {
   return rows;
 }
 
-// ATE RMSE (m) of `which` ("odometry", "pose_graph", "final") from metrics.json.
 double AteRmse(const std::string& metrics_json, const std::string& which) {
-  const size_t at = metrics_json.find("\"" + which + "\"");
-  EXPECT_NE(at, std::string::npos) << which;
-  const size_t rmse = metrics_json.find("\"rmse\"", metrics_json.find("\"ate\"", at));
-  EXPECT_NE(rmse, std::string::npos);
-  return std::stod(metrics_json.substr(metrics_json.find(':', rmse) + 1));
+  return testing::AteRmseFromJson(metrics_json, which);
 }
 
 constexpr const char* kLoop =

@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -73,6 +74,16 @@ std::string BinPath(const std::string& name) {
 }
 
 int RunRecon(const std::string& args, std::string* output) { return RunCommand(BinPath("recon") + " " + args, output); }
+
+double AteRmseFromJson(const std::string& metrics_json, const std::string& which) {
+  const size_t at = which.empty() ? 0 : metrics_json.find("\"" + which + "\"");
+  EXPECT_NE(at, std::string::npos) << which;
+  if (at == std::string::npos) return std::nan("");
+  const size_t rmse = metrics_json.find("\"rmse\"", metrics_json.find("\"ate\"", at));
+  EXPECT_NE(rmse, std::string::npos);
+  if (rmse == std::string::npos) return std::nan("");
+  return std::stod(metrics_json.substr(metrics_json.find(':', rmse) + 1));
+}
 
 std::string WriteSyntheticJob(const TempDir& d, const std::string& synthetic, const std::string& stages) {
   const std::string job = d / "job.yaml";

@@ -25,6 +25,10 @@ class TempDir {
 std::string SharedDataset(const std::string& name);
 void WriteText(const std::string& path, const std::string& text);
 std::string ReadText(const std::string& path);
+// ATE translation RMSE (m) from a metrics.json: of the section `which` ("odometry", "pose_graph",
+// "final" in refine_bundle's) or, with which empty, the first "ate" (align_pairs'). Fails the test
+// and returns NaN when absent.
+double AteRmseFromJson(const std::string& metrics_json, const std::string& which = "");
 // Runs a command line through /bin/sh; returns its exit code; stdout+stderr go to *output.
 int RunCommand(const std::string& command, std::string* output);
 // Path of an executable in build/bin.

@@ -48,6 +48,7 @@ sessions:
     path: ../data/seq
     depth_scale: 5000
     frames: {first: 2, last: 10, stride: 2}
+    sensor_timing: {colour_readout_s: 0.03}
   - name: syn
     source: synthetic
     synthetic: {preset: near}
@@ -66,6 +67,9 @@ TEST_F(Fixture, GoodJobResolvesPathsAndDefaults) {
   EXPECT_EQ(job.sessions[0].frames.first, 2);
   EXPECT_EQ(job.sessions[0].frames.stride, 2);
   EXPECT_TRUE(job.sessions[0].camera.from_source);
+  EXPECT_EQ(job.sessions[0].sensor_timing.colour_readout_s, 0.03);
+  EXPECT_EQ(job.sessions[0].sensor_timing.depth_readout_s, 0.0);  // default: global shutter
+  EXPECT_EQ(job.sessions[1].sensor_timing.colour_readout_s, 0.0);
   EXPECT_EQ(job.sessions[1].path, dir / "ws/syn/00_source");  // synthetic default
   EXPECT_TRUE(job.StageNode("extract_frames").IsMap());
   EXPECT_TRUE(job.StageNode("fuse_map").IsNull());
@@ -131,6 +135,10 @@ TEST_F(Fixture, BadJobsNameKeyLineAndReason) {
       {"bad enum", "schema_version: 1\nsessions:\n  - {name: s, source: tumm, path: ../data/seq}\n",
        "sessions.s.source", 3, "did you mean 'tum'"},
       {"negative stride", head + "    frames: {stride: -2}\n", "sessions.seq.frames.stride", 6, "must be >= 1, got -2"},
+      {"negative readout", head + "    sensor_timing: {colour_readout_s: -0.01}\n",
+       "sessions.seq.sensor_timing.colour_readout_s", 6, "must be >= 0"},
+      {"readout not a number", head + "    sensor_timing: {depth_readout_s: fast}\n",
+       "sessions.seq.sensor_timing.depth_readout_s", 6, "expected a finite number"},
       {"duplicate session names", head + "  - {name: seq, source: tum, path: ../data/seq}\n", "sessions[1].name", 6,
        "duplicate session name 'seq'"},
       {"escaping session name", "schema_version: 1\nsessions:\n  - {name: ../evil, source: tum, path: ../data/seq}\n",

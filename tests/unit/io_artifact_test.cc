@@ -201,10 +201,13 @@ TEST(FrameIndex, RoundTrip) {
   idx.session = "s";
   idx.intrinsics.fx = 517.3;
   idx.intrinsics.distortion = {0.1, 0.2, 0.3, 0.4, 0.5};
+  idx.colour_readout_s = 0.03;
+  idx.depth_readout_s = 0.0125;
   for (int i = 0; i < 3; ++i) {
     FrameEntry e;
     e.id = i;
     e.timestamp_ns = 1305031453359684000LL + i;
+    e.depth_timestamp_ns = e.timestamp_ns - 15462000LL * (i - 1);
     e.status = i == 1 ? FrameStatus::kNoValidDepth : FrameStatus::kOk;
     e.has_pose = i != 2;
     e.world_from_cam = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.3 * i, Eigen::Vector3d(1, 2, 3).normalized())),
@@ -220,9 +223,12 @@ TEST(FrameIndex, RoundTrip) {
   const FrameIndex r = ReadFrameIndex(d / "frames.idx");
   EXPECT_EQ(r.session, "s");
   EXPECT_EQ(r.intrinsics, idx.intrinsics);
+  EXPECT_EQ(r.colour_readout_s, 0.03);
+  EXPECT_EQ(r.depth_readout_s, 0.0125);
   ASSERT_EQ(r.frames.size(), 3u);
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(r.frames[i].timestamp_ns, idx.frames[i].timestamp_ns);
+    EXPECT_EQ(r.frames[i].depth_timestamp_ns, idx.frames[i].depth_timestamp_ns);
     EXPECT_EQ(r.frames[i].status, idx.frames[i].status);
     EXPECT_EQ(r.frames[i].has_pose, idx.frames[i].has_pose);
     EXPECT_TRUE(r.frames[i].world_from_cam.ToMatrix().isApprox(idx.frames[i].world_from_cam.ToMatrix(), 1e-15));
