@@ -112,10 +112,14 @@ Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, 
   if (!FileExists(cpath)) throw InputError(cpath, "missing extracted colour image (rerun extract_frames)");
   f.color = cv::imread(cpath, cv::IMREAD_COLOR);
   if (f.color.empty()) throw InputError(cpath, "cannot decode extracted colour image");
-  f.depth_m = ReadDepthExr(JoinPath(stage_dir, e.depth_file));
+  f.depth_m = LoadExtractedDepth(stage_dir, e);
   if (f.depth_m.size() != f.color.size())
     throw InputError(JoinPath(stage_dir, e.depth_file), "depth size differs from the colour image");
   return f;
+}
+
+cv::Mat LoadExtractedDepth(const std::string& stage_dir, const FrameEntry& e) {
+  return ReadDepthExr(JoinPath(stage_dir, e.depth_file));
 }
 
 }  // namespace recon

@@ -63,5 +63,7 @@ std::string WriteFrameIndex(const std::string& path, const FrameIndex& index);
 FrameIndex ReadFrameIndex(const std::string& path);
 // Loads one extracted frame (colour PNG + depth EXR) from stage_dir; throws InputError.
 Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, const FrameEntry& entry);
+// Only its depth (CV_32FC1 metres, 0 = invalid), without decoding the colour PNG; throws InputError.
+cv::Mat LoadExtractedDepth(const std::string& stage_dir, const FrameEntry& entry);
 
 }  // namespace recon

@@ -4,8 +4,6 @@
 #include <cmath>
 
 #include "pipeline/core/error.h"
-#include "pipeline/io/exr_depth.h"
-#include "pipeline/io/file_util.h"
 
 namespace recon {
 namespace {
@@ -132,7 +130,7 @@ bool CaptureTimingCompensator::Applies(frame_id_t id) const {
 bool CaptureTimingCompensator::Apply(frame_id_t id, FeatureSet* fs) const {
   if (!Applies(id)) return false;
   const FrameEntry& e = index_.frames[id];
-  const cv::Mat depth = ReadDepthExr(JoinPath(frames_dir_, e.depth_file));
+  const cv::Mat depth = LoadExtractedDepth(frames_dir_, e);
   const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.colour_readout_s, index_.depth_readout_s};
   ResampleAtCaptureTime(depth, index_.intrinsics, lookup_, *twist_by_id_[id], m, fs);
   return true;

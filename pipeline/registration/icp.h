@@ -13,7 +13,8 @@
 // transformed by the result is matched to its nearest target point; inliers are matches within
 // max_correspondence_distance_m. fitness = inliers / source points, inlier RMSE over inliers, and
 // the information matrix (registration/information.h convention: translation first) is the
-// point-to-plane Hessian over the inliers when the target has normals, else point-to-point.
+// point-to-plane Hessian over the inliers when the target has normals, else point-to-point,
+// scaled down to information_max_points inliers.
 // Nearest neighbours: point-to-point and point-to-plane find correspondences (and the score
 // above) with an exact fixed-radius hash grid (radius max_correspondence_distance_m) instead of
 // PCL's FLANN tree, whose per-query OpenMP region made ICP ~6x slower; GICP keeps PCL's tree.
@@ -46,6 +47,10 @@ struct IcpOptions {
   double fitness_epsilon = 1e-7;     // stop when the relative change of the correspondence MSE is below this (not GICP); >= 0
   int gicp_k_neighbors = 20;         // GICP: neighbours for the per-point covariances; >= 3
   double information_sigma_m = 0.01; // noise of one residual for the information matrix, m; > 0
+  // The information counts at most this many inliers as independent (scaled by max / inliers):
+  // dense neighbouring residuals share their errors, and 19k points at 1 cm would claim a
+  // sub-millimetre edge. 0 = no cap.
+  int information_max_points = 300;
   DepthCloudOptions cloud;           // how depth images become clouds (stride, voxel size, normals)
   // Throws ConfigError naming "icp.<field>" and the value (cloud.Check() too).
   void Check() const;

@@ -203,6 +203,10 @@ void Score(const RegistrationCloud& source, const RegistrationCloud& target, con
   r->inlier_rmse_m = src_in.empty() ? 0.0 : std::sqrt(sum_sq / src_in.size());
   r->information = plane ? PointToPlaneInformation(src_in, nrm_in, r->target_from_source, o.information_sigma_m)
                          : PointToPointInformation(src_in, r->target_from_source, o.information_sigma_m);
+  // Neighbouring residuals of a dense cloud share their errors (calibration, surface bias): count
+  // at most information_max_points of them as independent.
+  if (o.information_max_points > 0 && src_in.size() > size_t(o.information_max_points))
+    r->information *= double(o.information_max_points) / double(src_in.size());
 }
 
 }  // namespace
@@ -234,6 +238,7 @@ void IcpOptions::Check() const {
   if (!(fitness_epsilon >= 0)) fail("fitness_epsilon", "must be >= 0", fitness_epsilon);
   if (gicp_k_neighbors < 3) fail("gicp_k_neighbors", "must be >= 3", gicp_k_neighbors);
   if (!(information_sigma_m > 0)) fail("information_sigma_m", "must be > 0 (m)", information_sigma_m);
+  if (information_max_points < 0) fail("information_max_points", "must be >= 0 (0 = no cap)", information_max_points);
   cloud.Check();
 }
 

@@ -1,6 +1,8 @@
 #include "pipeline/registration/pair_alignment.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "pipeline/core/error.h"
 #include "pipeline/registration/information.h"
@@ -51,6 +53,37 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
       e.method = "svd (icp " + icp.status + ")";
     }
   }
+  return e;
+}
+
+PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& target, const Rigid3d& guess,
+                     const IcpOptions& icp, const IcpRescueOptions& rescue) {
+  PairEdge e;
+  e.pair = pair;
+  IcpOptions coarse = icp;  // wide correspondences on a sparser cloud: the guess may be centimetres off
+  coarse.max_correspondence_distance_m = std::max(rescue.coarse_distance_m, icp.max_correspondence_distance_m);
+  coarse.cloud.pixel_stride = 2 * icp.cloud.pixel_stride;
+  const IcpResult c = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics, guess, coarse);
+  const IcpResult f = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics,
+                                     c.target_from_source, icp);
+  char why[160];
+  if (f.status != "converged" && f.status != "max_iterations") {
+    e.reason = "icp_rescue_rejected (" + f.status + ")";
+  } else if (f.fitness < rescue.min_fitness || f.inlier_rmse_m > rescue.max_inlier_rmse_m) {
+    std::snprintf(why, sizeof(why), "icp_rescue_rejected (fitness %.2f, rmse %.4f m)", f.fitness, f.inlier_rmse_m);
+    e.reason = why;
+  } else {
+    e.ok = true;
+    e.reason = "ok";
+  }
+  e.method = "icp rescue";
+  e.j_from_i = e.ok ? f.target_from_source : guess;
+  e.converged = f.converged;
+  e.fitness = f.fitness;
+  e.inlier_rmse_m = f.inlier_rmse_m;
+  e.iterations = c.iterations + f.iterations;
+  e.inliers = f.num_inliers;
+  e.information = e.ok ? f.information : Matrix6d::Zero();
   return e;
 }
 

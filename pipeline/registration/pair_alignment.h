@@ -3,8 +3,8 @@
 //
 // The closed-form SVD fit iterated to an MSE threshold (seed 000 step 9, iterative_fit.h), then
 // (weighted_fit) the maximum-likelihood fit under the depth sensor's noise model on its inliers
-// (anisotropic_fit.h; its Hessian is then the edge's information), then optionally ICP on the two depth images initialised by it (icp.h), and the edge's quality: a 6x6
-// information matrix (translation first, then rotation; information.h), fitness, inlier RMSE,
+// (anisotropic_fit.h), then optionally ICP on the two depth images initialised by it (icp.h), and
+// the edge's quality: a 6x6 information matrix (translation first, then rotation; information.h), fitness, inlier RMSE,
 // iterations and a converged flag (edge_file.h PairEdge).
 // src: points in the source camera frame i, dst: the matched points in the target camera frame j
 // (metres); the result's j_from_i maps src onto dst. A fit on too few or degenerate points gives
@@ -39,6 +39,17 @@ struct WeightedFitOptions {
   }();
 };
 
+// Depth-only alignment of a pair whose features gave no transform (textureless views): ICP from a
+// motion guess (align_pairs: the last measured step, i.e. constant velocity), first with a wide
+// correspondence distance on a cloud of twice the pixel stride, then with
+// icp.max_correspondence_distance_m, accepted only when the
+// final fit explains enough of the source cloud closely enough.
+struct IcpRescueOptions {
+  double coarse_distance_m = 0.15;  // m, correspondence distance of the first ICP run
+  double min_fitness = 0.6;         // share of source points with a target point within the final distance
+  double max_inlier_rmse_m = 0.02;  // m, RMS distance of those
+};
+
 struct PairAlignmentOptions {
   IterativeFitOptions fit;
   WeightedFitOptions weighted_fit;
@@ -57,5 +68,11 @@ struct PairDepth {
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
                               const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
                               const PairAlignmentOptions& options, const PairDepth& depth = {});
+
+// The rescue above on the two frames' depth images (own camera frames, metres); guess_j_from_i is
+// the motion to start from. ok = true with method "icp rescue" when accepted, else ok = false
+// with reason "icp_rescue_rejected (...)" saying which test failed.
+PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& target, const Rigid3d& guess_j_from_i,
+                     const IcpOptions& icp, const IcpRescueOptions& rescue);
 
 }  // namespace recon

@@ -121,7 +121,7 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
       } else {
         ++c.bridged;
         c.link_ok.push_back(false);
-        step = fallback == "constant_velocity" ? last_motion : Rigid3d();
+        step = fallback == "identity" ? Rigid3d() : last_motion;  // constant_velocity, icp (rejected)
         c.notes.push_back("frame " + std::to_string(frames[f]->id) + ": pair failed (" +
                           (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " + fallback);
       }
@@ -130,6 +130,37 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
     c.trajectory.push_back({frames[f]->timestamp_ns * 1e-9, world_from_cam});
   }
   return c;
+}
+
+// fallback "icp": each failed consecutive pair, in session order, aligned by depth alone from the
+// last measured step (pair_alignment.h RescueByIcp); an accepted result replaces the failed edge.
+// Returns the number of pairs rescued.
+int RescueFailedSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                      const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
+  std::map<std::pair<frame_id_t, frame_id_t>, size_t> by_pair;
+  for (size_t k = 0; k < edges->size(); ++k) by_pair[{(*edges)[k].pair.i, (*edges)[k].pair.j}] = k;
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  Rigid3d last_motion;
+  int rescued = 0;
+  for (size_t f = 1; f < frames.size(); ++f) {
+    auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+    if (it == by_pair.end()) continue;
+    PairEdge& e = (*edges)[it->second];
+    if (!e.ok) {
+      const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
+      const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+      PairEdge r = RescueByIcp(e.pair, a, b, last_motion, o.icp, o.icp_rescue);
+      r.correspondences = e.correspondences;
+      if (r.ok) {
+        e = r;
+        ++rescued;
+      } else {
+        e.reason += "; " + r.reason;
+      }
+    }
+    if (e.ok) last_motion = e.j_from_i;
+  }
+  return rescued;
 }
 
 // Capture-time compensation (registration/capture_timing.h): every frame's keypoints resampled
@@ -202,9 +233,16 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (const auto& err : errors)
     if (!err.empty()) throw InputError(ctx.stage_dir, err);
 
-  std::vector<PairEdge> edges = AlignAll(ctx, o, index, measured, corr, "");
   const std::vector<const FrameEntry*> frames = index.OkFrames();
-  Chain chain = ChainOdometry(frames, edges, o.fallback);
+  std::vector<PairEdge> edges;
+  Chain chain;
+  int rescued = 0;
+  auto align = [&](const FeatureSets& sets, const std::string& label) {
+    edges = AlignAll(ctx, o, index, sets, corr, label);
+    if (o.fallback == "icp") rescued = RescueFailedSteps(ctx, o, index, frames, &edges);
+    chain = ChainOdometry(frames, edges, o.fallback);
+  };
+  align(measured, "");
   StageReport report;
   int compensated_frames = 0;
   if (o.capture_timing.compensate) {
@@ -212,10 +250,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     for (int pass = 0; pass < o.capture_timing.passes; ++pass) {
       compensated_frames = CompensateCaptureTiming(ctx, o, index, frames, chain, measured, &sets);
       if (compensated_frames == 0) break;
-      edges = AlignAll(ctx, o, index, sets, corr, " (capture timing)");
-      chain = ChainOdometry(frames, edges, o.fallback);
+      align(sets, " (capture timing)");
     }
   }
+  report.manifest.counts["pairs_rescued_by_icp"] = rescued;
   report.manifest.timings_s["align"] = SecondsSince(t0);
   report.manifest.counts["frames_capture_timing_compensated"] = compensated_frames;
   const std::vector<StampedPose>& trajectory = chain.trajectory;

@@ -38,7 +38,10 @@ struct CaptureTimingOptions {
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
   CaptureTimingOptions capture_timing;
-  std::string fallback = "constant_velocity";   // failed pair: constant_velocity | identity
+  // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp (depth-only
+  // ICP from the last measured step, icp_rescue; constant velocity when it is rejected).
+  std::string fallback = "constant_velocity";
+  IcpRescueOptions icp_rescue;
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
   void Check() const;
@@ -76,6 +79,8 @@ template <class V> void Visit(V& v, IcpOptions& o) {
   v("fitness_epsilon", o.fitness_epsilon, "", "stop when the MSE changes relatively less", Min(0));
   v("gicp_k_neighbors", o.gicp_k_neighbors, "", "GICP covariance neighbours", Min(3));
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one ICP residual for the information", Positive());
+  v("information_max_points", o.information_max_points, "", "the information counts at most this many inliers (0 = all)",
+    Min(0));
   v.Section("cloud", o.cloud, "how depth images become clouds");
 }
 template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
@@ -97,6 +102,11 @@ template <class V> void Visit(V& v, WeightedFitOptions& o) {
   v("max_iterations", o.fit.max_iterations, "", "Gauss-Newton steps", Min(1));
   v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)", Min(0));
 }
+template <class V> void Visit(V& v, IcpRescueOptions& o) {
+  v("coarse_distance_m", o.coarse_distance_m, "m", "correspondence distance of the first (coarse) ICP run", Positive());
+  v("min_fitness", o.min_fitness, "", "accept when this share of source points has a close target point", Range(0, 1));
+  v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "accept when their RMS distance is below", Positive());
+}
 template <class V> void Visit(V& v, CaptureTimingOptions& o) {
   v("compensate", o.compensate, "", "resample keypoint depth where the depth image saw it (colour/depth time offset)");
   v("passes", o.passes, "", "resample-and-realign passes after the first alignment", Range(1, 5));
@@ -109,7 +119,9 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v.Section("icp", o.icp, "ICP refinement (PCL)");
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
     Positive());
-  v("fallback", o.fallback, "", "motion assumed for a failed pair", OneOf({"constant_velocity", "identity"}));
+  v("fallback", o.fallback, "", "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
+    OneOf({"constant_velocity", "identity", "icp"}));
+  v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
   v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));

@@ -87,7 +87,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     FrameData& d = data[f];
     try {
       FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
-      const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedFrame(frames_dir, index, *frames[f]).depth_m
+      const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f])
                                                            : cv::Mat();
       d.prepared = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
     } catch (const std::exception& e) {

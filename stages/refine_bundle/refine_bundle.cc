@@ -191,7 +191,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
         const FrameEntry& e = index.frames[keyframes[k]];
         FeatureSet fs = read_features(e.id);
         const cv::Mat depth =
-            ChainNeedsCurvature(fo.filters) ? LoadExtractedFrame(frames_dir, index, e).depth_m : cv::Mat();
+            ChainNeedsCurvature(fo.filters) ? LoadExtractedDepth(frames_dir, e) : cv::Mat();
         kf[k] = PrepareFrame(std::move(fs), depth, index.intrinsics, fo.filters);
       } catch (const std::exception& ex) {
         errors[k] = ex.what();

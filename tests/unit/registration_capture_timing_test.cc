@@ -11,8 +11,6 @@ namespace recon {
 namespace {
 
 // World: the plane z = 2 + 0.5 x (metres); the frame's camera at the origin looking down +z.
-double PlaneZ(double x) { return 2.0 + 0.5 * x; }
-
 // Ray from the camera `world_from_cam` through pixel (u, v) hits the plane at this depth (camera z).
 double DepthOnPlane(const Rigid3d& world_from_cam, const Intrinsics& k, double u, double v) {
   const Eigen::Vector3d d = world_from_cam.R() * k.Backproject(u, v, 1.0);  // per unit camera depth
