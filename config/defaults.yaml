@@ -198,6 +198,7 @@ stages:
       fitness_epsilon: 1e-07                  # number, >= 0; stop when the MSE changes relatively less
       gicp_k_neighbors: 20                    # integer, >= 3; GICP covariance neighbours
       information_sigma_m: 0.01               # number, m, > 0; noise of one ICP residual for the information
+      information_max_points: 300             # integer, >= 0; the information counts at most this many inliers (0 = all)
       cloud:                                  # how depth images become clouds
         pixel_stride: 4                       # integer, px, >= 1; sample every n-th pixel
         voxel_size_m: 0.0                     # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
@@ -208,7 +209,11 @@ stages:
         normal_max_depth_jump: 0.05           # number, > 0; window pixels off by more than this share of z are ignored
         normal_min_neighbors: 6               # integer, >= 3; minimum valid window pixels for a normal
     information_sigma_m: 0.01                 # number, m, > 0; noise of one feature correspondence (information matrix)
-    fallback: constant_velocity               # string, one of constant_velocity|identity; motion assumed for a failed pair
+    fallback: icp                             # string, one of constant_velocity|identity|icp; failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)
+    icp_rescue:                               # fallback icp: acceptance of the depth-only alignment
+      coarse_distance_m: 0.15                 # number, m, > 0; correspondence distance of the first (coarse) ICP run
+      min_fitness: 0.6                        # number, in [0, 1]; accept when this share of source points has a close target point
+      max_inlier_rmse_m: 0.02                 # number, m, > 0; accept when their RMS distance is below
     capture_timing:                           # colour/depth capture-time offset compensation (TUM: up to 20 ms)
       compensate: true                        # boolean; resample keypoint depth where the depth image saw it (colour/depth time offset)
       passes: 1                               # integer, in [1, 5]; resample-and-realign passes after the first alignment

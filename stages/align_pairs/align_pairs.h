@@ -40,7 +40,7 @@ struct AlignPairsOptions : PairAlignmentOptions {
   CaptureTimingOptions capture_timing;
   // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp (depth-only
   // ICP from the last measured step, icp_rescue; constant velocity when it is rejected).
-  std::string fallback = "constant_velocity";
+  std::string fallback = "icp";
   IcpRescueOptions icp_rescue;
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails

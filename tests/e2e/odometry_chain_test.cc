@@ -112,7 +112,7 @@ TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
   // records them, and with max_failed_fraction 1 the chain is bridged by constant velocity.
   const std::string job = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
                                    "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
-                                   "  align_pairs: {max_failed_fraction: 1.0}\n");
+                                   "  align_pairs: {max_failed_fraction: 1.0, fallback: constant_velocity}\n");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const PairCorrespondences c = ReadCorrFile(d / "ws/s/30_correspondences/000000_000001.corr");
@@ -127,6 +127,37 @@ TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
                                     "  filter_correspondences: {filters: {min_matches: 100000}}\n");
   EXPECT_EQ(Recon("run " + job2 + " --until align_pairs --quiet", &out), 1) << out;
   EXPECT_FALSE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+}
+
+TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
+  // Every feature pair fails; the default fallback aligns the depth images by ICP from the last
+  // measured step (none yet: identity) and the result is close to the true motion.
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 4, noise: {enabled: true}}",
+                                   "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
+                                   "  align_pairs: {max_failed_fraction: 1.0}\n");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
+  const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
+  const auto edges = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
+  ASSERT_EQ(edges.size(), 3u);
+  for (const PairEdge& e : edges) {
+    ASSERT_TRUE(e.ok) << e.reason;
+    EXPECT_EQ(e.method, "icp rescue");
+    const Rigid3d truth = idx.frames[e.pair.j].world_from_cam.Inverse() * idx.frames[e.pair.i].world_from_cam;
+    const Rigid3d err = truth.Inverse() * e.j_from_i;
+    EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << e.pair.i;  // depth alone, walls and boxes: less than features
+    EXPECT_LT(err.translation.norm(), 0.01) << e.pair.i;
+  }
+  EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("pairs_rescued_by_icp"), 3);
+  // An acceptance test nothing can pass: the pairs stay failed, with both reasons, and are bridged.
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.icp_rescue.min_fitness=1.0", &out),
+            0) << out;
+  const auto rejected = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
+  EXPECT_FALSE(rejected[0].ok);
+  EXPECT_NE(rejected[0].reason.find("too_few_matches; icp_rescue_rejected (fitness"), std::string::npos)
+      << rejected[0].reason;
+  EXPECT_NE(testing::ReadText(d / "ws/s/40_pairwise/trajectory.tum").find("bridged: frame 1"), std::string::npos);
 }
 
 TEST(OdometryChain, BadFilterOrderIsAJobError) {
