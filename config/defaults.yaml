@@ -182,11 +182,7 @@ stages:
       min_inliers: 6                          # integer, >= 3; never fit fewer points
       min_inlier_fraction: 0.2                # number, in [0, 1]; never keep fewer than this share of the input
     weighted_fit:                             # maximum-likelihood refit of the SVD inliers under the sensor noise model
-      enabled: true                           # boolean; refit the SVD inliers by maximum likelihood under the depth noise model
-      noise:                                  # noise of a keypoint's 3-D point: pixel and depth (Kinect model)
-        pixel_sigma_px: 1.0                   # number, px, > 0; keypoint position noise
-        depth_sigma_coeff_per_m: 0.01         # number, 1/m, >= 0; depth noise sigma = coeff * z^2
-        depth_sigma_min_m: 0.001              # number, m, > 0; floor of the depth noise sigma
+      enabled: true                           # boolean; refit the SVD inliers by maximum likelihood under the session's sensor_noise
       max_iterations: 10                      # integer, >= 1; Gauss-Newton steps
       huber_scale: 2.0                        # number, >= 0; Huber threshold on the Mahalanobis residual, sigma units (0 = none)
     refine: none                              # string, one of none|icp; dense refinement after the feature fit: none or icp

@@ -24,6 +24,12 @@ sessions:
     # 1.48 / 0.61 cm without it, 0.88 / 0.39 cm with it (pipeline/registration/capture_timing.h).
     # The depth/colour time offsets (up to 19 ms here) come from associations.txt.
     sensor_timing: {colour_readout_s: 0.03}
+    # The effective noise of a keypoint's depth here is far above the Kinect's random error (the
+    # default 1.425e-3 z^2): misregistration of depth and colour at edges and what the timing model
+    # leaves add to it. align_pairs' weighted fit, odometry ATE RMSE / per-frame RPE on this session:
+    # 1.77 / 0.57 cm with the default, 0.88 / 0.39 cm with 1e-2 (3e-3: 1.25 / 0.44, 5e-3: 1.02 / 0.40,
+    # 2e-2: 0.87 / 0.41, 5e-2: 0.90 / 0.42). Calibrated on this very session: see the issue notes.
+    sensor_noise: {depth_sigma_coeff_per_m: 1.0e-2}
 stages:
   extract_frames:
     max_depth_m: 8.0

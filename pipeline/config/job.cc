@@ -10,7 +10,7 @@ namespace {
 
 const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
 const std::vector<std::string> kSessionKeys = {"name",        "source", "path",     "optional",
-                                               "camera",      "depth_scale", "frames", "sensor_timing", "synthetic"};
+                                               "camera",      "depth_scale", "frames", "sensor_timing", "sensor_noise", "synthetic"};
 const std::vector<std::string> kSources = {"tum", "sevenscenes", "open3d", "synthetic", "uos_scans", "points"};
 const std::vector<std::string> kImplementedSources = {"tum", "sevenscenes", "open3d", "synthetic"};
 
@@ -101,6 +101,7 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
   }
   ReadOptions(n["frames"], key + ".frames", file, &s.frames);
   ReadOptions(n["sensor_timing"], key + ".sensor_timing", file, &s.sensor_timing);
+  ReadOptions(n["sensor_noise"], key + ".sensor_noise", file, &s.sensor_noise);
   if (s.frames.last >= 0 && s.frames.last < s.frames.first)
     throw ConfigError("last (" + std::to_string(s.frames.last) + ") is before first (" +
                           std::to_string(s.frames.first) + ")",
@@ -289,9 +290,12 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     FrameRangeOptions fr = s.frames;
     *e << YAML::Key << "frames" << YAML::Value;
     EmitOptions(e, fr);
-    SensorTimingOptions st = s.sensor_timing;
+    SensorTiming st = s.sensor_timing;
     *e << YAML::Key << "sensor_timing" << YAML::Value;
     EmitOptions(e, st);
+    PointNoiseModel sn = s.sensor_noise;
+    *e << YAML::Key << "sensor_noise" << YAML::Value;
+    EmitOptions(e, sn);
     if (s.synthetic && !s.synthetic.IsNull()) *e << YAML::Key << "synthetic" << YAML::Value << s.synthetic;
     *e << YAML::EndMap;
   }

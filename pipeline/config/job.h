@@ -22,6 +22,7 @@
 
 #include "pipeline/config/options.h"
 #include "pipeline/core/camera.h"
+#include "pipeline/core/sensor.h"
 
 namespace recon {
 
@@ -46,16 +47,15 @@ struct CameraSpec {
   Intrinsics intrinsics;
 };
 
-// Capture timing of the sensor's images, beyond their timestamps: rolling-shutter readout time
-// (first to last row; the timestamp is taken as the time of the centre row). 0 = global shutter.
-// Used by align_pairs' depth delay compensation (registration/capture_timing.h).
-struct SensorTimingOptions {
-  double colour_readout_s = 0.0;  // s, >= 0
-  double depth_readout_s = 0.0;   // s, >= 0
-};
-template <class V> void Visit(V& v, SensorTimingOptions& o) {
+// The sensor (core/sensor.h), per session: capture timing and keypoint point noise.
+template <class V> void Visit(V& v, SensorTiming& o) {
   v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global)", Min(0));
   v("depth_readout_s", o.depth_readout_s, "s", "rolling-shutter readout time of the depth image (0 = global)", Min(0));
+}
+template <class V> void Visit(V& v, PointNoiseModel& o) {
+  v("pixel_sigma_px", o.pixel_sigma_px, "px", "keypoint position noise", Positive());
+  v("depth_sigma_coeff_per_m", o.depth_sigma_coeff_per_m, "1/m", "depth noise sigma = coeff * z^2", Min(0));
+  v("depth_sigma_min_m", o.depth_sigma_min_m, "m", "floor of the depth noise sigma", Positive());
 }
 
 struct FrameRangeOptions {
@@ -77,7 +77,8 @@ struct SessionSpec {
   CameraSpec camera;
   double depth_scale = 0;       // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
   FrameRangeOptions frames;
-  SensorTimingOptions sensor_timing;
+  SensorTiming sensor_timing;   // rolling-shutter readout times (default: global shutter)
+  PointNoiseModel sensor_noise; // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
   YAML::Node synthetic;         // options of the synthetic source (bound by sources/synthetic)
   int line = 0;                 // line of the session in the job file
 };

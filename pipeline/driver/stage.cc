@@ -40,8 +40,9 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
     ss << k.fx << "," << k.fy << "," << k.cx << "," << k.cy << "," << k.width << "," << k.height;
     for (double d : k.distortion) ss << "," << d;
   }
-  if (s.sensor_timing.colour_readout_s != 0 || s.sensor_timing.depth_readout_s != 0)
-    ss << "\nsensor_timing=" << s.sensor_timing.colour_readout_s << "," << s.sensor_timing.depth_readout_s;
+  ss << "\nsensor_timing=" << s.sensor_timing.colour_readout_s << "," << s.sensor_timing.depth_readout_s
+     << "\nsensor_noise=" << s.sensor_noise.pixel_sigma_px << "," << s.sensor_noise.depth_sigma_coeff_per_m << ","
+     << s.sensor_noise.depth_sigma_min_m;
   if (s.synthetic && !s.synthetic.IsNull()) {
     YAML::Emitter e;
     e << s.synthetic;

@@ -39,8 +39,11 @@ std::string WriteFrameIndex(const std::string& path, const FrameIndex& idx) {
   w.Put<int32_t>(k.height);
   for (double v : {k.fx, k.fy, k.cx, k.cy}) w.Put<double>(v);
   for (double d : k.distortion) w.Put<double>(d);
-  w.Put<double>(idx.colour_readout_s);
-  w.Put<double>(idx.depth_readout_s);
+  w.Put<double>(idx.timing.colour_readout_s);
+  w.Put<double>(idx.timing.depth_readout_s);
+  w.Put<double>(idx.noise.pixel_sigma_px);
+  w.Put<double>(idx.noise.depth_sigma_coeff_per_m);
+  w.Put<double>(idx.noise.depth_sigma_min_m);
   for (const auto& f : idx.frames) {
     w.Put<uint32_t>(f.id);
     w.Put<int64_t>(f.timestamp_ns);
@@ -72,8 +75,11 @@ FrameIndex ReadFrameIndex(const std::string& path) {
   k.cy = r.Get<double>();
   for (double& d : k.distortion) d = r.Get<double>();
   if (r.version() >= 2) {
-    idx.colour_readout_s = r.Get<double>();
-    idx.depth_readout_s = r.Get<double>();
+    idx.timing.colour_readout_s = r.Get<double>();
+    idx.timing.depth_readout_s = r.Get<double>();
+    idx.noise.pixel_sigma_px = r.Get<double>();
+    idx.noise.depth_sigma_coeff_per_m = r.Get<double>();
+    idx.noise.depth_sigma_min_m = r.Get<double>();
   }
   if (k.width <= 0 || k.height <= 0 || !(k.fx > 0) || !(k.fy > 0))
     throw InputError(path, "corrupt: invalid intrinsics in the header");

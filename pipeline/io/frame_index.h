@@ -4,7 +4,7 @@
 // reference pose world_from_cam when the source has ground truth, the colour PNG and depth EXR
 // file names relative to the stage folder with their SHA-256 (the frame's content digest that
 // the feature cache keys on), and depth statistics. The header block holds the intrinsics of the
-// extracted (undistorted) images; depth in the EXR files is metres, registered to colour.
+// extracted (undistorted) images and (v2) the session's sensor timing and noise (core/sensor.h); depth in the EXR files is metres, registered to colour.
 // Pose record layout: tx ty tz qx qy qz qw (float64, quaternion scalar last).
 #pragma once
 
@@ -14,6 +14,7 @@
 
 #include "pipeline/core/camera.h"
 #include "pipeline/core/frame.h"
+#include "pipeline/core/sensor.h"
 #include "pipeline/core/types.h"
 
 namespace recon {
@@ -47,8 +48,8 @@ struct FrameEntry {
 struct FrameIndex {
   std::string session;
   Intrinsics intrinsics;  // of the extracted images (distortion all zero after undistortion)
-  double colour_readout_s = 0;  // rolling-shutter readout of the colour images, s (0 = global shutter; v2)
-  double depth_readout_s = 0;   // of the depth images, s (v2)
+  SensorTiming timing;    // rolling-shutter readout times (v2; v1 files: global shutter)
+  PointNoiseModel noise;  // keypoint point noise (v2; v1 files: the default)
   std::vector<FrameEntry> frames;
   std::vector<const FrameEntry*> OkFrames() const;
 };

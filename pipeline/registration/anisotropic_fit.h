@@ -1,10 +1,8 @@
 // Maximum-likelihood rigid fit of RGB-D point correspondences under the sensor's noise model.
 //
-// A keypoint's 3-D point X = z K^-1 (u, v, 1) inherits the noise of its pixel (sigma_px in u and
-// v) and of its depth (sigma_z(z) = max(depth_sigma_min_m, depth_sigma_coeff_per_m * z^2), the
-// Kinect model of Khoshelham & Elberink 2012). To first order its covariance is
-//     Sigma(X) = J diag(sigma_px^2, sigma_px^2, sigma_z^2) J^T,  J = d X / d(u, v, z)
-// (in its camera frame): thin across the ray, long along it, and growing with z^2. The closed-form
+// A keypoint's 3-D point inherits the noise of its pixel and of its depth (the session's
+// PointNoiseModel, core/sensor.h): its covariance Sigma(X) is thin across the ray, long along it,
+// and grows with z^2. The closed-form
 // SVD fit (core/rigid_fit.h) weighs every pair alike, so a far point with 3 cm of depth noise pulls
 // as hard as a near one with 2 mm. This fit minimises instead
 //     sum_k rho( r_k^T (R Sigma(p_k) R^T + Sigma(q_k))^-1 r_k ),  r_k = T p_k - q_k,
@@ -21,23 +19,14 @@
 #include <vector>
 
 #include "pipeline/core/camera.h"
+#include "pipeline/core/sensor.h"
 #include "pipeline/core/types.h"
 #include "pipeline/registration/information.h"
 
 namespace recon {
 
-struct PointNoiseModel {
-  double pixel_sigma_px = 1.0;                // keypoint position noise, px; > 0
-  double depth_sigma_coeff_per_m = 1.425e-3;  // depth sigma = coeff * z^2, 1/m; >= 0
-  double depth_sigma_min_m = 1e-3;            // floor of the depth sigma, m; > 0
-  // Throws ConfigError naming "<prefix><field>".
-  void Check(const std::string& prefix = "noise.") const;
-  // Covariance of the camera-frame point X (z = X.z() > 0), m^2.
-  Eigen::Matrix3d Covariance(const Eigen::Vector3d& X, const Intrinsics& k) const;
-};
-
 struct AnisotropicFitOptions {
-  PointNoiseModel noise;
+  PointNoiseModel noise;     // the sensor's (pair_alignment.h fills it from the frame index)
   int max_iterations = 10;   // Gauss-Newton steps; >= 1
   double huber_scale = 2.0;  // Huber threshold on the Mahalanobis residual, sigma units; 0 = none
   double min_step = 1e-8;    // stop when the step's norm (m and rad) is below this

@@ -123,7 +123,7 @@ CaptureTimingCompensator::CaptureTimingCompensator(const FrameIndex& index, std:
 bool CaptureTimingCompensator::Applies(frame_id_t id) const {
   if (id >= twist_by_id_.size() || !twist_by_id_[id]) return false;
   const FrameEntry& e = index_.frames[id];
-  const bool rolling = index_.colour_readout_s > 0 || index_.depth_readout_s > 0;
+  const bool rolling = index_.timing.colour_readout_s > 0 || index_.timing.depth_readout_s > 0;
   return rolling || std::abs((e.depth_timestamp_ns - e.timestamp_ns) * 1e-9) >= min_delay_s_;
 }
 
@@ -131,7 +131,7 @@ bool CaptureTimingCompensator::Apply(frame_id_t id, FeatureSet* fs) const {
   if (!Applies(id)) return false;
   const FrameEntry& e = index_.frames[id];
   const cv::Mat depth = LoadExtractedDepth(frames_dir_, e);
-  const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.colour_readout_s, index_.depth_readout_s};
+  const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.timing.colour_readout_s, index_.timing.depth_readout_s};
   ResampleAtCaptureTime(depth, index_.intrinsics, lookup_, *twist_by_id_[id], m, fs);
   return true;
 }

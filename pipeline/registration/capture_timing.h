@@ -9,7 +9,7 @@
 //    per-pair odometry error correlated with |omega| * |delay_i - delay_j| at 0.69 (rotation) and
 //    0.75 (translation) before compensation, 0.31 / 0.08 after (benchmarks/accuracy/capture_timing.py);
 //  - rolling shutter: each image row is exposed at its own time, spread over the readout time
-//    (SensorTimingOptions of the session, recorded in the frame index).
+//    (the session's SensorTiming, core/sensor.h, recorded in the frame index).
 // Compensation: with the camera's motion known (from a first odometry pass), the camera at time
 // t_frame + tau is C(t_frame) * Exp(tau * xi), xi the body twist (v, w) in the camera's own frame per
 // second. A keypoint (x, y) is taken at its colour row's time, its depth is looked up where its

@@ -11,7 +11,7 @@ namespace recon {
 
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
                               const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
-                              const PairAlignmentOptions& o, const PairDepth& depth) {
+                              const PointNoiseModel& noise, const PairAlignmentOptions& o, const PairDepth& depth) {
   PairEdge e;
   e.pair = pair;
   e.correspondences = static_cast<int>(src.size());
@@ -30,7 +30,9 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
   e.fitness = src.empty() ? 0.0 : static_cast<double>(fit.num_inliers) / src.size();
   e.information = PointToPointInformation(src, e.j_from_i, o.information_sigma_m, fit.inlier_mask);
   if (o.weighted_fit.enabled) {
-    const AnisotropicFitResult w = FitRigidAnisotropic(src, dst, intrinsics, e.j_from_i, o.weighted_fit.fit, fit.inlier_mask);
+    AnisotropicFitOptions wo = o.weighted_fit.fit;
+    wo.noise = noise;
+    const AnisotropicFitResult w = FitRigidAnisotropic(src, dst, intrinsics, e.j_from_i, wo, fit.inlier_mask);
     if (w.ok) {
       e.method = "svd+weighted";
       e.j_from_i = w.target_from_source;

@@ -24,19 +24,17 @@
 namespace recon {
 
 // The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
+// The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
 // Default noise: the effective noise of an RGB-D keypoint's depth is far larger than the sensor's
 // random depth error (Khoshelham: 1.425e-3 z^2): depth/colour misregistration at edges, quantisation
 // and residual timing error add to it. Measured on tum_fr1_rpy_450_649 (default job, capture timing
 // compensated with a 30 ms colour readout), odometry ATE RMSE / per-frame RPE translation RMSE:
 // unweighted SVD 2.02 / 0.60 cm; coefficient 1.425e-3: 1.77 / 0.57; 3e-3: 1.25 / 0.44;
 // 5e-3: 1.02 / 0.40; 7e-3: 0.93 / 0.39; 1e-2: 0.88 / 0.39; 2e-2: 0.87 / 0.41; 5e-2: 0.90 / 0.42.
+// fit.noise is not an option: the session's sensor noise (frame index) is used.
 struct WeightedFitOptions {
   bool enabled = true;
-  AnisotropicFitOptions fit = [] {
-    AnisotropicFitOptions f;
-    f.noise.depth_sigma_coeff_per_m = 1e-2;
-    return f;
-  }();
+  AnisotropicFitOptions fit;
 };
 
 // Depth-only alignment of a pair whose features gave no transform (textureless views): ICP from a
@@ -64,10 +62,11 @@ struct PairDepth {
   const Frame* target = nullptr;
 };
 
-// intrinsics: of both frames' (undistorted) images, for the noise model of weighted_fit.
+// intrinsics and noise: of both frames' (undistorted) images, for weighted_fit (the frame index's).
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
                               const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
-                              const PairAlignmentOptions& options, const PairDepth& depth = {});
+                              const PointNoiseModel& noise, const PairAlignmentOptions& options,
+                              const PairDepth& depth = {});
 
 // The rescue above on the two frames' depth images (own camera frames, metres); guess_j_from_i is
 // the motion to start from. ok = true with method "icp rescue" when accepted, else ok = false

@@ -68,7 +68,7 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
     b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
     depth = {&a, &b};
   }
-  return AlignCorrespondences(c.pair, src, dst, index.intrinsics, o, depth);
+  return AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
 }
 
 // Aligns every pair (OpenMP, one pair per iteration; each result lands in its own slot).

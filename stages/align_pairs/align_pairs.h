@@ -91,14 +91,8 @@ template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
   v("rpe_delta_s", o.rpe_delta_s, "s", "RPE delta in seconds", Positive());
   v("rpe_time_tolerance_s", o.rpe_time_tolerance_s, "s", "partner of t + delta must be this close", Positive());
 }
-template <class V> void Visit(V& v, PointNoiseModel& o) {
-  v("pixel_sigma_px", o.pixel_sigma_px, "px", "keypoint position noise", Positive());
-  v("depth_sigma_coeff_per_m", o.depth_sigma_coeff_per_m, "1/m", "depth noise sigma = coeff * z^2", Min(0));
-  v("depth_sigma_min_m", o.depth_sigma_min_m, "m", "floor of the depth noise sigma", Positive());
-}
 template <class V> void Visit(V& v, WeightedFitOptions& o) {
-  v("enabled", o.enabled, "", "refit the SVD inliers by maximum likelihood under the depth noise model");
-  v.Section("noise", o.fit.noise, "noise of a keypoint's 3-D point: pixel and depth (Kinect model)");
+  v("enabled", o.enabled, "", "refit the SVD inliers by maximum likelihood under the session's sensor_noise");
   v("max_iterations", o.fit.max_iterations, "", "Gauss-Newton steps", Min(1));
   v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)", Min(0));
 }

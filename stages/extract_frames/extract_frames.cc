@@ -237,8 +237,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   FrameIndex index;
   index.session = s.name;
   index.intrinsics = out_k;
-  index.colour_readout_s = s.sensor_timing.colour_readout_s;
-  index.depth_readout_s = s.sensor_timing.depth_readout_s;
+  index.timing = s.sensor_timing;
+  index.noise = s.sensor_noise;
   std::ostringstream tsv;
   tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\tdepth_delay_ms\n";
   std::vector<StampedPose> reference;

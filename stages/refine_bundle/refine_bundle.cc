@@ -250,7 +250,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
               b = LoadExtractedFrame(frames_dir, index, index.frames[L.pair.j]);
               depth = {&a, &b};
             }
-            L.edge = AlignCorrespondences(L.pair, src, dst, index.intrinsics, ao, depth);
+            L.edge = AlignCorrespondences(L.pair, src, dst, index.intrinsics, index.noise, ao, depth);
             if (!L.edge.ok) {
               L.reason = "alignment_" + L.edge.reason;
             } else if (L.edge.inliers < o.loops.min_inliers) {

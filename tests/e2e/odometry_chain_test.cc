@@ -19,17 +19,17 @@ namespace recon {
 namespace {
 
 int Recon(const std::string& args, std::string* out) { return testing::RunRecon(args, out); }
-std::string WriteJob(const testing::TempDir& d, const std::string& synthetic, const std::string& stages = "") {
-  return testing::WriteSyntheticJob(d, synthetic, stages);
+std::string WriteJob(const testing::TempDir& d, const std::string& synthetic, const std::string& stages = "",
+                     const std::string& session_keys = "") {
+  return testing::WriteSyntheticJob(d, synthetic, stages, session_keys);
 }
 
 TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
   testing::TempDir d;
-  // The noise model of the weighted fit told that the depth is exact (as it is here): the default
-  // (Kinect-like depth noise, 1 cm at 1 m) would rather trust the keypoints' sub-pixel positions.
+  // The session's sensor noise says what it is here: exact depth (the default, Kinect depth noise,
+  // would rather trust the keypoints' sub-pixel positions, 0.17 mm off).
   const std::string job = WriteJob(d, "{preset: middle, trajectory: loop, num_frames: 6, step_m: 0.02, step_deg: 1.0}",
-                                   "  align_pairs:\n    weighted_fit: {noise: {depth_sigma_coeff_per_m: 0, "
-                                   "depth_sigma_min_m: 1.0e-4}}\n");
+                                   "", "sensor_noise: {depth_sigma_coeff_per_m: 0, depth_sigma_min_m: 1.0e-4}");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");

@@ -36,8 +36,10 @@ std::string BinPath(const std::string& name);
 // Runs `recon <args>` (build/bin/recon); returns its exit code, output in *output.
 int RunRecon(const std::string& args, std::string* output);
 // Writes <dir>/job.yaml: workspace <dir>/ws, 2 threads, one synthetic session "s" with the given
-// `synthetic:` flow map, and (optional) the given YAML lines under `stages:`. Returns its path.
-std::string WriteSyntheticJob(const TempDir& dir, const std::string& synthetic, const std::string& stages = "");
+// `synthetic:` flow map, (optional) the given YAML lines under `stages:` and further keys of the
+// session (e.g. "sensor_noise: {...}"). Returns its path.
+std::string WriteSyntheticJob(const TempDir& dir, const std::string& synthetic, const std::string& stages = "",
+                              const std::string& session_keys = "");
 
 }  // namespace recon::testing
 

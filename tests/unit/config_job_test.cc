@@ -162,7 +162,9 @@ TEST_F(Fixture, BadJobsNameKeyLineAndReason) {
     SCOPED_TRACE(c.what);
     const ConfigError e = Fail(c.text);
     EXPECT_EQ(e.key(), c.key) << e.what();
-    if (c.line) EXPECT_EQ(e.line(), c.line) << e.what();
+    if (c.line) {
+      EXPECT_EQ(e.line(), c.line) << e.what();
+    }
     EXPECT_EQ(e.file(), job_path);
     EXPECT_NE(std::string(e.what()).find(c.message), std::string::npos) << e.what();
     EXPECT_EQ(e.exit_code(), kExitUsage);

@@ -201,8 +201,9 @@ TEST(FrameIndex, RoundTrip) {
   idx.session = "s";
   idx.intrinsics.fx = 517.3;
   idx.intrinsics.distortion = {0.1, 0.2, 0.3, 0.4, 0.5};
-  idx.colour_readout_s = 0.03;
-  idx.depth_readout_s = 0.0125;
+  idx.timing.colour_readout_s = 0.03;
+  idx.timing.depth_readout_s = 0.0125;
+  idx.noise.depth_sigma_coeff_per_m = 0.01;
   for (int i = 0; i < 3; ++i) {
     FrameEntry e;
     e.id = i;
@@ -223,8 +224,10 @@ TEST(FrameIndex, RoundTrip) {
   const FrameIndex r = ReadFrameIndex(d / "frames.idx");
   EXPECT_EQ(r.session, "s");
   EXPECT_EQ(r.intrinsics, idx.intrinsics);
-  EXPECT_EQ(r.colour_readout_s, 0.03);
-  EXPECT_EQ(r.depth_readout_s, 0.0125);
+  EXPECT_EQ(r.timing.colour_readout_s, 0.03);
+  EXPECT_EQ(r.timing.depth_readout_s, 0.0125);
+  EXPECT_EQ(r.noise.depth_sigma_coeff_per_m, 0.01);
+  EXPECT_EQ(r.noise.pixel_sigma_px, 1.0);
   ASSERT_EQ(r.frames.size(), 3u);
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(r.frames[i].timestamp_ns, idx.frames[i].timestamp_ns);

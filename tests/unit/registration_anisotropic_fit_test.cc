@@ -132,6 +132,12 @@ TEST(PointNoiseModel, CovarianceIsLongAlongTheRay) {
   EXPECT_NEAR(std::sqrt(C(2, 2)), 0.04, 1e-12);              // 1e-2 * 2^2
   EXPECT_NEAR(std::sqrt(C(0, 0)), 2.0 / k.fx, 1e-12);        // 1 px at 2 m
   EXPECT_THROW(PointNoiseModel{0.0}.Check(), ConfigError);
+  try {
+    PointNoiseModel{1.0, -1.0}.Check("sessions.s.sensor_noise.");
+    ADD_FAILURE() << "negative coefficient accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_EQ(e.key(), "sessions.s.sensor_noise.depth_sigma_coeff_per_m");
+  }
 }
 
 }  // namespace
