@@ -302,6 +302,7 @@ stages:
       truncation_m: 0.04                      # number, m, > 0; truncation distance (2-100 voxels)
       depth_weighting: true                   # boolean; weigh observations by the noise model (else 1)
       behind_full_weight_m: 0.0               # number, m, >= 0; full weight up to this far behind the surface
+      behind_full_weight_sigmas: 3.0          # number, sigmas, >= 0; full weight at least this many depth-noise sigmas behind the surface (0 = behind_full_weight_m alone)
       max_behind_m: 0.04                      # number, m, > 0; voxels farther behind the surface are not updated
       max_weight: 0.0                         # number, >= 0; cap of the accumulated weight per voxel (0 = none)
       min_weight: 0.000001                    # number, > 0; voxels with less weight count as unobserved

@@ -17,8 +17,14 @@
 //   fusion_accuracy --score <vertices.ply> --preset <p> [--frames N] [--out DIR]
 // which prints one metrics row (the same code as ours).
 //
+// --breakdown adds, per method, rows by range (distance of the point to the nearest camera centre
+// of the trajectory, 0.5 m bins): point count, accuracy mean (mm) and the mean signed distance
+// (mm; > 0 behind the true surface as seen from that camera, < 0 in front of it), which separates
+// a bias (a surface shifted along the rays) from spread (noise left in the points).
+//
 // Usage: fusion_accuracy [--out DIR] [--frames N] [--presets near,middle,far] [--threads N]
 //                        [--projection-radius M]   (VoxelFusionOptions::surface_projection_radius_m)
+//                        [--breakdown]
 #include <omp.h>
 
 #include <algorithm>
@@ -126,7 +132,45 @@ Truth MakeTruth(const std::string& preset, int frames) {
   return t;
 }
 
-Metrics Score(const std::string& method, const std::vector<Eigen::Vector3f>& pts, const Truth& truth) {
+bool g_breakdown = false;
+
+// The --breakdown rows of one method (see the header).
+void PrintBreakdown(const std::string& preset, const std::string& method, const std::vector<Eigen::Vector3f>& pts,
+                    const std::vector<double>& dist, const Truth& truth) {
+  constexpr double kBin = 0.5;
+  constexpr int kBins = 10;
+  std::vector<double> range(pts.size()), sign(pts.size());
+  const auto& cams = truth.session->trajectory();
+#pragma omp parallel for schedule(static)
+  for (long i = 0; i < static_cast<long>(pts.size()); ++i) {
+    const Eigen::Vector3d p = pts[i].cast<double>();
+    const Rigid3d* best = &cams[0];
+    for (const Rigid3d& c : cams)
+      if ((c.translation - p).squaredNorm() < (best->translation - p).squaredNorm()) best = &c;
+    const Eigen::Vector3d d = p - best->translation;
+    range[i] = d.norm();
+    SyntheticRayHit hit;
+    // Behind when the ray from the camera meets a surface before the point.
+    sign[i] = truth.session->scene().Intersect(best->translation, d, 1.0, &hit) ? 1.0 : -1.0;
+  }
+  std::vector<size_t> n(kBins, 0);
+  std::vector<double> sum(kBins, 0), ssum(kBins, 0);
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const int b = std::min(kBins - 1, static_cast<int>(range[i] / kBin));
+    ++n[b];
+    sum[b] += dist[i];
+    ssum[b] += sign[i] * dist[i];
+  }
+  for (int b = 0; b < kBins; ++b)
+    if (n[b])
+      std::printf("%-7s %-8s range %.1f-%.1f m: %8zu points, acc_mean %6.2f mm, signed mean %+6.2f mm\n",
+                  preset.c_str(), method.c_str(), b * kBin, (b + 1) * kBin, n[b], 1000.0 * sum[b] / n[b],
+                  1000.0 * ssum[b] / n[b]);
+  std::fflush(stdout);
+}
+
+Metrics Score(const std::string& method, const std::vector<Eigen::Vector3f>& pts, const Truth& truth,
+              const std::string& preset = "") {
   Metrics m;
   m.method = method;
   m.points = pts.size();
@@ -138,6 +182,7 @@ Metrics Score(const std::string& method, const std::vector<Eigen::Vector3f>& pts
   double s = 0;
   for (double x : d) s += x;
   m.acc_mean_mm = 1000.0 * s / d.size();
+  if (g_breakdown) PrintBreakdown(preset, method, pts, d, truth);
   std::sort(d.begin(), d.end());
   m.acc_median_mm = 1000.0 * d[d.size() / 2];
   m.acc_p95_mm = 1000.0 * d[std::min(d.size() - 1, d.size() * 95 / 100)];
@@ -205,7 +250,7 @@ int RunPreset(const std::string& preset, int frames, const fs::path& out) {
   VoxelMap map(vopt);
   for (size_t i = 0; i < src.frames.size(); ++i) map.Integrate(colors[i], depths[i], K, *src.frames[i].world_from_cam);
   const PointCloud cloud = map.ExtractPoints();
-  rows.push_back(Score("voxel", cloud.points, truth));
+  rows.push_back(Score("voxel", cloud.points, truth, preset));
   rows.back().seconds = Since(t0);
   WritePly((dir / "ours_points.ply").string(), cloud, "fusion_accuracy voxel map, preset " + preset);
 
@@ -213,7 +258,7 @@ int RunPreset(const std::string& preset, int frames, const fs::path& out) {
   TsdfVolume vol;
   for (size_t i = 0; i < src.frames.size(); ++i) vol.Integrate(colors[i], depths[i], K, *src.frames[i].world_from_cam);
   const TriangleMesh mesh = vol.ExtractMesh();
-  rows.push_back(Score("tsdf", mesh.vertices, truth));
+  rows.push_back(Score("tsdf", mesh.vertices, truth, preset));
   rows.back().seconds = Since(t0);
   WritePly((dir / "ours_mesh.ply").string(), mesh, "fusion_accuracy tsdf mesh, preset " + preset);
 
@@ -253,7 +298,7 @@ int RunPreset(const std::string& preset, int frames, const fs::path& out) {
           v.push_back((wc * Eigen::Vector3d(q[0], q[1], q[2])).cast<float>());  // camera -> world
         }
     }
-    rows.push_back(Score("opencv", v, truth));
+    rows.push_back(Score("opencv", v, truth, preset));
     PointCloud pc;
     pc.points = v;
     WritePly((dir / "opencv_points.ply").string(), pc, "OpenCV HashTSDF surface points, preset " + preset);
@@ -293,6 +338,7 @@ int Main(int argc, char** argv) {
     } else if (a == "--score") score_ply = next();
     else if (a == "--projection-radius") g_projection_radius_m = std::stod(next());
     else if (a == "--method") score_method = next();
+    else if (a == "--breakdown") g_breakdown = true;
     else if (a == "--preset") presets = {next()};
     else throw ConfigError("unknown argument '" + a + "'");
   }
@@ -300,7 +346,7 @@ int Main(int argc, char** argv) {
   if (!score_ply.empty()) {
     if (presets.size() != 1) throw ConfigError("--score needs exactly one --preset");
     const Truth truth = MakeTruth(presets[0], frames);
-    PrintRow(presets[0], Score(score_method, ReadPlyPointCloud(score_ply).points, truth));
+    PrintRow(presets[0], Score(score_method, ReadPlyPointCloud(score_ply).points, truth, presets[0]));
     return 0;
   }
   for (const auto& p : presets) RunPreset(p, frames, out);

@@ -78,6 +78,8 @@ void TsdfOptions::Check() const {
   noise.Check("noise.");
   if (!(behind_full_weight_m >= 0.0))
     throw ConfigError("must be >= 0, got " + Str(behind_full_weight_m), "behind_full_weight_m");
+  if (!(behind_full_weight_sigmas >= 0.0))
+    throw ConfigError("must be >= 0, got " + Str(behind_full_weight_sigmas), "behind_full_weight_sigmas");
   if (!(max_behind_m > 0.0)) throw ConfigError("must be > 0, got " + Str(max_behind_m), "max_behind_m");
   if (!(max_weight >= 0.0)) throw ConfigError("must be >= 0 (0 = no cap), got " + Str(max_weight), "max_weight");
   if (!(min_weight > 0.0)) throw ConfigError("must be > 0, got " + Str(min_weight), "min_weight");
@@ -270,7 +272,7 @@ TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat
   const float trunc_f = static_cast<float>(trunc);
   const float behind_trunc = static_cast<float>(band_behind);
   const float behind_full = static_cast<float>(std::min(options_.behind_full_weight_m, band_behind));
-  const float behind_span = behind_trunc - behind_full;
+  const float behind_sigmas = static_cast<float>(options_.behind_full_weight_sigmas);
   const float max_w = static_cast<float>(options_.max_weight);
   const bool depth_weighting = options_.depth_weighting;
   const DepthNoiseModel noise = options_.noise;
@@ -304,13 +306,21 @@ TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat
           const int u = static_cast<int>(uf + 0.5f), v = static_cast<int>(vf + 0.5f);
           const float d = depth.ptr<float>(v)[u];
           if (d == 0.0f) continue;
-          const float sdf = (d - pc.z()) * std::sqrt(1.0f + xn * xn + yn * yn);
+          const float ray_len = std::sqrt(1.0f + xn * xn + yn * yn);
+          const float sdf = (d - pc.z()) * ray_len;
           if (sdf < -behind_trunc) continue;
           // Near the surface the observation is as good as the measured depth; a voxel well in
           // front of it (free space) is known to be empty about as well as a surface at the
           // voxel's own depth would be measured.
           float w = depth_weighting ? weight_at(sdf < trunc_f ? d : pc.z()) : 1.0f;
-          if (sdf < -behind_full) w *= (behind_trunc + sdf) / behind_span;
+          if (sdf < -behind_full) {
+            // The full-weight zone covers behind_full_sigmas of this pixel's depth noise (along
+            // the ray), so a noisy measurement is not down-weighted for falling short of the surface.
+            const float dd = d - zref;
+            const float full =
+                std::min(behind_trunc, std::max(behind_full, behind_sigmas * (sig0 + sigk * dd * dd) * ray_len));
+            if (sdf < -full) w *= (behind_trunc + sdf) / (behind_trunc - full);
+          }
           if (!(w > 0.0f)) continue;
           const int i = LocalIndex(x, y, z);
           const float tsdf = std::min(1.0f, sdf / trunc_f);

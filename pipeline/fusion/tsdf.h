@@ -10,7 +10,8 @@
 // updated; a voxel takes the depth of the pixel its centre projects to (nearest pixel),
 // sdf = (depth - z_voxel) * |ray| / z (distance along the ray), tsdf = min(1, sdf / truncation_m).
 // Voxels more than max_behind_m behind the surface are not updated; behind the surface the weight
-// falls off linearly (behind_full_weight_m). Weights: 1/sigma(depth)^2 near the surface
+// falls off linearly beyond max(behind_full_weight_m, behind_full_weight_sigmas * sigma(depth)).
+// Weights: 1/sigma(depth)^2 near the surface
 // (depth_weighting), 1/sigma(z_voxel)^2 for free-space voxels (sdf >= truncation_m).
 // Frames as in voxel_map.h: colour CV_8UC3 BGR, depth CV_32FC1 metres (0 = invalid), undistorted,
 // world_from_cam camera-to-world.
@@ -46,12 +47,17 @@ struct TsdfOptions {
   double truncation_m = 0.04;       // truncation distance, m (>= 2 voxels so cubes at the surface are observed)
   DepthFilterOptions depth_filter;  // depth range and discontinuity filter
   bool depth_weighting = true;      // weigh observations by noise.Weight(z) (1/sigma^2, 1 at 1 m) instead of 1
-  DepthNoiseModel noise;            // used when depth_weighting
+  DepthNoiseModel noise;            // weights (when depth_weighting) and behind_full_weight_sigmas
   // Behind the measured surface the observation weight falls linearly from 1 at
   // -behind_full_weight_m to 0 at -max_behind_m (voxblox-style drop-off; voxels farther behind
   // are not updated). A view sees such voxels only "through" a surface, so this keeps views of one
   // face from pushing the surface outwards at edges and corners seen by fewer views.
   double behind_full_weight_m = 0.0;  // m, >= 0
+  // The full-weight zone reaches at least this many depth-noise sigmas (noise model at the
+  // measured depth, along the ray) behind the measurement: a fixed drop-off down-weights the
+  // measurements that fell short of the surface more than those that overshot it, which biases the
+  // surface away from the camera by ~sigma^2 / (2 max_behind_m) where sigma is not << max_behind_m.
+  double behind_full_weight_sigmas = 3.0;  // >= 0; 0 = behind_full_weight_m alone
   double max_behind_m = 0.04;         // m, in (0, truncation_m]; values above truncation_m act as truncation_m
   double max_weight = 0.0;          // cap of the accumulated weight per voxel; 0 = no cap
   double min_weight = 1e-6;         // voxels with less weight count as unobserved in extraction

@@ -373,9 +373,16 @@ PointCloud VoxelMap::ExtractPoints() const {
       cloud.colors_rgb[i][k] = static_cast<uint8_t>(std::clamp(std::lround(s.col[k]), 0l, 255l));
   }
   if (options_.surface_projection_radius_m > 0) {
-    std::vector<float> weights(kept.size());
-    for (size_t i = 0; i < kept.size(); ++i) weights[i] = kept[i]->weight;
-    cloud = ProjectOntoLocalPlanes(cloud, weights, options_.surface_projection_radius_m, options_.voxel_size_m);
+    // Weight(z) = SigmaM(1)^2 / sigma(z)^2 per pixel, so count / weight * SigmaM(1)^2 is the
+    // voxel's mean pixel noise variance (harmonic over its pixels).
+    const double s1 = options_.noise.SigmaM(1.0);
+    std::vector<float> weights(kept.size()), noise_var(kept.size());
+    for (size_t i = 0; i < kept.size(); ++i) {
+      weights[i] = kept[i]->weight;
+      noise_var[i] = static_cast<float>(s1 * s1 * kept[i]->count / kept[i]->weight);
+    }
+    cloud = ProjectOntoLocalPlanes(cloud, weights, noise_var, options_.surface_projection_radius_m,
+                                   options_.voxel_size_m);
   }
   if (!options_.outlier_removal.enabled) return cloud;
 
@@ -393,10 +400,11 @@ PointCloud VoxelMap::ExtractPoints() const {
   return out;
 }
 
-PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights, double radius_m,
-                                  double voxel_size_m) {
+PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights,
+                                  const std::vector<float>& noise_var_m2, double radius_m, double voxel_size_m) {
   RECON_CHECK(radius_m > 0 && voxel_size_m > 0);
-  RECON_CHECK(weights.size() == cloud.size() && cloud.normals.size() == cloud.size() &&
+  RECON_CHECK(weights.size() == cloud.size() && noise_var_m2.size() == cloud.size() &&
+              cloud.normals.size() == cloud.size() &&
               cloud.colors_rgb.size() == cloud.size());
   const size_t n = cloud.size();
   const double inv_r = 1.0 / radius_m;
@@ -419,48 +427,71 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
     j = e;
   }
   const float r2 = static_cast<float>(radius_m * radius_m);
+  const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
+  constexpr int kMaxPasses = 4;
+  const float converged2 = static_cast<float>(0.01 * voxel_size_m * voxel_size_m);  // (voxel / 10)^2
   std::vector<Eigen::Vector3f> projected(n), normal(n);
 #pragma omp parallel for schedule(dynamic, 256)
   for (long li = 0; li < static_cast<long>(n); ++li) {
     const size_t i = static_cast<size_t>(li);
-    const Eigen::Vector3f p = cloud.points[i];
-    projected[i] = p;
+    projected[i] = cloud.points[i];
     normal[i] = cloud.normals[i];
-    double sw = 0;
-    Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
-    int count = 0;
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          auto it = range.find(PackKey(cell[i][0] + dx, cell[i][1] + dy, cell[i][2] + dz));
-          if (it == range.end()) continue;
-          for (uint32_t j = it->second.first; j < it->second.second; ++j) {
-            const uint32_t q = order[j];
-            const float d2 = (cloud.points[q] - p).squaredNorm();
-            if (d2 >= r2) continue;
-            const float k = 1.0f - d2 / r2;
-            const double w = double(weights[q]) * k * k;  // observation weight x smooth kernel
-            const Eigen::Vector3d x = cloud.points[q].cast<double>();
-            sw += w;
-            s1 += w * x;
-            s2 += w * x * x.transpose();
-            ++count;
+    // MLS projection: fit the plane of the neighbours around the current centre, move the centre
+    // onto it, repeat from there. Neighbourhoods centred on a point off the surface lean towards
+    // it (with noise comparable to the radius a single fit leaves ~30 % of the offset), so where
+    // the noise leaves more than 10 % the fit is repeated until the centre moves less than a
+    // tenth of a voxel (at most kMaxPasses).
+    Eigen::Vector3f c = cloud.points[i];
+    for (int pass = 0; pass < kMaxPasses; ++pass) {
+      double sw = 0, s_noise = 0;
+      Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
+      int count = 0;
+      int64_t cc[3];
+      for (int k = 0; k < 3; ++k) cc[k] = static_cast<int64_t>(std::floor(c[k] * inv_r));
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            auto it = range.find(PackKey(cc[0] + dx, cc[1] + dy, cc[2] + dz));
+            if (it == range.end()) continue;
+            for (uint32_t j = it->second.first; j < it->second.second; ++j) {
+              const uint32_t q = order[j];
+              const float d2 = (cloud.points[q] - c).squaredNorm();
+              if (d2 >= r2) continue;
+              const float k = 1.0f - d2 / r2;
+              const double w = double(weights[q]) * k * k;  // observation weight x smooth kernel
+              const Eigen::Vector3d x = cloud.points[q].cast<double>();
+              sw += w;
+              s_noise += w * noise_var_m2[q];
+              s1 += w * x;
+              s2 += w * x * x.transpose();
+              ++count;
+            }
           }
-        }
-    if (count < 6 || !(sw > 0)) continue;
-    const Eigen::Vector3d mean = s1 / sw;
-    const Eigen::Matrix3d cov = s2 / sw - mean * mean.transpose();
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-    es.computeDirect(cov);
-    const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
-    // Only where the neighbourhood is a surface patch (not an edge, corner or blob).
-    if (ev[0] > 0.1 * (ev[0] + ev[1] + ev[2])) continue;
-    Eigen::Vector3d nrm = es.eigenvectors().col(0);
-    if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
-    const Eigen::Vector3d pd = p.cast<double>();
-    projected[i] = (pd - (pd - mean).dot(nrm) * nrm).cast<float>();
-    normal[i] = nrm.cast<float>();
+      if (count < 6 || !(sw > 0)) break;
+      const Eigen::Vector3d mean = s1 / sw;
+      const Eigen::Matrix3d cov = s2 / sw - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+      es.computeDirect(cov);
+      // Only where the neighbourhood is a surface patch (not an edge, corner or blob): the spread
+      // across the plane, less the part the depth noise explains, is small against the extent.
+      // Noise spreads the voxel means by the pixels' variance less what stays inside a voxel (law
+      // of total variance; at most voxel^2 / 12, a uniform spread over the voxel).
+      const double noise = std::max(0.0, s_noise / sw - within_voxel_var);
+      const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+      const double thickness = std::max(0.0, ev[0] - noise);
+      if (thickness > 0.1 * (thickness + ev[1] + ev[2])) break;
+      Eigen::Vector3d nrm = es.eigenvectors().col(0);
+      if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
+      const Eigen::Vector3d cd = c.cast<double>();
+      const Eigen::Vector3f next = (cd - (cd - mean).dot(nrm) * nrm).cast<float>();
+      const float moved2 = (next - c).squaredNorm();
+      projected[i] = c = next;
+      normal[i] = nrm.cast<float>();
+      // The lean of the fit is about noise / (noise + tangential variance) of the offset; where a
+      // single fit leaves less than a tenth of it (thin layers: near range), one fit is kept.
+      if (moved2 < converged2 || noise < 0.1 * (noise + 0.5 * (ev[1] + ev[2]))) break;
+    }
   }
   // Re-bin at the voxel size so that the collapsed layers become one point per voxel
   // (weighted means, in the input order).

@@ -56,8 +56,9 @@ struct VoxelFusionOptions {
   uint32_t min_observations = 1;     // voxels observed by fewer pixels are not output
   // Depth noise larger than the voxel spreads one surface over several voxel layers. When > 0,
   // ExtractPoints projects every fused point onto the plane fitted (weighted, smooth kernel) to
-  // the fused points within this radius where they form a surface patch, then merges the points
-  // that land in one voxel (ProjectOntoLocalPlanes). 0 = off (raw voxel means), m.
+  // the fused points within this radius where they form a surface patch (allowing for the depth
+  // noise of the voxels' pixels), then merges the points that land in one voxel
+  // (ProjectOntoLocalPlanes). 0 = off (raw voxel means), m.
   double surface_projection_radius_m = 0.06;
   OutlierRemovalOptions outlier_removal;
 
@@ -101,13 +102,18 @@ class VoxelMap {
 };
 
 // Moving-least-squares style thinning: each point is projected onto the plane of its neighbours
-// within radius_m (weights[i] * (1 - d^2/r^2)^2; skipped where fewer than 6 neighbours or the
-// smallest covariance eigenvalue exceeds 10 % of the sum, i.e. at edges and corners), its normal
-// becomes the plane normal (oriented like the input normal); then points falling into one voxel
-// of voxel_size_m are merged (weighted means). Output sorted by voxel key. cloud must have normals
-// and colours; weights.size() == cloud.size(). Deterministic, OpenMP-parallel.
-PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights, double radius_m,
-                                  double voxel_size_m);
+// within radius_m (weights[i] * (1 - d^2/r^2)^2), its normal becomes the plane normal (oriented
+// like the input normal); then points falling into one voxel of voxel_size_m are merged (weighted
+// means). A point is left where it is when it has fewer than 6 neighbours or the neighbourhood is
+// no surface patch (edges, corners): the smallest covariance eigenvalue, less the spread the depth
+// noise gives the voxel means (the neighbours' mean pixel noise variance noise_var_m2, same
+// weights, m^2, minus the within-voxel variance voxel_size_m^2 / 12), exceeds 10 % of the sum of
+// eigenvalues so reduced. Without that allowance, depth noise comparable to the radius (Kinect at 3 m and beyond)
+// would make flat walls fail the test and keep their raw, noisy points. Output sorted by voxel key.
+// cloud must have normals and colours; weights and noise_var_m2 have cloud.size() entries.
+// Deterministic, OpenMP-parallel.
+PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights,
+                                  const std::vector<float>& noise_var_m2, double radius_m, double voxel_size_m);
 
 // Statistical outlier removal on any point cloud using a voxel hash of cell size cell_m for the
 // neighbour search (the cloud's own points; k nearest within search_radius_voxels cells).

@@ -120,5 +120,32 @@ inline Intrinsics SmallCamera() {
   return K;
 }
 
+// A wall (plane z = z_m, world) seen by `frames` cameras in a row along world x (2 cm apart,
+// looking along +z), with Gaussian depth noise of sigma_m (each frame its own seed): far-range
+// Kinect-like data with an exact surface.
+struct NoisyWall {
+  Scene scene;
+  Intrinsics K = SmallCamera();
+  double z_m = 0;
+  std::vector<Rigid3d> poses;
+  std::vector<cv::Mat> colors, depths;
+  // Signed distance of a world point to the wall, m: > 0 behind it as seen from the cameras.
+  double Behind(const Eigen::Vector3f& p) const { return p.z() - z_m; }
+};
+inline NoisyWall MakeNoisyWall(double z_m, double sigma_m, int frames) {
+  NoisyWall w;
+  w.z_m = z_m;
+  w.scene.planes.push_back({Eigen::Vector3d(0, 0, 1), z_m});
+  for (int i = 0; i < frames; ++i) {
+    const Eigen::Vector3d eye(0.02 * i - 0.01 * frames, 0.0, 0.0);
+    w.poses.push_back(LookAt(eye, eye + Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, -1, 0)));
+    cv::Mat col, dep;
+    Render(w.scene, w.poses.back(), w.K, &col, &dep, sigma_m, 100 + i);
+    w.colors.push_back(col);
+    w.depths.push_back(dep);
+  }
+  return w;
+}
+
 }  // namespace test_scenes
 }  // namespace recon

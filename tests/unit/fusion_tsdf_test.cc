@@ -104,6 +104,8 @@ TsdfOptions BoxOptions() {
   TsdfOptions o;
   o.voxel_size_m = 0.01;
   o.truncation_m = 0.04;
+  // The renders are exact: no depth noise to allow for behind the surface.
+  o.behind_full_weight_sigmas = 0.0;
   return o;
 }
 
@@ -209,6 +211,35 @@ TEST(FusionTsdf, PlaneDistanceFieldAndSurface) {
   EXPECT_LT(er.not_two, er.edges / 10);
   // Memory accounting covers at least the blocks.
   EXPECT_GE(vol.MemoryBytes(), vol.NumBlocks() * 512 * 16);
+}
+
+// Far-range Kinect noise (sigma 14 mm at 3 m, a third of the truncation): the weight drop-off
+// behind the surface must not push the surface away from the camera. Starting the drop-off at
+// the surface (behind_full_weight_sigmas 0) biases it by ~sigma^2 / (2 max_behind_m), ~2.5 mm here.
+TEST(FusionTsdf, NoisyFarWallIsNotPushedAwayFromTheCamera) {
+  TsdfOptions opt;
+  const double z = 3.0, sigma = opt.noise.SigmaM(z);
+  ASSERT_GT(sigma, 0.3 * opt.truncation_m);
+  const test_scenes::NoisyWall wall = test_scenes::MakeNoisyWall(z, sigma, 24);
+  auto mean_behind = [&](const TsdfOptions& o) {
+    TsdfVolume vol(o);
+    for (size_t i = 0; i < wall.poses.size(); ++i) vol.Integrate(wall.colors[i], wall.depths[i], wall.K, wall.poses[i]);
+    const TriangleMesh mesh = vol.ExtractMesh();
+    double sum = 0;
+    size_t n = 0;
+    for (const auto& v : mesh.vertices)
+      if (std::abs(v.x()) < 1.0 && std::abs(v.y()) < 0.8) {
+        sum += wall.Behind(v);
+        ++n;
+      }
+    EXPECT_GT(n, 5000u);
+    return n ? sum / n : 1.0;
+  };
+  const double ours = mean_behind(opt);
+  EXPECT_LT(std::abs(ours), 0.5e-3) << "mean signed offset of the mesh from the wall, m";
+  TsdfOptions fixed = opt;
+  fixed.behind_full_weight_sigmas = 0.0;
+  EXPECT_GT(mean_behind(fixed), 1.5e-3) << "the bias this option removes";
 }
 
 // The case table on a random field: every level set inside a grid whose border is positive is

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <omp.h>
 
+#include <algorithm>
 #include <cstring>
 #include <map>
 #include <tuple>
@@ -155,6 +156,30 @@ TEST(FusionVoxelMap, NearObservationsOutweighFarOnes) {
   EXPECT_LT(off_w, 0.0005);
   EXPECT_GT(off_u, off_w * 2);
   EXPECT_LT(weighted.noise.Weight(3.0), weighted.noise.Weight(0.8) / 50);
+}
+
+// Far-range Kinect noise (sigma 14 mm at 3 m) spreads the wall over several voxel layers and
+// makes the 6 cm neighbourhoods as thick as they are wide; the surface projection must still
+// recognise the wall (the noise allowance of ProjectOntoLocalPlanes) and collapse it onto the
+// surface (repeated fits: one fit centred on a noisy point leaves ~30 % of its offset, here a
+// mean of 4.5 mm).
+TEST(FusionVoxelMap, NoisyFarWallIsProjectedOntoOneLayer) {
+  VoxelFusionOptions opt;
+  const double z = 3.0, sigma = opt.noise.SigmaM(z);
+  ASSERT_GT(sigma, opt.voxel_size_m);
+  const test_scenes::NoisyWall wall = test_scenes::MakeNoisyWall(z, sigma, 10);
+  VoxelMap map(opt);
+  for (size_t i = 0; i < wall.poses.size(); ++i) map.Integrate(wall.colors[i], wall.depths[i], wall.K, wall.poses[i]);
+  const PointCloud cloud = map.ExtractPoints();
+  std::vector<double> d;
+  for (const auto& p : cloud.points)
+    if (std::abs(p.x()) < 1.0 && std::abs(p.y()) < 0.8) d.push_back(std::abs(wall.Behind(p)));
+  ASSERT_GT(d.size(), 5000u);
+  double sum = 0;
+  for (double x : d) sum += x;
+  std::sort(d.begin(), d.end());
+  EXPECT_LT(sum / d.size(), 1.5e-3) << "mean distance to the wall, m";
+  EXPECT_LT(d[d.size() * 95 / 100], 4e-3) << "95th percentile, m (raw voxel means spread over ~sigma)";
 }
 
 TEST(FusionVoxelMap, IdenticalOutputForOneAndTwoThreads) {
