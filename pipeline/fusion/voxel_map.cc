@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <numeric>
 #include <sstream>
 #include <unordered_map>
@@ -117,6 +118,16 @@ inline int64_t FastFloor(float x) {
   return (static_cast<float>(i) > x) ? i - 1 : i;
 }
 
+// Four floats processed together (GCC/Clang vector extension: one SSE register).
+constexpr int kLanes = 4;
+typedef float Lanes __attribute__((vector_size(kLanes * sizeof(float))));
+inline Lanes Load(const float* p) {
+  Lanes v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+inline Lanes Splat(float x) { return Lanes{x, x, x, x}; }
+
 inline int ShardOf(uint64_t hash) { return static_cast<int>(hash >> (64 - kShardBits)); }
 
 }  // namespace
@@ -150,7 +161,8 @@ void VoxelFusionOptions::Check() const {
 struct VoxelMap::Impl {
   Shard shards[kNumShards];
   std::vector<std::vector<Contribution>> tile_rows;             // per-frame scratch, per row of tiles
-  std::vector<std::vector<const Contribution*>> buckets{kNumShards};  // per-frame scratch, per shard
+  // Per-frame scratch: per row of tiles and shard, the indices of the row's contributions.
+  std::vector<std::vector<std::vector<uint32_t>>> row_buckets;
 };
 
 VoxelMap::VoxelMap(const VoxelFusionOptions& options) : options_(options), impl_(new Impl) { options_.Check(); }
@@ -201,7 +213,10 @@ VoxelIntegrateStats VoxelMap::Integrate(const cv::Mat& color_bgr, const cv::Mat&
   const float s1 = static_cast<float>(noise.SigmaM(1.0));
   const float sig0 = static_cast<float>(noise.sigma_base_m), sigk = static_cast<float>(noise.sigma_quadratic_per_m),
               zref = static_cast<float>(noise.z_ref_m);
-  std::vector<size_t> out_of_range(tiles_y, 0);
+  std::vector<size_t> out_of_range(tiles_y, 0), row_points(tiles_y, 0);
+  auto& row_buckets = impl_->row_buckets;
+  row_buckets.resize(tiles_y);
+  for (auto& b : row_buckets) b.resize(kNumShards);
 
 #pragma omp parallel for schedule(dynamic, 1)
   for (int ty = 0; ty < tiles_y; ++ty) {
@@ -301,34 +316,38 @@ VoxelIntegrateStats VoxelMap::Integrate(const cv::Mat& color_bgr, const cv::Mat&
         out.push_back(c);
       }
     }
+    // Bucket this row's merged contributions by shard (in tile order).
+    auto& buckets = row_buckets[ty];
+    for (auto& b : buckets) b.clear();
+    for (uint32_t k = 0; k < out.size(); ++k) {
+      buckets[ShardOf(HashKey(out[k].key))].push_back(k);
+      row_points[ty] += out[k].count;
+    }
   }
   for (size_t n : out_of_range) stats.out_of_range += n;
+  for (size_t n : row_points) stats.points_integrated += n;
 
-  // Bucket the merged contributions by shard, in tile order.
-  for (auto& b : impl_->buckets) b.clear();
-  for (int ty = 0; ty < tiles_y; ++ty)
-    for (const Contribution& c : rows[ty]) {
-      impl_->buckets[ShardOf(HashKey(c.key))].push_back(&c);
-      stats.points_integrated += c.count;
-    }
-
+  // Each shard takes its contributions row by row, in tile order.
   std::vector<size_t> created(kNumShards, 0);
 #pragma omp parallel for schedule(dynamic, 1)
   for (int s = 0; s < kNumShards; ++s) {
     Shard& shard = impl_->shards[s];
-    for (const Contribution* cb : impl_->buckets[s]) {
-      bool inserted;
-      Slot* slot = shard.FindOrInsert(cb->key, HashKey(cb->key), &inserted);
-      if (inserted) ++created[s];
-      const float w_new = slot->weight + cb->weight;
-      const float f = cb->weight / w_new;
-      for (int k = 0; k < 3; ++k) {
-        slot->pos[k] += f * (cb->pos[k] - slot->pos[k]);
-        slot->nrm[k] += f * (cb->nrm[k] - slot->nrm[k]);
-        slot->col[k] += f * (cb->col[k] - slot->col[k]);
+    for (int ty = 0; ty < tiles_y; ++ty) {
+      for (uint32_t ci : row_buckets[ty][s]) {
+        const Contribution* cb = &rows[ty][ci];
+        bool inserted;
+        Slot* slot = shard.FindOrInsert(cb->key, HashKey(cb->key), &inserted);
+        if (inserted) ++created[s];
+        const float w_new = slot->weight + cb->weight;
+        const float f = cb->weight / w_new;
+        for (int k = 0; k < 3; ++k) {
+          slot->pos[k] += f * (cb->pos[k] - slot->pos[k]);
+          slot->nrm[k] += f * (cb->nrm[k] - slot->nrm[k]);
+          slot->col[k] += f * (cb->col[k] - slot->col[k]);
+        }
+        slot->weight = w_new;
+        slot->count += cb->count;
       }
-      slot->weight = w_new;
-      slot->count += cb->count;
     }
   }
   for (size_t n : created) stats.new_voxels += n;
@@ -346,7 +365,8 @@ size_t VoxelMap::MemoryBytes() const {
   size_t bytes = sizeof(Impl);
   for (const auto& r : impl_->tile_rows) bytes += r.capacity() * sizeof(Contribution);
   for (const Shard& s : impl_->shards) bytes += s.bytes();
-  for (const auto& b : impl_->buckets) bytes += b.capacity() * sizeof(void*);
+  for (const auto& r : impl_->row_buckets)
+    for (const auto& b : r) bytes += b.capacity() * sizeof(uint32_t) + sizeof(b);
   return bytes;
 }
 
@@ -407,90 +427,163 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
               cloud.normals.size() == cloud.size() &&
               cloud.colors_rgb.size() == cloud.size());
   const size_t n = cloud.size();
-  const double inv_r = 1.0 / radius_m;
-  // Neighbour grid with cells of the radius: the 27 cells around a point hold all neighbours.
-  std::vector<std::array<int64_t, 3>> cell(n);
+  // Neighbour grid with cells of half the radius: the neighbours of any centre in cell k lie in
+  // cells k-2..k+2 (per axis), which are gathered once per cell into contiguous candidate arrays
+  // (positions, weights, noise) and scanned for every point whose centre is in that cell.
+  const double cell_m = 0.5 * radius_m, inv_cell = 1.0 / cell_m;
+  constexpr int kReach = 2;
+  auto cell_of = [&](const Eigen::Vector3f& p, int64_t* c) {
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<int64_t>(std::floor(p[k] * inv_cell));
+  };
   std::vector<uint64_t> key(n);
   for (size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) cell[i][k] = static_cast<int64_t>(std::floor(cloud.points[i][k] * inv_r));
-    key[i] = PackKey(cell[i][0], cell[i][1], cell[i][2]);
+    int64_t c[3];
+    cell_of(cloud.points[i], c);
+    key[i] = PackKey(c[0], c[1], c[2]);
   }
   std::vector<uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
   std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
   std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;
+  std::vector<std::pair<uint32_t, uint32_t>> home;  // the non-empty cells, [begin, end) in `order`
   range.reserve(n / 4 + 1);
   for (size_t j = 0; j < n;) {
     size_t e = j;
     while (e < n && key[order[e]] == key[order[j]]) ++e;
     range[key[order[j]]] = {static_cast<uint32_t>(j), static_cast<uint32_t>(e)};
+    home.emplace_back(static_cast<uint32_t>(j), static_cast<uint32_t>(e));
     j = e;
   }
-  const float r2 = static_cast<float>(radius_m * radius_m);
-  const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
-  constexpr int kMaxPasses = 4;
-  const float converged2 = static_cast<float>(0.01 * voxel_size_m * voxel_size_m);  // (voxel / 10)^2
-  std::vector<Eigen::Vector3f> projected(n), normal(n);
-#pragma omp parallel for schedule(dynamic, 256)
-  for (long li = 0; li < static_cast<long>(n); ++li) {
-    const size_t i = static_cast<size_t>(li);
-    projected[i] = cloud.points[i];
-    normal[i] = cloud.normals[i];
-    // MLS projection: fit the plane of the neighbours around the current centre, move the centre
-    // onto it, repeat from there. Neighbourhoods centred on a point off the surface lean towards
-    // it (with noise comparable to the radius a single fit leaves ~30 % of the offset), so where
-    // the noise leaves more than 10 % the fit is repeated until the centre moves less than a
-    // tenth of a voxel (at most kMaxPasses).
-    Eigen::Vector3f c = cloud.points[i];
-    for (int pass = 0; pass < kMaxPasses; ++pass) {
-      double sw = 0, s_noise = 0;
-      Eigen::Vector3d s1 = Eigen::Vector3d::Zero();
-      Eigen::Matrix3d s2 = Eigen::Matrix3d::Zero();
-      int count = 0;
-      int64_t cc[3];
-      for (int k = 0; k < 3; ++k) cc[k] = static_cast<int64_t>(std::floor(c[k] * inv_r));
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            auto it = range.find(PackKey(cc[0] + dx, cc[1] + dy, cc[2] + dz));
-            if (it == range.end()) continue;
+  // Candidate arrays of the cells around one cell, in a fixed order (so every sum below depends
+  // only on the centre's cell, not on which thread or cache gathered it).
+  struct Candidates {
+    uint64_t key = kEmptyKey;
+    std::vector<float> x, y, z, w, noise;
+    __attribute__((noinline)) void Gather(uint64_t cell_key, const std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>>& cells,
+                const std::vector<uint32_t>& order, const PointCloud& cloud, const std::vector<float>& weights,
+                const std::vector<float>& noise_var) {
+      key = cell_key;
+      x.clear(), y.clear(), z.clear(), w.clear(), noise.clear();
+      int64_t c[3];
+      UnpackKey(cell_key, &c[0], &c[1], &c[2]);
+      for (int dz = -kReach; dz <= kReach; ++dz)
+        for (int dy = -kReach; dy <= kReach; ++dy)
+          for (int dx = -kReach; dx <= kReach; ++dx) {
+            auto it = cells.find(PackKey(c[0] + dx, c[1] + dy, c[2] + dz));
+            if (it == cells.end()) continue;
             for (uint32_t j = it->second.first; j < it->second.second; ++j) {
               const uint32_t q = order[j];
-              const float d2 = (cloud.points[q] - c).squaredNorm();
-              if (d2 >= r2) continue;
-              const float k = 1.0f - d2 / r2;
-              const double w = double(weights[q]) * k * k;  // observation weight x smooth kernel
-              const Eigen::Vector3d x = cloud.points[q].cast<double>();
-              sw += w;
-              s_noise += w * noise_var_m2[q];
-              s1 += w * x;
-              s2 += w * x * x.transpose();
-              ++count;
+              x.push_back(cloud.points[q].x());
+              y.push_back(cloud.points[q].y());
+              z.push_back(cloud.points[q].z());
+              w.push_back(weights[q]);
+              noise.push_back(noise_var[q]);
             }
           }
-      if (count < 6 || !(sw > 0)) break;
-      const Eigen::Vector3d mean = s1 / sw;
-      const Eigen::Matrix3d cov = s2 / sw - mean * mean.transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-      es.computeDirect(cov);
-      // Only where the neighbourhood is a surface patch (not an edge, corner or blob): the spread
-      // across the plane, less the part the depth noise explains, is small against the extent.
-      // Noise spreads the voxel means by the pixels' variance less what stays inside a voxel (law
-      // of total variance; at most voxel^2 / 12, a uniform spread over the voxel).
-      const double noise = std::max(0.0, s_noise / sw - within_voxel_var);
-      const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
-      const double thickness = std::max(0.0, ev[0] - noise);
-      if (thickness > 0.1 * (thickness + ev[1] + ev[2])) break;
-      Eigen::Vector3d nrm = es.eigenvectors().col(0);
-      if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
-      const Eigen::Vector3d cd = c.cast<double>();
-      const Eigen::Vector3f next = (cd - (cd - mean).dot(nrm) * nrm).cast<float>();
-      const float moved2 = (next - c).squaredNorm();
-      projected[i] = c = next;
-      normal[i] = nrm.cast<float>();
-      // The lean of the fit is about noise / (noise + tangential variance) of the offset; where a
-      // single fit leaves less than a tenth of it (thin layers: near range), one fit is kept.
-      if (moved2 < converged2 || noise < 0.1 * (noise + 0.5 * (ev[1] + ev[2]))) break;
+      // Padding to whole lanes: zero weight, far away.
+      while (x.size() % kLanes != 0) {
+        x.push_back(1e30f), y.push_back(1e30f), z.push_back(1e30f);
+        w.push_back(0.0f), noise.push_back(0.0f);
+      }
+    }
+  };
+  const float r2 = static_cast<float>(radius_m * radius_m), inv_r2 = 1.0f / r2;
+  const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
+  constexpr int kMaxPasses = 2;
+  const float converged2 = static_cast<float>(0.01 * voxel_size_m * voxel_size_m);  // (voxel / 10)^2
+  std::vector<Eigen::Vector3f> projected(n), normal(n);
+#pragma omp parallel
+  {
+    Candidates at_home, elsewhere;
+#pragma omp for schedule(dynamic, 16)
+    for (long hc = 0; hc < static_cast<long>(home.size()); ++hc) {
+      for (uint32_t hj = home[hc].first; hj < home[hc].second; ++hj) {
+        const uint32_t i = order[hj];
+        projected[i] = cloud.points[i];
+        normal[i] = cloud.normals[i];
+        // MLS projection: fit the plane of the neighbours around the current centre, move the
+        // centre onto it, repeat from there. Neighbourhoods centred on a point off the surface
+        // lean towards it (with noise comparable to the radius a single fit leaves ~30 % of the
+        // offset), so where the noise leaves more than 10 % the fit is repeated until the centre
+        // moves less than a tenth of a voxel (at most kMaxPasses).
+        Eigen::Vector3f c = cloud.points[i];
+        for (int pass = 0; pass < kMaxPasses; ++pass) {
+          int64_t cc[3];
+          cell_of(c, cc);
+          const uint64_t ck = PackKey(cc[0], cc[1], cc[2]);
+          Candidates* cand = &at_home;
+          if (ck != at_home.key) {
+            if (pass == 0) at_home.Gather(ck, range, order, cloud, weights, noise_var_m2);
+            else {
+              cand = &elsewhere;
+              if (ck != elsewhere.key) elsewhere.Gather(ck, range, order, cloud, weights, noise_var_m2);
+            }
+          }
+          // Sums centred on c (float: offsets are below the radius), in kLanes independent
+          // partial sums (candidate j goes to lane j % kLanes; the arrays are padded with
+          // zero-weight candidates), added up in lane order: vectorised, and the result does not
+          // depend on the machine or thread.
+          const size_t m = cand->x.size();
+          const float* px = cand->x.data();
+          const float* py = cand->y.data();
+          const float* pz = cand->z.data();
+          const float* pw = cand->w.data();
+          const float* pn = cand->noise.data();
+          const Lanes cx = Splat(c.x()), cy = Splat(c.y()), cz = Splat(c.z()), one = Splat(1.0f),
+                      zero = Splat(0.0f), ir2 = Splat(inv_r2);
+          Lanes acc[11];
+          for (Lanes& a : acc) a = zero;
+          Lanes cnt = zero;
+          for (size_t j = 0; j < m; j += kLanes) {
+            const Lanes dx = Load(px + j) - cx, dy = Load(py + j) - cy, dz = Load(pz + j) - cz;
+            Lanes k = one - (dx * dx + dy * dy + dz * dz) * ir2;
+            k = k > zero ? k : zero;
+            const Lanes w = Load(pw + j) * k * k;  // observation weight x smooth kernel; 0 outside r
+            acc[0] += w;
+            acc[1] += w * Load(pn + j);
+            acc[2] += w * dx, acc[3] += w * dy, acc[4] += w * dz;
+            acc[5] += w * dx * dx, acc[6] += w * dx * dy, acc[7] += w * dx * dz;
+            acc[8] += w * dy * dy, acc[9] += w * dy * dz, acc[10] += w * dz * dz;
+            cnt += w > zero ? one : zero;
+          }
+          double sum[11];
+          for (int a = 0; a < 11; ++a) {
+            sum[a] = 0;
+            for (int l = 0; l < kLanes; ++l) sum[a] += acc[a][l];
+          }
+          int count = 0;
+          for (int l = 0; l < kLanes; ++l) count += static_cast<int>(cnt[l]);
+          const double sw = sum[0], sn = sum[1], sx = sum[2], sy = sum[3], sz = sum[4], sxx = sum[5], sxy = sum[6],
+                       sxz = sum[7], syy = sum[8], syz = sum[9], szz = sum[10];
+          if (count < 6 || !(sw > 0)) break;
+          const double inv = 1.0 / sw;
+          const Eigen::Vector3d mean(sx * inv, sy * inv, sz * inv);  // relative to c
+          Eigen::Matrix3d cov;
+          cov << sxx * inv, sxy * inv, sxz * inv, sxy * inv, syy * inv, syz * inv, sxz * inv, syz * inv, szz * inv;
+          cov -= mean * mean.transpose();
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+          es.computeDirect(cov);
+          // Only where the neighbourhood is a surface patch (not an edge, corner or blob): the
+          // spread across the plane, less the part the depth noise explains, is small against the
+          // extent. Noise spreads the voxel means by the pixels' variance less what stays inside a
+          // voxel (law of total variance; at most voxel^2 / 12, a uniform spread over the voxel).
+          const double noise = std::max(0.0, sn * inv - within_voxel_var);
+          const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+          const double thickness = std::max(0.0, ev[0] - noise);
+          if (thickness > 0.1 * (thickness + ev[1] + ev[2])) break;
+          Eigen::Vector3d nrm = es.eigenvectors().col(0);
+          if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
+          // c moves by the offset of its plane: c - ((c - mean) . n) n, with c at the origin.
+          const Eigen::Vector3f step = (mean.dot(nrm) * nrm).cast<float>();
+          const float moved2 = step.squaredNorm();
+          projected[i] = c = c + step;
+          normal[i] = nrm.cast<float>();
+          // The lean of the fit is about noise / (noise + tangential variance) of the offset;
+          // where a single fit leaves less than a tenth of it (thin layers: near range), one fit
+          // is kept.
+          if (moved2 < converged2 || noise < 0.1 * (noise + 0.5 * (ev[1] + ev[2]))) break;
+        }
+      }
     }
   }
   // Re-bin at the voxel size so that the collapsed layers become one point per voxel

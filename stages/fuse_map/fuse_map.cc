@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/ordered_prefetch.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/ply.h"
@@ -240,56 +241,56 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   if (o.mesh) tsdf = std::make_unique<TsdfVolume>(o.TsdfVolumeOptions());
   StageReport report;
   const int n = static_cast<int>(posed.size());
-  // A batch of frames is decoded in parallel (one frame per thread), then integrated in frame
-  // order (the fusion library parallelises inside a frame), then dropped.
-  const int batch = std::max(1, ctx.threads);
-  std::vector<LoadedFrame> slots(batch);
+  // Frames are decoded ahead on threads - 1 background threads (OrderedPrefetch, a few frames
+  // ahead) while the current one is integrated, always in frame order (the fusion library
+  // parallelises inside a frame, on all threads); each frame is dropped once integrated. With one
+  // thread, load and integrate alternate on it. (threads - 1 loaders: the decoders get the
+  // cycles the integration leaves; more loaders measured no faster on 2 cores.)
   std::vector<Rigid3d> fused_poses;
   const FrameEntry* first_fused = nullptr;
   int64_t failed = 0, integrated_points = 0;
   double load_thread_s = 0, integrate_s = 0;
   Progress progress(std::string(kStage) + " " + ctx.session->name, n, "frames", ctx.quiet);
   const auto t_fuse = std::chrono::steady_clock::now();
-  for (int b0 = 0; b0 < n; b0 += batch) {
-    const int nb = std::min(batch, n - b0);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int k = 0; k < nb; ++k) {
+  auto load = [&](int i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    LoadedFrame s;
+    try {
+      s.frame = LoadExtractedFrame(frames_dir, index, *posed[i].entry);
+    } catch (const InputError& e) {
+      s.frame = Frame();
+      s.failure = {static_cast<int64_t>(posed[i].entry->id), "unreadable_frame", e.what()};
+    }
+    s.seconds = SecondsSince(t0);
+    return s;
+  };
+  const int loaders = ctx.threads > 1 ? ctx.threads - 1 : 0;
+  std::unique_ptr<OrderedPrefetch<LoadedFrame>> prefetch;
+  if (loaders > 0) prefetch = std::make_unique<OrderedPrefetch<LoadedFrame>>(n, loaders, 2 * loaders, load);
+  for (int i = 0; i < n; ++i) {
+    LoadedFrame s = prefetch ? prefetch->Take(i) : load(i);
+    const PosedFrame& pf = posed[i];
+    load_thread_s += s.seconds;
+    if (s.failure.reason.empty()) {
       const auto t0 = std::chrono::steady_clock::now();
-      LoadedFrame& s = slots[k];
-      s.failure = {};
       try {
-        s.frame = LoadExtractedFrame(frames_dir, index, *posed[b0 + k].entry);
+        const VoxelIntegrateStats st = voxels.Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
+        if (tsdf) tsdf->Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
+        integrated_points += static_cast<int64_t>(st.points_integrated);
+        fused_poses.push_back(pf.world_from_cam);
+        if (!first_fused) first_fused = pf.entry;
       } catch (const InputError& e) {
-        s.frame = Frame();
-        s.failure = {static_cast<int64_t>(posed[b0 + k].entry->id), "unreadable_frame", e.what()};
+        s.failure = {static_cast<int64_t>(pf.entry->id), "bad_frame", e.what()};
       }
-      s.seconds = SecondsSince(t0);
+      integrate_s += SecondsSince(t0);
     }
-    for (int k = 0; k < nb; ++k) {
-      LoadedFrame& s = slots[k];
-      const PosedFrame& pf = posed[b0 + k];
-      load_thread_s += s.seconds;
-      if (s.failure.reason.empty()) {
-        const auto t0 = std::chrono::steady_clock::now();
-        try {
-          const VoxelIntegrateStats st = voxels.Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
-          if (tsdf) tsdf->Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
-          integrated_points += static_cast<int64_t>(st.points_integrated);
-          fused_poses.push_back(pf.world_from_cam);
-          if (!first_fused) first_fused = pf.entry;
-        } catch (const InputError& e) {
-          s.failure = {static_cast<int64_t>(pf.entry->id), "bad_frame", e.what()};
-        }
-        integrate_s += SecondsSince(t0);
-      }
-      if (!s.failure.reason.empty()) {
-        ++failed;
-        report.failures.push_back(s.failure);
-      }
-      s.frame = Frame();  // dropped: memory follows the map, not the frames
-      progress.Tick();
+    if (!s.failure.reason.empty()) {
+      ++failed;
+      report.failures.push_back(s.failure);
     }
+    progress.Tick();
   }
+  prefetch.reset();
   progress.Done();
   const double fuse_wall_s = SecondsSince(t_fuse);
   report.manifest.timings_s["fuse"] = fuse_wall_s;

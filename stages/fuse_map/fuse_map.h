@@ -8,9 +8,10 @@
 // Only a trajectory listed in its stage's manifest outputs, with the SHA-256 recorded there, is
 // read (a file left by an older run is never used). Frames are matched to poses by timestamp
 // (nearest within pose_max_dt_s); frames without a pose are skipped and counted.
-// Frames are streamed: a batch of threads-many frames is loaded and depth-filtered in parallel,
-// then integrated one by one in frame order (pipeline/fusion: VoxelMap, and TsdfVolume when
-// mesh), and dropped. Memory grows with the map, not with the number of frames.
+// Frames are streamed: with threads > 1, threads - 1 background threads decode frames (at most
+// 2 * (threads - 1) ahead, pipeline/core/ordered_prefetch.h) while the current frame is integrated;
+// integration is one frame at a time in frame order (pipeline/fusion: VoxelMap, and TsdfVolume
+// when mesh), then the frame is dropped. Memory grows with the map, not with the number of frames.
 // Artifacts (in <workspace>/<session>/60_map/; world frame = the trajectory's, metres):
 //   map.ply             binary PLY: fused voxel points x y z (m), normals, red green blue
 //   mesh.ply            when mesh: TSDF marching-cubes mesh, vertex normals and colours
