@@ -3,10 +3,12 @@
 // works on item i while later items load, so I/O and decoding overlap the consumer's work; what
 // the consumer sees (and in which order) does not depend on the number of loader threads.
 //
-// load(i) runs on one of `loaders` std::threads (item i on thread i % loaders); it must be
-// thread safe against itself for different i. An exception thrown by load(i) is rethrown by
-// Take(i). Take must be called with i = 0, 1, 2, ... in order, each once. The destructor stops
-// the loaders (items not yet taken are dropped) and joins them.
+// load(i) runs on one of `loaders` std::threads, which claim items in index order, or on the
+// consumer's thread: Take(i) loads item i itself when no loader has claimed it yet (so a consumer
+// never idles while loads are behind). load must be thread safe against itself for different i.
+// An exception thrown by load(i) is rethrown by Take(i). Take must be called with i = 0, 1, 2, ...
+// in order, each once. The destructor stops the loaders (items not yet taken are dropped) and
+// joins them.
 #pragma once
 
 #include <algorithm>
@@ -25,7 +27,7 @@ class OrderedPrefetch {
  public:
   OrderedPrefetch(int n, int loaders, int depth, std::function<T(int)> load)
       : n_(n), depth_(std::max(depth, loaders)), load_(std::move(load)), slots_(depth_) {
-    for (int t = 0; t < std::max(1, loaders); ++t) threads_.emplace_back([this, t, loaders] { Run(t, std::max(1, loaders)); });
+    for (int t = 0; t < std::max(1, loaders); ++t) threads_.emplace_back([this] { Run(); });
   }
   ~OrderedPrefetch() {
     {
@@ -41,6 +43,13 @@ class OrderedPrefetch {
   // Item i (blocks until it is loaded). Rethrows what load(i) threw.
   T Take(int i) {
     std::unique_lock<std::mutex> lock(mu_);
+    if (next_ == i) {  // not claimed by a loader: load it here
+      ++next_;
+      taken_ = i + 1;
+      lock.unlock();
+      cv_.notify_all();
+      return load_(i);
+    }
     Slot& s = slots_[i % depth_];
     cv_.wait(lock, [&] { return s.index == i && s.ready; });
     std::exception_ptr error = s.error;
@@ -62,12 +71,14 @@ class OrderedPrefetch {
     std::optional<T> value;
     std::exception_ptr error;
   };
-  void Run(int first, int stride) {
-    for (int i = first; i < n_; i += stride) {
+  void Run() {
+    while (true) {
+      int i;
       {
         std::unique_lock<std::mutex> lock(mu_);
-        cv_.wait(lock, [&] { return stop_ || i < taken_ + depth_; });
-        if (stop_) return;
+        cv_.wait(lock, [&] { return stop_ || next_ >= n_ || next_ < taken_ + depth_; });
+        if (stop_ || next_ >= n_) return;
+        i = next_++;
         slots_[i % depth_].index = i;
       }
       std::optional<T> value;
@@ -96,6 +107,7 @@ class OrderedPrefetch {
   std::mutex mu_;
   std::condition_variable cv_;
   int taken_ = 0;  // items handed out so far
+  int next_ = 0;   // first item not claimed by a loader or the consumer
   bool stop_ = false;
 };
 
