@@ -8,9 +8,10 @@
 // Only a trajectory listed in its stage's manifest outputs, with the SHA-256 recorded there, is
 // read (a file left by an older run is never used). Frames are matched to poses by timestamp
 // (nearest within pose_max_dt_s); frames without a pose are skipped and counted.
-// Frames are streamed: a batch of threads-many frames is loaded and depth-filtered in parallel,
-// then integrated one by one in frame order (pipeline/fusion: VoxelMap, and TsdfVolume when
-// mesh), and dropped. Memory grows with the map, not with the number of frames.
+// Frames are streamed: with threads > 1, threads - 1 background threads decode frames (at most
+// 2 * (threads - 1) ahead, pipeline/core/ordered_prefetch.h) while the current frame is integrated;
+// integration is one frame at a time in frame order (pipeline/fusion: VoxelMap, and TsdfVolume
+// when mesh), then the frame is dropped. Memory grows with the map, not with the number of frames.
 // Artifacts (in <workspace>/<session>/60_map/; world frame = the trajectory's, metres):
 //   map.ply             binary PLY: fused voxel points x y z (m), normals, red green blue
 //   mesh.ply            when mesh: TSDF marching-cubes mesh, vertex normals and colours
@@ -89,6 +90,8 @@ template <class V> void Visit(V& v, TsdfOptions& o) {
   v("truncation_m", o.truncation_m, "m", "truncation distance (2-100 voxels)", Positive());
   v("depth_weighting", o.depth_weighting, "", "weigh observations by the noise model (else 1)");
   v("behind_full_weight_m", o.behind_full_weight_m, "m", "full weight up to this far behind the surface", Min(0));
+  v("behind_full_weight_sigmas", o.behind_full_weight_sigmas, "sigmas",
+    "full weight at least this many depth-noise sigmas behind the surface (0 = behind_full_weight_m alone)", Min(0));
   v("max_behind_m", o.max_behind_m, "m", "voxels farther behind the surface are not updated", Positive());
   v("max_weight", o.max_weight, "", "cap of the accumulated weight per voxel (0 = none)", Min(0));
   v("min_weight", o.min_weight, "", "voxels with less weight count as unobserved", Positive());
