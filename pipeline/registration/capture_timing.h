@@ -7,7 +7,9 @@
 //    colour image (mean |offset| 12.8 ms on tum_fr1_rpy_450_649); while the camera turns the depth
 //    image saw the scene from elsewhere (about 4-5 px at 50 deg/s and 15 ms). On tum_fr1_rpy the
 //    per-pair odometry error correlated with |omega| * |delay_i - delay_j| at 0.69 (rotation) and
-//    0.75 (translation) before compensation, 0.31 / 0.08 after (benchmarks/accuracy/capture_timing.py);
+//    0.75 (translation) without compensation; with it (and the 30 ms readout and weighted fit of
+//    the default job) at 0.41 / 0.22, the per-pair translation error RMS 1.09 -> 0.39 cm
+//    (benchmarks/accuracy/capture_timing_correlation.py);
 //  - rolling shutter: each image row is exposed at its own time, spread over the readout time
 //    (the session's SensorTiming, core/sensor.h, recorded in the frame index).
 // Compensation: with the camera's motion known (from a first odometry pass), the camera at time
