@@ -1,9 +1,11 @@
 #include "stages/registry.h"
 
 #include <omp.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <map>
 #include <set>
@@ -313,7 +315,23 @@ std::string DefaultsYaml() {
   return out.str();
 }
 
+namespace {
+
+// libgomp's idle threads spin before they sleep (OMP_WAIT_POLICY active) and take the cores from
+// the threads that work, notably fuse_map's frame decoders: fuse_map on the default job's synthetic
+// session 27.5 frames/s spinning, 31.9 passive (median of 3, 2 threads). libgomp reads the variable
+// once, when it loads, so a process started without it re-executes itself with it set (a user's
+// own setting is kept; if the re-execution fails the process goes on as it is).
+void PreferPassiveOpenMpWait(char** argv) {
+  if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
+  ::setenv("OMP_WAIT_POLICY", "passive", 1);
+  ::execv("/proc/self/exe", argv);
+}
+
+}  // namespace
+
 int StageMain(const std::string& stage, int argc, char** argv) {
+  PreferPassiveOpenMpWait(argv);
   const StageSlot* slot = FindStageSlot(stage);
   RECON_CHECK(slot && slot->def);
   CLI::App app{slot->binary + ": " + slot->def->summary};
@@ -336,6 +354,7 @@ int StageMain(const std::string& stage, int argc, char** argv) {
 }
 
 int ReconMain(int argc, char** argv) {
+  PreferPassiveOpenMpWait(argv);
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
