@@ -50,57 +50,60 @@ Rigid3d MotionOver(const CameraTwist& twist, double dt_s) {
   return Rigid3d(q, twist.v_mps * dt_s);
 }
 
+namespace {
+
+// The point of keypoint (x, y) with cached depth z, in the camera at the frame time; nullopt when
+// its depth-image position has no depth or a point falls behind a camera.
+std::optional<Eigen::Vector3d> PointAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k,
+                                                  const DepthWindowLookup& lookup, const CameraTwist& twist,
+                                                  const DelayModel& m, double x, double y, double z) {
+  const double h = k.height;
+  // The camera when the keypoint's colour row was exposed, in the camera at the frame time.
+  const Rigid3d frame_from_row = MotionOver(twist, m.colour_readout_s * (y - k.cy) / h);
+  const Rigid3d row_from_frame = frame_from_row.Inverse();
+  Eigen::Vector3d xg = frame_from_row * k.Backproject(x, y, z);
+  double vd = y;  // row of the point in the depth image
+  for (int it = 0; it < 2; ++it) {
+    const Rigid3d frame_from_depth = MotionOver(twist, m.delay_s + m.depth_readout_s * (vd - k.cy) / h);
+    const Eigen::Vector3d xd = frame_from_depth.Inverse() * xg;
+    if (!(xd.z() > 0)) return std::nullopt;
+    const Eigen::Vector2d uv = k.Project(xd);
+    vd = uv.y();
+    const float zd = lookup(depth_m, uv.x(), uv.y());
+    if (!(zd > 0.f)) return std::nullopt;
+    // The depth's point in the colour row's camera; keep the keypoint's ray there.
+    z = (row_from_frame * (frame_from_depth * k.Backproject(uv.x(), uv.y(), zd))).z();
+    if (!(z > 0)) return std::nullopt;
+    xg = frame_from_row * k.Backproject(x, y, z);
+  }
+  if (!(xg.z() > 0)) return std::nullopt;
+  return xg;
+}
+
+}  // namespace
+
 int ResampleAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k, const DepthWindowLookup& lookup,
-                         const CameraTwist& twist, const DelayModel& m, FeatureSet* f) {
+                          const CameraTwist& twist, const DelayModel& m, FeatureSet* f) {
   RECON_CHECK(f != nullptr);
   if (depth_m.empty() || depth_m.type() != CV_32FC1)
     throw InputError("depth_m", "expected a CV_32FC1 depth image in metres");
   if (!f->has_depth()) return 0;
-  const double h = k.height;
   int resampled = 0;
   for (size_t i = 0; i < f->size(); ++i) {
     if (!f->HasDepth(i)) continue;
-    const Keypoint& kp = f->keypoints[i];
-    // Colour row time relative to the frame time; the camera then: frame_from_row.
-    const Rigid3d frame_from_row = MotionOver(twist, m.colour_readout_s * (kp.y - k.cy) / h);
-    const Rigid3d row_from_frame = frame_from_row.Inverse();
-    double z = f->depth_m[i];
-    Eigen::Vector3d xg = frame_from_row * k.Backproject(kp.x, kp.y, z);
-    double vd = kp.y;
-    bool ok = true;
-    for (int it = 0; it < 2 && ok; ++it) {
-      const Rigid3d frame_from_depth = MotionOver(twist, m.delay_s + m.depth_readout_s * (vd - k.cy) / h);
-      const Eigen::Vector3d xd = frame_from_depth.Inverse() * xg;
-      if (!(xd.z() > 0)) {
-        ok = false;
-        break;
-      }
-      const Eigen::Vector2d uv = k.Project(xd);
-      vd = uv.y();
-      const float zd = lookup(depth_m, uv.x(), uv.y());
-      if (!(zd > 0.f)) {
-        ok = false;
-        break;
-      }
-      // The depth's point in the colour row's camera; keep the keypoint's ray there.
-      z = (row_from_frame * (frame_from_depth * k.Backproject(uv.x(), uv.y(), zd))).z();
-      if (!(z > 0)) {
-        ok = false;
-        break;
-      }
-      xg = frame_from_row * k.Backproject(kp.x, kp.y, z);
-    }
-    if (ok && xg.z() > 0) {
-      f->depth_m[i] = static_cast<float>(xg.z());
-      f->points_cam[i] = xg.cast<float>();
-      const Eigen::Vector2d px = k.Project(xg);  // where a global shutter at the frame time saw it
-      f->keypoints[i].x = static_cast<float>(px.x());
-      f->keypoints[i].y = static_cast<float>(px.y());
-      ++resampled;
-    } else {
+    Keypoint& kp = f->keypoints[i];
+    const auto xg = PointAtCaptureTime(depth_m, k, lookup, twist, m, kp.x, kp.y, f->depth_m[i]);
+    if (!xg) {
       f->depth_m[i] = 0.f;
       f->points_cam[i] = Eigen::Vector3f::Zero();
+      continue;
     }
+    f->depth_m[i] = static_cast<float>(xg->z());
+    f->points_cam[i] = xg->cast<float>();
+    const Eigen::Vector2d px = k.Project(*xg);  // where a global shutter at the frame time saw it
+    kp.x = static_cast<float>(px.x());
+    kp.y = static_cast<float>(px.y());
+    ++resampled;
   }
   return resampled;
 }
