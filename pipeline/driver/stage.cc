@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 
@@ -139,6 +140,20 @@ void Progress::Done() {
   const double el = SecondsSince(start_);
   std::fprintf(stderr, "[%s] %lld %s in %.2f s (%.1f/s)\n", label_.c_str(), (long long)done_, unit_.c_str(), el,
                done_ / std::max(el, 1e-9));
+}
+
+void ParallelForEach(int n, const std::function<void(int)>& body, const std::string& error_path) {
+  std::vector<std::string> errors(static_cast<size_t>(std::max(n, 0)));
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    try {
+      body(i);
+    } catch (const std::exception& e) {
+      errors[i] = e.what();
+    }
+  }
+  for (const std::string& e : errors)
+    if (!e.empty()) throw InputError(error_path, e);
 }
 
 }  // namespace recon

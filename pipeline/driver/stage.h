@@ -117,6 +117,12 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
 // and what to run when it is missing or corrupt.
 std::string UpstreamDigest(const StageContext& ctx, const std::string& folder, const std::string& producing_stage);
 
+// body(i) for every i in [0, n) on the OpenMP threads (dynamic schedule, one item at a time), so
+// body must write its result to item i's own slot. An exception thrown by an item does not stop
+// the others; after the loop the first one in item order is rethrown as InputError(error_path,
+// its message). The per-frame / per-pair loops of the stages.
+void ParallelForEach(int n, const std::function<void(int)>& body, const std::string& error_path);
+
 // Throttled progress line ("[stage] 120/184 frames  45.1/s  ETA 1.8 s") on stderr; thread safe.
 class Progress {
  public:

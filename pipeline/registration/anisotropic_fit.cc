@@ -8,16 +8,6 @@
 #include "pipeline/core/error.h"
 
 namespace recon {
-namespace {
-
-Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d m;
-  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return m;
-}
-
-}  // namespace
-
 AnisotropicFitResult FitRigidAnisotropic(const std::vector<Eigen::Vector3d>& source,
                                          const std::vector<Eigen::Vector3d>& target, const Intrinsics& k,
                                          const Rigid3d& initial, const AnisotropicFitOptions& o,

@@ -14,7 +14,36 @@ Eigen::Vector3d LogRotation(const Eigen::Quaterniond& q) {
   return aa.angle() * aa.axis();
 }
 
+// The point of keypoint (x, y) with cached depth z, in the camera at the frame time; nullopt when
+// its depth-image position has no depth or a point falls behind a camera.
+std::optional<Eigen::Vector3d> PointAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k,
+                                                  const DepthWindowLookup& lookup, const CameraTwist& twist,
+                                                  const DelayModel& m, double x, double y, double z) {
+  const double h = k.height;
+  // The camera when the keypoint's colour row was exposed, in the camera at the frame time.
+  const Rigid3d frame_from_row = MotionOver(twist, m.colour_readout_s * (y - k.cy) / h);
+  const Rigid3d row_from_frame = frame_from_row.Inverse();
+  Eigen::Vector3d xg = frame_from_row * k.Backproject(x, y, z);
+  double vd = y;  // row of the point in the depth image
+  for (int it = 0; it < 2; ++it) {
+    const Rigid3d frame_from_depth = MotionOver(twist, m.delay_s + m.depth_readout_s * (vd - k.cy) / h);
+    const Eigen::Vector3d xd = frame_from_depth.Inverse() * xg;
+    if (!(xd.z() > 0)) return std::nullopt;
+    const Eigen::Vector2d uv = k.Project(xd);
+    vd = uv.y();
+    const float zd = lookup(depth_m, uv.x(), uv.y());
+    if (!(zd > 0.f)) return std::nullopt;
+    // The depth's point in the colour row's camera; keep the keypoint's ray there.
+    z = (row_from_frame * (frame_from_depth * k.Backproject(uv.x(), uv.y(), zd))).z();
+    if (!(z > 0)) return std::nullopt;
+    xg = frame_from_row * k.Backproject(x, y, z);
+  }
+  if (!(xg.z() > 0)) return std::nullopt;
+  return xg;
+}
+
 }  // namespace
+
 
 std::vector<std::optional<CameraTwist>> TwistsFromTrajectory(const std::vector<double>& t_s,
                                                              const std::vector<Rigid3d>& world_from_cam,
@@ -49,38 +78,6 @@ Rigid3d MotionOver(const CameraTwist& twist, double dt_s) {
       angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, phi / angle)) : Eigen::Quaterniond::Identity();
   return Rigid3d(q, twist.v_mps * dt_s);
 }
-
-namespace {
-
-// The point of keypoint (x, y) with cached depth z, in the camera at the frame time; nullopt when
-// its depth-image position has no depth or a point falls behind a camera.
-std::optional<Eigen::Vector3d> PointAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k,
-                                                  const DepthWindowLookup& lookup, const CameraTwist& twist,
-                                                  const DelayModel& m, double x, double y, double z) {
-  const double h = k.height;
-  // The camera when the keypoint's colour row was exposed, in the camera at the frame time.
-  const Rigid3d frame_from_row = MotionOver(twist, m.colour_readout_s * (y - k.cy) / h);
-  const Rigid3d row_from_frame = frame_from_row.Inverse();
-  Eigen::Vector3d xg = frame_from_row * k.Backproject(x, y, z);
-  double vd = y;  // row of the point in the depth image
-  for (int it = 0; it < 2; ++it) {
-    const Rigid3d frame_from_depth = MotionOver(twist, m.delay_s + m.depth_readout_s * (vd - k.cy) / h);
-    const Eigen::Vector3d xd = frame_from_depth.Inverse() * xg;
-    if (!(xd.z() > 0)) return std::nullopt;
-    const Eigen::Vector2d uv = k.Project(xd);
-    vd = uv.y();
-    const float zd = lookup(depth_m, uv.x(), uv.y());
-    if (!(zd > 0.f)) return std::nullopt;
-    // The depth's point in the colour row's camera; keep the keypoint's ray there.
-    z = (row_from_frame * (frame_from_depth * k.Backproject(uv.x(), uv.y(), zd))).z();
-    if (!(z > 0)) return std::nullopt;
-    xg = frame_from_row * k.Backproject(x, y, z);
-  }
-  if (!(xg.z() > 0)) return std::nullopt;
-  return xg;
-}
-
-}  // namespace
 
 int ResampleAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& k, const DepthWindowLookup& lookup,
                           const CameraTwist& twist, const DelayModel& m, FeatureSet* f) {

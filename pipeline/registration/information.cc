@@ -7,15 +7,11 @@
 #include "pipeline/core/error.h"
 
 namespace recon {
-namespace {
-
 Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
   Eigen::Matrix3d s;
   s << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
   return s;
 }
-
-}  // namespace
 
 Matrix6d PointToPointInformation(const std::vector<Eigen::Vector3d>& source_points, const Rigid3d& target_from_source,
                                  double sigma_m, const std::vector<uint8_t>& mask) {

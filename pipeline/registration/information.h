@@ -29,6 +29,9 @@ namespace recon {
 
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
+// [v]x: Skew(v) * w = v.cross(w). The rotation columns of the Jacobians above are -[p']x.
+Eigen::Matrix3d Skew(const Eigen::Vector3d& v);
+
 // mask: empty (use all) or one entry per point, 1 = use. sigma_m > 0 (RECON_CHECK).
 Matrix6d PointToPointInformation(const std::vector<Eigen::Vector3d>& source_points,
                                  const Rigid3d& target_from_source, double sigma_m,

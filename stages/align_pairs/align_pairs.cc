@@ -3,7 +3,6 @@
 #include <cmath>
 #include <limits>
 #include <map>
-#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -38,6 +37,13 @@ std::string FeatPath(const StageContext& ctx, frame_id_t id) {
 
 // Feature sets of the frames the pairs use, by frame id (read once; read-only afterwards).
 using FeatureSets = std::map<frame_id_t, FeatureSet>;
+
+// The entries of a FeatureSets, for filling them in parallel (one per loop item).
+std::vector<FeatureSets::iterator> Slots(FeatureSets* sets) {
+  std::vector<FeatureSets::iterator> out;
+  for (auto it = sets->begin(); it != sets->end(); ++it) out.push_back(it);
+  return out;
+}
 
 // Aligns one pair from its kept correspondences (and optionally its depth images).
 PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
@@ -77,20 +83,12 @@ std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions&
                                const std::string& label) {
   const int np = static_cast<int>(corr.size());
   std::vector<PairEdge> edges(np);
-  std::vector<std::string> errors(np);
   Progress progress(std::string(kStage) + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int p = 0; p < np; ++p) {
-    try {
-      edges[p] = AlignOne(ctx, o, index, sets, corr[p]);
-    } catch (const std::exception& e) {
-      errors[p] = e.what();
-    }
+  ParallelForEach(np, [&](int p) {
+    edges[p] = AlignOne(ctx, o, index, sets, corr[p]);
     progress.Tick();
-  }
+  }, ctx.stage_dir);
   progress.Done();
-  for (const auto& err : errors)
-    if (!err.empty()) throw InputError(ctx.stage_dir, err);
   return edges;
 }
 
@@ -173,25 +171,15 @@ int CompensateCaptureTiming(const StageContext& ctx, const AlignPairsOptions& o,
   const CaptureTimingCompensator comp(index, JoinPath(ctx.session_dir, "10_frames"), frames, poses, chain.link_ok,
                                       CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
                                       o.capture_timing.min_delay_s);
-  std::vector<FeatureSets::iterator> slots;
-  for (auto it = sets->begin(); it != sets->end(); ++it) slots.push_back(it);
-  const int n = static_cast<int>(slots.size());
-  std::vector<std::string> errors(n);
-  std::vector<int> changed(n, 0);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int k = 0; k < n; ++k) {
-    try {
-      FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
-      if (comp.Apply(slots[k]->first, &fs)) {
-        slots[k]->second = std::move(fs);
-        changed[k] = 1;
-      }
-    } catch (const std::exception& ex) {
-      errors[k] = ex.what();
+  const std::vector<FeatureSets::iterator> slots = Slots(sets);
+  std::vector<int> changed(slots.size(), 0);
+  ParallelForEach(static_cast<int>(slots.size()), [&](int k) {
+    FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
+    if (comp.Apply(slots[k]->first, &fs)) {
+      slots[k]->second = std::move(fs);
+      changed[k] = 1;
     }
-  }
-  for (const auto& err : errors)
-    if (!err.empty()) throw InputError(ctx.stage_dir, err);
+  }, ctx.stage_dir);
   int total = 0;
   for (int c : changed) total += c;
   return total;
@@ -210,28 +198,14 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const int np = static_cast<int>(corr_files.size());
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<PairCorrespondences> corr(np);
-  std::set<frame_id_t> used;
-  for (int p = 0; p < np; ++p) {
-    corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p]));
-    if (corr[p].status != PairStatus::kOk) continue;
-    used.insert(corr[p].pair.i);
-    used.insert(corr[p].pair.j);
-  }
-  FeatureSets measured;
-  for (frame_id_t id : used) measured[id];  // the map's shape is fixed before the parallel fill
-  std::vector<FeatureSets::iterator> slots;
-  for (auto it = measured.begin(); it != measured.end(); ++it) slots.push_back(it);
-  std::vector<std::string> errors(slots.size());
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int k = 0; k < static_cast<int>(slots.size()); ++k) {
-    try {
-      slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first)).features;
-    } catch (const std::exception& e) {
-      errors[k] = e.what();
-    }
-  }
-  for (const auto& err : errors)
-    if (!err.empty()) throw InputError(ctx.stage_dir, err);
+  ParallelForEach(np, [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); }, ctx.stage_dir);
+  FeatureSets measured;  // the frames of the pairs with matches; the map's shape is fixed before the fill
+  for (const PairCorrespondences& c : corr)
+    if (c.status == PairStatus::kOk) measured[c.pair.i], measured[c.pair.j];
+  const std::vector<FeatureSets::iterator> slots = Slots(&measured);
+  ParallelForEach(static_cast<int>(slots.size()),
+                  [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first)).features; },
+                  ctx.stage_dir);
 
   const std::vector<const FrameEntry*> frames = index.OkFrames();
   std::vector<PairEdge> edges;

@@ -31,11 +31,6 @@ StagePlan Plan(const StageContext& ctx) {
   return p;
 }
 
-struct FrameData {
-  PreparedFrame prepared;
-  std::string error;
-};
-
 // Ground-truth check of one pair (when both frames have reference poses): a match is a true
 // inlier when the true motion maps its source point within true_inlier_m of its target point.
 struct PairQuality {
@@ -78,25 +73,16 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   // Per frame, once: features, lifted points (from the .feat depth), curvatures.
   StageReport report;
   const int nf = static_cast<int>(frames.size());
-  std::vector<FrameData> data(nf);
+  std::vector<PreparedFrame> prepared(nf);
   std::vector<int> slot_of(index.frames.size() + 1, -1);
   for (int f = 0; f < nf; ++f) slot_of[frames[f]->id] = f;
   const auto t_frames = std::chrono::steady_clock::now();
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int f = 0; f < nf; ++f) {
-    FrameData& d = data[f];
-    try {
-      FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
-      const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f])
-                                                           : cv::Mat();
-      d.prepared = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
-    } catch (const std::exception& e) {
-      d.error = e.what();
-    }
-  }
+  ParallelForEach(nf, [&](int f) {
+    FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
+    const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f]) : cv::Mat();
+    prepared[f] = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
+  }, feat_dir);
   report.manifest.timings_s["per_frame_prepare"] = SecondsSince(t_frames);
-  for (const FrameData& d : data)
-    if (!d.error.empty()) throw InputError(feat_dir, d.error);
 
   const int np = static_cast<int>(pairs.size());
   std::vector<PairOutcome> out(np);
@@ -106,8 +92,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (int p = 0; p < np; ++p) {
     PairOutcome& r = out[p];
     const FramePair pr = pairs[p];
-    const PreparedFrame& s = data[slot_of[pr.i]].prepared;
-    const PreparedFrame& t = data[slot_of[pr.j]].prepared;
+    const PreparedFrame& s = prepared[slot_of[pr.i]];
+    const PreparedFrame& t = prepared[slot_of[pr.j]];
     try {
       PairMatch pm = MatchPair(s, t, o.matching, o.filters, PairSeed(ctx.job->job.seed, pr.i, pr.j));
       r.match_stats = pm.match_stats;

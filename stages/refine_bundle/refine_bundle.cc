@@ -184,21 +184,11 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     const int nk = static_cast<int>(keyframes.size());
     kf.resize(nk);
     for (int k = 0; k < nk; ++k) kf_slot[keyframes[k]] = k;
-    std::vector<std::string> errors(nk);
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int k = 0; k < nk; ++k) {
-      try {
-        const FrameEntry& e = index.frames[keyframes[k]];
-        FeatureSet fs = read_features(e.id);
-        const cv::Mat depth =
-            ChainNeedsCurvature(fo.filters) ? LoadExtractedDepth(frames_dir, e) : cv::Mat();
-        kf[k] = PrepareFrame(std::move(fs), depth, index.intrinsics, fo.filters);
-      } catch (const std::exception& ex) {
-        errors[k] = ex.what();
-      }
-    }
-    for (const auto& err : errors)
-      if (!err.empty()) throw InputError(feat_dir, err);
+    ParallelForEach(nk, [&](int k) {
+      const FrameEntry& e = index.frames[keyframes[k]];
+      const cv::Mat depth = ChainNeedsCurvature(fo.filters) ? LoadExtractedDepth(frames_dir, e) : cv::Mat();
+      kf[k] = PrepareFrame(read_features(e.id), depth, index.intrinsics, fo.filters);
+    }, feat_dir);
     std::vector<cv::Mat> descs;
     std::vector<int> order;
     for (int k = 0; k < nk; ++k) descs.push_back(kf[k].features.descriptors), order.push_back(position[keyframes[k]]);
@@ -302,30 +292,21 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   if (o.bundle_adjustment.enabled) {
     const auto t_ba = std::chrono::steady_clock::now();
     std::vector<BaFrameObservations> obs(n_ids);
-    std::vector<std::string> errors(n_ids);
-    const int nf = static_cast<int>(frames.size());
-#pragma omp parallel for schedule(dynamic, 1)
-    for (int p = 0; p < nf; ++p) {
+    ParallelForEach(static_cast<int>(frames.size()), [&](int p) {
       const frame_id_t id = static_cast<frame_id_t>(frames[p]);
-      if (!feat_manifest.outputs.count(FeatureFileName(id))) continue;
-      try {
-        FeatureSet read;  // keyframes' features are in memory already
-        const FeatureSet* fs = kf_slot[id] >= 0 ? &kf[kf_slot[id]].features : nullptr;
-        if (!fs) {
-          read = read_features(id);
-          fs = &read;
-        }
-        BaFrameObservations& ob = obs[id];
-        for (size_t k = 0; k < fs->size(); ++k) {
-          ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
-          ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
-        }
-      } catch (const std::exception& ex) {
-        errors[id] = ex.what();
+      if (!feat_manifest.outputs.count(FeatureFileName(id))) return;
+      FeatureSet read;  // keyframes' features are in memory already
+      const FeatureSet* fs = kf_slot[id] >= 0 ? &kf[kf_slot[id]].features : nullptr;
+      if (!fs) {
+        read = read_features(id);
+        fs = &read;
       }
-    }
-    for (const auto& err : errors)
-      if (!err.empty()) throw InputError(feat_dir, err);
+      BaFrameObservations& ob = obs[id];
+      for (size_t k = 0; k < fs->size(); ++k) {
+        ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
+        ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
+      }
+    }, feat_dir);
     std::vector<BaMatchList> matches;
     for (size_t g = 0; g < graph.size(); ++g) {
       if (!pg.edges[g].active || !graph_source[g]) continue;
