@@ -38,7 +38,7 @@ include(cmake/recon_helpers.cmake)
 # One library per pipeline module (pipeline/<module>/*.cc); dependency direction as in DESIGN.md:
 # core -> io/config -> algorithms -> stages -> driver.
 recon_module(core      DEPS Eigen3::Eigen opencv_core)
-recon_module(io        DEPS recon_core OpenEXR::OpenEXR yaml-cpp opencv_imgcodecs)
+recon_module(io        DEPS recon_core OpenEXR::OpenEXR OpenEXR::OpenEXRCore yaml-cpp opencv_imgcodecs)
 recon_module(config    DEPS recon_core recon_io yaml-cpp)
 recon_module(sources   DEPS recon_core recon_io recon_config opencv_imgproc opencv_imgcodecs opencv_calib3d)
 recon_module(features  DEPS recon_core recon_io opencv_features2d opencv_imgproc)

@@ -7,6 +7,7 @@ job:
   workspace: workspace                        # string, path; output root, one folder per session; relative to the job file
   threads: 0                                  # integer, threads, >= 0; OpenMP threads per stage, 0 = all cores
   seed: 42                                    # integer; seed of every random generator, mixed with frame/pair ids
+  depth_cache_mb: 1024                        # integer, MB, >= 0; decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)
 sessions:                                     # list, one entry per recorded session
   - name: example                             # string; folder under the workspace: letters, digits, _ - . only
     source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of the folder

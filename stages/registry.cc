@@ -13,6 +13,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/eval/trajectory_metrics.h"
+#include "pipeline/io/depth_cache.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/sources/synthetic_session.h"
@@ -225,6 +226,7 @@ int RunRange(const JobSpec& job, const CommonArgs& a, size_t from, size_t to) {
   const auto& slots = StageSlots();
   for (const SessionSpec* s : SelectSessions(job, a.sessions)) {
     WriteResolvedJob(job, *s);
+    SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = from; i <= to; ++i) {
       const StageSlot& slot = slots[i];
       if (!slot.def) {
@@ -242,6 +244,7 @@ int RunRange(const JobSpec& job, const CommonArgs& a, size_t from, size_t to) {
       }
     }
   }
+  SetDepthCacheBudget(0);
   return code;
 }
 

@@ -50,6 +50,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/rgbd.hpp>
+#include "pipeline/io/exr_fast_read.h"
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -138,7 +139,12 @@ Camera ReadIntrinsics(const std::string& dir) {
 }
 
 // CV_32FC1 metres, 0 = invalid.
+// The same reader as the pipeline's (pipeline/io/exr_fast_read.h, header-only), so both sides pay
+// the same decoding cost; tiled files through the C++ API.
 cv::Mat ReadDepthExr(const std::string& path) {
+  recon::ExrFastReadResult fast = recon::ReadExrFloatChannel(path, "Z");
+  if (fast.status == recon::ExrFastReadResult::kOk) return fast.image;
+  if (fast.status == recon::ExrFastReadResult::kError) throw InputError(path + ": " + fast.message);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();

@@ -33,12 +33,15 @@ struct JobOptions {
   std::string workspace = "workspace";   // output root; relative to the job file's folder
   int threads = 0;                       // OpenMP threads for every stage, 0 = all cores
   int64_t seed = 42;                     // seed of every random generator (mixed with item ids)
+  int depth_cache_mb = 1024;             // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
 };
 template <class V> void Visit(V& v, JobOptions& o) {
   v("name", o.name, "", "job label used in reports");
   v("workspace", o.workspace, "path", "output root, one folder per session; relative to the job file");
   v("threads", o.threads, "threads", "OpenMP threads per stage, 0 = all cores", Min(0));
   v("seed", o.seed, "", "seed of every random generator, mixed with frame/pair ids");
+  v("depth_cache_mb", o.depth_cache_mb, "MB",
+    "decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)", Min(0));
 }
 
 // Camera of a session: "from_source" (default) or explicit values.

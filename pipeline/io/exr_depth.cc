@@ -13,6 +13,8 @@
 #include <mutex>
 
 #include "pipeline/core/error.h"
+#include "pipeline/io/depth_cache.h"
+#include "pipeline/io/exr_fast_read.h"
 #include "pipeline/io/file_util.h"
 
 namespace recon {
@@ -43,6 +45,7 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
     std::remove(tmp.c_str());
     throw InputError(path, std::string("cannot write EXR: ") + e.what());
   }
+  ForgetCachedDepth(path);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
     throw InputError(path, "cannot rename temporary EXR into place");
@@ -50,8 +53,12 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
 }
 
 cv::Mat ReadDepthExr(const std::string& path) {
-  DisableExrThreads();
   if (!FileExists(path)) throw InputError(path, "missing depth EXR");
+  ExrFastReadResult fast = ReadExrFloatChannel(path, "Z");
+  if (fast.status == ExrFastReadResult::kOk) return fast.image;
+  if (fast.status == ExrFastReadResult::kError) throw InputError(path, "corrupt or not an EXR file: " + fast.message);
+  // Tiled files: the C++ API.
+  DisableExrThreads();
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();

@@ -1,6 +1,7 @@
 // Depth images as single-channel float32 OpenEXR files (channel "Z"), metres, 0 = invalid.
 // Written with the OpenEXR API (OpenCV 4.6 disables its EXR codec by default), ZIP compression
-// (lossless: the round trip is bit-exact). Only this file includes OpenEXR headers.
+// (lossless: the round trip is bit-exact). Read through OpenEXR's core C API (exr_fast_read.h;
+// tiled files through the C++ API). Only exr_depth.cc and exr_fast_read.h include OpenEXR headers.
 // Thread safe: OpenEXR's own thread pool is disabled so OpenMP loops stay deterministic.
 #pragma once
 

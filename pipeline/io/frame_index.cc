@@ -1,9 +1,12 @@
 #include "pipeline/io/frame_index.h"
 
+#include "pipeline/io/depth_cache.h"
+
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
+#include "pipeline/io/depth_cache.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 
@@ -125,7 +128,7 @@ Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, 
 }
 
 cv::Mat LoadExtractedDepth(const std::string& stage_dir, const FrameEntry& e) {
-  return ReadDepthExr(JoinPath(stage_dir, e.depth_file));
+  return ReadDepthExrCached(JoinPath(stage_dir, e.depth_file));
 }
 
 }  // namespace recon

@@ -65,6 +65,7 @@ FrameIndex ReadFrameIndex(const std::string& path);
 // Loads one extracted frame (colour PNG + depth EXR) from stage_dir; throws InputError.
 Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, const FrameEntry& entry);
 // Only its depth (CV_32FC1 metres, 0 = invalid), without decoding the colour PNG; throws InputError.
+// Both read the depth through the process's decoded-depth cache (io/depth_cache.h).
 cv::Mat LoadExtractedDepth(const std::string& stage_dir, const FrameEntry& entry);
 
 }  // namespace recon

@@ -1,5 +1,10 @@
 // Binary artifacts, manifests, EXR depth and the frame index: round trips, and the documented
 // errors for truncated, wrong-magic, newer-version and corrupted files.
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfOutputFile.h>
+#include <ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -8,6 +13,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
+#include "pipeline/io/depth_cache.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
@@ -193,6 +199,86 @@ TEST(ExrDepth, CorruptAndMissing) {
   const std::string full = ReadFileToString(d / "t.exr");
   WriteFileAtomic(d / "t.exr", full.substr(0, full.size() / 2));
   EXPECT_THROW(ReadDepthExr(d / "t.exr"), InputError);
+}
+
+// The core-API reader (exr_fast_read.h) and the C++ fallback for tiled files give the same
+// pixels; other channels are ignored; a non-float Z is refused by name.
+TEST(ExrDepth, TiledFilesExtraChannelsAndWrongType) {
+  testing::TempDir d;
+  cv::Mat depth(45, 70, CV_32FC1);
+  cv::RNG rng(5);
+  rng.fill(depth, cv::RNG::UNIFORM, 0.0, 6.0);
+  cv::Mat other(depth.size(), CV_32FC1, cv::Scalar(-1.0));
+  auto slice = [](cv::Mat& m) {
+    return Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(m.ptr<float>()), sizeof(float), sizeof(float) * m.cols);
+  };
+  {
+    Imf::Header h(depth.cols, depth.rows);
+    h.setTileDescription(Imf::TileDescription(16, 16, Imf::ONE_LEVEL));
+    h.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+    Imf::TiledOutputFile f((d / "tiled.exr").c_str(), h);
+    Imf::FrameBuffer fb;
+    fb.insert("Z", slice(depth));
+    f.setFrameBuffer(fb);
+    f.writeTiles(0, f.numXTiles() - 1, 0, f.numYTiles() - 1);
+  }
+  {
+    Imf::Header h(depth.cols, depth.rows);
+    h.compression() = Imf::PIZ_COMPRESSION;
+    h.channels().insert("A", Imf::Channel(Imf::FLOAT));
+    h.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+    Imf::OutputFile f((d / "two.exr").c_str(), h);
+    Imf::FrameBuffer fb;
+    fb.insert("A", slice(other));
+    fb.insert("Z", slice(depth));
+    f.setFrameBuffer(fb);
+    f.writePixels(depth.rows);
+  }
+  {
+    Imf::Header h(8, 8);
+    h.channels().insert("Z", Imf::Channel(Imf::HALF));
+    Imf::OutputFile f((d / "half.exr").c_str(), h);
+    std::vector<uint16_t> px(64, 0x3c00);  // 1.0 in half
+    Imf::FrameBuffer fb;
+    fb.insert("Z", Imf::Slice(Imf::HALF, reinterpret_cast<char*>(px.data()), 2, 16));
+    f.setFrameBuffer(fb);
+    f.writePixels(8);
+  }
+  for (const char* name : {"tiled.exr", "two.exr"}) {
+    const cv::Mat back = ReadDepthExr(d / name);
+    ASSERT_EQ(back.size(), depth.size()) << name;
+    EXPECT_EQ(cv::norm(back, depth, cv::NORM_INF), 0.0) << name;
+  }
+  try {
+    ReadDepthExr(d / "half.exr");
+    FAIL();
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("float32"), std::string::npos) << e.what();
+  }
+}
+
+// The decoded-depth cache returns the file's pixels, a private copy, notices a rewritten file and
+// stops adding entries at its budget; budget 0 keeps nothing.
+TEST(DepthCache, CopiesInvalidationAndBudget) {
+  testing::TempDir d;
+  const std::string a = d / "a.exr", b = d / "b.exr";
+  cv::Mat one(30, 40, CV_32FC1, cv::Scalar(1.25)), two(30, 40, CV_32FC1, cv::Scalar(2.5));
+  WriteDepthExr(a, one);
+  WriteDepthExr(b, two);
+  const size_t bytes = one.total() * sizeof(float);
+  SetDepthCacheBudget(bytes);  // room for one image
+  cv::Mat first = ReadDepthExrCached(a);
+  EXPECT_EQ(DepthCacheBytes(), bytes);
+  first.setTo(cv::Scalar(-7.0));  // the caller's copy: the cache is untouched
+  EXPECT_EQ(cv::norm(ReadDepthExrCached(a), one, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(ReadDepthExrCached(b), two, cv::NORM_INF), 0.0);  // decoded, not added (full)
+  EXPECT_EQ(DepthCacheBytes(), bytes);
+  WriteDepthExr(a, two);  // rewritten: the old entry must not be served
+  EXPECT_EQ(cv::norm(ReadDepthExrCached(a), two, cv::NORM_INF), 0.0);
+  EXPECT_THROW(ReadDepthExrCached(d / "missing.exr"), InputError);
+  SetDepthCacheBudget(0);
+  EXPECT_EQ(cv::norm(ReadDepthExrCached(a), two, cv::NORM_INF), 0.0);
+  EXPECT_EQ(DepthCacheBytes(), 0u);
 }
 
 TEST(FrameIndex, RoundTrip) {

@@ -1,0 +1,99 @@
+#include "pipeline/io/depth_cache.h"
+
+#include <sys/stat.h>
+
+#include <map>
+#include <mutex>
+
+#include "pipeline/io/exr_depth.h"
+
+namespace recon {
+namespace {
+
+struct Entry {
+  int64_t size = 0, mtime_ns = 0;
+  cv::Mat depth;
+};
+
+struct Cache {
+  std::mutex mutex;
+  size_t budget = 0, bytes = 0;
+  std::map<std::string, Entry> entries;
+};
+
+Cache& TheCache() {
+  static Cache c;
+  return c;
+}
+
+bool StatFile(const std::string& path, int64_t* size, int64_t* mtime_ns) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) return false;
+  *size = static_cast<int64_t>(st.st_size);
+  *mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+  return true;
+}
+
+size_t Bytes(const cv::Mat& m) { return m.total() * m.elemSize(); }
+
+}  // namespace
+
+void SetDepthCacheBudget(size_t bytes) {
+  Cache& c = TheCache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  c.entries.clear();
+  c.bytes = 0;
+  c.budget = bytes;
+}
+
+void ClearDepthCache() {
+  Cache& c = TheCache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  c.entries.clear();
+  c.bytes = 0;
+}
+
+size_t DepthCacheBytes() {
+  Cache& c = TheCache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  return c.bytes;
+}
+
+void ForgetCachedDepth(const std::string& path) {
+  Cache& c = TheCache();
+  std::lock_guard<std::mutex> lock(c.mutex);
+  auto it = c.entries.find(path);
+  if (it == c.entries.end()) return;
+  c.bytes -= Bytes(it->second.depth);
+  c.entries.erase(it);
+}
+
+cv::Mat ReadDepthExrCached(const std::string& path) {
+  Cache& c = TheCache();
+  int64_t size = 0, mtime_ns = 0;
+  {
+    std::lock_guard<std::mutex> lock(c.mutex);
+    if (c.budget == 0) return ReadDepthExr(path);
+  }
+  const bool have_stat = StatFile(path, &size, &mtime_ns);
+  if (have_stat) {
+    std::lock_guard<std::mutex> lock(c.mutex);
+    auto it = c.entries.find(path);
+    if (it != c.entries.end()) {
+      if (it->second.size == size && it->second.mtime_ns == mtime_ns) return it->second.depth.clone();
+      c.bytes -= Bytes(it->second.depth);  // the file changed: decode again
+      c.entries.erase(it);
+    }
+  }
+  cv::Mat depth = ReadDepthExr(path);  // throws for a missing or corrupt file
+  if (have_stat) {
+    std::lock_guard<std::mutex> lock(c.mutex);
+    if (c.bytes + Bytes(depth) <= c.budget && !c.entries.count(path)) {
+      c.entries[path] = Entry{size, mtime_ns, depth.clone()};
+      c.bytes += Bytes(depth);
+    }
+  }
+  return depth;
+}
+
+}  // namespace recon
