@@ -14,6 +14,19 @@ if(CCACHE)
   set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE})
 endif()
 
+# Instruction set of every target. x86-64-v3 (AVX2, FMA; Intel Haswell / AMD Excavator and later)
+# makes SURF ~16 % and matching + filtering ~22 % faster than the x86-64 baseline (fr1/rpy, one
+# thread); the programs refuse to start on a CPU without it (stages/registry.cc). Use x86-64 for
+# older cluster nodes, native for this machine only, empty for the compiler's default.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set(RECON_ARCH "x86-64-v3" CACHE STRING "-march= of all targets (x86-64-v3, x86-64, native, or empty)")
+else()
+  set(RECON_ARCH "" CACHE STRING "-march= of all targets (empty = compiler default)")
+endif()
+if(RECON_ARCH)
+  add_compile_options(-march=${RECON_ARCH})
+endif()
+
 option(RECON_WITH_PCL "Build the PCL-based ICP refinement and PLY read-back" ON)
 option(RECON_BUILD_TESTS "Build unit and e2e tests" ON)
 option(RECON_BUILD_BENCHMARKS "Build google-benchmark runtime benchmarks" ON)

@@ -186,6 +186,10 @@ stages:
       enabled: true                           # boolean; refit the SVD inliers by maximum likelihood under the session's sensor_noise
       max_iterations: 10                      # integer, >= 1; Gauss-Newton steps
       huber_scale: 2.0                        # number, >= 0; Huber threshold on the Mahalanobis residual, sigma units (0 = none)
+    readmit:                                  # second fit with RANSAC's set-aside matches that agree with the first
+      enabled: true                           # boolean; refit with RANSAC's set-aside matches that agree with the first fit under the sensor noise
+      max_sigmas: 3.0                         # number, sigma, > 0; Mahalanobis gate of a set-aside match under the sensor noise model
+      max_residual_m: 0.05                    # number, m, > 0; and at most this 3-D residual to the first fit
     refine: none                              # string, one of none|icp; dense refinement after the feature fit: none or icp
     icp:                                      # ICP refinement (PCL)
       method: point_to_plane                  # string, one of point_to_point|point_to_plane|generalized; ICP cost

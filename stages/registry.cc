@@ -325,6 +325,20 @@ namespace {
 // session 27.5 frames/s spinning, 31.9 passive (median of 3, 2 threads). libgomp reads the variable
 // once, when it loads, so a process started without it re-executes itself with it set (a user's
 // own setting is kept; if the re-execution fails the process goes on as it is).
+// A build for x86-64-v3 (CMake RECON_ARCH, the default) dies with SIGILL on an older CPU; say why
+// instead. Compiled for the x86-64 baseline itself, and called before anything else.
+__attribute__((target("arch=x86-64"))) void CheckCpuSupportsBuild() {
+#if defined(__x86_64__) && defined(__AVX2__)
+  __builtin_cpu_init();
+  if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) {
+    std::fputs("error: this rgbd-recon build uses AVX2/FMA instructions (cmake RECON_ARCH=x86-64-v3), which this "
+               "CPU lacks; rebuild with cmake -DRECON_ARCH=x86-64\n",
+               stderr);
+    std::exit(kExitUsage);
+  }
+#endif
+}
+
 void PreferPassiveOpenMpWait(char** argv) {
   if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
   ::setenv("OMP_WAIT_POLICY", "passive", 1);
@@ -334,6 +348,7 @@ void PreferPassiveOpenMpWait(char** argv) {
 }  // namespace
 
 int StageMain(const std::string& stage, int argc, char** argv) {
+  CheckCpuSupportsBuild();
   PreferPassiveOpenMpWait(argv);
   const StageSlot* slot = FindStageSlot(stage);
   RECON_CHECK(slot && slot->def);
@@ -357,6 +372,7 @@ int StageMain(const std::string& stage, int argc, char** argv) {
 }
 
 int ReconMain(int argc, char** argv) {
+  CheckCpuSupportsBuild();
   PreferPassiveOpenMpWait(argv);
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);

@@ -1,5 +1,6 @@
 #include "pipeline/registration/pair_alignment.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -56,6 +57,24 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
     }
   }
   return e;
+}
+
+std::vector<char> ConsistentWithMotion(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+                                       const Rigid3d& j_from_i, const Intrinsics& intrinsics,
+                                       const PointNoiseModel& noise, const ReadmitOptions& options) {
+  RECON_CHECK(src.size() == dst.size());
+  std::vector<char> ok(src.size(), 0);
+  const Eigen::Matrix3d R = j_from_i.rotation.toRotationMatrix();
+  const double gate2 = options.max_sigmas * options.max_sigmas;
+  for (size_t k = 0; k < src.size(); ++k) {
+    const Eigen::Vector3d r = dst[k] - j_from_i * src[k];
+    if (!(r.norm() <= options.max_residual_m)) continue;
+    const Eigen::Matrix3d C = noise.Covariance(dst[k], intrinsics) + R * noise.Covariance(src[k], intrinsics) * R.transpose();
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(C);
+    if (ldlt.info() != Eigen::Success) continue;
+    ok[k] = r.dot(ldlt.solve(r)) <= gate2;
+  }
+  return ok;
 }
 
 PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& target, const Rigid3d& guess,

@@ -24,7 +24,6 @@
 namespace recon {
 
 // The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
-// The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
 // Default noise: the effective noise of an RGB-D keypoint's depth is far larger than the sensor's
 // random depth error (Khoshelham: 1.425e-3 z^2): depth/colour misregistration at edges, quantisation
 // and residual timing error add to it. Measured on tum_fr1_rpy_450_649 (default job, capture timing
@@ -55,6 +54,25 @@ struct PairAlignmentOptions {
   IcpOptions icp;
   double information_sigma_m = 0.01;  // m, noise of one feature correspondence for the information
 };
+
+// Correspondences set aside by the correspondence stage's RANSAC kept gate that agree with the
+// pair's fitted motion under the session's sensor noise model, for a second fit (align_pairs
+// `readmit`). The kept gate (filters.ransac.kept_max_residual_m, 1.4 cm in the default job) keeps
+// the filter stage's precision against a fixed 2 cm truth high (issue 4: >= 95 % on fr1/rpy), but
+// that truth mislabels correct far matches, whose depth noise (1e-2 z^2: 3.6 cm at 1.9 m) exceeds
+// it; the noise-weighted fit (weighted_fit) is the place to weigh them. A match is consistent when
+// r = dst - T src has r^T (C_dst + R C_src R^T)^-1 r <= max_sigmas^2 (C from
+// PointNoiseModel::Covariance) and |r| <= max_residual_m. Measured on tum_fr1_rpy_450_649
+// (default job): see align_pairs.h.
+struct ReadmitOptions {
+  bool enabled = true;
+  double max_sigmas = 3.0;       // Mahalanobis gate, sigma units, > 0
+  double max_residual_m = 0.05;  // and at most this 3-D residual, m, > 0
+};
+// Per candidate: 1 when consistent with j_from_i. src / dst as for AlignCorrespondences.
+std::vector<char> ConsistentWithMotion(const std::vector<Eigen::Vector3d>& src, const std::vector<Eigen::Vector3d>& dst,
+                                       const Rigid3d& j_from_i, const Intrinsics& intrinsics,
+                                       const PointNoiseModel& noise, const ReadmitOptions& options);
 
 // Depth images of the pair, needed only when options.refine == "icp" (may be null otherwise).
 struct PairDepth {

@@ -46,8 +46,10 @@ std::vector<FeatureSets::iterator> Slots(FeatureSets* sets) {
 }
 
 // Aligns one pair from its kept correspondences (and optionally its depth images).
+// *readmitted: how many of RANSAC's set-aside matches joined the fit (readmit).
 PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                  const FeatureSets& sets, const PairCorrespondences& c) {
+                  const FeatureSets& sets, const PairCorrespondences& c, int* readmitted) {
+  *readmitted = 0;
   if (c.status != PairStatus::kOk) {
     PairEdge e;
     e.pair = c.pair;
@@ -56,16 +58,21 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
   }
   const FeatureSet& fs = sets.at(c.pair.i);
   const FeatureSet& ft = sets.at(c.pair.j);
+  // The 3-D points of the matches with reason `which` (both keypoints with depth).
+  auto points = [&](RejectReason which, std::vector<Eigen::Vector3d>* src, std::vector<Eigen::Vector3d>* dst) {
+    for (size_t k = 0; k < c.matches.size(); ++k) {
+      if (c.reasons[k] != which) continue;
+      const Match& m = c.matches[k];
+      if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(fs.size()) || m.t >= static_cast<int>(ft.size()))
+        throw InputError(JoinPath(ctx.session_dir, "30_correspondences/" + CorrFileName(c.pair)),
+                         "match index outside the frames' keypoints (features changed? rerun filter_correspondences)");
+      if (!fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
+      src->push_back(fs.points_cam[m.s].cast<double>());
+      dst->push_back(ft.points_cam[m.t].cast<double>());
+    }
+  };
   std::vector<Eigen::Vector3d> src, dst;
-  for (int k : c.Kept()) {
-    const Match& m = c.matches[k];
-    if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(fs.size()) || m.t >= static_cast<int>(ft.size()))
-      throw InputError(JoinPath(ctx.session_dir, "30_correspondences/" + CorrFileName(c.pair)),
-                       "match index outside the frames' keypoints (features changed? rerun filter_correspondences)");
-    if (!fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
-    src.push_back(fs.points_cam[m.s].cast<double>());
-    dst.push_back(ft.points_cam[m.t].cast<double>());
-  }
+  points(RejectReason::kKept, &src, &dst);
   Frame a, b;
   PairDepth depth;
   if (o.refine == "icp") {
@@ -74,21 +81,40 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
     b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
     depth = {&a, &b};
   }
-  return AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
+  PairEdge e = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
+  if (!o.readmit.enabled || !e.ok) return e;
+  std::vector<Eigen::Vector3d> set_src, set_dst;
+  points(RejectReason::kRansac, &set_src, &set_dst);
+  const std::vector<char> ok = ConsistentWithMotion(set_src, set_dst, e.j_from_i, index.intrinsics, index.noise, o.readmit);
+  const size_t kept = src.size();
+  for (size_t k = 0; k < ok.size(); ++k)
+    if (ok[k]) {
+      src.push_back(set_src[k]);
+      dst.push_back(set_dst[k]);
+    }
+  if (src.size() == kept) return e;
+  PairEdge second = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
+  if (!second.ok) return e;
+  *readmitted = static_cast<int>(src.size() - kept);
+  return second;
 }
 
 // Aligns every pair (OpenMP, one pair per iteration; each result lands in its own slot).
+// *readmitted: the total of AlignOne's.
 std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
                                const FeatureSets& sets, const std::vector<PairCorrespondences>& corr,
-                               const std::string& label) {
+                               const std::string& label, int64_t* readmitted) {
   const int np = static_cast<int>(corr.size());
   std::vector<PairEdge> edges(np);
+  std::vector<int> added(np, 0);
   Progress progress(std::string(kStage) + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
   ParallelForEach(np, [&](int p) {
-    edges[p] = AlignOne(ctx, o, index, sets, corr[p]);
+    edges[p] = AlignOne(ctx, o, index, sets, corr[p], &added[p]);
     progress.Tick();
   }, ctx.stage_dir);
   progress.Done();
+  *readmitted = 0;
+  for (int a : added) *readmitted += a;
   return edges;
 }
 
@@ -211,8 +237,9 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<PairEdge> edges;
   Chain chain;
   int rescued = 0;
+  int64_t readmitted = 0;
   auto align = [&](const FeatureSets& sets, const std::string& label) {
-    edges = AlignAll(ctx, o, index, sets, corr, label);
+    edges = AlignAll(ctx, o, index, sets, corr, label, &readmitted);
     if (o.fallback == "icp") rescued = RescueFailedSteps(ctx, o, index, frames, &edges);
     chain = ChainOdometry(frames, edges, o.fallback);
   };
@@ -228,6 +255,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     }
   }
   report.manifest.counts["pairs_rescued_by_icp"] = rescued;
+  report.manifest.counts["correspondences_readmitted"] = readmitted;
   report.manifest.timings_s["align"] = SecondsSince(t0);
   report.manifest.counts["frames_capture_timing_compensated"] = compensated_frames;
   const std::vector<StampedPose>& trajectory = chain.trajectory;

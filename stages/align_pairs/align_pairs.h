@@ -37,6 +37,15 @@ struct CaptureTimingOptions {
 
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
+  // RANSAC's set-aside matches consistent with the first fit under the noise model join a second
+  // fit (pair_alignment.h ConsistentWithMotion). Odometry ATE RMSE off -> on (3 sigma, 5 cm),
+  // benchmarks/peers/peers.yaml sessions: fr1/rpy 0.88 -> 0.72 cm (2 / 4 sigma: 0.73 / 0.67;
+  // 3 cm / 10 cm cap: 0.71 / 0.71); synthetic near / middle / far trail 0.08 / 0.10 / 0.24 ->
+  // 0.08 / 0.08 / 0.20 cm; fr1/desk 0.22 -> 0.21 cm; 7-Scenes kitchen (250 frames) 2.30 -> 2.56 cm,
+  // although its RPE is no worse (per frame 0.43 cm / 0.211 deg -> 0.43 cm / 0.209 deg, over 1 s
+  // 2.91 cm / 1.89 deg -> 2.95 cm / 1.77 deg): its colour and depth are not registered, and any
+  // matches beyond the tight kept set cost it ATE (a 3 cm or no cap instead: 2.65 / 2.60 cm).
+  ReadmitOptions readmit;
   CaptureTimingOptions capture_timing;
   // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp (depth-only
   // ICP from the last measured step, icp_rescue; constant velocity when it is rejected).
@@ -101,6 +110,11 @@ template <class V> void Visit(V& v, IcpRescueOptions& o) {
   v("min_fitness", o.min_fitness, "", "accept when this share of source points has a close target point", Range(0, 1));
   v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "accept when their RMS distance is below", Positive());
 }
+template <class V> void Visit(V& v, ReadmitOptions& o) {
+  v("enabled", o.enabled, "", "refit with RANSAC's set-aside matches that agree with the first fit under the sensor noise");
+  v("max_sigmas", o.max_sigmas, "sigma", "Mahalanobis gate of a set-aside match under the sensor noise model", Positive());
+  v("max_residual_m", o.max_residual_m, "m", "and at most this 3-D residual to the first fit", Positive());
+}
 template <class V> void Visit(V& v, CaptureTimingOptions& o) {
   v("compensate", o.compensate, "", "resample keypoint depth where the depth image saw it (colour/depth time offset)");
   v("passes", o.passes, "", "resample-and-realign passes after the first alignment", Range(1, 5));
@@ -109,6 +123,7 @@ template <class V> void Visit(V& v, CaptureTimingOptions& o) {
 template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v.Section("fit", o.fit, "closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)");
   v.Section("weighted_fit", o.weighted_fit, "maximum-likelihood refit of the SVD inliers under the sensor noise model");
+  v.Section("readmit", o.readmit, "second fit with RANSAC's set-aside matches that agree with the first");
   v("refine", o.refine, "", "dense refinement after the feature fit: none or icp", OneOf({"none", "icp"}));
   v.Section("icp", o.icp, "ICP refinement (PCL)");
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",

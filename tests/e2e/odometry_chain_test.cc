@@ -92,6 +92,24 @@ TEST(OdometryChain, CaptureTimingCompensationUndoesADepthDelay) {
   EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("frames_capture_timing_compensated"), delayed);
 }
 
+TEST(OdometryChain, ReadmittedMatchesLowerTheError) {
+  // Noisy synthetic trail: RANSAC's kept gate (1.4 cm, as in the default job) sets aside correct
+  // far matches; readmitting the ones consistent with the first fit under the noise model lowers
+  // the odometry error against the exact ground truth.
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 40, noise: {enabled: true}}",
+                                   "  filter_correspondences: {filters: {ransac: {kept_max_residual_m: 0.014}}}\n");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.readmit.enabled=false", &out), 0)
+      << out;
+  const double off = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
+  EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("correspondences_readmitted"), 0);
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
+  const double on = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
+  EXPECT_GT(ReadManifest(d / "ws/s/40_pairwise").counts.at("correspondences_readmitted"), 100);
+  EXPECT_LT(on, off) << "ATE RMSE without " << off << " m, with " << on << " m";
+}
+
 TEST(OdometryChain, ByteIdenticalWithOneAndTwoThreads) {
   testing::TempDir a, b;
   const std::string syn = "{preset: near, trajectory: trail, num_frames: 4, noise: {enabled: true}}";

@@ -359,8 +359,12 @@ TEST(Surf, DeterministicAcrossRunsAndThreadCounts) {
   ASSERT_GT(a.size(), 100u);
   for (const FeatureSet* f : {&b, &c}) {
     ASSERT_EQ(f->size(), a.size());
-    for (size_t i = 0; i < a.size(); ++i)
-      ASSERT_EQ(std::memcmp(&a.keypoints[i], &f->keypoints[i], sizeof(Keypoint)), 0) << i;
+    for (size_t i = 0; i < a.size(); ++i) {  // field by field: the struct has a padding byte
+      const Keypoint &p = a.keypoints[i], &q = f->keypoints[i];
+      ASSERT_TRUE(p.x == q.x && p.y == q.y && p.size == q.size && p.angle_deg == q.angle_deg &&
+                  p.response == q.response && p.octave == q.octave && p.laplacian_sign == q.laplacian_sign)
+          << i;
+    }
     ASSERT_EQ(std::memcmp(a.descriptors.data, f->descriptors.data, a.descriptors.total() * sizeof(float)), 0);
   }
 }

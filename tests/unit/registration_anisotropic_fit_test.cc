@@ -8,6 +8,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/core/rigid_fit.h"
+#include "pipeline/registration/pair_alignment.h"
 
 namespace recon {
 namespace {
@@ -138,6 +139,47 @@ TEST(PointNoiseModel, CovarianceIsLongAlongTheRay) {
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "sessions.s.sensor_noise.depth_sigma_coeff_per_m");
   }
+}
+
+// align_pairs' readmission gate (pair_alignment.h ConsistentWithMotion) under the same noise
+// model: correspondences drawn from it pass a 3-sigma gate at about the chi-square(3) rate
+// (97.1 %), ones displaced by 3 cm (several sigma for these depths) do not, the 3-D cap applies on
+// its own, and a wrong motion (1 degree off) rejects most.
+TEST(ConsistentWithMotion, GatesByTheNoiseModel) {
+  std::mt19937_64 rng(11);
+  PointNoiseModel m;
+  m.depth_sigma_coeff_per_m = 2e-3;
+  std::vector<Eigen::Vector3d> src, dst;
+  MakeCorrespondences(2000, m, KnownMotion(), rng, &src, &dst);
+  const Intrinsics k;
+  ReadmitOptions o;  // 3 sigma; the 5 cm cap would cut the far points' tails (sigma_z 3.2 cm at 4 m)
+  o.max_residual_m = 1.0;
+  auto share = [](const std::vector<char>& ok) {
+    double n = 0;
+    for (char c : ok) n += c;
+    return n / ok.size();
+  };
+  const double inliers = share(ConsistentWithMotion(src, dst, KnownMotion(), k, m, o));
+  EXPECT_GT(inliers, 0.95);
+  EXPECT_LT(inliers, 0.99);
+  // Displaced along the viewing ray of a near point (z < 1.5 m: sigma_z < 5 mm, 3 cm is > 6 sigma).
+  std::vector<Eigen::Vector3d> near_src, near_dst;
+  for (size_t i = 0; i < src.size(); ++i)
+    if (dst[i].z() < 1.5) {
+      near_src.push_back(src[i]);
+      near_dst.push_back(dst[i] + 0.03 * dst[i].normalized());
+    }
+  ASSERT_GT(near_src.size(), 100u);
+  EXPECT_EQ(share(ConsistentWithMotion(near_src, near_dst, KnownMotion(), k, m, o)), 0.0);
+  ReadmitOptions tight = o;
+  tight.max_residual_m = 1e-4;  // the cap alone: almost nothing is within 0.1 mm
+  EXPECT_LT(share(ConsistentWithMotion(src, dst, KnownMotion(), k, m, tight)), 0.01);
+  ReadmitOptions capped = o;
+  capped.max_residual_m = 0.05;  // the default cap removes part of the far points' tails
+  EXPECT_LT(share(ConsistentWithMotion(src, dst, KnownMotion(), k, m, capped)), inliers);
+  const Rigid3d off(Eigen::AngleAxisd(1.0 * kDeg, Eigen::Vector3d::UnitY()) * KnownMotion().rotation,
+                    KnownMotion().translation);
+  EXPECT_LT(share(ConsistentWithMotion(src, dst, off, k, m, o)), 0.5);
 }
 
 }  // namespace
