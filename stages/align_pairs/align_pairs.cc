@@ -81,8 +81,12 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
     b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
     depth = {&a, &b};
   }
-  PairEdge e = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
-  if (!o.readmit.enabled || !e.ok) return e;
+  if (!o.readmit.enabled) return AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
+  // readmit: a feature-only first fit (ICP, if asked for, runs once, after the second).
+  PairAlignmentOptions first = o;
+  first.refine = "none";
+  const PairEdge e = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, first, depth);
+  if (!e.ok) return e;
   std::vector<Eigen::Vector3d> set_src, set_dst;
   points(RejectReason::kRansac, &set_src, &set_dst);
   const std::vector<char> ok = ConsistentWithMotion(set_src, set_dst, e.j_from_i, index.intrinsics, index.noise, o.readmit);
@@ -92,8 +96,8 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
       src.push_back(set_src[k]);
       dst.push_back(set_dst[k]);
     }
-  if (src.size() == kept) return e;
-  PairEdge second = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
+  if (src.size() == kept && o.refine == "none") return e;
+  const PairEdge second = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
   if (!second.ok) return e;
   *readmitted = static_cast<int>(src.size() - kept);
   return second;
