@@ -547,12 +547,10 @@ void ComputeGradient(const cv::Mat& level, Gradient* out) {
 }
 
 // GradientSampler: the level's gradient, bilinearly interpolated at the exact position (level px).
-// kChecked = false skips the bounds test: only for samples known to be inside (WindowInside).
-template <bool kChecked = true>
 struct GradientSampler {
   const Gradient& grad;
   bool operator()(float x, float y, float* dx, float* dy) const {
-    if (kChecked && !(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
+    if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
     const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
     const float fx = x - x0, fy = y - y0;
     const int16_t* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
@@ -563,13 +561,6 @@ struct GradientSampler {
     return true;
   }
 };
-
-// Whether every point of the square of half-side r about (cx, cy) is a valid GradientSampler
-// position, with a margin that covers the rounding of the samplers' position arithmetic.
-bool WindowInside(const Gradient& g, float cx, float cy, float r) {
-  constexpr float kMargin = 0.01f;
-  return cx - r >= kMargin && cy - r >= kMargin && cx + r < g.width - 1 - kMargin && cy + r < g.height - 1 - kMargin;
-}
 
 struct OrientationTables {
   std::array<int8_t, 109> di{}, dj{};
@@ -684,13 +675,9 @@ float Orientation(const Sampler& sample, float cx, float cy, float s) {
 
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
 // (cx, cy) and s as for Orientation.
-// kPaper64: the paper's window and 64 values (msurf and extended false), where every sample adds
-// to exactly one sub-region; the same arithmetic as the general path, with the loops resolved at
-// compile time.
-template <bool kPaper64, class Sampler>
+template <class Sampler>
 void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoint& kp, bool upright, bool extended,
                 bool msurf, float* out) {
-  if (kPaper64) extended = msurf = false;
   const DescriptorLayout& t = DescLayout(msurf);
   float co = 1.f, si = 0.f;
   if (!upright && kp.angle_deg >= 0.f) {
@@ -714,13 +701,12 @@ void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoi
       if (!sample(row_x + m * ux, row_y + m * uy, &rx, &ry)) continue;
       const float dx0 = rx * co + ry * si;
       const float dy0 = -rx * si + ry * co;
-      const int count_a = kPaper64 ? 1 : t.count[k], count_b = kPaper64 ? 1 : t.count[m];
-      for (int a = 0; a < count_a; ++a)
-        for (int b = 0; b < count_b; ++b) {
+      for (int a = 0; a < t.count[k]; ++a)
+        for (int b = 0; b < t.count[m]; ++b) {
           const float w = t.w[k][a] * t.w[m][b];
           const float dx = w * dx0, dy = w * dy0;
           float* d = out + (t.q[k][a] * 4 + t.q[m][b]) * per;
-          if (kPaper64 || !extended) {
+          if (!extended) {
             d[0] += dx;
             d[1] += dy;
             d[2] += std::abs(dx);
@@ -914,28 +900,12 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       const size_t j = static_cast<size_t>(kp.octave);
       const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
       const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
-      const Gradient& g = grads[j];
-      // Orientation samples lie within 5 sl of the centre, descriptor samples within
-      // (n - 1) / 2 sl of it along both rotated axes (n = 20 or 24 samples), so within sqrt(2) that.
-      const float desc_reach = 0.5f * (DescLayout(opts.msurf).n - 1) * 1.41422f * sl;
-      if (!upright) {
-        kp.angle_deg = WindowInside(g, cx, cy, 5.f * sl) ? Orientation(GradientSampler<false>{g}, cx, cy, sl)
-                                                          : Orientation(GradientSampler<true>{g}, cx, cy, sl);
-      } else {
-        kp.angle_deg = -1.f;
-      }
-      const bool paper64 = !opts.msurf && !extended;
-      if (WindowInside(g, cx, cy, desc_reach)) {
-        const GradientSampler<false> sampler{g};
-        paper64 ? Descriptor<true>(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc)
-                : Descriptor<false>(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
-      } else {
-        Descriptor<false>(GradientSampler<true>{g}, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
-      }
+      const GradientSampler sampler{grads[j]};
+      kp.angle_deg = upright ? -1.f : Orientation(sampler, cx, cy, sl);
+      Descriptor(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
     } else {
       kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
-      Descriptor<false>(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf,
-                        desc);  // ~2 s
+      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
     }
   }
   return fs;
