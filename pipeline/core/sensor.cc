@@ -27,4 +27,9 @@ Eigen::Matrix3d PointNoiseModel::Covariance(const Eigen::Vector3d& X, const Intr
   return J * var.asDiagonal() * J.transpose();
 }
 
+Eigen::Matrix3d PointNoiseModel::ResidualCovariance(const Eigen::Vector3d& src, const Eigen::Vector3d& dst,
+                                                    const Eigen::Matrix3d& R, const Intrinsics& k) const {
+  return Covariance(dst, k) + R * Covariance(src, k) * R.transpose();
+}
+
 }  // namespace recon

@@ -31,6 +31,10 @@ struct PointNoiseModel {
   // First-order covariance of the camera-frame point X (X.z() > 0), m^2:
   //   J diag(sigma_px^2, sigma_px^2, sigma_z^2) J^T,  J = d X / d(u, v, z).
   Eigen::Matrix3d Covariance(const Eigen::Vector3d& X, const Intrinsics& k) const;
+  // Covariance of the residual of a correspondence under a motion T = (R, t): src in camera i,
+  // dst in camera j, residual T src - dst (or its negative): R C(src) R^T + C(dst), m^2.
+  Eigen::Matrix3d ResidualCovariance(const Eigen::Vector3d& src, const Eigen::Vector3d& dst, const Eigen::Matrix3d& R,
+                                     const Intrinsics& k) const;
 };
 
 }  // namespace recon

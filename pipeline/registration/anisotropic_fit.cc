@@ -35,6 +35,7 @@ AnisotropicFitResult FitRigidAnisotropic(const std::vector<Eigen::Vector3d>& sou
     for (size_t m = 0; m < idx.size(); ++m) {
       const Eigen::Vector3d p = T * source[idx[m]];
       const Eigen::Vector3d r = p - target[idx[m]];
+      // PointNoiseModel::ResidualCovariance, from the per-point covariances computed once above.
       const Eigen::Matrix3d W = (R * cov_s[m] * R.transpose() + cov_t[m]).inverse();
       const double e2 = r.dot(W * r);
       chi2 += e2;

@@ -69,8 +69,7 @@ std::vector<char> ConsistentWithMotion(const std::vector<Eigen::Vector3d>& src, 
   for (size_t k = 0; k < src.size(); ++k) {
     const Eigen::Vector3d r = dst[k] - j_from_i * src[k];
     if (!(r.norm() <= options.max_residual_m)) continue;
-    const Eigen::Matrix3d C = noise.Covariance(dst[k], intrinsics) + R * noise.Covariance(src[k], intrinsics) * R.transpose();
-    const Eigen::LDLT<Eigen::Matrix3d> ldlt(C);
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(noise.ResidualCovariance(src[k], dst[k], R, intrinsics));
     if (ldlt.info() != Eigen::Success) continue;
     ok[k] = r.dot(ldlt.solve(r)) <= gate2;
   }

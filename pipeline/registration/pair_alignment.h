@@ -61,8 +61,8 @@ struct PairAlignmentOptions {
 // the filter stage's precision against a fixed 2 cm truth high (issue 4: >= 95 % on fr1/rpy), but
 // that truth mislabels correct far matches, whose depth noise (1e-2 z^2: 3.6 cm at 1.9 m) exceeds
 // it; the noise-weighted fit (weighted_fit) is the place to weigh them. A match is consistent when
-// r = dst - T src has r^T (C_dst + R C_src R^T)^-1 r <= max_sigmas^2 (C from
-// PointNoiseModel::Covariance) and |r| <= max_residual_m. Measured on tum_fr1_rpy_450_649
+// r = dst - T src has r^T C^-1 r <= max_sigmas^2 (C =
+// PointNoiseModel::ResidualCovariance) and |r| <= max_residual_m. Measured on tum_fr1_rpy_450_649
 // (default job): see align_pairs.h.
 struct ReadmitOptions {
   bool enabled = true;
