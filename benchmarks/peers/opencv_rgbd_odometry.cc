@@ -3,6 +3,7 @@
 //   opencv_rgbd_odometry --frames WS/SESSION/10_frames --method rgbd|icp|rgbdicp --out TRAJ.tum
 //                        [--json STATS.json] [--threads 2] [--max-pairs 0] [--max-depth 4]
 //                        [--fallback constant_velocity|identity] [--rt-maps dst_from_src|src_from_dst]
+//                        [--png-reader recon|opencv]
 //   opencv_rgbd_odometry --frames DIR --export-depth-npy OUT_DIR
 //
 // Input: frames.tsv (id, timestamp_s, status, colour PNG, depth EXR relative to the folder; only
@@ -11,6 +12,9 @@
 // "Z", metres, 0 = invalid; read with the OpenEXR API because OpenCV 4.6's EXR codec is off by
 // default and does not read a lone "Z" channel). Invalid depth is passed to OpenCV as NaN (as
 // OpenCV's own odometry sample does), so the Gaussian depth pyramids do not blend holes in.
+// Both files are decoded with the pipeline's own header-only readers (pipeline/io/exr_fast_read.h,
+// pipeline/io/png_fast_read.h), so the comparison charges both sides the same decoding cost;
+// --png-reader opencv reads the colour with cv::imread instead (about 2.5x slower here).
 //
 // Methods (library defaults except the camera matrix and, when given, --max-depth):
 //   rgbd     cv::rgbd::RgbdOdometry     photometric (Steinbruecker et al. 2011)
@@ -41,6 +45,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <iterator>
 #include <iostream>
 #include <limits>
 #include <map>
@@ -51,6 +56,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/rgbd.hpp>
 #include "pipeline/io/exr_fast_read.h"
+#include "pipeline/io/png_fast_read.h"
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -171,10 +177,23 @@ struct LoadedFrame {
   cv::Mat depth_m;   // CV_32FC1, NaN = invalid
 };
 
+bool g_png_opencv = false;  // --png-reader opencv
+
+cv::Mat ReadColour(const std::string& path) {
+  if (!g_png_opencv) {
+    std::ifstream in(path, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    recon::PngFastReadResult png = recon::DecodePngFast(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+    if (png.status == recon::PngFastReadResult::kOk) return png.image;
+    if (png.status == recon::PngFastReadResult::kError) throw InputError(path + ": " + png.message);
+  }
+  return cv::imread(path, cv::IMREAD_COLOR);
+}
+
 LoadedFrame LoadFrame(const std::string& dir, const FrameRow& r, const Camera& cam) {
   LoadedFrame f;
   const std::string cpath = Join(dir, r.color_file);
-  const cv::Mat color = cv::imread(cpath, cv::IMREAD_COLOR);
+  const cv::Mat color = ReadColour(cpath);
   if (color.empty()) throw InputError(cpath + ": cannot read colour image");
   cv::cvtColor(color, f.grey, cv::COLOR_BGR2GRAY);
   f.depth_m = ReadDepthExr(Join(dir, r.depth_file));
@@ -276,6 +295,7 @@ int Usage(const char* msg) {
                "opencv_rgbd_odometry: %s\nusage: opencv_rgbd_odometry --frames DIR --method rgbd|icp|rgbdicp --out TRAJ.tum\n"
                "         [--json STATS.json] [--threads 2] [--max-pairs 0] [--max-depth M]\n"
                "         [--fallback constant_velocity|identity] [--rt-maps dst_from_src|src_from_dst]\n"
+               "         [--png-reader recon|opencv]\n"
                "       opencv_rgbd_odometry --frames DIR --export-depth-npy OUT_DIR\n",
                msg);
   return 2;
@@ -285,7 +305,7 @@ int Usage(const char* msg) {
 
 int main(int argc, char** argv) {
   std::string frames_dir, method, out_path, json_path, npy_dir, fallback = "constant_velocity",
-                                                               rt_maps = "dst_from_src";
+                                                               rt_maps = "dst_from_src", png_reader = "recon";
   int threads = 2;
   long max_pairs = 0;
   double max_depth_m = -1;  // < 0: OpenCV default (4 m)
@@ -305,6 +325,7 @@ int main(int argc, char** argv) {
       else if (a == "--max-depth") max_depth_m = std::stod(next());
       else if (a == "--fallback") fallback = next();
       else if (a == "--rt-maps") rt_maps = next();
+      else if (a == "--png-reader") png_reader = next();
       else if (a == "--export-depth-npy") npy_dir = next();
       else if (a == "-h" || a == "--help") return Usage("help"), 0;
       else return Usage(("unknown argument " + a).c_str());
@@ -318,6 +339,8 @@ int main(int argc, char** argv) {
     if (out_path.empty()) return Usage("--out is required");
     if (fallback != "constant_velocity" && fallback != "identity") return Usage("--fallback: constant_velocity|identity");
     if (rt_maps != "dst_from_src" && rt_maps != "src_from_dst") return Usage("--rt-maps: dst_from_src|src_from_dst");
+    if (png_reader != "recon" && png_reader != "opencv") return Usage("--png-reader: recon|opencv");
+    g_png_opencv = png_reader == "opencv";
     if (threads < 1 || max_pairs < 0) return Usage("--threads >= 1, --max-pairs >= 0");
   }
   const auto t_start = Clock::now();
@@ -430,7 +453,7 @@ int main(int argc, char** argv) {
        << ", \"median_ms_per_pair_with_io\": " << Median(ms_with_io) << ", \"compute_s\": " << compute_s
        << ", \"io_s\": " << io_s << ", \"wall_s\": " << wall_s << ", \"threads\": " << threads
        << ", \"max_depth_m\": " << (max_depth_m > 0 ? max_depth_m : 4.0) << ", \"fallback\": \"" << fallback
-       << "\", \"rt_maps\": \"" << rt_maps << "\", \"worst_pair\": {\"id0\": " << worst_id0 << ", \"id1\": " << worst_id1
+       << "\", \"png_reader\": \"" << png_reader << "\", \"rt_maps\": \"" << rt_maps << "\", \"worst_pair\": {\"id0\": " << worst_id0 << ", \"id1\": " << worst_id1
        << ", \"rotation_deg\": " << worst_rot << ", \"translation_m\": " << worst_trans << "}}\n";
     if (!json_path.empty()) {
       std::ofstream jf(json_path);

@@ -80,7 +80,7 @@ cv::Mat ReadDepthExrCached(const std::string& path) {
     std::lock_guard<std::mutex> lock(c.mutex);
     auto it = c.entries.find(path);
     if (it != c.entries.end()) {
-      if (it->second.size == size && it->second.mtime_ns == mtime_ns) return it->second.depth.clone();
+      if (it->second.size == size && it->second.mtime_ns == mtime_ns) return it->second.depth;  // shared: read-only
       c.bytes -= Bytes(it->second.depth);  // the file changed: decode again
       c.entries.erase(it);
     }
@@ -89,7 +89,7 @@ cv::Mat ReadDepthExrCached(const std::string& path) {
   if (have_stat) {
     std::lock_guard<std::mutex> lock(c.mutex);
     if (c.bytes + Bytes(depth) <= c.budget && !c.entries.count(path)) {
-      c.entries[path] = Entry{size, mtime_ns, depth.clone()};
+      c.entries[path] = Entry{size, mtime_ns, depth};  // shared with the caller
       c.bytes += Bytes(depth);
     }
   }

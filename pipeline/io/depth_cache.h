@@ -2,7 +2,11 @@
 // cache_features, filter_correspondences, align_pairs, ... in one process, and each of them reads
 // every frame's depth EXR: decoding it is ~4 ms of a 640x480 frame, a large share of the chain's
 // time). Results never depend on it: an entry is the bit-exact decoded file, keyed by the file's
-// path, size and modification time (ns), and callers get their own copy.
+// path, size and modification time (ns).
+// Images are shared, not copied: a hit returns a cv::Mat header on the cached pixels (copying
+// 1.2 MB per read, into freshly faulted pages, cost about a tenth of the odometry chain's CPU
+// time). Treat what it returns as read-only; clone() before writing into it. Every consumer in
+// the pipeline takes depth as const cv::Mat&.
 // Policy: entries are added until the budget is full and then kept (no eviction), which suits the
 // stages' repeated in-order scans: the first frames of a session longer than the budget are served
 // from memory, the rest decoded each time. The driver clears it between sessions.
@@ -20,8 +24,8 @@ void SetDepthCacheBudget(size_t bytes);  // clears the cache; 0 = off
 void ClearDepthCache();
 size_t DepthCacheBytes();  // bytes held now
 
-// ReadDepthExr(path) through the cache: CV_32FC1 metres, the caller's own copy. Throws as
-// ReadDepthExr does.
+// ReadDepthExr(path) through the cache: CV_32FC1 metres, shared with the cache (read-only, see
+// above). Throws as ReadDepthExr does.
 cv::Mat ReadDepthExrCached(const std::string& path);
 // Drops the entry of `path` (WriteDepthExr calls it before replacing a file).
 void ForgetCachedDepth(const std::string& path);

@@ -1,11 +1,10 @@
 #include "pipeline/io/frame_index.h"
 
-#include "pipeline/io/depth_cache.h"
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
+#include "pipeline/io/color_image.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
@@ -119,8 +118,7 @@ Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, 
   if (e.has_pose) f.world_from_cam = e.world_from_cam;
   const std::string cpath = JoinPath(stage_dir, e.color_file);
   if (!FileExists(cpath)) throw InputError(cpath, "missing extracted colour image (rerun extract_frames)");
-  f.color = cv::imread(cpath, cv::IMREAD_COLOR);
-  if (f.color.empty()) throw InputError(cpath, "cannot decode extracted colour image");
+  f.color = ReadColorImage(cpath);
   f.depth_m = LoadExtractedDepth(stage_dir, e);
   if (f.depth_m.size() != f.color.size())
     throw InputError(JoinPath(stage_dir, e.depth_file), "depth size differs from the colour image");

@@ -65,7 +65,8 @@ FrameIndex ReadFrameIndex(const std::string& path);
 // Loads one extracted frame (colour PNG + depth EXR) from stage_dir; throws InputError.
 Frame LoadExtractedFrame(const std::string& stage_dir, const FrameIndex& index, const FrameEntry& entry);
 // Only its depth (CV_32FC1 metres, 0 = invalid), without decoding the colour PNG; throws InputError.
-// Both read the depth through the process's decoded-depth cache (io/depth_cache.h).
+// Both read the depth through the process's decoded-depth cache (io/depth_cache.h): the depth
+// image may share its pixels with the cache, so treat it as read-only (clone() to modify).
 cv::Mat LoadExtractedDepth(const std::string& stage_dir, const FrameEntry& entry);
 
 }  // namespace recon

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/io/color_image.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
@@ -317,12 +318,7 @@ SessionSource OpenSession(const std::string& type, const std::string& root, cons
   throw ConfigError("no folder loader for source '" + type + "'", "source");
 }
 
-cv::Mat LoadColor(const std::string& path) {
-  if (!FileExists(path)) throw InputError(path, "missing colour image");
-  cv::Mat img = cv::imread(path, cv::IMREAD_COLOR);
-  if (img.empty()) throw InputError(path, "cannot decode colour image (corrupt or not an image)");
-  return img;
-}
+cv::Mat LoadColor(const std::string& path) { return ReadColorImage(path); }
 
 cv::Mat LoadDepthMetres(const std::string& path, double depth_scale) {
   if (!FileExists(path)) throw InputError(path, "missing depth image");

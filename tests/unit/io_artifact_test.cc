@@ -267,14 +267,19 @@ TEST(DepthCache, CopiesInvalidationAndBudget) {
   WriteDepthExr(b, two);
   const size_t bytes = one.total() * sizeof(float);
   SetDepthCacheBudget(bytes);  // room for one image
-  cv::Mat first = ReadDepthExrCached(a);
+  const cv::Mat first = ReadDepthExrCached(a);
   EXPECT_EQ(DepthCacheBytes(), bytes);
-  first.setTo(cv::Scalar(-7.0));  // the caller's copy: the cache is untouched
-  EXPECT_EQ(cv::norm(ReadDepthExrCached(a), one, cv::NORM_INF), 0.0);
-  EXPECT_EQ(cv::norm(ReadDepthExrCached(b), two, cv::NORM_INF), 0.0);  // decoded, not added (full)
+  EXPECT_EQ(cv::norm(first, one, cv::NORM_INF), 0.0);
+  const cv::Mat again = ReadDepthExrCached(a);  // a hit shares the cached pixels (no copy)
+  EXPECT_EQ(again.data, first.data);
+  EXPECT_EQ(cv::norm(again, one, cv::NORM_INF), 0.0);
+  const cv::Mat b1 = ReadDepthExrCached(b), b2 = ReadDepthExrCached(b);  // decoded, not added (full)
+  EXPECT_EQ(cv::norm(b1, two, cv::NORM_INF), 0.0);
+  EXPECT_NE(b1.data, b2.data);
   EXPECT_EQ(DepthCacheBytes(), bytes);
   WriteDepthExr(a, two);  // rewritten: the old entry must not be served
   EXPECT_EQ(cv::norm(ReadDepthExrCached(a), two, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(first, one, cv::NORM_INF), 0.0);  // a dropped entry stays valid for its holders
   EXPECT_THROW(ReadDepthExrCached(d / "missing.exr"), InputError);
   SetDepthCacheBudget(0);
   EXPECT_EQ(cv::norm(ReadDepthExrCached(a), two, cv::NORM_INF), 0.0);

@@ -1,0 +1,86 @@
+// Decoding cost of one extracted frame, one thread: the colour PNG (zlib level 1, as
+// extract_frames writes it) through cv::imdecode and through png_fast_read.h, the depth EXR (ZIP)
+// through the pipeline's reader, and SHA-256 of a feature-file-sized buffer (what every artifact
+// write pays). The frame is the first of ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480
+// image when the data is absent; the PNG numbers then mean less). Compare the PNG pair as a ratio:
+//   io_decode_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <benchmark/benchmark.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
+
+#include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/png_fast_read.h"
+#include "pipeline/sources/frame_source.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string FirstOf(const fs::path& dir) {
+  std::vector<std::string> files;
+  if (fs::is_directory(dir))
+    for (const auto& e : fs::directory_iterator(dir)) files.push_back(e.path().string());
+  std::sort(files.begin(), files.end());
+  return files.empty() ? std::string() : files.front();
+}
+
+const fs::path kSession = fs::path(RECON_SHARED_DATA) / "tum_fr1_rpy_450_649";
+
+const std::vector<uchar>& ColourPng() {
+  static const std::vector<uchar> png = [] {
+    const std::string f = FirstOf(kSession / "rgb");
+    cv::Mat img = f.empty() ? cv::Mat() : cv::imread(f, cv::IMREAD_COLOR);
+    if (img.empty()) {
+      img.create(480, 640, CV_8UC3);
+      cv::randu(img, 0, 255);
+      cv::blur(img, img, cv::Size(5, 5));
+    }
+    std::vector<uchar> out;
+    cv::imencode(".png", img, out, {cv::IMWRITE_PNG_COMPRESSION, 1});
+    return out;
+  }();
+  return png;
+}
+
+void BM_PngOpenCv(benchmark::State& state) {
+  const std::vector<uchar>& png = ColourPng();
+  for (auto _ : state) benchmark::DoNotOptimize(cv::imdecode(png, cv::IMREAD_COLOR).data);
+}
+BENCHMARK(BM_PngOpenCv)->Unit(benchmark::kMillisecond);
+
+void BM_PngFast(benchmark::State& state) {
+  const std::vector<uchar>& png = ColourPng();
+  for (auto _ : state) benchmark::DoNotOptimize(recon::DecodePngFast(png.data(), png.size()).image.data);
+}
+BENCHMARK(BM_PngFast)->Unit(benchmark::kMillisecond);
+
+void BM_DepthExr(benchmark::State& state) {
+  static const std::string path = [] {
+    const std::string p = (fs::temp_directory_path() / ("io_decode_bench_" + std::to_string(::getpid()) + ".exr")).string();
+    const std::string f = FirstOf(kSession / "depth");
+    cv::Mat d = f.empty() ? cv::Mat(480, 640, CV_32FC1, cv::Scalar(1.5f)) : recon::LoadDepthMetres(f, 5000.0);
+    recon::WriteDepthExr(p, d);
+    return p;
+  }();
+  for (auto _ : state) benchmark::DoNotOptimize(recon::ReadDepthExr(path).data);
+}
+BENCHMARK(BM_DepthExr)->Unit(benchmark::kMillisecond);
+
+void BM_Sha256(benchmark::State& state) {
+  const std::vector<uint8_t> bytes(static_cast<size_t>(state.range(0)), 0x5a);
+  for (auto _ : state) benchmark::DoNotOptimize(recon::Sha256Hex(bytes.data(), bytes.size()));
+  state.SetBytesProcessed(static_cast<int64_t>(state.iterations()) * state.range(0));
+}
+BENCHMARK(BM_Sha256)->Arg(400 << 10)->Unit(benchmark::kMicrosecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
