@@ -1,5 +1,7 @@
 #include "pipeline/io/artifact.h"
 
+#include <libdeflate.h>
+
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
 
@@ -15,24 +17,32 @@ uint64_t Fnv1a64(const void* data, size_t size) {
   return h;
 }
 
-std::vector<uint8_t> ArtifactWriter::Serialize(uint64_t record_count) const {
-  std::vector<uint8_t> out(kArtifactHeaderBytes + buf_.size());
-  std::memcpy(out.data(), magic_, 8);
-  const uint32_t reserved = 0;
-  const uint64_t size = buf_.size(), sum = Fnv1a64(buf_.data(), buf_.size());
-  std::memcpy(out.data() + 8, &version_, 4);
-  std::memcpy(out.data() + 12, &reserved, 4);
-  std::memcpy(out.data() + 16, &record_count, 8);
-  std::memcpy(out.data() + 24, &size, 8);
-  std::memcpy(out.data() + 32, &sum, 8);
-  if (!buf_.empty()) std::memcpy(out.data() + kArtifactHeaderBytes, buf_.data(), buf_.size());
-  return out;
+uint64_t ArtifactChecksumOf(uint32_t kind, const void* data, size_t size) {
+  if (kind == kChecksumCrc32) return libdeflate_crc32(0, data, size);
+  RECON_CHECK(kind == kChecksumFnv1a64);
+  return Fnv1a64(data, size);
+}
+
+std::array<uint8_t, kArtifactHeaderBytes> ArtifactWriter::Header(uint64_t record_count) const {
+  std::array<uint8_t, kArtifactHeaderBytes> h{};
+  const uint32_t kind = kChecksumCrc32;
+  const uint64_t size = buf_.size(), sum = ArtifactChecksumOf(kind, buf_.data(), buf_.size());
+  std::memcpy(h.data(), magic_, 8);
+  std::memcpy(h.data() + 8, &version_, 4);
+  std::memcpy(h.data() + 12, &kind, 4);
+  std::memcpy(h.data() + 16, &record_count, 8);
+  std::memcpy(h.data() + 24, &size, 8);
+  std::memcpy(h.data() + 32, &sum, 8);
+  return h;
 }
 
 std::string ArtifactWriter::WriteTo(const std::string& path, uint64_t record_count) const {
-  const std::vector<uint8_t> bytes = Serialize(record_count);
-  WriteFileAtomic(path, bytes.data(), bytes.size());
-  return Sha256Hex(bytes.data(), bytes.size());
+  const std::array<uint8_t, kArtifactHeaderBytes> h = Header(record_count);
+  WriteFileAtomic(path, h.data(), h.size(), buf_.data(), buf_.size());
+  Sha256 digest;
+  digest.Update(h.data(), h.size());
+  digest.Update(buf_.data(), buf_.size());
+  return digest.HexDigest();
 }
 
 static std::string Printable(const uint8_t* p, size_t n) {
@@ -42,9 +52,7 @@ static std::string Printable(const uint8_t* p, size_t n) {
 }
 
 ArtifactReader::ArtifactReader(const std::string& path, const char magic[8], uint32_t max_supported_version)
-    : path_(path) {
-  const std::string s = ReadFileToString(path);
-  data_.assign(s.begin(), s.end());
+    : data_(ReadFileBytes(path)), path_(path) {
   Validate(magic, max_supported_version);
 }
 
@@ -62,7 +70,9 @@ void ArtifactReader::Validate(const char magic[8], uint32_t max_version) {
     throw InputError(path_, "wrong magic '" + Printable(data_.data(), 8) + "', expected '" +
                                 Printable(reinterpret_cast<const uint8_t*>(magic), 8) + "'");
   uint64_t size = 0, sum = 0;
+  uint32_t kind = 0;
   std::memcpy(&version_, data_.data() + 8, 4);
+  std::memcpy(&kind, data_.data() + 12, 4);
   std::memcpy(&count_, data_.data() + 16, 8);
   std::memcpy(&size, data_.data() + 24, 8);
   std::memcpy(&sum, data_.data() + 32, 8);
@@ -74,7 +84,9 @@ void ArtifactReader::Validate(const char magic[8], uint32_t max_version) {
     throw InputError(path_, "truncated: payload has " + std::to_string(have) + " of " + std::to_string(size) + " bytes");
   if (have > size)
     throw InputError(path_, "corrupt: " + std::to_string(have - size) + " bytes after the declared payload");
-  if (Fnv1a64(data_.data() + kArtifactHeaderBytes, size) != sum)
+  if (kind != kChecksumFnv1a64 && kind != kChecksumCrc32)
+    throw InputError(path_, "unknown checksum kind " + std::to_string(kind) + " (written by a newer rgbd-recon?)");
+  if (ArtifactChecksumOf(kind, data_.data() + kArtifactHeaderBytes, size) != sum)
     throw InputError(path_, "corrupt: payload checksum mismatch");
 }
 

@@ -3,16 +3,21 @@
 // Layout of every artifact file (all fields little-endian, fixed width):
 //   offset  0  char[8]  magic, one per kind (e.g. "RCFRAMES")
 //   offset  8  uint32   schema version of that kind
-//   offset 12  uint32   reserved, 0
+//   offset 12  uint32   checksum kind: 1 = CRC-32 (the zlib / PNG polynomial) of the payload in the
+//                       low 32 bits of the checksum field, high bits 0 (written since session 5 of
+//                       the project); 0 = FNV-1a 64 (older files, still read). CRC-32 runs at
+//                       memory speed (libdeflate, carry-less multiply); FNV-1a's byte-serial
+//                       multiply cost ~0.4 ms per feature file, on every write and read.
 //   offset 16  uint64   record count
 //   offset 24  uint64   payload size in bytes
-//   offset 32  uint64   FNV-1a 64 checksum of the payload
+//   offset 32  uint64   checksum of the payload (see the kind)
 //   offset 40  payload
 // Readers check the magic, that the version is not newer than they support, the payload size
 // (truncation) and the checksum (corruption), and throw InputError naming the file, what was
 // found and what is supported. Writers build the payload in memory and write it atomically.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <cstring>
 #include <string>
@@ -24,7 +29,9 @@ namespace recon {
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__, "artifact I/O assumes a little-endian host");
 
 constexpr size_t kArtifactHeaderBytes = 40;
+enum ArtifactChecksum : uint32_t { kChecksumFnv1a64 = 0, kChecksumCrc32 = 1 };
 uint64_t Fnv1a64(const void* data, size_t size);
+uint64_t ArtifactChecksumOf(uint32_t kind, const void* data, size_t size);  // kind as above
 
 // Appends fixed-width fields to a payload buffer.
 class ArtifactWriter {
@@ -46,8 +53,8 @@ class ArtifactWriter {
     Put<uint32_t>(static_cast<uint32_t>(s.size()));
     PutBytes(s.data(), s.size());
   }
-  // Header + payload, as they go to disk.
-  std::vector<uint8_t> Serialize(uint64_t record_count) const;
+  // The 40-byte header (the file is the header, then the payload).
+  std::array<uint8_t, kArtifactHeaderBytes> Header(uint64_t record_count) const;
   // Atomic write (temp + rename); returns the SHA-256 of the written file.
   std::string WriteTo(const std::string& path, uint64_t record_count) const;
 

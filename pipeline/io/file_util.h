@@ -14,8 +14,12 @@ namespace recon {
 // Throws InputError(path, reason) on failure.
 void WriteFileAtomic(const std::string& path, const void* data, size_t size);
 void WriteFileAtomic(const std::string& path, const std::string& text);
-// Throws InputError(path, "cannot open ...") when missing or unreadable.
+// The file is head[0..head_size) followed by body[0..body_size) (no concatenated copy).
+void WriteFileAtomic(const std::string& path, const void* head, size_t head_size, const void* body, size_t body_size);
+// Whole-file reads (one allocation of the file's size). Throw InputError(path, "cannot open ...")
+// when missing or unreadable.
 std::string ReadFileToString(const std::string& path);
+std::vector<uint8_t> ReadFileBytes(const std::string& path);
 bool FileExists(const std::string& path);
 bool DirExists(const std::string& path);
 // Creates the folder and its parents; throws InputError on failure.
@@ -33,20 +37,21 @@ std::string Sha256Hex(const void* data, size_t size);
 std::string Sha256Hex(const std::string& data);
 std::string Sha256File(const std::string& path);  // throws InputError when unreadable
 
-// Incremental SHA-256 (for digests over many pieces, e.g. a config hash over sections).
+// Incremental SHA-256 (for digests over many pieces, e.g. a config hash over sections), through
+// OpenSSL's libcrypto (SHA extensions where the CPU has them: about 2 GB/s here against 0.25 GB/s
+// for the portable code it replaced; every artifact write hashes its bytes).
 class Sha256 {
  public:
   Sha256();
+  ~Sha256();
+  Sha256(const Sha256&) = delete;
+  Sha256& operator=(const Sha256&) = delete;
   void Update(const void* data, size_t size);
   void Update(const std::string& s) { Update(s.data(), s.size()); }
   std::string HexDigest();  // finalises; the object must not be updated afterwards
 
  private:
-  void Block(const uint8_t* p);
-  uint32_t h_[8];
-  uint8_t buf_[64];
-  uint64_t bytes_ = 0;
-  size_t fill_ = 0;
+  void* ctx_;  // EVP_MD_CTX
 };
 
 }  // namespace recon

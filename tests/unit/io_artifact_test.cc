@@ -91,6 +91,40 @@ TEST(Artifact, DocumentedErrors) {
   EXPECT_NE(ErrorReading(d / "none.bin").find("cannot open"), std::string::npos);
 }
 
+TEST(Artifact, ChecksumKinds) {
+  testing::TempDir d;
+  const std::string p = d / "a.bin";
+  WriteSample(p);
+  std::string bytes = ReadFileToString(p);
+  uint32_t kind = 99;
+  uint64_t sum = 0;
+  std::memcpy(&kind, bytes.data() + 12, 4);
+  std::memcpy(&sum, bytes.data() + 32, 8);
+  const char* payload = bytes.data() + kArtifactHeaderBytes;
+  const size_t n = bytes.size() - kArtifactHeaderBytes;
+  EXPECT_EQ(kind, uint32_t{kChecksumCrc32});  // what writers write
+  EXPECT_EQ(sum, ArtifactChecksumOf(kChecksumCrc32, payload, n));
+  EXPECT_LT(sum, uint64_t{1} << 32);
+  // A file written before CRC-32 (kind 0, FNV-1a 64) still reads, and its checksum is checked.
+  const uint32_t fnv_kind = kChecksumFnv1a64;
+  uint64_t fnv = Fnv1a64(payload, n);
+  std::memcpy(&bytes[12], &fnv_kind, 4);
+  std::memcpy(&bytes[32], &fnv, 8);
+  WriteFileAtomic(p, bytes);
+  ArtifactReader r(p, kMagic, 1);
+  EXPECT_EQ(r.Get<uint32_t>(), 7u);
+  EXPECT_EQ(r.Get<double>(), -1.25);
+  EXPECT_EQ(r.GetString(), "hello");
+  fnv ^= 1;
+  std::memcpy(&bytes[32], &fnv, 8);
+  WriteFileAtomic(p, bytes);
+  EXPECT_NE(ErrorReading(p).find("checksum mismatch"), std::string::npos);
+  const uint32_t unknown = 2;
+  std::memcpy(&bytes[12], &unknown, 4);
+  WriteFileAtomic(p, bytes);
+  EXPECT_NE(ErrorReading(p).find("unknown checksum kind 2"), std::string::npos) << ErrorReading(p);
+}
+
 TEST(Artifact, ReaderBoundsChecked) {
   testing::TempDir d;
   WriteSample(d / "a.bin");
