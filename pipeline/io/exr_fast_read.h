@@ -9,8 +9,12 @@
 #pragma once
 
 #include <openexr.h>
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
 #include <opencv2/core.hpp>
 
+#include <cstdint>
 #include <cstring>
 #include <string>
 
@@ -23,6 +27,24 @@ struct ExrFastReadResult {
 };
 
 namespace exr_fast_read_detail {
+// Maps the pages of a freshly allocated image in one system call before the decoder writes them.
+// A large allocation comes from fresh pages, and on this project's virtual machines a page fault
+// costs about 10 us: 3.5 ms for a 640x480 float image touched page by page, 1.8 ms populated at
+// once. That matters for the decoded-depth cache (io/depth_cache.h), which keeps every frame's
+// depth. Pages already mapped are left as they are; a kernel without MADV_POPULATE_WRITE (< 5.14)
+// returns an error, which is ignored.
+inline void PopulateForWrite(void* data, size_t bytes) {
+#if defined(__linux__)
+  constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE (Linux 5.14), not in older headers
+  const uintptr_t page = 4096, begin = (reinterpret_cast<uintptr_t>(data) + page - 1) & ~(page - 1),
+                  end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(page - 1);
+  if (bytes >= (size_t{256} << 10) && end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
+
 inline void StoreMessage(exr_const_context_t ctxt, exr_result_t code, const char* msg) {
   void* user = nullptr;
   if (exr_get_user_data(ctxt, &user) == EXR_ERR_SUCCESS && user) {
@@ -77,6 +99,7 @@ inline ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char
   const int64_t w = static_cast<int64_t>(dw.max.x) - dw.min.x + 1, h = static_cast<int64_t>(dw.max.y) - dw.min.y + 1;
   if (w <= 0 || h <= 0 || w > (1 << 16) || h > (1 << 16)) return fail("implausible data window");
   r.image.create(static_cast<int>(h), static_cast<int>(w), CV_32FC1);
+  exr_fast_read_detail::PopulateForWrite(r.image.data, r.image.total() * sizeof(float));
   exr_decode_pipeline_t decoder = EXR_DECODE_PIPELINE_INITIALIZER;
   bool first = true;
   for (int64_t y = dw.min.y; y <= dw.max.y; y += lines_per_chunk) {
