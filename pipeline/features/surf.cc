@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <cstdint>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -475,6 +476,19 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
 
 // atan2 approximation in [0, 2 pi), max error about 1e-4 rad; only used to place samples in the
 // sliding orientation window (the final angle uses std::atan2 of the summed vector).
+// c ? a : b without a branch (the quadrant tests below are data dependent and were mispredicted
+// often enough to cost a third of Orientation's time); the result is bit-identical to the branch.
+inline float SelectFloat(bool c, float a, float b) {
+  uint32_t ia, ib;
+  std::memcpy(&ia, &a, 4);
+  std::memcpy(&ib, &b, 4);
+  const uint32_t m = 0u - static_cast<uint32_t>(c);
+  const uint32_t r = (ia & m) | (ib & ~m);
+  float out;
+  std::memcpy(&out, &r, 4);
+  return out;
+}
+
 inline float FastAtan2(float y, float x) {
   const float ax = std::abs(x), ay = std::abs(y);
   const float mx = std::max(ax, ay), mn = std::min(ax, ay);
@@ -482,9 +496,9 @@ inline float FastAtan2(float y, float x) {
   const float a = mn / mx;
   const float s = a * a;
   float r = ((-0.0464964749f * s + 0.15931422f) * s - 0.327622764f) * s * a + a;
-  if (ay > ax) r = 1.57079637f - r;
-  if (x < 0.f) r = 3.14159274f - r;
-  if (y < 0.f) r = 6.28318548f - r;
+  r = SelectFloat(ay > ax, 1.57079637f - r, r);
+  r = SelectFloat(x < 0.f, 3.14159274f - r, r);
+  r = SelectFloat(y < 0.f, 6.28318548f - r, r);
   return r;
 }
 
