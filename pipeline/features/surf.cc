@@ -536,26 +536,28 @@ struct HaarSampler {
 };
 
 // Central-difference gradient (dx = I(x + 1) - I(x - 1), same in y; 0 on the border pixels) of one
-// blurred pyramid level, interleaved (gx, gy) per pixel.
+// blurred pyramid level, interleaved (gx, gy) per pixel. Integers in -255..255, stored as float:
+// the samplers read each value several times and the int -> float conversions were a large part
+// of their time (the values, and so the descriptors, are the same as from int16 storage).
 struct Gradient {
   int width = 0, height = 0;
-  std::vector<int16_t> g;
+  std::vector<float> g;
 };
 void ComputeGradient(const cv::Mat& level, Gradient* out) {
   out->width = level.cols;
   out->height = level.rows;
   out->g.resize(static_cast<size_t>(level.cols) * level.rows * 2);  // capacity reused across calls
-  std::fill(out->g.begin(), out->g.begin() + level.cols * 2, int16_t{0});
-  std::fill(out->g.end() - level.cols * 2, out->g.end(), int16_t{0});
+  std::fill(out->g.begin(), out->g.begin() + level.cols * 2, 0.f);
+  std::fill(out->g.end() - level.cols * 2, out->g.end(), 0.f);
   for (int y = 1; y + 1 < level.rows; ++y) {
     const uint8_t* up = level.ptr<uint8_t>(y - 1);
     const uint8_t* row = level.ptr<uint8_t>(y);
     const uint8_t* down = level.ptr<uint8_t>(y + 1);
-    int16_t* g = out->g.data() + static_cast<size_t>(y) * level.cols * 2;
-    g[0] = g[1] = g[2 * level.cols - 2] = g[2 * level.cols - 1] = 0;
+    float* g = out->g.data() + static_cast<size_t>(y) * level.cols * 2;
+    g[0] = g[1] = g[2 * level.cols - 2] = g[2 * level.cols - 1] = 0.f;
     for (int x = 1; x + 1 < level.cols; ++x) {
-      g[2 * x] = static_cast<int16_t>(row[x + 1] - row[x - 1]);
-      g[2 * x + 1] = static_cast<int16_t>(down[x] - up[x]);
+      g[2 * x] = static_cast<float>(row[x + 1] - row[x - 1]);
+      g[2 * x + 1] = static_cast<float>(down[x] - up[x]);
     }
   }
 }
@@ -567,8 +569,8 @@ struct GradientSampler {
     if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
     const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
     const float fx = x - x0, fy = y - y0;
-    const int16_t* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
-    const int16_t* q = p + static_cast<size_t>(grad.width) * 2;
+    const float* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
+    const float* q = p + static_cast<size_t>(grad.width) * 2;
     const float w00 = (1.f - fx) * (1.f - fy), w01 = fx * (1.f - fy), w10 = (1.f - fx) * fy, w11 = fx * fy;
     *dx = w00 * p[0] + w01 * p[2] + w10 * q[0] + w11 * q[2];
     *dy = w00 * p[1] + w01 * p[3] + w10 * q[1] + w11 * q[3];
