@@ -32,7 +32,9 @@
 #           stages' manifest timings_s.total / pairs (extraction excluded: the peers get the same
 #           extracted frames; the stages' own reading of frames and writing of artifacts included).
 #   peers:  one process per method; time per pair = the median over pairs of (read new frame +
-#           the method's work for the pair), also reported without the read.
+#           the method's work for the pair), also reported without the read. The OpenCV peers read
+#           the frames with the pipeline's own PNG and EXR decoders (the same cost as ours); RgbdOdometry
+#           runs once more with cv::imread for the colour (row "colour read by cv::imread").
 # Every trajectory is scored with `recon eval` against 10_frames/reference.tum (see summarize.py
 # for the origin pre-alignment) and the medians over runs go into one markdown table per session.
 # OMP_WAIT_POLICY=PASSIVE is exported for every method: on this shared, oversubscribed 2-core
@@ -102,6 +104,9 @@ for ((r = 1; r <= runs; ++r)); do
       echo -n "   "
       "$peer" --frames "$d/10_frames" --method "$m" --threads "$threads" --out "$rd/opencv_$m.tum" --json "$rd/opencv_$m.json"
     done
+    echo -n "   (cv::imread) "
+    "$peer" --frames "$d/10_frames" --method rgbd --png-reader opencv --threads "$threads" --out "$rd/opencv_rgbd_cvread.tum" \
+      --json "$rd/opencv_rgbd_cvread.json"
     # Open3D
     if [[ "$have_o3d" == 1 ]]; then
       for j in hybrid color; do

@@ -34,6 +34,7 @@ GROSS_ROT_DEG = 3.0
 METHODS = [
     ("ours", "ours (SURF + filters + SVD)"),
     ("opencv_rgbd", "OpenCV RgbdOdometry"),
+    ("opencv_rgbd_cvread", "OpenCV RgbdOdometry, colour read by cv::imread"),
     ("opencv_icp", "OpenCV ICPOdometry"),
     ("opencv_rgbdicp", "OpenCV RgbdICPOdometry"),
     ("open3d_hybrid", "Open3D hybrid term"),
@@ -183,7 +184,8 @@ def main():
               "ms/pair: ours = (cache_features + filter_correspondences + align_pairs manifest totals) / pairs, "
               "extraction excluded (the peers get the same extracted frames), the stages' own file reading and "
               "writing included; peers = median over pairs of (read new frame + the method's work), and without "
-              "the read (\"excl. I/O\"). total wall s: the whole process (ours: the `recon run` of the three stages).",
+              "the read (\"excl. I/O\"). The OpenCV peers decode the PNG and EXR files with the pipeline's readers "
+              "(the same cost per frame as ours); the cv::imread row reads the colour with OpenCV's own decoder. total wall s: the whole process (ours: the `recon run` of the three stages).",
               "ATE/RPE: `recon eval` against 10_frames/reference.tum after origin pre-alignment (see summarize.py). "
               f"silent gross: pairs reported successful whose motion is off by > {100 * GROSS_TRANS_M:.0f} cm or "
               f"> {GROSS_ROT_DEG:.0f} deg. worst jump: largest estimated rotation between consecutive frames "
@@ -293,6 +295,9 @@ def main():
             c = agg["opencv_rgbd"]
             rl.append(f"- time per pair, ours / OpenCV RgbdOdometry: {o['ms'] / c['ms']:.2f} "
                       f"(against its time excl. I/O: {o['ms'] / c['ms_noio']:.2f})")
+        if o and "opencv_rgbd_cvread" in agg:
+            rl.append(f"- time per pair, ours / OpenCV RgbdOdometry reading the colour with cv::imread: "
+                      f"{o['ms'] / agg['opencv_rgbd_cvread']['ms']:.2f}")
         if o and "open3d_hybrid" in agg:
             rl.append(f"- time per pair, Open3D hybrid / ours: {agg['open3d_hybrid']['ms'] / o['ms']:.2f}")
         full_peers = {k: v for k, v in agg.items() if k.startswith("opencv") or (k.startswith("open3d") and not o3d_frames)}
