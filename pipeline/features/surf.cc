@@ -418,6 +418,14 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
         pass[c] = static_cast<uint8_t>((v > thr) & (v >= mr[c - 1]) & (v > mr[c + 1]) & (v >= mu[c]) & (v > md[c]));
       }
       for (int c = c0; c <= c1; ++c) {
+        if (c + 8 <= c1 + 2) {  // most samples fail the pre-test: skip 8 zero flags at once
+          uint64_t flags;
+          std::memcpy(&flags, &pass[c], 8);
+          if (flags == 0) {
+            c += 7;
+            continue;
+          }
+        }
         if (!pass[c]) continue;
         Cube cube;
         if (!IsCubeMax(ii, layers, i, r, c, &cube)) continue;
@@ -474,8 +482,6 @@ void DetectOctave(const Integral& ii, const std::vector<Layer>& layers, const Su
   }
 }
 
-// atan2 approximation in [0, 2 pi), max error about 1e-4 rad; only used to place samples in the
-// sliding orientation window (the final angle uses std::atan2 of the summed vector).
 // c ? a : b without a branch (the quadrant tests below are data dependent and were mispredicted
 // often enough to cost a third of Orientation's time); the result is bit-identical to the branch.
 inline float SelectFloat(bool c, float a, float b) {
@@ -489,6 +495,8 @@ inline float SelectFloat(bool c, float a, float b) {
   return out;
 }
 
+// atan2 approximation in [0, 2 pi), max error about 1e-4 rad; only used to place samples in the
+// sliding orientation window (the final angle uses std::atan2 of the summed vector).
 inline float FastAtan2(float y, float x) {
   const float ax = std::abs(x), ay = std::abs(y);
   const float mx = std::max(ax, ay), mn = std::min(ax, ay);
@@ -788,8 +796,12 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   if (gray.cols < 9 || gray.rows < 9) return fs;
 
   Workspace& ws = ThreadWorkspace();
-  Integral& ii = ws.ii;  // of the input image: orientation and descriptors
-  ComputeIntegral(gray, &ii);
+  Integral& ii = ws.ii;  // of the input image: the paper's scale space and Haar responses
+  // On the pyramid with the default blur and border, every level (level 0 too) has its own
+  // integral and the responses come from the levels' gradients: the input's is not needed.
+  const bool input_integral = !opts.pyramid || !opts.gradients_from_levels ||
+                              (opts.pre_blur_sigma <= 0.0 && !opts.mirror_border);
+  if (input_integral) ComputeIntegral(gray, &ii);
 
   std::vector<Keypoint> candidates;
   std::vector<cv::Mat> levels;                // pyramid levels (blurred)
