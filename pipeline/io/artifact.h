@@ -4,10 +4,10 @@
 //   offset  0  char[8]  magic, one per kind (e.g. "RCFRAMES")
 //   offset  8  uint32   schema version of that kind
 //   offset 12  uint32   checksum kind: 1 = CRC-32 (the zlib / PNG polynomial) of the payload in the
-//                       low 32 bits of the checksum field, high bits 0 (written since session 5 of
-//                       the project); 0 = FNV-1a 64 (older files, still read). CRC-32 runs at
-//                       memory speed (libdeflate, carry-less multiply); FNV-1a's byte-serial
-//                       multiply cost ~0.4 ms per feature file, on every write and read.
+//                       low 32 bits of the checksum field, high bits 0 (what writers write);
+//                       0 = FNV-1a 64 (files written before CRC-32 was adopted; still read).
+//                       CRC-32 runs at memory speed (libdeflate, carry-less multiply); FNV-1a's
+//                       byte-serial multiply cost ~0.4 ms per feature file, on every write and read.
 //   offset 16  uint64   record count
 //   offset 24  uint64   payload size in bytes
 //   offset 32  uint64   checksum of the payload (see the kind)

@@ -1,7 +1,5 @@
 #include "pipeline/io/frame_index.h"
 
-#include <opencv2/imgcodecs.hpp>
-
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
 #include "pipeline/io/color_image.h"

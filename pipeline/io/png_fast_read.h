@@ -1,7 +1,8 @@
 // Fast decoding of the PNG files the pipeline writes and reads most (8-bit RGB, RGBA or grey,
 // non-interlaced): the zlib stream is inflated in one call by libdeflate and the rows are
-// unfiltered here, which takes 2.9 ms instead of cv::imdecode's 9.5 ms for a 640x480 colour
-// frame written by extract_frames (zlib level 1; one thread, benchmarks/runtime/io_decode_bench).
+// unfiltered here, which takes 3.9 ms instead of cv::imdecode's 10.8 ms for a 640x480 colour
+// frame written by extract_frames (zlib level 1, mostly Paeth-filtered rows; one thread,
+// build/bench/io_decode_bench, median of 3).
 // The pixels are those cv::imdecode(..., cv::IMREAD_COLOR) gives, bit for bit (BGR order; alpha
 // dropped; grey replicated to three channels; gamma and colour-profile chunks ignored, as OpenCV
 // ignores them); the tests compare the two on every filter type and colour type.

@@ -53,7 +53,8 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions& opt
 // Dispatch on type ("tum" | "sevenscenes" | "open3d"); throws ConfigError on an unknown type.
 SessionSource OpenSession(const std::string& type, const std::string& root, const SourceOptions& opts = {});
 
-// Colour as CV_8UC3 BGR; throws InputError when missing or undecodable.
+// Colour as CV_8UC3 BGR; throws InputError when missing or undecodable. The pipeline's one colour
+// reader, ReadColorImage (pipeline/io/color_image.h), under the sources' name.
 cv::Mat LoadColor(const std::string& path);
 // Depth as CV_32FC1 metres (raw / depth_scale), 0 = invalid; accepts 16-bit PNG or float EXR.
 cv::Mat LoadDepthMetres(const std::string& path, double depth_scale);
