@@ -320,11 +320,6 @@ std::string DefaultsYaml() {
 
 namespace {
 
-// libgomp's idle threads spin before they sleep (OMP_WAIT_POLICY active) and take the cores from
-// the threads that work, notably fuse_map's frame decoders: fuse_map on the default job's synthetic
-// session 27.5 frames/s spinning, 31.9 passive (median of 3, 2 threads). libgomp reads the variable
-// once, when it loads, so a process started without it re-executes itself with it set (a user's
-// own setting is kept; if the re-execution fails the process goes on as it is).
 // A build for x86-64-v3 (CMake RECON_ARCH, the default) dies with SIGILL on an older CPU; say why
 // instead. Compiled for the x86-64 baseline itself, and called before anything else.
 __attribute__((target("arch=x86-64"))) void CheckCpuSupportsBuild() {
@@ -339,6 +334,11 @@ __attribute__((target("arch=x86-64"))) void CheckCpuSupportsBuild() {
 #endif
 }
 
+// libgomp's idle threads spin before they sleep (OMP_WAIT_POLICY active) and take the cores from
+// the threads that work, notably fuse_map's frame decoders: fuse_map on the default job's synthetic
+// session 27.5 frames/s spinning, 31.9 passive (median of 3, 2 threads). libgomp reads the variable
+// once, when it loads, so a process started without it re-executes itself with it set (a user's
+// own setting is kept; if the re-execution fails the process goes on as it is).
 void PreferPassiveOpenMpWait(char** argv) {
   if (std::getenv("OMP_WAIT_POLICY") != nullptr) return;
   ::setenv("OMP_WAIT_POLICY", "passive", 1);

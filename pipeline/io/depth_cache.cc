@@ -1,17 +1,17 @@
 #include "pipeline/io/depth_cache.h"
 
-#include <sys/stat.h>
-
 #include <map>
 #include <mutex>
 
 #include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
 
 namespace recon {
 namespace {
 
 struct Entry {
-  int64_t size = 0, mtime_ns = 0;
+  uint64_t size = 0;
+  int64_t mtime_ns = 0;
   cv::Mat depth;
 };
 
@@ -24,14 +24,6 @@ struct Cache {
 Cache& TheCache() {
   static Cache c;
   return c;
-}
-
-bool StatFile(const std::string& path, int64_t* size, int64_t* mtime_ns) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return false;
-  *size = static_cast<int64_t>(st.st_size);
-  *mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
-  return true;
 }
 
 size_t Bytes(const cv::Mat& m) { return m.total() * m.elemSize(); }
@@ -70,7 +62,8 @@ void ForgetCachedDepth(const std::string& path) {
 
 cv::Mat ReadDepthExrCached(const std::string& path) {
   Cache& c = TheCache();
-  int64_t size = 0, mtime_ns = 0;
+  uint64_t size = 0;
+  int64_t mtime_ns = 0;
   {
     std::lock_guard<std::mutex> lock(c.mutex);
     if (c.budget == 0) return ReadDepthExr(path);

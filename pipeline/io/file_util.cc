@@ -84,14 +84,22 @@ void MakeDirs(const std::string& path) {
   fs::create_directories(path, ec);
   if (ec && !DirExists(path)) throw InputError(path, "cannot create folder: " + ec.message());
 }
-uint64_t FileSizeBytes(const std::string& path) {
+bool StatFile(const std::string& path, uint64_t* size_bytes, int64_t* mtime_ns) {
   struct stat st;
-  return ::stat(path.c_str(), &st) == 0 ? static_cast<uint64_t>(st.st_size) : 0;
+  if (::stat(path.c_str(), &st) != 0) return false;
+  *size_bytes = static_cast<uint64_t>(st.st_size);
+  *mtime_ns = static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+  return true;
+}
+uint64_t FileSizeBytes(const std::string& path) {
+  uint64_t size = 0;
+  int64_t mtime = 0;
+  return StatFile(path, &size, &mtime) ? size : 0;
 }
 int64_t FileMtimeNs(const std::string& path) {
-  struct stat st;
-  if (::stat(path.c_str(), &st) != 0) return 0;
-  return static_cast<int64_t>(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec;
+  uint64_t size = 0;
+  int64_t mtime = 0;
+  return StatFile(path, &size, &mtime) ? mtime : 0;
 }
 std::string JoinPath(const std::string& a, const std::string& b) {
   if (a.empty() || (!b.empty() && b[0] == '/')) return b;

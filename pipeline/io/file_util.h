@@ -27,6 +27,8 @@ void MakeDirs(const std::string& path);
 uint64_t FileSizeBytes(const std::string& path);  // 0 when missing
 // Modification time in nanoseconds since the epoch (0 when missing).
 int64_t FileMtimeNs(const std::string& path);
+// Both from one stat(); false (outputs untouched) when the file is missing or unreadable.
+bool StatFile(const std::string& path, uint64_t* size_bytes, int64_t* mtime_ns);
 // Joins a and b with one '/', b absolute wins.
 std::string JoinPath(const std::string& a, const std::string& b);
 std::string ParentDir(const std::string& path);

@@ -222,6 +222,9 @@ TEST(PngFastRead, CorruptFilesAreErrors) {
   const std::string text = d / "text.png";
   WriteFileAtomic(text, std::string("not an image at all"));
   EXPECT_THROW(ReadColorImage(text), InputError);
+  const std::string empty = d / "empty.png";
+  WriteFileAtomic(empty, std::string());
+  EXPECT_THROW(ReadColorImage(empty), InputError);
 }
 
 }  // namespace
