@@ -3,6 +3,9 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
 #include <limits>
 #include <map>
 #include <opencv2/core/hal/hal.hpp>
@@ -53,14 +56,60 @@ RowMatrixXf GatherFloat(const cv::Mat& desc, const std::vector<int>& rows) {
   return m;
 }
 
+// Best and second-best of one row of distance keys d[0 .. n - 1] (candidate c = global index
+// idx[c], ascending), as Nearest2::Offer would leave them offered in order: the best is the lowest
+// index among equal minima, the second the second smallest value (equal to the best on a tie).
+// Eight lanes keep their own (best, second, index) over the columns c = lane (mod 8); merging them
+// and Offer-ing the tail in order gives the same result as the sequential scan.
+void OfferRow(const float* d, int n, const int* idx, Nearest2* f) {
+  int c = 0;
+#if defined(__AVX2__)
+  if (n >= 16) {
+    __m256 b1 = _mm256_set1_ps(kInf), b2 = b1;
+    __m256i bi = _mm256_set1_epi32(-1), ci = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i eight = _mm256_set1_epi32(8);
+    for (; c + 8 <= n; c += 8, ci = _mm256_add_epi32(ci, eight)) {
+      const __m256 x = _mm256_loadu_ps(d + c);
+      const __m256 lt = _mm256_cmp_ps(x, b1, _CMP_LT_OQ);
+      b2 = _mm256_blendv_ps(_mm256_min_ps(b2, x), b1, lt);  // x < best: the old best is second
+      b1 = _mm256_blendv_ps(b1, x, lt);
+      bi = _mm256_castps_si256(_mm256_blendv_ps(_mm256_castsi256_ps(bi), _mm256_castsi256_ps(ci), lt));
+    }
+    alignas(32) float l1[8], l2[8];
+    alignas(32) int li[8];
+    _mm256_store_ps(l1, b1);
+    _mm256_store_ps(l2, b2);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(li), bi);
+    int w = -1;  // the lane holding the best: smallest value, then lowest column
+    for (int l = 0; l < 8; ++l)
+      if (li[l] >= 0 && (w < 0 || l1[l] < l1[w] || (l1[l] == l1[w] && li[l] < li[w]))) w = l;
+    if (w >= 0) {
+      float second = kInf;
+      for (int l = 0; l < 8; ++l) {
+        second = std::min(second, l2[l]);
+        if (l != w) second = std::min(second, l1[l]);
+      }
+      f->Offer(idx[li[w]], l1[w]);
+      f->Offer(-1, second);  // >= the best just offered: can only become the second
+    }
+  }
+#endif
+  for (; c < n; ++c) f->Offer(idx[c], d[c]);
+}
+
 // Exact search over one gating group, float descriptors: |a-b|^2 = |a|^2 + |b|^2 - 2 a.b with the
-// dot products from blocked matrix products (memory bounded by kBlock x |T|).
+// dot products from blocked matrix products (memory bounded by kBlock x |T|). Forward: each row's
+// best two (OfferRow); reverse: each column's running best over the rows in ascending order
+// (strict <: the lowest source index among equal minima), as offering every pair in order would.
 void BruteFloat(const cv::Mat& desc_s, const cv::Mat& desc_t, const std::vector<int>& sg, const std::vector<int>& tg,
                 std::vector<Nearest2>* fwd, std::vector<Nearest1>* rev) {
   const RowMatrixXf a = GatherFloat(desc_s, sg);
   const RowMatrixXf b = GatherFloat(desc_t, tg);
   const Eigen::VectorXf na = a.rowwise().squaredNorm();
   const Eigen::VectorXf nb = b.rowwise().squaredNorm();
+  const int nt = static_cast<int>(tg.size());
+  std::vector<float> d(nt), rev_d(nt, kInf);
+  std::vector<int> rev_s(nt, -1);
   constexpr int kBlock = 256;
   RowMatrixXf dots;
   for (int r0 = 0; r0 < static_cast<int>(sg.size()); r0 += kBlock) {
@@ -68,15 +117,19 @@ void BruteFloat(const cv::Mat& desc_s, const cv::Mat& desc_t, const std::vector<
     dots.noalias() = a.middleRows(r0, nr) * b.transpose();
     for (int r = 0; r < nr; ++r) {
       const int s = sg[r0 + r];
-      Nearest2& f = (*fwd)[s];
       const float* row = dots.row(r).data();
-      for (size_t c = 0; c < tg.size(); ++c) {
-        const float d = std::max(0.f, na[r0 + r] + nb[c] - 2.f * row[c]);  // squared L2
-        f.Offer(tg[c], d);
-        (*rev)[tg[c]].Offer(s, d);
+      const float ns = na[r0 + r];
+      for (int c = 0; c < nt; ++c) d[c] = std::max(0.f, ns + nb[c] - 2.f * row[c]);  // squared L2
+      OfferRow(d.data(), nt, tg.data(), &(*fwd)[s]);
+      for (int c = 0; c < nt; ++c) {
+        const bool lt = d[c] < rev_d[c];
+        rev_d[c] = lt ? d[c] : rev_d[c];
+        rev_s[c] = lt ? s : rev_s[c];
       }
     }
   }
+  for (int c = 0; c < nt; ++c)
+    if (rev_s[c] >= 0) (*rev)[tg[c]].Offer(rev_s[c], rev_d[c]);
 }
 
 void BruteBinary(const cv::Mat& desc_s, const cv::Mat& desc_t, const std::vector<int>& sg, const std::vector<int>& tg,

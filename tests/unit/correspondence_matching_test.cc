@@ -205,6 +205,80 @@ TEST(CorrespondenceMatching, BruteForceAgreesWithOpenCvBFMatcher) {
   }
 }
 
+// Exact ties: small-integer descriptors drawn from a few patterns make many squared distances
+// exactly equal (integer arithmetic is exact in float whatever the summation order). Brute force
+// must then behave as offering every pair in index order: the best is the lowest target index
+// among equal minima, the second best equals it (so the ratio test rejects), and the mutual check
+// uses the lowest source index. 300 sources cross the 256-row block; 203 targets leave a tail
+// after the 8-wide scan.
+TEST(CorrespondenceMatching, BruteForceTiesBehaveAsTheSequentialScan) {
+  std::mt19937_64 rng(11);
+  std::uniform_int_distribution<int> value(0, 3), pattern(0, 29);
+  std::vector<std::vector<float>> patterns(30, std::vector<float>(64));
+  for (auto& p : patterns)
+    for (float& v : p) v = static_cast<float>(value(rng));
+  auto draw = [&](int n) {
+    cv::Mat m(n, 64, CV_32F);
+    for (int r = 0; r < n; ++r) {
+      const std::vector<float>& p = patterns[pattern(rng)];
+      for (int c = 0; c < 64; ++c) m.at<float>(r, c) = p[c] + (r % 7 == 0 && c == r % 64 ? 1.f : 0.f);
+    }
+    return m;
+  };
+  const cv::Mat ds = draw(300), dt = draw(203);
+  auto d2 = [&](int s, int t) {
+    float acc = 0.f;
+    for (int c = 0; c < 64; ++c) {
+      const float e = ds.at<float>(s, c) - dt.at<float>(t, c);
+      acc += e * e;
+    }
+    return acc;
+  };
+  for (const float ratio : {1.f, 0.8f}) {
+    for (const bool mutual : {true, false}) {
+      MatchOptions o;
+      o.ratio = ratio;
+      o.mutual = mutual;
+      o.method = MatchMethod::kBruteForce;
+      const std::vector<Match> ours = MatchDescriptors(ds, dt, {}, {}, o);
+      std::vector<std::pair<int, int>> ref;
+      std::vector<int> rev_best(dt.rows, -1);
+      std::vector<float> rev_d(dt.rows, std::numeric_limits<float>::infinity());
+      for (int s = 0; s < ds.rows; ++s)
+        for (int t = 0; t < dt.rows; ++t)
+          if (d2(s, t) < rev_d[t]) {
+            rev_d[t] = d2(s, t);
+            rev_best[t] = s;
+          }
+      for (int s = 0; s < ds.rows; ++s) {
+        int best = -1;
+        float b1 = std::numeric_limits<float>::infinity(), b2 = b1;
+        for (int t = 0; t < dt.rows; ++t) {
+          const float d = d2(s, t);
+          if (d < b1) {
+            b2 = b1;
+            b1 = d;
+            best = t;
+          } else if (d < b2) {
+            b2 = d;
+          }
+        }
+        if (ratio < 1.f && !(std::sqrt(b1) < ratio * std::sqrt(b2))) continue;
+        if (mutual && rev_best[best] != s) continue;
+        ref.push_back({s, best});
+      }
+      ASSERT_EQ(ours.size(), ref.size()) << "ratio " << ratio << " mutual " << mutual;
+      for (size_t i = 0; i < ref.size(); ++i) {
+        EXPECT_EQ(ours[i].s, ref[i].first);
+        EXPECT_EQ(ours[i].t, ref[i].second);
+      }
+      if (ratio == 1.f) {
+        EXPECT_GT(ref.size(), 20u);  // (with 0.8 nearly all are ties, rejected)
+      }
+    }
+  }
+}
+
 TEST(CorrespondenceMatching, KdTreeFindsTheTrueMatchesDeterministically) {
   cv::Mat ds, dt;
   std::vector<int> truth;
