@@ -1,13 +1,18 @@
 // Fast read of one float32 channel of a scanline OpenEXR file through OpenEXR's core C API
 // (openexr.h, OpenEXR >= 3.1): about 1.4x faster than Imf::InputFile on our 640x480 ZIP depth
 // images (4.3 vs 6.1 ms, one thread), because it decodes each chunk straight into the caller's
-// buffer instead of going through the C++ library's generic per-pixel conversion.
+// buffer instead of going through the C++ library's generic per-pixel conversion. Files whose only
+// channel is that one, ZIP or ZIPS compressed (what WriteDepthExr writes), skip OpenEXR's zlib
+// decompression and its unpack copy: each chunk is inflated by libdeflate into a per-thread
+// scratch buffer, and the ZIP predictor and byte de-interleave write straight into the image rows
+// (the chunk's storage layout is then the image's). Pixels are the same bit for bit.
 // Header-only and free of rgbd-recon dependencies on purpose: the peer programs
 // (benchmarks/peers/opencv_rgbd_odometry.cc) read the same frames with the same code, so the
 // peer comparison charges both sides the same decoding cost.
 // Thread safe (one context per call; no OpenEXR thread pool involved).
 #pragma once
 
+#include <libdeflate.h>
 #include <openexr.h>
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -16,7 +21,9 @@
 
 #include <cstdint>
 #include <cstring>
+#include <memory>
 #include <string>
+#include <vector>
 
 namespace recon {
 
@@ -44,6 +51,45 @@ inline void PopulateForWrite(void* data, size_t bytes) {
   (void)bytes;
 #endif
 }
+
+// ZIP / ZIPS chunk of a one-channel part, decoded into the channel's decode_to_ptr (rows of the
+// chunk contiguous there): zlib stream -> scratch, then OpenEXR's predictor (each byte the running
+// sum of the deltas, offset 128) and de-interleave (first half of the bytes are the even ones,
+// second half the odd ones). A chunk stored raw (packed size = unpacked size) is copied as is.
+inline exr_result_t DecodeZipChunkDirect(exr_decode_pipeline_t* decode) {
+  struct Free {
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+  };
+  thread_local std::unique_ptr<libdeflate_decompressor, Free> inflater(libdeflate_alloc_decompressor());
+  thread_local std::vector<uint8_t> scratch;
+  const size_t n = decode->chunk.unpacked_size, packed = decode->chunk.packed_size;
+  uint8_t* out = decode->channels[0].decode_to_ptr;
+  if (!out || n != static_cast<size_t>(decode->chunk.width) * decode->chunk.height * 4) return EXR_ERR_CORRUPT_CHUNK;
+  if (packed == n) {
+    std::memcpy(out, decode->packed_buffer, n);
+    return EXR_ERR_SUCCESS;
+  }
+  if (!inflater) return EXR_ERR_OUT_OF_MEMORY;
+  if (scratch.size() < n) scratch.resize(n);
+  size_t got = 0;
+  if (libdeflate_zlib_decompress(inflater.get(), decode->packed_buffer, packed, scratch.data(), n, &got) !=
+          LIBDEFLATE_SUCCESS ||
+      got != n)
+    return EXR_ERR_CORRUPT_CHUNK;
+  uint8_t* t = scratch.data();
+  for (size_t i = 1; i < n; ++i) t[i] = static_cast<uint8_t>(t[i - 1] + t[i] - 128);
+  const uint8_t* even = t;
+  const uint8_t* odd = t + (n + 1) / 2;
+  for (size_t i = 0; i + 1 < n; i += 2) {
+    out[i] = *even++;
+    out[i + 1] = *odd++;
+  }
+  if (n % 2) out[n - 1] = *even;
+  return EXR_ERR_SUCCESS;
+}
+
+// EXR data is little-endian: the direct ZIP path needs no byte swap only on such a host.
+constexpr bool kLittleEndian = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
 
 inline void StoreMessage(exr_const_context_t ctxt, exr_result_t code, const char* msg) {
   void* user = nullptr;
@@ -101,6 +147,7 @@ inline ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char
   r.image.create(static_cast<int>(h), static_cast<int>(w), CV_32FC1);
   exr_fast_read_detail::PopulateForWrite(r.image.data, r.image.total() * sizeof(float));
   exr_decode_pipeline_t decoder = EXR_DECODE_PIPELINE_INITIALIZER;
+  exr_compression_t compression = EXR_COMPRESSION_NONE;
   bool first = true;
   for (int64_t y = dw.min.y; y <= dw.max.y; y += lines_per_chunk) {
     exr_chunk_info_t chunk;
@@ -130,6 +177,11 @@ inline ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char
     if (first && exr_decoding_choose_default_routines(ctxt, 0, &decoder) != EXR_ERR_SUCCESS) {
       exr_decoding_destroy(ctxt, &decoder);
       return fail("no decoder for this file");
+    }
+    if (first && exr_fast_read_detail::kLittleEndian && decoder.channel_count == 1 && exr_get_compression(ctxt, 0, &compression) == EXR_ERR_SUCCESS &&
+        (compression == EXR_COMPRESSION_ZIP || compression == EXR_COMPRESSION_ZIPS) && decoder.decompress_fn) {
+      decoder.decompress_fn = &exr_fast_read_detail::DecodeZipChunkDirect;  // straight into the rows
+      decoder.unpack_and_convert_fn = nullptr;
     }
     first = false;
     if (exr_decoding_run(ctxt, 0, &decoder) != EXR_ERR_SUCCESS) {

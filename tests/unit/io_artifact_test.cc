@@ -3,13 +3,16 @@
 #include <ImfChannelList.h>
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
+#include <ImfInputFile.h>
 #include <ImfOutputFile.h>
 #include <ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/artifact.h"
@@ -216,6 +219,70 @@ TEST(ExrDepth, RoundTripIsBitExact) {
       else
         ASSERT_EQ(a, b) << u << "," << v;
     }
+}
+
+// The core-API reader (with its direct libdeflate path for one-channel ZIP / ZIPS files) gives
+// the C++ API's pixels bit for bit, for every lossless compression, sizes that leave a partial
+// last chunk, and values of every kind (NaN, infinities, denormals); random bit patterns make the
+// chunks incompressible, so OpenEXR stores them raw.
+TEST(ExrDepth, FastReaderMatchesTheCppApi) {
+  testing::TempDir d;
+  cv::RNG rng(9);
+  cv::Mat smooth(67, 101, CV_32FC1), noise(67, 101, CV_32FC1);
+  for (int v = 0; v < smooth.rows; ++v)  // a tilted plane quantised like Kinect depth (1/5000 m),
+    for (int u = 0; u < smooth.cols; ++u)  // a hole of zeros: compressible
+      smooth.at<float>(v, u) = u > 60 && v > 30 ? 0.f : std::round((1.0f + 0.004f * u + 0.002f * v) * 5000.f) / 5000.f;
+  smooth.at<float>(0, 0) = std::numeric_limits<float>::quiet_NaN();
+  smooth.at<float>(1, 0) = std::numeric_limits<float>::infinity();
+  smooth.at<float>(2, 0) = -std::numeric_limits<float>::infinity();
+  smooth.at<float>(3, 0) = std::numeric_limits<float>::denorm_min();
+  smooth.at<float>(66, 100) = 0.f;
+  for (int v = 0; v < noise.rows; ++v)
+    for (int u = 0; u < noise.cols; ++u) {
+      const uint32_t bits = rng.next();
+      std::memcpy(&noise.at<float>(v, u), &bits, 4);
+    }
+  const std::pair<Imf::Compression, const char*> kinds[] = {
+      {Imf::NO_COMPRESSION, "none"}, {Imf::RLE_COMPRESSION, "rle"}, {Imf::ZIPS_COMPRESSION, "zips"},
+      {Imf::ZIP_COMPRESSION, "zip"}, {Imf::PIZ_COMPRESSION, "piz"}};
+  for (const auto& [compression, label] : kinds) {
+    for (cv::Mat* src : {&smooth, &noise}) {
+      const std::string path = d / (std::string(label) + (src == &noise ? "_noise.exr" : ".exr"));
+      {
+        Imf::Header h(src->cols, src->rows);
+        h.compression() = compression;
+        h.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+        Imf::OutputFile f(path.c_str(), h);
+        Imf::FrameBuffer fb;
+        fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src->ptr<float>()), 4, 4 * src->cols));
+        f.setFrameBuffer(fb);
+        f.writePixels(src->rows);
+      }
+      cv::Mat ref(src->size(), CV_32FC1, cv::Scalar(-7));
+      {
+        Imf::InputFile f(path.c_str());
+        Imf::FrameBuffer fb;
+        fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(ref.ptr<float>()), 4, 4 * ref.cols));
+        f.setFrameBuffer(fb);
+        f.readPixels(0, ref.rows - 1);
+      }
+      ASSERT_EQ(std::memcmp(ref.data, src->data, src->total() * 4), 0) << path;  // lossless write
+      const cv::Mat back = ReadDepthExr(path);
+      ASSERT_EQ(back.size(), src->size()) << path;
+      EXPECT_EQ(std::memcmp(back.data, ref.data, ref.total() * 4), 0) << path;
+    }
+  }
+  // A damaged ZIP stream is an error naming the file, not wrong pixels.
+  std::string bytes = ReadFileToString(d / "zip.exr");
+  ASSERT_LT(bytes.size(), smooth.total() * 4 / 2);  // the chunks are compressed, not stored raw
+  for (size_t i = bytes.size() / 2; i < bytes.size() / 2 + 64; ++i) bytes[i] = static_cast<char>(bytes[i] ^ 0x5a);
+  WriteFileAtomic(d / "zip_bad.exr", bytes);
+  try {
+    ReadDepthExr(d / "zip_bad.exr");
+    FAIL() << "damaged ZIP chunk accepted";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.path(), d / "zip_bad.exr");
+  }
 }
 
 TEST(ExrDepth, CorruptAndMissing) {
