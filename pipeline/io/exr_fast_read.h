@@ -13,6 +13,7 @@
 #pragma once
 
 #include <libdeflate.h>
+#include <emmintrin.h>  // SSE2
 #include <openexr.h>
 #if defined(__linux__)
 #include <sys/mman.h>
@@ -77,10 +78,38 @@ inline exr_result_t DecodeZipChunkDirect(exr_decode_pipeline_t* decode) {
       got != n)
     return EXR_ERR_CORRUPT_CHUNK;
   uint8_t* t = scratch.data();
-  for (size_t i = 1; i < n; ++i) t[i] = static_cast<uint8_t>(t[i - 1] + t[i] - 128);
+  // Predictor: t[0] stays, t[i] = t[i - 1] + t[i] - 128 (mod 256), i.e. the running sum of the
+  // bytes minus 128, started at +128. 16 bytes at a time: an in-register prefix sum (4 shifted
+  // adds) plus the previous block's last byte.
+  size_t i = 0;
+  __m128i carry = _mm_set1_epi8(static_cast<char>(-128));
+  const __m128i bias = _mm_set1_epi8(static_cast<char>(-128));
+  for (; i + 16 <= n; i += 16) {
+    __m128i x = _mm_add_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(t + i)), bias);
+    x = _mm_add_epi8(x, _mm_slli_si128(x, 1));
+    x = _mm_add_epi8(x, _mm_slli_si128(x, 2));
+    x = _mm_add_epi8(x, _mm_slli_si128(x, 4));
+    x = _mm_add_epi8(x, _mm_slli_si128(x, 8));
+    x = _mm_add_epi8(x, carry);
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(t + i), x);
+    carry = _mm_srli_si128(x, 15);  // the last byte, broadcast (SSE2)
+    carry = _mm_unpacklo_epi8(carry, carry);
+    carry = _mm_shuffle_epi32(_mm_unpacklo_epi16(carry, carry), 0);
+  }
+  for (uint8_t prev = static_cast<uint8_t>(_mm_cvtsi128_si32(carry)); i < n; ++i) prev = t[i] = static_cast<uint8_t>(prev + t[i] - 128);
+  // De-interleave: out[2 k] = t[k], out[2 k + 1] = t[half + k].
   const uint8_t* even = t;
   const uint8_t* odd = t + (n + 1) / 2;
-  for (size_t i = 0; i + 1 < n; i += 2) {
+  size_t k = 0;
+  for (; 2 * k + 32 <= n; k += 16) {
+    const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(even + k));
+    const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(odd + k));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 2 * k), _mm_unpacklo_epi8(a, b));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 2 * k + 16), _mm_unpackhi_epi8(a, b));
+  }
+  even += k;
+  odd += k;
+  for (i = 2 * k; i + 1 < n; i += 2) {
     out[i] = *even++;
     out[i + 1] = *odd++;
   }
