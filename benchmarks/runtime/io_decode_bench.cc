@@ -1,7 +1,7 @@
 // Decoding cost of one extracted frame, one thread: the colour PNG (zlib level 1, as
 // extract_frames writes it) through cv::imdecode and through png_fast_read.h, the depth EXR (ZIP)
-// through the pipeline's reader, and SHA-256 of a feature-file-sized buffer (what every artifact
-// write pays). The frame is the first of ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480
+// through the pipeline's reader, SHA-256 of a feature-file-sized buffer (what every artifact
+// write pays), and the encoding of a match picture (cv::imencode vs png_fast_write.h). The frame is the first of ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480
 // image when the data is absent; the PNG numbers then mean less). Compare the PNG pair as a ratio:
 //   io_decode_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
@@ -18,6 +18,7 @@
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/png_fast_read.h"
+#include "pipeline/io/png_fast_write.h"
 #include "pipeline/sources/frame_source.h"
 
 namespace {
@@ -61,6 +62,42 @@ void BM_PngFast(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(recon::DecodePngFast(png.data(), png.size()).image.data);
 }
 BENCHMARK(BM_PngFast)->Unit(benchmark::kMillisecond);
+
+// A match picture's kind of image (two frames side by side, lines drawn over them), written as
+// the correspondence stage writes pictures: cv::imencode at zlib level 1 vs png_fast_write.h.
+const cv::Mat& PictureImage() {
+  static const cv::Mat pic = [] {
+    const cv::Mat frame = cv::imdecode(ColourPng(), cv::IMREAD_COLOR);
+    cv::Mat out;
+    cv::hconcat(frame, frame, out);
+    cv::RNG rng(1);
+    for (int i = 0; i < 600; ++i)
+      cv::line(out, cv::Point(rng.uniform(0, 640), rng.uniform(0, 480)), cv::Point(rng.uniform(640, 1280), rng.uniform(0, 480)),
+               cv::Scalar(0, 255, 0), 1, cv::LINE_AA);
+    return out;
+  }();
+  return pic;
+}
+
+void BM_PngWriteOpenCv(benchmark::State& state) {
+  std::vector<uchar> png;
+  for (auto _ : state) {
+    cv::imencode(".png", PictureImage(), png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+    benchmark::DoNotOptimize(png.data());
+  }
+  state.counters["bytes"] = static_cast<double>(png.size());
+}
+BENCHMARK(BM_PngWriteOpenCv)->Unit(benchmark::kMillisecond);
+
+void BM_PngWriteFast(benchmark::State& state) {
+  std::vector<uint8_t> png;
+  for (auto _ : state) {
+    png = recon::EncodePngFast(PictureImage(), 1);
+    benchmark::DoNotOptimize(png.data());
+  }
+  state.counters["bytes"] = static_cast<double>(png.size());
+}
+BENCHMARK(BM_PngWriteFast)->Unit(benchmark::kMillisecond);
 
 void BM_DepthExr(benchmark::State& state) {
   static const std::string path = [] {

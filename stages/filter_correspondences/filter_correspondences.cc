@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -16,6 +15,7 @@
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
+#include "pipeline/io/png_fast_write.h"
 
 namespace recon {
 namespace {
@@ -132,9 +132,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
         const Frame fs = LoadExtractedFrame(frames_dir, index, index.frames[pr.i]);
         const Frame ft = LoadExtractedFrame(frames_dir, index, index.frames[pr.j]);
         const cv::Mat pic = DrawMatchPicture(fs.color, ft.color, s.keypoints.pixels, t.keypoints.pixels, matches, r.chain.reasons);
-        std::vector<uchar> png;
-        // zlib level 1: 32 instead of 53 ms for a 1280x532 picture, 4 % larger.
-        cv::imencode(".png", pic, png, {cv::IMWRITE_PNG_COMPRESSION, 1});
+        const std::vector<uint8_t> png = EncodePngFast(pic, 1);  // io/png_fast_write.h
         const std::string name = CorrFileName(pr);
         const std::string rel = "pictures/" + name.substr(0, name.size() - 5) + ".png";
         WriteFileAtomic(JoinPath(ctx.stage_dir, rel), png.data(), png.size());

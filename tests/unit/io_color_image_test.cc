@@ -14,6 +14,7 @@
 #include "pipeline/io/color_image.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/png_fast_read.h"
+#include "pipeline/io/png_fast_write.h"
 #include "tests/support/test_support.h"
 
 namespace recon {
@@ -153,6 +154,30 @@ TEST(PngFastRead, EveryFilterTypeAndSplitImageData) {
       }
     }
   }
+}
+
+// The fast writer's files decode to the exact pixels, through OpenCV and through the fast reader,
+// for colour and grey, odd sizes, one row / column and every level; other types are refused.
+TEST(PngFastWrite, DecodesToTheExactPixels) {
+  for (const cv::Size size : {cv::Size(97, 61), cv::Size(1, 1), cv::Size(1, 40), cv::Size(33, 1)}) {
+    for (const int channels : {1, 3}) {
+      const cv::Mat img = TestImage(size.height, size.width, channels, 7);
+      for (const int level : {1, 6, 12}) {
+        const std::vector<uint8_t> png = EncodePngFast(img, level);
+        const cv::Mat back = cv::imdecode(png, cv::IMREAD_UNCHANGED);
+        EXPECT_TRUE(SameImage(back, img)) << size << " channels " << channels << " level " << level;
+        const PngFastReadResult fast = DecodePngFast(png.data(), png.size());
+        ASSERT_EQ(fast.status, PngFastReadResult::kOk) << fast.message;
+        cv::Mat want = img;
+        if (channels == 1) cv::cvtColor(img, want, cv::COLOR_GRAY2BGR);
+        EXPECT_TRUE(SameImage(fast.image, want)) << size << " channels " << channels << " level " << level;
+      }
+    }
+  }
+  EXPECT_THROW(EncodePngFast(cv::Mat()), std::invalid_argument);
+  EXPECT_THROW(EncodePngFast(cv::Mat(4, 4, CV_16UC1, cv::Scalar(1))), std::invalid_argument);
+  EXPECT_THROW(EncodePngFast(cv::Mat(4, 4, CV_8UC4, cv::Scalar(1))), std::invalid_argument);
+  EXPECT_THROW(EncodePngFast(TestImage(4, 4, 3, 1), 0), std::invalid_argument);
 }
 
 TEST(PngFastRead, LeavesOtherKindsToOpenCv) {
