@@ -5,6 +5,9 @@
 #include <cmath>
 #include <cstring>
 #include <cstdint>
+#if defined(__AVX2__)
+#include <immintrin.h>
+#endif
 #include <opencv2/imgproc.hpp>
 #include <string>
 #include <vector>
@@ -697,6 +700,115 @@ float Orientation(const Sampler& sample, float cx, float cy, float s) {
   return static_cast<float>(deg);
 }
 
+#if defined(__AVX2__) && defined(__FMA__)
+// Orientation<GradientSampler> eight samples at a time: positions, bilinear taps (gathered),
+// weights and FastAtan2's bin in AVX2 registers, with the scalar code's arithmetic operation for
+// operation (the same fused multiply-adds as the compiler emits for it under -ffp-contract=fast,
+// the same division and truncations), so every sample's (gx, gy, bin) is bit-identical; the bins
+// are then summed in sample order as there. Checked by the .feat digests of the test sessions
+// (features_surf_test OrientationSimdMatchesScalar).
+float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
+  const OrientationTables& t = OrientTab();
+  constexpr int kBins = 72, kWindowBins = 12;
+  constexpr int kPadded = (109 + 7) / 8 * 8;
+  struct Tables {
+    alignas(32) float di[kPadded], dj[kPadded], weight[kPadded];
+  };
+  static const Tables tab = [&] {
+    Tables r{};
+    for (int k = 0; k < kPadded; ++k) {
+      r.di[k] = k < t.count ? static_cast<float>(t.di[k]) : 1e9f;  // padding lanes fall outside
+      r.dj[k] = k < t.count ? static_cast<float>(t.dj[k]) : 1e9f;
+      r.weight[k] = k < t.count ? t.weight[k] : 0.f;
+    }
+    return r;
+  }();
+  std::array<double, kBins> bx{}, by{};
+  int n = 0;
+  const __m256 vcx = _mm256_set1_ps(cx), vcy = _mm256_set1_ps(cy), vs = _mm256_set1_ps(s);
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f);
+  const __m256 xmax = _mm256_set1_ps(static_cast<float>(grad.width - 1)), ymax = _mm256_set1_ps(static_cast<float>(grad.height - 1));
+  const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256i vw2 = _mm256_set1_epi32(2 * grad.width);
+  const float* g = grad.g.data();
+  alignas(32) float gxs[8], gys[8];
+  alignas(32) int bins[8];
+  for (int k0 = 0; k0 < t.count; k0 += 8) {
+    __m256 x = _mm256_fmadd_ps(_mm256_load_ps(tab.di + k0), vs, vcx);
+    __m256 y = _mm256_fmadd_ps(_mm256_load_ps(tab.dj + k0), vs, vcy);
+    const __m256 inside = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ)),
+                                        _mm256_and_ps(_mm256_cmp_ps(x, xmax, _CMP_LT_OQ), _mm256_cmp_ps(y, ymax, _CMP_LT_OQ)));
+    int valid = _mm256_movemask_ps(inside);
+    if (!valid) continue;
+    x = _mm256_and_ps(x, inside);  // outside lanes read pixel (0, 0), then are ignored
+    y = _mm256_and_ps(y, inside);
+    const __m256i x0 = _mm256_cvttps_epi32(x), y0 = _mm256_cvttps_epi32(y);
+    const __m256 fx = _mm256_sub_ps(x, _mm256_cvtepi32_ps(x0)), fy = _mm256_sub_ps(y, _mm256_cvtepi32_ps(y0));
+    const __m256i pi = _mm256_add_epi32(_mm256_mullo_epi32(y0, vw2), _mm256_add_epi32(x0, x0));
+    const __m256i qi = _mm256_add_epi32(pi, vw2);
+    const __m256 p0 = _mm256_i32gather_ps(g, pi, 4), p1 = _mm256_i32gather_ps(g + 1, pi, 4);
+    const __m256 p2 = _mm256_i32gather_ps(g + 2, pi, 4), p3 = _mm256_i32gather_ps(g + 3, pi, 4);
+    const __m256 q0 = _mm256_i32gather_ps(g, qi, 4), q1 = _mm256_i32gather_ps(g + 1, qi, 4);
+    const __m256 q2 = _mm256_i32gather_ps(g + 2, qi, 4), q3 = _mm256_i32gather_ps(g + 3, qi, 4);
+    const __m256 omx = _mm256_sub_ps(one, fx), omy = _mm256_sub_ps(one, fy);
+    const __m256 w00 = _mm256_mul_ps(omx, omy), w01 = _mm256_mul_ps(fx, omy);
+    const __m256 w10 = _mm256_mul_ps(omx, fy), w11 = _mm256_mul_ps(fx, fy);
+    const __m256 dx = _mm256_fmadd_ps(w11, q2, _mm256_fmadd_ps(w10, q0, _mm256_fmadd_ps(w00, p0, _mm256_mul_ps(w01, p2))));
+    const __m256 dy = _mm256_fmadd_ps(w11, q3, _mm256_fmadd_ps(w10, q1, _mm256_fmadd_ps(w00, p1, _mm256_mul_ps(w01, p3))));
+    const __m256 both_zero = _mm256_and_ps(_mm256_cmp_ps(dx, zero, _CMP_EQ_OQ), _mm256_cmp_ps(dy, zero, _CMP_EQ_OQ));
+    valid &= ~_mm256_movemask_ps(both_zero);
+    if (!valid) continue;
+    const __m256 wt = _mm256_load_ps(tab.weight + k0);
+    const __m256 gx = _mm256_mul_ps(wt, dx), gy = _mm256_mul_ps(wt, dy);
+    // FastAtan2(gy, gx), then the bin.
+    const __m256 ax = _mm256_and_ps(gx, abs_mask), ay = _mm256_and_ps(gy, abs_mask);
+    const __m256 mx = _mm256_max_ps(ax, ay), mn = _mm256_min_ps(ax, ay);
+    const __m256 a = _mm256_div_ps(mn, mx);
+    const __m256 s2 = _mm256_mul_ps(a, a);
+    const __m256 t1 = _mm256_fmadd_ps(_mm256_set1_ps(-0.0464964749f), s2, _mm256_set1_ps(0.15931422f));
+    const __m256 t2 = _mm256_fmadd_ps(t1, s2, _mm256_set1_ps(-0.327622764f));
+    __m256 r = _mm256_fmadd_ps(_mm256_mul_ps(s2, t2), a, a);
+    r = _mm256_blendv_ps(r, _mm256_sub_ps(_mm256_set1_ps(1.57079637f), r), _mm256_cmp_ps(ay, ax, _CMP_GT_OQ));
+    r = _mm256_blendv_ps(r, _mm256_sub_ps(_mm256_set1_ps(3.14159274f), r), _mm256_cmp_ps(gx, zero, _CMP_LT_OQ));
+    r = _mm256_blendv_ps(r, _mm256_sub_ps(_mm256_set1_ps(6.28318548f), r), _mm256_cmp_ps(gy, zero, _CMP_LT_OQ));
+    r = _mm256_andnot_ps(_mm256_cmp_ps(mx, zero, _CMP_EQ_OQ), r);  // FastAtan2(0, 0) = 0
+    const __m256i bin = _mm256_min_epi32(_mm256_set1_epi32(kBins - 1),
+                                         _mm256_cvttps_epi32(_mm256_mul_ps(r, _mm256_set1_ps(kBins / 6.28318548f))));
+    _mm256_store_ps(gxs, gx);
+    _mm256_store_ps(gys, gy);
+    _mm256_store_si256(reinterpret_cast<__m256i*>(bins), bin);
+    for (int l = 0; l < 8; ++l) {
+      if (!(valid >> l & 1)) continue;
+      bx[bins[l]] += gxs[l];
+      by[bins[l]] += gys[l];
+      ++n;
+    }
+  }
+  if (n == 0) return 0.f;
+  double sx = 0.0, sy = 0.0;
+  for (int b = 0; b < kWindowBins; ++b) {
+    sx += bx[b];
+    sy += by[b];
+  }
+  double best = -1.0, best_x = 0.0, best_y = 0.0;
+  for (int start = 0; start < kBins; ++start) {
+    const double mag = sx * sx + sy * sy;
+    if (mag > best) {
+      best = mag;
+      best_x = sx;
+      best_y = sy;
+    }
+    const int add = (start + kWindowBins) % kBins;
+    sx += bx[add] - bx[start];
+    sy += by[add] - by[start];
+  }
+  double deg = std::atan2(best_y, best_x) * (180.0 / M_PI);
+  if (deg < 0.0) deg += 360.0;
+  if (deg >= 360.0) deg -= 360.0;
+  return static_cast<float>(deg);
+}
+#endif
+
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
 // (cx, cy) and s as for Orientation.
 template <class Sampler>
@@ -783,6 +895,23 @@ Workspace& ThreadWorkspace() {
 }
 
 }  // namespace
+
+std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vector<cv::Vec3f>& at, bool simd) {
+  RECON_CHECK(level.type() == CV_8UC1);
+  Gradient grad;
+  ComputeGradient(level, &grad);
+  std::vector<float> out;
+  for (const cv::Vec3f& p : at) {
+#if defined(__AVX2__) && defined(__FMA__)
+    if (simd) {
+      out.push_back(OrientationAvx2(grad, p[0], p[1], p[2]));
+      continue;
+    }
+#endif
+    out.push_back(Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
+  }
+  return out;
+}
 
 FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   opts.Check();
@@ -929,7 +1058,11 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
       const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
       const GradientSampler sampler{grads[j]};
+#if defined(__AVX2__) && defined(__FMA__)
+      kp.angle_deg = upright ? -1.f : OrientationAvx2(grads[j], cx, cy, sl);
+#else
       kp.angle_deg = upright ? -1.f : Orientation(sampler, cx, cy, sl);
+#endif
       Descriptor(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
     } else {
       kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s

@@ -138,4 +138,9 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts = {});
 std::vector<int> SelectKeypoints(const std::vector<Keypoint>& kps, int width, int height, int max_keypoints,
                                  int grid_cols, int grid_rows, bool grid_fill);
 
+// Test seam: the orientation (degrees) of each (x, y, s) (level pixels) from the central-difference
+// gradient of the CV_8UC1 image `level`, by the scalar code (simd false) or the AVX2 code that
+// DetectSurf uses when built for it (simd true; the scalar result when it is not).
+std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vector<cv::Vec3f>& at, bool simd);
+
 }  // namespace recon

@@ -526,6 +526,32 @@ TEST(Surf, Rotation30OrientationAndDescriptorFollowTheRotation) {
   EXPECT_LT(levels.median_distance, 0.75 * haar.median_distance);
 }
 
+// The AVX2 orientation is the scalar one bit for bit: every sample's gradient, weight and bin are
+// computed with the same operations and summed in the same order. Positions cover the interior,
+// the borders (samples outside the image), sub-pixel offsets and scales from 0.7 to 9 px, on a
+// real frame when the shared data is there and on a synthetic texture.
+TEST(Surf, OrientationSimdMatchesScalar) {
+  std::vector<cv::Mat> images = {Texture(320, 240, 3)};
+  const std::string path = DeskFrame(1);
+  if (!path.empty()) images.push_back(cv::imread(path, cv::IMREAD_GRAYSCALE));
+  for (const cv::Mat& img : images) {
+    cv::Mat level;
+    cv::GaussianBlur(img, level, cv::Size(0, 0), 1.7);
+    std::mt19937 rng(4);
+    std::uniform_real_distribution<float> ux(-5.f, level.cols + 5.f), uy(-5.f, level.rows + 5.f), us(0.7f, 9.f);
+    std::vector<cv::Vec3f> at;
+    for (int i = 0; i < 3000; ++i) at.push_back({ux(rng), uy(rng), us(rng)});
+    at.push_back({0.f, 0.f, 1.f});
+    at.push_back({static_cast<float>(level.cols - 1), static_cast<float>(level.rows - 1), 2.f});
+    const std::vector<float> scalar = SurfOrientationsForTest(level, at, false);
+    const std::vector<float> simd = SurfOrientationsForTest(level, at, true);
+    ASSERT_EQ(scalar.size(), simd.size());
+    int differ = 0;
+    for (size_t i = 0; i < at.size(); ++i) differ += std::memcmp(&scalar[i], &simd[i], sizeof(float)) != 0;
+    EXPECT_EQ(differ, 0) << "of " << at.size();
+  }
+}
+
 TEST(SelectKeypoints, TiesAreBrokenByPosition) {
   std::vector<Keypoint> kps(4);
   kps[0].response = 1.f, kps[0].y = 5.f, kps[0].x = 1.f;
