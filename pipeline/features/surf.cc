@@ -656,15 +656,43 @@ const DescriptorLayout& DescLayout(bool msurf) {
   return msurf ? m : paper;
 }
 
+// Responses binned by angle (5-degree bins); the 60-degree window slides in 5-degree steps
+// (as OpenSURF / OpenCV do), 72 positions, wrapping around.
+constexpr int kOrientBins = 72, kOrientWindowBins = 12;
+using OrientationBins = std::array<double, kOrientBins>;
+
+// The direction (degrees, [0, 360)) of the summed responses in the window of largest magnitude.
+float DominantOrientation(const OrientationBins& bx, const OrientationBins& by) {
+  double sx = 0.0, sy = 0.0;
+  for (int b = 0; b < kOrientWindowBins; ++b) {
+    sx += bx[b];
+    sy += by[b];
+  }
+  double best = -1.0, best_x = 0.0, best_y = 0.0;
+  for (int start = 0; start < kOrientBins; ++start) {
+    const double mag = sx * sx + sy * sy;
+    if (mag > best) {
+      best = mag;
+      best_x = sx;
+      best_y = sy;
+    }
+    const int add = (start + kOrientWindowBins) % kOrientBins;
+    sx += bx[add] - bx[start];
+    sy += by[add] - by[start];
+  }
+  double deg = std::atan2(best_y, best_x) * (180.0 / M_PI);
+  if (deg < 0.0) deg += 360.0;
+  if (deg >= 360.0) deg -= 360.0;
+  return static_cast<float>(deg);
+}
+
 // Orientation of the dominant 60-degree window of Gaussian-weighted responses, degrees [0, 360).
 // (cx, cy) and s: the keypoint's position and scale in the sampler's pixels.
 template <class Sampler>
 float Orientation(const Sampler& sample, float cx, float cy, float s) {
   const OrientationTables& t = OrientTab();
-  // Responses binned by angle (5-degree bins); the 60-degree window slides in 5-degree steps
-  // (as OpenSURF / OpenCV do), 72 positions, wrapping around.
-  constexpr int kBins = 72, kWindowBins = 12;
-  std::array<double, kBins> bx{}, by{};
+  constexpr int kBins = kOrientBins;
+  OrientationBins bx{}, by{};
   int n = 0;
   for (int k = 0; k < t.count; ++k) {
     float dx, dy;
@@ -676,28 +704,7 @@ float Orientation(const Sampler& sample, float cx, float cy, float s) {
     by[bin] += gy;
     ++n;
   }
-  if (n == 0) return 0.f;
-  double sx = 0.0, sy = 0.0;
-  for (int b = 0; b < kWindowBins; ++b) {
-    sx += bx[b];
-    sy += by[b];
-  }
-  double best = -1.0, best_x = 0.0, best_y = 0.0;
-  for (int start = 0; start < kBins; ++start) {
-    const double mag = sx * sx + sy * sy;
-    if (mag > best) {
-      best = mag;
-      best_x = sx;
-      best_y = sy;
-    }
-    const int add = (start + kWindowBins) % kBins;
-    sx += bx[add] - bx[start];
-    sy += by[add] - by[start];
-  }
-  double deg = std::atan2(best_y, best_x) * (180.0 / M_PI);
-  if (deg < 0.0) deg += 360.0;
-  if (deg >= 360.0) deg -= 360.0;
-  return static_cast<float>(deg);
+  return n == 0 ? 0.f : DominantOrientation(bx, by);
 }
 
 #if defined(__AVX2__) && defined(__FMA__)
@@ -705,11 +712,12 @@ float Orientation(const Sampler& sample, float cx, float cy, float s) {
 // weights and FastAtan2's bin in AVX2 registers, with the scalar code's arithmetic operation for
 // operation (the same fused multiply-adds as the compiler emits for it under -ffp-contract=fast,
 // the same division and truncations), so every sample's (gx, gy, bin) is bit-identical; the bins
-// are then summed in sample order as there. Checked by the .feat digests of the test sessions
-// (features_surf_test OrientationSimdMatchesScalar).
+// are then summed in sample order as there (the fr1/rpy .feat files are unchanged by it).
+// features_surf_test OrientationSimdMatchesScalar holds the two equal: a compiler that contracts
+// the scalar expressions differently fails it.
 float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
   const OrientationTables& t = OrientTab();
-  constexpr int kBins = 72, kWindowBins = 12;
+  constexpr int kBins = kOrientBins;
   constexpr int kPadded = (109 + 7) / 8 * 8;
   struct Tables {
     alignas(32) float di[kPadded], dj[kPadded], weight[kPadded];
@@ -723,7 +731,7 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
     }
     return r;
   }();
-  std::array<double, kBins> bx{}, by{};
+  OrientationBins bx{}, by{};
   int n = 0;
   const __m256 vcx = _mm256_set1_ps(cx), vcy = _mm256_set1_ps(cy), vs = _mm256_set1_ps(s);
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f);
@@ -784,28 +792,7 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
       ++n;
     }
   }
-  if (n == 0) return 0.f;
-  double sx = 0.0, sy = 0.0;
-  for (int b = 0; b < kWindowBins; ++b) {
-    sx += bx[b];
-    sy += by[b];
-  }
-  double best = -1.0, best_x = 0.0, best_y = 0.0;
-  for (int start = 0; start < kBins; ++start) {
-    const double mag = sx * sx + sy * sy;
-    if (mag > best) {
-      best = mag;
-      best_x = sx;
-      best_y = sy;
-    }
-    const int add = (start + kWindowBins) % kBins;
-    sx += bx[add] - bx[start];
-    sy += by[add] - by[start];
-  }
-  double deg = std::atan2(best_y, best_x) * (180.0 / M_PI);
-  if (deg < 0.0) deg += 360.0;
-  if (deg >= 360.0) deg -= 360.0;
-  return static_cast<float>(deg);
+  return n == 0 ? 0.f : DominantOrientation(bx, by);
 }
 #endif
 

@@ -1,8 +1,8 @@
 // Decoded depth images kept in memory between the stages of one process (`recon run` runs
 // cache_features, filter_correspondences, align_pairs, ... in one process, and each of them reads
-// every frame's depth EXR: decoding it is ~4 ms of a 640x480 frame, a large share of the chain's
-// time). Results never depend on it: an entry is the bit-exact decoded file, keyed by the file's
-// path, size and modification time (ns).
+// every frame's depth EXR: decoding a 640x480 frame costs ~1.5 ms into memory used before and ~4 ms
+// into fresh memory, as each cached image is). Results never depend on it: an entry is the
+// bit-exact decoded file, keyed by the file's path, size and modification time (ns).
 // Images are shared, not copied: a hit returns a cv::Mat header on the cached pixels (copying
 // 1.2 MB per read, into freshly faulted pages, cost about a tenth of the odometry chain's CPU
 // time). Treat what it returns as read-only; clone() before writing into it. Every consumer in

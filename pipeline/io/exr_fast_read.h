@@ -1,11 +1,12 @@
 // Fast read of one float32 channel of a scanline OpenEXR file through OpenEXR's core C API
-// (openexr.h, OpenEXR >= 3.1): about 1.4x faster than Imf::InputFile on our 640x480 ZIP depth
-// images (4.3 vs 6.1 ms, one thread), because it decodes each chunk straight into the caller's
-// buffer instead of going through the C++ library's generic per-pixel conversion. Files whose only
-// channel is that one, ZIP or ZIPS compressed (what WriteDepthExr writes), skip OpenEXR's zlib
-// decompression and its unpack copy: each chunk is inflated by libdeflate into a per-thread
-// scratch buffer, and the ZIP predictor and byte de-interleave write straight into the image rows
-// (the chunk's storage layout is then the image's). Pixels are the same bit for bit.
+// (openexr.h, OpenEXR >= 3.1), which decodes each chunk straight into the caller's buffer instead
+// of going through the C++ library's generic per-pixel conversion (Imf::InputFile: 6.1 ms on our
+// 640x480 ZIP depth images). Files whose only channel is that one, ZIP or ZIPS compressed (what
+// WriteDepthExr writes), also skip OpenEXR's zlib decompression and its unpack copy: each chunk is
+// inflated by libdeflate into a per-thread scratch buffer, and the ZIP predictor and byte
+// de-interleave (SSE2) write straight into the image rows (the chunk's storage layout is then the
+// image's): 1.5 ms per frame instead of 4.2 ms through OpenEXR's own decompression (one thread,
+// io_decode_bench BM_DepthExr). Pixels are the same bit for bit.
 // Header-only and free of rgbd-recon dependencies on purpose: the peer programs
 // (benchmarks/peers/opencv_rgbd_odometry.cc) read the same frames with the same code, so the
 // peer comparison charges both sides the same decoding cost.
@@ -96,7 +97,8 @@ inline exr_result_t DecodeZipChunkDirect(exr_decode_pipeline_t* decode) {
     carry = _mm_unpacklo_epi8(carry, carry);
     carry = _mm_shuffle_epi32(_mm_unpacklo_epi16(carry, carry), 0);
   }
-  for (uint8_t prev = static_cast<uint8_t>(_mm_cvtsi128_si32(carry)); i < n; ++i) prev = t[i] = static_cast<uint8_t>(prev + t[i] - 128);
+  for (uint8_t prev = static_cast<uint8_t>(_mm_cvtsi128_si32(carry)); i < n; ++i)
+    prev = t[i] = static_cast<uint8_t>(prev + t[i] - 128);
   // De-interleave: out[2 k] = t[k], out[2 k + 1] = t[half + k].
   const uint8_t* even = t;
   const uint8_t* odd = t + (n + 1) / 2;
@@ -207,8 +209,9 @@ inline ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char
       exr_decoding_destroy(ctxt, &decoder);
       return fail("no decoder for this file");
     }
-    if (first && exr_fast_read_detail::kLittleEndian && decoder.channel_count == 1 && exr_get_compression(ctxt, 0, &compression) == EXR_ERR_SUCCESS &&
-        (compression == EXR_COMPRESSION_ZIP || compression == EXR_COMPRESSION_ZIPS) && decoder.decompress_fn) {
+    if (first && exr_fast_read_detail::kLittleEndian && decoder.channel_count == 1 && decoder.decompress_fn &&
+        exr_get_compression(ctxt, 0, &compression) == EXR_ERR_SUCCESS &&
+        (compression == EXR_COMPRESSION_ZIP || compression == EXR_COMPRESSION_ZIPS)) {
       decoder.decompress_fn = &exr_fast_read_detail::DecodeZipChunkDirect;  // straight into the rows
       decoder.unpack_and_convert_fn = nullptr;
     }
