@@ -40,7 +40,7 @@ std::string WriteFeatureFile(const std::string& path, const FeatureFile& f) {
   return w.WriteTo(path, fs.size());
 }
 
-FeatureFile ReadFeatureFile(const std::string& path) {
+FeatureFile ReadFeatureFile(const std::string& path, bool with_descriptors) {
   ArtifactReader r(path, kMagic, kFeatureFileVersion);
   FeatureFile f;
   f.cache_key = r.GetString();
@@ -68,9 +68,13 @@ FeatureFile ReadFeatureFile(const std::string& path) {
     fs.depth_m[i] = r.Get<float>();
     for (int c = 0; c < 3; ++c) fs.points_cam[i][c] = r.Get<float>();
   }
-  fs.descriptors = cv::Mat(static_cast<int>(n), static_cast<int>(cols),
-                           fs.kind == DescriptorKind::kFloat32 ? CV_32F : CV_8U);
-  r.GetBytes(fs.descriptors.data, fs.descriptors.total() * fs.descriptors.elemSize());
+  const int type = fs.kind == DescriptorKind::kFloat32 ? CV_32F : CV_8U;
+  fs.descriptors = cv::Mat(with_descriptors ? static_cast<int>(n) : 0, static_cast<int>(cols), type);
+  const size_t descriptor_bytes = static_cast<size_t>(n) * cols * CV_ELEM_SIZE(type);
+  if (with_descriptors)
+    r.GetBytes(fs.descriptors.data, descriptor_bytes);
+  else
+    r.Skip(descriptor_bytes);
   r.ExpectEnd();
   return f;
 }

@@ -27,7 +27,10 @@ std::string FeatureFileName(frame_id_t id);
 // Atomic write; returns the file's SHA-256. features must have depth attached.
 std::string WriteFeatureFile(const std::string& path, const FeatureFile& file);
 // Throws InputError(path, reason) on a missing, truncated, corrupt or newer-version file.
-FeatureFile ReadFeatureFile(const std::string& path);
+// with_descriptors false: keypoints, depths and points only, descriptors left a 0 x D matrix (an
+// exception to FeatureSet's descriptors.rows == keypoints.size(), for stages that never match:
+// align_pairs). The whole file is validated either way.
+FeatureFile ReadFeatureFile(const std::string& path, bool with_descriptors = true);
 // Only the cache key (reads and validates the whole file; cheap next to detection).
 std::string ReadFeatureCacheKey(const std::string& path);
 

@@ -10,7 +10,8 @@
 //  - descriptors.rows == keypoints.size(); descriptors is continuous (isContinuous()), one row per
 //    keypoint in the same order; CV_32F for kFloat32 (SURF 64 or 128, SIFT 128), CV_8U for kBinary
 //    (ORB 32 bytes, AKAZE/MLDB 61 bytes). With zero keypoints descriptors is a 0 x D matrix of the
-//    right type (D of the detector), never an uninitialised Mat.
+//    right type (D of the detector), never an uninitialised Mat. (ReadFeatureFile without
+//    descriptors also leaves it 0 x D.)
 //  - keypoints are sorted by decreasing response (ties broken by y, then x), so truncating the
 //    vector keeps the strongest.
 //  - depth_m and points_cam are empty until AttachDepth fills them (then both have one entry per

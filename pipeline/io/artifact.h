@@ -89,6 +89,10 @@ class ArtifactReader {
     if (size) std::memcpy(out, data_.data() + pos_, size);
     pos_ += size;
   }
+  void Skip(size_t size) {
+    Need(size);
+    pos_ += size;
+  }
   std::string GetString();
   bool AtEnd() const { return pos_ == data_.size(); }
   // Throws InputError unless the whole payload was consumed (trailing garbage).

@@ -234,7 +234,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     if (c.status == PairStatus::kOk) measured[c.pair.i], measured[c.pair.j];
   const std::vector<FeatureSets::iterator> slots = Slots(&measured);
   ParallelForEach(static_cast<int>(slots.size()),
-                  [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first)).features; },
+                  [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first), false).features; },
                   ctx.stage_dir);
 
   const std::vector<const FrameEntry*> frames = index.OkFrames();

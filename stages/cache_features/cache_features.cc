@@ -55,7 +55,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       if (FileExists(path)) {
         try {
           if (ReadFeatureCacheKey(path) == key) {
-            const FeatureFile ff = ReadFeatureFile(path);
+            const FeatureFile ff = ReadFeatureFile(path, /*with_descriptors=*/false);  // counts only
             out[i].reused = true;
             out[i].sha = Sha256File(path);
             out[i].keypoints = ff.features.size();

@@ -2,10 +2,15 @@
 
 #include <omp.h>
 
+#include <atomic>
+#include <memory>
+#include <mutex>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <stdexcept>
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
@@ -70,21 +75,44 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<frame_id_t> ids;
   for (const FrameEntry* e : frames) ids.push_back(e->id);
   const std::vector<FramePair> pairs = SelectPairs(ids, o.pairs);
-  // Per frame, once: features, lifted points (from the .feat depth), curvatures.
+  // Per frame, once: features, lifted points (from the .feat depth), curvatures. A frame is
+  // prepared when its first pair needs it and released after its last pair, so the few frames in
+  // use at a time live in memory that released frames used before: on this project's VMs fresh
+  // memory costs ~1 ms per prepared frame (its pages), a third of preparing it.
   StageReport report;
   const int nf = static_cast<int>(frames.size());
   std::vector<PreparedFrame> prepared(nf);
   std::vector<int> slot_of(index.frames.size() + 1, -1);
   for (int f = 0; f < nf; ++f) slot_of[frames[f]->id] = f;
-  const auto t_frames = std::chrono::steady_clock::now();
-  ParallelForEach(nf, [&](int f) {
-    FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
-    const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f]) : cv::Mat();
-    prepared[f] = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
-  }, feat_dir);
-  report.manifest.timings_s["per_frame_prepare"] = SecondsSince(t_frames);
-
   const int np = static_cast<int>(pairs.size());
+  std::unique_ptr<std::atomic<int>[]> uses(new std::atomic<int>[nf]);
+  for (int f = 0; f < nf; ++f) uses[f] = 0;
+  for (const FramePair& pr : pairs) {
+    ++uses[slot_of[pr.i]];
+    ++uses[slot_of[pr.j]];
+  }
+  std::unique_ptr<std::once_flag[]> prepared_once(new std::once_flag[nf]);
+  std::vector<std::string> prepare_error(nf);
+  std::vector<double> prepare_s(nf, 0.0);
+  // The prepared frame f, or null when it cannot be read (prepare_error[f] says why).
+  auto prepare = [&](int f) -> const PreparedFrame* {
+    std::call_once(prepared_once[f], [&] {
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
+        const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f]) : cv::Mat();
+        prepared[f] = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
+      } catch (const std::exception& e) {
+        prepare_error[f] = e.what();
+      }
+      prepare_s[f] = SecondsSince(t0);
+    });
+    return prepare_error[f].empty() ? &prepared[f] : nullptr;
+  };
+  auto release = [&](int f) {
+    if (--uses[f] == 0) prepared[f] = PreparedFrame();
+  };
+
   std::vector<PairOutcome> out(np);
   MakeDirs(JoinPath(ctx.stage_dir, "pictures"));
   Progress progress(std::string(kStage) + " " + ctx.session->name, np, "pairs", ctx.quiet);
@@ -92,9 +120,13 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   for (int p = 0; p < np; ++p) {
     PairOutcome& r = out[p];
     const FramePair pr = pairs[p];
-    const PreparedFrame& s = prepared[slot_of[pr.i]];
-    const PreparedFrame& t = prepared[slot_of[pr.j]];
+    const int fi = slot_of[pr.i], fj = slot_of[pr.j];
+    const PreparedFrame* ps = prepare(fi);
+    const PreparedFrame* pt = prepare(fj);
     try {
+      if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
+      const PreparedFrame& s = *ps;
+      const PreparedFrame& t = *pt;
       PairMatch pm = MatchPair(s, t, o.matching, o.filters, PairSeed(ctx.job->job.seed, pr.i, pr.j));
       r.match_stats = pm.match_stats;
       r.match_us = pm.match_us;
@@ -141,9 +173,16 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     } catch (const std::exception& e) {
       r.error = e.what();
     }
+    release(fi);
+    release(fj);
     progress.Tick();
   }
   progress.Done();
+  for (int f = 0; f < nf; ++f)  // an unreadable frame fails the stage, naming its file (before its pairs do)
+    if (!prepare_error[f].empty()) throw InputError(feat_dir, prepare_error[f]);
+  double prepare_thread_s = 0;
+  for (double t : prepare_s) prepare_thread_s += t;
+  report.manifest.timings_s["prepare_thread_seconds"] = prepare_thread_s;
 
   std::ostringstream pairs_tsv, stats;
   pairs_tsv << "# i\tj\treason\n";

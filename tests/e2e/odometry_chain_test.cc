@@ -178,6 +178,30 @@ TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
   EXPECT_NE(testing::ReadText(d / "ws/s/40_pairwise/trajectory.tum").find("bridged: frame 1"), std::string::npos);
 }
 
+// Frames are prepared lazily (at their first pair) in filter_correspondences: a corrupt feature
+// file in the middle of the session still fails the stage with an error naming that file, leaves
+// no manifest (the stage stays incomplete), and once cache_features has recomputed the file
+// (forced: its manifest does not re-read its outputs) the stage runs.
+TEST(OdometryChain, CorruptFeatureFileFailsTheFilterStageNamingIt) {
+  testing::TempDir d;
+  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 6}");
+  std::string out;
+  ASSERT_EQ(Recon("run " + job + " --until cache_features --quiet", &out), 0) << out;
+  const std::string feat = d / "ws/s/20_features/000003.feat";
+  std::string bytes = testing::ReadText(feat);
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x40);
+  {
+    std::ofstream f(feat, std::ios::binary | std::ios::trunc);
+    f << bytes;
+  }
+  EXPECT_NE(Recon("run " + job + " --only filter_correspondences --quiet", &out), 0) << out;
+  EXPECT_NE(out.find("000003.feat"), std::string::npos) << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+  ASSERT_EQ(Recon("run " + job + " --only cache_features --force --quiet", &out), 0) << out;
+  ASSERT_EQ(Recon("run " + job + " --only filter_correspondences --quiet", &out), 0) << out;
+  EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+}
+
 TEST(OdometryChain, BadFilterOrderIsAJobError) {
   testing::TempDir d;
   const std::string job = WriteJob(d, "{num_frames: 2}", "  filter_correspondences: {filters: {steps: [distance, lift]}}\n");
