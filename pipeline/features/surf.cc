@@ -7,9 +7,12 @@
 #include <cstdint>
 #if defined(__AVX2__)
 #include <immintrin.h>
+#elif defined(__SSE2__)
+#include <emmintrin.h>
 #endif
 #include <opencv2/imgproc.hpp>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "pipeline/core/error.h"
@@ -573,18 +576,31 @@ void ComputeGradient(const cv::Mat& level, Gradient* out) {
   }
 }
 
+// The four gradient taps around (x, y) (level px) and their bilinear weights; false outside the
+// level (x, y in [0, size - 1)).
+struct GradientTaps {
+  const float* p;  // (gx, gy) at (x0, y0), then at (x0 + 1, y0)
+  const float* q;  // the same one row down
+  float w00, w01, w10, w11;
+};
+inline bool TapsAt(const Gradient& grad, float x, float y, GradientTaps* t) {
+  if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const float fx = x - x0, fy = y - y0;
+  t->p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
+  t->q = t->p + static_cast<size_t>(grad.width) * 2;
+  t->w00 = (1.f - fx) * (1.f - fy), t->w01 = fx * (1.f - fy), t->w10 = (1.f - fx) * fy, t->w11 = fx * fy;
+  return true;
+}
+
 // GradientSampler: the level's gradient, bilinearly interpolated at the exact position (level px).
 struct GradientSampler {
   const Gradient& grad;
   bool operator()(float x, float y, float* dx, float* dy) const {
-    if (!(x >= 0.f && y >= 0.f && x < grad.width - 1 && y < grad.height - 1)) return false;
-    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
-    const float fx = x - x0, fy = y - y0;
-    const float* p = grad.g.data() + (static_cast<size_t>(y0) * grad.width + x0) * 2;
-    const float* q = p + static_cast<size_t>(grad.width) * 2;
-    const float w00 = (1.f - fx) * (1.f - fy), w01 = fx * (1.f - fy), w10 = (1.f - fx) * fy, w11 = fx * fy;
-    *dx = w00 * p[0] + w01 * p[2] + w10 * q[0] + w11 * q[2];
-    *dy = w00 * p[1] + w01 * p[3] + w10 * q[1] + w11 * q[3];
+    GradientTaps t;
+    if (!TapsAt(grad, x, y, &t)) return false;
+    *dx = t.w00 * t.p[0] + t.w01 * t.p[2] + t.w10 * t.q[0] + t.w11 * t.q[2];
+    *dy = t.w00 * t.p[1] + t.w01 * t.p[3] + t.w10 * t.q[1] + t.w11 * t.q[3];
     return true;
   }
 };
@@ -796,6 +812,23 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
 }
 #endif
 
+// GradientSampler's bilinear interpolation with the fused multiply-adds written out, in the order
+// this compiler chose for the descriptor's generic loop (see Descriptor's fast path).
+template <class Sampler>
+constexpr bool kGradientSampler = std::is_same<Sampler, GradientSampler>::value;
+template <class Sampler>
+inline bool SampleGradientFma(const Sampler& sample, float x, float y, float* dx, float* dy) {
+  if constexpr (kGradientSampler<Sampler>) {
+    GradientTaps t;
+    if (!TapsAt(sample.grad, x, y, &t)) return false;
+    *dx = std::fma(t.w11, t.q[2], std::fma(t.w10, t.q[0], std::fma(t.w01, t.p[2], t.w00 * t.p[0])));
+    *dy = std::fma(t.w11, t.q[3], std::fma(t.w10, t.q[1], std::fma(t.w01, t.p[3], t.w00 * t.p[1])));
+    return true;
+  } else {
+    return sample(x, y, dx, dy);
+  }
+}
+
 // SURF descriptor of one keypoint into out[0 .. 63] (or 127 when extended), unit length.
 // (cx, cy) and s as for Orientation.
 template <class Sampler>
@@ -815,6 +848,38 @@ void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoi
   const float ux = s * co, uy = s * si;
   const float vx = -s * si, vy = s * co;
   const float t0 = t.t[0];
+#if defined(__SSE2__)
+  if (kGradientSampler<Sampler> && !extended && !msurf) {
+    // The paper's layout: sample (k, m) adds to sub-region (k / 5, m / 5) only. Each band of 5
+    // window rows sums its 4 sub-regions in registers, in the generic loop's order, instead of
+    // through memory (every sample's add waited for the previous sample's store). The sample
+    // arithmetic is spelled out with std::fma as this compiler contracted the generic loop, so the
+    // descriptors are bit-identical to it (the fr1/rpy .feat files are unchanged).
+    for (int band = 0; band < 4; ++band) {
+      __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+      for (int k = 5 * band; k < 5 * band + 5; ++k) {
+        const float v = t.t[k];
+        const float row_x = cx + v * vx + t0 * ux;
+        const float row_y = cy + v * vy + t0 * uy;
+#pragma GCC unroll 4
+        for (int qu = 0; qu < 4; ++qu) {
+          for (int m = 5 * qu; m < 5 * qu + 5; ++m) {
+            float rx, ry;
+            if (!SampleGradientFma(sample, std::fma(static_cast<float>(m), ux, row_x),
+                                   std::fma(static_cast<float>(m), uy, row_y), &rx, &ry))
+              continue;
+            const float dx0 = std::fma(ry, si, rx * co);
+            const float dy0 = std::fma(ry, co, -rx * si);
+            const float w = t.w[k][0] * t.w[m][0];
+            const float dx = w * dx0, dy = w * dy0;
+            acc[qu] = _mm_add_ps(acc[qu], _mm_setr_ps(dx, dy, std::abs(dx), std::abs(dy)));
+          }
+        }
+      }
+      for (int qu = 0; qu < 4; ++qu) _mm_storeu_ps(out + (band * 4 + qu) * 4, acc[qu]);
+    }
+  } else
+#endif
   for (int k = 0; k < t.n; ++k) {
     const float v = t.t[k];
     const float row_x = cx + v * vx + t0 * ux;
@@ -896,6 +961,22 @@ std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vect
     }
 #endif
     out.push_back(Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
+  }
+  return out;
+}
+
+cv::Mat SurfDescriptorsForTest(const cv::Mat& level, const std::vector<cv::Vec4f>& at) {
+  RECON_CHECK(level.type() == CV_8UC1);
+  Gradient grad;
+  ComputeGradient(level, &grad);
+  cv::Mat out(static_cast<int>(at.size()), 64, CV_32F);
+  for (size_t i = 0; i < at.size(); ++i) {
+    Keypoint kp;
+    kp.x = at[i][0];
+    kp.y = at[i][1];
+    kp.angle_deg = at[i][3];
+    Descriptor(GradientSampler{grad}, at[i][0], at[i][1], at[i][2], kp, false, false, false,
+               out.ptr<float>(static_cast<int>(i)));
   }
   return out;
 }

@@ -142,5 +142,7 @@ std::vector<int> SelectKeypoints(const std::vector<Keypoint>& kps, int width, in
 // gradient of the CV_8UC1 image `level`, by the scalar code (simd false) or the AVX2 code that
 // DetectSurf uses when built for it (simd true; the scalar result when it is not).
 std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vector<cv::Vec3f>& at, bool simd);
+// The 64-value descriptors DetectSurf computes on such a level at (x, y, s, angle in degrees).
+cv::Mat SurfDescriptorsForTest(const cv::Mat& level, const std::vector<cv::Vec4f>& at);
 
 }  // namespace recon

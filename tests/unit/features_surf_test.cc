@@ -552,6 +552,57 @@ TEST(Surf, OrientationSimdMatchesScalar) {
   }
 }
 
+// The descriptor (register-summed fast path for the paper's layout) against the definition
+// computed here in double precision: 20 x 20 samples at s spacing on the window rotated by the
+// keypoint's angle, the level's central-difference gradient bilinearly interpolated, rotated into
+// the keypoint's frame, Gaussian weights (sigma 3.3 s), (sum dx, sum dy, sum |dx|, sum |dy|) per 5 x 5
+// sub-region, unit length. Float rounding aside they agree; a wrong sub-region, weight or
+// rotation does not.
+TEST(Surf, DescriptorMatchesItsDefinition) {
+  cv::Mat level;
+  cv::GaussianBlur(Texture(320, 240, 6), level, cv::Size(0, 0), 1.7);
+  auto grad = [&](double x, double y, double* gx, double* gy) {
+    const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+    const double fx = x - x0, fy = y - y0;
+    auto g = [&](int u, int v, int axis) {
+      if (u < 1 || v < 1 || u >= level.cols - 1 || v >= level.rows - 1) return 0.0;
+      return axis == 0 ? double(level.at<uint8_t>(v, u + 1)) - level.at<uint8_t>(v, u - 1)
+                       : double(level.at<uint8_t>(v + 1, u)) - level.at<uint8_t>(v - 1, u);
+    };
+    for (int axis = 0; axis < 2; ++axis) {
+      const double val = (1 - fx) * (1 - fy) * g(x0, y0, axis) + fx * (1 - fy) * g(x0 + 1, y0, axis) +
+                         (1 - fx) * fy * g(x0, y0 + 1, axis) + fx * fy * g(x0 + 1, y0 + 1, axis);
+      *(axis == 0 ? gx : gy) = val;
+    }
+  };
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> ux(40.f, 280.f), uy(40.f, 200.f), us(0.8f, 1.6f), ua(0.f, 360.f);
+  std::vector<cv::Vec4f> at;
+  for (int i = 0; i < 200; ++i) at.push_back({ux(rng), uy(rng), us(rng), ua(rng)});
+  const cv::Mat ours = SurfDescriptorsForTest(level, at);
+  double worst = 0;
+  for (size_t i = 0; i < at.size(); ++i) {
+    const double cx = at[i][0], cy = at[i][1], s = at[i][2], a = at[i][3] * M_PI / 180;
+    const double co = std::cos(a), si = std::sin(a);
+    std::vector<double> ref(64, 0.0);
+    for (int k = 0; k < 20; ++k)
+      for (int m = 0; m < 20; ++m) {
+        const double tu = (m - 9.5) * s, tv = (k - 9.5) * s;  // along the window row, column
+        const double x = cx + tu * co - tv * si, y = cy + tu * si + tv * co;
+        double rx = 0, ry = 0;
+        grad(x, y, &rx, &ry);
+        const double dx = rx * co + ry * si, dy = -rx * si + ry * co;
+        const double w = std::exp(-(tu * tu + tv * tv) / (2 * 3.3 * 3.3 * s * s));
+        double* d = &ref[((k / 5) * 4 + m / 5) * 4];
+        d[0] += w * dx, d[1] += w * dy, d[2] += std::abs(w * dx), d[3] += std::abs(w * dy);
+      }
+    double n2 = 0;
+    for (double v : ref) n2 += v * v;
+    for (int j = 0; j < 64; ++j) worst = std::max(worst, std::abs(ref[j] / std::sqrt(n2) - ours.at<float>(int(i), j)));
+  }
+  EXPECT_LT(worst, 2e-4);
+}
+
 TEST(SelectKeypoints, TiesAreBrokenByPosition) {
   std::vector<Keypoint> kps(4);
   kps[0].response = 1.f, kps[0].y = 5.f, kps[0].x = 1.f;
