@@ -812,6 +812,17 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
 }
 #endif
 
+// a * b + c, fused (rounded once) where the target has FMA instructions: what the compiler makes
+// of the plain expression under -ffp-contract=fast there, and the plain expression elsewhere (a
+// software fma would be slow).
+inline float MulAdd(float a, float b, float c) {
+#if defined(__FMA__)
+  return std::fma(a, b, c);
+#else
+  return a * b + c;
+#endif
+}
+
 // GradientSampler's bilinear interpolation with the fused multiply-adds written out, in the order
 // this compiler chose for the descriptor's generic loop (see Descriptor's fast path).
 template <class Sampler>
@@ -821,8 +832,8 @@ inline bool SampleGradientFma(const Sampler& sample, float x, float y, float* dx
   if constexpr (kGradientSampler<Sampler>) {
     GradientTaps t;
     if (!TapsAt(sample.grad, x, y, &t)) return false;
-    *dx = std::fma(t.w11, t.q[2], std::fma(t.w10, t.q[0], std::fma(t.w01, t.p[2], t.w00 * t.p[0])));
-    *dy = std::fma(t.w11, t.q[3], std::fma(t.w10, t.q[1], std::fma(t.w01, t.p[3], t.w00 * t.p[1])));
+    *dx = MulAdd(t.w11, t.q[2], MulAdd(t.w10, t.q[0], MulAdd(t.w01, t.p[2], t.w00 * t.p[0])));
+    *dy = MulAdd(t.w11, t.q[3], MulAdd(t.w10, t.q[1], MulAdd(t.w01, t.p[3], t.w00 * t.p[1])));
     return true;
   } else {
     return sample(x, y, dx, dy);
@@ -865,11 +876,11 @@ void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoi
         for (int qu = 0; qu < 4; ++qu) {
           for (int m = 5 * qu; m < 5 * qu + 5; ++m) {
             float rx, ry;
-            if (!SampleGradientFma(sample, std::fma(static_cast<float>(m), ux, row_x),
-                                   std::fma(static_cast<float>(m), uy, row_y), &rx, &ry))
+            if (!SampleGradientFma(sample, MulAdd(static_cast<float>(m), ux, row_x),
+                                   MulAdd(static_cast<float>(m), uy, row_y), &rx, &ry))
               continue;
-            const float dx0 = std::fma(ry, si, rx * co);
-            const float dy0 = std::fma(ry, co, -rx * si);
+            const float dx0 = MulAdd(ry, si, rx * co);
+            const float dy0 = MulAdd(ry, co, -rx * si);
             const float w = t.w[k][0] * t.w[m][0];
             const float dx = w * dx0, dy = w * dy0;
             acc[qu] = _mm_add_ps(acc[qu], _mm_setr_ps(dx, dy, std::abs(dx), std::abs(dy)));
