@@ -2,13 +2,12 @@
 
 #include <omp.h>
 
-#include <atomic>
-#include <memory>
-#include <mutex>
-
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 

@@ -64,6 +64,17 @@ TEST(CacheFeatures, WritesFeaturesWithDepthAndCaches) {
     EXPECT_LT((p.cast<float>() - f.features.points_cam[i]).norm(), 1e-4f);
   }
   EXPECT_GT(with_depth, f.features.size() * 9 / 10);  // noise-free synthetic: nearly all have depth
+  // Without descriptors (align_pairs' read): the same keypoints, depths and points, a 0 x 64 matrix.
+  const FeatureFile g = ReadFeatureFile(dir + "/000001.feat", /*with_descriptors=*/false);
+  ASSERT_EQ(g.features.size(), f.features.size());
+  EXPECT_EQ(g.features.descriptors.rows, 0);
+  EXPECT_EQ(g.features.descriptors.cols, 64);
+  EXPECT_EQ(g.features.descriptors.type(), CV_32F);
+  for (size_t i = 0; i < f.features.size(); ++i) {
+    EXPECT_EQ(g.features.keypoints[i].x, f.features.keypoints[i].x);
+    EXPECT_EQ(g.features.depth_m[i], f.features.depth_m[i]);
+    EXPECT_EQ(g.features.points_cam[i], f.features.points_cam[i]);
+  }
 
   // Rerun: up to date. Forced stage run with the same options: every frame from the cache.
   EXPECT_EQ(RunOne(CacheFeaturesStage(), "20_features", job).status, StageStatus::kUpToDate);
