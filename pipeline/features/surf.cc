@@ -12,7 +12,6 @@
 #endif
 #include <opencv2/imgproc.hpp>
 #include <string>
-#include <type_traits>
 #include <vector>
 
 #include "pipeline/core/error.h"
@@ -824,19 +823,44 @@ inline float MulAdd(float a, float b, float c) {
 }
 
 // GradientSampler's bilinear interpolation with the fused multiply-adds written out, in the order
-// this compiler chose for the descriptor's generic loop (see Descriptor's fast path).
-template <class Sampler>
-constexpr bool kGradientSampler = std::is_same<Sampler, GradientSampler>::value;
-template <class Sampler>
-inline bool SampleGradientFma(const Sampler& sample, float x, float y, float* dx, float* dy) {
-  if constexpr (kGradientSampler<Sampler>) {
-    GradientTaps t;
-    if (!TapsAt(sample.grad, x, y, &t)) return false;
-    *dx = MulAdd(t.w11, t.q[2], MulAdd(t.w10, t.q[0], MulAdd(t.w01, t.p[2], t.w00 * t.p[0])));
-    *dy = MulAdd(t.w11, t.q[3], MulAdd(t.w10, t.q[1], MulAdd(t.w01, t.p[3], t.w00 * t.p[1])));
-    return true;
-  } else {
-    return sample(x, y, dx, dy);
+// this compiler chose for the descriptor's generic loop (see DescriptorFromLevel).
+inline bool SampleGradientFma(const Gradient& grad, float x, float y, float* dx, float* dy) {
+  GradientTaps t;
+  if (!TapsAt(grad, x, y, &t)) return false;
+  *dx = MulAdd(t.w11, t.q[2], MulAdd(t.w10, t.q[0], MulAdd(t.w01, t.p[2], t.w00 * t.p[0])));
+  *dy = MulAdd(t.w11, t.q[3], MulAdd(t.w10, t.q[1], MulAdd(t.w01, t.p[3], t.w00 * t.p[1])));
+  return true;
+}
+
+// Orientation on a pyramid level's gradient: eight samples at a time where AVX2 and FMA are there.
+inline float OrientationFromLevel(const Gradient& grad, float cx, float cy, float s) {
+#if defined(__AVX2__) && defined(__FMA__)
+  return OrientationAvx2(grad, cx, cy, s);
+#else
+  return Orientation(GradientSampler{grad}, cx, cy, s);
+#endif
+}
+
+// cos, sin of the keypoint's orientation (1, 0 upright or without one): the descriptor window's.
+inline void WindowRotation(const Keypoint& kp, bool upright, float* co, float* si) {
+  *co = 1.f;
+  *si = 0.f;
+  if (upright || kp.angle_deg < 0.f) return;
+  const double a = kp.angle_deg * (M_PI / 180.0);
+  *co = static_cast<float>(std::cos(a));
+  *si = static_cast<float>(std::sin(a));
+}
+
+// The summed sub-region vectors out[0 .. dim - 1] (per values each) scaled by the layout's
+// sub-region weights, then to unit length.
+void NormaliseDescriptor(const DescriptorLayout& t, int per, int dim, float* out) {
+  for (int r = 0; r < 16; ++r)
+    for (int i = 0; i < per; ++i) out[r * per + i] *= t.sub_weight[r];
+  double norm2 = 0.0;
+  for (int i = 0; i < dim; ++i) norm2 += static_cast<double>(out[i]) * out[i];
+  if (norm2 > 0.0) {
+    const float inv = static_cast<float>(1.0 / std::sqrt(norm2));
+    for (int i = 0; i < dim; ++i) out[i] *= inv;
   }
 }
 
@@ -846,12 +870,8 @@ template <class Sampler>
 void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoint& kp, bool upright, bool extended,
                 bool msurf, float* out) {
   const DescriptorLayout& t = DescLayout(msurf);
-  float co = 1.f, si = 0.f;
-  if (!upright && kp.angle_deg >= 0.f) {
-    const double a = kp.angle_deg * (M_PI / 180.0);
-    co = static_cast<float>(std::cos(a));
-    si = static_cast<float>(std::sin(a));
-  }
+  float co, si;
+  WindowRotation(kp, upright, &co, &si);
   const int dim = extended ? 128 : 64;
   const int per = extended ? 8 : 4;  // values per sub-region
   std::fill(out, out + dim, 0.f);
@@ -859,38 +879,6 @@ void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoi
   const float ux = s * co, uy = s * si;
   const float vx = -s * si, vy = s * co;
   const float t0 = t.t[0];
-#if defined(__SSE2__)
-  if (kGradientSampler<Sampler> && !extended && !msurf) {
-    // The paper's layout: sample (k, m) adds to sub-region (k / 5, m / 5) only. Each band of 5
-    // window rows sums its 4 sub-regions in registers, in the generic loop's order, instead of
-    // through memory (every sample's add waited for the previous sample's store). The sample
-    // arithmetic is spelled out with std::fma as this compiler contracted the generic loop, so the
-    // descriptors are bit-identical to it (the fr1/rpy .feat files are unchanged).
-    for (int band = 0; band < 4; ++band) {
-      __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
-      for (int k = 5 * band; k < 5 * band + 5; ++k) {
-        const float v = t.t[k];
-        const float row_x = cx + v * vx + t0 * ux;
-        const float row_y = cy + v * vy + t0 * uy;
-#pragma GCC unroll 4
-        for (int qu = 0; qu < 4; ++qu) {
-          for (int m = 5 * qu; m < 5 * qu + 5; ++m) {
-            float rx, ry;
-            if (!SampleGradientFma(sample, MulAdd(static_cast<float>(m), ux, row_x),
-                                   MulAdd(static_cast<float>(m), uy, row_y), &rx, &ry))
-              continue;
-            const float dx0 = MulAdd(ry, si, rx * co);
-            const float dy0 = MulAdd(ry, co, -rx * si);
-            const float w = t.w[k][0] * t.w[m][0];
-            const float dx = w * dx0, dy = w * dy0;
-            acc[qu] = _mm_add_ps(acc[qu], _mm_setr_ps(dx, dy, std::abs(dx), std::abs(dy)));
-          }
-        }
-      }
-      for (int qu = 0; qu < 4; ++qu) _mm_storeu_ps(out + (band * 4 + qu) * 4, acc[qu]);
-    }
-  } else
-#endif
   for (int k = 0; k < t.n; ++k) {
     const float v = t.t[k];
     const float row_x = cx + v * vx + t0 * ux;
@@ -921,14 +909,53 @@ void Descriptor(const Sampler& sample, float cx, float cy, float s, const Keypoi
         }
     }
   }
-  for (int r = 0; r < 16; ++r)
-    for (int i = 0; i < per; ++i) out[r * per + i] *= t.sub_weight[r];
-  double norm2 = 0.0;
-  for (int i = 0; i < dim; ++i) norm2 += static_cast<double>(out[i]) * out[i];
-  if (norm2 > 0.0) {
-    const float inv = static_cast<float>(1.0 / std::sqrt(norm2));
-    for (int i = 0; i < dim; ++i) out[i] *= inv;
+  NormaliseDescriptor(t, per, dim, out);
+}
+
+// Descriptor on a pyramid level's gradient. The paper's layout (not extended, not M-SURF) takes a
+// faster path: sample (k, m) adds to sub-region (k / 5, m / 5) only, so each band of 5 window rows
+// sums its 4 sub-regions in registers, in the generic loop's order, instead of through memory
+// (every sample's add waited for the previous sample's store). Its sample arithmetic is spelled
+// out with MulAdd as this compiler contracted the generic loop, so the descriptors are
+// bit-identical to Descriptor's (the fr1/rpy .feat files are unchanged).
+void DescriptorFromLevel(const Gradient& grad, float cx, float cy, float s, const Keypoint& kp, bool upright,
+                         bool extended, bool msurf, float* out) {
+#if defined(__SSE2__)
+  if (!extended && !msurf) {
+    const DescriptorLayout& t = DescLayout(false);
+    float co, si;
+    WindowRotation(kp, upright, &co, &si);
+    const float ux = s * co, uy = s * si;
+    const float vx = -s * si, vy = s * co;
+    const float t0 = t.t[0];
+    for (int band = 0; band < 4; ++band) {
+      __m128 acc[4] = {_mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps(), _mm_setzero_ps()};
+      for (int k = 5 * band; k < 5 * band + 5; ++k) {
+        const float v = t.t[k];
+        const float row_x = cx + v * vx + t0 * ux;
+        const float row_y = cy + v * vy + t0 * uy;
+#pragma GCC unroll 4
+        for (int qu = 0; qu < 4; ++qu) {
+          for (int m = 5 * qu; m < 5 * qu + 5; ++m) {
+            float rx, ry;
+            if (!SampleGradientFma(grad, MulAdd(static_cast<float>(m), ux, row_x),
+                                   MulAdd(static_cast<float>(m), uy, row_y), &rx, &ry))
+              continue;
+            const float dx0 = MulAdd(ry, si, rx * co);
+            const float dy0 = MulAdd(ry, co, -rx * si);
+            const float w = t.w[k][0] * t.w[m][0];
+            const float dx = w * dx0, dy = w * dy0;
+            acc[qu] = _mm_add_ps(acc[qu], _mm_setr_ps(dx, dy, std::abs(dx), std::abs(dy)));
+          }
+        }
+      }
+      for (int qu = 0; qu < 4; ++qu) _mm_storeu_ps(out + (band * 4 + qu) * 4, acc[qu]);
+    }
+    NormaliseDescriptor(t, 4, 64, out);
+    return;
   }
+#endif
+  Descriptor(GradientSampler{grad}, cx, cy, s, kp, upright, extended, msurf, out);
 }
 
 cv::Mat ToGray8(const cv::Mat& image) {
@@ -964,15 +991,8 @@ std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vect
   Gradient grad;
   ComputeGradient(level, &grad);
   std::vector<float> out;
-  for (const cv::Vec3f& p : at) {
-#if defined(__AVX2__) && defined(__FMA__)
-    if (simd) {
-      out.push_back(OrientationAvx2(grad, p[0], p[1], p[2]));
-      continue;
-    }
-#endif
-    out.push_back(Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
-  }
+  for (const cv::Vec3f& p : at)
+    out.push_back(simd ? OrientationFromLevel(grad, p[0], p[1], p[2]) : Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
   return out;
 }
 
@@ -986,8 +1006,7 @@ cv::Mat SurfDescriptorsForTest(const cv::Mat& level, const std::vector<cv::Vec4f
     kp.x = at[i][0];
     kp.y = at[i][1];
     kp.angle_deg = at[i][3];
-    Descriptor(GradientSampler{grad}, at[i][0], at[i][1], at[i][2], kp, false, false, false,
-               out.ptr<float>(static_cast<int>(i)));
+    DescriptorFromLevel(grad, at[i][0], at[i][1], at[i][2], kp, false, false, false, out.ptr<float>(static_cast<int>(i)));
   }
   return out;
 }
@@ -1136,13 +1155,8 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
       const size_t j = static_cast<size_t>(kp.octave);
       const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
       const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
-      const GradientSampler sampler{grads[j]};
-#if defined(__AVX2__) && defined(__FMA__)
-      kp.angle_deg = upright ? -1.f : OrientationAvx2(grads[j], cx, cy, sl);
-#else
-      kp.angle_deg = upright ? -1.f : Orientation(sampler, cx, cy, sl);
-#endif
-      Descriptor(sampler, cx, cy, sl, kp, upright, extended, opts.msurf, desc);
+      kp.angle_deg = upright ? -1.f : OrientationFromLevel(grads[j], cx, cy, sl);
+      DescriptorFromLevel(grads[j], cx, cy, sl, kp, upright, extended, opts.msurf, desc);
     } else {
       kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
       Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s

@@ -13,7 +13,6 @@
 // Thread safe (one context per call; no OpenEXR thread pool involved).
 #pragma once
 
-#include <libdeflate.h>
 #include <emmintrin.h>  // SSE2
 #include <openexr.h>
 #if defined(__linux__)
@@ -23,9 +22,10 @@
 
 #include <cstdint>
 #include <cstring>
-#include <memory>
 #include <string>
 #include <vector>
+
+#include "pipeline/io/libdeflate_thread.h"
 
 namespace recon {
 
@@ -59,10 +59,7 @@ inline void PopulateForWrite(void* data, size_t bytes) {
 // sum of the deltas, offset 128) and de-interleave (first half of the bytes are the even ones,
 // second half the odd ones). A chunk stored raw (packed size = unpacked size) is copied as is.
 inline exr_result_t DecodeZipChunkDirect(exr_decode_pipeline_t* decode) {
-  struct Free {
-    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
-  };
-  thread_local std::unique_ptr<libdeflate_decompressor, Free> inflater(libdeflate_alloc_decompressor());
+  libdeflate_decompressor* inflater = ThreadDecompressor();
   thread_local std::vector<uint8_t> scratch;
   const size_t n = decode->chunk.unpacked_size, packed = decode->chunk.packed_size;
   uint8_t* out = decode->channels[0].decode_to_ptr;
@@ -74,7 +71,7 @@ inline exr_result_t DecodeZipChunkDirect(exr_decode_pipeline_t* decode) {
   if (!inflater) return EXR_ERR_OUT_OF_MEMORY;
   if (scratch.size() < n) scratch.resize(n);
   size_t got = 0;
-  if (libdeflate_zlib_decompress(inflater.get(), decode->packed_buffer, packed, scratch.data(), n, &got) !=
+  if (libdeflate_zlib_decompress(inflater, decode->packed_buffer, packed, scratch.data(), n, &got) !=
           LIBDEFLATE_SUCCESS ||
       got != n)
     return EXR_ERR_CORRUPT_CHUNK;

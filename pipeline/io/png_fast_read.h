@@ -21,9 +21,10 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
-#include <memory>
 #include <string>
 #include <vector>
+
+#include "pipeline/io/libdeflate_thread.h"
 
 namespace recon {
 
@@ -133,15 +134,6 @@ inline bool Unfilter(int type, const uint8_t* in, const uint8_t* prev, uint8_t* 
     default:
       return false;
   }
-}
-
-struct DecompressorDeleter {
-  void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
-};
-
-inline libdeflate_decompressor* ThreadDecompressor() {
-  thread_local std::unique_ptr<libdeflate_decompressor, DecompressorDeleter> d(libdeflate_alloc_decompressor());
-  return d.get();
 }
 
 // Per-thread scratch buffers, grown as needed and kept (a 640x480 colour frame needs about 2 MB):
