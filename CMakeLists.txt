@@ -16,7 +16,7 @@ endif()
 
 # Instruction set of every target. x86-64-v3 (AVX2, FMA; Intel Haswell / AMD Excavator and later)
 # makes SURF ~16 % and matching + filtering ~22 % faster than the x86-64 baseline (fr1/rpy, one
-# thread); the programs refuse to start on a CPU without it (stages/registry.cc). Use x86-64 for
+# thread); the programs refuse to start on a CPU without it (apps/cli/process_setup.h). Use x86-64 for
 # older cluster nodes, native for this machine only, empty for the compiler's default.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set(RECON_ARCH "x86-64-v3" CACHE STRING "-march= of all targets (x86-64-v3, x86-64, native, or empty)")
@@ -52,7 +52,7 @@ endif()
 include(cmake/recon_helpers.cmake)
 
 # One library per pipeline module (pipeline/<module>/*.cc); dependency direction as in DESIGN.md:
-# core -> io/config -> algorithms -> stages -> driver.
+# core -> io/config -> algorithms -> stage framework -> stages -> driver -> apps.
 recon_module(core      DEPS Eigen3::Eigen opencv_core)
 recon_module(io        DEPS recon_core OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE OpenSSL::Crypto yaml-cpp opencv_imgcodecs)
 recon_module(config    DEPS recon_core recon_io yaml-cpp)
@@ -63,15 +63,17 @@ recon_module(registration   DEPS recon_core recon_io recon_correspondence)
 recon_module(optim     DEPS recon_core recon_io recon_registration Ceres::ceres)
 recon_module(fusion    DEPS recon_core recon_io)
 recon_module(eval      DEPS recon_core recon_io opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
-recon_module(driver    DEPS recon_core recon_io recon_config)
+recon_module(stage     DEPS recon_core recon_io recon_config)
 if(RECON_WITH_PCL AND TARGET recon_registration)
   target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(recon_registration PUBLIC RECON_WITH_PCL=1)
 endif()
 
-# Stages: stages/<stage>/<stage>.cc (library) + main.cc (thin CLI shell).
+# Stages: one library per row of pipeline/stage/stage_table.h (stages/<stage>/*.cc); above them the
+# driver (job runner, status, defaults) and the command-line front doors (apps/).
 add_subdirectory(stages)
+recon_module(driver    DEPS ${RECON_ALL_STAGE_LIBS} recon_sources)
 add_subdirectory(apps)
 
 if(RECON_BUILD_TESTS)

@@ -19,15 +19,41 @@ function(recon_module name)
   endif()
 endfunction()
 
-# recon_stage(NAME DEPS ...): library recon_stage_NAME from stages/NAME/*.cc except main.cc.
-# The executable (stages/NAME/main.cc) is added by stages/CMakeLists.txt after the registry.
+# recon_stage_table(): the stage table (pipeline/stage/stage_table.h, its X(...) rows) as three
+# lists in the caller's scope, in run order: RECON_STAGE_IDS (kExtractFrames, ...),
+# RECON_STAGE_NAMES (extract_frames, ...) and RECON_STAGE_BINARIES (recon-extract-frames, ...).
+function(recon_stage_table)
+  set(table ${CMAKE_SOURCE_DIR}/pipeline/stage/stage_table.h)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${table})
+  file(READ ${table} text)
+  string(REGEX MATCHALL "\n *X\\([^)]*\\)" rows "${text}")
+  set(ids)
+  set(names)
+  set(binaries)
+  foreach(row ${rows})
+    if(NOT row MATCHES "X\\(([A-Za-z]+), *([a-z_]+), *\"([^\"]+)\", *\"([^\"]+)\"\\)")
+      message(FATAL_ERROR "${table}: cannot read the row '${row}'")
+    endif()
+    list(APPEND ids ${CMAKE_MATCH_1})
+    list(APPEND names ${CMAKE_MATCH_2})
+    list(APPEND binaries ${CMAKE_MATCH_4})
+  endforeach()
+  set(RECON_STAGE_IDS ${ids} PARENT_SCOPE)
+  set(RECON_STAGE_NAMES ${names} PARENT_SCOPE)
+  set(RECON_STAGE_BINARIES ${binaries} PARENT_SCOPE)
+endfunction()
+
+# recon_stage(NAME DEPS ...): library recon_stage_NAME from stages/NAME/*.cc, on the stage
+# framework (recon_stage). Its executable is generated from the table (apps/CMakeLists.txt).
 function(recon_stage name)
   cmake_parse_arguments(S "" "" "DEPS" ${ARGN})
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/stages/${name}/*.cc)
-  list(FILTER srcs EXCLUDE REGEX ".*/main\\.cc$")
+  if(NOT srcs)
+    message(FATAL_ERROR "stage ${name} of pipeline/stage/stage_table.h has no stages/${name}/*.cc")
+  endif()
   add_library(recon_stage_${name} STATIC ${srcs})
   target_include_directories(recon_stage_${name} PUBLIC ${CMAKE_SOURCE_DIR})
-  target_link_libraries(recon_stage_${name} PUBLIC recon_driver ${S_DEPS})
+  target_link_libraries(recon_stage_${name} PUBLIC recon_stage ${S_DEPS})
   target_compile_options(recon_stage_${name} PRIVATE ${RECON_WARNINGS})
 endfunction()
 

@@ -1,5 +1,4 @@
-// recon: the driver. `recon run JOB.yaml [--until S] [--from S] [--only S]`, `recon status JOB.yaml`,
-// `recon defaults`, `recon stages`. See stages/registry.h.
-#include "stages/registry.h"
+// recon: the driver (`recon run`, `status`, `eval`, `defaults`, `stages`); apps/cli/cli.h.
+#include "apps/cli/cli.h"
 
 int main(int argc, char** argv) { return recon::ReconMain(argc, argv); }

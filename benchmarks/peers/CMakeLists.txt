@@ -5,8 +5,8 @@
 #   from the project:  add_subdirectory(peers) in benchmarks/CMakeLists.txt (binary: <build>/bench/)
 # It depends on OpenCV (core imgproc imgcodecs rgbd), OpenEXR and libdeflate only, not on the recon libraries:
 # it reads a 10_frames folder through frames.tsv, intrinsics.yaml and the PNG/EXR files directly,
-# the EXR and PNG files with the pipeline's header-only readers (pipeline/io/exr_fast_read.h,
-# pipeline/io/png_fast_read.h; libdeflate).
+# the EXR and PNG files with the pipeline's own readers, compiled in (pipeline/io/exr_fast_read.cc,
+# pipeline/io/png_fast_read.cc: libdeflate, OpenEXR and OpenCV only).
 cmake_minimum_required(VERSION 3.16)
 if(CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR)
   project(rgbd_recon_peers LANGUAGES CXX)
@@ -27,7 +27,9 @@ if(NOT TARGET PkgConfig::LIBDEFLATE)
   pkg_check_modules(LIBDEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 endif()
 
-add_executable(opencv_rgbd_odometry ${CMAKE_CURRENT_SOURCE_DIR}/opencv_rgbd_odometry.cc)
+add_executable(opencv_rgbd_odometry ${CMAKE_CURRENT_SOURCE_DIR}/opencv_rgbd_odometry.cc
+               ${CMAKE_CURRENT_SOURCE_DIR}/../../pipeline/io/exr_fast_read.cc
+               ${CMAKE_CURRENT_SOURCE_DIR}/../../pipeline/io/png_fast_read.cc)
 target_link_libraries(opencv_rgbd_odometry PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_rgbd
                       OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE)
 target_include_directories(opencv_rgbd_odometry PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../..)

@@ -12,8 +12,8 @@
 // "Z", metres, 0 = invalid; read with the OpenEXR API because OpenCV 4.6's EXR codec is off by
 // default and does not read a lone "Z" channel). Invalid depth is passed to OpenCV as NaN (as
 // OpenCV's own odometry sample does), so the Gaussian depth pyramids do not blend holes in.
-// Both files are decoded with the pipeline's own header-only readers (pipeline/io/exr_fast_read.h,
-// pipeline/io/png_fast_read.h), so the comparison charges both sides the same decoding cost;
+// Both files are decoded with the pipeline's own readers (pipeline/io/exr_fast_read.cc,
+// pipeline/io/png_fast_read.cc), so the comparison charges both sides the same decoding cost;
 // --png-reader opencv reads the colour with cv::imread instead (10.8 vs 3.9 ms per rpy frame).
 //
 // Methods (library defaults except the camera matrix and, when given, --max-depth):
@@ -144,7 +144,7 @@ Camera ReadIntrinsics(const std::string& dir) {
 }
 
 // CV_32FC1 metres, 0 = invalid.
-// The same reader as the pipeline's (pipeline/io/exr_fast_read.h, header-only), so both sides pay
+// The same reader as the pipeline's (pipeline/io/exr_fast_read.cc, compiled in), so both sides pay
 // the same decoding cost; tiled files through the C++ API.
 cv::Mat ReadDepthExr(const std::string& path) {
   recon::ExrFastReadResult fast = recon::ReadExrFloatChannel(path, "Z");

@@ -7,7 +7,7 @@
 //
 // LoadJob checks the top level, `job` and `sessions` (types, ranges, unknown keys with the
 // closest known key, duplicate or escaping session names, missing paths) and keeps each stage's
-// section as YAML, to be bound by that stage's own options (stages/registry.h validates them all
+// section as YAML, to be bound by that stage's own options (pipeline/driver/job_runner.h LoadCheckedJob validates them all
 // before anything runs). Relative paths resolve against the job file's folder. Overrides
 // `--set a.b.c=value` are applied to the YAML before any checking, so they get the same errors
 // (reported against "--set").

@@ -62,6 +62,19 @@ class InputError : public ReconError {
   std::string path_, reason_;
 };
 
+// A write that failed (disk full, read-only workspace, no permission): the input was fine, so it
+// is not InputError. Names the path and the system's reason (strerror); exits 1 like a failed stage.
+class OutputError : public ReconError {
+ public:
+  OutputError(const std::string& path, const std::string& reason)
+      : ReconError(path + ": " + reason, kExitStageFailed), path_(path), reason_(reason) {}
+  const std::string& path() const { return path_; }
+  const std::string& reason() const { return reason_; }
+
+ private:
+  std::string path_, reason_;
+};
+
 }  // namespace recon
 
 // Programming errors (broken invariants) abort with file and line; never used for bad input.

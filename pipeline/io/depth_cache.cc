@@ -38,13 +38,6 @@ void SetDepthCacheBudget(size_t bytes) {
   c.budget = bytes;
 }
 
-void ClearDepthCache() {
-  Cache& c = TheCache();
-  std::lock_guard<std::mutex> lock(c.mutex);
-  c.entries.clear();
-  c.bytes = 0;
-}
-
 size_t DepthCacheBytes() {
   Cache& c = TheCache();
   std::lock_guard<std::mutex> lock(c.mutex);

@@ -21,7 +21,6 @@
 namespace recon {
 
 void SetDepthCacheBudget(size_t bytes);  // clears the cache; 0 = off
-void ClearDepthCache();
 size_t DepthCacheBytes();  // bytes held now
 
 // ReadDepthExr(path) through the cache: CV_32FC1 metres, shared with the cache (read-only, see

@@ -9,6 +9,8 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cerrno>
+#include <cstring>
 #include <cstdio>
 #include <mutex>
 
@@ -43,12 +45,13 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
     file.writePixels(src.rows);
   } catch (const std::exception& e) {
     std::remove(tmp.c_str());
-    throw InputError(path, std::string("cannot write EXR: ") + e.what());
+    throw OutputError(path, std::string("cannot write EXR: ") + e.what());
   }
   ForgetCachedDepth(path);
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int e = errno;
     std::remove(tmp.c_str());
-    throw InputError(path, "cannot rename temporary EXR into place");
+    throw OutputError(path, std::string("cannot rename temporary EXR into place: ") + std::strerror(e));
   }
 }
 

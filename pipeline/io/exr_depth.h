@@ -10,7 +10,7 @@
 
 namespace recon {
 
-// depth_m: CV_32FC1. Atomic write (temp + rename). Throws InputError on failure.
+// depth_m: CV_32FC1. Atomic write (temp + rename). Throws OutputError (path, errno text) on failure.
 void WriteDepthExr(const std::string& path, const cv::Mat& depth_m);
 // Returns CV_32FC1 metres. Throws InputError(path, reason) when missing, not EXR, or without a
 // single float channel.

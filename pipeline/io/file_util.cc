@@ -19,18 +19,19 @@ void WriteFileAtomic(const std::string& path, const void* head, size_t head_size
   static std::atomic<uint64_t> counter{0};
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) throw InputError(path, std::string("cannot create temporary file: ") + std::strerror(errno));
+  if (!f) throw OutputError(path, std::string("cannot create temporary file: ") + std::strerror(errno));
   const size_t written = (head_size ? std::fwrite(head, 1, head_size, f) : 0) + (body_size ? std::fwrite(body, 1, body_size, f) : 0);
-  const bool flushed = std::fflush(f) == 0;
-  const bool closed = std::fclose(f) == 0;
-  if (written != head_size + body_size || !flushed || !closed) {
+  int err = written == head_size + body_size ? 0 : errno;
+  if (std::fflush(f) != 0 && err == 0) err = errno;
+  if (std::fclose(f) != 0 && err == 0) err = errno;
+  if (err != 0 || written != head_size + body_size) {
     std::remove(tmp.c_str());
-    throw InputError(path, "write failed (disk full?)");
+    throw OutputError(path, std::string("write failed: ") + std::strerror(err != 0 ? err : EIO));
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     const int e = errno;
     std::remove(tmp.c_str());
-    throw InputError(path, std::string("cannot rename temporary file into place: ") + std::strerror(e));
+    throw OutputError(path, std::string("cannot rename temporary file into place: ") + std::strerror(e));
   }
 }
 
@@ -82,7 +83,7 @@ bool DirExists(const std::string& path) {
 void MakeDirs(const std::string& path) {
   std::error_code ec;
   fs::create_directories(path, ec);
-  if (ec && !DirExists(path)) throw InputError(path, "cannot create folder: " + ec.message());
+  if (ec && !DirExists(path)) throw OutputError(path, "cannot create folder: " + ec.message());
 }
 bool StatFile(const std::string& path, uint64_t* size_bytes, int64_t* mtime_ns) {
   struct stat st;

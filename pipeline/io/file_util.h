@@ -11,7 +11,7 @@
 
 namespace recon {
 
-// Throws InputError(path, reason) on failure.
+// Temp file + rename. Throws OutputError(path, errno text) when it cannot be written (exit 1).
 void WriteFileAtomic(const std::string& path, const void* data, size_t size);
 void WriteFileAtomic(const std::string& path, const std::string& text);
 // The file is head[0..head_size) followed by body[0..body_size) (no concatenated copy).
@@ -22,7 +22,7 @@ std::string ReadFileToString(const std::string& path);
 std::vector<uint8_t> ReadFileBytes(const std::string& path);
 bool FileExists(const std::string& path);
 bool DirExists(const std::string& path);
-// Creates the folder and its parents; throws InputError on failure.
+// Creates the folder and its parents; throws OutputError on failure.
 void MakeDirs(const std::string& path);
 uint64_t FileSizeBytes(const std::string& path);  // 0 when missing
 // Modification time in nanoseconds since the epoch (0 when missing).

@@ -1,5 +1,5 @@
-// One libdeflate decompressor per thread, for the header-only decoders (png_fast_read.h,
-// exr_fast_read.h) that the peer programs include too. Null if allocation failed.
+// One libdeflate decompressor per thread, for the decoders (png_fast_read.cc, exr_fast_read.cc)
+// that the peer programs compile too. Null if allocation failed.
 #pragma once
 
 #include <libdeflate.h>

@@ -28,7 +28,7 @@ struct Manifest {
 
 constexpr const char* kManifestName = "manifest.yaml";
 
-// Computes manifest->digest and writes <dir>/manifest.yaml atomically. Throws InputError.
+// Computes manifest->digest and writes <dir>/manifest.yaml atomically. Throws OutputError.
 void WriteManifest(const std::string& dir, Manifest* manifest);
 // Reads and verifies <dir>/manifest.yaml. Throws InputError(path, reason) when missing,
 // unparsable, or when the recorded digest does not match the content.

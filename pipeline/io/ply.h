@@ -39,7 +39,7 @@ struct TriangleMesh {
   std::vector<std::array<int32_t, 3>> triangles;     // indices into vertices
 };
 
-// Throw InputError(path, reason) when the file cannot be written or renamed, and RECON_CHECK-abort
+// Throw OutputError(path, reason) when the file cannot be written or renamed, and RECON_CHECK-abort
 // when the attribute arrays have inconsistent sizes (a bug in the caller).
 void WritePly(const std::string& path, const PointCloud& cloud, const std::string& comment = "");
 void WritePly(const std::string& path, const TriangleMesh& mesh, const std::string& comment = "");

@@ -28,7 +28,7 @@ std::vector<StampedPose> ReadTumTrajectory(const std::string& path);
 // translation "%.10f" (round trip better than 1e-9 m at any magnitude), the quaternion "%.12f".
 // header_comment (may contain newlines) is written as '#' lines before the column header line
 // "# timestamp tx ty tz qx qy qz qw". Atomic (temp file + rename, io/file_util.h); throws
-// InputError(path, reason) when the file cannot be written.
+// OutputError(path, reason) when the file cannot be written.
 void WriteTumTrajectory(const std::string& path, const std::vector<StampedPose>& poses,
                         const std::string& header_comment = "");
 

@@ -25,9 +25,6 @@ StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
   p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
-  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
-  p.inputs["features"] = UpstreamDigest(ctx, "20_features", "cache_features");
-  p.inputs["correspondences"] = UpstreamDigest(ctx, "30_correspondences", "filter_correspondences");
   return p;
 }
 
@@ -332,20 +329,18 @@ void AlignPairsOptions::Check() const {
   CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
 }
 
-AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<AlignPairsOptions>(job, kStage); }
+AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<AlignPairsOptions>(job, StageId::kAlignPairs); }
 
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "40_pairwise";
-    d.binary = "recon-align-pairs";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " pairwise/2";
-    d.summary = "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE";
-    d.upstream = {"extract_frames", "cache_features", "filter_correspondences"};
+    StageDef d = MakeStageDef(StageId::kAlignPairs, "pairwise/2",
+                              "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
+                              {{StageId::kExtractFrames, "frames"},
+                               {StageId::kCacheFeatures, "features"},
+                               {StageId::kFilterCorrespondences, "correspondences"}},
+                              AlignPairsOptionsFromJob);
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, AlignPairsOptionsFromJob);
     return d;
   }();
   return def;

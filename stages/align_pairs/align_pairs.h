@@ -19,7 +19,7 @@
 #pragma once
 
 #include "pipeline/config/options.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/registration/pair_alignment.h"
 

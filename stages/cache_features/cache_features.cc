@@ -12,13 +12,12 @@ namespace recon {
 namespace {
 
 constexpr const char* kStage = "cache_features";
-std::string Producer() { return std::string("rgbd-recon ") + RECON_VERSION + " features/1"; }
+constexpr const char* kSchema = "features/1";
 
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
   p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
-  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
   return p;
 }
 
@@ -37,7 +36,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const std::vector<const FrameEntry*> frames = index.OkFrames();
   if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");
   // The key of each frame's cache entry: its content and everything that shapes the detection.
-  const std::string options_key = Sha256Hex(OptionsToYaml(o) + "\n" + Producer());
+  const std::string options_key = Sha256Hex(OptionsToYaml(o) + "\n" + CacheFeaturesStage().producer);
   StageReport report;
   const int n = static_cast<int>(frames.size());
   std::vector<FrameOutcome> out(n);
@@ -129,20 +128,15 @@ void CacheFeaturesOptions::Check() const {
   CheckUnder("stages.cache_features.detector.", [&] { detector.Check(); });
 }
 
-CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<CacheFeaturesOptions>(job, kStage); }
+CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<CacheFeaturesOptions>(job, StageId::kCacheFeatures); }
 
 const StageDef& CacheFeaturesStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "20_features";
-    d.binary = "recon-cache-features";
-    d.producer = Producer();
-    d.summary = "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached";
-    d.upstream = {"extract_frames"};
+    StageDef d = MakeStageDef(StageId::kCacheFeatures, kSchema,
+                              "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached",
+                              {{StageId::kExtractFrames, "frames"}}, CacheFeaturesOptionsFromJob);
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, CacheFeaturesOptionsFromJob);
     return d;
   }();
   return def;

@@ -12,7 +12,7 @@
 #pragma once
 
 #include "pipeline/config/options.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 #include "pipeline/features/detector.h"
 
 namespace recon {

@@ -300,19 +300,15 @@ void ExtractFramesOptions::Check() const {
                       "stages.extract_frames.max_depth_m");
 }
 
-ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<ExtractFramesOptions>(job, kStage); }
+ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<ExtractFramesOptions>(job, StageId::kExtractFrames); }
 
 const StageDef& ExtractFramesStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "10_frames";
-    d.binary = "recon-extract-frames";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " frames/2";
-    d.summary = "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses";
+    StageDef d = MakeStageDef(StageId::kExtractFrames, "frames/2",
+                              "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses",
+                              {}, ExtractFramesOptionsFromJob);
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, ExtractFramesOptionsFromJob);
     return d;
   }();
   return def;

@@ -19,7 +19,7 @@
 #include <string>
 
 #include "pipeline/config/options.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 
 namespace recon {
 

@@ -30,8 +30,6 @@ StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
   p.config_hash = ConfigHash(kStage, OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed), *ctx.session);
-  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
-  p.inputs["features"] = UpstreamDigest(ctx, "20_features", "cache_features");
   return p;
 }
 
@@ -296,20 +294,16 @@ void FilterCorrespondencesOptions::Check() const {
   CheckUnder("stages.filter_correspondences.filters.", [&] { filters.Check(); });
 }
 
-FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FilterCorrespondencesOptions>(job, kStage); }
+FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FilterCorrespondencesOptions>(job, StageId::kFilterCorrespondences); }
 
 const StageDef& FilterCorrespondencesStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "30_correspondences";
-    d.binary = "recon-filter-correspondences";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " correspondences/1";
-    d.summary = "pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures";
-    d.upstream = {"extract_frames", "cache_features"};
+    StageDef d = MakeStageDef(StageId::kFilterCorrespondences, "correspondences/1",
+                              "pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures",
+                              {{StageId::kExtractFrames, "frames"}, {StageId::kCacheFeatures, "features"}},
+                              FilterCorrespondencesOptionsFromJob);
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, FilterCorrespondencesOptionsFromJob);
     return d;
   }();
   return def;

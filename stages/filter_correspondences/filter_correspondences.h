@@ -20,7 +20,7 @@
 
 #include "pipeline/config/options.h"
 #include "pipeline/correspondence/filter_chain.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 
 namespace recon {
 

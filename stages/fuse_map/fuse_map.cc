@@ -40,20 +40,21 @@ StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   const FuseMapOptions o = FuseMapOptionsFromJob(*ctx.job);
   p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
-  p.inputs["frames"] = UpstreamDigest(ctx, kFramesDir, "extract_frames");
-  const PoseSource src = PoseSourceOf(o.poses);
-  if (src.folder != kFramesDir) {
-    const std::string manifest = JoinPath(JoinPath(ctx.session_dir, src.folder), kManifestName);
-    if (!FileExists(manifest)) {
-      std::string hint = "; run that stage first";
-      if (o.poses == "refined")
-        hint += ", or fuse the odometry: --set stages.fuse_map.poses=odometry (or --poses odometry)";
-      throw InputError(manifest, "not found: stages.fuse_map.poses is '" + o.poses + "', which reads " +
-                                     Rel(src, src.file) + " from stage " + src.stage + hint);
-    }
-    p.inputs["poses"] = UpstreamDigest(ctx, src.folder, src.stage);
-  }
   return p;
+}
+
+// The frames, and the stage whose trajectory stages.fuse_map.poses names (none for the reference).
+std::vector<UpstreamInput> Upstream(const JobSpec& job) {
+  const FuseMapOptions o = FuseMapOptionsFromJob(job);
+  std::vector<UpstreamInput> up = {{StageId::kExtractFrames, "frames"}};
+  const std::optional<StageId> poses = FindStageId(PoseSourceOf(o.poses).stage);
+  if (poses && *poses != StageId::kExtractFrames) {
+    std::string hint = " (stages.fuse_map.poses is '" + o.poses + "', which reads its trajectory.tum)";
+    if (*poses == StageId::kRefineBundle)
+      hint += ", or fuse the odometry: --set stages.fuse_map.poses=odometry (or --poses odometry)";
+    up.push_back({*poses, "poses", hint});
+  }
+  return up;
 }
 
 // The chosen trajectory, only as listed (with its SHA-256) in its stage's manifest.
@@ -411,22 +412,17 @@ void FuseMapOptions::Check() const {
   CheckUnder("stages.fuse_map.tsdf.", [&] { TsdfVolumeOptions().Check(); });
 }
 
-FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FuseMapOptions>(job, kStage); }
+FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FuseMapOptions>(job, StageId::kFuseMap); }
 
 const StageDef& FuseMapStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "60_map";
-    d.binary = "recon-fuse-map";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " map/1";
-    d.summary = "streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews";
-    // Which pose stage is read depends on stages.fuse_map.poses; Plan() names what is missing.
-    d.upstream = {"extract_frames", "align_pairs", "refine_bundle"};
+    StageDef d = MakeStageDef(StageId::kFuseMap, "map/1",
+                              "streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews",
+                              {}, FuseMapOptionsFromJob);
+    d.upstream = Upstream;
     d.cli_aliases = {{"--poses", "stages.fuse_map.poses", "fuse_map trajectory: refined, odometry or reference"}};
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, FuseMapOptionsFromJob);
     return d;
   }();
   return def;

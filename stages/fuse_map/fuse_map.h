@@ -32,7 +32,7 @@
 #include <string>
 
 #include "pipeline/config/options.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 #include "pipeline/fusion/tsdf.h"
 #include "pipeline/fusion/voxel_map.h"
 

@@ -39,10 +39,6 @@ std::string ResolvedYaml(const JobSpec& job) {
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   p.config_hash = ConfigHash(kStage, ResolvedYaml(*ctx.job), *ctx.session);
-  p.inputs["frames"] = UpstreamDigest(ctx, "10_frames", "extract_frames");
-  p.inputs["features"] = UpstreamDigest(ctx, "20_features", "cache_features");
-  p.inputs["correspondences"] = UpstreamDigest(ctx, "30_correspondences", "filter_correspondences");
-  p.inputs["pairwise"] = UpstreamDigest(ctx, "40_pairwise", "align_pairs");
   return p;
 }
 
@@ -464,21 +460,20 @@ void RefineBundleOptions::Check() const {
 }
 
 RefineBundleOptions RefineBundleOptionsFromJob(const JobSpec& job) {
-  return StageOptionsFromJob<RefineBundleOptions>(job, kStage);
+  return StageOptionsFromJob<RefineBundleOptions>(job, StageId::kRefineBundle);
 }
 
 const StageDef& RefineBundleStage() {
   static const StageDef def = [] {
-    StageDef d;
-    d.name = kStage;
-    d.folder = "50_refined";
-    d.binary = "recon-refine-bundle";
-    d.producer = std::string("rgbd-recon ") + RECON_VERSION + " refined/2";
-    d.summary = "loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment";
-    d.upstream = {"extract_frames", "cache_features", "filter_correspondences", "align_pairs"};
+    StageDef d = MakeStageDef(StageId::kRefineBundle, "refined/2",
+                              "loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment",
+                              {{StageId::kExtractFrames, "frames"},
+                               {StageId::kCacheFeatures, "features"},
+                               {StageId::kFilterCorrespondences, "correspondences"},
+                               {StageId::kAlignPairs, "pairwise"}},
+                              RefineBundleOptionsFromJob);
     d.plan = Plan;
     d.execute = Execute;
-    BindStageOptions(&d, RefineBundleOptionsFromJob);
     return d;
   }();
   return def;

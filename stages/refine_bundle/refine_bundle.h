@@ -40,7 +40,7 @@
 #pragma once
 
 #include "pipeline/config/options.h"
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/optim/bundle_adjustment.h"
 #include "pipeline/optim/loop_score.h"

@@ -11,7 +11,7 @@
 #include "pipeline/io/manifest.h"
 #include "stages/cache_features/cache_features.h"
 #include "stages/extract_frames/extract_frames.h"
-#include "stages/registry.h"
+#include "pipeline/driver/job_runner.h"
 #include "tests/support/test_support.h"
 
 namespace recon {

@@ -14,7 +14,7 @@
 #include "pipeline/io/manifest.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "stages/extract_frames/extract_frames.h"
-#include "stages/registry.h"
+#include "pipeline/driver/job_runner.h"
 #include "tests/support/test_support.h"
 
 namespace recon {
@@ -168,14 +168,6 @@ TEST(ExtractFrames, CommandLineContract) {
   EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " run " + job + " --bogus", &out), 2);
   EXPECT_EQ(testing::RunCommand(testing::BinPath("recon-extract-frames") + " --version", &out), 0);
   EXPECT_NE(out.find("rgbd-recon"), std::string::npos);
-}
-
-TEST(Defaults, ConfigDefaultsYamlMatchesTheOptionStructs) {
-  const std::string file = std::string(RECON_SOURCE_DIR) + "/config/defaults.yaml";
-  const std::string want = DefaultsYaml();
-  EXPECT_EQ(testing::ReadText(file), want) << "config/defaults.yaml is stale: run `make defaults`";
-  const YAML::Node n = YAML::Load(want);  // and it is valid YAML with the four top-level keys
-  EXPECT_TRUE(n["schema_version"] && n["job"] && n["sessions"] && n["stages"]);
 }
 
 }  // namespace

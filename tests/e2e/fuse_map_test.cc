@@ -17,7 +17,7 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/sources/synthetic.h"
 #include "pipeline/sources/synthetic_session.h"
-#include "stages/registry.h"
+#include "pipeline/driver/job_runner.h"
 #include "tests/support/test_support.h"
 
 namespace recon {

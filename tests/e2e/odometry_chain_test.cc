@@ -12,7 +12,7 @@
 #include "pipeline/io/manifest.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/registration/edge_file.h"
-#include "stages/registry.h"
+#include "pipeline/driver/job_runner.h"
 #include "tests/support/test_support.h"
 
 namespace recon {

@@ -1,8 +1,7 @@
-#include "pipeline/driver/stage.h"
+#include "pipeline/stage/stage.h"
 
 #include <omp.h>
 
-#include <algorithm>
 #include <cstdio>
 #include <sstream>
 
@@ -20,11 +19,7 @@ const char* ToString(StageStatus s) {
   return "?";
 }
 
-double SecondsSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
-void LogHeading(const std::string& text) { std::fprintf(stderr, "==== %s ====\n", text.c_str()); }
-void LogInfo(const std::string& text) { std::fprintf(stderr, "%s\n", text.c_str()); }
+std::string StageContext::DirOf(StageId id) const { return JoinPath(session_dir, Identity(id).folder); }
 
 std::string ConfigHash(const std::string& stage, const std::string& options_yaml, const SessionSpec& s) {
   Sha256 h;
@@ -53,11 +48,23 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
   return h.HexDigest();
 }
 
-std::string UpstreamDigest(const StageContext& ctx, const std::string& folder, const std::string& producing_stage) {
-  const std::string dir = JoinPath(ctx.session_dir, folder);
-  if (!FileExists(JoinPath(dir, kManifestName)))
-    throw InputError(dir, "not complete (no manifest.yaml): run stage '" + producing_stage + "' first");
+namespace {
+std::string DigestOf(const StageContext& ctx, const UpstreamInput& u) {
+  const std::string dir = ctx.DirOf(u.stage);
+  const std::string manifest = JoinPath(dir, kManifestName);
+  if (!FileExists(manifest))
+    throw InputError(manifest, "missing (the folder is not complete): run stage '" + Identity(u.stage).name + "' first" +
+                                   u.hint);
   return ReadManifest(dir).digest;
+}
+}  // namespace
+
+std::string UpstreamDigest(const StageContext& ctx, StageId upstream) { return DigestOf(ctx, UpstreamInput(upstream, "")); }
+
+StagePlan PlanStage(const StageDef& def, const StageContext& ctx) {
+  StagePlan plan = def.plan(ctx);
+  for (const UpstreamInput& u : def.upstream(*ctx.job)) plan.inputs[u.input] = DigestOf(ctx, u);
+  return plan;
 }
 
 void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what,
@@ -71,7 +78,7 @@ void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const
 FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
   StagePlan plan;
   try {
-    plan = def.plan(ctx);
+    plan = PlanStage(def, ctx);
   } catch (const InputError& e) {
     FreshnessReport r;
     r.state = Freshness::kMissing;
@@ -84,12 +91,12 @@ FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
 StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   omp_set_num_threads(ctx.threads);
-  const StagePlan plan = def.plan(ctx);
+  const StagePlan plan = PlanStage(def, ctx);
   if (!ctx.force) {
     const FreshnessReport f = CheckFreshness(ctx.stage_dir, def.producer, plan.config_hash, plan.inputs);
     if (f.state == Freshness::kUpToDate) {
       StageReport r;
-      r.stage = def.name;
+      r.stage = def.name();
       r.session = ctx.session->name;
       r.status = StageStatus::kUpToDate;
       r.manifest = ReadManifest(ctx.stage_dir);
@@ -97,17 +104,17 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
       r.wall_s = SecondsSince(t0);
       return r;
     }
-    if (!ctx.quiet) LogInfo("[" + def.name + "] " + ctx.session->name + ": rerun (" + f.reason + ")");
+    if (!ctx.quiet) LogInfo("[" + def.name() + "] " + ctx.session->name + ": rerun (" + f.reason + ")");
   }
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());
   StageReport r = def.execute(ctx, plan);
-  r.stage = def.name;
+  r.stage = def.name();
   r.session = ctx.session->name;
   r.wall_s = SecondsSince(t0);
   if (r.status != StageStatus::kFailed) {
-    r.manifest.stage = def.name;
+    r.manifest.stage = def.name();
     r.manifest.producer_version = def.producer;
     r.manifest.config_hash = plan.config_hash;
     r.manifest.inputs = plan.inputs;
@@ -116,44 +123,6 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
     WriteManifest(ctx.stage_dir, &r.manifest);
   }
   return r;
-}
-
-Progress::Progress(std::string label, int64_t total, std::string unit, bool quiet)
-    : label_(std::move(label)), unit_(std::move(unit)), total_(total), quiet_(quiet),
-      start_(std::chrono::steady_clock::now()), last_(start_) {}
-
-void Progress::Tick(int64_t n) {
-  std::lock_guard<std::mutex> lock(mu_);
-  done_ += n;
-  const auto now = std::chrono::steady_clock::now();
-  if (quiet_ || std::chrono::duration<double>(now - last_).count() < 1.0) return;
-  last_ = now;
-  const double el = std::chrono::duration<double>(now - start_).count();
-  const double rate = done_ / std::max(el, 1e-9);
-  std::fprintf(stderr, "[%s] %lld/%lld %s  %.1f/s  ETA %.1f s\n", label_.c_str(), (long long)done_, (long long)total_,
-               unit_.c_str(), rate, rate > 0 ? (total_ - done_) / rate : 0.0);
-}
-
-void Progress::Done() {
-  std::lock_guard<std::mutex> lock(mu_);
-  if (quiet_) return;
-  const double el = SecondsSince(start_);
-  std::fprintf(stderr, "[%s] %lld %s in %.2f s (%.1f/s)\n", label_.c_str(), (long long)done_, unit_.c_str(), el,
-               done_ / std::max(el, 1e-9));
-}
-
-void ParallelForEach(int n, const std::function<void(int)>& body, const std::string& error_path) {
-  std::vector<std::string> errors(static_cast<size_t>(std::max(n, 0)));
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) {
-    try {
-      body(i);
-    } catch (const std::exception& e) {
-      errors[i] = e.what();
-    }
-  }
-  for (const std::string& e : errors)
-    if (!e.empty()) throw InputError(error_path, e);
 }
 
 }  // namespace recon

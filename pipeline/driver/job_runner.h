@@ -1,0 +1,48 @@
+// The job runner: a checked job, its resolved form per session, and the stages run in order for
+// each selected session (`recon run`, the stage executables) or listed with their state
+// (`recon status`). Results go to stdout, one line per stage and session; progress to stderr.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "pipeline/config/job.h"
+#include "pipeline/stage/stage.h"
+
+namespace recon {
+
+// LoadJob plus binding every stage's options and every synthetic session's options, so a job is
+// checked whole before anything runs. Throws ConfigError.
+JobSpec LoadCheckedJob(const std::string& path, const std::vector<std::string>& overrides);
+// <workspace>/<session>/job.resolved.yaml: every key with defaults filled in (atomic write).
+std::string ResolvedJobYaml(const JobSpec& job, const SessionSpec& session);
+void WriteResolvedJob(const JobSpec& job, const SessionSpec& session);
+// threads option -> OpenMP thread count (0 = all cores).
+int ResolveThreads(int requested);
+
+struct RunOptions {
+  std::vector<std::string> sessions;  // empty: all of the job's
+  bool force = false;
+  bool quiet = false;
+  int threads = -1;  // -1: job.threads
+};
+
+// The job's sessions of those names (all when empty); throws ConfigError for an unknown name.
+std::vector<const SessionSpec*> SelectSessions(const JobSpec& job, const std::vector<std::string>& names);
+StageContext MakeStageContext(const JobSpec& job, const SessionSpec& session, StageId stage, const RunOptions& o);
+
+// Runs the stages [from, to] of the table for each selected session, skipping those up to date;
+// a failed stage ends its session. Returns the exit code (kExitOk or kExitStageFailed).
+int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to);
+
+// One stage's state in one session, as `recon status` prints it.
+struct StageState {
+  StageId stage;
+  FreshnessReport freshness;
+};
+// Every stage of a session in order. A stage whose own manifest matches is still stale when one
+// of the stages it reads under this job (StageDef::upstream) is not up to date, since that one
+// reruns first.
+std::vector<StageState> SessionStatus(const JobSpec& job, const SessionSpec& session, const RunOptions& o);
+
+}  // namespace recon

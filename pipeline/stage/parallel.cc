@@ -1,0 +1,33 @@
+#include "pipeline/stage/parallel.h"
+
+#include <algorithm>
+#include <exception>
+#include <vector>
+
+#include "pipeline/core/error.h"
+
+namespace recon {
+
+void ParallelForEach(int n, const std::function<void(int)>& body, const std::string& error_path) {
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(n, 0)));
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < n; ++i) {
+    try {
+      body(i);
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  }
+  for (const std::exception_ptr& e : errors) {
+    if (!e) continue;
+    try {
+      std::rethrow_exception(e);
+    } catch (const ReconError&) {
+      throw;
+    } catch (const std::exception& other) {
+      throw InputError(error_path, other.what());
+    }
+  }
+}
+
+}  // namespace recon
