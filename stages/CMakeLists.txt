@@ -12,10 +12,10 @@ endmacro()
 add_stage(extract_frames         recon-extract-frames         DEPS recon_sources)
 add_stage(cache_features         recon-cache-features         DEPS recon_features)
 add_stage(filter_correspondences recon-filter-correspondences DEPS recon_correspondence)
-add_stage(align_pairs            recon-align-pairs            DEPS recon_registration recon_eval
+add_stage(align_pairs            recon-align-pairs            DEPS recon_registration recon_eval fmt::fmt
           recon_stage_cache_features)
-add_stage(refine_bundle          recon-refine-bundle          DEPS recon_optim recon_eval
-          recon_stage_filter_correspondences recon_stage_align_pairs)
+add_stage(refine_bundle          recon-refine-bundle          DEPS recon_optim recon_retrieval recon_eval fmt::fmt
+          recon_stage_filter_correspondences recon_stage_cache_features)
 add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion opencv_imgproc)
 
 # The stage registry (stages/registry.cc) knows every built stage; each define RECON_HAVE_<STAGE>.

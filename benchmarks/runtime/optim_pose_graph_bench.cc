@@ -130,7 +130,7 @@ void BM_PoseGraph1000Frames50Loops(benchmark::State& state) {
   PoseGraphOptions o;
   o.num_threads = static_cast<int>(state.range(0));
   o.allow_thread_nondeterminism = o.num_threads > 1;
-  o.outlier_rejection = state.range(1) == 0 ? "switchable" : "prune";
+  o.outlier_rejection = state.range(1) == 0 ? LoopOutlierRejection::kSwitchable : LoopOutlierRejection::kPrune;
   const std::vector<PoseGraphEdge>& edges = state.range(2) == 0 ? g.edges : g.edges_out;
   const PoseGraphResult check = OptimizePoseGraph(g.init, edges, o);
   PoseGraphOptions o1 = o;
@@ -139,7 +139,7 @@ void BM_PoseGraph1000Frames50Loops(benchmark::State& state) {
   std::fprintf(stderr,
                "pose graph %s threads %d %s: ATE odometry %.4f m -> %.4f m, inactive loops %d, %d solves, "
                "%d iterations, bit-equal to 1 thread: %s\n",
-               o.outlier_rejection.c_str(), o.num_threads, state.range(2) ? "with 5 wrong loops" : "clean",
+               LoopOutlierRejectionChoices().NameOf(o.outlier_rejection).c_str(), o.num_threads, state.range(2) ? "with 5 wrong loops" : "clean",
                Ate(g.init, g.gt), Ate(check.world_from_cam, g.gt), check.num_inactive_loop_edges, check.num_solves,
                check.iterations, same ? "yes" : "NO");
   std::fprintf(stderr, "%s", check.brief_report.c_str());
@@ -234,12 +234,12 @@ void BM_BundleAdjustment200Frames(benchmark::State& state) {
   BundleAdjustmentOptions o;
   o.num_threads = static_cast<int>(state.range(0));
   o.allow_thread_nondeterminism = o.num_threads > 1;
-  o.linear_solver = state.range(1) == 0 ? "sparse_schur" : "iterative_schur";
+  o.linear_solver = state.range(1) == 0 ? ceres::SPARSE_SCHUR : ceres::ITERATIVE_SCHUR;
   const BundleAdjustmentResult check = RunBundleAdjustment(f.K, f.init, f.frames, f.matches, o);
   std::fprintf(stderr,
                "BA %s threads %d: %d landmarks, %d observations (%.0f per frame), pose error %.4f -> %.5f m, "
                "reprojection RMSE %.2f -> %.3f px, %d iterations, %s\n",
-               o.linear_solver.c_str(), o.num_threads, check.num_landmarks, check.num_observations,
+               LinearSolverName(o.linear_solver).c_str(), o.num_threads, check.num_landmarks, check.num_observations,
                double(check.num_observations) / f.frames.size(), MeanPoseError(f.init, f.gt),
                MeanPoseError(check.world_from_cam, f.gt), check.reprojection_rmse_before_px,
                check.reprojection_rmse_after_px, check.iterations, check.converged ? "converged" : "NOT converged");

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <fmt/format.h>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -26,9 +26,7 @@ double NiceStep(double range, int target_ticks) {
 
 std::string TickLabel(double v, double step) {
   const int decimals = std::max(0, int(-std::floor(std::log10(step) + 1e-9)));
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.*f", decimals, std::abs(v) < 0.5 * step * 1e-6 ? 0.0 : v);
-  return buf;
+  return fmt::format("{:.{}f}", std::abs(v) < 0.5 * step * 1e-6 ? 0.0 : v, decimals);
 }
 
 // Linear map data -> pixels for one plot area.

@@ -1,10 +1,10 @@
 #include "pipeline/eval/trajectory_metrics.h"
 
 #include <Eigen/SVD>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <numeric>
 #include <tuple>
 
@@ -18,20 +18,10 @@ constexpr double kRadToDeg = 180.0 / M_PI;
 
 double RotationAngleDeg(const Eigen::Quaterniond& q) { return Rigid3d(q, Eigen::Vector3d::Zero()).AngleRad() * kRadToDeg; }
 
-std::string Num(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.9g", v);
-  return buf;
-}
+std::string Num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "null"; }
 
 // Stamps are UNIX seconds: microseconds need 16 significant digits.
-std::string Stamp(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.6f", v);
-  return buf;
-}
+std::string Stamp(double v) { return std::isfinite(v) ? fmt::format("{:.6f}", v) : "null"; }
 
 std::string StatsJson(const ErrorStats& s) {
   return "{\"count\": " + std::to_string(s.count) + ", \"rmse\": " + Num(s.rmse) + ", \"mean\": " + Num(s.mean) +
@@ -85,6 +75,14 @@ ErrorStats ComputeErrorStats(const std::vector<double>& values) {
   const size_t h = v.size() / 2;
   s.median = v.size() % 2 ? v[h] : 0.5 * (v[h - 1] + v[h]);
   return s;
+}
+
+std::optional<size_t> NearestStamp(const std::vector<double>& stamps_s, double t_s, double tolerance_s) {
+  if (stamps_s.empty()) return std::nullopt;
+  size_t m = size_t(std::lower_bound(stamps_s.begin(), stamps_s.end(), t_s) - stamps_s.begin());
+  if (m == stamps_s.size() || (m > 0 && std::abs(stamps_s[m - 1] - t_s) <= std::abs(stamps_s[m] - t_s))) m = m - (m > 0);
+  if (!(std::abs(stamps_s[m] - t_s) <= tolerance_s)) return std::nullopt;
+  return m;
 }
 
 std::vector<std::pair<size_t, size_t>> AssociatePoses(const std::vector<StampedPose>& estimate,
@@ -200,11 +198,8 @@ RpeResult ComputeRpe(const std::vector<StampedPose>& estimate, const std::vector
     std::vector<double> t(n);
     for (size_t k = 0; k < n; ++k) t[k] = estimate[associations[k].first].timestamp_s;
     for (size_t k = 0; k < n; ++k) {
-      const double want = t[k] + delta;
-      auto it = std::lower_bound(t.begin(), t.end(), want);
-      size_t m = size_t(it - t.begin());
-      if (m == n || (m > 0 && std::abs(t[m - 1] - want) <= std::abs(t[m] - want))) m = m == 0 ? 0 : m - 1;
-      if (m > k && std::abs(t[m] - want) <= time_tolerance_s) pairs.emplace_back(k, m);
+      const std::optional<size_t> m = NearestStamp(t, t[k] + delta, time_tolerance_s);
+      if (m && *m > k) pairs.emplace_back(k, *m);
     }
   }
   std::vector<double> te, re;
@@ -264,29 +259,22 @@ std::string TrajectoryEvaluationToJson(const TrajectoryEvaluation& e) {
 }
 
 std::string TrajectoryEvaluationToText(const TrajectoryEvaluation& e) {
-  std::string out;
-  char buf[256];
   const std::string note = e.ate.alignment_status == "ok" ? "" : " (" + e.ate.alignment_status + ")";
-  std::snprintf(buf, sizeof(buf), "%d estimated, %d ground-truth, %d associated poses (max dt %.3f s), ATE alignment %s%s\n",
-                e.num_estimate, e.num_ground_truth, e.num_associated, e.max_dt_s, e.ate.alignment.c_str(), note.c_str());
-  out += buf;
-  std::snprintf(buf, sizeof(buf), "%-22s %6s %10s %10s %10s %10s %10s %10s\n", "metric", "n", "rmse", "mean", "median",
-                "std", "min", "max");
-  out += buf;
+  std::string out = fmt::format("{} estimated, {} ground-truth, {} associated poses (max dt {:.3f} s), ATE alignment {}{}\n",
+                                e.num_estimate, e.num_ground_truth, e.num_associated, e.max_dt_s, e.ate.alignment, note);
+  out += fmt::format("{:<22} {:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n", "metric", "n", "rmse", "mean", "median",
+                     "std", "min", "max");
   auto row = [&](const std::string& name, const ErrorStats& s) {
-    std::snprintf(buf, sizeof(buf), "%-22s %6d %10.5f %10.5f %10.5f %10.5f %10.5f %10.5f\n", name.c_str(), s.count, s.rmse,
-                  s.mean, s.median, s.std, s.min, s.max);
-    out += buf;
+    out += fmt::format("{:<22} {:6d} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f}\n", name, s.count, s.rmse,
+                       s.mean, s.median, s.std, s.min, s.max);
   };
-  char d1[64], d2[64];
-  std::snprintf(d1, sizeof(d1), "%g f", e.rpe_frames.delta);
-  std::snprintf(d2, sizeof(d2), "%g s", e.rpe_seconds.delta);
+  const std::string d1 = fmt::format("{:g} f", e.rpe_frames.delta), d2 = fmt::format("{:g} s", e.rpe_seconds.delta);
   row("ATE trans [m]", e.ate.trans_m);
   row("ATE rot [deg]", e.ate.rot_deg);
-  row(std::string("RPE ") + d1 + " trans [m]", e.rpe_frames.trans_m);
-  row(std::string("RPE ") + d1 + " rot [deg]", e.rpe_frames.rot_deg);
-  row(std::string("RPE ") + d2 + " trans [m]", e.rpe_seconds.trans_m);
-  row(std::string("RPE ") + d2 + " rot [deg]", e.rpe_seconds.rot_deg);
+  row("RPE " + d1 + " trans [m]", e.rpe_frames.trans_m);
+  row("RPE " + d1 + " rot [deg]", e.rpe_frames.rot_deg);
+  row("RPE " + d2 + " trans [m]", e.rpe_seconds.trans_m);
+  row("RPE " + d2 + " rot [deg]", e.rpe_seconds.rot_deg);
   return out;
 }
 

@@ -26,10 +26,12 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/types.h"
 #include "pipeline/io/tum_trajectory.h"
 
@@ -93,6 +95,11 @@ struct TrajectoryEvaluation {
   RpeResult rpe_seconds;  // delta = rpe_delta_s
 };
 
+// Position in stamps_s (ascending, seconds) of the stamp nearest to t_s when it lies within
+// tolerance_s (|stamp - t_s| <= tolerance_s); on a tie the earlier stamp. nullopt when stamps_s is
+// empty or no stamp is close enough.
+std::optional<size_t> NearestStamp(const std::vector<double>& stamps_s, double t_s, double tolerance_s);
+
 // (estimate index, ground-truth index) pairs, ordered by estimate stamp (ties by index).
 std::vector<std::pair<size_t, size_t>> AssociatePoses(const std::vector<StampedPose>& estimate,
                                                       const std::vector<StampedPose>& ground_truth, double max_dt_s,
@@ -123,5 +130,14 @@ std::string TrajectoryEvaluationToJson(const TrajectoryEvaluation& e);
 // Fixed-width text table: one row per metric (ATE trans/rot, RPE frames trans/rot, RPE s trans/rot)
 // with n, rmse, mean, median, std, min, max; ends with a newline.
 std::string TrajectoryEvaluationToText(const TrajectoryEvaluation& e);
+
+template <class V> void Visit(V& v, TrajectoryMetricsOptions& o) {
+  v("max_dt_s", o.max_dt_s, "s", "estimate/ground-truth association tolerance (TUM: 0.02)", Positive());
+  v("offset_s", o.offset_s, "s", "time offset added to the ground-truth stamps");
+  v("with_scale", o.with_scale, "", "align in Sim(3) instead of SE(3)");
+  v("rpe_delta_frames", o.rpe_delta_frames, "frames", "RPE delta in frames", Min(1));
+  v("rpe_delta_s", o.rpe_delta_s, "s", "RPE delta in seconds", Positive());
+  v("rpe_time_tolerance_s", o.rpe_time_tolerance_s, "s", "partner of t + delta must be this close", Positive());
+}
 
 }  // namespace recon

@@ -62,6 +62,10 @@ struct Obs {
 
 }  // namespace
 
+Choices<TrackConflictPolicy> TrackConflictPolicyChoices() {
+  return {{"drop", TrackConflictPolicy::kDrop}, {"prune", TrackConflictPolicy::kPrune}};
+}
+
 void BundleAdjustmentOptions::Check() const {
   auto num = [](double v) { return std::to_string(v); };
   if (!(pixel_sigma_px > 0)) throw ConfigError("must be > 0; got " + num(pixel_sigma_px), "bundle_adjustment.pixel_sigma_px");
@@ -72,14 +76,12 @@ void BundleAdjustmentOptions::Check() const {
   if (!(huber_scale >= 0)) throw ConfigError("must be >= 0; got " + num(huber_scale), "bundle_adjustment.huber_scale");
   if (min_track_length < 2)
     throw ConfigError("must be >= 2; got " + std::to_string(min_track_length), "bundle_adjustment.min_track_length");
-  if (conflict_policy != "drop" && conflict_policy != "prune")
-    throw ConfigError("must be one of drop, prune; got '" + conflict_policy + "'", "bundle_adjustment.conflict_policy");
   if (!(min_depth_m > 0)) throw ConfigError("must be > 0; got " + num(min_depth_m), "bundle_adjustment.min_depth_m");
   if (max_iterations < 1)
     throw ConfigError("must be >= 1; got " + std::to_string(max_iterations), "bundle_adjustment.max_iterations");
   if (num_threads < 1)
     throw ConfigError("must be >= 1; got " + std::to_string(num_threads), "bundle_adjustment.num_threads");
-  optim_internal::CheckLinearSolverName(linear_solver, /*allow_schur=*/true, "bundle_adjustment.linear_solver");
+  CheckLinearSolver(linear_solver, BundleAdjustmentLinearSolverChoices(), "bundle_adjustment.linear_solver");
   if (!(function_tolerance > 0))
     throw ConfigError("must be > 0; got " + num(function_tolerance), "bundle_adjustment.function_tolerance");
   if (!(gradient_tolerance > 0))
@@ -160,7 +162,7 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
     for (size_t k = 1; k < tr.size(); ++k)
       if (tr[k].frame == tr[k - 1].frame) conflict[k] = conflict[k - 1] = any_conflict = true;
     if (any_conflict) {
-      if (options.conflict_policy == "drop") {
+      if (options.conflict_policy == TrackConflictPolicy::kDrop) {
         ++res.tracks.num_dropped_conflict;
         continue;
       }
@@ -348,7 +350,7 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = static_cast<ceres::LinearSolverType>(optim_internal::LinearSolverTypeId(options.linear_solver));
+    so.linear_solver_type = options.linear_solver;
     so.sparse_linear_algebra_library_type =
         static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
     if (ceres::IsSchurType(so.linear_solver_type)) so.linear_solver_ordering = ordering;

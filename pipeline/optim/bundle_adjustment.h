@@ -38,8 +38,10 @@
 #include <utility>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/camera.h"
 #include "pipeline/core/types.h"
+#include "pipeline/optim/linear_solver.h"
 
 namespace recon {
 
@@ -57,6 +59,9 @@ struct BaMatchList {
   std::vector<std::pair<uint32_t, uint32_t>> matches;
 };
 
+enum class TrackConflictPolicy : uint8_t { kDrop = 0, kPrune = 1 };
+Choices<TrackConflictPolicy> TrackConflictPolicyChoices();  // "drop" | "prune"
+
 struct BundleAdjustmentOptions {
   double pixel_sigma_px = 1.0;            // standard deviation of keypoint positions, px; > 0
   double depth_sigma_coeff_per_m = 1.425e-3;  // depth sigma = coeff * depth^2 (Kinect, Khoshelham 2012), 1/m; >= 0
@@ -64,7 +69,7 @@ struct BundleAdjustmentOptions {
   bool use_depth_residual = true;         // add the depth residual where depth is valid
   double huber_scale = 2.0;               // Huber loss scale in sigma units; 0 = plain least squares; >= 0
   int min_track_length = 2;               // minimum frames per track; >= 2
-  std::string conflict_policy = "drop";   // track with 2 keypoints in one frame: "drop" | "prune"
+  TrackConflictPolicy conflict_policy = TrackConflictPolicy::kDrop;  // track with 2 keypoints in one frame
   double min_depth_m = 0.05;              // observations whose initial landmark is nearer (z_cam) are dropped, m; > 0
   int max_iterations = 50;                // Ceres iterations; >= 1
   int num_threads = 1;                    // Ceres threads, used only with allow_thread_nondeterminism; >= 1
@@ -72,7 +77,8 @@ struct BundleAdjustmentOptions {
   // changes in its last bits from run to run. false (default): the solve runs on 1 thread, so the
   // result is bit-identical for any num_threads; true: num_threads are used (faster, not bit-stable).
   bool allow_thread_nondeterminism = false;
-  std::string linear_solver = "sparse_schur";  // "sparse_schur" | "iterative_schur" | "dense_schur" | "sparse_normal_cholesky"
+  // SPARSE_SCHUR | ITERATIVE_SCHUR | DENSE_SCHUR | SPARSE_NORMAL_CHOLESKY
+  ceres::LinearSolverType linear_solver = ceres::SPARSE_SCHUR;
   double function_tolerance = 1e-8;       // Ceres relative cost-change tolerance; > 0
   double gradient_tolerance = 1e-12;      // Ceres gradient tolerance; > 0
   double parameter_tolerance = 1e-10;     // Ceres relative step tolerance; > 0
@@ -117,5 +123,24 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& intrinsics,
                                            const std::vector<BaFrameObservations>& frames,
                                            const std::vector<BaMatchList>& matches,
                                            const BundleAdjustmentOptions& options = {});
+
+// The fields of BundleAdjustmentOptions (refine_bundle lists them beside its own "enabled").
+template <class V> void Visit(V& v, BundleAdjustmentOptions& o) {
+  v("pixel_sigma_px", o.pixel_sigma_px, "px", "keypoint position noise", Positive());
+  v("depth_sigma_coeff_per_m", o.depth_sigma_coeff_per_m, "1/m", "depth sigma = coeff * z^2", Min(0));
+  v("depth_sigma_min_m", o.depth_sigma_min_m, "m", "floor of the depth sigma", Positive());
+  v("use_depth_residual", o.use_depth_residual, "", "add the depth residual where depth is valid");
+  v("huber_scale", o.huber_scale, "", "Huber scale in sigma units (0 = least squares)", Min(0));
+  v("min_track_length", o.min_track_length, "frames", "shorter tracks are dropped", Min(2));
+  v("conflict_policy", o.conflict_policy, "", "track with two keypoints in one frame", TrackConflictPolicyChoices());
+  v("min_depth_m", o.min_depth_m, "m", "observations nearer than this are dropped", Positive());
+  v("max_iterations", o.max_iterations, "", "Ceres iterations", Min(1));
+  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
+  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
+  v("linear_solver", o.linear_solver, "", "Ceres linear solver", BundleAdjustmentLinearSolverChoices());
+  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
+  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
+  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
+}
 
 }  // namespace recon

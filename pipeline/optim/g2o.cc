@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
-#include <cstdio>
+#include <fmt/format.h>
 #include <cstdlib>
 #include <map>
 #include <sstream>
@@ -26,9 +26,7 @@ Matrix6d ScaleRotation(const Matrix6d& m, double d) {
 }
 
 void AppendNumber(std::string* out, double x) {
-  char buf[40];
-  std::snprintf(buf, sizeof(buf), " %.17g", x + 0.0);  // + 0.0 turns -0 into 0
-  *out += buf;
+  *out += fmt::format(" {:.17g}", x + 0.0);  // + 0.0 turns -0 into 0
 }
 
 std::vector<std::string> SplitWhitespace(const std::string& line) {

@@ -123,21 +123,26 @@ std::vector<bool> MainComponent(size_t num_frames, const std::vector<PoseGraphEd
   return in;
 }
 
-std::unique_ptr<ceres::LossFunction> MakeLoss(const std::string& name, double scale) {
-  if (name == "huber") return std::make_unique<ceres::HuberLoss>(scale);
-  if (name == "cauchy") return std::make_unique<ceres::CauchyLoss>(scale);
+std::unique_ptr<ceres::LossFunction> MakeLoss(RobustLoss loss, double scale) {
+  if (loss == RobustLoss::kHuber) return std::make_unique<ceres::HuberLoss>(scale);
+  if (loss == RobustLoss::kCauchy) return std::make_unique<ceres::CauchyLoss>(scale);
   return nullptr;
 }
 
 }  // namespace
 
+Choices<RobustLoss> RobustLossChoices() {
+  return {{"huber", RobustLoss::kHuber}, {"cauchy", RobustLoss::kCauchy}, {"none", RobustLoss::kNone}};
+}
+
+Choices<LoopOutlierRejection> LoopOutlierRejectionChoices() {
+  return {{"switchable", LoopOutlierRejection::kSwitchable},
+          {"prune", LoopOutlierRejection::kPrune},
+          {"none", LoopOutlierRejection::kNone}};
+}
+
 void PoseGraphOptions::Check() const {
-  if (robust_loss != "huber" && robust_loss != "cauchy" && robust_loss != "none")
-    throw ConfigError("must be one of huber, cauchy, none; got '" + robust_loss + "'", "pose_graph.robust_loss");
   if (!(loss_scale > 0)) throw ConfigError("must be > 0; got " + std::to_string(loss_scale), "pose_graph.loss_scale");
-  if (outlier_rejection != "switchable" && outlier_rejection != "prune" && outlier_rejection != "none")
-    throw ConfigError("must be one of switchable, prune, none; got '" + outlier_rejection + "'",
-                      "pose_graph.outlier_rejection");
   if (!(switch_prior_weight > 0))
     throw ConfigError("must be > 0; got " + std::to_string(switch_prior_weight), "pose_graph.switch_prior_weight");
   if (!(switch_inactive_below > 0 && switch_inactive_below < 1))
@@ -150,7 +155,7 @@ void PoseGraphOptions::Check() const {
   if (max_iterations < 1)
     throw ConfigError("must be >= 1; got " + std::to_string(max_iterations), "pose_graph.max_iterations");
   if (num_threads < 1) throw ConfigError("must be >= 1; got " + std::to_string(num_threads), "pose_graph.num_threads");
-  optim_internal::CheckLinearSolverName(linear_solver, /*schur=*/false, "pose_graph.linear_solver");
+  CheckLinearSolver(linear_solver, PoseGraphLinearSolverChoices(), "pose_graph.linear_solver");
   if (!(function_tolerance > 0))
     throw ConfigError("must be > 0; got " + std::to_string(function_tolerance), "pose_graph.function_tolerance");
   if (!(gradient_tolerance > 0))
@@ -214,7 +219,7 @@ PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std
   }
   for (size_t k = 0; k < m; ++k) use[k] = in_main[edges[k].i] && in_main[edges[k].j];
 
-  const bool switchable = options.outlier_rejection == "switchable";
+  const bool switchable = options.outlier_rejection == LoopOutlierRejection::kSwitchable;
   std::vector<bool> is_switched(m, false);
   for (size_t k = 0; k < m; ++k) is_switched[k] = switchable && edges[k].kind == PoseGraphEdge::kLoop;
 
@@ -256,7 +261,7 @@ PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std
     ceres::Solver::Options so;
     so.minimizer_type = ceres::TRUST_REGION;
     so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = static_cast<ceres::LinearSolverType>(optim_internal::LinearSolverTypeId(options.linear_solver));
+    so.linear_solver_type = options.linear_solver;
     so.sparse_linear_algebra_library_type =
         static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
     so.max_num_iterations = options.max_iterations;
@@ -313,7 +318,7 @@ PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std
       reconnect();
       solve_once(false);
     }
-  } else if (options.outlier_rejection == "prune") {
+  } else if (options.outlier_rejection == LoopOutlierRejection::kPrune) {
     solve_once(false);
     // Each round rejects the loop edges above the threshold and restores rejected ones that fit
     // the current solution again (a gross outlier can push correct loops over the threshold in

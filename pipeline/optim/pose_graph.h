@@ -47,7 +47,9 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/types.h"
+#include "pipeline/optim/linear_solver.h"
 
 namespace recon {
 
@@ -63,11 +65,16 @@ struct PoseGraphEdge {
   Kind kind = kOdometry;
 };
 
+enum class RobustLoss : uint8_t { kHuber = 0, kCauchy = 1, kNone = 2 };
+Choices<RobustLoss> RobustLossChoices();  // "huber" | "cauchy" | "none"
+enum class LoopOutlierRejection : uint8_t { kSwitchable = 0, kPrune = 1, kNone = 2 };
+Choices<LoopOutlierRejection> LoopOutlierRejectionChoices();  // "switchable" | "prune" | "none"
+
 struct PoseGraphOptions {
-  std::string robust_loss = "huber";     // loss on loop edges: "huber" | "cauchy" | "none"
+  RobustLoss robust_loss = RobustLoss::kHuber;  // loss on loop edges
   double loss_scale = 3.0;               // robust loss scale, sqrt(chi2) units (Mahalanobis distance); > 0
   bool robust_loss_on_odometry = false;  // also apply the robust loss to odometry edges
-  std::string outlier_rejection = "switchable";  // loop-edge outlier handling: "switchable" | "prune" | "none"
+  LoopOutlierRejection outlier_rejection = LoopOutlierRejection::kSwitchable;  // loop-edge outlier handling
   // switchable: weight w of the prior w (1 - s)^2 per loop edge; > 0. Switching a loop off costs
   // about w, so w acts as the chi2 a loop's misclosure may reach before it is dropped. The paper's
   // w = 1 switches off correct loops whenever the odometry information is overconfident (it
@@ -84,7 +91,8 @@ struct PoseGraphOptions {
   // in its last bits from run to run (seen on 1000 frames). false (default): Ceres runs on 1 thread
   // and the result is bit-identical for any num_threads; true: num_threads are used.
   bool allow_thread_nondeterminism = false;
-  std::string linear_solver = "sparse_normal_cholesky";  // "sparse_normal_cholesky" | "dense_normal_cholesky" | "dense_qr" | "cgnr"
+  // SPARSE_NORMAL_CHOLESKY | DENSE_NORMAL_CHOLESKY | DENSE_QR | CGNR (no Schur type: no landmarks)
+  ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
   double function_tolerance = 1e-12;     // Ceres relative cost-change tolerance; > 0
   double gradient_tolerance = 1e-14;     // Ceres max-norm gradient tolerance; > 0
   double parameter_tolerance = 1e-12;    // Ceres relative step tolerance; > 0
@@ -120,5 +128,25 @@ PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial_world_from
 
 // chi2 of one edge at the given poses (the residual defined at the top of this file).
 double PoseGraphEdgeChi2(const PoseGraphEdge& edge, const Rigid3d& world_from_cam_i, const Rigid3d& world_from_cam_j);
+
+template <class V> void Visit(V& v, PoseGraphOptions& o) {
+  v("robust_loss", o.robust_loss, "", "loss on loop edges", RobustLossChoices());
+  v("loss_scale", o.loss_scale, "", "robust loss scale (Mahalanobis distance)", Positive());
+  v("robust_loss_on_odometry", o.robust_loss_on_odometry, "", "also on odometry edges");
+  v("outlier_rejection", o.outlier_rejection, "", "wrong-loop handling", LoopOutlierRejectionChoices());
+  v("switch_prior_weight", o.switch_prior_weight, "", "switchable: weight of the (1 - s)^2 prior", Positive());
+  v("switch_inactive_below", o.switch_inactive_below, "", "switchable: s below this = inactive", Range(1e-9, 0.999999));
+  v("switch_warm_start", o.switch_warm_start, "", "switchable: first solve with every switch at 1");
+  v("resolve_without_inactive", o.resolve_without_inactive, "", "switchable: re-solve without inactive loops");
+  v("prune_chi2_threshold", o.prune_chi2_threshold, "", "prune: disable loop edges with chi2 above", Positive());
+  v("max_prune_rounds", o.max_prune_rounds, "", "prune: rounds at most", Min(1));
+  v("max_iterations", o.max_iterations, "", "Ceres iterations per solve", Min(1));
+  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
+  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
+  v("linear_solver", o.linear_solver, "", "Ceres linear solver", PoseGraphLinearSolverChoices());
+  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
+  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
+  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
+}
 
 }  // namespace recon

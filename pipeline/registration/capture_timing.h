@@ -23,6 +23,7 @@
 #include <optional>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/camera.h"
 #include "pipeline/core/types.h"
 #include "pipeline/features/feature_set.h"
@@ -88,5 +89,21 @@ class CaptureTimingCompensator {
   double min_delay_s_;
   std::vector<std::optional<CameraTwist>> twist_by_id_;  // indexed by frame id
 };
+
+// Colour/depth capture-time offset compensation (pipeline/registration/capture_timing.h): after a
+// first pass, each frame's keypoint points are resampled in its depth image at the pose the
+// odometry gives the depth's capture time, and every pair is aligned again. Frames whose depth
+// and colour timestamps agree (synthetic, 7-Scenes, Open3D folders) are left as they are.
+struct CaptureTimingOptions {
+  bool compensate = true;     // resample keypoint depth at the depth image's capture time
+  int passes = 1;             // resample-and-realign passes after the first alignment
+  double min_delay_s = 5e-4;  // s, frames with a smaller |depth - colour| time offset are left alone
+};
+
+template <class V> void Visit(V& v, CaptureTimingOptions& o) {
+  v("compensate", o.compensate, "", "resample keypoint depth where the depth image saw it (colour/depth time offset)");
+  v("passes", o.passes, "", "resample-and-realign passes after the first alignment", Range(1, 5));
+  v("min_delay_s", o.min_delay_s, "s", "frames with a smaller depth-colour time offset are left alone", Min(0));
+}
 
 }  // namespace recon

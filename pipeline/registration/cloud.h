@@ -12,6 +12,7 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/camera.h"
 #include "pipeline/core/types.h"
 
@@ -52,5 +53,16 @@ RegistrationCloud TransformCloud(const RegistrationCloud& cloud_in_b, const Rigi
 
 // Concatenation; the result has normals only if every input has them.
 RegistrationCloud MergeClouds(const std::vector<RegistrationCloud>& clouds);
+
+template <class V> void Visit(V& v, DepthCloudOptions& o) {
+  v("pixel_stride", o.pixel_stride, "px", "sample every n-th pixel", Min(1));
+  v("voxel_size_m", o.voxel_size_m, "m", "voxel-grid downsampling after sampling (0 = off)", Min(0));
+  v("min_depth_m", o.min_depth_m, "m", "ignore depth below", Min(0));
+  v("max_depth_m", o.max_depth_m, "m", "ignore depth above", Positive());
+  v("compute_normals", o.compute_normals, "", "estimate normals (needed by point_to_plane)");
+  v("normal_radius_px", o.normal_radius_px, "px", "normal window radius", Min(1));
+  v("normal_max_depth_jump", o.normal_max_depth_jump, "", "window pixels off by more than this share of z are ignored", Positive());
+  v("normal_min_neighbors", o.normal_min_neighbors, "", "minimum valid window pixels for a normal", Min(3));
+}
 
 }  // namespace recon

@@ -26,6 +26,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/camera.h"
 #include "pipeline/core/types.h"
 #include "pipeline/registration/cloud.h"
@@ -34,8 +35,7 @@
 namespace recon {
 
 enum class IcpMethod : uint8_t { kPointToPoint = 0, kPointToPlane = 1, kGeneralized = 2 };
-const char* ToString(IcpMethod m);  // "point_to_point" | "point_to_plane" | "generalized"
-IcpMethod ParseIcpMethod(const std::string& name, const std::string& key = "icp.method");  // throws ConfigError
+Choices<IcpMethod> IcpMethodChoices();  // "point_to_point" | "point_to_plane" | "generalized"
 
 struct IcpOptions {
   IcpMethod method = IcpMethod::kPointToPlane;  // cost function
@@ -86,5 +86,19 @@ IcpResult RefineIcpDepth(const cv::Mat& source_depth_m, const Intrinsics& source
 // target_from_source is world_from_source.
 IcpResult RefineIcpMetascan(const RegistrationCloud& source, const std::vector<RegistrationCloud>& registered_world,
                             const Rigid3d& initial_world_from_source, const IcpOptions& options);
+
+template <class V> void Visit(V& v, IcpOptions& o) {
+  v("method", o.method, "", "ICP cost",
+    IcpMethodChoices());
+  v("max_correspondence_distance_m", o.max_correspondence_distance_m, "m", "pairs farther apart are ignored", Positive());
+  v("max_iterations", o.max_iterations, "", "ICP iterations", Min(1));
+  v("transformation_epsilon", o.transformation_epsilon, "", "stop when the last step moved less", Min(0));
+  v("fitness_epsilon", o.fitness_epsilon, "", "stop when the MSE changes relatively less", Min(0));
+  v("gicp_k_neighbors", o.gicp_k_neighbors, "", "GICP covariance neighbours", Min(3));
+  v("information_sigma_m", o.information_sigma_m, "m", "noise of one ICP residual for the information", Positive());
+  v("information_max_points", o.information_max_points, "", "the information counts at most this many inliers (0 = all)",
+    Min(0));
+  v.Section("cloud", o.cloud, "how depth images become clouds");
+}
 
 }  // namespace recon

@@ -211,20 +211,10 @@ void Score(const RegistrationCloud& source, const RegistrationCloud& target, con
 
 }  // namespace
 
-const char* ToString(IcpMethod m) {
-  switch (m) {
-    case IcpMethod::kPointToPoint: return "point_to_point";
-    case IcpMethod::kPointToPlane: return "point_to_plane";
-    case IcpMethod::kGeneralized: return "generalized";
-  }
-  return "unknown";
-}
-
-IcpMethod ParseIcpMethod(const std::string& name, const std::string& key) {
-  if (name == "point_to_point") return IcpMethod::kPointToPoint;
-  if (name == "point_to_plane") return IcpMethod::kPointToPlane;
-  if (name == "generalized" || name == "gicp") return IcpMethod::kGeneralized;
-  throw ConfigError("unknown ICP method '" + name + "' (expected point_to_point | point_to_plane | generalized)", key);
+Choices<IcpMethod> IcpMethodChoices() {
+  return {{"point_to_point", IcpMethod::kPointToPoint},
+          {"point_to_plane", IcpMethod::kPointToPlane},
+          {"generalized", IcpMethod::kGeneralized}};
 }
 
 void IcpOptions::Check() const {

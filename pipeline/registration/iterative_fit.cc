@@ -19,19 +19,11 @@ const char* ToString(IterativeFitStatus s) {
   return "unknown";
 }
 
-const char* ToString(OutlierRejection r) {
-  switch (r) {
-    case OutlierRejection::kSigma: return "sigma";
-    case OutlierRejection::kFraction: return "fraction";
-  }
-  return "unknown";
+Choices<OutlierRejection> OutlierRejectionChoices() {
+  return {{"sigma", OutlierRejection::kSigma}, {"fraction", OutlierRejection::kFraction}};
 }
 
-OutlierRejection ParseOutlierRejection(const std::string& name, const std::string& key) {
-  if (name == "sigma") return OutlierRejection::kSigma;
-  if (name == "fraction") return OutlierRejection::kFraction;
-  throw ConfigError("unknown outlier rejection '" + name + "' (expected sigma | fraction)", key);
-}
+std::string ToString(OutlierRejection r) { return OutlierRejectionChoices().NameOf(r); }
 
 void IterativeFitOptions::Check() const {
   auto fail = [](const std::string& field, const std::string& rule, double v) {

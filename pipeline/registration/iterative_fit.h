@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/types.h"
 
 namespace recon {
@@ -32,9 +33,8 @@ enum class OutlierRejection : uint8_t {
   kSigma = 0,     // drop every inlier whose residual exceeds sigma_factor * RMS of the inliers
   kFraction = 1,  // drop the worst ceil(drop_fraction * n_inliers) inliers
 };
-const char* ToString(OutlierRejection r);
-// "sigma" | "fraction"; throws ConfigError(key) otherwise.
-OutlierRejection ParseOutlierRejection(const std::string& name, const std::string& key = "iterative_fit.rejection");
+Choices<OutlierRejection> OutlierRejectionChoices();  // "sigma" | "fraction"
+std::string ToString(OutlierRejection r);
 
 struct IterativeFitOptions {
   double max_mse_m2 = 4e-4;          // converged when mean squared residual of the inliers <= this, m^2 (4e-4 = 2 cm RMS); > 0
@@ -64,5 +64,17 @@ struct IterativeFitResult {
 IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
                                      const std::vector<Eigen::Vector3d>& target,
                                      const IterativeFitOptions& options = {});
+
+template <class V> void Visit(V& v, IterativeFitOptions& o) {
+  v("max_mse_m2", o.max_mse_m2, "m^2", "converged when the inliers' mean squared residual is below", Positive());
+  v("max_mean_residual_m", o.max_mean_residual_m, "m", "also require mean |residual| (eq. 3) below this (0 = off)", Min(0));
+  v("max_iterations", o.max_iterations, "", "fits at most", Min(1));
+  v("rejection", o.rejection, "", "which pairs are dropped between fits",
+    OutlierRejectionChoices());
+  v("sigma_factor", o.sigma_factor, "", "sigma: drop residuals above this many RMS", Positive());
+  v("drop_fraction", o.drop_fraction, "", "fraction: drop this share of the worst per fit", Range(1e-6, 0.999999));
+  v("min_inliers", o.min_inliers, "", "never fit fewer points", Min(3));
+  v("min_inlier_fraction", o.min_inlier_fraction, "", "never keep fewer than this share of the input", Range(0, 1));
+}
 
 }  // namespace recon

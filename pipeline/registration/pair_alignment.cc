@@ -3,12 +3,26 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <fmt/format.h>
 
 #include "pipeline/core/error.h"
 #include "pipeline/registration/information.h"
 
 namespace recon {
+
+Choices<PairRefinement> PairRefinementChoices() {
+  return {{"none", PairRefinement::kNone}, {"icp", PairRefinement::kIcp}};
+}
+
+PairFrames LoadPairFramesIfNeeded(const std::string& frames_dir, const FrameIndex& index, const FramePair& pair,
+                                  const PairAlignmentOptions& options) {
+  PairFrames f;
+  if (options.refine != PairRefinement::kIcp) return f;
+  f.source = LoadExtractedFrame(frames_dir, index, index.frames[pair.i]);
+  f.target = LoadExtractedFrame(frames_dir, index, index.frames[pair.j]);
+  f.loaded = true;
+  return f;
+}
 
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
                               const std::vector<Eigen::Vector3d>& dst, const Intrinsics& intrinsics,
@@ -40,7 +54,7 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
       e.iterations += w.iterations;
     }
   }
-  if (o.refine == "icp") {
+  if (o.refine == PairRefinement::kIcp) {
     if (!depth.source || !depth.target) throw InputError("pair_alignment", "refine = icp needs the depth images");
     const IcpResult icp = RefineIcpDepth(depth.source->depth_m, depth.source->intrinsics, depth.target->depth_m,
                                          depth.target->intrinsics, e.j_from_i, o.icp);
@@ -86,12 +100,10 @@ PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& ta
   const IcpResult c = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics, guess, coarse);
   const IcpResult f = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics,
                                      c.target_from_source, icp);
-  char why[160];
   if (f.status != "converged" && f.status != "max_iterations") {
     e.reason = "icp_rescue_rejected (" + f.status + ")";
   } else if (f.fitness < rescue.min_fitness || f.inlier_rmse_m > rescue.max_inlier_rmse_m) {
-    std::snprintf(why, sizeof(why), "icp_rescue_rejected (fitness %.2f, rmse %.4f m)", f.fitness, f.inlier_rmse_m);
-    e.reason = why;
+    e.reason = fmt::format("icp_rescue_rejected (fitness {:.2f}, rmse {:.4f} m)", f.fitness, f.inlier_rmse_m);
   } else {
     e.ok = true;
     e.reason = "ok";

@@ -15,7 +15,10 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/config/options.h"
+#include "pipeline/config/options.h"
 #include "pipeline/core/frame.h"
+#include "pipeline/io/frame_index.h"
 #include "pipeline/registration/anisotropic_fit.h"
 #include "pipeline/registration/edge_file.h"
 #include "pipeline/registration/icp.h"
@@ -47,10 +50,14 @@ struct IcpRescueOptions {
   double max_inlier_rmse_m = 0.02;  // m, RMS distance of those
 };
 
+// Dense refinement after the feature fit.
+enum class PairRefinement : uint8_t { kNone = 0, kIcp = 1 };
+Choices<PairRefinement> PairRefinementChoices();  // "none" | "icp"
+
 struct PairAlignmentOptions {
   IterativeFitOptions fit;
   WeightedFitOptions weighted_fit;
-  std::string refine = "none";        // none | icp
+  PairRefinement refine = PairRefinement::kNone;
   IcpOptions icp;
   double information_sigma_m = 0.01;  // m, noise of one feature correspondence for the information
 };
@@ -74,11 +81,21 @@ std::vector<char> ConsistentWithMotion(const std::vector<Eigen::Vector3d>& src, 
                                        const Rigid3d& j_from_i, const Intrinsics& intrinsics,
                                        const PointNoiseModel& noise, const ReadmitOptions& options);
 
-// Depth images of the pair, needed only when options.refine == "icp" (may be null otherwise).
+// Depth images of the pair, needed only when options.refine is kIcp (may be null otherwise).
 struct PairDepth {
   const Frame* source = nullptr;
   const Frame* target = nullptr;
 };
+
+// The two extracted frames of a pair (10_frames layout, io/frame_index.h), loaded only when
+// `options` refine by ICP; depth() views them (null pointers when not loaded).
+struct PairFrames {
+  Frame source, target;
+  bool loaded = false;
+  PairDepth depth() const { return loaded ? PairDepth{&source, &target} : PairDepth{}; }
+};
+PairFrames LoadPairFramesIfNeeded(const std::string& frames_dir, const FrameIndex& index, const FramePair& pair,
+                                  const PairAlignmentOptions& options);
 
 // intrinsics and noise: of both frames' (undistorted) images, for weighted_fit (the frame index's).
 PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Vector3d>& src,
@@ -91,5 +108,21 @@ PairEdge AlignCorrespondences(const FramePair& pair, const std::vector<Eigen::Ve
 // with reason "icp_rescue_rejected (...)" saying which test failed.
 PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& target, const Rigid3d& guess_j_from_i,
                      const IcpOptions& icp, const IcpRescueOptions& rescue);
+
+template <class V> void Visit(V& v, WeightedFitOptions& o) {
+  v("enabled", o.enabled, "", "refit the SVD inliers by maximum likelihood under the session's sensor_noise");
+  v("max_iterations", o.fit.max_iterations, "", "Gauss-Newton steps", Min(1));
+  v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)", Min(0));
+}
+template <class V> void Visit(V& v, IcpRescueOptions& o) {
+  v("coarse_distance_m", o.coarse_distance_m, "m", "correspondence distance of the first (coarse) ICP run", Positive());
+  v("min_fitness", o.min_fitness, "", "accept when this share of source points has a close target point", Range(0, 1));
+  v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "accept when their RMS distance is below", Positive());
+}
+template <class V> void Visit(V& v, ReadmitOptions& o) {
+  v("enabled", o.enabled, "", "refit with RANSAC's set-aside matches that agree with the first fit under the sensor noise");
+  v("max_sigmas", o.max_sigmas, "sigma", "Mahalanobis gate of a set-aside match under the sensor noise model", Positive());
+  v("max_residual_m", o.max_residual_m, "m", "and at most this 3-D residual to the first fit", Positive());
+}
 
 }  // namespace recon

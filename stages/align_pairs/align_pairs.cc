@@ -1,5 +1,7 @@
 #include "stages/align_pairs/align_pairs.h"
 
+#include <fmt/format.h>
+
 #include <cmath>
 #include <limits>
 #include <map>
@@ -7,7 +9,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
-#include "pipeline/eval/plots.h"
+#include "pipeline/eval/evaluation_artifacts.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
@@ -73,18 +75,13 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
   };
   std::vector<Eigen::Vector3d> src, dst;
   points(RejectReason::kKept, &src, &dst);
-  Frame a, b;
-  PairDepth depth;
-  if (o.refine == "icp") {
-    const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-    a = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.i]);
-    b = LoadExtractedFrame(frames_dir, index, index.frames[c.pair.j]);
-    depth = {&a, &b};
-  }
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const PairFrames frames = LoadPairFramesIfNeeded(frames_dir, index, c.pair, o);
+  const PairDepth depth = frames.depth();
   if (!o.readmit.enabled) return AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
   // readmit: a feature-only first fit (ICP, if asked for, runs once, after the second).
   PairAlignmentOptions first = o;
-  first.refine = "none";
+  first.refine = PairRefinement::kNone;
   const PairEdge e = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, first, depth);
   if (!e.ok) return e;
   std::vector<Eigen::Vector3d> set_src, set_dst;
@@ -96,7 +93,7 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
       src.push_back(set_src[k]);
       dst.push_back(set_dst[k]);
     }
-  if (src.size() == kept && o.refine == "none") return e;
+  if (src.size() == kept && o.refine == PairRefinement::kNone) return e;
   const PairEdge second = AlignCorrespondences(c.pair, src, dst, index.intrinsics, index.noise, o, depth);
   if (!second.ok) return e;
   *readmitted = static_cast<int>(src.size() - kept);
@@ -132,7 +129,7 @@ struct Chain {
 };
 
 Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vector<PairEdge>& edges,
-                    const std::string& fallback) {
+                    OdometryFallback fallback) {
   std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
   for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
   Chain c;
@@ -149,9 +146,10 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
       } else {
         ++c.bridged;
         c.link_ok.push_back(false);
-        step = fallback == "identity" ? Rigid3d() : last_motion;  // constant_velocity, icp (rejected)
+        step = fallback == OdometryFallback::kIdentity ? Rigid3d() : last_motion;  // constant_velocity, icp (rejected)
         c.notes.push_back("frame " + std::to_string(frames[f]->id) + ": pair failed (" +
-                          (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " + fallback);
+                          (it == by_pair.end() ? std::string("no pair") : it->second->reason) + "), " +
+                          OdometryFallbackChoices().NameOf(fallback));
       }
       world_from_cam = world_from_cam * step.Inverse();
     }
@@ -215,124 +213,131 @@ int CompensateCaptureTiming(const StageContext& ctx, const AlignPairsOptions& o,
   return total;
 }
 
-StageReport Execute(const StageContext& ctx, const StagePlan&) {
-  const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
-  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-  const std::string corr_dir = JoinPath(ctx.session_dir, "30_correspondences");
-  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+// The pair files listed in the correspondences manifest (sorted), read in parallel.
+std::vector<PairCorrespondences> ReadCorrespondences(const std::string& corr_dir, const std::string& error_path) {
   const Manifest corr_manifest = ReadManifest(corr_dir);
   std::vector<std::string> corr_files;
   for (const auto& [file, digest] : corr_manifest.outputs)
     if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
   if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
-  const int np = static_cast<int>(corr_files.size());
-  const auto t0 = std::chrono::steady_clock::now();
-  std::vector<PairCorrespondences> corr(np);
-  ParallelForEach(np, [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); }, ctx.stage_dir);
-  FeatureSets measured;  // the frames of the pairs with matches; the map's shape is fixed before the fill
+  std::vector<PairCorrespondences> corr(corr_files.size());
+  ParallelForEach(static_cast<int>(corr.size()), [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); },
+                  error_path);
+  return corr;
+}
+
+// The cached features of the frames of the pairs with matches.
+FeatureSets ReadMeasuredFeatures(const StageContext& ctx, const std::vector<PairCorrespondences>& corr) {
+  FeatureSets measured;  // the map's shape is fixed before the fill
   for (const PairCorrespondences& c : corr)
     if (c.status == PairStatus::kOk) measured[c.pair.i], measured[c.pair.j];
   const std::vector<FeatureSets::iterator> slots = Slots(&measured);
   ParallelForEach(static_cast<int>(slots.size()),
                   [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first), false).features; },
                   ctx.stage_dir);
+  return measured;
+}
 
-  const std::vector<const FrameEntry*> frames = index.OkFrames();
+// Every pair aligned, failed steps rescued (fallback icp) and the odometry chained; then, with
+// capture-timing compensation, realigned from resampled keypoints until nothing changes.
+struct Odometry {
   std::vector<PairEdge> edges;
   Chain chain;
   int rescued = 0;
   int64_t readmitted = 0;
+  int compensated_frames = 0;
+};
+
+Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                       const std::vector<PairCorrespondences>& corr, const FeatureSets& measured) {
+  const std::vector<const FrameEntry*> frames = index.OkFrames();
+  Odometry od;
   auto align = [&](const FeatureSets& sets, const std::string& label) {
-    edges = AlignAll(ctx, o, index, sets, corr, label, &readmitted);
-    if (o.fallback == "icp") rescued = RescueFailedSteps(ctx, o, index, frames, &edges);
-    chain = ChainOdometry(frames, edges, o.fallback);
+    od.edges = AlignAll(ctx, o, index, sets, corr, label, &od.readmitted);
+    if (o.fallback == OdometryFallback::kIcp) od.rescued = RescueFailedSteps(ctx, o, index, frames, &od.edges);
+    od.chain = ChainOdometry(frames, od.edges, o.fallback);
   };
   align(measured, "");
-  StageReport report;
-  int compensated_frames = 0;
   if (o.capture_timing.compensate) {
     FeatureSets sets = measured;
     for (int pass = 0; pass < o.capture_timing.passes; ++pass) {
-      compensated_frames = CompensateCaptureTiming(ctx, o, index, frames, chain, measured, &sets);
-      if (compensated_frames == 0) break;
+      od.compensated_frames = CompensateCaptureTiming(ctx, o, index, frames, od.chain, measured, &sets);
+      if (od.compensated_frames == 0) break;
       align(sets, " (capture timing)");
     }
   }
-  report.manifest.counts["pairs_rescued_by_icp"] = rescued;
-  report.manifest.counts["correspondences_readmitted"] = readmitted;
-  report.manifest.timings_s["align"] = SecondsSince(t0);
-  report.manifest.counts["frames_capture_timing_compensated"] = compensated_frames;
-  const std::vector<StampedPose>& trajectory = chain.trajectory;
-  const std::vector<std::string>& notes = chain.notes;
-  const int64_t bridged = chain.bridged;
+  return od;
+}
+
+// edges.tsv: one line per pair.
+std::string FormatEdgesTsv(const std::vector<PairEdge>& edges) {
+  std::string tsv =
+      "# i\tj\tok\treason\tmethod\tcorrespondences\tinliers\titerations\tconverged\tfitness\tinlier_rmse_m\t"
+      "rotation_deg\ttranslation_m\n";
+  for (const PairEdge& e : edges)
+    tsv += fmt::format("{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{:.4f}\t{:.6f}\t{:.4f}\t{:.5f}\n", e.pair.i, e.pair.j,
+                       e.ok ? 1 : 0, e.reason, e.method, e.correspondences, e.inliers, e.iterations, e.converged ? 1 : 0,
+                       e.fitness, e.inlier_rmse_m, e.j_from_i.AngleRad() * 180 / M_PI, e.j_from_i.translation.norm());
+  return tsv;
+}
+
+// trajectory.tum, edges.bin and edges.tsv, with the pairs' counts and failures.
+void WriteOdometry(const StageContext& ctx, const Odometry& od, StageReport* report) {
   std::string header = "odometry of session " + ctx.session->name +
                        ": camera-to-world, world = first frame's camera; chained consecutive pairs";
-  for (const auto& n : notes) header += "\nbridged: " + n;
-  const std::string traj_text = FormatTumTrajectory(trajectory, header);
+  for (const auto& n : od.chain.notes) header += "\nbridged: " + n;
+  const std::string traj_text = FormatTumTrajectory(od.chain.trajectory, header);
   WriteFileAtomic(JoinPath(ctx.stage_dir, "trajectory.tum"), traj_text);
-  report.manifest.outputs["trajectory.tum"] = Sha256Hex(traj_text);
-  report.manifest.outputs["edges.bin"] = WriteEdgeFile(JoinPath(ctx.stage_dir, "edges.bin"), edges);
-  std::ostringstream tsv;
-  tsv << "# i\tj\tok\treason\tmethod\tcorrespondences\tinliers\titerations\tconverged\tfitness\tinlier_rmse_m\t"
-         "rotation_deg\ttranslation_m\n";
+  report->manifest.outputs["trajectory.tum"] = Sha256Hex(traj_text);
+  report->manifest.outputs["edges.bin"] = WriteEdgeFile(JoinPath(ctx.stage_dir, "edges.bin"), od.edges);
+  const std::string tsv = FormatEdgesTsv(od.edges);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "edges.tsv"), tsv);
+  report->manifest.outputs["edges.tsv"] = Sha256Hex(tsv);
   int64_t failed = 0;
-  for (const PairEdge& e : edges) {
+  for (const PairEdge& e : od.edges) {
     failed += !e.ok;
-    char line[512];
-    std::snprintf(line, sizeof(line), "%u\t%u\t%d\t%s\t%s\t%d\t%d\t%d\t%d\t%.4f\t%.6f\t%.4f\t%.5f\n", e.pair.i,
-                  e.pair.j, e.ok ? 1 : 0, e.reason.c_str(), e.method.c_str(), e.correspondences, e.inliers,
-                  e.iterations, e.converged ? 1 : 0, e.fitness, e.inlier_rmse_m, e.j_from_i.AngleRad() * 180 / M_PI,
-                  e.j_from_i.translation.norm());
-    tsv << line;
     if (!e.ok)
-      report.failures.push_back({static_cast<int64_t>(e.pair.i), e.reason,
-                                 "pair " + std::to_string(e.pair.i) + "-" + std::to_string(e.pair.j)});
+      report->failures.push_back({static_cast<int64_t>(e.pair.i), e.reason,
+                                  "pair " + std::to_string(e.pair.i) + "-" + std::to_string(e.pair.j)});
   }
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "edges.tsv"), tsv.str());
-  report.manifest.outputs["edges.tsv"] = Sha256Hex(tsv.str());
-  report.manifest.counts["pairs"] = np;
-  report.manifest.counts["pairs_failed"] = failed;
-  report.manifest.counts["frames_bridged"] = bridged;
-  std::ostringstream sum;
-  sum << np << " pairs, " << failed << " failed, " << bridged << " bridged";
+  report->manifest.counts["pairs"] = static_cast<int64_t>(od.edges.size());
+  report->manifest.counts["pairs_failed"] = failed;
+  report->manifest.counts["frames_bridged"] = od.chain.bridged;
+  report->summary = fmt::format("{} pairs, {} failed, {} bridged", od.edges.size(), failed, od.chain.bridged);
+}
 
-  // Only what the frames manifest lists is current (a file left by an older run is not).
-  const std::string ref = JoinPath(frames_dir, "reference.tum");
-  if (ReadManifest(frames_dir).outputs.count("reference.tum")) {
-    const std::vector<StampedPose> gt = ReadTumTrajectory(ref);
-    try {
-      const TrajectoryEvaluation ev = EvaluateTrajectory(trajectory, gt, o.evaluation);
-      const std::string json = TrajectoryEvaluationToJson(ev) + "\n";
-      const std::string text = TrajectoryEvaluationToText(ev);
-      WriteFileAtomic(JoinPath(ctx.stage_dir, "metrics.json"), json);
-      WriteFileAtomic(JoinPath(ctx.stage_dir, "metrics.txt"), text);
-      report.manifest.outputs["metrics.json"] = Sha256Hex(json);
-      report.manifest.outputs["metrics.txt"] = Sha256Hex(text);
-      WriteAtePlots(ev.ate, JoinPath(ctx.stage_dir, "trajectory_top.png"), JoinPath(ctx.stage_dir, "ate_error.png"));
-      report.manifest.outputs["trajectory_top.png"] = Sha256File(JoinPath(ctx.stage_dir, "trajectory_top.png"));
-      report.manifest.outputs["ate_error.png"] = Sha256File(JoinPath(ctx.stage_dir, "ate_error.png"));
-      char buf[256];
-      std::snprintf(buf, sizeof(buf), "; ATE RMSE %.2f cm (max %.2f cm), RPE 1 s %.2f cm / %.2f deg (%d poses)",
-                    ev.ate.trans_m.rmse * 100, ev.ate.trans_m.max * 100, ev.rpe_seconds.trans_m.rmse * 100,
-                    ev.rpe_seconds.rot_deg.rmse, ev.num_associated);
-      sum << buf;
-    } catch (const InputError& e) {
-      sum << "; no evaluation (" << e.reason() << ")";
-    }
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const std::string corr_dir = JoinPath(ctx.session_dir, "30_correspondences");
+  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<PairCorrespondences> corr = ReadCorrespondences(corr_dir, ctx.stage_dir);
+  const Odometry od = AlignAndChain(ctx, o, index, corr, ReadMeasuredFeatures(ctx, corr));
+  StageReport report;
+  report.manifest.counts["pairs_rescued_by_icp"] = od.rescued;
+  report.manifest.counts["correspondences_readmitted"] = od.readmitted;
+  report.manifest.timings_s["align"] = SecondsSince(t0);
+  report.manifest.counts["frames_capture_timing_compensated"] = od.compensated_frames;
+  WriteOdometry(ctx, od, &report);
+
+  const EvaluationOutcome ev = WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
+                                                        {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation,
+                                                        &report.manifest.outputs);
+  if (ev.evaluated) {
+    const TrajectoryEvaluation& e = ev.evaluations[0];
+    report.summary += fmt::format("; ATE RMSE {:.2f} cm (max {:.2f} cm), RPE 1 s {:.2f} cm / {:.2f} deg ({} poses)",
+                                  e.ate.trans_m.rmse * 100, e.ate.trans_m.max * 100, e.rpe_seconds.trans_m.rmse * 100,
+                                  e.rpe_seconds.rot_deg.rmse, e.num_associated);
+  } else if (!ev.failure.empty()) {
+    report.summary += "; no evaluation (" + ev.failure + ")";
   }
-  report.summary = sum.str();
-  FailAboveFraction(failed, np, o.max_failed_fraction, "pairs", &report);
+  FailAboveFraction(report.manifest.counts["pairs_failed"], static_cast<int64_t>(od.edges.size()),
+                    o.max_failed_fraction, "pairs", &report);
   return report;
 }
 
 }  // namespace
-
-void AlignPairsOptions::Check() const {
-  CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
-  CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
-}
-
-AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<AlignPairsOptions>(job, kStage); }
 
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {

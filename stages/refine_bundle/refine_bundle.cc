@@ -1,5 +1,7 @@
 #include "stages/refine_bundle/refine_bundle.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -9,19 +11,15 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
-#include "pipeline/correspondence/pair_matcher.h"
 #include "pipeline/correspondence/seeding.h"
-#include "pipeline/eval/plots.h"
+#include "pipeline/eval/evaluation_artifacts.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
-#include "pipeline/io/frame_index.h"
-#include "pipeline/io/tum_trajectory.h"
 #include "pipeline/optim/g2o.h"
-#include "pipeline/registration/capture_timing.h"
-#include "pipeline/registration/edge_file.h"
-#include "pipeline/registration/pair_alignment.h"
+#include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features.h"
 #include "stages/filter_correspondences/filter_correspondences.h"
+#include "stages/refine_bundle/refine_steps.h"
 
 namespace recon {
 namespace {
@@ -46,49 +44,6 @@ StagePlan Plan(const StageContext& ctx) {
   return p;
 }
 
-// One verified loop candidate.
-struct LoopOutcome {
-  LoopCandidate candidate;
-  FramePair pair;  // i = candidate (earlier), j = query
-  int matches = 0, kept = 0;
-  std::string status;  // filter-chain status, or "ok"
-  LoopScoreResult score;
-  bool accepted = false;
-  std::string reason;  // why rejected / "accepted"
-  PairEdge edge;
-  std::vector<Match> kept_matches;  // for bundle adjustment
-  int graph_edge = -1;              // index in the pose graph edges
-  std::string error;
-};
-
-std::string Fmt(const char* f, double a) {
-  char b[64];
-  std::snprintf(b, sizeof(b), f, a);
-  return b;
-}
-
-// Poses per frame id from a TUM trajectory, matched by timestamp (nearest within 0.5 ms).
-std::vector<std::optional<Rigid3d>> PosesByFrame(const FrameIndex& index, const std::vector<StampedPose>& traj,
-                                                 const std::string& path) {
-  std::vector<std::optional<Rigid3d>> out(index.frames.size());
-  std::vector<std::pair<double, size_t>> stamps;
-  for (size_t k = 0; k < traj.size(); ++k) stamps.push_back({traj[k].timestamp_s, k});
-  std::sort(stamps.begin(), stamps.end());
-  for (const FrameEntry* e : index.OkFrames()) {
-    const double t = e->timestamp_ns * 1e-9;
-    auto it = std::lower_bound(stamps.begin(), stamps.end(), std::make_pair(t, size_t{0}));
-    double best = 1e9;
-    size_t k = 0;
-    for (auto c : {it, it == stamps.begin() ? it : it - 1}) {
-      if (c == stamps.end()) continue;
-      if (std::abs(c->first - t) < best) best = std::abs(c->first - t), k = c->second;
-    }
-    if (best <= 5e-4) out[e->id] = traj[k].world_from_cam;
-  }
-  if (traj.empty()) throw InputError(path, "empty trajectory");
-  return out;
-}
-
 std::vector<StampedPose> ToTrajectory(const FrameIndex& index, const std::vector<int>& frames,
                                       const std::vector<Rigid3d>& poses) {
   std::vector<StampedPose> t;
@@ -96,43 +51,42 @@ std::vector<StampedPose> ToTrajectory(const FrameIndex& index, const std::vector
   return t;
 }
 
-StageReport Execute(const StageContext& ctx, const StagePlan&) {
-  const RefineBundleOptions o = RefineBundleOptionsFromJob(*ctx.job);
-  const FilterCorrespondencesOptions fo = FilterCorrespondencesOptionsFromJob(*ctx.job);
-  const AlignPairsOptions ao = AlignPairsOptionsFromJob(*ctx.job);
-  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-  const std::string feat_dir = JoinPath(ctx.session_dir, "20_features");
-  const std::string corr_dir = JoinPath(ctx.session_dir, "30_correspondences");
-  const std::string pw_dir = JoinPath(ctx.session_dir, "40_pairwise");
-  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
-  const Manifest feat_manifest = ReadManifest(feat_dir);
-  const Manifest corr_manifest = ReadManifest(corr_dir);
-  const Manifest pw_manifest = ReadManifest(pw_dir);
-  for (const char* f : {"edges.bin", "trajectory.tum"})
-    if (!pw_manifest.outputs.count(f))
-      throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
-  StageReport report;
-  const auto t_all = std::chrono::steady_clock::now();
+}  // namespace
 
-  // Initial poses: the odometry.
-  const std::string odo_path = JoinPath(pw_dir, "trajectory.tum");
-  const std::vector<StampedPose> odometry = ReadTumTrajectory(odo_path);
-  const std::vector<std::optional<Rigid3d>> odo_pose = PosesByFrame(index, odometry, odo_path);
+std::vector<std::optional<Rigid3d>> PosesByFrame(const FrameIndex& index, const std::vector<StampedPose>& traj,
+                                                 double tolerance_s, const std::string& path) {
+  std::vector<std::optional<Rigid3d>> out(index.frames.size());
+  std::vector<std::pair<double, size_t>> order;
+  for (size_t k = 0; k < traj.size(); ++k) order.push_back({traj[k].timestamp_s, k});
+  std::sort(order.begin(), order.end());
+  std::vector<double> stamps;
+  for (const auto& [t, k] : order) stamps.push_back(t);
+  for (const FrameEntry* e : index.OkFrames())
+    if (const std::optional<size_t> m = NearestStamp(stamps, e->timestamp_ns * 1e-9, tolerance_s))
+      out[e->id] = traj[order[*m].second].world_from_cam;
+  if (traj.empty()) throw InputError(path, "empty trajectory");
+  return out;
+}
+
+InitialPoses InitialPosesFromOdometry(const FrameIndex& index, const std::vector<StampedPose>& odometry,
+                                      const std::string& path) {
+  const std::vector<std::optional<Rigid3d>> odo_pose = PosesByFrame(index, odometry, 5e-4, path);
   const size_t n_ids = index.frames.size();
-  std::vector<Rigid3d> initial(n_ids);
-  std::vector<int> frames;  // frame ids with an initial pose, in session order
+  InitialPoses p;
+  p.world_from_cam.resize(n_ids);
   for (size_t f = 0; f < n_ids; ++f)
-    if (odo_pose[f]) initial[f] = *odo_pose[f], frames.push_back(static_cast<int>(f));
-  if (frames.size() < 2) throw InputError(odo_path, "fewer than two frames with an odometry pose");
-  std::vector<int> position(n_ids, -1);  // session position of each frame id
-  for (size_t p = 0; p < frames.size(); ++p) position[frames[p]] = static_cast<int>(p);
+    if (odo_pose[f]) p.world_from_cam[f] = *odo_pose[f], p.frames.push_back(static_cast<int>(f));
+  if (p.frames.size() < 2) throw InputError(path, "fewer than two frames with an odometry pose");
+  p.position.assign(n_ids, -1);
+  for (size_t k = 0; k < p.frames.size(); ++k) p.position[p.frames[k]] = static_cast<int>(k);
+  return p;
+}
 
-  // Pairwise edges.
-  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
-  std::vector<PoseGraphEdge> graph;
-  std::vector<const PairEdge*> graph_source;  // the pairwise edge of each graph edge (nullptr: loop)
-  int64_t n_odo = 0, n_window = 0;
-  for (const PairEdge& e : pw_edges) {
+RefineGraph GraphFromPairwise(const std::vector<PairEdge>& pairwise, const std::vector<int>& position,
+                              WindowEdges window) {
+  RefineGraph graph;
+  const size_t n_ids = position.size();
+  for (const PairEdge& e : pairwise) {
     if (!e.ok || e.pair.i >= n_ids || e.pair.j >= n_ids || position[e.pair.i] < 0 || position[e.pair.j] < 0) continue;
     PoseGraphEdge g;
     g.i = e.pair.i;
@@ -140,312 +94,390 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     g.j_from_i = e.j_from_i;
     g.information = e.information;
     const bool consecutive = position[e.pair.j] - position[e.pair.i] == 1;
-    g.kind = consecutive || o.window_edges == "trusted" ? PoseGraphEdge::kOdometry : PoseGraphEdge::kLoop;
-    (consecutive ? n_odo : n_window)++;
-    graph.push_back(g);
-    graph_source.push_back(&e);
+    g.kind = consecutive || window == WindowEdges::kTrusted ? PoseGraphEdge::kOdometry : PoseGraphEdge::kLoop;
+    (consecutive ? graph.odometry_edges : graph.window_edges)++;
+    graph.edges.push_back(g);
+    graph.source.push_back(&e);
   }
+  return graph;
+}
 
-  // Keypoints at their capture times (as align_pairs used them), with the odometry's motion.
-  std::optional<CaptureTimingCompensator> timing;
-  if (ao.capture_timing.compensate) {
-    std::vector<const FrameEntry*> entries;
-    std::vector<Rigid3d> poses;
-    std::vector<bool> link_ok;
-    std::set<std::pair<frame_id_t, frame_id_t>> measured;
-    for (const PairEdge& e : pw_edges)
-      if (e.ok) measured.insert({e.pair.i, e.pair.j});
-    for (size_t p = 0; p < frames.size(); ++p) {
-      entries.push_back(&index.frames[frames[p]]);
-      poses.push_back(initial[frames[p]]);
-      if (p > 0) link_ok.push_back(measured.count({frame_id_t(frames[p - 1]), frame_id_t(frames[p])}) > 0);
-    }
-    timing.emplace(index, frames_dir, entries, poses, link_ok, CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
-                   ao.capture_timing.min_delay_s);
-  }
-  // A frame's cached features, at their capture times.
-  auto read_features = [&](frame_id_t id) {
-    FeatureSet fs = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
-    if (timing) timing->Apply(id, &fs);
-    return fs;
-  };
+FeatureSet FeatureReader::operator()(frame_id_t id) const {
+  FeatureSet fs = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(id))).features;
+  if (timing) timing->Apply(id, &fs);
+  return fs;
+}
 
-  // Loop closures.
-  std::vector<LoopOutcome> loops;
-  std::vector<PreparedFrame> kf;            // keyframes' features (also reused by the BA below)
-  std::vector<int> kf_slot(n_ids, -1);      // frame id -> index in kf
-  int64_t n_keyframes = 0;
-  if (o.loops.enabled) {
-    const auto t_loops = std::chrono::steady_clock::now();
-    std::vector<int> keyframes;  // frame ids
-    for (size_t p = 0; p < frames.size(); p += o.loops.keyframe_every)
-      if (feat_manifest.outputs.count(FeatureFileName(frames[p]))) keyframes.push_back(frames[p]);
-    n_keyframes = static_cast<int64_t>(keyframes.size());
-    const int nk = static_cast<int>(keyframes.size());
-    kf.resize(nk);
-    for (int k = 0; k < nk; ++k) kf_slot[keyframes[k]] = k;
-    ParallelForEach(nk, [&](int k) {
-      const FrameEntry& e = index.frames[keyframes[k]];
-      const cv::Mat depth = ChainNeedsCurvature(fo.filters) ? LoadExtractedDepth(frames_dir, e) : cv::Mat();
-      kf[k] = PrepareFrame(read_features(e.id), depth, index.intrinsics, fo.filters);
-    }, feat_dir);
-    std::vector<cv::Mat> descs;
-    std::vector<int> order;
-    for (int k = 0; k < nk; ++k) descs.push_back(kf[k].features.descriptors), order.push_back(position[keyframes[k]]);
-    std::vector<LoopCandidate> cands;
-    int64_t total_desc = 0;
-    for (const cv::Mat& d : descs) total_desc += d.rows;
-    if (nk >= 2 && total_desc >= o.loops.vocabulary.words) {
-      const BowVocabulary vocab = BowVocabulary::Train(descs, o.loops.vocabulary, ctx.job->job.seed);
-      const std::vector<Eigen::VectorXf> bow = vocab.Describe(descs);
-      cands = RankLoopCandidates(bow, order, o.loops.min_separation_frames, o.loops.top_k, o.loops.min_similarity);
-    }
-    report.manifest.timings_s["loop_ranking"] = SecondsSince(t_loops);
-    FilterChainOptions loop_chain = fo.filters;
-    if (o.loops.ransac_inlier_threshold_m > 0) loop_chain.ransac.inlier_threshold_m = o.loops.ransac_inlier_threshold_m;
-    const int nc = static_cast<int>(cands.size());
-    loops.resize(nc);
-    Progress progress(std::string(kStage) + " " + ctx.session->name + " loop candidates", nc, "pairs", ctx.quiet);
+std::vector<LoopOutcome> VerifyLoopCandidates(const std::vector<LoopCandidate>& candidates, const Keyframes& kf,
+                                              const FrameIndex& index, const std::string& frames_dir,
+                                              const LoopVerificationOptions& options, uint64_t job_seed,
+                                              const std::string& progress_label, bool quiet) {
+  const int nc = static_cast<int>(candidates.size());
+  std::vector<LoopOutcome> loops(nc);
+  Progress progress(progress_label, nc, "pairs", quiet);
 #pragma omp parallel for schedule(dynamic, 1)
-    for (int c = 0; c < nc; ++c) {
-      LoopOutcome& L = loops[c];
-      L.candidate = cands[c];
-      const PreparedFrame& s = kf[cands[c].candidate];
-      const PreparedFrame& t = kf[cands[c].query];
-      L.pair = {static_cast<frame_id_t>(keyframes[cands[c].candidate]), static_cast<frame_id_t>(keyframes[cands[c].query])};
-      try {
-        const PairMatch pm = MatchPair(s, t, fo.matching, loop_chain, PairSeed(ctx.job->job.seed, L.pair.i, L.pair.j));
-        L.matches = static_cast<int>(pm.matches.size());
-        L.kept = static_cast<int>(pm.chain.kept.size());
-        L.status = ToString(pm.chain.status);
-        if (pm.chain.status != PairStatus::kOk || !pm.chain.has_transform) {
-          L.reason = pm.chain.status != PairStatus::kOk ? L.status : "no_ransac_transform";
-        } else {
-          // S over every match with depth on both sides, under the RANSAC transform (seed 004).
-          std::vector<int> all(pm.matches.size());
-          for (size_t k = 0; k < all.size(); ++k) all[k] = static_cast<int>(k);
-          std::vector<Eigen::Vector3d> src_all, dst_all;
-          KeptPointPairs(s, t, pm.matches, all, &src_all, &dst_all);
-          // P = query (target) points, P' = candidate (source) points, candidate_from_query.
-          L.score = ScoreCandidateTransform(dst_all, src_all, pm.chain.target_from_source.Inverse(), o.loops.score);
-          if (!L.score.accepted) {
-            L.reason = "score_below_threshold";
-          } else {
-            std::vector<Eigen::Vector3d> src, dst;
-            KeptPointPairs(s, t, pm.matches, pm.chain.kept, &src, &dst, &L.kept_matches);
-            Frame a, b;
-            PairDepth depth;
-            if (ao.refine == "icp") {
-              a = LoadExtractedFrame(frames_dir, index, index.frames[L.pair.i]);
-              b = LoadExtractedFrame(frames_dir, index, index.frames[L.pair.j]);
-              depth = {&a, &b};
-            }
-            L.edge = AlignCorrespondences(L.pair, src, dst, index.intrinsics, index.noise, ao, depth);
-            if (!L.edge.ok) {
-              L.reason = "alignment_" + L.edge.reason;
-            } else if (L.edge.inliers < o.loops.min_inliers) {
-              L.reason = "too_few_fit_inliers";
-            } else if (L.edge.inlier_rmse_m > o.loops.max_inlier_rmse_m) {
-              L.reason = "fit_rmse_too_high";
-            } else {
-              L.accepted = true;
-              L.reason = "accepted";
-            }
-          }
-        }
-      } catch (const std::exception& ex) {
-        L.error = ex.what();
-      }
-      progress.Tick();
+  for (int c = 0; c < nc; ++c) {
+    LoopOutcome& L = loops[c];
+    L.candidate = candidates[c];
+    L.pair = {static_cast<frame_id_t>(kf.ids[L.candidate.candidate]), static_cast<frame_id_t>(kf.ids[L.candidate.query])};
+    try {
+      L.verification = VerifyPair(kf.prepared[L.candidate.candidate], kf.prepared[L.candidate.query], L.pair,
+                                  PairSeed(job_seed, L.pair.i, L.pair.j), index.intrinsics, index.noise, options,
+                                  [&] { return LoadPairFramesIfNeeded(frames_dir, index, L.pair, options.alignment); });
+    } catch (const std::exception& ex) {
+      L.error = ex.what();
     }
-    progress.Done();
-    for (const LoopOutcome& L : loops)
-      if (!L.error.empty())
-        throw InputError(ctx.stage_dir, "loop candidate " + std::to_string(L.pair.i) + "-" + std::to_string(L.pair.j) +
-                                            ": " + L.error);
-    report.manifest.timings_s["loop_detection"] = SecondsSince(t_loops);
-    for (LoopOutcome& L : loops) {
-      if (!L.accepted) continue;
-      PoseGraphEdge g;
-      g.i = L.pair.i;
-      g.j = L.pair.j;
-      g.j_from_i = L.edge.j_from_i;
-      g.information = L.edge.information;
-      g.kind = PoseGraphEdge::kLoop;
-      L.graph_edge = static_cast<int>(graph.size());
-      graph.push_back(g);
-      graph_source.push_back(nullptr);
+    progress.Tick();
+  }
+  progress.Done();
+  return loops;
+}
+
+void AddLoopEdges(std::vector<LoopOutcome>* loops, RefineGraph* graph) {
+  for (LoopOutcome& L : *loops) {
+    if (!L.verification.accepted) continue;
+    PoseGraphEdge g;
+    g.i = L.pair.i;
+    g.j = L.pair.j;
+    g.j_from_i = L.verification.edge.j_from_i;
+    g.information = L.verification.edge.information;
+    g.kind = PoseGraphEdge::kLoop;
+    L.graph_edge = static_cast<int>(graph->edges.size());
+    graph->edges.push_back(g);
+    graph->source.push_back(nullptr);
+  }
+}
+
+std::string FormatLoopsTsv(const std::vector<LoopOutcome>& loops, const PoseGraphResult& pg, const FrameIndex& index) {
+  std::string lt =
+      "# query\tcandidate\trank\tsimilarity\tmatches\tkept\tstatus\tscore\tvalid_pairs\tpenalty\tdecision\t"
+      "reason\tinliers\tinlier_rmse_m\tswitch\tchi2\tactive\tref_error_m\tref_error_deg\n";
+  for (const LoopOutcome& L : loops) {
+    const LoopVerification& v = L.verification;
+    const bool in_graph = L.graph_edge >= 0;
+    const bool active = in_graph && pg.edges[L.graph_edge].active;
+    lt += fmt::format("{}\t{}\t{}\t{:.4f}\t{}\t{}\t{}\t{:.4f}\t{}\t{:.4f}\t{}\t{}\t{}\t{:.4f}\t{}\t{}\t{}", L.pair.j,
+                      L.pair.i, L.candidate.rank, L.candidate.similarity, v.matches, v.kept, v.status, v.score.score,
+                      v.score.num_valid, v.score.penalty, v.accepted ? "accept" : "reject", v.reason, v.edge.inliers,
+                      v.edge.inlier_rmse_m, in_graph ? fmt::format("{:.4f}", pg.edges[L.graph_edge].switch_value) : "-",
+                      in_graph ? fmt::format("{:.3f}", pg.edges[L.graph_edge].chi2) : "-", active ? 1 : 0);
+    // The loop's error against the reference poses (when both frames have one).
+    const FrameEntry& ei = index.frames[L.pair.i];
+    const FrameEntry& ej = index.frames[L.pair.j];
+    if (v.edge.ok && ei.has_pose && ej.has_pose) {
+      const Rigid3d err = (ej.world_from_cam.Inverse() * ei.world_from_cam).Inverse() * v.edge.j_from_i;
+      lt += fmt::format("\t{:.4f}\t{:.3f}\n", err.translation.norm(), err.AngleRad() * 180 / M_PI);
+    } else {
+      lt += "\t-\t-\n";
     }
   }
+  return lt;
+}
 
-  // Pose graph.
-  const auto t_pg = std::chrono::steady_clock::now();
-  const PoseGraphResult pg = OptimizePoseGraph(initial, graph, o.pose_graph);
-  report.manifest.timings_s["pose_graph"] = SecondsSince(t_pg);
-  std::string ceres = "# pose graph\n" + pg.full_report;
-  std::vector<Rigid3d> final_poses = pg.world_from_cam;
-  std::vector<bool> in_component = pg.in_main_component;
+namespace {
 
-  // Bundle adjustment over the kept matches of the active pairwise edges and loops.
+// What Execute reads once: options, folders, the frame index and the upstream manifests.
+struct RefineInputs {
+  RefineBundleOptions o;
+  FilterCorrespondencesOptions fo;
+  AlignPairsOptions ao;
+  std::string frames_dir, feat_dir, corr_dir, pw_dir;
+  FrameIndex index;
+  Manifest feat_manifest, corr_manifest;
+};
+
+// Keypoints at their capture times (as align_pairs used them), with the odometry's motion; none
+// without compensation.
+std::optional<CaptureTimingCompensator> MakeCaptureTiming(const StageContext& ctx, const RefineInputs& in,
+                                                          const InitialPoses& initial,
+                                                          const std::vector<PairEdge>& pw_edges) {
+  if (!in.ao.capture_timing.compensate) return std::nullopt;
+  std::vector<const FrameEntry*> entries;
+  std::vector<Rigid3d> poses;
+  std::vector<bool> link_ok;
+  std::set<std::pair<frame_id_t, frame_id_t>> measured;
+  for (const PairEdge& e : pw_edges)
+    if (e.ok) measured.insert({e.pair.i, e.pair.j});
+  const std::vector<int>& frames = initial.frames;
+  for (size_t p = 0; p < frames.size(); ++p) {
+    entries.push_back(&in.index.frames[frames[p]]);
+    poses.push_back(initial.world_from_cam[frames[p]]);
+    if (p > 0) link_ok.push_back(measured.count({frame_id_t(frames[p - 1]), frame_id_t(frames[p])}) > 0);
+  }
+  return std::optional<CaptureTimingCompensator>(
+      std::in_place, in.index, in.frames_dir, entries, poses, link_ok,
+      CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px, in.ao.capture_timing.min_delay_s);
+}
+
+Keyframes PrepareKeyframes(const RefineInputs& in, const InitialPoses& initial, const FeatureReader& read_features) {
+  Keyframes kf;
+  kf.slot.assign(in.index.frames.size(), -1);
+  for (size_t p = 0; p < initial.frames.size(); p += in.o.loops.keyframe_every)
+    if (in.feat_manifest.outputs.count(FeatureFileName(initial.frames[p]))) kf.ids.push_back(initial.frames[p]);
+  const int nk = static_cast<int>(kf.ids.size());
+  kf.prepared.resize(nk);
+  for (int k = 0; k < nk; ++k) kf.slot[kf.ids[k]] = k;
+  ParallelForEach(nk, [&](int k) {
+    const FrameEntry& e = in.index.frames[kf.ids[k]];
+    const cv::Mat depth = ChainNeedsCurvature(in.fo.filters) ? LoadExtractedDepth(in.frames_dir, e) : cv::Mat();
+    kf.prepared[k] = PrepareFrame(read_features(e.id), depth, in.index.intrinsics, in.fo.filters);
+  }, in.feat_dir);
+  return kf;
+}
+
+// Candidates by bag-of-words similarity (none when there are too few descriptors to train on).
+std::vector<LoopCandidate> RankKeyframes(const Keyframes& kf, const std::vector<int>& position,
+                                         const LoopDetectionOptions& o, uint64_t seed) {
+  std::vector<cv::Mat> descs;
+  std::vector<int> order;
+  int64_t total_desc = 0;
+  for (size_t k = 0; k < kf.ids.size(); ++k) {
+    descs.push_back(kf.prepared[k].features.descriptors);
+    order.push_back(position[kf.ids[k]]);
+    total_desc += descs.back().rows;
+  }
+  if (descs.size() < 2 || total_desc < o.vocabulary.words) return {};
+  const BowVocabulary vocab = BowVocabulary::Train(descs, o.vocabulary, seed);
+  return RankLoopCandidates(vocab.Describe(descs), order, o.min_separation_frames, o.top_k, o.min_similarity);
+}
+
+// The job's matching and filter chain (with the loops' RANSAC distance), S, and align_pairs' fit.
+LoopVerificationOptions LoopVerificationFromJob(const RefineInputs& in) {
+  LoopVerificationOptions v;
+  v.matching = in.fo.matching;
+  v.chain = in.fo.filters;
+  if (in.o.loops.ransac_inlier_threshold_m > 0) v.chain.ransac.inlier_threshold_m = in.o.loops.ransac_inlier_threshold_m;
+  v.score = in.o.loops.score;
+  v.alignment = in.ao;
+  v.min_inliers = in.o.loops.min_inliers;
+  v.max_inlier_rmse_m = in.o.loops.max_inlier_rmse_m;
+  return v;
+}
+
+// Loop closures: keyframes, ranking, verification; accepted loops join the graph.
+struct LoopSearch {
+  Keyframes kf;
+  std::vector<LoopOutcome> loops;
+};
+
+LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial,
+                       const FeatureReader& read_features, RefineGraph* graph, StageReport* report) {
+  LoopSearch ls;
+  ls.kf.slot.assign(in.index.frames.size(), -1);
+  if (!in.o.loops.enabled) return ls;
+  const auto t_loops = std::chrono::steady_clock::now();
+  ls.kf = PrepareKeyframes(in, initial, read_features);
+  const std::vector<LoopCandidate> cands = RankKeyframes(ls.kf, initial.position, in.o.loops, ctx.job->job.seed);
+  report->manifest.timings_s["loop_ranking"] = SecondsSince(t_loops);
+  ls.loops = VerifyLoopCandidates(cands, ls.kf, in.index, in.frames_dir, LoopVerificationFromJob(in), ctx.job->job.seed,
+                                  std::string(kStage) + " " + ctx.session->name + " loop candidates", ctx.quiet);
+  for (const LoopOutcome& L : ls.loops)
+    if (!L.error.empty())
+      throw InputError(ctx.stage_dir, "loop candidate " + std::to_string(L.pair.i) + "-" + std::to_string(L.pair.j) +
+                                          ": " + L.error);
+  report->manifest.timings_s["loop_detection"] = SecondsSince(t_loops);
+  AddLoopEdges(&ls.loops, graph);
+  return ls;
+}
+
+// Every frame's keypoints (keyframes' from memory, the others read) for bundle adjustment.
+std::vector<BaFrameObservations> CollectObservations(const RefineInputs& in, const InitialPoses& initial,
+                                                     const Keyframes& kf, const FeatureReader& read_features) {
+  std::vector<BaFrameObservations> obs(in.index.frames.size());
+  ParallelForEach(static_cast<int>(initial.frames.size()), [&](int p) {
+    const frame_id_t id = static_cast<frame_id_t>(initial.frames[p]);
+    if (!in.feat_manifest.outputs.count(FeatureFileName(id))) return;
+    FeatureSet read;
+    const FeatureSet* fs = kf.slot[id] >= 0 ? &kf.prepared[kf.slot[id]].features : nullptr;
+    if (!fs) {
+      read = read_features(id);
+      fs = &read;
+    }
+    BaFrameObservations& ob = obs[id];
+    for (size_t k = 0; k < fs->size(); ++k) {
+      ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
+      ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
+    }
+  }, in.feat_dir);
+  return obs;
+}
+
+// The kept matches of the active pairwise edges (from 30_correspondences) and of the active loops.
+std::vector<BaMatchList> CollectMatches(const RefineInputs& in, const RefineGraph& graph, const PoseGraphResult& pg,
+                                        const std::vector<LoopOutcome>& loops,
+                                        const std::vector<BaFrameObservations>& obs) {
+  std::vector<BaMatchList> matches;
+  for (size_t g = 0; g < graph.edges.size(); ++g) {
+    if (!pg.edges[g].active || !graph.source[g]) continue;
+    const FramePair pr = graph.source[g]->pair;
+    const std::string name = CorrFileName(pr);
+    if (!in.corr_manifest.outputs.count(name)) continue;
+    const PairCorrespondences c = ReadCorrFile(JoinPath(in.corr_dir, name));
+    BaMatchList ml{pr.i, pr.j, {}};
+    for (int k : c.Kept()) {
+      const Match& m = c.matches[k];
+      if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(obs[pr.i].keypoints_px.size()) ||
+          m.t >= static_cast<int>(obs[pr.j].keypoints_px.size()))
+        throw InputError(JoinPath(in.corr_dir, name), "match index outside the frames' keypoints (rerun filter_correspondences)");
+      ml.matches.push_back({static_cast<uint32_t>(m.s), static_cast<uint32_t>(m.t)});
+    }
+    matches.push_back(std::move(ml));
+  }
+  for (const LoopOutcome& L : loops) {
+    if (L.graph_edge < 0 || !pg.edges[L.graph_edge].active) continue;
+    BaMatchList ml{L.pair.i, L.pair.j, {}};
+    for (const Match& m : L.verification.kept_matches)
+      ml.matches.push_back({static_cast<uint32_t>(m.s), static_cast<uint32_t>(m.t)});
+    matches.push_back(std::move(ml));
+  }
+  return matches;
+}
+
+// The optimised poses: the pose graph's, and bundle adjustment's where it reached the frame.
+struct Refined {
+  PoseGraphResult pg;
   BundleAdjustmentResult ba;
   bool ba_ran = false;
-  if (o.bundle_adjustment.enabled) {
-    const auto t_ba = std::chrono::steady_clock::now();
-    std::vector<BaFrameObservations> obs(n_ids);
-    ParallelForEach(static_cast<int>(frames.size()), [&](int p) {
-      const frame_id_t id = static_cast<frame_id_t>(frames[p]);
-      if (!feat_manifest.outputs.count(FeatureFileName(id))) return;
-      FeatureSet read;  // keyframes' features are in memory already
-      const FeatureSet* fs = kf_slot[id] >= 0 ? &kf[kf_slot[id]].features : nullptr;
-      if (!fs) {
-        read = read_features(id);
-        fs = &read;
-      }
-      BaFrameObservations& ob = obs[id];
-      for (size_t k = 0; k < fs->size(); ++k) {
-        ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
-        ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
-      }
-    }, feat_dir);
-    std::vector<BaMatchList> matches;
-    for (size_t g = 0; g < graph.size(); ++g) {
-      if (!pg.edges[g].active || !graph_source[g]) continue;
-      const FramePair pr = graph_source[g]->pair;
-      const std::string name = CorrFileName(pr);
-      if (!corr_manifest.outputs.count(name)) continue;
-      const PairCorrespondences c = ReadCorrFile(JoinPath(corr_dir, name));
-      BaMatchList ml{pr.i, pr.j, {}};
-      for (int k : c.Kept()) {
-        const Match& m = c.matches[k];
-        if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(obs[pr.i].keypoints_px.size()) ||
-            m.t >= static_cast<int>(obs[pr.j].keypoints_px.size()))
-          throw InputError(JoinPath(corr_dir, name), "match index outside the frames' keypoints (rerun filter_correspondences)");
-        ml.matches.push_back({static_cast<uint32_t>(m.s), static_cast<uint32_t>(m.t)});
-      }
-      matches.push_back(std::move(ml));
-    }
-    for (const LoopOutcome& L : loops) {
-      if (L.graph_edge < 0 || !pg.edges[L.graph_edge].active) continue;
-      BaMatchList ml{L.pair.i, L.pair.j, {}};
-      for (const Match& m : L.kept_matches) ml.matches.push_back({static_cast<uint32_t>(m.s), static_cast<uint32_t>(m.t)});
-      matches.push_back(std::move(ml));
-    }
-    ba = RunBundleAdjustment(index.intrinsics, pg.world_from_cam, obs, matches, o.bundle_adjustment.solver);
-    ba_ran = true;
-    // A frame BA could not reach keeps its pose-graph pose; the gauge of BA is its first optimised
-    // frame, which is also fixed in the pose graph's solution, so both live in one world frame.
-    for (size_t f = 0; f < n_ids; ++f)
-      if (ba.optimised[f] && in_component[f]) final_poses[f] = ba.world_from_cam[f];
-    ceres += "\n# bundle adjustment\n" + ba.full_report;
-    report.manifest.timings_s["bundle_adjustment"] = SecondsSince(t_ba);
-  }
+  std::vector<Rigid3d> final_poses;
+  std::string ceres_report;
+};
 
-  // Artifacts.
+Refined Optimise(const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph, const LoopSearch& ls,
+                 const FeatureReader& read_features, StageReport* report) {
+  Refined r;
+  const auto t_pg = std::chrono::steady_clock::now();
+  r.pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, in.o.pose_graph);
+  report->manifest.timings_s["pose_graph"] = SecondsSince(t_pg);
+  r.ceres_report = "# pose graph\n" + r.pg.full_report;
+  r.final_poses = r.pg.world_from_cam;
+  if (!in.o.bundle_adjustment.enabled) return r;
+  const auto t_ba = std::chrono::steady_clock::now();
+  const std::vector<BaFrameObservations> obs = CollectObservations(in, initial, ls.kf, read_features);
+  const std::vector<BaMatchList> matches = CollectMatches(in, graph, r.pg, ls.loops, obs);
+  r.ba = RunBundleAdjustment(in.index.intrinsics, r.pg.world_from_cam, obs, matches, in.o.bundle_adjustment.solver);
+  r.ba_ran = true;
+  // A frame BA could not reach keeps its pose-graph pose; the gauge of BA is its first optimised
+  // frame, which is also fixed in the pose graph's solution, so both live in one world frame.
+  for (size_t f = 0; f < r.final_poses.size(); ++f)
+    if (r.ba.optimised[f] && r.pg.in_main_component[f]) r.final_poses[f] = r.ba.world_from_cam[f];
+  r.ceres_report += "\n# bundle adjustment\n" + r.ba.full_report;
+  report->manifest.timings_s["bundle_adjustment"] = SecondsSince(t_ba);
+  return r;
+}
+
+// trajectory.tum, trajectory_pose_graph.tum, graph.g2o, ceres_report.txt, loops.tsv, frames.tsv,
+// and the counts and summary.
+void WriteRefined(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph,
+                  const LoopSearch& ls, const Refined& r, StageReport* report) {
+  const std::vector<int>& frames = initial.frames;
+  const std::vector<bool>& in_component = r.pg.in_main_component;
   std::vector<std::string> disconnected;
   for (int f : frames)
     if (!in_component[f]) disconnected.push_back(std::to_string(f));
   std::string header = "refined trajectory of session " + ctx.session->name +
                        ": camera-to-world, world = first frame's camera; pose graph" +
-                       (ba_ran ? " + bundle adjustment" : "");
+                       (r.ba_ran ? " + bundle adjustment" : "");
   if (!disconnected.empty()) {
     header += "\noutside the optimised component (odometry pose kept): frames";
     for (const auto& d : disconnected) header += " " + d;
   }
-  const std::vector<StampedPose> traj_final = ToTrajectory(index, frames, final_poses);
-  const std::vector<StampedPose> traj_pg = ToTrajectory(index, frames, pg.world_from_cam);
   auto put = [&](const std::string& name, const std::string& text) {
     WriteFileAtomic(JoinPath(ctx.stage_dir, name), text);
-    report.manifest.outputs[name] = Sha256Hex(text);
+    report->manifest.outputs[name] = Sha256Hex(text);
   };
-  put("trajectory.tum", FormatTumTrajectory(traj_final, header));
-  put("trajectory_pose_graph.tum", FormatTumTrajectory(traj_pg, "pose graph only, session " + ctx.session->name));
-  put("graph.g2o", FormatG2o(final_poses, graph, static_cast<frame_id_t>(frames.front())));
-  put("ceres_report.txt", ceres);
-  std::ostringstream lt;
-  lt << "# query\tcandidate\trank\tsimilarity\tmatches\tkept\tstatus\tscore\tvalid_pairs\tpenalty\tdecision\t"
-        "reason\tinliers\tinlier_rmse_m\tswitch\tchi2\tactive\tref_error_m\tref_error_deg\n";
-  int64_t accepted = 0, active_loops = 0;
-  for (const LoopOutcome& L : loops) {
-    const bool in_graph = L.graph_edge >= 0;
-    const bool active = in_graph && pg.edges[L.graph_edge].active;
-    accepted += L.accepted;
-    active_loops += active;
-    lt << L.pair.j << '\t' << L.pair.i << '\t' << L.candidate.rank << '\t' << Fmt("%.4f", L.candidate.similarity) << '\t'
-       << L.matches << '\t' << L.kept << '\t' << L.status << '\t' << Fmt("%.4f", L.score.score) << '\t'
-       << L.score.num_valid << '\t' << Fmt("%.4f", L.score.penalty) << '\t' << (L.accepted ? "accept" : "reject")
-       << '\t' << L.reason << '\t' << L.edge.inliers << '\t' << Fmt("%.4f", L.edge.inlier_rmse_m) << '\t' << (in_graph ? Fmt("%.4f", pg.edges[L.graph_edge].switch_value) : "-") << '\t'
-       << (in_graph ? Fmt("%.3f", pg.edges[L.graph_edge].chi2) : "-") << '\t' << (active ? 1 : 0);
-    // The loop's error against the reference poses (when both frames have one).
-    const FrameEntry& ei = index.frames[L.pair.i];
-    const FrameEntry& ej = index.frames[L.pair.j];
-    if (L.edge.ok && ei.has_pose && ej.has_pose) {
-      const Rigid3d err = (ej.world_from_cam.Inverse() * ei.world_from_cam).Inverse() * L.edge.j_from_i;
-      lt << '\t' << Fmt("%.4f", err.translation.norm()) << '\t' << Fmt("%.3f", err.AngleRad() * 180 / M_PI);
-    } else {
-      lt << "\t-\t-";
-    }
-    lt << '\n';
-  }
-  put("loops.tsv", lt.str());
-  std::ostringstream ft;
-  ft << "# frame\ttimestamp_s\tin_optimised_component\tba_optimised\n";
+  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(in.index, frames, r.final_poses), header));
+  put("trajectory_pose_graph.tum", FormatTumTrajectory(ToTrajectory(in.index, frames, r.pg.world_from_cam),
+                                                       "pose graph only, session " + ctx.session->name));
+  put("graph.g2o", FormatG2o(r.final_poses, graph.edges, static_cast<frame_id_t>(frames.front())));
+  put("ceres_report.txt", r.ceres_report);
+  put("loops.tsv", FormatLoopsTsv(ls.loops, r.pg, in.index));
+  std::string ft = "# frame\ttimestamp_s\tin_optimised_component\tba_optimised\n";
   for (int f : frames)
-    ft << f << '\t' << Fmt("%.6f", index.frames[f].timestamp_ns * 1e-9) << '\t' << (in_component[f] ? 1 : 0) << '\t'
-       << (ba_ran && ba.optimised[f] ? 1 : 0) << '\n';
-  put("frames.tsv", ft.str());
+    ft += fmt::format("{}\t{:.6f}\t{}\t{}\n", f, in.index.frames[f].timestamp_ns * 1e-9, in_component[f] ? 1 : 0,
+                      r.ba_ran && r.ba.optimised[f] ? 1 : 0);
+  put("frames.tsv", ft);
 
-  int64_t inactive_window = 0;
-  for (size_t g = 0; g < graph.size(); ++g)
-    if (graph_source[g] && graph[g].kind == PoseGraphEdge::kLoop && !pg.edges[g].active) ++inactive_window;
-  report.manifest.counts["frames"] = static_cast<int64_t>(frames.size());
-  report.manifest.counts["frames_disconnected"] = static_cast<int64_t>(disconnected.size());
-  report.manifest.counts["odometry_edges"] = n_odo;
-  report.manifest.counts["window_edges"] = n_window;
-  report.manifest.counts["window_edges_inactive"] = inactive_window;
-  report.manifest.counts["keyframes"] = n_keyframes;
-  report.manifest.counts["loop_candidates"] = static_cast<int64_t>(loops.size());
-  report.manifest.counts["loops_accepted"] = accepted;
-  report.manifest.counts["loops_active"] = active_loops;
-  if (ba_ran) {
-    report.manifest.counts["ba_landmarks"] = ba.num_landmarks;
-    report.manifest.counts["ba_observations"] = ba.num_observations;
+  int64_t accepted = 0, active_loops = 0, inactive_window = 0;
+  for (const LoopOutcome& L : ls.loops) {
+    accepted += L.verification.accepted;
+    active_loops += L.graph_edge >= 0 && r.pg.edges[L.graph_edge].active;
   }
-  std::ostringstream sum;
-  sum << frames.size() << " frames, " << n_odo << " odometry + " << n_window << " window edges (" << inactive_window
-      << " switched off), " << loops.size() << " loop candidates, " << accepted << " accepted, " << active_loops
-      << " active";
-  if (!disconnected.empty()) sum << ", " << disconnected.size() << " frames disconnected";
-  if (ba_ran)
-    sum << "; BA " << ba.num_landmarks << " landmarks, reprojection " << Fmt("%.2f", ba.reprojection_rmse_before_px)
-        << " -> " << Fmt("%.2f", ba.reprojection_rmse_after_px) << " px";
+  for (size_t g = 0; g < graph.edges.size(); ++g)
+    if (graph.source[g] && graph.edges[g].kind == PoseGraphEdge::kLoop && !r.pg.edges[g].active) ++inactive_window;
+  auto& counts = report->manifest.counts;
+  counts["frames"] = static_cast<int64_t>(frames.size());
+  counts["frames_disconnected"] = static_cast<int64_t>(disconnected.size());
+  counts["odometry_edges"] = graph.odometry_edges;
+  counts["window_edges"] = graph.window_edges;
+  counts["window_edges_inactive"] = inactive_window;
+  counts["keyframes"] = static_cast<int64_t>(ls.kf.ids.size());
+  counts["loop_candidates"] = static_cast<int64_t>(ls.loops.size());
+  counts["loops_accepted"] = accepted;
+  counts["loops_active"] = active_loops;
+  if (r.ba_ran) {
+    counts["ba_landmarks"] = r.ba.num_landmarks;
+    counts["ba_observations"] = r.ba.num_observations;
+  }
+  std::string& sum = report->summary;
+  sum = fmt::format("{} frames, {} odometry + {} window edges ({} switched off), {} loop candidates, {} accepted, {} active",
+                    frames.size(), graph.odometry_edges, graph.window_edges, inactive_window, ls.loops.size(), accepted,
+                    active_loops);
+  if (!disconnected.empty()) sum += fmt::format(", {} frames disconnected", disconnected.size());
+  if (r.ba_ran)
+    sum += fmt::format("; BA {} landmarks, reprojection {:.2f} -> {:.2f} px", r.ba.num_landmarks,
+                       r.ba.reprojection_rmse_before_px, r.ba.reprojection_rmse_after_px);
+}
 
-  // Evaluation against the reference poses (only when the frames manifest lists them).
-  if (ReadManifest(frames_dir).outputs.count("reference.tum")) {
-    const std::vector<StampedPose> gt = ReadTumTrajectory(JoinPath(frames_dir, "reference.tum"));
-    try {
-      const TrajectoryEvaluation ev_odo = EvaluateTrajectory(ToTrajectory(index, frames, initial), gt, o.evaluation);
-      const TrajectoryEvaluation ev_pg = EvaluateTrajectory(traj_pg, gt, o.evaluation);
-      const TrajectoryEvaluation ev = EvaluateTrajectory(traj_final, gt, o.evaluation);
-      const std::string json = "{\"odometry\": " + TrajectoryEvaluationToJson(ev_odo) +
-                               ",\n \"pose_graph\": " + TrajectoryEvaluationToJson(ev_pg) +
-                               ",\n \"final\": " + TrajectoryEvaluationToJson(ev) + "}\n";
-      const std::string text = "== odometry ==\n" + TrajectoryEvaluationToText(ev_odo) + "\n== pose graph ==\n" +
-                               TrajectoryEvaluationToText(ev_pg) + "\n== final (" +
-                               (ba_ran ? "pose graph + BA" : "pose graph") + ") ==\n" + TrajectoryEvaluationToText(ev);
-      put("metrics.json", json);
-      put("metrics.txt", text);
-      WriteAtePlots(ev.ate, JoinPath(ctx.stage_dir, "trajectory_top.png"), JoinPath(ctx.stage_dir, "ate_error.png"));
-      report.manifest.outputs["trajectory_top.png"] = Sha256File(JoinPath(ctx.stage_dir, "trajectory_top.png"));
-      report.manifest.outputs["ate_error.png"] = Sha256File(JoinPath(ctx.stage_dir, "ate_error.png"));
-      sum << "; ATE RMSE odometry " << Fmt("%.2f", ev_odo.ate.trans_m.rmse * 100) << " cm, pose graph "
-          << Fmt("%.2f", ev_pg.ate.trans_m.rmse * 100) << " cm, final " << Fmt("%.2f", ev.ate.trans_m.rmse * 100)
-          << " cm";
-    } catch (const InputError& e) {
-      sum << "; no evaluation (" << e.reason() << ")";
-    }
-  }
+// Odometry, pose graph and final trajectories against the reference poses (when listed).
+void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial, const Refined& r,
+              StageReport* report) {
+  const std::vector<int>& frames = initial.frames;
+  const EvaluationOutcome ev = WriteEvaluationArtifacts(
+      ctx.stage_dir, ReadListedReference(in.frames_dir),
+      {{"odometry", "odometry", ToTrajectory(in.index, frames, initial.world_from_cam)},
+       {"pose_graph", "pose graph", ToTrajectory(in.index, frames, r.pg.world_from_cam)},
+       {"final", std::string("final (") + (r.ba_ran ? "pose graph + BA" : "pose graph") + ")",
+        ToTrajectory(in.index, frames, r.final_poses)}},
+      in.o.evaluation, &report->manifest.outputs);
+  if (ev.evaluated)
+    report->summary += fmt::format("; ATE RMSE odometry {:.2f} cm, pose graph {:.2f} cm, final {:.2f} cm",
+                                   ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100,
+                                   ev.evaluations[2].ate.trans_m.rmse * 100);
+  else if (!ev.failure.empty())
+    report->summary += "; no evaluation (" + ev.failure + ")";
+}
+
+StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  RefineInputs in;
+  in.o = RefineBundleOptionsFromJob(*ctx.job);
+  in.fo = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  in.ao = AlignPairsOptionsFromJob(*ctx.job);
+  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const std::string feat_dir = JoinPath(ctx.session_dir, "20_features");
+  const std::string corr_dir = JoinPath(ctx.session_dir, "30_correspondences");
+  const std::string pw_dir = JoinPath(ctx.session_dir, "40_pairwise");
+  in.frames_dir = frames_dir, in.feat_dir = feat_dir, in.corr_dir = corr_dir, in.pw_dir = pw_dir;
+  in.index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  in.feat_manifest = ReadManifest(feat_dir);
+  in.corr_manifest = ReadManifest(corr_dir);
+  const Manifest pw_manifest = ReadManifest(pw_dir);
+  for (const char* f : {"edges.bin", "trajectory.tum"})
+    if (!pw_manifest.outputs.count(f))
+      throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
+  StageReport report;
+  const auto t_all = std::chrono::steady_clock::now();
+
+  const std::string odo_path = JoinPath(pw_dir, "trajectory.tum");
+  const InitialPoses initial = InitialPosesFromOdometry(in.index, ReadTumTrajectory(odo_path), odo_path);
+  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
+  RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, in.o.window_edges);
+  const std::optional<CaptureTimingCompensator> timing = MakeCaptureTiming(ctx, in, initial, pw_edges);
+  const FeatureReader read_features{in.feat_dir, timing ? &*timing : nullptr};
+  const LoopSearch ls = SearchLoops(ctx, in, initial, read_features, &graph, &report);
+  const Refined r = Optimise(in, initial, graph, ls, read_features, &report);
+  WriteRefined(ctx, in, initial, graph, ls, r, &report);
+  Evaluate(ctx, in, initial, r, &report);
   report.manifest.timings_s["total"] = SecondsSince(t_all);
-  report.summary = sum.str();
   return report;
 }
 

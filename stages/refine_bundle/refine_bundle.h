@@ -1,7 +1,7 @@
 // Stage refine_bundle (global bundle refinement): 40_pairwise/ (+ frames, features,
 // correspondences) -> 50_refined/.
 //
-// 1. Loop closures by place recognition (pipeline/optim/place_recognition.h): every
+// 1. Loop closures by place recognition (pipeline/retrieval/place_recognition.h): every
 //    keyframe_every-th frame with features is a keyframe; a bag-of-words vocabulary is trained on
 //    the keyframes' descriptors; each keyframe ranks the keyframes at least min_separation_frames
 //    earlier by TF-IDF cosine similarity, and the top_k are verified with the job's own matching
@@ -43,10 +43,9 @@
 #include "pipeline/driver/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/optim/bundle_adjustment.h"
-#include "pipeline/optim/loop_score.h"
-#include "pipeline/optim/place_recognition.h"
 #include "pipeline/optim/pose_graph.h"
-#include "stages/align_pairs/align_pairs.h"  // Visit(TrajectoryMetricsOptions)
+#include "pipeline/retrieval/loop_score.h"
+#include "pipeline/retrieval/place_recognition.h"
 
 namespace recon {
 
@@ -80,29 +79,22 @@ struct BundleAdjustmentStageOptions {
   BundleAdjustmentOptions solver = StageBundleAdjustmentDefaults();
 };
 
+// Non-consecutive align_pairs edges: robust (loop-kind, under the robust loss and switches) or
+// trusted (odometry-kind).
+enum class WindowEdges : uint8_t { kRobust = 0, kTrusted = 1 };
+inline Choices<WindowEdges> WindowEdgesChoices() {
+  return {{"robust", WindowEdges::kRobust}, {"trusted", WindowEdges::kTrusted}};
+}
+
 struct RefineBundleOptions {
   LoopDetectionOptions loops;
-  std::string window_edges = "robust";  // non-consecutive align_pairs edges: robust (loop-kind) | trusted (odometry)
+  WindowEdges window_edges = WindowEdges::kRobust;
   PoseGraphOptions pose_graph;
   BundleAdjustmentStageOptions bundle_adjustment;
   TrajectoryMetricsOptions evaluation;
   void Check() const;
 };
 
-template <class V> void Visit(V& v, VocabularyOptions& o) {
-  v("words", o.words, "", "visual words (k-means centres)", Min(2));
-  v("max_training_descriptors", o.max_training_descriptors, "", "k-means on at most this many descriptors", Min(2));
-  v("iterations", o.iterations, "", "Lloyd iterations", Min(1));
-}
-template <class V> void Visit(V& v, LoopScoreOptions& o) {
-  v("cone_angle_deg", o.cone_angle_deg, "deg", "Theta: cone half-angle of a valid pair", Range(1e-6, 179.999));
-  v("butterworth_order", o.butterworth_order, "", "N of the range weight 1 / (1 + (D / D_max)^(2N))", Min(1));
-  v("d_max_m", o.d_max_m, "m", "D_max (0 = farthest candidate point)", Min(0));
-  v("min_valid_pairs", o.min_valid_pairs, "", "fewer valid pairs: Gaussian penalty", Min(0));
-  v("penalty_variance", o.penalty_variance, "", "the 3 x 3 of exp(-(n - 17)^2 / (3 x 3))", Positive());
-  v("normalise_by_all", o.normalise_by_all, "", "divide by all pairs instead of the valid ones");
-  v("accept_threshold", o.accept_threshold, "", "same place when S >= this", Range(0, 1));
-}
 template <class V> void Visit(V& v, LoopDetectionOptions& o) {
   v("enabled", o.enabled, "", "search loop closures by place recognition");
   v("keyframe_every", o.keyframe_every, "frames", "every n-th frame with features is a keyframe", Min(1));
@@ -116,50 +108,14 @@ template <class V> void Visit(V& v, LoopDetectionOptions& o) {
   v.Section("vocabulary", o.vocabulary, "bag-of-words vocabulary trained on the session's keyframes");
   v.Section("score", o.score, "seed 004's place-recognition score S");
 }
-template <class V> void Visit(V& v, PoseGraphOptions& o) {
-  v("robust_loss", o.robust_loss, "", "loss on loop edges", OneOf({"huber", "cauchy", "none"}));
-  v("loss_scale", o.loss_scale, "", "robust loss scale (Mahalanobis distance)", Positive());
-  v("robust_loss_on_odometry", o.robust_loss_on_odometry, "", "also on odometry edges");
-  v("outlier_rejection", o.outlier_rejection, "", "wrong-loop handling", OneOf({"switchable", "prune", "none"}));
-  v("switch_prior_weight", o.switch_prior_weight, "", "switchable: weight of the (1 - s)^2 prior", Positive());
-  v("switch_inactive_below", o.switch_inactive_below, "", "switchable: s below this = inactive", Range(1e-9, 0.999999));
-  v("switch_warm_start", o.switch_warm_start, "", "switchable: first solve with every switch at 1");
-  v("resolve_without_inactive", o.resolve_without_inactive, "", "switchable: re-solve without inactive loops");
-  v("prune_chi2_threshold", o.prune_chi2_threshold, "", "prune: disable loop edges with chi2 above", Positive());
-  v("max_prune_rounds", o.max_prune_rounds, "", "prune: rounds at most", Min(1));
-  v("max_iterations", o.max_iterations, "", "Ceres iterations per solve", Min(1));
-  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
-  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
-  v("linear_solver", o.linear_solver, "", "Ceres linear solver",
-    OneOf({"sparse_normal_cholesky", "dense_normal_cholesky", "dense_qr", "cgnr"}));
-  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
-  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
-  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
-}
 template <class V> void Visit(V& v, BundleAdjustmentStageOptions& s) {
-  BundleAdjustmentOptions& o = s.solver;
   v("enabled", s.enabled, "", "run bundle adjustment after the pose graph");
-  v("pixel_sigma_px", o.pixel_sigma_px, "px", "keypoint position noise", Positive());
-  v("depth_sigma_coeff_per_m", o.depth_sigma_coeff_per_m, "1/m", "depth sigma = coeff * z^2", Min(0));
-  v("depth_sigma_min_m", o.depth_sigma_min_m, "m", "floor of the depth sigma", Positive());
-  v("use_depth_residual", o.use_depth_residual, "", "add the depth residual where depth is valid");
-  v("huber_scale", o.huber_scale, "", "Huber scale in sigma units (0 = least squares)", Min(0));
-  v("min_track_length", o.min_track_length, "frames", "shorter tracks are dropped", Min(2));
-  v("conflict_policy", o.conflict_policy, "", "track with two keypoints in one frame", OneOf({"drop", "prune"}));
-  v("min_depth_m", o.min_depth_m, "m", "observations nearer than this are dropped", Positive());
-  v("max_iterations", o.max_iterations, "", "Ceres iterations", Min(1));
-  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
-  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
-  v("linear_solver", o.linear_solver, "", "Ceres linear solver",
-    OneOf({"sparse_schur", "iterative_schur", "dense_schur", "sparse_normal_cholesky"}));
-  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
-  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
-  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
+  Visit(v, s.solver);
 }
 template <class V> void Visit(V& v, RefineBundleOptions& o) {
   v.Section("loops", o.loops, "loop closures by place recognition (seed 004)");
   v("window_edges", o.window_edges, "", "non-consecutive align_pairs edges: robust (as loops) or trusted (as odometry)",
-    OneOf({"robust", "trusted"}));
+    WindowEdgesChoices());
   v.Section("pose_graph", o.pose_graph, "Ceres pose graph (seed 001 global relaxation)");
   v.Section("bundle_adjustment", o.bundle_adjustment, "RGB-D bundle adjustment after the pose graph");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");

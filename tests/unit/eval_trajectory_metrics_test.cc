@@ -232,5 +232,22 @@ TEST(TrajectoryMetrics, ErrorStatsMatchNumpy) {
   EXPECT_EQ(ComputeErrorStats({}).count, 0);
 }
 
+TEST(EvalNearestStamp, NearestWithinTheToleranceTiesToTheEarlier) {
+  const std::vector<double> t = {1.0, 2.0, 3.0, 3.5};
+  EXPECT_EQ(NearestStamp(t, 2.1, 0.2), std::optional<size_t>(1));
+  EXPECT_EQ(NearestStamp(t, 2.9, 0.2), std::optional<size_t>(2));
+  EXPECT_EQ(NearestStamp(t, 0.95, 0.1), std::optional<size_t>(0));  // before the first
+  EXPECT_EQ(NearestStamp(t, 3.55, 0.1), std::optional<size_t>(3));  // after the last
+  EXPECT_EQ(NearestStamp(t, 2.0, 0.0), std::optional<size_t>(1));   // exact, zero tolerance
+  // The tolerance is honoured: the nearest stamp is 0.3 s away.
+  EXPECT_FALSE(NearestStamp(t, 2.3, 0.2));
+  EXPECT_EQ(NearestStamp(t, 2.3, 0.3 + 1e-12), std::optional<size_t>(1));
+  EXPECT_FALSE(NearestStamp(t, 10.0, 1.0));
+  // Midway between two stamps: the earlier one.
+  EXPECT_EQ(NearestStamp(t, 3.25, 1.0), std::optional<size_t>(2));
+  EXPECT_EQ(NearestStamp(t, 1.5, 1.0), std::optional<size_t>(0));
+  EXPECT_FALSE(NearestStamp({}, 1.0, 100.0));
+}
+
 }  // namespace
 }  // namespace recon

@@ -179,7 +179,7 @@ TEST(OptimBundleAdjustment, TrackConflictsAreDroppedOrPruned) {
   BaMatchList m12{1, 2, {{kp_of(1, p0), kp_of(2, p0)}, {kp_of(1, p1), kp_of(2, p1)}, {kp_of(1, p1), kp_of(2, p2)}}};
   s.matches = {m01, m12};
   BundleAdjustmentOptions o;
-  o.conflict_policy = "drop";
+  o.conflict_policy = TrackConflictPolicy::kDrop;
   BundleAdjustmentResult r = RunBundleAdjustment(s.K, s.gt, s.frames, s.matches, o);
   EXPECT_EQ(r.tracks.num_tracks_built, 2);
   EXPECT_EQ(r.tracks.num_dropped_conflict, 1);
@@ -188,7 +188,7 @@ TEST(OptimBundleAdjustment, TrackConflictsAreDroppedOrPruned) {
   // At the exact poses with exact pixels (depth noise ~1 cm) the landmark is near the true point.
   EXPECT_LT((r.landmarks_world[0] - s.points[p0]).norm(), 0.03);
 
-  o.conflict_policy = "prune";  // B loses its frame-2 observations and keeps frames 0, 1
+  o.conflict_policy = TrackConflictPolicy::kPrune;  // B loses its frame-2 observations and keeps frames 0, 1
   r = RunBundleAdjustment(s.K, s.gt, s.frames, s.matches, o);
   EXPECT_EQ(r.tracks.num_pruned_conflict, 1);
   EXPECT_EQ(r.num_landmarks, 2);
@@ -230,22 +230,20 @@ TEST(OptimBundleAdjustment, BadInputAndOptionsThrow) {
   EXPECT_THROW(RunBundleAdjustment(s.K, s.gt, frames, s.matches), InputError);
   EXPECT_THROW(RunBundleAdjustment(s.K, {s.gt[0]}, s.frames, s.matches), InputError);
   BundleAdjustmentOptions o;
-  o.linear_solver = "dense_qr";
+  o.linear_solver = ceres::DENSE_QR;
   try {
     o.Check();
     ADD_FAILURE();
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "bundle_adjustment.linear_solver");
   }
-  o = BundleAdjustmentOptions{};
-  o.conflict_policy = "split";
-  EXPECT_THROW(o.Check(), ConfigError);
+  EXPECT_THROW(ReadOptions(YAML::Load("{conflict_policy: split}"), "bundle_adjustment", "test.yaml", &o), ConfigError);
   o = BundleAdjustmentOptions{};
   o.min_track_length = 1;
   EXPECT_THROW(o.Check(), ConfigError);
   // iterative_schur works too.
   o = BundleAdjustmentOptions{};
-  o.linear_solver = "iterative_schur";
+  o.linear_solver = ceres::ITERATIVE_SCHUR;
   const BundleAdjustmentResult r = RunBundleAdjustment(s.K, Perturb(s.gt, 0.01, 0.005, 8), s.frames, s.matches, o);
   EXPECT_LT(MeanTranslationError(r.world_from_cam, s.gt), 0.005);
 }

@@ -14,6 +14,13 @@
 namespace recon {
 namespace {
 
+LoopOutlierRejection Rejection(const std::string& name) {
+  for (const auto& [n, v] : LoopOutlierRejectionChoices().items)
+    if (n == name) return v;
+  ADD_FAILURE() << "no outlier rejection '" << name << "'";
+  return LoopOutlierRejection::kNone;
+}
+
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 
 Rigid3d AxisAngle(double angle_rad, const Eigen::Vector3d& axis, const Eigen::Vector3d& t) {
@@ -170,7 +177,7 @@ TEST(OptimPoseGraph, ExactLoopEdgeRemovesMostOfTheOdometryDrift) {
   const int n = 40;
   for (const std::string mode : {"switchable", "prune", "none"}) {
     PoseGraphOptions opt;
-    opt.outlier_rejection = mode;
+    opt.outlier_rejection = Rejection(mode);
     std::vector<double> ratios;
     for (uint64_t seed = 1; seed <= 6; ++seed) {
       const DriftScenario s = MakeDrift(n, 1, seed);
@@ -225,7 +232,7 @@ TEST(OptimPoseGraph, TwoLapsWithRevisitLoopsAndWrongLoopsBeatOdometry) {
         ++added;
       }
       PoseGraphOptions opt;
-      opt.outlier_rejection = mode;
+      opt.outlier_rejection = Rejection(mode);
       const DriftRun d = RunDrift(s, loops, opt);
       int correct_lost = 0, wrong_kept = 0;
       for (size_t k = 0; k < loops.size(); ++k) {
@@ -259,7 +266,7 @@ TEST(OptimPoseGraph, WrongLoopEdgeIsRejectedAndDoesNotHurt) {
   const PoseGraphEdge wrong = WrongLoop(s.gt);
   for (const std::string mode : {"switchable", "prune"}) {
     PoseGraphOptions opt;
-    opt.outlier_rejection = mode;
+    opt.outlier_rejection = Rejection(mode);
     const DriftRun clean = RunDrift(s, {loop}, opt);
     const DriftRun dirty = RunDrift(s, {loop, wrong}, opt);
     const PoseGraphEdgeResult& we = dirty.result.edges.back();
@@ -276,8 +283,8 @@ TEST(OptimPoseGraph, WrongLoopEdgeIsRejectedAndDoesNotHurt) {
   }
   // Without any outlier handling (plain least squares) the wrong edge does damage: the test has teeth.
   PoseGraphOptions none;
-  none.outlier_rejection = "none";
-  none.robust_loss = "none";
+  none.outlier_rejection = LoopOutlierRejection::kNone;
+  none.robust_loss = RobustLoss::kNone;
   const DriftRun clean = RunDrift(s, {loop}, none);
   const DriftRun dirty = RunDrift(s, {loop, wrong}, none);
   std::printf("[least squares] ATE without wrong edge %.4f m, with %.4f m\n", clean.ate_optimised,
@@ -331,7 +338,7 @@ TEST(OptimPoseGraph, ResultDoesNotDependOnThreadCount) {
   extra.push_back(WrongLoop(s.gt));
   for (const std::string mode : {"switchable", "prune"}) {
     PoseGraphOptions o1, o2;
-    o1.outlier_rejection = o2.outlier_rejection = mode;
+    o1.outlier_rejection = o2.outlier_rejection = Rejection(mode);
     o1.num_threads = 1;
     o2.num_threads = 2;
     const DriftRun a = RunDrift(s, extra, o1);
@@ -384,16 +391,15 @@ TEST(OptimPoseGraph, MalformedEdgesAndOptionsThrow) {
   EXPECT_NO_THROW(OptimizePoseGraph(poses, {singular, edge(1, 2)}));
 
   PoseGraphOptions o;
-  o.robust_loss = "tukey";
   try {
-    o.Check();
+    ReadOptions(YAML::Load("{robust_loss: tukey}"), "pose_graph", "test.yaml", &o);
     ADD_FAILURE() << "no throw";
   } catch (const ConfigError& e) {
     EXPECT_EQ(e.key(), "pose_graph.robust_loss");
     EXPECT_NE(std::string(e.what()).find("tukey"), std::string::npos);
   }
   o = PoseGraphOptions{};
-  o.linear_solver = "sparse_schur";  // a Schur solver has no landmarks to eliminate here
+  o.linear_solver = ceres::SPARSE_SCHUR;  // a Schur solver has no landmarks to eliminate here
   EXPECT_THROW(o.Check(), ConfigError);
   o = PoseGraphOptions{};
   o.num_threads = 0;

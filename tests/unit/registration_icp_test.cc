@@ -275,8 +275,9 @@ TEST(IcpOptionsTest, CheckNamesKeys) {
   o = {};
   o.cloud.pixel_stride = 0;
   EXPECT_THROW(o.Check(), ConfigError);
-  EXPECT_EQ(ParseIcpMethod("generalized"), IcpMethod::kGeneralized);
-  EXPECT_THROW(ParseIcpMethod("ndt"), ConfigError);
+  ReadOptions(YAML::Load("{method: generalized}"), "icp", "test.yaml", &o);
+  EXPECT_EQ(o.method, IcpMethod::kGeneralized);
+  EXPECT_THROW(ReadOptions(YAML::Load("{method: ndt}"), "icp", "test.yaml", &o), ConfigError);
 }
 
 TEST(IcpRealData, TumDeskConsecutiveFramesAgreeWithGroundTruth) {

@@ -175,8 +175,9 @@ TEST(IterativeFit, OptionsCheckNamesKey) {
   o = {};
   o.drop_fraction = 1.0;
   EXPECT_THROW(o.Check(), ConfigError);
-  EXPECT_EQ(ParseOutlierRejection("fraction"), OutlierRejection::kFraction);
-  EXPECT_THROW(ParseOutlierRejection("median"), ConfigError);
+  ReadOptions(YAML::Load("{rejection: fraction}"), "fit", "test.yaml", &o);
+  EXPECT_EQ(o.rejection, OutlierRejection::kFraction);
+  EXPECT_THROW(ReadOptions(YAML::Load("{rejection: median}"), "fit", "test.yaml", &o), ConfigError);
 }
 
 }  // namespace

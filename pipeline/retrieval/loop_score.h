@@ -27,6 +27,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "pipeline/config/options.h"
 #include "pipeline/core/types.h"
 
 namespace recon {
@@ -66,5 +67,15 @@ int BestCandidateTransform(const std::vector<Eigen::Vector3d>& query_points,
                            const std::vector<Eigen::Vector3d>& candidate_points,
                            const std::vector<Rigid3d>& candidates, const LoopScoreOptions& options,
                            LoopScoreResult* best = nullptr);
+
+template <class V> void Visit(V& v, LoopScoreOptions& o) {
+  v("cone_angle_deg", o.cone_angle_deg, "deg", "Theta: cone half-angle of a valid pair", Range(1e-6, 179.999));
+  v("butterworth_order", o.butterworth_order, "", "N of the range weight 1 / (1 + (D / D_max)^(2N))", Min(1));
+  v("d_max_m", o.d_max_m, "m", "D_max (0 = farthest candidate point)", Min(0));
+  v("min_valid_pairs", o.min_valid_pairs, "", "fewer valid pairs: Gaussian penalty", Min(0));
+  v("penalty_variance", o.penalty_variance, "", "the 3 x 3 of exp(-(n - 17)^2 / (3 x 3))", Positive());
+  v("normalise_by_all", o.normalise_by_all, "", "divide by all pairs instead of the valid ones");
+  v("accept_threshold", o.accept_threshold, "", "same place when S >= this", Range(0, 1));
+}
 
 }  // namespace recon

@@ -1,4 +1,4 @@
-#include "pipeline/optim/place_recognition.h"
+#include "pipeline/retrieval/place_recognition.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,7 +1,7 @@
 // Bag-of-words place recognition: a revisited place ranks first, a frame of a place never seen
 // before is clearly less similar to anything, training is deterministic, binary descriptors
 // unpack bit by bit, and inconsistent input is an error.
-#include "pipeline/optim/place_recognition.h"
+#include "pipeline/retrieval/place_recognition.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipeline/optim/loop_score.h"
+#include "pipeline/retrieval/loop_score.h"
 
 #include <algorithm>
 #include <cmath>

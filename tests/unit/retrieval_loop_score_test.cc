@@ -4,7 +4,7 @@
 #include <cmath>
 
 #include "pipeline/core/error.h"
-#include "pipeline/optim/loop_score.h"
+#include "pipeline/retrieval/loop_score.h"
 
 namespace recon {
 namespace {

@@ -15,7 +15,7 @@
 // e.g. the frame's position in the session), by
 // similarity descending (ties: earlier position first); the first top_k with similarity >=
 // min_similarity are candidates.
-// Measured: tests/unit/optim_place_recognition_test.cc (synthetic loop: the true revisit is in the
+// Measured: tests/unit/retrieval_place_recognition_test.cc (synthetic loop: the true revisit is in the
 // top K). Determinism: bit-identical for any thread count (no threads inside; the order of the
 // inputs fixes everything). Failure behaviour: bad options throw ConfigError; descriptors of
 // different widths or kinds throw InputError("place_recognition", ...).
@@ -25,6 +25,8 @@
 #include <cstdint>
 #include <opencv2/core.hpp>
 #include <vector>
+
+#include "pipeline/config/options.h"
 
 namespace recon {
 
@@ -66,5 +68,11 @@ struct LoopCandidate {
 std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>& descriptors,
                                               const std::vector<int>& order, int min_separation, int top_k,
                                               double min_similarity);
+
+template <class V> void Visit(V& v, VocabularyOptions& o) {
+  v("words", o.words, "", "visual words (k-means centres)", Min(2));
+  v("max_training_descriptors", o.max_training_descriptors, "", "k-means on at most this many descriptors", Min(2));
+  v("iterations", o.iterations, "", "Lloyd iterations", Min(1));
+}
 
 }  // namespace recon

@@ -1,0 +1,66 @@
+// The options of stage align_pairs (stages.align_pairs of the job), header only: refine_bundle
+// aligns its loops with them and hashes them into its configuration without linking the stage.
+#pragma once
+
+#include "pipeline/config/options.h"
+#include "pipeline/driver/stage.h"
+#include "pipeline/eval/trajectory_metrics.h"
+#include "pipeline/registration/capture_timing.h"
+#include "pipeline/registration/pair_alignment.h"
+
+namespace recon {
+
+// How a failed consecutive pair is bridged in the odometry.
+enum class OdometryFallback : uint8_t { kConstantVelocity = 0, kIdentity = 1, kIcp = 2 };
+inline Choices<OdometryFallback> OdometryFallbackChoices() {
+  return {{"constant_velocity", OdometryFallback::kConstantVelocity},
+          {"identity", OdometryFallback::kIdentity},
+          {"icp", OdometryFallback::kIcp}};
+}
+
+// fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
+struct AlignPairsOptions : PairAlignmentOptions {
+  // RANSAC's set-aside matches consistent with the first fit under the noise model join a second
+  // fit (pair_alignment.h ConsistentWithMotion). Odometry ATE RMSE off -> on (3 sigma, 5 cm),
+  // benchmarks/peers/peers.yaml sessions: fr1/rpy 0.88 -> 0.72 cm (2 / 4 sigma: 0.73 / 0.67;
+  // 3 cm / 10 cm cap: 0.71 / 0.71); synthetic near / middle / far trail 0.08 / 0.10 / 0.24 ->
+  // 0.08 / 0.08 / 0.20 cm; fr1/desk 0.22 -> 0.21 cm; 7-Scenes kitchen (250 frames) 2.30 -> 2.56 cm,
+  // although its RPE is no worse (per frame 0.43 cm / 0.211 deg -> 0.43 cm / 0.209 deg, over 1 s
+  // 2.91 cm / 1.89 deg -> 2.95 cm / 1.77 deg): its colour and depth are not registered, and any
+  // matches beyond the tight kept set cost it ATE (a 3 cm or no cap instead: 2.65 / 2.60 cm).
+  ReadmitOptions readmit;
+  CaptureTimingOptions capture_timing;
+  // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp (depth-only
+  // ICP from the last measured step, icp_rescue; constant velocity when it is rejected).
+  OdometryFallback fallback = OdometryFallback::kIcp;
+  IcpRescueOptions icp_rescue;
+  TrajectoryMetricsOptions evaluation;
+  double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
+  // Throws ConfigError naming "stages.align_pairs.<field>".
+  void Check() const {
+    CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
+    CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
+  }
+};
+
+template <class V> void Visit(V& v, AlignPairsOptions& o) {
+  v.Section("fit", o.fit, "closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)");
+  v.Section("weighted_fit", o.weighted_fit, "maximum-likelihood refit of the SVD inliers under the sensor noise model");
+  v.Section("readmit", o.readmit, "second fit with RANSAC's set-aside matches that agree with the first");
+  v("refine", o.refine, "", "dense refinement after the feature fit: none or icp", PairRefinementChoices());
+  v.Section("icp", o.icp, "ICP refinement (PCL)");
+  v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
+    Positive());
+  v("fallback", o.fallback, "", "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
+    OdometryFallbackChoices());
+  v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
+  v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
+  v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
+  v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
+}
+
+inline AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) {
+  return StageOptionsFromJob<AlignPairsOptions>(job, "align_pairs");
+}
+
+}  // namespace recon
