@@ -90,11 +90,17 @@ void BundleAdjustmentOptions::Check() const {
     throw ConfigError("must be > 0; got " + num(parameter_tolerance), "bundle_adjustment.parameter_tolerance");
 }
 
-BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
-                                           const std::vector<BaFrameObservations>& frames,
-                                           const std::vector<BaMatchList>& matches,
-                                           const BundleAdjustmentOptions& options) {
-  options.Check();
+namespace {
+
+bool ValidDepth(const std::vector<BaFrameObservations>& frames, const Obs& o) {
+  const double d = frames[o.frame].depth_m[o.kp];
+  return std::isfinite(d) && d > 0;
+}
+
+// Throws InputError for malformed frames; returns the offset of each frame's first keypoint in
+// the (frame, keypoint) node numbering (n + 1 entries).
+std::vector<size_t> CheckFramesAndNumberNodes(const Intrinsics& K, const std::vector<Rigid3d>& initial,
+                                              const std::vector<BaFrameObservations>& frames) {
   const size_t n = initial.size();
   if (frames.size() != n)
     throw InputError("bundle_adjustment.frames", "got " + std::to_string(frames.size()) + " frames for " +
@@ -114,8 +120,13 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
       throw InputError(where, "initial pose is not finite");
     offset[f + 1] = offset[f] + fo.keypoints_px.size();
   }
+  return offset;
+}
 
-  // --- Tracks: union-find over (frame, keypoint) nodes.
+// Tracks: union-find over (frame, keypoint) nodes; each track lists its observations by frame.
+std::vector<std::vector<Obs>> BuildTracks(const std::vector<BaFrameObservations>& frames,
+                                          const std::vector<BaMatchList>& matches, const std::vector<size_t>& offset) {
+  const size_t n = frames.size();
   UnionFind uf(offset[n]);
   std::vector<bool> touched(offset[n], false);
   for (size_t mi = 0; mi < matches.size(); ++mi) {
@@ -138,22 +149,25 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
   // Node index order is (frame, keypoint) order, so every track lists its observations by frame.
   std::vector<int> track_of_root(offset[n], -1);
   std::vector<std::vector<Obs>> raw_tracks;
-  {
-    frame_id_t f = 0;
-    for (size_t node = 0; node < offset[n]; ++node) {
-      while (node >= offset[f + 1]) ++f;
-      if (!touched[node]) continue;
-      const size_t root = uf.Find(node);
-      if (track_of_root[root] < 0) {
-        track_of_root[root] = static_cast<int>(raw_tracks.size());
-        raw_tracks.emplace_back();
-      }
-      raw_tracks[track_of_root[root]].push_back({f, static_cast<uint32_t>(node - offset[f])});
+  frame_id_t f = 0;
+  for (size_t node = 0; node < offset[n]; ++node) {
+    while (node >= offset[f + 1]) ++f;
+    if (!touched[node]) continue;
+    const size_t root = uf.Find(node);
+    if (track_of_root[root] < 0) {
+      track_of_root[root] = static_cast<int>(raw_tracks.size());
+      raw_tracks.emplace_back();
     }
+    raw_tracks[track_of_root[root]].push_back({f, static_cast<uint32_t>(node - offset[f])});
   }
+  return raw_tracks;
+}
 
-  BundleAdjustmentResult res;
-  res.tracks.num_tracks_built = static_cast<int>(raw_tracks.size());
+// Conflicting (conflict_policy), short and depth-less tracks dropped, counted in *stats.
+std::vector<std::vector<Obs>> FilterTracks(std::vector<std::vector<Obs>> raw_tracks,
+                                           const std::vector<BaFrameObservations>& frames,
+                                           const BundleAdjustmentOptions& options, BaTrackStats* stats) {
+  stats->num_tracks_built = static_cast<int>(raw_tracks.size());
   std::vector<std::vector<Obs>> tracks;
   tracks.reserve(raw_tracks.size());
   for (std::vector<Obs>& tr : raw_tracks) {
@@ -163,49 +177,51 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
       if (tr[k].frame == tr[k - 1].frame) conflict[k] = conflict[k - 1] = any_conflict = true;
     if (any_conflict) {
       if (options.conflict_policy == TrackConflictPolicy::kDrop) {
-        ++res.tracks.num_dropped_conflict;
+        ++stats->num_dropped_conflict;
         continue;
       }
       std::vector<Obs> kept;
       for (size_t k = 0; k < tr.size(); ++k)
         if (!conflict[k]) kept.push_back(tr[k]);
       if (static_cast<int>(kept.size()) < options.min_track_length) {
-        ++res.tracks.num_dropped_conflict;
+        ++stats->num_dropped_conflict;
         continue;
       }
-      ++res.tracks.num_pruned_conflict;
+      ++stats->num_pruned_conflict;
       tr.swap(kept);
     }
     if (static_cast<int>(tr.size()) < options.min_track_length) {
-      ++res.tracks.num_dropped_short;
+      ++stats->num_dropped_short;
       continue;
     }
     bool has_depth = false;
-    for (const Obs& o : tr) {
-      const double d = frames[o.frame].depth_m[o.kp];
-      has_depth = has_depth || (std::isfinite(d) && d > 0);
-    }
+    for (const Obs& o : tr) has_depth = has_depth || ValidDepth(frames, o);
     if (!has_depth) {
-      ++res.tracks.num_dropped_no_depth;
+      ++stats->num_dropped_no_depth;
       continue;
     }
     tracks.push_back(std::move(tr));
   }
+  return tracks;
+}
 
-  // --- Landmark initialisation and the visibility check under the initial poses.
-  std::vector<Rigid3d> cam_from_world(n);
-  for (size_t f = 0; f < n; ++f) cam_from_world[f] = initial[f].Inverse();
-  auto valid_depth = [&](const Obs& o) {
-    const double d = frames[o.frame].depth_m[o.kp];
-    return std::isfinite(d) && d > 0;
-  };
-  std::vector<Eigen::Vector3d> landmarks;
-  std::vector<std::vector<Obs>> landmark_obs;
+// Landmarks (world frame) at the mean back-projection of their observations with depth, under the
+// initial poses; observations nearer than min_depth_m dropped.
+struct Landmarks {
+  std::vector<Eigen::Vector3d> world;
+  std::vector<std::vector<Obs>> obs;
+};
+
+Landmarks InitialiseLandmarks(const std::vector<std::vector<Obs>>& tracks, const Intrinsics& K,
+                              const std::vector<Rigid3d>& initial, const std::vector<Rigid3d>& cam_from_world,
+                              const std::vector<BaFrameObservations>& frames, const BundleAdjustmentOptions& options,
+                              BaTrackStats* stats) {
+  Landmarks lm;
   for (const std::vector<Obs>& tr : tracks) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     int cnt = 0;
     for (const Obs& o : tr) {
-      if (!valid_depth(o)) continue;
+      if (!ValidDepth(frames, o)) continue;
       const Eigen::Vector2d& uv = frames[o.frame].keypoints_px[o.kp];
       sum += initial[o.frame] * K.Backproject(uv.x(), uv.y(), frames[o.frame].depth_m[o.kp]);
       ++cnt;
@@ -216,177 +232,218 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
       if ((cam_from_world[o.frame] * X).z() >= options.min_depth_m)
         kept.push_back(o);
       else
-        ++res.tracks.num_dropped_observations;
+        ++stats->num_dropped_observations;
     }
     if (kept.size() < 2) {
-      ++res.tracks.num_dropped_short;
+      ++stats->num_dropped_short;
       continue;
     }
-    landmarks.push_back(X);
-    landmark_obs.push_back(std::move(kept));
+    lm.world.push_back(X);
+    lm.obs.push_back(std::move(kept));
   }
+  return lm;
+}
 
-  // --- Gauge: the largest set of frames linked by landmarks.
+// Gauge: the largest set of frames linked by landmarks (per frame: in it); landmarks outside it removed.
+std::vector<bool> KeepMainComponent(size_t n, Landmarks* lm) {
   UnionFind fuf(n);
   std::vector<int> frame_obs_count(n, 0);
-  for (const std::vector<Obs>& lo : landmark_obs)
+  for (const std::vector<Obs>& lo : lm->obs)
     for (const Obs& o : lo) {
       fuf.Union(lo.front().frame, o.frame);
       ++frame_obs_count[o.frame];
     }
   size_t main_root = static_cast<size_t>(-1);
-  {
-    std::vector<size_t> size(n, 0);
-    for (size_t f = 0; f < n; ++f)
-      if (frame_obs_count[f] > 0) ++size[fuf.Find(f)];
-    size_t best = 0;
-    for (size_t f = 0; f < n; ++f)
-      if (size[f] > best) {
-        best = size[f];
-        main_root = f;
-      }
-  }
-  res.optimised.assign(n, false);
+  std::vector<size_t> size(n, 0);
   for (size_t f = 0; f < n; ++f)
-    res.optimised[f] = main_root != static_cast<size_t>(-1) && frame_obs_count[f] > 0 && fuf.Find(f) == main_root;
-
-  // Keep only landmarks of the main component.
-  {
-    size_t w = 0;
-    for (size_t l = 0; l < landmarks.size(); ++l) {
-      if (!res.optimised[landmark_obs[l].front().frame]) continue;
-      if (w != l) {  // no self-move: it would empty the list
-        landmarks[w] = landmarks[l];
-        landmark_obs[w] = std::move(landmark_obs[l]);
-      }
-      ++w;
+    if (frame_obs_count[f] > 0) ++size[fuf.Find(f)];
+  size_t best = 0;
+  for (size_t f = 0; f < n; ++f)
+    if (size[f] > best) {
+      best = size[f];
+      main_root = f;
     }
-    landmarks.resize(w);
-    landmark_obs.resize(w);
+  std::vector<bool> optimised(n, false);
+  for (size_t f = 0; f < n; ++f)
+    optimised[f] = main_root != static_cast<size_t>(-1) && frame_obs_count[f] > 0 && fuf.Find(f) == main_root;
+  size_t w = 0;
+  for (size_t l = 0; l < lm->world.size(); ++l) {
+    if (!optimised[lm->obs[l].front().frame]) continue;
+    if (w != l) {  // no self-move: it would empty the list
+      lm->world[w] = lm->world[l];
+      lm->obs[w] = std::move(lm->obs[l]);
+    }
+    ++w;
   }
+  lm->world.resize(w);
+  lm->obs.resize(w);
+  return optimised;
+}
 
-  // --- Parameters.
-  // One buffer in a fixed layout: Ceres orders the blocks of an ordering group by address, so
-  // separate allocations would let the heap layout change the elimination order (and the bits).
-  std::vector<double> params(7 * n + 3 * landmarks.size());
-  double* q = params.data();  // cam_from_world rotation, x y z w, 4 per frame
-  double* t = q + 4 * n;      // cam_from_world translation, 3 per frame
-  double* x = t + 3 * n;      // landmarks, world frame, 3 each
-  for (size_t f = 0; f < n; ++f) {
-    Eigen::Vector4d::Map(&q[4 * f]) = cam_from_world[f].rotation.normalized().coeffs();
-    Eigen::Vector3d::Map(&t[3 * f]) = cam_from_world[f].translation;
+// The solver's parameters in one buffer of a fixed layout: Ceres orders the blocks of an ordering
+// group by address, so separate allocations would let the heap layout change the elimination
+// order (and the bits).
+struct BaParameters {
+  std::vector<double> params;
+  double* q = nullptr;  // cam_from_world rotation, x y z w, 4 per frame
+  double* t = nullptr;  // cam_from_world translation, 3 per frame
+  double* x = nullptr;  // landmarks, world frame, 3 each
+  BaParameters(const std::vector<Rigid3d>& cam_from_world, const std::vector<Eigen::Vector3d>& landmarks)
+      : params(7 * cam_from_world.size() + 3 * landmarks.size()) {
+    const size_t n = cam_from_world.size();
+    q = params.data();
+    t = q + 4 * n;
+    x = t + 3 * n;
+    for (size_t f = 0; f < n; ++f) {
+      Eigen::Vector4d::Map(&q[4 * f]) = cam_from_world[f].rotation.normalized().coeffs();
+      Eigen::Vector3d::Map(&t[3 * f]) = cam_from_world[f].translation;
+    }
+    for (size_t l = 0; l < landmarks.size(); ++l) Eigen::Vector3d::Map(&x[3 * l]) = landmarks[l];
   }
-  for (size_t l = 0; l < landmarks.size(); ++l) Eigen::Vector3d::Map(&x[3 * l]) = landmarks[l];
+};
 
-  auto depth_inv_sigma = [&](double d) {
-    return 1.0 / std::max(options.depth_sigma_min_m, options.depth_sigma_coeff_per_m * d * d);
-  };
-  // Direct error statistics (no loss, no weights), for the before/after report.
-  auto rmse = [&](double* pix_rmse, double* depth_rmse) {
-    double se = 0, sd = 0;
-    size_t ne = 0, nd = 0;
-    for (size_t l = 0; l < landmark_obs.size(); ++l) {
-      const Eigen::Vector3d X(&x[3 * l]);
-      for (const Obs& o : landmark_obs[l]) {
-        const Eigen::Quaterniond qq(Eigen::Vector4d::Map(&q[4 * o.frame]));
-        const Eigen::Vector3d p = qq * X + Eigen::Vector3d(&t[3 * o.frame]);
-        se += (K.Project(p) - frames[o.frame].keypoints_px[o.kp]).squaredNorm();
-        ++ne;
-        if (options.use_depth_residual && valid_depth(o)) {
-          const double dz = p.z() - frames[o.frame].depth_m[o.kp];
-          sd += dz * dz;
-          ++nd;
-        }
+// Direct error statistics (no loss, no weights), for the before/after report.
+void ErrorRms(const BaParameters& p, const Landmarks& lm, const Intrinsics& K,
+              const std::vector<BaFrameObservations>& frames, bool use_depth, double* pix_rmse, double* depth_rmse) {
+  double se = 0, sd = 0;
+  size_t ne = 0, nd = 0;
+  for (size_t l = 0; l < lm.obs.size(); ++l) {
+    const Eigen::Vector3d X(&p.x[3 * l]);
+    for (const Obs& o : lm.obs[l]) {
+      const Eigen::Quaterniond qq(Eigen::Vector4d::Map(&p.q[4 * o.frame]));
+      const Eigen::Vector3d pc = qq * X + Eigen::Vector3d(&p.t[3 * o.frame]);
+      se += (K.Project(pc) - frames[o.frame].keypoints_px[o.kp]).squaredNorm();
+      ++ne;
+      if (use_depth && ValidDepth(frames, o)) {
+        const double dz = pc.z() - frames[o.frame].depth_m[o.kp];
+        sd += dz * dz;
+        ++nd;
       }
     }
-    *pix_rmse = ne ? std::sqrt(se / ne) : 0.0;
-    *depth_rmse = nd ? std::sqrt(sd / nd) : 0.0;
-  };
-  rmse(&res.reprojection_rmse_before_px, &res.depth_rmse_before_m);
+  }
+  *pix_rmse = ne ? std::sqrt(se / ne) : 0.0;
+  *depth_rmse = nd ? std::sqrt(sd / nd) : 0.0;
+}
 
-  size_t anchor = 0;
-  while (anchor < n && !res.optimised[anchor]) ++anchor;
-
-  ceres::Problem problem;
+// One residual block per observation (header: reprojection, and depth with use_depth_residual);
+// fills the result's observation counts.
+void AddResiduals(const Landmarks& lm, const Intrinsics& K, const std::vector<BaFrameObservations>& frames,
+                  const BundleAdjustmentOptions& options, BaParameters* p, ceres::Problem* problem,
+                  BundleAdjustmentResult* res) {
   const double inv_pix = 1.0 / options.pixel_sigma_px;
   auto loss = [&]() -> ceres::LossFunction* {
     return options.huber_scale > 0 ? new ceres::HuberLoss(options.huber_scale) : nullptr;
   };
-  for (size_t l = 0; l < landmark_obs.size(); ++l) {
-    for (const Obs& o : landmark_obs[l]) {
-      double* qf = &q[4 * o.frame];
-      double* tf = &t[3 * o.frame];
+  auto depth_inv_sigma = [&](double d) {
+    return 1.0 / std::max(options.depth_sigma_min_m, options.depth_sigma_coeff_per_m * d * d);
+  };
+  for (size_t l = 0; l < lm.obs.size(); ++l) {
+    for (const Obs& o : lm.obs[l]) {
+      double* qf = &p->q[4 * o.frame];
+      double* tf = &p->t[3 * o.frame];
       const Eigen::Vector2d& uv = frames[o.frame].keypoints_px[o.kp];
+      const bool valid = ValidDepth(frames, o);
       if (options.use_depth_residual) {
-        const double d = valid_depth(o) ? frames[o.frame].depth_m[o.kp] : 0.0;
-        const double inv_sigma_d = valid_depth(o) ? depth_inv_sigma(d) : 0.0;
-        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionDepthCost, 3, 4, 3, 3>(
-                                     new ReprojectionDepthCost(uv, K, inv_pix, d, inv_sigma_d)),
-                                 loss(), qf, tf, &x[3 * l]);
-        if (valid_depth(o)) ++res.num_depth_residuals;
+        const double d = valid ? frames[o.frame].depth_m[o.kp] : 0.0;
+        const double inv_sigma_d = valid ? depth_inv_sigma(d) : 0.0;
+        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionDepthCost, 3, 4, 3, 3>(
+                                      new ReprojectionDepthCost(uv, K, inv_pix, d, inv_sigma_d)),
+                                  loss(), qf, tf, &p->x[3 * l]);
+        if (valid) ++res->num_depth_residuals;
       } else {
-        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(
-                                     new ReprojectionCost(uv, K, inv_pix)),
-                                 loss(), qf, tf, &x[3 * l]);
+        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(
+                                      new ReprojectionCost(uv, K, inv_pix)),
+                                  loss(), qf, tf, &p->x[3 * l]);
       }
-      ++res.num_observations;
+      ++res->num_observations;
     }
-    res.landmark_num_observations.push_back(static_cast<int>(landmark_obs[l].size()));
+    res->landmark_num_observations.push_back(static_cast<int>(lm.obs[l].size()));
   }
-  res.num_landmarks = static_cast<int>(landmarks.size());
+  res->num_landmarks = static_cast<int>(lm.world.size());
+}
 
+// Landmarks eliminated first, the optimised frames' poses free but the anchor's; Levenberg-Marquardt.
+void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t anchor, BaParameters* p,
+           ceres::Problem* problem, BundleAdjustmentResult* res) {
+  const size_t n = res->optimised.size();
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (size_t l = 0; l < num_landmarks; ++l) ordering->AddElementToGroup(&p->x[3 * l], 0);
+  for (size_t f = 0; f < n; ++f) {
+    if (!res->optimised[f]) continue;
+    problem->SetManifold(&p->q[4 * f], new ceres::EigenQuaternionManifold);
+    ordering->AddElementToGroup(&p->q[4 * f], 1);
+    ordering->AddElementToGroup(&p->t[3 * f], 1);
+  }
+  problem->SetParameterBlockConstant(&p->q[4 * anchor]);
+  problem->SetParameterBlockConstant(&p->t[3 * anchor]);
+
+  ceres::Solver::Options so;
+  so.minimizer_type = ceres::TRUST_REGION;
+  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+  so.linear_solver_type = options.linear_solver;
+  so.sparse_linear_algebra_library_type =
+      static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
+  if (ceres::IsSchurType(so.linear_solver_type)) so.linear_solver_ordering = ordering;
+  if (so.linear_solver_type == ceres::ITERATIVE_SCHUR) so.preconditioner_type = ceres::SCHUR_JACOBI;
+  so.max_num_iterations = options.max_iterations;
+  // Ceres' multi-threaded Schur elimination adds the contributions of landmark chunks into the
+  // reduced camera matrix in scheduling order, so with > 1 thread the result varies in its last
+  // bits between runs (seen in tests/unit/optim_bundle_adjustment_test.cc): 1 thread unless allowed.
+  so.num_threads = options.allow_thread_nondeterminism ? options.num_threads : 1;
+  so.function_tolerance = options.function_tolerance;
+  so.gradient_tolerance = options.gradient_tolerance;
+  so.parameter_tolerance = options.parameter_tolerance;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, problem, &summary);
+  res->iterations = static_cast<int>(summary.iterations.size());
+  res->initial_cost = summary.initial_cost;
+  res->final_cost = summary.final_cost;
+  res->converged = summary.termination_type == ceres::CONVERGENCE;
+  res->brief_report = summary.BriefReport();
+  res->full_report = summary.FullReport();
+}
+
+}  // namespace
+
+BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
+                                           const std::vector<BaFrameObservations>& frames,
+                                           const std::vector<BaMatchList>& matches,
+                                           const BundleAdjustmentOptions& options) {
+  options.Check();
+  const size_t n = initial.size();
+  const std::vector<size_t> offset = CheckFramesAndNumberNodes(K, initial, frames);
+  BundleAdjustmentResult res;
+  const std::vector<std::vector<Obs>> tracks =
+      FilterTracks(BuildTracks(frames, matches, offset), frames, options, &res.tracks);
+  std::vector<Rigid3d> cam_from_world(n);
+  for (size_t f = 0; f < n; ++f) cam_from_world[f] = initial[f].Inverse();
+  Landmarks lm = InitialiseLandmarks(tracks, K, initial, cam_from_world, frames, options, &res.tracks);
+  res.optimised = KeepMainComponent(n, &lm);
+
+  BaParameters p(cam_from_world, lm.world);
+  ErrorRms(p, lm, K, frames, options.use_depth_residual, &res.reprojection_rmse_before_px, &res.depth_rmse_before_m);
+  size_t anchor = 0;
+  while (anchor < n && !res.optimised[anchor]) ++anchor;
+  ceres::Problem problem;
+  AddResiduals(lm, K, frames, options, &p, &problem, &res);
   if (problem.NumResidualBlocks() > 0) {
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (size_t l = 0; l < landmarks.size(); ++l) ordering->AddElementToGroup(&x[3 * l], 0);
-    for (size_t f = 0; f < n; ++f) {
-      if (!res.optimised[f]) continue;
-      problem.SetManifold(&q[4 * f], new ceres::EigenQuaternionManifold);
-      ordering->AddElementToGroup(&q[4 * f], 1);
-      ordering->AddElementToGroup(&t[3 * f], 1);
-    }
-    problem.SetParameterBlockConstant(&q[4 * anchor]);
-    problem.SetParameterBlockConstant(&t[3 * anchor]);
-
-    ceres::Solver::Options so;
-    so.minimizer_type = ceres::TRUST_REGION;
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = options.linear_solver;
-    so.sparse_linear_algebra_library_type =
-        static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
-    if (ceres::IsSchurType(so.linear_solver_type)) so.linear_solver_ordering = ordering;
-    if (so.linear_solver_type == ceres::ITERATIVE_SCHUR) so.preconditioner_type = ceres::SCHUR_JACOBI;
-    so.max_num_iterations = options.max_iterations;
-    // Ceres' multi-threaded Schur elimination adds the contributions of landmark chunks into the
-    // reduced camera matrix in scheduling order, so with > 1 thread the result varies in its last
-    // bits between runs (seen in tests/unit/optim_bundle_adjustment_test.cc): 1 thread unless allowed.
-    so.num_threads = options.allow_thread_nondeterminism ? options.num_threads : 1;
-    so.function_tolerance = options.function_tolerance;
-    so.gradient_tolerance = options.gradient_tolerance;
-    so.parameter_tolerance = options.parameter_tolerance;
-    so.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(so, &problem, &summary);
-    res.iterations = static_cast<int>(summary.iterations.size());
-    res.initial_cost = summary.initial_cost;
-    res.final_cost = summary.final_cost;
-    res.converged = summary.termination_type == ceres::CONVERGENCE;
-    res.brief_report = summary.BriefReport();
-    res.full_report = summary.FullReport();
+    Solve(options, lm.world.size(), anchor, &p, &problem, &res);
   } else {
     res.converged = true;
     res.brief_report = "no residuals: nothing to optimise";
   }
-  rmse(&res.reprojection_rmse_after_px, &res.depth_rmse_after_m);
+  ErrorRms(p, lm, K, frames, options.use_depth_residual, &res.reprojection_rmse_after_px, &res.depth_rmse_after_m);
 
   res.world_from_cam = initial;
   for (size_t f = 0; f < n; ++f) {
     if (!res.optimised[f] || f == anchor) continue;  // the anchor was held fixed: keep it bit-exact
-    const Rigid3d cw(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&q[4 * f])),
-                     Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&t[3 * f])));
+    const Rigid3d cw(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&p.q[4 * f])),
+                     Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&p.t[3 * f])));
     res.world_from_cam[f] = cw.Inverse();
   }
-  res.landmarks_world.resize(landmarks.size());
-  for (size_t l = 0; l < landmarks.size(); ++l) res.landmarks_world[l] = Eigen::Vector3d(&x[3 * l]);
+  res.landmarks_world.resize(lm.world.size());
+  for (size_t l = 0; l < lm.world.size(); ++l) res.landmarks_world[l] = Eigen::Vector3d(&p.x[3 * l]);
   return res;
 }
 

@@ -171,13 +171,13 @@ double PoseGraphEdgeChi2(const PoseGraphEdge& edge, const Rigid3d& wi, const Rig
   return e.dot(edge.information * e);
 }
 
-PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std::vector<PoseGraphEdge>& edges,
-                                  const PoseGraphOptions& options) {
-  options.Check();
+namespace {
+
+// Throws InputError for a malformed edge or initial pose; returns the edges' square-root information.
+std::vector<Matrix6d> CheckInputs(const std::vector<Rigid3d>& initial, const std::vector<PoseGraphEdge>& edges) {
   const size_t n = initial.size();
-  const size_t m = edges.size();
-  std::vector<Matrix6d> sqrt_info(m);
-  for (size_t k = 0; k < m; ++k) {
+  std::vector<Matrix6d> sqrt_info(edges.size());
+  for (size_t k = 0; k < edges.size(); ++k) {
     const PoseGraphEdge& e = edges[k];
     const std::string where = "pose_graph.edges[" + std::to_string(k) + "]";
     if (e.i >= n || e.j >= n)
@@ -192,169 +192,212 @@ PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std
   for (size_t f = 0; f < n; ++f)
     if (!initial[f].translation.allFinite() || !initial[f].rotation.coeffs().allFinite())
       throw InputError("pose_graph.initial[" + std::to_string(f) + "]", "initial pose is not finite");
+  return sqrt_info;
+}
 
-  PoseGraphResult result;
-  result.world_from_cam = initial;
-  result.edges.assign(m, PoseGraphEdgeResult{});
-  if (n == 0) {
-    result.converged = true;
-    return result;
+// The state of one optimisation: poses, switches, which edges are in the problem, the result so far.
+class PoseGraphSolver {
+ public:
+  PoseGraphSolver(const std::vector<Rigid3d>& initial, const std::vector<PoseGraphEdge>& edges,
+                  const PoseGraphOptions& options, std::vector<Matrix6d> sqrt_info)
+      : initial_(initial), edges_(edges), o_(options), n_(initial.size()), m_(edges.size()),
+        sqrt_info_(std::move(sqrt_info)), rejected_(m_, false), use_(m_, true), is_switched_(m_, false),
+        params_(7 * n_ + m_, 1.0) {
+    in_main_ = MainComponent(n_, edges_, use_, static_cast<size_t>(-1));
+    while (!in_main_[anchor_]) ++anchor_;
+    // Parameter storage: per frame t (3) and q (4, Eigen order x y z w); per edge one switch.
+    // One buffer in a fixed layout, so no heap-layout dependence can creep into Ceres' orderings.
+    t_ = params_.data();  // translation of world_from_cam, 3 per frame
+    q_ = t_ + 3 * n_;     // rotation of world_from_cam, x y z w, 4 per frame
+    s_ = q_ + 4 * n_;     // switch per edge (used by switchable loop edges), starts at 1
+    for (size_t f = 0; f < n_; ++f) {
+      Eigen::Vector3d::Map(&t_[3 * f]) = initial_[f].translation;
+      Eigen::Vector4d::Map(&q_[4 * f]) = initial_[f].rotation.normalized().coeffs();
+    }
+    for (size_t k = 0; k < m_; ++k) use_[k] = in_main_[edges_[k].i] && in_main_[edges_[k].j];
+    const bool switchable = o_.outlier_rejection == LoopOutlierRejection::kSwitchable;
+    for (size_t k = 0; k < m_; ++k) is_switched_[k] = switchable && edges_[k].kind == PoseGraphEdge::kLoop;
+    result_.world_from_cam = initial_;
+    result_.edges.assign(m_, PoseGraphEdgeResult{});
   }
 
-  // rejected: loop edges switched off or pruned; use: edges in the current problem.
-  std::vector<bool> rejected(m, false), use(m, true);
-  std::vector<bool> in_main = MainComponent(n, edges, use, static_cast<size_t>(-1));
-  size_t anchor = 0;
-  while (!in_main[anchor]) ++anchor;
-
-  // Parameter storage: per frame t (3) and q (4, Eigen order x y z w); per edge one switch.
-  // One buffer in a fixed layout, so no heap-layout dependence can creep into Ceres' orderings.
-  std::vector<double> params(7 * n + m, 1.0);
-  double* t = params.data();  // translation of world_from_cam, 3 per frame
-  double* q = t + 3 * n;      // rotation of world_from_cam, x y z w, 4 per frame
-  double* s = q + 4 * n;      // switch per edge (used by switchable loop edges), starts at 1
-  for (size_t f = 0; f < n; ++f) {
-    Eigen::Vector3d::Map(&t[3 * f]) = initial[f].translation;
-    Eigen::Vector4d::Map(&q[4 * f]) = initial[f].rotation.normalized().coeffs();
-  }
-  for (size_t k = 0; k < m; ++k) use[k] = in_main[edges[k].i] && in_main[edges[k].j];
-
-  const bool switchable = options.outlier_rejection == LoopOutlierRejection::kSwitchable;
-  std::vector<bool> is_switched(m, false);
-  for (size_t k = 0; k < m; ++k) is_switched[k] = switchable && edges[k].kind == PoseGraphEdge::kLoop;
-
-  auto solve_once = [&](bool hold_switches) {
-    ceres::Problem problem;
-    std::vector<bool> frame_used(n, false);
-    for (size_t k = 0; k < m; ++k) {
-      if (!use[k]) continue;
-      const PoseGraphEdge& e = edges[k];
-      double* ti = &t[3 * e.i];
-      double* qi = &q[4 * e.i];
-      double* tj = &t[3 * e.j];
-      double* qj = &q[4 * e.j];
-      const bool robust = e.kind == PoseGraphEdge::kLoop || options.robust_loss_on_odometry;
-      ceres::LossFunction* loss = robust ? MakeLoss(options.robust_loss, options.loss_scale).release() : nullptr;
-      if (is_switched[k]) {
-        auto* cost = new ceres::AutoDiffCostFunction<SwitchableEdgeCost, 6, 3, 4, 3, 4, 1>(
-            new SwitchableEdgeCost(e.j_from_i, sqrt_info[k]));
-        problem.AddResidualBlock(cost, loss, ti, qi, tj, qj, &s[k]);
-        problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SwitchPriorCost, 1, 1>(
-                                     new SwitchPriorCost(options.switch_prior_weight)),
-                                 nullptr, &s[k]);
-        problem.SetParameterLowerBound(&s[k], 0, 0.0);
-        problem.SetParameterUpperBound(&s[k], 0, 1.0);
-        if (hold_switches) problem.SetParameterBlockConstant(&s[k]);
-      } else {
-        auto* cost =
-            new ceres::AutoDiffCostFunction<EdgeCost, 6, 3, 4, 3, 4>(new EdgeCost(e.j_from_i, sqrt_info[k]));
-        problem.AddResidualBlock(cost, loss, ti, qi, tj, qj);
-      }
-      frame_used[e.i] = frame_used[e.j] = true;
-    }
-    for (size_t f = 0; f < n; ++f)
-      if (frame_used[f]) problem.SetManifold(&q[4 * f], new ceres::EigenQuaternionManifold);
-    if (frame_used[anchor]) {
-      problem.SetParameterBlockConstant(&t[3 * anchor]);
-      problem.SetParameterBlockConstant(&q[4 * anchor]);
-    }
-    ceres::Solver::Options so;
-    so.minimizer_type = ceres::TRUST_REGION;
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = options.linear_solver;
-    so.sparse_linear_algebra_library_type =
-        static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
-    so.max_num_iterations = options.max_iterations;
-    // Ceres sums per-thread partial costs and gradients in scheduling order; with > 1 thread the
-    // last bits (and so, at times, a step decision) change between runs: the 1000-frame graph of
-    // benchmarks/runtime/optim_pose_graph_bench.cc is not bit-equal 1 vs 2 threads. 1 thread unless allowed.
-    so.num_threads = options.allow_thread_nondeterminism ? options.num_threads : 1;
-    so.function_tolerance = options.function_tolerance;
-    so.gradient_tolerance = options.gradient_tolerance;
-    so.parameter_tolerance = options.parameter_tolerance;
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
-    ceres::Solver::Summary summary;
-    if (problem.NumResidualBlocks() > 0) ceres::Solve(so, &problem, &summary);
-    ++result.num_solves;
-    if (result.num_solves == 1) result.initial_cost = summary.initial_cost;
-    result.final_cost = summary.final_cost;
-    result.iterations += static_cast<int>(summary.iterations.size());
-    result.converged = problem.NumResidualBlocks() == 0 || summary.termination_type == ceres::CONVERGENCE;
-    result.brief_report += "solve " + std::to_string(result.num_solves) + ": " + summary.BriefReport() + "\n";
-    result.full_report +=
-        "=== pose graph solve " + std::to_string(result.num_solves) + " ===\n" + summary.FullReport() + "\n";
-  };
-  auto pose = [&](size_t f) {
-    return Rigid3d(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&q[4 * f])).normalized(),
-                   Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&t[3 * f])));
-  };
-  auto chi2 = [&](size_t k) { return PoseGraphEdgeChi2(edges[k], pose(edges[k].i), pose(edges[k].j)); };
-  // After rejections changed: the component holding the anchor over the edges not rejected;
-  // frames cut off from it go back to their initial pose.
-  auto reconnect = [&]() {
-    std::vector<bool> ok(m);
-    for (size_t k = 0; k < m; ++k) ok[k] = !rejected[k];
-    in_main = MainComponent(n, edges, ok, anchor);
-    for (size_t k = 0; k < m; ++k) use[k] = ok[k] && in_main[edges[k].i] && in_main[edges[k].j];
-    for (size_t f = 0; f < n; ++f)
-      if (!in_main[f]) {
-        Eigen::Vector3d::Map(&t[3 * f]) = initial[f].translation;
-        Eigen::Vector4d::Map(&q[4 * f]) = initial[f].rotation.normalized().coeffs();
-      }
-  };
-
-  if (switchable) {
+  void RunSwitchable() {
     // Released from the start, a switch sees the loop's full initial drift error (chi2 often
     // 1e3..1e4) and drops to 0 before the poses can move: the correct loops are lost. A first
     // solve with the switches held at 1 (robust loss only) spreads the drift, so that afterwards
     // only loops inconsistent with the rest keep a large error.
-    if (options.switch_warm_start) solve_once(true);
-    solve_once(false);
+    if (o_.switch_warm_start) SolveOnce(true);
+    SolveOnce(false);
     bool removed = false;
-    for (size_t k = 0; k < m; ++k)
-      if (use[k] && is_switched[k] && s[k] < options.switch_inactive_below) rejected[k] = removed = true;
-    if (removed && options.resolve_without_inactive) {
-      reconnect();
-      solve_once(false);
+    for (size_t k = 0; k < m_; ++k)
+      if (use_[k] && is_switched_[k] && s_[k] < o_.switch_inactive_below) rejected_[k] = removed = true;
+    if (removed && o_.resolve_without_inactive) {
+      Reconnect();
+      SolveOnce(false);
     }
-  } else if (options.outlier_rejection == LoopOutlierRejection::kPrune) {
-    solve_once(false);
+  }
+
+  void RunPrune() {
+    SolveOnce(false);
     // Each round rejects the loop edges above the threshold and restores rejected ones that fit
     // the current solution again (a gross outlier can push correct loops over the threshold in
     // the first solve); stops when nothing changes.
-    for (int round = 0; round < options.max_prune_rounds; ++round) {
+    for (int round = 0; round < o_.max_prune_rounds; ++round) {
       bool changed = false;
-      for (size_t k = 0; k < m; ++k) {
-        if (edges[k].kind != PoseGraphEdge::kLoop || !in_main[edges[k].i] || !in_main[edges[k].j]) continue;
-        const bool fits = chi2(k) <= options.prune_chi2_threshold;
-        if (rejected[k] == fits) {
-          rejected[k] = !fits;
+      for (size_t k = 0; k < m_; ++k) {
+        if (edges_[k].kind != PoseGraphEdge::kLoop || !in_main_[edges_[k].i] || !in_main_[edges_[k].j]) continue;
+        const bool fits = Chi2(k) <= o_.prune_chi2_threshold;
+        if (rejected_[k] == fits) {
+          rejected_[k] = !fits;
           changed = true;
         }
       }
       if (!changed) break;
-      reconnect();
-      solve_once(false);
+      Reconnect();
+      SolveOnce(false);
     }
-  } else {
-    solve_once(false);
   }
 
-  for (size_t f = 0; f < n; ++f) {
-    result.world_from_cam[f] = in_main[f] && f != anchor ? pose(f) : initial[f];  // the gauge stays bit-exact
+  void SolveOnce(bool hold_switches) {
+    ceres::Problem problem;
+    AddEdges(hold_switches, &problem);
+    ceres::Solver::Options so;
+    so.minimizer_type = ceres::TRUST_REGION;
+    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
+    so.linear_solver_type = o_.linear_solver;
+    so.sparse_linear_algebra_library_type =
+        static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
+    so.max_num_iterations = o_.max_iterations;
+    // Ceres sums per-thread partial costs and gradients in scheduling order; with > 1 thread the
+    // last bits (and so, at times, a step decision) change between runs: the 1000-frame graph of
+    // benchmarks/runtime/optim_pose_graph_bench.cc is not bit-equal 1 vs 2 threads. 1 thread unless allowed.
+    so.num_threads = o_.allow_thread_nondeterminism ? o_.num_threads : 1;
+    so.function_tolerance = o_.function_tolerance;
+    so.gradient_tolerance = o_.gradient_tolerance;
+    so.parameter_tolerance = o_.parameter_tolerance;
+    so.logging_type = ceres::SILENT;
+    so.minimizer_progress_to_stdout = false;
+    ceres::Solver::Summary summary;
+    if (problem.NumResidualBlocks() > 0) ceres::Solve(so, &problem, &summary);
+    PoseGraphResult& r = result_;
+    ++r.num_solves;
+    if (r.num_solves == 1) r.initial_cost = summary.initial_cost;
+    r.final_cost = summary.final_cost;
+    r.iterations += static_cast<int>(summary.iterations.size());
+    r.converged = problem.NumResidualBlocks() == 0 || summary.termination_type == ceres::CONVERGENCE;
+    r.brief_report += "solve " + std::to_string(r.num_solves) + ": " + summary.BriefReport() + "\n";
+    r.full_report += "=== pose graph solve " + std::to_string(r.num_solves) + " ===\n" + summary.FullReport() + "\n";
   }
-  result.in_main_component = in_main;
-  result.num_disconnected_frames = static_cast<int>(std::count(in_main.begin(), in_main.end(), false));
-  for (size_t k = 0; k < m; ++k) {
-    PoseGraphEdgeResult& er = result.edges[k];
-    er.chi2 = PoseGraphEdgeChi2(edges[k], result.world_from_cam[edges[k].i], result.world_from_cam[edges[k].j]);
-    er.switch_value = is_switched[k] ? s[k] : 1.0;
-    er.active = use[k] && !rejected[k] && (!is_switched[k] || s[k] >= options.switch_inactive_below);
-    if (edges[k].kind == PoseGraphEdge::kLoop && !er.active && in_main[edges[k].i] && in_main[edges[k].j])
-      ++result.num_inactive_loop_edges;
+
+  PoseGraphResult Finish() {
+    PoseGraphResult& r = result_;
+    for (size_t f = 0; f < n_; ++f) {
+      r.world_from_cam[f] = in_main_[f] && f != anchor_ ? Pose(f) : initial_[f];  // the gauge stays bit-exact
+    }
+    r.in_main_component = in_main_;
+    r.num_disconnected_frames = static_cast<int>(std::count(in_main_.begin(), in_main_.end(), false));
+    for (size_t k = 0; k < m_; ++k) {
+      PoseGraphEdgeResult& er = r.edges[k];
+      er.chi2 = PoseGraphEdgeChi2(edges_[k], r.world_from_cam[edges_[k].i], r.world_from_cam[edges_[k].j]);
+      er.switch_value = is_switched_[k] ? s_[k] : 1.0;
+      er.active = use_[k] && !rejected_[k] && (!is_switched_[k] || s_[k] >= o_.switch_inactive_below);
+      if (edges_[k].kind == PoseGraphEdge::kLoop && !er.active && in_main_[edges_[k].i] && in_main_[edges_[k].j])
+        ++r.num_inactive_loop_edges;
+    }
+    return r;
   }
-  return result;
+
+ private:
+  // The edges in use (switchable loop edges with their switch and its prior), the anchor fixed.
+  void AddEdges(bool hold_switches, ceres::Problem* problem) {
+    std::vector<bool> frame_used(n_, false);
+    for (size_t k = 0; k < m_; ++k) {
+      if (!use_[k]) continue;
+      const PoseGraphEdge& e = edges_[k];
+      double* ti = &t_[3 * e.i];
+      double* qi = &q_[4 * e.i];
+      double* tj = &t_[3 * e.j];
+      double* qj = &q_[4 * e.j];
+      const bool robust = e.kind == PoseGraphEdge::kLoop || o_.robust_loss_on_odometry;
+      ceres::LossFunction* loss = robust ? MakeLoss(o_.robust_loss, o_.loss_scale).release() : nullptr;
+      if (is_switched_[k]) {
+        auto* cost = new ceres::AutoDiffCostFunction<SwitchableEdgeCost, 6, 3, 4, 3, 4, 1>(
+            new SwitchableEdgeCost(e.j_from_i, sqrt_info_[k]));
+        problem->AddResidualBlock(cost, loss, ti, qi, tj, qj, &s_[k]);
+        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<SwitchPriorCost, 1, 1>(
+                                      new SwitchPriorCost(o_.switch_prior_weight)),
+                                  nullptr, &s_[k]);
+        problem->SetParameterLowerBound(&s_[k], 0, 0.0);
+        problem->SetParameterUpperBound(&s_[k], 0, 1.0);
+        if (hold_switches) problem->SetParameterBlockConstant(&s_[k]);
+      } else {
+        auto* cost =
+            new ceres::AutoDiffCostFunction<EdgeCost, 6, 3, 4, 3, 4>(new EdgeCost(e.j_from_i, sqrt_info_[k]));
+        problem->AddResidualBlock(cost, loss, ti, qi, tj, qj);
+      }
+      frame_used[e.i] = frame_used[e.j] = true;
+    }
+    for (size_t f = 0; f < n_; ++f)
+      if (frame_used[f]) problem->SetManifold(&q_[4 * f], new ceres::EigenQuaternionManifold);
+    if (frame_used[anchor_]) {
+      problem->SetParameterBlockConstant(&t_[3 * anchor_]);
+      problem->SetParameterBlockConstant(&q_[4 * anchor_]);
+    }
+  }
+
+  Rigid3d Pose(size_t f) const {
+    return Rigid3d(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&q_[4 * f])).normalized(),
+                   Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&t_[3 * f])));
+  }
+  double Chi2(size_t k) const { return PoseGraphEdgeChi2(edges_[k], Pose(edges_[k].i), Pose(edges_[k].j)); }
+
+  // After rejections changed: the component holding the anchor over the edges not rejected;
+  // frames cut off from it go back to their initial pose.
+  void Reconnect() {
+    std::vector<bool> ok(m_);
+    for (size_t k = 0; k < m_; ++k) ok[k] = !rejected_[k];
+    in_main_ = MainComponent(n_, edges_, ok, anchor_);
+    for (size_t k = 0; k < m_; ++k) use_[k] = ok[k] && in_main_[edges_[k].i] && in_main_[edges_[k].j];
+    for (size_t f = 0; f < n_; ++f)
+      if (!in_main_[f]) {
+        Eigen::Vector3d::Map(&t_[3 * f]) = initial_[f].translation;
+        Eigen::Vector4d::Map(&q_[4 * f]) = initial_[f].rotation.normalized().coeffs();
+      }
+  }
+
+  const std::vector<Rigid3d>& initial_;
+  const std::vector<PoseGraphEdge>& edges_;
+  const PoseGraphOptions& o_;
+  const size_t n_, m_;
+  const std::vector<Matrix6d> sqrt_info_;
+  // rejected: loop edges switched off or pruned; use: edges in the current problem.
+  std::vector<bool> rejected_, use_, is_switched_, in_main_;
+  size_t anchor_ = 0;
+  std::vector<double> params_;
+  double *t_ = nullptr, *q_ = nullptr, *s_ = nullptr;
+  PoseGraphResult result_;
+};
+
+}  // namespace
+
+PoseGraphResult OptimizePoseGraph(const std::vector<Rigid3d>& initial, const std::vector<PoseGraphEdge>& edges,
+                                  const PoseGraphOptions& options) {
+  options.Check();
+  std::vector<Matrix6d> sqrt_info = CheckInputs(initial, edges);
+  if (initial.empty()) {
+    PoseGraphResult result;
+    result.edges.assign(edges.size(), PoseGraphEdgeResult{});
+    result.converged = true;
+    return result;
+  }
+  PoseGraphSolver solver(initial, edges, options, std::move(sqrt_info));
+  if (options.outlier_rejection == LoopOutlierRejection::kSwitchable)
+    solver.RunSwitchable();
+  else if (options.outlier_rejection == LoopOutlierRejection::kPrune)
+    solver.RunPrune();
+  else
+    solver.SolveOnce(false);
+  return solver.Finish();
 }
 
 }  // namespace recon
