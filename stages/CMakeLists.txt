@@ -3,8 +3,9 @@
 set(extract_frames_DEPS         recon_sources)
 set(cache_features_DEPS         recon_features)
 set(filter_correspondences_DEPS recon_correspondence)
-set(align_pairs_DEPS            recon_registration recon_eval recon_stage_cache_features)
-set(refine_bundle_DEPS          recon_optim recon_eval recon_stage_filter_correspondences recon_stage_align_pairs)
+set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_stage_cache_features)
+set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_stage_filter_correspondences
+                                recon_stage_cache_features)
 set(fuse_map_DEPS               recon_fusion opencv_imgproc)
 
 recon_stage_table()

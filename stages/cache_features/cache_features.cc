@@ -31,7 +31,7 @@ struct FrameOutcome {
 
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
-  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
   const std::vector<const FrameEntry*> frames = index.OkFrames();
   if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");

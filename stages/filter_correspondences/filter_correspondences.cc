@@ -60,8 +60,8 @@ std::vector<FramePair> SelectPairs(const std::vector<frame_id_t>& ids, const Pai
 
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
-  const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
-  const std::string feat_dir = JoinPath(ctx.session_dir, "20_features");
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const std::string feat_dir = ctx.DirOf(StageId::kCacheFeatures);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
   // Frames that have features (a frame the feature stage skipped has no .feat file).
   std::vector<const FrameEntry*> frames;
