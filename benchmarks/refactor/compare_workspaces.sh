@@ -64,6 +64,15 @@ def files(root):
 
 a, b = sys.argv[1], sys.argv[2]
 fa, fb = files(a), files(b)
+def workspace_of(root):
+    for rel in sorted(files(root)):
+        if rel.endswith("job.resolved.yaml"):
+            return (yaml.safe_load(open(os.path.join(root, rel))) or {}).get("job", {}).get("workspace")
+wa, wb = workspace_of(a), workspace_of(b)
+if wa != wb:
+    print(f"note: the workspaces were made at different paths ({wa} vs {wb}); config hashes cover absolute\n"
+          "paths, so manifests and job.resolved.yaml differ for that alone: compare against a baseline made\n"
+          "at the same path (benchmarks/refactor/baseline_at.sh; /work/baseline/at_<checkout> when it exists)")
 diffs = 0
 for rel in sorted(fa - fb):
     print("only in A:", rel); diffs += 1

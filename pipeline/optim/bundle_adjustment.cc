@@ -8,6 +8,7 @@
 #include <numeric>
 
 #include "pipeline/core/error.h"
+#include "pipeline/optim/ceres_solve.h"
 #include "pipeline/optim/solver_util.h"
 
 namespace recon {
@@ -377,23 +378,11 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t 
   problem->SetParameterBlockConstant(&p->q[4 * anchor]);
   problem->SetParameterBlockConstant(&p->t[3 * anchor]);
 
-  ceres::Solver::Options so;
-  so.minimizer_type = ceres::TRUST_REGION;
-  so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  so.linear_solver_type = options.linear_solver;
-  so.sparse_linear_algebra_library_type =
-      static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
+  // Multi-threaded Schur elimination adds the landmark chunks into the reduced camera matrix in
+  // scheduling order (ceres_solve.h: one thread unless allowed).
+  ceres::Solver::Options so = optim_internal::LevenbergMarquardtOptions(options);
   if (ceres::IsSchurType(so.linear_solver_type)) so.linear_solver_ordering = ordering;
   if (so.linear_solver_type == ceres::ITERATIVE_SCHUR) so.preconditioner_type = ceres::SCHUR_JACOBI;
-  so.max_num_iterations = options.max_iterations;
-  // Ceres' multi-threaded Schur elimination adds the contributions of landmark chunks into the
-  // reduced camera matrix in scheduling order, so with > 1 thread the result varies in its last
-  // bits between runs (seen in tests/unit/optim_bundle_adjustment_test.cc): 1 thread unless allowed.
-  so.num_threads = options.allow_thread_nondeterminism ? options.num_threads : 1;
-  so.function_tolerance = options.function_tolerance;
-  so.gradient_tolerance = options.gradient_tolerance;
-  so.parameter_tolerance = options.parameter_tolerance;
-  so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
   res->iterations = static_cast<int>(summary.iterations.size());

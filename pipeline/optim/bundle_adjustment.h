@@ -134,13 +134,7 @@ template <class V> void Visit(V& v, BundleAdjustmentOptions& o) {
   v("min_track_length", o.min_track_length, "frames", "shorter tracks are dropped", Min(2));
   v("conflict_policy", o.conflict_policy, "", "track with two keypoints in one frame", TrackConflictPolicyChoices());
   v("min_depth_m", o.min_depth_m, "m", "observations nearer than this are dropped", Positive());
-  v("max_iterations", o.max_iterations, "", "Ceres iterations", Min(1));
-  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
-  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
-  v("linear_solver", o.linear_solver, "", "Ceres linear solver", BundleAdjustmentLinearSolverChoices());
-  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
-  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
-  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
+  VisitCeresControls(v, o, "Ceres iterations", BundleAdjustmentLinearSolverChoices());
 }
 
 }  // namespace recon

@@ -102,8 +102,11 @@ void WriteG2o(const std::string& path, const std::vector<Rigid3d>& poses, const 
   WriteFileAtomic(path, FormatG2o(poses, edges, fixed_frame));
 }
 
-G2oGraph ParseG2o(const std::string& text, const std::string& path) {
-  struct RawEdge {
+namespace {
+
+// The elements of a g2o file as written, with their line numbers; ids not yet resolved.
+struct RawG2o {
+  struct Edge {
     int64_t a, b;
     Rigid3d i_from_j;
     Matrix6d info_g2o;
@@ -112,9 +115,17 @@ G2oGraph ParseG2o(const std::string& text, const std::string& path) {
   };
   std::map<int64_t, Rigid3d> vertices;
   std::map<int64_t, int> vertex_line;
-  std::vector<RawEdge> raw_edges;
+  std::vector<Edge> edges;
   std::vector<std::pair<int64_t, int>> fixes;
-  bool ours = false, pending_loop = false;
+  bool ours = false;  // written by FormatG2o (loop edges marked)
+};
+
+RawG2o ParseG2oLines(const std::string& text, const std::string& path) {
+  RawG2o raw;
+  std::map<int64_t, Rigid3d>& vertices = raw.vertices;
+  std::map<int64_t, int>& vertex_line = raw.vertex_line;
+  bool& ours = raw.ours;
+  bool pending_loop = false;
   std::istringstream is(text);
   std::string line;
   int line_no = 0;
@@ -145,7 +156,7 @@ G2oGraph ParseG2o(const std::string& text, const std::string& path) {
       if (tok.size() != 31)
         lp.Fail("EDGE_SE3:QUAT needs 30 fields (i j x y z qx qy qz qw + 21 information entries), got " +
                 std::to_string(tok.size() - 1));
-      RawEdge e;
+      RawG2o::Edge e;
       e.a = lp.Id(tok[1]);
       e.b = lp.Id(tok[2]);
       if (e.a == e.b) lp.Fail("edge connects vertex " + std::to_string(e.a) + " to itself");
@@ -155,24 +166,29 @@ G2oGraph ParseG2o(const std::string& text, const std::string& path) {
         for (int c = r; c < 6; ++c) e.info_g2o(r, c) = e.info_g2o(c, r) = lp.Number(tok[k++]);
       e.loop_mark = pending_loop;
       e.line_no = line_no;
-      raw_edges.push_back(e);
+      raw.edges.push_back(e);
     } else if (tag == "FIX") {
       if (tok.size() != 2) lp.Fail("FIX needs 1 field (id), got " + std::to_string(tok.size() - 1));
-      fixes.emplace_back(lp.Id(tok[1]), line_no);
+      raw.fixes.emplace_back(lp.Id(tok[1]), line_no);
     } else {
       lp.Fail("unsupported element '" + tag + "' (only VERTEX_SE3:QUAT, EDGE_SE3:QUAT, FIX)");
     }
     pending_loop = false;
   }
+  return raw;
+}
 
+// Vertex ids become frame indices (ascending id order); g2o edges (i_from_j, half-angle rotation
+// information) become ours.
+G2oGraph ResolveG2o(const RawG2o& raw, const std::string& path) {
   G2oGraph g;
   std::map<int64_t, frame_id_t> index;
-  for (const auto& [id, pose] : vertices) {
+  for (const auto& [id, pose] : raw.vertices) {
     index[id] = static_cast<frame_id_t>(g.vertex_ids.size());
     g.vertex_ids.push_back(id);
     g.world_from_cam.push_back(pose);
   }
-  for (const RawEdge& r : raw_edges) {
+  for (const RawG2o::Edge& r : raw.edges) {
     LineParser lp{path, r.line_no};
     const auto ia = index.find(r.a), ib = index.find(r.b);
     if (ia == index.end()) lp.Fail("edge names unknown vertex " + std::to_string(r.a));
@@ -182,17 +198,21 @@ G2oGraph ParseG2o(const std::string& text, const std::string& path) {
     e.j = ib->second;
     e.j_from_i = r.i_from_j.Inverse();
     e.information = ScaleRotation(r.info_g2o, 0.5);
-    const bool loop = ours ? r.loop_mark : std::llabs(r.b - r.a) != 1;
+    const bool loop = raw.ours ? r.loop_mark : std::llabs(r.b - r.a) != 1;
     e.kind = loop ? PoseGraphEdge::kLoop : PoseGraphEdge::kOdometry;
     g.edges.push_back(e);
   }
-  for (const auto& [id, ln] : fixes) {
+  for (const auto& [id, ln] : raw.fixes) {
     const auto it = index.find(id);
     if (it == index.end()) LineParser{path, ln}.Fail("FIX names unknown vertex " + std::to_string(id));
     g.fixed_frames.push_back(it->second);
   }
   return g;
 }
+
+}  // namespace
+
+G2oGraph ParseG2o(const std::string& text, const std::string& path) { return ResolveG2o(ParseG2oLines(text, path), path); }
 
 G2oGraph ReadG2o(const std::string& path) { return ParseG2o(ReadFileToString(path), path); }
 

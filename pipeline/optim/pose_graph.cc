@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/optim/ceres_solve.h"
 #include "pipeline/optim/solver_util.h"
 
 namespace recon {
@@ -261,22 +262,9 @@ class PoseGraphSolver {
   void SolveOnce(bool hold_switches) {
     ceres::Problem problem;
     AddEdges(hold_switches, &problem);
-    ceres::Solver::Options so;
-    so.minimizer_type = ceres::TRUST_REGION;
-    so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-    so.linear_solver_type = o_.linear_solver;
-    so.sparse_linear_algebra_library_type =
-        static_cast<ceres::SparseLinearAlgebraLibraryType>(optim_internal::SparseLibraryId());
-    so.max_num_iterations = o_.max_iterations;
-    // Ceres sums per-thread partial costs and gradients in scheduling order; with > 1 thread the
-    // last bits (and so, at times, a step decision) change between runs: the 1000-frame graph of
-    // benchmarks/runtime/optim_pose_graph_bench.cc is not bit-equal 1 vs 2 threads. 1 thread unless allowed.
-    so.num_threads = o_.allow_thread_nondeterminism ? o_.num_threads : 1;
-    so.function_tolerance = o_.function_tolerance;
-    so.gradient_tolerance = o_.gradient_tolerance;
-    so.parameter_tolerance = o_.parameter_tolerance;
-    so.logging_type = ceres::SILENT;
-    so.minimizer_progress_to_stdout = false;
+    // With > 1 thread even a step decision can change between runs (the 1000-frame graph of
+    // benchmarks/runtime/optim_pose_graph_bench.cc): ceres_solve.h, one thread unless allowed.
+    const ceres::Solver::Options so = optim_internal::LevenbergMarquardtOptions(o_);
     ceres::Solver::Summary summary;
     if (problem.NumResidualBlocks() > 0) ceres::Solve(so, &problem, &summary);
     PoseGraphResult& r = result_;

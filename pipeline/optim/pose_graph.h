@@ -140,13 +140,7 @@ template <class V> void Visit(V& v, PoseGraphOptions& o) {
   v("resolve_without_inactive", o.resolve_without_inactive, "", "switchable: re-solve without inactive loops");
   v("prune_chi2_threshold", o.prune_chi2_threshold, "", "prune: disable loop edges with chi2 above", Positive());
   v("max_prune_rounds", o.max_prune_rounds, "", "prune: rounds at most", Min(1));
-  v("max_iterations", o.max_iterations, "", "Ceres iterations per solve", Min(1));
-  v("num_threads", o.num_threads, "", "Ceres threads (only with allow_thread_nondeterminism)", Min(1));
-  v("allow_thread_nondeterminism", o.allow_thread_nondeterminism, "", "let Ceres use num_threads (not bit-stable)");
-  v("linear_solver", o.linear_solver, "", "Ceres linear solver", PoseGraphLinearSolverChoices());
-  v("function_tolerance", o.function_tolerance, "", "Ceres relative cost-change tolerance", Positive());
-  v("gradient_tolerance", o.gradient_tolerance, "", "Ceres gradient tolerance", Positive());
-  v("parameter_tolerance", o.parameter_tolerance, "", "Ceres relative step tolerance", Positive());
+  VisitCeresControls(v, o, "Ceres iterations per solve", PoseGraphLinearSolverChoices());
 }
 
 }  // namespace recon

@@ -40,6 +40,27 @@ void IterativeFitOptions::Check() const {
     fail("min_inlier_fraction", "must be in [0, 1]", min_inlier_fraction);
 }
 
+namespace {
+
+// *order: positions in res, worst first (ties by position, for determinism); returns how many of
+// them the rejection rule drops.
+size_t RankForDropping(const std::vector<double>& res, double mse_m2, const IterativeFitOptions& options,
+                       std::vector<size_t>* order) {
+  order->resize(res.size());
+  std::iota(order->begin(), order->end(), size_t{0});
+  std::sort(order->begin(), order->end(), [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
+  size_t drop = 0;
+  if (options.rejection == OutlierRejection::kSigma) {
+    const double thr = options.sigma_factor * std::sqrt(mse_m2);
+    while (drop < order->size() && res[(*order)[drop]] > thr) ++drop;
+  } else {
+    drop = static_cast<size_t>(std::ceil(options.drop_fraction * res.size()));
+  }
+  return drop;
+}
+
+}  // namespace
+
 IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
                                      const std::vector<Eigen::Vector3d>& target, const IterativeFitOptions& options) {
   RECON_CHECK(source.size() == target.size());
@@ -101,17 +122,8 @@ IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
       result.status = IterativeFitStatus::kNotConverged;
       return result;
     }
-    // Candidates to drop, worst first (ties by input index, for determinism).
-    std::vector<size_t> order(idx.size());
-    std::iota(order.begin(), order.end(), size_t{0});
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
-    size_t drop = 0;
-    if (options.rejection == OutlierRejection::kSigma) {
-      const double thr = options.sigma_factor * std::sqrt(result.mse_m2);
-      while (drop < order.size() && res[order[drop]] > thr) ++drop;
-    } else {
-      drop = static_cast<size_t>(std::ceil(options.drop_fraction * idx.size()));
-    }
+    std::vector<size_t> order;
+    size_t drop = RankForDropping(res, result.mse_m2, options, &order);
     if (drop == 0) {  // every residual is within k * RMS: the data are just noisier than the threshold
       result.status = IterativeFitStatus::kNotConverged;
       return result;
