@@ -16,7 +16,7 @@ add_stage(align_pairs            recon-align-pairs            DEPS recon_registr
           recon_stage_cache_features)
 add_stage(refine_bundle          recon-refine-bundle          DEPS recon_optim recon_eval
           recon_stage_filter_correspondences recon_stage_align_pairs)
-add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion opencv_imgproc)
+add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion recon_eval opencv_imgproc)
 
 # The stage registry (stages/registry.cc) knows every built stage; each define RECON_HAVE_<STAGE>.
 add_library(recon_stage_registry STATIC ${CMAKE_CURRENT_SOURCE_DIR}/registry.cc)

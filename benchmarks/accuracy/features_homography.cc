@@ -41,10 +41,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "pipeline/features/detector.h"
+#include "pipeline/features/detector_options.h"
 
 using namespace recon;
 namespace fs = std::filesystem;
@@ -293,14 +294,14 @@ int main(int argc, char** argv) {
     c.label = d;
     c.opts.max_keypoints = max_keypoints;
     if (d == "usurf") {
-      c.opts.type = "surf";
+      c.opts.type = DetectorType::kSurf;
       c.opts.surf.upright = true;
       c.label = "U-SURF";
     } else {
-      c.opts.type = d;
+      if (!DetectorTypeNamed(d, &c.opts.type)) throw std::invalid_argument("unknown detector " + d);
       if (d == "surf") c.label = "SURF";
     }
-    if (c.opts.type == "surf")
+    if (c.opts.type == DetectorType::kSurf)
       for (const std::string& kv : surf_settings) SetSurfOption(kv, &c.opts.surf);
     c.opts.Check();
     configs.push_back(c);

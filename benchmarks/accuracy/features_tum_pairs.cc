@@ -28,10 +28,11 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "pipeline/features/detector.h"
+#include "pipeline/features/detector_options.h"
 
 using namespace recon;
 namespace fs = std::filesystem;
@@ -166,7 +167,7 @@ int main(int argc, char** argv) {
   std::stringstream ds(detectors);
   for (std::string d; std::getline(ds, d, ',');) {
     DetectorOptions o;
-    o.type = d == "usurf" ? "surf" : d;
+    if (!DetectorTypeNamed(d == "usurf" ? "surf" : d, &o.type)) throw std::invalid_argument("unknown detector " + d);
     if (d == "usurf") o.surf.upright = true;
     o.Check();
     configs.emplace_back(d == "usurf" ? "U-SURF" : (d == "surf" ? "SURF" : d), o);

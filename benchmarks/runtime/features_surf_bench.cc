@@ -12,10 +12,11 @@
 #include <filesystem>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
-#include "pipeline/features/detector.h"
+#include "pipeline/features/detector_options.h"
 
 namespace {
 
@@ -56,7 +57,7 @@ void Run(benchmark::State& state, const recon::DetectorOptions& opts) {
 
 recon::DetectorOptions Opts(const std::string& type, bool upright = false) {
   recon::DetectorOptions o;
-  o.type = type;
+  if (!recon::DetectorTypeNamed(type, &o.type)) throw std::invalid_argument("unknown detector type " + type);
   o.surf.upright = upright;
   o.surf.threads = 1;
   return o;

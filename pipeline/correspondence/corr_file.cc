@@ -1,5 +1,7 @@
 #include "pipeline/correspondence/corr_file.h"
 
+#include <fmt/format.h>
+
 #include <cstdio>
 
 #include "pipeline/core/error.h"
@@ -16,11 +18,7 @@ std::vector<int> PairCorrespondences::Kept() const {
   return k;
 }
 
-std::string CorrFileName(const FramePair& p) {
-  char buf[48];
-  std::snprintf(buf, sizeof(buf), "%06u_%06u.corr", p.i, p.j);
-  return buf;
-}
+std::string CorrFileName(const FramePair& p) { return fmt::format("{:06}_{:06}.corr", p.i, p.j); }
 
 std::string WriteCorrFile(const std::string& path, const PairCorrespondences& c) {
   RECON_CHECK(c.matches.size() == c.reasons.size());

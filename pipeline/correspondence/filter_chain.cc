@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
+#include "pipeline/correspondence/filter_chain_options.h"
 #include "pipeline/correspondence/seeding.h"
 
 namespace recon {
@@ -50,17 +52,14 @@ void FilterChainOptions::Check() const {
     if (IsThreeDStep(s) && !lifted)
       throw ConfigError("3-D filter step '" + s + "' must come after 'lift'", "steps");
   }
-  angle.Check();
-  lift.Check();
-  distance.Check();
-  rigid_distance.Check();
-  area.Check();
-  curvature.Check();
-  ransac.Check();
-  if (min_matches < 0) throw ConfigError("min_matches must be >= 0, got " + std::to_string(min_matches), "min_matches");
-  if (min_with_depth < 0)
-    throw ConfigError("min_with_depth must be >= 0, got " + std::to_string(min_with_depth), "min_with_depth");
-  if (min_inliers < 0) throw ConfigError("min_inliers must be >= 0, got " + std::to_string(min_inliers), "min_inliers");
+  CheckLimits(*this);
+  CheckUnder("angle.", [&] { angle.Check(); });
+  CheckUnder("lift.", [&] { lift.Check(); });
+  CheckUnder("distance.", [&] { distance.Check(); });
+  CheckUnder("rigid_distance.", [&] { rigid_distance.Check(); });
+  CheckUnder("area.", [&] { area.Check(); });
+  CheckUnder("curvature.", [&] { curvature.Check(); });
+  CheckUnder("ransac.", [&] { ransac.Check(); });
 }
 
 FilterChainOptions FilterChainOptions::Paper() {

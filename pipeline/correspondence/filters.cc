@@ -8,23 +8,15 @@
 #include <numeric>
 #include <random>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
+#include "pipeline/correspondence/filters_options.h"
 #include "pipeline/correspondence/knn.h"
 
 namespace recon {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-std::string Num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%g", v);
-  return buf;
-}
-
-void Require(bool ok, const std::string& what, double value, const std::string& key) {
-  if (!ok) throw ConfigError(what + ", got " + Num(value), key);
-}
 
 void CheckSetSizes(const CorrespondenceSet& s) {
   RECON_CHECK(s.pixel_s.size() == s.size() && s.pixel_t.size() == s.size());
@@ -112,19 +104,7 @@ bool ParseRejectReason(const std::string& name, RejectReason* out) {
 
 const char* ToString(CentreEstimate c) { return c == CentreEstimate::kMean ? "mean" : "median"; }
 
-CentreEstimate ParseCentreEstimate(const std::string& name, const std::string& key) {
-  if (name == "mean") return CentreEstimate::kMean;
-  if (name == "median") return CentreEstimate::kMedian;
-  throw ConfigError("unknown centre '" + name + "' (expected mean | median)", key);
-}
-
 const char* ToString(TriangleSelection t) { return t == TriangleSelection::kRandom ? "random" : "nearest"; }
-
-TriangleSelection ParseTriangleSelection(const std::string& name, const std::string& key) {
-  if (name == "random") return TriangleSelection::kRandom;
-  if (name == "nearest") return TriangleSelection::kNearest;
-  throw ConfigError("unknown triangle selection '" + name + "' (expected random | nearest)", key);
-}
 
 int CorrespondenceSet::NumKept() const {
   return static_cast<int>(std::count(reason.begin(), reason.end(), RejectReason::kKept));
@@ -182,10 +162,8 @@ CorrespondenceSet GatherCorrespondences(const std::vector<Match>& matches,
 // ---- Angle ----
 
 void AngleFilterOptions::Check() const {
-  Require(threshold_deg > 0 && threshold_deg < 180, "threshold_deg must be in (0, 180)", threshold_deg, "angle.threshold_deg");
-  Require(std_factor >= 0, "std_factor must be >= 0", std_factor, "angle.std_factor");
-  Require(max_iterations >= 1, "max_iterations must be >= 1", max_iterations, "angle.max_iterations");
-  Require(min_pairs >= 2, "min_pairs must be >= 2", min_pairs, "angle.min_pairs");
+  CheckLimits(*this);
+  Require(threshold_deg < 180, "threshold_deg", "in (0, 180)", threshold_deg);
 }
 
 double MatchLineAngleDeg(const Eigen::Vector2f& ps, const Eigen::Vector2f& pt, int image_width_px) {
@@ -207,11 +185,9 @@ FilterStats AngleFilter(const AngleFilterOptions& opts, int image_width_px, Corr
 // ---- Lift ----
 
 void LiftOptions::Check() const {
-  Require(min_depth_m >= 0, "min_depth_m must be >= 0", min_depth_m, "lift.min_depth_m");
-  Require(max_depth_m >= 0, "max_depth_m must be >= 0 (0 = no limit)", max_depth_m, "lift.max_depth_m");
-  if (max_depth_m > 0 && max_depth_m <= min_depth_m)
-    throw ConfigError("max_depth_m must exceed min_depth_m (" + Num(min_depth_m) + "), got " + Num(max_depth_m),
-                      "lift.max_depth_m");
+  CheckLimits(*this);
+  Require(max_depth_m == 0 || max_depth_m > min_depth_m, "max_depth_m",
+          fmt::format("0 (no limit) or above min_depth_m ({})", min_depth_m), max_depth_m);
 }
 
 FilterStats LiftFilter(const LiftOptions& opts, CorrespondenceSet* set) {
@@ -249,10 +225,7 @@ std::vector<Eigen::Vector3d> LiftKeypoints(const cv::Mat& depth_m, const Intrins
 // ---- Distance ----
 
 void DistanceFilterOptions::Check() const {
-  Require(threshold_m > 0, "threshold_m must be > 0", threshold_m, "distance.threshold_m");
-  Require(std_factor >= 0, "std_factor must be >= 0", std_factor, "distance.std_factor");
-  Require(max_iterations >= 1, "max_iterations must be >= 1", max_iterations, "distance.max_iterations");
-  Require(min_pairs >= 2, "min_pairs must be >= 2", min_pairs, "distance.min_pairs");
+  CheckLimits(*this);
 }
 
 FilterStats DistanceFilter(const DistanceFilterOptions& opts, CorrespondenceSet* set) {
@@ -266,16 +239,8 @@ FilterStats DistanceFilter(const DistanceFilterOptions& opts, CorrespondenceSet*
 // ---- Rigid distance ----
 
 void RigidDistanceFilterOptions::Check() const {
-  Require(tolerance_m >= 0, "tolerance_m must be >= 0", tolerance_m, "rigid_distance.tolerance_m");
-  Require(relative_tolerance >= 0, "relative_tolerance must be >= 0", relative_tolerance,
-          "rigid_distance.relative_tolerance");
-  Require(tolerance_m > 0 || relative_tolerance > 0, "tolerance_m or relative_tolerance must be > 0", tolerance_m,
-          "rigid_distance.tolerance_m");
-  Require(partners >= 1, "partners must be >= 1", partners, "rigid_distance.partners");
-  Require(min_agree_fraction > 0 && min_agree_fraction <= 1, "min_agree_fraction must be in (0, 1]", min_agree_fraction,
-          "rigid_distance.min_agree_fraction");
-  Require(max_iterations >= 1, "max_iterations must be >= 1", max_iterations, "rigid_distance.max_iterations");
-  Require(min_pairs >= 3, "min_pairs must be >= 3", min_pairs, "rigid_distance.min_pairs");
+  CheckLimits(*this);
+  Require(tolerance_m > 0 || relative_tolerance > 0, "tolerance_m", "> 0 when relative_tolerance is 0", tolerance_m);
 }
 
 FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t seed, CorrespondenceSet* set) {
@@ -336,15 +301,8 @@ FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t
 // ---- Area ----
 
 void AreaFilterOptions::Check() const {
-  Require(threshold_m2 >= 0, "threshold_m2 must be >= 0", threshold_m2, "area.threshold_m2");
-  Require(relative_tolerance >= 0, "relative_tolerance must be >= 0", relative_tolerance, "area.relative_tolerance");
-  Require(threshold_m2 > 0 || relative_tolerance > 0, "threshold_m2 or relative_tolerance must be > 0", threshold_m2,
-          "area.threshold_m2");
-  Require(triangles_per_point >= 1, "triangles_per_point must be >= 1", triangles_per_point, "area.triangles_per_point");
-  Require(max_bad_fraction >= 0 && max_bad_fraction < 1, "max_bad_fraction must be in [0, 1)", max_bad_fraction,
-          "area.max_bad_fraction");
-  Require(max_iterations >= 1, "max_iterations must be >= 1", max_iterations, "area.max_iterations");
-  Require(min_pairs >= 3, "min_pairs must be >= 3", min_pairs, "area.min_pairs");
+  CheckLimits(*this);
+  Require(threshold_m2 > 0 || relative_tolerance > 0, "threshold_m2", "> 0 when relative_tolerance is 0", threshold_m2);
 }
 
 FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, CorrespondenceSet* set) {
@@ -445,11 +403,7 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
 // ---- Curvature ----
 
 void CurvatureFilterOptions::Check() const {
-  Require(radius_m > 0, "radius_m must be > 0", radius_m, "curvature.radius_m");
-  Require(max_samples_per_axis >= 3, "max_samples_per_axis must be >= 3", max_samples_per_axis,
-          "curvature.max_samples_per_axis");
-  Require(min_neighbors >= 3, "min_neighbors must be >= 3", min_neighbors, "curvature.min_neighbors");
-  Require(max_difference > 0, "max_difference must be > 0", max_difference, "curvature.max_difference");
+  CheckLimits(*this);
 }
 
 FilterStats CurvatureFilter(const CurvatureFilterOptions& opts, CorrespondenceSet* set) {

@@ -87,7 +87,6 @@ struct FilterStats {
 
 enum class CentreEstimate : uint8_t { kMean = 0, kMedian = 1 };
 const char* ToString(CentreEstimate c);
-CentreEstimate ParseCentreEstimate(const std::string& name, const std::string& key);
 
 // ---- Angle filter (2-D, seed 000 eq. 1) ----
 // The target image is drawn right of the source image (shifted by the image width W); the angle
@@ -171,7 +170,6 @@ FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t
 // several cm^2, so the default adds a 10% relative term and large random triangles.
 enum class TriangleSelection : uint8_t { kRandom = 0, kNearest = 1 };
 const char* ToString(TriangleSelection t);
-TriangleSelection ParseTriangleSelection(const std::string& name, const std::string& key);
 struct AreaFilterOptions {
   double threshold_m2 = 2.5e-5;      // absolute area tolerance, m^2 (paper: 0.25 cm^2), >= 0
   double relative_tolerance = 0.10;  // plus this fraction of the larger area (0 = paper), >= 0

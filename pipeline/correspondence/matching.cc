@@ -11,7 +11,9 @@
 #include <opencv2/core/hal/hal.hpp>
 #include <opencv2/flann.hpp>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
+#include "pipeline/correspondence/matching_options.h"
 
 namespace recon {
 namespace {
@@ -218,21 +220,7 @@ const char* ToString(MatchMethod m) {
   return "unknown";
 }
 
-MatchMethod ParseMatchMethod(const std::string& name, const std::string& key) {
-  if (name == "brute" || name == "brute_force") return MatchMethod::kBruteForce;
-  if (name == "kdtree") return MatchMethod::kKdTree;
-  throw ConfigError("unknown matching method '" + name + "' (expected brute | kdtree)", key);
-}
-
-void MatchOptions::Check() const {
-  if (!(ratio > 0.f && ratio <= 1.f))
-    throw ConfigError("ratio must be in (0, 1], got " + std::to_string(ratio), "ratio");
-  if (!(max_distance >= 0.f))
-    throw ConfigError("max_distance must be >= 0 (0 = no limit), got " + std::to_string(max_distance), "max_distance");
-  if (kdtree_trees < 1) throw ConfigError("kdtree_trees must be >= 1, got " + std::to_string(kdtree_trees), "kdtree_trees");
-  if (kdtree_checks < 1)
-    throw ConfigError("kdtree_checks must be >= 1, got " + std::to_string(kdtree_checks), "kdtree_checks");
-}
+void MatchOptions::Check() const { CheckLimits(*this); }
 
 std::vector<Match> MatchDescriptors(const cv::Mat& desc_s_in, const cv::Mat& desc_t_in, const std::vector<int8_t>& lap_s,
                                     const std::vector<int8_t>& lap_t, const MatchOptions& opts, MatchStats* stats) {

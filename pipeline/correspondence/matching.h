@@ -44,8 +44,6 @@ enum class MatchMethod : uint8_t {
   kKdTree = 1,      // FLANN randomised k-d trees (float only; binary falls back to brute force)
 };
 const char* ToString(MatchMethod m);
-// Parses "brute" / "brute_force" / "kdtree"; throws ConfigError(key) otherwise.
-MatchMethod ParseMatchMethod(const std::string& name, const std::string& key = "method");
 
 struct MatchOptions {
   float ratio = 0.8f;                          // Lowe ratio, (0, 1]; 1 disables the test

@@ -4,9 +4,15 @@
 #include <chrono>
 #include <limits>
 
+#include "pipeline/config/options.h"
 #include "pipeline/correspondence/curvature.h"
 
 namespace recon {
+
+void PairChainOptions::Check() const {
+  CheckUnder("matching.", [&] { matching.Check(); });
+  CheckUnder("filters.", [&] { filters.Check(); });
+}
 
 bool ChainNeedsCurvature(const FilterChainOptions& chain) {
   return std::find(chain.steps.begin(), chain.steps.end(), "curvature") != chain.steps.end();

@@ -44,6 +44,19 @@ struct PairMatch {
 PairMatch MatchPair(const PreparedFrame& source, const PreparedFrame& target, const MatchOptions& matching,
                     const FilterChainOptions& chain, uint64_t pair_seed);
 
+// Matching and filter chain of a pair, as one option set: the `matching` and `filters` sections of
+// stages.filter_correspondences, which refine_bundle's loop verification reuses (field table in
+// pair_matcher_options.h).
+struct PairChainOptions {
+  MatchOptions matching;
+  FilterChainOptions filters;
+  void Check() const;  // ConfigError keys "matching.<key>", "filters.<key>"
+};
+inline PairMatch MatchPair(const PreparedFrame& source, const PreparedFrame& target, const PairChainOptions& options,
+                           uint64_t pair_seed) {
+  return MatchPair(source, target, options.matching, options.filters, pair_seed);
+}
+
 // The kept matches as 3-D point pairs (source camera frame, target camera frame; metres), skipping
 // matches without depth on either side. kept_matches (optional) receives the match of each pair.
 void KeptPointPairs(const PreparedFrame& source, const PreparedFrame& target, const std::vector<Match>& matches,

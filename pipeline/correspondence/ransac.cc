@@ -6,23 +6,15 @@
 #include <limits>
 #include <random>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
 #include "pipeline/core/rigid_fit.h"
+#include "pipeline/correspondence/ransac_options.h"
 
 namespace recon {
 namespace {
 
 using Points = std::vector<Eigen::Vector3d>;
-
-std::string Num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%g", v);
-  return buf;
-}
-
-void Require(bool ok, const std::string& what, double value, const std::string& key) {
-  if (!ok) throw ConfigError(what + ", got " + Num(value), key);
-}
 
 inline int UniformIndex(std::mt19937_64& rng, int n) {
   return static_cast<int>((static_cast<unsigned __int128>(rng()) * static_cast<unsigned>(n)) >> 64);
@@ -382,42 +374,12 @@ bool Refine(const Points& src, const Points& tgt, const Packed& packed, const Ra
 
 const char* ToString(ResidualScale r) { return r == ResidualScale::kNone ? "none" : "depth_squared"; }
 
-ResidualScale ParseResidualScale(const std::string& name, const std::string& key) {
-  if (name == "none") return ResidualScale::kNone;
-  if (name == "depth_squared") return ResidualScale::kDepthSquared;
-  throw ConfigError("unknown residual scale '" + name + "' (expected none | depth_squared)", key);
-}
-
 const char* ToString(RansacMethod m) { return m == RansacMethod::kPaperGoodsac ? "paper_goodsac" : "adaptive"; }
 
-RansacMethod ParseRansacMethod(const std::string& name, const std::string& key) {
-  if (name == "paper_goodsac" || name == "paper") return RansacMethod::kPaperGoodsac;
-  if (name == "adaptive") return RansacMethod::kAdaptive;
-  throw ConfigError("unknown RANSAC method '" + name + "' (expected paper_goodsac | adaptive)", key);
-}
-
 void RansacOptions::Check() const {
-  Require(inlier_threshold_m > 0, "inlier_threshold_m must be > 0", inlier_threshold_m, "ransac.inlier_threshold_m");
-  Require(p_good > 0 && p_good < 1, "p_good must be in (0, 1)", p_good, "ransac.p_good");
-  Require(p_fail > 0 && p_fail < 1, "p_fail must be in (0, 1)", p_fail, "ransac.p_fail");
-  Require(goodsac_candidates >= 1, "goodsac_candidates must be >= 1", goodsac_candidates, "ransac.goodsac_candidates");
-  Require(goodsac_max_kept >= 2, "goodsac_max_kept must be >= 2", goodsac_max_kept, "ransac.goodsac_max_kept");
-  Require(goodsac_min_spread_m >= 0, "goodsac_min_spread_m must be >= 0", goodsac_min_spread_m,
-          "ransac.goodsac_min_spread_m");
-  Require(kmeans_rotation_scale_m > 0, "kmeans_rotation_scale_m must be > 0", kmeans_rotation_scale_m,
-          "ransac.kmeans_rotation_scale_m");
-  Require(confidence > 0 && confidence < 1, "confidence must be in (0, 1)", confidence, "ransac.confidence");
-  Require(min_iterations >= 1, "min_iterations must be >= 1", min_iterations, "ransac.min_iterations");
-  Require(max_iterations >= min_iterations, "max_iterations must be >= min_iterations (" + std::to_string(min_iterations) + ")",
-          max_iterations, "ransac.max_iterations");
-  Require(refine_iterations >= 1, "refine_iterations must be >= 1", refine_iterations, "ransac.refine_iterations");
-  Require(refine_sigma_factor > 0, "refine_sigma_factor must be > 0", refine_sigma_factor, "ransac.refine_sigma_factor");
-  Require(kept_sigma_factor >= 0, "kept_sigma_factor must be >= 0 (0 = paper)", kept_sigma_factor,
-          "ransac.kept_sigma_factor");
-  Require(kept_max_residual_m >= 0, "kept_max_residual_m must be >= 0 (0 = no cap)", kept_max_residual_m,
-          "ransac.kept_max_residual_m");
-  Require(refine_min_threshold_m > 0, "refine_min_threshold_m must be > 0", refine_min_threshold_m,
-          "ransac.refine_min_threshold_m");
+  CheckLimits(*this);
+  Require(max_iterations >= min_iterations, "max_iterations", fmt::format(">= min_iterations ({})", min_iterations),
+          max_iterations);
 }
 
 int PaperRansacIterations(double p_good, double p_fail, int sample_size) {

@@ -69,11 +69,9 @@ namespace recon {
 
 enum class RansacMethod : uint8_t { kPaperGoodsac = 0, kAdaptive = 1 };
 const char* ToString(RansacMethod m);  // "paper_goodsac", "adaptive"
-RansacMethod ParseRansacMethod(const std::string& name, const std::string& key);
 
 enum class ResidualScale : uint8_t { kNone = 0, kDepthSquared = 1 };
 const char* ToString(ResidualScale r);  // "none", "depth_squared"
-ResidualScale ParseResidualScale(const std::string& name, const std::string& key);
 
 struct RansacOptions {
   RansacMethod method = RansacMethod::kPaperGoodsac;

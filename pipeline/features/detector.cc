@@ -7,9 +7,17 @@
 
 namespace recon {
 
+const char* ToString(DetectorType t) {
+  switch (t) {
+    case DetectorType::kSurf: return "surf";
+    case DetectorType::kOrb: return "orb";
+    case DetectorType::kSift: return "sift";
+    case DetectorType::kAkaze: return "akaze";
+  }
+  return "unknown";
+}
+
 void DetectorOptions::Check() const {
-  if (type != "surf" && type != "orb" && type != "sift" && type != "akaze")
-    throw ConfigError("unknown detector type '" + type + "' (expected surf, orb, sift or akaze)", "type");
   if (max_keypoints < 0)
     throw ConfigError("must be >= 0 (0 = no cap), got " + std::to_string(max_keypoints), "max_keypoints");
   if (grid_cols < 0 || grid_rows < 0 || ((grid_cols > 1 || grid_rows > 1) && (grid_cols < 1 || grid_rows < 1)))
@@ -60,7 +68,7 @@ FeatureSet FromOpenCv(const std::vector<cv::KeyPoint>& cv_kps, const cv::Mat& de
                       const DetectorOptions& opts, DescriptorKind kind, int dim, int cv_type) {
   FeatureSet fs;
   fs.kind = kind;
-  fs.detector = opts.type;
+  fs.detector = ToString(opts.type);
   std::vector<Keypoint> kps;
   kps.reserve(cv_kps.size());
   for (const cv::KeyPoint& k : cv_kps) {
@@ -70,7 +78,7 @@ FeatureSet FromOpenCv(const std::vector<cv::KeyPoint>& cv_kps, const cv::Mat& de
     kp.size = k.size;
     kp.angle_deg = k.angle < 0.f ? -1.f : (k.angle >= 360.f ? k.angle - 360.f : k.angle);
     kp.response = k.response;
-    kp.octave = opts.type == "sift" ? static_cast<int16_t>(static_cast<int8_t>(k.octave & 255))
+    kp.octave = opts.type == DetectorType::kSift ? static_cast<int16_t>(static_cast<int8_t>(k.octave & 255))
                                     : static_cast<int16_t>(k.octave);
     kp.laplacian_sign = 0;
     kps.push_back(kp);
@@ -95,7 +103,7 @@ FeatureSet FromOpenCv(const std::vector<cv::KeyPoint>& cv_kps, const cv::Mat& de
 
 FeatureSet DetectFeatures(const cv::Mat& image, const DetectorOptions& opts) {
   opts.Check();
-  if (opts.type == "surf") {
+  if (opts.type == DetectorType::kSurf) {
     SurfOptions s = opts.surf;
     s.max_keypoints = opts.max_keypoints;
     s.grid_cols = opts.grid_cols;
@@ -104,10 +112,10 @@ FeatureSet DetectFeatures(const cv::Mat& image, const DetectorOptions& opts) {
     return DetectSurf(image, s);
   }
   FeatureSet empty;
-  empty.detector = opts.type;
-  const bool binary = opts.type == "orb" || opts.type == "akaze";
+  empty.detector = ToString(opts.type);
+  const bool binary = opts.type == DetectorType::kOrb || opts.type == DetectorType::kAkaze;
   empty.kind = binary ? DescriptorKind::kBinary : DescriptorKind::kFloat32;
-  const int dim = opts.type == "orb" ? 32 : (opts.type == "akaze" ? 61 : 128);
+  const int dim = opts.type == DetectorType::kOrb ? 32 : (opts.type == DetectorType::kAkaze ? 61 : 128);
   const int cv_type = binary ? CV_8U : CV_32F;
   empty.descriptors = cv::Mat(0, dim, cv_type);
   if (image.empty()) return empty;
@@ -118,12 +126,12 @@ FeatureSet DetectFeatures(const cv::Mat& image, const DetectorOptions& opts) {
 
   std::vector<cv::KeyPoint> kps;
   cv::Mat desc;
-  if (opts.type == "orb") {
+  if (opts.type == DetectorType::kOrb) {
     cv::Ptr<cv::ORB> orb = cv::ORB::create(want == 0 ? 100000 : want, opts.orb.scale_factor, opts.orb.levels,
                                            opts.orb.edge_threshold, 0, 2, cv::ORB::HARRIS_SCORE, opts.orb.patch_size,
                                            opts.orb.fast_threshold);
     orb->detectAndCompute(gray, cv::noArray(), kps, desc);
-  } else if (opts.type == "sift") {
+  } else if (opts.type == DetectorType::kSift) {
     cv::Ptr<cv::SIFT> sift = cv::SIFT::create(want, opts.sift.octave_layers, opts.sift.contrast_threshold,
                                               opts.sift.edge_threshold, opts.sift.sigma);
     sift->detectAndCompute(gray, cv::noArray(), kps, desc);

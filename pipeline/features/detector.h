@@ -45,8 +45,11 @@ struct AkazeOptions {
   int octave_layers = 4;     // sublevels per octave
 };
 
+enum class DetectorType : uint8_t { kSurf = 0, kOrb = 1, kSift = 2, kAkaze = 3 };
+const char* ToString(DetectorType t);  // "surf", "orb", "sift", "akaze": YAML and FeatureSet::detector
+
 struct DetectorOptions {
-  std::string type = "surf";  // "surf" | "orb" | "sift" | "akaze"
+  DetectorType type = DetectorType::kSurf;
   int max_keypoints = 1500;   // cap by response for every type (0 = no cap); overrides surf.max_keypoints
   int grid_cols = 0;          // bucketing grid for every type (see SurfOptions); overrides surf.grid_*
   int grid_rows = 0;
@@ -56,7 +59,7 @@ struct DetectorOptions {
   SiftOptions sift;
   AkazeOptions akaze;
 
-  // Throws ConfigError naming the key ("type", "max_keypoints", "surf.<key>", "orb.<key>", ...).
+  // Throws ConfigError naming the key ("max_keypoints", "surf.<key>", "orb.<key>", ...).
   void Check() const;
 };
 

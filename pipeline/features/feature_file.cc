@@ -1,5 +1,7 @@
 #include "pipeline/features/feature_file.h"
 
+#include <fmt/format.h>
+
 #include <cstdio>
 
 #include "pipeline/core/error.h"
@@ -9,11 +11,7 @@ namespace recon {
 
 static const char kMagic[8] = {'R', 'C', 'F', 'E', 'A', 'T', '0', '1'};
 
-std::string FeatureFileName(frame_id_t id) {
-  char name[32];
-  std::snprintf(name, sizeof(name), "%06u.feat", id);
-  return name;
-}
+std::string FeatureFileName(frame_id_t id) { return fmt::format("{:06}.feat", id); }
 
 std::string WriteFeatureFile(const std::string& path, const FeatureFile& f) {
   const FeatureSet& fs = f.features;

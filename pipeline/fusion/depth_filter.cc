@@ -32,6 +32,17 @@ void DepthNoiseModel::Check(const std::string& p) const {
   if (!(z_ref_m >= 0.0)) throw ConfigError("must be >= 0, got " + Str(z_ref_m), p + "z_ref_m");
 }
 
+void CheckFusionFrame(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& k) {
+  if (depth_m.type() != CV_32FC1) throw InputError("fusion input", "depth must be CV_32FC1 metres");
+  if (color_bgr.type() != CV_8UC3) throw InputError("fusion input", "colour must be CV_8UC3 BGR");
+  if (depth_m.cols != k.width || depth_m.rows != k.height || color_bgr.size() != depth_m.size())
+    throw InputError("fusion input", "image sizes (colour " + std::to_string(color_bgr.cols) + "x" +
+                                         std::to_string(color_bgr.rows) + ", depth " + std::to_string(depth_m.cols) +
+                                         "x" + std::to_string(depth_m.rows) + ") differ from the intrinsics " +
+                                         std::to_string(k.width) + "x" + std::to_string(k.height));
+  if (!(k.fx > 0 && k.fy > 0)) throw InputError("fusion input", "intrinsics fx, fy must be > 0");
+}
+
 cv::Mat FilterDepth(const cv::Mat& depth_m, const DepthFilterOptions& o, DepthFilterStats* stats) {
   RECON_CHECK(depth_m.type() == CV_32FC1);
   const int rows = depth_m.rows, cols = depth_m.cols;

@@ -8,6 +8,8 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "pipeline/core/camera.h"
+
 namespace recon {
 
 struct DepthFilterOptions {
@@ -32,6 +34,10 @@ struct DepthFilterStats {
 // well as the near one: both sides of a jump are unreliable on a Kinect-like sensor).
 // depth_m must be CV_32FC1 (RECON_CHECK). NaN and negative depths count as invalid.
 cv::Mat FilterDepth(const cv::Mat& depth_m, const DepthFilterOptions& options, DepthFilterStats* stats = nullptr);
+
+// The frame checks of VoxelMap::Integrate and TsdfVolume::Integrate: CV_8UC3 colour and CV_32FC1
+// depth (m) of the intrinsics' size, fx and fy > 0; throws InputError("fusion input") otherwise.
+void CheckFusionFrame(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& k);
 
 // Axial depth noise of a structured-light sensor (Nguyen, Izadi, Lovell 2012, Kinect v1):
 // sigma(z) = sigma_base_m + sigma_quadratic_per_m * (z - z_ref_m)^2, m. Observation weight 1/sigma^2.

@@ -123,121 +123,247 @@ size_t TsdfVolume::MemoryBytes() const {
   return bytes;
 }
 
-TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& K,
-                                         const Rigid3d& world_from_cam) {
-  if (depth_m.type() != CV_32FC1) throw InputError("fusion input", "depth must be CV_32FC1 metres");
-  if (color_bgr.type() != CV_8UC3) throw InputError("fusion input", "colour must be CV_8UC3 BGR");
-  if (depth_m.cols != K.width || depth_m.rows != K.height || color_bgr.size() != depth_m.size())
-    throw InputError("fusion input", "colour/depth image sizes differ from the intrinsics " + std::to_string(K.width) +
-                                         "x" + std::to_string(K.height));
-  if (!(K.fx > 0 && K.fy > 0)) throw InputError("fusion input", "intrinsics fx, fy must be > 0");
+namespace {
 
-  TsdfIntegrateStats stats;
-  const cv::Mat depth = FilterDepth(depth_m, options_.depth_filter, &stats.filter);
-  const int width = K.width, height = K.height;
-  const double vs = options_.voxel_size_m;
-  const double trunc = options_.truncation_m;
-  const double block_m = vs * kSide;
+// Camera rays and band of step 1 (which blocks a frame touches).
+struct BandGeometry {
+  int width = 0, height = 0;
+  std::vector<float> xs, ys, xe, ye;  // normalised pixel-centre / left-edge coordinates per column and row
+  Eigen::Matrix3f Rf;                 // world_from_cam rotation
+  Eigen::Vector3f tf;                 // world_from_cam translation, m
+  float inv_block_f = 0;              // 1 / block edge, 1/m
+  float front_f = 0, behind_f = 0;    // band in front of / behind the measured depth, m
+};
+
+BandGeometry MakeBandGeometry(const Intrinsics& K, const Rigid3d& world_from_cam, const TsdfOptions& o) {
+  BandGeometry g;
+  g.width = K.width;
+  g.height = K.height;
+  const double trunc = o.truncation_m;
+  const double block_m = o.voxel_size_m * kSide;
   const double inv_block = 1.0 / block_m;
-  const Eigen::Matrix3d R = world_from_cam.R();
-  const Eigen::Vector3d t = world_from_cam.translation;
+  const double band_behind = std::min(o.max_behind_m, trunc);
+  g.inv_block_f = static_cast<float>(inv_block);
+  g.Rf = world_from_cam.R().cast<float>();
+  g.tf = world_from_cam.translation.cast<float>();
+  g.xs.resize(g.width + 1), g.ys.resize(g.height + 1), g.xe.resize(g.width + 1), g.ye.resize(g.height + 1);
+  for (int u = 0; u < g.width; ++u) g.xs[u] = static_cast<float>((u - K.cx) / K.fx);
+  for (int v = 0; v < g.height; ++v) g.ys[v] = static_cast<float>((v - K.cy) / K.fy);
+  for (int u = 0; u <= g.width; ++u) g.xe[u] = static_cast<float>((u - 0.5 - K.cx) / K.fx);  // left pixel edges
+  for (int v = 0; v <= g.height; ++v) g.ye[v] = static_cast<float>((v - 0.5 - K.cy) / K.fy);
+  g.front_f = static_cast<float>(trunc);
+  g.behind_f = static_cast<float>(band_behind);
+  return g;
+}
 
-  // 1. Blocks touched by the band [depth - truncation, depth + max_behind] of every valid pixel's
-  // ray. Pixels are taken in tiles of kTile x kTile: a tile whose depths span less than the
-  // truncation claims the blocks of the bounding box of its frustum slice (pixel edges, from
-  // min depth - truncation to max depth + max_behind), which covers every voxel that projects
-  // into the tile within the band; other tiles (depth edges, grazing surfaces) claim per pixel
-  // the bounding box of the two band ends along the ray. Each row of tiles drops repeats with a
-  // small direct-mapped cache; then all keys are sorted and made unique.
-  constexpr int kTile = 8;
-  const int tiles_x = (width + kTile - 1) / kTile, tiles_y = (height + kTile - 1) / kTile;
-  auto& chunk_keys = impl_->row_keys;
-  chunk_keys.resize(tiles_y);
-  std::vector<size_t> out_of_range(tiles_y, 0);
-  const double band_behind = std::min(options_.max_behind_m, trunc);
-  const float inv_block_f = static_cast<float>(inv_block);
-  const Eigen::Matrix3f Rf = R.cast<float>();
-  const Eigen::Vector3f tf = t.cast<float>();
-  std::vector<float> xs(width + 1), ys(height + 1), xe(width + 1), ye(height + 1);
-  for (int u = 0; u < width; ++u) xs[u] = static_cast<float>((u - K.cx) / K.fx);
-  for (int v = 0; v < height; ++v) ys[v] = static_cast<float>((v - K.cy) / K.fy);
-  for (int u = 0; u <= width; ++u) xe[u] = static_cast<float>((u - 0.5 - K.cx) / K.fx);  // left pixel edges
-  for (int v = 0; v <= height; ++v) ye[v] = static_cast<float>((v - 0.5 - K.cy) / K.fy);
-  const float front_f = static_cast<float>(trunc), behind_f = static_cast<float>(band_behind);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int ty = 0; ty < tiles_y; ++ty) {
-    auto& keys = chunk_keys[ty];
-    keys.clear();
-    constexpr int kCache = 1024;
-    std::vector<uint64_t> recent(kCache, kEmptyKey);
-    auto claim = [&](const int64_t* lo, const int64_t* hi) {
-      for (int64_t bz = lo[2]; bz <= hi[2]; ++bz)
-        for (int64_t by = lo[1]; by <= hi[1]; ++by)
-          for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) {
-            const uint64_t key = PackKey(bx, by, bz);
-            uint64_t& slot = recent[HashKey(key) & (kCache - 1)];
-            if (slot == key) continue;
-            slot = key;
-            keys.push_back(key);
-          }
-    };
-    // Block range of a set of world points; false when it leaves the key range.
-    auto range_of = [&](const Eigen::Vector3f* p, int n, int64_t* lo, int64_t* hi) {
-      for (int k = 0; k < 3; ++k) {
-        float mn = p[0][k], mx = p[0][k];
-        for (int i = 1; i < n; ++i) {
-          mn = std::min(mn, p[i][k]);
-          mx = std::max(mx, p[i][k]);
-        }
-        lo[k] = FastFloor(mn * inv_block_f);
-        hi[k] = FastFloor(mx * inv_block_f);
-        if (lo[k] <= -kMaxBlockCoord || hi[k] >= kMaxBlockCoord) return false;
+// Block keys of one row of tiles, repeats dropped by a small direct-mapped cache.
+class BlockClaims {
+ public:
+  BlockClaims(float inv_block_f, std::vector<uint64_t>* keys)
+      : inv_block_f_(inv_block_f), keys_(keys), recent_(kCache, kEmptyKey) {}
+  // Claims the block range of n world points; false when it leaves the key range.
+  bool ClaimRange(const Eigen::Vector3f* p, int n) {
+    int64_t lo[3], hi[3];
+    for (int k = 0; k < 3; ++k) {
+      float mn = p[0][k], mx = p[0][k];
+      for (int i = 1; i < n; ++i) {
+        mn = std::min(mn, p[i][k]);
+        mx = std::max(mx, p[i][k]);
       }
-      return true;
-    };
-    const int v0 = ty * kTile, v1 = std::min(height, v0 + kTile);
-    for (int tx = 0; tx < tiles_x; ++tx) {
-      const int u0 = tx * kTile, u1 = std::min(width, u0 + kTile);
-      float zmin = std::numeric_limits<float>::max(), zmax = 0.0f;
-      for (int v = v0; v < v1; ++v) {
-        const float* zrow = depth.ptr<float>(v);
-        for (int u = u0; u < u1; ++u) {
-          const float z = zrow[u];
-          if (z == 0.0f) continue;
-          zmin = std::min(zmin, z);
-          zmax = std::max(zmax, z);
+      lo[k] = FastFloor(mn * inv_block_f_);
+      hi[k] = FastFloor(mx * inv_block_f_);
+      if (lo[k] <= -kMaxBlockCoord || hi[k] >= kMaxBlockCoord) return false;
+    }
+    for (int64_t bz = lo[2]; bz <= hi[2]; ++bz)
+      for (int64_t by = lo[1]; by <= hi[1]; ++by)
+        for (int64_t bx = lo[0]; bx <= hi[0]; ++bx) {
+          const uint64_t key = PackKey(bx, by, bz);
+          uint64_t& slot = recent_[HashKey(key) & (kCache - 1)];
+          if (slot == key) continue;
+          slot = key;
+          keys_->push_back(key);
         }
+    return true;
+  }
+
+ private:
+  static constexpr int kCache = 1024;
+  float inv_block_f_;
+  std::vector<uint64_t>* keys_;
+  std::vector<uint64_t> recent_;
+};
+
+constexpr int kTile = 8;  // px, tile side of step 1
+
+// Step 1 for the tiles of row ty: a tile whose depths span less than the truncation claims the
+// blocks of the bounding box of its frustum slice (pixel edges, from min depth - truncation to max
+// depth + max_behind), which covers every voxel that projects into the tile within the band; other
+// tiles (depth edges, grazing surfaces) claim per pixel the bounding box of the two band ends
+// along the ray. Returns the pixels whose band left the key range.
+size_t ClaimTileRow(const cv::Mat& depth, const BandGeometry& g, int ty, std::vector<uint64_t>* keys) {
+  keys->clear();
+  BlockClaims claims(g.inv_block_f, keys);
+  size_t out_of_range = 0;
+  const int tiles_x = (g.width + kTile - 1) / kTile;
+  const int v0 = ty * kTile, v1 = std::min(g.height, v0 + kTile);
+  for (int tx = 0; tx < tiles_x; ++tx) {
+    const int u0 = tx * kTile, u1 = std::min(g.width, u0 + kTile);
+    float zmin = std::numeric_limits<float>::max(), zmax = 0.0f;
+    for (int v = v0; v < v1; ++v) {
+      const float* zrow = depth.ptr<float>(v);
+      for (int u = u0; u < u1; ++u) {
+        const float z = zrow[u];
+        if (z == 0.0f) continue;
+        zmin = std::min(zmin, z);
+        zmax = std::max(zmax, z);
       }
-      if (zmax == 0.0f) continue;
-      int64_t lo[3], hi[3];
-      if (zmax - zmin <= front_f) {
-        const float za = std::max(zmin - front_f, 1e-3f), zb = zmax + behind_f;
-        Eigen::Vector3f p[8];
-        int n = 0;
-        for (float zz : {za, zb})
-          for (int cu : {u0, u1})
-            for (int cv : {v0, v1}) p[n++] = Rf * Eigen::Vector3f(xe[cu] * zz, ye[cv] * zz, zz) + tf;
-        if (range_of(p, 8, lo, hi)) claim(lo, hi);
-        else ++out_of_range[ty];
-        continue;
-      }
-      for (int v = v0; v < v1; ++v) {
-        const float* zrow = depth.ptr<float>(v);
-        for (int u = u0; u < u1; ++u) {
-          const float z = zrow[u];
-          if (z == 0.0f) continue;
-          // Along the unit ray, depth z is at range z * |ray|; the band ends are range -/+ margins.
-          const Eigen::Vector3f ray(xs[u], ys[v], 1.0f);
-          const float len = ray.norm();
-          const Eigen::Vector3f dir = Rf * (ray / len);
-          const float range = z * len;
-          const Eigen::Vector3f p[2] = {tf + std::max(range - front_f, 0.0f) * dir, tf + (range + behind_f) * dir};
-          if (range_of(p, 2, lo, hi)) claim(lo, hi);
-          else ++out_of_range[ty];
-        }
+    }
+    if (zmax == 0.0f) continue;
+    if (zmax - zmin <= g.front_f) {
+      const float za = std::max(zmin - g.front_f, 1e-3f), zb = zmax + g.behind_f;
+      Eigen::Vector3f p[8];
+      int n = 0;
+      for (float zz : {za, zb})
+        for (int cu : {u0, u1})
+          for (int cv : {v0, v1}) p[n++] = g.Rf * Eigen::Vector3f(g.xe[cu] * zz, g.ye[cv] * zz, zz) + g.tf;
+      if (!claims.ClaimRange(p, 8)) ++out_of_range;
+      continue;
+    }
+    for (int v = v0; v < v1; ++v) {
+      const float* zrow = depth.ptr<float>(v);
+      for (int u = u0; u < u1; ++u) {
+        const float z = zrow[u];
+        if (z == 0.0f) continue;
+        // Along the unit ray, depth z is at range z * |ray|; the band ends are range -/+ margins.
+        const Eigen::Vector3f ray(g.xs[u], g.ys[v], 1.0f);
+        const float len = ray.norm();
+        const Eigen::Vector3f dir = g.Rf * (ray / len);
+        const float range = z * len;
+        const Eigen::Vector3f p[2] = {g.tf + std::max(range - g.front_f, 0.0f) * dir, g.tf + (range + g.behind_f) * dir};
+        if (!claims.ClaimRange(p, 2)) ++out_of_range;
       }
     }
   }
+  return out_of_range;
+}
+
+// Constants of step 3 (the projective update of one block).
+struct ProjectiveUpdate {
+  double vs = 0;                         // voxel edge, m
+  Eigen::Matrix3f Rt;                    // cam_from_world rotation
+  Eigen::Vector3f cam_t, ax, ay, az;     // cam_from_world translation; one voxel step along world x, y, z (camera frame)
+  float trunc_f = 0, behind_trunc = 0, behind_full = 0, behind_sigmas = 0, max_w = 0;
+  bool depth_weighting = true;
+  float s1 = 0, sig0 = 0, sigk = 0, zref = 0;  // depth noise model; s1 = sigma at 1 m
+  float fx = 0, fy = 0, cx = 0, cy = 0, u_max = 0, v_max = 0;
+  // Inverse variance of a depth z, relative to z = 1 m.
+  float WeightAt(float z) const {
+    const float d = z - zref;
+    const float s = sig0 + sigk * d * d;
+    return (s1 * s1) / (s * s);
+  }
+};
+
+ProjectiveUpdate MakeProjectiveUpdate(const Intrinsics& K, const BandGeometry& g, const TsdfOptions& o) {
+  ProjectiveUpdate p;
+  p.vs = o.voxel_size_m;
+  const double band_behind = std::min(o.max_behind_m, o.truncation_m);
+  p.Rt = g.Rf.transpose();
+  p.cam_t = -(p.Rt * g.tf);
+  const float vsf = static_cast<float>(p.vs);
+  p.ax = p.Rt.col(0) * vsf, p.ay = p.Rt.col(1) * vsf, p.az = p.Rt.col(2) * vsf;
+  p.trunc_f = static_cast<float>(o.truncation_m);
+  p.behind_trunc = static_cast<float>(band_behind);
+  p.behind_full = static_cast<float>(std::min(o.behind_full_weight_m, band_behind));
+  p.behind_sigmas = static_cast<float>(o.behind_full_weight_sigmas);
+  p.max_w = static_cast<float>(o.max_weight);
+  p.depth_weighting = o.depth_weighting;
+  p.s1 = static_cast<float>(o.noise.SigmaM(1.0));
+  p.sig0 = static_cast<float>(o.noise.sigma_base_m), p.sigk = static_cast<float>(o.noise.sigma_quadratic_per_m),
+  p.zref = static_cast<float>(o.noise.z_ref_m);
+  p.fx = static_cast<float>(K.fx), p.fy = static_cast<float>(K.fy);
+  p.cx = static_cast<float>(K.cx), p.cy = static_cast<float>(K.cy);
+  p.u_max = K.width - 0.5f, p.v_max = K.height - 0.5f;
+  return p;
+}
+
+// Step 3 for one block (key): every voxel centre projected into the frame updates the voxel's
+// tsdf, weight and colour. Camera-frame voxel centres are stepped incrementally from the block
+// origin.
+void UpdateBlock(const ProjectiveUpdate& p, uint64_t key, const cv::Mat& depth, const cv::Mat& color_bgr, Block* blk) {
+  int64_t bx, by, bz;
+  UnpackKey(key, &bx, &by, &bz);
+  const double vs = p.vs;
+  const Eigen::Vector3f origin_w((bx * kSide + 0.5) * vs, (by * kSide + 0.5) * vs, (bz * kSide + 0.5) * vs);
+  const Eigen::Vector3f origin_c = p.Rt * origin_w + p.cam_t;
+  for (int z = 0; z < kSide; ++z)
+    for (int y = 0; y < kSide; ++y) {
+      Eigen::Vector3f pc = origin_c + static_cast<float>(y) * p.ay + static_cast<float>(z) * p.az;
+      for (int x = 0; x < kSide; ++x, pc += p.ax) {
+        if (pc.z() <= 1e-4f) continue;
+        const float inv_z = 1.0f / pc.z();
+        const float xn = pc.x() * inv_z, yn = pc.y() * inv_z;
+        const float uf = p.fx * xn + p.cx, vf = p.fy * yn + p.cy;
+        if (!(uf >= -0.5f && vf >= -0.5f && uf < p.u_max && vf < p.v_max)) continue;
+        const int u = static_cast<int>(uf + 0.5f), v = static_cast<int>(vf + 0.5f);
+        const float d = depth.ptr<float>(v)[u];
+        if (d == 0.0f) continue;
+        const float ray_len = std::sqrt(1.0f + xn * xn + yn * yn);
+        const float sdf = (d - pc.z()) * ray_len;
+        if (sdf < -p.behind_trunc) continue;
+        // Near the surface the observation is as good as the measured depth; a voxel well in
+        // front of it (free space) is known to be empty about as well as a surface at the
+        // voxel's own depth would be measured.
+        float w = p.depth_weighting ? p.WeightAt(sdf < p.trunc_f ? d : pc.z()) : 1.0f;
+        if (sdf < -p.behind_full) {
+          // The full-weight zone covers behind_full_sigmas of this pixel's depth noise (along
+          // the ray), so a noisy measurement is not down-weighted for falling short of the surface.
+          const float dd = d - p.zref;
+          const float full =
+              std::min(p.behind_trunc, std::max(p.behind_full, p.behind_sigmas * (p.sig0 + p.sigk * dd * dd) * ray_len));
+          if (sdf < -full) w *= (p.behind_trunc + sdf) / (p.behind_trunc - full);
+        }
+        if (!(w > 0.0f)) continue;
+        const int i = LocalIndex(x, y, z);
+        const float tsdf = std::min(1.0f, sdf / p.trunc_f);
+        float w_new = blk->weight[i] + w;
+        const float f = w / w_new;
+        blk->tsdf[i] += f * (tsdf - blk->tsdf[i]);
+        if (sdf < p.trunc_f) {
+          const cv::Vec3b bgr = color_bgr.ptr<cv::Vec3b>(v)[u];
+          float* c = blk->color[i];
+          // Colour is averaged over near-surface observations only (free-space ones carry none).
+          float cw = blk->color_weight[i] + w;
+          const float fc = w / cw;
+          if (p.max_w > 0.0f && cw > p.max_w) cw = p.max_w;
+          blk->color_weight[i] = cw;
+          c[0] += fc * (bgr[2] - c[0]);
+          c[1] += fc * (bgr[1] - c[1]);
+          c[2] += fc * (bgr[0] - c[2]);
+        }
+        if (p.max_w > 0.0f && w_new > p.max_w) w_new = p.max_w;
+        blk->weight[i] = w_new;
+      }
+    }
+}
+
+}  // namespace
+
+TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& K,
+                                         const Rigid3d& world_from_cam) {
+  CheckFusionFrame(color_bgr, depth_m, K);
+  TsdfIntegrateStats stats;
+  const cv::Mat depth = FilterDepth(depth_m, options_.depth_filter, &stats.filter);
+
+  // 1. Blocks touched by the band [depth - truncation, depth + max_behind] of every valid pixel's
+  // ray, per row of tiles of kTile x kTile pixels (ClaimTileRow); then all keys sorted and unique.
+  const BandGeometry g = MakeBandGeometry(K, world_from_cam, options_);
+  const int tiles_y = (K.height + kTile - 1) / kTile;
+  auto& chunk_keys = impl_->row_keys;
+  chunk_keys.resize(tiles_y);
+  std::vector<size_t> out_of_range(tiles_y, 0);
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int ty = 0; ty < tiles_y; ++ty) out_of_range[ty] = ClaimTileRow(depth, g, ty, &chunk_keys[ty]);
   for (size_t n : out_of_range) stats.out_of_range += n;
   std::vector<uint64_t> touched;
   {
@@ -263,87 +389,10 @@ TsdfIntegrateStats TsdfVolume::Integrate(const cv::Mat& color_bgr, const cv::Mat
   }
   stats.blocks_touched = work.size();
 
-  // 3. Projective update, one block per iteration. Camera-frame voxel centres are stepped
-  // incrementally from the block origin.
-  const Eigen::Matrix3f Rt = Rf.transpose();
-  const Eigen::Vector3f cam_t = -(Rt * tf);
-  const float vsf = static_cast<float>(vs);
-  const Eigen::Vector3f ax = Rt.col(0) * vsf, ay = Rt.col(1) * vsf, az = Rt.col(2) * vsf;
-  const float trunc_f = static_cast<float>(trunc);
-  const float behind_trunc = static_cast<float>(band_behind);
-  const float behind_full = static_cast<float>(std::min(options_.behind_full_weight_m, band_behind));
-  const float behind_sigmas = static_cast<float>(options_.behind_full_weight_sigmas);
-  const float max_w = static_cast<float>(options_.max_weight);
-  const bool depth_weighting = options_.depth_weighting;
-  const DepthNoiseModel noise = options_.noise;
-  const float s1 = static_cast<float>(noise.SigmaM(1.0));
-  const float sig0 = static_cast<float>(noise.sigma_base_m), sigk = static_cast<float>(noise.sigma_quadratic_per_m),
-              zref = static_cast<float>(noise.z_ref_m);
-  auto weight_at = [&](float z) {
-    const float d = z - zref;
-    const float s = sig0 + sigk * d * d;
-    return (s1 * s1) / (s * s);
-  };
-  const float fx = static_cast<float>(K.fx), fy = static_cast<float>(K.fy);
-  const float cx = static_cast<float>(K.cx), cy = static_cast<float>(K.cy);
-  const float u_max = width - 0.5f, v_max = height - 0.5f;
+  // 3. Projective update, one block per iteration.
+  const ProjectiveUpdate pu = MakeProjectiveUpdate(K, g, options_);
 #pragma omp parallel for schedule(dynamic, 4)
-  for (long bi = 0; bi < static_cast<long>(work.size()); ++bi) {
-    Block& blk = *work[bi];
-    int64_t bx, by, bz;
-    UnpackKey(touched[bi], &bx, &by, &bz);
-    const Eigen::Vector3f origin_w((bx * kSide + 0.5) * vs, (by * kSide + 0.5) * vs, (bz * kSide + 0.5) * vs);
-    const Eigen::Vector3f origin_c = Rt * origin_w + cam_t;
-    for (int z = 0; z < kSide; ++z)
-      for (int y = 0; y < kSide; ++y) {
-        Eigen::Vector3f pc = origin_c + static_cast<float>(y) * ay + static_cast<float>(z) * az;
-        for (int x = 0; x < kSide; ++x, pc += ax) {
-          if (pc.z() <= 1e-4f) continue;
-          const float inv_z = 1.0f / pc.z();
-          const float xn = pc.x() * inv_z, yn = pc.y() * inv_z;
-          const float uf = fx * xn + cx, vf = fy * yn + cy;
-          if (!(uf >= -0.5f && vf >= -0.5f && uf < u_max && vf < v_max)) continue;
-          const int u = static_cast<int>(uf + 0.5f), v = static_cast<int>(vf + 0.5f);
-          const float d = depth.ptr<float>(v)[u];
-          if (d == 0.0f) continue;
-          const float ray_len = std::sqrt(1.0f + xn * xn + yn * yn);
-          const float sdf = (d - pc.z()) * ray_len;
-          if (sdf < -behind_trunc) continue;
-          // Near the surface the observation is as good as the measured depth; a voxel well in
-          // front of it (free space) is known to be empty about as well as a surface at the
-          // voxel's own depth would be measured.
-          float w = depth_weighting ? weight_at(sdf < trunc_f ? d : pc.z()) : 1.0f;
-          if (sdf < -behind_full) {
-            // The full-weight zone covers behind_full_sigmas of this pixel's depth noise (along
-            // the ray), so a noisy measurement is not down-weighted for falling short of the surface.
-            const float dd = d - zref;
-            const float full =
-                std::min(behind_trunc, std::max(behind_full, behind_sigmas * (sig0 + sigk * dd * dd) * ray_len));
-            if (sdf < -full) w *= (behind_trunc + sdf) / (behind_trunc - full);
-          }
-          if (!(w > 0.0f)) continue;
-          const int i = LocalIndex(x, y, z);
-          const float tsdf = std::min(1.0f, sdf / trunc_f);
-          float w_new = blk.weight[i] + w;
-          const float f = w / w_new;
-          blk.tsdf[i] += f * (tsdf - blk.tsdf[i]);
-          if (sdf < trunc_f) {
-            const cv::Vec3b bgr = color_bgr.ptr<cv::Vec3b>(v)[u];
-            float* c = blk.color[i];
-            // Colour is averaged over near-surface observations only (free-space ones carry none).
-            float cw = blk.color_weight[i] + w;
-            const float fc = w / cw;
-            if (max_w > 0.0f && cw > max_w) cw = max_w;
-            blk.color_weight[i] = cw;
-            c[0] += fc * (bgr[2] - c[0]);
-            c[1] += fc * (bgr[1] - c[1]);
-            c[2] += fc * (bgr[0] - c[2]);
-          }
-          if (max_w > 0.0f && w_new > max_w) w_new = max_w;
-          blk.weight[i] = w_new;
-        }
-      }
-  }
+  for (long bi = 0; bi < static_cast<long>(work.size()); ++bi) UpdateBlock(pu, touched[bi], depth, color_bgr, work[bi]);
   ++num_frames_;
   return stats;
 }

@@ -170,158 +170,216 @@ VoxelMap::~VoxelMap() = default;
 VoxelMap::VoxelMap(VoxelMap&&) noexcept = default;
 VoxelMap& VoxelMap::operator=(VoxelMap&&) noexcept = default;
 
+
 namespace {
-void CheckFrame(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& k) {
-  if (depth_m.type() != CV_32FC1) throw InputError("fusion input", "depth must be CV_32FC1 metres");
-  if (color_bgr.type() != CV_8UC3) throw InputError("fusion input", "colour must be CV_8UC3 BGR");
-  if (depth_m.cols != k.width || depth_m.rows != k.height || color_bgr.size() != depth_m.size())
-    throw InputError("fusion input", "image sizes (colour " + std::to_string(color_bgr.cols) + "x" +
-                                         std::to_string(color_bgr.rows) + ", depth " + std::to_string(depth_m.cols) +
-                                         "x" + std::to_string(depth_m.rows) + ") differ from the intrinsics " +
-                                         std::to_string(k.width) + "x" + std::to_string(k.height));
-  if (!(k.fx > 0 && k.fy > 0)) throw InputError("fusion input", "intrinsics fx, fy must be > 0");
+
+// Per-frame constants of the pixel loop of Integrate.
+struct PixelGeometry {
+  int width = 0, height = 0, stride = 1;
+  Eigen::Matrix3f R;                // world_from_cam rotation
+  Eigen::Vector3f t;                // world_from_cam translation, m
+  float fx = 0, fy = 0;             // px
+  std::vector<float> xs, ys;        // normalised coordinates of the pixel columns and rows
+  float inv_voxel = 0;              // 1 / voxel edge, 1/m
+  int nr = 1;                       // px, normal_radius_px
+  float jump = 0;                   // neighbours with |z_n - z| > jump * z are not used for normals
+  float s1 = 0, sig0 = 0, sigk = 0, zref = 0;  // depth noise model; s1 = sigma at 1 m
+};
+
+PixelGeometry MakePixelGeometry(const Intrinsics& K, const Rigid3d& world_from_cam, const VoxelFusionOptions& o) {
+  PixelGeometry g;
+  g.width = K.width, g.height = K.height, g.stride = o.pixel_stride;
+  g.R = world_from_cam.R().cast<float>();
+  g.t = world_from_cam.translation.cast<float>();
+  g.fx = static_cast<float>(K.fx), g.fy = static_cast<float>(K.fy);
+  g.xs.resize(g.width), g.ys.resize(g.height);
+  for (int u = 0; u < g.width; ++u) g.xs[u] = static_cast<float>((u - K.cx) / K.fx);
+  for (int v = 0; v < g.height; ++v) g.ys[v] = static_cast<float>((v - K.cy) / K.fy);
+  g.inv_voxel = static_cast<float>(1.0 / o.voxel_size_m);
+  g.nr = o.normal_radius_px;
+  g.jump = static_cast<float>((o.depth_filter.edge_jump_ratio > 0 ? o.depth_filter.edge_jump_ratio : 0.1) * g.nr);
+  g.s1 = static_cast<float>(o.noise.SigmaM(1.0));
+  g.sig0 = static_cast<float>(o.noise.sigma_base_m), g.sigk = static_cast<float>(o.noise.sigma_quadratic_per_m),
+  g.zref = static_cast<float>(o.noise.z_ref_m);
+  return g;
 }
+
+// World normal at pixel (u, v) of depth z, facing the camera, from the depth gradient (central
+// or one-sided differences over nr pixels; neighbours across a depth jump are ignored); zero when
+// a gradient is undefined. For P = z (xs, ys, 1): dP/du x dP/dv ~ (-z_u fx, -z_v fy,
+// z_u fx xs + z_v fy ys + z), pointing away from the camera; it is negated.
+Eigen::Vector3f PixelNormal(const cv::Mat& depth, const PixelGeometry& g, int u, int v, float z) {
+  const int nr = g.nr;
+  const float lim = g.jump * z;
+  auto neighbour = [&](int uu, int vv) -> float {
+    if (uu < 0 || vv < 0 || uu >= g.width || vv >= g.height) return 0.0f;
+    const float zn = depth.ptr<float>(vv)[uu];
+    return (zn != 0.0f && std::fabs(zn - z) <= lim) ? zn : 0.0f;
+  };
+  auto gradient = [&](float zm, float zp, float* gr) {
+    if (zm != 0.0f && zp != 0.0f) *gr = (zp - zm) * (0.5f / nr);
+    else if (zp != 0.0f) *gr = (zp - z) * (1.0f / nr);
+    else if (zm != 0.0f) *gr = (z - zm) * (1.0f / nr);
+    else return false;
+    return true;
+  };
+  float zu, zv;
+  Eigen::Vector3f n = Eigen::Vector3f::Zero();
+  if (gradient(neighbour(u - nr, v), neighbour(u + nr, v), &zu) &&
+      gradient(neighbour(u, v - nr), neighbour(u, v + nr), &zv)) {
+    const Eigen::Vector3f nc(zu * g.fx, zv * g.fy, -(zu * g.fx * g.xs[u] + zv * g.fy * g.ys[v] + z));
+    const float len = nc.norm();
+    if (len > 0.0f) n = g.R * (nc / len);
+  }
+  return n;
+}
+
+// The pixels of one tile merged per voxel, in pixel order: weighted sums, then means.
+class TileMerge {
+ public:
+  void Add(uint64_t key, float w, const Eigen::Vector3f& pw, const Eigen::Vector3f& n, const cv::Vec3b& bgr) {
+    int e = last_;
+    if (e < 0 || acc_[e].key != key) {
+      e = -1;
+      for (int k = 0; k < n_; ++k)
+        if (acc_[k].key == key) {
+          e = k;
+          break;
+        }
+      if (e < 0) {
+        e = n_++;
+        Contribution& c = acc_[e];
+        c.key = key;
+        c.weight = 0.0f;
+        c.count = 0;
+        for (int k = 0; k < 3; ++k) c.pos[k] = c.nrm[k] = c.col[k] = 0.0f;
+      }
+      last_ = e;
+    }
+    Contribution& c = acc_[e];
+    c.weight += w;
+    ++c.count;
+    for (int k = 0; k < 3; ++k) {
+      c.pos[k] += w * pw[k];
+      c.nrm[k] += w * n[k];
+    }
+    c.col[0] += w * bgr[2];
+    c.col[1] += w * bgr[1];
+    c.col[2] += w * bgr[0];
+  }
+  // Appends the means to out and starts the next tile.
+  void Emit(std::vector<Contribution>* out) {
+    for (int k = 0; k < n_; ++k) {
+      Contribution c = acc_[k];
+      const float inv = 1.0f / c.weight;
+      for (int m = 0; m < 3; ++m) {
+        c.pos[m] *= inv;
+        c.nrm[m] *= inv;
+        c.col[m] *= inv;
+      }
+      out->push_back(c);
+    }
+    n_ = 0, last_ = -1;
+  }
+
+ private:
+  Contribution acc_[kTile * kTile];
+  int n_ = 0, last_ = -1;
+};
+
+// The merged contributions of the tiles of row ty (tile order) into out; returns the pixels
+// outside the key range.
+size_t MergeTileRow(const cv::Mat& depth, const cv::Mat& color_bgr, const PixelGeometry& g, int ty, int tiles_x,
+                    std::vector<Contribution>* out) {
+  out->clear();
+  size_t out_of_range = 0;
+  TileMerge merge;
+  for (int tx = 0; tx < tiles_x; ++tx) {
+    for (int j = 0; j < kTile; ++j) {
+      const int v = (ty * kTile + j) * g.stride;
+      if (v >= g.height) break;
+      const float* zrow = depth.ptr<float>(v);
+      const cv::Vec3b* crow = color_bgr.ptr<cv::Vec3b>(v);
+      for (int i = 0; i < kTile; ++i) {
+        const int u = (tx * kTile + i) * g.stride;
+        if (u >= g.width) break;
+        const float z = zrow[u];
+        if (z == 0.0f) continue;
+        const Eigen::Vector3f pc(g.xs[u] * z, g.ys[v] * z, z);
+        const Eigen::Vector3f pw = g.R * pc + g.t;
+        const float gx = pw.x() * g.inv_voxel, gy = pw.y() * g.inv_voxel, gz = pw.z() * g.inv_voxel;
+        constexpr float kLimit = static_cast<float>(fusion_internal::kKeyOffset) - 1.0f;
+        if (!(std::fabs(gx) < kLimit && std::fabs(gy) < kLimit && std::fabs(gz) < kLimit)) {
+          ++out_of_range;
+          continue;
+        }
+        const int64_t ix = FastFloor(gx), iy = FastFloor(gy), iz = FastFloor(gz);
+        const Eigen::Vector3f n = PixelNormal(depth, g, u, v, z);
+        const float dz = z - g.zref;
+        const float sigma = g.sig0 + g.sigk * dz * dz;
+        const float w = (g.s1 * g.s1) / (sigma * sigma);
+        merge.Add(PackKey(ix, iy, iz), w, pw, n, crow[u]);
+      }
+    }
+    merge.Emit(out);
+  }
+  return out_of_range;
+}
+
+// Folds the contributions of shard s (row by row, in tile order) into its voxels; returns the
+// voxels created.
+size_t FoldIntoShard(const std::vector<std::vector<Contribution>>& rows,
+                     const std::vector<std::vector<std::vector<uint32_t>>>& row_buckets, int s, Shard* shard) {
+  size_t created = 0;
+  for (size_t ty = 0; ty < rows.size(); ++ty) {
+    for (uint32_t ci : row_buckets[ty][s]) {
+      const Contribution* cb = &rows[ty][ci];
+      bool inserted;
+      Slot* slot = shard->FindOrInsert(cb->key, HashKey(cb->key), &inserted);
+      if (inserted) ++created;
+      const float w_new = slot->weight + cb->weight;
+      const float f = cb->weight / w_new;
+      for (int k = 0; k < 3; ++k) {
+        slot->pos[k] += f * (cb->pos[k] - slot->pos[k]);
+        slot->nrm[k] += f * (cb->nrm[k] - slot->nrm[k]);
+        slot->col[k] += f * (cb->col[k] - slot->col[k]);
+      }
+      slot->weight = w_new;
+      slot->count += cb->count;
+    }
+  }
+  return created;
+}
+
 }  // namespace
 
 VoxelIntegrateStats VoxelMap::Integrate(const cv::Mat& color_bgr, const cv::Mat& depth_m, const Intrinsics& K,
                                         const Rigid3d& world_from_cam) {
-  CheckFrame(color_bgr, depth_m, K);
+  CheckFusionFrame(color_bgr, depth_m, K);
   VoxelIntegrateStats stats;
   const cv::Mat depth = FilterDepth(depth_m, options_.depth_filter, &stats.filter);
 
-  const int stride = options_.pixel_stride;
-  const int width = K.width, height = K.height;
   // Pixels are processed in tiles of kTile x kTile used pixels; the pixels of a tile that fall
   // into one voxel are merged first (weighted means, in pixel order), which cuts the hash updates
   // by the number of pixels per voxel. Tiles are fixed by the image, not by the threads.
-  const int span = kTile * stride;
-  const int tiles_x = (width + span - 1) / span, tiles_y = (height + span - 1) / span;
+  const PixelGeometry g = MakePixelGeometry(K, world_from_cam, options_);
+  const int span = kTile * g.stride;
+  const int tiles_x = (g.width + span - 1) / span, tiles_y = (g.height + span - 1) / span;
   auto& rows = impl_->tile_rows;
   rows.resize(tiles_y);
-
-  const Eigen::Matrix3f R = world_from_cam.R().cast<float>();
-  const Eigen::Vector3f t = world_from_cam.translation.cast<float>();
-  const float fx = static_cast<float>(K.fx), fy = static_cast<float>(K.fy);
-  std::vector<float> xs(width), ys(height);
-  for (int u = 0; u < width; ++u) xs[u] = static_cast<float>((u - K.cx) / K.fx);
-  for (int v = 0; v < height; ++v) ys[v] = static_cast<float>((v - K.cy) / K.fy);
-  const float inv_voxel = static_cast<float>(1.0 / options_.voxel_size_m);
-  const int nr = options_.normal_radius_px;
-  const float jump = static_cast<float>(
-      (options_.depth_filter.edge_jump_ratio > 0 ? options_.depth_filter.edge_jump_ratio : 0.1) * nr);
-  const DepthNoiseModel noise = options_.noise;
-  const float s1 = static_cast<float>(noise.SigmaM(1.0));
-  const float sig0 = static_cast<float>(noise.sigma_base_m), sigk = static_cast<float>(noise.sigma_quadratic_per_m),
-              zref = static_cast<float>(noise.z_ref_m);
   std::vector<size_t> out_of_range(tiles_y, 0), row_points(tiles_y, 0);
   auto& row_buckets = impl_->row_buckets;
   row_buckets.resize(tiles_y);
   for (auto& b : row_buckets) b.resize(kNumShards);
-
 #pragma omp parallel for schedule(dynamic, 1)
   for (int ty = 0; ty < tiles_y; ++ty) {
-    auto& out = rows[ty];
-    out.clear();
-    Contribution acc[kTile * kTile];
-    for (int tx = 0; tx < tiles_x; ++tx) {
-      int n_acc = 0, last = -1;
-      for (int j = 0; j < kTile; ++j) {
-        const int v = (ty * kTile + j) * stride;
-        if (v >= height) break;
-        const float* zrow = depth.ptr<float>(v);
-        const cv::Vec3b* crow = color_bgr.ptr<cv::Vec3b>(v);
-        for (int i = 0; i < kTile; ++i) {
-          const int u = (tx * kTile + i) * stride;
-          if (u >= width) break;
-          const float z = zrow[u];
-          if (z == 0.0f) continue;
-          const Eigen::Vector3f pc(xs[u] * z, ys[v] * z, z);
-          const Eigen::Vector3f pw = R * pc + t;
-          const float gx = pw.x() * inv_voxel, gy = pw.y() * inv_voxel, gz = pw.z() * inv_voxel;
-          constexpr float kLimit = static_cast<float>(fusion_internal::kKeyOffset) - 1.0f;
-          if (!(std::fabs(gx) < kLimit && std::fabs(gy) < kLimit && std::fabs(gz) < kLimit)) {
-            ++out_of_range[ty];
-            continue;
-          }
-          const int64_t ix = FastFloor(gx), iy = FastFloor(gy), iz = FastFloor(gz);
-          // Normal from the depth gradient (central or one-sided differences over nr pixels;
-          // neighbours across a depth jump are ignored). For P = z (xs, ys, 1):
-          // dP/du x dP/dv ~ (-z_u fx, -z_v fy, z_u fx xs + z_v fy ys + z), pointing away from the
-          // camera; it is negated so that normals face the camera.
-          const float lim = jump * z;
-          auto neighbour = [&](int uu, int vv) -> float {
-            if (uu < 0 || vv < 0 || uu >= width || vv >= height) return 0.0f;
-            const float zn = depth.ptr<float>(vv)[uu];
-            return (zn != 0.0f && std::fabs(zn - z) <= lim) ? zn : 0.0f;
-          };
-          auto gradient = [&](float zm, float zp, float* g) {
-            if (zm != 0.0f && zp != 0.0f) *g = (zp - zm) * (0.5f / nr);
-            else if (zp != 0.0f) *g = (zp - z) * (1.0f / nr);
-            else if (zm != 0.0f) *g = (z - zm) * (1.0f / nr);
-            else return false;
-            return true;
-          };
-          float zu, zv;
-          Eigen::Vector3f n = Eigen::Vector3f::Zero();
-          if (gradient(neighbour(u - nr, v), neighbour(u + nr, v), &zu) &&
-              gradient(neighbour(u, v - nr), neighbour(u, v + nr), &zv)) {
-            const Eigen::Vector3f nc(zu * fx, zv * fy, -(zu * fx * xs[u] + zv * fy * ys[v] + z));
-            const float len = nc.norm();
-            if (len > 0.0f) n = R * (nc / len);
-          }
-          const float dz = z - zref;
-          const float sigma = sig0 + sigk * dz * dz;
-          const float w = (s1 * s1) / (sigma * sigma);
-          const cv::Vec3b bgr = crow[u];
-          const uint64_t key = PackKey(ix, iy, iz);
-          int e = last;
-          if (e < 0 || acc[e].key != key) {
-            e = -1;
-            for (int k = 0; k < n_acc; ++k)
-              if (acc[k].key == key) {
-                e = k;
-                break;
-              }
-            if (e < 0) {
-              e = n_acc++;
-              Contribution& c = acc[e];
-              c.key = key;
-              c.weight = 0.0f;
-              c.count = 0;
-              for (int k = 0; k < 3; ++k) c.pos[k] = c.nrm[k] = c.col[k] = 0.0f;
-            }
-            last = e;
-          }
-          // Weighted sums here; divided by the weight when the tile is emitted.
-          Contribution& c = acc[e];
-          c.weight += w;
-          ++c.count;
-          for (int k = 0; k < 3; ++k) {
-            c.pos[k] += w * pw[k];
-            c.nrm[k] += w * n[k];
-          }
-          c.col[0] += w * bgr[2];
-          c.col[1] += w * bgr[1];
-          c.col[2] += w * bgr[0];
-        }
-      }
-      for (int k = 0; k < n_acc; ++k) {
-        Contribution c = acc[k];
-        const float inv = 1.0f / c.weight;
-        for (int m = 0; m < 3; ++m) {
-          c.pos[m] *= inv;
-          c.nrm[m] *= inv;
-          c.col[m] *= inv;
-        }
-        out.push_back(c);
-      }
-    }
+    out_of_range[ty] = MergeTileRow(depth, color_bgr, g, ty, tiles_x, &rows[ty]);
     // Bucket this row's merged contributions by shard (in tile order).
     auto& buckets = row_buckets[ty];
     for (auto& b : buckets) b.clear();
-    for (uint32_t k = 0; k < out.size(); ++k) {
-      buckets[ShardOf(HashKey(out[k].key))].push_back(k);
-      row_points[ty] += out[k].count;
+    for (uint32_t k = 0; k < rows[ty].size(); ++k) {
+      buckets[ShardOf(HashKey(rows[ty][k].key))].push_back(k);
+      row_points[ty] += rows[ty][k].count;
     }
   }
   for (size_t n : out_of_range) stats.out_of_range += n;
@@ -330,26 +388,7 @@ VoxelIntegrateStats VoxelMap::Integrate(const cv::Mat& color_bgr, const cv::Mat&
   // Each shard takes its contributions row by row, in tile order.
   std::vector<size_t> created(kNumShards, 0);
 #pragma omp parallel for schedule(dynamic, 1)
-  for (int s = 0; s < kNumShards; ++s) {
-    Shard& shard = impl_->shards[s];
-    for (int ty = 0; ty < tiles_y; ++ty) {
-      for (uint32_t ci : row_buckets[ty][s]) {
-        const Contribution* cb = &rows[ty][ci];
-        bool inserted;
-        Slot* slot = shard.FindOrInsert(cb->key, HashKey(cb->key), &inserted);
-        if (inserted) ++created[s];
-        const float w_new = slot->weight + cb->weight;
-        const float f = cb->weight / w_new;
-        for (int k = 0; k < 3; ++k) {
-          slot->pos[k] += f * (cb->pos[k] - slot->pos[k]);
-          slot->nrm[k] += f * (cb->nrm[k] - slot->nrm[k]);
-          slot->col[k] += f * (cb->col[k] - slot->col[k]);
-        }
-        slot->weight = w_new;
-        slot->count += cb->count;
-      }
-    }
-  }
+  for (int s = 0; s < kNumShards; ++s) created[s] = FoldIntoShard(rows, row_buckets, s, &impl_->shards[s]);
   for (size_t n : created) stats.new_voxels += n;
   ++num_frames_;
   return stats;
@@ -420,180 +459,167 @@ PointCloud VoxelMap::ExtractPoints() const {
   return out;
 }
 
-PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights,
-                                  const std::vector<float>& noise_var_m2, double radius_m, double voxel_size_m) {
-  RECON_CHECK(radius_m > 0 && voxel_size_m > 0);
-  RECON_CHECK(weights.size() == cloud.size() && noise_var_m2.size() == cloud.size() &&
-              cloud.normals.size() == cloud.size() &&
-              cloud.colors_rgb.size() == cloud.size());
-  const size_t n = cloud.size();
-  // Neighbour grid with cells of half the radius: the neighbours of any centre in cell k lie in
-  // cells k-2..k+2 (per axis), which are gathered once per cell into contiguous candidate arrays
-  // (positions, weights, noise) and scanned for every point whose centre is in that cell.
-  const double cell_m = 0.5 * radius_m, inv_cell = 1.0 / cell_m;
-  constexpr int kReach = 2;
-  auto cell_of = [&](const Eigen::Vector3f& p, int64_t* c) {
-    for (int k = 0; k < 3; ++k) c[k] = static_cast<int64_t>(std::floor(p[k] * inv_cell));
-  };
-  std::vector<uint64_t> key(n);
-  for (size_t i = 0; i < n; ++i) {
+namespace {
+
+constexpr int kReach = 2;  // cells of half the radius: neighbours of a centre lie within +-2 cells
+
+// Neighbour grid of ProjectOntoLocalPlanes: cells of half the radius, points sorted by cell.
+struct NeighbourGrid {
+  double inv_cell = 0;                                                  // 1/m
+  std::vector<uint32_t> order;                                          // point indices by cell key
+  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;    // cell key -> [begin, end) in order
+  std::vector<std::pair<uint32_t, uint32_t>> home;                      // the non-empty cells, in key order
+  uint64_t CellKey(const Eigen::Vector3f& p) const {
     int64_t c[3];
-    cell_of(cloud.points[i], c);
-    key[i] = PackKey(c[0], c[1], c[2]);
+    for (int k = 0; k < 3; ++k) c[k] = static_cast<int64_t>(std::floor(p[k] * inv_cell));
+    return PackKey(c[0], c[1], c[2]);
   }
-  std::vector<uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
-  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;
-  std::vector<std::pair<uint32_t, uint32_t>> home;  // the non-empty cells, [begin, end) in `order`
-  range.reserve(n / 4 + 1);
+};
+
+NeighbourGrid MakeNeighbourGrid(const std::vector<Eigen::Vector3f>& points, double radius_m) {
+  NeighbourGrid g;
+  const size_t n = points.size();
+  const double cell_m = 0.5 * radius_m;
+  g.inv_cell = 1.0 / cell_m;
+  std::vector<uint64_t> key(n);
+  for (size_t i = 0; i < n; ++i) key[i] = g.CellKey(points[i]);
+  g.order.resize(n);
+  std::iota(g.order.begin(), g.order.end(), 0u);
+  std::stable_sort(g.order.begin(), g.order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
+  g.range.reserve(n / 4 + 1);
   for (size_t j = 0; j < n;) {
     size_t e = j;
-    while (e < n && key[order[e]] == key[order[j]]) ++e;
-    range[key[order[j]]] = {static_cast<uint32_t>(j), static_cast<uint32_t>(e)};
-    home.emplace_back(static_cast<uint32_t>(j), static_cast<uint32_t>(e));
+    while (e < n && key[g.order[e]] == key[g.order[j]]) ++e;
+    g.range[key[g.order[j]]] = {static_cast<uint32_t>(j), static_cast<uint32_t>(e)};
+    g.home.emplace_back(static_cast<uint32_t>(j), static_cast<uint32_t>(e));
     j = e;
   }
-  // Candidate arrays of the cells around one cell, in a fixed order (so every sum below depends
-  // only on the centre's cell, not on which thread or cache gathered it).
-  struct Candidates {
-    uint64_t key = kEmptyKey;
-    std::vector<float> x, y, z, w, noise;
-    __attribute__((noinline)) void Gather(uint64_t cell_key, const std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>>& cells,
-                const std::vector<uint32_t>& order, const PointCloud& cloud, const std::vector<float>& weights,
-                const std::vector<float>& noise_var) {
-      key = cell_key;
-      x.clear(), y.clear(), z.clear(), w.clear(), noise.clear();
-      int64_t c[3];
-      UnpackKey(cell_key, &c[0], &c[1], &c[2]);
-      for (int dz = -kReach; dz <= kReach; ++dz)
-        for (int dy = -kReach; dy <= kReach; ++dy)
-          for (int dx = -kReach; dx <= kReach; ++dx) {
-            auto it = cells.find(PackKey(c[0] + dx, c[1] + dy, c[2] + dz));
-            if (it == cells.end()) continue;
-            for (uint32_t j = it->second.first; j < it->second.second; ++j) {
-              const uint32_t q = order[j];
-              x.push_back(cloud.points[q].x());
-              y.push_back(cloud.points[q].y());
-              z.push_back(cloud.points[q].z());
-              w.push_back(weights[q]);
-              noise.push_back(noise_var[q]);
-            }
+  return g;
+}
+
+// Candidate arrays of the cells around one cell, in a fixed order (so every sum below depends
+// only on the centre's cell, not on which thread or cache gathered it).
+struct Candidates {
+  uint64_t key = kEmptyKey;
+  std::vector<float> x, y, z, w, noise;
+  __attribute__((noinline)) void Gather(uint64_t cell_key, const NeighbourGrid& grid, const PointCloud& cloud,
+                                        const std::vector<float>& weights, const std::vector<float>& noise_var) {
+    key = cell_key;
+    x.clear(), y.clear(), z.clear(), w.clear(), noise.clear();
+    int64_t c[3];
+    UnpackKey(cell_key, &c[0], &c[1], &c[2]);
+    for (int dz = -kReach; dz <= kReach; ++dz)
+      for (int dy = -kReach; dy <= kReach; ++dy)
+        for (int dx = -kReach; dx <= kReach; ++dx) {
+          auto it = grid.range.find(PackKey(c[0] + dx, c[1] + dy, c[2] + dz));
+          if (it == grid.range.end()) continue;
+          for (uint32_t j = it->second.first; j < it->second.second; ++j) {
+            const uint32_t q = grid.order[j];
+            x.push_back(cloud.points[q].x());
+            y.push_back(cloud.points[q].y());
+            z.push_back(cloud.points[q].z());
+            w.push_back(weights[q]);
+            noise.push_back(noise_var[q]);
           }
-      // Padding to whole lanes: zero weight, far away.
-      while (x.size() % kLanes != 0) {
-        x.push_back(1e30f), y.push_back(1e30f), z.push_back(1e30f);
-        w.push_back(0.0f), noise.push_back(0.0f);
-      }
-    }
-  };
-  const float r2 = static_cast<float>(radius_m * radius_m), inv_r2 = 1.0f / r2;
-  const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
-  constexpr int kMaxPasses = 2;
-  const float converged2 = static_cast<float>(0.01 * voxel_size_m * voxel_size_m);  // (voxel / 10)^2
-  std::vector<Eigen::Vector3f> projected(n), normal(n);
-#pragma omp parallel
-  {
-    Candidates at_home, elsewhere;
-#pragma omp for schedule(dynamic, 16)
-    for (long hc = 0; hc < static_cast<long>(home.size()); ++hc) {
-      for (uint32_t hj = home[hc].first; hj < home[hc].second; ++hj) {
-        const uint32_t i = order[hj];
-        projected[i] = cloud.points[i];
-        normal[i] = cloud.normals[i];
-        // MLS projection: fit the plane of the neighbours around the current centre, move the
-        // centre onto it, repeat from there. Neighbourhoods centred on a point off the surface
-        // lean towards it (with noise comparable to the radius a single fit leaves ~30 % of the
-        // offset), so where the noise leaves more than 10 % the fit is repeated until the centre
-        // moves less than a tenth of a voxel (at most kMaxPasses).
-        Eigen::Vector3f c = cloud.points[i];
-        for (int pass = 0; pass < kMaxPasses; ++pass) {
-          int64_t cc[3];
-          cell_of(c, cc);
-          const uint64_t ck = PackKey(cc[0], cc[1], cc[2]);
-          Candidates* cand = &at_home;
-          if (ck != at_home.key) {
-            if (pass == 0) at_home.Gather(ck, range, order, cloud, weights, noise_var_m2);
-            else {
-              cand = &elsewhere;
-              if (ck != elsewhere.key) elsewhere.Gather(ck, range, order, cloud, weights, noise_var_m2);
-            }
-          }
-          // Sums centred on c (float: offsets are below the radius), in kLanes independent
-          // partial sums (candidate j goes to lane j % kLanes; the arrays are padded with
-          // zero-weight candidates), added up in lane order: vectorised, and the result does not
-          // depend on the machine or thread.
-          const size_t m = cand->x.size();
-          const float* px = cand->x.data();
-          const float* py = cand->y.data();
-          const float* pz = cand->z.data();
-          const float* pw = cand->w.data();
-          const float* pn = cand->noise.data();
-          const Lanes cx = Splat(c.x()), cy = Splat(c.y()), cz = Splat(c.z()), one = Splat(1.0f),
-                      zero = Splat(0.0f), ir2 = Splat(inv_r2);
-          Lanes acc[11];
-          for (Lanes& a : acc) a = zero;
-          Lanes cnt = zero;
-          for (size_t j = 0; j < m; j += kLanes) {
-            const Lanes dx = Load(px + j) - cx, dy = Load(py + j) - cy, dz = Load(pz + j) - cz;
-            Lanes k = one - (dx * dx + dy * dy + dz * dz) * ir2;
-            k = k > zero ? k : zero;
-            const Lanes w = Load(pw + j) * k * k;  // observation weight x smooth kernel; 0 outside r
-            acc[0] += w;
-            acc[1] += w * Load(pn + j);
-            acc[2] += w * dx, acc[3] += w * dy, acc[4] += w * dz;
-            acc[5] += w * dx * dx, acc[6] += w * dx * dy, acc[7] += w * dx * dz;
-            acc[8] += w * dy * dy, acc[9] += w * dy * dz, acc[10] += w * dz * dz;
-            cnt += w > zero ? one : zero;
-          }
-          double sum[11];
-          for (int a = 0; a < 11; ++a) {
-            sum[a] = 0;
-            for (int l = 0; l < kLanes; ++l) sum[a] += acc[a][l];
-          }
-          int count = 0;
-          for (int l = 0; l < kLanes; ++l) count += static_cast<int>(cnt[l]);
-          const double sw = sum[0], sn = sum[1], sx = sum[2], sy = sum[3], sz = sum[4], sxx = sum[5], sxy = sum[6],
-                       sxz = sum[7], syy = sum[8], syz = sum[9], szz = sum[10];
-          if (count < 6 || !(sw > 0)) break;
-          const double inv = 1.0 / sw;
-          const Eigen::Vector3d mean(sx * inv, sy * inv, sz * inv);  // relative to c
-          Eigen::Matrix3d cov;
-          cov << sxx * inv, sxy * inv, sxz * inv, sxy * inv, syy * inv, syz * inv, sxz * inv, syz * inv, szz * inv;
-          cov -= mean * mean.transpose();
-          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
-          es.computeDirect(cov);
-          // Only where the neighbourhood is a surface patch (not an edge, corner or blob): the
-          // spread across the plane, less the part the depth noise explains, is small against the
-          // extent. Noise spreads the voxel means by the pixels' variance less what stays inside a
-          // voxel (law of total variance; at most voxel^2 / 12, a uniform spread over the voxel).
-          const double noise = std::max(0.0, sn * inv - within_voxel_var);
-          const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
-          const double thickness = std::max(0.0, ev[0] - noise);
-          if (thickness > 0.1 * (thickness + ev[1] + ev[2])) break;
-          Eigen::Vector3d nrm = es.eigenvectors().col(0);
-          if (nrm.cast<float>().dot(cloud.normals[i]) < 0) nrm = -nrm;
-          // c moves by the offset of its plane: c - ((c - mean) . n) n, with c at the origin.
-          const Eigen::Vector3f step = (mean.dot(nrm) * nrm).cast<float>();
-          const float moved2 = step.squaredNorm();
-          projected[i] = c = c + step;
-          normal[i] = nrm.cast<float>();
-          // The lean of the fit is about noise / (noise + tangential variance) of the offset;
-          // where a single fit leaves less than a tenth of it (thin layers: near range), one fit
-          // is kept.
-          if (moved2 < converged2 || noise < 0.1 * (noise + 0.5 * (ev[1] + ev[2]))) break;
         }
-      }
+    // Padding to whole lanes: zero weight, far away.
+    while (x.size() % kLanes != 0) {
+      x.push_back(1e30f), y.push_back(1e30f), z.push_back(1e30f);
+      w.push_back(0.0f), noise.push_back(0.0f);
     }
   }
-  // Re-bin at the voxel size so that the collapsed layers become one point per voxel
-  // (weighted means, in the input order).
+};
+
+// Kernel-weighted sums of the candidates around centre c: weight, noise, first and second
+// moments of the offsets (x, y, z, xx, xy, xz, yy, yz, zz), and how many have weight.
+struct PlaneSums {
+  double sum[11];
+  int count = 0;
+};
+
+// Sums centred on c (float: offsets are below the radius), in kLanes independent partial sums
+// (candidate j goes to lane j % kLanes; the arrays are padded with zero-weight candidates), added
+// up in lane order: vectorised, and the result does not depend on the machine or thread.
+PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv_r2) {
+  const size_t m = cand.x.size();
+  const float* px = cand.x.data();
+  const float* py = cand.y.data();
+  const float* pz = cand.z.data();
+  const float* pw = cand.w.data();
+  const float* pn = cand.noise.data();
+  const Lanes cx = Splat(c.x()), cy = Splat(c.y()), cz = Splat(c.z()), one = Splat(1.0f), zero = Splat(0.0f),
+              ir2 = Splat(inv_r2);
+  Lanes acc[11];
+  for (Lanes& a : acc) a = zero;
+  Lanes cnt = zero;
+  for (size_t j = 0; j < m; j += kLanes) {
+    const Lanes dx = Load(px + j) - cx, dy = Load(py + j) - cy, dz = Load(pz + j) - cz;
+    Lanes k = one - (dx * dx + dy * dy + dz * dz) * ir2;
+    k = k > zero ? k : zero;
+    const Lanes w = Load(pw + j) * k * k;  // observation weight x smooth kernel; 0 outside r
+    acc[0] += w;
+    acc[1] += w * Load(pn + j);
+    acc[2] += w * dx, acc[3] += w * dy, acc[4] += w * dz;
+    acc[5] += w * dx * dx, acc[6] += w * dx * dy, acc[7] += w * dx * dz;
+    acc[8] += w * dy * dy, acc[9] += w * dy * dz, acc[10] += w * dz * dz;
+    cnt += w > zero ? one : zero;
+  }
+  PlaneSums r;
+  for (int a = 0; a < 11; ++a) {
+    r.sum[a] = 0;
+    for (int l = 0; l < kLanes; ++l) r.sum[a] += acc[a][l];
+  }
+  for (int l = 0; l < kLanes; ++l) r.count += static_cast<int>(cnt[l]);
+  return r;
+}
+
+// One MLS step from the sums around a centre: the plane's normal (oriented like prior_normal)
+// and the centre's move onto it (m). False where the neighbourhood is not a surface patch (then
+// the centre stays). *repeat: whether the noise leaves enough lean for another fit to help.
+bool PlaneStep(const PlaneSums& ps, double within_voxel_var, float converged2, const Eigen::Vector3f& prior_normal,
+               Eigen::Vector3f* step, Eigen::Vector3f* normal, bool* repeat) {
+  const double sw = ps.sum[0], sn = ps.sum[1], sx = ps.sum[2], sy = ps.sum[3], sz = ps.sum[4], sxx = ps.sum[5],
+               sxy = ps.sum[6], sxz = ps.sum[7], syy = ps.sum[8], syz = ps.sum[9], szz = ps.sum[10];
+  if (ps.count < 6 || !(sw > 0)) return false;
+  const double inv = 1.0 / sw;
+  const Eigen::Vector3d mean(sx * inv, sy * inv, sz * inv);  // relative to the centre
+  Eigen::Matrix3d cov;
+  cov << sxx * inv, sxy * inv, sxz * inv, sxy * inv, syy * inv, syz * inv, sxz * inv, syz * inv, szz * inv;
+  cov -= mean * mean.transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+  es.computeDirect(cov);
+  // Only where the neighbourhood is a surface patch (not an edge, corner or blob): the spread
+  // across the plane, less the part the depth noise explains, is small against the extent. Noise
+  // spreads the voxel means by the pixels' variance less what stays inside a voxel (law of total
+  // variance; at most voxel^2 / 12, a uniform spread over the voxel).
+  const double noise = std::max(0.0, sn * inv - within_voxel_var);
+  const Eigen::Vector3d ev = es.eigenvalues().cwiseMax(0.0);
+  const double thickness = std::max(0.0, ev[0] - noise);
+  if (thickness > 0.1 * (thickness + ev[1] + ev[2])) return false;
+  Eigen::Vector3d nrm = es.eigenvectors().col(0);
+  if (nrm.cast<float>().dot(prior_normal) < 0) nrm = -nrm;
+  // The centre c moves by the offset of its plane: c - ((c - mean) . n) n, with c at the origin.
+  *step = (mean.dot(nrm) * nrm).cast<float>();
+  *normal = nrm.cast<float>();
+  // The lean of the fit is about noise / (noise + tangential variance) of the offset; where a
+  // single fit leaves less than a tenth of it (thin layers: near range), one fit is kept.
+  *repeat = !(step->squaredNorm() < converged2 || noise < 0.1 * (noise + 0.5 * (ev[1] + ev[2])));
+  return true;
+}
+
+// Re-bins the projected points at the voxel size so that the collapsed layers become one point
+// per voxel (weighted means, in the input order); output sorted by voxel key.
+PointCloud RebinAtVoxels(const PointCloud& cloud, const std::vector<Eigen::Vector3f>& projected,
+                         const std::vector<Eigen::Vector3f>& normal, const std::vector<float>& weights,
+                         double voxel_size_m) {
+  const size_t n = projected.size();
   const double inv_v = 1.0 / voxel_size_m;
   std::vector<uint64_t> vkey(n);
   for (size_t i = 0; i < n; ++i)
     vkey[i] = PackKey(static_cast<int64_t>(std::floor(projected[i].x() * inv_v)),
                       static_cast<int64_t>(std::floor(projected[i].y() * inv_v)),
                       static_cast<int64_t>(std::floor(projected[i].z() * inv_v)));
+  std::vector<uint32_t> order(n);
   std::iota(order.begin(), order.end(), 0u);
   std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return vkey[a] < vkey[b]; });
   PointCloud out;
@@ -619,6 +645,64 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
     out.colors_rgb.push_back(c);
   }
   return out;
+}
+
+}  // namespace
+
+PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<float>& weights,
+                                  const std::vector<float>& noise_var_m2, double radius_m, double voxel_size_m) {
+  RECON_CHECK(radius_m > 0 && voxel_size_m > 0);
+  RECON_CHECK(weights.size() == cloud.size() && noise_var_m2.size() == cloud.size() &&
+              cloud.normals.size() == cloud.size() &&
+              cloud.colors_rgb.size() == cloud.size());
+  const size_t n = cloud.size();
+  // Neighbour grid with cells of half the radius: the neighbours of any centre in cell k lie in
+  // cells k-2..k+2 (per axis), which are gathered once per cell into contiguous candidate arrays
+  // (positions, weights, noise) and scanned for every point whose centre is in that cell.
+  const NeighbourGrid grid = MakeNeighbourGrid(cloud.points, radius_m);
+  const float r2 = static_cast<float>(radius_m * radius_m), inv_r2 = 1.0f / r2;
+  const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
+  constexpr int kMaxPasses = 2;
+  const float converged2 = static_cast<float>(0.01 * voxel_size_m * voxel_size_m);  // (voxel / 10)^2
+  std::vector<Eigen::Vector3f> projected(n), normal(n);
+#pragma omp parallel
+  {
+    Candidates at_home, elsewhere;
+#pragma omp for schedule(dynamic, 16)
+    for (long hc = 0; hc < static_cast<long>(grid.home.size()); ++hc) {
+      for (uint32_t hj = grid.home[hc].first; hj < grid.home[hc].second; ++hj) {
+        const uint32_t i = grid.order[hj];
+        projected[i] = cloud.points[i];
+        normal[i] = cloud.normals[i];
+        // MLS projection: fit the plane of the neighbours around the current centre, move the
+        // centre onto it, repeat from there. Neighbourhoods centred on a point off the surface
+        // lean towards it (with noise comparable to the radius a single fit leaves ~30 % of the
+        // offset), so where the noise leaves more than 10 % the fit is repeated until the centre
+        // moves less than a tenth of a voxel (at most kMaxPasses).
+        Eigen::Vector3f c = cloud.points[i];
+        for (int pass = 0; pass < kMaxPasses; ++pass) {
+          const uint64_t ck = grid.CellKey(c);
+          Candidates* cand = &at_home;
+          if (ck != at_home.key) {
+            if (pass == 0) at_home.Gather(ck, grid, cloud, weights, noise_var_m2);
+            else {
+              cand = &elsewhere;
+              if (ck != elsewhere.key) elsewhere.Gather(ck, grid, cloud, weights, noise_var_m2);
+            }
+          }
+          Eigen::Vector3f step, nrm;
+          bool repeat = false;
+          if (!PlaneStep(KernelSums(*cand, c, inv_r2), within_voxel_var, converged2, cloud.normals[i], &step, &nrm,
+                         &repeat))
+            break;
+          projected[i] = c = c + step;
+          normal[i] = nrm;
+          if (!repeat) break;
+        }
+      }
+    }
+  }
+  return RebinAtVoxels(cloud, projected, normal, weights, voxel_size_m);
 }
 
 std::vector<size_t> StatisticalOutlierInliers(const std::vector<Eigen::Vector3f>& points, double cell_m,

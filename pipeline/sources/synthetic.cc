@@ -7,27 +7,22 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fmt/format.h>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 #include <sstream>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
+#include "pipeline/sources/synthetic_options.h"
 
 namespace recon {
 namespace fs = std::filesystem;
 namespace {
 
-std::string Num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.17g", v);
-  return buf;
-}
-
-void Require(bool ok, const std::string& what, const std::string& key, double value) {
-  if (!ok) throw ConfigError("must be " + what + " (got " + Num(value) + ")", key);
-}
+std::string Num(double v) { return fmt::format("{:.17g}", v); }
 
 constexpr double kCameraHeightM = 1.3;
 constexpr double kPi = 3.14159265358979323846;
@@ -103,60 +98,48 @@ std::string ReadTextFile(const fs::path& path) {
 
 }  // namespace
 
+// Bounds tighter than the field tables' (those are applied by CheckLimits) and cross-field ones.
 void SyntheticNoiseOptions::Check() const {
-  const std::string k = "synthetic.noise.";
-  Require(depth_sigma0_m >= 0.0 && depth_sigma0_m <= 0.5, "in [0, 0.5] m", k + "depth_sigma0_m", depth_sigma0_m);
-  Require(depth_sigma_k_per_m >= 0.0 && depth_sigma_k_per_m <= 0.5, "in [0, 0.5] 1/m", k + "depth_sigma_k_per_m",
-          depth_sigma_k_per_m);
-  Require(depth_sigma_z0_m >= 0.0 && depth_sigma_z0_m <= 10.0, "in [0, 10] m", k + "depth_sigma_z0_m", depth_sigma_z0_m);
-  Require(depth_quantisation_per_m >= 0.0 && depth_quantisation_per_m <= 0.1, "in [0, 0.1] 1/m",
-          k + "depth_quantisation_per_m", depth_quantisation_per_m);
-  Require(hole_fraction >= 0.0 && hole_fraction < 1.0, "in [0, 1)", k + "hole_fraction", hole_fraction);
-  Require(edge_hole_probability >= 0.0 && edge_hole_probability <= 1.0, "in [0, 1]", k + "edge_hole_probability",
-          edge_hole_probability);
-  Require(edge_jump_fraction > 0.0 && edge_jump_fraction <= 10.0, "in (0, 10]", k + "edge_jump_fraction",
-          edge_jump_fraction);
-  Require(color_sigma >= 0.0 && color_sigma <= 100.0, "in [0, 100] grey levels", k + "color_sigma", color_sigma);
+  CheckLimits(*this);
+  Require(depth_sigma0_m <= 0.5, "depth_sigma0_m", "in [0, 0.5] m", depth_sigma0_m);
+  Require(depth_sigma_k_per_m <= 0.5, "depth_sigma_k_per_m", "in [0, 0.5] 1/m", depth_sigma_k_per_m);
+  Require(depth_sigma_z0_m <= 10.0, "depth_sigma_z0_m", "in [0, 10] m", depth_sigma_z0_m);
+  Require(depth_quantisation_per_m <= 0.1, "depth_quantisation_per_m", "in [0, 0.1] 1/m", depth_quantisation_per_m);
+  Require(edge_jump_fraction <= 10.0, "edge_jump_fraction", "in (0, 10]", edge_jump_fraction);
+  Require(color_sigma <= 100.0, "color_sigma", "in [0, 100] grey levels", color_sigma);
 }
 
 double SyntheticPresetDistanceM(const std::string& preset) {
   if (preset == "near") return 0.8;
   if (preset == "middle") return 1.5;
   if (preset == "far") return 2.5;
-  throw ConfigError("must be one of near, middle, far (got '" + preset + "')", "synthetic.preset");
+  throw ConfigError("must be one of near, middle, far (got '" + preset + "')", "preset");
 }
 
 void SyntheticOptions::Check() const {
-  SyntheticPresetDistanceM(preset);
-  Require(depth_delay_max_s >= 0 && depth_delay_max_s <= 0.5 / fps, "in [0, 0.5 / fps] s", "synthetic.depth_delay_max_s",
-          depth_delay_max_s);
-  if (trajectory != "stationary" && trajectory != "trail" && trajectory != "loop")
-    throw ConfigError("must be one of stationary, trail, loop (got '" + trajectory + "')", "synthetic.trajectory");
-  Require(num_frames >= 1 && num_frames <= 100000, "in [1, 100000]", "synthetic.num_frames", num_frames);
+  CheckLimits(*this);  // preset, trajectory, camera, noise, ... against the field tables
+  Require(depth_delay_max_s <= 0.5 / fps, "depth_delay_max_s", "in [0, 0.5 / fps] s", depth_delay_max_s);
+  Require(num_frames <= 100000, "num_frames", "in [1, 100000]", num_frames);
   const Intrinsics& K = intrinsics;
-  Require(K.width >= 16 && K.width <= 8192, "in [16, 8192] px", "synthetic.intrinsics.width", K.width);
-  Require(K.height >= 16 && K.height <= 8192, "in [16, 8192] px", "synthetic.intrinsics.height", K.height);
-  Require(K.fx > 0.0 && std::isfinite(K.fx), "> 0 px", "synthetic.intrinsics.fx", K.fx);
-  Require(K.fy > 0.0 && std::isfinite(K.fy), "> 0 px", "synthetic.intrinsics.fy", K.fy);
-  Require(std::isfinite(K.cx), "finite", "synthetic.intrinsics.cx", K.cx);
-  Require(std::isfinite(K.cy), "finite", "synthetic.intrinsics.cy", K.cy);
+  Require(K.width >= 16 && K.width <= 8192, "camera.width", "in [16, 8192] px", K.width);
+  Require(K.height >= 16 && K.height <= 8192, "camera.height", "in [16, 8192] px", K.height);
+  Require(std::isfinite(K.fx), "camera.fx", "finite", K.fx);
+  Require(std::isfinite(K.fy), "camera.fy", "finite", K.fy);
+  Require(std::isfinite(K.cx), "camera.cx", "finite", K.cx);
+  Require(std::isfinite(K.cy), "camera.cy", "finite", K.cy);
   if (K.HasDistortion())
-    throw ConfigError("must be all zero: synthetic frames are ideal pinhole images", "synthetic.intrinsics.distortion");
-  Require(step_m >= 0.0 && step_m <= 0.5, "in [0, 0.5] m", "synthetic.step_m", step_m);
-  Require(step_deg >= 0.0 && step_deg <= 10.0, "in [0, 10] deg", "synthetic.step_deg", step_deg);
+    throw ConfigError("must be all zero: synthetic frames are ideal pinhole images", "camera.distortion");
+  Require(step_m <= 0.5, "step_m", "in [0, 0.5] m", step_m);
+  Require(step_deg <= 10.0, "step_deg", "in [0, 10] deg", step_deg);
   if (trajectory == "trail")
-    Require((num_frames - 1) * step_m <= 12.0, "such that the trail (num_frames - 1) * step_m is at most 12 m",
-            "synthetic.step_m", step_m);
-  if (trajectory == "loop")
-    Require(num_frames * step_m <= 2.0 * kPi * 0.9,
-            "such that the loop circumference num_frames * step_m is at most 5.65 m (radius 0.9 m)", "synthetic.step_m",
+    Require((num_frames - 1) * step_m <= 12.0, "step_m", "such that the trail (num_frames - 1) * step_m is at most 12 m",
             step_m);
-  Require(fps > 0.0 && fps <= 1000.0, "in (0, 1000] Hz", "synthetic.fps", fps);
-  Require(first_timestamp_s >= 0.0 && first_timestamp_s <= 1e10, "in [0, 1e10] s", "synthetic.first_timestamp_s",
-          first_timestamp_s);
-  Require(max_depth_m > 0.0 && max_depth_m <= 13.0, "in (0, 13] m (16-bit PNG at 5000 units per metre)",
-          "synthetic.max_depth_m", max_depth_m);
-  noise.Check();
+  if (trajectory == "loop")
+    Require(num_frames * step_m <= 2.0 * kPi * 0.9, "step_m",
+            "such that the loop circumference num_frames * step_m is at most 5.65 m (radius 0.9 m)", step_m);
+  Require(fps <= 1000.0, "fps", "in (0, 1000] Hz", fps);
+  Require(first_timestamp_s <= 1e10, "first_timestamp_s", "in [0, 1e10] s", first_timestamp_s);
+  CheckUnder("noise.", [&] { noise.Check(); });
 }
 
 uint64_t SyntheticFrameSeed(uint64_t session_seed, int index) {
@@ -403,6 +386,86 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
   return s.str();
 }
 
+namespace {
+
+// TUM timestamps (s, 6 decimals) of the colour images, or of the depth images (with their delay).
+std::vector<std::string> TumStamps(const SyntheticOptions& opts, bool depth) {
+  std::vector<std::string> stamps(static_cast<size_t>(opts.num_frames));
+  for (int i = 0; i < opts.num_frames; ++i)
+    stamps[size_t(i)] =
+        fmt::format("{:.6f}", SyntheticTimestampS(opts, i) + (depth ? SyntheticDepthDelayS(opts, i) : 0.0));
+  return stamps;
+}
+
+// rgb/<stamp>.png and depth/<stamp>.png (16-bit, 5000 per metre) of every frame into dir; throws
+// InputError(dir) naming the first frame that could not be written.
+void RenderTumImages(const SyntheticSession& session, const std::vector<std::string>& stamps,
+                     const std::vector<std::string>& depth_stamps, const fs::path& dir) {
+  const int n = static_cast<int>(stamps.size());
+  std::vector<std::string> errors(static_cast<size_t>(n));
+#pragma omp parallel for schedule(dynamic)
+  for (int i = 0; i < n; ++i) {
+    try {
+      cv::Mat color, depth;
+      session.RenderFrame(i, &color, &depth);
+      cv::Mat depth16(depth.size(), CV_16UC1);
+      for (int r = 0; r < depth.rows; ++r) {
+        const float* z = depth.ptr<float>(r);
+        uint16_t* o = depth16.ptr<uint16_t>(r);
+        for (int c = 0; c < depth.cols; ++c) {
+          const long v = z[c] > 0.0f ? std::lround(double(z[c]) * 5000.0) : 0;
+          o[c] = uint16_t(std::clamp(v, 0L, 65535L));
+        }
+      }
+      const std::string rgb_path = (dir / "rgb" / (stamps[size_t(i)] + ".png")).string();
+      const std::string depth_path = (dir / "depth" / (depth_stamps[size_t(i)] + ".png")).string();
+      if (!cv::imwrite(rgb_path, color)) throw InputError(rgb_path, "cannot write PNG");
+      if (!cv::imwrite(depth_path, depth16)) throw InputError(depth_path, "cannot write PNG");
+    } catch (const std::exception& e) {
+      errors[size_t(i)] = e.what();
+    }
+  }
+  for (int i = 0; i < n; ++i)
+    if (!errors[size_t(i)].empty()) {
+      std::error_code ec;
+      fs::remove_all(dir, ec);
+      throw InputError(dir.string(), "frame " + std::to_string(i) + ": " + errors[size_t(i)]);
+    }
+}
+
+// rgb.txt, depth.txt, associations.txt, groundtruth.txt (world_from_cam) and intrinsics.txt.
+void WriteTumLists(const SyntheticOptions& opts, const std::vector<Rigid3d>& trajectory,
+                   const std::vector<std::string>& stamps, const std::vector<std::string>& depth_stamps,
+                   const fs::path& dir) {
+  const std::string file = "# file: 'synthetic " + opts.preset + " " + opts.trajectory + "'\n";
+  std::string rgb = "# color images\n" + file + "# timestamp filename\n";
+  std::string depth = "# depth maps\n" + file + "# timestamp filename\n";
+  std::string gt = "# ground truth trajectory (camera-to-world, quaternion scalar last)\n" + file +
+                   "# timestamp tx ty tz qx qy qz qw\n";
+  std::string assoc;
+  for (size_t i = 0; i < stamps.size(); ++i) {
+    const std::string& s = stamps[i];
+    const std::string& ds = depth_stamps[i];
+    rgb += s + " rgb/" + s + ".png\n";
+    depth += ds + " depth/" + ds + ".png\n";
+    assoc += s + " rgb/" + s + ".png " + ds + " depth/" + ds + ".png\n";
+    const Rigid3d& p = trajectory[i];
+    Eigen::Quaterniond q = p.rotation.normalized();
+    if (q.w() < 0) q.coeffs() *= -1.0;
+    gt += fmt::format("{} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f} {:.9f}\n", s, p.translation.x(), p.translation.y(),
+                      p.translation.z(), q.x(), q.y(), q.z(), q.w());
+  }
+  const Intrinsics& K = opts.intrinsics;
+  WriteTextFile(dir / "rgb.txt", rgb);
+  WriteTextFile(dir / "depth.txt", depth);
+  WriteTextFile(dir / "associations.txt", assoc);
+  WriteTextFile(dir / "groundtruth.txt", gt);
+  WriteTextFile(dir / "intrinsics.txt", fmt::format("# fx fy cx cy width height\n{:.9g} {:.9g} {:.9g} {:.9g} {} {}\n",
+                                                    K.fx, K.fy, K.cx, K.cy, K.width, K.height));
+}
+
+}  // namespace
+
 void WriteSyntheticTumFolder(const SyntheticOptions& opts, const std::string& dir) {
   opts.Check();
   if (dir.empty()) throw ConfigError("output folder must not be empty", "synthetic.path");
@@ -437,73 +500,9 @@ void WriteSyntheticTumFolder(const SyntheticOptions& opts, const std::string& di
   if (ec) throw InputError(tmp.string(), "cannot create folder: " + ec.message());
 
   const SyntheticSession session(opts);
-  const int n = opts.num_frames;
-  std::vector<std::string> stamps(static_cast<size_t>(n)), depth_stamps(static_cast<size_t>(n)),
-      errors(static_cast<size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    char buf[64];
-    std::snprintf(buf, sizeof(buf), "%.6f", SyntheticTimestampS(opts, i));
-    stamps[size_t(i)] = buf;
-    std::snprintf(buf, sizeof(buf), "%.6f", SyntheticTimestampS(opts, i) + SyntheticDepthDelayS(opts, i));
-    depth_stamps[size_t(i)] = buf;
-  }
-#pragma omp parallel for schedule(dynamic)
-  for (int i = 0; i < n; ++i) {
-    try {
-      cv::Mat color, depth;
-      session.RenderFrame(i, &color, &depth);
-      cv::Mat depth16(depth.size(), CV_16UC1);
-      for (int r = 0; r < depth.rows; ++r) {
-        const float* z = depth.ptr<float>(r);
-        uint16_t* o = depth16.ptr<uint16_t>(r);
-        for (int c = 0; c < depth.cols; ++c) {
-          const long v = z[c] > 0.0f ? std::lround(double(z[c]) * 5000.0) : 0;
-          o[c] = uint16_t(std::clamp(v, 0L, 65535L));
-        }
-      }
-      const std::string rgb_path = (tmp / "rgb" / (stamps[size_t(i)] + ".png")).string();
-      const std::string depth_path = (tmp / "depth" / (depth_stamps[size_t(i)] + ".png")).string();
-      if (!cv::imwrite(rgb_path, color)) throw InputError(rgb_path, "cannot write PNG");
-      if (!cv::imwrite(depth_path, depth16)) throw InputError(depth_path, "cannot write PNG");
-    } catch (const std::exception& e) {
-      errors[size_t(i)] = e.what();
-    }
-  }
-  for (int i = 0; i < n; ++i)
-    if (!errors[size_t(i)].empty()) {
-      fs::remove_all(tmp, ec);
-      throw InputError(tmp.string(), "frame " + std::to_string(i) + ": " + errors[size_t(i)]);
-    }
-
-  std::ostringstream rgb, depth, assoc, gt, intr;
-  rgb << "# color images\n# file: 'synthetic " << opts.preset << " " << opts.trajectory << "'\n# timestamp filename\n";
-  depth << "# depth maps\n# file: 'synthetic " << opts.preset << " " << opts.trajectory
-        << "'\n# timestamp filename\n";
-  gt << "# ground truth trajectory (camera-to-world, quaternion scalar last)\n# file: 'synthetic " << opts.preset
-     << " " << opts.trajectory << "'\n# timestamp tx ty tz qx qy qz qw\n";
-  char line[256];
-  for (int i = 0; i < n; ++i) {
-    const std::string& s = stamps[size_t(i)];
-    rgb << s << " rgb/" << s << ".png\n";
-    const std::string& ds = depth_stamps[size_t(i)];
-    depth << ds << " depth/" << ds << ".png\n";
-    assoc << s << " rgb/" << s << ".png " << ds << " depth/" << ds << ".png\n";
-    const Rigid3d& p = session.trajectory()[size_t(i)];
-    Eigen::Quaterniond q = p.rotation.normalized();
-    if (q.w() < 0) q.coeffs() *= -1.0;
-    std::snprintf(line, sizeof(line), "%s %.9f %.9f %.9f %.9f %.9f %.9f %.9f\n", s.c_str(), p.translation.x(),
-                  p.translation.y(), p.translation.z(), q.x(), q.y(), q.z(), q.w());
-    gt << line;
-  }
-  const Intrinsics& K = opts.intrinsics;
-  std::snprintf(line, sizeof(line), "# fx fy cx cy width height\n%.9g %.9g %.9g %.9g %d %d\n", K.fx, K.fy, K.cx, K.cy,
-                K.width, K.height);
-  intr << line;
-  WriteTextFile(tmp / "rgb.txt", rgb.str());
-  WriteTextFile(tmp / "depth.txt", depth.str());
-  WriteTextFile(tmp / "associations.txt", assoc.str());
-  WriteTextFile(tmp / "groundtruth.txt", gt.str());
-  WriteTextFile(tmp / "intrinsics.txt", intr.str());
+  const std::vector<std::string> stamps = TumStamps(opts, false), depth_stamps = TumStamps(opts, true);
+  RenderTumImages(session, stamps, depth_stamps, tmp);
+  WriteTumLists(opts, session.trajectory(), stamps, depth_stamps, tmp);
   WriteTextFile(tmp / "synthetic_options.txt", options_text);
 
   if (replace) {

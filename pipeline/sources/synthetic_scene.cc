@@ -10,6 +10,7 @@
 #include <random>
 #include <string>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
 
 namespace recon {
@@ -30,16 +31,6 @@ inline float FastLog2(float x) {
   float m;
   std::memcpy(&m, &bits, sizeof(m));
   return float(e) + (m - 1.0f);
-}
-
-std::string Num(double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%g", v);
-  return buf;
-}
-
-void Require(bool ok, const std::string& what, const std::string& field, double value) {
-  if (!ok) throw ConfigError("must be " + what + " (got " + Num(value) + ")", "synthetic.scene." + field);
 }
 
 // Unsigned distance from a point (in the box frame) to the surface of [-h, h].
@@ -193,18 +184,18 @@ struct FrameBox {
 }  // namespace
 
 void SyntheticSceneOptions::Check() const {
-  Require(wall_distance_m >= 0.3 && wall_distance_m <= 8.0, "in [0.3, 8] m", "wall_distance_m", wall_distance_m);
-  Require(camera_height_m > 0.1 && camera_height_m < room_height_m - 0.1, "in (0.1, room_height_m - 0.1) m",
-          "camera_height_m", camera_height_m);
-  Require(camera_x_max_m >= camera_x_min_m, ">= camera_x_min_m", "camera_x_max_m", camera_x_max_m);
-  Require(camera_x_max_m - camera_x_min_m <= 40.0, "at most 40 m from camera_x_min_m", "camera_x_max_m",
+  Require(wall_distance_m >= 0.3 && wall_distance_m <= 8.0, "wall_distance_m", "in [0.3, 8] m", wall_distance_m);
+  Require(camera_height_m > 0.1 && camera_height_m < room_height_m - 0.1, "camera_height_m",
+          "in (0.1, room_height_m - 0.1) m", camera_height_m);
+  Require(camera_x_max_m >= camera_x_min_m, "camera_x_max_m", ">= camera_x_min_m", camera_x_max_m);
+  Require(camera_x_max_m - camera_x_min_m <= 40.0, "camera_x_max_m", "at most 40 m from camera_x_min_m",
           camera_x_max_m);
-  Require(camera_z_max_m >= camera_z_min_m, ">= camera_z_min_m", "camera_z_max_m", camera_z_max_m);
-  Require(camera_z_min_m > 0.05, "> 0.05 m (above the floor)", "camera_z_min_m", camera_z_min_m);
-  Require(camera_z_max_m < room_height_m - 0.05, "< room_height_m - 0.05 m", "camera_z_max_m", camera_z_max_m);
-  Require(room_height_m >= 1.0 && room_height_m <= 10.0, "in [1, 10] m", "room_height_m", room_height_m);
-  Require(texel_m >= 0.0005 && texel_m <= 0.05, "in [0.0005, 0.05] m", "texel_m", texel_m);
-  Require(far_texel_m >= 0.0005 && far_texel_m <= 0.05, "in [0.0005, 0.05] m", "far_texel_m", far_texel_m);
+  Require(camera_z_max_m >= camera_z_min_m, "camera_z_max_m", ">= camera_z_min_m", camera_z_max_m);
+  Require(camera_z_min_m > 0.05, "camera_z_min_m", "> 0.05 m (above the floor)", camera_z_min_m);
+  Require(camera_z_max_m < room_height_m - 0.05, "camera_z_max_m", "< room_height_m - 0.05 m", camera_z_max_m);
+  Require(room_height_m >= 1.0 && room_height_m <= 10.0, "room_height_m", "in [1, 10] m", room_height_m);
+  Require(texel_m >= 0.0005 && texel_m <= 0.05, "texel_m", "in [0.0005, 0.05] m", texel_m);
+  Require(far_texel_m >= 0.0005 && far_texel_m <= 0.05, "far_texel_m", "in [0.0005, 0.05] m", far_texel_m);
 }
 
 SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) {

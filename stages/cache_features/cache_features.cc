@@ -1,5 +1,7 @@
 #include "stages/cache_features/cache_features.h"
 
+#include <fmt/format.h>
+
 #include <opencv2/core/utility.hpp>
 #include <sstream>
 
@@ -30,6 +32,43 @@ struct FrameOutcome {
   std::string error;  // an output that could not be written
 };
 
+void CountFeatures(const FeatureSet& f, FrameOutcome* out) {
+  out->keypoints = f.size();
+  for (size_t k = 0; k < f.size(); ++k) out->with_depth += f.HasDepth(k);
+}
+
+// The frame's cache entry at path when its key matches (counts only; a corrupt or older entry
+// counts as absent and is recomputed).
+bool ReuseCached(const std::string& path, const std::string& key, FrameOutcome* out) {
+  if (!FileExists(path)) return false;
+  try {
+    if (ReadFeatureCacheKey(path) != key) return false;
+    const FeatureFile ff = ReadFeatureFile(path, /*with_descriptors=*/false);
+    FrameOutcome r;
+    r.reused = true;
+    r.sha = Sha256File(path);
+    CountFeatures(ff.features, &r);
+    *out = r;
+    return true;
+  } catch (const InputError&) {
+    return false;
+  }
+}
+
+// Detects the frame's features, attaches their depth and writes the .feat file at path.
+void DetectAndWrite(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e,
+                    const CacheFeaturesOptions& o, const std::string& key, const std::string& path,
+                    FrameOutcome* out) {
+  const Frame frame = LoadExtractedFrame(frames_dir, index, e);
+  FeatureFile ff;
+  ff.cache_key = key;
+  ff.frame_id = e.id;
+  ff.features = DetectFeatures(frame.color, o.detector);
+  AttachDepth(frame.depth_m, frame.intrinsics, o.depth_window_px, &ff.features);
+  out->sha = WriteFeatureFile(path, ff);
+  CountFeatures(ff.features, out);
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
   const std::string frames_dir = JoinPath(ctx.session_dir, "10_frames");
@@ -44,50 +83,28 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<ItemFailure> failures(n);
   Progress progress(std::string(kStage) + " " + ctx.session->name, n, "frames", ctx.quiet);
   const int cv_threads = cv::getNumThreads();
-  cv::setNumThreads(1);  // one thread budget: OpenMP over frames, no nesting
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) {
-    const FrameEntry& e = *frames[i];
-    const std::string path = JoinPath(ctx.stage_dir, FeatureFileName(e.id));
-    const std::string key = Sha256Hex(e.content_digest + options_key);
-    const auto t0 = std::chrono::steady_clock::now();
-    try {
-      if (FileExists(path)) {
+  cv::setNumThreads(1);  // one thread budget: parallel over frames, no nesting
+  ParallelForEach(
+      n,
+      [&](int i) {
+        const FrameEntry& e = *frames[i];
+        const std::string path = JoinPath(ctx.stage_dir, FeatureFileName(e.id));
+        const std::string key = Sha256Hex(e.content_digest + options_key);
+        const auto t0 = std::chrono::steady_clock::now();
         try {
-          if (ReadFeatureCacheKey(path) == key) {
-            const FeatureFile ff = ReadFeatureFile(path, /*with_descriptors=*/false);  // counts only
-            out[i].reused = true;
-            out[i].sha = Sha256File(path);
-            out[i].keypoints = ff.features.size();
-            for (size_t k = 0; k < ff.features.size(); ++k) out[i].with_depth += ff.features.HasDepth(k);
-          }
-        } catch (const InputError&) {
-          // Corrupt or older entry: recomputed below.
+          if (!ReuseCached(path, key, &out[i])) DetectAndWrite(frames_dir, index, e, o, key, path, &out[i]);
+        } catch (const InputError& err) {
+          failures[i] = {static_cast<int64_t>(e.id), "unreadable_frame", err.what()};
+        } catch (const std::exception& err) {
+          out[i].error = err.what();
         }
-      }
-      if (!out[i].reused) {
-        const Frame frame = LoadExtractedFrame(frames_dir, index, e);
-        FeatureFile ff;
-        ff.cache_key = key;
-        ff.frame_id = e.id;
-        ff.features = DetectFeatures(frame.color, o.detector);
-        AttachDepth(frame.depth_m, frame.intrinsics, o.depth_window_px, &ff.features);
-        out[i].sha = WriteFeatureFile(path, ff);
-        out[i].keypoints = ff.features.size();
-        for (size_t k = 0; k < ff.features.size(); ++k) out[i].with_depth += ff.features.HasDepth(k);
-      }
-    } catch (const InputError& err) {
-      failures[i] = {static_cast<int64_t>(e.id), "unreadable_frame", err.what()};
-    } catch (const std::exception& err) {
-      out[i].error = err.what();
-    }
-    out[i].seconds = SecondsSince(t0);
-    progress.Tick();
-  }
+        out[i].seconds = SecondsSince(t0);
+        progress.Tick();
+      },
+      ctx.stage_dir);
   cv::setNumThreads(cv_threads);
   progress.Done();
-  std::ostringstream tsv;
-  tsv << "# id\tkeypoints\twith_depth\tseconds\tsource\n";
+  std::string tsv = "# id\tkeypoints\twith_depth\tseconds\tsource\n";
   int64_t reused = 0, total_kp = 0, zero = 0;
   double detect_s = 0;
   for (int i = 0; i < n; ++i) {
@@ -101,13 +118,11 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     total_kp += static_cast<int64_t>(out[i].keypoints);
     zero += out[i].keypoints == 0;
     if (!out[i].reused) detect_s += out[i].seconds;
-    char line[160];
-    std::snprintf(line, sizeof(line), "%u\t%zu\t%zu\t%.4f\t%s\n", frames[i]->id, out[i].keypoints, out[i].with_depth,
-                  out[i].seconds, out[i].reused ? "cache" : "computed");
-    tsv << line;
+    tsv += fmt::format("{}\t{}\t{}\t{:.4f}\t{}\n", frames[i]->id, out[i].keypoints, out[i].with_depth, out[i].seconds,
+                       out[i].reused ? "cache" : "computed");
   }
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "features.tsv"), tsv.str());
-  report.manifest.outputs["features.tsv"] = Sha256Hex(tsv.str());
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "features.tsv"), tsv);
+  report.manifest.outputs["features.tsv"] = Sha256Hex(tsv);
   report.manifest.counts["frames"] = n - static_cast<int64_t>(report.failures.size());
   report.manifest.counts["frames_reused"] = reused;
   report.manifest.counts["frames_without_features"] = zero;
@@ -115,7 +130,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.timings_s["detect_thread_seconds"] = detect_s;
   std::ostringstream s;
   const int64_t done = n - static_cast<int64_t>(report.failures.size());
-  s << done << " frames (" << reused << " from cache), " << o.detector.type << ", "
+  s << done << " frames (" << reused << " from cache), " << ToString(o.detector.type) << ", "
     << (done ? total_kp / done : 0) << " keypoints/frame";
   if (zero) s << ", " << zero << " frames without features";
   report.summary = s.str();

@@ -1,6 +1,6 @@
 #include "stages/extract_frames/extract_frames.h"
 
-#include <omp.h>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
@@ -117,10 +117,9 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
   e.depth_timestamp_ns = rec.depth_timestamp_ns != 0 ? rec.depth_timestamp_ns : rec.timestamp_ns;
   e.has_pose = rec.world_from_cam.has_value();
   if (e.has_pose) e.world_from_cam = *rec.world_from_cam;
-  char name[32];
-  std::snprintf(name, sizeof(name), "%06u", rec.id);
-  e.color_file = std::string("color/") + name + ".png";
-  e.depth_file = std::string("depth/") + name + ".exr";
+  const std::string name = fmt::format("{:06}", rec.id);
+  e.color_file = "color/" + name + ".png";
+  e.depth_file = "depth/" + name + ".exr";
   cv::Mat color, depth;
   try {
     color = LoadColor(rec.color_path);
@@ -194,6 +193,67 @@ std::string IntrinsicsYaml(const Intrinsics& k) {
   return std::string(e.c_str()) + "\n";
 }
 
+// Undistortion maps of k onto itself (same K: pixel scale unchanged, border pixels without a
+// source go to 0).
+void UndistortMaps(const Intrinsics& k, cv::Mat* map1, cv::Mat* map2) {
+  const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
+  const cv::Mat D =
+      (cv::Mat_<double>(1, 5) << k.distortion[0], k.distortion[1], k.distortion[2], k.distortion[3], k.distortion[4]);
+  cv::initUndistortRectifyMap(K, D, cv::noArray(), K, cv::Size(k.width, k.height), CV_32FC1, *map1, *map2);
+}
+
+// frames.tsv row of e (times in s, depth in m, depth delay in ms).
+std::string FramesTsvRow(const FrameEntry& e) {
+  return fmt::format("{}\t{:.6f}\t{}\t{}\t{}\t{:.4f}\t{}\t{:.3f}\n", e.id, e.timestamp_ns * 1e-9, ToString(e.status),
+                     e.ok() ? e.color_file : "-", e.ok() ? e.depth_file : "-", e.median_depth_m, e.valid_depth_pixels,
+                     (e.depth_timestamp_ns - e.timestamp_ns) * 1e-6);
+}
+
+// frames.yaml (the index), frames.tsv, intrinsics.yaml and reference.tum (when any frame has a
+// reference pose) from the extracted frames; failed frames into report->failures. Returns the
+// number of usable frames.
+int64_t WriteFrameTables(const StageContext& ctx, const Intrinsics& out_k, const std::vector<FrameResult>& results,
+                         StageReport* report, size_t* with_reference) {
+  const SessionSpec& s = *ctx.session;
+  FrameIndex index;
+  index.session = s.name;
+  index.intrinsics = out_k;
+  index.timing = s.sensor_timing;
+  index.noise = s.sensor_noise;
+  std::string tsv = "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\tdepth_delay_ms\n";
+  std::vector<StampedPose> reference;
+  int64_t ok = 0;
+  for (const FrameResult& r : results) {
+    index.frames.push_back(r.entry);
+    const FrameEntry& e = r.entry;
+    tsv += FramesTsvRow(e);
+    if (!e.ok()) {
+      report->failures.push_back({static_cast<int64_t>(e.id), ToString(e.status), r.detail});
+      continue;
+    }
+    ++ok;
+    report->manifest.outputs[e.color_file] = r.color_sha;
+    report->manifest.outputs[e.depth_file] = r.depth_sha;
+    if (e.has_pose) reference.push_back({e.timestamp_ns * 1e-9, e.world_from_cam});
+  }
+  report->manifest.outputs[kFrameIndexName] = WriteFrameIndex(JoinPath(ctx.stage_dir, kFrameIndexName), index);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "frames.tsv"), tsv);
+  report->manifest.outputs["frames.tsv"] = Sha256Hex(tsv);
+  const std::string ky = IntrinsicsYaml(out_k);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "intrinsics.yaml"), ky);
+  report->manifest.outputs["intrinsics.yaml"] = Sha256Hex(ky);
+  report->manifest.counts["frames_with_reference_pose"] = static_cast<int64_t>(reference.size());
+  std::remove(JoinPath(ctx.stage_dir, "reference.tum").c_str());  // never leave an older run's poses
+  if (!reference.empty()) {  // frames without a pose (motion-capture gaps) are simply absent
+    const std::string ref =
+        FormatTumTrajectory(reference, "reference poses (ground truth) of the extracted frames, world_from_cam");
+    WriteFileAtomic(JoinPath(ctx.stage_dir, "reference.tum"), ref);
+    report->manifest.outputs["reference.tum"] = Sha256Hex(ref);
+  }
+  *with_reference = reference.size();
+  return ok;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const JobSpec& job = *ctx.job;
   const SessionSpec& s = *ctx.session;
@@ -203,16 +263,12 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   if (s.source == "synthetic" && EnsureSyntheticFolder(job, s))
     report.manifest.timings_s["render_synthetic"] = SecondsSince(t0);
   const Selection sel = Select(job, s, o);
-  const bool undistort = o.undistort == "on" || (o.undistort == "auto" && sel.intrinsics.HasDistortion());
+  const bool undistort =
+      o.undistort == UndistortMode::kOn || (o.undistort == UndistortMode::kAuto && sel.intrinsics.HasDistortion());
   Intrinsics out_k = sel.intrinsics;
   cv::Mat map1, map2;
   if (undistort) {
-    const Intrinsics& k = sel.intrinsics;
-    const cv::Matx33d K(k.fx, 0, k.cx, 0, k.fy, k.cy, 0, 0, 1);
-    const cv::Mat D = (cv::Mat_<double>(1, 5) << k.distortion[0], k.distortion[1], k.distortion[2], k.distortion[3],
-                       k.distortion[4]);
-    // Same K for the undistorted images: pixel scale unchanged, border pixels without a source go to 0.
-    cv::initUndistortRectifyMap(K, D, cv::noArray(), K, cv::Size(k.width, k.height), CV_32FC1, map1, map2);
+    UndistortMaps(sel.intrinsics, &map1, &map2);
     out_k.distortion = {0, 0, 0, 0, 0};
   }
   MakeDirs(JoinPath(ctx.stage_dir, "color"));
@@ -222,66 +278,30 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<FrameResult> results(n);
   Progress progress(std::string(kStage) + " " + s.name, n, "frames", ctx.quiet);
   std::vector<std::string> fatal(n);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int i = 0; i < n; ++i) {
-    try {
-      results[i] = ExtractOne(frames[i], sel, o, undistort, map1, map2, ctx.stage_dir);
-    } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
-      fatal[i] = e.what();
-    }
-    progress.Tick();
-  }
+  ParallelForEach(
+      n,
+      [&](int i) {
+        try {
+          results[i] = ExtractOne(frames[i], sel, o, undistort, map1, map2, ctx.stage_dir);
+        } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
+          fatal[i] = e.what();
+        }
+        progress.Tick();
+      },
+      ctx.stage_dir);
   progress.Done();
   for (const auto& f : fatal)
     if (!f.empty()) throw InputError(ctx.stage_dir, "cannot write extracted frames: " + f);
-  FrameIndex index;
-  index.session = s.name;
-  index.intrinsics = out_k;
-  index.timing = s.sensor_timing;
-  index.noise = s.sensor_noise;
-  std::ostringstream tsv;
-  tsv << "# id\ttimestamp_s\tstatus\tcolor\tdepth\tmedian_depth_m\tvalid_depth_pixels\tdepth_delay_ms\n";
-  std::vector<StampedPose> reference;
-  int64_t ok = 0;
-  for (int i = 0; i < n; ++i) {
-    FrameResult& r = results[i];
-    index.frames.push_back(r.entry);
-    const FrameEntry& e = r.entry;
-    char line[512];
-    std::snprintf(line, sizeof(line), "%u\t%.6f\t%s\t%s\t%s\t%.4f\t%u\t%.3f\n", e.id, e.timestamp_ns * 1e-9, ToString(e.status),
-                  e.ok() ? e.color_file.c_str() : "-", e.ok() ? e.depth_file.c_str() : "-", e.median_depth_m,
-                  e.valid_depth_pixels, (e.depth_timestamp_ns - e.timestamp_ns) * 1e-6);
-    tsv << line;
-    if (!e.ok()) {
-      report.failures.push_back({static_cast<int64_t>(e.id), ToString(e.status), r.detail});
-      continue;
-    }
-    ++ok;
-    report.manifest.outputs[e.color_file] = r.color_sha;
-    report.manifest.outputs[e.depth_file] = r.depth_sha;
-    if (e.has_pose) reference.push_back({e.timestamp_ns * 1e-9, e.world_from_cam});
-  }
+  size_t with_reference = 0;
+  const int64_t ok = WriteFrameTables(ctx, out_k, results, &report, &with_reference);
   const double failed_fraction = static_cast<double>(report.failures.size()) / n;
   report.manifest.counts["frames"] = ok;
   report.manifest.counts["frames_listed"] = n;
   report.manifest.counts["undistorted"] = undistort ? 1 : 0;
-  report.manifest.outputs[kFrameIndexName] = WriteFrameIndex(JoinPath(ctx.stage_dir, kFrameIndexName), index);
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "frames.tsv"), tsv.str());
-  report.manifest.outputs["frames.tsv"] = Sha256Hex(tsv.str());
-  const std::string ky = IntrinsicsYaml(out_k);
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "intrinsics.yaml"), ky);
-  report.manifest.outputs["intrinsics.yaml"] = Sha256Hex(ky);
-  report.manifest.counts["frames_with_reference_pose"] = static_cast<int64_t>(reference.size());
-  std::remove(JoinPath(ctx.stage_dir, "reference.tum").c_str());  // never leave an older run's poses
-  if (!reference.empty()) {  // frames without a pose (motion-capture gaps) are simply absent
-    const std::string ref = FormatTumTrajectory(reference, "reference poses (ground truth) of the extracted frames, world_from_cam");
-    WriteFileAtomic(JoinPath(ctx.stage_dir, "reference.tum"), ref);
-    report.manifest.outputs["reference.tum"] = Sha256Hex(ref);
-  }
   report.manifest.timings_s["extract"] = SecondsSince(t0);
   std::ostringstream sum;
   sum << ok << "/" << n << " frames, " << out_k.width << "x" << out_k.height << (undistort ? ", undistorted" : "")
-      << (reference.empty() ? "" : ", " + std::to_string(reference.size()) + " with reference poses");
+      << (with_reference == 0 ? "" : ", " + std::to_string(with_reference) + " with reference poses");
   if (ok == 0 || failed_fraction > o.max_failed_fraction) {
     report.status = StageStatus::kFailed;
     sum << "; " << report.failures.size() << " frames unreadable (> max_failed_fraction " << o.max_failed_fraction

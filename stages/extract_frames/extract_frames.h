@@ -23,11 +23,20 @@
 
 namespace recon {
 
+enum class UndistortMode : uint8_t {
+  kAuto = 0,  // when the camera has distortion
+  kOn = 1,
+  kOff = 2,
+};
+inline Choices<UndistortMode> UndistortChoices() {
+  return Choices<UndistortMode>({{"auto", UndistortMode::kAuto}, {"on", UndistortMode::kOn}, {"off", UndistortMode::kOff}});
+}
+
 struct ExtractFramesOptions {
   int max_frames = 0;                   // frames, stop after this many selected frames (0 = all)
   double min_depth_m = 0.1;             // m, depth below is set invalid (0)
   double max_depth_m = 8.0;             // m, depth above is set invalid (0)
-  std::string undistort = "auto";       // auto (when the camera has distortion) | on | off
+  UndistortMode undistort = UndistortMode::kAuto;  // colour and depth
   double association_max_dt_s = 0.02;   // s, TUM rgb<->depth and frame<->ground-truth tolerance
   double max_failed_fraction = 0.1;     // share of unreadable frames above which the stage fails
   int png_compression = 1;              // 0..9, zlib level of the colour PNGs (speed vs size)
@@ -38,7 +47,7 @@ template <class V> void Visit(V& v, ExtractFramesOptions& o) {
   v("min_depth_m", o.min_depth_m, "m", "depth below this is set invalid (0)", Min(0));
   v("max_depth_m", o.max_depth_m, "m", "depth above this is set invalid (0)", Positive());
   v("undistort", o.undistort, "", "undistort colour and depth: auto (when the camera has distortion), on, off",
-    OneOf({"auto", "on", "off"}));
+    UndistortChoices());
   v("association_max_dt_s", o.association_max_dt_s, "s", "TUM rgb/depth and ground-truth association tolerance",
     Positive());
   v("max_failed_fraction", o.max_failed_fraction, "", "share of unreadable frames above which the stage fails",

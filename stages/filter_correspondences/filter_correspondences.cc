@@ -1,6 +1,6 @@
 #include "stages/filter_correspondences/filter_correspondences.h"
 
-#include <omp.h>
+#include <fmt/format.h>
 
 #include <algorithm>
 #include <atomic>
@@ -15,6 +15,7 @@
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/correspondence/draw_matches.h"
 #include "pipeline/correspondence/pair_matcher.h"
+#include "pipeline/correspondence/pair_quality.h"
 #include "pipeline/correspondence/seeding.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
@@ -35,14 +36,6 @@ StagePlan Plan(const StageContext& ctx) {
   return p;
 }
 
-// Ground-truth check of one pair (when both frames have reference poses): a match is a true
-// inlier when the true motion maps its source point within true_inlier_m of its target point.
-struct PairQuality {
-  bool evaluated = false;
-  int with_depth = 0, true_inliers = 0, kept_true = 0, kept_false = 0;
-  int rejected_true[kNumRejectReasons] = {0}, rejected_false[kNumRejectReasons] = {0};
-};
-
 struct PairOutcome {
   PairQuality quality;
   PairCorrespondences corr;
@@ -54,10 +47,222 @@ struct PairOutcome {
 
 std::vector<FramePair> SelectPairs(const std::vector<frame_id_t>& ids, const PairSelectionOptions& o) {
   std::vector<FramePair> pairs;
-  const int k = o.mode == "consecutive" ? 1 : o.window;
+  const int k = o.mode == PairMode::kConsecutive ? 1 : o.window;
   for (size_t a = 0; a < ids.size(); ++a)
     for (size_t b = a + 1; b <= a + static_cast<size_t>(k) && b < ids.size(); ++b) pairs.push_back({ids[a], ids[b]});
   return pairs;
+}
+
+// Per frame, once: features, lifted points (from the .feat depth), curvatures. A frame is
+// prepared when its first pair needs it and released after its last pair, so the few frames in
+// use at a time live in memory that released frames used before (fresh pages are slow on VMs).
+// Thread safe: pairs on any thread call Prepare / Release.
+class FramePreparer {
+ public:
+  FramePreparer(const std::vector<const FrameEntry*>& frames, const std::vector<FramePair>& pairs,
+                const FrameIndex& index, const std::string& frames_dir, const std::string& feat_dir,
+                const FilterChainOptions& chain)
+      : frames_(frames), index_(index), frames_dir_(frames_dir), feat_dir_(feat_dir), chain_(chain),
+        prepared_(frames.size()), slot_of_(index.frames.size() + 1, -1), uses_(new std::atomic<int>[frames.size()]),
+        once_(new std::once_flag[frames.size()]), error_(frames.size()), seconds_(frames.size(), 0.0) {
+    for (size_t f = 0; f < frames.size(); ++f) {
+      slot_of_[frames[f]->id] = static_cast<int>(f);
+      uses_[f] = 0;
+    }
+    for (const FramePair& pr : pairs) {
+      ++uses_[slot_of_[pr.i]];
+      ++uses_[slot_of_[pr.j]];
+    }
+  }
+  int SlotOf(frame_id_t id) const { return slot_of_[id]; }
+  // The prepared frame of slot f, or null when it cannot be read (Error(f) says why).
+  const PreparedFrame* Prepare(int f) {
+    std::call_once(once_[f], [&] {
+      const auto t0 = std::chrono::steady_clock::now();
+      try {
+        FeatureSet features = ReadFeatureFile(JoinPath(feat_dir_, FeatureFileName(frames_[f]->id))).features;
+        const cv::Mat depth = ChainNeedsCurvature(chain_) ? LoadExtractedDepth(frames_dir_, *frames_[f]) : cv::Mat();
+        prepared_[f] = PrepareFrame(std::move(features), depth, index_.intrinsics, chain_);
+      } catch (const std::exception& e) {
+        error_[f] = e.what();
+      }
+      seconds_[f] = SecondsSince(t0);
+    });
+    return error_[f].empty() ? &prepared_[f] : nullptr;
+  }
+  // One pair of slot f is done; the last one frees the frame.
+  void Release(int f) {
+    if (--uses_[f] == 0) prepared_[f] = PreparedFrame();
+  }
+  // Throws InputError(feat_dir) for the first unreadable frame, naming its file.
+  void ThrowFirstError() const {
+    for (const std::string& e : error_)
+      if (!e.empty()) throw InputError(feat_dir_, e);
+  }
+  double ThreadSeconds() const {
+    double s = 0;
+    for (double t : seconds_) s += t;
+    return s;
+  }
+
+ private:
+  const std::vector<const FrameEntry*>& frames_;
+  const FrameIndex& index_;
+  const std::string frames_dir_, feat_dir_;
+  const FilterChainOptions& chain_;
+  std::vector<PreparedFrame> prepared_;
+  std::vector<int> slot_of_;
+  std::unique_ptr<std::atomic<int>[]> uses_;
+  std::unique_ptr<std::once_flag[]> once_;
+  std::vector<std::string> error_;
+  std::vector<double> seconds_;
+};
+
+// pictures/NNNNNN_NNNNNN.png of pair pr as in the paper's Figs. 5-7; returns "<rel path> <sha>".
+std::string WritePairPicture(const std::string& stage_dir, const std::string& frames_dir, const FrameIndex& index,
+                             FramePair pr, const PreparedFrame& s, const PreparedFrame& t,
+                             const std::vector<Match>& matches, const std::vector<RejectReason>& reasons) {
+  const Frame fs = LoadExtractedFrame(frames_dir, index, index.frames[pr.i]);
+  const Frame ft = LoadExtractedFrame(frames_dir, index, index.frames[pr.j]);
+  const cv::Mat pic = DrawMatchPicture(fs.color, ft.color, s.keypoints.pixels, t.keypoints.pixels, matches, reasons);
+  const std::vector<uint8_t> png = EncodePngFast(pic, 1);  // io/png_fast_write.h
+  const std::string name = CorrFileName(pr);
+  const std::string rel = "pictures/" + name.substr(0, name.size() - 5) + ".png";
+  WriteFileAtomic(JoinPath(stage_dir, rel), png.data(), png.size());
+  return rel + " " + Sha256Hex(png.data(), png.size());
+}
+
+// One pair: match, filter, write its .corr file; quality against the reference poses when both
+// frames have one; its picture when p is a picture index.
+void ProcessPair(const StageContext& ctx, const FilterCorrespondencesOptions& o, const FrameIndex& index,
+                 const std::string& frames_dir, int p, FramePair pr, const PreparedFrame& s, const PreparedFrame& t,
+                 PairOutcome* r) {
+  PairMatch pm = MatchPair(s, t, o, PairSeed(ctx.job->job.seed, pr.i, pr.j));
+  r->match_stats = pm.match_stats;
+  r->match_us = pm.match_us;
+  r->chain = std::move(pm.chain);
+  r->corr.pair = pr;
+  r->corr.status = r->chain.status;
+  r->corr.matches = std::move(pm.matches);
+  r->corr.reasons = r->chain.reasons;
+  r->corr.has_transform = r->chain.has_transform;
+  r->corr.j_from_i = r->chain.target_from_source;
+  r->sha = WriteCorrFile(JoinPath(ctx.stage_dir, CorrFileName(pr)), r->corr);
+  const FrameEntry& ei = index.frames[pr.i];
+  const FrameEntry& ej = index.frames[pr.j];
+  if (ei.has_pose && ej.has_pose)
+    r->quality = EvaluatePairQuality(s.keypoints.points, t.keypoints.points, r->corr.matches, r->chain.reasons,
+                                     ej.world_from_cam.Inverse() * ei.world_from_cam, o.true_inlier_m);
+  if (o.picture_every > 0 && p % o.picture_every == 0)
+    r->picture_sha =
+        WritePairPicture(ctx.stage_dir, frames_dir, index, pr, s, t, r->corr.matches, r->chain.reasons);
+}
+
+std::string StatsCsvHeader(const std::vector<std::string>& steps) {
+  std::string h = "i,j,status,queries,matches";
+  for (const auto& step : steps) h += ",after_" + step;
+  h += ",kept,match_us";
+  for (const auto& step : steps) h += "," + step + "_us";
+  return h + ",filters_total_us\n";
+}
+
+// stats.csv row: counts after every step (-1 = did not run), times in whole microseconds.
+std::string StatsCsvRow(FramePair pr, const PairOutcome& r) {
+  std::string row = fmt::format("{},{},{},{},{}", pr.i, pr.j, ToString(r.chain.status), r.match_stats.queries,
+                                r.corr.matches.size());
+  for (const auto& st : r.chain.steps) row += fmt::format(",{}", st.ran ? st.input - st.rejected : -1);
+  row += fmt::format(",{},{}", r.chain.kept.size(), static_cast<int64_t>(r.match_us));
+  for (const auto& st : r.chain.steps) row += fmt::format(",{}", static_cast<int64_t>(st.time_us));
+  return row + fmt::format(",{}\n", static_cast<int64_t>(r.chain.total_time_us));
+}
+
+std::string QualityCsvHeader(const std::vector<std::string>& steps) {
+  std::string h = "i,j,with_depth,true_inliers,kept_true,kept_false";
+  for (const auto& step : steps) h += "," + step + "_rejected_true," + step + "_rejected_false";
+  return h + "\n";
+}
+
+// quality.csv row: per step, the true and false matches it rejected (the lift step's reason is
+// no_depth).
+std::string QualityCsvRow(FramePair pr, const PairQuality& q, const std::vector<std::string>& steps) {
+  std::string row =
+      fmt::format("{},{},{},{},{},{}", pr.i, pr.j, q.with_depth, q.true_inliers, q.kept_true, q.kept_false);
+  for (const auto& step : steps) {
+    RejectReason rr = RejectReason::kKept;
+    if (ParseRejectReason(step == "lift" ? "no_depth" : step, &rr)) {
+      row += fmt::format(",{},{}", q.rejected_true[static_cast<int>(rr)], q.rejected_false[static_cast<int>(rr)]);
+    } else {
+      row += ",0,0";
+    }
+  }
+  return row + "\n";
+}
+
+// quality.csv and its totals in the manifest, when any pair was evaluated.
+QualityTotals WriteQuality(const StageContext& ctx, const std::vector<std::string>& steps,
+                           const std::vector<FramePair>& pairs, const std::vector<PairOutcome>& out,
+                           StageReport* report) {
+  QualityTotals tot;
+  std::string csv = QualityCsvHeader(steps);
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    if (!out[p].quality.evaluated) continue;
+    tot.Add(out[p].quality);
+    csv += QualityCsvRow(pairs[p], out[p].quality, steps);
+  }
+  if (tot.pairs == 0) return tot;
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "quality.csv"), csv);
+  Manifest& m = report->manifest;
+  m.outputs["quality.csv"] = Sha256Hex(csv);
+  m.counts["quality_pairs"] = tot.pairs;
+  m.counts["quality_true_inliers"] = tot.true_inliers;
+  m.counts["quality_kept_true"] = tot.kept_true;
+  m.counts["quality_kept_false"] = tot.kept_false;
+  for (int k = 1; k < kNumRejectReasons; ++k) {
+    if (tot.rejected_true[k] + tot.rejected_false[k] == 0) continue;
+    const std::string n = ToString(static_cast<RejectReason>(k));
+    m.counts["quality_" + n + "_rejected_true"] = tot.rejected_true[k];
+    m.counts["quality_" + n + "_rejected_false"] = tot.rejected_false[k];
+  }
+  return tot;
+}
+
+struct PairTotals {
+  int64_t failed = 0, kept = 0;
+  double filter_us = 0, match_us = 0;
+};
+
+// pairs.tsv, stats.csv, the .corr and picture digests and the failed pairs into the report.
+PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesOptions& o,
+                           const std::vector<FramePair>& pairs, const std::vector<PairOutcome>& out,
+                           StageReport* report) {
+  std::string pairs_tsv = "# i\tj\treason\n", stats = StatsCsvHeader(o.filters.steps);
+  PairTotals tot;
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    const PairOutcome& r = out[p];
+    const std::string pair_name = std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j);
+    if (!r.error.empty()) throw InputError(ctx.stage_dir, "pair " + pair_name + ": " + r.error);
+    pairs_tsv += fmt::format("{}\t{}\t{}\n", pairs[p].i, pairs[p].j, PairModeChoices().NameOf(o.pairs.mode));
+    report->manifest.outputs[CorrFileName(pairs[p])] = r.sha;
+    if (!r.picture_sha.empty()) {
+      const size_t sp = r.picture_sha.find(' ');
+      report->manifest.outputs[r.picture_sha.substr(0, sp)] = r.picture_sha.substr(sp + 1);
+    }
+    stats += StatsCsvRow(pairs[p], r);
+    if (r.chain.status != PairStatus::kOk) {
+      ++tot.failed;
+      report->failures.push_back({static_cast<int64_t>(p), ToString(r.chain.status),
+                                  "pair " + pair_name + ": " + std::to_string(r.corr.matches.size()) + " matches, " +
+                                      std::to_string(r.chain.kept.size()) + " kept"});
+    }
+    tot.kept += static_cast<int64_t>(r.chain.kept.size());
+    tot.filter_us += r.chain.total_time_us;
+    tot.match_us += r.match_us;
+  }
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "pairs.tsv"), pairs_tsv);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.csv"), stats);
+  report->manifest.outputs["pairs.tsv"] = Sha256Hex(pairs_tsv);
+  report->manifest.outputs["stats.csv"] = Sha256Hex(stats);
+  return tot;
 }
 
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
@@ -74,226 +279,58 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::vector<frame_id_t> ids;
   for (const FrameEntry* e : frames) ids.push_back(e->id);
   const std::vector<FramePair> pairs = SelectPairs(ids, o.pairs);
-  // Per frame, once: features, lifted points (from the .feat depth), curvatures. A frame is
-  // prepared when its first pair needs it and released after its last pair, so the few frames in
-  // use at a time live in memory that released frames used before: on this project's VMs fresh
-  // memory costs ~1 ms per prepared frame (its pages), a third of preparing it.
-  StageReport report;
-  const int nf = static_cast<int>(frames.size());
-  std::vector<PreparedFrame> prepared(nf);
-  std::vector<int> slot_of(index.frames.size() + 1, -1);
-  for (int f = 0; f < nf; ++f) slot_of[frames[f]->id] = f;
   const int np = static_cast<int>(pairs.size());
-  std::unique_ptr<std::atomic<int>[]> uses(new std::atomic<int>[nf]);
-  for (int f = 0; f < nf; ++f) uses[f] = 0;
-  for (const FramePair& pr : pairs) {
-    ++uses[slot_of[pr.i]];
-    ++uses[slot_of[pr.j]];
-  }
-  std::unique_ptr<std::once_flag[]> prepared_once(new std::once_flag[nf]);
-  std::vector<std::string> prepare_error(nf);
-  std::vector<double> prepare_s(nf, 0.0);
-  // The prepared frame f, or null when it cannot be read (prepare_error[f] says why).
-  auto prepare = [&](int f) -> const PreparedFrame* {
-    std::call_once(prepared_once[f], [&] {
-      const auto t0 = std::chrono::steady_clock::now();
-      try {
-        FeatureSet features = ReadFeatureFile(JoinPath(feat_dir, FeatureFileName(frames[f]->id))).features;
-        const cv::Mat depth = ChainNeedsCurvature(o.filters) ? LoadExtractedDepth(frames_dir, *frames[f]) : cv::Mat();
-        prepared[f] = PrepareFrame(std::move(features), depth, index.intrinsics, o.filters);
-      } catch (const std::exception& e) {
-        prepare_error[f] = e.what();
-      }
-      prepare_s[f] = SecondsSince(t0);
-    });
-    return prepare_error[f].empty() ? &prepared[f] : nullptr;
-  };
-  auto release = [&](int f) {
-    if (--uses[f] == 0) prepared[f] = PreparedFrame();
-  };
 
+  FramePreparer preparer(frames, pairs, index, frames_dir, feat_dir, o.filters);
   std::vector<PairOutcome> out(np);
   MakeDirs(JoinPath(ctx.stage_dir, "pictures"));
   Progress progress(std::string(kStage) + " " + ctx.session->name, np, "pairs", ctx.quiet);
-#pragma omp parallel for schedule(dynamic, 1)
-  for (int p = 0; p < np; ++p) {
-    PairOutcome& r = out[p];
-    const FramePair pr = pairs[p];
-    const int fi = slot_of[pr.i], fj = slot_of[pr.j];
-    const PreparedFrame* ps = prepare(fi);
-    const PreparedFrame* pt = prepare(fj);
-    try {
-      if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
-      const PreparedFrame& s = *ps;
-      const PreparedFrame& t = *pt;
-      PairMatch pm = MatchPair(s, t, o.matching, o.filters, PairSeed(ctx.job->job.seed, pr.i, pr.j));
-      r.match_stats = pm.match_stats;
-      r.match_us = pm.match_us;
-      r.chain = std::move(pm.chain);
-      const std::vector<Match>& matches = pm.matches;
-      r.corr.pair = pr;
-      r.corr.status = r.chain.status;
-      r.corr.matches = matches;
-      r.corr.reasons = r.chain.reasons;
-      r.corr.has_transform = r.chain.has_transform;
-      r.corr.j_from_i = r.chain.target_from_source;
-      r.sha = WriteCorrFile(JoinPath(ctx.stage_dir, CorrFileName(pr)), r.corr);
-      const FrameEntry& ei = index.frames[pr.i];
-      const FrameEntry& ej = index.frames[pr.j];
-      if (ei.has_pose && ej.has_pose) {
-        const Rigid3d j_from_i = ej.world_from_cam.Inverse() * ei.world_from_cam;
-        PairQuality& q = r.quality;
-        q.evaluated = true;
-        for (size_t k = 0; k < matches.size(); ++k) {
-          const Eigen::Vector3d& a = s.keypoints.points[matches[k].s];
-          const Eigen::Vector3d& b = t.keypoints.points[matches[k].t];
-          if (!a.allFinite() || !b.allFinite()) continue;
-          ++q.with_depth;
-          const bool truth = (j_from_i * a - b).norm() <= o.true_inlier_m;
-          q.true_inliers += truth;
-          const RejectReason why = r.chain.reasons[k];
-          if (why == RejectReason::kKept) {
-            (truth ? q.kept_true : q.kept_false)++;
-          } else {
-            (truth ? q.rejected_true : q.rejected_false)[static_cast<int>(why)]++;
-          }
+  ParallelForEach(
+      np,
+      [&](int p) {
+        const FramePair pr = pairs[p];
+        const int fi = preparer.SlotOf(pr.i), fj = preparer.SlotOf(pr.j);
+        const PreparedFrame* ps = preparer.Prepare(fi);
+        const PreparedFrame* pt = preparer.Prepare(fj);
+        try {
+          if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
+          ProcessPair(ctx, o, index, frames_dir, p, pr, *ps, *pt, &out[p]);
+        } catch (const std::exception& e) {
+          out[p].error = e.what();
         }
-      }
-      if (o.picture_every > 0 && p % o.picture_every == 0) {
-        const Frame fs = LoadExtractedFrame(frames_dir, index, index.frames[pr.i]);
-        const Frame ft = LoadExtractedFrame(frames_dir, index, index.frames[pr.j]);
-        const cv::Mat pic = DrawMatchPicture(fs.color, ft.color, s.keypoints.pixels, t.keypoints.pixels, matches, r.chain.reasons);
-        const std::vector<uint8_t> png = EncodePngFast(pic, 1);  // io/png_fast_write.h
-        const std::string name = CorrFileName(pr);
-        const std::string rel = "pictures/" + name.substr(0, name.size() - 5) + ".png";
-        WriteFileAtomic(JoinPath(ctx.stage_dir, rel), png.data(), png.size());
-        r.picture_sha = rel + " " + Sha256Hex(png.data(), png.size());
-      }
-    } catch (const std::exception& e) {
-      r.error = e.what();
-    }
-    release(fi);
-    release(fj);
-    progress.Tick();
-  }
+        preparer.Release(fi);
+        preparer.Release(fj);
+        progress.Tick();
+      },
+      ctx.stage_dir);
   progress.Done();
-  for (int f = 0; f < nf; ++f)  // an unreadable frame fails the stage, naming its file (before its pairs do)
-    if (!prepare_error[f].empty()) throw InputError(feat_dir, prepare_error[f]);
-  double prepare_thread_s = 0;
-  for (double t : prepare_s) prepare_thread_s += t;
-  report.manifest.timings_s["prepare_thread_seconds"] = prepare_thread_s;
+  preparer.ThrowFirstError();  // an unreadable frame fails the stage, naming its file (before its pairs do)
 
-  std::ostringstream pairs_tsv, stats;
-  pairs_tsv << "# i\tj\treason\n";
-  stats << "i,j,status,queries,matches";
-  for (const auto& step : o.filters.steps) stats << ",after_" << step;
-  stats << ",kept,match_us";
-  for (const auto& step : o.filters.steps) stats << "," << step << "_us";
-  stats << ",filters_total_us\n";
-  int64_t failed = 0, kept_total = 0;
-  double filter_us = 0, match_us = 0;
-  for (int p = 0; p < np; ++p) {
-    const PairOutcome& r = out[p];
-    if (!r.error.empty()) throw InputError(ctx.stage_dir, "pair " + std::to_string(pairs[p].i) + "-" +
-                                                              std::to_string(pairs[p].j) + ": " + r.error);
-    pairs_tsv << pairs[p].i << '\t' << pairs[p].j << '\t' << (o.pairs.mode == "consecutive" ? "consecutive" : "window")
-              << '\n';
-    report.manifest.outputs[CorrFileName(pairs[p])] = r.sha;
-    if (!r.picture_sha.empty()) {
-      const size_t sp = r.picture_sha.find(' ');
-      report.manifest.outputs[r.picture_sha.substr(0, sp)] = r.picture_sha.substr(sp + 1);
-    }
-    stats << pairs[p].i << ',' << pairs[p].j << ',' << ToString(r.chain.status) << ',' << r.match_stats.queries << ','
-          << r.corr.matches.size();
-    for (const auto& st : r.chain.steps) stats << ',' << (st.ran ? st.input - st.rejected : -1);
-    stats << ',' << r.chain.kept.size() << ',' << static_cast<int64_t>(r.match_us);
-    for (const auto& st : r.chain.steps) stats << ',' << static_cast<int64_t>(st.time_us);
-    stats << ',' << static_cast<int64_t>(r.chain.total_time_us) << '\n';
-    if (r.chain.status != PairStatus::kOk) {
-      ++failed;
-      report.failures.push_back({static_cast<int64_t>(p), ToString(r.chain.status),
-                                 "pair " + std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j) + ": " +
-                                     std::to_string(r.corr.matches.size()) + " matches, " +
-                                     std::to_string(r.chain.kept.size()) + " kept"});
-    }
-    kept_total += static_cast<int64_t>(r.chain.kept.size());
-    filter_us += r.chain.total_time_us;
-    match_us += r.match_us;
-  }
-  // Precision / recall against the reference poses (matches with depth on both sides only).
-  int64_t q_pairs = 0, q_true = 0, q_kept_true = 0, q_kept_false = 0;
-  int64_t rej_true[kNumRejectReasons] = {0}, rej_false[kNumRejectReasons] = {0};
-  std::ostringstream qcsv;
-  qcsv << "i,j,with_depth,true_inliers,kept_true,kept_false";
-  for (const auto& step : o.filters.steps) qcsv << "," << step << "_rejected_true," << step << "_rejected_false";
-  qcsv << "\n";
-  for (int p = 0; p < np; ++p) {
-    const PairQuality& q = out[p].quality;
-    if (!q.evaluated) continue;
-    ++q_pairs;
-    q_true += q.true_inliers;
-    q_kept_true += q.kept_true;
-    q_kept_false += q.kept_false;
-    qcsv << pairs[p].i << ',' << pairs[p].j << ',' << q.with_depth << ',' << q.true_inliers << ',' << q.kept_true << ','
-         << q.kept_false;
-    for (const auto& step : o.filters.steps) {
-      RejectReason rr = RejectReason::kKept;
-      const std::string reason_name = step == "lift" ? "no_depth" : step;
-      if (ParseRejectReason(reason_name, &rr)) {
-        qcsv << ',' << q.rejected_true[static_cast<int>(rr)] << ',' << q.rejected_false[static_cast<int>(rr)];
-      } else {
-        qcsv << ",0,0";
-      }
-    }
-    qcsv << "\n";
-    for (int k = 0; k < kNumRejectReasons; ++k) {
-      rej_true[k] += q.rejected_true[k];
-      rej_false[k] += q.rejected_false[k];
-    }
-  }
-  if (q_pairs > 0) {
-    WriteFileAtomic(JoinPath(ctx.stage_dir, "quality.csv"), qcsv.str());
-    report.manifest.outputs["quality.csv"] = Sha256Hex(qcsv.str());
-    report.manifest.counts["quality_pairs"] = q_pairs;
-    report.manifest.counts["quality_true_inliers"] = q_true;
-    report.manifest.counts["quality_kept_true"] = q_kept_true;
-    report.manifest.counts["quality_kept_false"] = q_kept_false;
-    for (int k = 1; k < kNumRejectReasons; ++k) {
-      if (rej_true[k] + rej_false[k] == 0) continue;
-      const std::string n = ToString(static_cast<RejectReason>(k));
-      report.manifest.counts["quality_" + n + "_rejected_true"] = rej_true[k];
-      report.manifest.counts["quality_" + n + "_rejected_false"] = rej_false[k];
-    }
-  }
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "pairs.tsv"), pairs_tsv.str());
-  WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.csv"), stats.str());
-  report.manifest.outputs["pairs.tsv"] = Sha256Hex(pairs_tsv.str());
-  report.manifest.outputs["stats.csv"] = Sha256Hex(stats.str());
+  StageReport report;
+  report.manifest.timings_s["prepare_thread_seconds"] = preparer.ThreadSeconds();
+  const PairTotals tot = WritePairTables(ctx, o, pairs, out, &report);
+  const QualityTotals q = WriteQuality(ctx, o.filters.steps, pairs, out, &report);
   report.manifest.counts["pairs"] = np;
-  report.manifest.counts["pairs_failed"] = failed;
-  report.manifest.counts["kept_correspondences"] = kept_total;
-  report.manifest.timings_s["matching_thread_seconds"] = match_us * 1e-6;
-  report.manifest.timings_s["filtering_thread_seconds"] = filter_us * 1e-6;
-  std::ostringstream sum;
-  sum << np << " pairs, " << failed << " failed, " << (np ? kept_total / np : 0) << " kept/pair, match "
-      << (np ? match_us / np / 1000 : 0) << " ms + filters " << (np ? filter_us / np / 1000 : 0) << " ms per pair";
-  if (q_pairs > 0) {
-    char buf[160];
-    std::snprintf(buf, sizeof(buf), "; vs reference poses (%.0f cm): precision %.4f, recall %.4f", o.true_inlier_m * 100,
-                  q_kept_true + q_kept_false ? double(q_kept_true) / (q_kept_true + q_kept_false) : 0.0,
-                  q_true ? double(q_kept_true) / q_true : 0.0);
-    sum << buf;
-  }
+  report.manifest.counts["pairs_failed"] = tot.failed;
+  report.manifest.counts["kept_correspondences"] = tot.kept;
+  report.manifest.timings_s["matching_thread_seconds"] = tot.match_us * 1e-6;
+  report.manifest.timings_s["filtering_thread_seconds"] = tot.filter_us * 1e-6;
+  std::ostringstream sum;  // default stream formatting of the per-pair milliseconds
+  sum << np << " pairs, " << tot.failed << " failed, " << (np ? tot.kept / np : 0) << " kept/pair, match "
+      << (np ? tot.match_us / np / 1000 : 0) << " ms + filters " << (np ? tot.filter_us / np / 1000 : 0)
+      << " ms per pair";
+  if (q.pairs > 0)
+    sum << fmt::format("; vs reference poses ({:.0f} cm): precision {:.4f}, recall {:.4f}", o.true_inlier_m * 100,
+                       q.Precision(), q.Recall());
   report.summary = sum.str();
-  FailAboveFraction(failed, np, o.max_failed_fraction, "pairs", &report);
+  FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
   return report;
 }
 
 }  // namespace
 
 void FilterCorrespondencesOptions::Check() const {
-  CheckUnder("stages.filter_correspondences.matching.", [&] { matching.Check(); });
-  CheckUnder("stages.filter_correspondences.filters.", [&] { filters.Check(); });
+  CheckUnder("stages.filter_correspondences.", [&] { PairChainOptions::Check(); });
 }
 
 FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FilterCorrespondencesOptions>(job, kStage); }

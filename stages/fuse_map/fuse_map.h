@@ -33,13 +33,26 @@
 
 #include "pipeline/config/options.h"
 #include "pipeline/driver/stage.h"
-#include "pipeline/fusion/tsdf.h"
-#include "pipeline/fusion/voxel_map.h"
+#include "pipeline/fusion/depth_filter_options.h"
+#include "pipeline/fusion/tsdf_options.h"
+#include "pipeline/fusion/voxel_map_options.h"
 
 namespace recon {
 
+// Which trajectory places the frames.
+enum class FusePoses : uint8_t {
+  kRefined = 0,    // refine_bundle's
+  kOdometry = 1,   // align_pairs' chained pairs
+  kReference = 2,  // the source's ground truth (extract_frames)
+};
+inline Choices<FusePoses> FusePosesChoices() {
+  return Choices<FusePoses>(
+      {{"refined", FusePoses::kRefined}, {"odometry", FusePoses::kOdometry}, {"reference", FusePoses::kReference}});
+}
+inline std::string ToString(FusePoses p) { return FusePosesChoices().NameOf(p); }
+
 struct FuseMapOptions {
-  std::string poses = "refined";        // refined | odometry | reference: which trajectory places the frames
+  FusePoses poses = FusePoses::kRefined;
   double pose_max_dt_s = 0.02;          // s, frame/pose timestamp tolerance
   DepthFilterOptions depth_filter;      // depth range and edge filter (shared by voxel and tsdf)
   DepthNoiseModel noise;                // observation weights (shared by voxel and tsdf)
@@ -57,48 +70,9 @@ struct FuseMapOptions {
   TsdfOptions TsdfVolumeOptions() const;
 };
 
-template <class V> void Visit(V& v, DepthFilterOptions& o) {
-  v("min_depth_m", o.min_depth_m, "m", "depth below this is ignored", Min(0));
-  v("max_depth_m", o.max_depth_m, "m", "depth above this is ignored", Positive());
-  v("edge_jump_ratio", o.edge_jump_ratio, "", "drop pixels next to a depth jump larger than this * z (0 = off)", Min(0));
-  v("edge_radius_px", o.edge_radius_px, "px", "neighbourhood half-size of the edge test", Range(1, 5));
-}
-template <class V> void Visit(V& v, DepthNoiseModel& o) {
-  v("sigma_base_m", o.sigma_base_m, "m", "axial depth noise at z_ref_m", Positive());
-  v("sigma_quadratic_per_m", o.sigma_quadratic_per_m, "1/m", "growth of the noise with (z - z_ref)^2", Min(0));
-  v("z_ref_m", o.z_ref_m, "m", "depth of least noise", Min(0));
-}
-template <class V> void Visit(V& v, OutlierRemovalOptions& o) {
-  v("enabled", o.enabled, "", "remove statistical outliers from the fused points");
-  v("k_neighbours", o.k_neighbours, "", "neighbours per point", Range(1, 256));
-  v("std_ratio", o.std_ratio, "", "remove points farther than mean + std_ratio * std", Positive());
-  v("search_radius_voxels", o.search_radius_voxels, "voxels", "neighbour search half-size", Range(1, 5));
-}
-// VoxelFusionOptions without depth_filter and noise (FuseMapOptions shares those with the TSDF).
-template <class V> void Visit(V& v, VoxelFusionOptions& o) {
-  v("voxel_size_m", o.voxel_size_m, "m", "voxel edge length", Range(0.0005, 1));
-  v("normal_radius_px", o.normal_radius_px, "px", "offset of the central differences for normals", Range(1, 10));
-  v("pixel_stride", o.pixel_stride, "px", "use every n-th pixel in u and v", Range(1, 16));
-  v("min_observations", o.min_observations, "pixels", "voxels seen by fewer pixels are not output", Min(1));
-  v("surface_projection_radius_m", o.surface_projection_radius_m, "m",
-    "project points onto local planes fitted within this radius (0 = off; else 1-20 voxels)", Min(0));
-  v.Section("outlier_removal", o.outlier_removal, "statistical outlier removal on the fused points");
-}
-// TsdfOptions without depth_filter and noise.
-template <class V> void Visit(V& v, TsdfOptions& o) {
-  v("voxel_size_m", o.voxel_size_m, "m", "TSDF voxel edge length", Range(0.0005, 1));
-  v("truncation_m", o.truncation_m, "m", "truncation distance (2-100 voxels)", Positive());
-  v("depth_weighting", o.depth_weighting, "", "weigh observations by the noise model (else 1)");
-  v("behind_full_weight_m", o.behind_full_weight_m, "m", "full weight up to this far behind the surface", Min(0));
-  v("behind_full_weight_sigmas", o.behind_full_weight_sigmas, "sigmas",
-    "full weight at least this many depth-noise sigmas behind the surface (0 = behind_full_weight_m alone)", Min(0));
-  v("max_behind_m", o.max_behind_m, "m", "voxels farther behind the surface are not updated", Positive());
-  v("max_weight", o.max_weight, "", "cap of the accumulated weight per voxel (0 = none)", Min(0));
-  v("min_weight", o.min_weight, "", "voxels with less weight count as unobserved", Positive());
-}
 template <class V> void Visit(V& v, FuseMapOptions& o) {
   v("poses", o.poses, "", "trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)",
-    OneOf({"refined", "odometry", "reference"}));
+    FusePosesChoices());
   v("pose_max_dt_s", o.pose_max_dt_s, "s", "frame/pose timestamp tolerance", Positive());
   v.Section("depth_filter", o.depth_filter, "depth range and edge (flying pixel) filter, for voxel and tsdf");
   v.Section("noise", o.noise, "depth noise model sigma(z) = base + quadratic * (z - z_ref)^2 (weights)");

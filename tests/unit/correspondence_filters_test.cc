@@ -356,6 +356,7 @@ TEST(CorrespondenceFilters, CurvatureFilterRule) {
   EXPECT_EQ(s.reason[3], RejectReason::kCurvature);
 }
 
+// Keys are relative to the options struct; the chain (and the stage) add their sections.
 TEST(CorrespondenceFilters, OptionChecksNameTheKey) {
   auto key_of = [](auto&& f) -> std::string {
     try {
@@ -367,27 +368,25 @@ TEST(CorrespondenceFilters, OptionChecksNameTheKey) {
   };
   AngleFilterOptions a;
   a.threshold_deg = -1;
-  EXPECT_EQ(key_of([&] { a.Check(); }), "angle.threshold_deg");
+  EXPECT_EQ(key_of([&] { a.Check(); }), "threshold_deg");
   DistanceFilterOptions d;
   d.max_iterations = 0;
-  EXPECT_EQ(key_of([&] { d.Check(); }), "distance.max_iterations");
+  EXPECT_EQ(key_of([&] { d.Check(); }), "max_iterations");
   RigidDistanceFilterOptions r;
   r.min_agree_fraction = 1.5;
-  EXPECT_EQ(key_of([&] { r.Check(); }), "rigid_distance.min_agree_fraction");
+  EXPECT_EQ(key_of([&] { r.Check(); }), "min_agree_fraction");
   AreaFilterOptions ar;
   ar.max_bad_fraction = 1.0;
-  EXPECT_EQ(key_of([&] { ar.Check(); }), "area.max_bad_fraction");
+  EXPECT_EQ(key_of([&] { ar.Check(); }), "max_bad_fraction");
   CurvatureFilterOptions c;
   c.radius_m = 0;
-  EXPECT_EQ(key_of([&] { c.Check(); }), "curvature.radius_m");
+  EXPECT_EQ(key_of([&] { c.Check(); }), "radius_m");
   LiftOptions l;
   l.min_depth_m = 2;
   l.max_depth_m = 1;
-  EXPECT_EQ(key_of([&] { l.Check(); }), "lift.max_depth_m");
+  EXPECT_EQ(key_of([&] { l.Check(); }), "max_depth_m");
   EXPECT_NO_THROW(AngleFilterOptions{}.Check());
   EXPECT_NO_THROW(AreaFilterOptions{}.Check());
-  EXPECT_THROW(ParseTriangleSelection("delaunay", "area.selection"), ConfigError);
-  EXPECT_THROW(ParseCentreEstimate("mode", "angle.centre"), ConfigError);
 }
 
 TEST(CorrespondenceFilters, ReasonNamesRoundTrip) {

@@ -166,9 +166,6 @@ TEST(CorrespondenceMatching, OptionsCheckNamesTheKey) {
   o = MatchOptions{};
   o.kdtree_checks = 0;
   EXPECT_THROW(o.Check(), ConfigError);
-  EXPECT_EQ(ParseMatchMethod("kdtree"), MatchMethod::kKdTree);
-  EXPECT_EQ(ParseMatchMethod("brute"), MatchMethod::kBruteForce);
-  EXPECT_THROW(ParseMatchMethod("flann"), ConfigError);
 }
 
 TEST(CorrespondenceMatching, BruteForceAgreesWithOpenCvBFMatcher) {

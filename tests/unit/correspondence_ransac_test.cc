@@ -299,7 +299,7 @@ TEST(CorrespondenceRansac, OptionsCheck) {
     o.Check();
     FAIL() << "p_good 1 accepted";
   } catch (const ConfigError& e) {
-    EXPECT_EQ(e.key(), "ransac.p_good");
+    EXPECT_EQ(e.key(), "p_good");
   }
   o = RansacOptions{};
   o.kept_max_residual_m = -0.01;
@@ -307,8 +307,6 @@ TEST(CorrespondenceRansac, OptionsCheck) {
   o = RansacOptions{};
   o.max_iterations = 5;  // below min_iterations 10
   EXPECT_THROW(o.Check(), ConfigError);
-  EXPECT_EQ(ParseRansacMethod("adaptive", "k"), RansacMethod::kAdaptive);
-  EXPECT_THROW(ParseRansacMethod("prosac", "k"), ConfigError);
 }
 
 }  // namespace

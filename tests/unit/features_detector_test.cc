@@ -41,16 +41,16 @@ cv::Mat TestImage() {
 }
 
 struct Expect {
-  std::string type;
+  DetectorType type;
   DescriptorKind kind;
   int cv_type;
   int dim;
 };
 
-const std::vector<Expect> kTypes = {{"surf", DescriptorKind::kFloat32, CV_32F, 64},
-                                    {"sift", DescriptorKind::kFloat32, CV_32F, 128},
-                                    {"orb", DescriptorKind::kBinary, CV_8U, 32},
-                                    {"akaze", DescriptorKind::kBinary, CV_8U, 61}};
+const std::vector<Expect> kTypes = {{DetectorType::kSurf, DescriptorKind::kFloat32, CV_32F, 64},
+                                    {DetectorType::kSift, DescriptorKind::kFloat32, CV_32F, 128},
+                                    {DetectorType::kOrb, DescriptorKind::kBinary, CV_8U, 32},
+                                    {DetectorType::kAkaze, DescriptorKind::kBinary, CV_8U, 61}};
 
 TEST(DetectFeatures, EveryTypeReturnsItsKindCappedAndSorted) {
   const cv::Mat img = TestImage();
@@ -60,8 +60,8 @@ TEST(DetectFeatures, EveryTypeReturnsItsKindCappedAndSorted) {
     o.type = e.type;
     o.max_keypoints = 300;
     const FeatureSet f = DetectFeatures(img, o);
-    SCOPED_TRACE(e.type);
-    EXPECT_EQ(f.detector, e.type);
+    SCOPED_TRACE(ToString(e.type));
+    EXPECT_EQ(f.detector, ToString(e.type));
     EXPECT_EQ(f.kind, e.kind);
     EXPECT_EQ(f.descriptors.type(), e.cv_type);
     EXPECT_EQ(f.descriptors.cols, e.dim);
@@ -74,7 +74,7 @@ TEST(DetectFeatures, EveryTypeReturnsItsKindCappedAndSorted) {
       EXPECT_TRUE(k.x >= 0.f && k.x < img.cols && k.y >= 0.f && k.y < img.rows);
       EXPECT_GT(k.size, 0.f);
       EXPECT_TRUE(k.angle_deg == -1.f || (k.angle_deg >= 0.f && k.angle_deg < 360.f)) << k.angle_deg;
-      if (e.type != "surf") {
+      if (e.type != DetectorType::kSurf) {
         EXPECT_EQ(k.laplacian_sign, 0);
       }
     }
@@ -91,8 +91,8 @@ TEST(DetectFeatures, GreyAndColourInputAgree) {
     o.type = e.type;
     o.max_keypoints = 200;
     const FeatureSet a = DetectFeatures(img, o), b = DetectFeatures(gray, o);
-    ASSERT_EQ(a.size(), b.size()) << e.type;
-    EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0) << e.type;
+    ASSERT_EQ(a.size(), b.size()) << ToString(e.type);
+    EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0) << ToString(e.type);
   }
 }
 
@@ -103,12 +103,12 @@ TEST(DetectFeatures, BlackFlatAndEmptyImagesGiveNoKeypoints) {
     for (const cv::Mat& img : {cv::Mat(480, 640, CV_8UC3, cv::Scalar(0, 0, 0)), cv::Mat(480, 640, CV_8UC1, cv::Scalar(77)),
                                cv::Mat()}) {
       FeatureSet f;
-      ASSERT_NO_THROW(f = DetectFeatures(img, o)) << e.type;
-      EXPECT_EQ(f.size(), 0u) << e.type;
-      EXPECT_EQ(f.descriptors.rows, 0) << e.type;
-      EXPECT_EQ(f.descriptors.cols, e.dim) << e.type;
-      EXPECT_EQ(f.descriptors.type(), e.cv_type) << e.type;
-      EXPECT_EQ(f.kind, e.kind) << e.type;
+      ASSERT_NO_THROW(f = DetectFeatures(img, o)) << ToString(e.type);
+      EXPECT_EQ(f.size(), 0u) << ToString(e.type);
+      EXPECT_EQ(f.descriptors.rows, 0) << ToString(e.type);
+      EXPECT_EQ(f.descriptors.cols, e.dim) << ToString(e.type);
+      EXPECT_EQ(f.descriptors.type(), e.cv_type) << ToString(e.type);
+      EXPECT_EQ(f.kind, e.kind) << ToString(e.type);
     }
   }
 }
@@ -116,7 +116,7 @@ TEST(DetectFeatures, BlackFlatAndEmptyImagesGiveNoKeypoints) {
 TEST(DetectFeatures, BucketingAppliesToOpenCvTypes) {
   const cv::Mat img = TestImage();
   DetectorOptions o;
-  o.type = "orb";
+  o.type = DetectorType::kOrb;
   o.max_keypoints = 160;
   o.grid_cols = 4;
   o.grid_rows = 4;
@@ -140,15 +140,6 @@ TEST(DetectFeatures, SurfThroughDetectorUsesDetectorCap) {
 
 TEST(DetectFeatures, OptionErrorsNameTheKey) {
   DetectorOptions o;
-  o.type = "brisk";
-  try {
-    DetectFeatures(TestImage(), o);
-    FAIL() << "unknown type accepted";
-  } catch (const ConfigError& e) {
-    EXPECT_EQ(e.key(), "type");
-    EXPECT_NE(std::string(e.what()).find("brisk"), std::string::npos);
-  }
-  o = DetectorOptions();
   o.max_keypoints = -1;
   EXPECT_THROW(o.Check(), ConfigError);
   o = DetectorOptions();
@@ -174,18 +165,18 @@ TEST(DetectFeatures, InputImageIsNotModified) {
     DetectorOptions o;
     o.type = e.type;
     DetectFeatures(gray, o);
-    EXPECT_EQ(cv::norm(gray, copy, cv::NORM_INF), 0.0) << e.type;
+    EXPECT_EQ(cv::norm(gray, copy, cv::NORM_INF), 0.0) << ToString(e.type);
   }
 }
 
 TEST(DetectFeatures, OpenCvTypesAreRepeatable) {
   const cv::Mat img = TestImage();
-  for (const char* t : {"orb", "sift", "akaze"}) {
+  for (DetectorType t : {DetectorType::kOrb, DetectorType::kSift, DetectorType::kAkaze}) {
     DetectorOptions o;
     o.type = t;
     const FeatureSet a = DetectFeatures(img, o), b = DetectFeatures(img, o);
-    ASSERT_EQ(a.size(), b.size()) << t;
-    EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0) << t;
+    ASSERT_EQ(a.size(), b.size()) << ToString(t);
+    EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0) << ToString(t);
   }
 }
 

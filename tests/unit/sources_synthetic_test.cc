@@ -349,6 +349,7 @@ TEST(SyntheticTrajectory, LoopClosesTrailStepsStationaryStays) {
   EXPECT_NEAR(st[0].translation.y(), -1.5, 1e-12) << "middle preset: 1.5 m from the wall";
 }
 
+// Keys are relative to the synthetic section (as in the job file: camera, noise).
 TEST(SyntheticOptionsCheck, RejectsBadValuesNamingTheKey) {
   auto key_of = [](const SyntheticOptions& o) -> std::string {
     try {
@@ -361,25 +362,25 @@ TEST(SyntheticOptionsCheck, RejectsBadValuesNamingTheKey) {
   SyntheticOptions o;
   EXPECT_EQ(key_of(o), "");
   o.preset = "closeup";
-  EXPECT_EQ(key_of(o), "synthetic.preset");
+  EXPECT_EQ(key_of(o), "preset");
   o = {}, o.trajectory = "spiral";
-  EXPECT_EQ(key_of(o), "synthetic.trajectory");
+  EXPECT_EQ(key_of(o), "trajectory");
   o = {}, o.num_frames = 0;
-  EXPECT_EQ(key_of(o), "synthetic.num_frames");
+  EXPECT_EQ(key_of(o), "num_frames");
   o = {}, o.intrinsics.distortion[0] = 0.1;
-  EXPECT_EQ(key_of(o), "synthetic.intrinsics.distortion");
+  EXPECT_EQ(key_of(o), "camera.distortion");
   o = {}, o.intrinsics.fx = -1;
-  EXPECT_EQ(key_of(o), "synthetic.intrinsics.fx");
+  EXPECT_EQ(key_of(o), "camera.fx");
   o = {}, o.fps = 0;
-  EXPECT_EQ(key_of(o), "synthetic.fps");
+  EXPECT_EQ(key_of(o), "fps");
   o = {}, o.max_depth_m = 20;
-  EXPECT_EQ(key_of(o), "synthetic.max_depth_m");
+  EXPECT_EQ(key_of(o), "max_depth_m");
   o = {}, o.trajectory = "loop", o.num_frames = 1000;
-  EXPECT_EQ(key_of(o), "synthetic.step_m");
+  EXPECT_EQ(key_of(o), "step_m");
   o = {}, o.noise.hole_fraction = 1.5;
-  EXPECT_EQ(key_of(o), "synthetic.noise.hole_fraction");
+  EXPECT_EQ(key_of(o), "noise.hole_fraction");
   o = {}, o.noise.color_sigma = -1;
-  EXPECT_EQ(key_of(o), "synthetic.noise.color_sigma");
+  EXPECT_EQ(key_of(o), "noise.color_sigma");
   SyntheticSceneOptions so;
   so.texel_m = 0;
   EXPECT_THROW(so.Check(), ConfigError);
