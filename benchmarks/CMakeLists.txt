@@ -2,6 +2,9 @@
 # Run on demand (make bench), never as tests.
 find_package(benchmark REQUIRED)
 file(GLOB benches CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/*_bench.cc)
+if(NOT TARGET recon_synthetic_pair)  # tests/support, built with the tests
+  list(FILTER benches EXCLUDE REGEX ".*/correspondence_filters_bench\\.cc$")
+endif()
 foreach(b ${benches})
   get_filename_component(n ${b} NAME_WE)
   string(REGEX MATCH "^[a-z]+" module ${n})
@@ -20,6 +23,10 @@ foreach(b ${accs})
   target_compile_definitions(${n} PRIVATE RECON_SHARED_DATA="${RECON_SHARED_DIR}/data")
   set_target_properties(${n} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bench)
 endforeach()
+
+if(TARGET correspondence_filters_bench)
+  target_link_libraries(correspondence_filters_bench PRIVATE recon_synthetic_pair)
+endif()
 
 # OpenCV's HashTSDF is the in-run peer of the fusion benchmarks.
 foreach(t fusion_bench fusion_accuracy)

@@ -3,6 +3,12 @@ include(GoogleTest)
 
 # Test support (synthetic fixtures, pose matchers, temp folders): tests/support/*.cc
 file(GLOB support_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cc)
+# The synthetic frame pair with ground truth (no gtest) is its own library, for benchmarks too.
+list(FILTER support_srcs EXCLUDE REGEX ".*/synthetic_pair\\.cc$")
+add_library(recon_synthetic_pair STATIC ${CMAKE_CURRENT_SOURCE_DIR}/support/synthetic_pair.cc)
+target_link_libraries(recon_synthetic_pair PUBLIC recon_core opencv_core Eigen3::Eigen)
+target_include_directories(recon_synthetic_pair PUBLIC ${CMAKE_SOURCE_DIR})
+target_compile_options(recon_synthetic_pair PRIVATE ${RECON_WARNINGS})
 if(support_srcs)
   add_library(recon_test_support STATIC ${support_srcs})
   target_link_libraries(recon_test_support PUBLIC recon_core recon_io GTest::gtest)
@@ -22,6 +28,9 @@ foreach(t ${unit_tests})
     message(FATAL_ERROR "unit test ${n}: no pipeline module '${module}' (name tests <module>_<what>_test.cc)")
   endif()
   recon_test(${t} DEPS recon_${module} LABELS unit)
+endforeach()
+foreach(t correspondence_chain_test correspondence_quality_test)
+  target_link_libraries(${t} PRIVATE recon_synthetic_pair)
 endforeach()
 
 # End-to-end tests: run stage libraries and executables on synthetic and shared real data.

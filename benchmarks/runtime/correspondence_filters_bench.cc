@@ -33,7 +33,7 @@
 #include "pipeline/correspondence/knn.h"
 #include "pipeline/correspondence/matching.h"
 #include "pipeline/correspondence/seeding.h"
-#include "pipeline/correspondence/synthetic_pair.h"
+#include "tests/support/synthetic_pair.h"
 
 namespace recon {
 namespace {

@@ -15,7 +15,7 @@
 #include "pipeline/correspondence/curvature.h"
 #include "pipeline/correspondence/filter_chain.h"
 #include "pipeline/correspondence/seeding.h"
-#include "pipeline/correspondence/synthetic_pair.h"
+#include "tests/support/synthetic_pair.h"
 
 namespace recon {
 namespace {

@@ -1,4 +1,4 @@
-#include "pipeline/correspondence/synthetic_pair.h"
+#include "tests/support/synthetic_pair.h"
 
 #include <Eigen/Geometry>
 #include <algorithm>
