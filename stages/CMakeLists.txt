@@ -6,7 +6,7 @@ set(filter_correspondences_DEPS recon_correspondence)
 set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_stage_cache_features)
 set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_stage_filter_correspondences
                                 recon_stage_cache_features)
-set(fuse_map_DEPS               recon_fusion opencv_imgproc)
+set(fuse_map_DEPS               recon_fusion recon_eval opencv_imgproc)
 
 recon_stage_table()
 set(all_stage_libs)

@@ -21,12 +21,12 @@
 namespace recon {
 namespace {
 
-constexpr const char* kStage = "align_pairs";
+constexpr StageId kStage = StageId::kAlignPairs;
 
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
-  p.config_hash = ConfigHash(kStage, OptionsToYaml(o), *ctx.session);
+  p.config_hash = ConfigHash(Identity(kStage).name, OptionsToYaml(o), *ctx.session);
   return p;
 }
 
@@ -105,7 +105,7 @@ std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions&
   const int np = static_cast<int>(corr.size());
   std::vector<PairEdge> edges(np);
   std::vector<int> added(np, 0);
-  Progress progress(std::string(kStage) + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
+  Progress progress(Identity(kStage).name + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
   ParallelForEach(np, [&](int p) {
     edges[p] = AlignOne(ctx, o, index, sets, corr[p], &added[p]);
     progress.Tick();

@@ -24,7 +24,7 @@
 namespace recon {
 namespace {
 
-constexpr const char* kStage = "refine_bundle";
+constexpr StageId kStage = StageId::kRefineBundle;
 
 // Loop verification uses the job's matching / filter chain and alignment options: they are part
 // of this stage's configuration.
@@ -36,7 +36,7 @@ std::string ResolvedYaml(const JobSpec& job) {
 
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
-  p.config_hash = ConfigHash(kStage, ResolvedYaml(*ctx.job), *ctx.session);
+  p.config_hash = ConfigHash(Identity(kStage).name, ResolvedYaml(*ctx.job), *ctx.session);
   return p;
 }
 
@@ -266,7 +266,7 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
   const std::vector<LoopCandidate> cands = RankKeyframes(ls.kf, initial.position, in.o.loops, ctx.job->job.seed);
   report->manifest.timings_s["loop_ranking"] = SecondsSince(t_loops);
   ls.loops = VerifyLoopCandidates(cands, ls.kf, in.index, in.frames_dir, LoopVerificationFromJob(in), ctx.job->job.seed,
-                                  std::string(kStage) + " " + ctx.session->name + " loop candidates", ctx.quiet);
+                                  Identity(kStage).name + " " + ctx.session->name + " loop candidates", ctx.quiet);
   for (const LoopOutcome& L : ls.loops)
     if (!L.error.empty())
       throw InputError(ctx.stage_dir, "loop candidate " + std::to_string(L.pair.i) + "-" + std::to_string(L.pair.j) +
