@@ -13,6 +13,7 @@
 //    (pipeline/registration/pair_alignment.h) and accepted as a loop edge when the fit keeps at
 //    least loops.min_inliers points at an inlier RMSE <= loops.max_inlier_rmse_m (S alone accepts
 //    wrong RGB-D loops: seed 004's 0.15 m RANSAC gate and 3-degree cone are sized for laser scans).
+//    The whole verification is VerifyPair (pipeline/retrieval/loop_verification.h).
 // 2. Pose graph (pipeline/optim/pose_graph.h, Ceres): every ok edge of 40_pairwise (consecutive
 //    pairs as trusted odometry edges; non-consecutive window pairs, with window_edges = robust, as
 //    loop-kind edges under the robust loss and switchable constraints) plus the loop edges, each
