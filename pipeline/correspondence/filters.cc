@@ -18,6 +18,18 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+// One pass of an iterative filter rejects the entries drop (indices into kept, the set's indices
+// of the entries still in play) with reason why.
+void Drop(const std::vector<int>& drop, const std::vector<int>& kept, RejectReason why, std::vector<char>* alive,
+          int* alive_count, FilterStats* st, CorrespondenceSet* set) {
+  for (int a : drop) {
+    (*alive)[a] = 0;
+    set->reason[kept[a]] = why;
+  }
+  st->rejected += static_cast<int>(drop.size());
+  *alive_count -= static_cast<int>(drop.size());
+}
+
 void CheckSetSizes(const CorrespondenceSet& s) {
   RECON_CHECK(s.pixel_s.size() == s.size() && s.pixel_t.size() == s.size());
   RECON_CHECK(s.point_s.size() == s.size() && s.point_t.size() == s.size());
@@ -288,12 +300,7 @@ FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t
       if (total > 0 && ok < opts.min_agree_fraction * total) drop.push_back(a);
     }
     if (drop.empty()) break;
-    for (int a : drop) {
-      alive[a] = 0;
-      set->reason[kept[a]] = RejectReason::kRigidDistance;
-    }
-    st.rejected += static_cast<int>(drop.size());
-    alive_count -= static_cast<int>(drop.size());
+    Drop(drop, kept, RejectReason::kRigidDistance, &alive, &alive_count, &st, set);
   }
   return st;
 }
@@ -390,12 +397,7 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
     for (int a = 0; a < n; ++a)
       if (alive[a] && total[a] > 0 && nbad[a] > limit * total[a]) drop.push_back(a);
     if (drop.empty()) break;
-    for (int a : drop) {
-      alive[a] = 0;
-      set->reason[kept[a]] = RejectReason::kArea;
-    }
-    st.rejected += static_cast<int>(drop.size());
-    alive_count -= static_cast<int>(drop.size());
+    Drop(drop, kept, RejectReason::kArea, &alive, &alive_count, &st, set);
   }
   return st;
 }

@@ -422,102 +422,90 @@ struct MeshVertex {
   float pos[3];
   float col[3];
 };
-}  // namespace
 
-TriangleMesh TsdfVolume::ExtractMesh() const {
-  const auto& table = MarchingCubesTable();
-  std::vector<uint32_t> order(impl_->keys.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return impl_->keys[a] < impl_->keys[b]; });
-
-  const float vs = static_cast<float>(options_.voxel_size_m);
-  const float min_w = static_cast<float>(options_.min_weight);
-  // Per block: triangle corners, three MeshVertex entries per triangle.
-  std::vector<std::vector<MeshVertex>> per_block(order.size());
-#pragma omp parallel for schedule(dynamic, 4)
-  for (long oi = 0; oi < static_cast<long>(order.size()); ++oi) {
-    const uint64_t key = impl_->keys[order[oi]];
-    int64_t bx, by, bz;
-    UnpackKey(key, &bx, &by, &bz);
-    const Block* nb[2][2][2];
-    for (int dz = 0; dz < 2; ++dz)
-      for (int dy = 0; dy < 2; ++dy)
-        for (int dx = 0; dx < 2; ++dx)
-          nb[dz][dy][dx] = (dx | dy | dz) ? impl_->Find(PackKey(bx + dx, by + dy, bz + dz)) : impl_->blocks[order[oi]].get();
-    auto& out = per_block[oi];
-    for (int z = 0; z < kSide; ++z)
-      for (int y = 0; y < kSide; ++y)
-        for (int x = 0; x < kSide; ++x) {
-          float val[8];
-          const float* col[8];
-          int mask = 0;
-          bool ok = true;
-          for (int c = 0; c < 8 && ok; ++c) {
-            const int cx = x + (c & 1), cy = y + ((c >> 1) & 1), cz = z + ((c >> 2) & 1);
-            const Block* b = nb[cz >= kSide][cy >= kSide][cx >= kSide];
-            if (!b) {
-              ok = false;
-              break;
-            }
-            const int li = LocalIndex(cx % kSide, cy % kSide, cz % kSide);
-            if (b->weight[li] < min_w) {
-              ok = false;
-              break;
-            }
-            val[c] = b->tsdf[li];
-            col[c] = b->color[li];
-            if (val[c] < 0.0f) mask |= 1 << c;
-          }
-          if (!ok || mask == 0 || mask == 255) continue;
-          const McCase& mc = table.cases[mask];
-          const int64_t gx = bx * kSide + x, gy = by * kSide + y, gz = bz * kSide + z;
-          MeshVertex edge_vertex[12];
-          bool have[12] = {false};
-          auto vertex_of_edge = [&](int e) -> const MeshVertex& {
-            if (!have[e]) {
-              const int c0 = table.edge_corner[e], axis = table.edge_axis[e];
-              const int c1 = c0 | (1 << axis);
-              const float a = val[c0], b = val[c1];
-              const float s = a / (a - b);  // signs differ, so a != b
-              MeshVertex& mv = edge_vertex[e];
-              const int64_t ex = gx + (c0 & 1), ey = gy + ((c0 >> 1) & 1), ez = gz + ((c0 >> 2) & 1);
-              mv.key = EdgeKey(ex, ey, ez, axis);
-              mv.pos[0] = (static_cast<float>(ex) + 0.5f) * vs;
-              mv.pos[1] = (static_cast<float>(ey) + 0.5f) * vs;
-              mv.pos[2] = (static_cast<float>(ez) + 0.5f) * vs;
-              mv.pos[axis] += s * vs;
-              for (int k = 0; k < 3; ++k) mv.col[k] = col[c0][k] + s * (col[c1][k] - col[c0][k]);
-              have[e] = true;
-            }
-            return edge_vertex[e];
-          };
-          MeshVertex centre[4];
-          for (int p = 0; p < mc.num_polygons; ++p) {
-            bool needed = false;
-            for (int ti = 0; ti < mc.num_triangles; ++ti)
-              if (mc.triangle_polygon[ti] == p && mc.triangles[ti][0] == kCentroid) needed = true;
-            if (!needed) continue;
-            MeshVertex& cv = centre[p];
-            cv.key = kEmptyKey;
-            for (int k = 0; k < 3; ++k) cv.pos[k] = cv.col[k] = 0.0f;
-            const int n = mc.polygon_size[p];
-            for (int j = 0; j < n; ++j) {
-              const MeshVertex& ev = vertex_of_edge(mc.polygon_edges[p][j]);
-              for (int k = 0; k < 3; ++k) {
-                cv.pos[k] += ev.pos[k] / n;
-                cv.col[k] += ev.col[k] / n;
-              }
-            }
-          }
-          for (int ti = 0; ti < mc.num_triangles; ++ti)
-            for (int j = 0; j < 3; ++j) {
-              const int id = mc.triangles[ti][j];
-              out.push_back(id == kCentroid ? centre[mc.triangle_polygon[ti]] : vertex_of_edge(id));
-            }
-        }
+// The 8 corner voxels of the cube at local (x, y, z) of block nb[0][0][0] (nb: the block and its
+// +x / +y / +z neighbours, null when unallocated): tsdf values, colours and the inside mask. False
+// when a corner is unallocated or unobserved (weight below min_w).
+bool CubeCorners(const Block* const nb[2][2][2], int x, int y, int z, float min_w, float val[8], const float* col[8],
+                 int* mask) {
+  *mask = 0;
+  for (int c = 0; c < 8; ++c) {
+    const int cx = x + (c & 1), cy = y + ((c >> 1) & 1), cz = z + ((c >> 2) & 1);
+    const Block* b = nb[cz >= kSide][cy >= kSide][cx >= kSide];
+    if (!b) return false;
+    const int li = LocalIndex(cx % kSide, cy % kSide, cz % kSide);
+    if (b->weight[li] < min_w) return false;
+    val[c] = b->tsdf[li];
+    col[c] = b->color[li];
+    if (val[c] < 0.0f) *mask |= 1 << c;
   }
+  return true;
+}
 
-  // Serial weld in block order.
+// Marching cubes over block (bx, by, bz): the corners of its triangles, three per triangle, into
+// out (world positions in m, colours interpolated along the edges).
+void BlockTriangles(const Block* const nb[2][2][2], int64_t bx, int64_t by, int64_t bz, float vs, float min_w,
+                    std::vector<MeshVertex>* out) {
+  const auto& table = MarchingCubesTable();
+  for (int z = 0; z < kSide; ++z)
+    for (int y = 0; y < kSide; ++y)
+      for (int x = 0; x < kSide; ++x) {
+        float val[8];
+        const float* col[8];
+        int mask = 0;
+        if (!CubeCorners(nb, x, y, z, min_w, val, col, &mask) || mask == 0 || mask == 255) continue;
+        const McCase& mc = table.cases[mask];
+        const int64_t gx = bx * kSide + x, gy = by * kSide + y, gz = bz * kSide + z;
+        MeshVertex edge_vertex[12];
+        bool have[12] = {false};
+        auto vertex_of_edge = [&](int e) -> const MeshVertex& {
+          if (!have[e]) {
+            const int c0 = table.edge_corner[e], axis = table.edge_axis[e];
+            const int c1 = c0 | (1 << axis);
+            const float a = val[c0], b = val[c1];
+            const float s = a / (a - b);  // signs differ, so a != b
+            MeshVertex& mv = edge_vertex[e];
+            const int64_t ex = gx + (c0 & 1), ey = gy + ((c0 >> 1) & 1), ez = gz + ((c0 >> 2) & 1);
+            mv.key = EdgeKey(ex, ey, ez, axis);
+            mv.pos[0] = (static_cast<float>(ex) + 0.5f) * vs;
+            mv.pos[1] = (static_cast<float>(ey) + 0.5f) * vs;
+            mv.pos[2] = (static_cast<float>(ez) + 0.5f) * vs;
+            mv.pos[axis] += s * vs;
+            for (int k = 0; k < 3; ++k) mv.col[k] = col[c0][k] + s * (col[c1][k] - col[c0][k]);
+            have[e] = true;
+          }
+          return edge_vertex[e];
+        };
+        MeshVertex centre[4];
+        for (int p = 0; p < mc.num_polygons; ++p) {
+          bool needed = false;
+          for (int ti = 0; ti < mc.num_triangles; ++ti)
+            if (mc.triangle_polygon[ti] == p && mc.triangles[ti][0] == kCentroid) needed = true;
+          if (!needed) continue;
+          MeshVertex& cv = centre[p];
+          cv.key = kEmptyKey;
+          for (int k = 0; k < 3; ++k) cv.pos[k] = cv.col[k] = 0.0f;
+          const int n = mc.polygon_size[p];
+          for (int j = 0; j < n; ++j) {
+            const MeshVertex& ev = vertex_of_edge(mc.polygon_edges[p][j]);
+            for (int k = 0; k < 3; ++k) {
+              cv.pos[k] += ev.pos[k] / n;
+              cv.col[k] += ev.col[k] / n;
+            }
+          }
+        }
+        for (int ti = 0; ti < mc.num_triangles; ++ti)
+          for (int j = 0; j < 3; ++j) {
+            const int id = mc.triangles[ti][j];
+            out->push_back(id == kCentroid ? centre[mc.triangle_polygon[ti]] : vertex_of_edge(id));
+          }
+      }
+}
+
+// Serial weld of the blocks' triangle corners, in block order (an edge vertex once, polygon
+// centres never); then area-weighted unit normals (triangles face positive tsdf, free space) and
+// rounded colours.
+TriangleMesh WeldMesh(const std::vector<std::vector<MeshVertex>>& per_block) {
   TriangleMesh mesh;
   std::unordered_map<uint64_t, int32_t> weld;
   std::vector<Eigen::Vector3f> col_sum;
@@ -548,7 +536,7 @@ TriangleMesh TsdfVolume::ExtractMesh() const {
       mesh.triangles.push_back(tri);
     }
   }
-  // Area-weighted vertex normals; triangles are oriented towards positive tsdf (free space).
+  // Area-weighted vertex normals.
   mesh.normals.assign(mesh.vertices.size(), Eigen::Vector3f::Zero());
   for (const auto& tri : mesh.triangles) {
     const Eigen::Vector3f n =
@@ -564,6 +552,32 @@ TriangleMesh TsdfVolume::ExtractMesh() const {
     for (int k = 0; k < 3; ++k)
       mesh.colors_rgb[i][k] = static_cast<uint8_t>(std::clamp(std::lround(col_sum[i][k]), 0l, 255l));
   return mesh;
+}
+
+}  // namespace
+
+TriangleMesh TsdfVolume::ExtractMesh() const {
+  std::vector<uint32_t> order(impl_->keys.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return impl_->keys[a] < impl_->keys[b]; });
+
+  const float vs = static_cast<float>(options_.voxel_size_m);
+  const float min_w = static_cast<float>(options_.min_weight);
+  // Per block: triangle corners, three MeshVertex entries per triangle.
+  std::vector<std::vector<MeshVertex>> per_block(order.size());
+#pragma omp parallel for schedule(dynamic, 4)
+  for (long oi = 0; oi < static_cast<long>(order.size()); ++oi) {
+    const uint64_t key = impl_->keys[order[oi]];
+    int64_t bx, by, bz;
+    UnpackKey(key, &bx, &by, &bz);
+    const Block* nb[2][2][2];
+    for (int dz = 0; dz < 2; ++dz)
+      for (int dy = 0; dy < 2; ++dy)
+        for (int dx = 0; dx < 2; ++dx)
+          nb[dz][dy][dx] = (dx | dy | dz) ? impl_->Find(PackKey(bx + dx, by + dy, bz + dz)) : impl_->blocks[order[oi]].get();
+    BlockTriangles(nb, bx, by, bz, vs, min_w, &per_block[oi]);
+  }
+  return WeldMesh(per_block);
 }
 
 PointCloud TsdfVolume::ExtractPoints() const {
