@@ -29,7 +29,7 @@ foreach(t ${unit_tests})
   endif()
   recon_test(${t} DEPS recon_${module} LABELS unit)
 endforeach()
-foreach(t correspondence_chain_test correspondence_quality_test)
+foreach(t correspondence_chain_test correspondence_quality_test retrieval_loop_verification_test)
   target_link_libraries(${t} PRIVATE recon_synthetic_pair)
 endforeach()
 

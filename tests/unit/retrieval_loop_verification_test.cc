@@ -1,4 +1,4 @@
-// VerifyPair on a synthetic pair with ground truth (correspondence/synthetic_pair.h): the true
+// VerifyPair on a synthetic pair with ground truth (tests/support/synthetic_pair.h): the true
 // pair is accepted with the true motion, the same descriptors on scrambled geometry are not, and
 // each acceptance gate says why it rejects.
 #include "pipeline/retrieval/loop_verification.h"
@@ -8,7 +8,7 @@
 #include <algorithm>
 #include <random>
 
-#include "pipeline/correspondence/synthetic_pair.h"
+#include "tests/support/synthetic_pair.h"
 
 namespace recon {
 namespace {
