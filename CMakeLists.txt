@@ -15,9 +15,10 @@ if(CCACHE)
 endif()
 
 # Instruction set of every target. x86-64-v3 (AVX2, FMA; Intel Haswell / AMD Excavator and later)
-# makes SURF ~16 % and matching + filtering ~22 % faster than the x86-64 baseline (fr1/rpy, one
-# thread); the programs refuse to start on a CPU without it (apps/cli/process_setup.h). Use x86-64 for
-# older cluster nodes, native for this machine only, empty for the compiler's default.
+# makes SURF and matching markedly faster than the x86-64 baseline
+# (benchmarks/runtime/results/2026-12-18-figures-from-comments.md); the programs refuse to start on
+# a CPU without it (apps/cli/process_setup.h). Use x86-64 for older cluster nodes, native for this
+# machine only, empty for the compiler's default.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
   set(RECON_ARCH "x86-64-v3" CACHE STRING "-march= of all targets (x86-64-v3, x86-64, native, or empty)")
 else()

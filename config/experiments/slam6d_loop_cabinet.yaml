@@ -20,7 +20,7 @@ stages:
   refine_bundle:
     loops: {min_separation_frames: 10, min_inliers: 6}
     # Bundle adjustment off here: 16 of the 57 pairs have too few feature matches (aligned by ICP
-    # rescue), so the feature tracks join those frames through a handful of matches, and BA, which has
-    # no pose prior from the graph, bends them: ATE odometry 11.05 cm, pose graph 8.84 cm, pose graph +
-    # BA 22.71 cm (session 3). Open3D's reconstruction system: 25.2 cm.
+    # rescue), so the feature tracks join those frames through a handful of matches, and BA, which
+    # has no pose prior from the graph, bends them (figures:
+    # benchmarks/accuracy/results/2026-12-18-figures-from-comments.md).
     bundle_adjustment: {enabled: false}

@@ -32,25 +32,19 @@
 //  out of the final fit. refine = false: one refit on the inliers (the paper).
 // Reported inliers (the kept set): with kept_sigma_factor > 0 the same gate with that factor
 //  (and the final fit's m); with kept_sigma_factor = 0, every correspondence within
-//  inlier_threshold_m of the final transform (the paper). Measured on the synthetic 1000-match
-//  pairs after the default chain: the paper's 0.15 m kept set had precision 0.986-0.997 (wrong
-//  matches 6-12 cm off at 0.6-1.1 m depth), the depth-scaled gate 1.000 at recall 0.92-0.94.
+//  inlier_threshold_m of the final transform (the paper). The depth-scaled gate keeps out the
+//  wrong matches a few cm off at short range that the paper's 0.15 m set lets in.
 //  Use residual_scale = kNone for sensors with depth-independent noise (e.g. laser scans).
 //  weighted_refit (with kDepthSquared): the refits weight correspondence i by 1 / s_i^2, the
 //  inverse of its depth-noise variance, so the far, noisy points pull less on the transform.
-//  Off by default: on tum_fr1_rpy_450_649 (179 pairs with a transform, default job) it worsened
-//  the median pair error against the reference poses from 0.504 deg / 5.3 mm to 0.528 deg /
-//  6.3 mm (the near points alone constrain the rotation less), although it fits the near matches
-//  better (kept-set precision with a 1.5 cm cap 0.964 instead of 0.952).
+//  Off by default: on tum_fr1_rpy it worsened the median pair error against the reference poses
+//  (the near points alone constrain the rotation less), although it fits the near matches better.
 //  kept_max_residual_m > 0 additionally caps the kept set's residual r_i at that distance: the
-//  kept set then claims "these matches agree with the motion within X". Measured on
-//  tum_fr1_rpy_450_649 (183 pairs, default job, 2 cm truth as in quality.csv): kept matches beyond
-//  2 m depth have median residuals of 2-3 cm against the reference poses (Kinect noise and depth
-//  quantisation; residuals grow smoothly with depth, gross errors > 10 cm are 0.14% of the kept
-//  set), so the uncapped kept set has precision 0.802 at recall 0.950; caps of 1.25 / 1.4 / 1.5 cm
-//  give 0.964 / 0.957 / 0.952 at recall 0.843 / 0.876 / 0.892. The 1.4 cm cap (default job) also
-//  helps align_pairs, whose fits on the kept set are unweighted: ATE RMSE 2.47 -> 1.97 cm, RPE over
-//  1 s 4.12 -> 2.97 cm on the same session.
+//  kept set then claims "these matches agree with the motion within X". Far Kinect matches have
+//  residuals of a few cm from noise and depth quantisation alone (growing smoothly with depth),
+//  which a fixed truth threshold counts as wrong; the cap trades their recall for precision and
+//  also helps align_pairs, whose fits on the kept set are unweighted.
+//  Figures for both options: benchmarks/accuracy/results/2026-12-18-figures-from-comments.md.
 //
 // Randomness: std::mt19937_64 seeded with `seed` only; results are identical across runs and
 // thread counts. Failure: fewer than 4 (paper) / 3 (adaptive) correspondences, or no sample with a

@@ -7,7 +7,8 @@
 //                       low 32 bits of the checksum field, high bits 0 (what writers write);
 //                       0 = FNV-1a 64 (files written before CRC-32 was adopted; still read).
 //                       CRC-32 runs at memory speed (libdeflate, carry-less multiply); FNV-1a's
-//                       byte-serial multiply cost ~0.4 ms per feature file, on every write and read.
+//                       byte-serial multiply does not (figures:
+//                       benchmarks/runtime/results/2026-12-18-figures-from-comments.md).
 //   offset 16  uint64   record count
 //   offset 24  uint64   payload size in bytes
 //   offset 32  uint64   checksum of the payload (see the kind)

@@ -16,11 +16,12 @@ namespace recon {
 
 namespace exr_fast_read_detail {
 // Maps the pages of a freshly allocated image in one system call before the decoder writes them.
-// A large allocation comes from fresh pages, and on this project's virtual machines a page fault
-// costs about 10 us: 3.5 ms for a 640x480 float image touched page by page, 1.8 ms populated at
-// once. That matters for the decoded-depth cache (io/depth_cache.h), which keeps every frame's
-// depth. Pages already mapped are left as they are; a kernel without MADV_POPULATE_WRITE (< 5.14)
-// returns an error, which is ignored.
+// A large allocation comes from fresh pages, and on this project's virtual machines faulting them
+// in one by one costs about twice populating them at once
+// (benchmarks/runtime/results/2026-12-18-figures-from-comments.md). That matters for the
+// decoded-depth cache (io/depth_cache.h), which keeps every frame's depth. Pages already mapped are
+// left as they are; a kernel without MADV_POPULATE_WRITE (< 5.14) returns an error, which is
+// ignored.
 inline void PopulateForWrite(void* data, size_t bytes) {
 #if defined(__linux__)
   constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE (Linux 5.14), not in older headers

@@ -1,8 +1,7 @@
 // Fast decoding of the PNG files the pipeline writes and reads most (8-bit RGB, RGBA or grey,
 // non-interlaced): the zlib stream is inflated in one call by libdeflate and the rows are
-// unfiltered here, which takes 3.9 ms instead of cv::imdecode's 10.8 ms for a 640x480 colour
-// frame written by extract_frames (zlib level 1, mostly Paeth-filtered rows; one thread,
-// build/bench/io_decode_bench, median of 3).
+// unfiltered here, in about a third of cv::imdecode's time on the frames extract_frames writes
+// (build/bench/io_decode_bench; figures: benchmarks/runtime/results/2026-12-18-figures-from-comments.md).
 // The pixels are those cv::imdecode(..., cv::IMREAD_COLOR) gives, bit for bit (BGR order; alpha
 // dropped; grey replicated to three channels; gamma and colour-profile chunks ignored, as OpenCV
 // ignores them); the tests compare the two on every filter type and colour type.

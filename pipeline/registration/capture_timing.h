@@ -3,18 +3,16 @@
 //
 // A keypoint's 3-D point is its colour pixel back-projected at the depth found at that pixel
 // (features/feature_set.h AttachDepth), as if both images were taken at one instant. They are not:
-//  - depth delay: in the TUM RGB-D fr1/fr2 recordings a frame's depth image is up to +-20 ms off its
-//    colour image (mean |offset| 12.8 ms on tum_fr1_rpy_450_649); while the camera turns the depth
-//    image saw the scene from elsewhere (about 4-5 px at 50 deg/s and 15 ms). On tum_fr1_rpy the
-//    per-pair odometry error correlated with |omega| * |delay_i - delay_j| at 0.69 (rotation) and
-//    0.75 (translation) without compensation; with it (and the 30 ms readout and weighted fit of
-//    the default job) at 0.41 / 0.22, the per-pair translation error RMS 1.09 -> 0.39 cm
-//    (benchmarks/accuracy/capture_timing_correlation.py);
+//  - depth delay: in the TUM RGB-D fr1/fr2 recordings a frame's depth image is up to +-20 ms off
+//    its colour image; while the camera turns the depth image saw the scene from elsewhere, and
+//    the per-pair odometry error follows |omega| * |delay_i - delay_j| until it is compensated
+//    (benchmarks/accuracy/capture_timing_correlation.py; figures:
+//    benchmarks/accuracy/results/2026-12-18-figures-from-comments.md);
 //  - rolling shutter: each image row is exposed at its own time, spread over the readout time
 //    (the session's SensorTiming, core/sensor.h, recorded in the frame index).
 // Compensation: with the camera's motion known (from a first odometry pass), the camera at time
-// t_frame + tau is C(t_frame) * Exp(tau * xi), xi the body twist (v, w) in the camera's own frame per
-// second. A keypoint (x, y) is taken at its colour row's time, its depth is looked up where its
+// t_frame + tau is C(t_frame) * Exp(tau * xi), xi the body twist (v, w) in the camera's own frame
+// per second. A keypoint (x, y) is taken at its colour row's time, its depth is looked up where its
 // point appears in the depth image (at that image row's time, delay included), and the point is
 // expressed in the camera at the frame time (the colour image's centre row): two fixed-point
 // iterations. Frames: camera frames (x right, y down, z forward), metres, seconds.
@@ -31,7 +29,8 @@
 
 namespace recon {
 
-// Body twist of a camera: linear velocity of its centre and angular velocity, both in its own frame.
+// Body twist of a camera: linear velocity of its centre and angular velocity, both in its own
+// frame.
 struct CameraTwist {
   Eigen::Vector3d v_mps = Eigen::Vector3d::Zero();    // m/s
   Eigen::Vector3d w_radps = Eigen::Vector3d::Zero();  // rad/s
@@ -45,7 +44,8 @@ std::vector<std::optional<CameraTwist>> TwistsFromTrajectory(const std::vector<d
                                                              const std::vector<Rigid3d>& world_from_cam,
                                                              const std::vector<bool>& link_ok);
 
-// The camera at t + dt_s in the camera at t: Exp(dt_s * xi) (rotation exact, translation first order).
+// The camera at t + dt_s in the camera at t: Exp(dt_s * xi) (rotation exact, translation first
+// order).
 Rigid3d MotionOver(const CameraTwist& twist, double dt_s);
 
 // Capture times of a frame relative to its timestamp (the colour image's, taken as the time of its
@@ -61,9 +61,10 @@ struct DelayModel {
 // is taken at its colour row's time, its depth looked up where the point appears in the depth
 // image (at that image row's time), and the point is expressed in the camera at the frame time;
 // the keypoint's (x, y) become the point's projection there (what a global shutter would have
-// seen), so pixels, depth and point stay consistent for later stages (bundle adjustment). A keypoint whose shifted position has no depth in the window loses its depth (depth 0, zero
-// point). depth_m: CV_32FC1 metres of the frame's (colour-registered) depth image. Returns the
-// number of keypoints resampled.
+// seen), so pixels, depth and point stay consistent for later stages (bundle adjustment). A
+// keypoint whose shifted position has no depth in the window loses its depth (depth 0, zero point).
+// depth_m: CV_32FC1 metres of the frame's (colour-registered) depth image. Returns the number of
+// keypoints resampled.
 int ResampleAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& intrinsics, const DepthWindowLookup& lookup,
                          const CameraTwist& twist, const DelayModel& model, FeatureSet* features);
 

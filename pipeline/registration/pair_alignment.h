@@ -4,8 +4,8 @@
 // The closed-form SVD fit iterated to an MSE threshold (seed 000 step 9, iterative_fit.h), then
 // (weighted_fit) the maximum-likelihood fit under the depth sensor's noise model on its inliers
 // (anisotropic_fit.h), then optionally ICP on the two depth images initialised by it (icp.h), and
-// the edge's quality: a 6x6 information matrix (translation first, then rotation; information.h), fitness, inlier RMSE,
-// iterations and a converged flag (edge_file.h PairEdge).
+// the edge's quality: a 6x6 information matrix (translation first, then rotation; information.h),
+// fitness, inlier RMSE, iterations and a converged flag (edge_file.h PairEdge).
 // src: points in the source camera frame i, dst: the matched points in the target camera frame j
 // (metres); the result's j_from_i maps src onto dst. A fit on too few or degenerate points gives
 // ok = false with the fit's reason code; an ICP that does not converge keeps the SVD fit and says
@@ -28,12 +28,10 @@ namespace recon {
 
 // The sensor-noise-weighted fit after the SVD loop (anisotropic_fit.h), on the SVD fit's inliers.
 // Default noise: the effective noise of an RGB-D keypoint's depth is far larger than the sensor's
-// random depth error (Khoshelham: 1.425e-3 z^2): depth/colour misregistration at edges, quantisation
-// and residual timing error add to it. Measured on tum_fr1_rpy_450_649 (default job, capture timing
-// compensated with a 30 ms colour readout), odometry ATE RMSE / per-frame RPE translation RMSE:
-// unweighted SVD 2.02 / 0.60 cm; coefficient 1.425e-3: 1.77 / 0.57; 3e-3: 1.25 / 0.44;
-// 5e-3: 1.02 / 0.40; 7e-3: 0.93 / 0.39; 1e-2: 0.88 / 0.39; 2e-2: 0.87 / 0.41; 5e-2: 0.90 / 0.42.
-// fit.noise is not an option: the session's sensor noise (frame index) is used.
+// random depth error (Khoshelham: 1.425e-3 z^2): depth/colour misregistration at edges,
+// quantisation and residual timing error add to it (figures by coefficient:
+// benchmarks/accuracy/results/2026-12-18-figures-from-comments.md). fit.noise is not an option: the
+// session's sensor noise (frame index) is used.
 struct WeightedFitOptions {
   bool enabled = true;
   AnisotropicFitOptions fit;
@@ -66,11 +64,10 @@ struct PairAlignmentOptions {
 // pair's fitted motion under the session's sensor noise model, for a second fit (align_pairs
 // `readmit`). The kept gate (filters.ransac.kept_max_residual_m, 1.4 cm in the default job) keeps
 // the filter stage's precision against a fixed 2 cm truth high (issue 4: >= 95 % on fr1/rpy), but
-// that truth mislabels correct far matches, whose depth noise (1e-2 z^2: 3.6 cm at 1.9 m) exceeds
-// it; the noise-weighted fit (weighted_fit) is the place to weigh them. A match is consistent when
-// r = dst - T src has r^T C^-1 r <= max_sigmas^2 (C =
-// PointNoiseModel::ResidualCovariance) and |r| <= max_residual_m. Measured on tum_fr1_rpy_450_649
-// (default job): see align_pairs.h.
+// that truth mislabels correct far matches, whose depth noise exceeds it at a few metres; the
+// noise-weighted fit (weighted_fit) is the place to weigh them. A match is consistent when r = dst
+// - T src has r^T C^-1 r <= max_sigmas^2 (C = PointNoiseModel::ResidualCovariance) and |r| <=
+// max_residual_m. Figures: benchmarks/accuracy/results/2026-12-18-figures-from-comments.md.
 struct ReadmitOptions {
   bool enabled = true;
   double max_sigmas = 3.0;       // Mahalanobis gate, sigma units, > 0

@@ -21,17 +21,15 @@ inline Choices<OdometryFallback> OdometryFallbackChoices() {
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
   // RANSAC's set-aside matches consistent with the first fit under the noise model join a second
-  // fit (pair_alignment.h ConsistentWithMotion). Odometry ATE RMSE off -> on (3 sigma, 5 cm),
-  // benchmarks/peers/peers.yaml sessions: fr1/rpy 0.88 -> 0.72 cm (2 / 4 sigma: 0.73 / 0.67;
-  // 3 cm / 10 cm cap: 0.71 / 0.71); synthetic near / middle / far trail 0.08 / 0.10 / 0.24 ->
-  // 0.08 / 0.08 / 0.20 cm; fr1/desk 0.22 -> 0.21 cm; 7-Scenes kitchen (250 frames) 2.30 -> 2.56 cm,
-  // although its RPE is no worse (per frame 0.43 cm / 0.211 deg -> 0.43 cm / 0.209 deg, over 1 s
-  // 2.91 cm / 1.89 deg -> 2.95 cm / 1.77 deg): its colour and depth are not registered, and any
-  // matches beyond the tight kept set cost it ATE (a 3 cm or no cap instead: 2.65 / 2.60 cm).
+  // fit (pair_alignment.h ConsistentWithMotion): the tight kept set leaves out correct far matches.
+  // It helps every peers session but 7-Scenes, whose colour and depth are not registered, so any
+  // match beyond the kept set costs it ATE (figures:
+  // benchmarks/accuracy/results/2026-12-18-figures-from-comments.md).
   ReadmitOptions readmit;
   CaptureTimingOptions capture_timing;
-  // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp (depth-only
-  // ICP from the last measured step, icp_rescue; constant velocity when it is rejected).
+  // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp
+  // (depth-only ICP from the last measured step, icp_rescue; constant velocity when it is
+  // rejected).
   OdometryFallback fallback = OdometryFallback::kIcp;
   IcpRescueOptions icp_rescue;
   TrajectoryMetricsOptions evaluation;

@@ -66,8 +66,8 @@ struct LoopDetectionOptions {
 // The stage's BA defaults differ from the library's Kinect model (sigma_z = 1.425e-3 z^2, floor
 // 1 mm): real keypoint depths scatter about 3x that model (tum_fr1_rpy residuals against the
 // reference, benchmarks/accuracy/correspondence_truth_histograms.sh), and with the library's
-// sigmas BA pulled fr1/rpy from 1.86 to 2.82 cm ATE; with 5e-3 z^2 and a 1 cm floor it reaches
-// 1.51 cm without loops and 1.21 cm with them.
+// sigmas BA made fr1/rpy worse than the pose graph it starts from (figures:
+// benchmarks/accuracy/results/2026-12-18-figures-from-comments.md).
 inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   BundleAdjustmentOptions o;
   o.depth_sigma_coeff_per_m = 5e-3;
