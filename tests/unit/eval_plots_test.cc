@@ -111,7 +111,8 @@ TEST(Plots, BadInputThrows) {
   PlotOptions o;
   o.width_px = 10;
   EXPECT_THROW(WriteTrajectoryTopViewPng(TempPath("x.png"), {{0, 0, 0}}, {}, o), ConfigError);
-  EXPECT_THROW(WriteTrajectoryTopViewPng("/nonexistent_dir/x.png", {{0, 0, 0}, {1, 1, 1}}, {}), InputError);
+  // A failed write is not bad input: OutputError, exit 1.
+  EXPECT_THROW(WriteTrajectoryTopViewPng("/nonexistent_dir/x.png", {{0, 0, 0}, {1, 1, 1}}, {}), OutputError);
 }
 
 }  // namespace

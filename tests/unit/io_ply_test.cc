@@ -180,7 +180,8 @@ TEST_F(PlyTest, CorruptFilesAreRejected) {
 }
 
 TEST_F(PlyTest, UnwritableDestinationThrows) {
-  EXPECT_THROW(WritePly(Path("no/such/dir/map.ply"), RandomCloud(3, 7)), InputError);
+  // A failed write is not bad input: OutputError, exit 1.
+  EXPECT_THROW(WritePly(Path("no/such/dir/map.ply"), RandomCloud(3, 7)), OutputError);
 }
 
 }  // namespace
