@@ -50,11 +50,11 @@ class ConfigError : public ReconError {
   int line_;
 };
 
-// Missing, unreadable, truncated or corrupt input; names the file and the reason.
-class InputError : public ReconError {
+// An error about one file: "path: reason".
+class PathError : public ReconError {
  public:
-  InputError(const std::string& path, const std::string& reason)
-      : ReconError(path + ": " + reason, kExitBadInput), path_(path), reason_(reason) {}
+  PathError(const std::string& path, const std::string& reason, int exit_code)
+      : ReconError(path + ": " + reason, exit_code), path_(path), reason_(reason) {}
   const std::string& path() const { return path_; }
   const std::string& reason() const { return reason_; }
 
@@ -62,17 +62,17 @@ class InputError : public ReconError {
   std::string path_, reason_;
 };
 
+// Missing, unreadable, truncated or corrupt input; names the file and the reason.
+class InputError : public PathError {
+ public:
+  InputError(const std::string& path, const std::string& reason) : PathError(path, reason, kExitBadInput) {}
+};
+
 // A write that failed (disk full, read-only workspace, no permission): the input was fine, so it
 // is not InputError. Names the path and the system's reason (strerror); exits 1 like a failed stage.
-class OutputError : public ReconError {
+class OutputError : public PathError {
  public:
-  OutputError(const std::string& path, const std::string& reason)
-      : ReconError(path + ": " + reason, kExitStageFailed), path_(path), reason_(reason) {}
-  const std::string& path() const { return path_; }
-  const std::string& reason() const { return reason_; }
-
- private:
-  std::string path_, reason_;
+  OutputError(const std::string& path, const std::string& reason) : PathError(path, reason, kExitStageFailed) {}
 };
 
 }  // namespace recon

@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <map>
 
 #include "pipeline/core/error.h"
 #include "pipeline/driver/stage_list.h"

@@ -98,6 +98,10 @@ struct StageDef {
   const std::string& binary() const { return Identity(id).binary; }
 };
 
+// Digest of the stage's config: name, producer, resolved options YAML, and the session's
+// resolved spec text (so a changed path or camera reruns everything downstream).
+std::string ConfigHash(const std::string& stage, const std::string& options_yaml, const SessionSpec& session);
+
 // The options of stage `stage` from the job: its section bound with ReadOptions, then Check().
 template <class O>
 O StageOptionsFromJob(const JobSpec& job, StageId stage) {
@@ -109,7 +113,9 @@ O StageOptionsFromJob(const JobSpec& job, StageId stage) {
 }
 
 // A StageDef with the parts every stage shares filled in: producer "rgbd-recon <version> <schema>",
-// a fixed upstream list, and resolve / list_options from the options type O and its from-job function.
+// a fixed upstream list, resolve / list_options from the options type O and its from-job function,
+// and a plan whose config hash covers the resolved options and the session (a stage whose hash
+// covers more sets its own plan).
 template <class O>
 StageDef MakeStageDef(StageId id, const std::string& schema, std::string summary, std::vector<UpstreamInput> upstream,
                       O (*from_job)(const JobSpec&)) {
@@ -118,6 +124,11 @@ StageDef MakeStageDef(StageId id, const std::string& schema, std::string summary
   d.producer = std::string("rgbd-recon ") + RECON_VERSION + " " + schema;
   d.summary = std::move(summary);
   d.upstream = [upstream](const JobSpec&) { return upstream; };
+  d.plan = [id, from_job](const StageContext& ctx) {
+    StagePlan p;
+    p.config_hash = ConfigHash(Identity(id).name, OptionsToYaml(from_job(*ctx.job)), *ctx.session);
+    return p;
+  };
   d.resolve = [from_job](const JobSpec& job, YAML::Emitter* e) {
     O o = from_job(job);
     EmitOptions(e, o);
@@ -140,9 +151,6 @@ StagePlan PlanStage(const StageDef& def, const StageContext& ctx);
 StageReport RunStage(const StageDef& def, const StageContext& ctx);
 FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx);
 
-// Digest of the stage's config: name, producer, resolved options YAML, and the session's
-// resolved spec text (so a changed path or camera reruns everything downstream).
-std::string ConfigHash(const std::string& stage, const std::string& options_yaml, const SessionSpec& session);
 
 // Digest of an upstream stage's folder (its manifest's digest); throws InputError naming the
 // folder and what to run when it is missing or corrupt.

@@ -23,13 +23,6 @@ namespace {
 
 constexpr StageId kStage = StageId::kAlignPairs;
 
-StagePlan Plan(const StageContext& ctx) {
-  StagePlan p;
-  AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
-  p.config_hash = ConfigHash(Identity(kStage).name, OptionsToYaml(o), *ctx.session);
-  return p;
-}
-
 std::string FeatPath(const StageContext& ctx, frame_id_t id) {
   return JoinPath(ctx.DirOf(StageId::kCacheFeatures), FeatureFileName(id));
 }
@@ -344,7 +337,6 @@ const StageDef& AlignPairsStage() {
                                {StageId::kCacheFeatures, "features"},
                                {StageId::kFilterCorrespondences, "correspondences"}},
                               AlignPairsOptionsFromJob);
-    d.plan = Plan;
     d.execute = Execute;
     return d;
   }();

@@ -16,13 +16,6 @@ namespace {
 constexpr StageId kStage = StageId::kCacheFeatures;
 constexpr const char* kSchema = "features/1";
 
-StagePlan Plan(const StageContext& ctx) {
-  StagePlan p;
-  CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
-  p.config_hash = ConfigHash(Identity(kStage).name, OptionsToYaml(o), *ctx.session);
-  return p;
-}
-
 struct FrameOutcome {
   std::string sha;
   size_t keypoints = 0, with_depth = 0;
@@ -150,7 +143,6 @@ const StageDef& CacheFeaturesStage() {
     StageDef d = MakeStageDef(StageId::kCacheFeatures, kSchema,
                               "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached",
                               {{StageId::kExtractFrames, "frames"}}, CacheFeaturesOptionsFromJob);
-    d.plan = Plan;
     d.execute = Execute;
     return d;
   }();

@@ -40,13 +40,6 @@ PoseSource PoseSourceOf(FusePoses poses) {
 
 std::string Rel(const PoseSource& s, const std::string& name) { return s.folder() + "/" + name; }
 
-StagePlan Plan(const StageContext& ctx) {
-  StagePlan p;
-  const FuseMapOptions o = FuseMapOptionsFromJob(*ctx.job);
-  p.config_hash = ConfigHash(Identity(kStage).name, OptionsToYaml(o), *ctx.session);
-  return p;
-}
-
 // The frames, and the stage whose trajectory stages.fuse_map.poses names (none for the reference).
 std::vector<UpstreamInput> Upstream(const JobSpec& job) {
   const FuseMapOptions o = FuseMapOptionsFromJob(job);
@@ -367,7 +360,6 @@ const StageDef& FuseMapStage() {
                               {}, FuseMapOptionsFromJob);
     d.upstream = Upstream;
     d.cli_aliases = {{"--poses", "stages.fuse_map.poses", "fuse_map trajectory: refined, odometry or reference"}};
-    d.plan = Plan;
     d.execute = Execute;
     return d;
   }();
