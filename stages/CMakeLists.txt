@@ -1,11 +1,11 @@
 # One library per stage of the stage table (pipeline/stage/stage_table.h): stages/<name>/*.cc, on
-# the stage framework. What each stage's code uses beyond the framework:
+# the stage framework. What each stage's code uses beyond the framework (no stage links another:
+# a stage that reads another's options includes its header-only stages/<stage>/<stage>_options.h):
 set(extract_frames_DEPS         recon_sources)
 set(cache_features_DEPS         recon_features)
 set(filter_correspondences_DEPS recon_correspondence)
-set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_stage_cache_features)
-set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_stage_filter_correspondences
-                                recon_stage_cache_features)
+set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_features)
+set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_features recon_correspondence)
 set(fuse_map_DEPS               recon_fusion recon_eval opencv_imgproc)
 
 recon_stage_table()

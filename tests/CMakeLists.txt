@@ -19,10 +19,20 @@ else()
 endif()
 target_include_directories(recon_test_support INTERFACE ${CMAKE_SOURCE_DIR})
 
+# RECON_TESTS: only these test executables (a list of names; empty = all), e.g. the scalar build of
+# `make test-scalar`.
+set(RECON_TESTS "" CACHE STRING "test executables to build and register (empty = all)")
+macro(recon_skip_unlisted_test name)
+  if(RECON_TESTS AND NOT ${name} IN_LIST RECON_TESTS)
+    continue()
+  endif()
+endmacro()
+
 # Unit tests: tests/unit/<module>_<what>_test.cc links recon_<module> (and what it depends on).
 file(GLOB unit_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*_test.cc)
 foreach(t ${unit_tests})
   get_filename_component(n ${t} NAME_WE)
+  recon_skip_unlisted_test(${n})
   string(REGEX MATCH "^[a-z]+" module ${n})
   if(NOT TARGET recon_${module})
     message(FATAL_ERROR "unit test ${n}: no pipeline module '${module}' (name tests <module>_<what>_test.cc)")
@@ -30,12 +40,16 @@ foreach(t ${unit_tests})
   recon_test(${t} DEPS recon_${module} LABELS unit)
 endforeach()
 foreach(t correspondence_chain_test correspondence_quality_test retrieval_loop_verification_test)
-  target_link_libraries(${t} PRIVATE recon_synthetic_pair)
+  if(TARGET ${t})
+    target_link_libraries(${t} PRIVATE recon_synthetic_pair)
+  endif()
 endforeach()
 
 # End-to-end tests: run stage libraries and executables on synthetic and shared real data.
 file(GLOB e2e_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)
 foreach(t ${e2e_tests})
+  get_filename_component(n ${t} NAME_WE)
+  recon_skip_unlisted_test(${n})
   recon_test(${t} DEPS ${RECON_ALL_STAGE_LIBS} recon_driver LABELS e2e)
 endforeach()
 

@@ -6,7 +6,7 @@ LoopVerification VerifyPair(const PreparedFrame& source, const PreparedFrame& ta
                             uint64_t pair_seed, const Intrinsics& intrinsics, const PointNoiseModel& noise,
                             const LoopVerificationOptions& options, const std::function<PairFrames()>& load_frames) {
   LoopVerification v;
-  const PairMatch pm = MatchPair(source, target, options.matching, options.chain, pair_seed);
+  const PairMatch pm = MatchPair(source, target, options.pair_chain, pair_seed);
   v.matches = static_cast<int>(pm.matches.size());
   v.kept = static_cast<int>(pm.chain.kept.size());
   v.status = ToString(pm.chain.status);

@@ -23,8 +23,7 @@
 namespace recon {
 
 struct LoopVerificationOptions {
-  MatchOptions matching;           // descriptor matching (the job's correspondence matching)
-  FilterChainOptions chain;        // filter chain including RANSAC
+  PairChainOptions pair_chain;     // matching and filter chain incl. RANSAC (the job's correspondence stage's)
   LoopScoreOptions score;          // S and its acceptance threshold
   PairAlignmentOptions alignment;  // the fit of a pair that passes S
   int min_inliers = 20;            // an accepted loop needs this many inliers of the fit

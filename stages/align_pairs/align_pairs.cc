@@ -16,7 +16,7 @@
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/edge_file.h"
-#include "stages/cache_features/cache_features.h"
+#include "stages/cache_features/cache_features_options.h"
 
 namespace recon {
 namespace {

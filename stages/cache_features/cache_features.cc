@@ -132,12 +132,6 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 }  // namespace
 
-void CacheFeaturesOptions::Check() const {
-  CheckUnder("stages.cache_features.detector.", [&] { detector.Check(); });
-}
-
-CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<CacheFeaturesOptions>(job, StageId::kCacheFeatures); }
-
 const StageDef& CacheFeaturesStage() {
   static const StageDef def = [] {
     StageDef d = MakeStageDef(StageId::kCacheFeatures, kSchema,

@@ -11,25 +11,11 @@
 // identical output for any thread count.
 #pragma once
 
-#include "pipeline/config/options.h"
 #include "pipeline/stage/stage.h"
-#include "pipeline/features/detector_options.h"
+#include "stages/cache_features/cache_features_options.h"
 
 namespace recon {
 
-struct CacheFeaturesOptions {
-  DetectorOptions detector;     // detector type and its options
-  int depth_window_px = 2;      // px, radius of the window searched for a valid depth at a keypoint
-  void Check() const;
-};
-
-template <class V> void Visit(V& v, CacheFeaturesOptions& o) {
-  v.Section("detector", o.detector, "2-D feature detector and descriptor");
-  v("depth_window_px", o.depth_window_px, "px", "radius of the window searched for a valid depth at a keypoint",
-    Range(0, 10));
-}
-
-CacheFeaturesOptions CacheFeaturesOptionsFromJob(const JobSpec& job);
 const StageDef& CacheFeaturesStage();
 
 }  // namespace recon

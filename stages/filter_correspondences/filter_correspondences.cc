@@ -327,12 +327,6 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 }  // namespace
 
-void FilterCorrespondencesOptions::Check() const {
-  CheckUnder("stages.filter_correspondences.", [&] { PairChainOptions::Check(); });
-}
-
-FilterCorrespondencesOptions FilterCorrespondencesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FilterCorrespondencesOptions>(job, StageId::kFilterCorrespondences); }
-
 const StageDef& FilterCorrespondencesStage() {
   static const StageDef def = [] {
     StageDef d = MakeStageDef(StageId::kFilterCorrespondences, "correspondences/1",

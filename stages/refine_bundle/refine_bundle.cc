@@ -17,8 +17,8 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/optim/g2o.h"
 #include "stages/align_pairs/align_pairs_options.h"
-#include "stages/cache_features/cache_features.h"
-#include "stages/filter_correspondences/filter_correspondences.h"
+#include "stages/cache_features/cache_features_options.h"
+#include "stages/filter_correspondences/filter_correspondences_options.h"
 #include "stages/refine_bundle/refine_steps.h"
 
 namespace recon {
@@ -240,9 +240,9 @@ std::vector<LoopCandidate> RankKeyframes(const Keyframes& kf, const std::vector<
 // The job's matching and filter chain (with the loops' RANSAC distance), S, and align_pairs' fit.
 LoopVerificationOptions LoopVerificationFromJob(const RefineInputs& in) {
   LoopVerificationOptions v;
-  v.matching = in.fo.matching;
-  v.chain = in.fo.filters;
-  if (in.o.loops.ransac_inlier_threshold_m > 0) v.chain.ransac.inlier_threshold_m = in.o.loops.ransac_inlier_threshold_m;
+  v.pair_chain = static_cast<const PairChainOptions&>(in.fo);
+  if (in.o.loops.ransac_inlier_threshold_m > 0)
+    v.pair_chain.filters.ransac.inlier_threshold_m = in.o.loops.ransac_inlier_threshold_m;
   v.score = in.o.loops.score;
   v.alignment = in.ao;
   v.min_inliers = in.o.loops.min_inliers;

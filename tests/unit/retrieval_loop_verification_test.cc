@@ -65,7 +65,7 @@ Fixture MakeFixture(bool scramble_target, const FilterChainOptions& chain) {
 
 LoopVerificationOptions Options() {
   LoopVerificationOptions o;
-  o.chain.steps = {"lift", "ransac"};  // the geometric gates under test; the 2-D filters have their own tests
+  o.pair_chain.filters.steps = {"lift", "ransac"};  // the geometric gates under test; the 2-D filters have their own tests
   return o;
 }
 
@@ -75,7 +75,7 @@ LoopVerification Verify(const Fixture& f, const LoopVerificationOptions& o) {
 
 TEST(RetrievalVerifyPair, AcceptsTheTruePairWithItsMotion) {
   const LoopVerificationOptions o = Options();
-  const Fixture f = MakeFixture(false, o.chain);
+  const Fixture f = MakeFixture(false, o.pair_chain.filters);
   const LoopVerification v = Verify(f, o);
   EXPECT_TRUE(v.accepted) << v.reason;
   EXPECT_EQ(v.reason, "accepted");
@@ -98,7 +98,7 @@ TEST(RetrievalVerifyPair, AcceptsTheTruePairWithItsMotion) {
 
 TEST(RetrievalVerifyPair, RejectsMatchingDescriptorsOnTheWrongGeometry) {
   const LoopVerificationOptions o = Options();
-  const Fixture f = MakeFixture(true, o.chain);
+  const Fixture f = MakeFixture(true, o.pair_chain.filters);
   const LoopVerification v = Verify(f, o);
   EXPECT_GT(v.matches, 350);  // the descriptors still match one to one
   EXPECT_FALSE(v.accepted);
@@ -108,7 +108,7 @@ TEST(RetrievalVerifyPair, RejectsMatchingDescriptorsOnTheWrongGeometry) {
 
 TEST(RetrievalVerifyPair, EachGateNamesItsReason) {
   LoopVerificationOptions o = Options();
-  const Fixture f = MakeFixture(false, o.chain);
+  const Fixture f = MakeFixture(false, o.pair_chain.filters);
   LoopVerificationOptions strict_score = o;
   strict_score.score.accept_threshold = 1.0;
   EXPECT_EQ(Verify(f, strict_score).reason, "score_below_threshold");
