@@ -56,7 +56,7 @@ include(cmake/recon_helpers.cmake)
 # One library per pipeline module (pipeline/<module>/*.cc); dependency direction as in DESIGN.md:
 # core -> io/config -> algorithms -> stage framework -> stages -> driver -> apps.
 recon_module(core      DEPS Eigen3::Eigen opencv_core)
-recon_module(io        DEPS recon_core OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE OpenSSL::Crypto yaml-cpp opencv_imgcodecs)
+recon_module(io        DEPS recon_core fmt::fmt OpenEXR::OpenEXR OpenEXR::OpenEXRCore PkgConfig::LIBDEFLATE OpenSSL::Crypto yaml-cpp opencv_imgcodecs)
 recon_module(config    DEPS recon_core recon_io yaml-cpp fmt::fmt)
 recon_module(sources   DEPS recon_core recon_io recon_config fmt::fmt opencv_imgproc opencv_imgcodecs opencv_calib3d)
 recon_module(features  DEPS recon_core recon_io recon_config fmt::fmt opencv_features2d opencv_imgproc)

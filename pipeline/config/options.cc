@@ -1,5 +1,7 @@
 #include "pipeline/config/options.h"
 
+#include <fmt/format.h>
+
 #include <algorithm>
 #include <cstdio>
 
@@ -149,20 +151,18 @@ std::vector<double> YamlOptionReader::Parse<std::vector<double>>(const YAML::Nod
 std::string YamlOptionWriter::FormatNumber(double v) {
   // Shortest text that reads back to the same double; plain decimals (no exponent) in the range
   // people write by hand, so resolved jobs read like the job files.
-  char t[64];
   const double a = std::abs(v);
   if (v == 0 || (a >= 1e-6 && a < 1e15)) {
     for (int p = 1; p <= 20; ++p) {
-      std::snprintf(t, sizeof(t), "%.*f", p, v);
-      if (std::strtod(t, nullptr) == v) return t;
+      const std::string t = fmt::format("{:.{}f}", v, p);
+      if (std::strtod(t.c_str(), nullptr) == v) return t;
     }
   }
   for (int p = 1; p <= 17; ++p) {
-    std::snprintf(t, sizeof(t), "%.*g", p, v);
-    if (std::strtod(t, nullptr) == v) return t;
+    const std::string t = fmt::format("{:.{}g}", v, p);
+    if (std::strtod(t.c_str(), nullptr) == v) return t;
   }
-  std::snprintf(t, sizeof(t), "%.17g", v);
-  return t;
+  return fmt::format("{:.17g}", v);
 }
 
 }  // namespace recon

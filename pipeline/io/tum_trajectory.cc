@@ -5,7 +5,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fmt/format.h>
+
 #include <algorithm>
+#include <iterator>
 #include <fstream>
 #include <sstream>
 
@@ -67,13 +70,11 @@ std::string FormatTumTrajectory(const std::vector<StampedPose>& poses, const std
     while (std::getline(hs, l)) out += "# " + l + "\n";
   }
   out += "# timestamp tx ty tz qx qy qz qw\n";
-  char buf[256];
   for (const StampedPose& sp : poses) {
     const Eigen::Vector3d& t = sp.world_from_cam.translation;
     const Eigen::Quaterniond& q = sp.world_from_cam.rotation;
-    std::snprintf(buf, sizeof(buf), "%.6f %.10f %.10f %.10f %.12f %.12f %.12f %.12f\n", sp.timestamp_s, t.x(), t.y(),
-                  t.z(), q.x(), q.y(), q.z(), q.w());
-    out += buf;
+    fmt::format_to(std::back_inserter(out), "{:.6f} {:.10f} {:.10f} {:.10f} {:.12f} {:.12f} {:.12f} {:.12f}\n",
+                   sp.timestamp_s, t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w());
   }
   return out;
 }
