@@ -1,43 +1,20 @@
-# Each stage: stages/<stage>/<stage>.{h,cc} (Options + StageDef) and main.cc (thin CLI shell).
-# A stage whose folder does not exist yet is simply not built (the driver says so).
+# One library per stage of the stage table (pipeline/stage/stage_table.h): stages/<name>/*.cc, on
+# the stage framework. What each stage's code uses beyond the framework:
+set(extract_frames_DEPS         recon_sources)
+set(cache_features_DEPS         recon_features)
+set(filter_correspondences_DEPS recon_correspondence)
+set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_stage_cache_features)
+set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_stage_filter_correspondences
+                                recon_stage_cache_features)
+set(fuse_map_DEPS               recon_fusion recon_eval opencv_imgproc)
+
+recon_stage_table()
 set(all_stage_libs)
-set(all_stage_bins)
-macro(add_stage name bin)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/${name}.cc)
-    recon_stage(${name} ${ARGN})
-    list(APPEND all_stage_libs recon_stage_${name})
-    list(APPEND all_stage_bins ${name} ${bin})
+foreach(name ${RECON_STAGE_NAMES})
+  if(NOT DEFINED ${name}_DEPS)
+    message(FATAL_ERROR "stages/CMakeLists.txt: say what stage ${name} links (set(${name}_DEPS ...))")
   endif()
-endmacro()
-add_stage(extract_frames         recon-extract-frames         DEPS recon_sources)
-add_stage(cache_features         recon-cache-features         DEPS recon_features)
-add_stage(filter_correspondences recon-filter-correspondences DEPS recon_correspondence)
-add_stage(align_pairs            recon-align-pairs            DEPS recon_registration recon_eval
-          recon_stage_cache_features)
-add_stage(refine_bundle          recon-refine-bundle          DEPS recon_optim recon_eval
-          recon_stage_filter_correspondences recon_stage_align_pairs)
-add_stage(fuse_map               recon-fuse-map               DEPS recon_fusion opencv_imgproc)
-
-# The stage registry (stages/registry.cc) knows every built stage; each define RECON_HAVE_<STAGE>.
-add_library(recon_stage_registry STATIC ${CMAKE_CURRENT_SOURCE_DIR}/registry.cc)
-target_link_libraries(recon_stage_registry PUBLIC ${all_stage_libs} recon_driver recon_sources recon_eval CLI11::CLI11)
-target_compile_options(recon_stage_registry PRIVATE ${RECON_WARNINGS})
-foreach(lib ${all_stage_libs})
-  string(REPLACE "recon_stage_" "" s ${lib})
-  string(TOUPPER ${s} S)
-  target_compile_definitions(recon_stage_registry PRIVATE RECON_HAVE_${S}=1)
+  recon_stage(${name} DEPS ${${name}_DEPS})
+  list(APPEND all_stage_libs recon_stage_${name})
 endforeach()
-
-list(LENGTH all_stage_bins nbins)
-if(nbins GREATER 0)
-  math(EXPR last "${nbins} - 1")
-  foreach(i RANGE 0 ${last} 2)
-    math(EXPR j "${i} + 1")
-    list(GET all_stage_bins ${i} name)
-    list(GET all_stage_bins ${j} bin)
-    add_executable(${bin} ${CMAKE_CURRENT_SOURCE_DIR}/${name}/main.cc)
-    target_link_libraries(${bin} PRIVATE recon_stage_registry)
-    target_compile_options(${bin} PRIVATE ${RECON_WARNINGS})
-  endforeach()
-endif()
-set(RECON_ALL_STAGE_LIBS ${all_stage_libs} recon_stage_registry CACHE INTERNAL "all stage libraries")
+set(RECON_ALL_STAGE_LIBS ${all_stage_libs} CACHE INTERNAL "all stage libraries")

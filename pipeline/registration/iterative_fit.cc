@@ -19,19 +19,11 @@ const char* ToString(IterativeFitStatus s) {
   return "unknown";
 }
 
-const char* ToString(OutlierRejection r) {
-  switch (r) {
-    case OutlierRejection::kSigma: return "sigma";
-    case OutlierRejection::kFraction: return "fraction";
-  }
-  return "unknown";
+Choices<OutlierRejection> OutlierRejectionChoices() {
+  return {{"sigma", OutlierRejection::kSigma}, {"fraction", OutlierRejection::kFraction}};
 }
 
-OutlierRejection ParseOutlierRejection(const std::string& name, const std::string& key) {
-  if (name == "sigma") return OutlierRejection::kSigma;
-  if (name == "fraction") return OutlierRejection::kFraction;
-  throw ConfigError("unknown outlier rejection '" + name + "' (expected sigma | fraction)", key);
-}
+std::string ToString(OutlierRejection r) { return OutlierRejectionChoices().NameOf(r); }
 
 void IterativeFitOptions::Check() const {
   auto fail = [](const std::string& field, const std::string& rule, double v) {
@@ -47,6 +39,27 @@ void IterativeFitOptions::Check() const {
   if (!(min_inlier_fraction >= 0 && min_inlier_fraction <= 1))
     fail("min_inlier_fraction", "must be in [0, 1]", min_inlier_fraction);
 }
+
+namespace {
+
+// *order: positions in res, worst first (ties by position, for determinism); returns how many of
+// them the rejection rule drops.
+size_t RankForDropping(const std::vector<double>& res, double mse_m2, const IterativeFitOptions& options,
+                       std::vector<size_t>* order) {
+  order->resize(res.size());
+  std::iota(order->begin(), order->end(), size_t{0});
+  std::sort(order->begin(), order->end(), [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
+  size_t drop = 0;
+  if (options.rejection == OutlierRejection::kSigma) {
+    const double thr = options.sigma_factor * std::sqrt(mse_m2);
+    while (drop < order->size() && res[(*order)[drop]] > thr) ++drop;
+  } else {
+    drop = static_cast<size_t>(std::ceil(options.drop_fraction * res.size()));
+  }
+  return drop;
+}
+
+}  // namespace
 
 IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
                                      const std::vector<Eigen::Vector3d>& target, const IterativeFitOptions& options) {
@@ -109,17 +122,8 @@ IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
       result.status = IterativeFitStatus::kNotConverged;
       return result;
     }
-    // Candidates to drop, worst first (ties by input index, for determinism).
-    std::vector<size_t> order(idx.size());
-    std::iota(order.begin(), order.end(), size_t{0});
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
-    size_t drop = 0;
-    if (options.rejection == OutlierRejection::kSigma) {
-      const double thr = options.sigma_factor * std::sqrt(result.mse_m2);
-      while (drop < order.size() && res[order[drop]] > thr) ++drop;
-    } else {
-      drop = static_cast<size_t>(std::ceil(options.drop_fraction * idx.size()));
-    }
+    std::vector<size_t> order;
+    size_t drop = RankForDropping(res, result.mse_m2, options, &order);
     if (drop == 0) {  // every residual is within k * RMS: the data are just noisier than the threshold
       result.status = IterativeFitStatus::kNotConverged;
       return result;
