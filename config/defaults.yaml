@@ -95,6 +95,7 @@ stages:
         octaves: 4                            # integer, >= 1; maximum octave evolution
         octave_layers: 4                      # integer, >= 1; sublevels per octave
     depth_window_px: 2                        # integer, px, in [0, 10]; radius of the window searched for a valid depth at a keypoint
+    max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
   filter_correspondences:                   # pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures
     pairs:                                    # which frame pairs
       mode: consecutive                       # string, one of consecutive|window; consecutive (i, i+1), or window (i with the next `window` frames)

@@ -68,7 +68,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const std::vector<const FrameEntry*> frames = index.OkFrames();
   if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");
   // The key of each frame's cache entry: its content and everything that shapes the detection.
-  const std::string options_key = Sha256Hex(OptionsToYaml(o) + "\n" + CacheFeaturesStage().producer);
+  const std::string options_key =
+      Sha256Hex(OptionsToYaml<FeatureDetectionOptions>(o) + "\n" + CacheFeaturesStage().producer);
   StageReport report;
   const int n = static_cast<int>(frames.size());
   std::vector<FrameOutcome> out(n);
@@ -126,6 +127,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     << (done ? total_kp / done : 0) << " keypoints/frame";
   if (zero) s << ", " << zero << " frames without features";
   report.summary = s.str();
+  FailAboveFraction(static_cast<int64_t>(report.failures.size()), n, o.max_failed_fraction, "frames", &report);
   if (done == 0) report.status = StageStatus::kFailed;
   return report;
 }

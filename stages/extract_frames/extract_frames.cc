@@ -294,7 +294,6 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     if (!f.empty()) throw OutputError(ctx.stage_dir, "cannot write extracted frames: " + f);
   size_t with_reference = 0;
   const int64_t ok = WriteFrameTables(ctx, out_k, results, &report, &with_reference);
-  const double failed_fraction = static_cast<double>(report.failures.size()) / n;
   report.manifest.counts["frames"] = ok;
   report.manifest.counts["frames_listed"] = n;
   report.manifest.counts["undistorted"] = undistort ? 1 : 0;
@@ -302,12 +301,12 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   std::ostringstream sum;
   sum << ok << "/" << n << " frames, " << out_k.width << "x" << out_k.height << (undistort ? ", undistorted" : "")
       << (with_reference == 0 ? "" : ", " + std::to_string(with_reference) + " with reference poses");
-  if (ok == 0 || failed_fraction > o.max_failed_fraction) {
-    report.status = StageStatus::kFailed;
-    sum << "; " << report.failures.size() << " frames unreadable (> max_failed_fraction " << o.max_failed_fraction
-        << ")";
-  }
   report.summary = sum.str();
+  FailAboveFraction(static_cast<int64_t>(report.failures.size()), n, o.max_failed_fraction, "frames", &report);
+  if (ok == 0 && report.status != StageStatus::kFailed) {
+    report.status = StageStatus::kFailed;
+    report.summary += "; no frame could be read";
+  }
   return report;
 }
 

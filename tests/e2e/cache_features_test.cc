@@ -133,6 +133,26 @@ TEST(CacheFeatures, FlatFrameGivesZeroFeaturesNotAnError) {
   EXPECT_EQ(ReadFeatureFile(d / "ws/flat/20_features/000000.feat").features.size(), 0u);
 }
 
+TEST(CacheFeatures, FailsAboveMaxFailedFractionOfUnreadableFrames) {
+  testing::TempDir d;
+  const std::string job = Job(d);  // 4 frames
+  for (const char* f : {"000001.png", "000002.png"}) {  // truncated after extraction
+    const std::string path = d / (std::string("ws/syn/10_frames/color/") + f);
+    const std::string bytes = testing::ReadText(path);
+    testing::WriteText(path, bytes.substr(0, bytes.size() / 2));
+  }
+  StageReport r = RunOne(CacheFeaturesStage(), "20_features", job);
+  EXPECT_EQ(r.status, StageStatus::kFailed) << r.summary;  // 2 of 4 > the default 0.1
+  EXPECT_NE(r.summary.find("max_failed_fraction"), std::string::npos) << r.summary;
+  EXPECT_FALSE(FileExists(d / "ws/syn/20_features/manifest.yaml"));
+  r = RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.max_failed_fraction=0.5"});
+  ASSERT_EQ(r.status, StageStatus::kOk) << r.summary;
+  ASSERT_EQ(r.failures.size(), 2u);
+  EXPECT_EQ(r.failures[0].reason, "unreadable_frame");
+  EXPECT_EQ(r.failures[0].item, 1);
+  EXPECT_EQ(r.manifest.counts.at("frames"), 2);
+}
+
 TEST(CacheFeatures, MissingFramesStageIsAClearError) {
   testing::TempDir d;
   const std::string job = d / "job.yaml";
