@@ -62,15 +62,13 @@ bool Slab(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const Eigen::Vecto
   return true;
 }
 
-// One procedural, non-repeating texture: multi-octave value noise plus random shapes at scales
-// from 25 cm down to a few texels, drawn large first so fine detail stays on top.
-cv::Mat GenerateTexture(int cols, int rows, double texel_m, uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<float> uni(0.0f, 1.0f);
-  auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
+using TextureRng = std::mt19937_64;
+using TextureUniform = std::uniform_real_distribution<float>;
 
-  // Value noise, accumulated on a grid of ~1 cm cells (coarsest octave 50 cm, finest >= 3 cells)
-  // and upsampled once: the fine detail comes from the shapes below.
+// Value noise, accumulated on a grid of ~1 cm cells (coarsest octave 50 cm, finest >= 3 cells)
+// and upsampled once to cols x rows: the fine detail comes from the shapes drawn on top.
+cv::Mat ValueNoise(int cols, int rows, double texel_m, TextureRng& rng, TextureUniform& uni) {
+  auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
   const int f = std::max(1, int(0.01 / texel_m));
   const int lw = cols / f + 2, lh = rows / f + 2;
   const double low_texel = texel_m * f;
@@ -98,61 +96,75 @@ cv::Mat GenerateTexture(int cols, int rows, double texel_m, uint64_t seed) {
     cv::resize(low8, up, cv::Size(lw * f, lh * f), 0, 0, cv::INTER_LINEAR);
     out = up(cv::Rect(0, 0, cols, rows)).clone();
   }
+  return out;
+}
 
-  const double area_m2 = double(cols) * rows * texel_m * texel_m;
+// One random shape of scale s (m) onto out: a disc, ring, rectangle, polygon, line or glyphs.
+void DrawRandomShape(double s, double texel_m, TextureRng& rng, TextureUniform& uni, cv::Mat* out_image) {
+  auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
   static const char kGlyphs[] = "ABCDEFGHKLMNPRSTUVWXYZ0123456789#%&@";
+  cv::Mat& out = *out_image;
+  const int cols = out.cols, rows = out.rows;
+  const double size_px = s * U(0.5, 1.0) / texel_m;
+  const cv::Point2d c(U(-size_px, cols + size_px), U(-size_px, rows + size_px));
+  const double k = uni(rng) < 0.5 ? U(0.05, 0.45) : U(0.6, 1.0);
+  const cv::Scalar col(255 * k * U(0.2, 1), 255 * k * U(0.2, 1), 255 * k * U(0.2, 1));
+  const int type = int(uni(rng) * 6.0f);
+  const double angle = U(0, 2 * M_PI);
+  switch (type) {
+    case 0:
+      cv::circle(out, c, std::max(1, int(size_px / 2)), col, cv::FILLED, cv::LINE_AA);
+      break;
+    case 1:
+      cv::circle(out, c, std::max(1, int(size_px / 2)), col, std::max(1, int(size_px / 8)), cv::LINE_AA);
+      break;
+    case 2: {
+      const cv::RotatedRect rr(cv::Point2f(float(c.x), float(c.y)),
+                               cv::Size2f(float(size_px), float(size_px * U(0.3, 1.0))), float(angle * 57.3));
+      cv::Point2f p4[4];
+      rr.points(p4);
+      cv::Point pts[4];
+      for (int j = 0; j < 4; ++j) pts[j] = cv::Point(int(std::lround(p4[j].x)), int(std::lround(p4[j].y)));
+      cv::fillConvexPoly(out, pts, 4, col, cv::LINE_AA);
+      break;
+    }
+    case 3: {
+      const int nv = 3 + int(uni(rng) * 3.0f);
+      cv::Point pts[6];
+      for (int j = 0; j < nv; ++j) {
+        const double a = angle + 2 * M_PI * (j + U(-0.3, 0.3)) / nv, r = 0.5 * size_px * U(0.4, 1.0);
+        pts[j] = cv::Point(int(std::lround(c.x + r * std::cos(a))), int(std::lround(c.y + r * std::sin(a))));
+      }
+      const cv::Point* pp = pts;
+      cv::fillPoly(out, &pp, &nv, 1, col, cv::LINE_AA);
+      break;
+    }
+    case 4: {
+      const cv::Point2d d(std::cos(angle) * size_px, std::sin(angle) * size_px);
+      cv::line(out, c - d, c + d, col, std::max(1, int(size_px / 7)), cv::LINE_AA);
+      break;
+    }
+    default: {
+      char text[4] = {0, 0, 0, 0};
+      const int nc = 1 + int(uni(rng) * 3.0f);
+      for (int j = 0; j < nc; ++j) text[j] = kGlyphs[size_t(uni(rng) * (sizeof(kGlyphs) - 1)) % (sizeof(kGlyphs) - 1)];
+      cv::putText(out, text, c, cv::FONT_HERSHEY_SIMPLEX, size_px / 22.0, col, std::max(1, int(size_px / 10)),
+                  cv::LINE_AA);
+      break;
+    }
+  }
+}
+
+// One procedural, non-repeating texture: multi-octave value noise plus random shapes at scales
+// from 25 cm down to a few texels, drawn large first so fine detail stays on top.
+cv::Mat GenerateTexture(int cols, int rows, double texel_m, uint64_t seed) {
+  TextureRng rng(seed);
+  TextureUniform uni(0.0f, 1.0f);
+  cv::Mat out = ValueNoise(cols, rows, texel_m, rng, uni);
+  const double area_m2 = double(cols) * rows * texel_m * texel_m;
   for (double s = 0.25; s >= 5.0 * texel_m; s *= 0.5) {
     const int n = int(std::lround(0.22 * area_m2 / (s * s)));
-    for (int i = 0; i < n; ++i) {
-      const double size_px = s * U(0.5, 1.0) / texel_m;
-      const cv::Point2d c(U(-size_px, cols + size_px), U(-size_px, rows + size_px));
-      const double k = uni(rng) < 0.5 ? U(0.05, 0.45) : U(0.6, 1.0);
-      const cv::Scalar col(255 * k * U(0.2, 1), 255 * k * U(0.2, 1), 255 * k * U(0.2, 1));
-      const int type = int(uni(rng) * 6.0f);
-      const double angle = U(0, 2 * M_PI);
-      switch (type) {
-        case 0:
-          cv::circle(out, c, std::max(1, int(size_px / 2)), col, cv::FILLED, cv::LINE_AA);
-          break;
-        case 1:
-          cv::circle(out, c, std::max(1, int(size_px / 2)), col, std::max(1, int(size_px / 8)), cv::LINE_AA);
-          break;
-        case 2: {
-          const cv::RotatedRect rr(cv::Point2f(float(c.x), float(c.y)),
-                                   cv::Size2f(float(size_px), float(size_px * U(0.3, 1.0))), float(angle * 57.3));
-          cv::Point2f p4[4];
-          rr.points(p4);
-          cv::Point pts[4];
-          for (int j = 0; j < 4; ++j) pts[j] = cv::Point(int(std::lround(p4[j].x)), int(std::lround(p4[j].y)));
-          cv::fillConvexPoly(out, pts, 4, col, cv::LINE_AA);
-          break;
-        }
-        case 3: {
-          const int nv = 3 + int(uni(rng) * 3.0f);
-          cv::Point pts[6];
-          for (int j = 0; j < nv; ++j) {
-            const double a = angle + 2 * M_PI * (j + U(-0.3, 0.3)) / nv, r = 0.5 * size_px * U(0.4, 1.0);
-            pts[j] = cv::Point(int(std::lround(c.x + r * std::cos(a))), int(std::lround(c.y + r * std::sin(a))));
-          }
-          const cv::Point* pp = pts;
-          cv::fillPoly(out, &pp, &nv, 1, col, cv::LINE_AA);
-          break;
-        }
-        case 4: {
-          const cv::Point2d d(std::cos(angle) * size_px, std::sin(angle) * size_px);
-          cv::line(out, c - d, c + d, col, std::max(1, int(size_px / 7)), cv::LINE_AA);
-          break;
-        }
-        default: {
-          char text[4] = {0, 0, 0, 0};
-          const int nc = 1 + int(uni(rng) * 3.0f);
-          for (int j = 0; j < nc; ++j) text[j] = kGlyphs[size_t(uni(rng) * (sizeof(kGlyphs) - 1)) % (sizeof(kGlyphs) - 1)];
-          cv::putText(out, text, c, cv::FONT_HERSHEY_SIMPLEX, size_px / 22.0, col, std::max(1, int(size_px / 10)),
-                      cv::LINE_AA);
-          break;
-        }
-      }
-    }
+    for (int i = 0; i < n; ++i) DrawRandomShape(s, texel_m, rng, uni, &out);
   }
   return out;
 }
@@ -181,38 +193,18 @@ struct FrameBox {
   int index;
 };
 
-}  // namespace
+using SceneRng = std::mt19937_64;
+using SceneUniform = std::uniform_real_distribution<double>;
 
-void SyntheticSceneOptions::Check() const {
-  Require(wall_distance_m >= 0.3 && wall_distance_m <= 8.0, "wall_distance_m", "in [0.3, 8] m", wall_distance_m);
-  Require(camera_height_m > 0.1 && camera_height_m < room_height_m - 0.1, "camera_height_m",
-          "in (0.1, room_height_m - 0.1) m", camera_height_m);
-  Require(camera_x_max_m >= camera_x_min_m, "camera_x_max_m", ">= camera_x_min_m", camera_x_max_m);
-  Require(camera_x_max_m - camera_x_min_m <= 40.0, "camera_x_max_m", "at most 40 m from camera_x_min_m",
-          camera_x_max_m);
-  Require(camera_z_max_m >= camera_z_min_m, "camera_z_max_m", ">= camera_z_min_m", camera_z_max_m);
-  Require(camera_z_min_m > 0.05, "camera_z_min_m", "> 0.05 m (above the floor)", camera_z_min_m);
-  Require(camera_z_max_m < room_height_m - 0.05, "camera_z_max_m", "< room_height_m - 0.05 m", camera_z_max_m);
-  Require(room_height_m >= 1.0 && room_height_m <= 10.0, "room_height_m", "in [1, 10] m", room_height_m);
-  Require(texel_m >= 0.0005 && texel_m <= 0.05, "texel_m", "in [0.0005, 0.05] m", texel_m);
-  Require(far_texel_m >= 0.0005 && far_texel_m <= 0.05, "far_texel_m", "in [0.0005, 0.05] m", far_texel_m);
-}
+// World x and z range over which boxes are placed: the band the cameras see.
+struct BoxBand {
+  double x0, x1, z0, z1;
+};
 
-SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) {
-  opts_.Check();
-  const double d = opts_.wall_distance_m;
-  std::mt19937_64 rng(MixSeed64(opts_.seed ^ 0x5CE4E0000ull));
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
+// Wall-mounted boxes over the band; they protrude at most ~0.32 d from the front wall.
+void AddWallBoxes(const BoxBand& band, double d, SceneRng& rng, SceneUniform& uni, std::vector<SyntheticBox>* boxes) {
   auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
-
-  // Room: wide enough that no view along the camera range sees past the dressed front wall.
-  room_min_ = Eigen::Vector3d(opts_.camera_x_min_m - 0.9 * d - 1.0, -(d + 1.5), 0.0);
-  room_max_ = Eigen::Vector3d(opts_.camera_x_max_m + 0.9 * d + 1.0, 0.0, opts_.room_height_m);
-
-  // Wall-mounted boxes over the band the cameras see; they protrude at most ~0.32 d.
-  const double bx0 = opts_.camera_x_min_m - 0.8 * d - 0.3, bx1 = opts_.camera_x_max_m + 0.8 * d + 0.3;
-  const double bz0 = std::max(0.08, opts_.camera_z_min_m - 0.45 * d);
-  const double bz1 = std::min(opts_.room_height_m - 0.08, opts_.camera_z_max_m + 0.45 * d);
+  const double bx0 = band.x0, bx1 = band.x1, bz0 = band.z0, bz1 = band.z1;
   const int n_wall = std::clamp(int(std::lround(0.35 * (bx1 - bx0) * (bz1 - bz0) / (0.075 * d * d))), 4, 400);
   for (int i = 0; i < n_wall; ++i) {
     SyntheticBox b;
@@ -233,71 +225,226 @@ SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) 
     double cy = -0.7 * ext_y;
     if (cy - ext_y < -0.32 * d) cy = -0.32 * d + ext_y;
     b.center = Eigen::Vector3d(U(bx0, bx1), cy, U(bz0, bz1));
-    boxes_.push_back(b);
+    boxes->push_back(b);
   }
-  // Free-standing floor boxes in front of the wall (parallax and occlusions) when the floor is in view.
-  if (d >= 1.2) {
-    const int n_floor = std::max(2, int(std::lround((bx1 - bx0) / (0.9 * d))));
-    for (int i = 0; i < n_floor; ++i) {
-      SyntheticBox b;
-      b.half_extent = 0.5 * Eigen::Vector3d(d * U(0.2, 0.45), d * U(0.15, 0.35), std::min(1.4, d * U(0.3, 0.7)));
-      const double yaw = uni(rng) < 0.5 ? 0.0 : U(-0.8, 0.8);
-      b.world_from_box = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-      const double ext_y = b.world_from_box.row(1).cwiseAbs().dot(b.half_extent);
-      double cy = U(-0.55 * d, -0.2 * d);
-      if (cy - ext_y < -0.7 * d) cy = -0.7 * d + ext_y;
-      b.center = Eigen::Vector3d(U(bx0, bx1), cy, b.half_extent.z());
-      boxes_.push_back(b);
+}
+
+// Free-standing floor boxes in front of the wall (parallax and occlusions).
+void AddFloorBoxes(const BoxBand& band, double d, SceneRng& rng, SceneUniform& uni, std::vector<SyntheticBox>* boxes) {
+  auto U = [&](double a, double b) { return a + (b - a) * uni(rng); };
+  const double bx0 = band.x0, bx1 = band.x1;
+  const int n_floor = std::max(2, int(std::lround((bx1 - bx0) / (0.9 * d))));
+  for (int i = 0; i < n_floor; ++i) {
+    SyntheticBox b;
+    b.half_extent = 0.5 * Eigen::Vector3d(d * U(0.2, 0.45), d * U(0.15, 0.35), std::min(1.4, d * U(0.3, 0.7)));
+    const double yaw = uni(rng) < 0.5 ? 0.0 : U(-0.8, 0.8);
+    b.world_from_box = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const double ext_y = b.world_from_box.row(1).cwiseAbs().dot(b.half_extent);
+    double cy = U(-0.55 * d, -0.2 * d);
+    if (cy - ext_y < -0.7 * d) cy = -0.7 * d + ext_y;
+    b.center = Eigen::Vector3d(U(bx0, bx1), cy, b.half_extent.z());
+    boxes->push_back(b);
+  }
+}
+
+// True when box face (axis, positive) lies flush with or behind the front wall, or under the floor.
+bool BoxFaceHidden(const SyntheticBox& b, int axis, bool positive, const Eigen::Vector3d& room_min,
+                   const Eigen::Vector3d& room_max) {
+  const int u = kTexU[axis], v = kTexV[axis];
+  bool behind_wall = true, under_floor = true;
+  for (int corner = 0; corner < 4; ++corner) {
+    Eigen::Vector3d pb = Eigen::Vector3d::Zero();
+    pb[axis] = (positive ? 1.0 : -1.0) * b.half_extent[axis];
+    pb[u] = (corner & 1 ? 1.0 : -1.0) * b.half_extent[u];
+    pb[v] = (corner & 2 ? 1.0 : -1.0) * b.half_extent[v];
+    const Eigen::Vector3d pw = b.center + b.world_from_box * pb;
+    behind_wall &= pw.y() >= room_max.y() - 1e-9;
+    under_floor &= pw.z() <= room_min.z() + 1e-9;
+  }
+  return behind_wall || under_floor;
+}
+
+// Per-frame data of every box in front of the camera (world ray d(u, v) = du * u + dv * v + d0,
+// camera centre c, camera rotation R), with conservative screen rectangles; boxes wholly behind
+// the camera or off screen are left out.
+std::vector<FrameBox> FrameBoxes(const std::vector<SyntheticBox>& boxes, const Eigen::Matrix3d& R,
+                                 const Eigen::Vector3d& c, const Eigen::Vector3d& du, const Eigen::Vector3d& dv,
+                                 const Eigen::Vector3d& d0, const Intrinsics& K) {
+  const int W = K.width, H = K.height;
+  std::vector<FrameBox> fboxes;
+  fboxes.reserve(boxes.size());
+  for (size_t k = 0; k < boxes.size(); ++k) {
+    const SyntheticBox& b = boxes[k];
+    const Eigen::Matrix3d Rt = b.world_from_box.transpose();
+    FrameBox f;
+    f.o = Rt * (c - b.center);
+    f.du = Rt * du, f.dv = Rt * dv, f.d0 = Rt * d0, f.h = b.half_extent;
+    f.index = int(k);
+    bool behind_all = true, any_behind = false;
+    double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Eigen::Vector3d pb((corner & 1 ? 1 : -1) * b.half_extent.x(), (corner & 2 ? 1 : -1) * b.half_extent.y(),
+                               (corner & 4 ? 1 : -1) * b.half_extent.z());
+      const Eigen::Vector3d pc = R.transpose() * (b.center + b.world_from_box * pb - c);
+      if (pc.z() > 1e-3) {
+        behind_all = false;
+        const double u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
+        umin = std::min(umin, u), umax = std::max(umax, u), vmin = std::min(vmin, v), vmax = std::max(vmax, v);
+      } else {
+        any_behind = true;
+      }
+    }
+    if (behind_all) continue;
+    if (any_behind) {
+      f.u0 = 0, f.u1 = W - 1, f.v0 = 0, f.v1 = H - 1;
+    } else {
+      if (umax < -1.0 || vmax < -1.0 || umin > W || vmin > H) continue;
+      f.u0 = std::max(0, int(std::floor(umin)) - 1), f.u1 = std::min(W - 1, int(std::ceil(umax)) + 1);
+      f.v0 = std::max(0, int(std::floor(vmin)) - 1), f.v1 = std::min(H - 1, int(std::ceil(vmax)) + 1);
+    }
+    fboxes.push_back(f);
+  }
+  return fboxes;
+}
+
+// The boxes whose screen rectangle covers one image row, with their row ray bases
+// base[k] = dv * v + d0 in box k's frame.
+struct RowBoxes {
+  std::vector<const FrameBox*> boxes;
+  std::vector<Eigen::Vector3d> base;
+};
+
+// Nearest hit of one pixel's ray: ray parameter t (= depth), face axis and side, and the box
+// (index into RowBoxes, -1 for a room face).
+struct PixelHit {
+  double t = kInf;
+  int axis = 0;
+  bool pos = false;
+  int box = -1;
+};
+
+// Room: the camera at c is inside, so the ray d leaves through the nearest exit face.
+inline PixelHit RoomExit(const Eigen::Vector3d& c, const Eigen::Vector3d& d, const Eigen::Vector3d& rmin,
+                         const Eigen::Vector3d& rmax) {
+  PixelHit hit;
+  for (int i = 0; i < 3; ++i) {
+    if (d[i] == 0.0) continue;
+    const bool pos = d[i] > 0.0;
+    const double t = ((pos ? rmax[i] : rmin[i]) - c[i]) / d[i];
+    if (t < hit.t) hit.t = t, hit.axis = i, hit.pos = pos;
+  }
+  return hit;
+}
+
+// Replaces *hit by the nearest box entry of pixel column u of the row, if nearer.
+inline void NearestBoxEntry(const RowBoxes& row, int u, PixelHit* hit) {
+  for (size_t k = 0; k < row.boxes.size(); ++k) {
+    const FrameBox& f = *row.boxes[k];
+    if (u < f.u0 || u > f.u1) continue;
+    const Eigen::Vector3d db = row.base[k] + f.du * double(u);
+    double tn = -kInf, tf = kInf;
+    int an = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double inv = 1.0 / db[i];
+      double t1 = (-f.h[i] - f.o[i]) * inv, t2 = (f.h[i] - f.o[i]) * inv;
+      if (t1 > t2) std::swap(t1, t2);
+      if (t1 > tn) tn = t1, an = i;
+      if (t2 < tf) tf = t2;
+    }
+    if (tn <= tf && tn > 0.0 && tn < hit->t) {
+      hit->t = tn, hit->axis = an, hit->box = int(k);
+      hit->pos = db[an] < 0.0;  // entering through the +h face when travelling towards -axis
     }
   }
+}
 
-  // Surfaces: face f = 2 * axis + (positive side ? 1 : 0); texture u along kTexU[axis], v along kTexV[axis].
+}  // namespace
+
+void SyntheticSceneOptions::Check() const {
+  Require(wall_distance_m >= 0.3 && wall_distance_m <= 8.0, "wall_distance_m", "in [0.3, 8] m", wall_distance_m);
+  Require(camera_height_m > 0.1 && camera_height_m < room_height_m - 0.1, "camera_height_m",
+          "in (0.1, room_height_m - 0.1) m", camera_height_m);
+  Require(camera_x_max_m >= camera_x_min_m, "camera_x_max_m", ">= camera_x_min_m", camera_x_max_m);
+  Require(camera_x_max_m - camera_x_min_m <= 40.0, "camera_x_max_m", "at most 40 m from camera_x_min_m",
+          camera_x_max_m);
+  Require(camera_z_max_m >= camera_z_min_m, "camera_z_max_m", ">= camera_z_min_m", camera_z_max_m);
+  Require(camera_z_min_m > 0.05, "camera_z_min_m", "> 0.05 m (above the floor)", camera_z_min_m);
+  Require(camera_z_max_m < room_height_m - 0.05, "camera_z_max_m", "< room_height_m - 0.05 m", camera_z_max_m);
+  Require(room_height_m >= 1.0 && room_height_m <= 10.0, "room_height_m", "in [1, 10] m", room_height_m);
+  Require(texel_m >= 0.0005 && texel_m <= 0.05, "texel_m", "in [0.0005, 0.05] m", texel_m);
+  Require(far_texel_m >= 0.0005 && far_texel_m <= 0.05, "far_texel_m", "in [0.0005, 0.05] m", far_texel_m);
+}
+
+// What a surface's texture is made from: its size, world normal (for shading) and texel edge.
+struct SyntheticScene::SurfacePlan {
+  Eigen::Vector3d extent, normal;
+  double texel = 0.0;
+  bool hidden = false;  // box faces flush with or behind the front wall or the floor
+};
+
+SyntheticScene::SyntheticScene(const SyntheticSceneOptions& opts) : opts_(opts) {
+  opts_.Check();
+  const double d = opts_.wall_distance_m;
+  SceneRng rng(MixSeed64(opts_.seed ^ 0x5CE4E0000ull));
+  SceneUniform uni(0.0, 1.0);
+
+  // Room: wide enough that no view along the camera range sees past the dressed front wall.
+  room_min_ = Eigen::Vector3d(opts_.camera_x_min_m - 0.9 * d - 1.0, -(d + 1.5), 0.0);
+  room_max_ = Eigen::Vector3d(opts_.camera_x_max_m + 0.9 * d + 1.0, 0.0, opts_.room_height_m);
+
+  const double bx0 = opts_.camera_x_min_m - 0.8 * d - 0.3, bx1 = opts_.camera_x_max_m + 0.8 * d + 0.3;
+  const double bz0 = std::max(0.08, opts_.camera_z_min_m - 0.45 * d);
+  const double bz1 = std::min(opts_.room_height_m - 0.08, opts_.camera_z_max_m + 0.45 * d);
+  const BoxBand band{bx0, bx1, bz0, bz1};
+  AddWallBoxes(band, d, rng, uni, &boxes_);
+  // Floor boxes only when the floor is in view.
+  if (d >= 1.2) AddFloorBoxes(band, d, rng, uni, &boxes_);
+  BuildTextures(PlanSurfaces());
+}
+
+// Surfaces: face f = 2 * axis + (positive side ? 1 : 0); texture u along kTexU[axis], v along kTexV[axis].
+std::vector<SyntheticScene::SurfacePlan> SyntheticScene::PlanSurfaces() const {
   const int n_surfaces = 6 + 6 * int(boxes_.size());
-  textures_.resize(static_cast<size_t>(n_surfaces));
-  const Eigen::Vector3d light = Eigen::Vector3d(-0.35, -0.6, 0.72).normalized();
-  const size_t ns = static_cast<size_t>(n_surfaces);
-  std::vector<Eigen::Vector3d> extent(ns), normal(ns);
-  std::vector<double> texel(ns);
-  std::vector<char> hidden(ns, 0);  // box faces flush with or behind the front wall or the floor
+  std::vector<SurfacePlan> plan(static_cast<size_t>(n_surfaces));
   for (int s = 0; s < n_surfaces; ++s) {
     const int face = s % 6, axis = face / 2;
     const bool positive = face % 2 == 1;
+    SurfacePlan& p = plan[size_t(s)];
     if (s < 6) {
-      extent[s] = room_max_ - room_min_;
-      normal[s] = (positive ? -1.0 : 1.0) * Eigen::Vector3d::Unit(axis);  // room faces look inwards
-      texel[s] = (axis == 1 && positive) ? opts_.texel_m : opts_.far_texel_m;
+      p.extent = room_max_ - room_min_;
+      p.normal = (positive ? -1.0 : 1.0) * Eigen::Vector3d::Unit(axis);  // room faces look inwards
+      p.texel = (axis == 1 && positive) ? opts_.texel_m : opts_.far_texel_m;
     } else {
       const SyntheticBox& b = boxes_[size_t(s / 6 - 1)];
-      extent[s] = 2.0 * b.half_extent;
-      normal[s] = b.world_from_box * ((positive ? 1.0 : -1.0) * Eigen::Vector3d::Unit(axis));
-      texel[s] = opts_.texel_m;
-      const int u = kTexU[axis], v = kTexV[axis];
-      bool behind_wall = true, under_floor = true;
-      for (int corner = 0; corner < 4; ++corner) {
-        Eigen::Vector3d pb = Eigen::Vector3d::Zero();
-        pb[axis] = (positive ? 1.0 : -1.0) * b.half_extent[axis];
-        pb[u] = (corner & 1 ? 1.0 : -1.0) * b.half_extent[u];
-        pb[v] = (corner & 2 ? 1.0 : -1.0) * b.half_extent[v];
-        const Eigen::Vector3d pw = b.center + b.world_from_box * pb;
-        behind_wall &= pw.y() >= room_max_.y() - 1e-9;
-        under_floor &= pw.z() <= room_min_.z() + 1e-9;
-      }
-      hidden[s] = behind_wall || under_floor;
+      p.extent = 2.0 * b.half_extent;
+      p.normal = b.world_from_box * ((positive ? 1.0 : -1.0) * Eigen::Vector3d::Unit(axis));
+      p.texel = opts_.texel_m;
+      p.hidden = BoxFaceHidden(b, axis, positive, room_min_, room_max_);
     }
   }
+  return plan;
+}
+
+// One texture mip chain per surface, generated in parallel (each from its own seed, so the
+// result does not depend on the thread count).
+void SyntheticScene::BuildTextures(const std::vector<SurfacePlan>& plan) {
+  const int n_surfaces = int(plan.size());
+  textures_.resize(static_cast<size_t>(n_surfaces));
+  const Eigen::Vector3d light = Eigen::Vector3d(-0.35, -0.6, 0.72).normalized();
 #pragma omp parallel for schedule(dynamic)
   for (int s = 0; s < n_surfaces; ++s) {
+    const SurfacePlan& p = plan[size_t(s)];
     const int axis = (s % 6) / 2;
-    const int cols = int(std::ceil(extent[s][kTexU[axis]] / texel[s])) + 2;
-    const int rows = int(std::ceil(extent[s][kTexV[axis]] / texel[s])) + 2;
+    const int cols = int(std::ceil(p.extent[kTexU[axis]] / p.texel)) + 2;
+    const int rows = int(std::ceil(p.extent[kTexV[axis]] / p.texel)) + 2;
     Texture& t = textures_[size_t(s)];
-    t.inv_texel = float(1.0 / texel[s]);
-    t.shade_q8 = int(std::lround(256.0 * (0.55 + 0.45 * std::max(0.0, normal[s].dot(light)))));
-    if (hidden[s]) {  // never visible: a flat placeholder instead of a texture
+    t.inv_texel = float(1.0 / p.texel);
+    t.shade_q8 = int(std::lround(256.0 * (0.55 + 0.45 * std::max(0.0, p.normal.dot(light)))));
+    if (p.hidden) {  // never visible: a flat placeholder instead of a texture
       t.levels.emplace_back(4, 4, CV_8UC3, cv::Scalar(128, 128, 128));
       continue;
     }
-    t.levels.push_back(GenerateTexture(cols, rows, texel[s], MixSeed64(opts_.seed * 0x100000001B3ull + uint64_t(s))));
+    t.levels.push_back(GenerateTexture(cols, rows, p.texel, MixSeed64(opts_.seed * 0x100000001B3ull + uint64_t(s))));
     while (std::min(t.levels.back().cols, t.levels.back().rows) >= 8) {
       cv::Mat next;
       cv::pyrDown(t.levels.back(), next);
@@ -359,54 +506,20 @@ void SyntheticScene::Render(const Rigid3d& world_from_cam, const Intrinsics& K, 
   const Eigen::Vector3d d0 = R.col(2) - K.cx / K.fx * R.col(0) - K.cy / K.fy * R.col(1);
   const float inv_f = float(1.0 / std::sqrt(K.fx * K.fy));
 
-  std::vector<FrameBox> fboxes;
-  fboxes.reserve(boxes_.size());
-  for (size_t k = 0; k < boxes_.size(); ++k) {
-    const SyntheticBox& b = boxes_[k];
-    const Eigen::Matrix3d Rt = b.world_from_box.transpose();
-    FrameBox f;
-    f.o = Rt * (c - b.center);
-    f.du = Rt * du, f.dv = Rt * dv, f.d0 = Rt * d0, f.h = b.half_extent;
-    f.index = int(k);
-    bool behind_all = true, any_behind = false;
-    double umin = kInf, umax = -kInf, vmin = kInf, vmax = -kInf;
-    for (int corner = 0; corner < 8; ++corner) {
-      const Eigen::Vector3d pb((corner & 1 ? 1 : -1) * b.half_extent.x(), (corner & 2 ? 1 : -1) * b.half_extent.y(),
-                               (corner & 4 ? 1 : -1) * b.half_extent.z());
-      const Eigen::Vector3d pc = R.transpose() * (b.center + b.world_from_box * pb - c);
-      if (pc.z() > 1e-3) {
-        behind_all = false;
-        const double u = K.fx * pc.x() / pc.z() + K.cx, v = K.fy * pc.y() / pc.z() + K.cy;
-        umin = std::min(umin, u), umax = std::max(umax, u), vmin = std::min(vmin, v), vmax = std::max(vmax, v);
-      } else {
-        any_behind = true;
-      }
-    }
-    if (behind_all) continue;
-    if (any_behind) {
-      f.u0 = 0, f.u1 = W - 1, f.v0 = 0, f.v1 = H - 1;
-    } else {
-      if (umax < -1.0 || vmax < -1.0 || umin > W || vmin > H) continue;
-      f.u0 = std::max(0, int(std::floor(umin)) - 1), f.u1 = std::min(W - 1, int(std::ceil(umax)) + 1);
-      f.v0 = std::max(0, int(std::floor(vmin)) - 1), f.v1 = std::min(H - 1, int(std::ceil(vmax)) + 1);
-    }
-    fboxes.push_back(f);
-  }
-
-  std::vector<const FrameBox*> row_boxes;
-  std::vector<Eigen::Vector3d> row_base;
-  row_boxes.reserve(fboxes.size());
-  row_base.reserve(fboxes.size());
+  const std::vector<FrameBox> fboxes = FrameBoxes(boxes_, R, c, du, dv, d0, K);
+  RowBoxes row;
+  row.boxes.reserve(fboxes.size());
+  row.base.reserve(fboxes.size());
   const Eigen::Vector3d& rmin = room_min_;
   const Eigen::Vector3d& rmax = room_max_;
 
   for (int v = 0; v < H; ++v) {
-    row_boxes.clear();
-    row_base.clear();
+    row.boxes.clear();
+    row.base.clear();
     for (const FrameBox& f : fboxes)
       if (v >= f.v0 && v <= f.v1) {
-        row_boxes.push_back(&f);
-        row_base.push_back(f.dv * double(v) + f.d0);
+        row.boxes.push_back(&f);
+        row.base.push_back(f.dv * double(v) + f.d0);
       }
     const Eigen::Vector3d room_row = dv * double(v) + d0;
     const double b_cam = (v - K.cy) / K.fy;
@@ -414,49 +527,24 @@ void SyntheticScene::Render(const Rigid3d& world_from_cam, const Intrinsics& K, 
     float* drow = depth_m32f->ptr<float>(v);
     for (int u = 0; u < W; ++u) {
       const Eigen::Vector3d d = room_row + du * double(u);
-      // Room: the camera is inside, so the ray leaves through the nearest exit face.
-      double t_best = kInf;
-      int axis_best = 0;
-      bool pos_best = false;
-      for (int i = 0; i < 3; ++i) {
-        if (d[i] == 0.0) continue;
-        const bool pos = d[i] > 0.0;
-        const double t = ((pos ? rmax[i] : rmin[i]) - c[i]) / d[i];
-        if (t < t_best) t_best = t, axis_best = i, pos_best = pos;
-      }
-      int box_best = -1;
-      for (size_t k = 0; k < row_boxes.size(); ++k) {
-        const FrameBox& f = *row_boxes[k];
-        if (u < f.u0 || u > f.u1) continue;
-        const Eigen::Vector3d db = row_base[k] + f.du * double(u);
-        double tn = -kInf, tf = kInf;
-        int an = 0;
-        for (int i = 0; i < 3; ++i) {
-          const double inv = 1.0 / db[i];
-          double t1 = (-f.h[i] - f.o[i]) * inv, t2 = (f.h[i] - f.o[i]) * inv;
-          if (t1 > t2) std::swap(t1, t2);
-          if (t1 > tn) tn = t1, an = i;
-          if (t2 < tf) tf = t2;
-        }
-        if (tn <= tf && tn > 0.0 && tn < t_best) {
-          t_best = tn, axis_best = an, box_best = int(k);
-          pos_best = db[an] < 0.0;  // entering through the +h face when travelling towards -axis
-        }
-      }
+      PixelHit hit = RoomExit(c, d, rmin, rmax);
+      NearestBoxEntry(row, u, &hit);
+      const double t_best = hit.t;
+      const int axis_best = hit.axis;
       const int j = kTexU[axis_best], l = kTexV[axis_best];
       const double a_cam = (u - K.cx) / K.fx;
       const float ray_norm = std::sqrt(float(a_cam * a_cam + b_cam * b_cam + 1.0));
       int surface;
       double su, sv, d_axis;
-      if (box_best < 0) {
-        surface = 2 * axis_best + (pos_best ? 1 : 0);
+      if (hit.box < 0) {
+        surface = 2 * axis_best + (hit.pos ? 1 : 0);
         su = c[j] + t_best * d[j] - rmin[j];
         sv = c[l] + t_best * d[l] - rmin[l];
         d_axis = d[axis_best];
       } else {
-        const FrameBox& f = *row_boxes[size_t(box_best)];
-        const Eigen::Vector3d db = row_base[size_t(box_best)] + f.du * double(u);
-        surface = 6 + 6 * f.index + 2 * axis_best + (pos_best ? 1 : 0);
+        const FrameBox& f = *row.boxes[size_t(hit.box)];
+        const Eigen::Vector3d db = row.base[size_t(hit.box)] + f.du * double(u);
+        surface = 6 + 6 * f.index + 2 * axis_best + (hit.pos ? 1 : 0);
         su = f.o[j] + t_best * db[j] + f.h[j];
         sv = f.o[l] + t_best * db[l] + f.h[l];
         d_axis = db[axis_best];

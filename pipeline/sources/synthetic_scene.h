@@ -87,6 +87,9 @@ class SyntheticScene {
     float inv_texel = 0.0f;       // texels per metre at level 0
     int shade_q8 = 256;           // lambertian factor of the face (fixed light) in 1/256, colour multiplier
   };
+  struct SurfacePlan;  // per surface: what its texture is made from (.cc)
+  std::vector<SurfacePlan> PlanSurfaces() const;  // from the room and boxes_
+  void BuildTextures(const std::vector<SurfacePlan>& plan);  // fills textures_
   void SampleColor(int surface, double u_m, double v_m, float footprint_m, uint8_t* bgr) const;
 
   SyntheticSceneOptions opts_;
