@@ -388,97 +388,141 @@ int PaperRansacIterations(double p_good, double p_fail, int sample_size) {
   return std::max(1, static_cast<int>(std::ceil(l)));
 }
 
+namespace {
+
+// Sampling constants of one estimate: squared inlier threshold and squared minimum spread.
+struct SampleGates {
+  double thr2, spread2;
+};
+
+// The paper's fixed L iterations of 4-point samples; the best-scoring transform, false if no
+// sample could be fitted.
+bool BestOfPaperSamples(const Points& src, const Points& tgt, const Packed& packed, const RansacOptions& opts,
+                        double thr2, std::mt19937_64& rng, RansacResult* res, Rigid3d* best_T) {
+  const int n = static_cast<int>(src.size());
+  int best_count = -1;
+  const int L = PaperRansacIterations(opts.p_good, opts.p_fail, 4);
+  int idx[4];
+  for (int k = 0; k < L; ++k) {
+    ++res->iterations;
+    SampleDistinct(rng, n, 4, idx);
+    Rigid3d T;
+    if (!FitMinimalSample(src, tgt, idx, 4, &T)) continue;
+    const int c = CountInliers(packed, T, thr2, nullptr);
+    if (c > best_count) {
+      best_count = c;
+      *best_T = T;
+    }
+  }
+  return best_count >= 0;
+}
+
+// GOODSAC candidates: transforms fitted to well-spread 4-point samples of the inlier set.
+std::vector<Rigid3d> GoodsacCandidates(const Points& src, const Points& tgt, const std::vector<int>& best_inliers,
+                                       const RansacOptions& opts, double spread2, std::mt19937_64& rng) {
+  const int m = static_cast<int>(best_inliers.size());
+  std::vector<Rigid3d> cands;
+  if (m >= 4) {
+    for (int c = 0; c < opts.goodsac_candidates; ++c) {
+      int q[4], g[4];
+      bool found = false;
+      for (int attempt = 0; attempt < 10 && !found; ++attempt) {
+        SampleDistinct(rng, m, 4, q);
+        for (int a = 0; a < 4; ++a) g[a] = best_inliers[q[a]];
+        found = WellSpread(src, g, 4, spread2);
+      }
+      Rigid3d T;
+      if (found && FitMinimalSample(src, tgt, g, 4, &T)) cands.push_back(T);
+    }
+  }
+  return cands;
+}
+
+// Halves the (non-empty) candidate set by 2-means until fewer than goodsac_max_kept remain and
+// returns the kept cluster's representative: the candidate nearest its centroid (ties: first;
+// `fallback` when no distance is finite).
+Rigid3d ReduceCandidates(const std::vector<Rigid3d>& cands, const RansacOptions& opts, const Rigid3d& fallback,
+                         RansacResult* res) {
+  std::vector<Feature> feats;
+  feats.reserve(cands.size());
+  for (const Rigid3d& T : cands) feats.push_back(TransformFeature(T, opts.kmeans_rotation_scale_m));
+  std::vector<int> members(cands.size());
+  for (size_t i = 0; i < members.size(); ++i) members[i] = static_cast<int>(i);
+  while (static_cast<int>(members.size()) >= opts.goodsac_max_kept) {
+    std::vector<int> bigger = LargerOfTwoMeans(feats, members);
+    if (bigger.empty() || bigger.size() == members.size()) break;
+    members.swap(bigger);
+  }
+  res->candidates_kept = static_cast<int>(members.size());
+  Feature centroid = Feature::Zero();
+  for (int i : members) centroid += feats[i];
+  centroid /= static_cast<double>(members.size());
+  Rigid3d best_T = fallback;
+  double best_d = std::numeric_limits<double>::infinity();
+  for (int i : members) {
+    const double d = (feats[i] - centroid).squaredNorm();
+    if (d < best_d) {
+      best_d = d;
+      best_T = cands[i];
+    }
+  }
+  return best_T;
+}
+
+// kPaperGoodsac hypothesis: best of L samples, then the GOODSAC candidates' representative.
+bool PaperGoodsacHypothesis(const Points& src, const Points& tgt, const Packed& packed, const RansacOptions& opts,
+                            const SampleGates& gates, std::mt19937_64& rng, RansacResult* res, Rigid3d* best_T) {
+  if (!BestOfPaperSamples(src, tgt, packed, opts, gates.thr2, rng, res, best_T)) return false;
+  std::vector<int> best_inliers;
+  CountInliers(packed, *best_T, gates.thr2, &best_inliers);
+  const std::vector<Rigid3d> cands = GoodsacCandidates(src, tgt, best_inliers, opts, gates.spread2, rng);
+  res->candidates = static_cast<int>(cands.size());
+  if (!cands.empty()) *best_T = ReduceCandidates(cands, opts, *best_T, res);
+  return true;
+}
+
+// kAdaptive hypothesis: 3-point samples until the confidence-based iteration count is reached.
+bool AdaptiveHypothesis(const Points& src, const Points& tgt, const Packed& packed, const RansacOptions& opts,
+                        const SampleGates& gates, std::mt19937_64& rng, RansacResult* res, Rigid3d* best_T) {
+  const int n = static_cast<int>(src.size());
+  int best_count = -1;
+  int idx[3];
+  long needed = opts.max_iterations;
+  while (res->iterations < opts.min_iterations ||
+         (res->iterations < needed && res->iterations < opts.max_iterations)) {
+    ++res->iterations;
+    SampleDistinct(rng, n, 3, idx);
+    if (!WellSpread(src, idx, 3, gates.spread2)) continue;
+    Rigid3d T;
+    if (!FitMinimalSample(src, tgt, idx, 3, &T)) continue;
+    const int c = CountInliers(packed, T, gates.thr2, nullptr);
+    if (c > best_count) {
+      best_count = c;
+      *best_T = T;
+      const double w3 = std::pow(double(c) / n, 3);
+      needed = w3 >= 1.0 ? 0 : static_cast<long>(std::ceil(std::log(1.0 - opts.confidence) / std::log(1.0 - w3)));
+    }
+  }
+  return best_count >= 0;
+}
+
+}  // namespace
+
 RansacResult EstimateRigidRansac(const Points& src, const Points& tgt, const RansacOptions& opts, uint64_t seed) {
   RECON_CHECK(src.size() == tgt.size());
   RansacResult res;
   const int n = static_cast<int>(src.size());
-  const double thr2 = opts.inlier_threshold_m * opts.inlier_threshold_m;
-  const double spread2 = opts.goodsac_min_spread_m * opts.goodsac_min_spread_m;
+  const SampleGates gates{opts.inlier_threshold_m * opts.inlier_threshold_m,
+                          opts.goodsac_min_spread_m * opts.goodsac_min_spread_m};
   std::mt19937_64 rng(seed);
   const Packed packed(src, tgt);
   Rigid3d best_T;
-  int best_count = -1;
-  std::vector<int> best_inliers;
-
   if (opts.method == RansacMethod::kPaperGoodsac) {
     if (n < 4) return res;
-    const int L = PaperRansacIterations(opts.p_good, opts.p_fail, 4);
-    int idx[4];
-    for (int k = 0; k < L; ++k) {
-      ++res.iterations;
-      SampleDistinct(rng, n, 4, idx);
-      Rigid3d T;
-      if (!FitMinimalSample(src, tgt, idx, 4, &T)) continue;
-      const int c = CountInliers(packed, T, thr2, nullptr);
-      if (c > best_count) {
-        best_count = c;
-        best_T = T;
-      }
-    }
-    if (best_count < 0) return res;
-    CountInliers(packed, best_T, thr2, &best_inliers);
-    // GOODSAC candidates from the inlier set.
-    const int m = static_cast<int>(best_inliers.size());
-    std::vector<Rigid3d> cands;
-    if (m >= 4) {
-      for (int c = 0; c < opts.goodsac_candidates; ++c) {
-        int q[4], g[4];
-        bool found = false;
-        for (int attempt = 0; attempt < 10 && !found; ++attempt) {
-          SampleDistinct(rng, m, 4, q);
-          for (int a = 0; a < 4; ++a) g[a] = best_inliers[q[a]];
-          found = WellSpread(src, g, 4, spread2);
-        }
-        Rigid3d T;
-        if (found && FitMinimalSample(src, tgt, g, 4, &T)) cands.push_back(T);
-      }
-    }
-    res.candidates = static_cast<int>(cands.size());
-    if (!cands.empty()) {
-      std::vector<Feature> feats;
-      feats.reserve(cands.size());
-      for (const Rigid3d& T : cands) feats.push_back(TransformFeature(T, opts.kmeans_rotation_scale_m));
-      std::vector<int> members(cands.size());
-      for (size_t i = 0; i < members.size(); ++i) members[i] = static_cast<int>(i);
-      while (static_cast<int>(members.size()) >= opts.goodsac_max_kept) {
-        std::vector<int> bigger = LargerOfTwoMeans(feats, members);
-        if (bigger.empty() || bigger.size() == members.size()) break;
-        members.swap(bigger);
-      }
-      res.candidates_kept = static_cast<int>(members.size());
-      // The kept cluster's representative: the candidate nearest its centroid (ties: first).
-      Feature centroid = Feature::Zero();
-      for (int i : members) centroid += feats[i];
-      centroid /= static_cast<double>(members.size());
-      double best_d = std::numeric_limits<double>::infinity();
-      for (int i : members) {
-        const double d = (feats[i] - centroid).squaredNorm();
-        if (d < best_d) {
-          best_d = d;
-          best_T = cands[i];
-        }
-      }
-    }
+    if (!PaperGoodsacHypothesis(src, tgt, packed, opts, gates, rng, &res, &best_T)) return res;
   } else {
     if (n < 3) return res;
-    int idx[3];
-    long needed = opts.max_iterations;
-    while (res.iterations < opts.min_iterations ||
-           (res.iterations < needed && res.iterations < opts.max_iterations)) {
-      ++res.iterations;
-      SampleDistinct(rng, n, 3, idx);
-      if (!WellSpread(src, idx, 3, spread2)) continue;
-      Rigid3d T;
-      if (!FitMinimalSample(src, tgt, idx, 3, &T)) continue;
-      const int c = CountInliers(packed, T, thr2, nullptr);
-      if (c > best_count) {
-        best_count = c;
-        best_T = T;
-        const double w3 = std::pow(double(c) / n, 3);
-        needed = w3 >= 1.0 ? 0 : static_cast<long>(std::ceil(std::log(1.0 - opts.confidence) / std::log(1.0 - w3)));
-      }
-    }
-    if (best_count < 0) return res;
+    if (!AdaptiveHypothesis(src, tgt, packed, opts, gates, rng, &res, &best_T)) return res;
   }
 
   Rigid3d T = best_T;
