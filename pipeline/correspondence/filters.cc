@@ -312,28 +312,31 @@ void AreaFilterOptions::Check() const {
   Require(threshold_m2 > 0 || relative_tolerance > 0, "threshold_m2", "> 0 when relative_tolerance is 0", threshold_m2);
 }
 
-FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, CorrespondenceSet* set) {
-  CheckSetSizes(*set);
-  FilterStats st;
-  const std::vector<int> kept = set->KeptIndices();
+namespace {
+
+// The triangles of the area test, vertices as indices into kept, and whether each one's source
+// and target areas disagree.
+struct AreaTriangles {
+  std::vector<std::array<int, 3>> tri;
+  std::vector<char> bad;
+};
+
+// Draws per_point triangles at every kept entry (random partners or its nearest neighbours)
+// and tests each once.
+AreaTriangles TestTriangles(const AreaFilterOptions& opts, uint64_t seed, const std::vector<int>& kept, int per_point,
+                            const CorrespondenceSet& set) {
   const int n = static_cast<int>(kept.size());
-  st.input = n;
-  if (n < opts.min_pairs) return st;
-  // Each triangle votes for its three vertices, so a point takes part in triangles_per_point
-  // triangles on average while only a third of them is drawn per point. Triangles are drawn and
-  // tested once; later passes drop the triangles with a rejected vertex and re-vote.
   std::mt19937_64 rng(seed);
-  const int per = std::max(1, (opts.triangles_per_point + 2) / 3);
-  const int per_point = opts.selection == TriangleSelection::kRandom ? per : std::min(per, n - 2);
   const size_t nt = size_t(n) * per_point;
-  std::vector<std::array<int, 3>> tri(nt);
-  std::vector<char> bad(nt);
+  AreaTriangles out;
+  out.tri.resize(nt);
+  out.bad.resize(nt);
   // Compact float copies of the kept points (cache friendly; float is ample for areas of m^2 scale
   // against a 2.5e-5 m^2 tolerance).
   std::vector<Eigen::Vector3f> ps(n), pt(n);
   for (int a = 0; a < n; ++a) {
-    ps[a] = set->point_s[kept[a]].cast<float>();
-    pt[a] = set->point_t[kept[a]].cast<float>();
+    ps[a] = set.point_s[kept[a]].cast<float>();
+    pt[a] = set.point_t[kept[a]].cast<float>();
   }
   const float thr = static_cast<float>(opts.threshold_m2), rel = static_cast<float>(opts.relative_tolerance);
   // kNearest: the per_point + 1 nearest kept neighbours of each entry in the source frame, by
@@ -342,7 +345,7 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
   const int k_nn = per_point + 1;
   if (opts.selection == TriangleSelection::kNearest) {
     std::vector<Eigen::Vector3d> src(n);
-    for (int a = 0; a < n; ++a) src[a] = set->point_s[kept[a]];
+    for (int a = 0; a < n; ++a) src[a] = set.point_s[kept[a]];
     NearestNeighbours(src, k_nn, &nn);
   }
   for (int a = 0; a < n; ++a) {
@@ -365,10 +368,45 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
       const float as = 0.5f * (ps[b] - s0).cross(ps[c] - s0).norm();
       const float at = 0.5f * (pt[b] - t0).cross(pt[c] - t0).norm();
       const size_t e = size_t(a) * per_point + m;
-      tri[e] = {a, b, c};
-      bad[e] = std::abs(as - at) > thr + rel * std::max(as, at);
+      out.tri[e] = {a, b, c};
+      out.bad[e] = std::abs(as - at) > thr + rel * std::max(as, at);
     }
   }
+  return out;
+}
+
+// The bad-vote fraction above which an entry is dropped in this pass: max_bad_fraction, or with
+// `adaptive` midway between the typical (true) entry's bad fraction and 1 if that is lower (header).
+double BadFractionLimit(const AreaFilterOptions& opts, const std::vector<char>& alive, const std::vector<int>& nbad,
+                        const std::vector<int>& total, int alive_count) {
+  double limit = opts.max_bad_fraction;
+  if (opts.adaptive) {
+    const int n = static_cast<int>(alive.size());
+    std::vector<double> f;
+    f.reserve(alive_count);
+    for (int a = 0; a < n; ++a)
+      if (alive[a] && total[a] > 0) f.push_back(double(nbad[a]) / total[a]);
+    if (!f.empty()) limit = std::min(limit, 0.5 * (1.0 + Median(f)));
+  }
+  return limit;
+}
+
+}  // namespace
+
+FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, CorrespondenceSet* set) {
+  CheckSetSizes(*set);
+  FilterStats st;
+  const std::vector<int> kept = set->KeptIndices();
+  const int n = static_cast<int>(kept.size());
+  st.input = n;
+  if (n < opts.min_pairs) return st;
+  // Each triangle votes for its three vertices, so a point takes part in triangles_per_point
+  // triangles on average while only a third of them is drawn per point. Triangles are drawn and
+  // tested once; later passes drop the triangles with a rejected vertex and re-vote.
+  const int per = std::max(1, (opts.triangles_per_point + 2) / 3);
+  const int per_point = opts.selection == TriangleSelection::kRandom ? per : std::min(per, n - 2);
+  const AreaTriangles tested = TestTriangles(opts, seed, kept, per_point, *set);
+  const size_t nt = tested.tri.size();
   std::vector<char> alive(n, 1);
   std::vector<int> nbad(n), total(n);
   int alive_count = n;
@@ -377,22 +415,14 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
     std::fill(nbad.begin(), nbad.end(), 0);
     std::fill(total.begin(), total.end(), 0);
     for (size_t e = 0; e < nt; ++e) {
-      const auto& t = tri[e];
+      const auto& t = tested.tri[e];
       if (!alive[t[0]] || !alive[t[1]] || !alive[t[2]]) continue;
       for (int v : t) {
-        nbad[v] += bad[e];
+        nbad[v] += tested.bad[e];
         ++total[v];
       }
     }
-    double limit = opts.max_bad_fraction;
-    if (opts.adaptive) {
-      // Midway between the typical (true) entry's bad fraction and 1 (header).
-      std::vector<double> f;
-      f.reserve(alive_count);
-      for (int a = 0; a < n; ++a)
-        if (alive[a] && total[a] > 0) f.push_back(double(nbad[a]) / total[a]);
-      if (!f.empty()) limit = std::min(limit, 0.5 * (1.0 + Median(f)));
-    }
+    const double limit = BadFractionLimit(opts, alive, nbad, total, alive_count);
     std::vector<int> drop;
     for (int a = 0; a < n; ++a)
       if (alive[a] && total[a] > 0 && nbad[a] > limit * total[a]) drop.push_back(a);
