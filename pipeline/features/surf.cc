@@ -984,6 +984,158 @@ Workspace& ThreadWorkspace() {
   return ws;
 }
 
+// The pyramid levels keypoints were found on: input pixel = map_scale * level pixel + map_offset.
+struct PyramidLevels {
+  std::vector<cv::Mat> levels;  // blurred
+  std::vector<double> map_scale, map_offset;
+};
+
+// Detection on the image pyramid (opts.pyramid): candidates of every level into *candidates,
+// the levels into *pyr. ws.ii holds the input's integral when DetectSurf computed it.
+void DetectOnPyramid(const cv::Mat& gray, const SurfOptions& opts, Workspace& ws, PyramidLevels* pyr,
+                     std::vector<Keypoint>* candidates) {
+  Integral& ii = ws.ii;
+  std::vector<cv::Mat>& levels = pyr->levels;
+  std::vector<double>& map_scale = pyr->map_scale;
+  std::vector<double>& map_offset = pyr->map_offset;
+  // Levels j = 0, 1, ...: the image reduced by 2^(-j / levels_per_octave), each blurred to
+  // pre_blur_sigma of its own pixels, so the box filters see the same relative smoothing at
+  // every level. Level pixel x maps to input pixel (x + 0.5) * f - 0.5, f = input / level size.
+  const int per = opts.levels_per_octave;
+  // (base must not share gray's buffer when blurred: gray may be the caller's image.)
+  cv::Mat base;
+  const double target = opts.pre_blur_sigma;
+  if (target > 0.0)
+    cv::GaussianBlur(gray, base, cv::Size(0, 0), target);
+  else
+    base = gray;
+  Integral& lii = ws.lii;
+  const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
+  const int pad = opts.mirror_border ? (sides.back() - 1) / 2 + 1 : 0;
+  for (int j = 0; j < opts.octaves * per; ++j) {
+    cv::Mat level;
+    double a = 1.0, b = 0.0;
+    if (j == 0) {
+      level = base;
+    } else if (j >= per) {
+      cv::pyrDown(levels[j - per], level);  // level pixel x sits on pixel 2 x of the finer level
+      a = 2.0 * map_scale[j - per];
+      b = map_offset[j - per];
+      const double have = 0.5 * std::sqrt(target * target + 1.0);
+      if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
+    } else {
+      const double f = std::pow(2.0, -static_cast<double>(j) / per);
+      cv::resize(base, level, cv::Size(static_cast<int>(std::lround(gray.cols * f)), static_cast<int>(std::lround(gray.rows * f))),
+                 0, 0, cv::INTER_LINEAR);
+      const double have = target * f;
+      if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
+      a = static_cast<double>(gray.cols) / level.cols;  // cv::resize maps pixel centres
+      b = 0.5 * a - 0.5;
+    }
+    levels.push_back(level);
+    map_scale.push_back(a);
+    map_offset.push_back(b);
+    const int largest = sides.back();
+    if (level.cols < largest + 2 * opts.initial_step + 2 || level.rows < largest + 2 * opts.initial_step + 2) break;
+    const Integral* src = &ii;
+    if (j > 0 || target > 0.0 || pad > 0) {
+      ComputeIntegral(level, &lii, pad);
+      src = &lii;
+    }
+    std::vector<Layer>& layers = ws.layers;
+    layers.resize(sides.size());
+    for (size_t i = 0; i < sides.size(); ++i) {
+      LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, src->pad, &layers[i]);
+      layers[i].w2 = static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2));
+      layers[i].dense = false;
+      // The outer layers only serve the 3 x 3 x 3 test and fit of the few candidates that pass
+      // the in-layer pre-test: computed there (LayerDet), not on the whole grid.
+      if (i > 0 && i + 1 < sides.size()) ComputeLayer(*src, &layers[i]);
+    }
+    DetectOctave(*src, layers, opts, j, a, b, 1, candidates);
+  }
+}
+
+// Detection in the paper's scale space: box filters of growing size on the input's integral
+// (ws.ii), a coarser octave reusing the finer one's layers where their filter sizes agree.
+void DetectOnScaleSpace(const cv::Mat& gray, const SurfOptions& opts, Workspace& ws,
+                        std::vector<Keypoint>* candidates) {
+  Integral& ii = ws.ii;
+  std::vector<Layer>& prev = ws.prev;
+  std::vector<Layer>& layers = ws.layers;
+  const Integral* src = &ii;
+  if (opts.mirror_border) {  // pad by half the largest filter
+    ComputeIntegral(gray, &ws.lii, (3 * ((1 << opts.octaves) * opts.intervals + 1) - 1) / 2 + 1);
+    src = &ws.lii;
+  }
+  for (int o = 0; o < opts.octaves; ++o) {
+    const int step = opts.initial_step << o;
+    if ((gray.cols - 1) / step < 3 || (gray.rows - 1) / step < 3) break;
+    layers.resize(static_cast<size_t>(opts.intervals));
+    for (int i = 0; i < opts.intervals; ++i) {
+      const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
+      LayerGeometry(L, step, gray.cols, gray.rows, src->pad, &layers[i]);
+      layers[i].w2 = static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2));
+      const int fine = 2 * i + 1;  // same L in the previous octave
+      if (o > 0 && fine < opts.intervals && prev[fine].L == L)
+        SubsampleLayer(prev[fine], &layers[i]);
+      else
+        ComputeLayer(*src, &layers[i]);
+    }
+    DetectOctave(*src, layers, opts, o, 1.0, 0.0, 1, candidates);
+    std::swap(prev, layers);
+  }
+}
+
+// Orientation and descriptor of every keypoint in fs (rows of fs->descriptors, already sized):
+// from the pyramid levels' gradients, or from Haar responses on the input's integral (ws.ii).
+void DescribeKeypoints(const SurfOptions& opts, const PyramidLevels& pyr, Workspace& ws, FeatureSet* fs_out) {
+  FeatureSet& fs = *fs_out;
+  Integral& ii = ws.ii;
+  const std::vector<cv::Mat>& levels = pyr.levels;
+  const std::vector<double>& map_scale = pyr.map_scale;
+  const std::vector<double>& map_offset = pyr.map_offset;
+  const int n = static_cast<int>(fs.keypoints.size());
+  const bool upright = opts.upright;
+  const bool extended = opts.extended;
+  const bool from_levels = opts.pyramid && opts.gradients_from_levels;
+  std::vector<Gradient>& grads = ws.grads;
+  if (from_levels) {  // gradients of the levels that have keypoints (serially: deterministic)
+    grads.resize(levels.size());
+    std::vector<char> used(levels.size(), 0);
+    for (const Keypoint& kp : fs.keypoints) used[static_cast<size_t>(kp.octave)] = 1;
+    for (size_t j = 0; j < levels.size(); ++j)
+      if (used[j]) ComputeGradient(levels[j], &grads[j]);
+  }
+  // Visited by level, then row: neighbouring keypoints read the same gradient / integral rows
+  // (cache), the results do not depend on the order.
+  std::vector<int> visit(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) visit[i] = i;
+  std::sort(visit.begin(), visit.end(), [&](int p, int q) {
+    const Keypoint &kp = fs.keypoints[p], &kq = fs.keypoints[q];
+    if (kp.octave != kq.octave) return kp.octave < kq.octave;
+    if (kp.y != kq.y) return kp.y < kq.y;
+    return p < q;
+  });
+#pragma omp parallel for num_threads(opts.threads) schedule(dynamic, 16) if (opts.threads > 1)
+  for (int v = 0; v < n; ++v) {
+    const int i = visit[v];
+    Keypoint& kp = fs.keypoints[i];
+    float* desc = fs.descriptors.ptr<float>(i);
+    const float s = kp.size * 0.5f;
+    if (from_levels) {
+      const size_t j = static_cast<size_t>(kp.octave);
+      const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
+      const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
+      kp.angle_deg = upright ? -1.f : OrientationFromLevel(grads[j], cx, cy, sl);
+      DescriptorFromLevel(grads[j], cx, cy, sl, kp, upright, extended, opts.msurf, desc);
+    } else {
+      kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
+      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
+    }
+  }
+}
+
 }  // namespace
 
 std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vector<cv::Vec3f>& at, bool simd) {
@@ -1031,91 +1183,11 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   if (input_integral) ComputeIntegral(gray, &ii);
 
   std::vector<Keypoint> candidates;
-  std::vector<cv::Mat> levels;                // pyramid levels (blurred)
-  std::vector<double> map_scale, map_offset;  // input pixel = map_scale * level pixel + map_offset
-  if (opts.pyramid) {
-    // Levels j = 0, 1, ...: the image reduced by 2^(-j / levels_per_octave), each blurred to
-    // pre_blur_sigma of its own pixels, so the box filters see the same relative smoothing at
-    // every level. Level pixel x maps to input pixel (x + 0.5) * f - 0.5, f = input / level size.
-    const int per = opts.levels_per_octave;
-    // (base must not share gray's buffer when blurred: gray may be the caller's image.)
-    cv::Mat base;
-    const double target = opts.pre_blur_sigma;
-    if (target > 0.0)
-      cv::GaussianBlur(gray, base, cv::Size(0, 0), target);
-    else
-      base = gray;
-    Integral& lii = ws.lii;
-    const std::vector<int> sides = per == 1 ? std::vector<int>{9, 15, 21, 27} : std::vector<int>{9, 15, 21};
-    const int pad = opts.mirror_border ? (sides.back() - 1) / 2 + 1 : 0;
-    for (int j = 0; j < opts.octaves * per; ++j) {
-      cv::Mat level;
-      double a = 1.0, b = 0.0;
-      if (j == 0) {
-        level = base;
-      } else if (j >= per) {
-        cv::pyrDown(levels[j - per], level);  // level pixel x sits on pixel 2 x of the finer level
-        a = 2.0 * map_scale[j - per];
-        b = map_offset[j - per];
-        const double have = 0.5 * std::sqrt(target * target + 1.0);
-        if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
-      } else {
-        const double f = std::pow(2.0, -static_cast<double>(j) / per);
-        cv::resize(base, level, cv::Size(static_cast<int>(std::lround(gray.cols * f)), static_cast<int>(std::lround(gray.rows * f))),
-                   0, 0, cv::INTER_LINEAR);
-        const double have = target * f;
-        if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
-        a = static_cast<double>(gray.cols) / level.cols;  // cv::resize maps pixel centres
-        b = 0.5 * a - 0.5;
-      }
-      levels.push_back(level);
-      map_scale.push_back(a);
-      map_offset.push_back(b);
-      const int largest = sides.back();
-      if (level.cols < largest + 2 * opts.initial_step + 2 || level.rows < largest + 2 * opts.initial_step + 2) break;
-      const Integral* src = &ii;
-      if (j > 0 || target > 0.0 || pad > 0) {
-        ComputeIntegral(level, &lii, pad);
-        src = &lii;
-      }
-      std::vector<Layer>& layers = ws.layers;
-      layers.resize(sides.size());
-      for (size_t i = 0; i < sides.size(); ++i) {
-        LayerGeometry(sides[i], opts.initial_step, level.cols, level.rows, src->pad, &layers[i]);
-        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(sides[i], opts.scale_dependent_weight), 2));
-        layers[i].dense = false;
-        // The outer layers only serve the 3 x 3 x 3 test and fit of the few candidates that pass
-        // the in-layer pre-test: computed there (LayerDet), not on the whole grid.
-        if (i > 0 && i + 1 < sides.size()) ComputeLayer(*src, &layers[i]);
-      }
-      DetectOctave(*src, layers, opts, j, a, b, 1, &candidates);
-    }
-  } else {
-    std::vector<Layer>& prev = ws.prev;
-    std::vector<Layer>& layers = ws.layers;
-    const Integral* src = &ii;
-    if (opts.mirror_border) {  // pad by half the largest filter
-      ComputeIntegral(gray, &ws.lii, (3 * ((1 << opts.octaves) * opts.intervals + 1) - 1) / 2 + 1);
-      src = &ws.lii;
-    }
-    for (int o = 0; o < opts.octaves; ++o) {
-      const int step = opts.initial_step << o;
-      if ((gray.cols - 1) / step < 3 || (gray.rows - 1) / step < 3) break;
-      layers.resize(static_cast<size_t>(opts.intervals));
-      for (int i = 0; i < opts.intervals; ++i) {
-        const int L = 3 * ((1 << (o + 1)) * (i + 1) + 1);
-        LayerGeometry(L, step, gray.cols, gray.rows, src->pad, &layers[i]);
-        layers[i].w2 = static_cast<float>(std::pow(DxyWeight(L, opts.scale_dependent_weight), 2));
-        const int fine = 2 * i + 1;  // same L in the previous octave
-        if (o > 0 && fine < opts.intervals && prev[fine].L == L)
-          SubsampleLayer(prev[fine], &layers[i]);
-        else
-          ComputeLayer(*src, &layers[i]);
-      }
-      DetectOctave(*src, layers, opts, o, 1.0, 0.0, 1, &candidates);
-      std::swap(prev, layers);
-    }
-  }
+  PyramidLevels pyr;
+  if (opts.pyramid)
+    DetectOnPyramid(gray, opts, ws, &pyr, &candidates);
+  else
+    DetectOnScaleSpace(gray, opts, ws, &candidates);
 
   const std::vector<int> keep = SelectKeypoints(candidates, gray.cols, gray.rows, opts.max_keypoints, opts.grid_cols,
                                                 opts.grid_rows, opts.grid_fill);
@@ -1124,44 +1196,7 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
 
   const int n = static_cast<int>(fs.keypoints.size());
   fs.descriptors = cv::Mat(n, dim, CV_32F);
-  const bool upright = opts.upright;
-  const bool extended = opts.extended;
-  const bool from_levels = opts.pyramid && opts.gradients_from_levels;
-  std::vector<Gradient>& grads = ws.grads;
-  if (from_levels) {  // gradients of the levels that have keypoints (serially: deterministic)
-    grads.resize(levels.size());
-    std::vector<char> used(levels.size(), 0);
-    for (const Keypoint& kp : fs.keypoints) used[static_cast<size_t>(kp.octave)] = 1;
-    for (size_t j = 0; j < levels.size(); ++j)
-      if (used[j]) ComputeGradient(levels[j], &grads[j]);
-  }
-  // Visited by level, then row: neighbouring keypoints read the same gradient / integral rows
-  // (cache), the results do not depend on the order.
-  std::vector<int> visit(static_cast<size_t>(n));
-  for (int i = 0; i < n; ++i) visit[i] = i;
-  std::sort(visit.begin(), visit.end(), [&](int p, int q) {
-    const Keypoint &kp = fs.keypoints[p], &kq = fs.keypoints[q];
-    if (kp.octave != kq.octave) return kp.octave < kq.octave;
-    if (kp.y != kq.y) return kp.y < kq.y;
-    return p < q;
-  });
-#pragma omp parallel for num_threads(opts.threads) schedule(dynamic, 16) if (opts.threads > 1)
-  for (int v = 0; v < n; ++v) {
-    const int i = visit[v];
-    Keypoint& kp = fs.keypoints[i];
-    float* desc = fs.descriptors.ptr<float>(i);
-    const float s = kp.size * 0.5f;
-    if (from_levels) {
-      const size_t j = static_cast<size_t>(kp.octave);
-      const float a = static_cast<float>(map_scale[j]), b = static_cast<float>(map_offset[j]);
-      const float cx = (kp.x - b) / a, cy = (kp.y - b) / a, sl = s / a;
-      kp.angle_deg = upright ? -1.f : OrientationFromLevel(grads[j], cx, cy, sl);
-      DescriptorFromLevel(grads[j], cx, cy, sl, kp, upright, extended, opts.msurf, desc);
-    } else {
-      kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
-      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
-    }
-  }
+  DescribeKeypoints(opts, pyr, ws, &fs);
   return fs;
 }
 
