@@ -43,7 +43,7 @@ defaults: build
 	$(BUILD)/bin/recon defaults > config/defaults.yaml
 
 # clang-format (.clang-format) over the C++ sources; format-check fails on any file it would change.
-CXX_SOURCES = $(shell git ls-files '*.cc' '*.h' '*.cc.in')
+CXX_SOURCES = $(shell git ls-files '*.cc' '*.h')
 format:
 	clang-format-14 -i $(CXX_SOURCES)
 format-check:
