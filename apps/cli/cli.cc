@@ -158,7 +158,8 @@ int ReconMain(int argc, char** argv) {
       return kExitOk;
     }
     if (eval->parsed()) {
-      const TrajectoryEvaluation ev = EvaluateTrajectory(ReadTumTrajectory(eval_est), ReadTumTrajectory(eval_gt), eval_opts);
+      const TrajectoryEvaluation ev =
+          EvaluateTrajectory(ReadTumTrajectory(eval_est), ReadTumTrajectory(eval_gt), eval_opts);
       std::fputs(TrajectoryEvaluationToText(ev).c_str(), stdout);
       if (!eval_json.empty()) WriteFileAtomic(eval_json, TrajectoryEvaluationToJson(ev) + "\n");
       return kExitOk;

@@ -14,9 +14,10 @@ __attribute__((target("arch=x86-64"))) void CheckCpuSupportsBuild() {
 #if defined(__x86_64__) && defined(__AVX2__)
   __builtin_cpu_init();
   if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) {
-    std::fputs("error: this rgbd-recon build uses AVX2/FMA instructions (cmake RECON_ARCH=x86-64-v3), which this "
-               "CPU lacks; rebuild with cmake -DRECON_ARCH=x86-64\n",
-               stderr);
+    std::fputs(
+        "error: this rgbd-recon build uses AVX2/FMA instructions (cmake RECON_ARCH=x86-64-v3), which this "
+        "CPU lacks; rebuild with cmake -DRECON_ARCH=x86-64\n",
+        stderr);
     std::exit(kExitUsage);
   }
 #endif

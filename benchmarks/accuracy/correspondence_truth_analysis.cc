@@ -104,8 +104,10 @@ int Run(int argc, char** argv) {
     const FrameEntry& ei = index.frames[c.pair.i];
     const FrameEntry& ej = index.frames[c.pair.j];
     if (!ei.has_pose || !ej.has_pose) continue;
-    const FeatureSet fs = ReadFeatureFile(JoinPath(JoinPath(session, "20_features"), FeatureFileName(c.pair.i))).features;
-    const FeatureSet ft = ReadFeatureFile(JoinPath(JoinPath(session, "20_features"), FeatureFileName(c.pair.j))).features;
+    const FeatureSet fs =
+        ReadFeatureFile(JoinPath(JoinPath(session, "20_features"), FeatureFileName(c.pair.i))).features;
+    const FeatureSet ft =
+        ReadFeatureFile(JoinPath(JoinPath(session, "20_features"), FeatureFileName(c.pair.j))).features;
     const cv::Mat ds = LoadExtractedFrame(frames_dir, index, ei).depth_m;
     const cv::Mat dt = LoadExtractedFrame(frames_dir, index, ej).depth_m;
     const Rigid3d j_from_i = ej.world_from_cam.Inverse() * ei.world_from_cam;
@@ -134,7 +136,8 @@ int Run(int argc, char** argv) {
       std::printf("%u,%u,%zu,%s,%.4f,%.4f,%.5f,%.5f,%.5f,%.4f,%.4f,%d,%d,%.4f,%.4f,%.3f\n", c.pair.i, c.pair.j, k,
                   ToString(c.reasons[k]), ps.z(), pt.z(), (j_from_i * ps - pt).norm(),
                   interp ? (j_from_i_interp * ps - pt).norm() : -1.0,
-                  c.has_transform ? (c.j_from_i * ps - pt).norm() : -1.0, sps, spt, hs, ht, dtof(ti), dtof(tj), rot_deg);
+                  c.has_transform ? (c.j_from_i * ps - pt).norm() : -1.0, sps, spt, hs, ht, dtof(ti), dtof(tj),
+                  rot_deg);
     }
   }
   auto median = [](std::vector<double> v) {

@@ -70,7 +70,8 @@ cv::Matx33d RotScale(double angle_deg, double scale, cv::Size size) {
 
 std::vector<Transform> Transforms(cv::Size size, bool extra) {
   std::vector<Transform> t;
-  for (double a : {0.0, 15.0, 30.0, 45.0, 60.0, 90.0}) t.push_back({"rot " + std::to_string(int(a)), RotScale(a, 1.0, size)});
+  for (double a : {0.0, 15.0, 30.0, 45.0, 60.0, 90.0})
+    t.push_back({"rot " + std::to_string(int(a)), RotScale(a, 1.0, size)});
   for (double s : {0.5, 0.75, 1.5, 2.0}) {
     std::ostringstream n;
     n << "scale " << s;
@@ -230,22 +231,38 @@ void SetSurfOption(const std::string& kv, SurfOptions* o) {
   const double v = std::stod(kv.substr(eq + 1));
   if (k == "paper") {
     if (v != 0.0) *o = SurfOptions::Paper();
-  } else if (k == "hessian_threshold") o->hessian_threshold = v;
-  else if (k == "initial_step") o->initial_step = static_cast<int>(v);
-  else if (k == "octaves") o->octaves = static_cast<int>(v);
-  else if (k == "intervals") o->intervals = static_cast<int>(v);
-  else if (k == "max_interp_offset") o->max_interp_offset = v;
-  else if (k == "refine_iterations") o->refine_iterations = static_cast<int>(v);
-  else if (k == "edge_ratio") o->edge_ratio = v;
-  else if (k == "scale_dependent_weight") o->scale_dependent_weight = v != 0.0;
-  else if (k == "pyramid") o->pyramid = v != 0.0;
-  else if (k == "levels_per_octave") o->levels_per_octave = static_cast<int>(v);
-  else if (k == "pre_blur_sigma") o->pre_blur_sigma = v;
-  else if (k == "msurf") o->msurf = v != 0.0;
-  else if (k == "gradients_from_levels") o->gradients_from_levels = v != 0.0;
-  else if (k == "mirror_border") o->mirror_border = v != 0.0;
-  else if (k == "border_margin") o->border_margin = static_cast<int>(v);
-  else throw std::runtime_error("--surf: unknown key " + k);
+  } else if (k == "hessian_threshold")
+    o->hessian_threshold = v;
+  else if (k == "initial_step")
+    o->initial_step = static_cast<int>(v);
+  else if (k == "octaves")
+    o->octaves = static_cast<int>(v);
+  else if (k == "intervals")
+    o->intervals = static_cast<int>(v);
+  else if (k == "max_interp_offset")
+    o->max_interp_offset = v;
+  else if (k == "refine_iterations")
+    o->refine_iterations = static_cast<int>(v);
+  else if (k == "edge_ratio")
+    o->edge_ratio = v;
+  else if (k == "scale_dependent_weight")
+    o->scale_dependent_weight = v != 0.0;
+  else if (k == "pyramid")
+    o->pyramid = v != 0.0;
+  else if (k == "levels_per_octave")
+    o->levels_per_octave = static_cast<int>(v);
+  else if (k == "pre_blur_sigma")
+    o->pre_blur_sigma = v;
+  else if (k == "msurf")
+    o->msurf = v != 0.0;
+  else if (k == "gradients_from_levels")
+    o->gradients_from_levels = v != 0.0;
+  else if (k == "mirror_border")
+    o->mirror_border = v != 0.0;
+  else if (k == "border_margin")
+    o->border_margin = static_cast<int>(v);
+  else
+    throw std::runtime_error("--surf: unknown key " + k);
 }
 
 }  // namespace
@@ -267,17 +284,27 @@ int main(int argc, char** argv) {
       }
       return argv[++i];
     };
-    if (a == "--csv") csv_path = next();
-    else if (a == "--max-keypoints") max_keypoints = std::stoi(next());
-    else if (a == "--eps") eps = std::stod(next());
-    else if (a == "--detectors") detectors = next();
-    else if (a == "--surf") surf_settings.push_back(next());
-    else if (a == "--images") max_images = std::stoi(next());
-    else if (a == "--extra") extra = true;
-    else if (a == "--overlap") overlap = true;
+    if (a == "--csv")
+      csv_path = next();
+    else if (a == "--max-keypoints")
+      max_keypoints = std::stoi(next());
+    else if (a == "--eps")
+      eps = std::stod(next());
+    else if (a == "--detectors")
+      detectors = next();
+    else if (a == "--surf")
+      surf_settings.push_back(next());
+    else if (a == "--images")
+      max_images = std::stoi(next());
+    else if (a == "--extra")
+      extra = true;
+    else if (a == "--overlap")
+      overlap = true;
     else {
-      std::fprintf(stderr, "usage: %s [--csv FILE] [--max-keypoints N] [--eps PX] [--detectors surf,usurf,sift,orb,akaze]"
-                   " [--surf KEY=VALUE]... [--images N] [--extra] [--overlap]\n", argv[0]);
+      std::fprintf(stderr,
+                   "usage: %s [--csv FILE] [--max-keypoints N] [--eps PX] [--detectors surf,usurf,sift,orb,akaze]"
+                   " [--surf KEY=VALUE]... [--images N] [--extra] [--overlap]\n",
+                   argv[0]);
       return 2;
     }
   }
@@ -327,7 +354,8 @@ int main(int argc, char** argv) {
       cv::Mat B, valid;
       cv::warpPerspective(A, B, cv::Mat(tr.H), A.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0));
       cv::warpPerspective(ones, valid, cv::Mat(tr.H), A.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
-      cv::erode(valid, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * int(margin) + 1, 2 * int(margin) + 1)));
+      cv::erode(valid, valid,
+                cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * int(margin) + 1, 2 * int(margin) + 1)));
       if (tr.blur_sigma > 0) cv::GaussianBlur(B, B, cv::Size(0, 0), tr.blur_sigma);
       if (tr.brightness != 0) B.convertTo(B, CV_8U, 1.0, tr.brightness);
       for (size_t c = 0; c < configs.size(); ++c) {
@@ -344,8 +372,10 @@ int main(int argc, char** argv) {
   }
 
   if (overlap)
-    std::printf("Repeatability / matching score / precision, %%, mean over %zu images, overlap error < 40 %%, cap %d keypoints\n",
-                images.size(), max_keypoints);
+    std::printf(
+        "Repeatability / matching score / precision, %%, mean over %zu images, overlap error < 40 %%, cap %d "
+        "keypoints\n",
+        images.size(), max_keypoints);
   else
     std::printf("Repeatability / matching score / precision, %%, mean over %zu images, eps %.1f px, cap %d keypoints\n",
                 images.size(), eps, max_keypoints);

@@ -127,11 +127,16 @@ int main(int argc, char** argv) {
   std::string detectors = "surf,usurf,sift,orb,akaze";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--gap" && i + 1 < argc) gap = std::stoi(argv[++i]);
-    else if (a == "--every" && i + 1 < argc) every = std::stoi(argv[++i]);
-    else if (a == "--px" && i + 1 < argc) max_px = std::stod(argv[++i]);
-    else if (a == "--detectors" && i + 1 < argc) detectors = argv[++i];
-    else if (a == "--no-distortion") distortion = false;
+    if (a == "--gap" && i + 1 < argc)
+      gap = std::stoi(argv[++i]);
+    else if (a == "--every" && i + 1 < argc)
+      every = std::stoi(argv[++i]);
+    else if (a == "--px" && i + 1 < argc)
+      max_px = std::stod(argv[++i]);
+    else if (a == "--detectors" && i + 1 < argc)
+      detectors = argv[++i];
+    else if (a == "--no-distortion")
+      distortion = false;
     else {
       std::fprintf(stderr, "usage: %s [--gap N] [--every N] [--px PX] [--detectors list] [--no-distortion]\n", argv[0]);
       return 2;
@@ -229,8 +234,8 @@ int main(int argc, char** argv) {
       t.pairs += 1;
     }
   }
-  std::printf("tum_fr1_rpy_450_649: pairs (i, i+%d) for every %d-th i, ratio 0.8, correct within %.1f px%s\n", gap, every,
-              max_px, distortion ? "" : " (distortion ignored)");
+  std::printf("tum_fr1_rpy_450_649: pairs (i, i+%d) for every %d-th i, ratio 0.8, correct within %.1f px%s\n", gap,
+              every, max_px, distortion ? "" : " (distortion ignored)");
   std::printf("%-8s %6s %10s %9s %10s %9s %14s\n", "detector", "pairs", "keypoints", "matches", "checkable", "correct",
               "correct/pair");
   for (size_t c = 0; c < configs.size(); ++c) {

@@ -233,7 +233,8 @@ int RunPreset(const std::string& preset, int frames, const fs::path& out) {
   const SyntheticOptions opts = SessionOptions(preset, frames);
   WriteSyntheticTumFolder(opts, (dir / "tum").string());
   const SessionSource src = OpenTumFolder((dir / "tum").string());
-  if (!src.has_ground_truth || !src.intrinsics) throw InputError((dir / "tum").string(), "no ground truth or intrinsics");
+  if (!src.has_ground_truth || !src.intrinsics)
+    throw InputError((dir / "tum").string(), "no ground truth or intrinsics");
   const Intrinsics K = *src.intrinsics;
   std::vector<cv::Mat> colors(src.frames.size()), depths(src.frames.size());
 #pragma omp parallel for schedule(dynamic, 1)
@@ -267,10 +268,10 @@ int RunPreset(const std::string& preset, int frames, const fs::path& out) {
     t0 = std::chrono::steady_clock::now();
     const TsdfOptions ours;
     cv::Ptr<cv::kinfu::VolumeParams> p = cv::kinfu::VolumeParams::defaultParams(cv::kinfu::VolumeType::HASHTSDF);
-    cv::Ptr<cv::kinfu::Volume> cvol = cv::kinfu::makeVolume(
-        cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(ours.voxel_size_m), p->pose.matrix, p->raycastStepFactor,
-        static_cast<float>(ours.truncation_m), p->maxWeight, static_cast<float>(ours.depth_filter.max_depth_m),
-        p->resolution);
+    cv::Ptr<cv::kinfu::Volume> cvol =
+        cv::kinfu::makeVolume(cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(ours.voxel_size_m), p->pose.matrix,
+                              p->raycastStepFactor, static_cast<float>(ours.truncation_m), p->maxWeight,
+                              static_cast<float>(ours.depth_filter.max_depth_m), p->resolution);
     const cv::kinfu::Intr intr(static_cast<float>(K.fx), static_cast<float>(K.fy), static_cast<float>(K.cx),
                                static_cast<float>(K.cy));
     for (size_t i = 0; i < src.frames.size(); ++i) {
@@ -327,20 +328,29 @@ int Main(int argc, char** argv) {
       if (i + 1 >= argc) throw ConfigError("missing value after " + a);
       return argv[++i];
     };
-    if (a == "--out") out = next();
-    else if (a == "--frames") frames = std::stoi(next());
-    else if (a == "--threads") omp_set_num_threads(std::stoi(next()));
+    if (a == "--out")
+      out = next();
+    else if (a == "--frames")
+      frames = std::stoi(next());
+    else if (a == "--threads")
+      omp_set_num_threads(std::stoi(next()));
     else if (a == "--presets") {
       presets.clear();
       std::stringstream ss(next());
       std::string p;
       while (std::getline(ss, p, ',')) presets.push_back(p);
-    } else if (a == "--score") score_ply = next();
-    else if (a == "--projection-radius") g_projection_radius_m = std::stod(next());
-    else if (a == "--method") score_method = next();
-    else if (a == "--breakdown") g_breakdown = true;
-    else if (a == "--preset") presets = {next()};
-    else throw ConfigError("unknown argument '" + a + "'");
+    } else if (a == "--score")
+      score_ply = next();
+    else if (a == "--projection-radius")
+      g_projection_radius_m = std::stod(next());
+    else if (a == "--method")
+      score_method = next();
+    else if (a == "--breakdown")
+      g_breakdown = true;
+    else if (a == "--preset")
+      presets = {next()};
+    else
+      throw ConfigError("unknown argument '" + a + "'");
   }
   PrintHeader();
   if (!score_ply.empty()) {

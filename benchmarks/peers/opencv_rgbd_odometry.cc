@@ -79,11 +79,11 @@ struct Camera {
 };
 
 using Clock = std::chrono::steady_clock;
-double MsSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
+double MsSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
 
-std::string Join(const std::string& a, const std::string& b) { return a.empty() || a.back() == '/' ? a + b : a + "/" + b; }
+std::string Join(const std::string& a, const std::string& b) {
+  return a.empty() || a.back() == '/' ? a + b : a + "/" + b;
+}
 
 std::vector<FrameRow> ReadFramesTsv(const std::string& dir) {
   const std::string path = Join(dir, "frames.tsv");
@@ -172,8 +172,8 @@ cv::Mat ReadDepthExr(const std::string& path) {
 }
 
 struct LoadedFrame {
-  cv::Mat grey;      // CV_8UC1
-  cv::Mat depth_m;   // CV_32FC1, NaN = invalid
+  cv::Mat grey;     // CV_8UC1
+  cv::Mat depth_m;  // CV_32FC1, NaN = invalid
 };
 
 bool g_png_opencv = false;  // --png-reader opencv
@@ -240,7 +240,9 @@ double RotationAngleDeg(const cv::Matx44d& T) {
   const double c = std::clamp((T(0, 0) + T(1, 1) + T(2, 2) - 1.0) / 2.0, -1.0, 1.0);
   return std::acos(c) * 180.0 / M_PI;
 }
-double TranslationNorm(const cv::Matx44d& T) { return std::sqrt(T(0, 3) * T(0, 3) + T(1, 3) * T(1, 3) + T(2, 3) * T(2, 3)); }
+double TranslationNorm(const cv::Matx44d& T) {
+  return std::sqrt(T(0, 3) * T(0, 3) + T(1, 3) * T(1, 3) + T(2, 3) * T(2, 3));
+}
 
 cv::Matx44d InverseRigid(const cv::Matx44d& T) {
   cv::Matx44d inv = cv::Matx44d::eye();
@@ -301,13 +303,14 @@ double Median(std::vector<double> v) {
 }
 
 int Usage(const char* msg) {
-  std::fprintf(stderr,
-               "opencv_rgbd_odometry: %s\nusage: opencv_rgbd_odometry --frames DIR --method rgbd|icp|rgbdicp --out TRAJ.tum\n"
-               "         [--json STATS.json] [--threads 2] [--max-pairs 0] [--max-depth M]\n"
-               "         [--fallback constant_velocity|identity] [--rt-maps dst_from_src|src_from_dst]\n"
-               "         [--png-reader recon|opencv]\n"
-               "       opencv_rgbd_odometry --frames DIR --export-depth-npy OUT_DIR\n",
-               msg);
+  std::fprintf(
+      stderr,
+      "opencv_rgbd_odometry: %s\nusage: opencv_rgbd_odometry --frames DIR --method rgbd|icp|rgbdicp --out TRAJ.tum\n"
+      "         [--json STATS.json] [--threads 2] [--max-pairs 0] [--max-depth M]\n"
+      "         [--fallback constant_velocity|identity] [--rt-maps dst_from_src|src_from_dst]\n"
+      "         [--png-reader recon|opencv]\n"
+      "       opencv_rgbd_odometry --frames DIR --export-depth-npy OUT_DIR\n",
+      msg);
   return 2;
 }
 
@@ -315,7 +318,7 @@ int Usage(const char* msg) {
 
 int main(int argc, char** argv) {
   std::string frames_dir, method, out_path, json_path, npy_dir, fallback = "constant_velocity",
-                                                               rt_maps = "dst_from_src", png_reader = "recon";
+                                                                rt_maps = "dst_from_src", png_reader = "recon";
   int threads = 2;
   long max_pairs = 0;
   double max_depth_m = -1;  // < 0: OpenCV default (4 m)
@@ -326,28 +329,43 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     try {
-      if (a == "--frames") frames_dir = next();
-      else if (a == "--method") method = next();
-      else if (a == "--out") out_path = next();
-      else if (a == "--json") json_path = next();
-      else if (a == "--threads") threads = std::stoi(next());
-      else if (a == "--max-pairs") max_pairs = std::stol(next());
-      else if (a == "--max-depth") max_depth_m = std::stod(next());
-      else if (a == "--fallback") fallback = next();
-      else if (a == "--rt-maps") rt_maps = next();
-      else if (a == "--png-reader") png_reader = next();
-      else if (a == "--export-depth-npy") npy_dir = next();
-      else if (a == "-h" || a == "--help") return Usage("help"), 0;
-      else return Usage(("unknown argument " + a).c_str());
+      if (a == "--frames")
+        frames_dir = next();
+      else if (a == "--method")
+        method = next();
+      else if (a == "--out")
+        out_path = next();
+      else if (a == "--json")
+        json_path = next();
+      else if (a == "--threads")
+        threads = std::stoi(next());
+      else if (a == "--max-pairs")
+        max_pairs = std::stol(next());
+      else if (a == "--max-depth")
+        max_depth_m = std::stod(next());
+      else if (a == "--fallback")
+        fallback = next();
+      else if (a == "--rt-maps")
+        rt_maps = next();
+      else if (a == "--png-reader")
+        png_reader = next();
+      else if (a == "--export-depth-npy")
+        npy_dir = next();
+      else if (a == "-h" || a == "--help")
+        return Usage("help"), 0;
+      else
+        return Usage(("unknown argument " + a).c_str());
     } catch (const std::exception& e) {
       return Usage(e.what());
     }
   }
   if (frames_dir.empty()) return Usage("--frames is required");
   if (npy_dir.empty()) {
-    if (method != "rgbd" && method != "icp" && method != "rgbdicp") return Usage("--method must be rgbd, icp or rgbdicp");
+    if (method != "rgbd" && method != "icp" && method != "rgbdicp")
+      return Usage("--method must be rgbd, icp or rgbdicp");
     if (out_path.empty()) return Usage("--out is required");
-    if (fallback != "constant_velocity" && fallback != "identity") return Usage("--fallback: constant_velocity|identity");
+    if (fallback != "constant_velocity" && fallback != "identity")
+      return Usage("--fallback: constant_velocity|identity");
     if (rt_maps != "dst_from_src" && rt_maps != "src_from_dst") return Usage("--rt-maps: dst_from_src|src_from_dst");
     if (png_reader != "recon" && png_reader != "opencv") return Usage("--png-reader: recon|opencv");
     g_png_opencv = png_reader == "opencv";
@@ -402,8 +420,8 @@ int main(int argc, char** argv) {
     LoadedFrame lf = LoadFrame(frames_dir, rows[0], cam);
     io_s += MsSince(t0) / 1e3;
     t0 = Clock::now();
-    cv::Ptr<cv::rgbd::OdometryFrame> prev = cv::rgbd::OdometryFrame::create(lf.grey, lf.depth_m, cv::Mat(), cv::Mat(),
-                                                                            static_cast<int>(rows[0].id));
+    cv::Ptr<cv::rgbd::OdometryFrame> prev =
+        cv::rgbd::OdometryFrame::create(lf.grey, lf.depth_m, cv::Mat(), cv::Mat(), static_cast<int>(rows[0].id));
     odo->prepareFrameCache(prev, cv::rgbd::OdometryFrame::CACHE_ALL);
     compute_s += MsSince(t0) / 1e3;
 
@@ -412,8 +430,8 @@ int main(int argc, char** argv) {
       lf = LoadFrame(frames_dir, rows[i], cam);
       const double io_ms = MsSince(t_io);
       const auto t_c = Clock::now();
-      cv::Ptr<cv::rgbd::OdometryFrame> cur = cv::rgbd::OdometryFrame::create(lf.grey, lf.depth_m, cv::Mat(), cv::Mat(),
-                                                                             static_cast<int>(rows[i].id));
+      cv::Ptr<cv::rgbd::OdometryFrame> cur =
+          cv::rgbd::OdometryFrame::create(lf.grey, lf.depth_m, cv::Mat(), cv::Mat(), static_cast<int>(rows[i].id));
       cv::Mat Rt;
       bool ok = false;
       try {
@@ -441,7 +459,8 @@ int main(int argc, char** argv) {
         motion = fallback == "identity" ? cv::Matx44d::eye() : last_motion;
       }
       const double rot = RotationAngleDeg(motion);
-      if (rot > worst_rot) worst_rot = rot, worst_trans = TranslationNorm(motion), worst_id0 = rows[i - 1].id, worst_id1 = rows[i].id;
+      if (rot > worst_rot)
+        worst_rot = rot, worst_trans = TranslationNorm(motion), worst_id0 = rows[i - 1].id, worst_id1 = rows[i].id;
       poses.push_back(poses.back() * InverseRigid(motion));
       stamps.push_back(rows[i].timestamp_s);
       prev = cur;
@@ -452,7 +471,8 @@ int main(int argc, char** argv) {
              "OpenCV " + std::string(CV_VERSION) + " cv::rgbd " + method +
                  " odometry, frame-to-frame; camera-to-world, world = first frame's camera");
     const double wall_s = MsSince(t_start) / 1e3;
-    const double mean_ms = ms_compute.empty() ? 0 : std::accumulate(ms_compute.begin(), ms_compute.end(), 0.0) / ms_compute.size();
+    const double mean_ms =
+        ms_compute.empty() ? 0 : std::accumulate(ms_compute.begin(), ms_compute.end(), 0.0) / ms_compute.size();
     std::ostringstream js;
     js.precision(9);
     js << "{\"peer\": \"opencv_" << method << "\", \"opencv_version\": \"" << CV_VERSION << "\", \"frames\": " << n
@@ -463,14 +483,15 @@ int main(int argc, char** argv) {
        << ", \"median_ms_per_pair_with_io\": " << Median(ms_with_io) << ", \"compute_s\": " << compute_s
        << ", \"io_s\": " << io_s << ", \"wall_s\": " << wall_s << ", \"threads\": " << threads
        << ", \"max_depth_m\": " << (max_depth_m > 0 ? max_depth_m : 4.0) << ", \"fallback\": \"" << fallback
-       << "\", \"png_reader\": \"" << png_reader << "\", \"rt_maps\": \"" << rt_maps << "\", \"worst_pair\": {\"id0\": " << worst_id0 << ", \"id1\": " << worst_id1
+       << "\", \"png_reader\": \"" << png_reader << "\", \"rt_maps\": \"" << rt_maps
+       << "\", \"worst_pair\": {\"id0\": " << worst_id0 << ", \"id1\": " << worst_id1
        << ", \"rotation_deg\": " << worst_rot << ", \"translation_m\": " << worst_trans << "}}\n";
     if (!json_path.empty()) {
       std::ofstream jf(json_path);
       if (!(jf << js.str())) throw InputError(json_path + ": cannot write");
     }
-    std::printf("opencv_%s: %zu pairs, %zu failures, median %.1f ms/pair (%.1f with I/O), wall %.2f s\n", method.c_str(),
-                pairs, failed_ids.size(), Median(ms_compute), Median(ms_with_io), wall_s);
+    std::printf("opencv_%s: %zu pairs, %zu failures, median %.1f ms/pair (%.1f with I/O), wall %.2f s\n",
+                method.c_str(), pairs, failed_ids.size(), Median(ms_compute), Median(ms_with_io), wall_s);
     return 0;
   } catch (const InputError& e) {
     std::fprintf(stderr, "opencv_rgbd_odometry: %s\n", e.what());

@@ -220,7 +220,8 @@ void BM_MatchOursBrute(benchmark::State& state) {
   const bool gate = state.range(0) != 0;
   size_t n = 0;
   for (auto _ : state) {
-    auto m = MatchDescriptors(d.ds, d.dt, gate ? d.lap_s : std::vector<int8_t>{}, gate ? d.lap_t : std::vector<int8_t>{}, o);
+    auto m =
+        MatchDescriptors(d.ds, d.dt, gate ? d.lap_s : std::vector<int8_t>{}, gate ? d.lap_t : std::vector<int8_t>{}, o);
     n = m.size();
     benchmark::DoNotOptimize(m.data());
   }
@@ -235,7 +236,8 @@ void BM_MatchOursKdTree(benchmark::State& state) {
   const bool gate = state.range(0) != 0;
   size_t n = 0;
   for (auto _ : state) {
-    auto m = MatchDescriptors(d.ds, d.dt, gate ? d.lap_s : std::vector<int8_t>{}, gate ? d.lap_t : std::vector<int8_t>{}, o);
+    auto m =
+        MatchDescriptors(d.ds, d.dt, gate ? d.lap_s : std::vector<int8_t>{}, gate ? d.lap_t : std::vector<int8_t>{}, o);
     n = m.size();
     benchmark::DoNotOptimize(m.data());
   }
@@ -244,8 +246,7 @@ void BM_MatchOursKdTree(benchmark::State& state) {
 BENCHMARK(BM_MatchOursKdTree)->Arg(0)->Arg(1)->ArgName("laplacian")->Unit(benchmark::kMicrosecond);
 
 // Peer: ratio test by knnMatch(k=2) forward, mutual check by match() backward.
-template <typename Matcher>
-size_t PeerMatch(Matcher& fwd, Matcher& bwd, const Descriptors& d) {
+template <typename Matcher> size_t PeerMatch(Matcher& fwd, Matcher& bwd, const Descriptors& d) {
   std::vector<std::vector<cv::DMatch>> knn;
   fwd.knnMatch(d.ds, d.dt, knn, 2);
   std::vector<cv::DMatch> back;

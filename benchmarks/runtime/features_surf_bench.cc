@@ -31,7 +31,8 @@ const std::vector<cv::Mat>& Frames() {
     for (const auto& e : fs::directory_iterator(dir))
       if (e.path().extension() == ".png") files.push_back(e.path().string());
     std::sort(files.begin(), files.end());
-    for (size_t i = 0; i < files.size() && out.size() < 20; i += 9) out.push_back(cv::imread(files[i], cv::IMREAD_COLOR));
+    for (size_t i = 0; i < files.size() && out.size() < 20; i += 9)
+      out.push_back(cv::imread(files[i], cv::IMREAD_COLOR));
     return out;
   }();
   return frames;

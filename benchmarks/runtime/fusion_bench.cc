@@ -125,10 +125,10 @@ void BM_OpenCvHashTsdf(benchmark::State& state) {
   const TsdfOptions ours;
   cv::Ptr<cv::kinfu::VolumeParams> p = cv::kinfu::VolumeParams::defaultParams(cv::kinfu::VolumeType::HASHTSDF);
   // makeVolume(const VolumeParams&) is not exported by Debian's libopencv_rgbd; the long form is.
-  cv::Ptr<cv::kinfu::Volume> vol = cv::kinfu::makeVolume(
-      cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(ours.voxel_size_m), p->pose.matrix, p->raycastStepFactor,
-      static_cast<float>(ours.truncation_m), p->maxWeight, static_cast<float>(ours.depth_filter.max_depth_m),
-      p->resolution);
+  cv::Ptr<cv::kinfu::Volume> vol =
+      cv::kinfu::makeVolume(cv::kinfu::VolumeType::HASHTSDF, static_cast<float>(ours.voxel_size_m), p->pose.matrix,
+                            p->raycastStepFactor, static_cast<float>(ours.truncation_m), p->maxWeight,
+                            static_cast<float>(ours.depth_filter.max_depth_m), p->resolution);
   const Intrinsics& K = f.options.intrinsics;
   const cv::kinfu::Intr intr(static_cast<float>(K.fx), static_cast<float>(K.fy), static_cast<float>(K.cx),
                              static_cast<float>(K.cy));
@@ -152,8 +152,7 @@ BENCHMARK(BM_OpenCvHashTsdf)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->Use
 
 // One room, a loop of `frames` frames whose circumference is 3 m regardless of the frame count
 // (so more frames revisit the same surfaces more densely, as a long recording of one room does).
-template <typename Map>
-void RunMemory(benchmark::State& state) {
+template <typename Map> void RunMemory(benchmark::State& state) {
   const int n = static_cast<int>(state.range(0));
   omp_set_num_threads(2);
   SyntheticOptions o;

@@ -1,8 +1,9 @@
 // Decoding cost of one extracted frame, one thread: the colour PNG (zlib level 1, as
 // extract_frames writes it) through cv::imdecode and through png_fast_read.h, the depth EXR (ZIP)
 // through the pipeline's reader, SHA-256 of a feature-file-sized buffer (what every artifact
-// write pays), and the encoding of a match picture (cv::imencode vs png_fast_write.h). The frame is the first of ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480
-// image when the data is absent; the PNG numbers then mean less). Compare the PNG pair as a ratio:
+// write pays), and the encoding of a match picture (cv::imencode vs png_fast_write.h). The frame is the first of
+// ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480 image when the data is absent; the PNG numbers then mean
+// less). Compare the PNG pair as a ratio:
 //   io_decode_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
@@ -72,8 +73,8 @@ const cv::Mat& PictureImage() {
     cv::hconcat(frame, frame, out);
     cv::RNG rng(1);
     for (int i = 0; i < 600; ++i)
-      cv::line(out, cv::Point(rng.uniform(0, 640), rng.uniform(0, 480)), cv::Point(rng.uniform(640, 1280), rng.uniform(0, 480)),
-               cv::Scalar(0, 255, 0), 1, cv::LINE_AA);
+      cv::line(out, cv::Point(rng.uniform(0, 640), rng.uniform(0, 480)),
+               cv::Point(rng.uniform(640, 1280), rng.uniform(0, 480)), cv::Scalar(0, 255, 0), 1, cv::LINE_AA);
     return out;
   }();
   return pic;
@@ -101,7 +102,8 @@ BENCHMARK(BM_PngWriteFast)->Unit(benchmark::kMillisecond);
 
 void BM_DepthExr(benchmark::State& state) {
   static const std::string path = [] {
-    const std::string p = (fs::temp_directory_path() / ("io_decode_bench_" + std::to_string(::getpid()) + ".exr")).string();
+    const std::string p =
+        (fs::temp_directory_path() / ("io_decode_bench_" + std::to_string(::getpid()) + ".exr")).string();
     const std::string f = FirstOf(kSession / "depth");
     cv::Mat d = f.empty() ? cv::Mat(480, 640, CV_32FC1, cv::Scalar(1.5f)) : recon::LoadDepthMetres(f, 5000.0);
     recon::WriteDepthExr(p, d);

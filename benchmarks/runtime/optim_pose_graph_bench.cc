@@ -5,8 +5,8 @@
 //
 // Synthetic inputs, generated once per process with fixed seeds:
 //  - pose graph: 5 laps of 200 frames around a 4 m circle with a height wave; odometry edges with
-//    Gaussian noise (4 mm, 0.17 deg) plus a 0.03 deg/frame yaw bias and a 0.5 % scale error; 50 loop edges from lap L to
-//    lap L-1 at the same angle (exact), plus (variant "with_outliers") 5 wrong loops (0.5-1 m, 17-40 deg).
+//    Gaussian noise (4 mm, 0.17 deg) plus a 0.03 deg/frame yaw bias and a 0.5 % scale error; 50 loop edges from lap L
+//    to lap L-1 at the same angle (exact), plus (variant "with_outliers") 5 wrong loops (0.5-1 m, 17-40 deg).
 //  - bundle adjustment: 200 frames along a gently turning path, ~9000 landmarks, each visible in a
 //    run of 3-10 consecutive frames (uniform), ~300 observations per frame; pixel noise 0.5 px,
 //    depth noise 1.425e-3 z^2; matches between consecutive frames of each track; initial poses
@@ -139,9 +139,9 @@ void BM_PoseGraph1000Frames50Loops(benchmark::State& state) {
   std::fprintf(stderr,
                "pose graph %s threads %d %s: ATE odometry %.4f m -> %.4f m, inactive loops %d, %d solves, "
                "%d iterations, bit-equal to 1 thread: %s\n",
-               LoopOutlierRejectionChoices().NameOf(o.outlier_rejection).c_str(), o.num_threads, state.range(2) ? "with 5 wrong loops" : "clean",
-               Ate(g.init, g.gt), Ate(check.world_from_cam, g.gt), check.num_inactive_loop_edges, check.num_solves,
-               check.iterations, same ? "yes" : "NO");
+               LoopOutlierRejectionChoices().NameOf(o.outlier_rejection).c_str(), o.num_threads,
+               state.range(2) ? "with 5 wrong loops" : "clean", Ate(g.init, g.gt), Ate(check.world_from_cam, g.gt),
+               check.num_inactive_loop_edges, check.num_solves, check.iterations, same ? "yes" : "NO");
   std::fprintf(stderr, "%s", check.brief_report.c_str());
   for (auto _ : state) {
     PoseGraphResult r = OptimizePoseGraph(g.init, edges, o);
@@ -213,9 +213,9 @@ const BaFixture& Ba() {
     std::normal_distribution<double> n1(0, 1);
     f.init = f.gt;
     for (int k = 1; k < n; ++k)
-      f.init[k] = RotVec(Eigen::Vector3d(n1(rng), n1(rng), n1(rng)) * 0.01,
-                         Eigen::Vector3d(n1(rng), n1(rng), n1(rng)) * 0.02) *
-                  f.gt[k];
+      f.init[k] =
+          RotVec(Eigen::Vector3d(n1(rng), n1(rng), n1(rng)) * 0.01, Eigen::Vector3d(n1(rng), n1(rng), n1(rng)) * 0.02) *
+          f.gt[k];
     return f;
   }();
   return b;

@@ -79,11 +79,13 @@ cv::Mat RenderRoom(const Rigid3d& world_from_cam, const Intrinsics& K) {
     Eigen::Vector3d n;
     double c;
   };
-  const std::vector<Plane> planes = {
-      {Eigen::Vector3d(0, 1, 0), 1.2},      {Eigen::Vector3d(0, -1, 0), 1.4},
-      {Eigen::Vector3d(-1, 0, 0.2).normalized(), 2.0}, {Eigen::Vector3d(1, 0.1, 0.25).normalized(), 1.8},
-      {Eigen::Vector3d(0.15, 0.1, 1).normalized(), 3.5}, {Eigen::Vector3d(0, 0.7, 0.7).normalized(), 2.2},
-      {Eigen::Vector3d(-0.5, -0.3, 0.8).normalized(), 2.4}};
+  const std::vector<Plane> planes = {{Eigen::Vector3d(0, 1, 0), 1.2},
+                                     {Eigen::Vector3d(0, -1, 0), 1.4},
+                                     {Eigen::Vector3d(-1, 0, 0.2).normalized(), 2.0},
+                                     {Eigen::Vector3d(1, 0.1, 0.25).normalized(), 1.8},
+                                     {Eigen::Vector3d(0.15, 0.1, 1).normalized(), 3.5},
+                                     {Eigen::Vector3d(0, 0.7, 0.7).normalized(), 2.2},
+                                     {Eigen::Vector3d(-0.5, -0.3, 0.8).normalized(), 2.4}};
   cv::Mat depth(K.height, K.width, CV_32FC1, cv::Scalar(0));
   const Eigen::Matrix3d R = world_from_cam.R();
   const Eigen::Vector3d o = world_from_cam.translation;
@@ -113,7 +115,8 @@ struct IcpScene {
         Eigen::Vector3d(0.03, -0.01, 0.04));
     source = RenderRoom(Rigid3d(), K);
     target = RenderRoom(world_from_target, K);
-    init = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.5 * kDeg, Eigen::Vector3d(1, 0, 0))), Eigen::Vector3d(0.01, 0, 0)) *
+    init = Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.5 * kDeg, Eigen::Vector3d(1, 0, 0))),
+                   Eigen::Vector3d(0.01, 0, 0)) *
            world_from_target.Inverse();
   }
 };

@@ -19,8 +19,7 @@
 namespace recon {
 
 // Throws ConfigError("must be <requirement>, got <value>", key) unless ok.
-template <class T>
-void Require(bool ok, const std::string& key, const std::string& requirement, const T& value) {
+template <class T> void Require(bool ok, const std::string& key, const std::string& requirement, const T& value) {
   if (!ok) throw ConfigError(fmt::format("must be {}, got {}", requirement, value), key);
 }
 
@@ -32,8 +31,7 @@ inline bool WithinLimits(double v, const Limits& lim) {
 class LimitChecker {
  public:
   explicit LimitChecker(std::string prefix) : prefix_(std::move(prefix)) {}
-  template <class T>
-  void operator()(const char* key, T& value, const char*, const char*, const Limits& lim = {}) {
+  template <class T> void operator()(const char* key, T& value, const char*, const char*, const Limits& lim = {}) {
     if constexpr (std::is_arithmetic<T>::value && !std::is_same<T, bool>::value) {
       Require(WithinLimits(static_cast<double>(value), lim), KeyPath(prefix_, key), lim.Describe(), value);
     } else if constexpr (std::is_same<T, std::string>::value) {
@@ -45,8 +43,7 @@ class LimitChecker {
   }
   template <class E>
   void operator()(const char*, E&, const char*, const char*, const Choices<E>&) {}  // an enum is always valid
-  template <class S>
-  void Section(const char* key, S& sub, const char*) {
+  template <class S> void Section(const char* key, S& sub, const char*) {
     LimitChecker c(KeyPath(prefix_, key));
     Visit(c, sub);
   }
@@ -56,8 +53,7 @@ class LimitChecker {
 };
 
 // Throws ConfigError naming the first field (relative key) outside the Limits of its field table.
-template <class S>
-void CheckLimits(S options) {
+template <class S> void CheckLimits(S options) {
   LimitChecker c("");
   Visit(c, options);
 }

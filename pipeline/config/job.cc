@@ -9,8 +9,8 @@ namespace recon {
 namespace {
 
 const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
-const std::vector<std::string> kSessionKeys = {"name",        "source", "path",     "optional",
-                                               "camera",      "depth_scale", "frames", "sensor_timing", "sensor_noise", "synthetic"};
+const std::vector<std::string> kSessionKeys = {"name",        "source", "path",          "optional",     "camera",
+                                               "depth_scale", "frames", "sensor_timing", "sensor_noise", "synthetic"};
 const std::vector<std::string> kSources = {"tum", "sevenscenes", "open3d", "synthetic", "uos_scans", "points"};
 const std::vector<std::string> kImplementedSources = {"tum", "sevenscenes", "open3d", "synthetic"};
 
@@ -54,7 +54,8 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
                           "' is not a plain folder name (letters, digits, _ - . only; no '/', no '..', not hidden)",
                       where + ".name", file, YamlLine(n["name"]));
   const std::string key = "sessions." + s.name;
-  if (!n["source"]) throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, s.line);
+  if (!n["source"])
+    throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, s.line);
   s.source = r.Parse<std::string>(n["source"], key + ".source");
   if (std::find(kSources.begin(), kSources.end(), s.source) == kSources.end()) {
     const std::string close = ClosestKey(s.source, kSources);
@@ -91,21 +92,22 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
         std::copy(dist.begin(), dist.end(), s.camera.intrinsics.distortion.begin());
       }
     } else {
-      throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}",
-                        key + ".camera", file, YamlLine(c));
+      throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}", key + ".camera",
+                        file, YamlLine(c));
     }
   }
   if (const YAML::Node d = n["depth_scale"]) {
     s.depth_scale = r.Parse<double>(d, key + ".depth_scale");
-    if (s.depth_scale < 0) throw ConfigError("must be >= 0 (0 = the source's own)", key + ".depth_scale", file, YamlLine(d));
+    if (s.depth_scale < 0)
+      throw ConfigError("must be >= 0 (0 = the source's own)", key + ".depth_scale", file, YamlLine(d));
   }
   ReadOptions(n["frames"], key + ".frames", file, &s.frames);
   ReadOptions(n["sensor_timing"], key + ".sensor_timing", file, &s.sensor_timing);
   ReadOptions(n["sensor_noise"], key + ".sensor_noise", file, &s.sensor_noise);
   if (s.frames.last >= 0 && s.frames.last < s.frames.first)
-    throw ConfigError("last (" + std::to_string(s.frames.last) + ") is before first (" +
-                          std::to_string(s.frames.first) + ")",
-                      key + ".frames.last", file, YamlLine(n["frames"]));
+    throw ConfigError(
+        "last (" + std::to_string(s.frames.last) + ") is before first (" + std::to_string(s.frames.first) + ")",
+        key + ".frames.last", file, YamlLine(n["frames"]));
   if (n["synthetic"] && s.source != "synthetic")
     throw ConfigError("only sessions with source: synthetic take synthetic options", key + ".synthetic", file,
                       YamlLine(n["synthetic"]));
@@ -209,12 +211,13 @@ void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
     const std::string k = kv.first.as<std::string>();
     if (std::find(kTopKeys.begin(), kTopKeys.end(), k) == kTopKeys.end()) {
       const std::string close = ClosestKey(k, kTopKeys);
-      throw ConfigError("unknown top-level key" + (close.empty() ? std::string() : "; did you mean '" + close + "'?"), k,
-                        file, YamlLine(kv.first));
+      throw ConfigError("unknown top-level key" + (close.empty() ? std::string() : "; did you mean '" + close + "'?"),
+                        k, file, YamlLine(kv.first));
     }
   }
   YamlOptionReader top(root, "", file);
-  if (!root["schema_version"]) throw ConfigError("missing (this build reads schema_version 1)", "schema_version", file, 1);
+  if (!root["schema_version"])
+    throw ConfigError("missing (this build reads schema_version 1)", "schema_version", file, 1);
   job.schema_version = top.Parse<int>(root["schema_version"], "schema_version");
   if (job.schema_version != kJobSchemaVersion)
     throw ConfigError("schema_version " + std::to_string(job.schema_version) + " is not supported (this build reads " +
@@ -241,7 +244,8 @@ void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
     job.sessions.push_back(std::move(s));
   }
   if (const YAML::Node st = root["stages"]) {
-    if (!st.IsMap() && !st.IsNull()) throw ConfigError("expected a map of stage sections", "stages", file, YamlLine(st));
+    if (!st.IsMap() && !st.IsNull())
+      throw ConfigError("expected a map of stage sections", "stages", file, YamlLine(st));
     if (st.IsMap())
       for (const auto& kv : st) {
         const std::string k = kv.first.as<std::string>();

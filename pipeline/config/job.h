@@ -7,8 +7,8 @@
 //
 // LoadJob checks the top level, `job` and `sessions` (types, ranges, unknown keys with the
 // closest known key, duplicate or escaping session names, missing paths) and keeps each stage's
-// section as YAML, to be bound by that stage's own options (pipeline/driver/job_runner.h LoadCheckedJob validates them all
-// before anything runs). Relative paths resolve against the job file's folder. Overrides
+// section as YAML, to be bound by that stage's own options (pipeline/driver/job_runner.h LoadCheckedJob validates them
+// all before anything runs). Relative paths resolve against the job file's folder. Overrides
 // `--set a.b.c=value` are applied to the YAML before any checking, so they get the same errors
 // (reported against "--set").
 #pragma once
@@ -29,11 +29,11 @@ namespace recon {
 constexpr int kJobSchemaVersion = 1;
 
 struct JobOptions {
-  std::string name = "job";              // label in reports
-  std::string workspace = "workspace";   // output root; relative to the job file's folder
-  int threads = 0;                       // OpenMP threads for every stage, 0 = all cores
-  int64_t seed = 42;                     // seed of every random generator (mixed with item ids)
-  int depth_cache_mb = 1024;             // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
+  std::string name = "job";             // label in reports
+  std::string workspace = "workspace";  // output root; relative to the job file's folder
+  int threads = 0;                      // OpenMP threads for every stage, 0 = all cores
+  int64_t seed = 42;                    // seed of every random generator (mixed with item ids)
+  int depth_cache_mb = 1024;            // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
 };
 template <class V> void Visit(V& v, JobOptions& o) {
   v("name", o.name, "", "job label used in reports");
@@ -52,7 +52,8 @@ struct CameraSpec {
 
 // The sensor (core/sensor.h), per session: capture timing and keypoint point noise.
 template <class V> void Visit(V& v, SensorTiming& o) {
-  v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global)", Min(0));
+  v("colour_readout_s", o.colour_readout_s, "s", "rolling-shutter readout time of the colour image (0 = global)",
+    Min(0));
   v("depth_readout_s", o.depth_readout_s, "s", "rolling-shutter readout time of the depth image (0 = global)", Min(0));
 }
 template <class V> void Visit(V& v, PointNoiseModel& o) {
@@ -62,9 +63,9 @@ template <class V> void Visit(V& v, PointNoiseModel& o) {
 }
 
 struct FrameRangeOptions {
-  int first = 0;    // first listed frame to use (0-based index in the source's list)
-  int last = -1;    // last listed frame to use, inclusive; -1 = until the end
-  int stride = 1;   // keep every stride-th frame of [first, last]
+  int first = 0;   // first listed frame to use (0-based index in the source's list)
+  int last = -1;   // last listed frame to use, inclusive; -1 = until the end
+  int stride = 1;  // keep every stride-th frame of [first, last]
 };
 template <class V> void Visit(V& v, FrameRangeOptions& o) {
   v("first", o.first, "frames", "first frame of the source listing to use (0-based)", Min(0));
@@ -73,17 +74,17 @@ template <class V> void Visit(V& v, FrameRangeOptions& o) {
 }
 
 struct SessionSpec {
-  std::string name;             // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
-  std::string source;           // tum | sevenscenes | open3d | synthetic | uos_scans | points
-  std::string path;             // absolute; synthetic: where the rendered TUM folder goes (default <workspace>/<name>/00_source)
-  bool optional = false;        // when true and path is missing, the session is skipped (with a note)
+  std::string name;    // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
+  std::string source;  // tum | sevenscenes | open3d | synthetic | uos_scans | points
+  std::string path;    // absolute; synthetic: where the rendered TUM folder goes (default <workspace>/<name>/00_source)
+  bool optional = false;  // when true and path is missing, the session is skipped (with a note)
   CameraSpec camera;
-  double depth_scale = 0;       // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
+  double depth_scale = 0;  // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
   FrameRangeOptions frames;
-  SensorTiming sensor_timing;   // rolling-shutter readout times (default: global shutter)
-  PointNoiseModel sensor_noise; // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
-  YAML::Node synthetic;         // options of the synthetic source (bound by sources/synthetic)
-  int line = 0;                 // line of the session in the job file
+  SensorTiming sensor_timing;    // rolling-shutter readout times (default: global shutter)
+  PointNoiseModel sensor_noise;  // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
+  YAML::Node synthetic;          // options of the synthetic source (bound by sources/synthetic)
+  int line = 0;                  // line of the session in the job file
 };
 
 struct JobSpec {
@@ -91,10 +92,10 @@ struct JobSpec {
   JobOptions job;
   std::vector<SessionSpec> sessions;          // sessions to run (optional ones whose folder is missing left out)
   std::vector<std::string> skipped_sessions;  // "name (path not found)" of those left out
-  std::map<std::string, YAML::Node> stages;  // stage name -> its section (may be absent)
-  std::string file;                          // job file path as given
-  std::string dir;                           // absolute folder of the job file
-  YAML::Node root;                           // the job after --set overrides
+  std::map<std::string, YAML::Node> stages;   // stage name -> its section (may be absent)
+  std::string file;                           // job file path as given
+  std::string dir;                            // absolute folder of the job file
+  YAML::Node root;                            // the job after --set overrides
 
   const SessionSpec* FindSession(const std::string& name) const;
   std::string SessionDir(const SessionSpec& s) const;  // <workspace>/<session>

@@ -78,8 +78,7 @@ namespace {
   std::string got = n.IsScalar() ? "'" + n.Scalar() + "'" : n.IsSequence() ? "a list" : n.IsMap() ? "a map" : "nothing";
   throw ConfigError(std::string("expected ") + want + ", got " + got, key, file, YamlLine(n));
 }
-template <class T>
-T ParseInteger(const YAML::Node& n, const std::string& key, const std::string& file) {
+template <class T> T ParseInteger(const YAML::Node& n, const std::string& key, const std::string& file) {
   if (!n.IsScalar()) TypeError(n, key, file, FieldTraits<T>::Name());
   const std::string& s = n.Scalar();
   char* end = nullptr;

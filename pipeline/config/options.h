@@ -38,14 +38,31 @@ struct Limits {
   std::vector<std::string> choices;
   std::string Describe() const;
 };
-inline Limits Min(double v) { Limits l; l.min = v; return l; }
-inline Limits Positive() { Limits l; l.min = 0; l.min_open = true; return l; }
-inline Limits Range(double a, double b) { Limits l; l.min = a; l.max = b; return l; }
-inline Limits OneOf(std::vector<std::string> c) { Limits l; l.choices = std::move(c); return l; }
+inline Limits Min(double v) {
+  Limits l;
+  l.min = v;
+  return l;
+}
+inline Limits Positive() {
+  Limits l;
+  l.min = 0;
+  l.min_open = true;
+  return l;
+}
+inline Limits Range(double a, double b) {
+  Limits l;
+  l.min = a;
+  l.max = b;
+  return l;
+}
+inline Limits OneOf(std::vector<std::string> c) {
+  Limits l;
+  l.choices = std::move(c);
+  return l;
+}
 
 // Named values of an enum field: v("method", o.method, "", "help", Choices<M>({{"brute", M::kBrute}, ...})).
-template <class E>
-struct Choices {
+template <class E> struct Choices {
   std::vector<std::pair<std::string, E>> items;
   Choices(std::initializer_list<std::pair<std::string, E>> l) : items(l) {}
   std::string NameOf(E e) const {
@@ -66,16 +83,36 @@ int YamlLine(const YAML::Node& n);  // 1-based line of a node, 0 when unknown
 std::string KeyPath(const std::string& prefix, const std::string& key);
 
 template <class T> struct FieldTraits;
-template <> struct FieldTraits<bool> { static const char* Name() { return "boolean"; } };
-template <> struct FieldTraits<int> { static const char* Name() { return "integer"; } };
-template <> struct FieldTraits<int64_t> { static const char* Name() { return "integer"; } };
-template <> struct FieldTraits<uint32_t> { static const char* Name() { return "integer"; } };
-template <> struct FieldTraits<uint64_t> { static const char* Name() { return "integer"; } };
-template <> struct FieldTraits<float> { static const char* Name() { return "number"; } };
-template <> struct FieldTraits<double> { static const char* Name() { return "number"; } };
-template <> struct FieldTraits<std::string> { static const char* Name() { return "string"; } };
-template <> struct FieldTraits<std::vector<std::string>> { static const char* Name() { return "list of strings"; } };
-template <> struct FieldTraits<std::vector<double>> { static const char* Name() { return "list of numbers"; } };
+template <> struct FieldTraits<bool> {
+  static const char* Name() { return "boolean"; }
+};
+template <> struct FieldTraits<int> {
+  static const char* Name() { return "integer"; }
+};
+template <> struct FieldTraits<int64_t> {
+  static const char* Name() { return "integer"; }
+};
+template <> struct FieldTraits<uint32_t> {
+  static const char* Name() { return "integer"; }
+};
+template <> struct FieldTraits<uint64_t> {
+  static const char* Name() { return "integer"; }
+};
+template <> struct FieldTraits<float> {
+  static const char* Name() { return "number"; }
+};
+template <> struct FieldTraits<double> {
+  static const char* Name() { return "number"; }
+};
+template <> struct FieldTraits<std::string> {
+  static const char* Name() { return "string"; }
+};
+template <> struct FieldTraits<std::vector<std::string>> {
+  static const char* Name() { return "list of strings"; }
+};
+template <> struct FieldTraits<std::vector<double>> {
+  static const char* Name() { return "list of numbers"; }
+};
 
 // ---- reading ----
 class YamlOptionReader {
@@ -107,8 +144,7 @@ class YamlOptionReader {
     throw ConfigError("must be " + choices.AsLimits().Describe() + ", got '" + name + "'", KeyPath(path_, key), file_,
                       YamlLine(n));
   }
-  template <class S>
-  void Section(const char* key, S& sub, const char* help) {
+  template <class S> void Section(const char* key, S& sub, const char* help) {
     known_.push_back(key);
     YAML::Node n = node_.IsMap() ? node_[key] : YAML::Node();
     if (n && !n.IsMap() && !n.IsNull())
@@ -122,8 +158,7 @@ class YamlOptionReader {
   const std::string& file() const { return file_; }
   const std::string& path() const { return path_; }
 
-  template <class T>
-  T Parse(const YAML::Node& n, const std::string& key) const;
+  template <class T> T Parse(const YAML::Node& n, const std::string& key) const;
 
  private:
   template <class T>
@@ -152,8 +187,7 @@ class YamlOptionReader {
 class YamlOptionWriter {
  public:
   explicit YamlOptionWriter(YAML::Emitter* e) : e_(e) {}
-  template <class T>
-  void operator()(const char* key, T& value, const char*, const char*, const Limits& = {}) {
+  template <class T> void operator()(const char* key, T& value, const char*, const char*, const Limits& = {}) {
     *e_ << YAML::Key << key << YAML::Value;
     if constexpr (std::is_same<T, std::vector<std::string>>::value || std::is_same<T, std::vector<double>>::value) {
       *e_ << YAML::Flow << YAML::BeginSeq;
@@ -163,20 +197,17 @@ class YamlOptionWriter {
       Emit(value);
     }
   }
-  template <class E>
-  void operator()(const char* key, E& value, const char*, const char*, const Choices<E>& choices) {
+  template <class E> void operator()(const char* key, E& value, const char*, const char*, const Choices<E>& choices) {
     *e_ << YAML::Key << key << YAML::Value << choices.NameOf(value);
   }
-  template <class S>
-  void Section(const char* key, S& sub, const char*) {
+  template <class S> void Section(const char* key, S& sub, const char*) {
     *e_ << YAML::Key << key << YAML::Value << YAML::BeginMap;
     Visit(*this, sub);
     *e_ << YAML::EndMap;
   }
 
  private:
-  template <class T>
-  void Emit(const T& v) {
+  template <class T> void Emit(const T& v) {
     if constexpr (std::is_floating_point<T>::value) {
       *e_ << FormatNumber(static_cast<double>(v));
     } else if constexpr (std::is_same<T, bool>::value) {
@@ -215,11 +246,10 @@ class OptionLister {
   }
   template <class E>
   void operator()(const char* key, E& value, const char* unit, const char* help, const Choices<E>& choices) {
-    rows_.push_back({KeyPath(prefix_, key), "string", choices.NameOf(value), unit, help,
-                     choices.AsLimits().Describe(), false});
+    rows_.push_back(
+        {KeyPath(prefix_, key), "string", choices.NameOf(value), unit, help, choices.AsLimits().Describe(), false});
   }
-  template <class S>
-  void Section(const char* key, S& sub, const char* help) {
+  template <class S> void Section(const char* key, S& sub, const char* help) {
     rows_.push_back({KeyPath(prefix_, key), "section", "", "", help, "", true});
     OptionLister l(KeyPath(prefix_, key));
     Visit(l, sub);
@@ -235,12 +265,12 @@ class OptionLister {
 // Runs check() (an options struct's Check(), whose ConfigError keys are relative to the struct) and
 // rethrows its error with the key under prefix, e.g. "stages.align_pairs.fit." + "max_mse_m2".
 // file / line name where the options came from when the error itself does not say.
-template <class F>
-void CheckUnder(const std::string& prefix, F&& check, const std::string& file = "", int line = 0) {
+template <class F> void CheckUnder(const std::string& prefix, F&& check, const std::string& file = "", int line = 0) {
   try {
     check();
   } catch (const ConfigError& e) {
-    throw ConfigError(e.message(), prefix + e.key(), e.file().empty() ? file : e.file(), e.file().empty() ? line : e.line());
+    throw ConfigError(e.message(), prefix + e.key(), e.file().empty() ? file : e.file(),
+                      e.file().empty() ? line : e.line());
   }
 }
 
@@ -253,21 +283,18 @@ void ReadOptions(const YAML::Node& node, const std::string& key_path, const std:
   Visit(r, *out);
   r.Finish();
 }
-template <class S>
-void EmitOptions(YAML::Emitter* e, S& s) {
+template <class S> void EmitOptions(YAML::Emitter* e, S& s) {
   *e << YAML::BeginMap;
   YamlOptionWriter w(e);
   Visit(w, s);
   *e << YAML::EndMap;
 }
-template <class S>
-std::string OptionsToYaml(S s) {
+template <class S> std::string OptionsToYaml(S s) {
   YAML::Emitter e;
   EmitOptions(&e, s);
   return e.c_str();
 }
-template <class S>
-std::vector<OptionRow> ListOptions(const std::string& prefix, S s) {
+template <class S> std::vector<OptionRow> ListOptions(const std::string& prefix, S s) {
   OptionLister l(prefix);
   Visit(l, s);
   return l.rows();

@@ -12,10 +12,10 @@
 namespace recon {
 
 enum ExitCode : int {
-  kExitOk = 0,          // ok, or everything up to date
-  kExitStageFailed = 1, // a stage ran and failed
-  kExitUsage = 2,       // bad command line or job file
-  kExitBadInput = 3,    // missing or corrupt input data
+  kExitOk = 0,           // ok, or everything up to date
+  kExitStageFailed = 1,  // a stage ran and failed
+  kExitUsage = 2,        // bad command line or job file
+  kExitBadInput = 3,     // missing or corrupt input data
 };
 
 // Base of all expected failures; exit_code() says how a CLI should exit.
@@ -33,7 +33,11 @@ class ReconError : public std::runtime_error {
 class ConfigError : public ReconError {
  public:
   ConfigError(const std::string& message, const std::string& key = "", const std::string& file = "", int line = 0)
-      : ReconError(Format(message, key, file, line), kExitUsage), message_(message), key_(key), file_(file), line_(line) {}
+      : ReconError(Format(message, key, file, line), kExitUsage),
+        message_(message),
+        key_(key),
+        file_(file),
+        line_(line) {}
   const std::string& message() const { return message_; }  // without file, line and key
   const std::string& key() const { return key_; }
   const std::string& file() const { return file_; }
@@ -78,10 +82,10 @@ class OutputError : public PathError {
 }  // namespace recon
 
 // Programming errors (broken invariants) abort with file and line; never used for bad input.
-#define RECON_CHECK(cond)                                                              \
-  do {                                                                                 \
-    if (!(cond)) {                                                                     \
-      std::fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond);    \
-      std::abort();                                                                    \
-    }                                                                                  \
+#define RECON_CHECK(cond)                                                           \
+  do {                                                                              \
+    if (!(cond)) {                                                                  \
+      std::fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond); \
+      std::abort();                                                                 \
+    }                                                                               \
   } while (0)

@@ -22,8 +22,7 @@
 
 namespace recon {
 
-template <class T>
-class OrderedPrefetch {
+template <class T> class OrderedPrefetch {
  public:
   OrderedPrefetch(int n, int loaders, int depth, std::function<T(int)> load)
       : n_(n), depth_(std::max(depth, loaders)), load_(std::move(load)), slots_(depth_) {

@@ -8,9 +8,12 @@ namespace recon {
 
 const char* ToString(RigidFitStatus s) {
   switch (s) {
-    case RigidFitStatus::kOk: return "ok";
-    case RigidFitStatus::kTooFewPoints: return "too_few_points";
-    case RigidFitStatus::kDegenerate: return "degenerate";
+    case RigidFitStatus::kOk:
+      return "ok";
+    case RigidFitStatus::kTooFewPoints:
+      return "too_few_points";
+    case RigidFitStatus::kDegenerate:
+      return "degenerate";
   }
   return "unknown";
 }

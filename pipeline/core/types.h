@@ -35,7 +35,8 @@ struct Rigid3d {
 
   Rigid3d() = default;
   Rigid3d(const Eigen::Quaterniond& q, const Eigen::Vector3d& t) : rotation(q.normalized()), translation(t) {}
-  Rigid3d(const Eigen::Matrix3d& R, const Eigen::Vector3d& t) : rotation(Eigen::Quaterniond(R).normalized()), translation(t) {}
+  Rigid3d(const Eigen::Matrix3d& R, const Eigen::Vector3d& t)
+      : rotation(Eigen::Quaterniond(R).normalized()), translation(t) {}
   static Rigid3d FromMatrix(const Eigen::Matrix4d& m) {
     return Rigid3d(Eigen::Matrix3d(m.topLeftCorner<3, 3>()), Eigen::Vector3d(m.topRightCorner<3, 1>()));
   }

@@ -19,7 +19,7 @@ struct PairCorrespondences {
   FramePair pair;
   PairStatus status = PairStatus::kOk;
   bool has_transform = false;
-  Rigid3d j_from_i;                   // RANSAC's estimate when has_transform
+  Rigid3d j_from_i;  // RANSAC's estimate when has_transform
   std::vector<Match> matches;
   std::vector<RejectReason> reasons;  // one per match
   std::vector<int> Kept() const;      // indices of matches with kKept, ascending

@@ -44,9 +44,15 @@ std::vector<float> ComputeKeypointCurvatures(const cv::Mat& depth_m, const Intri
         const double dx = (u - intr.cx) * ifx * z - x0, dy = ry * z - y0, dz = z - z0;
         if (dx * dx + dy * dy + dz * dz > r2) continue;
         n += 1;
-        sx += dx; sy += dy; sz += dz;
-        sxx += dx * dx; sxy += dx * dy; sxz += dx * dz;
-        syy += dy * dy; syz += dy * dz; szz += dz * dz;
+        sx += dx;
+        sy += dy;
+        sz += dz;
+        sxx += dx * dx;
+        sxy += dx * dy;
+        sxz += dx * dz;
+        syy += dy * dy;
+        syz += dy * dz;
+        szz += dz * dz;
       }
     }
     if (n < opts.min_neighbors) continue;

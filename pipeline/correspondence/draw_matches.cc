@@ -8,16 +8,26 @@ namespace recon {
 
 cv::Scalar ReasonColor(RejectReason r) {
   switch (r) {
-    case RejectReason::kKept: return {40, 220, 40};
-    case RejectReason::kRatio: return {150, 150, 150};
-    case RejectReason::kMutual: return {110, 110, 110};
-    case RejectReason::kAngle: return {0, 0, 255};
-    case RejectReason::kNoDepth: return {200, 200, 0};
-    case RejectReason::kDistance: return {0, 140, 255};
-    case RejectReason::kRigidDistance: return {0, 200, 255};
-    case RejectReason::kArea: return {255, 0, 200};
-    case RejectReason::kCurvature: return {255, 120, 0};
-    case RejectReason::kRansac: return {60, 60, 220};
+    case RejectReason::kKept:
+      return {40, 220, 40};
+    case RejectReason::kRatio:
+      return {150, 150, 150};
+    case RejectReason::kMutual:
+      return {110, 110, 110};
+    case RejectReason::kAngle:
+      return {0, 0, 255};
+    case RejectReason::kNoDepth:
+      return {200, 200, 0};
+    case RejectReason::kDistance:
+      return {0, 140, 255};
+    case RejectReason::kRigidDistance:
+      return {0, 200, 255};
+    case RejectReason::kArea:
+      return {255, 0, 200};
+    case RejectReason::kCurvature:
+      return {255, 120, 0};
+    case RejectReason::kRansac:
+      return {60, 60, 220};
   }
   return {255, 255, 255};
 }

@@ -13,24 +13,27 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Us(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::micro>(b - a).count();
-}
+double Us(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::micro>(b - a).count(); }
 
 }  // namespace
 
 const char* ToString(PairStatus s) {
   switch (s) {
-    case PairStatus::kOk: return "ok";
-    case PairStatus::kTooFewMatches: return "too_few_matches";
-    case PairStatus::kTooFewWithDepth: return "too_few_with_depth";
-    case PairStatus::kTooFewInliers: return "too_few_inliers";
+    case PairStatus::kOk:
+      return "ok";
+    case PairStatus::kTooFewMatches:
+      return "too_few_matches";
+    case PairStatus::kTooFewWithDepth:
+      return "too_few_with_depth";
+    case PairStatus::kTooFewInliers:
+      return "too_few_inliers";
   }
   return "unknown";
 }
 
 const std::vector<std::string>& KnownFilterSteps() {
-  static const std::vector<std::string> k = {"angle", "lift", "distance", "rigid_distance", "area", "curvature", "ransac"};
+  static const std::vector<std::string> k = {"angle", "lift",      "distance", "rigid_distance",
+                                             "area",  "curvature", "ransac"};
   return k;
 }
 
@@ -42,15 +45,14 @@ void FilterChainOptions::Check() const {
   for (const std::string& s : steps) {
     const auto& known = KnownFilterSteps();
     if (std::find(known.begin(), known.end(), s) == known.end())
-      throw ConfigError("unknown filter step '" + s +
-                            "' (expected angle, lift, distance, rigid_distance, area, curvature, ransac)",
-                        "steps");
+      throw ConfigError(
+          "unknown filter step '" + s + "' (expected angle, lift, distance, rigid_distance, area, curvature, ransac)",
+          "steps");
     if (std::find(seen.begin(), seen.end(), s) != seen.end())
       throw ConfigError("filter step '" + s + "' listed twice", "steps");
     seen.push_back(s);
     if (s == "lift") lifted = true;
-    if (IsThreeDStep(s) && !lifted)
-      throw ConfigError("3-D filter step '" + s + "' must come after 'lift'", "steps");
+    if (IsThreeDStep(s) && !lifted) throw ConfigError("3-D filter step '" + s + "' must come after 'lift'", "steps");
   }
   CheckLimits(*this);
   CheckUnder("angle.", [&] { angle.Check(); });
@@ -80,15 +82,16 @@ FilterChainResult ApplyFilterChain(const FilterChainOptions& opts, const std::ve
   const Clock::time_point t_start = Clock::now();
   FilterChainResult res;
   auto has = [&](const char* n) { return std::find(opts.steps.begin(), opts.steps.end(), n) != opts.steps.end(); };
-  if (has("lift") && ((source.points.empty() && !source.pixels.empty()) ||
-                      (target.points.empty() && !target.pixels.empty())))
+  if (has("lift") &&
+      ((source.points.empty() && !source.pixels.empty()) || (target.points.empty() && !target.pixels.empty())))
     throw InputError("correspondences", "the lift step needs per-keypoint points (LiftKeypoints) for both frames");
-  if (has("curvature") && ((source.curvatures.empty() && !source.pixels.empty()) ||
-                           (target.curvatures.empty() && !target.pixels.empty())))
+  if (has("curvature") &&
+      ((source.curvatures.empty() && !source.pixels.empty()) || (target.curvatures.empty() && !target.pixels.empty())))
     throw InputError("correspondences",
                      "the curvature step needs per-keypoint curvatures (ComputeKeypointCurvatures) for both frames");
   if (has("angle") && source.image_width <= 0)
-    throw InputError("correspondences", "the angle step needs the image width, got " + std::to_string(source.image_width));
+    throw InputError("correspondences",
+                     "the angle step needs the image width, got " + std::to_string(source.image_width));
 
   CorrespondenceSet set = GatherCorrespondences(matches, source.pixels, target.pixels, source.points, target.points,
                                                 source.curvatures, target.curvatures);

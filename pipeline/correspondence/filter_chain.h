@@ -40,10 +40,10 @@ const char* ToString(PairStatus s);  // "ok", "too_few_matches", "too_few_with_d
 
 // One frame's keypoint data, indexed by keypoint (Match::s / Match::t).
 struct FrameKeypoints {
-  std::vector<Eigen::Vector2f> pixels;   // (u, v), px
-  std::vector<Eigen::Vector3d> points;   // camera frame, m; NaN = no depth; needed by "lift"
-  std::vector<float> curvatures;         // NaN = undefined; needed by "curvature"
-  int image_width = 0;                   // px; needed by "angle" (source frame's width)
+  std::vector<Eigen::Vector2f> pixels;  // (u, v), px
+  std::vector<Eigen::Vector3d> points;  // camera frame, m; NaN = no depth; needed by "lift"
+  std::vector<float> curvatures;        // NaN = undefined; needed by "curvature"
+  int image_width = 0;                  // px; needed by "angle" (source frame's width)
 };
 
 struct FilterChainOptions {
@@ -72,10 +72,10 @@ bool IsThreeDStep(const std::string& name);
 struct StepReport {
   std::string name;
   bool ran = false;
-  int input = 0;        // kept before the step
-  int rejected = 0;     // marked by the step
-  int iterations = 0;   // passes (iterative filters) or RANSAC samples
-  double time_us = 0;   // wall time of the step, microseconds
+  int input = 0;       // kept before the step
+  int rejected = 0;    // marked by the step
+  int iterations = 0;  // passes (iterative filters) or RANSAC samples
+  double time_us = 0;  // wall time of the step, microseconds
 };
 
 struct FilterChainResult {

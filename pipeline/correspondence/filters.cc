@@ -90,16 +90,26 @@ inline int UniformIndex(std::mt19937_64& rng, int n) {
 
 const char* ToString(RejectReason r) {
   switch (r) {
-    case RejectReason::kKept: return "kept";
-    case RejectReason::kRatio: return "ratio";
-    case RejectReason::kMutual: return "mutual";
-    case RejectReason::kAngle: return "angle";
-    case RejectReason::kNoDepth: return "no_depth";
-    case RejectReason::kDistance: return "distance";
-    case RejectReason::kRigidDistance: return "rigid_distance";
-    case RejectReason::kArea: return "area";
-    case RejectReason::kCurvature: return "curvature";
-    case RejectReason::kRansac: return "ransac";
+    case RejectReason::kKept:
+      return "kept";
+    case RejectReason::kRatio:
+      return "ratio";
+    case RejectReason::kMutual:
+      return "mutual";
+    case RejectReason::kAngle:
+      return "angle";
+    case RejectReason::kNoDepth:
+      return "no_depth";
+    case RejectReason::kDistance:
+      return "distance";
+    case RejectReason::kRigidDistance:
+      return "rigid_distance";
+    case RejectReason::kArea:
+      return "area";
+    case RejectReason::kCurvature:
+      return "curvature";
+    case RejectReason::kRansac:
+      return "ransac";
   }
   return "unknown";
 }
@@ -130,16 +140,17 @@ std::vector<int> CorrespondenceSet::KeptIndices() const {
   return k;
 }
 
-CorrespondenceSet GatherCorrespondences(const std::vector<Match>& matches,
-                                        const std::vector<Eigen::Vector2f>& pixels_s,
+CorrespondenceSet GatherCorrespondences(const std::vector<Match>& matches, const std::vector<Eigen::Vector2f>& pixels_s,
                                         const std::vector<Eigen::Vector2f>& pixels_t,
                                         const std::vector<Eigen::Vector3d>& points_s,
                                         const std::vector<Eigen::Vector3d>& points_t,
-                                        const std::vector<float>& curvatures_s, const std::vector<float>& curvatures_t) {
+                                        const std::vector<float>& curvatures_s,
+                                        const std::vector<float>& curvatures_t) {
   auto check_len = [](size_t len, size_t want, const char* what) {
     if (len != 0 && len != want)
-      throw InputError("correspondences", std::string(what) + " has " + std::to_string(len) + " entries, expected 0 or " +
-                                              std::to_string(want) + " (one per keypoint)");
+      throw InputError("correspondences", std::string(what) + " has " + std::to_string(len) +
+                                              " entries, expected 0 or " + std::to_string(want) +
+                                              " (one per keypoint)");
   };
   check_len(points_s.size(), pixels_s.size(), "source points");
   check_len(points_t.size(), pixels_t.size(), "target points");
@@ -186,12 +197,13 @@ double MatchLineAngleDeg(const Eigen::Vector2f& ps, const Eigen::Vector2f& pt, i
 
 FilterStats AngleFilter(const AngleFilterOptions& opts, int image_width_px, CorrespondenceSet* set) {
   CheckSetSizes(*set);
-  if (image_width_px <= 0) throw InputError("correspondences", "angle filter needs the image width, got " +
-                                                                   std::to_string(image_width_px));
+  if (image_width_px <= 0)
+    throw InputError("correspondences", "angle filter needs the image width, got " + std::to_string(image_width_px));
   std::vector<double> angle(set->size());
-  for (size_t i = 0; i < set->size(); ++i) angle[i] = MatchLineAngleDeg(set->pixel_s[i], set->pixel_t[i], image_width_px);
-  return CentreSpreadFilter(angle, opts.threshold_deg, opts.std_factor, opts.centre, opts.max_iterations, opts.min_pairs,
-                            RejectReason::kAngle, set);
+  for (size_t i = 0; i < set->size(); ++i)
+    angle[i] = MatchLineAngleDeg(set->pixel_s[i], set->pixel_t[i], image_width_px);
+  return CentreSpreadFilter(angle, opts.threshold_deg, opts.std_factor, opts.centre, opts.max_iterations,
+                            opts.min_pairs, RejectReason::kAngle, set);
 }
 
 // ---- Lift ----
@@ -236,9 +248,7 @@ std::vector<Eigen::Vector3d> LiftKeypoints(const cv::Mat& depth_m, const Intrins
 
 // ---- Distance ----
 
-void DistanceFilterOptions::Check() const {
-  CheckLimits(*this);
-}
+void DistanceFilterOptions::Check() const { CheckLimits(*this); }
 
 FilterStats DistanceFilter(const DistanceFilterOptions& opts, CorrespondenceSet* set) {
   CheckSetSizes(*set);
@@ -434,9 +444,7 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
 
 // ---- Curvature ----
 
-void CurvatureFilterOptions::Check() const {
-  CheckLimits(*this);
-}
+void CurvatureFilterOptions::Check() const { CheckLimits(*this); }
 
 FilterStats CurvatureFilter(const CurvatureFilterOptions& opts, CorrespondenceSet* set) {
   CheckSetSizes(*set);

@@ -41,15 +41,15 @@ namespace recon {
 // Why a match was removed. Values are stable (stored in artifacts).
 enum class RejectReason : uint8_t {
   kKept = 0,
-  kRatio = 1,           // matching: Lowe's ratio test
-  kMutual = 2,          // matching: not a mutual best match
-  kAngle = 3,           // 2-D angle filter (seed 000 eq. 1)
-  kNoDepth = 4,         // lift: no valid depth at either keypoint (or outside the depth range)
-  kDistance = 5,        // 3-D distance filter (seed 000 eq. 2)
-  kRigidDistance = 6,   // rigid-invariant pairwise distance filter
-  kArea = 7,            // triangle area filter
-  kCurvature = 8,       // surface curvature filter
-  kRansac = 9,          // RANSAC / GOODSAC outlier (seed 004)
+  kRatio = 1,          // matching: Lowe's ratio test
+  kMutual = 2,         // matching: not a mutual best match
+  kAngle = 3,          // 2-D angle filter (seed 000 eq. 1)
+  kNoDepth = 4,        // lift: no valid depth at either keypoint (or outside the depth range)
+  kDistance = 5,       // 3-D distance filter (seed 000 eq. 2)
+  kRigidDistance = 6,  // rigid-invariant pairwise distance filter
+  kArea = 7,           // triangle area filter
+  kCurvature = 8,      // surface curvature filter
+  kRansac = 9,         // RANSAC / GOODSAC outlier (seed 004)
 };
 constexpr int kNumRejectReasons = 10;
 // "kept", "ratio", "mutual", "angle", "no_depth", "distance", "rigid_distance", "area",
@@ -72,8 +72,7 @@ struct CorrespondenceSet {
 // Gathers a set from matches and per-keypoint data of the two frames. points_* and curvatures_*
 // may be empty (entries become NaN); otherwise they are indexed by keypoint like pixels_*.
 // Throws InputError when a match index is outside a keypoint list.
-CorrespondenceSet GatherCorrespondences(const std::vector<Match>& matches,
-                                        const std::vector<Eigen::Vector2f>& pixels_s,
+CorrespondenceSet GatherCorrespondences(const std::vector<Match>& matches, const std::vector<Eigen::Vector2f>& pixels_s,
                                         const std::vector<Eigen::Vector2f>& pixels_t,
                                         const std::vector<Eigen::Vector3d>& points_s,
                                         const std::vector<Eigen::Vector3d>& points_t,
@@ -95,8 +94,8 @@ struct AngleFilterOptions {
   double threshold_deg = 5.0;  // reject |angle - centre| > max(threshold_deg, std_factor * sigma), deg, > 0
   double std_factor = 0.0;     // widening by the standard deviation; 0 = paper (fixed threshold), >= 0
   CentreEstimate centre = CentreEstimate::kMean;  // paper: mean (eq. 1)
-  int max_iterations = 20;     // passes at most, >= 1
-  int min_pairs = 3;           // no pass when fewer entries are kept, >= 2
+  int max_iterations = 20;                        // passes at most, >= 1
+  int min_pairs = 3;                              // no pass when fewer entries are kept, >= 2
   void Check() const;
 };
 FilterStats AngleFilter(const AngleFilterOptions& opts, int image_width_px, CorrespondenceSet* set);
@@ -124,8 +123,8 @@ struct DistanceFilterOptions {
   double threshold_m = 0.10;  // reject |d - centre| > max(threshold_m, std_factor * sigma), m, > 0
   double std_factor = 0.0;    // 0 = paper, >= 0
   CentreEstimate centre = CentreEstimate::kMedian;  // paper: mean (see the header comment)
-  int max_iterations = 20;    // >= 1
-  int min_pairs = 3;          // >= 2
+  int max_iterations = 20;                          // >= 1
+  int min_pairs = 3;                                // >= 2
   void Check() const;
 };
 FilterStats DistanceFilter(const DistanceFilterOptions& opts, CorrespondenceSet* set);
@@ -138,12 +137,12 @@ FilterStats DistanceFilter(const DistanceFilterOptions& opts, CorrespondenceSet*
 // agreeing partners, among those not rejected yet, is below min_agree_fraction; passes repeat
 // (dropping the edges to rejected partners) until none is removed.
 struct RigidDistanceFilterOptions {
-  double tolerance_m = 0.03;        // absolute edge-length tolerance, m, >= 0
-  double relative_tolerance = 0.05; // plus this fraction of the longer edge, >= 0
-  int partners = 40;                // partners per entry, >= 1
-  double min_agree_fraction = 0.5;  // in (0, 1]
-  int max_iterations = 3;           // >= 1
-  int min_pairs = 4;                // no pass when fewer are kept, >= 3
+  double tolerance_m = 0.03;         // absolute edge-length tolerance, m, >= 0
+  double relative_tolerance = 0.05;  // plus this fraction of the longer edge, >= 0
+  int partners = 40;                 // partners per entry, >= 1
+  double min_agree_fraction = 0.5;   // in (0, 1]
+  int max_iterations = 3;            // >= 1
+  int min_pairs = 4;                 // no pass when fewer are kept, >= 3
   void Check() const;
 };
 FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t seed, CorrespondenceSet* set);
@@ -153,14 +152,12 @@ FilterStats RigidDistanceFilter(const RigidDistanceFilterOptions& opts, uint64_t
 // A = half the cross-product norm of the triangle's 3-D points in each frame.
 // Triangles: each kept entry i draws ceil(triangles_per_point / 3) triangles (i, j, k): kRandom
 // with j != k != i uniform among the kept entries (seeded); kNearest from i's nearest kept
-// neighbours in the source frame n1, n2, ... as (i, n_m, n_m+1) (exact k-d tree search, knn.h). Every triangle votes for its
-// three vertices, so an entry takes part in about triangles_per_point triangles. Triangles are
-// drawn and tested once.
-// Voting: an entry is rejected when more than `limit` of the triangles it takes part in (among
-// those whose three vertices are still kept) are bad. A true entry expects a bad fraction of
-// about 1 - (1 - outlier ratio)^2 (0.51 at 30% outliers); a wrong one only about 0.6-0.8 even
-// with clean partners (a vertex moved along the opposite edge keeps the area). So a fixed limit
-// either misses wrong entries in a clean set or rejects true ones in a dirty set; with adaptive
+// neighbours in the source frame n1, n2, ... as (i, n_m, n_m+1) (exact k-d tree search, knn.h). Every triangle votes
+// for its three vertices, so an entry takes part in about triangles_per_point triangles. Triangles are drawn and tested
+// once. Voting: an entry is rejected when more than `limit` of the triangles it takes part in (among those whose three
+// vertices are still kept) are bad. A true entry expects a bad fraction of about 1 - (1 - outlier ratio)^2 (0.51 at 30%
+// outliers); a wrong one only about 0.6-0.8 even with clean partners (a vertex moved along the opposite edge keeps the
+// area). So a fixed limit either misses wrong entries in a clean set or rejects true ones in a dirty set; with adaptive
 // (default) each pass uses limit = min(max_bad_fraction, (1 + m) / 2), m the median bad fraction
 // of the kept entries (the true entries' level while they are the majority): 0.75 at 30%
 // outliers, 0.5 once the set is clean. adaptive = false: limit = max_bad_fraction. Passes repeat,
@@ -174,11 +171,11 @@ struct AreaFilterOptions {
   double threshold_m2 = 2.5e-5;      // absolute area tolerance, m^2 (paper: 0.25 cm^2), >= 0
   double relative_tolerance = 0.10;  // plus this fraction of the larger area (0 = paper), >= 0
   TriangleSelection selection = TriangleSelection::kRandom;
-  int triangles_per_point = 24;      // triangles an entry takes part in, on average, >= 1
-  double max_bad_fraction = 0.75;    // upper limit of the bad fraction, in [0, 1)
-  bool adaptive = true;              // lower the limit with the set's median bad fraction (above)
-  int max_iterations = 5;            // >= 1
-  int min_pairs = 5;                 // no pass when fewer are kept, >= 3
+  int triangles_per_point = 24;    // triangles an entry takes part in, on average, >= 1
+  double max_bad_fraction = 0.75;  // upper limit of the bad fraction, in [0, 1)
+  bool adaptive = true;            // lower the limit with the set's median bad fraction (above)
+  int max_iterations = 5;          // >= 1
+  int min_pairs = 5;               // no pass when fewer are kept, >= 3
   void Check() const;
 };
 FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, CorrespondenceSet* set);
@@ -191,11 +188,11 @@ FilterStats AreaFilter(const AreaFilterOptions& opts, uint64_t seed, Corresponde
 // 0.04 m. (Later in the chain few wrong pairs are left, so there it mostly costs true pairs: 8 of
 // 565 on the real TUM test pair, none of them wrong.)
 struct CurvatureFilterOptions {
-  double radius_m = 0.04;           // neighbourhood radius, m, > 0
-  int max_samples_per_axis = 11;    // image window subsampled to at most this many rows/columns, >= 3
-  int min_neighbors = 8;            // fewer valid neighbours -> curvature undefined (NaN), >= 3
-  double max_difference = 0.06;     // reject |c_s - c_t| > max_difference (curvature in [0, 1/3]), > 0
-  bool reject_undefined = false;    // also reject when either curvature is undefined
+  double radius_m = 0.04;         // neighbourhood radius, m, > 0
+  int max_samples_per_axis = 11;  // image window subsampled to at most this many rows/columns, >= 3
+  int min_neighbors = 8;          // fewer valid neighbours -> curvature undefined (NaN), >= 3
+  double max_difference = 0.06;   // reject |c_s - c_t| > max_difference (curvature in [0, 1/3]), > 0
+  bool reject_undefined = false;  // also reject when either curvature is undefined
   void Check() const;
 };
 FilterStats CurvatureFilter(const CurvatureFilterOptions& opts, CorrespondenceSet* set);

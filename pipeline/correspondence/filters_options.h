@@ -10,7 +10,8 @@ inline Choices<CentreEstimate> CentreChoices() {
   return Choices<CentreEstimate>({{"mean", CentreEstimate::kMean}, {"median", CentreEstimate::kMedian}});
 }
 template <class V> void Visit(V& v, AngleFilterOptions& o) {
-  v("threshold_deg", o.threshold_deg, "deg", "reject |angle - centre| > max(threshold, std_factor * sigma)", Positive());
+  v("threshold_deg", o.threshold_deg, "deg", "reject |angle - centre| > max(threshold, std_factor * sigma)",
+    Positive());
   v("std_factor", o.std_factor, "", "widening by the standard deviation (0 = paper)", Min(0));
   v("centre", o.centre, "", "centre of the angles (paper: mean)", CentreChoices());
   v("max_iterations", o.max_iterations, "", "passes at most", Min(1));

@@ -14,9 +14,9 @@ using Cand = std::pair<double, int>;  // (d2, index), compared lexicographically
 constexpr int kLeafSize = 8;
 
 struct Node {
-  int begin = 0, end = 0;   // range in the permutation
-  int axis = -1;            // -1: leaf
-  double split = 0;         // coordinate of the median point on `axis`
+  int begin = 0, end = 0;  // range in the permutation
+  int axis = -1;           // -1: leaf
+  double split = 0;        // coordinate of the median point on `axis`
   int left = -1, right = -1;
 };
 

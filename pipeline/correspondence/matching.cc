@@ -214,16 +214,19 @@ float ExactDistance(const cv::Mat& desc_s, const cv::Mat& desc_t, int s, int t) 
 
 const char* ToString(MatchMethod m) {
   switch (m) {
-    case MatchMethod::kBruteForce: return "brute";
-    case MatchMethod::kKdTree: return "kdtree";
+    case MatchMethod::kBruteForce:
+      return "brute";
+    case MatchMethod::kKdTree:
+      return "kdtree";
   }
   return "unknown";
 }
 
 void MatchOptions::Check() const { CheckLimits(*this); }
 
-std::vector<Match> MatchDescriptors(const cv::Mat& desc_s_in, const cv::Mat& desc_t_in, const std::vector<int8_t>& lap_s,
-                                    const std::vector<int8_t>& lap_t, const MatchOptions& opts, MatchStats* stats) {
+std::vector<Match> MatchDescriptors(const cv::Mat& desc_s_in, const cv::Mat& desc_t_in,
+                                    const std::vector<int8_t>& lap_s, const std::vector<int8_t>& lap_t,
+                                    const MatchOptions& opts, MatchStats* stats) {
   MatchStats local;
   MatchStats& st = stats ? *stats : local;
   st = MatchStats{};
@@ -239,10 +242,12 @@ std::vector<Match> MatchDescriptors(const cv::Mat& desc_s_in, const cv::Mat& des
   if (desc_s_in.type() != CV_32FC1 && desc_s_in.type() != CV_8UC1)
     throw InputError("descriptors", "descriptors must be CV_32FC1 or CV_8UC1");
   const bool gate = opts.use_laplacian && (!lap_s.empty() || !lap_t.empty());
-  if (gate && (lap_s.size() != static_cast<size_t>(desc_s_in.rows) || lap_t.size() != static_cast<size_t>(desc_t_in.rows)))
+  if (gate &&
+      (lap_s.size() != static_cast<size_t>(desc_s_in.rows) || lap_t.size() != static_cast<size_t>(desc_t_in.rows)))
     throw InputError("descriptors", "Laplacian sign lists must be empty or have one entry per descriptor (got " +
-                                        std::to_string(lap_s.size()) + " / " + std::to_string(desc_s_in.rows) + " and " +
-                                        std::to_string(lap_t.size()) + " / " + std::to_string(desc_t_in.rows) + ")");
+                                        std::to_string(lap_s.size()) + " / " + std::to_string(desc_s_in.rows) +
+                                        " and " + std::to_string(lap_t.size()) + " / " +
+                                        std::to_string(desc_t_in.rows) + ")");
   const cv::Mat desc_s = desc_s_in.isContinuous() ? desc_s_in : desc_s_in.clone();
   const cv::Mat desc_t = desc_t_in.isContinuous() ? desc_t_in : desc_t_in.clone();
   const bool binary = desc_s.depth() == CV_8U;

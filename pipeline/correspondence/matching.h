@@ -46,15 +46,15 @@ enum class MatchMethod : uint8_t {
 const char* ToString(MatchMethod m);
 
 struct MatchOptions {
-  float ratio = 0.8f;                          // Lowe ratio, (0, 1]; 1 disables the test
-  bool mutual = true;                          // keep only mutual best matches (cross check)
+  float ratio = 0.8f;                             // Lowe ratio, (0, 1]; 1 disables the test
+  bool mutual = true;                             // keep only mutual best matches (cross check)
   MatchMethod method = MatchMethod::kBruteForce;  // search method (see above)
-  bool use_laplacian = true;                   // gate by Laplacian sign when both sign lists are given
-  float max_distance = 0.f;                    // reject best matches farther than this; 0 = no limit
-  int kdtree_trees = 4;                        // number of randomised k-d trees, >= 1
-  int kdtree_checks = 64;                      // leaves visited per query, >= 1 (more = closer to exact)
-  uint64_t kdtree_seed = 0x6b64747265650001ull;  // seed of the k-d tree construction
-  void Check() const;  // ConfigError keys are the field names ("ratio", ...)
+  bool use_laplacian = true;                      // gate by Laplacian sign when both sign lists are given
+  float max_distance = 0.f;                       // reject best matches farther than this; 0 = no limit
+  int kdtree_trees = 4;                           // number of randomised k-d trees, >= 1
+  int kdtree_checks = 64;                         // leaves visited per query, >= 1 (more = closer to exact)
+  uint64_t kdtree_seed = 0x6b64747265650001ull;   // seed of the k-d tree construction
+  void Check() const;                             // ConfigError keys are the field names ("ratio", ...)
 };
 
 // Counts of what happened to the source keypoints (each query lands in exactly one bucket).

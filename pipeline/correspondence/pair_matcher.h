@@ -35,10 +35,10 @@ PreparedFrame PrepareFrame(FeatureSet features, const cv::Mat& depth_m, const In
                            const FilterChainOptions& chain);
 
 struct PairMatch {
-  std::vector<Match> matches;   // all matches after the ratio / mutual tests
-  FilterChainResult chain;      // reason per match, kept set, per-step counts, RANSAC transform
+  std::vector<Match> matches;  // all matches after the ratio / mutual tests
+  FilterChainResult chain;     // reason per match, kept set, per-step counts, RANSAC transform
   MatchStats match_stats;
-  double match_us = 0;          // wall time of the matching alone, microseconds
+  double match_us = 0;  // wall time of the matching alone, microseconds
 };
 
 PairMatch MatchPair(const PreparedFrame& source, const PreparedFrame& target, const MatchOptions& matching,

@@ -2,9 +2,10 @@
 
 namespace recon {
 
-PairQuality EvaluatePairQuality(const std::vector<Eigen::Vector3d>& points_s, const std::vector<Eigen::Vector3d>& points_t,
-                                const std::vector<Match>& matches, const std::vector<RejectReason>& reasons,
-                                const Rigid3d& j_from_i, double true_inlier_m) {
+PairQuality EvaluatePairQuality(const std::vector<Eigen::Vector3d>& points_s,
+                                const std::vector<Eigen::Vector3d>& points_t, const std::vector<Match>& matches,
+                                const std::vector<RejectReason>& reasons, const Rigid3d& j_from_i,
+                                double true_inlier_m) {
   PairQuality q;
   q.evaluated = true;
   for (size_t k = 0; k < matches.size(); ++k) {

@@ -22,9 +22,10 @@ struct PairQuality {
 
 // points_s / points_t: camera-frame points of the keypoints (m; NaN = no depth); reasons: one per
 // match (the chain's verdict).
-PairQuality EvaluatePairQuality(const std::vector<Eigen::Vector3d>& points_s, const std::vector<Eigen::Vector3d>& points_t,
-                                const std::vector<Match>& matches, const std::vector<RejectReason>& reasons,
-                                const Rigid3d& j_from_i, double true_inlier_m);
+PairQuality EvaluatePairQuality(const std::vector<Eigen::Vector3d>& points_s,
+                                const std::vector<Eigen::Vector3d>& points_t, const std::vector<Match>& matches,
+                                const std::vector<RejectReason>& reasons, const Rigid3d& j_from_i,
+                                double true_inlier_m);
 
 // Sums of PairQuality over the evaluated pairs.
 struct QualityTotals {

@@ -166,8 +166,10 @@ struct Packed {
     const size_t n = src.size();
     for (auto* v : {&sx, &sy, &sz, &tx, &ty, &tz}) v->resize(n);
     for (size_t i = 0; i < n; ++i) {
-      sx[i] = static_cast<float>(src[i].x()), sy[i] = static_cast<float>(src[i].y()), sz[i] = static_cast<float>(src[i].z());
-      tx[i] = static_cast<float>(tgt[i].x()), ty[i] = static_cast<float>(tgt[i].y()), tz[i] = static_cast<float>(tgt[i].z());
+      sx[i] = static_cast<float>(src[i].x()), sy[i] = static_cast<float>(src[i].y()),
+      sz[i] = static_cast<float>(src[i].z());
+      tx[i] = static_cast<float>(tgt[i].x()), ty[i] = static_cast<float>(tgt[i].y()),
+      tz[i] = static_cast<float>(tgt[i].z());
     }
   }
   size_t size() const { return sx.size(); }
@@ -488,8 +490,7 @@ bool AdaptiveHypothesis(const Points& src, const Points& tgt, const Packed& pack
   int best_count = -1;
   int idx[3];
   long needed = opts.max_iterations;
-  while (res->iterations < opts.min_iterations ||
-         (res->iterations < needed && res->iterations < opts.max_iterations)) {
+  while (res->iterations < opts.min_iterations || (res->iterations < needed && res->iterations < opts.max_iterations)) {
     ++res->iterations;
     SampleDistinct(rng, n, 3, idx);
     if (!WellSpread(src, idx, 3, gates.spread2)) continue;

@@ -69,27 +69,27 @@ const char* ToString(ResidualScale r);  // "none", "depth_squared"
 
 struct RansacOptions {
   RansacMethod method = RansacMethod::kPaperGoodsac;
-  double inlier_threshold_m = 0.15;     // inlier when |p_t - (R p_s + t)| <= this, m, > 0
+  double inlier_threshold_m = 0.15;  // inlier when |p_t - (R p_s + t)| <= this, m, > 0
   // kPaperGoodsac
-  double p_good = 0.8;                  // probability that a correspondence is good, (0, 1)
-  double p_fail = 1e-4;                 // accepted probability of L consecutive failures, (0, 1)
-  int goodsac_candidates = 50;          // candidate quadruples drawn from the inlier set (paper: at most 50), >= 1
-  int goodsac_max_kept = 50;            // cluster until fewer candidates than this remain, >= 2
-  double goodsac_min_spread_m = 0.05;   // min source distance inside a sample (both methods), m, >= 0
-  double kmeans_rotation_scale_m = 1.0; // metres per radian in the K-means transform feature, > 0
+  double p_good = 0.8;                   // probability that a correspondence is good, (0, 1)
+  double p_fail = 1e-4;                  // accepted probability of L consecutive failures, (0, 1)
+  int goodsac_candidates = 50;           // candidate quadruples drawn from the inlier set (paper: at most 50), >= 1
+  int goodsac_max_kept = 50;             // cluster until fewer candidates than this remain, >= 2
+  double goodsac_min_spread_m = 0.05;    // min source distance inside a sample (both methods), m, >= 0
+  double kmeans_rotation_scale_m = 1.0;  // metres per radian in the K-means transform feature, > 0
   // kAdaptive
-  double confidence = 0.9999;           // (0, 1)
-  int min_iterations = 10;              // >= 1
-  int max_iterations = 2000;            // >= min_iterations
+  double confidence = 0.9999;  // (0, 1)
+  int min_iterations = 10;     // >= 1
+  int max_iterations = 2000;   // >= min_iterations
   // Final refit
-  bool refine = true;                   // robust refit loop (header); false = one refit on the inliers
-  int refine_iterations = 2;            // >= 1
-  double refine_sigma_factor = 3.0;     // > 0
-  double refine_min_threshold_m = 0.002;// m, > 0
+  bool refine = true;                     // robust refit loop (header); false = one refit on the inliers
+  int refine_iterations = 2;              // >= 1
+  double refine_sigma_factor = 3.0;       // > 0
+  double refine_min_threshold_m = 0.002;  // m, > 0
   ResidualScale residual_scale = ResidualScale::kDepthSquared;  // noise scale s_i of the tight gates
-  double kept_sigma_factor = 5.0;       // tight gate of the kept set; 0 = paper (inlier_threshold_m), >= 0
-  double kept_max_residual_m = 0.0;     // and at most this residual (0 = no cap), m, >= 0 (header)
-  bool weighted_refit = false;          // refits weighted by 1 / s_i^2 (with kDepthSquared; header)
+  double kept_sigma_factor = 5.0;    // tight gate of the kept set; 0 = paper (inlier_threshold_m), >= 0
+  double kept_max_residual_m = 0.0;  // and at most this residual (0 = no cap), m, >= 0 (header)
+  bool weighted_refit = false;       // refits weighted by 1 / s_i^2 (with kDepthSquared; header)
   void Check() const;
 };
 
@@ -107,15 +107,15 @@ int PaperRansacIterations(double p_good, double p_fail, int sample_size = 4);
 
 struct RansacResult {
   bool ok = false;
-  Rigid3d target_from_source;  // maps source points onto target points
-  std::vector<int> inliers;    // indices into the input, ascending: the kept set (header)
-  int iterations = 0;          // hypothesis samples drawn (L for the paper method)
-  int candidates = 0;          // GOODSAC candidate transforms generated
-  int candidates_kept = 0;     // candidates left after the K-means reduction
-  int refit_points = 0;        // correspondences in the final fit
-  int refine_iterations = 0;   // tight-gate refits done
-  double rmse_m = 0.0;         // RMS residual of the final fit over its fit points, m
-  double residual_scale = 0.0; // m of the final fit (median r_i / s_i), m or 1/m with kDepthSquared
+  Rigid3d target_from_source;   // maps source points onto target points
+  std::vector<int> inliers;     // indices into the input, ascending: the kept set (header)
+  int iterations = 0;           // hypothesis samples drawn (L for the paper method)
+  int candidates = 0;           // GOODSAC candidate transforms generated
+  int candidates_kept = 0;      // candidates left after the K-means reduction
+  int refit_points = 0;         // correspondences in the final fit
+  int refine_iterations = 0;    // tight-gate refits done
+  double rmse_m = 0.0;          // RMS residual of the final fit over its fit points, m
+  double residual_scale = 0.0;  // m of the final fit (median r_i / s_i), m or 1/m with kDepthSquared
 };
 
 RansacResult EstimateRigidRansac(const std::vector<Eigen::Vector3d>& source, const std::vector<Eigen::Vector3d>& target,

@@ -15,8 +15,9 @@ void EmitRows(std::ostringstream& out, const std::vector<OptionRow>& rows, int b
     const std::string leaf = r.key.substr(r.key.rfind('.') == std::string::npos ? 0 : r.key.rfind('.') + 1);
     std::string line = std::string(base_indent + 2 * depth, ' ') + leaf + ":";
     if (!r.is_section) line += " " + r.default_text;
-    std::string comment = r.is_section ? r.help : r.type + (r.unit.empty() ? "" : ", " + r.unit) +
-                                                      (r.limits.empty() ? "" : ", " + r.limits) + "; " + r.help;
+    std::string comment = r.is_section ? r.help
+                                       : r.type + (r.unit.empty() ? "" : ", " + r.unit) +
+                                             (r.limits.empty() ? "" : ", " + r.limits) + "; " + r.help;
     if (line.size() < 44) line += std::string(44 - line.size(), ' ');
     out << line << "  # " << comment << "\n";
   }
@@ -33,12 +34,18 @@ std::string DefaultsYaml() {
   out << "job:\n";
   EmitRows(out, ListOptions("", JobOptions{}), 2);
   out << "sessions:                                     # list, one entry per recorded session\n";
-  out << "  - name: example                             # string; folder under the workspace: letters, digits, _ - . only\n";
-  out << "    source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of the folder\n";
-  out << "    path: ../shared/data/tum_fr1_desk_9frames # path; session folder (synthetic: where it is rendered, default <workspace>/<name>/00_source)\n";
-  out << "    optional: false                           # boolean; skip the session (with a note) when its path does not exist\n";
-  out << "    camera: from_source                       # from_source, or {fx, fy, cx, cy (px), width, height (px), distortion: [k1, k2, p1, p2, k3]}\n";
-  out << "    depth_scale: 0                            # number, raw units per metre; 0 = the source's (TUM 5000, 7-Scenes/Open3D 1000)\n";
+  out << "  - name: example                             # string; folder under the workspace: letters, digits, _ - . "
+         "only\n";
+  out << "    source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of "
+         "the folder\n";
+  out << "    path: ../shared/data/tum_fr1_desk_9frames # path; session folder (synthetic: where it is rendered, "
+         "default <workspace>/<name>/00_source)\n";
+  out << "    optional: false                           # boolean; skip the session (with a note) when its path does "
+         "not exist\n";
+  out << "    camera: from_source                       # from_source, or {fx, fy, cx, cy (px), width, height (px), "
+         "distortion: [k1, k2, p1, p2, k3]}\n";
+  out << "    depth_scale: 0                            # number, raw units per metre; 0 = the source's (TUM 5000, "
+         "7-Scenes/Open3D 1000)\n";
   out << "    frames:                                   # which listed frames to use\n";
   EmitRows(out, ListOptions("", FrameRangeOptions{}), 6);
   out << "    synthetic:                                # only with source: synthetic\n";

@@ -98,7 +98,8 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
   int code = kExitOk;
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
-  if (job.sessions.empty()) throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
+  if (job.sessions.empty())
+    throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
     WriteResolvedJob(job, *s);
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session

@@ -13,12 +13,24 @@ namespace recon {
 const StageDef& StageDefinition(StageId id) {
   const StageDef* def = nullptr;
   switch (id) {
-    case StageId::kExtractFrames: def = &ExtractFramesStage(); break;
-    case StageId::kCacheFeatures: def = &CacheFeaturesStage(); break;
-    case StageId::kFilterCorrespondences: def = &FilterCorrespondencesStage(); break;
-    case StageId::kAlignPairs: def = &AlignPairsStage(); break;
-    case StageId::kRefineBundle: def = &RefineBundleStage(); break;
-    case StageId::kFuseMap: def = &FuseMapStage(); break;
+    case StageId::kExtractFrames:
+      def = &ExtractFramesStage();
+      break;
+    case StageId::kCacheFeatures:
+      def = &CacheFeaturesStage();
+      break;
+    case StageId::kFilterCorrespondences:
+      def = &FilterCorrespondencesStage();
+      break;
+    case StageId::kAlignPairs:
+      def = &AlignPairsStage();
+      break;
+    case StageId::kRefineBundle:
+      def = &RefineBundleStage();
+      break;
+    case StageId::kFuseMap:
+      def = &FuseMapStage();
+      break;
   }
   RECON_CHECK(def != nullptr && def->id == id);
   return *def;

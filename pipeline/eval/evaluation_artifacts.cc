@@ -20,7 +20,8 @@ EvaluationOutcome WriteEvaluationArtifacts(const std::string& dir,
   EvaluationOutcome out;
   if (!reference || trajectories.empty()) return out;
   try {
-    for (const NamedTrajectory& t : trajectories) out.evaluations.push_back(EvaluateTrajectory(t.poses, *reference, options));
+    for (const NamedTrajectory& t : trajectories)
+      out.evaluations.push_back(EvaluateTrajectory(t.poses, *reference, options));
   } catch (const InputError& e) {
     out.evaluations.clear();
     out.failure = e.reason();
@@ -32,8 +33,8 @@ EvaluationOutcome WriteEvaluationArtifacts(const std::string& dir,
     text = TrajectoryEvaluationToText(out.evaluations[0]);
   } else {
     for (size_t k = 0; k < trajectories.size(); ++k) {
-      json += (k == 0 ? "{\"" : ",\n \"") + trajectories[k].json_key + "\": " +
-              TrajectoryEvaluationToJson(out.evaluations[k]);
+      json += (k == 0 ? "{\"" : ",\n \"") + trajectories[k].json_key +
+              "\": " + TrajectoryEvaluationToJson(out.evaluations[k]);
       text += (k == 0 ? "== " : "\n== ") + trajectories[k].heading + " ==\n" +
               TrajectoryEvaluationToText(out.evaluations[k]);
     }

@@ -32,8 +32,8 @@ struct NamedTrajectory {
 };
 
 struct EvaluationOutcome {
-  bool evaluated = false;                        // the files were written
-  std::string failure;                           // why not, when a reference exists (InputError reason)
+  bool evaluated = false;                         // the files were written
+  std::string failure;                            // why not, when a reference exists (InputError reason)
   std::vector<TrajectoryEvaluation> evaluations;  // one per trajectory, same order, when evaluated
 };
 

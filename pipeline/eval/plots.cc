@@ -31,8 +31,8 @@ std::string TickLabel(double v, double step) {
 
 // Linear map data -> pixels for one plot area.
 struct Frame2d {
-  double x0, y0;        // data value at the plot's left / bottom edge
-  double sx, sy;        // px per unit
+  double x0, y0;  // data value at the plot's left / bottom edge
+  double sx, sy;  // px per unit
   int left, top, right, bottom;
   cv::Point Px(double x, double y) const {
     return {int(std::lround(left + (x - x0) * sx)), int(std::lround(bottom - (y - y0) * sy))};
@@ -179,8 +179,10 @@ void WriteErrorOverTimePng(const std::string& path, const std::vector<double>& t
   DrawAxes(img, f, "time [s]", error_label);
   std::vector<cv::Point> px;
   for (const auto& p : pts) px.push_back(f.Px(p.x, p.y));
-  if (px.size() >= 2) cv::polylines(img, px, false, kRed, 2, cv::LINE_AA);
-  else cv::circle(img, px.front(), 3, kRed, cv::FILLED);
+  if (px.size() >= 2)
+    cv::polylines(img, px, false, kRed, 2, cv::LINE_AA);
+  else
+    cv::circle(img, px.front(), 3, kRed, cv::FILLED);
   DrawLegend(img, f, {{"translational error", kRed}});
   DrawTitle(img, o.title.empty() ? std::string("error over time") : o.title);
   WritePng(path, img);

@@ -15,7 +15,8 @@ cv::Vec3b Bgr(const std::array<uint8_t, 3>& rgb) { return cv::Vec3b(rgb[2], rgb[
 
 // Orthographic view from above: "up" is minus the mean camera y axis (cameras are held upright,
 // whatever the world frame is); image right is the first camera's x axis in the ground plane.
-cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px, double clip_m) {
+cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px,
+                  double clip_m) {
   Eigen::Vector3d up = Eigen::Vector3d::Zero();
   for (const Rigid3d& c : cams) up -= c.R().col(1);
   up = up.norm() > 1e-6 ? up.normalized() : Eigen::Vector3d(-cams[0].R().col(1));

@@ -16,7 +16,9 @@ namespace {
 
 constexpr double kRadToDeg = 180.0 / M_PI;
 
-double RotationAngleDeg(const Eigen::Quaterniond& q) { return Rigid3d(q, Eigen::Vector3d::Zero()).AngleRad() * kRadToDeg; }
+double RotationAngleDeg(const Eigen::Quaterniond& q) {
+  return Rigid3d(q, Eigen::Vector3d::Zero()).AngleRad() * kRadToDeg;
+}
 
 std::string Num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) : "null"; }
 
@@ -31,13 +33,14 @@ std::string StatsJson(const ErrorStats& s) {
 
 std::string RpeJson(const RpeResult& r) {
   const RpeWorstPair& w = r.worst;
-  return "{\"delta\": " + Num(r.delta) + ", \"delta_unit\": \"" + r.delta_unit + "\", \"num_pairs\": " +
-         std::to_string(r.num_pairs) + ", \"trans_m\": " + StatsJson(r.trans_m) + ", \"rot_deg\": " +
-         StatsJson(r.rot_deg) + ", \"worst\": {\"estimate_index_0\": " + std::to_string(w.estimate_index_0) +
-         ", \"estimate_index_1\": " + std::to_string(w.estimate_index_1) + ", \"stamp_est_0_s\": " +
-         Stamp(w.stamp_est_0_s) + ", \"stamp_est_1_s\": " + Stamp(w.stamp_est_1_s) + ", \"stamp_gt_0_s\": " +
-         Stamp(w.stamp_gt_0_s) + ", \"stamp_gt_1_s\": " + Stamp(w.stamp_gt_1_s) + ", \"trans_error_m\": " +
-         Num(w.trans_error_m) + ", \"rot_error_deg\": " + Num(w.rot_error_deg) + "}}";
+  return "{\"delta\": " + Num(r.delta) + ", \"delta_unit\": \"" + r.delta_unit +
+         "\", \"num_pairs\": " + std::to_string(r.num_pairs) + ", \"trans_m\": " + StatsJson(r.trans_m) +
+         ", \"rot_deg\": " + StatsJson(r.rot_deg) +
+         ", \"worst\": {\"estimate_index_0\": " + std::to_string(w.estimate_index_0) +
+         ", \"estimate_index_1\": " + std::to_string(w.estimate_index_1) +
+         ", \"stamp_est_0_s\": " + Stamp(w.stamp_est_0_s) + ", \"stamp_est_1_s\": " + Stamp(w.stamp_est_1_s) +
+         ", \"stamp_gt_0_s\": " + Stamp(w.stamp_gt_0_s) + ", \"stamp_gt_1_s\": " + Stamp(w.stamp_gt_1_s) +
+         ", \"trans_error_m\": " + Num(w.trans_error_m) + ", \"rot_error_deg\": " + Num(w.rot_error_deg) + "}}";
 }
 
 }  // namespace
@@ -80,7 +83,8 @@ ErrorStats ComputeErrorStats(const std::vector<double>& values) {
 std::optional<size_t> NearestStamp(const std::vector<double>& stamps_s, double t_s, double tolerance_s) {
   if (stamps_s.empty()) return std::nullopt;
   size_t m = size_t(std::lower_bound(stamps_s.begin(), stamps_s.end(), t_s) - stamps_s.begin());
-  if (m == stamps_s.size() || (m > 0 && std::abs(stamps_s[m - 1] - t_s) <= std::abs(stamps_s[m] - t_s))) m = m - (m > 0);
+  if (m == stamps_s.size() || (m > 0 && std::abs(stamps_s[m - 1] - t_s) <= std::abs(stamps_s[m] - t_s)))
+    m = m - (m > 0);
   if (!(std::abs(stamps_s[m] - t_s) <= tolerance_s)) return std::nullopt;
   return m;
 }
@@ -126,8 +130,9 @@ std::vector<std::pair<size_t, size_t>> AssociatePoses(const std::vector<StampedP
 AteResult ComputeAte(const std::vector<StampedPose>& estimate, const std::vector<StampedPose>& ground_truth,
                      const std::vector<std::pair<size_t, size_t>>& associations, bool with_scale) {
   if (associations.size() < 3)
-    throw InputError("trajectory evaluation", "only " + std::to_string(associations.size()) +
-                                                  " estimated poses have a ground-truth pose close in time (need >= 3)");
+    throw InputError("trajectory evaluation",
+                     "only " + std::to_string(associations.size()) +
+                         " estimated poses have a ground-truth pose close in time (need >= 3)");
   AteResult r;
   r.alignment = with_scale ? "sim3" : "se3";
   std::vector<Eigen::Vector3d> pe, pg;
@@ -152,7 +157,8 @@ AteResult ComputeAte(const std::vector<StampedPose>& estimate, const std::vector
     // from the orientations instead: the chordal mean of R_gt R_est^T (projected onto SO(3)), then
     // the least-squares translation for that rotation.
     Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
-    for (const auto& [e, g] : associations) sum += ground_truth[g].world_from_cam.R() * estimate[e].world_from_cam.R().transpose();
+    for (const auto& [e, g] : associations)
+      sum += ground_truth[g].world_from_cam.R() * estimate[e].world_from_cam.R().transpose();
     Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
     Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
     if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) D(2, 2) = -1;
@@ -172,7 +178,8 @@ AteResult ComputeAte(const std::vector<StampedPose>& estimate, const std::vector
     r.estimate_aligned_m.push_back(aligned);
     r.ground_truth_m.push_back(pg[k]);
     r.trans_error_m.push_back((pg[k] - aligned).norm());
-    const Eigen::Quaterniond dq = ground_truth[g].world_from_cam.rotation.conjugate() * qa * estimate[e].world_from_cam.rotation;
+    const Eigen::Quaterniond dq =
+        ground_truth[g].world_from_cam.rotation.conjugate() * qa * estimate[e].world_from_cam.rotation;
     r.rot_error_deg.push_back(RotationAngleDeg(dq));
   }
   r.trans_m = ComputeErrorStats(r.trans_error_m);
@@ -213,8 +220,14 @@ RpeResult ComputeRpe(const std::vector<StampedPose>& estimate, const std::vector
     const Rigid3d err = a * b.Inverse();  // evaluate_rpe.py: ominus(ominus(est1, est0), ominus(gt1, gt0))
     const double tr = err.translation.norm(), rot = err.AngleRad() * kRadToDeg;
     if (te.empty() || tr > r.worst.trans_error_m) {
-      r.worst = {e0, e1, estimate[e0].timestamp_s, estimate[e1].timestamp_s, ground_truth[g0].timestamp_s,
-                 ground_truth[g1].timestamp_s, tr, rot};
+      r.worst = {e0,
+                 e1,
+                 estimate[e0].timestamp_s,
+                 estimate[e1].timestamp_s,
+                 ground_truth[g0].timestamp_s,
+                 ground_truth[g1].timestamp_s,
+                 tr,
+                 rot};
     }
     te.push_back(tr);
     re.push_back(rot);
@@ -246,24 +259,26 @@ std::string TrajectoryEvaluationToJson(const TrajectoryEvaluation& e) {
   std::string worst = "{}";
   if (!a.trans_error_m.empty()) {
     const size_t w = a.worst;
-    worst = "{\"estimate_index\": " + std::to_string(a.estimate_index[w]) + ", \"ground_truth_index\": " +
-            std::to_string(a.ground_truth_index[w]) + ", \"stamp_s\": " + Stamp(a.stamp_s[w]) +
-            ", \"trans_error_m\": " + Num(a.trans_error_m[w]) + "}";
+    worst = "{\"estimate_index\": " + std::to_string(a.estimate_index[w]) +
+            ", \"ground_truth_index\": " + std::to_string(a.ground_truth_index[w]) +
+            ", \"stamp_s\": " + Stamp(a.stamp_s[w]) + ", \"trans_error_m\": " + Num(a.trans_error_m[w]) + "}";
   }
-  return "{\"num_estimate\": " + std::to_string(e.num_estimate) + ", \"num_ground_truth\": " +
-         std::to_string(e.num_ground_truth) + ", \"num_associated\": " + std::to_string(e.num_associated) +
-         ", \"max_dt_s\": " + Num(e.max_dt_s) + ",\n \"ate\": {\"alignment\": \"" + a.alignment +
-         "\", \"alignment_status\": \"" + a.alignment_status + "\", \"scale\": " + Num(a.scale) +
-         ", \"trans_m\": " + StatsJson(a.trans_m) + ", \"rot_deg\": " + StatsJson(a.rot_deg) + ", \"worst\": " + worst +
+  return "{\"num_estimate\": " + std::to_string(e.num_estimate) +
+         ", \"num_ground_truth\": " + std::to_string(e.num_ground_truth) +
+         ", \"num_associated\": " + std::to_string(e.num_associated) + ", \"max_dt_s\": " + Num(e.max_dt_s) +
+         ",\n \"ate\": {\"alignment\": \"" + a.alignment + "\", \"alignment_status\": \"" + a.alignment_status +
+         "\", \"scale\": " + Num(a.scale) + ", \"trans_m\": " + StatsJson(a.trans_m) +
+         ", \"rot_deg\": " + StatsJson(a.rot_deg) + ", \"worst\": " + worst +
          "},\n \"rpe_frames\": " + RpeJson(e.rpe_frames) + ",\n \"rpe_seconds\": " + RpeJson(e.rpe_seconds) + "}";
 }
 
 std::string TrajectoryEvaluationToText(const TrajectoryEvaluation& e) {
   const std::string note = e.ate.alignment_status == "ok" ? "" : " (" + e.ate.alignment_status + ")";
-  std::string out = fmt::format("{} estimated, {} ground-truth, {} associated poses (max dt {:.3f} s), ATE alignment {}{}\n",
-                                e.num_estimate, e.num_ground_truth, e.num_associated, e.max_dt_s, e.ate.alignment, note);
-  out += fmt::format("{:<22} {:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n", "metric", "n", "rmse", "mean", "median",
-                     "std", "min", "max");
+  std::string out =
+      fmt::format("{} estimated, {} ground-truth, {} associated poses (max dt {:.3f} s), ATE alignment {}{}\n",
+                  e.num_estimate, e.num_ground_truth, e.num_associated, e.max_dt_s, e.ate.alignment, note);
+  out += fmt::format("{:<22} {:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n", "metric", "n", "rmse", "mean",
+                     "median", "std", "min", "max");
   auto row = [&](const std::string& name, const ErrorStats& s) {
     out += fmt::format("{:<22} {:6d} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f}\n", name, s.count, s.rmse,
                        s.mean, s.median, s.std, s.min, s.max);

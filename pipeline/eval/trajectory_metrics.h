@@ -38,12 +38,12 @@
 namespace recon {
 
 struct TrajectoryMetricsOptions {
-  double max_dt_s = 0.02;              // association tolerance |t_est - (t_gt + offset)| < this, s; > 0
-  double offset_s = 0.0;               // time offset added to the ground-truth stamps, s
-  bool with_scale = false;             // ATE alignment in Sim(3) (monocular-style) instead of SE(3)
-  int rpe_delta_frames = 1;            // RPE delta in frames (associated sequence); >= 1
-  double rpe_delta_s = 1.0;            // RPE delta in seconds; > 0
-  double rpe_time_tolerance_s = 0.1;   // seconds-delta partner must lie this close to t + delta, s; > 0
+  double max_dt_s = 0.02;             // association tolerance |t_est - (t_gt + offset)| < this, s; > 0
+  double offset_s = 0.0;              // time offset added to the ground-truth stamps, s
+  bool with_scale = false;            // ATE alignment in Sim(3) (monocular-style) instead of SE(3)
+  int rpe_delta_frames = 1;           // RPE delta in frames (associated sequence); >= 1
+  double rpe_delta_s = 1.0;           // RPE delta in seconds; > 0
+  double rpe_time_tolerance_s = 0.1;  // seconds-delta partner must lie this close to t + delta, s; > 0
   // Throws ConfigError naming "eval.<field>" and the value.
   void Check() const;
 };
@@ -82,9 +82,9 @@ struct RpeResult {
   std::string delta_unit;  // "frames" | "s"
   double delta = 0;
   int num_pairs = 0;
-  ErrorStats trans_m;      // m
-  ErrorStats rot_deg;      // deg
-  RpeWorstPair worst;      // the pair with the largest translational error
+  ErrorStats trans_m;  // m
+  ErrorStats rot_deg;  // deg
+  RpeWorstPair worst;  // the pair with the largest translational error
 };
 
 struct TrajectoryEvaluation {

@@ -9,10 +9,14 @@ namespace recon {
 
 const char* ToString(DetectorType t) {
   switch (t) {
-    case DetectorType::kSurf: return "surf";
-    case DetectorType::kOrb: return "orb";
-    case DetectorType::kSift: return "sift";
-    case DetectorType::kAkaze: return "akaze";
+    case DetectorType::kSurf:
+      return "surf";
+    case DetectorType::kOrb:
+      return "orb";
+    case DetectorType::kSift:
+      return "sift";
+    case DetectorType::kAkaze:
+      return "akaze";
   }
   return "unknown";
 }
@@ -29,9 +33,11 @@ void DetectorOptions::Check() const {
   s.grid_cols = grid_cols;
   s.grid_rows = grid_rows;
   s.Check();
-  if (!(orb.scale_factor > 1.f)) throw ConfigError("must be > 1, got " + std::to_string(orb.scale_factor), "orb.scale_factor");
+  if (!(orb.scale_factor > 1.f))
+    throw ConfigError("must be > 1, got " + std::to_string(orb.scale_factor), "orb.scale_factor");
   if (orb.levels < 1) throw ConfigError("must be >= 1, got " + std::to_string(orb.levels), "orb.levels");
-  if (orb.edge_threshold < 0) throw ConfigError("must be >= 0, got " + std::to_string(orb.edge_threshold), "orb.edge_threshold");
+  if (orb.edge_threshold < 0)
+    throw ConfigError("must be >= 0, got " + std::to_string(orb.edge_threshold), "orb.edge_threshold");
   if (orb.fast_threshold < 0 || orb.fast_threshold > 255)
     throw ConfigError("must be in [0, 255], got " + std::to_string(orb.fast_threshold), "orb.fast_threshold");
   if (orb.patch_size < 2) throw ConfigError("must be >= 2, got " + std::to_string(orb.patch_size), "orb.patch_size");
@@ -79,7 +85,7 @@ FeatureSet FromOpenCv(const std::vector<cv::KeyPoint>& cv_kps, const cv::Mat& de
     kp.angle_deg = k.angle < 0.f ? -1.f : (k.angle >= 360.f ? k.angle - 360.f : k.angle);
     kp.response = k.response;
     kp.octave = opts.type == DetectorType::kSift ? static_cast<int16_t>(static_cast<int8_t>(k.octave & 255))
-                                    : static_cast<int16_t>(k.octave);
+                                                 : static_cast<int16_t>(k.octave);
     kp.laplacian_sign = 0;
     kps.push_back(kp);
   }
@@ -127,9 +133,9 @@ FeatureSet DetectFeatures(const cv::Mat& image, const DetectorOptions& opts) {
   std::vector<cv::KeyPoint> kps;
   cv::Mat desc;
   if (opts.type == DetectorType::kOrb) {
-    cv::Ptr<cv::ORB> orb = cv::ORB::create(want == 0 ? 100000 : want, opts.orb.scale_factor, opts.orb.levels,
-                                           opts.orb.edge_threshold, 0, 2, cv::ORB::HARRIS_SCORE, opts.orb.patch_size,
-                                           opts.orb.fast_threshold);
+    cv::Ptr<cv::ORB> orb =
+        cv::ORB::create(want == 0 ? 100000 : want, opts.orb.scale_factor, opts.orb.levels, opts.orb.edge_threshold, 0,
+                        2, cv::ORB::HARRIS_SCORE, opts.orb.patch_size, opts.orb.fast_threshold);
     orb->detectAndCompute(gray, cv::noArray(), kps, desc);
   } else if (opts.type == DetectorType::kSift) {
     cv::Ptr<cv::SIFT> sift = cv::SIFT::create(want, opts.sift.octave_layers, opts.sift.contrast_threshold,

@@ -50,11 +50,11 @@ const char* ToString(DetectorType t);  // "surf", "orb", "sift", "akaze": YAML a
 
 struct DetectorOptions {
   DetectorType type = DetectorType::kSurf;
-  int max_keypoints = 1500;   // cap by response for every type (0 = no cap); overrides surf.max_keypoints
-  int grid_cols = 0;          // bucketing grid for every type (see SurfOptions); overrides surf.grid_*
+  int max_keypoints = 1500;  // cap by response for every type (0 = no cap); overrides surf.max_keypoints
+  int grid_cols = 0;         // bucketing grid for every type (see SurfOptions); overrides surf.grid_*
   int grid_rows = 0;
-  bool grid_fill = true;      // fill unused cell quota with the strongest leftovers
-  SurfOptions surf;           // type "surf" (its max_keypoints / grid_* are replaced by the above)
+  bool grid_fill = true;  // fill unused cell quota with the strongest leftovers
+  SurfOptions surf;       // type "surf" (its max_keypoints / grid_* are replaced by the above)
   OrbOptions orb;
   SiftOptions sift;
   AkazeOptions akaze;

@@ -9,8 +9,10 @@ namespace recon {
 
 const char* ToString(DescriptorKind kind) {
   switch (kind) {
-    case DescriptorKind::kFloat32: return "float32";
-    case DescriptorKind::kBinary: return "binary";
+    case DescriptorKind::kFloat32:
+      return "float32";
+    case DescriptorKind::kBinary:
+      return "binary";
   }
   return "unknown";
 }
@@ -49,8 +51,8 @@ void AttachDepth(const cv::Mat& depth_m, const Intrinsics& intrinsics, int windo
   RECON_CHECK(features != nullptr);
   const DepthWindowLookup lookup(window_radius_px);
   if (!depth_m.empty() && depth_m.type() != CV_32FC1)
-    throw InputError("depth_m", "expected a CV_32FC1 depth image in metres, got OpenCV type " +
-                                    std::to_string(depth_m.type()));
+    throw InputError("depth_m",
+                     "expected a CV_32FC1 depth image in metres, got OpenCV type " + std::to_string(depth_m.type()));
   const size_t n = features->keypoints.size();
   features->depth_m.assign(n, 0.f);
   features->points_cam.assign(n, Eigen::Vector3f::Zero());

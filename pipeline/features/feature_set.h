@@ -30,18 +30,18 @@
 namespace recon {
 
 struct Keypoint {
-  float x = 0.f, y = 0.f;   // position, px (u right, v down), sub-pixel
+  float x = 0.f, y = 0.f;  // position, px (u right, v down), sub-pixel
   // Diameter of the meaningful neighbourhood, px, OpenCV KeyPoint convention (SIFT: 2 sigma).
   // SURF: size = 2 s, where s = 1.2 * L / 9 is the SURF scale of a box filter of side L px
   // (s is the sigma of the Gaussian second derivative the box approximates); so s = size / 2,
   // the orientation radius is 6 s = 3 size and the descriptor window is 20 s = 10 size.
   float size = 0.f;
-  float angle_deg = -1.f;   // orientation in [0, 360), degrees, clockwise on screen (atan2 in the
-                            // y-down image frame, OpenCV convention); -1 when none (U-SURF)
-  float response = 0.f;     // detector strength; SURF: interpolated det(H) of the box filters
-                            // on 0..255 intensities, normalised by filter area
-  int16_t octave = 0;       // SURF: octave index 0..; SIFT: signed octave (-1 = upsampled);
-                            // ORB/AKAZE: pyramid level / evolution octave
+  float angle_deg = -1.f;     // orientation in [0, 360), degrees, clockwise on screen (atan2 in the
+                              // y-down image frame, OpenCV convention); -1 when none (U-SURF)
+  float response = 0.f;       // detector strength; SURF: interpolated det(H) of the box filters
+                              // on 0..255 intensities, normalised by filter area
+  int16_t octave = 0;         // SURF: octave index 0..; SIFT: signed octave (-1 = upsampled);
+                              // ORB/AKAZE: pyramid level / evolution octave
   int8_t laplacian_sign = 0;  // SURF: sign of the Hessian trace, +1 (dark blob on bright
                               // background) or -1 (bright blob); 0 for other detectors
 };
@@ -51,12 +51,12 @@ const char* ToString(DescriptorKind kind);
 
 struct FeatureSet {
   std::vector<Keypoint> keypoints;
-  cv::Mat descriptors;                          // N x D, CV_32F (kFloat32) or CV_8U (kBinary)
+  cv::Mat descriptors;  // N x D, CV_32F (kFloat32) or CV_8U (kBinary)
   DescriptorKind kind = DescriptorKind::kFloat32;
-  std::string detector;                         // "surf", "orb", "sift", "akaze" (informative)
+  std::string detector;  // "surf", "orb", "sift", "akaze" (informative)
   // Filled by AttachDepth, one entry per keypoint; 0 / (0,0,0) where no valid depth was found.
-  std::vector<float> depth_m;                   // metres along the optical axis
-  std::vector<Eigen::Vector3f> points_cam;      // camera-frame point, metres
+  std::vector<float> depth_m;               // metres along the optical axis
+  std::vector<Eigen::Vector3f> points_cam;  // camera-frame point, metres
 
   size_t size() const { return keypoints.size(); }
   bool empty() const { return keypoints.empty(); }

@@ -192,7 +192,7 @@ struct Layer {
   int step = 0;
   int rows = 0, cols = 0;
   int c_min = 0, c_max = -1, r_min = 0, r_max = -1;  // grid range where the filter fits
-  float w2 = 0.81f;    // squared Dxy weight
+  float w2 = 0.81f;                                  // squared Dxy weight
   bool dense = false;  // det filled on the whole grid (else computed per sample when needed)
   std::vector<float> det;
   const float* Row(int r) const { return det.data() + static_cast<size_t>(r) * cols; }
@@ -214,8 +214,7 @@ void LayerGeometry(int L, int step, int width, int height, int pad, Layer* layer
 }
 
 // kUnitStep: step 1, so the column loop reads contiguous integral entries and vectorises.
-template <bool kUnitStep>
-void ComputeLayerImpl(const Integral& ii, float w2, Layer* layer) {
+template <bool kUnitStep> void ComputeLayerImpl(const Integral& ii, float w2, Layer* layer) {
   const int L = layer->L, step = kUnitStep ? 1 : layer->step;
   const int l = L / 3;
   const int half = (L - 1) / 2;  // of the full lobe extent (3 l)
@@ -308,8 +307,8 @@ Hessian2 BoxHessian(const Integral& ii, int x, int y, int L) {
   };
   const int32_t dxx = box(x - half, y - l + 1, x + half + 1, y + l) - 3 * box(x - lh, y - l + 1, x + lh + 1, y + l);
   const int32_t dyy = box(x - l + 1, y - half, x + l, y + half + 1) - 3 * box(x - l + 1, y - lh, x + l, y + lh + 1);
-  const int32_t dxy = box(x - l, y - l, x, y) + box(x + 1, y + 1, x + l + 1, y + l + 1) - box(x + 1, y - l, x + l + 1, y) -
-                      box(x - l, y + 1, x, y + l + 1);
+  const int32_t dxy = box(x - l, y - l, x, y) + box(x + 1, y + 1, x + l + 1, y + l + 1) -
+                      box(x + 1, y - l, x + l + 1, y) - box(x - l, y + 1, x, y + l + 1);
   const float inv_area = 1.f / static_cast<float>(L * L);
   return {dxx * inv_area, dyy * inv_area, dxy * inv_area};
 }
@@ -545,7 +544,9 @@ inline bool Haar(const Integral& ii, int x, int y, int h, float* dx, float* dy) 
 struct HaarSampler {
   const Integral& ii;
   int h;
-  bool operator()(float x, float y, float* dx, float* dy) const { return Haar(ii, RoundToInt(x), RoundToInt(y), h, dx, dy); }
+  bool operator()(float x, float y, float* dx, float* dy) const {
+    return Haar(ii, RoundToInt(x), RoundToInt(y), h, dx, dy);
+  }
 };
 
 // Central-difference gradient (dx = I(x + 1) - I(x - 1), same in y; 0 on the border pixels) of one
@@ -703,8 +704,7 @@ float DominantOrientation(const OrientationBins& bx, const OrientationBins& by) 
 
 // Orientation of the dominant 60-degree window of Gaussian-weighted responses, degrees [0, 360).
 // (cx, cy) and s: the keypoint's position and scale in the sampler's pixels.
-template <class Sampler>
-float Orientation(const Sampler& sample, float cx, float cy, float s) {
+template <class Sampler> float Orientation(const Sampler& sample, float cx, float cy, float s) {
   const OrientationTables& t = OrientTab();
   constexpr int kBins = kOrientBins;
   OrientationBins bx{}, by{};
@@ -750,7 +750,8 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
   int n = 0;
   const __m256 vcx = _mm256_set1_ps(cx), vcy = _mm256_set1_ps(cy), vs = _mm256_set1_ps(s);
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.f);
-  const __m256 xmax = _mm256_set1_ps(static_cast<float>(grad.width - 1)), ymax = _mm256_set1_ps(static_cast<float>(grad.height - 1));
+  const __m256 xmax = _mm256_set1_ps(static_cast<float>(grad.width - 1)),
+               ymax = _mm256_set1_ps(static_cast<float>(grad.height - 1));
   const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
   const __m256i vw2 = _mm256_set1_epi32(2 * grad.width);
   const float* g = grad.g.data();
@@ -759,8 +760,9 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
   for (int k0 = 0; k0 < t.count; k0 += 8) {
     __m256 x = _mm256_fmadd_ps(_mm256_load_ps(tab.di + k0), vs, vcx);
     __m256 y = _mm256_fmadd_ps(_mm256_load_ps(tab.dj + k0), vs, vcy);
-    const __m256 inside = _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ)),
-                                        _mm256_and_ps(_mm256_cmp_ps(x, xmax, _CMP_LT_OQ), _mm256_cmp_ps(y, ymax, _CMP_LT_OQ)));
+    const __m256 inside =
+        _mm256_and_ps(_mm256_and_ps(_mm256_cmp_ps(x, zero, _CMP_GE_OQ), _mm256_cmp_ps(y, zero, _CMP_GE_OQ)),
+                      _mm256_and_ps(_mm256_cmp_ps(x, xmax, _CMP_LT_OQ), _mm256_cmp_ps(y, ymax, _CMP_LT_OQ)));
     int valid = _mm256_movemask_ps(inside);
     if (!valid) continue;
     x = _mm256_and_ps(x, inside);  // outside lanes read pixel (0, 0), then are ignored
@@ -776,8 +778,10 @@ float OrientationAvx2(const Gradient& grad, float cx, float cy, float s) {
     const __m256 omx = _mm256_sub_ps(one, fx), omy = _mm256_sub_ps(one, fy);
     const __m256 w00 = _mm256_mul_ps(omx, omy), w01 = _mm256_mul_ps(fx, omy);
     const __m256 w10 = _mm256_mul_ps(omx, fy), w11 = _mm256_mul_ps(fx, fy);
-    const __m256 dx = _mm256_fmadd_ps(w11, q2, _mm256_fmadd_ps(w10, q0, _mm256_fmadd_ps(w00, p0, _mm256_mul_ps(w01, p2))));
-    const __m256 dy = _mm256_fmadd_ps(w11, q3, _mm256_fmadd_ps(w10, q1, _mm256_fmadd_ps(w00, p1, _mm256_mul_ps(w01, p3))));
+    const __m256 dx =
+        _mm256_fmadd_ps(w11, q2, _mm256_fmadd_ps(w10, q0, _mm256_fmadd_ps(w00, p0, _mm256_mul_ps(w01, p2))));
+    const __m256 dy =
+        _mm256_fmadd_ps(w11, q3, _mm256_fmadd_ps(w10, q1, _mm256_fmadd_ps(w00, p1, _mm256_mul_ps(w01, p3))));
     const __m256 both_zero = _mm256_and_ps(_mm256_cmp_ps(dx, zero, _CMP_EQ_OQ), _mm256_cmp_ps(dy, zero, _CMP_EQ_OQ));
     valid &= ~_mm256_movemask_ps(both_zero);
     if (!valid) continue;
@@ -966,8 +970,8 @@ cv::Mat ToGray8(const cv::Mat& image) {
   } else if (image.type() == CV_8UC4) {
     cv::cvtColor(image, gray, cv::COLOR_BGRA2GRAY);
   } else {
-    throw InputError("image", "SURF expects an 8-bit grey, BGR or BGRA image, got OpenCV type " +
-                                  std::to_string(image.type()));
+    throw InputError("image",
+                     "SURF expects an 8-bit grey, BGR or BGRA image, got OpenCV type " + std::to_string(image.type()));
   }
   return gray;
 }
@@ -1025,7 +1029,8 @@ void DetectOnPyramid(const cv::Mat& gray, const SurfOptions& opts, Workspace& ws
       if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
     } else {
       const double f = std::pow(2.0, -static_cast<double>(j) / per);
-      cv::resize(base, level, cv::Size(static_cast<int>(std::lround(gray.cols * f)), static_cast<int>(std::lround(gray.rows * f))),
+      cv::resize(base, level,
+                 cv::Size(static_cast<int>(std::lround(gray.cols * f)), static_cast<int>(std::lround(gray.rows * f))),
                  0, 0, cv::INTER_LINEAR);
       const double have = target * f;
       if (target > have) cv::GaussianBlur(level, level, cv::Size(0, 0), std::sqrt(target * target - have * have));
@@ -1130,8 +1135,10 @@ void DescribeKeypoints(const SurfOptions& opts, const PyramidLevels& pyr, Worksp
       kp.angle_deg = upright ? -1.f : OrientationFromLevel(grads[j], cx, cy, sl);
       DescriptorFromLevel(grads[j], cx, cy, sl, kp, upright, extended, opts.msurf, desc);
     } else {
-      kp.angle_deg = upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
-      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf, desc);  // ~2 s
+      kp.angle_deg =
+          upright ? -1.f : Orientation(HaarSampler{ii, std::max(1, RoundToInt(2.f * s))}, kp.x, kp.y, s);  // ~4 s
+      Descriptor(HaarSampler{ii, std::max(1, RoundToInt(s))}, kp.x, kp.y, s, kp, upright, extended, opts.msurf,
+                 desc);  // ~2 s
     }
   }
 }
@@ -1144,7 +1151,8 @@ std::vector<float> SurfOrientationsForTest(const cv::Mat& level, const std::vect
   ComputeGradient(level, &grad);
   std::vector<float> out;
   for (const cv::Vec3f& p : at)
-    out.push_back(simd ? OrientationFromLevel(grad, p[0], p[1], p[2]) : Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
+    out.push_back(simd ? OrientationFromLevel(grad, p[0], p[1], p[2])
+                       : Orientation(GradientSampler{grad}, p[0], p[1], p[2]));
   return out;
 }
 
@@ -1158,7 +1166,8 @@ cv::Mat SurfDescriptorsForTest(const cv::Mat& level, const std::vector<cv::Vec4f
     kp.x = at[i][0];
     kp.y = at[i][1];
     kp.angle_deg = at[i][3];
-    DescriptorFromLevel(grad, at[i][0], at[i][1], at[i][2], kp, false, false, false, out.ptr<float>(static_cast<int>(i)));
+    DescriptorFromLevel(grad, at[i][0], at[i][1], at[i][2], kp, false, false, false,
+                        out.ptr<float>(static_cast<int>(i)));
   }
   return out;
 }
@@ -1178,8 +1187,8 @@ FeatureSet DetectSurf(const cv::Mat& image, const SurfOptions& opts) {
   Integral& ii = ws.ii;  // of the input image: the paper's scale space and Haar responses
   // On the pyramid with the default blur and border, every level (level 0 too) has its own
   // integral and the responses come from the levels' gradients: the input's is not needed.
-  const bool input_integral = !opts.pyramid || !opts.gradients_from_levels ||
-                              (opts.pre_blur_sigma <= 0.0 && !opts.mirror_border);
+  const bool input_integral =
+      !opts.pyramid || !opts.gradients_from_levels || (opts.pre_blur_sigma <= 0.0 && !opts.mirror_border);
   if (input_integral) ComputeIntegral(gray, &ii);
 
   std::vector<Keypoint> candidates;

@@ -61,8 +61,8 @@
 // reduction (pyramid) -> input pixels; Keypoint::size = 2 s (see feature_set.h). A Gaussian blob of
 // standard deviation sigma (px) is detected at its centre (within 0.1 px) with s = 0.88 .. 0.92 sigma
 // with the defaults and 0.69 .. 0.78 sigma in the paper scale space (measured for sigma 2.5 .. 16;
-// the pre-blur adds to the filters' own scale; features_surf_test checks both). The smallest detectable s is 2.0 (L = 15 on level 0).
-// Keypoint::octave: paper: octave o; pyramid: level j (octave = j / levels_per_octave).
+// the pre-blur adds to the filters' own scale; features_surf_test checks both). The smallest detectable s is 2.0 (L =
+// 15 on level 0). Keypoint::octave: paper: octave o; pyramid: level j (octave = j / levels_per_octave).
 //
 // Determinism: output is a pure function of the image and options, bit-identical for any
 // `threads` value (OpenMP only over keypoints, each writing its own descriptor row).
@@ -78,46 +78,46 @@ namespace recon {
 
 struct SurfOptions {
   // Scale space (see above). Defaults: tuned pyramid; SurfOptions::Paper() gives the paper's.
-  bool pyramid = true;             // image pyramid with small box filters (false: growing filters)
-  int levels_per_octave = 3;       // pyramid levels per octave, 1..4 (1: sides 9..27; > 1: 9, 15, 21)
-  double pre_blur_sigma = 1.7;     // Gaussian sigma of every pyramid level, level px (0 = none)
-  int octaves = 4;                 // octaves, >= 1 (pyramid: stops earlier when a level is too small)
-  int intervals = 4;               // paper scale space: filter sizes per octave, >= 3
-  int initial_step = 1;            // sampling step, px: pyramid: on every level; paper: octave 0
-                                   //   (doubling per octave; the paper uses 2)
+  bool pyramid = true;          // image pyramid with small box filters (false: growing filters)
+  int levels_per_octave = 3;    // pyramid levels per octave, 1..4 (1: sides 9..27; > 1: 9, 15, 21)
+  double pre_blur_sigma = 1.7;  // Gaussian sigma of every pyramid level, level px (0 = none)
+  int octaves = 4;              // octaves, >= 1 (pyramid: stops earlier when a level is too small)
+  int intervals = 4;            // paper scale space: filter sizes per octave, >= 3
+  int initial_step = 1;         // sampling step, px: pyramid: on every level; paper: octave 0
+                                //   (doubling per octave; the paper uses 2)
   // Detection.
-  double hessian_threshold = 0.5;  // min det(H) response (0..255 intensities, area-normalised
-                                   //   filters; the blur lowers responses, so the paper's scale
-                                   //   needs ~8 for a similar count); TUM fr1 rpy frames give ~780-1430
-  double max_interp_offset = 1.0;  // reject when the quadratic fit moves > this many samples
-                                   //   (paper / OpenSURF 0.5; OpenCV 1)
-  int refine_iterations = 0;       // re-centre on the neighbour and refit when the fit leaves the
-                                   //   sample (Lowe), 0..10; 0 = off
-  double edge_ratio = 8.0;         // reject edge-like maxima: trace^2 / det > (r + 1)^2 / r; 0 = off
-                                   //   (the paper has none; box filters respond to diagonal edges)
-  bool mirror_border = true;       // box filters read the image mirrored beyond its border
-                                   //   (reflect-101, as SIFT's Gaussians), so maxima are searched up
-                                   //   to border_margin px from it; false: only where the largest
-                                   //   filter of the octave fits inside the image
-  int border_margin = 5;           // min distance of a maximum from the border, level px (SIFT: 5)
+  double hessian_threshold = 0.5;       // min det(H) response (0..255 intensities, area-normalised
+                                        //   filters; the blur lowers responses, so the paper's scale
+                                        //   needs ~8 for a similar count); TUM fr1 rpy frames give ~780-1430
+  double max_interp_offset = 1.0;       // reject when the quadratic fit moves > this many samples
+                                        //   (paper / OpenSURF 0.5; OpenCV 1)
+  int refine_iterations = 0;            // re-centre on the neighbour and refit when the fit leaves the
+                                        //   sample (Lowe), 0..10; 0 = off
+  double edge_ratio = 8.0;              // reject edge-like maxima: trace^2 / det > (r + 1)^2 / r; 0 = off
+                                        //   (the paper has none; box filters respond to diagonal edges)
+  bool mirror_border = true;            // box filters read the image mirrored beyond its border
+                                        //   (reflect-101, as SIFT's Gaussians), so maxima are searched up
+                                        //   to border_margin px from it; false: only where the largest
+                                        //   filter of the octave fits inside the image
+  int border_margin = 5;                // min distance of a maximum from the border, level px (SIFT: 5)
   bool scale_dependent_weight = false;  // Dxy weight 0.9 at L = 9 scaled by the filters' moment
                                         //   ratio at L (the paper keeps 0.9 for all L)
   // Description.
-  bool upright = false;            // U-SURF: no orientation (angle_deg = -1), upright descriptor
+  bool upright = false;               // U-SURF: no orientation (angle_deg = -1), upright descriptor
   bool gradients_from_levels = true;  // pyramid: orientation and descriptor from the gradient of
-                                   //   the keypoint's blurred level, bilinear at the exact sample
-                                   //   positions; false: the paper's Haar wavelets on the input
-  bool extended = false;           // 128-float descriptor instead of 64
-  bool msurf = false;              // M-SURF window (Agrawal et al. 2008): 24 s, overlapping 9 s
-                                   //   sub-regions, two Gaussian weightings; false: the paper's 20 s
-                                   //   (features_homography with gradients_from_levels: matching
-                                   //   score -3..-4 under rotation, -9 at scale 0.5, +2..+7 under blur)
+                                      //   the keypoint's blurred level, bilinear at the exact sample
+                                      //   positions; false: the paper's Haar wavelets on the input
+  bool extended = false;              // 128-float descriptor instead of 64
+  bool msurf = false;                 // M-SURF window (Agrawal et al. 2008): 24 s, overlapping 9 s
+                                      //   sub-regions, two Gaussian weightings; false: the paper's 20 s
+                                      //   (features_homography with gradients_from_levels: matching
+                                      //   score -3..-4 under rotation, -9 at scale 0.5, +2..+7 under blur)
   // Selection.
-  int max_keypoints = 1500;        // keep the strongest N by response; 0 = no cap
-  int grid_cols = 0;               // bucketing grid (0 or 1 with grid_rows 0 or 1 = off): each cell
-  int grid_rows = 0;               //   keeps its strongest max_keypoints / cells first ...
-  bool grid_fill = true;           //   ... then the remaining slots go to the strongest leftovers
-  int threads = 1;                 // OpenMP threads for orientation/descriptors (results identical)
+  int max_keypoints = 1500;  // keep the strongest N by response; 0 = no cap
+  int grid_cols = 0;         // bucketing grid (0 or 1 with grid_rows 0 or 1 = off): each cell
+  int grid_rows = 0;         //   keeps its strongest max_keypoints / cells first ...
+  bool grid_fill = true;     //   ... then the remaining slots go to the strongest leftovers
+  int threads = 1;           // OpenMP threads for orientation/descriptors (results identical)
 
   // The method as published: growing box filters, 4 octaves x 4 intervals, step 2, offset 0.5,
   // no blur, no edge test, threshold 8 (same keypoint count range on TUM frames).

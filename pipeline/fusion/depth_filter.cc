@@ -20,7 +20,8 @@ void DepthFilterOptions::Check(const std::string& p) const {
   if (!(min_depth_m >= 0.0)) throw ConfigError("must be >= 0, got " + Str(min_depth_m), p + "min_depth_m");
   if (!(max_depth_m > min_depth_m))
     throw ConfigError("must be > min_depth_m (" + Str(min_depth_m) + "), got " + Str(max_depth_m), p + "max_depth_m");
-  if (!(edge_jump_ratio >= 0.0)) throw ConfigError("must be >= 0 (0 = off), got " + Str(edge_jump_ratio), p + "edge_jump_ratio");
+  if (!(edge_jump_ratio >= 0.0))
+    throw ConfigError("must be >= 0 (0 = off), got " + Str(edge_jump_ratio), p + "edge_jump_ratio");
   if (edge_radius_px < 1 || edge_radius_px > 5)
     throw ConfigError("must be in [1, 5], got " + std::to_string(edge_radius_px), p + "edge_radius_px");
 }

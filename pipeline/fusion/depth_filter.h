@@ -13,10 +13,10 @@
 namespace recon {
 
 struct DepthFilterOptions {
-  double min_depth_m = 0.3;        // pixels nearer than this are dropped, m
-  double max_depth_m = 4.0;        // pixels farther than this are dropped, m
-  double edge_jump_ratio = 0.04;   // drop a pixel if a valid neighbour's depth differs by more than this * z; 0 = off
-  int edge_radius_px = 1;          // neighbourhood half-size for the edge test (1 = 8-neighbourhood), px
+  double min_depth_m = 0.3;       // pixels nearer than this are dropped, m
+  double max_depth_m = 4.0;       // pixels farther than this are dropped, m
+  double edge_jump_ratio = 0.04;  // drop a pixel if a valid neighbour's depth differs by more than this * z; 0 = off
+  int edge_radius_px = 1;         // neighbourhood half-size for the edge test (1 = 8-neighbourhood), px
 
   // Throws ConfigError("...", key_prefix + "<field>") naming the violated constraint and value.
   void Check(const std::string& key_prefix = "depth_filter.") const;

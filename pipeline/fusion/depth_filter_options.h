@@ -10,7 +10,8 @@ namespace recon {
 template <class V> void Visit(V& v, DepthFilterOptions& o) {
   v("min_depth_m", o.min_depth_m, "m", "depth below this is ignored", Min(0));
   v("max_depth_m", o.max_depth_m, "m", "depth above this is ignored", Positive());
-  v("edge_jump_ratio", o.edge_jump_ratio, "", "drop pixels next to a depth jump larger than this * z (0 = off)", Min(0));
+  v("edge_jump_ratio", o.edge_jump_ratio, "", "drop pixels next to a depth jump larger than this * z (0 = off)",
+    Min(0));
   v("edge_radius_px", o.edge_radius_px, "px", "neighbourhood half-size of the edge test", Range(1, 5));
 }
 template <class V> void Visit(V& v, DepthNoiseModel& o) {

@@ -14,9 +14,9 @@ struct FaceDef {
 
 // The cube's edges and faces as the case construction needs them.
 struct CubeTopology {
-  int edge_of[8][8];        // edge joining two corners, -1 if they are not neighbours
+  int edge_of[8][8];  // edge joining two corners, -1 if they are not neighbours
   std::vector<FaceDef> faces;
-  int edge_faces[12][2];    // the two faces of each edge
+  int edge_faces[12][2];  // the two faces of each edge
 
   bool ShareFace(int e1, int e2) const {
     for (int i = 0; i < 2; ++i)

@@ -39,7 +39,7 @@ std::string Str(double v) {
 struct Block {
   float tsdf[kVoxelsPerBlock];
   float weight[kVoxelsPerBlock];
-  float color[kVoxelsPerBlock][3];  // R, G, B
+  float color[kVoxelsPerBlock][3];      // R, G, B
   float color_weight[kVoxelsPerBlock];  // weight of the near-surface observations that set `color`
   Block() {
     std::fill(std::begin(tsdf), std::end(tsdf), 1.0f);
@@ -88,8 +88,8 @@ void TsdfOptions::Check() const {
 struct TsdfVolume::Impl {
   std::unordered_map<uint64_t, uint32_t> index;  // block key -> blocks[i]
   std::vector<std::unique_ptr<Block>> blocks;
-  std::vector<uint64_t> keys;                     // keys[i] of blocks[i]
-  std::vector<std::vector<uint64_t>> row_keys;    // per-frame scratch
+  std::vector<uint64_t> keys;                   // keys[i] of blocks[i]
+  std::vector<std::vector<uint64_t>> row_keys;  // per-frame scratch
 
   const Block* Find(uint64_t key) const {
     auto it = index.find(key);
@@ -118,7 +118,8 @@ size_t TsdfVolume::NumBlocks() const { return impl_->blocks.size(); }
 size_t TsdfVolume::MemoryBytes() const {
   size_t bytes = sizeof(Impl) + impl_->blocks.size() * (sizeof(Block) + sizeof(void*) + sizeof(uint64_t));
   // unordered_map: one node (key, value, next pointer, cached hash) per block plus the bucket array.
-  bytes += impl_->index.size() * (sizeof(uint64_t) * 2 + sizeof(void*) * 2) + impl_->index.bucket_count() * sizeof(void*);
+  bytes +=
+      impl_->index.size() * (sizeof(uint64_t) * 2 + sizeof(void*) * 2) + impl_->index.bucket_count() * sizeof(void*);
   for (const auto& r : impl_->row_keys) bytes += r.capacity() * sizeof(uint64_t);
   return bytes;
 }
@@ -239,7 +240,8 @@ size_t ClaimTileRow(const cv::Mat& depth, const BandGeometry& g, int ty, std::ve
         const float len = ray.norm();
         const Eigen::Vector3f dir = g.Rf * (ray / len);
         const float range = z * len;
-        const Eigen::Vector3f p[2] = {g.tf + std::max(range - g.front_f, 0.0f) * dir, g.tf + (range + g.behind_f) * dir};
+        const Eigen::Vector3f p[2] = {g.tf + std::max(range - g.front_f, 0.0f) * dir,
+                                      g.tf + (range + g.behind_f) * dir};
         if (!claims.ClaimRange(p, 2)) ++out_of_range;
       }
     }
@@ -249,9 +251,9 @@ size_t ClaimTileRow(const cv::Mat& depth, const BandGeometry& g, int ty, std::ve
 
 // Constants of step 3 (the projective update of one block).
 struct ProjectiveUpdate {
-  double vs = 0;                         // voxel edge, m
-  Eigen::Matrix3f Rt;                    // cam_from_world rotation
-  Eigen::Vector3f cam_t, ax, ay, az;     // cam_from_world translation; one voxel step along world x, y, z (camera frame)
+  double vs = 0;                      // voxel edge, m
+  Eigen::Matrix3f Rt;                 // cam_from_world rotation
+  Eigen::Vector3f cam_t, ax, ay, az;  // cam_from_world translation; one voxel step along world x, y, z (camera frame)
   float trunc_f = 0, behind_trunc = 0, behind_full = 0, behind_sigmas = 0, max_w = 0;
   bool depth_weighting = true;
   float s1 = 0, sig0 = 0, sigk = 0, zref = 0;  // depth noise model; s1 = sigma at 1 m
@@ -319,8 +321,8 @@ void UpdateBlock(const ProjectiveUpdate& p, uint64_t key, const cv::Mat& depth, 
           // The full-weight zone covers behind_full_sigmas of this pixel's depth noise (along
           // the ray), so a noisy measurement is not down-weighted for falling short of the surface.
           const float dd = d - p.zref;
-          const float full =
-              std::min(p.behind_trunc, std::max(p.behind_full, p.behind_sigmas * (p.sig0 + p.sigk * dd * dd) * ray_len));
+          const float full = std::min(p.behind_trunc,
+                                      std::max(p.behind_full, p.behind_sigmas * (p.sig0 + p.sigk * dd * dd) * ray_len));
           if (sdf < -full) w *= (p.behind_trunc + sdf) / (p.behind_trunc - full);
         }
         if (!(w > 0.0f)) continue;
@@ -574,7 +576,8 @@ TriangleMesh TsdfVolume::ExtractMesh() const {
     for (int dz = 0; dz < 2; ++dz)
       for (int dy = 0; dy < 2; ++dy)
         for (int dx = 0; dx < 2; ++dx)
-          nb[dz][dy][dx] = (dx | dy | dz) ? impl_->Find(PackKey(bx + dx, by + dy, bz + dz)) : impl_->blocks[order[oi]].get();
+          nb[dz][dy][dx] =
+              (dx | dy | dz) ? impl_->Find(PackKey(bx + dx, by + dy, bz + dz)) : impl_->blocks[order[oi]].get();
     BlockTriangles(nb, bx, by, bz, vs, min_w, &per_block[oi]);
   }
   return WeldMesh(per_block);

@@ -58,18 +58,18 @@ struct TsdfOptions {
   // measurements that fell short of the surface more than those that overshot it, which biases the
   // surface away from the camera by ~sigma^2 / (2 max_behind_m) where sigma is not << max_behind_m.
   double behind_full_weight_sigmas = 3.0;  // >= 0; 0 = behind_full_weight_m alone
-  double max_behind_m = 0.04;         // m, in (0, truncation_m]; values above truncation_m act as truncation_m
-  double max_weight = 0.0;          // cap of the accumulated weight per voxel; 0 = no cap
-  double min_weight = 1e-6;         // voxels with less weight count as unobserved in extraction
+  double max_behind_m = 0.04;              // m, in (0, truncation_m]; values above truncation_m act as truncation_m
+  double max_weight = 0.0;                 // cap of the accumulated weight per voxel; 0 = no cap
+  double min_weight = 1e-6;                // voxels with less weight count as unobserved in extraction
 
   void Check() const;
 };
 
 struct TsdfIntegrateStats {
   DepthFilterStats filter;
-  size_t blocks_touched = 0;      // blocks updated by this frame
-  size_t blocks_allocated = 0;    // of which new
-  size_t out_of_range = 0;        // pixels whose band left the key range
+  size_t blocks_touched = 0;    // blocks updated by this frame
+  size_t blocks_allocated = 0;  // of which new
+  size_t out_of_range = 0;      // pixels whose band left the key range
 };
 
 class TsdfVolume {

@@ -44,11 +44,11 @@ struct Slot {
 // The pixels of one image tile that fell into one voxel: weighted means and total weight.
 struct Contribution {
   uint64_t key;
-  float pos[3];   // world, m
-  float nrm[3];   // world (mean of unit normals or zeros)
-  float col[3];   // R, G, B
-  float weight;   // sum of the pixel weights
-  uint32_t count; // pixels
+  float pos[3];    // world, m
+  float nrm[3];    // world (mean of unit normals or zeros)
+  float col[3];    // R, G, B
+  float weight;    // sum of the pixel weights
+  uint32_t count;  // pixels
 };
 constexpr int kTile = 8;
 
@@ -160,7 +160,7 @@ void VoxelFusionOptions::Check() const {
 
 struct VoxelMap::Impl {
   Shard shards[kNumShards];
-  std::vector<std::vector<Contribution>> tile_rows;             // per-frame scratch, per row of tiles
+  std::vector<std::vector<Contribution>> tile_rows;  // per-frame scratch, per row of tiles
   // Per-frame scratch: per row of tiles and shard, the indices of the row's contributions.
   std::vector<std::vector<std::vector<uint32_t>>> row_buckets;
 };
@@ -170,19 +170,18 @@ VoxelMap::~VoxelMap() = default;
 VoxelMap::VoxelMap(VoxelMap&&) noexcept = default;
 VoxelMap& VoxelMap::operator=(VoxelMap&&) noexcept = default;
 
-
 namespace {
 
 // Per-frame constants of the pixel loop of Integrate.
 struct PixelGeometry {
   int width = 0, height = 0, stride = 1;
-  Eigen::Matrix3f R;                // world_from_cam rotation
-  Eigen::Vector3f t;                // world_from_cam translation, m
-  float fx = 0, fy = 0;             // px
-  std::vector<float> xs, ys;        // normalised coordinates of the pixel columns and rows
-  float inv_voxel = 0;              // 1 / voxel edge, 1/m
-  int nr = 1;                       // px, normal_radius_px
-  float jump = 0;                   // neighbours with |z_n - z| > jump * z are not used for normals
+  Eigen::Matrix3f R;                           // world_from_cam rotation
+  Eigen::Vector3f t;                           // world_from_cam translation, m
+  float fx = 0, fy = 0;                        // px
+  std::vector<float> xs, ys;                   // normalised coordinates of the pixel columns and rows
+  float inv_voxel = 0;                         // 1 / voxel edge, 1/m
+  int nr = 1;                                  // px, normal_radius_px
+  float jump = 0;                              // neighbours with |z_n - z| > jump * z are not used for normals
   float s1 = 0, sig0 = 0, sigk = 0, zref = 0;  // depth noise model; s1 = sigma at 1 m
 };
 
@@ -217,10 +216,14 @@ Eigen::Vector3f PixelNormal(const cv::Mat& depth, const PixelGeometry& g, int u,
     return (zn != 0.0f && std::fabs(zn - z) <= lim) ? zn : 0.0f;
   };
   auto gradient = [&](float zm, float zp, float* gr) {
-    if (zm != 0.0f && zp != 0.0f) *gr = (zp - zm) * (0.5f / nr);
-    else if (zp != 0.0f) *gr = (zp - z) * (1.0f / nr);
-    else if (zm != 0.0f) *gr = (z - zm) * (1.0f / nr);
-    else return false;
+    if (zm != 0.0f && zp != 0.0f)
+      *gr = (zp - zm) * (0.5f / nr);
+    else if (zp != 0.0f)
+      *gr = (zp - z) * (1.0f / nr);
+    else if (zm != 0.0f)
+      *gr = (z - zm) * (1.0f / nr);
+    else
+      return false;
     return true;
   };
   float zu, zv;
@@ -440,8 +443,8 @@ PointCloud VoxelMap::ExtractPoints() const {
       weights[i] = kept[i]->weight;
       noise_var[i] = static_cast<float>(s1 * s1 * kept[i]->count / kept[i]->weight);
     }
-    cloud = ProjectOntoLocalPlanes(cloud, weights, noise_var, options_.surface_projection_radius_m,
-                                   options_.voxel_size_m);
+    cloud =
+        ProjectOntoLocalPlanes(cloud, weights, noise_var, options_.surface_projection_radius_m, options_.voxel_size_m);
   }
   if (!options_.outlier_removal.enabled) return cloud;
 
@@ -465,10 +468,10 @@ constexpr int kReach = 2;  // cells of half the radius: neighbours of a centre l
 
 // Neighbour grid of ProjectOntoLocalPlanes: cells of half the radius, points sorted by cell.
 struct NeighbourGrid {
-  double inv_cell = 0;                                                  // 1/m
-  std::vector<uint32_t> order;                                          // point indices by cell key
-  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;    // cell key -> [begin, end) in order
-  std::vector<std::pair<uint32_t, uint32_t>> home;                      // the non-empty cells, in key order
+  double inv_cell = 0;                                                // 1/m
+  std::vector<uint32_t> order;                                        // point indices by cell key
+  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;  // cell key -> [begin, end) in order
+  std::vector<std::pair<uint32_t, uint32_t>> home;                    // the non-empty cells, in key order
   uint64_t CellKey(const Eigen::Vector3f& p) const {
     int64_t c[3];
     for (int k = 0; k < 3; ++k) c[k] = static_cast<int64_t>(std::floor(p[k] * inv_cell));
@@ -653,8 +656,7 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
                                   const std::vector<float>& noise_var_m2, double radius_m, double voxel_size_m) {
   RECON_CHECK(radius_m > 0 && voxel_size_m > 0);
   RECON_CHECK(weights.size() == cloud.size() && noise_var_m2.size() == cloud.size() &&
-              cloud.normals.size() == cloud.size() &&
-              cloud.colors_rgb.size() == cloud.size());
+              cloud.normals.size() == cloud.size() && cloud.colors_rgb.size() == cloud.size());
   const size_t n = cloud.size();
   // Neighbour grid with cells of half the radius: the neighbours of any centre in cell k lie in
   // cells k-2..k+2 (per axis), which are gathered once per cell into contiguous candidate arrays
@@ -684,7 +686,8 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
           const uint64_t ck = grid.CellKey(c);
           Candidates* cand = &at_home;
           if (ck != at_home.key) {
-            if (pass == 0) at_home.Gather(ck, grid, cloud, weights, noise_var_m2);
+            if (pass == 0)
+              at_home.Gather(ck, grid, cloud, weights, noise_var_m2);
             else {
               cand = &elsewhere;
               if (ck != elsewhere.key) elsewhere.Gather(ck, grid, cloud, weights, noise_var_m2);

@@ -48,12 +48,12 @@ struct OutlierRemovalOptions {
 };
 
 struct VoxelFusionOptions {
-  double voxel_size_m = 0.01;        // edge length of a voxel, m
-  DepthFilterOptions depth_filter;   // depth range and discontinuity filter
-  DepthNoiseModel noise;             // observation weights 1/sigma(z)^2
-  int normal_radius_px = 2;          // pixel offset of the central differences for normals, px
-  int pixel_stride = 1;              // use every n-th pixel in u and v (1 = all)
-  uint32_t min_observations = 1;     // voxels observed by fewer pixels are not output
+  double voxel_size_m = 0.01;       // edge length of a voxel, m
+  DepthFilterOptions depth_filter;  // depth range and discontinuity filter
+  DepthNoiseModel noise;            // observation weights 1/sigma(z)^2
+  int normal_radius_px = 2;         // pixel offset of the central differences for normals, px
+  int pixel_stride = 1;             // use every n-th pixel in u and v (1 = all)
+  uint32_t min_observations = 1;    // voxels observed by fewer pixels are not output
   // Depth noise larger than the voxel spreads one surface over several voxel layers. When > 0,
   // ExtractPoints projects every fused point onto the plane fitted (weighted, smooth kernel) to
   // the fused points within this radius where they form a surface patch (allowing for the depth
@@ -66,10 +66,10 @@ struct VoxelFusionOptions {
 };
 
 struct VoxelIntegrateStats {
-  DepthFilterStats filter;        // depth filtering of this frame
-  size_t points_integrated = 0;   // pixels added to the map
-  size_t out_of_range = 0;        // points outside the voxel key range
-  size_t new_voxels = 0;          // voxels created by this frame
+  DepthFilterStats filter;       // depth filtering of this frame
+  size_t points_integrated = 0;  // pixels added to the map
+  size_t out_of_range = 0;       // points outside the voxel key range
+  size_t new_voxels = 0;         // voxels created by this frame
 };
 
 class VoxelMap {

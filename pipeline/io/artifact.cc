@@ -81,7 +81,8 @@ void ArtifactReader::Validate(const char magic[8], uint32_t max_version) {
                                 std::to_string(max_version) + "; written by a newer rgbd-recon?)");
   const uint64_t have = data_.size() - kArtifactHeaderBytes;
   if (have < size)
-    throw InputError(path_, "truncated: payload has " + std::to_string(have) + " of " + std::to_string(size) + " bytes");
+    throw InputError(path_,
+                     "truncated: payload has " + std::to_string(have) + " of " + std::to_string(size) + " bytes");
   if (have > size)
     throw InputError(path_, "corrupt: " + std::to_string(have - size) + " bytes after the declared payload");
   if (kind != kChecksumFnv1a64 && kind != kChecksumCrc32)
@@ -92,8 +93,8 @@ void ArtifactReader::Validate(const char magic[8], uint32_t max_version) {
 
 void ArtifactReader::Need(size_t n) const {
   if (pos_ + n > data_.size())
-    throw InputError(path_, "corrupt: record data ends early at byte " + std::to_string(pos_) +
-                                " (needs " + std::to_string(n) + " more)");
+    throw InputError(path_, "corrupt: record data ends early at byte " + std::to_string(pos_) + " (needs " +
+                                std::to_string(n) + " more)");
 }
 
 std::string ArtifactReader::GetString() {

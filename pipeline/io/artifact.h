@@ -38,8 +38,7 @@ uint64_t ArtifactChecksumOf(uint32_t kind, const void* data, size_t size);  // k
 class ArtifactWriter {
  public:
   ArtifactWriter(const char magic[8], uint32_t version) : version_(version) { std::memcpy(magic_, magic, 8); }
-  template <class T>
-  void Put(const T& v) {
+  template <class T> void Put(const T& v) {
     static_assert(std::is_trivially_copyable<T>::value, "Put takes fixed-width values");
     const size_t n = buf_.size();
     buf_.resize(n + sizeof(T));
@@ -76,8 +75,7 @@ class ArtifactReader {
   uint32_t version() const { return version_; }
   uint64_t record_count() const { return count_; }
   const std::string& path() const { return path_; }
-  template <class T>
-  T Get() {
+  template <class T> T Get() {
     static_assert(std::is_trivially_copyable<T>::value, "Get takes fixed-width values");
     T v;
     Need(sizeof(T));

@@ -22,7 +22,7 @@
 namespace recon {
 
 void SetDepthCacheBudget(size_t bytes);  // clears the cache; 0 = off
-size_t DepthCacheBytes();  // bytes held now
+size_t DepthCacheBytes();                // bytes held now
 
 // ReadDepthExr(path) through the cache: CV_32FC1 metres, shared with the cache (read-only, see
 // above). Throws as ReadDepthExr does.

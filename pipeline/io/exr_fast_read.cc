@@ -27,7 +27,8 @@ inline void PopulateForWrite(void* data, size_t bytes) {
   constexpr int kPopulateWrite = 23;  // MADV_POPULATE_WRITE (Linux 5.14), not in older headers
   const uintptr_t page = 4096, begin = (reinterpret_cast<uintptr_t>(data) + page - 1) & ~(page - 1),
                   end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(page - 1);
-  if (bytes >= (size_t{256} << 10) && end > begin) (void)::madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);
+  if (bytes >= (size_t{256} << 10) && end > begin)
+    (void)::madvise(reinterpret_cast<void*>(begin), end - begin, kPopulateWrite);
 #else
   (void)data;
   (void)bytes;
@@ -158,8 +159,8 @@ ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char* chann
   for (int64_t y = dw.min.y; y <= dw.max.y; y += lines_per_chunk) {
     exr_chunk_info_t chunk;
     if (exr_read_scanline_chunk_info(ctxt, 0, static_cast<int>(y), &chunk) != EXR_ERR_SUCCESS ||
-        (first ? exr_decoding_initialize(ctxt, 0, &chunk, &decoder)
-               : exr_decoding_update(ctxt, 0, &chunk, &decoder)) != EXR_ERR_SUCCESS) {
+        (first ? exr_decoding_initialize(ctxt, 0, &chunk, &decoder) : exr_decoding_update(ctxt, 0, &chunk, &decoder)) !=
+            EXR_ERR_SUCCESS) {
       exr_decoding_destroy(ctxt, &decoder);
       return fail("corrupt chunk at scanline " + std::to_string(y));
     }

@@ -20,7 +20,8 @@ void WriteFileAtomic(const std::string& path, const void* head, size_t head_size
   const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   FILE* f = std::fopen(tmp.c_str(), "wb");
   if (!f) throw OutputError(path, std::string("cannot create temporary file: ") + std::strerror(errno));
-  const size_t written = (head_size ? std::fwrite(head, 1, head_size, f) : 0) + (body_size ? std::fwrite(body, 1, body_size, f) : 0);
+  const size_t written =
+      (head_size ? std::fwrite(head, 1, head_size, f) : 0) + (body_size ? std::fwrite(body, 1, body_size, f) : 0);
   int err = written == head_size + body_size ? 0 : errno;
   if (std::fflush(f) != 0 && err == 0) err = errno;
   if (std::fclose(f) != 0 && err == 0) err = errno;
@@ -39,12 +40,13 @@ void WriteFileAtomic(const std::string& path, const void* data, size_t size) {
   WriteFileAtomic(path, data, size, nullptr, 0);
 }
 
-void WriteFileAtomic(const std::string& path, const std::string& text) { WriteFileAtomic(path, text.data(), text.size()); }
+void WriteFileAtomic(const std::string& path, const std::string& text) {
+  WriteFileAtomic(path, text.data(), text.size());
+}
 
 namespace {
 // Reads the whole file into *out (resized to fit), in one read of its size when it is regular.
-template <class Buffer>
-void ReadWholeFile(const std::string& path, Buffer* out) {
+template <class Buffer> void ReadWholeFile(const std::string& path, Buffer* out) {
   FILE* f = std::fopen(path.c_str(), "rb");
   if (!f) throw InputError(path, "cannot open (missing or unreadable)");
   struct stat st;
@@ -53,7 +55,8 @@ void ReadWholeFile(const std::string& path, Buffer* out) {
   size_t have = expect ? std::fread(&(*out)[0], 1, expect, f) : 0;
   out->resize(have);
   char more[65536];  // a file that grew, or one whose size stat does not tell
-  for (size_t got; (got = std::fread(more, 1, sizeof(more), f)) > 0; have += got) out->insert(out->end(), more, more + got);
+  for (size_t got; (got = std::fread(more, 1, sizeof(more), f)) > 0; have += got)
+    out->insert(out->end(), more, more + got);
   const bool failed = std::ferror(f) != 0;
   std::fclose(f);
   if (failed) throw InputError(path, "read error");

@@ -13,13 +13,20 @@ static const char kMagic[8] = {'R', 'C', 'F', 'R', 'A', 'M', 'E', 'S'};
 
 const char* ToString(FrameStatus s) {
   switch (s) {
-    case FrameStatus::kOk: return "ok";
-    case FrameStatus::kMissingColor: return "missing_color";
-    case FrameStatus::kMissingDepth: return "missing_depth";
-    case FrameStatus::kCorruptColor: return "corrupt_color";
-    case FrameStatus::kCorruptDepth: return "corrupt_depth";
-    case FrameStatus::kNoValidDepth: return "no_valid_depth";
-    case FrameStatus::kSizeMismatch: return "size_mismatch";
+    case FrameStatus::kOk:
+      return "ok";
+    case FrameStatus::kMissingColor:
+      return "missing_color";
+    case FrameStatus::kMissingDepth:
+      return "missing_depth";
+    case FrameStatus::kCorruptColor:
+      return "corrupt_color";
+    case FrameStatus::kCorruptDepth:
+      return "corrupt_depth";
+    case FrameStatus::kNoValidDepth:
+      return "no_valid_depth";
+    case FrameStatus::kSizeMismatch:
+      return "size_mismatch";
   }
   return "unknown";
 }

@@ -1,10 +1,10 @@
 // 10_frames/frames.idx: the index of an extracted session (binary artifact "RCFRAMES", v1).
 //
-// Per frame: id, source timestamp (ns) of the colour image and (v2) of the depth image, status (0 = ok, else a FrameStatus reason code), the
-// reference pose world_from_cam when the source has ground truth, the colour PNG and depth EXR
-// file names relative to the stage folder with their SHA-256 (the frame's content digest that
-// the feature cache keys on), and depth statistics. The header block holds the intrinsics of the
-// extracted (undistorted) images and (v2) the session's sensor timing and noise (core/sensor.h); depth in the EXR files is metres, registered to colour.
+// Per frame: id, source timestamp (ns) of the colour image and (v2) of the depth image, status (0 = ok, else a
+// FrameStatus reason code), the reference pose world_from_cam when the source has ground truth, the colour PNG and
+// depth EXR file names relative to the stage folder with their SHA-256 (the frame's content digest that the feature
+// cache keys on), and depth statistics. The header block holds the intrinsics of the extracted (undistorted) images and
+// (v2) the session's sensor timing and noise (core/sensor.h); depth in the EXR files is metres, registered to colour.
 // Pose record layout: tx ty tz qx qy qz qw (float64, quaternion scalar last).
 #pragma once
 
@@ -25,8 +25,8 @@ enum class FrameStatus : uint8_t {
   kMissingDepth = 2,
   kCorruptColor = 3,
   kCorruptDepth = 4,
-  kNoValidDepth = 5,   // every depth pixel invalid (0, NaN or outside the depth range)
-  kSizeMismatch = 6,   // colour and depth sizes differ
+  kNoValidDepth = 5,  // every depth pixel invalid (0, NaN or outside the depth range)
+  kSizeMismatch = 6,  // colour and depth sizes differ
 };
 const char* ToString(FrameStatus s);
 

@@ -82,9 +82,12 @@ Manifest ReadManifest(const std::string& dir) {
 
 const char* ToString(Freshness f) {
   switch (f) {
-    case Freshness::kUpToDate: return "up to date";
-    case Freshness::kStale: return "stale";
-    case Freshness::kMissing: return "missing";
+    case Freshness::kUpToDate:
+      return "up to date";
+    case Freshness::kStale:
+      return "stale";
+    case Freshness::kMissing:
+      return "missing";
   }
   return "?";
 }

@@ -61,7 +61,8 @@ void AppendVertices(std::string* out, const std::vector<Eigen::Vector3f>& p, con
   }
 }
 
-Layout LayoutOf(size_t n, const std::vector<Eigen::Vector3f>& normals, const std::vector<std::array<uint8_t, 3>>& colors) {
+Layout LayoutOf(size_t n, const std::vector<Eigen::Vector3f>& normals,
+                const std::vector<std::array<uint8_t, 3>>& colors) {
   RECON_CHECK(normals.empty() || normals.size() == n);
   RECON_CHECK(colors.empty() || colors.size() == n);
   Layout l;
@@ -165,8 +166,8 @@ ParsedPly Parse(const std::string& path) {
   out.layout.normals = take(nxyz);
   out.layout.colors = take(rgb);
   if (k != vertex_props.size())
-    throw InputError(path, "unsupported vertex property '" + vertex_props[k] +
-                               "' (expected x y z [nx ny nz] [red green blue])");
+    throw InputError(
+        path, "unsupported vertex property '" + vertex_props[k] + "' (expected x y z [nx ny nz] [red green blue])");
 
   out.data = all.substr(end + kEnd.size());
   const size_t vertex_bytes = out.num_vertices * out.layout.VertexBytes();
@@ -175,7 +176,8 @@ ParsedPly Parse(const std::string& path) {
   if (out.data.size() < expected)
     throw InputError(path, "truncated: header declares " + std::to_string(out.num_vertices) + " vertices and " +
                                std::to_string(out.num_faces) + " faces (" + std::to_string(expected) +
-                               " bytes of data), file has " + std::to_string(out.data.size()) + " bytes after the header");
+                               " bytes of data), file has " + std::to_string(out.data.size()) +
+                               " bytes after the header");
   if (out.data.size() > expected)
     throw InputError(path, "corrupt: " + std::to_string(out.data.size() - expected) +
                                " unexpected trailing bytes after the declared data (or non-triangle faces)");

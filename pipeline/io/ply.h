@@ -24,19 +24,19 @@ namespace recon {
 
 // A point cloud; `normals` and `colors_rgb` are empty or have points.size() entries.
 struct PointCloud {
-  std::vector<Eigen::Vector3f> points;               // metres
-  std::vector<Eigen::Vector3f> normals;              // unit length, or zero when unknown
-  std::vector<std::array<uint8_t, 3>> colors_rgb;    // R, G, B
+  std::vector<Eigen::Vector3f> points;             // metres
+  std::vector<Eigen::Vector3f> normals;            // unit length, or zero when unknown
+  std::vector<std::array<uint8_t, 3>> colors_rgb;  // R, G, B
   size_t size() const { return points.size(); }
 };
 
 // An indexed triangle mesh; per-vertex `normals` and `colors_rgb` are empty or have vertices.size()
 // entries. Triangles are counter-clockwise seen from the side the normals point to.
 struct TriangleMesh {
-  std::vector<Eigen::Vector3f> vertices;             // metres
+  std::vector<Eigen::Vector3f> vertices;  // metres
   std::vector<Eigen::Vector3f> normals;
-  std::vector<std::array<uint8_t, 3>> colors_rgb;    // R, G, B
-  std::vector<std::array<int32_t, 3>> triangles;     // indices into vertices
+  std::vector<std::array<uint8_t, 3>> colors_rgb;  // R, G, B
+  std::vector<std::array<int32_t, 3>> triangles;   // indices into vertices
 };
 
 // Throw OutputError(path, reason) when the file cannot be written or renamed, and RECON_CHECK-abort

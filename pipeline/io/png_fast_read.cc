@@ -89,7 +89,8 @@ inline bool Unfilter(int type, const uint8_t* in, const uint8_t* prev, uint8_t* 
       for (size_t i = 0; i < row_bytes; ++i) out[i] = uint8_t(in[i] + (i >= kBpp ? out[i - kBpp] : 0));
       return true;
     case 3:
-      for (size_t i = 0; i < row_bytes; ++i) out[i] = uint8_t(in[i] + (((i >= kBpp ? out[i - kBpp] : 0) + prev[i]) >> 1));
+      for (size_t i = 0; i < row_bytes; ++i)
+        out[i] = uint8_t(in[i] + (((i >= kBpp ? out[i - kBpp] : 0) + prev[i]) >> 1));
       return true;
     case 4:
       for (size_t i = 0; i < kBpp; ++i) out[i] = uint8_t(in[i] + prev[i]);  // Paeth(0, b, 0) = b
@@ -123,7 +124,8 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
     return r;
   };
   static const uint8_t kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (size < 8 || std::memcmp(data, kSignature, 8) != 0) return result(PngFastReadResult::kUnsupported, "not a PNG file");
+  if (size < 8 || std::memcmp(data, kSignature, 8) != 0)
+    return result(PngFastReadResult::kUnsupported, "not a PNG file");
   uint32_t width = 0, height = 0;
   int channels = 0;
   bool have_header = false, have_end = false;
@@ -141,13 +143,14 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
       return result(PngFastReadResult::kError, "corrupt PNG (CRC mismatch in chunk '" +
                                                    std::string(reinterpret_cast<const char*>(type), 4) + "')");
     if (std::memcmp(type, "IHDR", 4) == 0) {
-      if (len != 13) return result(PngFastReadResult::kError, "corrupt PNG (IHDR of " + std::to_string(len) + " bytes)");
+      if (len != 13)
+        return result(PngFastReadResult::kError, "corrupt PNG (IHDR of " + std::to_string(len) + " bytes)");
       width = Be32(body);
       height = Be32(body + 4);
       const int depth = body[8], colour = body[9], interlace = body[12];
       if (width == 0 || height == 0 || width > (1u << 24) || height > (1u << 24))
-        return result(PngFastReadResult::kError, "corrupt PNG (image size " + std::to_string(width) + "x" +
-                                                     std::to_string(height) + ")");
+        return result(PngFastReadResult::kError,
+                      "corrupt PNG (image size " + std::to_string(width) + "x" + std::to_string(height) + ")");
       channels = colour == 0 ? 1 : colour == 2 ? 3 : colour == 6 ? 4 : 0;
       if (depth != 8 || channels == 0 || interlace != 0 || body[10] != 0 || body[11] != 0)
         return result(PngFastReadResult::kUnsupported, "PNG kind left to OpenCV");
@@ -181,9 +184,10 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
   const libdeflate_result inflated =
       libdeflate_zlib_decompress(ThreadDecompressor(), z, idat_total, raw, stride * height, nullptr);
   if (inflated != LIBDEFLATE_SUCCESS)
-    return result(PngFastReadResult::kError, inflated == LIBDEFLATE_SHORT_OUTPUT || inflated == LIBDEFLATE_INSUFFICIENT_SPACE
-                                                 ? "corrupt PNG (image data of the wrong size)"
-                                                 : "corrupt PNG (bad zlib stream)");
+    return result(PngFastReadResult::kError,
+                  inflated == LIBDEFLATE_SHORT_OUTPUT || inflated == LIBDEFLATE_INSUFFICIENT_SPACE
+                      ? "corrupt PNG (image data of the wrong size)"
+                      : "corrupt PNG (bad zlib stream)");
   // The unfiltered image in PNG order, with 16 bytes of slack for the 4-byte pixel stores (which
   // spill into the next row's first byte before that row is written).
   uint8_t* pix = ThreadScratch(kUnfiltered, row_bytes * height + 16);

@@ -80,8 +80,8 @@ std::vector<uint8_t> EncodePngFast(const cv::Mat& image, int level) {
   uint8_t ihdr[13];
   PutBe32(static_cast<uint32_t>(w), ihdr);
   PutBe32(static_cast<uint32_t>(h), ihdr + 4);
-  ihdr[8] = 8;                  // bit depth
-  ihdr[9] = ch == 3 ? 2 : 0;    // colour type: RGB or grey
+  ihdr[8] = 8;                         // bit depth
+  ihdr[9] = ch == 3 ? 2 : 0;           // colour type: RGB or grey
   ihdr[10] = ihdr[11] = ihdr[12] = 0;  // deflate, adaptive filtering, no interlace
   PutChunk("IHDR", ihdr, sizeof(ihdr), &out);
   PutChunk("IDAT", z.data(), zsize, &out);

@@ -34,7 +34,9 @@ std::vector<StampedPose> ReadTumTrajectory(const std::string& path) {
     while (*p != '\0') {
       while (*p == ' ' || *p == '\t' || *p == ',') ++p;
       if (*p == '\0') break;
-      if (n == 8) throw InputError(path, "line " + std::to_string(line_no) + ": more than 8 values (expected 'timestamp tx ty tz qx qy qz qw')");
+      if (n == 8)
+        throw InputError(path, "line " + std::to_string(line_no) +
+                                   ": more than 8 values (expected 'timestamp tx ty tz qx qy qz qw')");
       char* end = nullptr;
       errno = 0;
       const double x = std::strtod(p, &end);
@@ -42,7 +44,8 @@ std::vector<StampedPose> ReadTumTrajectory(const std::string& path) {
         throw InputError(path, "line " + std::to_string(line_no) + ": not a number: '" +
                                    std::string(p, std::min<size_t>(std::strlen(p), 32)) + "'");
       if (!std::isfinite(x) || errno == ERANGE)
-        throw InputError(path, "line " + std::to_string(line_no) + ": value " + std::to_string(n + 1) + " is not finite");
+        throw InputError(path,
+                         "line " + std::to_string(line_no) + ": value " + std::to_string(n + 1) + " is not finite");
       v[n++] = x;
       p = end;
     }

@@ -15,8 +15,7 @@ namespace recon {
 namespace {
 
 // Poses are optimised as cam_from_world (q, t): projecting a landmark is then one rotation.
-template <typename T>
-Eigen::Matrix<T, 3, 1> ToCamera(const T* q, const T* t, const T* x) {
+template <typename T> Eigen::Matrix<T, 3, 1> ToCamera(const T* q, const T* t, const T* x) {
   const Eigen::Map<const Eigen::Quaternion<T>> qm(q);
   const Eigen::Map<const Eigen::Matrix<T, 3, 1>> tm(t), xm(x);
   return qm * xm + tm;
@@ -25,8 +24,7 @@ Eigen::Matrix<T, 3, 1> ToCamera(const T* q, const T* t, const T* x) {
 struct ReprojectionCost {
   ReprojectionCost(const Eigen::Vector2d& uv, const Intrinsics& k, double inv_sigma)
       : u(uv.x()), v(uv.y()), fx(k.fx), fy(k.fy), cx(k.cx), cy(k.cy), inv_sigma(inv_sigma) {}
-  template <typename T>
-  bool operator()(const T* q, const T* t, const T* x, T* r) const {
+  template <typename T> bool operator()(const T* q, const T* t, const T* x, T* r) const {
     const Eigen::Matrix<T, 3, 1> p = ToCamera(q, t, x);
     if (!(p.z() > T(1e-6))) return false;  // behind the camera: reject the step
     r[0] = (T(fx) * p.x() / p.z() + T(cx) - T(u)) * T(inv_sigma);
@@ -44,8 +42,7 @@ struct ReprojectionDepthCost {
   ReprojectionDepthCost(const Eigen::Vector2d& uv, const Intrinsics& k, double inv_sigma_px, double depth,
                         double inv_sigma_depth)
       : reprojection(uv, k, inv_sigma_px), depth(depth), inv_sigma_depth(inv_sigma_depth) {}
-  template <typename T>
-  bool operator()(const T* q, const T* t, const T* x, T* r) const {
+  template <typename T> bool operator()(const T* q, const T* t, const T* x, T* r) const {
     if (!reprojection(q, t, x, r)) return false;
     r[2] = inv_sigma_depth > 0 ? (ToCamera(q, t, x).z() - T(depth)) * T(inv_sigma_depth) : T(0);
     return true;
@@ -69,7 +66,8 @@ Choices<TrackConflictPolicy> TrackConflictPolicyChoices() {
 
 void BundleAdjustmentOptions::Check() const {
   auto num = [](double v) { return std::to_string(v); };
-  if (!(pixel_sigma_px > 0)) throw ConfigError("must be > 0; got " + num(pixel_sigma_px), "bundle_adjustment.pixel_sigma_px");
+  if (!(pixel_sigma_px > 0))
+    throw ConfigError("must be > 0; got " + num(pixel_sigma_px), "bundle_adjustment.pixel_sigma_px");
   if (!(depth_sigma_coeff_per_m >= 0))
     throw ConfigError("must be >= 0; got " + num(depth_sigma_coeff_per_m), "bundle_adjustment.depth_sigma_coeff_per_m");
   if (!(depth_sigma_min_m > 0))
@@ -104,8 +102,8 @@ std::vector<size_t> CheckFramesAndNumberNodes(const Intrinsics& K, const std::ve
                                               const std::vector<BaFrameObservations>& frames) {
   const size_t n = initial.size();
   if (frames.size() != n)
-    throw InputError("bundle_adjustment.frames", "got " + std::to_string(frames.size()) + " frames for " +
-                                                     std::to_string(n) + " poses");
+    throw InputError("bundle_adjustment.frames",
+                     "got " + std::to_string(frames.size()) + " frames for " + std::to_string(n) + " poses");
   if (!(K.fx > 0 && K.fy > 0 && std::isfinite(K.cx) && std::isfinite(K.cy)))
     throw InputError("bundle_adjustment.intrinsics", "fx, fy must be > 0 and cx, cy finite");
   std::vector<size_t> offset(n + 1, 0);
@@ -134,8 +132,8 @@ std::vector<std::vector<Obs>> BuildTracks(const std::vector<BaFrameObservations>
     const BaMatchList& ml = matches[mi];
     const std::string where = "bundle_adjustment.matches[" + std::to_string(mi) + "]";
     if (ml.i >= n || ml.j >= n || ml.i == ml.j)
-      throw InputError(where, "frames (" + std::to_string(ml.i) + ", " + std::to_string(ml.j) +
-                                  ") invalid for " + std::to_string(n) + " frames");
+      throw InputError(where, "frames (" + std::to_string(ml.i) + ", " + std::to_string(ml.j) + ") invalid for " +
+                                  std::to_string(n) + " frames");
     const size_t ni = frames[ml.i].keypoints_px.size(), nj = frames[ml.j].keypoints_px.size();
     for (const auto& [a, b] : ml.matches) {
       if (a >= ni || b >= nj)
@@ -352,9 +350,9 @@ void AddResiduals(const Landmarks& lm, const Intrinsics& K, const std::vector<Ba
                                   loss(), qf, tf, &p->x[3 * l]);
         if (valid) ++res->num_depth_residuals;
       } else {
-        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(
-                                      new ReprojectionCost(uv, K, inv_pix)),
-                                  loss(), qf, tf, &p->x[3 * l]);
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(new ReprojectionCost(uv, K, inv_pix)), loss(),
+            qf, tf, &p->x[3 * l]);
       }
       ++res->num_observations;
     }

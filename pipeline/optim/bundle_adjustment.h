@@ -63,25 +63,25 @@ enum class TrackConflictPolicy : uint8_t { kDrop = 0, kPrune = 1 };
 Choices<TrackConflictPolicy> TrackConflictPolicyChoices();  // "drop" | "prune"
 
 struct BundleAdjustmentOptions {
-  double pixel_sigma_px = 1.0;            // standard deviation of keypoint positions, px; > 0
+  double pixel_sigma_px = 1.0;                // standard deviation of keypoint positions, px; > 0
   double depth_sigma_coeff_per_m = 1.425e-3;  // depth sigma = coeff * depth^2 (Kinect, Khoshelham 2012), 1/m; >= 0
-  double depth_sigma_min_m = 1e-3;        // floor of the depth sigma, m; > 0
-  bool use_depth_residual = true;         // add the depth residual where depth is valid
-  double huber_scale = 2.0;               // Huber loss scale in sigma units; 0 = plain least squares; >= 0
-  int min_track_length = 2;               // minimum frames per track; >= 2
+  double depth_sigma_min_m = 1e-3;            // floor of the depth sigma, m; > 0
+  bool use_depth_residual = true;             // add the depth residual where depth is valid
+  double huber_scale = 2.0;                   // Huber loss scale in sigma units; 0 = plain least squares; >= 0
+  int min_track_length = 2;                   // minimum frames per track; >= 2
   TrackConflictPolicy conflict_policy = TrackConflictPolicy::kDrop;  // track with 2 keypoints in one frame
-  double min_depth_m = 0.05;              // observations whose initial landmark is nearer (z_cam) are dropped, m; > 0
-  int max_iterations = 50;                // Ceres iterations; >= 1
-  int num_threads = 1;                    // Ceres threads, used only with allow_thread_nondeterminism; >= 1
+  double min_depth_m = 0.05;  // observations whose initial landmark is nearer (z_cam) are dropped, m; > 0
+  int max_iterations = 50;    // Ceres iterations; >= 1
+  int num_threads = 1;        // Ceres threads, used only with allow_thread_nondeterminism; >= 1
   // Ceres' multi-threaded Schur elimination sums in scheduling order: with > 1 thread the result
   // changes in its last bits from run to run. false (default): the solve runs on 1 thread, so the
   // result is bit-identical for any num_threads; true: num_threads are used (faster, not bit-stable).
   bool allow_thread_nondeterminism = false;
   // SPARSE_SCHUR | ITERATIVE_SCHUR | DENSE_SCHUR | SPARSE_NORMAL_CHOLESKY
   ceres::LinearSolverType linear_solver = ceres::SPARSE_SCHUR;
-  double function_tolerance = 1e-8;       // Ceres relative cost-change tolerance; > 0
-  double gradient_tolerance = 1e-12;      // Ceres gradient tolerance; > 0
-  double parameter_tolerance = 1e-10;     // Ceres relative step tolerance; > 0
+  double function_tolerance = 1e-8;    // Ceres relative cost-change tolerance; > 0
+  double gradient_tolerance = 1e-12;   // Ceres gradient tolerance; > 0
+  double parameter_tolerance = 1e-10;  // Ceres relative step tolerance; > 0
 
   // Throws ConfigError(message, "bundle_adjustment.<field>").
   void Check() const;
@@ -97,12 +97,12 @@ struct BaTrackStats {
 };
 
 struct BundleAdjustmentResult {
-  std::vector<Rigid3d> world_from_cam;   // refined poses, one per input frame
-  std::vector<bool> optimised;           // false: frame not in the optimised component (pose = initial)
+  std::vector<Rigid3d> world_from_cam;           // refined poses, one per input frame
+  std::vector<bool> optimised;                   // false: frame not in the optimised component (pose = initial)
   std::vector<Eigen::Vector3d> landmarks_world;  // refined landmark positions, metres
   std::vector<int> landmark_num_observations;    // observations per landmark
   int num_landmarks = 0;
-  int num_observations = 0;              // observations with a reprojection residual
+  int num_observations = 0;  // observations with a reprojection residual
   int num_depth_residuals = 0;
   BaTrackStats tracks;
   double reprojection_rmse_before_px = 0.0;  // RMS of the pixel error over all observations, initial state

@@ -13,8 +13,7 @@ namespace recon {
 namespace optim_internal {
 
 // O: PoseGraphOptions or BundleAdjustmentOptions.
-template <class O>
-ceres::Solver::Options LevenbergMarquardtOptions(const O& o) {
+template <class O> ceres::Solver::Options LevenbergMarquardtOptions(const O& o) {
   ceres::Solver::Options so;
   so.minimizer_type = ceres::TRUST_REGION;
   so.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;

@@ -144,8 +144,8 @@ RawG2o ParseG2oLines(const std::string& text, const std::string& path) {
     const std::vector<std::string> tok = SplitWhitespace(line);
     const std::string& tag = tok[0];
     if (tag == "VERTEX_SE3:QUAT") {
-      if (tok.size() != 9) lp.Fail("VERTEX_SE3:QUAT needs 8 fields (id x y z qx qy qz qw), got " +
-                                   std::to_string(tok.size() - 1));
+      if (tok.size() != 9)
+        lp.Fail("VERTEX_SE3:QUAT needs 8 fields (id x y z qx qy qz qw), got " + std::to_string(tok.size() - 1));
       const int64_t id = lp.Id(tok[1]);
       if (vertices.count(id))
         lp.Fail("duplicate vertex id " + std::to_string(id) + " (first on line " + std::to_string(vertex_line[id]) +
@@ -212,7 +212,9 @@ G2oGraph ResolveG2o(const RawG2o& raw, const std::string& path) {
 
 }  // namespace
 
-G2oGraph ParseG2o(const std::string& text, const std::string& path) { return ResolveG2o(ParseG2oLines(text, path), path); }
+G2oGraph ParseG2o(const std::string& text, const std::string& path) {
+  return ResolveG2o(ParseG2oLines(text, path), path);
+}
 
 G2oGraph ReadG2o(const std::string& path) { return ParseG2o(ReadFileToString(path), path); }
 

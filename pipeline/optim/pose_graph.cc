@@ -44,8 +44,7 @@ void EdgeError(const Eigen::Quaterniond& z_q, const Eigen::Vector3d& z_t, const 
 struct EdgeCost {
   EdgeCost(const Rigid3d& j_from_i, const Matrix6d& sqrt_info)
       : z_q(j_from_i.rotation), z_t(j_from_i.translation), sqrt_info(sqrt_info) {}
-  template <typename T>
-  bool operator()(const T* ti, const T* qi, const T* tj, const T* qj, T* residual) const {
+  template <typename T> bool operator()(const T* ti, const T* qi, const T* tj, const T* qj, T* residual) const {
     Eigen::Matrix<T, 6, 1> e;
     EdgeError(z_q, z_t, ti, qi, tj, qj, e.data());
     Eigen::Matrix<T, 6, 1>::Map(residual) = sqrt_info.cast<T>() * e;
@@ -70,8 +69,7 @@ struct SwitchableEdgeCost {
 
 struct SwitchPriorCost {
   explicit SwitchPriorCost(double weight) : sqrt_weight(std::sqrt(weight)) {}
-  template <typename T>
-  bool operator()(const T* s, T* residual) const {
+  template <typename T> bool operator()(const T* s, T* residual) const {
     residual[0] = T(sqrt_weight) * (T(1) - s[0]);
     return true;
   }
@@ -182,8 +180,8 @@ std::vector<Matrix6d> CheckInputs(const std::vector<Rigid3d>& initial, const std
     const PoseGraphEdge& e = edges[k];
     const std::string where = "pose_graph.edges[" + std::to_string(k) + "]";
     if (e.i >= n || e.j >= n)
-      throw InputError(where, "frame id " + std::to_string(std::max(e.i, e.j)) + " out of range (" +
-                                  std::to_string(n) + " poses)");
+      throw InputError(
+          where, "frame id " + std::to_string(std::max(e.i, e.j)) + " out of range (" + std::to_string(n) + " poses)");
     if (e.i == e.j) throw InputError(where, "edge connects frame " + std::to_string(e.i) + " to itself");
     if (!e.j_from_i.translation.allFinite() || !e.j_from_i.rotation.coeffs().allFinite() ||
         std::abs(e.j_from_i.rotation.norm() - 1.0) > 1e-6)
@@ -201,8 +199,15 @@ class PoseGraphSolver {
  public:
   PoseGraphSolver(const std::vector<Rigid3d>& initial, const std::vector<PoseGraphEdge>& edges,
                   const PoseGraphOptions& options, std::vector<Matrix6d> sqrt_info)
-      : initial_(initial), edges_(edges), o_(options), n_(initial.size()), m_(edges.size()),
-        sqrt_info_(std::move(sqrt_info)), rejected_(m_, false), use_(m_, true), is_switched_(m_, false),
+      : initial_(initial),
+        edges_(edges),
+        o_(options),
+        n_(initial.size()),
+        m_(edges.size()),
+        sqrt_info_(std::move(sqrt_info)),
+        rejected_(m_, false),
+        use_(m_, true),
+        is_switched_(m_, false),
         params_(7 * n_ + m_, 1.0) {
     in_main_ = MainComponent(n_, edges_, use_, static_cast<size_t>(-1));
     while (!in_main_[anchor_]) ++anchor_;
@@ -312,15 +317,14 @@ class PoseGraphSolver {
         auto* cost = new ceres::AutoDiffCostFunction<SwitchableEdgeCost, 6, 3, 4, 3, 4, 1>(
             new SwitchableEdgeCost(e.j_from_i, sqrt_info_[k]));
         problem->AddResidualBlock(cost, loss, ti, qi, tj, qj, &s_[k]);
-        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<SwitchPriorCost, 1, 1>(
-                                      new SwitchPriorCost(o_.switch_prior_weight)),
-                                  nullptr, &s_[k]);
+        problem->AddResidualBlock(
+            new ceres::AutoDiffCostFunction<SwitchPriorCost, 1, 1>(new SwitchPriorCost(o_.switch_prior_weight)),
+            nullptr, &s_[k]);
         problem->SetParameterLowerBound(&s_[k], 0, 0.0);
         problem->SetParameterUpperBound(&s_[k], 0, 1.0);
         if (hold_switches) problem->SetParameterBlockConstant(&s_[k]);
       } else {
-        auto* cost =
-            new ceres::AutoDiffCostFunction<EdgeCost, 6, 3, 4, 3, 4>(new EdgeCost(e.j_from_i, sqrt_info_[k]));
+        auto* cost = new ceres::AutoDiffCostFunction<EdgeCost, 6, 3, 4, 3, 4>(new EdgeCost(e.j_from_i, sqrt_info_[k]));
         problem->AddResidualBlock(cost, loss, ti, qi, tj, qj);
       }
       frame_used[e.i] = frame_used[e.j] = true;

@@ -72,8 +72,8 @@ Choices<LoopOutlierRejection> LoopOutlierRejectionChoices();  // "switchable" | 
 
 struct PoseGraphOptions {
   RobustLoss robust_loss = RobustLoss::kHuber;  // loss on loop edges
-  double loss_scale = 3.0;               // robust loss scale, sqrt(chi2) units (Mahalanobis distance); > 0
-  bool robust_loss_on_odometry = false;  // also apply the robust loss to odometry edges
+  double loss_scale = 3.0;                      // robust loss scale, sqrt(chi2) units (Mahalanobis distance); > 0
+  bool robust_loss_on_odometry = false;         // also apply the robust loss to odometry edges
   LoopOutlierRejection outlier_rejection = LoopOutlierRejection::kSwitchable;  // loop-edge outlier handling
   // switchable: weight w of the prior w (1 - s)^2 per loop edge; > 0. Switching a loop off costs
   // about w, so w acts as the chi2 a loop's misclosure may reach before it is dropped. The paper's
@@ -83,19 +83,20 @@ struct PoseGraphOptions {
   double switch_inactive_below = 0.5;    // switchable: a loop edge with final s below this is inactive; in (0, 1)
   bool switch_warm_start = true;         // switchable: solve first with every switch held at 1 (robust loss only)
   bool resolve_without_inactive = true;  // switchable: re-solve once with inactive loop edges removed
-  double prune_chi2_threshold = 16.81;   // prune: loop edges with chi2 above this are disabled (chi2(6) 99% = 16.81); > 0
-  int max_prune_rounds = 3;              // prune: maximum disable-and-re-solve rounds; >= 1
-  int max_iterations = 100;              // Ceres iterations per solve; >= 1
-  int num_threads = 1;                   // Ceres threads, used only with allow_thread_nondeterminism; >= 1
+  double prune_chi2_threshold =
+      16.81;                 // prune: loop edges with chi2 above this are disabled (chi2(6) 99% = 16.81); > 0
+  int max_prune_rounds = 3;  // prune: maximum disable-and-re-solve rounds; >= 1
+  int max_iterations = 100;  // Ceres iterations per solve; >= 1
+  int num_threads = 1;       // Ceres threads, used only with allow_thread_nondeterminism; >= 1
   // Ceres adds per-thread partial sums in scheduling order, so with > 1 thread the result can change
   // in its last bits from run to run (seen on 1000 frames). false (default): Ceres runs on 1 thread
   // and the result is bit-identical for any num_threads; true: num_threads are used.
   bool allow_thread_nondeterminism = false;
   // SPARSE_NORMAL_CHOLESKY | DENSE_NORMAL_CHOLESKY | DENSE_QR | CGNR (no Schur type: no landmarks)
   ceres::LinearSolverType linear_solver = ceres::SPARSE_NORMAL_CHOLESKY;
-  double function_tolerance = 1e-12;     // Ceres relative cost-change tolerance; > 0
-  double gradient_tolerance = 1e-14;     // Ceres max-norm gradient tolerance; > 0
-  double parameter_tolerance = 1e-12;    // Ceres relative step tolerance; > 0
+  double function_tolerance = 1e-12;   // Ceres relative cost-change tolerance; > 0
+  double gradient_tolerance = 1e-14;   // Ceres max-norm gradient tolerance; > 0
+  double parameter_tolerance = 1e-12;  // Ceres relative step tolerance; > 0
 
   // Throws ConfigError(message, "pose_graph.<field>") naming the violated constraint and value.
   void Check() const;

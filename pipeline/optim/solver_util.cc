@@ -21,10 +21,14 @@ int SparseLibraryId() { return static_cast<int>(Library()); }
 
 std::string SparseLibraryName() {
   switch (Library()) {
-    case ceres::SUITE_SPARSE: return "suite_sparse";
-    case ceres::EIGEN_SPARSE: return "eigen_sparse";
-    case ceres::CX_SPARSE: return "cx_sparse";
-    default: return "none";
+    case ceres::SUITE_SPARSE:
+      return "suite_sparse";
+    case ceres::EIGEN_SPARSE:
+      return "eigen_sparse";
+    case ceres::CX_SPARSE:
+      return "cx_sparse";
+    default:
+      return "none";
   }
 }
 

@@ -33,10 +33,10 @@ struct AnisotropicFitOptions {
 };
 
 struct AnisotropicFitResult {
-  bool ok = false;            // false: fewer than 3 points, or a singular system (T = the initial one)
+  bool ok = false;  // false: fewer than 3 points, or a singular system (T = the initial one)
   Rigid3d target_from_source;
   int iterations = 0;
-  double chi2 = 0;            // sum of squared Mahalanobis residuals at the solution
+  double chi2 = 0;  // sum of squared Mahalanobis residuals at the solution
   Matrix6d information = Matrix6d::Zero();
 };
 

@@ -44,7 +44,6 @@ std::optional<Eigen::Vector3d> PointAtCaptureTime(const cv::Mat& depth_m, const 
 
 }  // namespace
 
-
 std::vector<std::optional<CameraTwist>> TwistsFromTrajectory(const std::vector<double>& t_s,
                                                              const std::vector<Rigid3d>& world_from_cam,
                                                              const std::vector<bool>& link_ok) {
@@ -131,7 +130,8 @@ bool CaptureTimingCompensator::Apply(frame_id_t id, FeatureSet* fs) const {
   if (!Applies(id)) return false;
   const FrameEntry& e = index_.frames[id];
   const cv::Mat depth = LoadExtractedDepth(frames_dir_, e);
-  const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.timing.colour_readout_s, index_.timing.depth_readout_s};
+  const DelayModel m{(e.depth_timestamp_ns - e.timestamp_ns) * 1e-9, index_.timing.colour_readout_s,
+                     index_.timing.depth_readout_s};
   ResampleAtCaptureTime(depth, index_.intrinsics, lookup_, *twist_by_id_[id], m, fs);
   return true;
 }

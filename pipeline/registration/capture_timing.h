@@ -52,9 +52,9 @@ Rigid3d MotionOver(const CameraTwist& twist, double dt_s);
 // centre row cy): the depth image's centre row at delay_s, and rolling-shutter readout times
 // (top to bottom row) of the two images; 0 = global shutter.
 struct DelayModel {
-  double delay_s = 0.0;          // depth timestamp - colour timestamp, s
-  double colour_readout_s = 0.0; // s
-  double depth_readout_s = 0.0;  // s
+  double delay_s = 0.0;           // depth timestamp - colour timestamp, s
+  double colour_readout_s = 0.0;  // s
+  double depth_readout_s = 0.0;   // s
 };
 
 // Recomputes depth_m and points_cam of the keypoints that have a depth (HasDepth): the keypoint
@@ -66,7 +66,7 @@ struct DelayModel {
 // depth_m: CV_32FC1 metres of the frame's (colour-registered) depth image. Returns the number of
 // keypoints resampled.
 int ResampleAtCaptureTime(const cv::Mat& depth_m, const Intrinsics& intrinsics, const DepthWindowLookup& lookup,
-                         const CameraTwist& twist, const DelayModel& model, FeatureSet* features);
+                          const CameraTwist& twist, const DelayModel& model, FeatureSet* features);
 
 // A session's compensation: the twists of a trajectory (one pose per frame of `frames`, in
 // session order; link_ok as in TwistsFromTrajectory) and the frame index's timing (per-frame depth

@@ -14,11 +14,13 @@ void DepthCloudOptions::Check() const {
     throw ConfigError(rule + ", got " + std::to_string(v), "cloud." + field);
   };
   if (pixel_stride < 1) fail("pixel_stride", "must be >= 1", pixel_stride);
-  if (!(voxel_size_m >= 0) || !std::isfinite(voxel_size_m)) fail("voxel_size_m", "must be >= 0 (m; 0 = off)", voxel_size_m);
+  if (!(voxel_size_m >= 0) || !std::isfinite(voxel_size_m))
+    fail("voxel_size_m", "must be >= 0 (m; 0 = off)", voxel_size_m);
   if (!(min_depth_m >= 0)) fail("min_depth_m", "must be >= 0 (m)", min_depth_m);
   if (!(max_depth_m > min_depth_m)) fail("max_depth_m", "must be > min_depth_m (m)", max_depth_m);
   if (normal_radius_px < 1) fail("normal_radius_px", "must be >= 1", normal_radius_px);
-  if (!(normal_max_depth_jump > 0)) fail("normal_max_depth_jump", "must be > 0 (fraction of depth)", normal_max_depth_jump);
+  if (!(normal_max_depth_jump > 0))
+    fail("normal_max_depth_jump", "must be > 0 (fraction of depth)", normal_max_depth_jump);
   if (normal_min_neighbors < 3) fail("normal_min_neighbors", "must be >= 3", normal_min_neighbors);
 }
 
@@ -95,7 +97,8 @@ RegistrationCloud VoxelDownsample(const RegistrationCloud& cloud, double voxel_s
   const double inv = 1.0 / voxel_size_m;
   for (size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3d& p = cloud.points[i];
-    items.push_back({int64_t(std::floor(p.x() * inv)), int64_t(std::floor(p.y() * inv)), int64_t(std::floor(p.z() * inv)), i});
+    items.push_back(
+        {int64_t(std::floor(p.x() * inv)), int64_t(std::floor(p.y() * inv)), int64_t(std::floor(p.z() * inv)), i});
   }
   std::sort(items.begin(), items.end(), [](const Item& a, const Item& b) {
     return std::tie(a.x, a.y, a.z, a.index) < std::tie(b.x, b.y, b.z, b.index);

@@ -26,14 +26,15 @@ struct RegistrationCloud {
 };
 
 struct DepthCloudOptions {
-  int pixel_stride = 4;                // sample every n-th pixel in u and v; >= 1
-  double voxel_size_m = 0.0;           // > 0: voxel-grid downsample (centroid per voxel) after sampling, m; 0 = off
-  double min_depth_m = 0.1;            // ignore depth below this, m; >= 0
-  double max_depth_m = 8.0;            // ignore depth above this, m; > min_depth_m
-  bool compute_normals = true;         // estimate normals (points without a normal are dropped)
-  int normal_radius_px = 3;            // normal: PCA of the (2r+1)^2 full-resolution window; >= 1
-  double normal_max_depth_jump = 0.05; // window pixels deeper/shallower than this fraction of the centre depth are ignored; > 0
-  int normal_min_neighbors = 6;        // minimum valid window pixels for a normal; >= 3
+  int pixel_stride = 4;         // sample every n-th pixel in u and v; >= 1
+  double voxel_size_m = 0.0;    // > 0: voxel-grid downsample (centroid per voxel) after sampling, m; 0 = off
+  double min_depth_m = 0.1;     // ignore depth below this, m; >= 0
+  double max_depth_m = 8.0;     // ignore depth above this, m; > min_depth_m
+  bool compute_normals = true;  // estimate normals (points without a normal are dropped)
+  int normal_radius_px = 3;     // normal: PCA of the (2r+1)^2 full-resolution window; >= 1
+  double normal_max_depth_jump =
+      0.05;  // window pixels deeper/shallower than this fraction of the centre depth are ignored; > 0
+  int normal_min_neighbors = 6;  // minimum valid window pixels for a normal; >= 3
   // Throws ConfigError naming "cloud.<field>" and the value.
   void Check() const;
 };
@@ -61,7 +62,8 @@ template <class V> void Visit(V& v, DepthCloudOptions& o) {
   v("max_depth_m", o.max_depth_m, "m", "ignore depth above", Positive());
   v("compute_normals", o.compute_normals, "", "estimate normals (needed by point_to_plane)");
   v("normal_radius_px", o.normal_radius_px, "px", "normal window radius", Min(1));
-  v("normal_max_depth_jump", o.normal_max_depth_jump, "", "window pixels off by more than this share of z are ignored", Positive());
+  v("normal_max_depth_jump", o.normal_max_depth_jump, "", "window pixels off by more than this share of z are ignored",
+    Positive());
   v("normal_min_neighbors", o.normal_min_neighbors, "", "minimum valid window pixels for a normal", Min(3));
 }
 

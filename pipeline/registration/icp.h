@@ -39,32 +39,34 @@ Choices<IcpMethod> IcpMethodChoices();  // "point_to_point" | "point_to_plane" |
 
 struct IcpOptions {
   IcpMethod method = IcpMethod::kPointToPlane;  // cost function
-  double max_correspondence_distance_m = 0.05;  // pairs farther apart are ignored (and are outliers in the score), m; > 0
-  int max_iterations = 30;                      // ICP iterations (outer loop for GICP); >= 1
+  double max_correspondence_distance_m =
+      0.05;                 // pairs farther apart are ignored (and are outliers in the score), m; > 0
+  int max_iterations = 30;  // ICP iterations (outer loop for GICP); >= 1
   // Stop when the last iteration moved less than: squared translation <= this (m^2) and
   // 1 - cos(rotation angle) <= this. GICP: translation <= sqrt(this) m, rotation <= sqrt(2 * this) rad.
   double transformation_epsilon = 1e-10;
-  double fitness_epsilon = 1e-7;     // stop when the relative change of the correspondence MSE is below this (not GICP); >= 0
-  int gicp_k_neighbors = 20;         // GICP: neighbours for the per-point covariances; >= 3
-  double information_sigma_m = 0.01; // noise of one residual for the information matrix, m; > 0
+  double fitness_epsilon =
+      1e-7;                   // stop when the relative change of the correspondence MSE is below this (not GICP); >= 0
+  int gicp_k_neighbors = 20;  // GICP: neighbours for the per-point covariances; >= 3
+  double information_sigma_m = 0.01;  // noise of one residual for the information matrix, m; > 0
   // The information counts at most this many inliers as independent (scaled by max / inliers):
   // dense neighbouring residuals share their errors, and 19k points at 1 cm would claim a
   // sub-millimetre edge. 0 = no cap.
   int information_max_points = 300;
-  DepthCloudOptions cloud;           // how depth images become clouds (stride, voxel size, normals)
+  DepthCloudOptions cloud;  // how depth images become clouds (stride, voxel size, normals)
   // Throws ConfigError naming "icp.<field>" and the value (cloud.Check() too).
   void Check() const;
 };
 
 struct IcpResult {
-  bool converged = false;        // PCL's criteria met before max_iterations (hitting the limit is not convergence)
-  std::string status;            // "converged" | "max_iterations" | "no_correspondences" | "too_few_points" | "failed"
-  Rigid3d target_from_source;    // refined (the initial guess when nothing was computed)
-  int iterations = 0;            // ICP iterations run
-  double fitness = 0.0;          // inlier fraction of the source points, [0, 1]
-  double inlier_rmse_m = 0.0;    // RMS of inlier nearest-neighbour distances, m
+  bool converged = false;      // PCL's criteria met before max_iterations (hitting the limit is not convergence)
+  std::string status;          // "converged" | "max_iterations" | "no_correspondences" | "too_few_points" | "failed"
+  Rigid3d target_from_source;  // refined (the initial guess when nothing was computed)
+  int iterations = 0;          // ICP iterations run
+  double fitness = 0.0;        // inlier fraction of the source points, [0, 1]
+  double inlier_rmse_m = 0.0;  // RMS of inlier nearest-neighbour distances, m
   int num_inliers = 0;
-  int num_source_points = 0;     // after sampling / voxel filtering
+  int num_source_points = 0;  // after sampling / voxel filtering
   int num_target_points = 0;
   Matrix6d information = Matrix6d::Zero();  // translation first; see registration/information.h
 };
@@ -88,16 +90,16 @@ IcpResult RefineIcpMetascan(const RegistrationCloud& source, const std::vector<R
                             const Rigid3d& initial_world_from_source, const IcpOptions& options);
 
 template <class V> void Visit(V& v, IcpOptions& o) {
-  v("method", o.method, "", "ICP cost",
-    IcpMethodChoices());
-  v("max_correspondence_distance_m", o.max_correspondence_distance_m, "m", "pairs farther apart are ignored", Positive());
+  v("method", o.method, "", "ICP cost", IcpMethodChoices());
+  v("max_correspondence_distance_m", o.max_correspondence_distance_m, "m", "pairs farther apart are ignored",
+    Positive());
   v("max_iterations", o.max_iterations, "", "ICP iterations", Min(1));
   v("transformation_epsilon", o.transformation_epsilon, "", "stop when the last step moved less", Min(0));
   v("fitness_epsilon", o.fitness_epsilon, "", "stop when the MSE changes relatively less", Min(0));
   v("gicp_k_neighbors", o.gicp_k_neighbors, "", "GICP covariance neighbours", Min(3));
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one ICP residual for the information", Positive());
-  v("information_max_points", o.information_max_points, "", "the information counts at most this many inliers (0 = all)",
-    Min(0));
+  v("information_max_points", o.information_max_points, "",
+    "the information counts at most this many inliers (0 = all)", Min(0));
   v.Section("cloud", o.cloud, "how depth images become clouds");
 }
 

@@ -22,14 +22,12 @@ namespace {
 using Matrix4 = Eigen::Matrix4d;
 
 // PCL keeps the iteration count and convergence state protected; these expose them.
-template <class Base>
-class Icp : public Base {
+template <class Base> class Icp : public Base {
  public:
   int Iterations() const { return this->nr_iterations_; }
   int State() const { return static_cast<int>(this->convergence_criteria_->getConvergenceState()); }
 };
-template <class Base>
-class Gicp : public Base {
+template <class Base> class Gicp : public Base {
  public:
   int Iterations() const { return this->nr_iterations_; }
 };
@@ -106,8 +104,7 @@ class RadiusGrid {
 };
 
 // The grid behind PCL's search interface, for CorrespondenceEstimation (k = 1 queries only).
-template <typename PointT>
-class RadiusGridSearch : public pcl::search::KdTree<PointT> {
+template <typename PointT> class RadiusGridSearch : public pcl::search::KdTree<PointT> {
  public:
   using Base = pcl::search::KdTree<PointT>;
   explicit RadiusGridSearch(double radius) : Base(false), radius_(radius) {}
@@ -119,7 +116,8 @@ class RadiusGridSearch : public pcl::search::KdTree<PointT> {
     for (size_t i = 0; i < cloud->size(); ++i) pts[i] = (*cloud)[i].getVector3fMap();
     grid_.Build(pts, radius_);
   }
-  int nearestKSearch(const PointT& p, int k, pcl::Indices& k_indices, std::vector<float>& k_sqr_distances) const override {
+  int nearestKSearch(const PointT& p, int k, pcl::Indices& k_indices,
+                     std::vector<float>& k_sqr_distances) const override {
     RECON_CHECK(k == 1);
     k_indices.resize(1);
     k_sqr_distances.resize(1);
@@ -255,9 +253,9 @@ Matrix4 AlignIcp(IcpT* icp, const CloudPtr& source, const CloudPtr& target, cons
   const int state = icp->State();
   r->converged = icp->hasConverged() && state != ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS;
   r->status = state == ConvergenceState::CONVERGENCE_CRITERIA_NO_CORRESPONDENCES ? "no_correspondences"
-              : state == ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS      ? "max_iterations"
-              : r->converged                                                       ? "converged"
-                                                                                   : "failed";
+              : state == ConvergenceState::CONVERGENCE_CRITERIA_ITERATIONS       ? "max_iterations"
+              : r->converged                                                     ? "converged"
+                                                                                 : "failed";
   return icp->getFinalTransformation();
 }
 

@@ -39,8 +39,8 @@ Matrix6d PointToPointInformation(const std::vector<Eigen::Vector3d>& source_poin
 }
 
 Matrix6d PointToPlaneInformation(const std::vector<Eigen::Vector3d>& source_points,
-                                 const std::vector<Eigen::Vector3d>& target_normals,
-                                 const Rigid3d& target_from_source, double sigma_m, const std::vector<uint8_t>& mask) {
+                                 const std::vector<Eigen::Vector3d>& target_normals, const Rigid3d& target_from_source,
+                                 double sigma_m, const std::vector<uint8_t>& mask) {
   RECON_CHECK(sigma_m > 0);
   RECON_CHECK(source_points.size() == target_normals.size());
   RECON_CHECK(mask.empty() || mask.size() == source_points.size());

@@ -33,14 +33,12 @@ using Matrix6d = Eigen::Matrix<double, 6, 6>;
 Eigen::Matrix3d Skew(const Eigen::Vector3d& v);
 
 // mask: empty (use all) or one entry per point, 1 = use. sigma_m > 0 (RECON_CHECK).
-Matrix6d PointToPointInformation(const std::vector<Eigen::Vector3d>& source_points,
-                                 const Rigid3d& target_from_source, double sigma_m,
-                                 const std::vector<uint8_t>& mask = {});
+Matrix6d PointToPointInformation(const std::vector<Eigen::Vector3d>& source_points, const Rigid3d& target_from_source,
+                                 double sigma_m, const std::vector<uint8_t>& mask = {});
 // target_normals[i] is the unit normal at the target point matched to source_points[i].
 Matrix6d PointToPlaneInformation(const std::vector<Eigen::Vector3d>& source_points,
-                                 const std::vector<Eigen::Vector3d>& target_normals,
-                                 const Rigid3d& target_from_source, double sigma_m,
-                                 const std::vector<uint8_t>& mask = {});
+                                 const std::vector<Eigen::Vector3d>& target_normals, const Rigid3d& target_from_source,
+                                 double sigma_m, const std::vector<uint8_t>& mask = {});
 
 // Information of source_from_target = target_from_source^-1 in the same (dt, dtheta) convention,
 // from the information of target_from_source (exact for the linearised model).
@@ -58,7 +56,7 @@ struct AlignmentQuality {
 
 // Quality of target_from_source on paired correspondences source[i] <-> target[i].
 AlignmentQuality EvaluateCorrespondences(const std::vector<Eigen::Vector3d>& source,
-                                         const std::vector<Eigen::Vector3d>& target,
-                                         const Rigid3d& target_from_source, double max_distance_m);
+                                         const std::vector<Eigen::Vector3d>& target, const Rigid3d& target_from_source,
+                                         double max_distance_m);
 
 }  // namespace recon

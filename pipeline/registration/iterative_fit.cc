@@ -11,10 +11,14 @@ namespace recon {
 
 const char* ToString(IterativeFitStatus s) {
   switch (s) {
-    case IterativeFitStatus::kConverged: return "converged";
-    case IterativeFitStatus::kNotConverged: return "not_converged";
-    case IterativeFitStatus::kTooFewPoints: return "too_few_points";
-    case IterativeFitStatus::kDegenerate: return "degenerate";
+    case IterativeFitStatus::kConverged:
+      return "converged";
+    case IterativeFitStatus::kNotConverged:
+      return "not_converged";
+    case IterativeFitStatus::kTooFewPoints:
+      return "too_few_points";
+    case IterativeFitStatus::kDegenerate:
+      return "degenerate";
   }
   return "unknown";
 }
@@ -48,7 +52,8 @@ size_t RankForDropping(const std::vector<double>& res, double mse_m2, const Iter
                        std::vector<size_t>* order) {
   order->resize(res.size());
   std::iota(order->begin(), order->end(), size_t{0});
-  std::sort(order->begin(), order->end(), [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
+  std::sort(order->begin(), order->end(),
+            [&](size_t a, size_t b) { return res[a] > res[b] || (res[a] == res[b] && a < b); });
   size_t drop = 0;
   if (options.rejection == OutlierRejection::kSigma) {
     const double thr = options.sigma_factor * std::sqrt(mse_m2);

@@ -22,10 +22,10 @@
 namespace recon {
 
 enum class IterativeFitStatus : uint8_t {
-  kConverged = 0,      // the convergence criteria hold on the final inliers
-  kNotConverged = 1,   // iteration budget spent, or nothing left to drop, with the error still too large
-  kTooFewPoints = 2,   // fewer than min_inliers points (at the start, or dropping would go below)
-  kDegenerate = 3,     // the inliers are all equal or collinear: rotation undetermined
+  kConverged = 0,     // the convergence criteria hold on the final inliers
+  kNotConverged = 1,  // iteration budget spent, or nothing left to drop, with the error still too large
+  kTooFewPoints = 2,  // fewer than min_inliers points (at the start, or dropping would go below)
+  kDegenerate = 3,    // the inliers are all equal or collinear: rotation undetermined
 };
 const char* ToString(IterativeFitStatus s);
 
@@ -37,11 +37,11 @@ Choices<OutlierRejection> OutlierRejectionChoices();  // "sigma" | "fraction"
 std::string ToString(OutlierRejection r);
 
 struct IterativeFitOptions {
-  double max_mse_m2 = 4e-4;          // converged when mean squared residual of the inliers <= this, m^2 (4e-4 = 2 cm RMS); > 0
+  double max_mse_m2 = 4e-4;  // converged when mean squared residual of the inliers <= this, m^2 (4e-4 = 2 cm RMS); > 0
   double max_mean_residual_m = 0.0;  // if > 0, also require mean |residual| (eq. 3 as printed) <= this, m
   int max_iterations = 20;           // maximum number of fits (the first included); >= 1
   OutlierRejection rejection = OutlierRejection::kSigma;  // how the worst pairs are chosen
-  double sigma_factor = 2.5;         // kSigma: residual threshold in units of the inlier RMS; > 0
+  double sigma_factor = 2.5;                              // kSigma: residual threshold in units of the inlier RMS; > 0
   double drop_fraction = 0.1;        // kFraction: fraction of the inliers dropped per iteration; in (0, 1)
   int min_inliers = 6;               // never fit fewer points than this; >= 3
   double min_inlier_fraction = 0.2;  // never keep fewer than this fraction of the input; in [0, 1]
@@ -67,10 +67,10 @@ IterativeFitResult FitRigidIterative(const std::vector<Eigen::Vector3d>& source,
 
 template <class V> void Visit(V& v, IterativeFitOptions& o) {
   v("max_mse_m2", o.max_mse_m2, "m^2", "converged when the inliers' mean squared residual is below", Positive());
-  v("max_mean_residual_m", o.max_mean_residual_m, "m", "also require mean |residual| (eq. 3) below this (0 = off)", Min(0));
+  v("max_mean_residual_m", o.max_mean_residual_m, "m", "also require mean |residual| (eq. 3) below this (0 = off)",
+    Min(0));
   v("max_iterations", o.max_iterations, "", "fits at most", Min(1));
-  v("rejection", o.rejection, "", "which pairs are dropped between fits",
-    OutlierRejectionChoices());
+  v("rejection", o.rejection, "", "which pairs are dropped between fits", OutlierRejectionChoices());
   v("sigma_factor", o.sigma_factor, "", "sigma: drop residuals above this many RMS", Positive());
   v("drop_fraction", o.drop_fraction, "", "fraction: drop this share of the worst per fit", Range(1e-6, 0.999999));
   v("min_inliers", o.min_inliers, "", "never fit fewer points", Min(3));

@@ -97,9 +97,10 @@ PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& ta
   IcpOptions coarse = icp;  // wide correspondences on a sparser cloud: the guess may be centimetres off
   coarse.max_correspondence_distance_m = std::max(rescue.coarse_distance_m, icp.max_correspondence_distance_m);
   coarse.cloud.pixel_stride = 2 * icp.cloud.pixel_stride;
-  const IcpResult c = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics, guess, coarse);
-  const IcpResult f = RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics,
-                                     c.target_from_source, icp);
+  const IcpResult c =
+      RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics, guess, coarse);
+  const IcpResult f =
+      RefineIcpDepth(source.depth_m, source.intrinsics, target.depth_m, target.intrinsics, c.target_from_source, icp);
   if (f.status != "converged" && f.status != "max_iterations") {
     e.reason = "icp_rescue_rejected (" + f.status + ")";
   } else if (f.fitness < rescue.min_fitness || f.inlier_rmse_m > rescue.max_inlier_rmse_m) {

@@ -109,7 +109,8 @@ PairEdge RescueByIcp(const FramePair& pair, const Frame& source, const Frame& ta
 template <class V> void Visit(V& v, WeightedFitOptions& o) {
   v("enabled", o.enabled, "", "refit the SVD inliers by maximum likelihood under the session's sensor_noise");
   v("max_iterations", o.fit.max_iterations, "", "Gauss-Newton steps", Min(1));
-  v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)", Min(0));
+  v("huber_scale", o.fit.huber_scale, "", "Huber threshold on the Mahalanobis residual, sigma units (0 = none)",
+    Min(0));
 }
 template <class V> void Visit(V& v, IcpRescueOptions& o) {
   v("coarse_distance_m", o.coarse_distance_m, "m", "correspondence distance of the first (coarse) ICP run", Positive());
@@ -117,8 +118,10 @@ template <class V> void Visit(V& v, IcpRescueOptions& o) {
   v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "accept when their RMS distance is below", Positive());
 }
 template <class V> void Visit(V& v, ReadmitOptions& o) {
-  v("enabled", o.enabled, "", "refit with RANSAC's set-aside matches that agree with the first fit under the sensor noise");
-  v("max_sigmas", o.max_sigmas, "sigma", "Mahalanobis gate of a set-aside match under the sensor noise model", Positive());
+  v("enabled", o.enabled, "",
+    "refit with RANSAC's set-aside matches that agree with the first fit under the sensor noise");
+  v("max_sigmas", o.max_sigmas, "sigma", "Mahalanobis gate of a set-aside match under the sensor noise model",
+    Positive());
   v("max_residual_m", o.max_residual_m, "m", "and at most this 3-D residual to the first fit", Positive());
 }
 

@@ -18,7 +18,8 @@ void LoopScoreOptions::Check() const {
     throw ConfigError("must be >= 0 and finite; got " + num(d_max_m), "loop_score.d_max_m");
   if (min_valid_pairs < 0)
     throw ConfigError("must be >= 0; got " + std::to_string(min_valid_pairs), "loop_score.min_valid_pairs");
-  if (!(penalty_variance > 0)) throw ConfigError("must be > 0; got " + num(penalty_variance), "loop_score.penalty_variance");
+  if (!(penalty_variance > 0))
+    throw ConfigError("must be > 0; got " + num(penalty_variance), "loop_score.penalty_variance");
   if (!(accept_threshold >= 0 && accept_threshold <= 1))
     throw ConfigError("must be in [0, 1]; got " + num(accept_threshold), "loop_score.accept_threshold");
 }
@@ -66,9 +67,8 @@ LoopScoreResult ScoreCandidateTransform(const std::vector<Eigen::Vector3d>& quer
 }
 
 int BestCandidateTransform(const std::vector<Eigen::Vector3d>& query_points,
-                           const std::vector<Eigen::Vector3d>& candidate_points,
-                           const std::vector<Rigid3d>& candidates, const LoopScoreOptions& options,
-                           LoopScoreResult* best) {
+                           const std::vector<Eigen::Vector3d>& candidate_points, const std::vector<Rigid3d>& candidates,
+                           const LoopScoreOptions& options, LoopScoreResult* best) {
   int best_index = -1;
   LoopScoreResult best_result;
   for (size_t c = 0; c < candidates.size(); ++c) {

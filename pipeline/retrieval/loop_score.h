@@ -33,27 +33,27 @@
 namespace recon {
 
 struct LoopScoreOptions {
-  double cone_angle_deg = 3.0;       // Theta: cone half-angle of a valid pair, degrees; in (0, 180)
-  int butterworth_order = 3;         // N of the range weight 1 / (1 + (D / D_max)^(2N)); >= 1
-  double d_max_m = 0.0;              // D_max, metres; 0 = largest |p'| of the given correspondences; >= 0
-  int min_valid_pairs = 17;          // below this many valid pairs S is penalised; >= 0
-  double penalty_variance = 9.0;     // the 3 x 3 of exp(-(n - 17)^2 / (3 x 3)); > 0
-  bool normalise_by_all = false;     // divide by all pairs instead of the valid ones (paper: false)
-  double accept_threshold = 0.5;     // same place when S >= this; in [0, 1]
+  double cone_angle_deg = 3.0;    // Theta: cone half-angle of a valid pair, degrees; in (0, 180)
+  int butterworth_order = 3;      // N of the range weight 1 / (1 + (D / D_max)^(2N)); >= 1
+  double d_max_m = 0.0;           // D_max, metres; 0 = largest |p'| of the given correspondences; >= 0
+  int min_valid_pairs = 17;       // below this many valid pairs S is penalised; >= 0
+  double penalty_variance = 9.0;  // the 3 x 3 of exp(-(n - 17)^2 / (3 x 3)); > 0
+  bool normalise_by_all = false;  // divide by all pairs instead of the valid ones (paper: false)
+  double accept_threshold = 0.5;  // same place when S >= this; in [0, 1]
 
   // Throws ConfigError(message, "loop_score.<field>").
   void Check() const;
 };
 
 struct LoopScoreResult {
-  double score = 0.0;          // S after the penalty
-  double sum_s = 0.0;          // sum of s_i
-  int num_pairs = 0;           // correspondences given
-  int num_valid = 0;           // pairs inside the cone
-  double penalty = 1.0;        // the factor applied (1 when num_valid >= min_valid_pairs)
-  double d_max_m = 0.0;        // D_max used
-  bool accepted = false;       // score >= accept_threshold
-  std::vector<double> s;       // s_i per pair (0 outside the cone)
+  double score = 0.0;     // S after the penalty
+  double sum_s = 0.0;     // sum of s_i
+  int num_pairs = 0;      // correspondences given
+  int num_valid = 0;      // pairs inside the cone
+  double penalty = 1.0;   // the factor applied (1 when num_valid >= min_valid_pairs)
+  double d_max_m = 0.0;   // D_max used
+  bool accepted = false;  // score >= accept_threshold
+  std::vector<double> s;  // s_i per pair (0 outside the cone)
 };
 
 // query_points: P (query sensor frame); candidate_points: P' (candidate sensor frame), same length.
@@ -64,9 +64,8 @@ LoopScoreResult ScoreCandidateTransform(const std::vector<Eigen::Vector3d>& quer
 // Scores each candidate transform (e.g. the GOODSAC survivors) and returns the index of the best
 // (the first one on ties), or -1 when candidates is empty; *best receives its result if non-null.
 int BestCandidateTransform(const std::vector<Eigen::Vector3d>& query_points,
-                           const std::vector<Eigen::Vector3d>& candidate_points,
-                           const std::vector<Rigid3d>& candidates, const LoopScoreOptions& options,
-                           LoopScoreResult* best = nullptr);
+                           const std::vector<Eigen::Vector3d>& candidate_points, const std::vector<Rigid3d>& candidates,
+                           const LoopScoreOptions& options, LoopScoreResult* best = nullptr);
 
 template <class V> void Visit(V& v, LoopScoreOptions& o) {
   v("cone_angle_deg", o.cone_angle_deg, "deg", "Theta: cone half-angle of a valid pair", Range(1e-6, 179.999));

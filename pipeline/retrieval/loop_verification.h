@@ -23,17 +23,17 @@
 namespace recon {
 
 struct LoopVerificationOptions {
-  PairChainOptions pair_chain;     // matching and filter chain incl. RANSAC (the job's correspondence stage's)
-  LoopScoreOptions score;          // S and its acceptance threshold
-  PairAlignmentOptions alignment;  // the fit of a pair that passes S
-  int min_inliers = 20;            // an accepted loop needs this many inliers of the fit
-  double max_inlier_rmse_m = 0.02; // m, and at most this inlier RMSE
+  PairChainOptions pair_chain;      // matching and filter chain incl. RANSAC (the job's correspondence stage's)
+  LoopScoreOptions score;           // S and its acceptance threshold
+  PairAlignmentOptions alignment;   // the fit of a pair that passes S
+  int min_inliers = 20;             // an accepted loop needs this many inliers of the fit
+  double max_inlier_rmse_m = 0.02;  // m, and at most this inlier RMSE
 };
 
 struct LoopVerification {
-  int matches = 0;                  // matches after the ratio / mutual tests
-  int kept = 0;                     // kept by the filter chain
-  std::string status;               // filter-chain status (PairStatus name)
+  int matches = 0;     // matches after the ratio / mutual tests
+  int kept = 0;        // kept by the filter chain
+  std::string status;  // filter-chain status (PairStatus name)
   LoopScoreResult score;
   bool accepted = false;
   // "accepted", or why not: a filter-chain status, "no_ransac_transform", "score_below_threshold",

@@ -12,8 +12,9 @@ namespace recon {
 void VocabularyOptions::Check() const {
   if (words < 2) throw ConfigError("must be >= 2, got " + std::to_string(words), "words");
   if (max_training_descriptors < words)
-    throw ConfigError("must be >= words (" + std::to_string(words) + "), got " + std::to_string(max_training_descriptors),
-                      "max_training_descriptors");
+    throw ConfigError(
+        "must be >= words (" + std::to_string(words) + "), got " + std::to_string(max_training_descriptors),
+        "max_training_descriptors");
   if (iterations < 1) throw ConfigError("must be >= 1, got " + std::to_string(iterations), "iterations");
 }
 
@@ -83,8 +84,9 @@ BowVocabulary BowVocabulary::Train(const std::vector<cv::Mat>& descriptors, cons
     total += d.rows;
   }
   if (total < o.words)
-    throw InputError("place_recognition", "only " + std::to_string(total) + " descriptors in the keyframes, fewer than " +
-                                              std::to_string(o.words) + " vocabulary words");
+    throw InputError("place_recognition", "only " + std::to_string(total) +
+                                              " descriptors in the keyframes, fewer than " + std::to_string(o.words) +
+                                              " vocabulary words");
   const int64_t step = std::max<int64_t>(1, (total + o.max_training_descriptors - 1) / o.max_training_descriptors);
   const int dim = v.binary_ ? v.width_ * 8 : v.width_;
   std::vector<Eigen::VectorXf> rows;

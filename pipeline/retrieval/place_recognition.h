@@ -31,10 +31,10 @@
 namespace recon {
 
 struct VocabularyOptions {
-  int words = 256;                    // K visual words; >= 2
+  int words = 256;                       // K visual words; >= 2
   int max_training_descriptors = 20000;  // subsample (every n-th descriptor) to at most this many; >= words
-  int iterations = 10;                // Lloyd iterations; >= 1
-  void Check() const;                 // ConfigError("...", "loops.vocabulary.<field>")
+  int iterations = 10;                   // Lloyd iterations; >= 1
+  void Check() const;                    // ConfigError("...", "loops.vocabulary.<field>")
 };
 
 class BowVocabulary {
@@ -50,7 +50,7 @@ class BowVocabulary {
  private:
   Eigen::MatrixXf centres_;  // K x D
   bool binary_ = false;
-  int width_ = 0;            // columns of the input descriptor matrices
+  int width_ = 0;  // columns of the input descriptor matrices
 };
 
 // Float rows of a descriptor matrix (binary: one 0/1 value per bit, most significant bit first).

@@ -44,15 +44,16 @@ std::vector<StampedPath> ReadTumList(const std::string& file) {
 
 timestamp_ns_t ToNs(double t) { return static_cast<timestamp_ns_t>(std::llround(t * 1e9)); }
 
-void AttachGroundTruth(const std::string& gt_file, const std::vector<double>& stamps, double max_dt,
-                       SessionSource* s) {
+void AttachGroundTruth(const std::string& gt_file, const std::vector<double>& stamps, double max_dt, SessionSource* s) {
   std::vector<StampedPose> gt = ReadTumTrajectory(gt_file);
   if (gt.empty()) return;
-  std::stable_sort(gt.begin(), gt.end(), [](const StampedPose& a, const StampedPose& b) { return a.timestamp_s < b.timestamp_s; });
+  std::stable_sort(gt.begin(), gt.end(),
+                   [](const StampedPose& a, const StampedPose& b) { return a.timestamp_s < b.timestamp_s; });
   size_t attached = 0;
   for (size_t i = 0; i < s->frames.size(); ++i) {
     const double t = stamps[i];
-    auto it = std::lower_bound(gt.begin(), gt.end(), t, [](const StampedPose& r, double v) { return r.timestamp_s < v; });
+    auto it =
+        std::lower_bound(gt.begin(), gt.end(), t, [](const StampedPose& r, double v) { return r.timestamp_s < v; });
     const StampedPose* best = nullptr;
     if (it != gt.end()) best = &*it;
     if (it != gt.begin() && (!best || std::abs((it - 1)->timestamp_s - t) <= std::abs(best->timestamp_s - t)))
@@ -76,7 +77,10 @@ std::optional<Intrinsics> ReadIntrinsicsTxt(const std::string& file) {
     if (!(ss >> k.fx >> k.fy >> k.cx >> k.cy >> k.width >> k.height))
       throw InputError(file, "expected 'fx fy cx cy width height [k1 k2 p1 p2 k3]'");
     for (double& d : k.distortion)
-      if (!(ss >> d)) { d = 0; break; }
+      if (!(ss >> d)) {
+        d = 0;
+        break;
+      }
     return k;
   }
   throw InputError(file, "no intrinsics line");
@@ -157,7 +161,8 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
   } else {
     const std::string rgb_txt = JoinPath(root, "rgb.txt"), depth_txt = JoinPath(root, "depth.txt");
     if (!FileExists(rgb_txt)) throw InputError(rgb_txt, "missing: a TUM folder needs rgb.txt or associations.txt");
-    if (!FileExists(depth_txt)) throw InputError(depth_txt, "missing: a TUM folder needs depth.txt or associations.txt");
+    if (!FileExists(depth_txt))
+      throw InputError(depth_txt, "missing: a TUM folder needs depth.txt or associations.txt");
     const auto rgb = ReadTumList(rgb_txt), depth = ReadTumList(depth_txt);
     std::vector<double> ta, tb;
     for (const auto& r : rgb) ta.push_back(r.t);
@@ -202,7 +207,8 @@ SessionSource OpenSevenScenesFolder(const std::string& root, const SourceOptions
     f.id = static_cast<frame_id_t>(i);
     f.color_path = FileExists(bases[i] + ".color.png") ? bases[i] + ".color.png" : bases[i] + ".color.jpg";
     f.depth_path = bases[i] + ".depth.png";
-    if (!FileExists(f.color_path)) throw InputError(bases[i] + ".color.png", "missing colour image for this depth image");
+    if (!FileExists(f.color_path))
+      throw InputError(bases[i] + ".color.png", "missing colour image for this depth image");
     // 7-Scenes has no timestamps: the nominal 30 Hz, as the shared copy's groundtruth.txt uses.
     const int idx = std::stoi(fs::path(bases[i]).filename().string().substr(6));
     f.timestamp_ns = static_cast<timestamp_ns_t>(std::llround(idx * 1e9 / 30.0));
@@ -241,7 +247,8 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions&) {
   s.root = root;
   s.depth_scale = 1000.0;
   const auto colors = SortedFiles(JoinPath(root, "color")), depths = SortedFiles(JoinPath(root, "depth"));
-  if (colors.empty()) throw InputError(JoinPath(root, "color"), "no colour images (an Open3D folder has color/ and depth/)");
+  if (colors.empty())
+    throw InputError(JoinPath(root, "color"), "no colour images (an Open3D folder has color/ and depth/)");
   if (colors.size() != depths.size())
     throw InputError(root, "color/ has " + std::to_string(colors.size()) + " images but depth/ has " +
                                std::to_string(depths.size()));
@@ -284,7 +291,8 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions&) {
       if (a >= 0 && static_cast<size_t>(a) < s.frames.size()) s.frames[a].world_from_cam = Rigid3d::FromMatrix(m);
       ++n;
     }
-    s.has_ground_truth = std::all_of(s.frames.begin(), s.frames.end(), [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
+    s.has_ground_truth = std::all_of(s.frames.begin(), s.frames.end(),
+                                     [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
   }
   return s;
 }
@@ -292,20 +300,31 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions&) {
 std::optional<Intrinsics> TumIntrinsicsFromFolderName(const std::string& root) {
   std::string name = fs::path(root).lexically_normal().filename().string();
   if (name.empty()) name = fs::path(root).lexically_normal().parent_path().filename().string();
-  auto has = [&](const char* a, const char* b) { return name.find(a) != std::string::npos || name.find(b) != std::string::npos; };
+  auto has = [&](const char* a, const char* b) {
+    return name.find(a) != std::string::npos || name.find(b) != std::string::npos;
+  };
   Intrinsics k;  // 640x480
   if (has("freiburg1", "fr1")) {
-    k.fx = 517.3; k.fy = 516.5; k.cx = 318.6; k.cy = 255.3;
+    k.fx = 517.3;
+    k.fy = 516.5;
+    k.cx = 318.6;
+    k.cy = 255.3;
     k.distortion = {0.2624, -0.9531, -0.0054, 0.0026, 1.1633};
     return k;
   }
   if (has("freiburg2", "fr2")) {
-    k.fx = 520.9; k.fy = 521.0; k.cx = 325.1; k.cy = 249.7;
+    k.fx = 520.9;
+    k.fy = 521.0;
+    k.cx = 325.1;
+    k.cy = 249.7;
     k.distortion = {0.2312, -0.7849, -0.0033, -0.0001, 0.9172};
     return k;
   }
   if (has("freiburg3", "fr3")) {
-    k.fx = 535.4; k.fy = 539.2; k.cx = 320.1; k.cy = 247.6;
+    k.fx = 535.4;
+    k.fy = 539.2;
+    k.cx = 320.1;
+    k.cy = 247.6;
     return k;
   }
   return std::nullopt;

@@ -35,12 +35,12 @@ struct FrameRecord {
 };
 
 struct SessionSource {
-  std::string type;                 // "tum", "sevenscenes", "open3d"
-  std::string root;                 // session folder
+  std::string type;                      // "tum", "sevenscenes", "open3d"
+  std::string root;                      // session folder
   std::optional<Intrinsics> intrinsics;  // as given by the source files, when they give one
-  double depth_scale = 5000.0;      // raw depth units per metre (TUM 5000, 7-Scenes/Open3D 1000)
-  std::vector<FrameRecord> frames;  // in capture order
-  bool has_ground_truth = false;    // some frames have world_from_cam (motion capture can have gaps)
+  double depth_scale = 5000.0;           // raw depth units per metre (TUM 5000, 7-Scenes/Open3D 1000)
+  std::vector<FrameRecord> frames;       // in capture order
+  bool has_ground_truth = false;         // some frames have world_from_cam (motion capture can have gaps)
 };
 
 struct SourceOptions {

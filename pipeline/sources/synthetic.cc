@@ -142,8 +142,8 @@ void SyntheticOptions::Check() const {
   Require(step_m <= 0.5, "step_m", "in [0, 0.5] m", step_m);
   Require(step_deg <= 10.0, "step_deg", "in [0, 10] deg", step_deg);
   if (trajectory == "trail")
-    Require((num_frames - 1) * step_m <= 12.0, "step_m", "such that the trail (num_frames - 1) * step_m is at most 12 m",
-            step_m);
+    Require((num_frames - 1) * step_m <= 12.0, "step_m",
+            "such that the trail (num_frames - 1) * step_m is at most 12 m", step_m);
   if (trajectory == "loop")
     Require(num_frames * step_m <= 2.0 * kPi * 0.9, "step_m",
             "such that the loop circumference num_frames * step_m is at most 5.65 m (radius 0.9 m)", step_m);
@@ -383,16 +383,19 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
     << ", renderer revision " << kSyntheticRendererRevision << "\n"
     << "preset = " << o.preset << "\ntrajectory = " << o.trajectory << "\nnum_frames = " << o.num_frames
     << "\nintrinsics = " << K.width << " " << K.height << " " << Num(K.fx) << " " << Num(K.fy) << " " << Num(K.cx)
-    << " " << Num(K.cy) << "\nstep_m = " << Num(o.step_m) << "\nstep_deg = " << Num(o.step_deg)
-    << "\nseed = " << o.seed << "\nfps = " << Num(o.fps) << "\nfirst_timestamp_s = " << Num(o.first_timestamp_s)
+    << " " << Num(K.cy) << "\nstep_m = " << Num(o.step_m) << "\nstep_deg = " << Num(o.step_deg) << "\nseed = " << o.seed
+    << "\nfps = " << Num(o.fps) << "\nfirst_timestamp_s = " << Num(o.first_timestamp_s)
     << "\nmax_depth_m = " << Num(o.max_depth_m) << "\nnoise.enabled = " << (n.enabled ? "true" : "false")
-    << "\nnoise.depth_sigma0_m = " << Num(n.depth_sigma0_m) << "\nnoise.depth_sigma_k_per_m = "
-    << Num(n.depth_sigma_k_per_m) << "\nnoise.depth_sigma_z0_m = " << Num(n.depth_sigma_z0_m)
+    << "\nnoise.depth_sigma0_m = " << Num(n.depth_sigma0_m)
+    << "\nnoise.depth_sigma_k_per_m = " << Num(n.depth_sigma_k_per_m)
+    << "\nnoise.depth_sigma_z0_m = " << Num(n.depth_sigma_z0_m)
     << "\nnoise.depth_quantisation_per_m = " << Num(n.depth_quantisation_per_m)
-    << "\nnoise.hole_fraction = " << Num(n.hole_fraction) << "\nnoise.edge_hole_probability = "
-    << Num(n.edge_hole_probability) << "\nnoise.edge_jump_fraction = " << Num(n.edge_jump_fraction)
-    << "\nnoise.color_sigma = " << Num(n.color_sigma) << "\n";
-  if (o.depth_delay_max_s > 0) s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
+    << "\nnoise.hole_fraction = " << Num(n.hole_fraction)
+    << "\nnoise.edge_hole_probability = " << Num(n.edge_hole_probability)
+    << "\nnoise.edge_jump_fraction = " << Num(n.edge_jump_fraction) << "\nnoise.color_sigma = " << Num(n.color_sigma)
+    << "\n";
+  if (o.depth_delay_max_s > 0)
+    s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
   return s.str();
 }
 

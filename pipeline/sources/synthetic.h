@@ -37,31 +37,31 @@ namespace recon {
 // levels. Disparity quantisation is optional (off: Nguyen's sigma already contains it); Kinect v1
 // is about c = 0.00285 1/m (depth step 2.85 mm * z^2, Khoshelham & Elberink 2012).
 struct SyntheticNoiseOptions {
-  bool enabled = false;                    // master switch; false = exact, noise-free frames
-  double depth_sigma0_m = 0.0012;          // sigma0 of the axial model, m
-  double depth_sigma_k_per_m = 0.0019;     // k of the axial model, 1/m
-  double depth_sigma_z0_m = 0.4;           // z0 of the axial model, m
+  bool enabled = false;                   // master switch; false = exact, noise-free frames
+  double depth_sigma0_m = 0.0012;         // sigma0 of the axial model, m
+  double depth_sigma_k_per_m = 0.0019;    // k of the axial model, 1/m
+  double depth_sigma_z0_m = 0.4;          // z0 of the axial model, m
   double depth_quantisation_per_m = 0.0;  // c: depth rounded to steps of c z^2 (1/z uniform), 1/m; 0 = off
-  double hole_fraction = 0.005;            // fraction of pixels set to depth 0 at random, [0, 1)
-  double edge_hole_probability = 0.5;      // probability that a depth-discontinuity pixel becomes 0, [0, 1]
-  double edge_jump_fraction = 0.04;        // a 4-neighbour depth difference > this * z marks a discontinuity
-  double color_sigma = 2.0;                // Gaussian colour noise per channel, grey levels (0..255 scale)
+  double hole_fraction = 0.005;           // fraction of pixels set to depth 0 at random, [0, 1)
+  double edge_hole_probability = 0.5;     // probability that a depth-discontinuity pixel becomes 0, [0, 1]
+  double edge_jump_fraction = 0.04;       // a 4-neighbour depth difference > this * z marks a discontinuity
+  double color_sigma = 2.0;               // Gaussian colour noise per channel, grey levels (0..255 scale)
   // Throws ConfigError("...", "synthetic.noise.<field>").
   void Check() const;
 };
 
 struct SyntheticOptions {
-  std::string preset = "middle";       // "near" (0.8 m), "middle" (1.5 m), "far" (2.5 m): camera-to-wall distance
-  std::string trajectory = "trail";    // "stationary" | "trail" | "loop"
-  int num_frames = 60;                 // frames in the session, >= 1
-  Intrinsics intrinsics;               // pinhole, no distortion (default 640x480, 525, 525, 319.5, 239.5)
-  double step_m = 0.015;               // camera translation between consecutive frames, m (trail, loop)
-  double step_deg = 0.75;              // RMS rotation between consecutive frames from the wobble, deg (trail, loop)
-  SyntheticNoiseOptions noise;         // sensor noise (off by default)
-  uint64_t seed = 1;                   // scene layout, textures, wobble phases and noise
-  double fps = 30.0;                   // frame rate for timestamps, Hz
-  double first_timestamp_s = 1000.0;   // timestamp of frame 0, s
-  double max_depth_m = 10.0;           // depth beyond this is 0 (invalid), m; <= 13 (16-bit PNG at scale 5000)
+  std::string preset = "middle";      // "near" (0.8 m), "middle" (1.5 m), "far" (2.5 m): camera-to-wall distance
+  std::string trajectory = "trail";   // "stationary" | "trail" | "loop"
+  int num_frames = 60;                // frames in the session, >= 1
+  Intrinsics intrinsics;              // pinhole, no distortion (default 640x480, 525, 525, 319.5, 239.5)
+  double step_m = 0.015;              // camera translation between consecutive frames, m (trail, loop)
+  double step_deg = 0.75;             // RMS rotation between consecutive frames from the wobble, deg (trail, loop)
+  SyntheticNoiseOptions noise;        // sensor noise (off by default)
+  uint64_t seed = 1;                  // scene layout, textures, wobble phases and noise
+  double fps = 30.0;                  // frame rate for timestamps, Hz
+  double first_timestamp_s = 1000.0;  // timestamp of frame 0, s
+  double max_depth_m = 10.0;          // depth beyond this is 0 (invalid), m; <= 13 (16-bit PNG at scale 5000)
   // Colour/depth capture-time offset, as TUM's fr1/fr2 Kinect has: each frame's depth image is
   // rendered at the pose the camera has depth_delay s after the colour image, the delay drawn
   // uniformly in [-depth_delay_max_s, depth_delay_max_s] per frame (seeded; SyntheticDepthDelayS),

@@ -28,11 +28,13 @@ template <class V> void Visit(V& v, SyntheticNoiseOptions& o) {
   v("hole_fraction", o.hole_fraction, "", "share of pixels set invalid at random", Range(0, 0.999));
   v("edge_hole_probability", o.edge_hole_probability, "", "probability a depth-discontinuity pixel becomes invalid",
     Range(0, 1));
-  v("edge_jump_fraction", o.edge_jump_fraction, "", "neighbour depth jump > this * z marks a discontinuity", Positive());
+  v("edge_jump_fraction", o.edge_jump_fraction, "", "neighbour depth jump > this * z marks a discontinuity",
+    Positive());
   v("color_sigma", o.color_sigma, "grey levels", "Gaussian colour noise per channel", Min(0));
 }
 template <class V> void Visit(V& v, SyntheticOptions& o) {
-  v("preset", o.preset, "", "camera-to-wall distance: near 0.8 m, middle 1.5 m, far 2.5 m", OneOf({"near", "middle", "far"}));
+  v("preset", o.preset, "", "camera-to-wall distance: near 0.8 m, middle 1.5 m, far 2.5 m",
+    OneOf({"near", "middle", "far"}));
   v("trajectory", o.trajectory, "", "stationary, trail (straight line) or loop (back to the start)",
     OneOf({"stationary", "trail", "loop"}));
   v("num_frames", o.num_frames, "frames", "frames in the session", Min(1));

@@ -82,8 +82,8 @@ cv::Mat ValueNoise(int cols, int rows, double texel_m, TextureRng& rng, TextureU
     for (int r = 0; r < gh; ++r)
       for (int c = 0; c < gw; ++c) {
         const float lum = float(U(-1, 1));
-        grid.at<cv::Vec3f>(r, c) = cv::Vec3f(lum + 0.4f * float(U(-1, 1)), lum + 0.4f * float(U(-1, 1)),
-                                             lum + 0.4f * float(U(-1, 1)));
+        grid.at<cv::Vec3f>(r, c) =
+            cv::Vec3f(lum + 0.4f * float(U(-1, 1)), lum + 0.4f * float(U(-1, 1)), lum + 0.4f * float(U(-1, 1)));
       }
     cv::resize(grid, up, cv::Size(lw, lh), 0, 0, cv::INTER_CUBIC);
     cv::scaleAdd(up, 34.0 * std::pow(lambda / 0.5, 0.3), img, img);
@@ -593,7 +593,8 @@ bool SyntheticScene::Intersect(const Eigen::Vector3d& origin, const Eigen::Vecto
     } else {
       continue;
     }
-    if (t < best) best = t, best_surface = 6 + 6 * int(k) + 2 * axis + (pos ? 1 : 0), best_normal = b.world_from_box * n_box;
+    if (t < best)
+      best = t, best_surface = 6 + 6 * int(k) + 2 * axis + (pos ? 1 : 0), best_normal = b.world_from_box * n_box;
   }
   if (best_surface < 0 || best > max_t) return false;
   hit->t = best;

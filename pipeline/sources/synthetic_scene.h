@@ -26,32 +26,32 @@
 namespace recon {
 
 struct SyntheticSceneOptions {
-  uint64_t seed = 1;               // drives box layout and every texture
-  double wall_distance_m = 1.5;    // camera-to-front-wall distance the scene is dressed for, m (box sizes scale with it)
-  double camera_height_m = 1.3;    // nominal camera height above the floor, m
-  double camera_x_min_m = -0.5;    // lateral range of camera centres the scene must cover, m (world x)
+  uint64_t seed = 1;             // drives box layout and every texture
+  double wall_distance_m = 1.5;  // camera-to-front-wall distance the scene is dressed for, m (box sizes scale with it)
+  double camera_height_m = 1.3;  // nominal camera height above the floor, m
+  double camera_x_min_m = -0.5;  // lateral range of camera centres the scene must cover, m (world x)
   double camera_x_max_m = 0.5;
-  double camera_z_min_m = 1.3;     // vertical range of camera centres, m (world z)
+  double camera_z_min_m = 1.3;  // vertical range of camera centres, m (world z)
   double camera_z_max_m = 1.3;
-  double room_height_m = 2.7;      // floor-to-ceiling, m
-  double texel_m = 0.0025;         // texel edge on the front wall and the boxes, m
-  double far_texel_m = 0.004;      // texel edge on floor, ceiling, side and back walls, m
+  double room_height_m = 2.7;  // floor-to-ceiling, m
+  double texel_m = 0.0025;     // texel edge on the front wall and the boxes, m
+  double far_texel_m = 0.004;  // texel edge on floor, ceiling, side and back walls, m
   // Throws ConfigError("...", "synthetic.scene.<field>") naming the violated constraint.
   void Check() const;
 };
 
 // A box: p_world = center + world_from_box * p_box, p_box in [-half_extent, +half_extent].
 struct SyntheticBox {
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();            // world, m
-  Eigen::Matrix3d world_from_box = Eigen::Matrix3d::Identity(); // rotation
-  Eigen::Vector3d half_extent = Eigen::Vector3d::Constant(0.1); // m
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();              // world, m
+  Eigen::Matrix3d world_from_box = Eigen::Matrix3d::Identity();  // rotation
+  Eigen::Vector3d half_extent = Eigen::Vector3d::Constant(0.1);  // m
 };
 
 struct SyntheticRayHit {
-  double t = 0.0;                                   // ray parameter: point = origin + t * dir
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();  // world, m
-  Eigen::Vector3d normal = Eigen::Vector3d::Zero(); // world, unit, facing the ray origin's side
-  int surface = -1;  // 0..5 room faces, 6 + 6 * box + face for box faces
+  double t = 0.0;                                    // ray parameter: point = origin + t * dir
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   // world, m
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // world, unit, facing the ray origin's side
+  int surface = -1;                                  // 0..5 room faces, 6 + 6 * box + face for box faces
 };
 
 class SyntheticScene {
@@ -87,8 +87,8 @@ class SyntheticScene {
     float inv_texel = 0.0f;       // texels per metre at level 0
     int shade_q8 = 256;           // lambertian factor of the face (fixed light) in 1/256, colour multiplier
   };
-  struct SurfacePlan;  // per surface: what its texture is made from (.cc)
-  std::vector<SurfacePlan> PlanSurfaces() const;  // from the room and boxes_
+  struct SurfacePlan;                                        // per surface: what its texture is made from (.cc)
+  std::vector<SurfacePlan> PlanSurfaces() const;             // from the room and boxes_
   void BuildTextures(const std::vector<SurfacePlan>& plan);  // fills textures_
   void SampleColor(int surface, double u_m, double v_m, float footprint_m, uint8_t* bgr) const;
 

@@ -11,7 +11,8 @@ std::vector<OptionRow> SyntheticOptionRows() { return ListOptions("", SyntheticO
 SyntheticOptions SyntheticOptionsFromSession(const JobSpec& job, const SessionSpec& s) {
   SyntheticOptions o;
   ReadOptions(s.synthetic, "sessions." + s.name + ".synthetic", job.file, &o);
-  CheckUnder("sessions." + s.name + ".synthetic.", [&] { o.Check(); }, job.file, s.line);
+  CheckUnder(
+      "sessions." + s.name + ".synthetic.", [&] { o.Check(); }, job.file, s.line);
   return o;
 }
 

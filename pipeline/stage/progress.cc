@@ -12,8 +12,12 @@ void LogHeading(const std::string& text) { std::fprintf(stderr, "==== %s ====\n"
 void LogInfo(const std::string& text) { std::fprintf(stderr, "%s\n", text.c_str()); }
 
 Progress::Progress(std::string label, int64_t total, std::string unit, bool quiet)
-    : label_(std::move(label)), unit_(std::move(unit)), total_(total), quiet_(quiet),
-      start_(std::chrono::steady_clock::now()), last_(start_) {}
+    : label_(std::move(label)),
+      unit_(std::move(unit)),
+      total_(total),
+      quiet_(quiet),
+      start_(std::chrono::steady_clock::now()),
+      last_(start_) {}
 
 void Progress::Tick(int64_t n) {
   std::lock_guard<std::mutex> lock(mu_);

@@ -12,9 +12,12 @@ namespace recon {
 
 const char* ToString(StageStatus s) {
   switch (s) {
-    case StageStatus::kOk: return "ok";
-    case StageStatus::kUpToDate: return "up to date";
-    case StageStatus::kFailed: return "FAILED";
+    case StageStatus::kOk:
+      return "ok";
+    case StageStatus::kUpToDate:
+      return "up to date";
+    case StageStatus::kFailed:
+      return "FAILED";
   }
   return "?";
 }
@@ -53,13 +56,15 @@ std::string DigestOf(const StageContext& ctx, const UpstreamInput& u) {
   const std::string dir = ctx.DirOf(u.stage);
   const std::string manifest = JoinPath(dir, kManifestName);
   if (!FileExists(manifest))
-    throw InputError(manifest, "missing (the folder is not complete): run stage '" + Identity(u.stage).name + "' first" +
-                                   u.hint);
+    throw InputError(manifest,
+                     "missing (the folder is not complete): run stage '" + Identity(u.stage).name + "' first" + u.hint);
   return ReadManifest(dir).digest;
 }
 }  // namespace
 
-std::string UpstreamDigest(const StageContext& ctx, StageId upstream) { return DigestOf(ctx, UpstreamInput(upstream, "")); }
+std::string UpstreamDigest(const StageContext& ctx, StageId upstream) {
+  return DigestOf(ctx, UpstreamInput(upstream, ""));
+}
 
 StagePlan PlanStage(const StageDef& def, const StageContext& ctx) {
   StagePlan plan = def.plan(ctx);

@@ -36,7 +36,7 @@ struct StageContext {
   std::string stage_dir;    // <session_dir>/<folder>
   int threads = 1;          // resolved OpenMP thread budget (>= 1)
   bool force = false;
-  bool quiet = false;       // no progress lines
+  bool quiet = false;  // no progress lines
   // <session_dir>/<folder of stage id>: where an upstream stage's artifacts are.
   std::string DirOf(StageId id) const;
 };
@@ -60,8 +60,8 @@ struct StageReport {
   std::string stage;
   std::string session;
   StageStatus status = StageStatus::kOk;
-  std::string summary;                     // one line
-  Manifest manifest;                       // outputs, counts, timings (written by RunStage)
+  std::string summary;  // one line
+  Manifest manifest;    // outputs, counts, timings (written by RunStage)
   std::vector<ItemFailure> failures;
   double wall_s = 0;
 };
@@ -76,8 +76,8 @@ struct UpstreamInput {
 
 struct StageDef {
   StageId id = StageId::kExtractFrames;
-  std::string producer;   // producer version: rgbd-recon version + artifact schema of this stage
-  std::string summary;    // one line for --help and `recon stages`
+  std::string producer;  // producer version: rgbd-recon version + artifact schema of this stage
+  std::string summary;   // one line for --help and `recon stages`
   // Command-line shorthands of option keys, e.g. {"--poses", "stages.fuse_map.poses", help}: on the
   // stage's executable and on `recon run` / `recon status`, `--poses X` is `--set key=X`.
   struct CliAlias {
@@ -103,8 +103,7 @@ struct StageDef {
 std::string ConfigHash(const std::string& stage, const std::string& options_yaml, const SessionSpec& session);
 
 // The options of stage `stage` from the job: its section bound with ReadOptions, then Check().
-template <class O>
-O StageOptionsFromJob(const JobSpec& job, StageId stage) {
+template <class O> O StageOptionsFromJob(const JobSpec& job, StageId stage) {
   O o;
   const std::string& name = Identity(stage).name;
   ReadOptions(job.StageNode(name), "stages." + name, job.file, &o);
@@ -141,7 +140,8 @@ StageDef MakeStageDef(StageId id, const std::string& schema, std::string summary
 }
 
 // Marks the report failed (and says so in its summary) when failed / total > max_fraction.
-void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what, StageReport* report);
+void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const std::string& what,
+                       StageReport* report);
 
 // The stage's own plan plus the digests of its upstream stages. Throws InputError naming the
 // folder and the stage to run when an upstream folder is incomplete.
@@ -150,7 +150,6 @@ StagePlan PlanStage(const StageDef& def, const StageContext& ctx);
 // bad job or input that stops the whole stage; per-item problems are in report.failures.
 StageReport RunStage(const StageDef& def, const StageContext& ctx);
 FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx);
-
 
 // Digest of an upstream stage's folder (its manifest's digest); throws InputError naming the
 // folder and what to run when it is missing or corrupt.

@@ -39,8 +39,8 @@ std::vector<FeatureSets::iterator> Slots(FeatureSets* sets) {
 
 // Aligns one pair from its kept correspondences (and optionally its depth images).
 // *readmitted: how many of RANSAC's set-aside matches joined the fit (readmit).
-PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                  const FeatureSets& sets, const PairCorrespondences& c, int* readmitted) {
+PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index, const FeatureSets& sets,
+                  const PairCorrespondences& c, int* readmitted) {
   *readmitted = 0;
   if (c.status != PairStatus::kOk) {
     PairEdge e;
@@ -76,7 +76,8 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
   if (!e.ok) return e;
   std::vector<Eigen::Vector3d> set_src, set_dst;
   points(RejectReason::kRansac, &set_src, &set_dst);
-  const std::vector<char> ok = ConsistentWithMotion(set_src, set_dst, e.j_from_i, index.intrinsics, index.noise, o.readmit);
+  const std::vector<char> ok =
+      ConsistentWithMotion(set_src, set_dst, e.j_from_i, index.intrinsics, index.noise, o.readmit);
   const size_t kept = src.size();
   for (size_t k = 0; k < ok.size(); ++k)
     if (ok[k]) {
@@ -99,10 +100,13 @@ std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions&
   std::vector<PairEdge> edges(np);
   std::vector<int> added(np, 0);
   Progress progress(Identity(kStage).name + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
-  ParallelForEach(np, [&](int p) {
-    edges[p] = AlignOne(ctx, o, index, sets, corr[p], &added[p]);
-    progress.Tick();
-  }, ctx.stage_dir);
+  ParallelForEach(
+      np,
+      [&](int p) {
+        edges[p] = AlignOne(ctx, o, index, sets, corr[p], &added[p]);
+        progress.Tick();
+      },
+      ctx.stage_dir);
   progress.Done();
   *readmitted = 0;
   for (int a : added) *readmitted += a;
@@ -191,13 +195,16 @@ int CompensateCaptureTiming(const StageContext& ctx, const AlignPairsOptions& o,
                                       o.capture_timing.min_delay_s);
   const std::vector<FeatureSets::iterator> slots = Slots(sets);
   std::vector<int> changed(slots.size(), 0);
-  ParallelForEach(static_cast<int>(slots.size()), [&](int k) {
-    FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
-    if (comp.Apply(slots[k]->first, &fs)) {
-      slots[k]->second = std::move(fs);
-      changed[k] = 1;
-    }
-  }, ctx.stage_dir);
+  ParallelForEach(
+      static_cast<int>(slots.size()),
+      [&](int k) {
+        FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
+        if (comp.Apply(slots[k]->first, &fs)) {
+          slots[k]->second = std::move(fs);
+          changed[k] = 1;
+        }
+      },
+      ctx.stage_dir);
   int total = 0;
   for (int c : changed) total += c;
   return total;
@@ -211,8 +218,9 @@ std::vector<PairCorrespondences> ReadCorrespondences(const std::string& corr_dir
     if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
   if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
   std::vector<PairCorrespondences> corr(corr_files.size());
-  ParallelForEach(static_cast<int>(corr.size()), [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); },
-                  error_path);
+  ParallelForEach(
+      static_cast<int>(corr.size()), [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); },
+      error_path);
   return corr;
 }
 
@@ -222,9 +230,10 @@ FeatureSets ReadMeasuredFeatures(const StageContext& ctx, const std::vector<Pair
   for (const PairCorrespondences& c : corr)
     if (c.status == PairStatus::kOk) measured[c.pair.i], measured[c.pair.j];
   const std::vector<FeatureSets::iterator> slots = Slots(&measured);
-  ParallelForEach(static_cast<int>(slots.size()),
-                  [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first), false).features; },
-                  ctx.stage_dir);
+  ParallelForEach(
+      static_cast<int>(slots.size()),
+      [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first), false).features; },
+      ctx.stage_dir);
   return measured;
 }
 
@@ -265,9 +274,10 @@ std::string FormatEdgesTsv(const std::vector<PairEdge>& edges) {
       "# i\tj\tok\treason\tmethod\tcorrespondences\tinliers\titerations\tconverged\tfitness\tinlier_rmse_m\t"
       "rotation_deg\ttranslation_m\n";
   for (const PairEdge& e : edges)
-    tsv += fmt::format("{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{:.4f}\t{:.6f}\t{:.4f}\t{:.5f}\n", e.pair.i, e.pair.j,
-                       e.ok ? 1 : 0, e.reason, e.method, e.correspondences, e.inliers, e.iterations, e.converged ? 1 : 0,
-                       e.fitness, e.inlier_rmse_m, e.j_from_i.AngleRad() * 180 / M_PI, e.j_from_i.translation.norm());
+    tsv +=
+        fmt::format("{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{}\t{:.4f}\t{:.6f}\t{:.4f}\t{:.5f}\n", e.pair.i, e.pair.j,
+                    e.ok ? 1 : 0, e.reason, e.method, e.correspondences, e.inliers, e.iterations, e.converged ? 1 : 0,
+                    e.fitness, e.inlier_rmse_m, e.j_from_i.AngleRad() * 180 / M_PI, e.j_from_i.translation.norm());
   return tsv;
 }
 
@@ -311,9 +321,9 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.counts["frames_capture_timing_compensated"] = od.compensated_frames;
   WriteOdometry(ctx, od, &report);
 
-  const EvaluationOutcome ev = WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
-                                                        {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation,
-                                                        &report.manifest.outputs);
+  const EvaluationOutcome ev =
+      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
+                               {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);
   if (ev.evaluated) {
     const TrajectoryEvaluation& e = ev.evaluations[0];
     report.summary += fmt::format("; ATE RMSE {:.2f} cm (max {:.2f} cm), RPE 1 s {:.2f} cm / {:.2f} deg ({} poses)",
@@ -331,12 +341,13 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
-    StageDef d = MakeStageDef(StageId::kAlignPairs, "pairwise/2",
-                              "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
-                              {{StageId::kExtractFrames, "frames"},
-                               {StageId::kCacheFeatures, "features"},
-                               {StageId::kFilterCorrespondences, "correspondences"}},
-                              AlignPairsOptionsFromJob);
+    StageDef d =
+        MakeStageDef(StageId::kAlignPairs, "pairwise/2",
+                     "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
+                     {{StageId::kExtractFrames, "frames"},
+                      {StageId::kCacheFeatures, "features"},
+                      {StageId::kFilterCorrespondences, "correspondences"}},
+                     AlignPairsOptionsFromJob);
     d.execute = Execute;
     return d;
   }();

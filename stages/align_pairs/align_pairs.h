@@ -6,9 +6,9 @@
 // information matrix (translation first, then rotation; registration/information.h), fitness,
 // inlier RMSE, iterations and a converged flag. When a frame's depth image was taken at another
 // time than its colour image (TUM), the keypoints' 3-D points are resampled at the depth's capture
-// time with the motion of a first pass and every pair is aligned again (capture_timing). The chained odometry (consecutive pairs) is the
-// trajectory; a failed pair is bridged by the documented fallback and marked.
-// Artifacts (in <workspace>/<session>/40_pairwise/):
+// time with the motion of a first pass and every pair is aligned again (capture_timing). The chained odometry
+// (consecutive pairs) is the trajectory; a failed pair is bridged by the documented fallback and marked. Artifacts (in
+// <workspace>/<session>/40_pairwise/):
 //   edges.bin        every pair's edge (pipeline/registration/edge_file.h)
 //   edges.tsv        the same as text
 //   trajectory.tum   odometry, camera-to-world (world = first frame's camera), source timestamps

@@ -33,7 +33,7 @@ struct AlignPairsOptions : PairAlignmentOptions {
   OdometryFallback fallback = OdometryFallback::kIcp;
   IcpRescueOptions icp_rescue;
   TrajectoryMetricsOptions evaluation;
-  double max_failed_fraction = 0.5;             // share of failed pairs above which the stage fails
+  double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
   // Throws ConfigError naming "stages.align_pairs.<field>".
   void Check() const {
     CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
@@ -49,7 +49,8 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
   v.Section("icp", o.icp, "ICP refinement (PCL)");
   v("information_sigma_m", o.information_sigma_m, "m", "noise of one feature correspondence (information matrix)",
     Positive());
-  v("fallback", o.fallback, "", "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
+  v("fallback", o.fallback, "",
+    "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
     OdometryFallbackChoices());
   v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
   v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");

@@ -49,8 +49,7 @@ bool ReuseCached(const std::string& path, const std::string& key, FrameOutcome* 
 
 // Detects the frame's features, attaches their depth and writes the .feat file at path.
 void DetectAndWrite(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e,
-                    const CacheFeaturesOptions& o, const std::string& key, const std::string& path,
-                    FrameOutcome* out) {
+                    const CacheFeaturesOptions& o, const std::string& key, const std::string& path, FrameOutcome* out) {
   const Frame frame = LoadExtractedFrame(frames_dir, index, e);
   FeatureFile ff;
   ff.cache_key = key;
@@ -136,9 +135,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 const StageDef& CacheFeaturesStage() {
   static const StageDef def = [] {
-    StageDef d = MakeStageDef(StageId::kCacheFeatures, kSchema,
-                              "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached",
-                              {{StageId::kExtractFrames, "frames"}}, CacheFeaturesOptionsFromJob);
+    StageDef d =
+        MakeStageDef(StageId::kCacheFeatures, kSchema,
+                     "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached",
+                     {{StageId::kExtractFrames, "frames"}}, CacheFeaturesOptionsFromJob);
     d.execute = Execute;
     return d;
   }();

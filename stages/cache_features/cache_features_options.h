@@ -10,13 +10,15 @@ namespace recon {
 
 // What shapes a frame's features: their resolved YAML keys each frame's cache entry.
 struct FeatureDetectionOptions {
-  DetectorOptions detector;     // detector type and its options
-  int depth_window_px = 2;      // px, radius of the window searched for a valid depth at a keypoint
+  DetectorOptions detector;  // detector type and its options
+  int depth_window_px = 2;   // px, radius of the window searched for a valid depth at a keypoint
 };
 
 struct CacheFeaturesOptions : FeatureDetectionOptions {
   double max_failed_fraction = 0.1;  // share of unreadable frames above which the stage fails
-  void Check() const { CheckUnder("stages.cache_features.detector.", [&] { detector.Check(); }); }
+  void Check() const {
+    CheckUnder("stages.cache_features.detector.", [&] { detector.Check(); });
+  }
 };
 
 template <class V> void Visit(V& v, FeatureDetectionOptions& o) {

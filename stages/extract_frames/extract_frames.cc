@@ -35,9 +35,10 @@ Intrinsics ResolveIntrinsics(const SessionSpec& s, const SessionSource& src, con
   if (!s.camera.from_source) return s.camera.intrinsics;
   if (src.intrinsics) return *src.intrinsics;
   if (auto k = TumIntrinsicsFromFolderName(src.root)) return *k;
-  throw ConfigError("the source gives no intrinsics and the folder name names no known TUM camera "
-                    "(freiburg1/2/3): set camera {fx, fy, cx, cy, width, height, distortion}",
-                    "sessions." + s.name + ".camera", job_file, s.line);
+  throw ConfigError(
+      "the source gives no intrinsics and the folder name names no known TUM camera "
+      "(freiburg1/2/3): set camera {fx, fy, cx, cy, width, height, distortion}",
+      "sessions." + s.name + ".camera", job_file, s.line);
 }
 
 Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOptions& o) {
@@ -55,11 +56,11 @@ Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOp
     kept.back().id = static_cast<frame_id_t>(kept.size() - 1);
   }
   if (kept.empty())
-    throw InputError(s.path, "no frames selected (source lists " + std::to_string(n) + ", frames.first = " +
-                                 std::to_string(s.frames.first) + ")");
+    throw InputError(s.path, "no frames selected (source lists " + std::to_string(n) +
+                                 ", frames.first = " + std::to_string(s.frames.first) + ")");
   sel.source.frames = std::move(kept);
-  sel.source.has_ground_truth =
-      std::any_of(sel.source.frames.begin(), sel.source.frames.end(), [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
+  sel.source.has_ground_truth = std::any_of(sel.source.frames.begin(), sel.source.frames.end(),
+                                            [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
   sel.intrinsics = ResolveIntrinsics(s, sel.source, job.file);
   sel.depth_scale = s.depth_scale > 0 ? s.depth_scale : sel.source.depth_scale;
   return sel;
@@ -89,14 +90,15 @@ StagePlan Plan(const StageContext& ctx) {
   Sha256 h;
   for (const auto& f : sel.source.frames) {
     std::ostringstream ss;
-    ss << f.id << ' ' << f.timestamp_ns << ' ' << f.depth_timestamp_ns << ' ' << f.color_path << ' ' << FileSizeBytes(f.color_path) << ' '
-       << FileMtimeNs(f.color_path) << ' ' << f.depth_path << ' ' << FileSizeBytes(f.depth_path) << ' '
-       << FileMtimeNs(f.depth_path) << ' ' << (f.world_from_cam ? 1 : 0) << '\n';
+    ss << f.id << ' ' << f.timestamp_ns << ' ' << f.depth_timestamp_ns << ' ' << f.color_path << ' '
+       << FileSizeBytes(f.color_path) << ' ' << FileMtimeNs(f.color_path) << ' ' << f.depth_path << ' '
+       << FileSizeBytes(f.depth_path) << ' ' << FileMtimeNs(f.depth_path) << ' ' << (f.world_from_cam ? 1 : 0) << '\n';
     h.Update(ss.str());
   }
   for (const char* aux : {"groundtruth.txt", "intrinsics.txt", "camera-intrinsics.txt", "trajectory.log"}) {
     const std::string path = JoinPath(s.path, aux);
-    h.Update(std::string(aux) + ' ' + std::to_string(FileSizeBytes(path)) + ' ' + std::to_string(FileMtimeNs(path)) + '\n');
+    h.Update(std::string(aux) + ' ' + std::to_string(FileSizeBytes(path)) + ' ' + std::to_string(FileMtimeNs(path)) +
+             '\n');
   }
   p.inputs["source"] = h.HexDigest();
   return p;
@@ -319,7 +321,9 @@ void ExtractFramesOptions::Check() const {
                       "stages.extract_frames.max_depth_m");
 }
 
-ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<ExtractFramesOptions>(job, StageId::kExtractFrames); }
+ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) {
+  return StageOptionsFromJob<ExtractFramesOptions>(job, StageId::kExtractFrames);
+}
 
 const StageDef& ExtractFramesStage() {
   static const StageDef def = [] {

@@ -29,17 +29,18 @@ enum class UndistortMode : uint8_t {
   kOff = 2,
 };
 inline Choices<UndistortMode> UndistortChoices() {
-  return Choices<UndistortMode>({{"auto", UndistortMode::kAuto}, {"on", UndistortMode::kOn}, {"off", UndistortMode::kOff}});
+  return Choices<UndistortMode>(
+      {{"auto", UndistortMode::kAuto}, {"on", UndistortMode::kOn}, {"off", UndistortMode::kOff}});
 }
 
 struct ExtractFramesOptions {
-  int max_frames = 0;                   // frames, stop after this many selected frames (0 = all)
-  double min_depth_m = 0.1;             // m, depth below is set invalid (0)
-  double max_depth_m = 8.0;             // m, depth above is set invalid (0)
+  int max_frames = 0;                              // frames, stop after this many selected frames (0 = all)
+  double min_depth_m = 0.1;                        // m, depth below is set invalid (0)
+  double max_depth_m = 8.0;                        // m, depth above is set invalid (0)
   UndistortMode undistort = UndistortMode::kAuto;  // colour and depth
-  double association_max_dt_s = 0.02;   // s, TUM rgb<->depth and frame<->ground-truth tolerance
-  double max_failed_fraction = 0.1;     // share of unreadable frames above which the stage fails
-  int png_compression = 1;              // 0..9, zlib level of the colour PNGs (speed vs size)
+  double association_max_dt_s = 0.02;              // s, TUM rgb<->depth and frame<->ground-truth tolerance
+  double max_failed_fraction = 0.1;                // share of unreadable frames above which the stage fails
+  int png_compression = 1;                         // 0..9, zlib level of the colour PNGs (speed vs size)
   void Check() const;
 };
 template <class V> void Visit(V& v, ExtractFramesOptions& o) {

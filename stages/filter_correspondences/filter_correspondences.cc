@@ -30,7 +30,8 @@ constexpr StageId kStage = StageId::kFilterCorrespondences;
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
-  p.config_hash = ConfigHash(Identity(kStage).name, OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed), *ctx.session);
+  p.config_hash =
+      ConfigHash(Identity(kStage).name, OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed), *ctx.session);
   return p;
 }
 
@@ -60,9 +61,17 @@ class FramePreparer {
   FramePreparer(const std::vector<const FrameEntry*>& frames, const std::vector<FramePair>& pairs,
                 const FrameIndex& index, const std::string& frames_dir, const std::string& feat_dir,
                 const FilterChainOptions& chain)
-      : frames_(frames), index_(index), frames_dir_(frames_dir), feat_dir_(feat_dir), chain_(chain),
-        prepared_(frames.size()), slot_of_(index.frames.size() + 1, -1), uses_(new std::atomic<int>[frames.size()]),
-        once_(new std::once_flag[frames.size()]), error_(frames.size()), seconds_(frames.size(), 0.0) {
+      : frames_(frames),
+        index_(index),
+        frames_dir_(frames_dir),
+        feat_dir_(feat_dir),
+        chain_(chain),
+        prepared_(frames.size()),
+        slot_of_(index.frames.size() + 1, -1),
+        uses_(new std::atomic<int>[frames.size()]),
+        once_(new std::once_flag[frames.size()]),
+        error_(frames.size()),
+        seconds_(frames.size(), 0.0) {
     for (size_t f = 0; f < frames.size(); ++f) {
       slot_of_[frames[f]->id] = static_cast<int>(f);
       uses_[f] = 0;
@@ -152,8 +161,7 @@ void ProcessPair(const StageContext& ctx, const FilterCorrespondencesOptions& o,
     r->quality = EvaluatePairQuality(s.keypoints.points, t.keypoints.points, r->corr.matches, r->chain.reasons,
                                      ej.world_from_cam.Inverse() * ei.world_from_cam, o.true_inlier_m);
   if (o.picture_every > 0 && p % o.picture_every == 0)
-    r->picture_sha =
-        WritePairPicture(ctx.stage_dir, frames_dir, index, pr, s, t, r->corr.matches, r->chain.reasons);
+    r->picture_sha = WritePairPicture(ctx.stage_dir, frames_dir, index, pr, s, t, r->corr.matches, r->chain.reasons);
 }
 
 std::string StatsCsvHeader(const std::vector<std::string>& steps) {
@@ -166,8 +174,8 @@ std::string StatsCsvHeader(const std::vector<std::string>& steps) {
 
 // stats.csv row: counts after every step (-1 = did not run), times in whole microseconds.
 std::string StatsCsvRow(FramePair pr, const PairOutcome& r) {
-  std::string row = fmt::format("{},{},{},{},{}", pr.i, pr.j, ToString(r.chain.status), r.match_stats.queries,
-                                r.corr.matches.size());
+  std::string row =
+      fmt::format("{},{},{},{},{}", pr.i, pr.j, ToString(r.chain.status), r.match_stats.queries, r.corr.matches.size());
   for (const auto& st : r.chain.steps) row += fmt::format(",{}", st.ran ? st.input - st.rejected : -1);
   row += fmt::format(",{},{}", r.chain.kept.size(), static_cast<int64_t>(r.match_us));
   for (const auto& st : r.chain.steps) row += fmt::format(",{}", static_cast<int64_t>(st.time_us));

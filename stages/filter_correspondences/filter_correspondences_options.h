@@ -29,19 +29,21 @@ struct FilterCorrespondencesOptions : PairChainOptions {
   double true_inlier_m = 0.02;       // m, with reference poses: a match is true when the true motion
                                      // maps it within this distance (quality.csv, precision/recall)
   double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
-  void Check() const { CheckUnder("stages.filter_correspondences.", [&] { PairChainOptions::Check(); }); }
+  void Check() const {
+    CheckUnder("stages.filter_correspondences.", [&] { PairChainOptions::Check(); });
+  }
 };
 
 template <class V> void Visit(V& v, PairSelectionOptions& o) {
-  v("mode", o.mode, "", "consecutive (i, i+1), or window (i with the next `window` frames)",
-    PairModeChoices());
+  v("mode", o.mode, "", "consecutive (i, i+1), or window (i with the next `window` frames)", PairModeChoices());
   v("window", o.window, "frames", "partners per frame in window mode", Min(1));
 }
 template <class V> void Visit(V& v, FilterCorrespondencesOptions& o) {
   v.Section("pairs", o.pairs, "which frame pairs");
   Visit(v, static_cast<PairChainOptions&>(o));  // matching, filters
   v("picture_every", o.picture_every, "pairs", "draw every n-th pair as a PNG (0 = none)", Min(0));
-  v("true_inlier_m", o.true_inlier_m, "m", "with reference poses: true inlier distance for precision/recall", Positive());
+  v("true_inlier_m", o.true_inlier_m, "m", "with reference poses: true inlier distance for precision/recall",
+    Positive());
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
 }
 

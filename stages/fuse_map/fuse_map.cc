@@ -64,9 +64,11 @@ std::vector<StampedPose> ReadPoses(const StageContext& ctx, const FuseMapOptions
   const auto it = m.outputs.find(src.file);
   if (it == m.outputs.end())
     throw InputError(path, std::string("not listed in ") + Rel(src, kManifestName) + " outputs" +
-                               (o.poses == FusePoses::kReference ? " (the source has no ground-truth poses; use poses: odometry)"
-                                                       : " (a file left by an older run is not used; rerun " + src.name() + ")"));
-  if (!FileExists(path)) throw InputError(path, "missing (listed in " + Rel(src, kManifestName) + "; rerun " + src.name() + ")");
+                               (o.poses == FusePoses::kReference
+                                    ? " (the source has no ground-truth poses; use poses: odometry)"
+                                    : " (a file left by an older run is not used; rerun " + src.name() + ")"));
+  if (!FileExists(path))
+    throw InputError(path, "missing (listed in " + Rel(src, kManifestName) + "; rerun " + src.name() + ")");
   if (Sha256File(path) != it->second)
     throw InputError(path, "content differs from the SHA-256 in " + Rel(src, kManifestName) +
                                " (changed after the stage ran; rerun " + src.name() + ")");
@@ -93,7 +95,8 @@ std::vector<PosedFrame> MatchPoses(const std::vector<const FrameEntry*>& frames,
                                [](const StampedPose& p, double s) { return p.timestamp_s < s; });
     const StampedPose* best = nullptr;
     if (it != poses.end()) best = &*it;
-    if (it != poses.begin() && (!best || t - std::prev(it)->timestamp_s <= best->timestamp_s - t)) best = &*std::prev(it);
+    if (it != poses.begin() && (!best || t - std::prev(it)->timestamp_s <= best->timestamp_s - t))
+      best = &*std::prev(it);
     if (best && std::abs(best->timestamp_s - t) <= max_dt_s) {
       out.push_back({e, best->world_from_cam});
     } else {
@@ -206,8 +209,8 @@ void WriteMapFiles(const StageContext& ctx, const FuseMapOptions& o, const Intri
     report->manifest.outputs["preview_top.png"] =
         WritePng(JoinPath(ctx.stage_dir, "preview_top.png"),
                  RenderTop(cloud, fused_poses, o.voxel.voxel_size_m, o.preview_max_px, o.preview_top_clip_m));
-    report->manifest.outputs["preview_camera.png"] = WritePng(JoinPath(ctx.stage_dir, "preview_camera.png"),
-                                                              RenderCamera(cloud, K, fused_poses[0], o.voxel.voxel_size_m));
+    report->manifest.outputs["preview_camera.png"] = WritePng(
+        JoinPath(ctx.stage_dir, "preview_camera.png"), RenderCamera(cloud, K, fused_poses[0], o.voxel.voxel_size_m));
   }
 }
 
@@ -218,8 +221,8 @@ struct MapSizes {
 };
 
 // stats.yaml text: counts, bytes and seconds (timings vary run to run).
-std::string FuseStatsYaml(const StageContext& ctx, const FuseMapOptions& o, const FuseResult& f,
-                          int64_t without_pose, int n, const MapSizes& m) {
+std::string FuseStatsYaml(const StageContext& ctx, const FuseMapOptions& o, const FuseResult& f, int64_t without_pose,
+                          int n, const MapSizes& m) {
   const int64_t fused = static_cast<int64_t>(f.fused_poses.size());
   YAML::Emitter e;
   e << YAML::BeginMap;
@@ -267,10 +270,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   int64_t without_pose = 0;
   const std::vector<PosedFrame> posed = MatchPoses(usable, poses, o.pose_max_dt_s, &without_pose);
   if (posed.empty())
-    throw InputError(poses_path, "no frame of " + Identity(StageId::kExtractFrames).folder + "/" + kFrameIndexName + " (" +
-                                     std::to_string(usable.size()) + " usable) has a pose within pose_max_dt_s = " +
-                                     std::to_string(o.pose_max_dt_s) + " s among its " + std::to_string(poses.size()) +
-                                     " poses");
+    throw InputError(poses_path, "no frame of " + Identity(StageId::kExtractFrames).folder + "/" + kFrameIndexName +
+                                     " (" + std::to_string(usable.size()) +
+                                     " usable) has a pose within pose_max_dt_s = " + std::to_string(o.pose_max_dt_s) +
+                                     " s among its " + std::to_string(poses.size()) + " poses");
 
   VoxelMap voxels(o.VoxelOptions());
   std::unique_ptr<TsdfVolume> tsdf;
@@ -322,7 +325,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.counts["memory_bytes"] = static_cast<int64_t>(m.map_bytes + m.tsdf_bytes);
   sum << fmt::format(", {} points at {:.3g} m", m.points, o.voxel.voxel_size_m);
   if (tsdf) sum << ", " << m.triangles << " triangles";
-  sum << fmt::format(", {:.1f} MB map, {:.1f} frames/s", (m.map_bytes + m.tsdf_bytes) / 1e6, n / std::max(f.wall_s, 1e-9));
+  sum << fmt::format(", {:.1f} MB map, {:.1f} frames/s", (m.map_bytes + m.tsdf_bytes) / 1e6,
+                     n / std::max(f.wall_s, 1e-9));
   if (f.failed) sum << "; " << f.failed << " frames unreadable";
   report.summary = sum.str();
   return report;
@@ -351,7 +355,9 @@ void FuseMapOptions::Check() const {
   CheckUnder("stages.fuse_map.tsdf.", [&] { TsdfVolumeOptions().Check(); });
 }
 
-FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job) { return StageOptionsFromJob<FuseMapOptions>(job, StageId::kFuseMap); }
+FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job) {
+  return StageOptionsFromJob<FuseMapOptions>(job, StageId::kFuseMap);
+}
 
 const StageDef& FuseMapStage() {
   static const StageDef def = [] {

@@ -53,16 +53,16 @@ inline std::string ToString(FusePoses p) { return FusePosesChoices().NameOf(p); 
 
 struct FuseMapOptions {
   FusePoses poses = FusePoses::kRefined;
-  double pose_max_dt_s = 0.02;          // s, frame/pose timestamp tolerance
-  DepthFilterOptions depth_filter;      // depth range and edge filter (shared by voxel and tsdf)
-  DepthNoiseModel noise;                // observation weights (shared by voxel and tsdf)
-  VoxelFusionOptions voxel;             // its depth_filter / noise come from the two above
-  bool mesh = false;                    // also fuse a TSDF and write mesh.ply
-  TsdfOptions tsdf;                     // its depth_filter / noise come from the two above
-  bool preview = true;                  // write preview_top.png and preview_camera.png
-  int preview_max_px = 1024;            // px, longer side of preview_top.png
-  double preview_top_clip_m = 0.5;      // m, top view omits points this far above the highest camera
-  double max_failed_fraction = 0.1;     // share of unreadable frames above which the stage fails
+  double pose_max_dt_s = 0.02;       // s, frame/pose timestamp tolerance
+  DepthFilterOptions depth_filter;   // depth range and edge filter (shared by voxel and tsdf)
+  DepthNoiseModel noise;             // observation weights (shared by voxel and tsdf)
+  VoxelFusionOptions voxel;          // its depth_filter / noise come from the two above
+  bool mesh = false;                 // also fuse a TSDF and write mesh.ply
+  TsdfOptions tsdf;                  // its depth_filter / noise come from the two above
+  bool preview = true;               // write preview_top.png and preview_camera.png
+  int preview_max_px = 1024;         // px, longer side of preview_top.png
+  double preview_top_clip_m = 0.5;   // m, top view omits points this far above the highest camera
+  double max_failed_fraction = 0.1;  // share of unreadable frames above which the stage fails
   void Check() const;
 
   // The library options with the shared sections filled in.
@@ -71,8 +71,8 @@ struct FuseMapOptions {
 };
 
 template <class V> void Visit(V& v, FuseMapOptions& o) {
-  v("poses", o.poses, "", "trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)",
-    FusePosesChoices());
+  v("poses", o.poses, "",
+    "trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)", FusePosesChoices());
   v("pose_max_dt_s", o.pose_max_dt_s, "s", "frame/pose timestamp tolerance", Positive());
   v.Section("depth_filter", o.depth_filter, "depth range and edge (flying pixel) filter, for voxel and tsdf");
   v.Section("noise", o.noise, "depth noise model sigma(z) = base + quadratic * (z - z_ref)^2 (weights)");

@@ -115,7 +115,8 @@ std::vector<LoopOutcome> VerifyLoopCandidates(const std::vector<LoopCandidate>& 
   for (int c = 0; c < nc; ++c) {
     LoopOutcome& L = loops[c];
     L.candidate = candidates[c];
-    L.pair = {static_cast<frame_id_t>(kf.ids[L.candidate.candidate]), static_cast<frame_id_t>(kf.ids[L.candidate.query])};
+    L.pair = {static_cast<frame_id_t>(kf.ids[L.candidate.candidate]),
+              static_cast<frame_id_t>(kf.ids[L.candidate.query])};
     try {
       L.verification = VerifyPair(kf.prepared[L.candidate.candidate], kf.prepared[L.candidate.query], L.pair,
                                   PairSeed(job_seed, L.pair.i, L.pair.j), index.intrinsics, index.noise, options,
@@ -200,9 +201,9 @@ std::optional<CaptureTimingCompensator> MakeCaptureTiming(const StageContext& ct
     poses.push_back(initial.world_from_cam[frames[p]]);
     if (p > 0) link_ok.push_back(measured.count({frame_id_t(frames[p - 1]), frame_id_t(frames[p])}) > 0);
   }
-  return std::optional<CaptureTimingCompensator>(
-      std::in_place, in.index, in.frames_dir, entries, poses, link_ok,
-      CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px, in.ao.capture_timing.min_delay_s);
+  return std::optional<CaptureTimingCompensator>(std::in_place, in.index, in.frames_dir, entries, poses, link_ok,
+                                                 CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
+                                                 in.ao.capture_timing.min_delay_s);
 }
 
 Keyframes PrepareKeyframes(const RefineInputs& in, const InitialPoses& initial, const FeatureReader& read_features) {
@@ -213,11 +214,14 @@ Keyframes PrepareKeyframes(const RefineInputs& in, const InitialPoses& initial, 
   const int nk = static_cast<int>(kf.ids.size());
   kf.prepared.resize(nk);
   for (int k = 0; k < nk; ++k) kf.slot[kf.ids[k]] = k;
-  ParallelForEach(nk, [&](int k) {
-    const FrameEntry& e = in.index.frames[kf.ids[k]];
-    const cv::Mat depth = ChainNeedsCurvature(in.fo.filters) ? LoadExtractedDepth(in.frames_dir, e) : cv::Mat();
-    kf.prepared[k] = PrepareFrame(read_features(e.id), depth, in.index.intrinsics, in.fo.filters);
-  }, in.feat_dir);
+  ParallelForEach(
+      nk,
+      [&](int k) {
+        const FrameEntry& e = in.index.frames[kf.ids[k]];
+        const cv::Mat depth = ChainNeedsCurvature(in.fo.filters) ? LoadExtractedDepth(in.frames_dir, e) : cv::Mat();
+        kf.prepared[k] = PrepareFrame(read_features(e.id), depth, in.index.intrinsics, in.fo.filters);
+      },
+      in.feat_dir);
   return kf;
 }
 
@@ -269,8 +273,8 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
                                   Identity(kStage).name + " " + ctx.session->name + " loop candidates", ctx.quiet);
   for (const LoopOutcome& L : ls.loops)
     if (!L.error.empty())
-      throw InputError(ctx.stage_dir, "loop candidate " + std::to_string(L.pair.i) + "-" + std::to_string(L.pair.j) +
-                                          ": " + L.error);
+      throw InputError(ctx.stage_dir,
+                       "loop candidate " + std::to_string(L.pair.i) + "-" + std::to_string(L.pair.j) + ": " + L.error);
   report->manifest.timings_s["loop_detection"] = SecondsSince(t_loops);
   AddLoopEdges(&ls.loops, graph);
   return ls;
@@ -280,21 +284,24 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
 std::vector<BaFrameObservations> CollectObservations(const RefineInputs& in, const InitialPoses& initial,
                                                      const Keyframes& kf, const FeatureReader& read_features) {
   std::vector<BaFrameObservations> obs(in.index.frames.size());
-  ParallelForEach(static_cast<int>(initial.frames.size()), [&](int p) {
-    const frame_id_t id = static_cast<frame_id_t>(initial.frames[p]);
-    if (!in.feat_manifest.outputs.count(FeatureFileName(id))) return;
-    FeatureSet read;
-    const FeatureSet* fs = kf.slot[id] >= 0 ? &kf.prepared[kf.slot[id]].features : nullptr;
-    if (!fs) {
-      read = read_features(id);
-      fs = &read;
-    }
-    BaFrameObservations& ob = obs[id];
-    for (size_t k = 0; k < fs->size(); ++k) {
-      ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
-      ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
-    }
-  }, in.feat_dir);
+  ParallelForEach(
+      static_cast<int>(initial.frames.size()),
+      [&](int p) {
+        const frame_id_t id = static_cast<frame_id_t>(initial.frames[p]);
+        if (!in.feat_manifest.outputs.count(FeatureFileName(id))) return;
+        FeatureSet read;
+        const FeatureSet* fs = kf.slot[id] >= 0 ? &kf.prepared[kf.slot[id]].features : nullptr;
+        if (!fs) {
+          read = read_features(id);
+          fs = &read;
+        }
+        BaFrameObservations& ob = obs[id];
+        for (size_t k = 0; k < fs->size(); ++k) {
+          ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
+          ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
+        }
+      },
+      in.feat_dir);
   return obs;
 }
 
@@ -314,7 +321,8 @@ std::vector<BaMatchList> CollectMatches(const RefineInputs& in, const RefineGrap
       const Match& m = c.matches[k];
       if (m.s < 0 || m.t < 0 || m.s >= static_cast<int>(obs[pr.i].keypoints_px.size()) ||
           m.t >= static_cast<int>(obs[pr.j].keypoints_px.size()))
-        throw InputError(JoinPath(in.corr_dir, name), "match index outside the frames' keypoints (rerun filter_correspondences)");
+        throw InputError(JoinPath(in.corr_dir, name),
+                         "match index outside the frames' keypoints (rerun filter_correspondences)");
       ml.matches.push_back({static_cast<uint32_t>(m.s), static_cast<uint32_t>(m.t)});
     }
     matches.push_back(std::move(ml));
@@ -363,8 +371,8 @@ Refined Optimise(const RefineInputs& in, const InitialPoses& initial, const Refi
 
 // trajectory.tum, trajectory_pose_graph.tum, graph.g2o, ceres_report.txt, loops.tsv, frames.tsv,
 // and the counts and summary.
-void WriteRefined(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph,
-                  const LoopSearch& ls, const Refined& r, StageReport* report) {
+void WriteRefined(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial,
+                  const RefineGraph& graph, const LoopSearch& ls, const Refined& r, StageReport* report) {
   const std::vector<int>& frames = initial.frames;
   const std::vector<bool>& in_component = r.pg.in_main_component;
   std::vector<std::string> disconnected;
@@ -415,9 +423,10 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
     counts["ba_observations"] = r.ba.num_observations;
   }
   std::string& sum = report->summary;
-  sum = fmt::format("{} frames, {} odometry + {} window edges ({} switched off), {} loop candidates, {} accepted, {} active",
-                    frames.size(), graph.odometry_edges, graph.window_edges, inactive_window, ls.loops.size(), accepted,
-                    active_loops);
+  sum = fmt::format(
+      "{} frames, {} odometry + {} window edges ({} switched off), {} loop candidates, {} accepted, {} active",
+      frames.size(), graph.odometry_edges, graph.window_edges, inactive_window, ls.loops.size(), accepted,
+      active_loops);
   if (!disconnected.empty()) sum += fmt::format(", {} frames disconnected", disconnected.size());
   if (r.ba_ran)
     sum += fmt::format("; BA {} landmarks, reprojection {:.2f} -> {:.2f} px", r.ba.num_landmarks,
@@ -428,13 +437,13 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
 void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial, const Refined& r,
               StageReport* report) {
   const std::vector<int>& frames = initial.frames;
-  const EvaluationOutcome ev = WriteEvaluationArtifacts(
-      ctx.stage_dir, ReadListedReference(in.frames_dir),
-      {{"odometry", "odometry", ToTrajectory(in.index, frames, initial.world_from_cam)},
-       {"pose_graph", "pose graph", ToTrajectory(in.index, frames, r.pg.world_from_cam)},
-       {"final", std::string("final (") + (r.ba_ran ? "pose graph + BA" : "pose graph") + ")",
-        ToTrajectory(in.index, frames, r.final_poses)}},
-      in.o.evaluation, &report->manifest.outputs);
+  const EvaluationOutcome ev =
+      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(in.frames_dir),
+                               {{"odometry", "odometry", ToTrajectory(in.index, frames, initial.world_from_cam)},
+                                {"pose_graph", "pose graph", ToTrajectory(in.index, frames, r.pg.world_from_cam)},
+                                {"final", std::string("final (") + (r.ba_ran ? "pose graph + BA" : "pose graph") + ")",
+                                 ToTrajectory(in.index, frames, r.final_poses)}},
+                               in.o.evaluation, &report->manifest.outputs);
   if (ev.evaluated)
     report->summary += fmt::format("; ATE RMSE odometry {:.2f} cm, pose graph {:.2f} cm, final {:.2f} cm",
                                    ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100,

@@ -52,13 +52,13 @@ namespace recon {
 
 struct LoopDetectionOptions {
   bool enabled = true;
-  int keyframe_every = 1;          // frames: every n-th frame with features is a keyframe
-  int min_separation_frames = 30;  // frames: a candidate lies at least this far back in the session
-  int top_k = 3;                   // candidates verified per keyframe
-  double min_similarity = 0.05;    // BoW cosine below this is not verified
+  int keyframe_every = 1;                  // frames: every n-th frame with features is a keyframe
+  int min_separation_frames = 30;          // frames: a candidate lies at least this far back in the session
+  int top_k = 3;                           // candidates verified per keyframe
+  double min_similarity = 0.05;            // BoW cosine below this is not verified
   double ransac_inlier_threshold_m = 0.0;  // m, RANSAC inlier distance for loop pairs (0 = the filter chain's)
-  int min_inliers = 20;            // accepted loops need this many inliers of the alignment fit
-  double max_inlier_rmse_m = 0.02; // m, and at most this inlier RMSE
+  int min_inliers = 20;                    // accepted loops need this many inliers of the alignment fit
+  double max_inlier_rmse_m = 0.02;         // m, and at most this inlier RMSE
   VocabularyOptions vocabulary;
   LoopScoreOptions score;
 };

@@ -55,9 +55,9 @@ struct FeatureReader {
 
 // The keyframes (every keyframe_every-th frame with a feature file) prepared for matching.
 struct Keyframes {
-  std::vector<int> ids;                // frame ids, session order
+  std::vector<int> ids;                 // frame ids, session order
   std::vector<PreparedFrame> prepared;  // one per id
-  std::vector<int> slot;               // frame id -> index in ids (-1: not a keyframe)
+  std::vector<int> slot;                // frame id -> index in ids (-1: not a keyframe)
 };
 
 // One verified loop candidate.

@@ -80,7 +80,8 @@ TEST(CacheFeatures, WritesFeaturesWithDepthAndCaches) {
   EXPECT_EQ(RunOne(CacheFeaturesStage(), "20_features", job).status, StageStatus::kUpToDate);
   // A changed detector option recomputes every frame; the manifest digest changes (later stages stale).
   const std::string before = ReadManifest(dir).digest;
-  const StageReport changed = RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.detector.max_keypoints=200"});
+  const StageReport changed =
+      RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.detector.max_keypoints=200"});
   EXPECT_EQ(changed.manifest.counts.at("frames_reused"), 0);
   EXPECT_NE(ReadManifest(dir).digest, before);
   EXPECT_LE(ReadFeatureFile(dir + "/000002.feat").features.size(), 200u);
@@ -90,7 +91,8 @@ TEST(CacheFeatures, WritesFeaturesWithDepthAndCaches) {
   std::string bytes = ReadFileToString(dir + "/000003.feat");
   bytes[bytes.size() / 2] ^= 0x55;
   WriteFileAtomic(dir + "/000003.feat", bytes);
-  const StageReport again = RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.depth_window_px=2"});
+  const StageReport again =
+      RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.depth_window_px=2"});
   // Same resolved options (2 is the default) -> up to date by manifest; force through the key check:
   EXPECT_EQ(again.status, StageStatus::kUpToDate);
   JobSpec j = LoadCheckedJob(job, {});
@@ -124,8 +126,9 @@ TEST(CacheFeatures, FlatFrameGivesZeroFeaturesNotAnError) {
   cv::imwrite(src + "/depth/1.0.png", depth);
   testing::WriteText(src + "/associations.txt", "1.0 rgb/1.0.png 1.0 depth/1.0.png\n");
   const std::string job = d / "job.yaml";
-  testing::WriteText(job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: flat\n    source: tum\n"
-                          "    path: flat\n    camera: {fx: 525, fy: 525, cx: 319.5, cy: 239.5, width: 640, height: 480}\n");
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: flat\n    source: tum\n"
+                     "    path: flat\n    camera: {fx: 525, fy: 525, cx: 319.5, cy: 239.5, width: 640, height: 480}\n");
   ASSERT_EQ(RunOne(ExtractFramesStage(), "10_frames", job).status, StageStatus::kOk);
   const StageReport r = RunOne(CacheFeaturesStage(), "20_features", job);
   ASSERT_EQ(r.status, StageStatus::kOk) << r.summary;
@@ -135,7 +138,7 @@ TEST(CacheFeatures, FlatFrameGivesZeroFeaturesNotAnError) {
 
 TEST(CacheFeatures, FailsAboveMaxFailedFractionOfUnreadableFrames) {
   testing::TempDir d;
-  const std::string job = Job(d);  // 4 frames
+  const std::string job = Job(d);                       // 4 frames
   for (const char* f : {"000001.png", "000002.png"}) {  // truncated after extraction
     const std::string path = d / (std::string("ws/syn/10_frames/color/") + f);
     const std::string bytes = testing::ReadText(path);

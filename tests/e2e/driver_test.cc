@@ -65,9 +65,9 @@ TEST(Driver, AFullDiskExitsOneNamingTheFileAndLeavesNoManifest) {
   const std::string job = testing::WriteSyntheticJob(d, kSynthetic);
   std::string out;
   // A file-size limit stands in for a full disk: writes past 64 KiB fail (EFBIG), as with ENOSPC.
-  const int rc = testing::RunCommand("trap '' XFSZ; ulimit -f 64; " + testing::BinPath("recon") + " run " + job +
-                                         " --until extract_frames --quiet",
-                                     &out);
+  const int rc = testing::RunCommand(
+      "trap '' XFSZ; ulimit -f 64; " + testing::BinPath("recon") + " run " + job + " --until extract_frames --quiet",
+      &out);
   EXPECT_EQ(rc, 1) << out;
   EXPECT_NE(out.find(d / "ws/s/"), std::string::npos) << out;
   EXPECT_NE(out.find("File too large"), std::string::npos) << out;

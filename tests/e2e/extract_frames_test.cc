@@ -27,7 +27,7 @@ struct StageRun {
 };
 
 StageRun RunExtract(const std::string& job_file, const std::vector<std::string>& sets = {}, int threads = 2,
-               bool force = false) {
+                    bool force = false) {
   StageRun r;
   r.job = LoadCheckedJob(job_file, sets);
   StageContext ctx;
@@ -45,9 +45,10 @@ StageRun RunExtract(const std::string& job_file, const std::vector<std::string>&
 
 std::string SyntheticJob(const testing::TempDir& d, int frames = 6) {
   const std::string job = d / "job.yaml";
-  testing::WriteText(job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: syn\n    source: synthetic\n"
-                          "    synthetic: {preset: near, trajectory: trail, num_frames: " +
-                              std::to_string(frames) + ", noise: {enabled: true}}\n");
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: syn\n    source: synthetic\n"
+                     "    synthetic: {preset: near, trajectory: trail, num_frames: " +
+                         std::to_string(frames) + ", noise: {enabled: true}}\n");
   return job;
 }
 
@@ -93,16 +94,16 @@ TEST(ExtractFrames, TumDeskUpToDateRerunAndUndistortion) {
   RECON_REQUIRE_DATASET(data, "tum_fr1_desk_9frames");
   testing::TempDir d;
   const std::string job = d / "job.yaml";
-  testing::WriteText(job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: desk, source: tum, path: " + data +
-                              "}\n");
+  testing::WriteText(
+      job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: desk, source: tum, path: " + data + "}\n");
   const auto t0 = std::chrono::steady_clock::now();
   const StageRun first = RunExtract(job);
   const double t_first = SecondsSince(t0);
   ASSERT_EQ(first.report.status, StageStatus::kOk) << first.report.summary;
   const FrameIndex idx = ReadFrameIndex(d / "ws/desk/10_frames/frames.idx");
   ASSERT_EQ(idx.frames.size(), 9u);
-  EXPECT_DOUBLE_EQ(idx.intrinsics.fx, 517.3);         // freiburg1, from the folder name
-  EXPECT_FALSE(idx.intrinsics.HasDistortion());        // undistorted
+  EXPECT_DOUBLE_EQ(idx.intrinsics.fx, 517.3);    // freiburg1, from the folder name
+  EXPECT_FALSE(idx.intrinsics.HasDistortion());  // undistorted
   EXPECT_EQ(first.report.manifest.counts.at("undistorted"), 1);
   EXPECT_EQ(ReadTumTrajectory(d / "ws/desk/10_frames/reference.tum").size(), 9u);
   // Undistortion moved pixels: the corners now have no source pixel (depth 0) or changed colour.
@@ -134,8 +135,9 @@ TEST(ExtractFrames, MissingAndCorruptFramesAreRecordedNotFatal) {
   fs::remove(depth[2]);
   testing::WriteText(depth[5], "not a png");
   const std::string job2 = d / "job2.yaml";
-  testing::WriteText(job2, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: b, source: tum, path: broken}\n"
-                           "stages:\n  extract_frames: {max_failed_fraction: 0.25}\n");
+  testing::WriteText(job2,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: b, source: tum, path: broken}\n"
+                     "stages:\n  extract_frames: {max_failed_fraction: 0.25}\n");
   const StageRun r = RunExtract(job2);
   EXPECT_EQ(r.report.status, StageStatus::kOk);
   ASSERT_EQ(r.report.failures.size(), 2u);
@@ -153,16 +155,23 @@ TEST(ExtractFrames, CommandLineContract) {
   testing::TempDir d;
   const std::string job = SyntheticJob(d, 3);
   std::string out;
-  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon-extract-frames") + " --job " + job + " --quiet", &out), 0) << out;
-  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " run " + job + " --only extract_frames --quiet", &out), 0) << out;
+  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon-extract-frames") + " --job " + job + " --quiet", &out), 0)
+      << out;
+  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " run " + job + " --only extract_frames --quiet", &out), 0)
+      << out;
   EXPECT_NE(out.find("up to date"), std::string::npos) << out;
   EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " status " + job, &out), 0) << out;
   EXPECT_NE(out.find("extract_frames           up to date"), std::string::npos) << out;
   // Job errors exit 2 with the key named; bad input exits 3; unknown flags exit 2.
-  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " run " + job + " --set stages.extract_frames.max_frame=1", &out), 2);
+  EXPECT_EQ(
+      testing::RunCommand(testing::BinPath("recon") + " run " + job + " --set stages.extract_frames.max_frame=1", &out),
+      2);
   EXPECT_NE(out.find("did you mean 'max_frames'"), std::string::npos) << out;
-  testing::WriteText(d / "bad.yaml", "schema_version: 1\nsessions:\n  - {name: x, source: tum, path: " + d.path() + "}\n");
-  EXPECT_EQ(testing::RunCommand(testing::BinPath("recon-extract-frames") + " --job " + (d / "bad.yaml") + " --quiet", &out), 3)
+  testing::WriteText(d / "bad.yaml",
+                     "schema_version: 1\nsessions:\n  - {name: x, source: tum, path: " + d.path() + "}\n");
+  EXPECT_EQ(
+      testing::RunCommand(testing::BinPath("recon-extract-frames") + " --job " + (d / "bad.yaml") + " --quiet", &out),
+      3)
       << out;
   EXPECT_NE(out.find("rgb.txt"), std::string::npos) << out;
   EXPECT_EQ(testing::RunCommand(testing::BinPath("recon") + " run " + job + " --bogus", &out), 2);

@@ -134,11 +134,12 @@ TEST(FuseMap, ReferencePosesPutTheMapOnTheTrueSurface) {
   if (testing::RunCommand("/usr/bin/python3 -c 'import open3d' 2>&1", &py) != 0) {
     GTEST_SKIP() << "SKIPPED Open3D read-back: /usr/bin/python3 cannot import open3d (" << py << ")";
   }
-  ASSERT_EQ(testing::RunCommand("(/usr/bin/python3 -c 'import open3d as o3d, sys; p = o3d.io.read_point_cloud(sys.argv[1]); "
-                                "print(len(p.points), int(p.has_normals()), int(p.has_colors()))' " +
-                                    dir + "/map.ply) 2>/dev/null",
-                                &py),
-            0)
+  ASSERT_EQ(
+      testing::RunCommand("(/usr/bin/python3 -c 'import open3d as o3d, sys; p = o3d.io.read_point_cloud(sys.argv[1]); "
+                          "print(len(p.points), int(p.has_normals()), int(p.has_colors()))' " +
+                              dir + "/map.ply) 2>/dev/null",
+                          &py),
+      0)
       << py;
   EXPECT_EQ(py, std::to_string(map.size()) + " 1 1\n");
 }
@@ -204,7 +205,8 @@ TEST(FuseMap, OdometryPosesFromAlignPairs) {
   // Up to date on a second run; a changed option reruns.
   ASSERT_EQ(Exec("recon", "run " + job + " --only fuse_map", &out), 0) << out;
   EXPECT_NE(out.find("up to date"), std::string::npos) << out;
-  ASSERT_EQ(Exec("recon", "run " + job + " --only fuse_map --set stages.fuse_map.voxel.voxel_size_m=0.02 --quiet", &out), 0)
+  ASSERT_EQ(
+      Exec("recon", "run " + job + " --only fuse_map --set stages.fuse_map.voxel.voxel_size_m=0.02 --quiet", &out), 0)
       << out;
   EXPECT_LT(ReadManifest(d / "ws/s/60_map").counts.at("points"), m.counts.at("points"));
   // The --poses shorthand is --set stages.fuse_map.poses=...: reference poses need no pose stage.

@@ -55,8 +55,8 @@ TEST(OdometryChain, NoiseFreeSyntheticPairsAreExact) {
   std::ifstream stats(d / "ws/s/30_correspondences/stats.csv");
   std::string header;
   std::getline(stats, header);
-  for (const char* col : {"after_angle", "after_lift", "after_distance", "after_area", "after_curvature", "after_ransac",
-                          "match_us", "ransac_us"})
+  for (const char* col : {"after_angle", "after_lift", "after_distance", "after_area", "after_curvature",
+                          "after_ransac", "match_us", "ransac_us"})
     EXPECT_NE(header.find(col), std::string::npos) << col;
   EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/pictures/000000_000001.png"));
   // Against the exact reference poses every kept correspondence is a true inlier.
@@ -71,11 +71,15 @@ TEST(OdometryChain, CaptureTimingCompensationUndoesADepthDelay) {
   // Each depth image rendered up to 15 ms off its colour image, as TUM fr1 records them, while the
   // camera turns about 2 deg per frame: the odometry with compensation is much closer to the truth.
   testing::TempDir d;
-  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 30, step_deg: 2.0, "
-                                      "noise: {enabled: true}, depth_delay_max_s: 0.015}");
+  const std::string job = WriteJob(d,
+                                   "{preset: middle, trajectory: trail, num_frames: 30, step_deg: 2.0, "
+                                   "noise: {enabled: true}, depth_delay_max_s: 0.015}");
   std::string out;
-  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.capture_timing.compensate=false",
-                  &out), 0) << out;
+  ASSERT_EQ(
+      Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.capture_timing.compensate=false",
+            &out),
+      0)
+      << out;
   const double off = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const double on = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
@@ -100,7 +104,8 @@ TEST(OdometryChain, ReadmittedMatchesLowerTheError) {
   const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 40, noise: {enabled: true}}",
                                    "  filter_correspondences: {filters: {ransac: {kept_max_residual_m: 0.014}}}\n");
   std::string out;
-  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.readmit.enabled=false", &out), 0)
+  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.readmit.enabled=false", &out),
+            0)
       << out;
   const double off = testing::AteRmseFromJson(testing::ReadText(d / "ws/s/40_pairwise/metrics.json"));
   EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("correspondences_readmitted"), 0);
@@ -128,9 +133,10 @@ TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
   testing::TempDir d;
   // min_matches far above what any pair has: every pair fails with a reason code, the stage
   // records them, and with max_failed_fraction 1 the chain is bridged by constant velocity.
-  const std::string job = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
-                                   "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
-                                   "  align_pairs: {max_failed_fraction: 1.0, fallback: constant_velocity}\n");
+  const std::string job =
+      WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
+               "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
+               "  align_pairs: {max_failed_fraction: 1.0, fallback: constant_velocity}\n");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const PairCorrespondences c = ReadCorrFile(d / "ws/s/30_correspondences/000000_000001.corr");
@@ -151,9 +157,10 @@ TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
   // Every feature pair fails; the default fallback aligns the depth images by ICP from the last
   // measured step (none yet: identity) and the result is close to the true motion.
   testing::TempDir d;
-  const std::string job = WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 4, noise: {enabled: true}}",
-                                   "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
-                                   "  align_pairs: {max_failed_fraction: 1.0}\n");
+  const std::string job =
+      WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 4, noise: {enabled: true}}",
+               "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
+               "  align_pairs: {max_failed_fraction: 1.0}\n");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
@@ -169,8 +176,9 @@ TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
   }
   EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("pairs_rescued_by_icp"), 3);
   // An acceptance test nothing can pass: the pairs stay failed, with both reasons, and are bridged.
-  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.icp_rescue.min_fitness=1.0", &out),
-            0) << out;
+  ASSERT_EQ(
+      Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.icp_rescue.min_fitness=1.0", &out), 0)
+      << out;
   const auto rejected = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
   EXPECT_FALSE(rejected[0].ok);
   EXPECT_NE(rejected[0].reason.find("too_few_matches; icp_rescue_rejected (fitness"), std::string::npos)
@@ -204,7 +212,8 @@ TEST(OdometryChain, CorruptFeatureFileFailsTheFilterStageNamingIt) {
 
 TEST(OdometryChain, BadFilterOrderIsAJobError) {
   testing::TempDir d;
-  const std::string job = WriteJob(d, "{num_frames: 2}", "  filter_correspondences: {filters: {steps: [distance, lift]}}\n");
+  const std::string job =
+      WriteJob(d, "{num_frames: 2}", "  filter_correspondences: {filters: {steps: [distance, lift]}}\n");
   std::string out;
   EXPECT_EQ(Recon("run " + job + " --quiet", &out), 2) << out;
   EXPECT_NE(out.find("stages.filter_correspondences.filters.steps"), std::string::npos) << out;

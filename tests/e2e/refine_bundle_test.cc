@@ -112,8 +112,9 @@ TEST(RefineBundle, NoFalseLoopOnATrailThatNeverRevisits) {
   // A straight trail 0.8 m from the wall (the view is ~1 m wide there), 50 frames 3 cm apart:
   // frames 40 or more apart (1.2 m) never see the same wall patch; every candidate is a
   // different place, whatever its texture looks like.
-  const std::string job = WriteJob(d, "{preset: near, trajectory: trail, num_frames: 50, step_m: 0.03, noise: {enabled: true}}",
-                                   "  refine_bundle: {loops: {min_separation_frames: 40}, bundle_adjustment: {enabled: false}}\n");
+  const std::string job =
+      WriteJob(d, "{preset: near, trajectory: trail, num_frames: 50, step_m: 0.03, noise: {enabled: true}}",
+               "  refine_bundle: {loops: {min_separation_frames: 40}, bundle_adjustment: {enabled: false}}\n");
   std::string out;
   ASSERT_EQ(Recon("run " + job + " --until refine_bundle --quiet", &out), 0) << out;
   const std::vector<LoopRow> loops = ReadLoops(d / "ws/s/50_refined/loops.tsv");

@@ -31,7 +31,7 @@ StampedPose At(const FrameIndex& index, int k, double dt_s, double x) {
 TEST(RefineSteps, InitialPosesMatchTheOdometryWithinHalfAMillisecond) {
   const FrameIndex index = Index();
   // Out of order; frame 4 is 0.4 ms off (kept), frame 5 1 ms off (dropped); frame 2 failed.
-  const std::vector<StampedPose> odo = {At(index, 3, 0, 3.0), At(index, 0, 0, 0.0), At(index, 1, 0, 1.0),
+  const std::vector<StampedPose> odo = {At(index, 3, 0, 3.0), At(index, 0, 0, 0.0),    At(index, 1, 0, 1.0),
                                         At(index, 2, 0, 2.0), At(index, 4, 4e-4, 4.0), At(index, 5, 1e-3, 5.0)};
   const InitialPoses p = InitialPosesFromOdometry(index, odo, "odo.tum");
   EXPECT_EQ(p.frames, (std::vector<int>{0, 1, 3, 4}));

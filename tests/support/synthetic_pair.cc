@@ -35,12 +35,12 @@ struct Scene {
 const Scene& Room() {
   static const Scene s = [] {
     Scene sc;
-    sc.planes.push_back({Eigen::Vector3d(0, 1, 0), 1.0});                                   // floor, y = 1
-    sc.planes.push_back({Eigen::Vector3d(0, -1, 0), 1.6});                                  // ceiling, y = -1.6
-    sc.planes.push_back({Eigen::Vector3d(0.25, 0.05, 1).normalized(), 3.1});               // tilted back wall
-    sc.planes.push_back({Eigen::Vector3d(-1, 0, 0), 2.0});                                  // left wall, x = -2
-    sc.planes.push_back({Eigen::Vector3d(1, 0, 0.15).normalized(), 2.0});                  // right wall
-    sc.planes.push_back({Eigen::Vector3d(0, 0, -1), 1.5});                                  // wall behind, z = -1.5
+    sc.planes.push_back({Eigen::Vector3d(0, 1, 0), 1.0});                                     // floor, y = 1
+    sc.planes.push_back({Eigen::Vector3d(0, -1, 0), 1.6});                                    // ceiling, y = -1.6
+    sc.planes.push_back({Eigen::Vector3d(0.25, 0.05, 1).normalized(), 3.1});                  // tilted back wall
+    sc.planes.push_back({Eigen::Vector3d(-1, 0, 0), 2.0});                                    // left wall, x = -2
+    sc.planes.push_back({Eigen::Vector3d(1, 0, 0.15).normalized(), 2.0});                     // right wall
+    sc.planes.push_back({Eigen::Vector3d(0, 0, -1), 1.5});                                    // wall behind, z = -1.5
     sc.boxes.push_back({Eigen::Vector3d(-0.95, 0.2, 1.4), Eigen::Vector3d(-0.3, 1.0, 2.0)});  // on the floor
     sc.boxes.push_back({Eigen::Vector3d(0.4, -0.25, 0.95), Eigen::Vector3d(0.9, 0.45, 1.35)});
     sc.spheres.push_back({Eigen::Vector3d(-0.05, 0.3, 0.78), 0.22});
@@ -178,7 +178,8 @@ SyntheticPair MakeSyntheticPair(const SyntheticPairOptions& opts, uint64_t seed)
     out.inlier[k] = false;
     Eigen::Vector2f p;
     do {
-      p = Eigen::Vector2f(static_cast<float>(unif(rng) * (K.width - 1)), static_cast<float>(unif(rng) * (K.height - 1)));
+      p = Eigen::Vector2f(static_cast<float>(unif(rng) * (K.width - 1)),
+                          static_cast<float>(unif(rng) * (K.height - 1)));
     } while ((p - true_t[k]).norm() < opts.outlier_min_offset_px);
     out.pixels_t[k] = p;
   }

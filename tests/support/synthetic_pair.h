@@ -21,28 +21,28 @@
 namespace recon {
 
 struct SyntheticPairOptions {
-  Intrinsics intrinsics;                 // default 640 x 480, f 525
-  int num_matches = 1000;                // matches generated
-  double outlier_fraction = 0.3;         // fraction replaced by wrong matches, [0, 1]
-  double rotation_deg = 1.5;             // target_from_source rotation angle, deg
+  Intrinsics intrinsics;                              // default 640 x 480, f 525
+  int num_matches = 1000;                             // matches generated
+  double outlier_fraction = 0.3;                      // fraction replaced by wrong matches, [0, 1]
+  double rotation_deg = 1.5;                          // target_from_source rotation angle, deg
   Eigen::Vector3d rotation_axis{0.2, 1.0, 0.1};       // (normalised internally)
   Eigen::Vector3d translation_m{0.04, -0.015, 0.03};  // target_from_source translation, m
-  double depth_noise_scale = 1.0;        // multiplier on the Kinect sigma(z); 0 = exact depth
-  double hole_fraction = 0.01;           // pixels with depth 0
-  double pixel_noise_px = 0.3;           // Gaussian noise on the true target pixels, px
-  double min_depth_m = 0.5;              // source keypoints only where min <= z <= max
+  double depth_noise_scale = 1.0;                     // multiplier on the Kinect sigma(z); 0 = exact depth
+  double hole_fraction = 0.01;                        // pixels with depth 0
+  double pixel_noise_px = 0.3;                        // Gaussian noise on the true target pixels, px
+  double min_depth_m = 0.5;                           // source keypoints only where min <= z <= max
   double max_depth_m = 3.0;
-  double outlier_min_offset_px = 20.0;   // a wrong match lands at least this far from the true pixel
+  double outlier_min_offset_px = 20.0;  // a wrong match lands at least this far from the true pixel
 };
 
 struct SyntheticPair {
   Intrinsics intrinsics;
-  Rigid3d target_from_source;                      // ground truth
-  cv::Mat depth_s, depth_t;                        // CV_32FC1 metres, noisy, 0 = hole
-  std::vector<Eigen::Vector2f> pixels_s, pixels_t; // keypoint k of each frame, px
-  std::vector<Eigen::Vector3d> true_points_s;      // exact 3-D point of source keypoint k, m
-  std::vector<Match> matches;                      // match k = (k, k)
-  std::vector<bool> inlier;                        // ground truth per match
+  Rigid3d target_from_source;                       // ground truth
+  cv::Mat depth_s, depth_t;                         // CV_32FC1 metres, noisy, 0 = hole
+  std::vector<Eigen::Vector2f> pixels_s, pixels_t;  // keypoint k of each frame, px
+  std::vector<Eigen::Vector3d> true_points_s;       // exact 3-D point of source keypoint k, m
+  std::vector<Match> matches;                       // match k = (k, k)
+  std::vector<bool> inlier;                         // ground truth per match
 };
 
 SyntheticPair MakeSyntheticPair(const SyntheticPairOptions& opts, uint64_t seed);

@@ -88,9 +88,11 @@ double AteRmseFromJson(const std::string& metrics_json, const std::string& which
 std::string WriteSyntheticJob(const TempDir& d, const std::string& synthetic, const std::string& stages,
                               const std::string& session_keys) {
   const std::string job = d / "job.yaml";
-  WriteText(job, "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - name: s\n    source: synthetic\n"
-                 "    synthetic: " + synthetic + "\n" + (session_keys.empty() ? "" : "    " + session_keys + "\n") +
-                 (stages.empty() ? "" : "stages:\n" + stages));
+  WriteText(job,
+            "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - name: s\n    source: synthetic\n"
+            "    synthetic: " +
+                synthetic + "\n" + (session_keys.empty() ? "" : "    " + session_keys + "\n") +
+                (stages.empty() ? "" : "stages:\n" + stages));
   return job;
 }
 

@@ -44,6 +44,6 @@ std::string WriteSyntheticJob(const TempDir& dir, const std::string& synthetic, 
 }  // namespace recon::testing
 
 // Skips the test with a visible line when a shared real data set is missing.
-#define RECON_REQUIRE_DATASET(var, name)                                                     \
-  const std::string var = ::recon::testing::SharedDataset(name);                             \
+#define RECON_REQUIRE_DATASET(var, name)                         \
+  const std::string var = ::recon::testing::SharedDataset(name); \
   if (var.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data/" << name << " not found"

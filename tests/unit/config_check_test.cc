@@ -27,8 +27,7 @@ template <class V> void Visit(V& v, Outer& o) {
 }
 
 // "key: message" of the ConfigError f throws, "" when none.
-template <class F>
-std::string ErrorOf(F&& f) {
+template <class F> std::string ErrorOf(F&& f) {
   try {
     f();
   } catch (const ConfigError& e) {
@@ -65,7 +64,8 @@ TEST(ConfigCheck, CheckLimitsAppliesTheFieldTable) {
 
 TEST(ConfigCheck, SameWordingAsTheYamlReader) {
   Outer o;
-  const std::string from_yaml = ErrorOf([&] { ReadOptions(YAML::Load("inner: {count: 0}"), "stages.s", "job.yaml", &o); });
+  const std::string from_yaml =
+      ErrorOf([&] { ReadOptions(YAML::Load("inner: {count: 0}"), "stages.s", "job.yaml", &o); });
   EXPECT_EQ(from_yaml, "stages.s.inner.count: must be >= 1, got 0");
 }
 

@@ -55,7 +55,8 @@ TEST(Options, ErrorsNameKeyFileLine) {
   EXPECT_EQ(ErrorOf("count: 11\n"), "job.yaml:1: key 'stages.s.count': must be in [1, 10], got 11");
   EXPECT_EQ(ErrorOf("flag: 1\nmode: medium\n"), "job.yaml:1: key 'stages.s.flag': expected true or false, got '1'");
   EXPECT_EQ(ErrorOf("mode: medium\n"), "job.yaml:1: key 'stages.s.mode': must be one of fast|slow, got 'medium'");
-  EXPECT_EQ(ErrorOf("inner:\n  radius: 1\n"), "job.yaml:2: key 'stages.s.inner.radius': unknown key; did you mean 'radius_m'?");
+  EXPECT_EQ(ErrorOf("inner:\n  radius: 1\n"),
+            "job.yaml:2: key 'stages.s.inner.radius': unknown key; did you mean 'radius_m'?");
   EXPECT_EQ(ErrorOf("inner: {radius_m: 0}\n"), "job.yaml:1: key 'stages.s.inner.radius_m': must be > 0, got 0");
   EXPECT_EQ(ErrorOf("inner: 3\n"), "job.yaml:1: key 'stages.s.inner': expected a map of options");
   EXPECT_EQ(ErrorOf("count: 2.5\n"), "job.yaml:1: key 'stages.s.count': expected an integer, got '2.5'");

@@ -142,9 +142,9 @@ TEST(CorrespondenceChain, StepReportsAddUp) {
   EXPECT_EQ(static_cast<int>(r.reasons.size()) - rejected, input);
   EXPECT_EQ(r.steps.back().iterations, 18);  // paper RANSAC: L = 18
   // Each step's reason code.
-  const std::map<std::string, RejectReason> code = {{"angle", RejectReason::kAngle}, {"lift", RejectReason::kNoDepth},
-                                                    {"distance", RejectReason::kDistance}, {"area", RejectReason::kArea},
-                                                    {"curvature", RejectReason::kCurvature}, {"ransac", RejectReason::kRansac}};
+  const std::map<std::string, RejectReason> code = {
+      {"angle", RejectReason::kAngle}, {"lift", RejectReason::kNoDepth},        {"distance", RejectReason::kDistance},
+      {"area", RejectReason::kArea},   {"curvature", RejectReason::kCurvature}, {"ransac", RejectReason::kRansac}};
   for (const StepReport& s : r.steps) EXPECT_EQ(r.Count(code.at(s.name)), s.rejected) << s.name;
   // The RANSAC inliers are the kept matches.
   EXPECT_EQ(r.ransac.inliers, r.kept);
@@ -183,10 +183,12 @@ TEST(CorrespondenceChain, DeterministicAndIndependentOfThreadCount) {
   const int n = 12;
   std::vector<FilterChainResult> serial(n), parallel(n);
   for (int k = 0; k < n; ++k)
-    serial[k] = ApplyFilterChain(o, inputs[k % 3].matches, inputs[k % 3].source, inputs[k % 3].target, PairSeed(9, k, k + 1));
+    serial[k] =
+        ApplyFilterChain(o, inputs[k % 3].matches, inputs[k % 3].source, inputs[k % 3].target, PairSeed(9, k, k + 1));
 #pragma omp parallel for num_threads(4) schedule(dynamic)
   for (int k = 0; k < n; ++k)
-    parallel[k] = ApplyFilterChain(o, inputs[k % 3].matches, inputs[k % 3].source, inputs[k % 3].target, PairSeed(9, k, k + 1));
+    parallel[k] =
+        ApplyFilterChain(o, inputs[k % 3].matches, inputs[k % 3].source, inputs[k % 3].target, PairSeed(9, k, k + 1));
   for (int k = 0; k < n; ++k) {
     EXPECT_EQ(serial[k].reasons, parallel[k].reasons) << k;
     EXPECT_EQ(serial[k].target_from_source.ToMatrix(), parallel[k].target_from_source.ToMatrix()) << k;
@@ -196,7 +198,8 @@ TEST(CorrespondenceChain, DeterministicAndIndependentOfThreadCount) {
 TEST(CorrespondenceChain, FailuresGiveAStatusNotACrash) {
   const FilterChainOptions o;
   // Zero matches (and zero keypoints).
-  const FilterChainResult z = ApplyFilterChain(o, {}, FrameKeypoints{{}, {}, {}, 640}, FrameKeypoints{{}, {}, {}, 640}, 1);
+  const FilterChainResult z =
+      ApplyFilterChain(o, {}, FrameKeypoints{{}, {}, {}, 640}, FrameKeypoints{{}, {}, {}, 640}, 1);
   EXPECT_EQ(z.status, PairStatus::kTooFewMatches);
   EXPECT_TRUE(z.kept.empty());
   EXPECT_FALSE(z.has_transform);

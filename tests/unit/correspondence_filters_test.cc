@@ -62,7 +62,8 @@ CorrespondenceSet RigidSet(int n, const Rigid3d& T, const std::vector<int>& outl
 }
 
 Rigid3d SomeMotion(double angle_deg, const Eigen::Vector3d& t) {
-  return Rigid3d(Eigen::AngleAxisd(angle_deg * M_PI / 180.0, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix(), t);
+  return Rigid3d(
+      Eigen::AngleAxisd(angle_deg * M_PI / 180.0, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix(), t);
 }
 
 TEST(CorrespondenceFilters, MatchLineAngle) {
@@ -187,13 +188,14 @@ TEST(CorrespondenceFilters, LiftKeypointsBackProjectsTheNearestPixelsDepth) {
   cv::Mat depth(480, 640, CV_32F, cv::Scalar(2.0f));
   depth.at<float>(100, 200) = 0.f;
   depth.at<float>(101, 300) = std::numeric_limits<float>::quiet_NaN();
-  const std::vector<Eigen::Vector2f> px = {{319.5f, 239.5f}, {200.2f, 99.8f}, {299.6f, 100.6f}, {-3.f, 10.f}, {10.4f, 20.f}};
+  const std::vector<Eigen::Vector2f> px = {
+      {319.5f, 239.5f}, {200.2f, 99.8f}, {299.6f, 100.6f}, {-3.f, 10.f}, {10.4f, 20.f}};
   const std::vector<Eigen::Vector3d> p = LiftKeypoints(depth, K, px);
   ASSERT_EQ(p.size(), px.size());
   EXPECT_NEAR((p[0] - Eigen::Vector3d(0, 0, 2)).norm(), 0.0, 1e-12);
-  EXPECT_FALSE(p[1].allFinite());  // depth 0 at the nearest pixel (200, 100)
-  EXPECT_FALSE(p[2].allFinite());  // NaN at (300, 101)
-  EXPECT_FALSE(p[3].allFinite());  // outside
+  EXPECT_FALSE(p[1].allFinite());                           // depth 0 at the nearest pixel (200, 100)
+  EXPECT_FALSE(p[2].allFinite());                           // NaN at (300, 101)
+  EXPECT_FALSE(p[3].allFinite());                           // outside
   EXPECT_NEAR(p[4].x(), (10.4 - K.cx) / K.fx * 2.0, 1e-6);  // sub-pixel position, nearest pixel's depth
   EXPECT_THROW(LiftKeypoints(cv::Mat(4, 4, CV_16U), K, px), InputError);
 }

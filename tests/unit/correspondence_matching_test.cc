@@ -20,7 +20,8 @@ cv::Mat Rows(const std::vector<std::vector<float>>& rows) {
 
 // n target descriptors (unit 64-D), and sources: the first n_true are noisy copies of a permuted
 // target, the rest random. truth[s] = matching target or -1.
-void MakeDescriptorSets(int n, int n_true, float noise, uint64_t seed, cv::Mat* ds, cv::Mat* dt, std::vector<int>* truth) {
+void MakeDescriptorSets(int n, int n_true, float noise, uint64_t seed, cv::Mat* ds, cv::Mat* dt,
+                        std::vector<int>* truth) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<float> g(0.f, 1.f);
   *dt = cv::Mat(n, 64, CV_32F);
@@ -119,7 +120,7 @@ TEST(CorrespondenceMatching, BinaryDescriptorsUseHammingDistance) {
   ds.row(1).setTo(0xFF);
   ds.at<uchar>(1, 5) = 0xFE;  // 1 bit from t1
   MatchOptions o;
-  o.ratio = 0.5f;  // s0: 1 < 0.5 * 3 -> kept
+  o.ratio = 0.5f;                   // s0: 1 < 0.5 * 3 -> kept
   o.method = MatchMethod::kKdTree;  // ignored for binary: brute-force Hamming
   const std::vector<Match> m = MatchDescriptors(ds, dt, {}, {}, o);
   ASSERT_EQ(m.size(), 2u);
@@ -181,7 +182,8 @@ TEST(CorrespondenceMatching, BruteForceAgreesWithOpenCvBFMatcher) {
   bf.knnMatch(ds, dt, knn, 2);
   std::vector<Match> ref;
   for (const auto& k : knn)
-    if (k.size() == 2 && k[0].distance < o.ratio * k[1].distance) ref.push_back({k[0].queryIdx, k[0].trainIdx, k[0].distance});
+    if (k.size() == 2 && k[0].distance < o.ratio * k[1].distance)
+      ref.push_back({k[0].queryIdx, k[0].trainIdx, k[0].distance});
   ASSERT_EQ(ours.size(), ref.size());
   for (size_t i = 0; i < ours.size(); ++i) {
     EXPECT_EQ(ours[i].s, ref[i].s);

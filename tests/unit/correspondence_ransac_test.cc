@@ -156,9 +156,9 @@ TEST(CorrespondenceRansac, NearOutliersAreKeptOutOfTheFinalFit) {
   ASSERT_TRUE(r.ok && q.ok);
   EXPECT_LT(RotErrDeg(r.target_from_source, p.T), 1e-4);
   EXPECT_LT(TransErrM(r.target_from_source, p.T), 1e-6);
-  EXPECT_EQ(r.inliers.size(), 270u);  // kept set: exactly the true pairs
+  EXPECT_EQ(r.inliers.size(), 270u);                      // kept set: exactly the true pairs
   EXPECT_GT(TransErrM(q.target_from_source, p.T), 1e-4);  // biased by the near outliers
-  EXPECT_EQ(q.inliers.size(), 300u);                       // the 0.15 m gate keeps them all
+  EXPECT_EQ(q.inliers.size(), 300u);                      // the 0.15 m gate keeps them all
 }
 
 TEST(CorrespondenceRansac, TooFewPointsFailWithoutCrashing) {
@@ -167,7 +167,7 @@ TEST(CorrespondenceRansac, TooFewPointsFailWithoutCrashing) {
   EXPECT_FALSE(EstimateRigidRansac(p.src, p.tgt, o, 1).ok);  // quadruples need 4
   EXPECT_FALSE(EstimateRigidRansac({}, {}, o, 1).ok);
   o.method = RansacMethod::kAdaptive;
-  EXPECT_TRUE(EstimateRigidRansac(p.src, p.tgt, o, 1).ok);   // 3 points suffice
+  EXPECT_TRUE(EstimateRigidRansac(p.src, p.tgt, o, 1).ok);  // 3 points suffice
   EXPECT_FALSE(EstimateRigidRansac({p.src[0], p.src[1]}, {p.tgt[0], p.tgt[1]}, o, 1).ok);
   // Degenerate: all points on a line.
   std::vector<Eigen::Vector3d> line, line_t;
@@ -280,7 +280,8 @@ TEST(CorrespondenceRansac, WeightedRefitFollowsThePreciseNearPoints) {
     const double z = far ? 3.5 + 0.5 * u(rng) : 0.8 + 0.2 * u(rng);
     const Eigen::Vector3d s(0.5 * z * u(rng), 0.4 * z * u(rng), z);
     src.push_back(s);
-    tgt.push_back(T * s + 0.001 * Eigen::Vector3d(g(rng), g(rng), g(rng)) + (far ? Eigen::Vector3d(0.015, 0, 0) : Eigen::Vector3d::Zero()));
+    tgt.push_back(T * s + 0.001 * Eigen::Vector3d(g(rng), g(rng), g(rng)) +
+                  (far ? Eigen::Vector3d(0.015, 0, 0) : Eigen::Vector3d::Zero()));
   }
   RansacOptions weighted, plain;
   weighted.weighted_refit = true;

@@ -199,7 +199,8 @@ TEST(TrajectoryMetrics, JsonAndTextHaveTheExpectedContent) {
   const Example ex;
   const TrajectoryEvaluation ev = EvaluateTrajectory(ex.est, ex.gt);
   const nlohmann::json j = nlohmann::json::parse(TrajectoryEvaluationToJson(ev));
-  for (const char* k : {"num_estimate", "num_ground_truth", "num_associated", "max_dt_s", "ate", "rpe_frames", "rpe_seconds"})
+  for (const char* k :
+       {"num_estimate", "num_ground_truth", "num_associated", "max_dt_s", "ate", "rpe_frames", "rpe_seconds"})
     EXPECT_TRUE(j.contains(k)) << k;
   for (const char* k : {"alignment", "alignment_status", "scale", "trans_m", "rot_deg", "worst"})
     EXPECT_TRUE(j["ate"].contains(k)) << k;

@@ -100,8 +100,8 @@ TEST(DetectFeatures, BlackFlatAndEmptyImagesGiveNoKeypoints) {
   for (const Expect& e : kTypes) {
     DetectorOptions o;
     o.type = e.type;
-    for (const cv::Mat& img : {cv::Mat(480, 640, CV_8UC3, cv::Scalar(0, 0, 0)), cv::Mat(480, 640, CV_8UC1, cv::Scalar(77)),
-                               cv::Mat()}) {
+    for (const cv::Mat& img :
+         {cv::Mat(480, 640, CV_8UC3, cv::Scalar(0, 0, 0)), cv::Mat(480, 640, CV_8UC1, cv::Scalar(77)), cv::Mat()}) {
       FeatureSet f;
       ASSERT_NO_THROW(f = DetectFeatures(img, o)) << ToString(e.type);
       EXPECT_EQ(f.size(), 0u) << ToString(e.type);
@@ -203,20 +203,21 @@ TEST(AttachDepth, NearestValidDepthInWindow) {
   K.cx = 20.0;
   K.cy = 15.0;
   cv::Mat depth(30, 40, CV_32FC1, cv::Scalar(0.f));
-  depth.at<float>(10, 10) = 2.0f;                                          // exact hit
-  depth.at<float>(20, 31) = 1.5f;                                          // 1 px right of (30, 20)
-  depth.at<float>(20, 28) = 9.0f;                                          // 2 px left: farther
-  depth.at<float>(5, 30) = std::numeric_limits<float>::quiet_NaN();        // NaN is invalid
-  depth.at<float>(5, 31) = -1.f;                                           // negative is invalid
-  depth.at<float>(4, 29) = 3.0f;                                           // diagonal, distance sqrt 2
-  depth.at<float>(25, 5) = 4.0f, depth.at<float>(27, 7) = 5.0f;            // ties: dy smaller first
-  FeatureSet f = At({{10.2f, 9.8f}, {30.4f, 20.1f}, {30.0f, 5.0f}, {2.0f, 2.0f}, {6.0f, 26.0f}, {39.6f, 29.6f}, {-3.f, 4.f}});
+  depth.at<float>(10, 10) = 2.0f;                                    // exact hit
+  depth.at<float>(20, 31) = 1.5f;                                    // 1 px right of (30, 20)
+  depth.at<float>(20, 28) = 9.0f;                                    // 2 px left: farther
+  depth.at<float>(5, 30) = std::numeric_limits<float>::quiet_NaN();  // NaN is invalid
+  depth.at<float>(5, 31) = -1.f;                                     // negative is invalid
+  depth.at<float>(4, 29) = 3.0f;                                     // diagonal, distance sqrt 2
+  depth.at<float>(25, 5) = 4.0f, depth.at<float>(27, 7) = 5.0f;      // ties: dy smaller first
+  FeatureSet f =
+      At({{10.2f, 9.8f}, {30.4f, 20.1f}, {30.0f, 5.0f}, {2.0f, 2.0f}, {6.0f, 26.0f}, {39.6f, 29.6f}, {-3.f, 4.f}});
   AttachDepth(depth, K, 2, &f);
   ASSERT_TRUE(f.has_depth());
   EXPECT_FLOAT_EQ(f.depth_m[0], 2.0f);
   EXPECT_FLOAT_EQ(f.depth_m[1], 1.5f);
   EXPECT_FLOAT_EQ(f.depth_m[2], 3.0f);
-  EXPECT_FLOAT_EQ(f.depth_m[3], 0.f);  // nothing within 2 px
+  EXPECT_FLOAT_EQ(f.depth_m[3], 0.f);   // nothing within 2 px
   EXPECT_FLOAT_EQ(f.depth_m[4], 4.0f);  // (5, 25) and (7, 27) both at distance sqrt 2: dy -1 first
   EXPECT_FLOAT_EQ(f.depth_m[5], 0.f);
   EXPECT_FLOAT_EQ(f.depth_m[6], 0.f);  // outside the image

@@ -124,8 +124,9 @@ TEST(Surf, LaplacianSignFlipsWithContrast) {
 }
 
 TEST(Surf, FlatAndBlackAndTinyImagesGiveNoKeypoints) {
-  for (const cv::Mat& img : {cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 120, 200)),
-                             cv::Mat(), cv::Mat(5, 5, CV_8UC1, cv::Scalar(7))}) {
+  for (const cv::Mat& img :
+       {cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 120, 200)), cv::Mat(),
+        cv::Mat(5, 5, CV_8UC1, cv::Scalar(7))}) {
     FeatureSet f;
     ASSERT_NO_THROW(f = DetectSurf(img));
     EXPECT_EQ(f.size(), 0u);
@@ -283,7 +284,8 @@ TEST(Surf, UprightHasNoOrientationAndIsTranslationCovariant) {
     if (k.y < 10.f * k.size || k.y > img.rows - 10.f * k.size) continue;
     ++interior;
     int j = -1;
-    if (Nearest(g, k.x + 16.f, k.y, 1e-3f, &j) && DescriptorDistance(f.descriptors, static_cast<int>(i), g.descriptors, j) < 1e-5f)
+    if (Nearest(g, k.x + 16.f, k.y, 1e-3f, &j) &&
+        DescriptorDistance(f.descriptors, static_cast<int>(i), g.descriptors, j) < 1e-5f)
       ++same;
   }
   ASSERT_GT(interior, 5);

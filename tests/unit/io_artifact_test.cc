@@ -229,7 +229,7 @@ TEST(ExrDepth, FastReaderMatchesTheCppApi) {
   testing::TempDir d;
   cv::RNG rng(9);
   cv::Mat smooth(67, 101, CV_32FC1), noise(67, 101, CV_32FC1);
-  for (int v = 0; v < smooth.rows; ++v)  // a tilted plane quantised like Kinect depth (1/5000 m),
+  for (int v = 0; v < smooth.rows; ++v)    // a tilted plane quantised like Kinect depth (1/5000 m),
     for (int u = 0; u < smooth.cols; ++u)  // a hole of zeros: compressible
       smooth.at<float>(v, u) = u > 60 && v > 30 ? 0.f : std::round((1.0f + 0.004f * u + 0.002f * v) * 5000.f) / 5000.f;
   smooth.at<float>(0, 0) = std::numeric_limits<float>::quiet_NaN();
@@ -242,9 +242,11 @@ TEST(ExrDepth, FastReaderMatchesTheCppApi) {
       const uint32_t bits = rng.next();
       std::memcpy(&noise.at<float>(v, u), &bits, 4);
     }
-  const std::pair<Imf::Compression, const char*> kinds[] = {
-      {Imf::NO_COMPRESSION, "none"}, {Imf::RLE_COMPRESSION, "rle"}, {Imf::ZIPS_COMPRESSION, "zips"},
-      {Imf::ZIP_COMPRESSION, "zip"}, {Imf::PIZ_COMPRESSION, "piz"}};
+  const std::pair<Imf::Compression, const char*> kinds[] = {{Imf::NO_COMPRESSION, "none"},
+                                                            {Imf::RLE_COMPRESSION, "rle"},
+                                                            {Imf::ZIPS_COMPRESSION, "zips"},
+                                                            {Imf::ZIP_COMPRESSION, "zip"},
+                                                            {Imf::PIZ_COMPRESSION, "piz"}};
   for (const auto& [compression, label] : kinds) {
     for (cv::Mat* src : {&smooth, &noise}) {
       const std::string path = d / (std::string(label) + (src == &noise ? "_noise.exr" : ".exr"));

@@ -116,9 +116,9 @@ TEST(PngFastRead, EqualsOpenCvOnWhatOpenCvWrites) {
     for (const cv::Size size : {cv::Size(640, 480), cv::Size(97, 61), cv::Size(1, 1), cv::Size(3, 200)}) {
       const cv::Mat img = TestImage(size.height, size.width, channels, 7 + channels);
       for (int level : {0, 1, 3, 9}) {
-        for (int strategy : {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
-                             cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv::IMWRITE_PNG_STRATEGY_RLE,
-                             cv::IMWRITE_PNG_STRATEGY_FIXED}) {
+        for (int strategy :
+             {cv::IMWRITE_PNG_STRATEGY_DEFAULT, cv::IMWRITE_PNG_STRATEGY_FILTERED,
+              cv::IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY, cv::IMWRITE_PNG_STRATEGY_RLE, cv::IMWRITE_PNG_STRATEGY_FIXED}) {
           const std::vector<uint8_t> png =
               Encode(img, {cv::IMWRITE_PNG_COMPRESSION, level, cv::IMWRITE_PNG_STRATEGY, strategy});
           const PngFastReadResult r = Decode(png);

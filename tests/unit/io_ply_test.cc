@@ -37,7 +37,8 @@ PointCloud RandomCloud(size_t n, uint64_t seed) {
   for (size_t i = 0; i < n; ++i) {
     cloud.points.emplace_back(u(rng), u(rng), u(rng));
     cloud.normals.push_back(Eigen::Vector3f(u(rng), u(rng), u(rng)).normalized());
-    cloud.colors_rgb.push_back({static_cast<uint8_t>(c(rng)), static_cast<uint8_t>(c(rng)), static_cast<uint8_t>(c(rng))});
+    cloud.colors_rgb.push_back(
+        {static_cast<uint8_t>(c(rng)), static_cast<uint8_t>(c(rng)), static_cast<uint8_t>(c(rng))});
   }
   return cloud;
 }

@@ -16,9 +16,7 @@ std::string TempPath(const std::string& name) {
   return testing::TempDir() + "/io_tum_" + std::to_string(getpid()) + "_" + name;
 }
 
-void WriteText(const std::string& path, const std::string& text) {
-  std::ofstream(path) << text;
-}
+void WriteText(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
 
 TEST(TumTrajectory, ReadsQuaternionInXyzwOrderAndNormalises) {
   const std::string path = TempPath("order.txt");
@@ -59,8 +57,9 @@ TEST(TumTrajectory, RoundTripKeepsOrderAndValues) {
   for (size_t k = 0; k < poses.size(); ++k) {
     EXPECT_NEAR(back[k].timestamp_s, poses[k].timestamp_s, 5e-7);
     EXPECT_LT((back[k].world_from_cam.translation - poses[k].world_from_cam.translation).cwiseAbs().maxCoeff(), 1e-9);
-    EXPECT_LT((back[k].world_from_cam.rotation.coeffs() - poses[k].world_from_cam.rotation.coeffs()).cwiseAbs().maxCoeff(),
-              1e-11);
+    EXPECT_LT(
+        (back[k].world_from_cam.rotation.coeffs() - poses[k].world_from_cam.rotation.coeffs()).cwiseAbs().maxCoeff(),
+        1e-11);
   }
   EXPECT_LT(back[3].world_from_cam.rotation.w(), 0);
   // Header lines are comments; the column line comes last, then the data in "t tx ty tz qx qy qz qw" order.
@@ -74,7 +73,9 @@ TEST(TumTrajectory, RoundTripKeepsOrderAndValues) {
   EXPECT_EQ(l2, "# second line");
   EXPECT_EQ(l3, "# timestamp tx ty tz qx qy qz qw");
   double v[8];
-  ASSERT_EQ(std::sscanf(l4.c_str(), "%lf %lf %lf %lf %lf %lf %lf %lf", v, v + 1, v + 2, v + 3, v + 4, v + 5, v + 6, v + 7), 8);
+  ASSERT_EQ(
+      std::sscanf(l4.c_str(), "%lf %lf %lf %lf %lf %lf %lf %lf", v, v + 1, v + 2, v + 3, v + 4, v + 5, v + 6, v + 7),
+      8);
   EXPECT_NEAR(v[4], poses[0].world_from_cam.rotation.x(), 1e-12);
   EXPECT_NEAR(v[7], poses[0].world_from_cam.rotation.w(), 1e-12);
   std::remove(path.c_str());

@@ -14,8 +14,8 @@ namespace {
 
 struct Scene {
   Intrinsics K;
-  std::vector<Rigid3d> gt;               // world_from_cam
-  std::vector<Eigen::Vector3d> points;   // world landmarks
+  std::vector<Rigid3d> gt;              // world_from_cam
+  std::vector<Eigen::Vector3d> points;  // world landmarks
   std::vector<BaFrameObservations> frames;
   std::vector<std::vector<int>> point_of_kp;  // per frame: landmark index of each keypoint
   std::vector<BaMatchList> matches;
@@ -93,10 +93,11 @@ TEST(OptimBundleAdjustment, ReducesPoseErrorAndReprojectionError) {
   const BundleAdjustmentResult r = RunBundleAdjustment(s.K, init, s.frames, s.matches);
   const double t0 = MeanTranslationError(init, s.gt), t1 = MeanTranslationError(r.world_from_cam, s.gt);
   const double r0 = MeanRotationErrorRad(init, s.gt), r1 = MeanRotationErrorRad(r.world_from_cam, s.gt);
-  std::printf("landmarks %d obs %d: pose error %.4f m %.4f rad -> %.5f m %.5f rad; reprojection RMSE %.3f -> %.3f px; "
-              "depth RMSE %.4f -> %.4f m\n%s\n",
-              r.num_landmarks, r.num_observations, t0, r0, t1, r1, r.reprojection_rmse_before_px,
-              r.reprojection_rmse_after_px, r.depth_rmse_before_m, r.depth_rmse_after_m, r.brief_report.c_str());
+  std::printf(
+      "landmarks %d obs %d: pose error %.4f m %.4f rad -> %.5f m %.5f rad; reprojection RMSE %.3f -> %.3f px; "
+      "depth RMSE %.4f -> %.4f m\n%s\n",
+      r.num_landmarks, r.num_observations, t0, r0, t1, r1, r.reprojection_rmse_before_px, r.reprojection_rmse_after_px,
+      r.depth_rmse_before_m, r.depth_rmse_after_m, r.brief_report.c_str());
   EXPECT_TRUE(r.converged) << r.full_report;
   EXPECT_GT(r.num_landmarks, 300);
   EXPECT_LT(t1, 0.1 * t0);
@@ -162,14 +163,16 @@ TEST(OptimBundleAdjustment, TrackConflictsAreDroppedOrPruned) {
   }
   ASSERT_EQ(found, 2);
   auto kp_of = [&](int k, int p) {
-    return static_cast<uint32_t>(std::find(s.point_of_kp[k].begin(), s.point_of_kp[k].end(), p) - s.point_of_kp[k].begin());
+    return static_cast<uint32_t>(std::find(s.point_of_kp[k].begin(), s.point_of_kp[k].end(), p) -
+                                 s.point_of_kp[k].begin());
   };
   // Track A: p0 in frames 0-1-2 (consistent). Track B: p1 in frames 0-1-2 plus a wrong match from
   // p1's keypoint in frame 1 to another landmark's (p2's) keypoint in frame 2: B then holds two
   // keypoints of frame 2, a conflict.
   int p2 = -1;
   for (int p : s.point_of_kp[2])
-    if (p != p0 && p != p1 && std::find(s.point_of_kp[1].begin(), s.point_of_kp[1].end(), p) != s.point_of_kp[1].end()) {
+    if (p != p0 && p != p1 &&
+        std::find(s.point_of_kp[1].begin(), s.point_of_kp[1].end(), p) != s.point_of_kp[1].end()) {
       p2 = p;
       break;
     }
@@ -212,9 +215,9 @@ TEST(OptimBundleAdjustment, FramesWithoutSharedTracksAreNotOptimised) {
   const BundleAdjustmentResult r = RunBundleAdjustment(s.K, init, s.frames, kept);
   for (int k = 0; k < 8; ++k) EXPECT_EQ(r.optimised[k], k < 6) << k;
   EXPECT_EQ(r.world_from_cam[7].translation, init[7].translation);
-  EXPECT_LT(MeanTranslationError({r.world_from_cam.begin(), r.world_from_cam.begin() + 6},
-                                 {s.gt.begin(), s.gt.begin() + 6}),
-            0.003);
+  EXPECT_LT(
+      MeanTranslationError({r.world_from_cam.begin(), r.world_from_cam.begin() + 6}, {s.gt.begin(), s.gt.begin() + 6}),
+      0.003);
 }
 
 TEST(OptimBundleAdjustment, BadInputAndOptionsThrow) {

@@ -123,7 +123,8 @@ TEST(OptimPoseGraph, ExactLoopConvergesToGroundTruthFromPerturbedStart) {
   const std::vector<Rigid3d> gt = CircleTrajectory(n);
   std::vector<PoseGraphEdge> edges;
   const Matrix6d info = Information(0.01, 0.01);
-  for (int k = 0; k + 1 < n; ++k) edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
+  for (int k = 0; k + 1 < n; ++k)
+    edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
   edges.push_back(MakeEdge(n - 1, 0, Relative(gt, n - 1, 0), info, PoseGraphEdge::kLoop));
   edges.push_back(MakeEdge(5, 25, Relative(gt, 5, 25), info, PoseGraphEdge::kLoop));
 
@@ -132,7 +133,8 @@ TEST(OptimPoseGraph, ExactLoopConvergesToGroundTruthFromPerturbedStart) {
   std::vector<Rigid3d> init = gt;
   for (int k = 1; k < n; ++k)
     init[k] = AxisAngle(std::abs(nr(rng)), Eigen::Vector3d(nr(rng), nr(rng), nr(rng)),
-                        Eigen::Vector3d(nt(rng), nt(rng), nt(rng))) * gt[k];
+                        Eigen::Vector3d(nt(rng), nt(rng), nt(rng))) *
+              gt[k];
   ASSERT_GT(MaxTranslationError(init, gt), 0.1);
 
   const PoseGraphResult r = OptimizePoseGraph(init, edges);
@@ -185,9 +187,8 @@ TEST(OptimPoseGraph, ExactLoopEdgeRemovesMostOfTheOdometryDrift) {
           MakeEdge(n - 1, 0, Relative(s.gt, n - 1, 0), Information(0.002, 0.002), PoseGraphEdge::kLoop);
       const DriftRun d = RunDrift(s, {loop}, opt);
       ratios.push_back(d.ate_optimised / d.ate_odometry);
-      std::printf("[%s] seed %d: ATE odometry %.4f m, optimised %.4f m (ratio %.3f), loop switch %.3f\n",
-                  mode.c_str(), int(seed), d.ate_odometry, d.ate_optimised, ratios.back(),
-                  d.result.edges.back().switch_value);
+      std::printf("[%s] seed %d: ATE odometry %.4f m, optimised %.4f m (ratio %.3f), loop switch %.3f\n", mode.c_str(),
+                  int(seed), d.ate_odometry, d.ate_optimised, ratios.back(), d.result.edges.back().switch_value);
       EXPECT_GT(d.ate_odometry, 0.04) << "the scenario must drift";
       EXPECT_LE(ratios.back(), 0.4) << mode << " seed " << seed << "\n" << d.result.brief_report;
       EXPECT_TRUE(d.result.edges.back().active) << mode << " seed " << seed;
@@ -199,9 +200,9 @@ TEST(OptimPoseGraph, ExactLoopEdgeRemovesMostOfTheOdometryDrift) {
   // (what is left is a random bridge), so only a reduction is required; the ratios are printed.
   for (uint64_t seed = 1; seed <= 6; ++seed) {
     const DriftScenario s = MakeDrift(n, 1, seed, /*biased=*/false);
-    const DriftRun d = RunDrift(
-        s, {MakeEdge(n - 1, 0, Relative(s.gt, n - 1, 0), Information(0.002, 0.002), PoseGraphEdge::kLoop)},
-        PoseGraphOptions{});
+    const DriftRun d =
+        RunDrift(s, {MakeEdge(n - 1, 0, Relative(s.gt, n - 1, 0), Information(0.002, 0.002), PoseGraphEdge::kLoop)},
+                 PoseGraphOptions{});
     std::printf("[unbiased] seed %d: ATE odometry %.4f m, optimised %.4f m (ratio %.3f)\n", int(seed), d.ate_odometry,
                 d.ate_optimised, d.ate_optimised / d.ate_odometry);
     EXPECT_LT(d.ate_optimised, d.ate_odometry) << seed;
@@ -220,14 +221,15 @@ TEST(OptimPoseGraph, TwoLapsWithRevisitLoopsAndWrongLoopsBeatOdometry) {
       const DriftScenario s = MakeDrift(n, 2, seed);
       std::vector<PoseGraphEdge> loops;
       for (int k = 40; k < n; k += 4)
-        loops.push_back(MakeEdge(k - 40, k, Relative(s.gt, k - 40, k), Information(0.003, 0.003), PoseGraphEdge::kLoop));
+        loops.push_back(
+            MakeEdge(k - 40, k, Relative(s.gt, k - 40, k), Information(0.003, 0.003), PoseGraphEdge::kLoop));
       std::mt19937_64 rng(seed);
       std::uniform_int_distribution<int> frame(0, n - 1);
       for (int added = 0; added < 4;) {
         const int i = frame(rng), j = frame(rng);
         if (std::abs(i - j) < 5) continue;
-        const Rigid3d off = AxisAngle(0.3 + 0.13 * added, Eigen::Vector3d(0.3, 1, 0.2 * added),
-                                      Eigen::Vector3d(0.3 * added, 0.5, 0.2));
+        const Rigid3d off =
+            AxisAngle(0.3 + 0.13 * added, Eigen::Vector3d(0.3, 1, 0.2 * added), Eigen::Vector3d(0.3 * added, 0.5, 0.2));
         loops.push_back(MakeEdge(i, j, off * Relative(s.gt, i, j), Information(0.003, 0.003), PoseGraphEdge::kLoop));
         ++added;
       }
@@ -240,10 +242,11 @@ TEST(OptimPoseGraph, TwoLapsWithRevisitLoopsAndWrongLoopsBeatOdometry) {
         if (k < 10 && !active) ++correct_lost;
         if (k >= 10 && active) ++wrong_kept;
       }
-      std::printf("[%s] two laps seed %d: ATE odometry %.4f m, optimised %.4f m (ratio %.3f), correct lost %d, "
-                  "wrong kept %d, %d solves\n",
-                  mode.c_str(), int(seed), d.ate_odometry, d.ate_optimised, d.ate_optimised / d.ate_odometry,
-                  correct_lost, wrong_kept, d.result.num_solves);
+      std::printf(
+          "[%s] two laps seed %d: ATE odometry %.4f m, optimised %.4f m (ratio %.3f), correct lost %d, "
+          "wrong kept %d, %d solves\n",
+          mode.c_str(), int(seed), d.ate_odometry, d.ate_optimised, d.ate_optimised / d.ate_odometry, correct_lost,
+          wrong_kept, d.result.num_solves);
       EXPECT_LE(d.ate_optimised, 0.3 * d.ate_odometry) << mode << " seed " << seed << "\n" << d.result.brief_report;
       EXPECT_EQ(wrong_kept, 0) << mode << " seed " << seed;
       EXPECT_LE(correct_lost, 1) << mode << " seed " << seed;
@@ -287,8 +290,7 @@ TEST(OptimPoseGraph, WrongLoopEdgeIsRejectedAndDoesNotHurt) {
   none.robust_loss = RobustLoss::kNone;
   const DriftRun clean = RunDrift(s, {loop}, none);
   const DriftRun dirty = RunDrift(s, {loop, wrong}, none);
-  std::printf("[least squares] ATE without wrong edge %.4f m, with %.4f m\n", clean.ate_optimised,
-              dirty.ate_optimised);
+  std::printf("[least squares] ATE without wrong edge %.4f m, with %.4f m\n", clean.ate_optimised, dirty.ate_optimised);
   EXPECT_GT(dirty.ate_optimised, 2.0 * clean.ate_optimised);
 }
 
@@ -298,8 +300,10 @@ TEST(OptimPoseGraph, DisconnectedFramesAreMarkedAndLeftAtTheirInitialPose) {
   std::vector<PoseGraphEdge> edges;
   const Matrix6d info = Information(0.01, 0.01);
   // Main component 0..13, a small island 14..17, and two isolated frames 18, 19.
-  for (int k = 0; k + 1 < 14; ++k) edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
-  for (int k = 14; k + 1 < 18; ++k) edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
+  for (int k = 0; k + 1 < 14; ++k)
+    edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
+  for (int k = 14; k + 1 < 18; ++k)
+    edges.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
   std::vector<Rigid3d> init = gt;
   for (int k = 1; k < n; ++k) init[k].translation += Eigen::Vector3d(0.05 * k, -0.02, 0.03);
   const PoseGraphResult r = OptimizePoseGraph(init, edges);
@@ -319,7 +323,8 @@ TEST(OptimPoseGraph, DisconnectedFramesAreMarkedAndLeftAtTheirInitialPose) {
   // The largest component need not contain frame 0: then its smallest frame is the gauge.
   std::vector<PoseGraphEdge> edges2;
   edges2.push_back(MakeEdge(0, 1, Relative(gt, 0, 1), info, PoseGraphEdge::kOdometry));
-  for (int k = 5; k + 1 < n; ++k) edges2.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
+  for (int k = 5; k + 1 < n; ++k)
+    edges2.push_back(MakeEdge(k, k + 1, Relative(gt, k, k + 1), info, PoseGraphEdge::kOdometry));
   const PoseGraphResult r2 = OptimizePoseGraph(init, edges2);
   EXPECT_FALSE(r2.in_main_component[0]);
   EXPECT_TRUE(r2.in_main_component[5]);
@@ -368,7 +373,9 @@ TEST(OptimPoseGraph, ResultDoesNotDependOnThreadCount) {
 
 TEST(OptimPoseGraph, MalformedEdgesAndOptionsThrow) {
   const std::vector<Rigid3d> poses(3);
-  auto edge = [](frame_id_t i, frame_id_t j) { return MakeEdge(i, j, Rigid3d(), Matrix6d::Identity(), PoseGraphEdge::kOdometry); };
+  auto edge = [](frame_id_t i, frame_id_t j) {
+    return MakeEdge(i, j, Rigid3d(), Matrix6d::Identity(), PoseGraphEdge::kOdometry);
+  };
   EXPECT_THROW(OptimizePoseGraph(poses, {edge(0, 3)}), InputError);
   EXPECT_THROW(OptimizePoseGraph(poses, {edge(1, 1)}), InputError);
   PoseGraphEdge bad = edge(0, 1);

@@ -130,8 +130,8 @@ TEST(PointNoiseModel, CovarianceIsLongAlongTheRay) {
   const Intrinsics k;
   const Eigen::Vector3d X(0, 0, 2.0);  // on the optical axis
   const Eigen::Matrix3d C = m.Covariance(X, k);
-  EXPECT_NEAR(std::sqrt(C(2, 2)), 0.04, 1e-12);              // 1e-2 * 2^2
-  EXPECT_NEAR(std::sqrt(C(0, 0)), 2.0 / k.fx, 1e-12);        // 1 px at 2 m
+  EXPECT_NEAR(std::sqrt(C(2, 2)), 0.04, 1e-12);        // 1e-2 * 2^2
+  EXPECT_NEAR(std::sqrt(C(0, 0)), 2.0 / k.fx, 1e-12);  // 1 px at 2 m
   EXPECT_THROW(PointNoiseModel{0.0}.Check(), ConfigError);
   try {
     PointNoiseModel{1.0, -1.0}.Check("sessions.s.sensor_noise.");

@@ -43,7 +43,8 @@ FeatureSet Keypoints(const std::vector<Eigen::Vector3d>& world, const Intrinsics
   FeatureSet f;
   for (const Eigen::Vector3d& P : world) {
     Eigen::Vector2d uv = k.Project(P);
-    for (int it = 0; it < 20; ++it) uv = k.Project(MotionOver(tw, readout_s * (uv.y() - k.cy) / k.height).Inverse() * P);
+    for (int it = 0; it < 20; ++it)
+      uv = k.Project(MotionOver(tw, readout_s * (uv.y() - k.cy) / k.height).Inverse() * P);
     Keypoint kp;
     kp.x = float(uv.x());
     kp.y = float(uv.y());
@@ -102,7 +103,8 @@ TEST(CaptureTiming, RollingShutterIsUndone) {
   // Keypoints moved to where a global shutter at the frame time sees the points.
   double px = 0;
   for (size_t i = 0; i < truth.size(); ++i)
-    if (f.HasDepth(i)) px = std::max(px, (k.Project(truth[i]) - Eigen::Vector2d(f.keypoints[i].x, f.keypoints[i].y)).norm());
+    if (f.HasDepth(i))
+      px = std::max(px, (k.Project(truth[i]) - Eigen::Vector2d(f.keypoints[i].x, f.keypoints[i].y)).norm());
   EXPECT_LT(px, 0.05);
 }
 

@@ -25,13 +25,13 @@ struct Plane {
 
 std::vector<Plane> Room() {
   return {
-      {Eigen::Vector3d(0, 1, 0), 1.2},                                   // floor (y down)
-      {Eigen::Vector3d(0, -1, 0), 1.4},                                  // ceiling
-      {Eigen::Vector3d(-1, 0, 0.2).normalized(), 2.0},                   // left wall, tilted
-      {Eigen::Vector3d(1, 0.1, 0.25).normalized(), 1.8},                 // right wall, tilted
-      {Eigen::Vector3d(0.15, 0.1, 1).normalized(), 3.5},                 // back wall
-      {Eigen::Vector3d(0, 0.7, 0.7).normalized(), 2.2},                  // ramp rising to the back
-      {Eigen::Vector3d(-0.5, -0.3, 0.8).normalized(), 2.4},              // slanted panel, upper left
+      {Eigen::Vector3d(0, 1, 0), 1.2},                       // floor (y down)
+      {Eigen::Vector3d(0, -1, 0), 1.4},                      // ceiling
+      {Eigen::Vector3d(-1, 0, 0.2).normalized(), 2.0},       // left wall, tilted
+      {Eigen::Vector3d(1, 0.1, 0.25).normalized(), 1.8},     // right wall, tilted
+      {Eigen::Vector3d(0.15, 0.1, 1).normalized(), 3.5},     // back wall
+      {Eigen::Vector3d(0, 0.7, 0.7).normalized(), 2.2},      // ramp rising to the back
+      {Eigen::Vector3d(-0.5, -0.3, 0.8).normalized(), 2.4},  // slanted panel, upper left
   };
 }
 
@@ -69,7 +69,9 @@ Rigid3d WorldFromTarget() {
 }
 
 Rigid3d Perturb(const Rigid3d& T, double angle_deg, const Eigen::Vector3d& dt) {
-  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * kDeg, Eigen::Vector3d(1, -0.5, 0.3).normalized())), dt) * T;
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * kDeg, Eigen::Vector3d(1, -0.5, 0.3).normalized())),
+                 dt) *
+         T;
 }
 
 // Nearest-neighbour undistortion of a depth image (Brown-Conrady k1 k2 p1 p2 k3, OpenCV order):

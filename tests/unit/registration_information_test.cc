@@ -66,8 +66,8 @@ TEST(Information, MatchesNumericalJacobianOfTheDocumentedPerturbation) {
       x(k) = h;
       auto r = [&](const Eigen::Matrix<double, 6, 1>& d) {
         const Eigen::Vector3d w = d.tail<3>();
-        const Eigen::Matrix3d dR = w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix()
-                                                : Eigen::Matrix3d::Identity();
+        const Eigen::Matrix3d dR =
+            w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
         return Eigen::Vector3d(dR * (T.R() * p + T.translation) + d.head<3>());
       };
       J.col(k) = (r(x) - r(-x)) / (2 * h);
@@ -118,7 +118,8 @@ TEST(Information, PointToPlaneRankFollowsTheNormals) {
   const auto pts = RandomPoints(200, 3);
   // Three planes with independent normals: rank 6.
   std::vector<Eigen::Vector3d> nrm(pts.size());
-  for (size_t i = 0; i < pts.size(); ++i) nrm[i] = i % 3 == 0 ? Eigen::Vector3d::UnitX() : i % 3 == 1 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
+  for (size_t i = 0; i < pts.size(); ++i)
+    nrm[i] = i % 3 == 0 ? Eigen::Vector3d::UnitX() : i % 3 == 1 ? Eigen::Vector3d::UnitY() : Eigen::Vector3d::UnitZ();
   const Matrix6d H = PointToPlaneInformation(pts, nrm, T, 0.01);
   ExpectSymmetricPsd(H);
   EXPECT_EQ(InformationRank(H), 6);

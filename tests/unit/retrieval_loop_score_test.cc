@@ -122,7 +122,8 @@ TEST(OptimLoopScore, WrongTransformScoresLowAndBestCandidateIsChosen) {
 
 TEST(OptimLoopScore, BadInputAndOptionsThrow) {
   EXPECT_THROW(ScoreCandidateTransform({Eigen::Vector3d(0, 0, 1)}, {}, Rigid3d()), InputError);
-  EXPECT_THROW(ScoreCandidateTransform({Eigen::Vector3d(0, 0, NAN)}, {Eigen::Vector3d(0, 0, 1)}, Rigid3d()), InputError);
+  EXPECT_THROW(ScoreCandidateTransform({Eigen::Vector3d(0, 0, NAN)}, {Eigen::Vector3d(0, 0, 1)}, Rigid3d()),
+               InputError);
   // A point at the sensor origin has no ray: invalid, no crash.
   const LoopScoreResult r = ScoreCandidateTransform({Eigen::Vector3d::Zero()}, {Eigen::Vector3d(0, 0, 1)}, Rigid3d());
   EXPECT_EQ(r.num_valid, 0);

@@ -65,7 +65,8 @@ Fixture MakeFixture(bool scramble_target, const FilterChainOptions& chain) {
 
 LoopVerificationOptions Options() {
   LoopVerificationOptions o;
-  o.pair_chain.filters.steps = {"lift", "ransac"};  // the geometric gates under test; the 2-D filters have their own tests
+  o.pair_chain.filters.steps = {"lift",
+                                "ransac"};  // the geometric gates under test; the 2-D filters have their own tests
   return o;
 }
 

@@ -23,8 +23,10 @@ TEST(Association, HandMadeExample) {
 
 TEST(TumFolder, ListsWithoutAssociationsFileAndAttachesGroundTruth) {
   testing::TempDir d;
-  testing::WriteText(d / "rgb.txt", "# color images\n10.000 rgb/10.000.png\n10.033 rgb/10.033.png\n10.100 rgb/10.100.png\n");
-  testing::WriteText(d / "depth.txt", "# depth\n10.005 depth/10.005.png\n10.040 depth/10.040.png\n10.300 depth/10.300.png\n");
+  testing::WriteText(d / "rgb.txt",
+                     "# color images\n10.000 rgb/10.000.png\n10.033 rgb/10.033.png\n10.100 rgb/10.100.png\n");
+  testing::WriteText(d / "depth.txt",
+                     "# depth\n10.005 depth/10.005.png\n10.040 depth/10.040.png\n10.300 depth/10.300.png\n");
   testing::WriteText(d / "groundtruth.txt",
                      "# timestamp tx ty tz qx qy qz qw\n10.001 1 2 3 0 0 0 1\n10.034 4 5 6 0 0 0.7071068 0.7071068\n");
   const SessionSource s = OpenTumFolder(d.path());

@@ -182,9 +182,9 @@ TEST(SyntheticScene, SurfacePointsProjectConsistentlyBetweenFrames) {
 
 TEST(SyntheticScene, PresetMedianDepthNearNominal) {
   // Every preset on its trail, plus the loop and stationary sessions the other tests build.
-  const std::pair<const char*, const char*> sessions[] = {{"near", "trail"},   {"middle", "trail"},
-                                                          {"far", "trail"},    {"near", "loop"},
-                                                          {"far", "loop"},     {"middle", "stationary"}};
+  const std::pair<const char*, const char*> sessions[] = {{"near", "trail"}, {"middle", "trail"},
+                                                          {"far", "trail"},  {"near", "loop"},
+                                                          {"far", "loop"},   {"middle", "stationary"}};
   for (const auto& [preset, traj] : sessions) {
     {
       const SyntheticSession& s = Session(preset, traj);
@@ -197,7 +197,8 @@ TEST(SyntheticScene, PresetMedianDepthNearNominal) {
         const double med = Median(z);
         EXPECT_GT(med, 0.75 * nominal) << preset << " " << traj << " frame " << frame << " median " << med;
         EXPECT_LT(med, 1.25 * nominal) << preset << " " << traj << " frame " << frame << " median " << med;
-        if (frame == 15) std::printf("[ info ] %s %s: median depth %.3f m (nominal %.1f)\n", preset, traj, med, nominal);
+        if (frame == 15)
+          std::printf("[ info ] %s %s: median depth %.3f m (nominal %.1f)\n", preset, traj, med, nominal);
       }
     }
   }

@@ -16,7 +16,8 @@ namespace {
 TEST(ParallelForEach, RunsEveryItemIntoItsSlot) {
   omp_set_num_threads(2);
   std::vector<int> out(101, -1);
-  ParallelForEach(101, [&](int i) { out[i] = i * i; }, "loop");
+  ParallelForEach(
+      101, [&](int i) { out[i] = i * i; }, "loop");
   for (int i = 0; i < 101; ++i) EXPECT_EQ(out[i], i * i);
 }
 
@@ -43,7 +44,12 @@ TEST(ParallelForEach, FirstFailureInItemOrderKeepsItsType) {
 TEST(ParallelForEach, OtherExceptionsBecomeInputErrorsNamingTheLoop) {
   omp_set_num_threads(2);
   try {
-    ParallelForEach(3, [](int i) { if (i == 1) throw std::runtime_error("bad pixel"); }, "session/10_frames");
+    ParallelForEach(
+        3,
+        [](int i) {
+          if (i == 1) throw std::runtime_error("bad pixel");
+        },
+        "session/10_frames");
     FAIL() << "no exception";
   } catch (const InputError& e) {
     EXPECT_EQ(e.path(), "session/10_frames");
