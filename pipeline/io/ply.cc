@@ -79,22 +79,18 @@ struct ParsedPly {
   std::string data;  // everything after end_header
 };
 
-ParsedPly Parse(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) throw InputError(path, std::string("cannot open: ") + std::strerror(errno));
-  std::string all((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  if (f.bad()) throw InputError(path, "read error");
-
-  const std::string kEnd = "end_header\n";
-  const size_t end = all.find(kEnd);
-  if (all.compare(0, 4, "ply\n") != 0) throw InputError(path, "not a PLY file (no 'ply' magic line)");
-  if (end == std::string::npos || end > kMaxHeaderBytes)
-    throw InputError(path, "truncated or corrupt PLY header (no 'end_header' line in the first 64 KiB)");
-
-  ParsedPly out;
-  std::istringstream header(all.substr(0, end));
-  std::string line;
+// The header's elements and the vertex properties it declares ("float x", ...), in order.
+struct PlyHeader {
+  size_t num_vertices = 0;
+  size_t num_faces = 0;
+  bool has_faces = false;
   std::vector<std::string> vertex_props;
+};
+
+PlyHeader ParseHeader(const std::string& path, const std::string& text) {
+  PlyHeader out;
+  std::istringstream header(text);
+  std::string line;
   std::string current;  // element being declared
   bool format_ok = false;
   int line_no = 0;
@@ -107,7 +103,7 @@ ParsedPly Parse(const std::string& path) {
     auto bad = [&](const std::string& why) {
       return InputError(path, "header line " + std::to_string(line_no) + " '" + line + "': " + why);
     };
-    if (line_no == 1) continue;  // "ply", checked above
+    if (line_no == 1) continue;  // "ply", checked by the caller
     if (word == "comment" || word == "obj_info" || word.empty()) continue;
     if (word == "format") {
       std::string fmt, ver;
@@ -134,7 +130,7 @@ ParsedPly Parse(const std::string& path) {
       if (current == "vertex") {
         std::string name;
         ls >> name;
-        vertex_props.push_back(type + " " + name);
+        out.vertex_props.push_back(type + " " + name);
       } else if (current == "face") {
         std::string count_type, index_type, name;
         ls >> count_type >> index_type >> name;
@@ -150,7 +146,11 @@ ParsedPly Parse(const std::string& path) {
   }
   if (!format_ok) throw InputError(path, "header has no 'format binary_little_endian 1.0' line");
   if (current.empty()) throw InputError(path, "header declares no vertex element");
+  return out;
+}
 
+// The vertex layout this reader supports: x y z, then optionally nx ny nz, then red green blue.
+Layout LayoutOf(const std::string& path, const std::vector<std::string>& vertex_props) {
   const std::vector<std::string> xyz = {"float x", "float y", "float z"};
   const std::vector<std::string> nxyz = {"float nx", "float ny", "float nz"};
   const std::vector<std::string> rgb = {"uchar red", "uchar green", "uchar blue"};
@@ -163,12 +163,29 @@ ParsedPly Parse(const std::string& path) {
     return true;
   };
   if (!take(xyz)) throw InputError(path, "vertex properties must start with 'float x, y, z'");
-  out.layout.normals = take(nxyz);
-  out.layout.colors = take(rgb);
+  Layout layout;
+  layout.normals = take(nxyz);
+  layout.colors = take(rgb);
   if (k != vertex_props.size())
     throw InputError(
         path, "unsupported vertex property '" + vertex_props[k] + "' (expected x y z [nx ny nz] [red green blue])");
+  return layout;
+}
 
+ParsedPly Parse(const std::string& path) {
+  const std::string all = ReadFileToString(path);
+  const std::string kEnd = "end_header\n";
+  const size_t end = all.find(kEnd);
+  if (all.compare(0, 4, "ply\n") != 0) throw InputError(path, "not a PLY file (no 'ply' magic line)");
+  if (end == std::string::npos || end > kMaxHeaderBytes)
+    throw InputError(path, "truncated or corrupt PLY header (no 'end_header' line in the first 64 KiB)");
+
+  const PlyHeader header = ParseHeader(path, all.substr(0, end));
+  ParsedPly out;
+  out.num_vertices = header.num_vertices;
+  out.num_faces = header.num_faces;
+  out.has_faces = header.has_faces;
+  out.layout = LayoutOf(path, header.vertex_props);
   out.data = all.substr(end + kEnd.size());
   const size_t vertex_bytes = out.num_vertices * out.layout.VertexBytes();
   const size_t face_bytes = out.num_faces * 13;  // 1 count byte + 3 int32 (triangles only)
