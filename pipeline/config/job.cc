@@ -33,11 +33,8 @@ bool SafeSessionName(const std::string& n) {
   return n.find("..") == std::string::npos;
 }
 
-SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& file, const std::string& dir) {
-  const std::string where = "sessions[" + std::to_string(index) + "]";
-  if (!n.IsMap()) throw ConfigError("expected a map with name, source, path", where, file, YamlLine(n));
-  SessionSpec s;
-  s.line = YamlLine(n);
+// Every key of a session map is a known one (the closest known key is suggested).
+void CheckSessionKeys(const YAML::Node& n, const std::string& where, const std::string& file) {
   for (const auto& kv : n) {
     const std::string k = kv.first.as<std::string>();
     if (std::find(kSessionKeys.begin(), kSessionKeys.end(), k) == kSessionKeys.end()) {
@@ -46,6 +43,57 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
                         where + "." + k, file, YamlLine(kv.first));
     }
   }
+}
+
+// `source`: present, known, and implemented.
+std::string ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std::string& key, const std::string& file,
+                        int line) {
+  if (!n["source"]) throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, line);
+  const std::string source = r.Parse<std::string>(n["source"], key + ".source");
+  if (std::find(kSources.begin(), kSources.end(), source) == kSources.end()) {
+    const std::string close = ClosestKey(source, kSources);
+    throw ConfigError("unknown source '" + source + "' (one of tum|sevenscenes|open3d|synthetic|uos_scans|points)" +
+                          (close.empty() ? "" : "; did you mean '" + close + "'?"),
+                      key + ".source", file, YamlLine(n["source"]));
+  }
+  if (std::find(kImplementedSources.begin(), kImplementedSources.end(), source) == kImplementedSources.end())
+    throw ConfigError("source '" + source + "' is not implemented yet (tum|sevenscenes|open3d|synthetic are)",
+                      key + ".source", file, YamlLine(n["source"]));
+  return source;
+}
+
+// `camera`: from_source, or the intrinsics {fx, fy, cx, cy, width, height, distortion}.
+CameraSpec ParseCamera(const YAML::Node& c, const std::string& key, const std::string& file) {
+  CameraSpec camera;
+  if (c.IsScalar() && c.Scalar() == "from_source") {
+    camera.from_source = true;
+  } else if (c.IsMap()) {
+    camera.from_source = false;
+    YamlOptionReader cr(c, key + ".camera", file);
+    CameraFields f{&camera.intrinsics};
+    Visit(cr, f);
+    std::vector<double> dist;
+    cr("distortion", dist, "", "k1 k2 p1 p2 k3 (OpenCV order)");
+    cr.Finish();
+    if (!dist.empty()) {
+      if (dist.size() != 5)
+        throw ConfigError("expected 5 values k1 k2 p1 p2 k3, got " + std::to_string(dist.size()),
+                          key + ".camera.distortion", file, YamlLine(c["distortion"]));
+      std::copy(dist.begin(), dist.end(), camera.intrinsics.distortion.begin());
+    }
+  } else {
+    throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}", key + ".camera",
+                      file, YamlLine(c));
+  }
+  return camera;
+}
+
+SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& file, const std::string& dir) {
+  const std::string where = "sessions[" + std::to_string(index) + "]";
+  if (!n.IsMap()) throw ConfigError("expected a map with name, source, path", where, file, YamlLine(n));
+  SessionSpec s;
+  s.line = YamlLine(n);
+  CheckSessionKeys(n, where, file);
   YamlOptionReader r(n, where, file);
   if (!n["name"]) throw ConfigError("missing (every session needs a name)", where + ".name", file, s.line);
   s.name = r.Parse<std::string>(n["name"], where + ".name");
@@ -54,18 +102,7 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
                           "' is not a plain folder name (letters, digits, _ - . only; no '/', no '..', not hidden)",
                       where + ".name", file, YamlLine(n["name"]));
   const std::string key = "sessions." + s.name;
-  if (!n["source"])
-    throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, s.line);
-  s.source = r.Parse<std::string>(n["source"], key + ".source");
-  if (std::find(kSources.begin(), kSources.end(), s.source) == kSources.end()) {
-    const std::string close = ClosestKey(s.source, kSources);
-    throw ConfigError("unknown source '" + s.source + "' (one of tum|sevenscenes|open3d|synthetic|uos_scans|points)" +
-                          (close.empty() ? "" : "; did you mean '" + close + "'?"),
-                      key + ".source", file, YamlLine(n["source"]));
-  }
-  if (std::find(kImplementedSources.begin(), kImplementedSources.end(), s.source) == kImplementedSources.end())
-    throw ConfigError("source '" + s.source + "' is not implemented yet (tum|sevenscenes|open3d|synthetic are)",
-                      key + ".source", file, YamlLine(n["source"]));
+  s.source = ParseSource(n, r, key, file, s.line);
   if (n["path"]) {
     s.path = AbsolutePath(JoinPath(dir, r.Parse<std::string>(n["path"], key + ".path")));
   } else if (s.source != "synthetic") {
@@ -74,28 +111,7 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
   if (const YAML::Node o = n["optional"]) s.optional = r.Parse<bool>(o, key + ".optional");
   if (s.source != "synthetic" && !DirExists(s.path) && !s.optional)
     throw ConfigError("session folder '" + s.path + "' does not exist", key + ".path", file, YamlLine(n["path"]));
-  if (const YAML::Node c = n["camera"]) {
-    if (c.IsScalar() && c.Scalar() == "from_source") {
-      s.camera.from_source = true;
-    } else if (c.IsMap()) {
-      s.camera.from_source = false;
-      YamlOptionReader cr(c, key + ".camera", file);
-      CameraFields f{&s.camera.intrinsics};
-      Visit(cr, f);
-      std::vector<double> dist;
-      cr("distortion", dist, "", "k1 k2 p1 p2 k3 (OpenCV order)");
-      cr.Finish();
-      if (!dist.empty()) {
-        if (dist.size() != 5)
-          throw ConfigError("expected 5 values k1 k2 p1 p2 k3, got " + std::to_string(dist.size()),
-                            key + ".camera.distortion", file, YamlLine(c["distortion"]));
-        std::copy(dist.begin(), dist.end(), s.camera.intrinsics.distortion.begin());
-      }
-    } else {
-      throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}", key + ".camera",
-                        file, YamlLine(c));
-    }
-  }
+  if (const YAML::Node c = n["camera"]) s.camera = ParseCamera(c, key, file);
   if (const YAML::Node d = n["depth_scale"]) {
     s.depth_scale = r.Parse<double>(d, key + ".depth_scale");
     if (s.depth_scale < 0)
