@@ -8,6 +8,13 @@ job:
   threads: 0                                  # integer, threads, >= 0; OpenMP threads per stage, 0 = all cores
   seed: 42                                    # integer; seed of every random generator, mixed with frame/pair ids
   depth_cache_mb: 1024                        # integer, MB, >= 0; decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)
+  slurm:                                      # cluster submission with recon run --executor slurm (no artifact depends on it)
+    partition: ""                             # string; sbatch --partition; empty = the cluster's default
+    account: ""                               # string; sbatch --account; empty = the user's default
+    time: ""                                  # string; sbatch --time of each array task, e.g. 02:00:00; empty = the partition's default
+    qos: ""                                   # string; sbatch --qos; empty = default
+    cpus_per_task: 0                          # integer, CPUs, >= 0; sbatch --cpus-per-task; 0 = job.threads (1 when that is 0)
+    mem_mb: 0                                 # integer, MB, >= 0; sbatch --mem of each array task; 0 = a per-stage estimate
 sessions:                                     # list, one entry per recorded session
   - name: example                             # string; folder under the workspace: letters, digits, _ - . only
     source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of the folder

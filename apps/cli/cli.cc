@@ -9,6 +9,7 @@
 #include "apps/cli/process_setup.h"
 #include "pipeline/core/error.h"
 #include "pipeline/driver/defaults_yaml.h"
+#include "pipeline/driver/executor.h"
 #include "pipeline/driver/job_runner.h"
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/eval/trajectory_metrics.h"
@@ -88,14 +89,60 @@ StageId StageNamed(const std::string& name, const char* flag) {
   return *id;
 }
 
+// What the executors submitted for the job, by (session, stage) (none for a local job).
+std::map<std::pair<std::string, StageId>, SubmittedTask> SubmittedTasks(const JobSpec& job) {
+  std::map<std::pair<std::string, StageId>, SubmittedTask> out;
+  for (const std::string& name : ExecutorNames())
+    for (const SubmittedTask& t : MakeExecutor(name)->Submitted(job)) out[{t.session, t.stage}] = t;
+  return out;
+}
+
+// "  [slurm 12_0 FAILED exit 1:0 log PATH]" after a stage's status line; a task that ended
+// COMPLETED while the stage is not up to date is flagged (a launch can fail and still report 0:0).
+std::string SubmittedNote(const SubmittedTask& t, Freshness f) {
+  std::string note = "  [" + t.job_id + " " + t.state;
+  const bool ended_badly = !t.Active() && t.state != "COMPLETED";
+  if (ended_badly) note += " exit " + t.exit_code;
+  if (t.state == "COMPLETED" && f != Freshness::kUpToDate) note += " but the stage is not up to date";
+  if (ended_badly || (!t.Active() && f != Freshness::kUpToDate))
+    note += FileExists(t.log) ? " log " + t.log : std::string(" never started");
+  return note + "]";
+}
+
 int PrintStatus(const CommonArgs& a) {
   const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
+  const auto submitted = SubmittedTasks(job);
   for (const SessionSpec* s : SelectSessions(job, a.run.sessions)) {
     std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
-    for (const StageState& st : SessionStatus(job, *s, a.run))
-      std::printf("  %-24s %-12s %s\n", Identity(st.stage).name.c_str(), ToString(st.freshness.state),
-                  st.freshness.reason.c_str());
+    for (const StageState& st : SessionStatus(job, *s, a.run)) {
+      const auto it = submitted.find({s->name, st.stage});
+      const std::string note = it == submitted.end() ? "" : SubmittedNote(it->second, st.freshness.state);
+      std::printf("  %-24s %-12s %s%s\n", Identity(st.stage).name.c_str(), ToString(st.freshness.state),
+                  st.freshness.reason.c_str(), note.c_str());
+    }
   }
+  return kExitOk;
+}
+
+// `recon run --executor NAME` and the cluster settings (the same keys as job.slurm).
+struct ExecutorArgs {
+  std::string name = "local";
+  ExecutorSettings settings;
+};
+void AddExecutorFlags(CLI::App* run, ExecutorArgs* e) {
+  run->add_option("--executor", e->name, "where the stages run: local (default) or slurm (one job array per stage)");
+  run->add_option("--partition", e->settings.slurm.partition, "slurm: partition (= job.slurm.partition)");
+  run->add_option("--account", e->settings.slurm.account, "slurm: account (= job.slurm.account)");
+  run->add_option("--time", e->settings.slurm.time, "slurm: time limit per array task (= job.slurm.time)");
+  run->add_option("--qos", e->settings.slurm.qos, "slurm: quality of service (= job.slurm.qos)");
+  run->add_flag("--wait", e->settings.wait, "slurm: wait until every submitted task has ended");
+}
+
+int CancelSubmitted(const CommonArgs& a) {
+  const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
+  int n = 0;
+  for (const std::string& name : ExecutorNames()) n += MakeExecutor(name)->Cancel(job);
+  std::printf("cancelled %d queued or running task%s\n", n, n == 1 ? "" : "s");
   return kExitOk;
 }
 
@@ -128,7 +175,8 @@ int ReconMain(int argc, char** argv) {
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
-  CommonArgs run_args, status_args;
+  CommonArgs run_args, status_args, cancel_args;
+  ExecutorArgs exec_args;
   std::string until, from, only;
   CLI::App* run = app.add_subcommand("run", "run the stages for every session, skipping those up to date");
   AddCommon(run, &run_args, true);
@@ -137,6 +185,10 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--only", only, "run just this stage");
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
+  AddExecutorFlags(run, &exec_args);
+  CLI::App* cancel = app.add_subcommand("cancel", "cancel the job's cluster tasks that are still queued or running");
+  cancel->add_option("job", cancel_args.job_file, "job file (YAML)")->required();
+  cancel->add_option("--set", cancel_args.sets, "override a job key (as given to recon run)");
   AddAliases(run, &run_args, AllStageDefs());
   AddAliases(status, &status_args, AllStageDefs());
   std::string eval_est, eval_gt, eval_json;
@@ -166,6 +218,7 @@ int ReconMain(int argc, char** argv) {
     }
     if (stages->parsed()) return PrintStages();
     if (status->parsed()) return PrintStatus(status_args);
+    if (cancel->parsed()) return CancelSubmitted(cancel_args);
     const JobSpec job = LoadCheckedJob(run_args.job_file, run_args.sets);
     StageId a = StageTable().front().id, b = StageTable().back().id;
     if (!only.empty()) {
@@ -175,7 +228,8 @@ int ReconMain(int argc, char** argv) {
     if (!from.empty()) a = StageNamed(from, "--from");
     if (!until.empty()) b = StageNamed(until, "--until");
     if (StageIndex(a) > StageIndex(b)) throw ConfigError("--from " + from + " comes after --until " + until, "--from");
-    return RunStages(job, run_args.run, a, b);
+    exec_args.settings.overrides = run_args.sets;
+    return MakeExecutor(exec_args.name, exec_args.settings)->Run(job, run_args.run, a, b);
   });
 }
 

@@ -28,12 +28,32 @@ namespace recon {
 
 constexpr int kJobSchemaVersion = 1;
 
+// Cluster submission (`recon run --executor slurm`, pipeline/driver/slurm_executor.h). Read only
+// by the submitting command; no stage reads them, so they never change an artifact.
+struct SlurmOptions {
+  std::string partition;  // sbatch --partition; "" = the cluster's default
+  std::string account;    // sbatch --account; ""  = the user's default
+  std::string time;       // sbatch --time per array task (e.g. "02:00:00"); "" = the partition's default
+  std::string qos;        // sbatch --qos; "" = default
+  int cpus_per_task = 0;  // 0 = job.threads (1 when that is 0: a node's core count is unknown at submission)
+  int mem_mb = 0;         // MB per array task; 0 = the per-stage estimate of the executor
+};
+template <class V> void Visit(V& v, SlurmOptions& o) {
+  v("partition", o.partition, "", "sbatch --partition; empty = the cluster's default");
+  v("account", o.account, "", "sbatch --account; empty = the user's default");
+  v("time", o.time, "", "sbatch --time of each array task, e.g. 02:00:00; empty = the partition's default");
+  v("qos", o.qos, "", "sbatch --qos; empty = default");
+  v("cpus_per_task", o.cpus_per_task, "CPUs", "sbatch --cpus-per-task; 0 = job.threads (1 when that is 0)", Min(0));
+  v("mem_mb", o.mem_mb, "MB", "sbatch --mem of each array task; 0 = a per-stage estimate", Min(0));
+}
+
 struct JobOptions {
   std::string name = "job";             // label in reports
   std::string workspace = "workspace";  // output root; relative to the job file's folder
   int threads = 0;                      // OpenMP threads for every stage, 0 = all cores
   int64_t seed = 42;                    // seed of every random generator (mixed with item ids)
   int depth_cache_mb = 1024;            // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
+  SlurmOptions slurm;                   // only for --executor slurm
 };
 template <class V> void Visit(V& v, JobOptions& o) {
   v("name", o.name, "", "job label used in reports");
@@ -42,6 +62,7 @@ template <class V> void Visit(V& v, JobOptions& o) {
   v("seed", o.seed, "", "seed of every random generator, mixed with frame/pair ids");
   v("depth_cache_mb", o.depth_cache_mb, "MB",
     "decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)", Min(0));
+  v.Section("slurm", o.slurm, "cluster submission with recon run --executor slurm (no artifact depends on it)");
 }
 
 // Camera of a session: "from_source" (default) or explicit values.
