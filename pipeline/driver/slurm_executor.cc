@@ -141,6 +141,12 @@ void CheckSubmittable(const JobSpec& job, const SlurmOptions& slurm) {
     if (!Trim(n).empty()) nodes.push_back(Trim(n));
   const std::string why = WorkspaceNotSharedReason(ws, OnTmpfs(ExistingAncestor(ws)), nodes, ThisHostNames());
   if (!why.empty()) throw ConfigError(why, "job.workspace", job.file);
+  const int max_array = Shell("scontrol show config", &out) == 0 ? ParseMaxArraySize(out) : 0;
+  if (max_array > 0 && job.sessions.size() > static_cast<size_t>(max_array))
+    throw ConfigError("the job has " + std::to_string(job.sessions.size()) +
+                          " sessions, but the cluster's MaxArraySize is " + std::to_string(max_array) +
+                          " (array task ids are session positions): split the sessions over several job files",
+                      "sessions", job.file);
 }
 
 int MemoryBaseMb(StageId stage) {
@@ -285,6 +291,19 @@ std::string WorkspaceNotSharedReason(const std::string& workspace, bool on_tmpfs
   return "the workspace " + workspace + " " + local_why + ", but the tasks run on " +
          (others.empty() ? std::string("nodes sinfo did not list") : "other nodes (" + Join(others, ", ") + ")") +
          ", which cannot see it: put job.workspace on a filesystem every node mounts (e.g. /home, /scratch)";
+}
+
+int ParseMaxArraySize(const std::string& text) {
+  for (const std::string& line : Split(text, '\n')) {
+    const size_t eq = line.find('=');
+    if (eq == std::string::npos || Trim(line.substr(0, eq)) != "MaxArraySize") continue;
+    try {
+      return std::stoi(Trim(line.substr(eq + 1)));
+    } catch (const std::exception&) {
+      return 0;
+    }
+  }
+  return 0;
 }
 
 std::map<std::string, TaskState> ParseScontrolJobs(const std::string& text) {

@@ -69,6 +69,10 @@ std::string TaskLogPath(const std::string& submission_dir, StageId stage, int ta
 std::string WorkspaceNotSharedReason(const std::string& workspace, bool on_tmpfs, const std::vector<std::string>& nodes,
                                      const std::vector<std::string>& this_host_names);
 
+// MaxArraySize from `scontrol show config` ("MaxArraySize = 1001"); 0 when absent. Array task ids
+// must be below it, and ours are the sessions' positions in the job.
+int ParseMaxArraySize(const std::string& scontrol_config);
+
 // Task states from `scontrol -o show job ID` lines (ArrayJobId, ArrayTaskId, JobState, ExitCode)
 // or `sacct -n -P -X -o JobID,State,ExitCode` lines ("123_4|FAILED|1:0"); key "<array job>_<task>".
 struct TaskState {

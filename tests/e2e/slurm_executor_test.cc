@@ -8,7 +8,9 @@
 // its exit code and log, a second submission after the fix runs s2 only, and every artifact is
 // byte-identical to the local run (benchmarks/refactor/compare_workspaces.sh masks timings). The
 // outputs are checked, not only the job states (a task can end COMPLETED 0:0 without running).
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <sys/file.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -52,6 +54,9 @@ std::string StatusLine(const std::string& status, const std::string& session, co
 class SlurmExecutor : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
+    // ctest runs each test in its own process, maybe at once: one at a time owns the cluster.
+    lock_fd_ = open("/tmp/recon-slurm-test.lock", O_CREAT | O_RDWR, 0666);
+    if (lock_fd_ >= 0) flock(lock_fd_, LOCK_EX);
     setenv("SLURM_CONF", (kScripts + "/slurm.conf").c_str(), 1);  // the recon commands' sbatch, squeue, ...
     std::string out;
     if (testing::RunCommand(kScripts + "/slurm_ci.sh install", &out) != 0) {
@@ -65,6 +70,7 @@ class SlurmExecutor : public ::testing::Test {
   static void TearDownTestSuite() {
     std::string out;
     if (started_) testing::RunCommand(kScripts + "/slurm_ci.sh stop", &out);
+    if (lock_fd_ >= 0) close(lock_fd_);  // releases the lock
   }
   void SetUp() override {
     if (!skip_.empty()) GTEST_SKIP() << skip_;
@@ -81,6 +87,7 @@ class SlurmExecutor : public ::testing::Test {
   }
   static inline std::string skip_;
   static inline bool started_ = false;
+  static inline int lock_fd_ = -1;
 };
 
 // s2's rendered source goes to blocked/src: a file named `blocked` makes its extract_frames fail.

@@ -172,6 +172,11 @@ TEST(SlurmWorkspace, ANodeLocalWorkspaceIsRefusedUnlessTheOnlyNodeIsThisHost) {
   EXPECT_EQ(WorkspaceNotSharedReason("/tmpdata/ws", false, {"node01"}, me), "") << "only /tmp itself is local";
 }
 
+TEST(SlurmStates, MaxArraySizeFromTheClusterConfig) {
+  EXPECT_EQ(ParseMaxArraySize("MaxArraySize            = 1001\nMaxJobCount             = 10000\n"), 1001);
+  EXPECT_EQ(ParseMaxArraySize("MaxJobCount = 10000\n"), 0);
+}
+
 // Lines as Slurm 22.05 prints them (scontrol -o show job; sacct -n -P -X -o JobID,State,ExitCode).
 TEST(SlurmStates, ScontrolAndSacctLinesGiveEachTasksStateAndExitCode) {
   const std::map<std::string, TaskState> sc = ParseScontrolJobs(
