@@ -8,6 +8,7 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <set>
 #include <sstream>
@@ -135,7 +136,15 @@ void CheckSubmittable(const JobSpec& job, const SlurmOptions& slurm) {
   if (job.FindSession("slurm"))
     throw ConfigError("a session named 'slurm' would share <workspace>/slurm with the executor's files",
                       "sessions.slurm", job.file);
-  Shell("sinfo -h -N -o %N" + (slurm.partition.empty() ? std::string() : " -p " + Quote(slurm.partition)), &out);
+  const std::string sinfo =
+      "sinfo -h -N -o %N" + (slurm.partition.empty() ? std::string() : " -p " + Quote(slurm.partition));
+  if (Shell(sinfo, &out) != 0) {
+    Shell(sinfo, &out, true);
+    const char* conf = std::getenv("SLURM_CONF");
+    throw ConfigError(
+        "sinfo failed (is slurmctld reachable? SLURM_CONF=" + std::string(conf ? conf : "unset") + "): " + Trim(out),
+        "--executor");
+  }
   std::vector<std::string> nodes;
   for (const std::string& n : Split(out, '\n'))
     if (!Trim(n).empty()) nodes.push_back(Trim(n));
