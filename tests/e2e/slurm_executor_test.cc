@@ -141,6 +141,7 @@ TEST_F(SlurmExecutor, AFailedSessionIsReportedTheOtherCompletesAndTheResubmitRun
   ASSERT_NE(log_at, std::string::npos) << status;
   const std::string log = failed.substr(log_at + 5, failed.rfind(']') - log_at - 5);
   EXPECT_NE(testing::ReadText(log).find(d / "blocked"), std::string::npos) << log << " names the blocking file";
+  EXPECT_NE(testing::ReadText(log).find(", 1 CPUs"), std::string::npos) << "-c from job.threads: 1";
   EXPECT_NE(StatusLine(status, "s2", "fuse_map").find("CANCELLED"), std::string::npos) << status;
   EXPECT_FALSE(FileExists(d / "ws/s2/10_frames/manifest.yaml"));
 
