@@ -1,0 +1,139 @@
+#include "pipeline/optim/scan_registration.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "pipeline/core/error.h"
+#include "tests/support/feature_points.h"
+
+namespace recon {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+// A loop of sparse feature-point images (seed 001 scenario d): a ring of objects, the sensor going
+// once round it and seeing its first images again at the end.
+struct Loop {
+  std::vector<Rigid3d> truth;     // world_from_scan, first = identity
+  std::vector<Rigid3d> odometry;  // truth with a random error per step (accumulating)
+  std::vector<RegistrationCloud> scans;
+};
+
+Loop MakeLoop(int count, uint64_t seed) {
+  testing::FeatureWorldOptions w;
+  w.ring = true;
+  w.ring_radius_m = 5.0;
+  w.seed = seed;
+  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
+  const std::vector<Rigid3d> path = testing::PathPoses(w, count, 2 * M_PI * w.ring_radius_m / count);
+  Loop l;
+  testing::FeatureViewOptions v;
+  v.max_range_m = 3.5;
+  v.noise_sigma_m = 0.01;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0, 1);
+  Rigid3d odo;
+  for (int k = 0; k < count; ++k) {
+    v.seed = seed * 1000 + k;
+    l.scans.push_back(RegistrationCloud{testing::ViewFeatureWorld(world, path[k], v), {}});
+    l.truth.push_back(path[0].Inverse() * path[k]);
+    if (k > 0) {
+      const Rigid3d step = l.truth[k - 1].Inverse() * l.truth[k];
+      const Rigid3d err(Eigen::Quaterniond(Eigen::AngleAxisd(2.0 * kDeg * n(rng), Eigen::Vector3d::UnitZ())),
+                        Eigen::Vector3d(0.05 * n(rng), 0.05 * n(rng), 0.01 * n(rng)));
+      odo = odo * step * err;
+    }
+    l.odometry.push_back(odo);
+  }
+  return l;
+}
+
+double MaxPositionErrorM(const std::vector<Rigid3d>& est, const std::vector<Rigid3d>& truth) {
+  double e = 0;
+  for (size_t k = 0; k < est.size(); ++k) e = std::max(e, (est[k].translation - truth[k].translation).norm());
+  return e;
+}
+
+ScanSequenceOptions SparseOptions(ScanSequenceMode mode, bool relax) {
+  ScanSequenceOptions o;
+  o.mode = mode;
+  o.relax = relax;
+  o.icp.method = IcpMethod::kPointToPoint;
+  o.icp.max_correspondence_distance_m = 0.1;
+  o.relaxation.icp = o.icp;
+  o.relaxation.min_overlap = 0.2;
+  return o;
+}
+
+TEST(ScanRegistration, RelaxationReducesTheLoopErrorOfPairwiseAndMetascan) {
+  const Loop l = MakeLoop(16, 21);
+  for (const RegistrationCloud& s : l.scans) ASSERT_GE(s.size(), 250u);
+  const double odo_err = MaxPositionErrorM(l.odometry, l.truth);
+  for (ScanSequenceMode mode : {ScanSequenceMode::kPairwise, ScanSequenceMode::kMetascan}) {
+    const ScanSequenceResult seq = RegisterScanSequence(l.scans, l.odometry, SparseOptions(mode, false));
+    const ScanSequenceResult rel = RegisterScanSequence(l.scans, l.odometry, SparseOptions(mode, true));
+    const double seq_err = MaxPositionErrorM(seq.world_from_scan, l.truth);
+    const double rel_err = MaxPositionErrorM(rel.world_from_scan, l.truth);
+    SCOPED_TRACE(ScanSequenceModeChoices().NameOf(mode));
+    EXPECT_EQ(seq.world_from_scan.size(), l.scans.size());
+    EXPECT_EQ(seq.world_from_scan[0].ToMatrix(), Eigen::Matrix4d::Identity());
+    EXPECT_EQ(rel.world_from_scan[0].ToMatrix(), Eigen::Matrix4d::Identity());
+    EXPECT_TRUE(rel.relaxation.converged) << rel.relaxation.rounds << " rounds";
+    // The loop closes: the last scan has an edge to the first.
+    bool closes = false;
+    for (const FramePair& p : rel.relaxation.edges) closes = closes || (p.i == 0 && p.j + 1 == l.scans.size());
+    EXPECT_TRUE(closes);
+    EXPECT_LT(rel_err, 0.6 * seq_err) << "odometry " << odo_err << " sequential " << seq_err << " relaxed " << rel_err;
+    EXPECT_LT(rel_err, 0.05);
+    std::printf("%s: odometry %.4f m, sequential %.4f m, relaxed %.4f m (%d rounds, %zu edges)\n",
+                ScanSequenceModeChoices().NameOf(mode).c_str(), odo_err, seq_err, rel_err, rel.relaxation.rounds,
+                rel.relaxation.edges.size());
+  }
+}
+
+TEST(ScanRegistration, SequenceWithoutOdometryUsesGlobalRegistration) {
+  // Three images, 1 m and 40 degrees apart: no usable guess without odometry.
+  testing::FeatureWorldOptions w;
+  w.length_m = 4.0;
+  w.seed = 31;
+  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
+  std::vector<Rigid3d> truth;
+  std::vector<RegistrationCloud> scans;
+  testing::FeatureViewOptions v;
+  v.max_range_m = 10.0;
+  for (int k = 0; k < 3; ++k) {
+    truth.emplace_back(Eigen::Quaterniond(Eigen::AngleAxisd(40.0 * kDeg * k, Eigen::Vector3d::UnitZ())),
+                       Eigen::Vector3d(1.5 + 0.5 * k, 0, 0.5));
+    v.seed = 100 + k;
+    scans.push_back(RegistrationCloud{testing::ViewFeatureWorld(world, truth[k], v), {}});
+  }
+  ScanSequenceOptions o = SparseOptions(ScanSequenceMode::kMetascan, true);
+  o.icp.max_correspondence_distance_m = 0.05;
+  o.global_initial = true;
+  o.global.icp = o.icp;
+  const ScanSequenceResult r = RegisterScanSequence(scans, {}, o);
+  ASSERT_EQ(r.world_from_scan.size(), 3u);
+  for (int k = 1; k < 3; ++k) {
+    const Rigid3d t = truth[0].Inverse() * truth[k];
+    EXPECT_EQ(r.initial_guess[k], "global");
+    EXPECT_LT((r.world_from_scan[k].translation - t.translation).norm(), 0.01) << k;
+    EXPECT_LT((r.world_from_scan[k].Inverse() * t).AngleRad() / kDeg, 0.3) << k;
+  }
+}
+
+TEST(ScanRegistration, CheckNamesKeysAndSizes) {
+  ScanRelaxationOptions o;
+  o.min_overlap = 0;
+  try {
+    o.Check();
+    FAIL() << "no ConfigError";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("relaxation.min_overlap"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(RelaxScans({RegistrationCloud(), RegistrationCloud()}, {Rigid3d()}, ScanRelaxationOptions()),
+               InputError);
+}
+
+}  // namespace
+}  // namespace recon
