@@ -72,6 +72,12 @@ if(RECON_WITH_PCL AND TARGET recon_registration)
   target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(recon_registration PUBLIC RECON_WITH_PCL=1)
 endif()
+# The laser scan readers (pipeline/sources/laser_scan.cc) read .pcd and .ply through PCL I/O.
+if(RECON_WITH_PCL AND TARGET recon_sources)
+  target_include_directories(recon_sources SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(recon_sources PRIVATE ${PCL_LIBRARIES})
+  target_compile_definitions(recon_sources PRIVATE RECON_SOURCES_WITH_PCL=1)
+endif()
 
 # Stages: one library per row of pipeline/stage/stage_table.h (stages/<stage>/*.cc); above them the
 # driver (job runner, status, defaults) and the command-line front doors (apps/).

@@ -14,6 +14,7 @@
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "pipeline/sources/laser_scan.h"
 
 namespace recon {
 namespace fs = std::filesystem;
@@ -98,6 +99,8 @@ Eigen::Matrix<double, N, N> ReadMatrix(std::istream& in, const std::string& path
   return m;
 }
 
+}  // namespace
+
 std::vector<std::string> SortedFiles(const std::string& dir) {
   std::vector<std::string> out;
   if (!DirExists(dir)) return out;
@@ -106,8 +109,6 @@ std::vector<std::string> SortedFiles(const std::string& dir) {
   std::sort(out.begin(), out.end());
   return out;
 }
-
-}  // namespace
 
 std::vector<std::pair<size_t, size_t>> AssociateTimestamps(const std::vector<double>& a, const std::vector<double>& b,
                                                            double max_dt_s) {
@@ -334,6 +335,9 @@ SessionSource OpenSession(const std::string& type, const std::string& root, cons
   if (type == "tum") return OpenTumFolder(root, opts);
   if (type == "sevenscenes") return OpenSevenScenesFolder(root, opts);
   if (type == "open3d") return OpenOpen3dFolder(root, opts);
+  if (type == "uos" || type == "uos_scans") return OpenUosFolder(root);
+  if (type == "clouds") return OpenCloudFolder(root);
+  if (type == "points") return OpenPointsFolder(root);
   throw ConfigError("no folder loader for source '" + type + "'", "source");
 }
 

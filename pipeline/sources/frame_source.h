@@ -32,6 +32,10 @@ struct FrameRecord {
   std::string color_path;                 // absolute or relative to the process cwd
   std::string depth_path;
   std::optional<Rigid3d> world_from_cam;  // reference pose, when the source has ground truth
+  // Laser sources (laser_scan.h): the scan file (colour and depth paths empty) and the odometry
+  // pose the source ships (uos .pose), both sensor-to-world, metres.
+  std::string scan_path;
+  std::optional<Rigid3d> odometry_world_from_cam;
 };
 
 struct SessionSource {
@@ -41,6 +45,7 @@ struct SessionSource {
   double depth_scale = 5000.0;           // raw depth units per metre (TUM 5000, 7-Scenes/Open3D 1000)
   std::vector<FrameRecord> frames;       // in capture order
   bool has_ground_truth = false;         // some frames have world_from_cam (motion capture can have gaps)
+  bool laser = false;                    // frames are 3-D scans (FrameRecord::scan_path): uos, clouds, points
 };
 
 struct SourceOptions {
@@ -50,8 +55,12 @@ struct SourceOptions {
 SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts = {});
 SessionSource OpenSevenScenesFolder(const std::string& root, const SourceOptions& opts = {});
 SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions& opts = {});
-// Dispatch on type ("tum" | "sevenscenes" | "open3d"); throws ConfigError on an unknown type.
+// Dispatch on type ("tum" | "sevenscenes" | "open3d", and the laser sources of laser_scan.h: "uos"
+// (alias "uos_scans") | "clouds" | "points"); throws ConfigError on an unknown type.
 SessionSource OpenSession(const std::string& type, const std::string& root, const SourceOptions& opts = {});
+
+// Regular files of dir sorted by name (empty when dir is missing).
+std::vector<std::string> SortedFiles(const std::string& dir);
 
 // Colour as CV_8UC3 BGR; throws InputError when missing or undecodable. The pipeline's one colour
 // reader, ReadColorImage (pipeline/io/color_image.h), under the sources' name.
