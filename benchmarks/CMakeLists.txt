@@ -38,3 +38,7 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/peers/CMakeLists.txt)
   add_subdirectory(peers)
 endif()
+# The slam6d scenarios report ATE through eval/trajectory_metrics.h.
+if(TARGET optim_slam6d_scenarios)
+  target_link_libraries(optim_slam6d_scenarios PRIVATE recon_eval)
+endif()

@@ -83,6 +83,12 @@ IcpResult RefineIcpDepth(const cv::Mat& source_depth_m, const Intrinsics& source
                          const cv::Mat& target_depth_m, const Intrinsics& target_intrinsics,
                          const Rigid3d& initial_target_from_source, const IcpOptions& options);
 
+// The score above (fitness, inlier RMSE, information) of a given transform, without iterating:
+// e.g. to compare a reference transform with an ICP result on the same clouds and radius.
+// Point-to-plane (options.method) estimates target normals as RefineIcp does.
+IcpResult ScoreAlignment(const RegistrationCloud& source, const RegistrationCloud& target,
+                         const Rigid3d& target_from_source, const IcpOptions& options);
+
 // Metascan (seed 001): registers source (camera frame) against the union of registered_world
 // clouds (world frame), voxel-downsampled with options.cloud.voxel_size_m when > 0. The result's
 // target_from_source is world_from_source.

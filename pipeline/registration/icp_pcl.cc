@@ -325,6 +325,19 @@ IcpResult RefineIcpDepth(const cv::Mat& source_depth_m, const Intrinsics& source
   return RefineIcp(source, target, initial_target_from_source, o);
 }
 
+IcpResult ScoreAlignment(const RegistrationCloud& source, const RegistrationCloud& target_in,
+                         const Rigid3d& target_from_source, const IcpOptions& o) {
+  o.Check();
+  const RegistrationCloud target = o.method == IcpMethod::kPointToPlane ? WithNormals(target_in) : target_in;
+  IcpResult r;
+  r.status = "scored";
+  r.target_from_source = target_from_source;
+  r.num_source_points = static_cast<int>(source.size());
+  r.num_target_points = static_cast<int>(target.size());
+  Score(source, target, o, &r);
+  return r;
+}
+
 IcpResult RefineIcpMetascan(const RegistrationCloud& source, const std::vector<RegistrationCloud>& registered_world,
                             const Rigid3d& initial_world_from_source, const IcpOptions& o) {
   RegistrationCloud world = MergeClouds(registered_world);
