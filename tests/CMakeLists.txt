@@ -41,6 +41,10 @@ foreach(t correspondence_chain_test correspondence_quality_test retrieval_loop_v
     target_link_libraries(${t} PRIVATE recon_synthetic_pair)
   endif()
 endforeach()
+# Global registration is checked on a real scan read by sources/laser_scan.h.
+if(TARGET registration_global_registration_test)
+  target_link_libraries(registration_global_registration_test PRIVATE recon_sources)
+endif()
 
 # End-to-end tests: run stage libraries and executables on synthetic and shared real data.
 file(GLOB e2e_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/e2e/*_test.cc)

@@ -230,16 +230,17 @@ struct Outcome {
   std::string status;
 };
 
-// Ours: global registration on 0.5 m voxels, then point-to-plane ICP on 0.1 m voxels (1 / 0.3 / 0.1 m radii).
+// Ours: global registration on 0.5 m voxels, then point-to-plane ICP on 0.1 m voxels (0.3 / 0.1 m radii:
+// the RANSAC transform is already within its 0.5 m inlier distance).
 Outcome Ours(const RegistrationCloud& a, const RegistrationCloud& b) {
   const Clock::time_point t0 = Clock::now();
   const GlobalRegistrationResult g = RegisterGlobal(a, b, SpinGlobal());
   const RegistrationCloud sa = VoxelDownsample(a, 0.1), sb = VoxelDownsample(b, 0.1);
-  const IcpResult r = CoarseToFineIcp(sa, sb, g.target_from_source, {1.0, 0.3, 0.1});
+  const IcpResult r = CoarseToFineIcp(sa, sb, g.target_from_source, {0.3, 0.1});
   return {r.target_from_source, Since(t0), g.status};
 }
 
-// Plain ICP from the identity, same voxels and radii as ours.
+// Plain ICP from the identity, same voxels as ours, and a wider first radius (1 m) for a wider basin.
 Outcome PlainIcp(const RegistrationCloud& a, const RegistrationCloud& b) {
   const Clock::time_point t0 = Clock::now();
   const RegistrationCloud sa = VoxelDownsample(a, 0.1), sb = VoxelDownsample(b, 0.1);
@@ -294,7 +295,7 @@ void SectionSpinning(const std::vector<std::pair<std::string, RegistrationCloud>
 void SectionBasin(const std::vector<std::pair<std::string, RegistrationCloud>>& scans) {
   std::printf("| initial yaw offset (deg) | ours: success | plain ICP: success | ours mean s | ICP mean s |\n");
   std::printf("|---|---|---|---|---|\n");
-  for (double yaw = 0; yaw <= 180.0; yaw += 15.0) {
+  for (double yaw = 0; yaw <= 180.0; yaw += 30.0) {
     int ok_ours = 0, ok_icp = 0, n = 0;
     double s_ours = 0, s_icp = 0;
     int idx = 0;

@@ -2,8 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include "pipeline/core/error.h"
+#include "pipeline/sources/laser_scan.h"
 #include "tests/support/feature_points.h"
+#include "tests/support/test_support.h"
 
 namespace recon {
 namespace {
@@ -89,6 +93,37 @@ TEST(GlobalRegistration, UnrelatedCloudsAreNotReportedAsSuccess) {
   RegistrationCloud tiny;
   tiny.points = {{0, 0, 1}, {1, 0, 1}};
   EXPECT_EQ(RegisterGlobal(tiny, tiny, o).status, "too_few_points");
+}
+
+TEST(GlobalRegistration, KittiScanAgainstItsCopyTurned150DegreesAboutTheVertical) {
+  // No consecutive real scans: the scan against an independently subsampled, noised and moved copy
+  // of itself (the motion is the truth), from no initial guess.
+  RECON_REQUIRE_DATASET(dir, "kitti_object_velodyne_camera");
+  const LaserScan scan = ReadKittiBin(dir + "/velodyne/000000.bin");
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> u(0, 1);
+  std::normal_distribution<double> n(0, 0.01);
+  RegistrationCloud a, b;
+  for (size_t i = 0; i < scan.size(); ++i) {
+    const Eigen::Vector3d p = scan.points[i].cast<double>() + Eigen::Vector3d(n(rng), n(rng), n(rng));
+    (u(rng) < 0.5 ? a : b).points.push_back(p);
+  }
+  const Rigid3d truth = Motion(150.0, Eigen::Vector3d(0.02, 0, 1), Eigen::Vector3d(1.0, 0.3, 0.05));
+  a = VoxelDownsample(a, 0.2);
+  b = TransformCloud(VoxelDownsample(b, 0.2), truth);
+  GlobalRegistrationOptions o;
+  o.voxel_size_m = 0.5;
+  o.normal_radius_m = 1.0;
+  o.feature_radius_m = 2.5;
+  o.normal_viewpoint = NormalViewpoint::kOrigin;
+  o.mutual_filter = true;
+  o.inlier_distance_m = 0.5;
+  o.icp.max_correspondence_distance_m = 0.3;
+  o.icp.max_iterations = 50;
+  const GlobalRegistrationResult r = RegisterGlobal(a, b, o);
+  EXPECT_TRUE(r.success) << r.status;
+  EXPECT_LT(TransErrM(r.target_from_source, truth), 0.03);
+  EXPECT_LT(RotErrDeg(r.target_from_source, truth), 0.3);
 }
 
 TEST(GlobalRegistration, CheckNamesKeys) {
