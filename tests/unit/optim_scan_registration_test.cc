@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <omp.h>
+
 #include <random>
 
 #include "pipeline/core/error.h"
@@ -133,6 +135,36 @@ TEST(ScanRegistration, CheckNamesKeysAndSizes) {
   }
   EXPECT_THROW(RelaxScans({RegistrationCloud(), RegistrationCloud()}, {Rigid3d()}, ScanRelaxationOptions()),
                InputError);
+}
+
+TEST(ScanRegistration, RelaxationIsTheSameWithOneAndTwoThreads) {
+  const Loop l = MakeLoop(8, 22);
+  const ScanSequenceOptions o = SparseOptions(ScanSequenceMode::kPairwise, true);
+  omp_set_num_threads(1);
+  const ScanSequenceResult r1 = RegisterScanSequence(l.scans, l.odometry, o);
+  omp_set_num_threads(2);
+  const ScanSequenceResult r2 = RegisterScanSequence(l.scans, l.odometry, o);
+  ASSERT_EQ(r1.world_from_scan.size(), r2.world_from_scan.size());
+  for (size_t k = 0; k < r1.world_from_scan.size(); ++k)
+    EXPECT_EQ(r1.world_from_scan[k].ToMatrix(), r2.world_from_scan[k].ToMatrix()) << k;
+}
+
+TEST(ScanRegistration, OptionsRoundTripThroughYaml) {
+  ScanSequenceOptions o;
+  o.mode = ScanSequenceMode::kPairwise;
+  o.global_initial = true;
+  o.global.normal_viewpoint = NormalViewpoint::kOrigin;
+  o.global.feature_radius_m = 1.5;
+  o.relaxation.min_overlap = 0.4;
+  const std::string yaml = OptionsToYaml(o);
+  ScanSequenceOptions back;
+  ReadOptions(YAML::Load(yaml), "scan_sequence", "test.yaml", &back);
+  EXPECT_EQ(OptionsToYaml(back), yaml);
+  EXPECT_EQ(back.mode, ScanSequenceMode::kPairwise);
+  EXPECT_EQ(back.global.normal_viewpoint, NormalViewpoint::kOrigin);
+  EXPECT_DOUBLE_EQ(back.global.feature_radius_m, 1.5);
+  EXPECT_DOUBLE_EQ(back.relaxation.min_overlap, 0.4);
+  EXPECT_FALSE(ListOptions("scan_sequence", o).empty());
 }
 
 }  // namespace
