@@ -237,6 +237,11 @@ Outcome Ours(const RegistrationCloud& a, const RegistrationCloud& b) {
   const GlobalRegistrationResult g = RegisterGlobal(a, b, SpinGlobal());
   const RegistrationCloud sa = VoxelDownsample(a, 0.1), sb = VoxelDownsample(b, 0.1);
   const IcpResult r = CoarseToFineIcp(sa, sb, g.target_from_source, {0.3, 0.1});
+  if (std::getenv("RECON_BENCH_VERBOSE"))
+    std::fprintf(stderr,
+                 "ours: features %.2f s (%d / %d keypoints, %d matches), RANSAC %.2f s (%d samples), total %.2f s\n",
+                 g.feature_seconds, g.num_source_keypoints, g.num_target_keypoints, g.num_correspondences,
+                 g.ransac_seconds, g.ransac_iterations, Since(t0));
   return {r.target_from_source, Since(t0), g.status};
 }
 
