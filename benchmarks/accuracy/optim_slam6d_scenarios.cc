@@ -6,6 +6,9 @@
 // the final pose's drift (first image = world, no alignment), and the worst position error,
 // averaged over the seeds.
 //   build/bench/optim_slam6d_scenarios [seeds=5]
+#include <algorithm>
+#include <array>
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -170,5 +173,48 @@ int main(int argc, char** argv) {
                   Scenarios(1)[i].scans.size(), odo.c_str(), method[c], relax[c], r.ate_cm, r.drift_cm, r.drift_deg,
                   r.worst_cm, r.edges, r.rounds, r.seconds);
     }
+  // Global registration of one sparse image against a moved copy (independent subsample and noise)
+  // without an initial guess: success rate (within 1 cm / 0.5 deg) against the rotation angle.
+  std::printf(
+      "\n| rotation (deg, axis (0.2, -0.3, 1)) | global + ICP: within 1 cm / 0.5 deg | median error (cm / deg) | mean "
+      "s |\n");
+  std::printf("|---|---|---|---|\n");
+  for (double angle : {0.0, 28.0, 60.0, 90.0, 134.0, 180.0}) {
+    int ok = 0;
+    std::vector<double> et, er;
+    double secs = 0;
+    const int trials = 4 * seeds;
+    for (int t = 0; t < trials; ++t) {
+      testing::FeatureWorldOptions w;
+      w.length_m = 2.5;
+      w.width_m = 2.5;
+      w.seed = 500 + t;
+      const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
+      testing::FeatureViewOptions v;
+      v.max_range_m = 10.0;
+      v.noise_sigma_m = 0.01;
+      const Rigid3d sensor(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1.25, 0, 0.5));
+      const Rigid3d truth(
+          Eigen::Quaterniond(Eigen::AngleAxisd(angle * kDeg, Eigen::Vector3d(0.2, -0.3, 1).normalized())),
+          Eigen::Vector3d(0.4, -0.3, 0.1));
+      v.seed = 2 * t + 1;
+      const RegistrationCloud a{testing::ViewFeatureWorld(world, sensor, v), {}};
+      v.seed = 2 * t + 2;
+      const RegistrationCloud b =
+          TransformCloud(RegistrationCloud{testing::ViewFeatureWorld(world, sensor, v), {}}, truth);
+      const auto t0 = std::chrono::steady_clock::now();
+      const GlobalRegistrationResult r = RegisterGlobal(a, b, Options(ScanSequenceMode::kPairwise, false, true).global);
+      secs += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() / trials;
+      const double dt = 100 * (r.target_from_source.translation - truth.translation).norm();
+      const double dr = (r.target_from_source.Inverse() * truth).AngleRad() / kDeg;
+      ok += dt <= 1.0 && dr <= 0.5;
+      et.push_back(dt);
+      er.push_back(dr);
+    }
+    std::nth_element(et.begin(), et.begin() + et.size() / 2, et.end());
+    std::nth_element(er.begin(), er.begin() + er.size() / 2, er.end());
+    std::printf("| %.0f | %d / %d | %.2f / %.3f | %.3f |\n", angle, ok, trials, et[et.size() / 2], er[er.size() / 2],
+                secs);
+  }
   return 0;
 }
