@@ -15,7 +15,8 @@
 // world (its pose is the identity and stays fixed).
 // A pair overlaps when its ICP fitness (share of source points with a target point within
 // icp.max_correspondence_distance_m) is >= min_overlap. Pairs farther apart than
-// max_pair_distance_m (sensor positions at the current poses; 0 = no limit) are not tried.
+// max_pair_distance_m (sensor positions at the current poses; 0 = no limit), or whose world bounding
+// boxes (grown by the ICP radius) do not meet, are not tried.
 // Determinism: the pairs' ICP runs in parallel (OpenMP) into fixed slots; the pose graph is
 // bit-identical for any thread count (pose_graph.h), so results are too.
 // Failure: never throws on bad geometry (a scan whose ICP fails keeps its initial guess; a scan with no
