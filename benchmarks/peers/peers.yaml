@@ -25,14 +25,10 @@ sessions:
     source: tum
     path: ../../../shared/data/tum_fr1_desk_9frames
     optional: true
-    sensor_timing: {colour_readout_s: 0.03}      # Kinect v1 rolling shutter, as config/jobs/default.yaml
-    sensor_noise: {depth_sigma_coeff_per_m: 1.0e-2}  # effective keypoint depth noise, as config/jobs/default.yaml
   - name: tum_fr1_rpy_450_649
     source: tum
     path: ../../../shared/data/tum_fr1_rpy_450_649
     optional: true
-    sensor_timing: {colour_readout_s: 0.03}      # Kinect v1 rolling shutter, as config/jobs/default.yaml
-    sensor_noise: {depth_sigma_coeff_per_m: 1.0e-2}  # effective keypoint depth noise, as config/jobs/default.yaml
   - name: sevenscenes_redkitchen_first250
     source: sevenscenes
     path: ../../../shared/data/sevenscenes_redkitchen_first250
@@ -40,6 +36,3 @@ sessions:
 stages:
   extract_frames:
     max_depth_m: 8.0
-  filter_correspondences:
-    filters:
-      ransac: {kept_max_residual_m: 0.014}   # as config/jobs/default.yaml (kept-set cap, issue 4)

@@ -344,14 +344,31 @@ SyntheticSession::SyntheticSession(const SyntheticOptions& opts) : opts_(opts) {
   scene_ = std::make_unique<SyntheticScene>(MakeSceneOptions(opts_));
 }
 
+// Renders an image taken at time offset delay_s from frame `index` (its centre row), row by row
+// under a rolling shutter.
+void SyntheticSession::RenderAt(int index, double delay_s, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const {
+  const Intrinsics& K = opts_.intrinsics;
+  const double readout = opts_.rolling_shutter_readout_s;
+  if (readout <= 0) {
+    scene_->Render(PoseAtDelay(trajectory_, index, delay_s, opts_.fps), K, color_bgr8, depth_m32f, opts_.max_depth_m);
+    return;
+  }
+  color_bgr8->create(K.height, K.width, CV_8UC3);
+  depth_m32f->create(K.height, K.width, CV_32FC1);
+  for (int v = 0; v < K.height; ++v) {
+    const double t = delay_s + readout * (v - K.cy) / K.height;
+    scene_->Render(PoseAtDelay(trajectory_, index, t, opts_.fps), K, color_bgr8, depth_m32f, opts_.max_depth_m, v,
+                   v + 1);
+  }
+}
+
 void SyntheticSession::RenderFrame(int index, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const {
   RECON_CHECK(index >= 0 && index < opts_.num_frames);
-  scene_->Render(trajectory_[size_t(index)], opts_.intrinsics, color_bgr8, depth_m32f, opts_.max_depth_m);
+  RenderAt(index, 0.0, color_bgr8, depth_m32f);
   const double delay_s = SyntheticDepthDelayS(opts_, index);
   if (delay_s != 0.0) {  // the depth image from where the camera was at the depth's capture time
     cv::Mat unused_color;
-    scene_->Render(PoseAtDelay(trajectory_, index, delay_s, opts_.fps), opts_.intrinsics, &unused_color, depth_m32f,
-                   opts_.max_depth_m);
+    RenderAt(index, delay_s, &unused_color, depth_m32f);
   }
   ApplySyntheticNoise(opts_.noise, SyntheticFrameSeed(opts_.seed, index), color_bgr8, depth_m32f);
 }
@@ -396,6 +413,8 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
     << "\n";
   if (o.depth_delay_max_s > 0)
     s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
+  if (o.rolling_shutter_readout_s > 0)
+    s << "rolling_shutter_readout_s = " << Num(o.rolling_shutter_readout_s) << "\n";  // (older folders have none)
   return s.str();
 }
 

@@ -68,6 +68,10 @@ struct SyntheticOptions {
   // and the depth timestamp is the colour's plus that delay. The camera moves between frame poses
   // linearly (rotation by slerp). 0 = colour and depth at one instant. s, in [0, 0.5 / fps].
   double depth_delay_max_s = 0.0;
+  // Rolling shutter of both images (the Kinect v1 exposes colour and IR row by row): row v is
+  // rendered at the pose the camera has rolling_shutter_readout_s * (v - cy) / height after the
+  // image's time (its centre row), as core/sensor.h SensorTiming models it. 0 = global shutter. s.
+  double rolling_shutter_readout_s = 0.0;
   // Throws ConfigError("...", "synthetic.<field>") naming the violated constraint and the value.
   void Check() const;
 };
@@ -118,6 +122,7 @@ class SyntheticSession {
   Frame MakeFrame(int index) const;
 
  private:
+  void RenderAt(int index, double delay_s, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const;
   SyntheticOptions opts_;
   std::unique_ptr<SyntheticScene> scene_;
   std::vector<Rigid3d> trajectory_;

@@ -49,6 +49,8 @@ template <class V> void Visit(V& v, SyntheticOptions& o) {
   v("max_depth_m", o.max_depth_m, "m", "depth beyond is invalid (<= 13: 16-bit PNG at scale 5000)", Range(0.1, 13));
   v("depth_delay_max_s", o.depth_delay_max_s, "s",
     "depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)", Min(0));
+  v("rolling_shutter_readout_s", o.rolling_shutter_readout_s, "s",
+    "rolling-shutter readout of both images, top to bottom row (0 = global shutter)", Min(0));
 }
 
 }  // namespace recon

@@ -487,7 +487,7 @@ void SyntheticScene::SampleColor(int surface, double u_m, double v_m, float foot
 }
 
 void SyntheticScene::Render(const Rigid3d& world_from_cam, const Intrinsics& K, cv::Mat* color_bgr8,
-                            cv::Mat* depth_m32f, double max_depth_m) const {
+                            cv::Mat* depth_m32f, double max_depth_m, int row_begin, int row_end) const {
   RECON_CHECK(color_bgr8 != nullptr && depth_m32f != nullptr);
   if (K.HasDistortion()) throw ConfigError("synthetic rendering supports no lens distortion", "intrinsics.distortion");
   if (K.width <= 0 || K.height <= 0 || !(K.fx > 0) || !(K.fy > 0))
@@ -513,7 +513,8 @@ void SyntheticScene::Render(const Rigid3d& world_from_cam, const Intrinsics& K, 
   const Eigen::Vector3d& rmin = room_min_;
   const Eigen::Vector3d& rmax = room_max_;
 
-  for (int v = 0; v < H; ++v) {
+  const int v_end = row_end < 0 ? H : std::min(row_end, H);
+  for (int v = std::max(row_begin, 0); v < v_end; ++v) {
     row.boxes.clear();
     row.base.clear();
     for (const FrameBox& f : fboxes)

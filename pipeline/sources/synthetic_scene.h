@@ -64,8 +64,10 @@ class SyntheticScene {
   // axis, m, 0 where the nearest surface is farther than max_depth_m (its colour is still drawn).
   // Single-threaded (parallelise over frames). Throws ConfigError if K has distortion or a
   // non-positive size/focal length, InputError if the camera centre is outside the room.
+  // Rows [row_begin, row_end) only (row_end < 0: to the last row); the others keep what the images
+  // held (a rolling shutter renders each row at its own pose into the same images).
   void Render(const Rigid3d& world_from_cam, const Intrinsics& K, cv::Mat* color_bgr8, cv::Mat* depth_m32f,
-              double max_depth_m = 10.0) const;
+              double max_depth_m = 10.0, int row_begin = 0, int row_end = -1) const;
 
   // Nearest intersection of the ray origin + t * dir (dir need not be unit) with t in (0, max_t].
   // Works for origins inside or outside the room. Returns false if nothing is hit.

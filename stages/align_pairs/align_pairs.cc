@@ -268,6 +268,113 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
   return od;
 }
 
+// The kept correspondences of the pairs that fitted, each under its pair's motion (the residuals
+// the sensor estimate works on).
+std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondences>& corr, const FeatureSets& sets,
+                                             const std::vector<PairEdge>& edges) {
+  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
+  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
+  std::vector<FittedCorrespondence> out;
+  for (const PairCorrespondences& c : corr) {
+    auto it = by_pair.find({c.pair.i, c.pair.j});
+    if (c.status != PairStatus::kOk || it == by_pair.end() || !it->second->ok) continue;
+    const FeatureSet& fs = sets.at(c.pair.i);
+    const FeatureSet& ft = sets.at(c.pair.j);
+    const Eigen::Matrix3d R = it->second->j_from_i.R();
+    for (size_t k = 0; k < c.matches.size(); ++k) {
+      const Match& m = c.matches[k];
+      if (c.reasons[k] != RejectReason::kKept || !fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
+      out.push_back(
+          {fs.points_cam[m.s].cast<double>(), ft.points_cam[m.t].cast<double>(), R, it->second->j_from_i.translation});
+    }
+  }
+  return out;
+}
+
+// The session's sensor model from its own fits (registration/sensor_estimate.h): the depth noise
+// from a first pass's residuals, then the readout time by the profile of the fits' robust cost
+// over candidate readouts (keypoints resampled at their capture time under the first pass's
+// motion), then the depth noise again at that readout. *index gets the estimate's values.
+SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& o,
+                              const std::vector<PairCorrespondences>& corr, const FeatureSets& measured,
+                              FrameIndex* index) {
+  const SensorEstimateOptions& so = o.sensor_estimate;
+  SensorEstimate est;
+  auto fixed = [](double v, const char* why) {
+    EstimatedParameter p;
+    p.value = v;
+    p.note = why;
+    return p;
+  };
+  est.colour_readout_s = fixed(index->timing.colour_readout_s, "fixed by the job");
+  est.depth_sigma_coeff_per_m = fixed(index->noise.depth_sigma_coeff_per_m, "fixed by the job");
+  est.depth_readout_s = fixed(index->timing.depth_readout_s, "fixed by the job");
+  const bool want_noise = so.depth_noise == SensorParameterMode::kEstimate;
+  bool want_readout = so.colour_readout == SensorParameterMode::kEstimate;
+  if (want_readout && !o.capture_timing.compensate) {
+    est.colour_readout_s.note = "not estimated: capture_timing.compensate is off";
+    want_readout = false;
+  }
+  if (!want_noise && !want_readout) return est;
+  // Noise bounds: from the sensor's random error alone to 100 times the Kinect's.
+  constexpr double kCoeffLo = 1e-4, kCoeffHi = 0.15;
+  int64_t unused = 0;
+  std::vector<PairEdge> edges = AlignAll(ctx, o, *index, measured, corr, " (sensor estimate)", &unused);
+  std::vector<FittedCorrespondence> kept = FittedKept(corr, measured, edges);
+  est.correspondences = static_cast<int>(kept.size());
+  if (want_noise) {
+    est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
+    index->noise.depth_sigma_coeff_per_m = est.depth_sigma_coeff_per_m.value;
+  }
+  if (!want_readout) return est;
+  const std::vector<const FrameEntry*> frames = index->OkFrames();
+  const Chain chain = ChainOdometry(frames, edges, o.fallback);
+  // The profile on an evenly spread subset of the pairs, so that its cost stays bounded.
+  std::vector<PairCorrespondences> sub;
+  const size_t n_sub = std::min<size_t>(corr.size(), static_cast<size_t>(so.max_pairs));
+  for (size_t k = 0; k < n_sub; ++k) sub.push_back(corr[k * corr.size() / n_sub]);
+  FeatureSets sub_measured;
+  for (const PairCorrespondences& c : sub)
+    if (c.status == PairStatus::kOk)
+      for (frame_id_t f : {c.pair.i, c.pair.j}) sub_measured.emplace(f, measured.at(f));
+  const size_t sub_kept = FittedKept(sub, measured, edges).size();
+  std::vector<std::pair<double, double>> profile;
+  for (int k = 0; k < so.readout_steps; ++k) {
+    const double r = so.readout_max_s * k / (so.readout_steps - 1);
+    FrameIndex candidate = *index;
+    candidate.timing.colour_readout_s = r;
+    if (so.depth_readout == DepthReadoutMode::kTied) candidate.timing.depth_readout_s = r;
+    FeatureSets sets = sub_measured;
+    CompensateCaptureTiming(ctx, o, candidate, frames, chain, sub_measured, &sets);
+    const std::vector<PairEdge> e = AlignAll(ctx, o, candidate, sets, sub, " (sensor estimate)", &unused);
+    const std::vector<FittedCorrespondence> fitted = FittedKept(sub, sets, e);
+    // Per correspondence, scaled to the first pass's count: resampling drops keypoints whose
+    // shifted position has no depth, which must not count as a better fit.
+    const double mean =
+        RobustFitCost(fitted, index->intrinsics, index->noise, so.huber_scale) / std::max<size_t>(1, fitted.size());
+    profile.push_back({r, mean * static_cast<double>(sub_kept)});
+  }
+  // Constrained means: known to better than the grid's spacing.
+  est.colour_readout_s = MinimumOfProfile(profile, index->timing.colour_readout_s, so.min_profile_range,
+                                          so.readout_max_s / (so.readout_steps - 1));
+  index->timing.colour_readout_s = est.colour_readout_s.value;
+  if (so.depth_readout == DepthReadoutMode::kTied) {
+    est.depth_readout_s = est.colour_readout_s;
+    est.depth_readout_s.note = "tied to the colour readout (" + est.colour_readout_s.note + ")";
+    est.depth_readout_s.profile.clear();
+    index->timing.depth_readout_s = est.depth_readout_s.value;
+  }
+  if (want_noise && est.colour_readout_s.estimated) {  // the noise that is left once the readout is compensated
+    FeatureSets sets = measured;
+    CompensateCaptureTiming(ctx, o, *index, frames, chain, measured, &sets);
+    edges = AlignAll(ctx, o, *index, sets, corr, " (sensor estimate)", &unused);
+    kept = FittedKept(corr, sets, edges);
+    est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
+    index->noise.depth_sigma_coeff_per_m = est.depth_sigma_coeff_per_m.value;
+  }
+  return est;
+}
+
 // edges.tsv: one line per pair.
 std::string FormatEdgesTsv(const std::vector<PairEdge>& edges) {
   std::string tsv =
@@ -310,16 +417,23 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string corr_dir = ctx.DirOf(StageId::kFilterCorrespondences);
-  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<PairCorrespondences> corr = ReadCorrespondences(corr_dir, ctx.stage_dir);
-  const Odometry od = AlignAndChain(ctx, o, index, corr, ReadMeasuredFeatures(ctx, corr));
+  const FeatureSets measured = ReadMeasuredFeatures(ctx, corr);
   StageReport report;
+  const SensorEstimate sensor = EstimateSensor(ctx, o, corr, measured, &index);
+  report.manifest.timings_s["sensor_estimate"] = SecondsSince(t0);
+  const std::string sensor_text = FormatSensorEstimate(sensor);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
+  report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
+  const Odometry od = AlignAndChain(ctx, o, index, corr, measured);
   report.manifest.counts["pairs_rescued_by_icp"] = od.rescued;
   report.manifest.counts["correspondences_readmitted"] = od.readmitted;
   report.manifest.timings_s["align"] = SecondsSince(t0);
   report.manifest.counts["frames_capture_timing_compensated"] = od.compensated_frames;
   WriteOdometry(ctx, od, &report);
+  report.summary += "; " + sensor.Summary();
 
   const EvaluationOutcome ev =
       WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),

@@ -7,6 +7,7 @@
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/pair_alignment.h"
+#include "pipeline/registration/sensor_estimate.h"
 
 namespace recon {
 
@@ -27,6 +28,9 @@ struct AlignPairsOptions : PairAlignmentOptions {
   // benchmarks/accuracy/results/2026-12-18-figures-from-comments.md).
   ReadmitOptions readmit;
   CaptureTimingOptions capture_timing;
+  // The session's colour readout time and keypoint depth noise, estimated from its own fits before
+  // the final alignment (registration/sensor_estimate.h; 40_pairwise/sensor_estimate.yaml).
+  SensorEstimateOptions sensor_estimate;
   // Failed consecutive pair: constant_velocity (the last measured step) | identity | icp
   // (depth-only ICP from the last measured step, icp_rescue; constant velocity when it is
   // rejected).
@@ -38,6 +42,7 @@ struct AlignPairsOptions : PairAlignmentOptions {
   void Check() const {
     CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
     CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
+    CheckUnder("stages.align_pairs.sensor_estimate.", [&] { sensor_estimate.Check(); });
   }
 };
 
@@ -54,6 +59,8 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
     OdometryFallbackChoices());
   v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
   v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
+  v.Section("sensor_estimate", o.sensor_estimate,
+            "colour readout time and keypoint depth noise estimated from the session (sensor_estimate.yaml)");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
 }

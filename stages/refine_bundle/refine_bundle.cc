@@ -466,6 +466,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   in.feat_manifest = ReadManifest(feat_dir);
   in.corr_manifest = ReadManifest(corr_dir);
   const Manifest pw_manifest = ReadManifest(pw_dir);
+  if (pw_manifest.outputs.count(kSensorEstimateName))  // the sensor model align_pairs estimated
+    ApplySensorEstimate(ReadSensorEstimate(JoinPath(pw_dir, kSensorEstimateName)), &in.index.timing, &in.index.noise);
   for (const char* f : {"edges.bin", "trajectory.tum"})
     if (!pw_manifest.outputs.count(f))
       throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
