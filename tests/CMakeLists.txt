@@ -58,3 +58,10 @@ if(RECON_WITH_PCL AND TARGET fuse_map_test)
   target_link_libraries(fuse_map_test PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(fuse_map_test PRIVATE RECON_TEST_WITH_PCL=1)
 endif()
+
+# sources_range_image_test checks our bearing-angle image against pcl::BearingAngleImage.
+if(RECON_WITH_PCL AND TARGET sources_range_image_test)
+  target_include_directories(sources_range_image_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  target_link_libraries(sources_range_image_test PRIVATE ${PCL_LIBRARIES})
+  target_compile_definitions(sources_range_image_test PRIVATE RECON_TEST_WITH_PCL=1)
+endif()

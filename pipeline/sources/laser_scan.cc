@@ -63,12 +63,13 @@ template <class F> void ForEachNumberLine(const std::string& path, F&& f) {
   }
 }
 
-void PushPoint(LaserScan* s, const Eigen::Vector3f& p, bool valid) {
-  s->points.push_back(valid ? p : Eigen::Vector3f::Zero());
-  s->valid.push_back(valid ? 1 : 0);
-}
-
 bool Finite(const Eigen::Vector3f& p) { return std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z()); }
+
+// Invalid points keep a finite reported position (a no-return reading still gives the beam).
+void PushPoint(LaserScan* s, const Eigen::Vector3f& p, bool valid) {
+  s->points.push_back(Finite(p) ? p : Eigen::Vector3f::Zero());
+  s->valid.push_back(valid && Finite(p) ? 1 : 0);
+}
 
 #ifdef RECON_SOURCES_WITH_PCL
 // Reads field `name` of point i of a PCLPointCloud2 as double; the field's datatype decides.
@@ -181,7 +182,7 @@ void WriteUosScan(const std::string& path, const LaserScan& scan) {
     out += fmt::format("{} x {}\n", scan.line_length, static_cast<int>(scan.points.size()) / scan.line_length - 1);
   for (size_t i = 0; i < scan.points.size(); ++i) {
     Eigen::Vector3d p = 100.0 * (kFlipY * scan.points[i].cast<double>());
-    if (!scan.valid[i]) p = Eigen::Vector3d(0, 0, kUosNoReturnRangeCm);
+    if (!scan.valid[i]) p = kUosNoReturnRangeCm * (p.norm() > 0 ? p.normalized() : Eigen::Vector3d::UnitZ());
     out += fmt::format("{:.6g} {:.6g} {:.6g}\n", p.x(), p.y(), p.z());
   }
   WriteFileAtomic(path, out);

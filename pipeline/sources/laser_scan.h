@@ -33,7 +33,8 @@ namespace recon {
 
 struct LaserScan {
   std::vector<Eigen::Vector3f> points;  // sensor frame, metres (see the header comment for each format's axes)
-  std::vector<uint8_t> valid;           // 1 = a return, 0 = no return / NaN (the point is then undefined)
+  std::vector<uint8_t> valid;           // 1 = a return, 0 = no return / NaN (the point then keeps the reported
+                                        // position when finite, e.g. uos: along the beam at 32.767 m; else 0)
   std::vector<float> intensity;         // per point when the file has it, else empty
   std::vector<int> ring;                // beam index per point when the file has a ring field, else empty
   int width = 0;                        // organised clouds: columns (width * height == size); else size
@@ -55,8 +56,8 @@ LaserScan ReadXyzText(const std::string& path);
 LaserScan ReadPclCloud(const std::string& path);  // .pcd or .ply
 
 // Writes a scan in the uos format (cm, left-handed, header "<line_length> x <lines - 1>" when
-// line_length > 0); invalid points are written at the no-return range along +z. For round trips and
-// for feeding slam6d.
+// line_length > 0); invalid points are written at the no-return range along their beam (+z if none). For round trips
+// and for feeding slam6d.
 void WriteUosScan(const std::string& path, const LaserScan& scan);
 
 // slam6d pose files, converted to our frame (see above) but not re-based. Throw InputError.
