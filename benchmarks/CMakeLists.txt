@@ -38,3 +38,7 @@ endforeach()
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/peers/CMakeLists.txt)
   add_subdirectory(peers)
 endif()
+# The laser image benchmark runs our SURF on bearing-angle images.
+if(TARGET sources_laser_images_bench)
+  target_link_libraries(sources_laser_images_bench PRIVATE recon_features)
+endif()
