@@ -9,10 +9,26 @@ namespace recon {
 namespace {
 
 const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
-const std::vector<std::string> kSessionKeys = {"name",        "source", "path",          "optional",     "camera",
-                                               "depth_scale", "frames", "sensor_timing", "sensor_noise", "synthetic"};
-const std::vector<std::string> kSources = {"tum", "sevenscenes", "open3d", "synthetic", "uos_scans", "points"};
-const std::vector<std::string> kImplementedSources = {"tum", "sevenscenes", "open3d", "synthetic"};
+const std::vector<std::string> kSessionKeys = {"name",         "source",      "path",   "optional",
+                                               "camera",       "depth_scale", "frames", "sensor_timing",
+                                               "sensor_noise", "synthetic",   "laser",  "synthetic_laser"};
+// Job spellings of SourceType, in enum order, then aliases.
+const std::vector<std::pair<std::string, SourceType>> kSourceNames = {{"tum", SourceType::kTum},
+                                                                      {"sevenscenes", SourceType::kSevenScenes},
+                                                                      {"open3d", SourceType::kOpen3d},
+                                                                      {"synthetic", SourceType::kSynthetic},
+                                                                      {"uos", SourceType::kUos},
+                                                                      {"clouds", SourceType::kClouds},
+                                                                      {"points", SourceType::kPoints},
+                                                                      {"synthetic_laser", SourceType::kSyntheticLaser},
+                                                                      {"camera_lidar", SourceType::kCameraLidar},
+                                                                      {"uos_scans", SourceType::kUos}};
+const std::vector<std::string> kSources = [] {
+  std::vector<std::string> v;
+  for (const auto& [n, t] : kSourceNames) v.push_back(n);
+  return v;
+}();
+const std::string kSourceList = "tum|sevenscenes|open3d|synthetic|uos|clouds|points|synthetic_laser|camera_lidar";
 
 struct CameraFields {
   Intrinsics* k;
@@ -46,20 +62,23 @@ void CheckSessionKeys(const YAML::Node& n, const std::string& where, const std::
 }
 
 // `source`: present, known, and implemented.
-std::string ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std::string& key, const std::string& file,
-                        int line) {
-  if (!n["source"]) throw ConfigError("missing (one of tum|sevenscenes|open3d|synthetic)", key + ".source", file, line);
+SourceType ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std::string& key, const std::string& file,
+                       int line) {
+  if (!n["source"]) throw ConfigError("missing (one of " + kSourceList + ")", key + ".source", file, line);
   const std::string source = r.Parse<std::string>(n["source"], key + ".source");
-  if (std::find(kSources.begin(), kSources.end(), source) == kSources.end()) {
+  const auto it =
+      std::find_if(kSourceNames.begin(), kSourceNames.end(), [&](const auto& p) { return p.first == source; });
+  if (it == kSourceNames.end()) {
     const std::string close = ClosestKey(source, kSources);
-    throw ConfigError("unknown source '" + source + "' (one of tum|sevenscenes|open3d|synthetic|uos_scans|points)" +
+    throw ConfigError("unknown source '" + source + "' (one of " + kSourceList + ")" +
                           (close.empty() ? "" : "; did you mean '" + close + "'?"),
                       key + ".source", file, YamlLine(n["source"]));
   }
-  if (std::find(kImplementedSources.begin(), kImplementedSources.end(), source) == kImplementedSources.end())
-    throw ConfigError("source '" + source + "' is not implemented yet (tum|sevenscenes|open3d|synthetic are)",
-                      key + ".source", file, YamlLine(n["source"]));
-  return source;
+  if (it->second == SourceType::kCameraLidar)
+    throw ConfigError(
+        "source '" + source + "' is not implemented yet (" + kSourceList.substr(0, kSourceList.rfind('|')) + " are)",
+        key + ".source", file, YamlLine(n["source"]));
+  return it->second;
 }
 
 // `camera`: from_source, or the intrinsics {fx, fy, cx, cy, width, height, distortion}.
@@ -105,11 +124,11 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
   s.source = ParseSource(n, r, key, file, s.line);
   if (n["path"]) {
     s.path = AbsolutePath(JoinPath(dir, r.Parse<std::string>(n["path"], key + ".path")));
-  } else if (s.source != "synthetic") {
+  } else if (!IsRenderedSource(s.source)) {
     throw ConfigError("missing (the session folder)", key + ".path", file, s.line);
   }  // synthetic without a path: rendered into <workspace>/<session>/00_source (set by LoadJob)
   if (const YAML::Node o = n["optional"]) s.optional = r.Parse<bool>(o, key + ".optional");
-  if (s.source != "synthetic" && !DirExists(s.path) && !s.optional)
+  if (!IsRenderedSource(s.source) && !DirExists(s.path) && !s.optional)
     throw ConfigError("session folder '" + s.path + "' does not exist", key + ".path", file, YamlLine(n["path"]));
   if (const YAML::Node c = n["camera"]) s.camera = ParseCamera(c, key, file);
   if (const YAML::Node d = n["depth_scale"]) {
@@ -124,16 +143,48 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
     throw ConfigError(
         "last (" + std::to_string(s.frames.last) + ") is before first (" + std::to_string(s.frames.first) + ")",
         key + ".frames.last", file, YamlLine(n["frames"]));
-  if (n["synthetic"] && s.source != "synthetic")
-    throw ConfigError("only sessions with source: synthetic take synthetic options", key + ".synthetic", file,
-                      YamlLine(n["synthetic"]));
+  if (n["synthetic"] && !IsRenderedSource(s.source))
+    throw ConfigError("only sessions with source: synthetic or synthetic_laser take synthetic options",
+                      key + ".synthetic", file, YamlLine(n["synthetic"]));
   s.synthetic = n["synthetic"] ? YAML::Clone(n["synthetic"]) : YAML::Node();
+  if (n["laser"] && !IsLaserSource(s.source))
+    throw ConfigError("only laser sessions (uos, clouds, points, synthetic_laser) take laser options", key + ".laser",
+                      file, YamlLine(n["laser"]));
+  ReadOptions(n["laser"], key + ".laser", file, &s.laser);
+  CheckUnder(
+      key + ".laser.", [&] { s.laser.Check(""); }, file, YamlLine(n["laser"]));
+  if (n["synthetic_laser"] && s.source != SourceType::kSyntheticLaser)
+    throw ConfigError("only sessions with source: synthetic_laser take synthetic_laser options",
+                      key + ".synthetic_laser", file, YamlLine(n["synthetic_laser"]));
+  s.synthetic_laser = n["synthetic_laser"] ? YAML::Clone(n["synthetic_laser"]) : YAML::Node();
   return s;
 }
 
 void ParseRoot(JobSpec* job, const std::vector<std::string>& known_stages);
 
 }  // namespace
+
+const char* SourceName(SourceType t) {
+  for (const auto& [n, v] : kSourceNames)
+    if (v == t) return n.c_str();
+  return "?";
+}
+bool IsLaserSource(SourceType t) {
+  return t == SourceType::kUos || t == SourceType::kClouds || t == SourceType::kPoints ||
+         t == SourceType::kSyntheticLaser;
+}
+bool IsRenderedSource(SourceType t) { return t == SourceType::kSynthetic || t == SourceType::kSyntheticLaser; }
+
+void LaserImageOptions::Check(const std::string& prefix) const {
+  if (layout != "organised" && layout != "rings" && layout != "spherical")
+    throw ConfigError("must be organised, rings or spherical, got '" + layout + "'", prefix + "layout");
+  if (!(elevation_max_deg > elevation_min_deg))
+    throw ConfigError("must be > elevation_min_deg (" + std::to_string(elevation_min_deg) + ")",
+                      prefix + "elevation_max_deg");
+  if (max_range_m > 0 && !(max_range_m > min_range_m))
+    throw ConfigError("must be > min_range_m (" + std::to_string(min_range_m) + ") or 0", prefix + "max_range_m");
+  if (!(resolution_deg > 0)) throw ConfigError("must be > 0 deg", prefix + "resolution_deg");
+}
 
 const SessionSpec* JobSpec::FindSession(const std::string& name) const {
   for (const auto& s : sessions)
@@ -253,7 +304,7 @@ void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
       throw ConfigError("duplicate session name '" + s.name + "'", "sessions[" + std::to_string(i) + "].name", file,
                         s.line);
     if (s.path.empty()) s.path = JoinPath(JoinPath(job.job.workspace, s.name), "00_source");
-    if (s.source != "synthetic" && !DirExists(s.path)) {  // optional and absent
+    if (!IsRenderedSource(s.source) && !DirExists(s.path)) {  // optional and absent
       job.skipped_sessions.push_back(s.name + " (" + s.path + " not found)");
       continue;
     }
@@ -291,7 +342,7 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
   for (const auto& s : job.sessions) {
     *e << YAML::BeginMap;
     *e << YAML::Key << "name" << YAML::Value << s.name;
-    *e << YAML::Key << "source" << YAML::Value << s.source;
+    *e << YAML::Key << "source" << YAML::Value << SourceName(s.source);
     *e << YAML::Key << "path" << YAML::Value << s.path;
     *e << YAML::Key << "optional" << YAML::Value << (s.optional ? "true" : "false");
     if (s.camera.from_source) {
@@ -317,6 +368,13 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     *e << YAML::Key << "sensor_noise" << YAML::Value;
     EmitOptions(e, sn);
     if (s.synthetic && !s.synthetic.IsNull()) *e << YAML::Key << "synthetic" << YAML::Value << s.synthetic;
+    if (IsLaserSource(s.source)) {  // only laser sessions: the head of RGB-D jobs stays as it was
+      LaserImageOptions lo = s.laser;
+      *e << YAML::Key << "laser" << YAML::Value;
+      EmitOptions(e, lo);
+    }
+    if (s.synthetic_laser && !s.synthetic_laser.IsNull())
+      *e << YAML::Key << "synthetic_laser" << YAML::Value << s.synthetic_laser;
     *e << YAML::EndMap;
   }
   *e << YAML::EndSeq;

@@ -2,7 +2,8 @@
 //
 //   schema_version: 1
 //   job:      {name, workspace, threads, seed}
-//   sessions: [{name, source, path, optional, camera, depth_scale, frames: {first, last, stride}, synthetic}]
+//   sessions: [{name, source, path, optional, camera, depth_scale, frames: {first, last, stride}, synthetic,
+//               laser, synthetic_laser}]
 //   stages:   {<stage name>: {...stage options...}}
 //
 // LoadJob checks the top level, `job` and `sessions` (types, ranges, unknown keys with the
@@ -73,10 +74,60 @@ template <class V> void Visit(V& v, FrameRangeOptions& o) {
   v("stride", o.stride, "frames", "keep every stride-th frame of [first, last]", Min(1));
 }
 
+// What a session's folder holds. Laser sources (sources/laser_scan.h): uos (alias uos_scans: slam6d
+// .3d scans), clouds (.pcd/.ply/.xyz/.txt/.bin), points (feature-point images), synthetic_laser
+// (rendered by sources/synthetic_laser.h into a uos folder). camera_lidar is reserved.
+enum class SourceType {
+  kTum,
+  kSevenScenes,
+  kOpen3d,
+  kSynthetic,
+  kUos,
+  kClouds,
+  kPoints,
+  kSyntheticLaser,
+  kCameraLidar
+};
+const char* SourceName(SourceType t);  // the job's spelling ("uos" for both uos and uos_scans)
+bool IsLaserSource(SourceType t);      // uos, clouds, points, synthetic_laser
+bool IsRenderedSource(SourceType t);   // synthetic, synthetic_laser: rendered into path by the pipeline
+
+// Range image of a laser session's scans (sources/range_image.h has the layouts and the pixel
+// geometry): the session's `laser:` block.
+struct LaserImageOptions {
+  std::string layout = "organised";  // organised | rings | spherical
+  int line_length = 0;               // organised, scanner order: points per row; 0 = the scan's (uos header)
+  int ring_count = 0;                // rings: rows; 0 = the beams found in the scan
+  int azimuth_bins = 0;              // rings, spherical: columns; 0 = 360 / resolution_deg
+  int elevation_bins = 0;            // spherical: rows; 0 = elevation span / resolution_deg
+  double resolution_deg = 0.2;       // rings, spherical: bin size when the bin counts are 0, deg
+  double elevation_min_deg = -30;    // spherical: elevation of the bottom image edge, deg
+  double elevation_max_deg = 30;     // spherical: elevation of the top image edge, deg
+  double min_range_m = 0;            // points nearer are invalid, m
+  double max_range_m = 0;            // points farther are invalid, m; 0 = no limit
+  // Cross-field checks; throws ConfigError naming "<prefix><field>".
+  void Check(const std::string& prefix = "laser.") const;
+};
+template <class V> void Visit(V& v, LaserImageOptions& o) {
+  v("layout", o.layout, "", "range image layout: organised, rings (multi-beam) or spherical (unorganised)",
+    OneOf({"organised", "rings", "spherical"}));
+  v("line_length", o.line_length, "points", "organised scanner order: points per scan line (0 = from the file)",
+    Min(0));
+  v("ring_count", o.ring_count, "rows", "rings: beams (0 = as found in the scan)", Min(0));
+  v("azimuth_bins", o.azimuth_bins, "columns", "rings, spherical: azimuth bins (0 = 360 / resolution_deg)", Min(0));
+  v("elevation_bins", o.elevation_bins, "rows", "spherical: elevation bins (0 = span / resolution_deg)", Min(0));
+  v("resolution_deg", o.resolution_deg, "deg", "rings, spherical: bin size when a bin count is 0", Range(0.01, 10));
+  v("elevation_min_deg", o.elevation_min_deg, "deg", "spherical: elevation at the bottom edge", Range(-90, 90));
+  v("elevation_max_deg", o.elevation_max_deg, "deg", "spherical: elevation at the top edge", Range(-90, 90));
+  v("min_range_m", o.min_range_m, "m", "nearer points are invalid", Min(0));
+  v("max_range_m", o.max_range_m, "m", "farther points are invalid (0 = no limit)", Min(0));
+}
+
 struct SessionSpec {
-  std::string name;    // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
-  std::string source;  // tum | sevenscenes | open3d | synthetic | uos_scans | points
-  std::string path;    // absolute; synthetic: where the rendered TUM folder goes (default <workspace>/<name>/00_source)
+  std::string name;  // folder name under the workspace: [A-Za-z0-9_.-], no "..", no "/"
+  SourceType source = SourceType::kTum;
+  std::string
+      path;  // absolute; synthetic(_laser): where the rendered folder goes (default <workspace>/<name>/00_source)
   bool optional = false;  // when true and path is missing, the session is skipped (with a note)
   CameraSpec camera;
   double depth_scale = 0;  // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
@@ -84,6 +135,8 @@ struct SessionSpec {
   SensorTiming sensor_timing;    // rolling-shutter readout times (default: global shutter)
   PointNoiseModel sensor_noise;  // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
   YAML::Node synthetic;          // options of the synthetic source (bound by sources/synthetic)
+  LaserImageOptions laser;       // laser sources: the range image layout
+  YAML::Node synthetic_laser;    // synthetic_laser: the sensor (bound by sources/synthetic_laser)
   int line = 0;                  // line of the session in the job file
 };
 

@@ -9,6 +9,7 @@
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/sources/synthetic_laser.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
@@ -21,8 +22,10 @@ JobSpec LoadCheckedJob(const std::string& path, const std::vector<std::string>& 
     YAML::Emitter e;
     def->resolve(job, &e);  // throws ConfigError on a bad section
   }
-  for (const auto& s : job.sessions)
-    if (s.source == "synthetic") ResolvedSyntheticYaml(job, s);
+  for (const auto& s : job.sessions) {
+    if (s.source == SourceType::kSynthetic) ResolvedSyntheticYaml(job, s);
+    if (s.source == SourceType::kSyntheticLaser) ResolvedSyntheticLaserYaml(job, s);
+  }
   return job;
 }
 
@@ -33,7 +36,8 @@ std::string ResolvedJobYaml(const JobSpec& job, const SessionSpec& session) {
   JobSpec one = job;
   one.sessions = {session};
   // reset(), not operator=: yaml-cpp nodes share storage, and assignment would rewrite the job's own node.
-  if (session.source == "synthetic") one.sessions[0].synthetic.reset(YAML::Load(ResolvedSyntheticYaml(job, session)));
+  if (session.source == SourceType::kSynthetic)
+    one.sessions[0].synthetic.reset(YAML::Load(ResolvedSyntheticYaml(job, session)));
   EmitJobHead(&e, one);
   e << YAML::Key << "stages" << YAML::Value << YAML::BeginMap;
   for (const StageDef* def : AllStageDefs()) {

@@ -165,18 +165,6 @@ RangeImage Spherical(const LaserScan& scan, const LaserImageOptions& o) {
 
 }  // namespace
 
-void LaserImageOptions::Check(const std::string& prefix) const {
-  if (layout != "organised" && layout != "rings" && layout != "spherical")
-    throw ConfigError("must be organised, rings or spherical, got '" + layout + "'", prefix + "layout");
-  if (!(elevation_max_deg > elevation_min_deg))
-    throw ConfigError(fmt::format("must be > elevation_min_deg ({}), got {}", elevation_min_deg, elevation_max_deg),
-                      prefix + "elevation_max_deg");
-  if (max_range_m > 0 && !(max_range_m > min_range_m))
-    throw ConfigError(fmt::format("must be > min_range_m ({}) or 0, got {}", min_range_m, max_range_m),
-                      prefix + "max_range_m");
-  if (!(resolution_deg > 0)) throw ConfigError("must be > 0 deg", prefix + "resolution_deg");
-}
-
 RangeImage BuildRangeImage(const LaserScan& scan, const LaserImageOptions& o, const std::string& path) {
   if (scan.valid.size() != scan.points.size()) throw InputError(path, "scan without a validity per point");
   if (o.layout == "rings") return Rings(scan, o);

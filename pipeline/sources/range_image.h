@@ -30,40 +30,12 @@
 #include <opencv2/core.hpp>
 #include <string>
 
-#include "pipeline/config/options.h"
+#include "pipeline/config/job.h"
 #include "pipeline/sources/laser_scan.h"
 
 namespace recon {
 
-struct LaserImageOptions {
-  std::string layout = "organised";  // organised | rings | spherical
-  int line_length = 0;               // organised, scanner order: points per row; 0 = the scan's (uos header)
-  int ring_count = 0;                // rings: rows; 0 = the beams found in the scan
-  int azimuth_bins = 0;              // rings, spherical: columns; 0 = 360 / resolution_deg
-  int elevation_bins = 0;            // spherical: rows; 0 = elevation span / resolution_deg
-  double resolution_deg = 0.2;       // rings, spherical: bin size when the bin counts are 0, deg
-  double elevation_min_deg = -30;    // spherical: elevation of the bottom image edge, deg
-  double elevation_max_deg = 30;     // spherical: elevation of the top image edge, deg
-  double min_range_m = 0;            // points nearer are invalid, m
-  double max_range_m = 0;            // points farther are invalid, m; 0 = no limit
-  // Throws ConfigError naming "<prefix><field>".
-  void Check(const std::string& prefix = "laser.") const;
-};
-
-template <class V> void Visit(V& v, LaserImageOptions& o) {
-  v("layout", o.layout, "", "range image layout: organised, rings (multi-beam) or spherical (unorganised)",
-    OneOf({"organised", "rings", "spherical"}));
-  v("line_length", o.line_length, "points", "organised scanner order: points per scan line (0 = from the file)",
-    Min(0));
-  v("ring_count", o.ring_count, "rows", "rings: beams (0 = as found in the scan)", Min(0));
-  v("azimuth_bins", o.azimuth_bins, "columns", "rings, spherical: azimuth bins (0 = 360 / resolution_deg)", Min(0));
-  v("elevation_bins", o.elevation_bins, "rows", "spherical: elevation bins (0 = span / resolution_deg)", Min(0));
-  v("resolution_deg", o.resolution_deg, "deg", "rings, spherical: bin size when a bin count is 0", Range(0.01, 10));
-  v("elevation_min_deg", o.elevation_min_deg, "deg", "spherical: elevation at the bottom edge", Range(-90, 90));
-  v("elevation_max_deg", o.elevation_max_deg, "deg", "spherical: elevation at the top edge", Range(-90, 90));
-  v("min_range_m", o.min_range_m, "m", "nearer points are invalid", Min(0));
-  v("max_range_m", o.max_range_m, "m", "farther points are invalid (0 = no limit)", Min(0));
-}
+// LaserImageOptions (the session's `laser:` block) is declared in pipeline/config/job.h.
 
 struct RangeImage {
   std::string layout;

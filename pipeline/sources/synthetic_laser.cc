@@ -9,6 +9,8 @@
 #include "pipeline/core/error.h"
 #include "pipeline/core/seed.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/sources/synthetic_options.h"
+#include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
 namespace {
@@ -159,6 +161,30 @@ void WriteSyntheticLaserFolder(const SyntheticOptions& scene_opts, const Synthet
     for (int k = 0; k < 16; ++k) line += fmt::format("{:.17g} ", m(k % 4, k / 4));  // OpenGL column-major
     WriteFileAtomic(stem + ".frames", line + "2\n");
   }
+}
+
+SyntheticLaserOptions SyntheticLaserOptionsFromSession(const JobSpec& job, const SessionSpec& s) {
+  SyntheticLaserOptions o;
+  const std::string key = "sessions." + s.name + ".synthetic_laser";
+  ReadOptions(s.synthetic_laser, key, job.file, &o);
+  CheckUnder(
+      key + ".", [&] { o.Check(""); }, job.file, s.line);
+  return o;
+}
+
+std::string ResolvedSyntheticLaserYaml(const JobSpec& job, const SessionSpec& s) {
+  return "synthetic:\n" + ResolvedSyntheticYaml(job, s) + "\nsynthetic_laser:\n" +
+         OptionsToYaml(SyntheticLaserOptionsFromSession(job, s)) +
+         "\nrevision: " + std::to_string(kSyntheticLaserRevision) + "\n";
+}
+
+bool EnsureSyntheticLaserFolder(const JobSpec& job, const SessionSpec& s) {
+  const std::string text = ResolvedSyntheticLaserYaml(job, s);
+  const std::string marker = JoinPath(s.path, "synthetic_laser.yaml");
+  if (FileExists(marker) && ReadFileToString(marker) == text) return false;
+  WriteSyntheticLaserFolder(SyntheticOptionsFromSession(job, s), SyntheticLaserOptionsFromSession(job, s), s.path);
+  WriteFileAtomic(marker, text);
+  return true;
 }
 
 }  // namespace recon

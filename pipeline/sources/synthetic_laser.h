@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/config/job.h"
 #include "pipeline/config/options.h"
 #include "pipeline/core/types.h"
 #include "pipeline/sources/laser_scan.h"
@@ -84,6 +85,16 @@ LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& w
 // scanNNN.frames (the exact world_from_sensor), read back by OpenUosFolder with ground truth.
 void WriteSyntheticLaserFolder(const SyntheticOptions& scene_opts, const SyntheticLaserOptions& o,
                                const std::string& dir);
+// A job session with source: synthetic_laser: its `synthetic:` (scene, trajectory) and
+// `synthetic_laser:` (sensor) options bound and checked (ConfigError naming
+// sessions.<name>.synthetic_laser.<key>), as YAML text, and the uos folder at session.path rendered
+// unless one rendered from the same options is there (marker synthetic_laser.yaml, written last).
+// Returns true when it rendered.
+SyntheticLaserOptions SyntheticLaserOptionsFromSession(const JobSpec& job, const SessionSpec& session);
+std::string ResolvedSyntheticLaserYaml(const JobSpec& job, const SessionSpec& session);
+bool EnsureSyntheticLaserFolder(const JobSpec& job, const SessionSpec& session);
+constexpr int kSyntheticLaserRevision = 1;
+
 // The inverse of UosMatrixToRigid: our pose as a slam6d 4x4 (cm, left-handed).
 Eigen::Matrix4d RigidToUosMatrix(const Rigid3d& t);
 

@@ -30,8 +30,9 @@ std::string ConfigHash(const std::string& stage, const std::string& options_yaml
   h.Update(options_yaml);
   std::ostringstream ss;
   ss.precision(17);
-  ss << "\nsession=" << s.name << "\nsource=" << s.source << "\npath=" << s.path << "\ndepth_scale=" << s.depth_scale
-     << "\nframes=" << s.frames.first << "," << s.frames.last << "," << s.frames.stride << "\ncamera=";
+  ss << "\nsession=" << s.name << "\nsource=" << SourceName(s.source) << "\npath=" << s.path
+     << "\ndepth_scale=" << s.depth_scale << "\nframes=" << s.frames.first << "," << s.frames.last << ","
+     << s.frames.stride << "\ncamera=";
   if (s.camera.from_source) {
     ss << "from_source";
   } else {

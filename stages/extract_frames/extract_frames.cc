@@ -16,13 +16,18 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/sources/frame_source.h"
+#include "pipeline/sources/laser_scan.h"
+#include "pipeline/sources/range_image.h"
 #include "pipeline/sources/synthetic.h"
+#include "pipeline/sources/synthetic_laser.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
 namespace {
 
 constexpr StageId kStage = StageId::kExtractFrames;
+// Bumped when the laser frame files change for the same inputs.
+constexpr int kLaserFramesRevision = 1;
 
 // The frames a session contributes, after range/stride/max_frames, with the camera resolved.
 struct Selection {
@@ -45,7 +50,8 @@ Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOp
   Selection sel;
   SourceOptions so;
   so.association_max_dt_s = o.association_max_dt_s;
-  const std::string type = s.source == "synthetic" ? "tum" : s.source;
+  const bool rendered_laser = s.source == SourceType::kSyntheticLaser;
+  const std::string type = s.source == SourceType::kSynthetic ? "tum" : rendered_laser ? "uos" : SourceName(s.source);
   sel.source = OpenSession(type, s.path, so);
   std::vector<FrameRecord> kept;
   const int n = static_cast<int>(sel.source.frames.size());
@@ -61,6 +67,7 @@ Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOp
   sel.source.frames = std::move(kept);
   sel.source.has_ground_truth = std::any_of(sel.source.frames.begin(), sel.source.frames.end(),
                                             [](const FrameRecord& f) { return f.world_from_cam.has_value(); });
+  if (sel.source.laser) return sel;  // laser frames: the image geometry comes from the scans (laser.yaml)
   sel.intrinsics = ResolveIntrinsics(s, sel.source, job.file);
   sel.depth_scale = s.depth_scale > 0 ? s.depth_scale : sel.source.depth_scale;
   return sel;
@@ -69,7 +76,12 @@ Selection Select(const JobSpec& job, const SessionSpec& s, const ExtractFramesOp
 std::string OptionsYaml(const JobSpec& job, const SessionSpec& s) {
   ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
   std::string y = OptionsToYaml(o);
-  if (s.source == "synthetic") y += "\nsynthetic:\n" + ResolvedSyntheticYaml(job, s);
+  if (s.source == SourceType::kSynthetic) y += "\nsynthetic:\n" + ResolvedSyntheticYaml(job, s);
+  if (IsLaserSource(s.source)) {
+    LaserImageOptions lo = s.laser;
+    y += "\nlaser:\n" + OptionsToYaml(lo) + "\nlaser_frames_revision: " + std::to_string(kLaserFramesRevision);
+  }
+  if (s.source == SourceType::kSyntheticLaser) y += "\n" + ResolvedSyntheticLaserYaml(job, s);
   return y;
 }
 
@@ -78,7 +90,11 @@ StagePlan Plan(const StageContext& ctx) {
   const SessionSpec& s = *ctx.session;
   StagePlan p;
   p.config_hash = ConfigHash(Identity(kStage).name, OptionsYaml(job, s), s);
-  if (s.source == "synthetic") {
+  if (s.source == SourceType::kSyntheticLaser) {  // as synthetic: the options and the revision
+    p.inputs["source"] = "synthetic laser revision " + std::to_string(kSyntheticLaserRevision);
+    return p;
+  }
+  if (s.source == SourceType::kSynthetic) {
     // Rendered from the options alone: the config hash covers them; the renderer revision
     // (synthetic.h) reruns the stage when the renderer's output changes.
     p.inputs["source"] = "synthetic renderer revision " + std::to_string(kSyntheticRendererRevision);
@@ -89,6 +105,15 @@ StagePlan Plan(const StageContext& ctx) {
   // replaced file reruns the stage.
   Sha256 h;
   for (const auto& f : sel.source.frames) {
+    if (sel.source.laser) {  // the scan and the pose files next to it
+      const std::string stem = f.scan_path.substr(0, f.scan_path.rfind('.'));
+      std::ostringstream ss;
+      ss << f.id << ' ' << f.timestamp_ns << ' ' << f.scan_path;
+      for (const std::string& path : {f.scan_path, stem + ".frames", stem + ".pose"})
+        ss << ' ' << FileSizeBytes(path) << ' ' << FileMtimeNs(path);
+      h.Update(ss.str() + '\n');
+      continue;
+    }
     std::ostringstream ss;
     ss << f.id << ' ' << f.timestamp_ns << ' ' << f.depth_timestamp_ns << ' ' << f.color_path << ' '
        << FileSizeBytes(f.color_path) << ' ' << FileMtimeNs(f.color_path) << ' ' << f.depth_path << ' '
@@ -108,6 +133,7 @@ struct FrameResult {
   FrameEntry entry;
   std::string color_sha, depth_sha;
   std::string detail;
+  std::vector<std::pair<std::string, std::string>> laser_files;  // laser frames: (relative path, SHA-256)
 };
 
 FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const ExtractFramesOptions& o, bool undistort,
@@ -182,6 +208,98 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
   return r;
 }
 
+// A laser frame (sources/range_image.h): the 8-bit diagonal bearing-angle image where the colour
+// image of an RGB-D frame goes (so cache_features detects on it unchanged), the range image
+// (metres, 0 = invalid) where the depth goes, and under laser/ the float bearing angle (EXR,
+// radians), the validity mask (PNG, 255 = valid) and the per-pixel sensor-frame points and unit
+// beams (raw float32 little-endian, rows x cols x 3). The layout and the file formats: laser.yaml.
+FrameResult ExtractLaserOne(const FrameRecord& rec, const Selection& sel, const LaserImageOptions& lo,
+                            const std::string& dir, cv::Size* size) {
+  FrameResult r;
+  FrameEntry& e = r.entry;
+  e.id = rec.id;
+  e.timestamp_ns = rec.timestamp_ns;
+  e.depth_timestamp_ns = rec.timestamp_ns;
+  e.has_pose = rec.world_from_cam.has_value();
+  if (e.has_pose) e.world_from_cam = *rec.world_from_cam;
+  const std::string name = fmt::format("{:06}", rec.id);
+  e.color_file = "color/" + name + ".png";
+  e.depth_file = "depth/" + name + ".exr";
+  RangeImage im;
+  try {
+    im = BuildRangeImage(LoadScan(sel.source, rec), lo, rec.scan_path);
+  } catch (const InputError& err) {
+    e.status = FileExists(rec.scan_path) ? FrameStatus::kCorruptDepth : FrameStatus::kMissingDepth;
+    r.detail = err.what();
+    return r;
+  }
+  *size = im.range_m.size();
+  std::vector<float> valid;
+  for (int v = 0; v < im.rows(); ++v)
+    for (int u = 0; u < im.cols(); ++u)
+      if (im.valid.at<uint8_t>(v, u)) valid.push_back(im.range_m.at<float>(v, u));
+  e.valid_depth_pixels = static_cast<uint32_t>(valid.size());
+  if (valid.empty()) {
+    e.status = FrameStatus::kNoValidDepth;
+    r.detail = rec.scan_path + ": no valid return in the range image";
+    return r;
+  }
+  std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
+  e.median_depth_m = valid[valid.size() / 2];
+  const cv::Mat ba = BearingAngleImage(im.points, im.valid, BearingNeighbour::kDiagonal);
+  cv::Mat ba_bgr;
+  cv::cvtColor(BearingAngleToU8(ba), ba_bgr, cv::COLOR_GRAY2BGR);
+  const auto write_png = [&](const std::string& rel, const cv::Mat& img) {
+    std::vector<uchar> png;
+    cv::imencode(".png", img, png, {cv::IMWRITE_PNG_COMPRESSION, 3});
+    WriteFileAtomic(JoinPath(dir, rel), png.data(), png.size());
+    return Sha256Hex(png.data(), png.size());
+  };
+  const auto write_f32 = [&](const std::string& rel, const cv::Mat& m) {
+    CV_Assert(m.isContinuous());
+    WriteFileAtomic(JoinPath(dir, rel), m.data, m.total() * m.elemSize());
+    return Sha256Hex(m.data, m.total() * m.elemSize());
+  };
+  r.color_sha = write_png(e.color_file, ba_bgr);
+  WriteDepthExr(JoinPath(dir, e.depth_file), im.range_m);
+  r.depth_sha = Sha256File(JoinPath(dir, e.depth_file));
+  const std::string ba_file = "laser/" + name + ".ba.exr";
+  WriteDepthExr(JoinPath(dir, ba_file), ba);
+  r.laser_files.push_back({ba_file, Sha256File(JoinPath(dir, ba_file))});
+  r.laser_files.push_back({"laser/" + name + ".mask.png", write_png("laser/" + name + ".mask.png", im.valid)});
+  r.laser_files.push_back({"laser/" + name + ".points.f32", write_f32("laser/" + name + ".points.f32", im.points)});
+  r.laser_files.push_back({"laser/" + name + ".beams.f32", write_f32("laser/" + name + ".beams.f32", im.directions)});
+  std::string all = r.color_sha + r.depth_sha;
+  for (const auto& [f, sha] : r.laser_files) all += sha;
+  e.content_digest = Sha256Hex(all);
+  return r;
+}
+
+std::string LaserYaml(const SessionSpec& s, const cv::Size& size) {
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  e << YAML::Comment("laser frames (sources/range_image.h): images are rows x cols, row-major");
+  e << YAML::Key << "sensor" << YAML::Value << "laser";
+  e << YAML::Key << "source" << YAML::Value << SourceName(s.source);
+  e << YAML::Key << "layout" << YAML::Value << s.laser.layout;
+  e << YAML::Key << "rows" << YAML::Value << size.height << YAML::Key << "cols" << YAML::Value << size.width;
+  e << YAML::Key << "bearing_neighbour" << YAML::Value << "diagonal";
+  e << YAML::Key << "files" << YAML::Value << YAML::BeginMap;
+  e << YAML::Key << "color/NNNNNN.png" << YAML::Value << "bearing angle, 8-bit grey as BGR, round(BA * 255 / pi)";
+  e << YAML::Key << "depth/NNNNNN.exr" << YAML::Value << "range from the sensor origin, m, 0 = invalid";
+  e << YAML::Key << "laser/NNNNNN.ba.exr" << YAML::Value << "bearing angle, float, rad, 0 = undefined";
+  e << YAML::Key << "laser/NNNNNN.mask.png" << YAML::Value << "validity, 8-bit, 255 = a return";
+  e << YAML::Key << "laser/NNNNNN.points.f32" << YAML::Value
+    << "sensor-frame point per pixel, float32 little-endian x y z, m, 0 where invalid";
+  e << YAML::Key << "laser/NNNNNN.beams.f32" << YAML::Value
+    << "unit beam direction per pixel, float32 little-endian x y z (0 where unknown)";
+  e << YAML::EndMap;
+  e << YAML::Key << "intrinsics" << YAML::Value
+    << "nominal (fx = fy = 1, centre): laser frames are not pinhole images; use the points and beams";
+  e << YAML::EndMap;
+  return std::string(e.c_str()) + "\n";
+}
+
 std::string IntrinsicsYaml(const Intrinsics& k) {
   YAML::Emitter e;
   e << YAML::BeginMap;
@@ -236,6 +354,7 @@ int64_t WriteFrameTables(const StageContext& ctx, const Intrinsics& out_k, const
     ++ok;
     report->manifest.outputs[e.color_file] = r.color_sha;
     report->manifest.outputs[e.depth_file] = r.depth_sha;
+    for (const auto& [f, sha] : r.laser_files) report->manifest.outputs[f] = sha;
     if (e.has_pose) reference.push_back({e.timestamp_ns * 1e-9, e.world_from_cam});
   }
   report->manifest.outputs[kFrameIndexName] = WriteFrameIndex(JoinPath(ctx.stage_dir, kFrameIndexName), index);
@@ -256,15 +375,80 @@ int64_t WriteFrameTables(const StageContext& ctx, const Intrinsics& out_k, const
   return ok;
 }
 
+StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const ExtractFramesOptions& o,
+                         std::chrono::steady_clock::time_point t0) {
+  const SessionSpec& s = *ctx.session;
+  StageReport report;
+  MakeDirs(JoinPath(ctx.stage_dir, "color"));
+  MakeDirs(JoinPath(ctx.stage_dir, "depth"));
+  MakeDirs(JoinPath(ctx.stage_dir, "laser"));
+  const auto& frames = sel.source.frames;
+  const int n = static_cast<int>(frames.size());
+  std::vector<FrameResult> results(n);
+  std::vector<cv::Size> sizes(n);
+  std::vector<std::string> fatal(n);
+  Progress progress(Identity(kStage).name + " " + s.name, n, "scans", ctx.quiet);
+  ParallelForEach(
+      n,
+      [&](int i) {
+        try {
+          results[i] = ExtractLaserOne(frames[i], sel, s.laser, ctx.stage_dir, &sizes[i]);
+        } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
+          fatal[i] = e.what();
+        }
+        progress.Tick();
+      },
+      ctx.stage_dir);
+  progress.Done();
+  for (const auto& f : fatal)
+    if (!f.empty()) throw OutputError(ctx.stage_dir, "cannot write extracted frames: " + f);
+  // One image size per session (the index has one intrinsics): a scan of another size fails.
+  cv::Size size;
+  for (int i = 0; i < n; ++i)
+    if (results[i].entry.ok()) {
+      if (size.area() == 0) size = sizes[i];
+      if (sizes[i] != size) {
+        results[i].entry.status = FrameStatus::kSizeMismatch;
+        results[i].detail = fmt::format("{}: range image {}x{}, the session's first is {}x{}", frames[i].scan_path,
+                                        sizes[i].width, sizes[i].height, size.width, size.height);
+      }
+    }
+  Intrinsics k;  // nominal: laser frames carry their geometry in the points and beams
+  k.width = std::max(size.width, 1);
+  k.height = std::max(size.height, 1);
+  k.fx = k.fy = 1.0;
+  k.cx = 0.5 * (k.width - 1);
+  k.cy = 0.5 * (k.height - 1);
+  size_t with_reference = 0;
+  const int64_t ok = WriteFrameTables(ctx, k, results, &report, &with_reference);
+  const std::string ly = LaserYaml(s, size);
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "laser.yaml"), ly);
+  report.manifest.outputs["laser.yaml"] = Sha256Hex(ly);
+  report.manifest.counts["frames"] = ok;
+  report.manifest.counts["frames_listed"] = n;
+  report.manifest.timings_s["extract"] = SecondsSince(t0);
+  report.summary = fmt::format("{}/{} laser frames, {} {}x{}{}", ok, n, s.laser.layout, size.width, size.height,
+                               with_reference == 0 ? "" : fmt::format(", {} with reference poses", with_reference));
+  FailAboveFraction(static_cast<int64_t>(report.failures.size()), n, o.max_failed_fraction, "frames", &report);
+  if (ok == 0 && report.status != StageStatus::kFailed) {
+    report.status = StageStatus::kFailed;
+    report.summary += "; no scan could be read";
+  }
+  return report;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const JobSpec& job = *ctx.job;
   const SessionSpec& s = *ctx.session;
   const ExtractFramesOptions o = ExtractFramesOptionsFromJob(job);
   StageReport report;
   const auto t0 = std::chrono::steady_clock::now();
-  if (s.source == "synthetic" && EnsureSyntheticFolder(job, s))
+  if (s.source == SourceType::kSynthetic && EnsureSyntheticFolder(job, s))
     report.manifest.timings_s["render_synthetic"] = SecondsSince(t0);
+  if (s.source == SourceType::kSyntheticLaser && EnsureSyntheticLaserFolder(job, s))
+    report.manifest.timings_s["render_synthetic_laser"] = SecondsSince(t0);
   const Selection sel = Select(job, s, o);
+  if (sel.source.laser) return ExecuteLaser(ctx, sel, o, t0);
   const bool undistort =
       o.undistort == UndistortMode::kOn || (o.undistort == UndistortMode::kAuto && sel.intrinsics.HasDistortion());
   Intrinsics out_k = sel.intrinsics;
