@@ -42,3 +42,7 @@ endif()
 if(TARGET optim_slam6d_scenarios)
   target_link_libraries(optim_slam6d_scenarios PRIVATE recon_eval)
 endif()
+# The laser image benchmark runs our SURF on bearing-angle images.
+if(TARGET sources_laser_images_bench)
+  target_link_libraries(sources_laser_images_bench PRIVATE recon_features)
+endif()
