@@ -1,6 +1,7 @@
 #include "apps/cli/cli.h"
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cstdio>
 #include <functional>
 #include <map>
@@ -11,6 +12,7 @@
 #include "pipeline/driver/defaults_yaml.h"
 #include "pipeline/driver/job_runner.h"
 #include "pipeline/driver/stage_list.h"
+#include "pipeline/eval/report.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
@@ -106,6 +108,25 @@ int PrintStages() {
   return kExitOk;
 }
 
+// <workspace>/report/ and each session's report/ (pipeline/eval/report.h), from what is on disk.
+// With print, the paths and the time taken go to stdout.
+void WriteReports(const JobSpec& job, bool print) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<ReportStage> stages;
+  for (const StageDef* d : AllStageDefs()) stages.push_back({d->name(), d->folder()});
+  std::vector<ReportSession> sessions;
+  for (const SessionSpec& s : job.sessions) sessions.push_back({s.name, job.SessionDir(s), s.source});
+  WriteJobReport(job.job.name, job.job.workspace, sessions, job.skipped_sessions, stages);
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (print)
+    std::printf("report %s (%.2f s)\n", JoinPath(JoinPath(job.job.workspace, "report"), "index.html").c_str(), s);
+}
+
+int PrintReport(const CommonArgs& a) {
+  WriteReports(LoadCheckedJob(a.job_file, a.sets), true);
+  return kExitOk;
+}
+
 }  // namespace
 
 int StageMain(StageId stage, int argc, char** argv) {
@@ -128,7 +149,7 @@ int ReconMain(int argc, char** argv) {
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
-  CommonArgs run_args, status_args;
+  CommonArgs run_args, status_args, report_args;
   std::string until, from, only;
   CLI::App* run = app.add_subcommand("run", "run the stages for every session, skipping those up to date");
   AddCommon(run, &run_args, true);
@@ -137,6 +158,9 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--only", only, "run just this stage");
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
+  CLI::App* report = app.add_subcommand("report", "write the HTML report and metrics.json of the job and each session");
+  report->add_option("job", report_args.job_file, "job file (YAML)")->required();
+  report->add_option("--set", report_args.sets, "override a job key (as for run)");
   AddAliases(run, &run_args, AllStageDefs());
   AddAliases(status, &status_args, AllStageDefs());
   std::string eval_est, eval_gt, eval_json;
@@ -166,6 +190,7 @@ int ReconMain(int argc, char** argv) {
     }
     if (stages->parsed()) return PrintStages();
     if (status->parsed()) return PrintStatus(status_args);
+    if (report->parsed()) return PrintReport(report_args);
     const JobSpec job = LoadCheckedJob(run_args.job_file, run_args.sets);
     StageId a = StageTable().front().id, b = StageTable().back().id;
     if (!only.empty()) {
@@ -175,7 +200,13 @@ int ReconMain(int argc, char** argv) {
     if (!from.empty()) a = StageNamed(from, "--from");
     if (!until.empty()) b = StageNamed(until, "--until");
     if (StageIndex(a) > StageIndex(b)) throw ConfigError("--from " + from + " comes after --until " + until, "--from");
-    return RunStages(job, run_args.run, a, b);
+    const int rc = RunStages(job, run_args.run, a, b);
+    try {
+      WriteReports(job, !run_args.run.quiet);
+    } catch (const ReconError& e) {  // the stages' outcome stays the exit code
+      std::fprintf(stderr, "error: report not written: %s\n", e.what());
+    }
+    return rc;
   });
 }
 

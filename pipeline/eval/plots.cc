@@ -125,11 +125,29 @@ std::pair<int, int> TopViewAxes(const std::vector<Eigen::Vector3d>& a, const std
   return {h, v};
 }
 
+std::pair<int, int> AxesViewedFrom(int up_axis) {
+  switch (up_axis) {
+    case 3:
+      return {0, 1};
+    case -3:
+      return {1, 0};
+    case 2:
+      return {2, 0};
+    case -2:
+      return {0, 2};
+    case 1:
+      return {1, 2};
+    case -1:
+      return {2, 1};
+  }
+  throw ConfigError("must be +-1, +-2 or +-3, got " + std::to_string(up_axis), "plot.up_axis");
+}
+
 void WriteTrajectoryTopViewPng(const std::string& path, const std::vector<Eigen::Vector3d>& gt,
                                const std::vector<Eigen::Vector3d>& est, const PlotOptions& o) {
   o.Check();
   if (gt.empty() && est.empty()) throw InputError(path, "no trajectory points to plot");
-  const auto [ah, av] = TopViewAxes(gt, est);
+  const auto [ah, av] = o.up_axis == 0 ? TopViewAxes(gt, est) : AxesViewedFrom(o.up_axis);
   std::vector<cv::Point2d> g2, e2;
   double xmin = INFINITY, xmax = -INFINITY, ymin = INFINITY, ymax = -INFINITY;
   for (const auto* src : {&gt, &est})
@@ -175,15 +193,23 @@ void WriteErrorOverTimePng(const std::string& path, const std::vector<double>& t
   cv::Mat img(o.height_px, o.width_px, CV_8UC3, kWhite);
   Frame2d f{0, 0, 1, 1, kLeft, kTop, o.width_px - kRight, o.height_px - kBottom};
   f.sx = (f.right - f.left) / tmax;
+  const bool ref_line = std::isfinite(o.reference_line);
+  if (ref_line) emax = std::max(emax, o.reference_line);
   f.sy = (f.bottom - f.top) / (1.1 * std::max(emax, 1e-6));
   DrawAxes(img, f, "time [s]", error_label);
+  if (ref_line) {
+    const int y = f.Px(0, o.reference_line).y;
+    for (int x = f.left; x < f.right; x += 12) cv::line(img, {x, y}, {std::min(x + 6, f.right), y}, kBlue, 1);
+  }
   std::vector<cv::Point> px;
   for (const auto& p : pts) px.push_back(f.Px(p.x, p.y));
   if (px.size() >= 2)
     cv::polylines(img, px, false, kRed, 2, cv::LINE_AA);
   else
     cv::circle(img, px.front(), 3, kRed, cv::FILLED);
-  DrawLegend(img, f, {{"translational error", kRed}});
+  std::vector<std::pair<std::string, cv::Scalar>> legend = {{"translational error", kRed}};
+  if (ref_line) legend.emplace_back(fmt::format("{} {:.4g}", o.reference_label, o.reference_line), kBlue);
+  DrawLegend(img, f, legend);
   DrawTitle(img, o.title.empty() ? std::string("error over time") : o.title);
   WritePng(path, img);
 }

@@ -13,6 +13,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <limits>
 #include <string>
 #include <utility>
 #include <vector>
@@ -25,12 +26,22 @@ struct PlotOptions {
   int width_px = 800;   // image width, px; >= 200
   int height_px = 600;  // image height, px; >= 150
   std::string title;    // drawn at the top when non-empty (ASCII)
+  // Top view: the world axis that points at the viewer, signed (+-1 x, +-2 y, +-3 z), so the plot
+  // is the true view from above when it is the up axis; 0: the axis of least extent (unsigned).
+  int up_axis = 0;
+  // Error plot: a dashed horizontal line at this value (e.g. the RMSE) when finite, named in the legend.
+  double reference_line = std::numeric_limits<double>::quiet_NaN();
+  std::string reference_label = "RMSE";
   // Throws ConfigError naming "plot.<field>" and the value.
   void Check() const;
 };
 
 // The (horizontal, vertical) axis indices (0 = x, 1 = y, 2 = z) the top view uses.
 std::pair<int, int> TopViewAxes(const std::vector<Eigen::Vector3d>& a, const std::vector<Eigen::Vector3d>& b);
+
+// The (horizontal, vertical) axes of the view from the signed axis up (+-1, +-2, +-3): right-handed,
+// horizontal x vertical = up, so the picture is not mirrored.
+std::pair<int, int> AxesViewedFrom(int up_axis);
 
 // Positions in metres, same world frame (e.g. AteResult::ground_truth_m / estimate_aligned_m).
 void WriteTrajectoryTopViewPng(const std::string& path, const std::vector<Eigen::Vector3d>& ground_truth_m,

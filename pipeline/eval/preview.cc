@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -15,8 +16,8 @@ cv::Vec3b Bgr(const std::array<uint8_t, 3>& rgb) { return cv::Vec3b(rgb[2], rgb[
 
 // Orthographic view from above: "up" is minus the mean camera y axis (cameras are held upright,
 // whatever the world frame is); image right is the first camera's x axis in the ground plane.
-cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px,
-                  double clip_m) {
+cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px, double clip_m,
+                  double* metres_per_px) {
   Eigen::Vector3d up = Eigen::Vector3d::Zero();
   for (const Rigid3d& c : cams) up -= c.R().col(1);
   up = up.norm() > 1e-6 ? up.normalized() : Eigen::Vector3d(-cams[0].R().col(1));
@@ -40,6 +41,7 @@ cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, dou
     a0 = std::min(a0, a), a1 = std::max(a1, a), b0 = std::min(b0, b), b1 = std::max(b1, b);
   }
   const double px = std::max(voxel_m, std::max(a1 - a0, b1 - b0) / (max_px - 1));
+  if (metres_per_px) *metres_per_px = px;
   const int w = std::min(max_px, static_cast<int>((a1 - a0) / px) + 1);
   const int h = std::min(max_px, static_cast<int>((b1 - b0) / px) + 1);
   cv::Mat img(h, w, CV_8UC3, cv::Scalar(0, 0, 0));
@@ -71,6 +73,22 @@ cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, dou
     if (i == 0) cv::circle(img, {u, v}, 3, cv::Scalar(0, 0, 255), cv::FILLED, cv::LINE_8);
   }
   return img;
+}
+
+void DrawScaleBar(cv::Mat& img, double metres_per_px) {
+  if (img.cols < 80 || img.rows < 30 || !(metres_per_px > 0)) return;
+  const double want_m = 0.2 * img.cols * metres_per_px;
+  const double p = std::pow(10.0, std::floor(std::log10(want_m)));
+  const double m = want_m / p;
+  const double bar_m = (m < 2 ? 1 : m < 5 ? 2 : 5) * p;
+  const int len = static_cast<int>(std::lround(bar_m / metres_per_px));
+  const int x0 = 8, y = img.rows - 10;
+  cv::rectangle(img, {x0 - 1, y - 3}, {x0 + len + 1, y + 3}, cv::Scalar(0, 0, 0), cv::FILLED);
+  cv::rectangle(img, {x0, y - 2}, {x0 + len, y + 2}, cv::Scalar(255, 255, 255), cv::FILLED);
+  char label[32];
+  std::snprintf(label, sizeof label, bar_m >= 1 ? "%.3g m" : "%.3g cm", bar_m >= 1 ? bar_m : bar_m * 100);
+  cv::putText(img, label, {x0, y - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+  cv::putText(img, label, {x0, y - 8}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
 }
 
 // The map through a pinhole camera: each point a square splat about one voxel wide, nearest wins;

@@ -14,8 +14,15 @@ namespace recon {
 
 // Orthographic view from above, the highest point per pixel; the camera path (cams: world_from_cam,
 // in order) drawn on top in red. Pixel size at least voxel_m (m), longer side at most max_px;
-// points more than clip_m above the highest camera are left out (ceilings).
-cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px, double clip_m);
+// points more than clip_m above the highest camera are left out (ceilings). The pixel size (m)
+// goes to *metres_per_px when given.
+cv::Mat RenderTop(const PointCloud& cloud, const std::vector<Rigid3d>& cams, double voxel_m, int max_px, double clip_m,
+                  double* metres_per_px = nullptr);
+
+// A scale bar in the bottom-left corner of an image of metres_per_px (m) pixels: a 1/2/5 x 10^k m
+// bar about a fifth of the width, white with a black outline, labelled. Images narrower than
+// 80 px are left as they are.
+void DrawScaleBar(cv::Mat& img, double metres_per_px);
 
 // The map through the pinhole camera K at world_from_cam: each point a square splat about one
 // voxel (voxel_m, m) wide, nearest wins; points whose normal faces away are culled.

@@ -206,9 +206,11 @@ void WriteMapFiles(const StageContext& ctx, const FuseMapOptions& o, const Intri
     report->manifest.outputs["mesh.ply"] = Sha256File(mesh_path);
   }
   if (o.preview) {
-    report->manifest.outputs["preview_top.png"] =
-        WritePng(JoinPath(ctx.stage_dir, "preview_top.png"),
-                 RenderTop(cloud, fused_poses, o.voxel.voxel_size_m, o.preview_max_px, o.preview_top_clip_m));
+    double metres_per_px = 0;
+    cv::Mat top =
+        RenderTop(cloud, fused_poses, o.voxel.voxel_size_m, o.preview_max_px, o.preview_top_clip_m, &metres_per_px);
+    DrawScaleBar(top, metres_per_px);
+    report->manifest.outputs["preview_top.png"] = WritePng(JoinPath(ctx.stage_dir, "preview_top.png"), top);
     report->manifest.outputs["preview_camera.png"] = WritePng(
         JoinPath(ctx.stage_dir, "preview_camera.png"), RenderCamera(cloud, K, fused_poses[0], o.voxel.voxel_size_m));
   }

@@ -56,5 +56,16 @@ TEST(EvalPreview, TopViewKeepsTheHighestPointAndClipsAboveTheCameras) {
   EXPECT_GT(red, 10);   // the camera path
 }
 
+TEST(EvalPreview, ScaleBarIsARoundLengthAboutAFifthOfTheWidth) {
+  cv::Mat img(100, 400, CV_8UC3, cv::Scalar(0, 0, 0));
+  DrawScaleBar(img, 0.01);  // 400 px of 1 cm: a fifth is 0.8 m, the bar 0.5 m = 50 px
+  int white = 0;
+  for (int x = 0; x < img.cols; ++x) white += img.at<cv::Vec3b>(img.rows - 10, x) == cv::Vec3b(255, 255, 255);
+  EXPECT_EQ(white, 51);  // both ends drawn
+  cv::Mat tiny(20, 40, CV_8UC3, cv::Scalar(0, 0, 0));
+  DrawScaleBar(tiny, 0.01);
+  EXPECT_EQ(cv::countNonZero(tiny.reshape(1)), 0) << "too small for a bar: left as it is";
+}
+
 }  // namespace
 }  // namespace recon
