@@ -22,6 +22,10 @@ using nlohmann::json;
 
 constexpr int kMaxPictures = 4;  // correspondence pictures shown per session
 constexpr int kMaxLoopRows = 25;
+// Upright cameras: mean camera -y at least this much along the up axis (pitched up to 60 deg).
+constexpr double kMinUpright = 0.5;
+// ... and this many times more than along either other axis (a clear direction, not a diagonal).
+constexpr double kMinDominance = 1.5;
 
 std::string Esc(const std::string& s) {
   std::string o;
@@ -333,16 +337,21 @@ std::string AxisName(int a) { return std::string(a < 0 ? "-" : "+") + "xyz"[std:
 
 UpAxis ChooseUpAxis(const std::vector<StampedPose>& poses) {
   UpAxis out;
-  Eigen::Vector3d up = Eigen::Vector3d::Zero();
-  for (const StampedPose& p : poses) up -= p.world_from_cam.R().col(1);
-  if (up.norm() > 1e-9 * std::max<size_t>(1, poses.size())) {
-    up.normalize();
+  // Per world axis: the mean of camera -y along it (signed) and of |camera x| along it.
+  Eigen::Vector3d up = Eigen::Vector3d::Zero(), side = Eigen::Vector3d::Zero();
+  for (const StampedPose& p : poses) {
+    up -= p.world_from_cam.R().col(1);
+    side += p.world_from_cam.R().col(0).cwiseAbs();
+  }
+  if (!poses.empty()) {
+    up /= double(poses.size()), side /= double(poses.size());
     int k = 0;
     up.cwiseAbs().maxCoeff(&k);
-    if (std::abs(up(k)) >= 0.8) {
+    const double next = std::max(std::abs(up((k + 1) % 3)), std::abs(up((k + 2) % 3)));
+    if (std::abs(up(k)) >= kMinUpright && std::abs(up(k)) >= kMinDominance * next) {
       out.axis = (up(k) > 0 ? 1 : -1) * (k + 1);
-      out.reason =
-          fmt::format("mean camera -y (cameras held upright) is {:.2f} along {}", std::abs(up(k)), AxisName(out.axis));
+      out.reason = fmt::format("cameras upright: mean camera -y {:.2f} along {}, mean |camera x| {:.2f} along it",
+                               std::abs(up(k)), AxisName(out.axis), side(k));
       return out;
     }
   }
@@ -354,7 +363,10 @@ UpAxis ChooseUpAxis(const std::vector<StampedPose>& poses) {
   int k = 2;
   if (!poses.empty()) (hi - lo).minCoeff(&k);
   out.axis = k + 1;
-  out.reason = "cameras not upright on one world axis: the axis of least position spread";
+  out.reason = fmt::format(
+      "cameras not upright on one world axis (mean camera -y {:.2f} {:.2f} {:.2f}, mean |camera x| {:.2f} {:.2f} "
+      "{:.2f} along x y z): the axis of least position spread",
+      up(0), up(1), up(2), side(0), side(1), side(2));
   return out;
 }
 

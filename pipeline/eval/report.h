@@ -23,8 +23,9 @@
 namespace recon {
 
 // The world's up axis of a trajectory, signed (+-1 x, +-2 y, +-3 z; plots.h PlotOptions::up_axis),
-// and how it was chosen. Cameras are held upright, so minus the mean camera y axis points up; the
-// world axis nearest to it is the up axis when it lies within 37 deg (cos >= 0.8) of it. Else the
+// and how it was chosen. Cameras are held upright (camera x level, -y up, however pitched): the
+// world axis along which the mean camera -y is largest is the up axis when that mean is >= 0.5
+// (pitched up to 60 deg, or rolling) and >= 1.5 times its part along either other axis. Else the
 // axis along which the positions spread least is taken (its sign then arbitrary: +).
 struct UpAxis {
   int axis = 3;
