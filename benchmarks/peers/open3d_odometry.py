@@ -7,9 +7,9 @@
 
 Same inputs as the OpenCV peer: frames.tsv (status "ok" frames), intrinsics.yaml, the colour PNGs.
 Depth: DIR/NNNNNN.npy (float32 metres, 0 = invalid), written from the depth EXRs by
-`opencv_rgbd_odometry --frames F --export-depth-npy DIR` - python's cv2 (OpenCV 4.6) returns an
-all-zero image for our single-channel "Z" EXR files even with OPENCV_IO_ENABLE_OPENEXR=1, and
-Open3D does not read EXR. The .npy files hold the EXR values bit for bit.
+`opencv_rgbd_odometry --frames F --export-depth-npy DIR` - Open3D does not read EXR (and python's
+cv2 returned all zeros for the single-channel "Z" files of older versions; the "Y" files of
+pipeline/io/exr_depth.h it reads). The .npy files hold the EXR values bit for bit.
 
 o3d.pipelines.odometry.compute_rgbd_odometry(source = frame i-1, target = frame i) with
 RGBDOdometryJacobianFromHybridTerm (Park et al. 2017) or FromColorTerm (Steinbruecker et al.

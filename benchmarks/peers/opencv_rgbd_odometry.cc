@@ -9,8 +9,8 @@
 // Input: frames.tsv (id, timestamp_s, status, colour PNG, depth EXR relative to the folder; only
 // status "ok" frames are used), intrinsics.yaml (fx fy cx cy width height of the extracted,
 // undistorted images), colour PNG (converted to CV_8UC1 grey), depth EXR (single float channel
-// "Z", metres, 0 = invalid; read with the OpenEXR API because OpenCV 4.6's EXR codec is off by
-// default and does not read a lone "Z" channel). Invalid depth is passed to OpenCV as NaN (as
+// "Y", or "Z" in files of older versions, metres, 0 = invalid; read with the OpenEXR API because
+// OpenCV 4.6's EXR codec is off by default). Invalid depth is passed to OpenCV as NaN (as
 // OpenCV's own odometry sample does), so the Gaussian depth pyramids do not blend holes in.
 // Both files are decoded with the pipeline's own readers (pipeline/io/exr_fast_read.cc,
 // pipeline/io/png_fast_read.cc), so the comparison charges both sides the same decoding cost;
@@ -147,20 +147,21 @@ Camera ReadIntrinsics(const std::string& dir) {
 // The same reader as the pipeline's (pipeline/io/exr_fast_read.cc, compiled in), so both sides pay
 // the same decoding cost; tiled files through the C++ API.
 cv::Mat ReadDepthExr(const std::string& path) {
-  recon::ExrFastReadResult fast = recon::ReadExrFloatChannel(path, "Z");
+  recon::ExrFastReadResult fast = recon::ReadExrFloatChannel(path, std::vector<std::string>{"Y", "Z"});
   if (fast.status == recon::ExrFastReadResult::kOk) return fast.image;
   if (fast.status == recon::ExrFastReadResult::kError) throw InputError(path + ": " + fast.message);
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();
     const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
-    const Imf::Channel* z = file.header().channels().findChannel("Z");
-    if (!z || z->type != Imf::FLOAT) throw InputError(path + ": no float channel Z");
+    const char* name = file.header().channels().findChannel("Y") ? "Y" : "Z";  // "Z": files of older versions
+    const Imf::Channel* z = file.header().channels().findChannel(name);
+    if (!z || z->type != Imf::FLOAT) throw InputError(path + ": no float channel Y or Z");
     cv::Mat depth(h, w, CV_32FC1);
     Imf::FrameBuffer fb;
     char* base = reinterpret_cast<char*>(depth.ptr<float>()) -
                  (static_cast<ptrdiff_t>(dw.min.x) + static_cast<ptrdiff_t>(dw.min.y) * w) * sizeof(float);
-    fb.insert("Z", Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * w));
+    fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * w));
     file.setFrameBuffer(fb);
     file.readPixels(dw.min.y, dw.max.y);
     return depth;

@@ -5,6 +5,7 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfStringAttribute.h>
 #include <ImfThreading.h>
 #include <unistd.h>
 
@@ -36,11 +37,14 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
   try {
     Imf::Header header(src.cols, src.rows);
     header.compression() = Imf::ZIP_COMPRESSION;
-    header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+    header.channels().insert(kDepthExrChannels[0], Imf::Channel(Imf::FLOAT));
+    header.insert("units", Imf::StringAttribute("m"));
+    header.insert("frame", Imf::StringAttribute("depth along the colour camera's optical axis, registered to the "
+                                                "colour image; 0 = invalid"));
     Imf::OutputFile file(tmp.c_str(), header);
     Imf::FrameBuffer fb;
-    fb.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src.ptr<float>()), sizeof(float),
-                              sizeof(float) * src.cols));
+    fb.insert(kDepthExrChannels[0], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src.ptr<float>()), sizeof(float),
+                                               sizeof(float) * src.cols));
     file.setFrameBuffer(fb);
     file.writePixels(src.rows);
   } catch (const std::exception& e) {
@@ -57,7 +61,7 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
 
 cv::Mat ReadDepthExr(const std::string& path) {
   if (!FileExists(path)) throw InputError(path, "missing depth EXR");
-  ExrFastReadResult fast = ReadExrFloatChannel(path, "Z");
+  ExrFastReadResult fast = ReadExrFloatChannel(path, kDepthExrChannels);
   if (fast.status == ExrFastReadResult::kOk) return fast.image;
   if (fast.status == ExrFastReadResult::kError) throw InputError(path, "corrupt or not an EXR file: " + fast.message);
   // Tiled files: the C++ API.
@@ -67,14 +71,17 @@ cv::Mat ReadDepthExr(const std::string& path) {
     const Imath::Box2i dw = file.header().dataWindow();
     const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
     const Imf::ChannelList& ch = file.header().channels();
-    const Imf::Channel* z = ch.findChannel("Z");
-    if (!z) throw InputError(path, "EXR has no 'Z' channel");
-    if (z->type != Imf::FLOAT) throw InputError(path, "EXR channel 'Z' is not float32");
+    std::string name;
+    const Imf::Channel* z = nullptr;
+    for (size_t k = 0; k < kDepthExrChannels.size() && !z; ++k)
+      if ((z = ch.findChannel(kDepthExrChannels[k]))) name = kDepthExrChannels[k];
+    if (!z) throw InputError(path, "EXR has no Y, Z, depth or R channel");
+    if (z->type != Imf::FLOAT) throw InputError(path, "EXR channel '" + name + "' is not float32");
     cv::Mat depth(h, w, CV_32FC1);
     Imf::FrameBuffer fb;
     char* base = reinterpret_cast<char*>(depth.ptr<float>()) -
                  (static_cast<ptrdiff_t>(dw.min.x) + static_cast<ptrdiff_t>(dw.min.y) * w) * sizeof(float);
-    fb.insert("Z", Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * w));
+    fb.insert(name, Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * w));
     file.setFrameBuffer(fb);
     file.readPixels(dw.min.y, dw.max.y);
     return depth;

@@ -1,19 +1,26 @@
-// Depth images as single-channel float32 OpenEXR files (channel "Z"), metres, 0 = invalid.
-// Written with the OpenEXR API (OpenCV 4.6 disables its EXR codec by default), ZIP compression
-// (lossless: the round trip is bit-exact). Read through OpenEXR's core C API (exr_fast_read.h;
-// tiled files through the C++ API). Only exr_depth.cc and exr_fast_read.h include OpenEXR headers.
+// Depth images as single-channel float32 OpenEXR files, metres, 0 = invalid. The channel is "Y":
+// OpenCV (cv::imread with OPENCV_IO_ENABLE_OPENEXR), imageio and OpenEXR's RGBA interface read a
+// lone "Y" as the grey value, i.e. metres, where a lone "Z" reads as all zeros without an error
+// (figures: benchmarks/runtime/results/2026-12-18-exr-readers.md). Header attributes "units" ("m")
+// and "frame" say what the values are. Written with the OpenEXR API (OpenCV 4.6 disables its EXR
+// codec by default), ZIP compression (lossless: the round trip is bit-exact). Read through OpenEXR's core C API
+// (exr_fast_read.h; tiled files through the C++ API). Only exr_depth.cc and exr_fast_read.h include OpenEXR headers.
 // Thread safe: OpenEXR's own thread pool is disabled so OpenMP loops stay deterministic.
 #pragma once
 
 #include <opencv2/core.hpp>
 #include <string>
+#include <vector>
 
 namespace recon {
 
 // depth_m: CV_32FC1. Atomic write (temp + rename). Throws OutputError (path, errno text) on failure.
 void WriteDepthExr(const std::string& path, const cv::Mat& depth_m);
-// Returns CV_32FC1 metres. Throws InputError(path, reason) when missing, not EXR, or without a
-// single float channel.
+// Returns CV_32FC1 metres from the first float32 channel of kDepthExrChannels the file has (so
+// files of older versions, "Z", and float EXRs written by OpenCV, "Y" or "B G R", read too).
+// Throws InputError(path, reason) when missing, not EXR, or without such a channel.
 cv::Mat ReadDepthExr(const std::string& path);
+// The depth channels read, in this order of preference; the first is the one written.
+inline const std::vector<std::string> kDepthExrChannels = {"Y", "Z", "depth", "R"};
 
 }  // namespace recon

@@ -110,6 +110,10 @@ inline void StoreMessage(exr_const_context_t ctxt, exr_result_t code, const char
 }  // namespace exr_fast_read_detail
 
 ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char* channel) {
+  return ReadExrFloatChannel(path, std::vector<std::string>{channel});
+}
+
+ExrFastReadResult ReadExrFloatChannel(const std::string& path, const std::vector<std::string>& wanted) {
   ExrFastReadResult r;
   std::string error;
   exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
@@ -144,9 +148,16 @@ ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char* chann
       exr_get_scanlines_per_chunk(ctxt, 0, &lines_per_chunk) != EXR_ERR_SUCCESS || lines_per_chunk <= 0)
     return fail("unreadable header");
   const exr_attr_chlist_entry_t* z = nullptr;
-  for (int c = 0; c < channels->num_channels; ++c)
-    if (std::strcmp(channels->entries[c].name.str, channel) == 0) z = &channels->entries[c];
-  if (!z) return fail(std::string("EXR has no '") + channel + "' channel");
+  for (size_t k = 0; k < wanted.size() && !z; ++k)
+    for (int c = 0; c < channels->num_channels; ++c)
+      if (wanted[k] == channels->entries[c].name.str) z = &channels->entries[c];
+  if (!z) {
+    std::string names;
+    for (const std::string& n : wanted) names += (names.empty() ? "'" : ", '") + n + "'";
+    return fail("EXR has no " + names + " channel");
+  }
+  const char* channel = z->name.str;
+  r.channel = channel;
   if (z->pixel_type != EXR_PIXEL_FLOAT) return fail(std::string("EXR channel '") + channel + "' is not float32");
   if (z->x_sampling != 1 || z->y_sampling != 1) return fail(std::string("EXR channel '") + channel + "' is subsampled");
   const int64_t w = static_cast<int64_t>(dw.max.x) - dw.min.x + 1, h = static_cast<int64_t>(dw.max.y) - dw.min.y + 1;

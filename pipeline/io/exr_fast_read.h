@@ -25,10 +25,14 @@ struct ExrFastReadResult {
   enum Status { kOk, kNotScanline, kError } status = kError;
   std::string message;  // kError: why (OpenEXR's message, or the missing / mistyped channel)
   cv::Mat image;        // kOk: CV_32FC1, the data window's size
+  std::string channel;  // kOk: the channel read
 };
 
 // Reads channel `channel` (pixel type FLOAT, sampling 1 x 1) of part 0. kNotScanline for tiled or
 // deep files (the caller falls back to the C++ API); kError with a message for anything corrupt.
 ExrFastReadResult ReadExrFloatChannel(const std::string& path, const char* channel);
+// The same for the first of `channels` (in this order of preference) that the file has; kError
+// naming them all when it has none. result.channel names the one read.
+ExrFastReadResult ReadExrFloatChannel(const std::string& path, const std::vector<std::string>& channels);
 
 }  // namespace recon

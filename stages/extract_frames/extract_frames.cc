@@ -327,7 +327,8 @@ ExtractFramesOptions ExtractFramesOptionsFromJob(const JobSpec& job) {
 
 const StageDef& ExtractFramesStage() {
   static const StageDef def = [] {
-    StageDef d = MakeStageDef(StageId::kExtractFrames, "frames/2",
+    // frames/3: depth EXRs in channel "Y" (was "Z") with units and frame attributes (io/exr_depth.h).
+    StageDef d = MakeStageDef(StageId::kExtractFrames, "frames/3",
                               "recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses",
                               {}, ExtractFramesOptionsFromJob);
     d.plan = Plan;

@@ -1,0 +1,104 @@
+// Depth EXR files (io/exr_depth.h) that other tools read right: our writer's one "Y" channel comes
+// back bit for bit through our reader and through OpenCV's cv::imread (OPENCV_IO_ENABLE_OPENEXR),
+// with "units" and "frame" in the header; our reader takes a float EXR that OpenCV wrote (grey or
+// BGR) and files whose depth channel is "Z" (older versions) or "depth", and names the channels it
+// looks for when a file has none of them.
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfOutputFile.h>
+#include <ImfStringAttribute.h>
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
+
+#include "pipeline/core/error.h"
+#include "pipeline/io/exr_depth.h"
+#include "tests/support/test_support.h"
+
+namespace recon {
+namespace {
+
+// Before the first imread: OpenCV reads the variable once.
+const bool kExrEnabled = [] { return setenv("OPENCV_IO_ENABLE_OPENEXR", "1", 1) == 0; }();
+
+cv::Mat Ramp() {
+  cv::Mat d(37, 53, CV_32FC1);
+  for (int y = 0; y < d.rows; ++y)
+    for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) = 0.3f + 0.0137f * x + 0.071f * y;
+  d.at<float>(5, 7) = 0;  // invalid
+  return d;
+}
+
+bool SameBits(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
+}
+
+void WriteChannels(const std::string& path, const cv::Mat& d, const std::vector<std::string>& channels) {
+  Imf::Header h(d.cols, d.rows);
+  for (const auto& c : channels) h.channels().insert(c, Imf::Channel(Imf::FLOAT));
+  Imf::OutputFile f(path.c_str(), h);
+  Imf::FrameBuffer fb;
+  for (const auto& c : channels)
+    fb.insert(c,
+              Imf::Slice(Imf::FLOAT, const_cast<char*>(reinterpret_cast<const char*>(d.ptr<float>())), 4, 4 * d.cols));
+  f.setFrameBuffer(fb);
+  f.writePixels(d.rows);
+}
+
+TEST(IoExrDepth, OurFileReadsAsMetresInOurReaderAndInOpenCv) {
+  ASSERT_TRUE(kExrEnabled);
+  testing::TempDir dir;
+  const std::string path = dir / "d.exr";
+  const cv::Mat d = Ramp();
+  WriteDepthExr(path, d);
+  EXPECT_TRUE(SameBits(ReadDepthExr(path), d));
+  const cv::Mat cv_read = cv::imread(path, cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(cv_read.empty()) << "OpenCV built without OpenEXR?";
+  EXPECT_TRUE(SameBits(cv_read, d)) << "OpenCV must read the depth channel as metres";
+  Imf::InputFile f(path.c_str());
+  const Imf::ChannelList& ch = f.header().channels();
+  ASSERT_NE(ch.findChannel("Y"), nullptr);
+  int channels = 0;
+  for (auto it = ch.begin(); it != ch.end(); ++it) ++channels;
+  EXPECT_EQ(channels, 1);
+  const auto* units = f.header().findTypedAttribute<Imf::StringAttribute>("units");
+  ASSERT_NE(units, nullptr);
+  EXPECT_EQ(units->value(), "m");
+  const auto* frame = f.header().findTypedAttribute<Imf::StringAttribute>("frame");
+  ASSERT_NE(frame, nullptr);
+  EXPECT_NE(frame->value().find("colour camera"), std::string::npos);
+}
+
+TEST(IoExrDepth, ReadsFloatExrWrittenByOpenCv) {
+  testing::TempDir dir;
+  const cv::Mat d = Ramp();
+  ASSERT_TRUE(cv::imwrite(dir / "grey.exr", d));
+  EXPECT_TRUE(SameBits(ReadDepthExr(dir / "grey.exr"), d));
+  cv::Mat bgr;
+  cv::merge(std::vector<cv::Mat>{d * 0, d * 0, d}, bgr);  // depth in red, as a tool might write it
+  ASSERT_TRUE(cv::imwrite(dir / "bgr.exr", bgr));
+  EXPECT_TRUE(SameBits(ReadDepthExr(dir / "bgr.exr"), d));
+}
+
+TEST(IoExrDepth, ReadsZAndDepthChannelsAndNamesWhatItLooksFor) {
+  testing::TempDir dir;
+  const cv::Mat d = Ramp();
+  for (const char* name : {"Z", "depth"}) {
+    WriteChannels(dir / (std::string(name) + ".exr"), d, {name});
+    EXPECT_TRUE(SameBits(ReadDepthExr(dir / (std::string(name) + ".exr")), d)) << name;
+  }
+  WriteChannels(dir / "g.exr", d, {"G"});
+  try {
+    ReadDepthExr(dir / "g.exr");
+    FAIL() << "a file without a depth channel must be rejected";
+  } catch (const InputError& e) {
+    const std::string what = e.what();
+    for (const char* n : {"'Y'", "'Z'", "'depth'", "'R'"}) EXPECT_NE(what.find(n), std::string::npos) << what;
+  }
+}
+
+}  // namespace
+}  // namespace recon
