@@ -70,9 +70,22 @@ struct LineParser {
 
 }  // namespace
 
+std::vector<PoseGraphEdge> EdgesAsSolved(const std::vector<PoseGraphEdge>& edges,
+                                         const std::vector<PoseGraphEdgeResult>& results) {
+  RECON_CHECK(edges.size() == results.size());
+  std::vector<PoseGraphEdge> out;
+  out.reserve(edges.size());
+  for (size_t k = 0; k < edges.size(); ++k) {
+    if (edges[k].kind == PoseGraphEdge::kLoop && !results[k].active) continue;
+    out.push_back(edges[k]);
+    out.back().information *= results[k].switch_value * results[k].switch_value;
+  }
+  return out;
+}
+
 std::string FormatG2o(const std::vector<Rigid3d>& poses, const std::vector<PoseGraphEdge>& edges,
-                      frame_id_t fixed_frame) {
-  std::string out = std::string(kHeader) + "\n";
+                      frame_id_t fixed_frame, const G2oWriteOptions& options) {
+  std::string out = options.header_and_loop_marks ? std::string(kHeader) + "\n" : std::string();
   out.reserve(poses.size() * 120 + edges.size() * 500);
   auto append_pose = [&](const Rigid3d& p) {
     for (int k = 0; k < 3; ++k) AppendNumber(&out, p.translation[k]);
@@ -84,9 +97,9 @@ std::string FormatG2o(const std::vector<Rigid3d>& poses, const std::vector<PoseG
     append_pose(poses[f]);
     out += "\n";
   }
-  if (fixed_frame < poses.size()) out += "FIX " + std::to_string(fixed_frame) + "\n";
+  if (options.fix && fixed_frame < poses.size()) out += "FIX " + std::to_string(fixed_frame) + "\n";
   for (const PoseGraphEdge& e : edges) {
-    if (e.kind == PoseGraphEdge::kLoop) out += std::string(kLoopMark) + "\n";
+    if (options.header_and_loop_marks && e.kind == PoseGraphEdge::kLoop) out += std::string(kLoopMark) + "\n";
     out += "EDGE_SE3:QUAT " + std::to_string(e.i) + " " + std::to_string(e.j);
     append_pose(e.j_from_i.Inverse());
     const Matrix6d info = ScaleRotation(e.information, 2.0);

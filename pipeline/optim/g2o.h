@@ -41,9 +41,25 @@ struct G2oGraph {
   std::vector<frame_id_t> fixed_frames;  // frame indices named by FIX lines
 };
 
+// What a file carries besides vertices and edges. g2o reads '#' comments and FIX; Ceres'
+// pose_graph_3d example (examples/slam/common/read_g2o.h) stops at any line that is neither a
+// VERTEX_SE3:QUAT nor an EDGE_SE3:QUAT, so for it both are off (its loops then read back by
+// |j - i| != 1).
+struct G2oWriteOptions {
+  bool header_and_loop_marks = true;  // the header line and "# recon:loop" before each loop edge
+  bool fix = true;                    // the FIX line of the gauge frame
+};
+
 // Vertex ids are the frame indices 0..n-1; FIX names fixed_frame (skipped if >= n).
 std::string FormatG2o(const std::vector<Rigid3d>& world_from_cam, const std::vector<PoseGraphEdge>& edges,
-                      frame_id_t fixed_frame = 0);
+                      frame_id_t fixed_frame = 0, const G2oWriteOptions& options = {});
+
+// The edges as the solve used them, for a file another optimiser re-solves the same way: loop
+// edges the solve switched off or pruned (result.active false) are left out, and a switchable
+// loop's information is scaled by its final switch weight squared (the switch scales its
+// residual). Other edges unchanged. results: one per edge (PoseGraphResult::edges).
+std::vector<PoseGraphEdge> EdgesAsSolved(const std::vector<PoseGraphEdge>& edges,
+                                         const std::vector<PoseGraphEdgeResult>& results);
 void WriteG2o(const std::string& path, const std::vector<Rigid3d>& world_from_cam,
               const std::vector<PoseGraphEdge>& edges, frame_id_t fixed_frame = 0);
 

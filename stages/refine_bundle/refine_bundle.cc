@@ -392,7 +392,10 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
   put("trajectory.tum", FormatTumTrajectory(ToTrajectory(in.index, frames, r.final_poses), header));
   put("trajectory_pose_graph.tum", FormatTumTrajectory(ToTrajectory(in.index, frames, r.pg.world_from_cam),
                                                        "pose graph only, session " + ctx.session->name));
-  put("graph.g2o", FormatG2o(r.final_poses, graph.edges, static_cast<frame_id_t>(frames.front())));
+  // Loops as solved (switched-off ones left out, switch weights applied): a re-solve agrees.
+  const std::vector<PoseGraphEdge> solved = EdgesAsSolved(graph.edges, r.pg.edges);
+  put("graph.g2o", FormatG2o(r.final_poses, solved, static_cast<frame_id_t>(frames.front())));
+  put("graph_ceres.g2o", FormatG2o(r.final_poses, solved, 0, {.header_and_loop_marks = false, .fix = false}));
   put("ceres_report.txt", r.ceres_report);
   put("loops.tsv", FormatLoopsTsv(ls.loops, r.pg, in.index));
   std::string ft = "# frame\ttimestamp_s\tin_optimised_component\tba_optimised\n";
@@ -506,7 +509,8 @@ RefineBundleOptions RefineBundleOptionsFromJob(const JobSpec& job) {
 
 const StageDef& RefineBundleStage() {
   static const StageDef def = [] {
-    StageDef d = MakeStageDef(StageId::kRefineBundle, "refined/2",
+    // refined/3: graph.g2o as solved (no switched-off loops, switch weights), graph_ceres.g2o.
+    StageDef d = MakeStageDef(StageId::kRefineBundle, "refined/3",
                               "loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment",
                               {{StageId::kExtractFrames, "frames"},
                                {StageId::kCacheFeatures, "features"},

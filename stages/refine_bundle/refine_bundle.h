@@ -27,7 +27,9 @@
 //                               extracted frame with an initial pose (disconnected ones keep the
 //                               odometry pose and are listed in frames.tsv / the header)
 //   trajectory_pose_graph.tum   after the pose graph only
-//   graph.g2o                   the graph at the refined poses (pipeline/optim/g2o.h; vertex = frame id)
+//   graph.g2o                   the graph at the refined poses as solved (pipeline/optim/g2o.h
+//                               EdgesAsSolved; vertex = frame id)
+//   graph_ceres.g2o             the same without header, loop marks and FIX (Ceres' pose_graph_3d)
 //   ceres_report.txt            Ceres FullReport of every solve
 //   loops.tsv                   every verified candidate: query, candidate, rank, similarity,
 //                               matches, kept, S, valid pairs, decision and reason; with the

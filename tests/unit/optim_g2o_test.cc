@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <random>
 #include <sstream>
 
@@ -162,6 +163,106 @@ TEST(OptimG2o, MalformedInputThrowsWithLineNumber) {
   EXPECT_THROW(ReadG2o("/nonexistent/graph.g2o"), InputError);
   // Comments, blank lines and CRLF line ends are fine.
   EXPECT_EQ(ParseG2o("\n# x\r\n" + v0 + "  \r\n", "ok.g2o").world_from_cam.size(), 1u);
+}
+
+// The reading loop of Ceres' pose_graph_3d example (examples/slam/common/read_g2o.h): only
+// VERTEX_SE3:QUAT and EDGE_SE3:QUAT, anything else ends the read with failure.
+struct CeresStyleGraph {
+  std::map<int, Rigid3d> poses;
+  struct Constraint {
+    int a, b;
+    Rigid3d t_be;
+    Matrix6d information;
+  };
+  std::vector<Constraint> constraints;
+};
+bool ReadLikeCeresExample(const std::string& text, CeresStyleGraph* g) {
+  std::istringstream in(text);
+  std::string type;
+  while (in.good()) {
+    in >> type;
+    if (type == "VERTEX_SE3:QUAT") {
+      int id;
+      double v[7];
+      in >> id >> v[0] >> v[1] >> v[2] >> v[3] >> v[4] >> v[5] >> v[6];
+      if (g->poses.count(id)) return false;
+      g->poses[id] =
+          Rigid3d(Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized(), Eigen::Vector3d(v[0], v[1], v[2]));
+    } else if (type == "EDGE_SE3:QUAT") {
+      CeresStyleGraph::Constraint c;
+      double v[7];
+      in >> c.a >> c.b >> v[0] >> v[1] >> v[2] >> v[3] >> v[4] >> v[5] >> v[6];
+      c.t_be = Rigid3d(Eigen::Quaterniond(v[6], v[3], v[4], v[5]).normalized(), Eigen::Vector3d(v[0], v[1], v[2]));
+      for (int r = 0; r < 6 && in.good(); ++r)
+        for (int k = r; k < 6 && in.good(); ++k) {
+          in >> c.information(r, k);
+          c.information(k, r) = c.information(r, k);
+        }
+      g->constraints.push_back(c);
+    } else {
+      return false;  // "Unknown data type"
+    }
+    in >> std::ws;
+  }
+  return !in.fail() || in.eof();
+}
+
+TEST(OptimG2o, PlainFileLoadsInTheCeresExampleReaderAndMarksOnlyLoops) {
+  std::mt19937_64 rng(7);
+  std::vector<Rigid3d> poses;
+  for (int k = 0; k < 6; ++k) poses.push_back(RandomPose(rng));
+  std::vector<PoseGraphEdge> edges;
+  for (int k = 0; k < 6; ++k) {
+    PoseGraphEdge e;
+    e.i = k, e.j = (k + 1) % 6;  // 5 -> 0 closes the loop
+    e.kind = k == 5 ? PoseGraphEdge::kLoop : PoseGraphEdge::kOdometry;
+    e.j_from_i = RandomPose(rng);
+    e.information = RandomInformation(rng);
+    edges.push_back(e);
+  }
+  CeresStyleGraph g;
+  EXPECT_FALSE(ReadLikeCeresExample(FormatG2o(poses, edges), &g)) << "header, loop marks and FIX stop that reader";
+  g = {};
+  const std::string plain = FormatG2o(poses, edges, 0, {.header_and_loop_marks = false, .fix = false});
+  ASSERT_TRUE(ReadLikeCeresExample(plain, &g));
+  ASSERT_EQ(g.poses.size(), poses.size());
+  ASSERT_EQ(g.constraints.size(), edges.size());
+  for (size_t k = 0; k < poses.size(); ++k) EXPECT_TRUE(g.poses[k].ToMatrix().isApprox(poses[k].ToMatrix(), 1e-12));
+  for (size_t k = 0; k < edges.size(); ++k) {
+    EXPECT_EQ(g.constraints[k].a, int(edges[k].i));
+    EXPECT_EQ(g.constraints[k].b, int(edges[k].j));
+    // Ceres' t_be is the pose of b in a's frame: (our j_from_i)^-1.
+    EXPECT_TRUE(g.constraints[k].t_be.ToMatrix().isApprox(edges[k].j_from_i.Inverse().ToMatrix(), 1e-12));
+  }
+  // The g2o file: one "# recon:loop" line, right before the one loop edge.
+  const std::string full = FormatG2o(poses, edges);
+  std::istringstream in(full);
+  int marks = 0;
+  std::string line, prev;
+  while (std::getline(in, line)) {
+    if (line == "# recon:loop") ++marks;
+    if (line.rfind("EDGE_SE3:QUAT 5 0 ", 0) == 0) EXPECT_EQ(prev, "# recon:loop");
+    if (line.rfind("EDGE_SE3:QUAT 0 1 ", 0) == 0) EXPECT_NE(prev, "# recon:loop");
+    prev = line;
+  }
+  EXPECT_EQ(marks, 1);
+}
+
+TEST(OptimG2o, EdgesAsSolvedDropSwitchedOffLoopsAndWeighSwitchableOnes) {
+  std::vector<PoseGraphEdge> edges(4);
+  std::vector<PoseGraphEdgeResult> results(4);
+  for (int k = 0; k < 4; ++k) edges[k].i = k, edges[k].j = k + 1, edges[k].information = 4 * Matrix6d::Identity();
+  edges[1].kind = edges[2].kind = PoseGraphEdge::kLoop;
+  results[1].switch_value = 0.5;  // active, half weight
+  results[2].switch_value = 0.01, results[2].active = false;
+  results[3].active = false;  // an odometry edge outside the component stays
+  const std::vector<PoseGraphEdge> solved = EdgesAsSolved(edges, results);
+  ASSERT_EQ(solved.size(), 3u);
+  EXPECT_EQ(solved[1].i, 1u);
+  EXPECT_DOUBLE_EQ(solved[1].information(0, 0), 4 * 0.25);
+  EXPECT_EQ(solved[2].i, 3u);
+  EXPECT_DOUBLE_EQ(solved[2].information(0, 0), 4.0);
+  EXPECT_DOUBLE_EQ(solved[0].information(0, 0), 4.0);
 }
 
 }  // namespace
