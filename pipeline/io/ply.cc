@@ -247,6 +247,51 @@ void WritePly(const std::string& path, const TriangleMesh& mesh, const std::stri
   WriteFileAtomic(path, data);
 }
 
+void WritePcd(const std::string& path, const PointCloud& cloud, const std::string& comment) {
+  const size_t n = cloud.points.size();
+  const bool normals = !cloud.normals.empty(), colours = !cloud.colors_rgb.empty();
+  RECON_CHECK(!normals || cloud.normals.size() == n);
+  RECON_CHECK(!colours || cloud.colors_rgb.size() == n);
+  std::string fields = "x y z", size = "4 4 4", type = "F F F", count = "1 1 1";
+  if (normals) fields += " normal_x normal_y normal_z", size += " 4 4 4", type += " F F F", count += " 1 1 1";
+  if (colours) fields += " rgb", size += " 4", type += " U", count += " 1";
+  std::string data = "# .PCD v0.7 - Point Cloud Data file format\n";
+  if (!comment.empty()) data += "# " + comment + "\n";
+  data += "VERSION 0.7\nFIELDS " + fields + "\nSIZE " + size + "\nTYPE " + type + "\nCOUNT " + count + "\nWIDTH " +
+          std::to_string(n) + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + std::to_string(n) + "\nDATA binary\n";
+  const size_t stride = 12 + (normals ? 12 : 0) + (colours ? 4 : 0);
+  const size_t base = data.size();
+  data.resize(base + stride * n);
+  char* dst = &data[base];
+  for (size_t i = 0; i < n; ++i) {
+    std::memcpy(dst, cloud.points[i].data(), 12), dst += 12;
+    if (normals) std::memcpy(dst, cloud.normals[i].data(), 12), dst += 12;
+    if (colours) {
+      const auto& c = cloud.colors_rgb[i];
+      const uint32_t rgb = (uint32_t(c[0]) << 16) | (uint32_t(c[1]) << 8) | uint32_t(c[2]);
+      std::memcpy(dst, &rgb, 4), dst += 4;
+    }
+  }
+  WriteFileAtomic(path, data);
+}
+
+size_t DropPointsWithoutNormal(PointCloud* cloud) {
+  if (cloud->normals.empty()) return 0;
+  size_t kept = 0;
+  for (size_t i = 0; i < cloud->points.size(); ++i) {
+    if (cloud->normals[i].squaredNorm() == 0.0f) continue;
+    cloud->points[kept] = cloud->points[i];
+    cloud->normals[kept] = cloud->normals[i];
+    if (!cloud->colors_rgb.empty()) cloud->colors_rgb[kept] = cloud->colors_rgb[i];
+    ++kept;
+  }
+  const size_t dropped = cloud->points.size() - kept;
+  cloud->points.resize(kept);
+  cloud->normals.resize(kept);
+  if (!cloud->colors_rgb.empty()) cloud->colors_rgb.resize(kept);
+  return dropped;
+}
+
 PointCloud ReadPlyPointCloud(const std::string& path) {
   ParsedPly ply = Parse(path);
   PointCloud cloud;

@@ -44,6 +44,16 @@ struct TriangleMesh {
 void WritePly(const std::string& path, const PointCloud& cloud, const std::string& comment = "");
 void WritePly(const std::string& path, const TriangleMesh& mesh, const std::string& comment = "");
 
+// Point clouds as binary PCD v0.7 (PCL, Open3D, CloudCompare): FIELDS x y z [normal_x normal_y
+// normal_z] [rgb], float32 each but rgb, a uint32 0x00RRGGBB (PCL's packed colour); unorganised
+// (WIDTH = N, HEIGHT = 1); the comment as a "# " line. Same failure behaviour as WritePly.
+void WritePcd(const std::string& path, const PointCloud& cloud, const std::string& comment = "");
+
+// Removes the points whose normal is zero (unknown: the normals of their voxel cancelled), so a
+// map with normals has only unit normals (tools that shade or orient by normal choke on zero
+// ones). Returns the number removed; a cloud without normals is left as it is.
+size_t DropPointsWithoutNormal(PointCloud* cloud);
+
 // Read a file written by WritePly. ReadPlyPointCloud ignores a face element if present;
 // ReadPlyMesh accepts a file without faces (0 triangles).
 PointCloud ReadPlyPointCloud(const std::string& path);

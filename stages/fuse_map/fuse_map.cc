@@ -125,7 +125,8 @@ struct LoadedFrame {
   double seconds = 0;
 };
 
-constexpr const char* kOutputs[] = {"map.ply", "mesh.ply", "stats.yaml", "preview_top.png", "preview_camera.png"};
+constexpr const char* kOutputs[] = {"map.ply",    "map.pcd",         "mesh.ply",
+                                    "stats.yaml", "preview_top.png", "preview_camera.png"};
 
 // What the fusion loop did.
 struct FuseResult {
@@ -200,6 +201,9 @@ void WriteMapFiles(const StageContext& ctx, const FuseMapOptions& o, const Intri
   const std::string map_path = JoinPath(ctx.stage_dir, "map.ply");
   WritePly(map_path, cloud, comment);
   report->manifest.outputs["map.ply"] = Sha256File(map_path);
+  const std::string pcd_path = JoinPath(ctx.stage_dir, "map.pcd");
+  WritePcd(pcd_path, cloud, comment);
+  report->manifest.outputs["map.pcd"] = Sha256File(pcd_path);
   if (mesh) {
     const std::string mesh_path = JoinPath(ctx.stage_dir, "mesh.ply");
     WritePly(mesh_path, *mesh, comment);
@@ -219,7 +223,7 @@ void WriteMapFiles(const StageContext& ctx, const FuseMapOptions& o, const Intri
 // Sizes of what was fused and extracted (stats.yaml, the manifest counts and the summary).
 struct MapSizes {
   size_t frames_usable = 0, frames_unusable = 0, voxels = 0, points = 0, tsdf_blocks = 0, mesh_vertices = 0,
-         triangles = 0, map_bytes = 0, tsdf_bytes = 0;
+         triangles = 0, map_bytes = 0, tsdf_bytes = 0, points_without_normal = 0;
 };
 
 // stats.yaml text: counts, bytes and seconds (timings vary run to run).
@@ -241,6 +245,7 @@ std::string FuseStatsYaml(const StageContext& ctx, const FuseMapOptions& o, cons
   e << YAML::Key << "voxel_size_m" << YAML::Value << o.voxel.voxel_size_m;
   e << YAML::Key << "voxels" << YAML::Value << m.voxels;
   e << YAML::Key << "points" << YAML::Value << m.points;
+  e << YAML::Key << "points_without_normal_dropped" << YAML::Value << m.points_without_normal;
   e << YAML::Key << "mesh" << YAML::Value << o.mesh;
   e << YAML::Key << "tsdf_blocks" << YAML::Value << m.tsdf_blocks;
   e << YAML::Key << "mesh_vertices" << YAML::Value << m.mesh_vertices;
@@ -296,7 +301,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   }
 
   const auto t_extract = std::chrono::steady_clock::now();
-  const PointCloud cloud = voxels.ExtractPoints();
+  PointCloud cloud = voxels.ExtractPoints();
+  const size_t points_without_normal = DropPointsWithoutNormal(&cloud);  // zero normals: no tool wants them
   TriangleMesh mesh;
   if (tsdf) mesh = tsdf->ExtractMesh();
   report.manifest.timings_s["extract"] = SecondsSince(t_extract);
@@ -305,6 +311,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   m.frames_unusable = index.frames.size() - usable.size();
   m.voxels = voxels.NumVoxels();
   m.points = cloud.size();
+  m.points_without_normal = points_without_normal;
   m.tsdf_blocks = tsdf ? tsdf->NumBlocks() : 0;
   m.mesh_vertices = mesh.vertices.size();
   m.triangles = mesh.triangles.size();
@@ -323,6 +330,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.counts["frames_failed"] = f.failed;
   report.manifest.counts["voxels"] = static_cast<int64_t>(m.voxels);
   report.manifest.counts["points"] = static_cast<int64_t>(m.points);
+  report.manifest.counts["points_without_normal_dropped"] = static_cast<int64_t>(m.points_without_normal);
   report.manifest.counts["triangles"] = static_cast<int64_t>(m.triangles);
   report.manifest.counts["memory_bytes"] = static_cast<int64_t>(m.map_bytes + m.tsdf_bytes);
   sum << fmt::format(", {} points at {:.3g} m", m.points, o.voxel.voxel_size_m);
@@ -363,7 +371,8 @@ FuseMapOptions FuseMapOptionsFromJob(const JobSpec& job) {
 
 const StageDef& FuseMapStage() {
   static const StageDef def = [] {
-    StageDef d = MakeStageDef(StageId::kFuseMap, "map/1",
+    // map/2: points without a normal dropped, map.pcd, a scale bar on preview_top.png.
+    StageDef d = MakeStageDef(StageId::kFuseMap, "map/2",
                               "streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews",
                               {}, FuseMapOptionsFromJob);
     d.upstream = Upstream;

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #if defined(RECON_TEST_WITH_PCL)
 #include <pcl/common/common.h>
+#include <pcl/io/pcd_io.h>
 #include <pcl/io/ply_io.h>
 #include <pcl/point_types.h>
 #endif
@@ -109,6 +110,17 @@ TEST(FuseMap, ReferencePosesPutTheMapOnTheTrueSurface) {
   pcl::PointCloud<pcl::PointXYZRGBNormal> pc;
   ASSERT_EQ(pcl::io::loadPLYFile(dir + "/map.ply", pc), 0);
   ASSERT_EQ(pc.size(), map.size());
+  // map.pcd beside it: the same points, normals and colours.
+  pcl::PointCloud<pcl::PointXYZRGBNormal> pcd;
+  ASSERT_EQ(pcl::io::loadPCDFile(dir + "/map.pcd", pcd), 0);
+  ASSERT_EQ(pcd.size(), map.size());
+  for (size_t i = 0; i < map.size(); i += 97) {
+    EXPECT_EQ(Eigen::Vector3f(pcd[i].x, pcd[i].y, pcd[i].z), map.points[i]);
+    EXPECT_EQ(Eigen::Vector3f(pcd[i].normal_x, pcd[i].normal_y, pcd[i].normal_z), map.normals[i]);
+    EXPECT_EQ(pcd[i].r, map.colors_rgb[i][0]);
+    EXPECT_EQ(pcd[i].b, map.colors_rgb[i][2]);
+    EXPECT_GT(map.normals[i].norm(), 0.99f) << "no zero-length normals in map.ply";
+  }
   pcl::PointXYZRGBNormal lo, hi;
   pcl::getMinMax3D(pc, lo, hi);
   Eigen::Vector3f mlo = map.points[0], mhi = map.points[0];

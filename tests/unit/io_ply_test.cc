@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/ply.h"
@@ -183,6 +184,99 @@ TEST_F(PlyTest, CorruptFilesAreRejected) {
 TEST_F(PlyTest, UnwritableDestinationThrows) {
   // A failed write is not bad input: OutputError, exit 1.
   EXPECT_THROW(WritePly(Path("no/such/dir/map.ply"), RandomCloud(3, 7)), OutputError);
+}
+
+// A minimal reader of binary PCD v0.7 as PCL reads it: header keys, then POINTS records of the
+// FIELDS with their SIZE / TYPE; rgb a uint32 0x00RRGGBB.
+PointCloud ReadPcdLikePcl(const std::string& path) {
+  const std::string data = ReadAll(path);
+  std::istringstream in(data);
+  std::vector<std::string> fields, sizes, types;
+  size_t points = 0, width = 0, height = 0;
+  std::string line;
+  size_t offset = 0;
+  while (std::getline(in, line)) {
+    offset += line.size() + 1;
+    std::istringstream ls(line);
+    std::string key, v;
+    ls >> key;
+    if (key.empty() || key[0] == '#') continue;
+    std::vector<std::string>* list = key == "FIELDS" ? &fields
+                                     : key == "SIZE" ? &sizes
+                                     : key == "TYPE" ? &types
+                                                     : nullptr;
+    if (list)
+      while (ls >> v) list->push_back(v);
+    if (key == "WIDTH") ls >> width;
+    if (key == "HEIGHT") ls >> height;
+    if (key == "POINTS") ls >> points;
+    if (key == "DATA") {
+      ls >> v;
+      EXPECT_EQ(v, "binary");
+      break;
+    }
+  }
+  EXPECT_EQ(fields.size(), sizes.size());
+  EXPECT_EQ(fields.size(), types.size());
+  EXPECT_EQ(width * height, points);
+  size_t stride = 0;
+  for (const auto& z : sizes) stride += std::stoul(z);
+  EXPECT_EQ(data.size() - offset, stride * points) << "payload size";
+  PointCloud c;
+  const char* p = data.data() + offset;
+  for (size_t i = 0; i < points; ++i) {
+    float f[6] = {0};
+    uint32_t rgb = 0;
+    size_t at = 0;
+    for (size_t k = 0; k < fields.size(); ++k) {
+      const std::string& n = fields[k];
+      if (n == "rgb") {
+        EXPECT_EQ(types[k], "U");
+        std::memcpy(&rgb, p + at, 4);
+      } else {
+        EXPECT_EQ(types[k], "F");
+        const int slot = n == "x" ? 0 : n == "y" ? 1 : n == "z" ? 2 : n == "normal_x" ? 3 : n == "normal_y" ? 4 : 5;
+        std::memcpy(&f[slot], p + at, 4);
+      }
+      at += std::stoul(sizes[k]);
+    }
+    p += stride;
+    c.points.emplace_back(f[0], f[1], f[2]);
+    c.normals.emplace_back(f[3], f[4], f[5]);
+    c.colors_rgb.push_back({uint8_t(rgb >> 16), uint8_t(rgb >> 8), uint8_t(rgb)});
+  }
+  return c;
+}
+
+TEST_F(PlyTest, PcdRoundTripIsExact) {
+  const PointCloud cloud = RandomCloud(257, 3);
+  WritePcd(Path("map.pcd"), cloud, "metres, world frame");
+  const PointCloud back = ReadPcdLikePcl(Path("map.pcd"));
+  ASSERT_EQ(back.size(), cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    EXPECT_EQ(back.points[i], cloud.points[i]);
+    EXPECT_EQ(back.normals[i], cloud.normals[i]);
+    EXPECT_EQ(back.colors_rgb[i], cloud.colors_rgb[i]);
+  }
+  EXPECT_NE(ReadAll(Path("map.pcd")).find("# metres, world frame\n"), std::string::npos);
+}
+
+TEST_F(PlyTest, PointsWithoutNormalAreDroppedAndTheRestRoundTrip) {
+  PointCloud cloud = RandomCloud(50, 9);
+  const PointCloud original = cloud;
+  for (size_t i : {0, 17, 49}) cloud.normals[i].setZero();
+  EXPECT_EQ(DropPointsWithoutNormal(&cloud), 3u);
+  ASSERT_EQ(cloud.size(), 47u);
+  EXPECT_EQ(cloud.points[0], original.points[1]);
+  EXPECT_EQ(cloud.colors_rgb[16], original.colors_rgb[18]);
+  WritePly(Path("m.ply"), cloud);
+  const PointCloud back = ReadPlyPointCloud(Path("m.ply"));
+  ASSERT_EQ(back.size(), 47u);
+  for (const auto& n : back.normals) EXPECT_NEAR(n.norm(), 1.0f, 1e-5f);
+  PointCloud bare;
+  bare.points = original.points;
+  EXPECT_EQ(DropPointsWithoutNormal(&bare), 0u) << "no normals at all: nothing to drop";
+  EXPECT_EQ(bare.size(), original.size());
 }
 
 }  // namespace
