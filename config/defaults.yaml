@@ -80,7 +80,7 @@ stages:
         extended: false                       # boolean; 128-value descriptor instead of 64
         msurf: false                          # boolean; M-SURF descriptor window (24 s, overlapping sub-regions) instead of the paper's 20 s
       orb:                                    # OpenCV ORB
-        scale_factor: 1.2000000476837158      # number, in [1.0001, 4]; pyramid decimation ratio
+        scale_factor: 1.2                     # number, in [1.0001, 4]; pyramid decimation ratio
         levels: 8                             # integer, >= 1; pyramid levels
         edge_threshold: 31                    # integer, px, >= 0; border without features
         fast_threshold: 20                    # integer, in [0, 255]; FAST intensity threshold (0..255)
@@ -91,7 +91,7 @@ stages:
         edge_threshold: 10.0                  # number, > 0; principal curvature ratio limit
         sigma: 1.6                            # number, px, > 0; Gaussian sigma of octave 0
       akaze:                                  # OpenCV AKAZE
-        threshold: 0.0010000000474974513      # number, > 0; detector response threshold (image in [0, 1])
+        threshold: 0.001                      # number, > 0; detector response threshold (image in [0, 1])
         octaves: 4                            # integer, >= 1; maximum octave evolution
         octave_layers: 4                      # integer, >= 1; sublevels per octave
     depth_window_px: 2                        # integer, px, in [0, 10]; radius of the window searched for a valid depth at a keypoint
@@ -101,7 +101,7 @@ stages:
       mode: consecutive                       # string, one of consecutive|window; consecutive (i, i+1), or window (i with the next `window` frames)
       window: 1                               # integer, frames, >= 1; partners per frame in window mode
     matching:                                 # descriptor matching
-      ratio: 0.800000011920929                # number, in [1e-06, 1]; Lowe ratio test (1 = off)
+      ratio: 0.8                              # number, in [1e-06, 1]; Lowe ratio test (1 = off)
       mutual: true                            # boolean; keep only mutual best matches
       method: brute                           # string, one of brute|kdtree; nearest-neighbour search
       use_laplacian: true                     # boolean; match only keypoints with the same Laplacian sign (SURF)

@@ -147,19 +147,22 @@ std::vector<double> YamlOptionReader::Parse<std::vector<double>>(const YAML::Nod
   return out;
 }
 
-std::string YamlOptionWriter::FormatNumber(double v) {
+std::string YamlOptionWriter::FormatNumber(double v, bool single) {
+  auto same = [&](const std::string& t) {
+    return single ? std::strtof(t.c_str(), nullptr) == static_cast<float>(v) : std::strtod(t.c_str(), nullptr) == v;
+  };
   // Shortest text that reads back to the same double; plain decimals (no exponent) in the range
   // people write by hand, so resolved jobs read like the job files.
   const double a = std::abs(v);
   if (v == 0 || (a >= 1e-6 && a < 1e15)) {
     for (int p = 1; p <= 20; ++p) {
       const std::string t = fmt::format("{:.{}f}", v, p);
-      if (std::strtod(t.c_str(), nullptr) == v) return t;
+      if (same(t)) return t;
     }
   }
   for (int p = 1; p <= 17; ++p) {
     const std::string t = fmt::format("{:.{}g}", v, p);
-    if (std::strtod(t.c_str(), nullptr) == v) return t;
+    if (same(t)) return t;
   }
   return fmt::format("{:.17g}", v);
 }

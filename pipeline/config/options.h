@@ -209,14 +209,15 @@ class YamlOptionWriter {
  private:
   template <class T> void Emit(const T& v) {
     if constexpr (std::is_floating_point<T>::value) {
-      *e_ << FormatNumber(static_cast<double>(v));
+      *e_ << FormatNumber(static_cast<double>(v), std::is_same<T, float>::value);
     } else if constexpr (std::is_same<T, bool>::value) {
       *e_ << (v ? "true" : "false");
     } else {
       *e_ << v;
     }
   }
-  static std::string FormatNumber(double v);
+  // Shortest decimal text that reads back to v (as a float when single: 1.2, not 1.2000000476837158).
+  static std::string FormatNumber(double v, bool single = false);
   YAML::Emitter* e_;
 };
 

@@ -321,10 +321,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   report.manifest.counts["kept_correspondences"] = tot.kept;
   report.manifest.timings_s["matching_thread_seconds"] = tot.match_us * 1e-6;
   report.manifest.timings_s["filtering_thread_seconds"] = tot.filter_us * 1e-6;
-  std::ostringstream sum;  // default stream formatting of the per-pair milliseconds
+  std::ostringstream sum;
   sum << np << " pairs, " << tot.failed << " failed, " << (np ? tot.kept / np : 0) << " kept/pair, match "
-      << (np ? tot.match_us / np / 1000 : 0) << " ms + filters " << (np ? tot.filter_us / np / 1000 : 0)
-      << " ms per pair";
+      << fmt::format("{:.2f} ms + filters {:.2f} ms per pair", np ? tot.match_us / np / 1000 : 0.0,
+                     np ? tot.filter_us / np / 1000 : 0.0);
   if (q.pairs > 0)
     sum << fmt::format("; vs reference poses ({:.0f} cm): precision {:.4f}, recall {:.4f}", o.true_inlier_m * 100,
                        q.Precision(), q.Recall());
