@@ -15,6 +15,7 @@ job:
     qos: ""                                   # string; sbatch --qos; empty = default
     cpus_per_task: 0                          # integer, CPUs, >= 0; sbatch --cpus-per-task; 0 = job.threads (1 when that is 0)
     mem_mb: 0                                 # integer, MB, >= 0; sbatch --mem of each array task; 0 = a per-stage estimate
+    items_per_task: 0                         # integer, items, >= 0; chunks: stages with item ranges (cache_features, filter_correspondences) run as one array task per this many frames or pairs plus a merge task per session; 0 = one task per session
 sessions:                                     # list, one entry per recorded session
   - name: example                             # string; folder under the workspace: letters, digits, _ - . only
     source: tum                               # string, one of tum|sevenscenes|open3d|synthetic; layout of the folder

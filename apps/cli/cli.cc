@@ -39,6 +39,20 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
   app->add_flag("--quiet", a->run.quiet, "no progress lines");
 }
 
+// --items FIRST:LAST and --merge (stages with item ranges; on `recon run` with --only STAGE).
+struct ItemArgs {
+  std::string items;
+};
+void AddItemFlags(CLI::App* app, CommonArgs* a, ItemArgs* i) {
+  app->add_option("--items", i->items,
+                  "compute only items FIRST:LAST (0-based, inclusive) of the stage into <stage dir>/parts/ "
+                  "(no manifest; see --merge)");
+  app->add_flag("--merge", a->run.merge, "join the stage's parts (--items) into its tables and manifest");
+}
+void ApplyItemFlags(const ItemArgs& i, CommonArgs* a) {
+  if (!i.items.empty()) a->run.items = ParseItemRange(i.items, "--items");
+}
+
 // The option shorthands of the given stages (the first stage declaring a flag owns it).
 void AddAliases(CLI::App* app, CommonArgs* a, const std::vector<const StageDef*>& defs) {
   for (const StageDef* d : defs)
@@ -164,9 +178,14 @@ int StageMain(StageId stage, int argc, char** argv) {
   CommonArgs a;
   AddCommon(&app, &a, false);
   AddAliases(&app, &a, {&def});
+  ItemArgs items;
+  if (def.SupportsItems()) AddItemFlags(&app, &a, &items);
   if (const int rc = Parse(&app, argc, argv); rc >= 0) return rc;
   ApplyAliases(&a, {&def});
-  return Guard([&] { return RunStages(LoadCheckedJob(a.job_file, a.sets), a.run, stage, stage); });
+  return Guard([&] {
+    ApplyItemFlags(items, &a);
+    return RunStages(LoadCheckedJob(a.job_file, a.sets), a.run, stage, stage);
+  });
 }
 
 int ReconMain(int argc, char** argv) {
@@ -186,6 +205,8 @@ int ReconMain(int argc, char** argv) {
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
   AddExecutorFlags(run, &exec_args);
+  ItemArgs run_items;
+  AddItemFlags(run, &run_args, &run_items);
   CLI::App* cancel = app.add_subcommand("cancel", "cancel the job's cluster tasks that are still queued or running");
   cancel->add_option("job", cancel_args.job_file, "job file (YAML)")->required();
   cancel->add_option("--set", cancel_args.sets, "override a job key (as given to recon run)");
@@ -219,6 +240,7 @@ int ReconMain(int argc, char** argv) {
     if (stages->parsed()) return PrintStages();
     if (status->parsed()) return PrintStatus(status_args);
     if (cancel->parsed()) return CancelSubmitted(cancel_args);
+    ApplyItemFlags(run_items, &run_args);
     const JobSpec job = LoadCheckedJob(run_args.job_file, run_args.sets);
     StageId a = StageTable().front().id, b = StageTable().back().id;
     if (!only.empty()) {
@@ -228,6 +250,9 @@ int ReconMain(int argc, char** argv) {
     if (!from.empty()) a = StageNamed(from, "--from");
     if (!until.empty()) b = StageNamed(until, "--until");
     if (StageIndex(a) > StageIndex(b)) throw ConfigError("--from " + from + " comes after --until " + until, "--from");
+    if (run_args.run.Chunked() && exec_args.name != "local")
+      throw ConfigError("--items and --merge run here (--executor local); job.slurm.items_per_task chunks on a cluster",
+                        "--items");
     exec_args.settings.overrides = run_args.sets;
     return MakeExecutor(exec_args.name, exec_args.settings)->Run(job, run_args.run, a, b);
   });

@@ -31,12 +31,13 @@ constexpr int kJobSchemaVersion = 1;
 // Cluster submission (`recon run --executor slurm`, pipeline/driver/slurm_executor.h). Read only
 // by the submitting command; no stage reads them, so they never change an artifact.
 struct SlurmOptions {
-  std::string partition;  // sbatch --partition; "" = the cluster's default
-  std::string account;    // sbatch --account; ""  = the user's default
-  std::string time;       // sbatch --time per array task (e.g. "02:00:00"); "" = the partition's default
-  std::string qos;        // sbatch --qos; "" = default
-  int cpus_per_task = 0;  // 0 = job.threads (1 when that is 0: a node's core count is unknown at submission)
-  int mem_mb = 0;         // MB per array task; 0 = the per-stage estimate of the executor
+  std::string partition;   // sbatch --partition; "" = the cluster's default
+  std::string account;     // sbatch --account; ""  = the user's default
+  std::string time;        // sbatch --time per array task (e.g. "02:00:00"); "" = the partition's default
+  std::string qos;         // sbatch --qos; "" = default
+  int cpus_per_task = 0;   // 0 = job.threads (1 when that is 0: a node's core count is unknown at submission)
+  int mem_mb = 0;          // MB per array task; 0 = the per-stage estimate of the executor
+  int items_per_task = 0;  // items (frames, pairs) per array task of a stage with item ranges; 0 = no chunks
 };
 template <class V> void Visit(V& v, SlurmOptions& o) {
   v("partition", o.partition, "", "sbatch --partition; empty = the cluster's default");
@@ -45,6 +46,10 @@ template <class V> void Visit(V& v, SlurmOptions& o) {
   v("qos", o.qos, "", "sbatch --qos; empty = default");
   v("cpus_per_task", o.cpus_per_task, "CPUs", "sbatch --cpus-per-task; 0 = job.threads (1 when that is 0)", Min(0));
   v("mem_mb", o.mem_mb, "MB", "sbatch --mem of each array task; 0 = a per-stage estimate", Min(0));
+  v("items_per_task", o.items_per_task, "items",
+    "chunks: stages with item ranges (cache_features, filter_correspondences) run as one array task per this many "
+    "frames or pairs plus a merge task per session; 0 = one task per session",
+    Min(0));
 }
 
 struct JobOptions {

@@ -73,6 +73,7 @@ StageContext MakeStageContext(const JobSpec& job, const SessionSpec& s, StageId 
   c.threads = ResolveThreads(o.threads >= 0 ? o.threads : job.job.threads);
   c.force = o.force;
   c.quiet = o.quiet;
+  c.items = o.items;
   return c;
 }
 
@@ -94,7 +95,41 @@ void PrintReport(const StageReport& r) {
 
 }  // namespace
 
+namespace {
+
+// --items / --merge: the part of one stage, or the merge of its parts, for each selected session.
+int RunStageChunk(const JobSpec& job, const RunOptions& o, StageId stage) {
+  const StageDef& def = StageDefinition(stage);
+  if (!def.SupportsItems())
+    throw ConfigError("stage " + def.name() + " does not run item ranges (--items, --merge)",
+                      o.merge ? "--merge" : "--items");
+  if (o.merge && !o.items.All()) throw ConfigError("--merge excludes --items", "--merge");
+  int code = kExitOk;
+  for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
+    WriteResolvedJob(job, *s);
+    SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);
+    const StageContext ctx = MakeStageContext(job, *s, stage, o);
+    StageReport r;
+    if (o.merge) {
+      r = MergeStageParts(def, ctx);
+    } else {
+      RunStageItems(def, ctx, &r);
+    }
+    PrintReport(r);
+    if (r.status == StageStatus::kFailed) code = kExitStageFailed;
+  }
+  SetDepthCacheBudget(0);
+  return code;
+}
+
+}  // namespace
+
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
+  if (o.Chunked()) {
+    if (from != to)
+      throw ConfigError("--items and --merge run one stage: give --only STAGE", o.merge ? "--merge" : "--items");
+    return RunStageChunk(job, o, from);
+  }
   int code = kExitOk;
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());

@@ -25,6 +25,10 @@ struct RunOptions {
   bool force = false;
   bool quiet = false;
   int threads = -1;  // -1: job.threads
+  // One stage only (stage.h, item ranges): compute just these items into a part, or merge the parts.
+  ItemRange items;
+  bool merge = false;
+  bool Chunked() const { return merge || !items.All(); }
 };
 
 // The job's sessions of those names (all when empty); throws ConfigError for an unknown name.

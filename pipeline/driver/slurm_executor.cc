@@ -181,7 +181,8 @@ std::string SlurmDir(const JobSpec& job) { return JoinPath(job.job.workspace, "s
 
 std::vector<StageArray> PlanStageArrays(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
   std::vector<StageArray> arrays;
-  for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) arrays.push_back({AllStageDefs()[i]->id, {}});
+  for (size_t i = StageIndex(from); i <= StageIndex(to); ++i)
+    arrays.push_back({AllStageDefs()[i]->id, {}, ArrayKind::kWhole, {}});
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
     const int index = static_cast<int>(s - job.sessions.data());
     const std::vector<StageState> states = SessionStatus(job, *s, o);
@@ -244,43 +245,113 @@ std::string TaskLogPath(const std::string& submission_dir, StageId stage, int ta
   return JoinPath(submission_dir, "logs/" + Identity(stage).name + "." + std::to_string(task) + ".log");
 }
 
+std::string ArrayName(const StageArray& a) {
+  switch (a.kind) {
+    case ArrayKind::kChunks:
+      return Identity(a.stage).name + ".chunks";
+    case ArrayKind::kMerge:
+      return Identity(a.stage).name + ".merge";
+    case ArrayKind::kWhole:
+      break;
+  }
+  return Identity(a.stage).name;
+}
+
+std::string TaskLogPath(const std::string& submission_dir, const StageArray& a, int task) {
+  return JoinPath(submission_dir, "logs/" + ArrayName(a) + "." + std::to_string(task) + ".log");
+}
+
+std::vector<StageArray> SplitIntoChunks(const JobSpec& job, const RunOptions& o, const StageArray& whole,
+                                        const std::vector<StageArray>& arrays_before, int items_per_task) {
+  const StageDef& def = StageDefinition(whole.stage);
+  if (items_per_task <= 0 || !def.SupportsItems() || !def.item_bound) return {whole};
+  StageArray rest{whole.stage, {}, ArrayKind::kWhole, {}}, chunks{whole.stage, {}, ArrayKind::kChunks, {}},
+      merge{whole.stage, {}, ArrayKind::kMerge, {}};
+  for (int t : whole.tasks) {
+    bool bound_source_reruns = false;
+    for (const StageArray& b : arrays_before)
+      if (b.stage == def.item_bound_from && std::count(b.tasks.begin(), b.tasks.end(), t)) bound_source_reruns = true;
+    const int64_t bound =
+        bound_source_reruns ? -1 : def.item_bound(MakeStageContext(job, job.sessions[t], whole.stage, o));
+    if (bound < 0) {
+      rest.tasks.push_back(t);
+      continue;
+    }
+    const int64_t n_chunks = std::max<int64_t>(1, (bound + items_per_task - 1) / items_per_task);
+    for (int64_t c = 0; c < n_chunks; ++c) {
+      chunks.tasks.push_back(static_cast<int>(chunks.chunks.size()));
+      chunks.chunks.push_back({t, ChunkRange(c, items_per_task)});
+    }
+    merge.tasks.push_back(t);
+  }
+  std::vector<StageArray> out;
+  for (StageArray* a : {&rest, &chunks, &merge})
+    if (!a->tasks.empty()) out.push_back(std::move(*a));
+  return out;
+}
+
+std::string ChunksText(const JobSpec& job, const StageArray& chunks) {
+  std::string text;
+  for (const ChunkTask& c : chunks.chunks)
+    text +=
+        job.sessions[c.session].name + " " + std::to_string(c.items.first) + ":" + std::to_string(c.items.last) + "\n";
+  return text;
+}
+
 std::string SbatchScript(const JobSpec& job, const StageArray& array, const SbatchInputs& in) {
   const StageIdentity& st = Identity(array.stage);
+  const std::string name = ArrayName(array);
+  const bool chunks = array.kind == ArrayKind::kChunks;
+  const std::string list = JoinPath(in.submission_dir, chunks ? name + ".txt" : std::string("sessions.txt"));
   std::ostringstream s;
   s << "#!/bin/bash\n"
-    << "# rgbd-recon stage " << st.name << " of job " << job.job.name
-    << ": array task i runs the session on line i+1 of sessions.txt.\n"
-    << "# Written by `recon run --executor slurm`; `recon status` reads what it submitted.\n"
-    << "#SBATCH --job-name=recon-" << st.name << "\n"
+    << "# rgbd-recon stage " << st.name << " of job " << job.job.name;
+  if (chunks)
+    s << ": array task i computes the session and items on line i+1 of " << name << ".txt.\n";
+  else if (array.kind == ArrayKind::kMerge)
+    s << ": array task i merges the item parts of the session on line i+1 of sessions.txt.\n";
+  else
+    s << ": array task i runs the session on line i+1 of sessions.txt.\n";
+  s << "# Written by `recon run --executor slurm`; `recon status` reads what it submitted.\n"
+    << "#SBATCH --job-name=recon-" << name << "\n"
     << "#SBATCH --array=" << ArraySpec(array.tasks) << "\n"
     << "#SBATCH --cpus-per-task=" << in.cpus_per_task << "\n"
     << "#SBATCH --mem=" << in.mem_mb << "M\n"
-    << "#SBATCH --output=" << JoinPath(in.submission_dir, "logs/" + st.name + ".%a.log") << "\n";
+    << "#SBATCH --output=" << JoinPath(in.submission_dir, "logs/" + name + ".%a.log") << "\n";
   if (!in.slurm.partition.empty()) s << "#SBATCH --partition=" << in.slurm.partition << "\n";
   if (!in.slurm.account.empty()) s << "#SBATCH --account=" << in.slurm.account << "\n";
   if (!in.slurm.time.empty()) s << "#SBATCH --time=" << in.slurm.time << "\n";
   if (!in.slurm.qos.empty()) s << "#SBATCH --qos=" << in.slurm.qos << "\n";
-  if (!in.dependencies.empty()) {
-    // aftercorr: task i waits for task i of each earlier array (satisfied when that has no task i).
-    s << "#SBATCH --dependency=aftercorr:" << Join(in.dependencies, ":") << "\n"
+  std::vector<std::string> deps;
+  // aftercorr: task i waits for task i of each earlier array (satisfied when that has no task i).
+  if (!in.dependencies.empty()) deps.push_back("aftercorr:" + Join(in.dependencies, ":"));
+  // afterany: every task of those arrays has ended (chunks cannot be paired with sessions' tasks).
+  if (!in.after_all.empty()) deps.push_back("afterany:" + Join(in.after_all, ":"));
+  if (!deps.empty())
+    s << "#SBATCH --dependency=" << Join(deps, ",") << "\n"
       << "#SBATCH --kill-on-invalid-dep=yes\n";
-  }
-  const std::string sessions = JoinPath(in.submission_dir, "sessions.txt");
-  s << "set -eu\n"
-    << "session=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" " << Quote(sessions) << ")\n"
-    << "if [ -z \"$session\" ]; then\n"
-    << "  echo \"recon: no session for array task $SLURM_ARRAY_TASK_ID in " << sessions << "\" >&2\n"
+  s << "set -eu\n";
+  if (chunks)
+    s << "line=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" " << Quote(list) << ")\n"
+      << "session=${line% *}\n"
+      << "items=${line##* }\n";
+  else
+    s << "session=$(sed -n \"$((SLURM_ARRAY_TASK_ID + 1))p\" " << Quote(list) << ")\n";
+  s << "if [ -z \"$session\" ]; then\n"
+    << "  echo \"recon: no session for array task $SLURM_ARRAY_TASK_ID in " << list << "\" >&2\n"
     << "  exit 2\n"
     << "fi\n"
     << "# OpenMP follows the allocation (the stage's --threads too).\n"
     << "export OMP_NUM_THREADS=\"$SLURM_CPUS_PER_TASK\"\n"
-    << "echo \"recon: " << st.name
-    << " session $session, task ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID} on $(hostname), "
+    << "echo \"recon: " << name << " session $session" << (chunks ? ", items $items" : "")
+    << ", task ${SLURM_ARRAY_JOB_ID}_${SLURM_ARRAY_TASK_ID} on $(hostname), "
        "$SLURM_CPUS_PER_TASK CPUs\"\n"
     << "exec " << Quote(JoinPath(in.bin_dir, st.binary)) << " --job " << Quote(in.job_file)
     << " --session \"$session\" --threads \"$SLURM_CPUS_PER_TASK\" --quiet";
+  if (chunks) s << " --items \"$items\"";
+  if (array.kind == ArrayKind::kMerge) s << " --merge";
   for (const std::string& o : in.overrides) s << " --set " << Quote(o);
-  if (in.force) s << " --force";
+  if (in.force && array.kind == ArrayKind::kWhole) s << " --force";
   s << "\n";
   return s.str();
 }
@@ -380,6 +451,19 @@ int SlurmExecutor::Cancel(const JobSpec& job) const {
   std::vector<std::string> ids;
   for (const SubmittedTask& t : Submitted(job))
     if (t.Active()) ids.push_back(t.job_id);
+  // Chunk tasks (<stage>.chunks records) are no (session, stage) of Submitted(): their own states.
+  std::set<std::string> chunk_jobs;
+  for (const Record& r : ReadRecords(job))
+    if (r.stage.size() > 7 && r.stage.compare(r.stage.size() - 7, 7, ".chunks") == 0) chunk_jobs.insert(r.job_id);
+  for (const std::string& j : chunk_jobs) {
+    std::string out;
+    if (Shell("scontrol -o show job " + Quote(j), &out) != 0) continue;
+    for (const auto& [key, st] : ParseScontrolJobs(out)) {
+      SubmittedTask t;
+      t.state = st.state;
+      if (t.Active()) ids.push_back(key);
+    }
+  }
   if (ids.empty()) return 0;
   std::string out;
   if (Shell("scancel " + Join(ids, " "), &out, true) != 0) throw OutputError(RecordPath(job), "scancel failed: " + out);
@@ -396,7 +480,9 @@ int SlurmExecutor::Run(const JobSpec& job, const RunOptions& o, StageId from, St
         throw ConfigError("session " + t.session + " still has stage " + Identity(t.stage).name + " " + t.state +
                               " as slurm job " + t.job_id + ": wait for it, or `recon cancel " + job.file + "` first",
                           "--executor");
-  const std::vector<StageArray> arrays = PlanStageArrays(job, o, from, to);
+  std::vector<StageArray> arrays;
+  for (const StageArray& a : PlanStageArrays(job, o, from, to))
+    for (StageArray& b : SplitIntoChunks(job, o, a, arrays, slurm.items_per_task)) arrays.push_back(std::move(b));
   if (arrays.empty()) {
     std::printf("slurm: every selected stage is up to date, nothing submitted\n");
     return kExitOk;
@@ -416,10 +502,23 @@ int SlurmExecutor::Run(const JobSpec& job, const RunOptions& o, StageId from, St
   in.overrides = settings_.overrides;
   in.force = o.force;
   std::string records = FileExists(RecordPath(job)) ? ReadFileToString(RecordPath(job)) : kRecordHeader;
-  std::vector<std::string> ids;
+  std::vector<std::string> ids, corr_ids;  // every array; those whose task ids are sessions
   for (const StageArray& a : arrays) {
     in.mem_mb = MemoryPerTaskMb(job, a.stage, slurm);
-    const std::string script = JoinPath(sub, Identity(a.stage).name + ".sbatch");
+    const std::string script = JoinPath(sub, ArrayName(a) + ".sbatch");
+    // Whole and merge arrays pair with the session arrays before them; chunks wait for every
+    // earlier array (afterany), a merge for its chunks. The same stage's other arrays are not waited for.
+    in.dependencies.clear();
+    in.after_all.clear();
+    for (size_t b = 0; b < ids.size(); ++b) {
+      const StageArray& e = arrays[b];
+      if (e.stage == a.stage && !(a.kind == ArrayKind::kMerge && e.kind == ArrayKind::kChunks)) continue;
+      if (a.kind == ArrayKind::kChunks || e.kind == ArrayKind::kChunks)
+        in.after_all.push_back(ids[b]);
+      else
+        in.dependencies.push_back(ids[b]);
+    }
+    if (a.kind == ArrayKind::kChunks) WriteFileAtomic(JoinPath(sub, ArrayName(a) + ".txt"), ChunksText(job, a));
     WriteFileAtomic(script, SbatchScript(job, a, in));
     std::string out;
     if (Shell("sbatch --parsable " + Quote(script), &out, true) != 0 || Trim(out).empty())
@@ -429,18 +528,21 @@ int SlurmExecutor::Run(const JobSpec& job, const RunOptions& o, StageId from, St
     const std::string id = Trim(out).substr(0, Trim(out).find(';'));  // "id;cluster" on multi-cluster sites
     std::vector<std::string> names_of;
     for (int t : a.tasks) {
-      records += Join({sub.substr(sub.rfind('/') + 1), Identity(a.stage).name, job.sessions[t].name, id,
-                       std::to_string(t), TaskLogPath(sub, a.stage, t)},
-                      "\t") +
-                 "\n";
-      names_of.push_back(job.sessions[t].name);
+      const int session = a.kind == ArrayKind::kChunks ? a.chunks[t].session : t;
+      // Chunk tasks are recorded as <stage>.chunks (not a stage: status shows the merge task).
+      records +=
+          Join({sub.substr(sub.rfind('/') + 1), a.kind == ArrayKind::kChunks ? ArrayName(a) : Identity(a.stage).name,
+                job.sessions[session].name, id, std::to_string(t), TaskLogPath(sub, a, t)},
+               "\t") +
+          "\n";
+      if (names_of.empty() || names_of.back() != job.sessions[session].name)
+        names_of.push_back(job.sessions[session].name);
     }
     // Recorded after each array, so that `recon cancel` finds what was submitted if a later one fails.
     WriteFileAtomic(RecordPath(job), records);
-    std::printf("submitted %-24s slurm job %s array %s (%s)\n", Identity(a.stage).name.c_str(), id.c_str(),
+    std::printf("submitted %-24s slurm job %s array %s (%s)\n", ArrayName(a).c_str(), id.c_str(),
                 ArraySpec(a.tasks).c_str(), Join(names_of, ", ").c_str());
     std::fflush(stdout);
-    in.dependencies.push_back(id);
     ids.push_back(id);
   }
   std::printf("slurm job ids: %s (scripts and logs in %s)\n", Join(ids, " ").c_str(), sub.c_str());
@@ -462,7 +564,8 @@ int SlurmExecutor::Run(const JobSpec& job, const RunOptions& o, StageId from, St
   for (const SessionSpec* s : selected) {
     const std::vector<StageState> states = SessionStatus(job, *s, o);
     for (const StageArray& a : arrays)
-      if (std::count(a.tasks.begin(), a.tasks.end(), static_cast<int>(s - job.sessions.data())) &&
+      if (a.kind != ArrayKind::kChunks &&
+          std::count(a.tasks.begin(), a.tasks.end(), static_cast<int>(s - job.sessions.data())) &&
           states[StageIndex(a.stage)].freshness.state != Freshness::kUpToDate) {
         code = kExitStageFailed;
         std::printf("%-24s %-20s not up to date after its task: %s\n", Identity(a.stage).name.c_str(), s->name.c_str(),

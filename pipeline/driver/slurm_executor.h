@@ -24,11 +24,29 @@ namespace recon {
 // <workspace>/slurm
 std::string SlurmDir(const JobSpec& job);
 
-// One stage's job array: the array task ids are indices into job.sessions.
+// One stage's job array. kWhole and kMerge: the array task ids are indices into job.sessions (the
+// stage, or the merge of its parts, per session). kChunks: task i computes chunks[i], an item range
+// of one session (job.slurm.items_per_task), listed in <submission>/<stage>.chunks.txt.
+struct ChunkTask {
+  int session = 0;  // index into job.sessions
+  ItemRange items;
+};
+enum class ArrayKind { kWhole, kChunks, kMerge };
 struct StageArray {
   StageId stage = StageId::kExtractFrames;
   std::vector<int> tasks;
+  ArrayKind kind = ArrayKind::kWhole;
+  std::vector<ChunkTask> chunks;  // kChunks only
 };
+// Splits a stage array of a stage with item ranges into chunks of items_per_task items: a session
+// whose item bound is known (StageDef::item_bound, its folder item_bound_from up to date, i.e. not
+// in `arrays_before` for that session) becomes ceil(bound / items_per_task) chunk tasks plus one
+// merge task; the others stay whole. Returns the arrays to submit in order (whole, chunks, merge;
+// those without tasks left out).
+std::vector<StageArray> SplitIntoChunks(const JobSpec& job, const RunOptions& o, const StageArray& whole,
+                                        const std::vector<StageArray>& arrays_before, int items_per_task);
+// "<session> FIRST:LAST" per line: what chunk task i (line i+1) computes.
+std::string ChunksText(const JobSpec& job, const StageArray& chunks);
 // Per stage of [from, to] in table order: the selected sessions where the stage is not up to date
 // (every selected session with o.force). Stages with no task are left out.
 std::vector<StageArray> PlanStageArrays(const JobSpec& job, const RunOptions& o, StageId from, StageId to);
@@ -54,7 +72,8 @@ struct SbatchInputs {
   SlurmOptions slurm;          // merged options
   int cpus_per_task = 1;
   int mem_mb = 1024;
-  std::vector<std::string> dependencies;  // job ids of the earlier arrays of this submission
+  std::vector<std::string> dependencies;  // job ids of the earlier arrays of this submission (aftercorr)
+  std::vector<std::string> after_all;     // job ids whose every task must have ended (afterany)
   std::vector<std::string> overrides;     // --set key=value, passed on to every task
   bool force = false;
 };
@@ -62,6 +81,9 @@ struct SbatchInputs {
 std::string SbatchScript(const JobSpec& job, const StageArray& array, const SbatchInputs& in);
 // Log path of array task `task` of the stage (what --output expands to).
 std::string TaskLogPath(const std::string& submission_dir, StageId stage, int task);
+std::string TaskLogPath(const std::string& submission_dir, const StageArray& array, int task);
+// <stage>, <stage>.chunks or <stage>.merge: the name of the array's script, log and job.
+std::string ArrayName(const StageArray& array);
 
 // "" when the workspace can be reached from the nodes; otherwise why not. A workspace on a
 // node-local filesystem (tmpfs, or under /tmp, /var/tmp, /dev/shm, /run) is refused unless every

@@ -114,20 +114,32 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());
-  StageReport r = def.execute(ctx, plan);
-  r.stage = def.name();
-  r.session = ctx.session->name;
-  r.wall_s = SecondsSince(t0);
-  if (r.status != StageStatus::kFailed) {
-    r.manifest.stage = def.name();
-    r.manifest.producer_version = def.producer;
-    r.manifest.config_hash = plan.config_hash;
-    r.manifest.inputs = plan.inputs;
-    r.manifest.timings_s["total"] = r.wall_s;
-    r.manifest.counts["failed_items"] = static_cast<int64_t>(r.failures.size());
-    WriteManifest(ctx.stage_dir, &r.manifest);
+  StageReport r;
+  if (def.SupportsItems()) {
+    RemoveParts(ctx);  // a whole run replaces whatever chunks were there
+    StageContext all = ctx;
+    all.items = ItemRange();
+    r = def.finish_items(all, plan, def.compute_items(all, plan));
+  } else {
+    r = def.execute(ctx, plan);
   }
+  FinishStageReport(def, ctx, plan, t0, &r);
   return r;
+}
+
+void FinishStageReport(const StageDef& def, const StageContext& ctx, const StagePlan& plan,
+                       std::chrono::steady_clock::time_point t0, StageReport* r) {
+  r->stage = def.name();
+  r->session = ctx.session->name;
+  r->wall_s = SecondsSince(t0);
+  if (r->status == StageStatus::kFailed) return;
+  r->manifest.stage = def.name();
+  r->manifest.producer_version = def.producer;
+  r->manifest.config_hash = plan.config_hash;
+  r->manifest.inputs = plan.inputs;
+  r->manifest.timings_s["total"] = r->wall_s;
+  r->manifest.counts["failed_items"] = static_cast<int64_t>(r->failures.size());
+  WriteManifest(ctx.stage_dir, &r->manifest);
 }
 
 }  // namespace recon

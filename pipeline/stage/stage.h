@@ -12,8 +12,17 @@
 // RunStage() adds the upstream digests to the plan, compares it with the folder's manifest, skips
 // when up to date (unless --force), removes the old manifest before executing (so an interrupted
 // run is never taken as complete) and writes the new manifest last.
+//
+// Item ranges (chunks): a stage whose work is a list of independent items (frames, pairs) may
+// declare its execute in two halves, compute_items (the items of a range -> one ItemRecord each)
+// and finish_items (the records of every item in order -> the summary tables and the manifest's
+// outputs and counts); execute is then finish(compute(all)). `recon-<stage> --items F:L` runs the
+// compute half over [F, L] and writes <stage dir>/parts/F-L.yaml (RunStageItems); `--merge` reads
+// the parts, checks they cover every item once with this job's plan, and runs the same finish half
+// (MergeStageParts), so a merged folder is byte-identical to a whole run however it was split.
 #pragma once
 
+#include <chrono>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -29,6 +38,14 @@
 
 namespace recon {
 
+// Items [first, last] of a stage's item list (0-based, inclusive); last < 0 = every item.
+struct ItemRange {
+  int64_t first = 0, last = -1;
+  bool All() const { return first == 0 && last < 0; }
+};
+// "F:L" -> {F, L}; throws ConfigError naming flag on anything else.
+ItemRange ParseItemRange(const std::string& text, const char* flag);
+
 struct StageContext {
   const JobSpec* job = nullptr;
   const SessionSpec* session = nullptr;
@@ -37,6 +54,7 @@ struct StageContext {
   int threads = 1;          // resolved OpenMP thread budget (>= 1)
   bool force = false;
   bool quiet = false;  // no progress lines
+  ItemRange items;     // the items to compute (stages with compute_items); default all
   // <session_dir>/<folder of stage id>: where an upstream stage's artifacts are.
   std::string DirOf(StageId id) const;
 };
@@ -66,6 +84,24 @@ struct StageReport {
   double wall_s = 0;
 };
 
+// What one item contributed: its artifacts' digests, its row of each summary table (text with
+// the newline), and named numbers the finish half sums (counts, timings). Round-trips through a
+// part file exactly (doubles in shortest round-trip form).
+struct ItemRecord {
+  int64_t item = -1;
+  std::map<std::string, std::string> outputs;  // file relative to the stage folder -> SHA-256
+  std::map<std::string, std::string> rows;     // table file -> this item's row
+  std::map<std::string, double> values;
+  ItemFailure failure;  // reason empty: none
+};
+// The records of a range of items plus what is not per item (timings summed over parts).
+struct ItemBatch {
+  int64_t total = 0;  // items of the whole stage
+  ItemRange range;    // computed range (clamped to total)
+  std::vector<ItemRecord> records;
+  std::map<std::string, double> timings_s;
+};
+
 // An upstream stage a stage reads, and the key of its digest in the stage's manifest `inputs`.
 struct UpstreamInput {
   UpstreamInput(StageId s, std::string in, std::string h = "") : stage(s), input(std::move(in)), hint(std::move(h)) {}
@@ -88,6 +124,16 @@ struct StageDef {
   std::function<std::vector<UpstreamInput>(const JobSpec&)> upstream;
   std::function<StagePlan(const StageContext&)> plan;
   std::function<StageReport(const StageContext&, const StagePlan&)> execute;
+  // Optional halves of execute for stages that run item ranges (see the top of this file): both
+  // set, or neither. compute_items computes ctx.items (clamped to the item count).
+  std::function<ItemBatch(const StageContext&, const StagePlan&)> compute_items;
+  std::function<StageReport(const StageContext&, const StagePlan&, const ItemBatch&)> finish_items;
+  bool SupportsItems() const { return compute_items && finish_items; }
+  // Optional, for executors that size chunks before the stage runs: an upper bound on the item
+  // count read from the folder of stage item_bound_from (-1 when that folder is not complete),
+  // valid while that stage is up to date whatever the stages between do.
+  std::function<int64_t(const StageContext&)> item_bound;
+  StageId item_bound_from = StageId::kExtractFrames;
   // Binds and checks the options (throws ConfigError); returns their resolved YAML (a map).
   std::function<void(const JobSpec&, YAML::Emitter*)> resolve;
   // Every option key (relative to stages.<name>) with type, default, unit, meaning.
@@ -149,6 +195,23 @@ StagePlan PlanStage(const StageDef& def, const StageContext& ctx);
 // Plan, compare with the manifest, execute if needed, write the manifest. Throws ReconError on a
 // bad job or input that stops the whole stage; per-item problems are in report.failures.
 StageReport RunStage(const StageDef& def, const StageContext& ctx);
+// Computes ctx.items only and writes <stage dir>/parts/<first>-<last>.yaml (no manifest; the
+// folder's old manifest is removed). Returns the part's path ("" when the range starts past the
+// last item, which a cluster chunk sized for more items can do). ConfigError when the stage has no
+// item ranges.
+std::string RunStageItems(const StageDef& def, const StageContext& ctx, StageReport* report);
+// Joins the parts into the stage's tables and manifest, then removes parts/. Throws InputError
+// naming the part that is missing, overlaps another, or was made with another plan.
+StageReport MergeStageParts(const StageDef& def, const StageContext& ctx);
+// <stage dir>/parts, and its removal (with every part in it).
+std::string PartsDir(const StageContext& ctx);
+void RemoveParts(const StageContext& ctx);
+// The report's stage, session and wall time; unless it failed, the manifest's identity (plan,
+// producer), total time and failed_items, and the manifest written.
+void FinishStageReport(const StageDef& def, const StageContext& ctx, const StagePlan& plan,
+                       std::chrono::steady_clock::time_point t0, StageReport* report);
+// The range of chunk c when a stage's items are split every `per_chunk` items.
+ItemRange ChunkRange(int64_t chunk, int64_t per_chunk);
 FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx);
 
 // Digest of an upstream stage's folder (its manifest's digest); throws InputError naming the

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
 
@@ -60,17 +61,29 @@ void DetectAndWrite(const std::string& frames_dir, const FrameIndex& index, cons
   CountFeatures(ff.features, out);
 }
 
-StageReport Execute(const StageContext& ctx, const StagePlan&) {
+// The items are the extracted frames with status ok, in frame index order.
+std::vector<const FrameEntry*> ItemFrames(const std::string& frames_dir, const FrameIndex& index) {
+  std::vector<const FrameEntry*> frames = index.OkFrames();
+  if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");
+  return frames;
+}
+
+// Detects (or takes from the cache) the frames of ctx.items: one record per frame with its .feat
+// digest, its features.tsv row and its counts.
+ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
   const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
-  const std::vector<const FrameEntry*> frames = index.OkFrames();
-  if (frames.empty()) throw InputError(frames_dir, "no usable frames to detect features in");
+  const std::vector<const FrameEntry*> frames = ItemFrames(frames_dir, index);
   // The key of each frame's cache entry: its content and everything that shapes the detection.
   const std::string options_key =
       Sha256Hex(OptionsToYaml<FeatureDetectionOptions>(o) + "\n" + CacheFeaturesStage().producer);
-  StageReport report;
-  const int n = static_cast<int>(frames.size());
+  ItemBatch batch;
+  batch.total = static_cast<int64_t>(frames.size());
+  const int64_t first = ctx.items.first,
+                last = ctx.items.All() ? batch.total - 1 : std::min(ctx.items.last, batch.total - 1);
+  batch.range = {first, last};
+  const int n = static_cast<int>(std::max<int64_t>(0, last - first + 1));
   std::vector<FrameOutcome> out(n);
   std::vector<ItemFailure> failures(n);
   Progress progress(Identity(kStage).name + " " + ctx.session->name, n, "frames", ctx.quiet);
@@ -79,7 +92,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   ParallelForEach(
       n,
       [&](int i) {
-        const FrameEntry& e = *frames[i];
+        const FrameEntry& e = *frames[first + i];
         const std::string path = JoinPath(ctx.stage_dir, FeatureFileName(e.id));
         const std::string key = Sha256Hex(e.content_digest + options_key);
         const auto t0 = std::chrono::steady_clock::now();
@@ -96,22 +109,45 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       ctx.stage_dir);
   cv::setNumThreads(cv_threads);
   progress.Done();
+  for (int i = 0; i < n; ++i) {
+    if (!out[i].error.empty()) throw OutputError(ctx.stage_dir, "cannot write features: " + out[i].error);
+    const frame_id_t id = frames[first + i]->id;
+    ItemRecord r;
+    r.item = first + i;
+    r.failure = failures[i];
+    if (r.failure.reason.empty()) {
+      r.outputs[FeatureFileName(id)] = out[i].sha;
+      r.rows["features.tsv"] = fmt::format("{}\t{}\t{}\t{:.4f}\t{}\n", id, out[i].keypoints, out[i].with_depth,
+                                           out[i].seconds, out[i].reused ? "cache" : "computed");
+      r.values["reused"] = out[i].reused;
+      r.values["keypoints"] = static_cast<double>(out[i].keypoints);
+      r.values["detect_seconds"] = out[i].reused ? 0.0 : out[i].seconds;
+    }
+    batch.records.push_back(std::move(r));
+  }
+  return batch;
+}
+
+// features.tsv and the manifest's counts from every frame's record.
+StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& batch) {
+  const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
+  StageReport report;
+  const int64_t n = batch.total;
   std::string tsv = "# id\tkeypoints\twith_depth\tseconds\tsource\n";
   int64_t reused = 0, total_kp = 0, zero = 0;
   double detect_s = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!out[i].error.empty()) throw OutputError(ctx.stage_dir, "cannot write features: " + out[i].error);
-    if (!failures[i].reason.empty()) {
-      report.failures.push_back(failures[i]);
+  for (const ItemRecord& r : batch.records) {
+    if (!r.failure.reason.empty()) {
+      report.failures.push_back(r.failure);
       continue;
     }
-    report.manifest.outputs[FeatureFileName(frames[i]->id)] = out[i].sha;
-    reused += out[i].reused;
-    total_kp += static_cast<int64_t>(out[i].keypoints);
-    zero += out[i].keypoints == 0;
-    if (!out[i].reused) detect_s += out[i].seconds;
-    tsv += fmt::format("{}\t{}\t{}\t{:.4f}\t{}\n", frames[i]->id, out[i].keypoints, out[i].with_depth, out[i].seconds,
-                       out[i].reused ? "cache" : "computed");
+    report.manifest.outputs.insert(r.outputs.begin(), r.outputs.end());
+    const int64_t kp = static_cast<int64_t>(r.values.at("keypoints"));
+    reused += r.values.at("reused") != 0;
+    total_kp += kp;
+    zero += kp == 0;
+    detect_s += r.values.at("detect_seconds");
+    tsv += r.rows.at("features.tsv");
   }
   WriteFileAtomic(JoinPath(ctx.stage_dir, "features.tsv"), tsv);
   report.manifest.outputs["features.tsv"] = Sha256Hex(tsv);
@@ -139,7 +175,14 @@ const StageDef& CacheFeaturesStage() {
         MakeStageDef(StageId::kCacheFeatures, kSchema,
                      "per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached",
                      {{StageId::kExtractFrames, "frames"}}, CacheFeaturesOptionsFromJob);
-    d.execute = Execute;
+    d.compute_items = Compute;
+    d.item_bound = [](const StageContext& ctx) -> int64_t {
+      const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+      if (!FileExists(JoinPath(frames_dir, kManifestName))) return -1;
+      return static_cast<int64_t>(ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName)).OkFrames().size());
+    };
+    d.finish_items = Finish;
+    d.execute = [](const StageContext& ctx, const StagePlan& plan) { return Finish(ctx, plan, Compute(ctx, plan)); };
     return d;
   }();
   return def;

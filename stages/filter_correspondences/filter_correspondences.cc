@@ -204,16 +204,43 @@ std::string QualityCsvRow(FramePair pr, const PairQuality& q, const std::vector<
   return row + "\n";
 }
 
+// A pair's quality as record values (only when evaluated), and back.
+void PutQuality(const PairQuality& q, ItemRecord* r) {
+  if (!q.evaluated) return;
+  r->values["q.with_depth"] = q.with_depth;
+  r->values["q.true_inliers"] = q.true_inliers;
+  r->values["q.kept_true"] = q.kept_true;
+  r->values["q.kept_false"] = q.kept_false;
+  for (int k = 0; k < kNumRejectReasons; ++k) {
+    r->values["q.rejected_true." + std::to_string(k)] = q.rejected_true[k];
+    r->values["q.rejected_false." + std::to_string(k)] = q.rejected_false[k];
+  }
+}
+PairQuality GetQuality(const ItemRecord& r) {
+  PairQuality q;
+  if (!r.values.count("q.true_inliers")) return q;
+  q.evaluated = true;
+  q.with_depth = static_cast<int>(r.values.at("q.with_depth"));
+  q.true_inliers = static_cast<int>(r.values.at("q.true_inliers"));
+  q.kept_true = static_cast<int>(r.values.at("q.kept_true"));
+  q.kept_false = static_cast<int>(r.values.at("q.kept_false"));
+  for (int k = 0; k < kNumRejectReasons; ++k) {
+    q.rejected_true[k] = static_cast<int>(r.values.at("q.rejected_true." + std::to_string(k)));
+    q.rejected_false[k] = static_cast<int>(r.values.at("q.rejected_false." + std::to_string(k)));
+  }
+  return q;
+}
+
 // quality.csv and its totals in the manifest, when any pair was evaluated.
-QualityTotals WriteQuality(const StageContext& ctx, const std::vector<std::string>& steps,
-                           const std::vector<FramePair>& pairs, const std::vector<PairOutcome>& out,
+QualityTotals WriteQuality(const StageContext& ctx, const std::vector<std::string>& steps, const ItemBatch& batch,
                            StageReport* report) {
   QualityTotals tot;
   std::string csv = QualityCsvHeader(steps);
-  for (size_t p = 0; p < pairs.size(); ++p) {
-    if (!out[p].quality.evaluated) continue;
-    tot.Add(out[p].quality);
-    csv += QualityCsvRow(pairs[p], out[p].quality, steps);
+  for (const ItemRecord& r : batch.records) {
+    const auto row = r.rows.find("quality.csv");
+    if (row == r.rows.end()) continue;
+    tot.Add(GetQuality(r));
+    csv += row->second;
   }
   if (tot.pairs == 0) return tot;
   WriteFileAtomic(JoinPath(ctx.stage_dir, "quality.csv"), csv);
@@ -232,37 +259,53 @@ QualityTotals WriteQuality(const StageContext& ctx, const std::vector<std::strin
   return tot;
 }
 
+// A pair's record: its .corr and picture digests, its rows of pairs.tsv, stats.csv and (when
+// evaluated) quality.csv, its counts and, when its chain did not end ok, its failure.
+ItemRecord PairRecord(const FilterCorrespondencesOptions& o, int64_t p, FramePair pr, const PairOutcome& r) {
+  ItemRecord rec;
+  rec.item = p;
+  rec.outputs[CorrFileName(pr)] = r.sha;
+  if (!r.picture_sha.empty()) {
+    const size_t sp = r.picture_sha.find(' ');
+    rec.outputs[r.picture_sha.substr(0, sp)] = r.picture_sha.substr(sp + 1);
+  }
+  rec.rows["pairs.tsv"] = fmt::format("{}\t{}\t{}\n", pr.i, pr.j, PairModeChoices().NameOf(o.pairs.mode));
+  rec.rows["stats.csv"] = StatsCsvRow(pr, r);
+  if (r.quality.evaluated) rec.rows["quality.csv"] = QualityCsvRow(pr, r.quality, o.filters.steps);
+  PutQuality(r.quality, &rec);
+  rec.values["kept"] = static_cast<double>(r.chain.kept.size());
+  rec.values["filter_us"] = r.chain.total_time_us;
+  rec.values["match_us"] = r.match_us;
+  if (r.chain.status != PairStatus::kOk) {
+    const std::string pair_name = std::to_string(pr.i) + "-" + std::to_string(pr.j);
+    rec.failure = {p, ToString(r.chain.status),
+                   "pair " + pair_name + ": " + std::to_string(r.corr.matches.size()) + " matches, " +
+                       std::to_string(r.chain.kept.size()) + " kept"};
+  }
+  return rec;
+}
+
 struct PairTotals {
   int64_t failed = 0, kept = 0;
   double filter_us = 0, match_us = 0;
 };
 
 // pairs.tsv, stats.csv, the .corr and picture digests and the failed pairs into the report.
-PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesOptions& o,
-                           const std::vector<FramePair>& pairs, const std::vector<PairOutcome>& out,
+PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesOptions& o, const ItemBatch& batch,
                            StageReport* report) {
   std::string pairs_tsv = "# i\tj\treason\n", stats = StatsCsvHeader(o.filters.steps);
   PairTotals tot;
-  for (size_t p = 0; p < pairs.size(); ++p) {
-    const PairOutcome& r = out[p];
-    const std::string pair_name = std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j);
-    if (!r.error.empty()) throw InputError(ctx.stage_dir, "pair " + pair_name + ": " + r.error);
-    pairs_tsv += fmt::format("{}\t{}\t{}\n", pairs[p].i, pairs[p].j, PairModeChoices().NameOf(o.pairs.mode));
-    report->manifest.outputs[CorrFileName(pairs[p])] = r.sha;
-    if (!r.picture_sha.empty()) {
-      const size_t sp = r.picture_sha.find(' ');
-      report->manifest.outputs[r.picture_sha.substr(0, sp)] = r.picture_sha.substr(sp + 1);
-    }
-    stats += StatsCsvRow(pairs[p], r);
-    if (r.chain.status != PairStatus::kOk) {
+  for (const ItemRecord& r : batch.records) {
+    pairs_tsv += r.rows.at("pairs.tsv");
+    report->manifest.outputs.insert(r.outputs.begin(), r.outputs.end());
+    stats += r.rows.at("stats.csv");
+    if (!r.failure.reason.empty()) {
       ++tot.failed;
-      report->failures.push_back({static_cast<int64_t>(p), ToString(r.chain.status),
-                                  "pair " + pair_name + ": " + std::to_string(r.corr.matches.size()) + " matches, " +
-                                      std::to_string(r.chain.kept.size()) + " kept"});
+      report->failures.push_back(r.failure);
     }
-    tot.kept += static_cast<int64_t>(r.chain.kept.size());
-    tot.filter_us += r.chain.total_time_us;
-    tot.match_us += r.match_us;
+    tot.kept += static_cast<int64_t>(r.values.at("kept"));
+    tot.filter_us += r.values.at("filter_us");
+    tot.match_us += r.values.at("match_us");
   }
   WriteFileAtomic(JoinPath(ctx.stage_dir, "pairs.tsv"), pairs_tsv);
   WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.csv"), stats);
@@ -271,7 +314,8 @@ PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesO
   return tot;
 }
 
-StageReport Execute(const StageContext& ctx, const StagePlan&) {
+// Matches and filters the pairs of ctx.items (the items are the selected pairs in order).
+ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
   const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string feat_dir = ctx.DirOf(StageId::kCacheFeatures);
@@ -284,7 +328,14 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   if (frames.size() < 2) throw InputError(feat_dir, "fewer than two frames with features: no pair to match");
   std::vector<frame_id_t> ids;
   for (const FrameEntry* e : frames) ids.push_back(e->id);
-  const std::vector<FramePair> pairs = SelectPairs(ids, o.pairs);
+  const std::vector<FramePair> all_pairs = SelectPairs(ids, o.pairs);
+  ItemBatch batch;
+  batch.total = static_cast<int64_t>(all_pairs.size());
+  const int64_t first = ctx.items.first;
+  const int64_t last = ctx.items.All() ? batch.total - 1 : std::min(ctx.items.last, batch.total - 1);
+  batch.range = {first, last};
+  const int64_t lo = std::min(first, batch.total), hi = std::max(lo, last + 1);  // empty past the last pair
+  const std::vector<FramePair> pairs(all_pairs.begin() + lo, all_pairs.begin() + hi);
   const int np = static_cast<int>(pairs.size());
 
   FramePreparer preparer(frames, pairs, index, frames_dir, feat_dir, o.filters);
@@ -300,7 +351,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
         const PreparedFrame* pt = preparer.Prepare(fj);
         try {
           if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
-          ProcessPair(ctx, o, index, frames_dir, p, pr, *ps, *pt, &out[p]);
+          ProcessPair(ctx, o, index, frames_dir, static_cast<int>(first) + p, pr, *ps, *pt, &out[p]);
         } catch (const std::exception& e) {
           out[p].error = e.what();
         }
@@ -311,11 +362,24 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       ctx.stage_dir);
   progress.Done();
   preparer.ThrowFirstError();  // an unreadable frame fails the stage, naming its file (before its pairs do)
+  batch.timings_s["prepare_thread_seconds"] = preparer.ThreadSeconds();
+  for (int p = 0; p < np; ++p) {
+    if (!out[p].error.empty())
+      throw InputError(ctx.stage_dir,
+                       "pair " + std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j) + ": " + out[p].error);
+    batch.records.push_back(PairRecord(o, first + p, pairs[p], out[p]));
+  }
+  return batch;
+}
 
+// The tables, counts and summary from every pair's record.
+StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& batch) {
+  const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  const int64_t np = batch.total;
   StageReport report;
-  report.manifest.timings_s["prepare_thread_seconds"] = preparer.ThreadSeconds();
-  const PairTotals tot = WritePairTables(ctx, o, pairs, out, &report);
-  const QualityTotals q = WriteQuality(ctx, o.filters.steps, pairs, out, &report);
+  report.manifest.timings_s = batch.timings_s;
+  const PairTotals tot = WritePairTables(ctx, o, batch, &report);
+  const QualityTotals q = WriteQuality(ctx, o.filters.steps, batch, &report);
   report.manifest.counts["pairs"] = np;
   report.manifest.counts["pairs_failed"] = tot.failed;
   report.manifest.counts["kept_correspondences"] = tot.kept;
@@ -342,7 +406,17 @@ const StageDef& FilterCorrespondencesStage() {
                               {{StageId::kExtractFrames, "frames"}, {StageId::kCacheFeatures, "features"}},
                               FilterCorrespondencesOptionsFromJob);
     d.plan = Plan;
-    d.execute = Execute;
+    d.compute_items = Compute;
+    // The pairs of every extracted frame: frames without features only take pairs away.
+    d.item_bound = [](const StageContext& ctx) -> int64_t {
+      const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+      if (!FileExists(JoinPath(frames_dir, kManifestName))) return -1;
+      std::vector<frame_id_t> ids;
+      for (const FrameEntry* e : ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName)).OkFrames()) ids.push_back(e->id);
+      return static_cast<int64_t>(SelectPairs(ids, FilterCorrespondencesOptionsFromJob(*ctx.job).pairs).size());
+    };
+    d.finish_items = Finish;
+    d.execute = [](const StageContext& ctx, const StagePlan& plan) { return Finish(ctx, plan, Compute(ctx, plan)); };
     return d;
   }();
   return def;

@@ -180,6 +180,32 @@ TEST_F(SlurmExecutor, ASecondSubmitWhileQueuedIsRefusedAndCancelStopsWhatWasSubm
   EXPECT_FALSE(FileExists(d / "ws/s1/60_map/manifest.yaml"));
 }
 
+// job.slurm.items_per_task: with the frames extracted (the chunk counts need them), the per-frame
+// and per-pair stages run as chunk arrays plus a merge per session, byte-identical to a local run.
+TEST_F(SlurmExecutor, AChunkedSessionIsByteIdenticalToLocal) {
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(
+      job,
+      "schema_version: 1\njob: {workspace: ws, threads: 1, slurm: {items_per_task: 2}}\nsessions:\n"
+      "  - {name: s1, source: synthetic, synthetic: {preset: middle, trajectory: trail, num_frames: 5}}\n"
+      "stages:\n  fuse_map: {preview: false}\n");
+  std::string out;
+  ASSERT_EQ(testing::RunRecon("run " + job + " --quiet", &out), 0) << out;
+  std::filesystem::rename(d / "ws", d / "ws_local");
+  ASSERT_EQ(testing::RunRecon("run " + job + " --quiet --until extract_frames", &out), 0) << out;
+  ASSERT_EQ(testing::RunRecon("run " + job + " --executor slurm --wait", &out), 0) << out;
+  // 5 frames: 3 feature chunks; 4 pairs: 2 pair chunks; each with a merge.
+  EXPECT_NE(out.find("cache_features.chunks"), std::string::npos) << out;
+  EXPECT_NE(out.find("array 0-2 (s1)"), std::string::npos) << out;
+  EXPECT_NE(out.find("filter_correspondences.merge"), std::string::npos) << out;
+  EXPECT_EQ(CountOf(out, "submitted "), static_cast<int>(StageTable().size()) - 1 + 2) << out;
+  EXPECT_FALSE(std::filesystem::exists(d / "ws/s1/20_features/parts"));
+  const std::string cmp = std::string(RECON_SOURCE_DIR) + "/benchmarks/refactor/compare_workspaces.sh " +
+                          (d / "ws_local/s1") + " " + (d / "ws/s1");
+  EXPECT_EQ(testing::RunCommand(cmp, &out), 0) << out;
+}
+
 // Detectable without a cluster: with sinfo naming other nodes, a workspace on node-local storage
 // is refused before anything is written.
 TEST(SlurmWorkspaceCheck, ANodeLocalWorkspaceWithOtherNodesIsRefusedNamingIt) {

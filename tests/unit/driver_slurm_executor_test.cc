@@ -66,7 +66,8 @@ TEST_F(SlurmScript, AllOptionsDependenciesOverridesAndForce) {
   in.dependencies = {"101", "102"};
   in.overrides = {"stages.align_pairs.fit.max_iterations=7", "sessions.a.frames.last=2"};
   in.force = true;
-  ExpectGolden("align_pairs_all_options.sbatch", Golden(job, {StageId::kAlignPairs, {0, 1}}, in));
+  ExpectGolden("align_pairs_all_options.sbatch",
+               Golden(job, {StageId::kAlignPairs, {0, 1}, ArrayKind::kWhole, {}}, in));
 }
 
 TEST_F(SlurmScript, DefaultsLeaveTheClusterDefaultsAndHaveNoDependency) {
@@ -75,10 +76,70 @@ TEST_F(SlurmScript, DefaultsLeaveTheClusterDefaultsAndHaveNoDependency) {
   SbatchInputs in = Inputs(job);
   in.cpus_per_task = CpusPerTask(job, RunOptions{}, job.job.slurm);
   in.mem_mb = MemoryPerTaskMb(job, StageId::kExtractFrames, job.job.slurm);
-  const std::string s = Golden(job, {StageId::kExtractFrames, {1}}, in);
+  const std::string s = Golden(job, {StageId::kExtractFrames, {1}, ArrayKind::kWhole, {}}, in);
   ExpectGolden("extract_frames_defaults.sbatch", s);
   for (const char* absent : {"--partition", "--account", "--time", "--qos", "--dependency", "--force", "--set"})
     EXPECT_EQ(s.find(absent), std::string::npos) << absent;
+}
+
+TEST_F(SlurmScript, ChunkArrayReadsSessionAndItemsAndWaitsForEveryEarlierTask) {
+  testing::TempDir d;
+  const JobSpec job = LoadCheckedJob(WriteTwoSessionJob(d, "  slurm: {items_per_task: 4}\n"), {});
+  SbatchInputs in = Inputs(job);
+  in.cpus_per_task = CpusPerTask(job, RunOptions{}, job.job.slurm);
+  in.mem_mb = MemoryPerTaskMb(job, StageId::kCacheFeatures, job.job.slurm);
+  in.after_all = {"101", "102"};
+  in.overrides = {"stages.cache_features.max_failed_fraction=0.2"};
+  in.force = true;  // chunks and merges compute what they are given: no --force
+  const StageArray a{StageId::kCacheFeatures, {0, 1, 2}, ArrayKind::kChunks, {{0, {0, 3}}, {0, {4, 7}}, {1, {0, 3}}}};
+  const std::string s = Golden(job, a, in);
+  ExpectGolden("cache_features_chunks.sbatch", s);
+  EXPECT_EQ(s.find("--force"), std::string::npos);
+  EXPECT_EQ(ChunksText(job, a), "a 0:3\na 4:7\nb 0:3\n");
+}
+
+TEST_F(SlurmScript, MergeArrayPairsWithSessionsAndWaitsForItsChunks) {
+  testing::TempDir d;
+  const JobSpec job = LoadCheckedJob(WriteTwoSessionJob(d, "  slurm: {items_per_task: 4}\n"), {});
+  SbatchInputs in = Inputs(job);
+  in.cpus_per_task = CpusPerTask(job, RunOptions{}, job.job.slurm);
+  in.mem_mb = MemoryPerTaskMb(job, StageId::kFilterCorrespondences, job.job.slurm);
+  in.dependencies = {"101"};
+  in.after_all = {"103"};
+  ExpectGolden("filter_correspondences_merge.sbatch",
+               Golden(job, {StageId::kFilterCorrespondences, {0, 1}, ArrayKind::kMerge, {}}, in));
+}
+
+// Session a has its frames extracted (4 frames: a bound), b has not (it stays one task).
+TEST(SlurmPlan, ChunksWhereTheItemBoundIsKnownOneTaskPerSessionElsewhere) {
+  testing::TempDir d;
+  const JobSpec job = LoadCheckedJob(WriteTwoSessionJob(d), {});
+  RunOptions o;
+  o.quiet = true;
+  o.sessions = {"a"};
+  ASSERT_EQ(RunStages(job, o, StageId::kExtractFrames, StageId::kExtractFrames), kExitOk);
+  o.sessions.clear();
+  const StageArray whole{StageId::kCacheFeatures, {0, 1}, ArrayKind::kWhole, {}};
+  std::vector<StageArray> split = SplitIntoChunks(job, o, whole, {}, 3);
+  ASSERT_EQ(split.size(), 3u);
+  EXPECT_EQ(split[0].kind, ArrayKind::kWhole);
+  EXPECT_EQ(split[0].tasks, std::vector<int>{1});
+  EXPECT_EQ(split[1].kind, ArrayKind::kChunks);
+  EXPECT_EQ(split[1].tasks, (std::vector<int>{0, 1}));
+  EXPECT_EQ(ChunksText(job, split[1]), "a 0:2\na 3:5\n") << "ceil(4 frames / 3), the last range clamped when run";
+  EXPECT_EQ(split[2].kind, ArrayKind::kMerge);
+  EXPECT_EQ(split[2].tasks, std::vector<int>{0});
+  // 4 frames, consecutive pairs: 3 pairs, one chunk.
+  split = SplitIntoChunks(job, o, {StageId::kFilterCorrespondences, {0}, ArrayKind::kWhole, {}}, {}, 3);
+  ASSERT_EQ(split.size(), 2u);
+  EXPECT_EQ(ChunksText(job, split[0]), "a 0:2\n");
+  // Frames that are rerun in the same submission give no bound; items_per_task 0 is off.
+  split = SplitIntoChunks(job, o, whole, {{StageId::kExtractFrames, {0}, ArrayKind::kWhole, {}}}, 3);
+  ASSERT_EQ(split.size(), 1u);
+  EXPECT_EQ(split[0].tasks, (std::vector<int>{0, 1}));
+  EXPECT_EQ(SplitIntoChunks(job, o, whole, {}, 0).size(), 1u);
+  EXPECT_EQ(SplitIntoChunks(job, o, {StageId::kAlignPairs, {0}, ArrayKind::kWhole, {}}, {}, 3).size(), 1u)
+      << "a stage without item ranges";
 }
 
 TEST(SlurmOptions, CommandLineOverJobAndTheThreadAndMemoryBudgets) {
