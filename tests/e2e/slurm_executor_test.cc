@@ -194,7 +194,9 @@ TEST_F(SlurmExecutor, AChunkedSessionIsByteIdenticalToLocal) {
   ASSERT_EQ(testing::RunRecon("run " + job + " --quiet", &out), 0) << out;
   std::filesystem::rename(d / "ws", d / "ws_local");
   ASSERT_EQ(testing::RunRecon("run " + job + " --quiet --until extract_frames", &out), 0) << out;
+  const double t0 = Now();
   ASSERT_EQ(testing::RunRecon("run " + job + " --executor slurm --wait", &out), 0) << out;
+  const double slurm_s = Now() - t0;
   // 5 frames: 3 feature chunks; 4 pairs: 2 pair chunks; each with a merge.
   EXPECT_NE(out.find("cache_features.chunks"), std::string::npos) << out;
   EXPECT_NE(out.find("array 0-2 (s1)"), std::string::npos) << out;
@@ -204,6 +206,7 @@ TEST_F(SlurmExecutor, AChunkedSessionIsByteIdenticalToLocal) {
   const std::string cmp = std::string(RECON_SOURCE_DIR) + "/benchmarks/refactor/compare_workspaces.sh " +
                           (d / "ws_local/s1") + " " + (d / "ws/s1");
   EXPECT_EQ(testing::RunCommand(cmp, &out), 0) << out;
+  std::printf("one session, 3 + 2 chunks: slurm submit to done %.2f s (7 arrays)\n", slurm_s);
 }
 
 // Detectable without a cluster: with sinfo naming other nodes, a workspace on node-local storage

@@ -110,9 +110,10 @@ TEST(StageChunks, MergedPartsAreByteIdenticalToAWholeRunFor1_2And7Chunks) {
     EXPECT_EQ(testing::RunCommand(cmp, &out), 0) << out;
     // Downstream sees complete, up-to-date folders.
     const JobSpec spec = LoadCheckedJob(job, {});
-    for (const StageState& st : SessionStatus(spec, spec.sessions[0], whole))
-      if (StageIndex(st.stage) <= StageIndex(StageId::kFilterCorrespondences))
-        EXPECT_EQ(st.freshness.state, Freshness::kUpToDate) << Identity(st.stage).name << ": " << st.freshness.reason;
+    for (const StageState& st : SessionStatus(spec, spec.sessions[0], whole)) {
+      if (StageIndex(st.stage) > StageIndex(StageId::kFilterCorrespondences)) continue;
+      EXPECT_EQ(st.freshness.state, Freshness::kUpToDate) << Identity(st.stage).name << ": " << st.freshness.reason;
+    }
   }
 }
 
