@@ -14,6 +14,7 @@
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "pipeline/io/workspace_lock.h"
 
 namespace recon {
 namespace {
@@ -36,6 +37,7 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
   app->add_option("--threads", a->run.threads, "OpenMP threads (default: job.threads; 0 = all cores)")
       ->check(CLI::NonNegativeNumber);
   app->add_flag("--quiet", a->run.quiet, "no progress lines");
+  app->add_flag("--wait-lock", a->run.wait_lock, "when another run works on a session, wait for it instead of failing");
 }
 
 // The option shorthands of the given stages (the first stage declaring a flag owns it).
@@ -92,6 +94,8 @@ int PrintStatus(const CommonArgs& a) {
   const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
   for (const SessionSpec* s : SelectSessions(job, a.run.sessions)) {
     std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
+    if (const std::optional<long> pid = WorkspaceLock::Holder(job.SessionDir(*s)))
+      std::printf("  a run is in progress (pid %ld): the states below are changing\n", *pid);
     for (const StageState& st : SessionStatus(job, *s, a.run))
       std::printf("  %-24s %-12s %s\n", Identity(st.stage).name.c_str(), ToString(st.freshness.state),
                   st.freshness.reason.c_str());

@@ -1,7 +1,14 @@
 #include "pipeline/config/job.h"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <map>
 #include <set>
+#include <thread>
 
 #include "pipeline/io/file_util.h"
 
@@ -81,6 +88,13 @@ CameraSpec ParseCamera(const YAML::Node& c, const std::string& key, const std::s
                           key + ".camera.distortion", file, YamlLine(c["distortion"]));
       std::copy(dist.begin(), dist.end(), camera.intrinsics.distortion.begin());
     }
+    // A partial camera block is refused: a default focal length or image size filled in
+    // silently makes every pose wrong without any other sign.
+    for (const char* k : {"fx", "fy", "cx", "cy", "width", "height"})
+      if (!c[k])
+        throw ConfigError(std::string("missing: a camera block gives all of fx, fy, cx, cy, width, height (or use "
+                                      "camera: from_source)"),
+                          key + ".camera." + k, file, YamlLine(c));
   } else {
     throw ConfigError("expected 'from_source' or a map {fx, fy, cx, cy, width, height, distortion}", key + ".camera",
                       file, YamlLine(c));
@@ -192,6 +206,34 @@ void ApplyOverride(YAML::Node* root, const std::string& assignment) {
   cur[parts.back()] = parsed;
 }
 
+void RethrowAgainstOverride(const ConfigError& e, const std::vector<std::string>& overrides) {
+  for (auto it = overrides.rbegin(); it != overrides.rend(); ++it) {  // the last --set of a key wins
+    const std::string k = it->substr(0, it->find('='));
+    if (!e.key().empty() && (e.key() == k || e.key().rfind(k + ".", 0) == 0))
+      throw ConfigError(e.message(), e.key(), "--set " + *it);
+  }
+}
+
+void CheckDuplicateKeys(const YAML::Node& n, const std::string& path, const std::string& file) {
+  if (n.IsSequence()) {
+    for (size_t i = 0; i < n.size(); ++i) CheckDuplicateKeys(n[i], path + "[" + std::to_string(i) + "]", file);
+    return;
+  }
+  if (!n.IsMap()) return;
+  // yaml-cpp keeps every pair of a map with a repeated key but looks up only the first.
+  std::map<std::string, int> seen;  // key -> line
+  for (const auto& kv : n) {
+    if (!kv.first.IsScalar()) continue;
+    const std::string k = kv.first.Scalar();
+    const auto [it, fresh] = seen.emplace(k, YamlLine(kv.first));
+    if (!fresh)
+      throw ConfigError("duplicate key (first at line " + std::to_string(it->second) + ", again at line " +
+                            std::to_string(YamlLine(kv.first)) + "); YAML keeps only one of them",
+                        KeyPath(path, k), file, YamlLine(kv.first));
+    CheckDuplicateKeys(kv.second, KeyPath(path, k), file);
+  }
+}
+
 JobSpec LoadJobFromString(const std::string& text, const std::string& file, const std::vector<std::string>& overrides,
                           const std::vector<std::string>& known_stages) {
   JobSpec job;
@@ -203,16 +245,13 @@ JobSpec LoadJobFromString(const std::string& text, const std::string& file, cons
     throw ConfigError(std::string("not valid YAML: ") + e.msg, "", file, e.mark.line + 1);
   }
   if (!job.root.IsMap()) throw ConfigError("a job file is a map with schema_version, job, sessions, stages", "", file);
+  CheckDuplicateKeys(job.root, "", file);
   for (const auto& o : overrides) ApplyOverride(&job.root, o);
   try {
     ParseRoot(&job, known_stages);
   } catch (const ConfigError& e) {
     // An error in an overridden key is reported against the --set that put it there.
-    for (const auto& o : overrides) {
-      const std::string k = o.substr(0, o.find('='));
-      if (!e.key().empty() && (e.key() == k || e.key().rfind(k + ".", 0) == 0))
-        throw ConfigError(e.message(), e.key(), "--set " + o);
-    }
+    RethrowAgainstOverride(e, overrides);
     throw;
   }
   return job;
@@ -240,6 +279,7 @@ void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
                           std::to_string(kJobSchemaVersion) + ")",
                       "schema_version", file, YamlLine(root["schema_version"]));
   ReadOptions(root["job"], "job", file, &job.job);
+  CheckThreads(job.job.threads, "job.threads", file, root["job"] ? YamlLine(root["job"]["threads"]) : 0);
   if (job.job.workspace.empty()) throw ConfigError("must not be empty", "job.workspace", file, YamlLine(root["job"]));
   job.job.workspace = AbsolutePath(JoinPath(job.dir, job.job.workspace));
 
@@ -276,9 +316,25 @@ void ParseRoot(JobSpec* job_out, const std::vector<std::string>& known_stages) {
 }
 }  // namespace
 
+void CheckThreads(int threads, const std::string& key, const std::string& file, int line) {
+  const int cores = std::max(1u, std::thread::hardware_concurrency());
+  if (threads > kMaxThreadsPerCore * cores)
+    throw ConfigError("at most " + std::to_string(kMaxThreadsPerCore * cores) + " threads (" +
+                          std::to_string(kMaxThreadsPerCore) + " x the " + std::to_string(cores) +
+                          " cores of this machine), got " + std::to_string(threads) + "; 0 = all cores",
+                      key, file, line);
+}
+
 JobSpec LoadJob(const std::string& path, const std::vector<std::string>& overrides,
                 const std::vector<std::string>& known_stages) {
-  if (!FileExists(path)) throw ConfigError("job file not found", "", path);
+  if (DirExists(path)) throw ConfigError("is a folder, not a job file (give the .yaml file)", "", path);
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0)
+    throw ConfigError(errno == ENOENT ? "job file not found" : std::string("cannot read: ") + std::strerror(errno), "",
+                      path);
+  if (!FileExists(path)) throw ConfigError("not a regular file", "", path);
+  if (::access(path.c_str(), R_OK) != 0)
+    throw ConfigError(std::string("cannot read: ") + std::strerror(errno), "", path);
   return LoadJobFromString(ReadFileToString(path), path, overrides, known_stages);
 }
 

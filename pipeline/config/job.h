@@ -110,6 +110,20 @@ JobSpec LoadJob(const std::string& path, const std::vector<std::string>& overrid
 JobSpec LoadJobFromString(const std::string& text, const std::string& file, const std::vector<std::string>& overrides,
                           const std::vector<std::string>& known_stages);
 
+// A ConfigError about a key that a --set override gave is rethrown against that --set (file
+// "--set key=value", no line): the line in the job file would point at the wrong place. Returns
+// when no override matches.
+void RethrowAgainstOverride(const ConfigError& e, const std::vector<std::string>& overrides);
+
+// Thread counts (job.threads, --threads) above this multiple of the cores are refused: OpenMP
+// runtimes crash or abort on tens of thousands of threads, and nothing gains from them.
+constexpr int kMaxThreadsPerCore = 8;
+void CheckThreads(int threads, const std::string& key, const std::string& file = "", int line = 0);
+
+// Throws ConfigError naming both lines when a map in the tree repeats a key (yaml-cpp would keep
+// the first silently). path: key path of n ("" for the root).
+void CheckDuplicateKeys(const YAML::Node& n, const std::string& path, const std::string& file);
+
 // Applies one "a.b.c=value" override to a YAML tree (value parsed as YAML). Sessions are
 // addressed by name: "sessions.<name>.key=value". Throws ConfigError naming "--set".
 void ApplyOverride(YAML::Node* root, const std::string& assignment);

@@ -9,6 +9,7 @@
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/workspace_lock.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
@@ -17,12 +18,17 @@ int ResolveThreads(int requested) { return requested > 0 ? requested : std::max(
 
 JobSpec LoadCheckedJob(const std::string& path, const std::vector<std::string>& overrides) {
   JobSpec job = LoadJob(path, overrides, StageNames());
-  for (const StageDef* def : AllStageDefs()) {
-    YAML::Emitter e;
-    def->resolve(job, &e);  // throws ConfigError on a bad section
+  try {
+    for (const StageDef* def : AllStageDefs()) {
+      YAML::Emitter e;
+      def->resolve(job, &e);  // throws ConfigError on a bad section
+    }
+    for (const auto& s : job.sessions)
+      if (s.source == "synthetic") ResolvedSyntheticYaml(job, s);
+  } catch (const ConfigError& e) {
+    RethrowAgainstOverride(e, overrides);
+    throw;
   }
-  for (const auto& s : job.sessions)
-    if (s.source == "synthetic") ResolvedSyntheticYaml(job, s);
   return job;
 }
 
@@ -96,11 +102,13 @@ void PrintReport(const StageReport& r) {
 
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
   int code = kExitOk;
+  CheckThreads(o.threads, "--threads");
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
   if (job.sessions.empty())
     throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
+    const WorkspaceLock lock(job.SessionDir(*s), o.wait_lock);  // one run per session folder
     WriteResolvedJob(job, *s);
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {

@@ -24,7 +24,8 @@ struct RunOptions {
   std::vector<std::string> sessions;  // empty: all of the job's
   bool force = false;
   bool quiet = false;
-  int threads = -1;  // -1: job.threads
+  int threads = -1;        // -1: job.threads
+  bool wait_lock = false;  // another run holds the session's lock: wait for it (default: fail at once)
 };
 
 // The job's sessions of those names (all when empty); throws ConfigError for an unknown name.

@@ -114,7 +114,11 @@ inline uint8_t* ThreadScratch(Scratch which, size_t bytes) {
 
 }  // namespace png_fast_read_detail
 
-PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
+namespace {
+
+// The common path of both entry points: chunks, IDAT inflated, rows unfiltered. sixteen: accept
+// only 16-bit grey (the output is CV_16UC1, host order); else 8-bit grey / RGB / RGBA (CV_8UC3 BGR).
+PngFastReadResult Decode(const uint8_t* data, size_t size, uint64_t max_pixels, bool sixteen) {
   using namespace png_fast_read_detail;
   PngFastReadResult r;
   auto result = [&](PngFastReadResult::Status s, const std::string& why) {
@@ -151,8 +155,12 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
       if (width == 0 || height == 0 || width > (1u << 24) || height > (1u << 24))
         return result(PngFastReadResult::kError,
                       "corrupt PNG (image size " + std::to_string(width) + "x" + std::to_string(height) + ")");
-      channels = colour == 0 ? 1 : colour == 2 ? 3 : colour == 6 ? 4 : 0;
-      if (depth != 8 || channels == 0 || interlace != 0 || body[10] != 0 || body[11] != 0)
+      if (uint64_t(width) * height > max_pixels)
+        return result(PngFastReadResult::kError, "PNG header claims " + std::to_string(width) + "x" +
+                                                     std::to_string(height) + " pixels, more than the limit of " +
+                                                     std::to_string(max_pixels));
+      channels = sixteen ? (colour == 0 ? 2 : 0) : colour == 0 ? 1 : colour == 2 ? 3 : colour == 6 ? 4 : 0;
+      if (depth != (sixteen ? 16 : 8) || channels == 0 || interlace != 0 || body[10] != 0 || body[11] != 0)
         return result(PngFastReadResult::kUnsupported, "PNG kind left to OpenCV");
       have_header = true;
     } else if (std::memcmp(type, "IDAT", 4) == 0) {
@@ -179,6 +187,12 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
     z = joined;
   }
   const size_t row_bytes = size_t(width) * channels, stride = row_bytes + 1;
+  // Deflate expands at most 1032:1, so a stream too short for the claimed size is refused before
+  // the buffers for that size are allocated.
+  if (uint64_t(idat_total) * 1032 + 1024 < uint64_t(stride) * height)
+    return result(PngFastReadResult::kError, "truncated or corrupt PNG (" + std::to_string(idat_total) +
+                                                 " bytes of image data cannot hold " + std::to_string(width) + "x" +
+                                                 std::to_string(height) + " pixels)");
   uint8_t* raw = ThreadScratch(kFiltered, stride * height + 16);  // slack: 4-byte pixel loads (LoadPixel)
   // NULL actual size: the stream must inflate to exactly the image's filtered size.
   const libdeflate_result inflated =
@@ -198,8 +212,19 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
     uint8_t* out = pix + y * row_bytes;
     const bool ok = channels == 3   ? Unfilter<3>(in[0], in + 1, prev, out, row_bytes)
                     : channels == 4 ? Unfilter<4>(in[0], in + 1, prev, out, row_bytes)
+                    : channels == 2 ? Unfilter<2>(in[0], in + 1, prev, out, row_bytes)
                                     : Unfilter<1>(in[0], in + 1, prev, out, row_bytes);
     if (!ok) return result(PngFastReadResult::kError, "corrupt PNG (filter type " + std::to_string(in[0]) + ")");
+  }
+  if (sixteen) {  // PNG samples are big-endian
+    r.image.create(int(height), int(width), CV_16UC1);
+    for (uint32_t y = 0; y < height; ++y) {
+      const uint8_t* p = pix + y * row_bytes;
+      uint16_t* o = r.image.ptr<uint16_t>(int(y));
+      for (uint32_t x = 0; x < width; ++x) o[x] = uint16_t((p[2 * x] << 8) | p[2 * x + 1]);
+    }
+    r.status = PngFastReadResult::kOk;
+    return r;
   }
   r.image.create(int(height), int(width), CV_8UC3);
   for (uint32_t y = 0; y < height; ++y) {
@@ -217,6 +242,15 @@ PngFastReadResult DecodePngFast(const uint8_t* data, size_t size) {
   }
   r.status = PngFastReadResult::kOk;
   return r;
+}
+
+}  // namespace
+
+PngFastReadResult DecodePngFast(const uint8_t* data, size_t size, uint64_t max_pixels) {
+  return Decode(data, size, max_pixels, false);
+}
+PngFastReadResult DecodePngFast16(const uint8_t* data, size_t size, uint64_t max_pixels) {
+  return Decode(data, size, max_pixels, true);
 }
 
 }  // namespace recon

@@ -45,7 +45,11 @@ inline uint8_t Paeth(int a, int b, int c) {
 
 }  // namespace png_fast_read_detail
 
-// Decodes the PNG file held in data[0..size).
-PngFastReadResult DecodePngFast(const uint8_t* data, size_t size);
+// Decodes the PNG file held in data[0..size). A header claiming more than max_pixels pixels, or
+// more than the compressed data can hold, is kError before anything of that size is allocated.
+PngFastReadResult DecodePngFast(const uint8_t* data, size_t size, uint64_t max_pixels = uint64_t(1) << 26);
+// The same for 16-bit grey PNGs (depth images): kOk gives CV_16UC1 in host byte order; other
+// kinds are kUnsupported.
+PngFastReadResult DecodePngFast16(const uint8_t* data, size_t size, uint64_t max_pixels = uint64_t(1) << 26);
 
 }  // namespace recon

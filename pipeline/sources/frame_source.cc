@@ -24,31 +24,62 @@ struct StampedPath {
   std::string path;
 };
 
+// Every list of timestamps (rgb.txt, depth.txt, associations.txt's two columns, ground truth)
+// passes the same check: finite, not negative, strictly increasing (so no duplicates). lines[i]
+// is the 1-based line of t[i] in file (0: unknown, the value is named instead).
+void CheckStamps(const std::string& file, const std::vector<double>& t, const std::vector<int>& lines,
+                 const std::string& column) {
+  for (size_t i = 0; i < t.size(); ++i) {
+    const std::string at = (i < lines.size() && lines[i] > 0 ? "line " + std::to_string(lines[i]) + ": " : "") +
+                           column + " " + std::to_string(t[i]);
+    if (!std::isfinite(t[i])) throw InputError(file, at + " is not a finite number");
+    if (t[i] < 0) throw InputError(file, at + " is negative");
+    if (i > 0 && t[i] == t[i - 1]) throw InputError(file, at + " repeats the one before (duplicate entry)");
+    if (i > 0 && t[i] < t[i - 1]) throw InputError(file, at + " is before the one above (timestamps must increase)");
+  }
+}
+
+// The lines of a list file with content ('#' comments and blank lines left out), with their
+// 1-based numbers. Read whole so that an unreadable file says why (not an empty list).
+std::vector<std::pair<int, std::string>> ListLines(const std::string& file) {
+  if (DirExists(file)) throw InputError(file, "is a folder, not a list file");
+  std::istringstream in(ReadFileToString(file));
+  std::vector<std::pair<int, std::string>> out;
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t first = line.find_first_not_of(" \t");
+    if (first == std::string::npos || line[first] == '#') continue;
+    out.emplace_back(n, line);
+  }
+  return out;
+}
+
 // TUM list file: "timestamp path" per line, '#' comments.
 std::vector<StampedPath> ReadTumList(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file, "cannot open");
   std::vector<StampedPath> out;
-  std::string line;
-  int n = 0;
-  while (std::getline(in, line)) {
-    ++n;
-    if (line.empty() || line[0] == '#') continue;
+  std::vector<double> t;
+  std::vector<int> lines;
+  for (const auto& [n, line] : ListLines(file)) {
     std::istringstream ss(line);
     StampedPath sp;
     if (!(ss >> sp.t >> sp.path)) throw InputError(file, "line " + std::to_string(n) + ": expected 'timestamp path'");
     out.push_back(sp);
+    t.push_back(sp.t);
+    lines.push_back(n);
   }
+  CheckStamps(file, t, lines, "timestamp");
   return out;
 }
 
 timestamp_ns_t ToNs(double t) { return static_cast<timestamp_ns_t>(std::llround(t * 1e9)); }
 
 void AttachGroundTruth(const std::string& gt_file, const std::vector<double>& stamps, double max_dt, SessionSource* s) {
-  std::vector<StampedPose> gt = ReadTumTrajectory(gt_file);
+  const std::vector<StampedPose> gt = ReadTumTrajectory(gt_file);
   if (gt.empty()) return;
-  std::stable_sort(gt.begin(), gt.end(),
-                   [](const StampedPose& a, const StampedPose& b) { return a.timestamp_s < b.timestamp_s; });
+  std::vector<double> gt_t;
+  for (const StampedPose& p : gt) gt_t.push_back(p.timestamp_s);
+  CheckStamps(gt_file, gt_t, {}, "timestamp");
   size_t attached = 0;
   for (size_t i = 0; i < s->frames.size(); ++i) {
     const double t = stamps[i];
@@ -138,18 +169,22 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
   s.depth_scale = 5000.0;
   std::vector<double> stamps;
   const std::string assoc = JoinPath(root, "associations.txt");
-  if (FileExists(assoc)) {
-    std::ifstream in(assoc);
-    std::string line;
-    int n = 0;
-    while (std::getline(in, line)) {
-      ++n;
-      if (line.empty() || line[0] == '#') continue;
+  if (FileExists(assoc) || DirExists(assoc)) {
+    std::vector<double> depth_stamps;
+    std::vector<int> lines;
+    for (const auto& [n, line] : ListLines(assoc)) {
       std::istringstream ss(line);
       double t1, t2;
       std::string p1, p2;
       if (!(ss >> t1 >> p1 >> t2 >> p2))
         throw InputError(assoc, "line " + std::to_string(n) + ": expected 'rgb_ts rgb_path depth_ts depth_path'");
+      if (std::isfinite(t1) && std::isfinite(t2) && std::abs(t1 - t2) > opts.association_max_dt_s)
+        throw InputError(assoc, "line " + std::to_string(n) + ": colour and depth are " +
+                                    std::to_string(std::lround(std::abs(t1 - t2) * 1e3)) +
+                                    " ms apart, more than the association tolerance of " +
+                                    std::to_string(std::lround(opts.association_max_dt_s * 1e3)) + " ms");
+      depth_stamps.push_back(t2);
+      lines.push_back(n);
       FrameRecord f;
       f.timestamp_ns = ToNs(t1);
       f.depth_timestamp_ns = ToNs(t2);
@@ -158,6 +193,8 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
       s.frames.push_back(f);
       stamps.push_back(t1);
     }
+    CheckStamps(assoc, stamps, lines, "colour timestamp");
+    CheckStamps(assoc, depth_stamps, lines, "depth timestamp");
   } else {
     const std::string rgb_txt = JoinPath(root, "rgb.txt"), depth_txt = JoinPath(root, "depth.txt");
     if (!FileExists(rgb_txt)) throw InputError(rgb_txt, "missing: a TUM folder needs rgb.txt or associations.txt");
@@ -167,8 +204,6 @@ SessionSource OpenTumFolder(const std::string& root, const SourceOptions& opts) 
     std::vector<double> ta, tb;
     for (const auto& r : rgb) ta.push_back(r.t);
     for (const auto& d : depth) tb.push_back(d.t);
-    if (!std::is_sorted(ta.begin(), ta.end())) throw InputError(rgb_txt, "timestamps are not increasing");
-    if (!std::is_sorted(tb.begin(), tb.end())) throw InputError(depth_txt, "timestamps are not increasing");
     for (const auto& [i, j] : AssociateTimestamps(ta, tb, opts.association_max_dt_s)) {
       FrameRecord f;
       f.timestamp_ns = ToNs(rgb[i].t);
@@ -342,8 +377,7 @@ cv::Mat LoadColor(const std::string& path) { return ReadColorImage(path); }
 cv::Mat LoadDepthMetres(const std::string& path, double depth_scale) {
   if (!FileExists(path)) throw InputError(path, "missing depth image");
   if (fs::path(path).extension() == ".exr") return ReadDepthExr(path);
-  cv::Mat raw = cv::imread(path, cv::IMREAD_ANYDEPTH);
-  if (raw.empty()) throw InputError(path, "cannot decode depth image (corrupt or not an image)");
+  const cv::Mat raw = ReadDepthPng16(path);
   if (raw.type() != CV_16UC1) throw InputError(path, "depth image is not 16-bit single channel");
   cv::Mat depth;
   raw.convertTo(depth, CV_32F, 1.0 / depth_scale);
