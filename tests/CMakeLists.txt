@@ -52,6 +52,18 @@ foreach(t ${e2e_tests})
   recon_test(${t} DEPS ${RECON_ALL_STAGE_LIBS} recon_driver LABELS e2e)
 endforeach()
 
+# Reliability tests (tests/reliability): the bad-input matrix, locks, signals, kill trials, run
+# through the real executables (so they depend on them being built).
+file(GLOB reliability_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/reliability/*_test.cc)
+foreach(t ${reliability_tests})
+  get_filename_component(n ${t} NAME_WE)
+  if(RECON_TESTS AND NOT n IN_LIST RECON_TESTS)
+    continue()
+  endif()
+  recon_test(${t} DEPS recon_io LABELS reliability)
+  add_dependencies(${n} recon)
+endforeach()
+
 # fuse_map_test reads map.ply back with PCL (its only PCL include); PCL stays private to it.
 if(RECON_WITH_PCL AND TARGET fuse_map_test)
   target_include_directories(fuse_map_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

@@ -10,6 +10,7 @@
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/workspace_lock.h"
+#include "pipeline/stage/interrupt.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
@@ -103,12 +104,14 @@ void PrintReport(const StageReport& r) {
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
   int code = kExitOk;
   CheckThreads(o.threads, "--threads");
+  InstallStopSignalHandlers();
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
   if (job.sessions.empty())
     throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
     const WorkspaceLock lock(job.SessionDir(*s), o.wait_lock);  // one run per session folder
+    RemoveTempFiles(job.SessionDir(*s), /*recursive=*/false);  // job.resolved.yaml's; stage folders: RunStage
     WriteResolvedJob(job, *s);
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {

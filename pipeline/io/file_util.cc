@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -73,6 +74,34 @@ std::vector<uint8_t> ReadFileBytes(const std::string& path) {
   std::vector<uint8_t> v;
   ReadWholeFile(path, &v);
   return v;
+}
+
+bool IsTempFileName(const std::string& name) {
+  // <file>.tmp.<digits>.<digits>
+  const size_t tmp = name.rfind(".tmp.");
+  if (tmp == std::string::npos || tmp == 0) return false;
+  const std::string rest = name.substr(tmp + 5);
+  const size_t dot = rest.find('.');
+  if (dot == std::string::npos || dot == 0 || dot + 1 == rest.size()) return false;
+  for (size_t i = 0; i < rest.size(); ++i)
+    if (i != dot && !std::isdigit(static_cast<unsigned char>(rest[i]))) return false;
+  return true;
+}
+
+size_t RemoveTempFiles(const std::string& dir, bool recursive) {
+  size_t removed = 0;
+  if (!DirExists(dir)) return 0;
+  auto consider = [&](const fs::directory_entry& e) {
+    std::error_code ec;
+    if (e.is_regular_file(ec) && IsTempFileName(e.path().filename().string()) && fs::remove(e.path(), ec)) ++removed;
+  };
+  std::error_code ec;
+  if (recursive) {
+    for (fs::recursive_directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) consider(*it);
+  } else {
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) consider(*it);
+  }
+  return removed;
 }
 
 bool FileExists(const std::string& path) {

@@ -11,6 +11,13 @@
 
 namespace recon {
 
+// Atomic writes' temporary files, named "<file>.tmp.<pid>.<n>": one that is left over (the writer
+// was killed between create and rename) is never a result.
+bool IsTempFileName(const std::string& name);
+// Removes every such temporary file in dir (and its subfolders when recursive); returns how many.
+// Only safe while no other process writes there (the caller holds the session's WorkspaceLock).
+size_t RemoveTempFiles(const std::string& dir, bool recursive = true);
+
 // Temp file + rename. Throws OutputError(path, errno text) when it cannot be written (exit 1).
 void WriteFileAtomic(const std::string& path, const void* data, size_t size);
 void WriteFileAtomic(const std::string& path, const std::string& text);

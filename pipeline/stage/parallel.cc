@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "pipeline/core/error.h"
+#include "pipeline/stage/interrupt.h"
 
 namespace recon {
 
@@ -12,12 +13,14 @@ void ParallelForEach(int n, const std::function<void(int)>& body, const std::str
   std::vector<std::exception_ptr> errors(static_cast<size_t>(std::max(n, 0)));
 #pragma omp parallel for schedule(dynamic, 1)
   for (int i = 0; i < n; ++i) {
+    if (StopRequested()) continue;  // SIGINT/SIGTERM: no new item (interrupt.h)
     try {
       body(i);
     } catch (...) {
       errors[i] = std::current_exception();
     }
   }
+  ThrowIfStopRequested();
   for (const std::exception_ptr& e : errors) {
     if (!e) continue;
     try {

@@ -7,6 +7,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/stage/interrupt.h"
 
 namespace recon {
 
@@ -96,6 +97,11 @@ FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
 StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   omp_set_num_threads(ctx.threads);
+  ThrowIfStopRequested();
+  // Left by a run killed mid-write; the caller holds the session's lock, so nobody writes them now.
+  if (const size_t n = RemoveTempFiles(ctx.stage_dir); n > 0 && !ctx.quiet)
+    LogInfo("[" + def.name() + "] " + ctx.session->name + ": removed " + std::to_string(n) +
+            " temporary files of an interrupted run");
   const StagePlan plan = PlanStage(def, ctx);
   if (!ctx.force) {
     const FreshnessReport f = CheckFreshness(ctx.stage_dir, def.producer, plan.config_hash, plan.inputs);
@@ -114,7 +120,13 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());
-  StageReport r = def.execute(ctx, plan);
+  StageReport r;
+  try {
+    r = def.execute(ctx, plan);
+  } catch (...) {
+    RemoveTempFiles(ctx.stage_dir);  // interrupted or failed: nothing half-written stays behind
+    throw;
+  }
   r.stage = def.name();
   r.session = ctx.session->name;
   r.wall_s = SecondsSince(t0);
