@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: setup configure build test test-scalar run bench bench-peers defaults clean format format-check
+.PHONY: setup configure build test test-scalar run bench bench-peers defaults clean format format-check fuzz fuzz-build test-sanitize
 
 setup:
 	bash scripts/install-deps
@@ -51,3 +51,44 @@ format-check:
 
 clean:
 	rm -rf $(BUILD) $(BUILD)-x86-64
+
+# libFuzzer targets (fuzz/*_fuzz.cc; clang-14, ASan + UBSan), built straight from the sources they
+# test. `make fuzz` runs each FUZZ_SECONDS (default 30) from seed corpora made of real files
+# (../shared/data, config/jobs) and fails on a crash; the crash input lands in $(FUZZ_BUILD)/.
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 30
+FUZZ_CXX ?= clang++-14
+SHARED_DATA ?= ../shared/data
+FUZZ_FLAGS = -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I. \
+  -I/usr/include/opencv4 -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null)
+FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc
+FUZZ_LIBS = -ldeflate -ljpeg -lcrypto -lopencv_imgcodecs -lopencv_core -lyaml-cpp -lfmt
+FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz
+fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc
+fuzz_srcs_jpeg_fuzz = $(FUZZ_IO)
+fuzz_srcs_job_fuzz = $(FUZZ_IO) pipeline/config/job.cc pipeline/config/options.cc
+fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) pipeline/sources/frame_source.cc pipeline/io/tum_trajectory.cc \
+  pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc
+fuzz_libs_tum_list_fuzz = $(shell pkg-config --libs OpenEXR 2>/dev/null) -lOpenEXRCore-3_1
+$(FUZZ_BUILD)/%: fuzz/%.cc
+	@mkdir -p $(FUZZ_BUILD)
+	$(FUZZ_CXX) $(FUZZ_FLAGS) -o $@ $< $(fuzz_srcs_$*) $(FUZZ_LIBS) $(fuzz_libs_$*)
+fuzz-build: $(addprefix $(FUZZ_BUILD)/,$(FUZZ_TARGETS))
+fuzz: fuzz-build
+	bash fuzz/seed_corpora.sh $(FUZZ_BUILD)/corpus $(SHARED_DATA)
+	set -e; for t in $(FUZZ_TARGETS); do \
+	  echo "== $$t ($(FUZZ_SECONDS) s)"; \
+	  (cd $(FUZZ_BUILD) && ./$$t -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -max_len=1048576 \
+	     -print_final_stats=1 corpus/$$t/ 2>&1 | grep -E "^(#[0-9]+.*DONE|stat::number_of_executed_units|stat::peak_rss|==[0-9]+==ERROR|SUMMARY|cov:)" | tail -4); \
+	done
+
+# ASan + UBSan build of a subset of the suite (the readers, the job loader, the stage framework and
+# the bad-input matrix through the sanitized executables).
+SANITIZE_TESTS = io_color_image_test io_artifact_test io_tum_trajectory_test config_job_test config_options_test \
+  sources_loaders_test stage_parallel_test bad_input_matrix_test
+test-sanitize: setup
+	cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRECON_BUILD_BENCHMARKS=OFF \
+	  "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \
+	  "-DCMAKE_EXE_LINKER_FLAGS=-fsanitize=address,undefined" "-DRECON_TESTS=$(shell echo $(SANITIZE_TESTS) | tr ' ' ';')"
+	cmake --build $(BUILD)-asan -j$(JOBS) --target recon $(SANITIZE_TESTS)
+	cd $(BUILD)-asan && ASAN_OPTIONS=detect_leaks=0 ctest --output-on-failure -j$(JOBS) --timeout 900

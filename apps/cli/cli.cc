@@ -14,7 +14,9 @@
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "pipeline/io/manifest.h"
 #include "pipeline/io/workspace_lock.h"
+#include "pipeline/stage/verify.h"
 
 namespace recon {
 namespace {
@@ -103,6 +105,28 @@ int PrintStatus(const CommonArgs& a) {
   return kExitOk;
 }
 
+// `recon verify`: every stage folder's files re-hashed against its manifest.
+int VerifyOutputs(const CommonArgs& a) {
+  const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
+  size_t bad = 0;
+  for (const SessionSpec* s : SelectSessions(job, a.run.sessions)) {
+    std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
+    for (const StageDef* d : AllStageDefs()) {
+      const std::string dir = JoinPath(job.SessionDir(*s), d->folder());
+      if (!FileExists(JoinPath(dir, kManifestName))) {
+        std::printf("  %-24s not complete (no manifest)\n", d->name().c_str());
+        continue;
+      }
+      const std::vector<OutputProblem> problems = VerifyStageOutputs(dir);
+      std::printf("  %-24s %s\n", d->name().c_str(), problems.empty() ? "ok: every output matches its manifest" : "DAMAGED");
+      for (const OutputProblem& p : problems) std::printf("    %s: %s\n", p.path.c_str(), p.reason.c_str());
+      bad += problems.size();
+    }
+  }
+  if (bad > 0) std::fprintf(stderr, "error: %zu files do not match their manifests\n", bad);
+  return bad > 0 ? kExitBadInput : kExitOk;
+}
+
 int PrintStages() {
   for (const StageDef* d : AllStageDefs())
     std::printf("%-24s %-20s %-30s %s\n", d->name().c_str(), d->folder().c_str(), d->binary().c_str(),
@@ -132,7 +156,7 @@ int ReconMain(int argc, char** argv) {
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
-  CommonArgs run_args, status_args;
+  CommonArgs run_args, status_args, verify_args;
   std::string until, from, only;
   CLI::App* run = app.add_subcommand("run", "run the stages for every session, skipping those up to date");
   AddCommon(run, &run_args, true);
@@ -141,6 +165,8 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--only", only, "run just this stage");
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
+  CLI::App* verify = app.add_subcommand("verify", "re-hash every stage's outputs against its manifest");
+  AddCommon(verify, &verify_args, true);
   AddAliases(run, &run_args, AllStageDefs());
   AddAliases(status, &status_args, AllStageDefs());
   std::string eval_est, eval_gt, eval_json;
@@ -170,6 +196,7 @@ int ReconMain(int argc, char** argv) {
     }
     if (stages->parsed()) return PrintStages();
     if (status->parsed()) return PrintStatus(status_args);
+    if (verify->parsed()) return VerifyOutputs(verify_args);
     const JobSpec job = LoadCheckedJob(run_args.job_file, run_args.sets);
     StageId a = StageTable().front().id, b = StageTable().back().id;
     if (!only.empty()) {

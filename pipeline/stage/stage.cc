@@ -8,6 +8,7 @@
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/stage/interrupt.h"
+#include "pipeline/stage/verify.h"
 
 namespace recon {
 
@@ -117,6 +118,8 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
     }
     if (!ctx.quiet) LogInfo("[" + def.name() + "] " + ctx.session->name + ": rerun (" + f.reason + ")");
   }
+  // The upstream files this stage is about to read are what their manifests say (verify.h).
+  for (const UpstreamInput& u : def.upstream(*ctx.job)) RequireUpstreamIntact(ctx.DirOf(u.stage), Identity(u.stage).name);
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());

@@ -8,6 +8,8 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
+#include <thread>
 
 #include <cstdint>
 #include <filesystem>
@@ -102,6 +104,25 @@ std::string FirstFile(const std::string& dir, const std::string& ext) {
   return v.empty() ? "" : v[v.size() / 2];
 }
 
+// A copy of a session folder whose text files are copied and whose image folders are symbolic
+// links to the original (cheap); Own() turns such a link into a real copy before a case alters it.
+void LinkCopy(const std::string& from, const std::string& to) {
+  fs::create_directories(to);
+  for (const auto& e : fs::directory_iterator(from)) {
+    const fs::path dst = fs::path(to) / e.path().filename();
+    if (e.is_directory())
+      fs::create_directory_symlink(e.path(), dst);
+    else
+      fs::copy_file(e.path(), dst);
+  }
+}
+void Own(const std::string& dir) {
+  if (!fs::is_symlink(dir)) return;
+  const fs::path target = fs::read_symlink(dir);
+  fs::remove(dir);
+  fs::copy(target, dir, fs::copy_options::recursive);
+}
+
 struct Case {
   std::string name;
   std::string dataset = "tum";  // tum | open3d
@@ -112,6 +133,7 @@ struct Case {
   std::vector<std::string> expect;  // substrings of the output (file names relative to root ok)
   std::string prior_until;          // a good run up to this stage first (its results must be kept)
   std::string failing_folder;       // the stage folder that must have no manifest ("" = none at all)
+  std::string then;                 // afterwards this command must succeed (exit 0), e.g. a plain resume
 };
 
 std::string Job(const std::string& session_extra = "", const std::string& tail = "", const std::string& source = "tum") {
@@ -133,7 +155,7 @@ class BadInputMatrix : public ::testing::Test {
     SCOPED_TRACE(c.name);
     TempDir dir;
     const std::string root = dir.path(), data = dir / "data";
-    fs::copy(c.dataset == "open3d" ? open3d_ : tum_, data, fs::copy_options::recursive);
+    LinkCopy(c.dataset == "open3d" ? open3d_ : tum_, data);
     WriteText(dir / "job.yaml", c.dataset == "open3d" ? Job("", "", "open3d") : Job(kTumCamera));
     std::string out;
     std::map<std::string, std::string> kept;  // manifest path -> content before the failing run
@@ -158,6 +180,7 @@ class BadInputMatrix : public ::testing::Test {
         EXPECT_EQ(ReadText(m), kept[m]) << "earlier result lost: " << m;
       }
     }
+    if (!c.then.empty()) EXPECT_EQ(RunCommandIn(root, c.then + " --quiet", &out), 0) << c.then << ":\n" << out;
     // No temporary file of an atomic write is left anywhere.
     if (fs::exists(dir / "ws"))
       for (const auto& e : fs::recursive_directory_iterator(dir / "ws"))
@@ -166,8 +189,15 @@ class BadInputMatrix : public ::testing::Test {
   static int RunCommandIn(const std::string& dir, const std::string& args, std::string* out) {
     return testing::RunCommand("cd '" + dir + "' && " + testing::BinPath("recon") + " " + args, out);
   }
+  // The cases are independent (one folder each) and mostly wait on process start-up: 4 at a time.
   void RunAll(const std::vector<Case>& cases) {
-    for (const Case& c : cases) Run(c);
+    std::atomic<size_t> next{0};
+    std::vector<std::thread> workers;
+    for (int w = 0; w < 4; ++w)
+      workers.emplace_back([&] {
+        for (size_t i; (i = next++) < cases.size();) Run(cases[i]);
+      });
+    for (std::thread& t : workers) t.join();
     ::testing::Test::RecordProperty("cases", static_cast<int>(cases.size()));
   }
 };
@@ -191,7 +221,7 @@ TEST_F(BadInputMatrix, JobAndCommandLine) {
        JobText(Job(cam, "stages:\n  extract_frames: {max_frames: 3}\nstages:\n  extract_frames: {max_frames: 4}\n")),
        "run job.yaml", 2, {"job.yaml:10", "'stages'", "first at line 8"}},
       {"duplicate key in a session", "tum", JobText(Job(cam + "    path: elsewhere\n")), "run job.yaml", 2,
-       {"job.yaml:7", "sessions[0].path", "first at line 6"}},
+       {"job.yaml:8", "sessions[0].path", "first at line 6"}},
       {"duplicate key in a stage section", "tum",
        JobText(Job(cam, "stages:\n  extract_frames:\n    max_frames: 3\n    max_frames: 4\n")), "run job.yaml", 2,
        {"job.yaml:11", "stages.extract_frames.max_frames", "first at line 10"}},
@@ -286,19 +316,19 @@ TEST_F(BadInputMatrix, ListFiles) {
   };
   std::vector<Case> cases = {
       {"rgb.txt decreasing", "tum", lists([&](const std::string& d) { swap_stamp(d + "rgb.txt", 3, "1305031453.0"); }),
-       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 7", "before the one above"}},
+       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 8", "before the one above"}},
       {"rgb.txt duplicate", "tum", lists([&](const std::string& d) { duplicate(d + "rgb.txt", 2); }),
-       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 7", "duplicate"}},
+       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 8", "duplicate"}},
       {"rgb.txt negative", "tum", lists([&](const std::string& d) { swap_stamp(d + "rgb.txt", 0, "-1.5"); }),
-       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 4", "negative"}},
+       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 5", "negative"}},
       {"rgb.txt malformed line", "tum",
        lists([&](const std::string& d) { ReplaceLine(d + "rgb.txt", DataLine(d + "rgb.txt", 1), "abc"); }),
-       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 5", "expected 'timestamp path'"}},
+       "run job.yaml --until extract_frames", 3, {"rgb.txt", "line 6", "expected 'timestamp path'"}},
       {"depth.txt decreasing", "tum",
        lists([&](const std::string& d) { swap_stamp(d + "depth.txt", 4, "1305031453.0"); }),
-       "run job.yaml --until extract_frames", 3, {"depth.txt", "line 8", "before the one above"}},
+       "run job.yaml --until extract_frames", 3, {"depth.txt", "line 9", "before the one above"}},
       {"depth.txt duplicate", "tum", lists([&](const std::string& d) { duplicate(d + "depth.txt", 0); }),
-       "run job.yaml --until extract_frames", 3, {"depth.txt", "line 5", "duplicate"}},
+       "run job.yaml --until extract_frames", 3, {"depth.txt", "line 6", "duplicate"}},
       {"rgb.txt is a folder", "tum",
        lists([](const std::string& d) {
          fs::remove(d + "rgb.txt");
@@ -378,13 +408,22 @@ TEST_F(BadInputMatrix, ListFiles) {
 TEST_F(BadInputMatrix, Images) {
   if (tum_.empty() || open3d_.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data/tum_fr1_desk_9frames or open3d not found";
   auto colour = [](std::function<void(const std::string&)> f) {
-    return [f](const std::string& root) { f(FirstFile(root + "/data/rgb", ".png")); };
+    return [f](const std::string& root) {
+      Own(root + "/data/rgb");
+      f(FirstFile(root + "/data/rgb", ".png"));
+    };
   };
   auto depth = [](std::function<void(const std::string&)> f) {
-    return [f](const std::string& root) { f(FirstFile(root + "/data/depth", ".png")); };
+    return [f](const std::string& root) {
+      Own(root + "/data/depth");
+      f(FirstFile(root + "/data/depth", ".png"));
+    };
   };
   auto jpeg = [](std::function<void(const std::string&)> f) {
-    return [f](const std::string& root) { f(FirstFile(root + "/data/color", ".jpg")); };
+    return [f](const std::string& root) {
+      Own(root + "/data/color");
+      f(FirstFile(root + "/data/color", ".jpg"));
+    };
   };
   // One bad frame of 9 (or 5) is more than the default max_failed_fraction 0.1: exit 1.
   std::vector<Case> cases = {
@@ -394,7 +433,7 @@ TEST_F(BadInputMatrix, Images) {
        "run job.yaml --until extract_frames", 1, {"rgb/", "60000x60000", "limit"}, "", "10_frames"},
       {"colour PNG claiming 6000x6000 (under the limit)", "tum",
        colour([](const std::string& f) { ClaimPngSize(f, 6000, 6000); }), "run job.yaml --until extract_frames", 1,
-       {"rgb/", "cannot hold 6000x6000"}, "", "10_frames"},
+       {"rgb/", "image data of the wrong size"}, "", "10_frames"},
       {"empty colour file", "tum", colour([](const std::string& f) { WriteText(f, ""); }),
        "run job.yaml --until extract_frames", 1, {"rgb/", "empty colour image"}, "", "10_frames"},
       {"colour file of text", "tum", colour([](const std::string& f) { WriteText(f, "not an image\n"); }),
@@ -422,6 +461,7 @@ TEST_F(BadInputMatrix, Images) {
        "run job.yaml --until extract_frames", 1, {"depth/", "missing"}, "", "10_frames"},
       {"depth image 8-bit colour", "tum",
        [](const std::string& root) {
+         Own(root + "/data/depth");
          fs::copy_file(FirstFile(root + "/data/rgb", ".png"), FirstFile(root + "/data/depth", ".png"),
                        fs::copy_options::overwrite_existing);
        },
@@ -437,38 +477,55 @@ TEST_F(BadInputMatrix, Images) {
       {"JPEG claiming 65000x65000", "open3d", jpeg([](const std::string& f) { ClaimJpegSize(f, 65000, 65000); }),
        "run job.yaml --until extract_frames", 1, {"color/", "65000x65000", "limit"}, "", "10_frames"},
       {"Open3D colour/depth count mismatch", "open3d",
-       [](const std::string& root) { fs::remove(FirstFile(root + "/data/depth", ".png")); },
+       [](const std::string& root) {
+         Own(root + "/data/depth");
+         fs::remove(FirstFile(root + "/data/depth", ".png"));
+       },
        "run job.yaml --until extract_frames", 3, {"color/ has 5 images but depth/ has 4"}},
   };
   RunAll(cases);
 }
 
-// ---- artifacts damaged after a good run: the reading stage names the file; earlier results kept ----
+// ---- artifacts damaged after a good run: the stage reading them names the file and removes the
+// producing stage's manifest, so a plain run recomputes it (instead of failing forever) ----
 TEST_F(BadInputMatrix, DamagedArtifacts) {
   if (tum_.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data/tum_fr1_desk_9frames not found";
   auto first = [](const std::string& root, const std::string& folder, const std::string& ext) {
     return FirstFile(root + "/ws/s/" + folder, ext);
   };
+  auto flip = [](const std::string& f) {
+    std::string s = ReadText(f);
+    s[s.size() - 10] = static_cast<char>(s[s.size() - 10] ^ 1);
+    WriteText(f, s);
+  };
+  const std::string recompute = "recomputes it";
   std::vector<Case> cases = {
-      {"truncated .feat", "tum",
-       [&](const std::string& root) { Truncate(first(root, "20_features", ".feat"), 0.5); },
-       "run job.yaml --only filter_correspondences --force", 3, {"20_features/", ".feat"}, "cache_features",
-       "30_correspondences"},
-      {"flipped byte in .feat", "tum",
-       [&](const std::string& root) {
-         const std::string f = first(root, "20_features", ".feat");
-         std::string s = ReadText(f);
-         s[s.size() - 10] = static_cast<char>(s[s.size() - 10] ^ 1);
-         WriteText(f, s);
-       },
-       "run job.yaml --only filter_correspondences --force", 3, {".feat", "checksum"}, "cache_features",
-       "30_correspondences"},
+      {"truncated .feat", "tum", [&](const std::string& root) { Truncate(first(root, "20_features", ".feat"), 0.5); },
+       "run job.yaml --only filter_correspondences --force", 3, {"20_features/", ".feat", recompute}, "cache_features",
+       "20_features", "run job.yaml --until filter_correspondences"},
+      {"flipped byte in .feat", "tum", [&](const std::string& root) { flip(first(root, "20_features", ".feat")); },
+       "run job.yaml --only filter_correspondences --force", 3, {".feat", "differs", recompute}, "cache_features",
+       "20_features", "run job.yaml --until filter_correspondences"},
       {"truncated frames.idx", "tum", [&](const std::string& root) { Truncate(root + "/ws/s/10_frames/frames.idx", 0.5); },
-       "run job.yaml --only cache_features --force", 3, {"frames.idx"}, "extract_frames", "20_features"},
-      {"truncated .corr", "tum",
-       [&](const std::string& root) { Truncate(first(root, "30_correspondences", ".corr"), 0.3); },
-       "run job.yaml --only align_pairs --force", 3, {"30_correspondences/", ".corr"}, "filter_correspondences",
-       "40_pairwise"},
+       "run job.yaml --only cache_features --force", 3, {"frames.idx", recompute}, "extract_frames", "10_frames",
+       "run job.yaml --until cache_features"},
+      {"damaged extracted colour frame", "tum",
+       [&](const std::string& root) { flip(first(root, "10_frames/color", ".png")); },
+       "run job.yaml --only cache_features --force", 3, {"10_frames/color/", recompute}, "extract_frames", "10_frames",
+       "run job.yaml --until cache_features"},
+      {"truncated .corr", "tum", [&](const std::string& root) { Truncate(first(root, "30_correspondences", ".corr"), 0.3); },
+       "run job.yaml --only align_pairs --force", 3, {"30_correspondences/", ".corr", recompute},
+       "filter_correspondences", "30_correspondences", "run job.yaml --until align_pairs"},
+      {"truncated edges.bin", "tum", [&](const std::string& root) { Truncate(root + "/ws/s/40_pairwise/edges.bin", 0.5); },
+       "run job.yaml --only refine_bundle --force", 3, {"40_pairwise/edges.bin", recompute}, "align_pairs",
+       "40_pairwise", "run job.yaml --until align_pairs"},
+      {"a listed output deleted", "tum",
+       [&](const std::string& root) { fs::remove(first(root, "20_features", ".feat")); },
+       "run job.yaml --only filter_correspondences --force", 3, {".feat", "missing", recompute}, "cache_features",
+       "20_features", "run job.yaml --until filter_correspondences"},
+      {"recon verify names a damaged file", "tum",
+       [&](const std::string& root) { flip(first(root, "20_features", ".feat")); }, "verify job.yaml", 3,
+       {"20_features/", ".feat", "differs", "DAMAGED"}, "cache_features", "30_correspondences"},
   };
   RunAll(cases);
 }
@@ -481,7 +538,7 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
   WriteText(dir / "job.yaml", Job(kTumCamera));
   std::string out;
   auto recon = [&](const std::string& args) {
-    return testing::RunCommand("cd '" + dir.path() + "' && " + testing::BinPath("recon") + " " + args, &out);
+    return testing::RunCommand("cd '" + dir.path() + "' && { " + testing::BinPath("recon") + " " + args + "; }", &out);
   };
   {
     const WorkspaceLock held(dir / "ws/s", false);  // another run, as far as recon can tell
@@ -494,6 +551,13 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
   }
   EXPECT_EQ(recon("status job.yaml"), 0) << out;
   EXPECT_EQ(out.find("in progress"), std::string::npos) << out;
+  // Two runs at once: the second fails at once naming the first; the first completes.
+  ASSERT_EQ(recon("run job.yaml --until extract_frames --quiet > first.log 2>&1 & sleep 0.3; " +
+                  testing::BinPath("recon") + " run job.yaml --until extract_frames --quiet; rc=$?; wait; exit $rc"),
+            1)
+      << out;
+  EXPECT_NE(out.find("another recon run (pid "), std::string::npos) << out;
+  EXPECT_TRUE(FileExists(dir / "ws/s/10_frames/manifest.yaml"));
   // Temporary files of a killed writer are removed by the next run of the stage (even up to date).
   ASSERT_EQ(recon("run job.yaml --until cache_features --quiet"), 0) << out;
   WriteText(dir / "ws/s/10_frames/color/000003.png.tmp.4242.7", "partial");
@@ -501,6 +565,8 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
   WriteText(dir / "ws/s/job.resolved.yaml.tmp.4242.9", "partial");
   ASSERT_EQ(recon("run job.yaml --until cache_features --quiet"), 0) << out;
   EXPECT_NE(out.find("up to date"), std::string::npos) << out;
+  EXPECT_EQ(recon("verify job.yaml"), 0) << out;
+  EXPECT_NE(out.find("cache_features           ok"), std::string::npos) << out;
   for (const auto& e : fs::recursive_directory_iterator(dir / "ws"))
     EXPECT_FALSE(IsTempFileName(e.path().filename().string())) << e.path();
 }
@@ -513,9 +579,10 @@ TEST_F(BadInputMatrix, SigtermStopsAtAnItemBoundary) {
   std::string out;
   for (const char* sig : {"TERM", "INT"}) {
     // The signal arrives while extract_frames works (it takes about a second on 9 frames).
-    const int rc = testing::RunCommand("cd '" + dir.path() + "' && (" + testing::BinPath("recon") +
-                                           " run job.yaml --force --until extract_frames --threads 1 & p=$!; sleep 0.4; "
-                                           "kill -" + sig + " $p; wait $p)",
+    const int rc = testing::RunCommand("cd '" + dir.path() + "' && rm -rf ws && (" + testing::BinPath("recon") +
+                                           " run job.yaml --force --until extract_frames --threads 1 & p=$!; "
+                                           "for i in $(seq 400); do [ -d ws/s/10_frames/color ] && break; sleep 0.02; "
+                                           "done; kill -" + sig + " $p; wait $p)",
                                        &out);
     EXPECT_EQ(rc, std::string(sig) == "TERM" ? 143 : 130) << out;
     EXPECT_NE(out.find("interrupted by SIG"), std::string::npos) << out;
