@@ -118,7 +118,8 @@ int VerifyOutputs(const CommonArgs& a) {
         continue;
       }
       const std::vector<OutputProblem> problems = VerifyStageOutputs(dir);
-      std::printf("  %-24s %s\n", d->name().c_str(), problems.empty() ? "ok: every output matches its manifest" : "DAMAGED");
+      std::printf("  %-24s %s\n", d->name().c_str(),
+                  problems.empty() ? "ok: every output matches its manifest" : "DAMAGED");
       for (const OutputProblem& p : problems) std::printf("    %s: %s\n", p.path.c_str(), p.reason.c_str());
       bad += problems.size();
     }

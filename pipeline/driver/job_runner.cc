@@ -111,7 +111,7 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
     throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
     const WorkspaceLock lock(job.SessionDir(*s), o.wait_lock);  // one run per session folder
-    RemoveTempFiles(job.SessionDir(*s), /*recursive=*/false);  // job.resolved.yaml's; stage folders: RunStage
+    RemoveTempFiles(job.SessionDir(*s), /*recursive=*/false);   // job.resolved.yaml's; stage folders: RunStage
     WriteResolvedJob(job, *s);
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {

@@ -119,7 +119,8 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
     if (!ctx.quiet) LogInfo("[" + def.name() + "] " + ctx.session->name + ": rerun (" + f.reason + ")");
   }
   // The upstream files this stage is about to read are what their manifests say (verify.h).
-  for (const UpstreamInput& u : def.upstream(*ctx.job)) RequireUpstreamIntact(ctx.DirOf(u.stage), Identity(u.stage).name);
+  for (const UpstreamInput& u : def.upstream(*ctx.job))
+    RequireUpstreamIntact(ctx.DirOf(u.stage), Identity(u.stage).name);
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());

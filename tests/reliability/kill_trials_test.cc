@@ -14,9 +14,10 @@ namespace {
 TEST(KillTrials, TenKillsResumeToTheSameWorkspace) {
   RECON_REQUIRE_DATASET(data, "tum_fr1_desk_9frames");
   std::string out;
-  const int rc = testing::RunCommand(std::string("bash ") + RECON_SOURCE_DIR + "/benchmarks/reliability/kill_trials.sh " +
-                                         RECON_BIN_DIR + "/.. 10 7 align_pairs",
-                                     &out);
+  const int rc =
+      testing::RunCommand(std::string("bash ") + RECON_SOURCE_DIR + "/benchmarks/reliability/kill_trials.sh " +
+                              RECON_BIN_DIR + "/.. 10 7 align_pairs",
+                          &out);
   EXPECT_EQ(rc, 0) << out;
   EXPECT_NE(out.find("survived 10/10"), std::string::npos) << out;
 }

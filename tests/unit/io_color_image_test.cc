@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <filesystem>
 #include <random>
 #include <string>
 #include <vector>
@@ -250,6 +251,83 @@ TEST(PngFastRead, CorruptFilesAreErrors) {
   const std::string empty = d / "empty.png";
   WriteFileAtomic(empty, std::string());
   EXPECT_THROW(ReadColorImage(empty), InputError);
+}
+
+// 16-bit depth PNGs: the fast path must give what cv::imread(IMREAD_ANYDEPTH) gives, on the
+// shared sessions' real depth images and on synthetic ones written with every filter choice.
+TEST(ReadDepthPng16, EqualsOpenCv) {
+  testing::TempDir d;
+  std::vector<std::string> files;
+  for (const char* set : {"tum_fr1_desk_9frames", "open3d_testdata_rgbd"}) {
+    const std::string root = testing::SharedDataset(set);
+    if (root.empty()) continue;
+    for (const auto& e : std::filesystem::directory_iterator(root + "/depth"))
+      if (e.path().extension() == ".png") files.push_back(e.path().string());
+  }
+  std::mt19937 rng(3);
+  for (int k = 0; k < 4; ++k) {
+    cv::Mat m(37 + k, 53 + 3 * k, CV_16UC1);
+    for (int y = 0; y < m.rows; ++y)
+      for (int x = 0; x < m.cols; ++x)
+        m.at<uint16_t>(y, x) = uint16_t(k == 0 ? rng() : 1000 + 17 * x + 5 * y + rng() % 9);
+    const std::string path = d / ("synthetic" + std::to_string(k) + ".png");
+    ASSERT_TRUE(cv::imwrite(path, m, {cv::IMWRITE_PNG_COMPRESSION, k * 3}));
+    files.push_back(path);
+  }
+  for (const std::string& f : files) {
+    SCOPED_TRACE(f);
+    const cv::Mat want = cv::imread(f, cv::IMREAD_ANYDEPTH), got = ReadDepthPng16(f);
+    ASSERT_EQ(got.type(), CV_16UC1);
+    ASSERT_EQ(want.size(), got.size());
+    EXPECT_EQ(cv::norm(want, got, cv::NORM_INF), 0.0);
+  }
+}
+
+// A header's size is refused before anything of that size is allocated, and a JPEG cut short is
+// an error (cv::imdecode would return an image with grey rows).
+TEST(ReadColorImage, SizeLimitsAndTruncatedJpeg) {
+  const cv::Mat img = TestImage(40, 60, 3, 9);
+  std::vector<uint8_t> png;
+  ASSERT_TRUE(cv::imencode(".png", img, png));
+  EXPECT_EQ(DecodePngFast(png.data(), png.size(), 60 * 40).status, PngFastReadResult::kOk);
+  const PngFastReadResult small = DecodePngFast(png.data(), png.size(), 60 * 40 - 1);
+  EXPECT_EQ(small.status, PngFastReadResult::kError);
+  EXPECT_NE(small.message.find("more than the limit"), std::string::npos) << small.message;
+  std::vector<uint8_t> jpg;
+  ASSERT_TRUE(cv::imencode(".jpg", img, jpg));
+  EXPECT_EQ(CheckJpegStream(jpg.data(), jpg.size()), "");
+  EXPECT_NE(CheckJpegStream(jpg.data(), jpg.size(), 100).find("limit"), std::string::npos);
+  for (size_t cut : {jpg.size() / 2, jpg.size() - 2}) {
+    const std::string why = CheckJpegStream(jpg.data(), cut);
+    EXPECT_NE(why.find("JPEG"), std::string::npos) << cut;
+    EXPECT_FALSE(cv::imdecode(std::vector<uint8_t>(jpg.begin(), jpg.begin() + cut), cv::IMREAD_COLOR).empty())
+        << "cv::imdecode now refuses a truncated JPEG itself";
+  }
+  testing::TempDir d;
+  const std::string path = d / "cut.jpg";
+  WriteFileAtomic(path, jpg.data(), jpg.size() / 2);
+  try {
+    ReadColorImage(path);
+    FAIL() << "no error for a truncated JPEG";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+TEST(TempFiles, NamesOfAtomicWrites) {
+  EXPECT_TRUE(IsTempFileName("000001.feat.tmp.4242.7"));
+  EXPECT_TRUE(IsTempFileName("manifest.yaml.tmp.1.0"));
+  EXPECT_FALSE(IsTempFileName("000001.feat"));
+  EXPECT_FALSE(IsTempFileName("notes.tmp.txt"));
+  EXPECT_FALSE(IsTempFileName(".tmp.1.2"));
+  EXPECT_FALSE(IsTempFileName("a.tmp.1."));
+  testing::TempDir d;
+  testing::WriteText(d / "sub/keep.txt", "x");
+  testing::WriteText(d / "sub/keep.txt.tmp.99.3", "partial");
+  testing::WriteText(d / "top.bin.tmp.99.4", "partial");
+  EXPECT_EQ(RemoveTempFiles(d.path(), false), 1u);
+  EXPECT_EQ(RemoveTempFiles(d.path()), 1u);
+  EXPECT_TRUE(FileExists(d / "sub/keep.txt"));
 }
 
 }  // namespace
