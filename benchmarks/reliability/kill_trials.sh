@@ -2,8 +2,8 @@
 # Kill trials: runs a small job (tum_fr1_desk_9frames through STAGE) once uninterrupted, then N
 # times killed with SIGKILL at a random moment (seeded) and resumed with a plain `recon run`;
 # every resumed workspace must equal the uninterrupted one (benchmarks/refactor/compare_workspaces.sh,
-# timing fields masked; features.tsv's cache/computed column too, since a resume takes the
-# features the killed run finished from the cache) and hold no temporary file.
+# timing fields masked; features.tsv's cache/computed column and the reuse count too, since a
+# resume takes the features the killed run finished from the cache) and hold no temporary file.
 #   benchmarks/reliability/kill_trials.sh BUILD [N=50] [SEED=1] [STAGE=align_pairs]
 # Prints one line per trial and "survived K/N"; exit 0 when all survived.
 set -uo pipefail
@@ -32,9 +32,11 @@ sessions:
     path: ../data
     camera: {fx: 517.3, fy: 516.5, cx: 318.6, cy: 255.3, width: 640, height: 480}
 YAML
-# Drops the column named "source" (cache | computed) of features.tsv: the one legitimate
-# difference of a resumed run.
+# Drops the column named "source" (cache | computed) of features.tsv and the count
+# frames_reused of cache_features' manifest: the legitimate differences of a resumed run (the
+# .feat files the killed run finished are reused, byte-identical).
 mask_features() {
+  sed -i '/^  frames_reused:/d' "$1"/s/20_features/manifest.yaml 2>/dev/null
   for f in "$1"/s/20_features/features.tsv; do
     [[ -f $f ]] && awk -F'\t' -v OFS='\t' 'NR==1{for(i=1;i<=NF;i++) if($i=="source") c=i} {if(c) $c=""; print}' "$f" > "$f.m" && mv "$f.m" "$f"
   done
