@@ -7,6 +7,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <yaml-cpp/yaml.h>
+#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -287,12 +288,35 @@ SessionSource OpenOpen3dFolder(const std::string& root, const SourceOptions&) {
   if (colors.size() != depths.size())
     throw InputError(root, "color/ has " + std::to_string(colors.size()) + " images but depth/ has " +
                                std::to_string(depths.size()));
-  for (size_t i = 0; i < colors.size(); ++i) {
+  std::vector<std::pair<std::string, std::string>> pairs;  // colour, depth
+  for (size_t i = 0; i < colors.size(); ++i) pairs.emplace_back(colors[i], depths[i]);
+  // rgbd.match ("depth_path color_path" per line), when present, is the pairing; it is checked
+  // like every list: well formed, every file there, no file twice.
+  const std::string match = JoinPath(root, "rgbd.match");
+  if (FileExists(match) || DirExists(match)) {
+    pairs.clear();
+    std::set<std::string> seen;
+    for (const auto& [n, line] : ListLines(match)) {
+      std::istringstream ss(line);
+      std::string d, c, extra;
+      if (!(ss >> d >> c) || (ss >> extra))
+        throw InputError(match, "line " + std::to_string(n) + ": expected 'depth_path color_path'");
+      for (const std::string& p : {d, c}) {
+        if (!FileExists(JoinPath(root, p)))
+          throw InputError(match, "line " + std::to_string(n) + ": " + p + " does not exist");
+        if (!seen.insert(p).second)
+          throw InputError(match, "line " + std::to_string(n) + ": " + p + " is listed twice (duplicate entry)");
+      }
+      pairs.emplace_back(JoinPath(root, c), JoinPath(root, d));
+    }
+    if (pairs.empty()) throw InputError(match, "no 'depth_path color_path' line");
+  }
+  for (size_t i = 0; i < pairs.size(); ++i) {
     FrameRecord f;
     f.id = static_cast<frame_id_t>(i);
     f.timestamp_ns = static_cast<timestamp_ns_t>(std::llround(i * 1e9 / 30.0));  // no stamps: nominal 30 Hz
-    f.color_path = colors[i];
-    f.depth_path = depths[i];
+    f.color_path = pairs[i].first;
+    f.depth_path = pairs[i].second;
     s.frames.push_back(f);
   }
   // Camera: the first *.json at the root with an intrinsic_matrix (Open3D PinholeCameraIntrinsic).
