@@ -68,7 +68,7 @@ fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc
 fuzz_srcs_jpeg_fuzz = $(FUZZ_IO)
 fuzz_srcs_job_fuzz = $(FUZZ_IO) pipeline/config/job.cc pipeline/config/options.cc
 fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) pipeline/sources/frame_source.cc pipeline/io/tum_trajectory.cc \
-  pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc
+  pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc pipeline/io/depth_cache.cc
 fuzz_libs_tum_list_fuzz = $(shell pkg-config --libs OpenEXR 2>/dev/null) -lOpenEXRCore-3_1
 $(FUZZ_BUILD)/%: fuzz/%.cc
 	@mkdir -p $(FUZZ_BUILD)
