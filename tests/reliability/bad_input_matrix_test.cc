@@ -738,24 +738,33 @@ TEST_F(BadInputMatrix, Images) {
        {"color/", "65000x65000", "limit"},
        "",
        "10_frames"},
-      {"rgbd.match duplicate line", "open3d",
+      {"rgbd.match duplicate line",
+       "open3d",
        [](const std::string& root) {
          const std::string f = root + "/data/rgbd.match";
          ReplaceLine(f, DataLine(f, 2), DataLine(f, 1));
        },
-       "run job.yaml --until extract_frames", 3, {"rgbd.match", "line 3", "listed twice"}},
-      {"rgbd.match names a missing file", "open3d",
+       "run job.yaml --until extract_frames",
+       3,
+       {"rgbd.match", "line 3", "listed twice"}},
+      {"rgbd.match names a missing file",
+       "open3d",
        [](const std::string& root) {
          const std::string f = root + "/data/rgbd.match";
          ReplaceLine(f, DataLine(f, 4), "depth/00009.png color/00004.jpg");
        },
-       "run job.yaml --until extract_frames", 3, {"rgbd.match", "line 5", "depth/00009.png does not exist"}},
-      {"rgbd.match malformed", "open3d",
+       "run job.yaml --until extract_frames",
+       3,
+       {"rgbd.match", "line 5", "depth/00009.png does not exist"}},
+      {"rgbd.match malformed",
+       "open3d",
        [](const std::string& root) {
          const std::string f = root + "/data/rgbd.match";
          ReplaceLine(f, DataLine(f, 0), "depth/00000.png");
        },
-       "run job.yaml --until extract_frames", 3, {"rgbd.match", "line 1", "expected 'depth_path color_path'"}},
+       "run job.yaml --until extract_frames",
+       3,
+       {"rgbd.match", "line 1", "expected 'depth_path color_path'"}},
       {"Open3D colour/depth count mismatch",
        "open3d",
        [](const std::string& root) {
