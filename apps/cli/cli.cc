@@ -17,6 +17,9 @@
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "pipeline/io/manifest.h"
+#include "pipeline/io/workspace_lock.h"
+#include "pipeline/stage/verify.h"
 
 namespace recon {
 namespace {
@@ -39,6 +42,7 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
   app->add_option("--threads", a->run.threads, "OpenMP threads (default: job.threads; 0 = all cores)")
       ->check(CLI::NonNegativeNumber);
   app->add_flag("--quiet", a->run.quiet, "no progress lines");
+  app->add_flag("--wait-lock", a->run.wait_lock, "when another run works on a session, wait for it instead of failing");
 }
 
 // --items FIRST:LAST and --merge (stages with item ranges; on `recon run` with --only STAGE).
@@ -130,6 +134,8 @@ int PrintStatus(const CommonArgs& a) {
   const auto submitted = SubmittedTasks(job);
   for (const SessionSpec* s : SelectSessions(job, a.run.sessions)) {
     std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
+    if (const std::optional<long> pid = WorkspaceLock::Holder(job.SessionDir(*s)))
+      std::printf("  a run is in progress (pid %ld): the states below are changing\n", *pid);
     for (const StageState& st : SessionStatus(job, *s, a.run)) {
       const auto it = submitted.find({s->name, st.stage});
       const std::string note = it == submitted.end() ? "" : SubmittedNote(it->second, st.freshness.state);
@@ -160,6 +166,29 @@ int CancelSubmitted(const CommonArgs& a) {
   for (const std::string& name : ExecutorNames()) n += MakeExecutor(name)->Cancel(job);
   std::printf("cancelled %d queued or running task%s\n", n, n == 1 ? "" : "s");
   return kExitOk;
+}
+
+// `recon verify`: every stage folder's files re-hashed against its manifest.
+int VerifyOutputs(const CommonArgs& a) {
+  const JobSpec job = LoadCheckedJob(a.job_file, a.sets);
+  size_t bad = 0;
+  for (const SessionSpec* s : SelectSessions(job, a.run.sessions)) {
+    std::printf("session %s (%s)\n", s->name.c_str(), job.SessionDir(*s).c_str());
+    for (const StageDef* d : AllStageDefs()) {
+      const std::string dir = JoinPath(job.SessionDir(*s), d->folder());
+      if (!FileExists(JoinPath(dir, kManifestName))) {
+        std::printf("  %-24s not complete (no manifest)\n", d->name().c_str());
+        continue;
+      }
+      const std::vector<OutputProblem> problems = VerifyStageOutputs(dir);
+      std::printf("  %-24s %s\n", d->name().c_str(),
+                  problems.empty() ? "ok: every output matches its manifest" : "DAMAGED");
+      for (const OutputProblem& p : problems) std::printf("    %s: %s\n", p.path.c_str(), p.reason.c_str());
+      bad += problems.size();
+    }
+  }
+  if (bad > 0) std::fprintf(stderr, "error: %zu files do not match their manifests\n", bad);
+  return bad > 0 ? kExitBadInput : kExitOk;
 }
 
 int PrintStages() {
@@ -215,7 +244,7 @@ int ReconMain(int argc, char** argv) {
   CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
-  CommonArgs run_args, status_args, cancel_args, report_args;
+  CommonArgs run_args, status_args, cancel_args, report_args, verify_args;
   ExecutorArgs exec_args;
   std::string until, from, only;
   CLI::App* run = app.add_subcommand("run", "run the stages for every session, skipping those up to date");
@@ -234,6 +263,8 @@ int ReconMain(int argc, char** argv) {
   CLI::App* report = app.add_subcommand("report", "write the HTML report and metrics.json of the job and each session");
   report->add_option("job", report_args.job_file, "job file (YAML)")->required();
   report->add_option("--set", report_args.sets, "override a job key (as for run)");
+  CLI::App* verify = app.add_subcommand("verify", "re-hash every stage's outputs against its manifest");
+  AddCommon(verify, &verify_args, true);
   AddAliases(run, &run_args, AllStageDefs());
   AddAliases(status, &status_args, AllStageDefs());
   std::string eval_est, eval_gt, eval_json;
@@ -265,6 +296,7 @@ int ReconMain(int argc, char** argv) {
     if (status->parsed()) return PrintStatus(status_args);
     if (cancel->parsed()) return CancelSubmitted(cancel_args);
     if (report->parsed()) return PrintReport(report_args);
+    if (verify->parsed()) return VerifyOutputs(verify_args);
     ApplyItemFlags(run_items, &run_args);
     const JobSpec job = LoadCheckedJob(run_args.job_file, run_args.sets);
     StageId a = StageTable().front().id, b = StageTable().back().id;

@@ -9,7 +9,9 @@
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/workspace_lock.h"
 #include "pipeline/sources/synthetic_laser.h"
+#include "pipeline/stage/interrupt.h"
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
@@ -18,13 +20,18 @@ int ResolveThreads(int requested) { return requested > 0 ? requested : std::max(
 
 JobSpec LoadCheckedJob(const std::string& path, const std::vector<std::string>& overrides) {
   JobSpec job = LoadJob(path, overrides, StageNames());
-  for (const StageDef* def : AllStageDefs()) {
-    YAML::Emitter e;
-    def->resolve(job, &e);  // throws ConfigError on a bad section
-  }
-  for (const auto& s : job.sessions) {
-    if (s.source == SourceType::kSynthetic) ResolvedSyntheticYaml(job, s);
-    if (s.source == SourceType::kSyntheticLaser) ResolvedSyntheticLaserYaml(job, s);
+  try {
+    for (const StageDef* def : AllStageDefs()) {
+      YAML::Emitter e;
+      def->resolve(job, &e);  // throws ConfigError on a bad section
+    }
+    for (const auto& s : job.sessions) {
+      if (s.source == SourceType::kSynthetic) ResolvedSyntheticYaml(job, s);
+      if (s.source == SourceType::kSyntheticLaser) ResolvedSyntheticLaserYaml(job, s);
+    }
+  } catch (const ConfigError& e) {
+    RethrowAgainstOverride(e, overrides);
+    throw;
   }
   return job;
 }
@@ -135,11 +142,15 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
     return RunStageChunk(job, o, from);
   }
   int code = kExitOk;
+  CheckThreads(o.threads, "--threads");
+  InstallStopSignalHandlers();
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
   if (job.sessions.empty())
     throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
+    const WorkspaceLock lock(job.SessionDir(*s), o.wait_lock);  // one run per session folder
+    RemoveTempFiles(job.SessionDir(*s), /*recursive=*/false);   // job.resolved.yaml's; stage folders: RunStage
     WriteResolvedJob(job, *s);
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {

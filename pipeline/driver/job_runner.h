@@ -24,7 +24,8 @@ struct RunOptions {
   std::vector<std::string> sessions;  // empty: all of the job's
   bool force = false;
   bool quiet = false;
-  int threads = -1;  // -1: job.threads
+  int threads = -1;        // -1: job.threads
+  bool wait_lock = false;  // another run holds the session's lock: wait for it (default: fail at once)
   // One stage only (stage.h, item ranges): compute just these items into a part, or merge the parts.
   ItemRange items;
   bool merge = false;

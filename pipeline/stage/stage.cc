@@ -7,6 +7,8 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/stage/interrupt.h"
+#include "pipeline/stage/verify.h"
 
 namespace recon {
 
@@ -97,6 +99,11 @@ FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
 StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
   omp_set_num_threads(ctx.threads);
+  ThrowIfStopRequested();
+  // Left by a run killed mid-write; the caller holds the session's lock, so nobody writes them now.
+  if (const size_t n = RemoveTempFiles(ctx.stage_dir); n > 0 && !ctx.quiet)
+    LogInfo("[" + def.name() + "] " + ctx.session->name + ": removed " + std::to_string(n) +
+            " temporary files of an interrupted run");
   const StagePlan plan = PlanStage(def, ctx);
   if (!ctx.force) {
     const FreshnessReport f = CheckFreshness(ctx.stage_dir, def.producer, plan.config_hash, plan.inputs);
@@ -112,17 +119,25 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
     }
     if (!ctx.quiet) LogInfo("[" + def.name() + "] " + ctx.session->name + ": rerun (" + f.reason + ")");
   }
+  // The upstream files this stage is about to read are what their manifests say (verify.h).
+  for (const UpstreamInput& u : def.upstream(*ctx.job))
+    RequireUpstreamIntact(ctx.DirOf(u.stage), Identity(u.stage).name);
   MakeDirs(ctx.stage_dir);
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());
   StageReport r;
-  if (def.SupportsItems()) {
-    RemoveParts(ctx);  // a whole run replaces whatever chunks were there
-    StageContext all = ctx;
-    all.items = ItemRange();
-    r = def.finish_items(all, plan, def.compute_items(all, plan));
-  } else {
-    r = def.execute(ctx, plan);
+  try {
+    if (def.SupportsItems()) {
+      RemoveParts(ctx);  // a whole run replaces whatever chunks were there
+      StageContext all = ctx;
+      all.items = ItemRange();
+      r = def.finish_items(all, plan, def.compute_items(all, plan));
+    } else {
+      r = def.execute(ctx, plan);
+    }
+  } catch (...) {
+    RemoveTempFiles(ctx.stage_dir);  // interrupted or failed: nothing half-written stays behind
+    throw;
   }
   FinishStageReport(def, ctx, plan, t0, &r);
   return r;
