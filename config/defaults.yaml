@@ -55,6 +55,7 @@ sessions:                                     # list, one entry per recorded ses
       first_timestamp_s: 1000.0               # number, s, >= 0; timestamp of frame 0
       max_depth_m: 10.0                       # number, m, in [0.1, 13]; depth beyond is invalid (<= 13: 16-bit PNG at scale 5000)
       depth_delay_max_s: 0.0                  # number, s, >= 0; depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)
+      rolling_shutter_readout_s: 0.0          # number, s, >= 0; rolling-shutter readout of both images, top to bottom row (0 = global shutter)
 stages:
   extract_frames:                           # recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses
     max_frames: 0                             # integer, frames, >= 0; stop after this many selected frames (0 = all)
@@ -228,6 +229,16 @@ stages:
       compensate: true                        # boolean; resample keypoint depth where the depth image saw it (colour/depth time offset)
       passes: 1                               # integer, in [1, 5]; resample-and-realign passes after the first alignment
       min_delay_s: 0.0005                     # number, s, >= 0; frames with a smaller depth-colour time offset are left alone
+    sensor_estimate:                          # colour readout time and keypoint depth noise estimated from the session (sensor_estimate.yaml)
+      colour_readout: estimate                # string, one of estimate|fixed; colour rolling-shutter readout: estimate from the session, or fixed (sensor_timing.colour_readout_s)
+      depth_noise: estimate                   # string, one of estimate|fixed; keypoint depth noise coefficient: estimate from the session, or fixed (sensor_noise.depth_sigma_coeff_per_m)
+      depth_readout: tied                     # string, one of tied|fixed; depth image readout: tied (= the colour readout, estimated with it) or fixed (sensor_timing.depth_readout_s)
+      readout_max_s: 0.06                     # number, s, > 0; largest readout time tried
+      readout_steps: 7                        # integer, in [3, 61]; readout times tried on the grid 0 .. readout_max_s
+      max_pairs: 150                          # integer, pairs, >= 10; the readout profile refits at most this many pairs, evenly spread
+      min_correspondences: 200                # integer, >= 10; fewer kept correspondences: keep the session's values
+      min_profile_range: 2.0                  # number, > 0; a profile flatter than this (NLL units) leaves its parameter at the session's value
+      huber_scale: 3.0                        # number, > 0; Huber scale of the readout cost, in units of the residual's sigma
     evaluation:                               # ATE/RPE against the reference poses (TUM protocol)
       max_dt_s: 0.02                          # number, s, > 0; estimate/ground-truth association tolerance (TUM: 0.02)
       offset_s: 0.0                           # number, s; time offset added to the ground-truth stamps

@@ -205,7 +205,7 @@ void WriteReports(const JobSpec& job, bool print) {
   std::vector<ReportStage> stages;
   for (const StageDef* d : AllStageDefs()) stages.push_back({d->name(), d->folder()});
   std::vector<ReportSession> sessions;
-  for (const SessionSpec& s : job.sessions) sessions.push_back({s.name, job.SessionDir(s), s.source});
+  for (const SessionSpec& s : job.sessions) sessions.push_back({s.name, job.SessionDir(s), SourceName(s.source)});
   WriteJobReport(job.job.name, job.job.workspace, sessions, job.skipped_sessions, stages);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (print)

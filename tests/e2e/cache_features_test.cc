@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
+#include "pipeline/core/error.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
@@ -136,14 +137,39 @@ TEST(CacheFeatures, FlatFrameGivesZeroFeaturesNotAnError) {
   EXPECT_EQ(ReadFeatureFile(d / "ws/flat/20_features/000000.feat").features.size(), 0u);
 }
 
-TEST(CacheFeatures, FailsAboveMaxFailedFractionOfUnreadableFrames) {
-  testing::TempDir d;
-  const std::string job = Job(d);                       // 4 frames
-  for (const char* f : {"000001.png", "000002.png"}) {  // truncated after extraction
+// Two of four extracted colour images truncated after extraction.
+void TruncateTwoFrames(const testing::TempDir& d) {
+  for (const char* f : {"000001.png", "000002.png"}) {
     const std::string path = d / (std::string("ws/syn/10_frames/color/") + f);
     const std::string bytes = testing::ReadText(path);
     testing::WriteText(path, bytes.substr(0, bytes.size() / 2));
   }
+}
+
+TEST(CacheFeatures, DamagedExtractedFramesAreFoundBeforeUse) {
+  testing::TempDir d;
+  const std::string job = Job(d);  // 4 frames
+  TruncateTwoFrames(d);
+  try {
+    RunOne(CacheFeaturesStage(), "20_features", job);
+    FAIL() << "damaged frames accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("000001.png"), std::string::npos) << e.what();
+  }
+  // The producing stage is no longer complete, so a plain run recomputes it.
+  EXPECT_FALSE(FileExists(d / "ws/syn/10_frames/manifest.yaml"));
+  EXPECT_FALSE(FileExists(d / "ws/syn/20_features/manifest.yaml"));
+}
+
+TEST(CacheFeatures, FailsAboveMaxFailedFractionOfUnreadableFrames) {
+  testing::TempDir d;
+  const std::string job = Job(d);  // 4 frames
+  TruncateTwoFrames(d);
+  // Frames a source delivered unreadable (their manifest vouches for these very bytes).
+  Manifest m = ReadManifest(d / "ws/syn/10_frames");
+  for (const char* f : {"color/000001.png", "color/000002.png"})
+    m.outputs[f] = Sha256File(d / (std::string("ws/syn/10_frames/") + f));
+  WriteManifest(d / "ws/syn/10_frames", &m);
   StageReport r = RunOne(CacheFeaturesStage(), "20_features", job);
   EXPECT_EQ(r.status, StageStatus::kFailed) << r.summary;  // 2 of 4 > the default 0.1
   EXPECT_NE(r.summary.find("max_failed_fraction"), std::string::npos) << r.summary;
