@@ -72,6 +72,8 @@ class DepthWindowLookup {
  public:
   explicit DepthWindowLookup(int window_radius_px);
   float operator()(const cv::Mat& depth_m, double x, double y) const;
+  // The pixel that operator() takes its depth from; false when there is none.
+  bool Find(const cv::Mat& depth_m, double x, double y, int* u_out, int* v_out) const;
 
  private:
   struct Offset {
@@ -91,5 +93,12 @@ class DepthWindowLookup {
 // invalid). Throws InputError when depth_m is non-empty and not CV_32FC1, ConfigError when
 // window_radius_px < 0. Replaces any earlier depth_m / points_cam.
 void AttachDepth(const cv::Mat& depth_m, const Intrinsics& intrinsics, int window_radius_px, FeatureSet* features);
+
+// AttachDepth for a laser frame (not a pinhole image): the same window search on the range image
+// (range_m, CV_32FC1, metres from the sensor origin, 0 = no return) picks the pixel, and the
+// keypoint gets that pixel's own sensor-frame point (points, CV_32FC3 of the same size, metres,
+// from extract_frames' laser/NNNNNN.points.f32); depth_m holds the range there. Throws InputError
+// on mismatched types or sizes, ConfigError when window_radius_px < 0.
+void AttachLaserPoints(const cv::Mat& range_m, const cv::Mat& points, int window_radius_px, FeatureSet* features);
 
 }  // namespace recon

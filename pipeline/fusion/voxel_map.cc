@@ -1,6 +1,8 @@
 #include "pipeline/fusion/voxel_map.h"
 
 #include <Eigen/Eigenvalues>
+#include <array>
+#include <map>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -785,6 +787,33 @@ std::vector<size_t> StatisticalOutlierInliers(const std::vector<Eigen::Vector3f>
   for (size_t i = 0; i < n; ++i)
     if (valid[i] && mean_dist[i] <= limit) inliers.push_back(i);
   return inliers;
+}
+
+PointCloud VoxelMeanPoints(const std::vector<Eigen::Vector3f>& world_points, double voxel_size_m,
+                           int min_observations) {
+  if (!(voxel_size_m > 0)) throw ConfigError("voxel size must be > 0", "voxel_size_m");
+  struct Sum {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    int n = 0;
+  };
+  std::map<std::array<int64_t, 3>, Sum> voxels;
+  for (const Eigen::Vector3f& p : world_points) {
+    if (!p.allFinite()) continue;
+    const std::array<int64_t, 3> key = {static_cast<int64_t>(std::floor(p.x() / voxel_size_m)),
+                                        static_cast<int64_t>(std::floor(p.y() / voxel_size_m)),
+                                        static_cast<int64_t>(std::floor(p.z() / voxel_size_m))};
+    Sum& s = voxels[key];
+    s.p += p.cast<double>();
+    ++s.n;
+  }
+  PointCloud out;
+  for (const auto& [key, s] : voxels) {
+    if (s.n < min_observations) continue;
+    out.points.push_back((s.p / s.n).cast<float>());
+    out.normals.push_back(Eigen::Vector3f::Zero());
+    out.colors_rgb.push_back({200, 200, 200});
+  }
+  return out;
 }
 
 }  // namespace recon

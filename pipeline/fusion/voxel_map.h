@@ -121,4 +121,11 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
 std::vector<size_t> StatisticalOutlierInliers(const std::vector<Eigen::Vector3f>& points, double cell_m,
                                               const OutlierRemovalOptions& options);
 
+// A voxel map of bare points (laser scans, which are no pinhole images for Integrate): the mean of
+// the world points (m) in each voxel of edge voxel_size_m > 0 seen min_observations times or more,
+// grey, no normal; sorted by voxel (x, then y, then z index), so independent of the input order
+// within a voxel only up to float summation (give the points in a fixed order).
+PointCloud VoxelMeanPoints(const std::vector<Eigen::Vector3f>& world_points, double voxel_size_m,
+                           int min_observations = 1);
+
 }  // namespace recon

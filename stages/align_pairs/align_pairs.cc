@@ -5,9 +5,11 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <optional>
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/rigid_fit.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/eval/evaluation_artifacts.h"
 #include "pipeline/features/feature_file.h"
@@ -17,6 +19,7 @@
 #include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/edge_file.h"
 #include "stages/cache_features/cache_features_options.h"
+#include "stages/extract_frames/laser_frame_files.h"
 
 namespace recon {
 namespace {
@@ -413,8 +416,132 @@ void WriteOdometry(const StageContext& ctx, const Odometry& od, StageReport* rep
   report->summary = fmt::format("{} pairs, {} failed, {} bridged", od.edges.size(), failed, od.chain.bridged);
 }
 
+// Laser sessions: sensor_estimate.yaml with the job's values and why nothing was estimated.
+SensorEstimate LaserSensorNote(const FrameIndex& index) {
+  const char* why = "not estimated: laser session (the model is a camera's readout and its depth noise)";
+  SensorEstimate est;
+  est.colour_readout_s.value = index.timing.colour_readout_s;
+  est.depth_readout_s.value = index.timing.depth_readout_s;
+  est.depth_sigma_coeff_per_m.value = index.noise.depth_sigma_coeff_per_m;
+  for (EstimatedParameter* p : {&est.colour_readout_s, &est.depth_readout_s, &est.depth_sigma_coeff_per_m})
+    p->note = why;
+  return est;
+}
+
+// One laser pair: the closed-form fit of its kept correspondences (keypoints' own points), then
+// ICP on the full clouds from it (coarse, then fine radius); where the features failed or ICP
+// finds too little overlap, global registration (FPFH + RANSAC + ICP) without a guess.
+PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, const RegistrationCloud& src,
+                        const RegistrationCloud& dst, const LaserAlignOptions& lo) {
+  PairEdge e;
+  e.pair = c.pair;
+  std::optional<Rigid3d> guess;
+  if (c.status == PairStatus::kOk) {
+    const FeatureSet& fs = sets.at(c.pair.i);
+    const FeatureSet& ft = sets.at(c.pair.j);
+    std::vector<Eigen::Vector3d> a, b;
+    for (size_t k = 0; k < c.matches.size(); ++k) {
+      const Match& m = c.matches[k];
+      if (c.reasons[k] != RejectReason::kKept || m.s < 0 || m.t < 0 || m.s >= static_cast<int>(fs.size()) ||
+          m.t >= static_cast<int>(ft.size()) || !fs.HasDepth(m.s) || !ft.HasDepth(m.t))
+        continue;
+      a.push_back(fs.points_cam[m.s].cast<double>());
+      b.push_back(ft.points_cam[m.t].cast<double>());
+    }
+    e.correspondences = static_cast<int>(a.size());
+    const RigidFitResult fit = FitRigid(a, b);
+    if (fit.ok()) guess = fit.target_from_source;
+  }
+  auto icp = [&](const Rigid3d& from) {
+    IcpResult r = RefineIcp(src, dst, from, lo.icp);
+    IcpOptions fine = lo.icp;
+    fine.max_correspondence_distance_m = lo.fine_correspondence_distance_m;
+    if (r.fitness >= lo.min_fitness) r = RefineIcp(src, dst, r.target_from_source, fine);
+    return r;
+  };
+  IcpResult r;
+  e.method = "svd+icp";
+  if (guess) r = icp(*guess);
+  if (!guess || r.fitness < lo.min_fitness) {
+    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
+    e.method = std::string(guess ? "global (features: icp fitness too low)" : "global (features failed: ") +
+               (guess ? "" : ToString(c.status) + std::string(")"));
+    if (g.success) r = icp(g.target_from_source);
+    if (!g.success) r.fitness = 0, r.status = "global registration: " + g.status;
+  }
+  e.ok = r.fitness >= lo.min_fitness;
+  e.reason = e.ok ? "ok" : "laser: " + r.status + fmt::format(", fitness {:.3f}", r.fitness);
+  e.j_from_i = r.target_from_source;
+  e.information = r.information;
+  e.fitness = r.fitness;
+  e.inlier_rmse_m = r.inlier_rmse_m;
+  e.iterations = r.iterations;
+  e.converged = r.converged;
+  e.inliers = r.num_inliers;
+  return e;
+}
+
+// align_pairs for a laser session: every pair by AlignLaserPair, chained into the odometry;
+// no sensor estimate, readmission or capture-timing compensation (camera models).
+StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index) {
+  const LaserAlignOptions lo;
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<PairCorrespondences> corr =
+      ReadCorrespondences(ctx.DirOf(StageId::kFilterCorrespondences), ctx.stage_dir);
+  FeatureSets sets;
+  for (const PairCorrespondences& c : corr) sets[c.pair.i], sets[c.pair.j];  // every pair's frames
+  const std::vector<FeatureSets::iterator> slots = Slots(&sets);
+  std::map<frame_id_t, RegistrationCloud> clouds;
+  for (auto& [id, fs] : sets) clouds[id];
+  ParallelForEach(
+      static_cast<int>(slots.size()),
+      [&](int k) {
+        const frame_id_t id = slots[k]->first;
+        slots[k]->second = ReadFeatureFile(FeatPath(ctx, id), false).features;
+        clouds.at(id) = ReadLaserCloud(frames_dir, index, index.frames[id], lo.voxel_size_m);
+      },
+      ctx.stage_dir);
+  StageReport report;
+  const std::string sensor_text = FormatSensorEstimate(LaserSensorNote(index));
+  WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
+  report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
+  Odometry od;
+  od.edges.resize(corr.size());
+  Progress progress(Identity(kStage).name + " " + ctx.session->name, static_cast<int>(corr.size()), "pairs", ctx.quiet);
+  ParallelForEach(
+      static_cast<int>(corr.size()),
+      [&](int p) {
+        const FramePair pr = corr[p].pair;
+        od.edges[p] = AlignLaserPair(corr[p], sets, clouds.at(pr.i), clouds.at(pr.j), lo);
+        progress.Tick();
+      },
+      ctx.stage_dir);
+  progress.Done();
+  int64_t global = 0;
+  for (const PairEdge& e : od.edges) global += e.method.rfind("global", 0) == 0;
+  od.chain = ChainOdometry(index.OkFrames(), od.edges,
+                           o.fallback == OdometryFallback::kIcp ? OdometryFallback::kConstantVelocity : o.fallback);
+  report.manifest.timings_s["align"] = SecondsSince(t0);
+  report.manifest.counts["pairs_global_registration"] = global;
+  WriteOdometry(ctx, od, &report);
+  report.summary +=
+      fmt::format("; laser: svd + ICP on the clouds, {} by global registration, no sensor estimate", global);
+  const EvaluationOutcome ev =
+      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
+                               {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);
+  if (ev.evaluated)
+    report.summary += fmt::format("; ATE RMSE {:.2f} cm (max {:.2f} cm)", ev.evaluations[0].ate.trans_m.rmse * 100,
+                                  ev.evaluations[0].ate.trans_m.max * 100);
+  FailAboveFraction(report.manifest.counts["pairs_failed"], static_cast<int64_t>(od.edges.size()),
+                    o.max_failed_fraction, "pairs", &report);
+  return report;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const AlignPairsOptions o = AlignPairsOptionsFromJob(*ctx.job);
+  if (IsLaserSource(ctx.session->source))
+    return ExecuteLaser(ctx, o, ReadFrameIndex(JoinPath(ctx.DirOf(StageId::kExtractFrames), kFrameIndexName)));
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string corr_dir = ctx.DirOf(StageId::kFilterCorrespondences);
   FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));

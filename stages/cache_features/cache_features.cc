@@ -9,6 +9,7 @@
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
+#include "stages/extract_frames/laser_frame_files.h"
 
 namespace recon {
 namespace {
@@ -49,13 +50,18 @@ bool ReuseCached(const std::string& path, const std::string& key, FrameOutcome* 
 
 // Detects the frame's features, attaches their depth and writes the .feat file at path.
 void DetectAndWrite(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e,
-                    const CacheFeaturesOptions& o, const std::string& key, const std::string& path, FrameOutcome* out) {
+                    const CacheFeaturesOptions& o, bool laser, const std::string& key, const std::string& path,
+                    FrameOutcome* out) {
   const Frame frame = LoadExtractedFrame(frames_dir, index, e);
   FeatureFile ff;
   ff.cache_key = key;
   ff.frame_id = e.id;
   ff.features = DetectFeatures(frame.color, o.detector);
-  AttachDepth(frame.depth_m, frame.intrinsics, o.depth_window_px, &ff.features);
+  if (laser) {  // a laser frame is no pinhole image: keypoints take their pixel's own point
+    AttachLaserPoints(frame.depth_m, ReadLaserPoints(frames_dir, index, e), o.depth_window_px, &ff.features);
+  } else {
+    AttachDepth(frame.depth_m, frame.intrinsics, o.depth_window_px, &ff.features);
+  }
   out->sha = WriteFeatureFile(path, ff);
   CountFeatures(ff.features, out);
 }
@@ -69,6 +75,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   // The key of each frame's cache entry: its content and everything that shapes the detection.
   const std::string options_key =
       Sha256Hex(OptionsToYaml<FeatureDetectionOptions>(o) + "\n" + CacheFeaturesStage().producer);
+  const bool laser = IsLaserSource(ctx.session->source);
   StageReport report;
   const int n = static_cast<int>(frames.size());
   std::vector<FrameOutcome> out(n);
@@ -81,10 +88,10 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
       [&](int i) {
         const FrameEntry& e = *frames[i];
         const std::string path = JoinPath(ctx.stage_dir, FeatureFileName(e.id));
-        const std::string key = Sha256Hex(e.content_digest + options_key);
+        const std::string key = Sha256Hex(e.content_digest + options_key + (laser ? "\nlaser points" : ""));
         const auto t0 = std::chrono::steady_clock::now();
         try {
-          if (!ReuseCached(path, key, &out[i])) DetectAndWrite(frames_dir, index, e, o, key, path, &out[i]);
+          if (!ReuseCached(path, key, &out[i])) DetectAndWrite(frames_dir, index, e, o, laser, key, path, &out[i]);
         } catch (const InputError& err) {
           failures[i] = {static_cast<int64_t>(e.id), "unreadable_frame", err.what()};
         } catch (const std::exception& err) {

@@ -271,8 +271,28 @@ PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesO
   return tot;
 }
 
+// Laser sessions: the chain's steps that assume a pinhole image are dropped, each with its reason
+// (the 3-D steps and RANSAC run on the keypoints' own points, cache_features AttachLaserPoints).
+std::vector<std::pair<std::string, std::string>> DropPinholeSteps(FilterChainOptions* chain) {
+  const std::vector<std::pair<std::string, std::string>> pinhole = {
+      {"angle",
+       "the slope of match lines in a side-by-side pinhole picture; a laser image's columns are azimuth and its "
+       "rows scan lines, so matches of a moving scanner have no common slope"},
+      {"curvature", "curvature from the depth image back-projected through pinhole intrinsics (nominal for laser)"}};
+  std::vector<std::pair<std::string, std::string>> dropped;
+  for (const auto& [step, why] : pinhole) {
+    auto it = std::find(chain->steps.begin(), chain->steps.end(), step);
+    if (it == chain->steps.end()) continue;
+    chain->steps.erase(it);
+    dropped.push_back({step, why});
+  }
+  return dropped;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
-  const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  std::vector<std::pair<std::string, std::string>> dropped;
+  if (IsLaserSource(ctx.session->source)) dropped = DropPinholeSteps(&o.filters);
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string feat_dir = ctx.DirOf(StageId::kCacheFeatures);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
@@ -313,6 +333,12 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   preparer.ThrowFirstError();  // an unreadable frame fails the stage, naming its file (before its pairs do)
 
   StageReport report;
+  if (IsLaserSource(ctx.session->source)) {
+    std::string tsv = "# step\treason it does not run on laser frames\n";
+    for (const auto& [step, why] : dropped) tsv += step + "\t" + why + "\n";
+    WriteFileAtomic(JoinPath(ctx.stage_dir, "laser_skipped_steps.tsv"), tsv);
+    report.manifest.outputs["laser_skipped_steps.tsv"] = Sha256Hex(tsv);
+  }
   report.manifest.timings_s["prepare_thread_seconds"] = preparer.ThreadSeconds();
   const PairTotals tot = WritePairTables(ctx, o, pairs, out, &report);
   const QualityTotals q = WriteQuality(ctx, o.filters.steps, pairs, out, &report);
@@ -328,6 +354,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   if (q.pairs > 0)
     sum << fmt::format("; vs reference poses ({:.0f} cm): precision {:.4f}, recall {:.4f}", o.true_inlier_m * 100,
                        q.Precision(), q.Recall());
+  if (!dropped.empty()) sum << "; laser frames: " << dropped.size() << " pinhole steps skipped";
   report.summary = sum.str();
   FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
   return report;

@@ -19,6 +19,7 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/io/tum_trajectory.h"
+#include "stages/extract_frames/laser_frame_files.h"
 
 namespace recon {
 namespace {
@@ -257,6 +258,55 @@ std::string FuseStatsYaml(const StageContext& ctx, const FuseMapOptions& o, cons
   return std::string("# fuse_map statistics (counts, bytes, seconds); timings vary run to run\n") + e.c_str() + "\n";
 }
 
+// fuse_map for a laser session: every posed scan's returns (laser/NNNNNN.points.f32) in world
+// coordinates, averaged per voxel (fusion VoxelMeanPoints at voxel.voxel_size_m, voxel.min_observations).
+// The depth filter, surface projection, TSDF mesh and previews are for pinhole depth images: not run.
+StageReport ExecuteLaser(const StageContext& ctx, const FuseMapOptions& o, const FrameIndex& index,
+                         const std::vector<PosedFrame>& posed, int64_t without_pose) {
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const auto t0 = std::chrono::steady_clock::now();
+  StageReport report;
+  std::vector<Eigen::Vector3f> world;
+  int64_t fused = 0;
+  for (const PosedFrame& pf : posed) {
+    try {
+      for (const Eigen::Vector3f& p : ValidLaserPoints(ReadLaserPoints(frames_dir, index, *pf.entry)))
+        world.push_back((pf.world_from_cam * p.cast<double>()).cast<float>());
+      ++fused;
+    } catch (const InputError& e) {
+      report.failures.push_back({static_cast<int64_t>(pf.entry->id), "unreadable_frame", e.what()});
+    }
+  }
+  const PointCloud cloud =
+      VoxelMeanPoints(world, o.voxel.voxel_size_m, static_cast<int>(std::max<uint32_t>(1, o.voxel.min_observations)));
+  report.manifest.timings_s["fuse"] = SecondsSince(t0);
+  FailAboveFraction(static_cast<int64_t>(report.failures.size()), static_cast<int64_t>(posed.size()),
+                    o.max_failed_fraction, "frames", &report);
+  if (report.status == StageStatus::kFailed || cloud.size() == 0) {
+    report.status = StageStatus::kFailed;
+    report.summary = fmt::format("{} scans fused, {} points; no map written", fused, cloud.size());
+    return report;
+  }
+  const std::string map_path = JoinPath(ctx.stage_dir, "map.ply");
+  WritePly(map_path, cloud,
+           "rgbd-recon fuse_map, session " + ctx.session->name + ", laser scans, poses " + ToString(o.poses) +
+               ", world frame of " + Rel(PoseSourceOf(o.poses), PoseSourceOf(o.poses).file));
+  report.manifest.outputs["map.ply"] = Sha256File(map_path);
+  const std::string stats = fmt::format(
+      "# fuse_map statistics, laser session (voxel means of the scans' returns; no mesh, no previews)\n"
+      "session: {}\nposes: {}\nframes_fused: {}\nframes_without_pose: {}\npoints_integrated: {}\n"
+      "voxel_size_m: {}\npoints: {}\n",
+      ctx.session->name, ToString(o.poses), fused, without_pose, world.size(), o.voxel.voxel_size_m, cloud.size());
+  WriteFileAtomic(JoinPath(ctx.stage_dir, "stats.yaml"), stats);
+  report.manifest.outputs["stats.yaml"] = Sha256Hex(stats);
+  report.manifest.counts["frames_fused"] = fused;
+  report.manifest.counts["frames_without_pose"] = without_pose;
+  report.manifest.counts["points"] = static_cast<int64_t>(cloud.size());
+  report.summary = fmt::format("{} laser scans fused, {} points at {:.3g} m (voxel means; no mesh, no previews)", fused,
+                               cloud.size(), o.voxel.voxel_size_m);
+  return report;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const FuseMapOptions o = FuseMapOptionsFromJob(*ctx.job);
   // This stage's own files from an earlier run go first: a run that fails leaves no map behind
@@ -274,6 +324,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
                                      " (" + std::to_string(usable.size()) +
                                      " usable) has a pose within pose_max_dt_s = " + std::to_string(o.pose_max_dt_s) +
                                      " s among its " + std::to_string(poses.size()) + " poses");
+  if (IsLaserSource(ctx.session->source)) return ExecuteLaser(ctx, o, index, posed, without_pose);
 
   VoxelMap voxels(o.VoxelOptions());
   std::unique_ptr<TsdfVolume> tsdf;

@@ -1,0 +1,131 @@
+// Laser sessions through all six stages: a synthetic tilting 2-D laser trail (exact poses, 1 cm
+// range noise) and the shared 3DTK scans (slam6d's .frames as a loose reference). Checks the
+// artifacts RGB-D writes (40_pairwise/trajectory.tum, 50_refined/trajectory.tum, 60_map/map.ply),
+// the laser notes (sensor estimate, skipped filter steps, no BA) and the refined accuracy.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "pipeline/driver/job_runner.h"
+#include "pipeline/io/file_util.h"
+#include "pipeline/io/ply.h"
+#include "pipeline/io/tum_trajectory.h"
+#include "stages/align_pairs/align_pairs.h"
+#include "stages/cache_features/cache_features.h"
+#include "stages/extract_frames/extract_frames.h"
+#include "stages/filter_correspondences/filter_correspondences.h"
+#include "stages/fuse_map/fuse_map.h"
+#include "stages/refine_bundle/refine_bundle.h"
+#include "tests/support/test_support.h"
+
+namespace recon {
+namespace {
+
+// Runs the six stages in order on the job's first session; returns the session folder.
+std::string RunSixStages(const std::string& job_file) {
+  const JobSpec job = LoadCheckedJob(job_file, {});
+  const StageDef* defs[] = {&ExtractFramesStage(), &CacheFeaturesStage(), &FilterCorrespondencesStage(),
+                            &AlignPairsStage(),    &RefineBundleStage(),  &FuseMapStage()};
+  for (const StageDef* def : defs) {
+    StageContext ctx;
+    ctx.job = &job;
+    ctx.session = &job.sessions[0];
+    ctx.session_dir = job.SessionDir(*ctx.session);
+    ctx.stage_dir = JoinPath(ctx.session_dir, Identity(def->id).folder);
+    ctx.threads = 2;
+    ctx.quiet = true;
+    const StageReport r = RunStage(*def, ctx);
+    EXPECT_EQ(r.status, StageStatus::kOk) << Identity(def->id).name << ": " << r.summary;
+    std::printf("%s: %s\n", Identity(def->id).name.c_str(), r.summary.c_str());
+  }
+  return job.SessionDir(job.sessions[0]);
+}
+
+struct Errors {
+  double max_step_cm = 0, max_step_deg = 0;  // consecutive relative motions against the reference
+  double max_position_cm = 0, rmse_position_cm = 0;
+};
+
+// est and ref: same frames, same order, first frame the world in both.
+Errors Compare(const std::vector<StampedPose>& est, const std::vector<StampedPose>& ref) {
+  Errors e;
+  EXPECT_EQ(est.size(), ref.size());
+  const size_t n = std::min(est.size(), ref.size());
+  double sum2 = 0;
+  for (size_t k = 0; k < n; ++k) {
+    EXPECT_NEAR(est[k].timestamp_s, ref[k].timestamp_s, 1e-6);
+    const double d = (est[k].world_from_cam.translation - ref[k].world_from_cam.translation).norm() * 100;
+    e.max_position_cm = std::max(e.max_position_cm, d);
+    sum2 += d * d;
+    if (k == 0) continue;
+    const Rigid3d step_est = est[k - 1].world_from_cam.Inverse() * est[k].world_from_cam;
+    const Rigid3d step_ref = ref[k - 1].world_from_cam.Inverse() * ref[k].world_from_cam;
+    const Rigid3d err = step_ref.Inverse() * step_est;
+    e.max_step_cm = std::max(e.max_step_cm, err.translation.norm() * 100);
+    e.max_step_deg = std::max(e.max_step_deg, err.AngleRad() * 180 / M_PI);
+  }
+  e.rmse_position_cm = n ? std::sqrt(sum2 / n) : 0;
+  return e;
+}
+
+void Print(const char* what, const Errors& e) {
+  std::printf("%s: scan-to-scan max %.3f cm / %.4f deg; position max %.3f cm, RMSE %.3f cm\n", what, e.max_step_cm,
+              e.max_step_deg, e.max_position_cm, e.rmse_position_cm);
+}
+
+TEST(LaserPipeline, SyntheticTrailThroughAllStages) {
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: las\n    source: synthetic_laser\n"
+                     "    synthetic: {preset: middle, trajectory: trail, num_frames: 8, step_m: 0.1}\n"
+                     "    synthetic_laser: {sensor: tilting_2d, range_sigma_m: 0.01}\n");
+  const std::string s = RunSixStages(job);
+  for (const char* f : {"40_pairwise/trajectory.tum", "50_refined/trajectory.tum", "60_map/map.ply"})
+    ASSERT_TRUE(FileExists(s + "/" + f)) << f;
+  // The laser paths say what they skipped and why.
+  EXPECT_NE(ReadFileToString(s + "/40_pairwise/sensor_estimate.yaml").find("laser session"), std::string::npos);
+  EXPECT_NE(ReadFileToString(s + "/30_correspondences/laser_skipped_steps.tsv").find("angle\t"), std::string::npos);
+  EXPECT_NE(ReadFileToString(s + "/50_refined/laser.yaml").find("bundle_adjustment: skipped"), std::string::npos);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  const std::vector<StampedPose> odo = ReadTumTrajectory(s + "/40_pairwise/trajectory.tum");
+  const std::vector<StampedPose> fin = ReadTumTrajectory(s + "/50_refined/trajectory.tum");
+  ASSERT_EQ(ref.size(), 8u);
+  const Errors eo = Compare(odo, ref), ef = Compare(fin, ref);
+  Print("synthetic trail, odometry", eo);
+  Print("synthetic trail, refined", ef);
+  // The figure for 1 cm range noise: scan-to-scan <= 1 cm and <= 0.2 degrees.
+  EXPECT_LE(ef.max_step_cm, 1.0);
+  EXPECT_LE(ef.max_step_deg, 0.2);
+  EXPECT_LE(ef.max_position_cm, 2.0);
+  const PointCloud map = ReadPlyPointCloud(s + "/60_map/map.ply");
+  EXPECT_GT(map.size(), 10000u);
+}
+
+TEST(LaserPipeline, Shared3dtkScansThroughAllStages) {
+  RECON_REQUIRE_DATASET(root, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: corridor\n    source: uos\n"
+                     "    path: " +
+                         root + "\n");
+  const std::string s = RunSixStages(job);
+  ASSERT_TRUE(FileExists(s + "/60_map/map.ply"));
+  // slam6d's own result (.frames): a reference, not ground truth. laser-reg's ICP lands 2-4 cm and
+  // 0.6-1.2 deg from it on these scans (benchmarks/accuracy/results/2026-12-18-laser-registration.md).
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  const std::vector<StampedPose> odo = ReadTumTrajectory(s + "/40_pairwise/trajectory.tum");
+  const std::vector<StampedPose> fin = ReadTumTrajectory(s + "/50_refined/trajectory.tum");
+  ASSERT_EQ(ref.size(), 3u);
+  const Errors eo = Compare(odo, ref), ef = Compare(fin, ref);
+  Print("3DTK vs .frames, odometry", eo);
+  Print("3DTK vs .frames, refined", ef);
+  EXPECT_LE(ef.max_step_cm, 6.0);
+  EXPECT_LE(ef.max_step_deg, 2.0);
+  EXPECT_GT(ReadPlyPointCloud(s + "/60_map/map.ply").size(), 10000u);
+}
+
+}  // namespace
+}  // namespace recon
