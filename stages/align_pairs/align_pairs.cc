@@ -429,8 +429,9 @@ SensorEstimate LaserSensorNote(const FrameIndex& index) {
 }
 
 // One laser pair: the closed-form fit of its kept correspondences (keypoints' own points), then
-// ICP on the full clouds from it (coarse, then fine radius); where the features failed or ICP
-// finds too little overlap, global registration (FPFH + RANSAC + ICP) without a guess.
+// ICP on the full clouds from it (coarse, then fine radius). Where the features fail the pair
+// fails (global registration, registration/global_registration.h, is not linked here: see the
+// laser-stages notes).
 PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, const RegistrationCloud& src,
                         const RegistrationCloud& dst, const LaserAlignOptions& lo) {
   PairEdge e;
@@ -462,13 +463,7 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
   IcpResult r;
   e.method = "svd+icp";
   if (guess) r = icp(*guess);
-  if (!guess || r.fitness < lo.min_fitness) {
-    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
-    e.method = std::string(guess ? "global (features: icp fitness too low)" : "global (features failed: ") +
-               (guess ? "" : ToString(c.status) + std::string(")"));
-    if (g.success) r = icp(g.target_from_source);
-    if (!g.success) r.fitness = 0, r.status = "global registration: " + g.status;
-  }
+  if (!guess) r.status = std::string("features: ") + ToString(c.status);
   e.ok = r.fitness >= lo.min_fitness;
   e.reason = e.ok ? "ok" : "laser: " + r.status + fmt::format(", fitness {:.3f}", r.fitness);
   e.j_from_i = r.target_from_source;
@@ -518,15 +513,11 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
       },
       ctx.stage_dir);
   progress.Done();
-  int64_t global = 0;
-  for (const PairEdge& e : od.edges) global += e.method.rfind("global", 0) == 0;
   od.chain = ChainOdometry(index.OkFrames(), od.edges,
                            o.fallback == OdometryFallback::kIcp ? OdometryFallback::kConstantVelocity : o.fallback);
   report.manifest.timings_s["align"] = SecondsSince(t0);
-  report.manifest.counts["pairs_global_registration"] = global;
   WriteOdometry(ctx, od, &report);
-  report.summary +=
-      fmt::format("; laser: svd + ICP on the clouds, {} by global registration, no sensor estimate", global);
+  report.summary += "; laser: svd + ICP on the clouds, no sensor estimate";
   const EvaluationOutcome ev =
       WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
                                {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);

@@ -6,7 +6,6 @@
 #include "pipeline/stage/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/registration/capture_timing.h"
-#include "pipeline/registration/global_registration.h"
 #include "pipeline/registration/icp.h"
 #include "pipeline/registration/pair_alignment.h"
 #include "pipeline/registration/sensor_estimate.h"
@@ -68,9 +67,8 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
 }
 
 // Laser sessions (align_pairs and refine_bundle): the feature fit refined by ICP on the scans'
-// clouds, global registration where the features fail. Not job keys yet: fixed here (the ICP
-// radius covers the feature fit's error on room-scale scans; the global registration's scales are
-// those of benchmarks/accuracy/optim_laser_scans.cc for the 3DTK scans).
+// clouds. Not job keys yet: fixed here (the ICP radius covers the feature fit's error on
+// room-scale scans).
 struct LaserAlignOptions {
   double voxel_size_m = 0.03;  // clouds voxel-downsampled before ICP, m
   IcpOptions icp = [] {
@@ -82,18 +80,7 @@ struct LaserAlignOptions {
   }();
   // A second ICP at this radius from the first's result (fine matching), m.
   double fine_correspondence_distance_m = 0.04;
-  double min_fitness = 0.3;  // an ICP result with less overlap is a failed pair (then global registration)
-  GlobalRegistrationOptions global = [] {
-    GlobalRegistrationOptions g;
-    g.voxel_size_m = 0.2;
-    g.normal_radius_m = 0.4;
-    g.feature_radius_m = 1.0;
-    g.normal_viewpoint = NormalViewpoint::kOrigin;
-    g.inlier_distance_m = 0.2;
-    g.icp = IcpOptions();
-    g.icp.max_correspondence_distance_m = 0.1;
-    return g;
-  }();
+  double min_fitness = 0.3;  // an ICP result with less overlap is a failed pair
 };
 
 inline AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) {

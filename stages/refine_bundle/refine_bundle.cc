@@ -16,10 +16,8 @@
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/optim/g2o.h"
-#include "pipeline/optim/scan_registration.h"
 #include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features_options.h"
-#include "stages/extract_frames/laser_frame_files.h"
 #include "stages/filter_correspondences/filter_correspondences_options.h"
 #include "stages/refine_bundle/refine_steps.h"
 
@@ -454,71 +452,52 @@ void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPose
     report->summary += "; no evaluation (" + ev.failure + ")";
 }
 
-// refine_bundle for a laser session: the odometry relaxed over every overlapping pair of scans
-// (optim/scan_registration.h RelaxScans: ICP edges between all overlapping pairs in the Ceres pose
-// graph, re-matched until the poses settle). No loop search by appearance and no bundle
-// adjustment (pinhole reprojection): the relaxation already holds every overlapping pair.
+// refine_bundle for a laser session: the pose graph over align_pairs' ICP edges (consecutive and
+// window pairs, their ICP information). No loop search by appearance and no bundle adjustment
+// (pinhole reprojection); 50_refined/laser.yaml says so. (optim/scan_registration.h RelaxScans, the
+// relaxation re-matched over all overlapping pairs, is not linked here: see the laser-stages notes.)
 StageReport ExecuteLaser(const StageContext& ctx) {
   const RefineBundleOptions o = RefineBundleOptionsFromJob(*ctx.job);
-  const LaserAlignOptions lo;
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string pw_dir = ctx.DirOf(StageId::kAlignPairs);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  const Manifest pw_manifest = ReadManifest(pw_dir);
+  for (const char* f : {"edges.bin", "trajectory.tum"})
+    if (!pw_manifest.outputs.count(f))
+      throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
   const std::string odo_path = JoinPath(pw_dir, "trajectory.tum");
-  if (!ReadManifest(pw_dir).outputs.count("trajectory.tum"))
-    throw InputError(JoinPath(pw_dir, "manifest.yaml"), "does not list trajectory.tum (rerun align_pairs)");
   const InitialPoses initial = InitialPosesFromOdometry(index, ReadTumTrajectory(odo_path), odo_path);
+  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
+  const RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
   const auto t0 = std::chrono::steady_clock::now();
-  const int n = static_cast<int>(initial.frames.size());
-  std::vector<RegistrationCloud> scans(n);
-  std::vector<Rigid3d> start(n);
-  ParallelForEach(
-      n,
-      [&](int k) {
-        const int f = initial.frames[k];
-        scans[k] = ReadLaserCloud(frames_dir, index, index.frames[f], lo.voxel_size_m);
-        start[k] = initial.world_from_cam[f];
-      },
-      ctx.stage_dir);
-  ScanRelaxationOptions ro;
-  ro.icp = lo.icp;
-  ro.icp.max_correspondence_distance_m = lo.fine_correspondence_distance_m;
-  ro.min_overlap = lo.min_fitness;
-  ro.max_rounds = 10;
-  ro.pose_graph = o.pose_graph;
-  const ScanRelaxationResult rr = RelaxScans(scans, start, ro);
+  const PoseGraphResult pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, o.pose_graph);
   StageReport report;
-  report.manifest.timings_s["relaxation"] = SecondsSince(t0);
-  std::vector<Rigid3d> final_poses = initial.world_from_cam;
-  for (int k = 0; k < n; ++k) final_poses[initial.frames[k]] = rr.world_from_scan[k];
+  report.manifest.timings_s["pose_graph"] = SecondsSince(t0);
   auto put = [&](const std::string& name, const std::string& text) {
     WriteFileAtomic(JoinPath(ctx.stage_dir, name), text);
     report.manifest.outputs[name] = Sha256Hex(text);
   };
-  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(index, initial.frames, final_poses),
+  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(index, initial.frames, pg.world_from_cam),
                                             "refined trajectory of session " + ctx.session->name +
-                                                ": sensor-to-world, world = first scan; global relaxation of the "
-                                                "laser scans over all overlapping pairs"));
-  std::string edges = "# i\tj\n";
-  for (const FramePair& e : rr.edges) edges += fmt::format("{}\t{}\n", initial.frames[e.i], initial.frames[e.j]);
-  put("relaxation_edges.tsv", edges);
-  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: global relaxation (RelaxScans)\n"
-                                "rounds: {}\nconverged: {}\nedges: {}\nlast_max_translation_m: {:.6g}\n"
-                                "last_max_rotation_deg: {:.6g}\nloop_search: skipped (the relaxation matches every "
-                                "overlapping pair)\nbundle_adjustment: skipped (pinhole reprojection; laser frames "
-                                "are not pinhole images)\n",
-                                rr.rounds, rr.converged ? "true" : "false", rr.edges.size(), rr.last_max_translation_m,
-                                rr.last_max_rotation_deg));
-  report.manifest.counts["frames"] = n;
-  report.manifest.counts["relaxation_edges"] = static_cast<int64_t>(rr.edges.size());
-  report.manifest.counts["relaxation_rounds"] = rr.rounds;
-  report.summary = fmt::format("{} scans, relaxation over {} overlapping pairs, {} rounds ({}); no BA (laser)", n,
-                               rr.edges.size(), rr.rounds, rr.converged ? "converged" : "not converged");
-  const EvaluationOutcome ev =
-      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
-                               {{"odometry", "odometry", ToTrajectory(index, initial.frames, initial.world_from_cam)},
-                                {"final", "final (relaxation)", ToTrajectory(index, initial.frames, final_poses)}},
-                               o.evaluation, &report.manifest.outputs);
+                                                ": sensor-to-world, world = first scan; pose graph of the laser "
+                                                "scans' ICP edges"));
+  put("graph.g2o", FormatG2o(pg.world_from_cam, graph.edges, static_cast<frame_id_t>(initial.frames.front())));
+  put("ceres_report.txt", "# pose graph\n" + pg.full_report);
+  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: pose graph of the ICP edges\n"
+                                "odometry_edges: {}\nwindow_edges: {}\nloop_search: skipped (appearance loops "
+                                "are not verified on laser frames yet)\nbundle_adjustment: skipped (pinhole "
+                                "reprojection; laser frames are not pinhole images)\n",
+                                graph.odometry_edges, graph.window_edges));
+  report.manifest.counts["frames"] = static_cast<int64_t>(initial.frames.size());
+  report.manifest.counts["odometry_edges"] = graph.odometry_edges;
+  report.manifest.counts["window_edges"] = graph.window_edges;
+  report.summary = fmt::format("{} scans, pose graph of {} odometry + {} window ICP edges; no BA (laser)",
+                               initial.frames.size(), graph.odometry_edges, graph.window_edges);
+  const EvaluationOutcome ev = WriteEvaluationArtifacts(
+      ctx.stage_dir, ReadListedReference(frames_dir),
+      {{"odometry", "odometry", ToTrajectory(index, initial.frames, initial.world_from_cam)},
+       {"final", "final (pose graph)", ToTrajectory(index, initial.frames, pg.world_from_cam)}},
+      o.evaluation, &report.manifest.outputs);
   if (ev.evaluated)
     report.summary += fmt::format("; ATE RMSE odometry {:.2f} cm, final {:.2f} cm",
                                   ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100);
