@@ -330,5 +330,23 @@ TEST(FusionVoxelMap, RejectsBadOptionsAndFrames) {
   EXPECT_THROW(map.Integrate(color, small, K, Rigid3d()), InputError);
 }
 
+// Laser maps: voxel means of bare points, min_observations, sorted by voxel index.
+TEST(VoxelMeanPoints, MeansPerVoxelSortedAndThinned) {
+  const std::vector<Eigen::Vector3f> pts = {
+      {0.31f, 0.01f, 0.01f}, {0.33f, 0.03f, 0.05f}, {0.01f, 0.01f, 0.01f}, {-0.05f, 0.0f, 0.0f}};
+  const PointCloud c = VoxelMeanPoints(pts, 0.1, 1);
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_NEAR(c.points[0].x(), -0.05f, 1e-6);  // voxel x index -1 first
+  EXPECT_NEAR(c.points[1].x(), 0.01f, 1e-6);
+  EXPECT_NEAR(c.points[2].x(), 0.32f, 1e-6);  // mean of the two in voxel (3, 0, 0)
+  EXPECT_NEAR(c.points[2].z(), 0.03f, 1e-6);
+  EXPECT_EQ(c.normals.size(), 3u);
+  EXPECT_EQ(c.colors_rgb.size(), 3u);
+  const PointCloud thinned = VoxelMeanPoints(pts, 0.1, 2);
+  ASSERT_EQ(thinned.size(), 1u);
+  EXPECT_NEAR(thinned.points[0].y(), 0.02f, 1e-6);
+  EXPECT_THROW(VoxelMeanPoints(pts, 0.0), ConfigError);
+}
+
 }  // namespace
 }  // namespace recon
