@@ -314,9 +314,36 @@ PairTotals WritePairTables(const StageContext& ctx, const FilterCorrespondencesO
   return tot;
 }
 
+// Laser sessions: the chain's steps that assume a pinhole image are dropped, each with its reason
+// (the 3-D steps and RANSAC run on the keypoints' own points, cache_features AttachLaserPoints).
+std::vector<std::pair<std::string, std::string>> DropPinholeSteps(FilterChainOptions* chain) {
+  const std::vector<std::pair<std::string, std::string>> pinhole = {
+      {"angle",
+       "the slope of match lines in a side-by-side pinhole picture; a laser image's columns are azimuth and its "
+       "rows scan lines, so matches of a moving scanner have no common slope"},
+      {"curvature", "curvature from the depth image back-projected through pinhole intrinsics (nominal for laser)"}};
+  std::vector<std::pair<std::string, std::string>> dropped;
+  for (const auto& [step, why] : pinhole) {
+    auto it = std::find(chain->steps.begin(), chain->steps.end(), step);
+    if (it == chain->steps.end()) continue;
+    chain->steps.erase(it);
+    dropped.push_back({step, why});
+  }
+  return dropped;
+}
+
+// The stage's options for this session (laser: without the pinhole steps, *dropped says which).
+FilterCorrespondencesOptions SessionOptions(const StageContext& ctx,
+                                            std::vector<std::pair<std::string, std::string>>* dropped) {
+  FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  if (IsLaserSource(ctx.session->source)) *dropped = DropPinholeSteps(&o.filters);
+  return o;
+}
+
 // Matches and filters the pairs of ctx.items (the items are the selected pairs in order).
 ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
-  const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  std::vector<std::pair<std::string, std::string>> dropped;
+  const FilterCorrespondencesOptions o = SessionOptions(ctx, &dropped);
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string feat_dir = ctx.DirOf(StageId::kCacheFeatures);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
@@ -374,9 +401,16 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
 
 // The tables, counts and summary from every pair's record.
 StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& batch) {
-  const FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
+  std::vector<std::pair<std::string, std::string>> dropped;
+  const FilterCorrespondencesOptions o = SessionOptions(ctx, &dropped);
   const int64_t np = batch.total;
   StageReport report;
+  if (IsLaserSource(ctx.session->source)) {
+    std::string tsv = "# step\treason it does not run on laser frames\n";
+    for (const auto& [step, why] : dropped) tsv += step + "\t" + why + "\n";
+    WriteFileAtomic(JoinPath(ctx.stage_dir, "laser_skipped_steps.tsv"), tsv);
+    report.manifest.outputs["laser_skipped_steps.tsv"] = Sha256Hex(tsv);
+  }
   report.manifest.timings_s = batch.timings_s;
   const PairTotals tot = WritePairTables(ctx, o, batch, &report);
   const QualityTotals q = WriteQuality(ctx, o.filters.steps, batch, &report);
@@ -392,6 +426,7 @@ StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& b
   if (q.pairs > 0)
     sum << fmt::format("; vs reference poses ({:.0f} cm): precision {:.4f}, recall {:.4f}", o.true_inlier_m * 100,
                        q.Precision(), q.Recall());
+  if (!dropped.empty()) sum << "; laser frames: " << dropped.size() << " pinhole steps skipped";
   report.summary = sum.str();
   FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
   return report;

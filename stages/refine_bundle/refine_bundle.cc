@@ -455,7 +455,60 @@ void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPose
     report->summary += "; no evaluation (" + ev.failure + ")";
 }
 
+// refine_bundle for a laser session: the pose graph over align_pairs' ICP edges (consecutive and
+// window pairs, their ICP information). No loop search by appearance and no bundle adjustment
+// (pinhole reprojection); 50_refined/laser.yaml says so. (optim/scan_registration.h RelaxScans, the
+// relaxation re-matched over all overlapping pairs, is not linked here: see the laser-stages notes.)
+StageReport ExecuteLaser(const StageContext& ctx) {
+  const RefineBundleOptions o = RefineBundleOptionsFromJob(*ctx.job);
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const std::string pw_dir = ctx.DirOf(StageId::kAlignPairs);
+  const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
+  const Manifest pw_manifest = ReadManifest(pw_dir);
+  for (const char* f : {"edges.bin", "trajectory.tum"})
+    if (!pw_manifest.outputs.count(f))
+      throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
+  const std::string odo_path = JoinPath(pw_dir, "trajectory.tum");
+  const InitialPoses initial = InitialPosesFromOdometry(index, ReadTumTrajectory(odo_path), odo_path);
+  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
+  const RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
+  const auto t0 = std::chrono::steady_clock::now();
+  const PoseGraphResult pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, o.pose_graph);
+  StageReport report;
+  report.manifest.timings_s["pose_graph"] = SecondsSince(t0);
+  auto put = [&](const std::string& name, const std::string& text) {
+    WriteFileAtomic(JoinPath(ctx.stage_dir, name), text);
+    report.manifest.outputs[name] = Sha256Hex(text);
+  };
+  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(index, initial.frames, pg.world_from_cam),
+                                            "refined trajectory of session " + ctx.session->name +
+                                                ": sensor-to-world, world = first scan; pose graph of the laser "
+                                                "scans' ICP edges"));
+  put("graph.g2o", FormatG2o(pg.world_from_cam, graph.edges, static_cast<frame_id_t>(initial.frames.front())));
+  put("ceres_report.txt", "# pose graph\n" + pg.full_report);
+  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: pose graph of the ICP edges\n"
+                                "odometry_edges: {}\nwindow_edges: {}\nloop_search: skipped (appearance loops "
+                                "are not verified on laser frames yet)\nbundle_adjustment: skipped (pinhole "
+                                "reprojection; laser frames are not pinhole images)\n",
+                                graph.odometry_edges, graph.window_edges));
+  report.manifest.counts["frames"] = static_cast<int64_t>(initial.frames.size());
+  report.manifest.counts["odometry_edges"] = graph.odometry_edges;
+  report.manifest.counts["window_edges"] = graph.window_edges;
+  report.summary = fmt::format("{} scans, pose graph of {} odometry + {} window ICP edges; no BA (laser)",
+                               initial.frames.size(), graph.odometry_edges, graph.window_edges);
+  const EvaluationOutcome ev = WriteEvaluationArtifacts(
+      ctx.stage_dir, ReadListedReference(frames_dir),
+      {{"odometry", "odometry", ToTrajectory(index, initial.frames, initial.world_from_cam)},
+       {"final", "final (pose graph)", ToTrajectory(index, initial.frames, pg.world_from_cam)}},
+      o.evaluation, &report.manifest.outputs);
+  if (ev.evaluated)
+    report.summary += fmt::format("; ATE RMSE odometry {:.2f} cm, final {:.2f} cm",
+                                  ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100);
+  return report;
+}
+
 StageReport Execute(const StageContext& ctx, const StagePlan&) {
+  if (IsLaserSource(ctx.session->source)) return ExecuteLaser(ctx);
   RefineInputs in;
   in.o = RefineBundleOptionsFromJob(*ctx.job);
   in.fo = FilterCorrespondencesOptionsFromJob(*ctx.job);
