@@ -6,6 +6,8 @@
 #   features.tsv         the seconds column        stats.csv       the *_us columns
 #   ceres_report.txt     the "Time (in seconds)" blocks
 #   stats.yaml           peak_rss_bytes, seconds_per_frame, frames_per_s
+# and report/ folders are left out (the HTML report and metrics.json show the timings; `recon
+# report` rewrites them from the artifacts compared here).
 # Compare two fresh workspaces (rm -rf first): a rerun takes features from the cache, and says so.
 # Prints each difference and a count; exit 0 when none.
 #   benchmarks/refactor/compare_workspaces.sh WORKSPACE_A WORKSPACE_B
@@ -60,7 +62,8 @@ def masked(path):
     return data
 
 def files(root):
-    return {os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root) for f in fs}
+    return {os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root) for f in fs
+            if "report" not in os.path.relpath(d, root).split(os.sep)}
 
 a, b = sys.argv[1], sys.argv[2]
 fa, fb = files(a), files(b)

@@ -210,12 +210,16 @@ std::string ArraySpec(const std::vector<int>& tasks) {
 
 std::vector<int> ParseArraySpec(const std::string& spec) {
   std::vector<int> out;
-  for (const std::string& part : Split(spec.substr(0, spec.find('%')), ',')) {
-    if (part.empty()) continue;
+  std::string s = spec.substr(0, spec.find('%'));
+  // squeue/scontrol write a pending array's tasks in brackets ("[0-1]") at times.
+  s.erase(std::remove_if(s.begin(), s.end(), [](char c) { return c == '[' || c == ']'; }), s.end());
+  for (const std::string& part : Split(s, ',')) {
     const size_t dash = part.find('-');
-    const int a = std::stoi(part.substr(0, dash));
-    const int b = dash == std::string::npos ? a : std::stoi(part.substr(dash + 1));
-    for (int t = a; t <= b; ++t) out.push_back(t);
+    char* end = nullptr;
+    const long a = std::strtol(part.c_str(), &end, 10);
+    if (part.empty() || end == part.c_str()) continue;  // not a task list (e.g. "(null)")
+    const long b = dash == std::string::npos ? a : std::strtol(part.c_str() + dash + 1, nullptr, 10);
+    for (long t = a; t <= b && t - a < 1000000; ++t) out.push_back(static_cast<int>(t));
   }
   return out;
 }

@@ -196,9 +196,12 @@ TEST(FuseMap, CorruptOrUnlistedTrajectoryIsAnErrorNamingTheFile) {
   const std::string ref = d / "ws/s/10_frames/reference.tum";
   const std::string good = testing::ReadText(ref);
   testing::WriteText(ref, good.substr(0, good.size() / 2) + "\n1000.1 0 0 zero 0 0 0 1\n");
-  ExpectBadInput(d, job, "", {"10_frames/reference.tum: content differs from the SHA-256 in 10_frames/manifest.yaml"});
+  // Found before fuse_map reads it (stage/verify.h); extract_frames is no longer complete.
+  ExpectBadInput(d, job, "", {"10_frames/reference.tum: content differs from the SHA-256 in the manifest"});
+  EXPECT_FALSE(FileExists(d / "ws/s/10_frames/manifest.yaml"));
+  ASSERT_EQ(Exec("recon", "run " + job + " --until extract_frames --quiet", &out), 0) << out;
+  EXPECT_EQ(testing::ReadText(ref), good);
   // A trajectory that is present but not listed in the manifest (left by an older run) is not used.
-  testing::WriteText(ref, good);
   Manifest m = ReadManifest(d / "ws/s/10_frames");
   m.outputs.erase("reference.tum");
   WriteManifest(d / "ws/s/10_frames", &m);
@@ -226,10 +229,13 @@ TEST(FuseMap, OdometryPosesFromAlignPairs) {
   EXPECT_FALSE(ReadManifest(d / "ws/s/60_map").inputs.count("poses"));
   // The listed odometry file removed: an error naming it.
   std::remove((d / "ws/s/40_pairwise/trajectory.tum").c_str());
+  // Found before fuse_map starts (stage/verify.h): align_pairs is no longer complete, so a plain run
+  // recomputes it; the earlier map stays until then.
   EXPECT_EQ(Exec("recon-fuse-map", "--job " + job + " --force --quiet", &out), 3) << out;
   EXPECT_NE(out.find("40_pairwise/trajectory.tum: missing"), std::string::npos) << out;
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
-  EXPECT_FALSE(FileExists(d / "ws/s/60_map/map.ply")) << "the earlier run's map is removed";
+  EXPECT_FALSE(FileExists(d / "ws/s/40_pairwise/manifest.yaml"));
+  ASSERT_EQ(Exec("recon", "run " + job + " --until fuse_map --quiet", &out), 0) << out;
+  EXPECT_TRUE(FileExists(d / "ws/s/40_pairwise/trajectory.tum"));
 }
 
 TEST(FuseMap, BadOptionIsAJobErrorNamingTheKey) {
