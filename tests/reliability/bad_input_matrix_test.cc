@@ -9,13 +9,16 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <thread>
 
+#include <csignal>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -888,12 +891,30 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
   }
   EXPECT_EQ(recon("status job.yaml"), 0) << out;
   EXPECT_EQ(out.find("in progress"), std::string::npos) << out;
-  // Two runs at once: the second fails at once naming the first; the first completes.
-  ASSERT_EQ(recon("run job.yaml --until extract_frames --quiet > first.log 2>&1 & sleep 0.3; " +
-                  testing::BinPath("recon") + " run job.yaml --until extract_frames --quiet; rc=$?; wait; exit $rc"),
-            1)
-      << out;
+  // Two runs at once: the second fails at once naming the first; the first completes. The second
+  // starts once the first holds the lock (a fixed delay raced the first run's start-up).
+  std::string first_out;
+  int first_rc = -1;
+  std::thread first([&] {
+    first_rc = testing::RunCommand(
+        "cd '" + dir.path() + "' && " + testing::BinPath("recon") + " run job.yaml --until cache_features --quiet",
+        &first_out);
+  });
+  std::optional<long> holder;
+  for (int i = 0; i < 3000 && !holder; ++i) {
+    holder = WorkspaceLock::Holder(dir / "ws/s");
+    if (!holder) std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  const bool held = holder.has_value();
+  // The first run is stopped while the second tries, so that it cannot finish first.
+  if (held) ::kill(static_cast<pid_t>(*holder), SIGSTOP);
+  const int second_rc = held ? recon("run job.yaml --until extract_frames --quiet") : -1;
+  if (held) ::kill(static_cast<pid_t>(*holder), SIGCONT);
+  first.join();
+  ASSERT_TRUE(held) << "the first run never held the lock: " << first_out;
+  EXPECT_EQ(second_rc, 1) << out;
   EXPECT_NE(out.find("another recon run (pid "), std::string::npos) << out;
+  EXPECT_EQ(first_rc, 0) << first_out;
   EXPECT_TRUE(FileExists(dir / "ws/s/10_frames/manifest.yaml"));
   // Temporary files of a killed writer are removed by the next run of the stage (even up to date).
   ASSERT_EQ(recon("run job.yaml --until cache_features --quiet"), 0) << out;
