@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -375,24 +376,18 @@ int64_t WriteFrameTables(const StageContext& ctx, const Intrinsics& out_k, const
   return ok;
 }
 
-StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const ExtractFramesOptions& o,
-                         std::chrono::steady_clock::time_point t0) {
-  const SessionSpec& s = *ctx.session;
-  StageReport report;
-  MakeDirs(JoinPath(ctx.stage_dir, "color"));
-  MakeDirs(JoinPath(ctx.stage_dir, "depth"));
-  MakeDirs(JoinPath(ctx.stage_dir, "laser"));
-  const auto& frames = sel.source.frames;
-  const int n = static_cast<int>(frames.size());
+// Every listed frame extracted in parallel (extract(i) is frame i's result); an output I/O failure
+// of any frame fails the stage once the others are done.
+std::vector<FrameResult> ExtractAll(const StageContext& ctx, int n, const char* unit,
+                                    const std::function<FrameResult(int)>& extract) {
   std::vector<FrameResult> results(n);
-  std::vector<cv::Size> sizes(n);
   std::vector<std::string> fatal(n);
-  Progress progress(Identity(kStage).name + " " + s.name, n, "scans", ctx.quiet);
+  Progress progress(Identity(kStage).name + " " + ctx.session->name, n, unit, ctx.quiet);
   ParallelForEach(
       n,
       [&](int i) {
         try {
-          results[i] = ExtractLaserOne(frames[i], sel, s.laser, ctx.stage_dir, &sizes[i]);
+          results[i] = extract(i);
         } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
           fatal[i] = e.what();
         }
@@ -402,6 +397,21 @@ StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const Ex
   progress.Done();
   for (const auto& f : fatal)
     if (!f.empty()) throw OutputError(ctx.stage_dir, "cannot write extracted frames: " + f);
+  return results;
+}
+
+StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const ExtractFramesOptions& o,
+                         std::chrono::steady_clock::time_point t0) {
+  const SessionSpec& s = *ctx.session;
+  StageReport report;
+  MakeDirs(JoinPath(ctx.stage_dir, "color"));
+  MakeDirs(JoinPath(ctx.stage_dir, "depth"));
+  MakeDirs(JoinPath(ctx.stage_dir, "laser"));
+  const auto& frames = sel.source.frames;
+  const int n = static_cast<int>(frames.size());
+  std::vector<cv::Size> sizes(n);
+  std::vector<FrameResult> results = ExtractAll(
+      ctx, n, "scans", [&](int i) { return ExtractLaserOne(frames[i], sel, s.laser, ctx.stage_dir, &sizes[i]); });
   // One image size per session (the index has one intrinsics): a scan of another size fails.
   cv::Size size;
   for (int i = 0; i < n; ++i)
@@ -461,23 +471,8 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   MakeDirs(JoinPath(ctx.stage_dir, "depth"));
   const auto& frames = sel.source.frames;
   const int n = static_cast<int>(frames.size());
-  std::vector<FrameResult> results(n);
-  Progress progress(Identity(kStage).name + " " + s.name, n, "frames", ctx.quiet);
-  std::vector<std::string> fatal(n);
-  ParallelForEach(
-      n,
-      [&](int i) {
-        try {
-          results[i] = ExtractOne(frames[i], sel, o, undistort, map1, map2, ctx.stage_dir);
-        } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
-          fatal[i] = e.what();
-        }
-        progress.Tick();
-      },
-      ctx.stage_dir);
-  progress.Done();
-  for (const auto& f : fatal)
-    if (!f.empty()) throw OutputError(ctx.stage_dir, "cannot write extracted frames: " + f);
+  std::vector<FrameResult> results = ExtractAll(
+      ctx, n, "frames", [&](int i) { return ExtractOne(frames[i], sel, o, undistort, map1, map2, ctx.stage_dir); });
   size_t with_reference = 0;
   const int64_t ok = WriteFrameTables(ctx, out_k, results, &report, &with_reference);
   report.manifest.counts["frames"] = ok;
