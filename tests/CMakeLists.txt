@@ -41,6 +41,10 @@ foreach(t correspondence_chain_test correspondence_quality_test retrieval_loop_v
     target_link_libraries(${t} PRIVATE recon_synthetic_pair)
   endif()
 endforeach()
+# The laser place database is checked on synthetic rooms scanned by sources/synthetic_laser.h.
+if(TARGET retrieval_place_db_test)
+  target_link_libraries(retrieval_place_db_test PRIVATE recon_sources)
+endif()
 # Global registration is checked on a real scan read by sources/laser_scan.h.
 if(TARGET registration_global_registration_test)
   target_link_libraries(registration_global_registration_test PRIVATE recon_sources)

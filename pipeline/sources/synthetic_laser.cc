@@ -95,6 +95,12 @@ std::vector<SyntheticBox> SyntheticPeople(const SyntheticScene& scene, const Syn
 
 LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& world_from_sensor,
                                    const SyntheticLaserOptions& o, int frame_index, double t_s) {
+  return RenderSyntheticLaserScan(scene, world_from_sensor, o, frame_index, t_s, {});
+}
+
+LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& world_from_sensor,
+                                   const SyntheticLaserOptions& o, int frame_index, double t_s,
+                                   const SyntheticLaserObstacles& obstacles) {
   o.Check();
   const int rows = o.rows(), cols = o.cols();
   LaserScan s;
@@ -112,6 +118,11 @@ LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& w
     std::mt19937_64 rng(MixSeed64(frame_seed + uint64_t(r)));
     std::normal_distribution<double> noise(0.0, 1.0);
     std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::vector<SyntheticBox> row_people = people;
+    if (obstacles) {
+      const std::vector<SyntheticBox> extra = obstacles(r);
+      row_people.insert(row_people.end(), extra.begin(), extra.end());
+    }
     for (int c = 0; c < cols; ++c) {
       const Eigen::Vector3d beam = SyntheticLaserBeam(o, r, c);
       const double n = noise(rng), drop = u(rng);
@@ -119,7 +130,7 @@ LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& w
       double range = -1;
       SyntheticRayHit hit;
       if (scene.Intersect(origin, dir, o.max_range_m, &hit)) range = hit.t;
-      for (const SyntheticBox& b : people) {
+      for (const SyntheticBox& b : row_people) {
         const double t = RayAabb(origin, dir, b, range > 0 ? range : o.max_range_m);
         if (t > 0 && (range < 0 || t < range)) range = t;
       }

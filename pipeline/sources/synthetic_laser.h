@@ -20,6 +20,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -80,6 +81,13 @@ std::vector<SyntheticBox> SyntheticPeople(const SyntheticScene& scene, const Syn
 // One scan: rows() x cols() points in scanner order (line_length = cols()), sensor frame.
 LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& world_from_sensor,
                                    const SyntheticLaserOptions& o, int frame_index, double t_s);
+// The same with further obstacles per scan line (world boxes, e.g. people standing at chosen spots
+// or walking while the lines are scanned), besides the options' people. Called concurrently for
+// different rows: it must be thread safe.
+using SyntheticLaserObstacles = std::function<std::vector<SyntheticBox>(int row)>;
+LaserScan RenderSyntheticLaserScan(const SyntheticScene& scene, const Rigid3d& world_from_sensor,
+                                   const SyntheticLaserOptions& o, int frame_index, double t_s,
+                                   const SyntheticLaserObstacles& obstacles);
 
 // Renders a session (the synthetic options' scene and trajectory) as a uos folder: scanNNN.3d and
 // scanNNN.frames (the exact world_from_sensor), read back by OpenUosFolder with ground truth.
