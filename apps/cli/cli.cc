@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 
+#include "apps/cli/places_command.h"
 #include "apps/cli/process_setup.h"
 #include "pipeline/core/error.h"
 #include "pipeline/driver/defaults_yaml.h"
@@ -277,6 +278,8 @@ int ReconMain(int argc, char** argv) {
   eval->add_flag("--sim3", eval_opts.with_scale, "align in Sim(3)");
   CLI::App* defaults = app.add_subcommand("defaults", "print every job key with default, unit and meaning");
   CLI::App* stages = app.add_subcommand("stages", "list the stages, their folders, executables and what they do");
+  PlacesArgs places_args;
+  CLI::App* places = AddPlacesCommand(&app, &places_args);
   if (const int rc = Parse(&app, argc, argv); rc >= 0) return rc;
   ApplyAliases(&run_args, AllStageDefs());
   ApplyAliases(&status_args, AllStageDefs());
@@ -293,6 +296,7 @@ int ReconMain(int argc, char** argv) {
       return kExitOk;
     }
     if (stages->parsed()) return PrintStages();
+    if (places->parsed()) return RunPlacesCommand(places_args);
     if (status->parsed()) return PrintStatus(status_args);
     if (cancel->parsed()) return CancelSubmitted(cancel_args);
     if (report->parsed()) return PrintReport(report_args);
