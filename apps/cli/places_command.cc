@@ -150,7 +150,7 @@ int Query(const PlacesArgs& a) {
       "query_session\tquery_frame\trank\tscene_session\tscene_frame\tdistance\tverified\tmatches\transac_inliers\t"
       "score_s\tvalid_pairs\treason\ttx\tty\ttz\tqw\tqx\tqy\tqz\n";
   int n_queries = 0, n_accepted = 0, n_correct = 0, n_false = 0, n_with_truth = 0, matched_total = 0;
-  double seconds_total = 0, scene_seconds_total = 0;
+  double seconds_total = 0, cpu_total = 0, scene_seconds_total = 0;
   uint64_t qseed = 0x9ace5ull;
   for (const SessionSpec* s : sessions) {
     const SessionFrames f = OpenFrames(job, *s);
@@ -162,6 +162,7 @@ int Query(const PlacesArgs& a) {
       const PlaceQueryResult r = db.Query(q, MixSeed64(qseed++));
       ++n_queries;
       seconds_total += r.seconds;
+      cpu_total += r.cpu_seconds;
       matched_total += int(r.verified.size());
       // The reported candidate: the accepted one, else the verified one with the highest S.
       int shown = -1;
@@ -234,10 +235,11 @@ int Query(const PlacesArgs& a) {
       "recognised: {}\nrecognition_rate: {:.4f}  # recognised / queries_with_truth\n"
       "false_acceptances: {}  # accepted scene not within truth_radius_m in the same world\n"
       "truth_radius_m: {}\nscenes_matched_per_query: {:.3f}\nseconds_per_query: {:.6f}  # ranking + verification\n"
+      "cpu_seconds_per_query: {:.6f}  # the same, CPU time\n"
       "scene_seconds_per_query: {:.6f}  # reading the frame, SURF, global features\n",
       n_queries, db.scenes().size(), o.ranking, o.max_candidates, n_queries, db.scenes().size(), o.ranking, n_accepted,
       n_with_truth, n_correct, n_with_truth ? double(n_correct) / n_with_truth : 0.0, n_false, a.truth_radius_m,
-      matched_total / nq, seconds_total / nq, scene_seconds_total / nq);
+      matched_total / nq, seconds_total / nq, cpu_total / nq, scene_seconds_total / nq);
   WriteFileAtomic(JoinPath(a.out_dir, "summary.yaml"), summary);
   std::fputs(summary.c_str(), stdout);
   return 0;

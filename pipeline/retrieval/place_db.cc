@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <ctime>
 #include <numeric>
 
 #include "pipeline/core/error.h"
@@ -256,8 +257,17 @@ std::vector<PlaceCandidate> PlaceDatabase::Rank(const PlaceScene& q, PlaceRankin
   return pre;
 }
 
+namespace {
+double ThreadCpuSeconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
+}
+}  // namespace
+
 PlaceQueryResult PlaceDatabase::Query(const PlaceScene& q, uint64_t seed) const {
   const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = ThreadCpuSeconds();
   PlaceQueryResult r;
   r.ranked = Rank(q, PlaceRankingFromString(options_.ranking, "places.ranking"), options_.max_candidates);
   for (const PlaceCandidate& c : r.ranked) {
@@ -273,6 +283,7 @@ PlaceQueryResult PlaceDatabase::Query(const PlaceScene& q, uint64_t seed) const 
     }
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  r.cpu_seconds = ThreadCpuSeconds() - c0;
   return r;
 }
 

@@ -118,6 +118,7 @@ struct PlaceQueryResult {
   std::vector<PlaceCandidate> ranked;       // the ranking (up to max_candidates)
   std::vector<PlaceVerification> verified;  // in order, the last one the accepted one if any
   double seconds = 0.0;                     // ranking + verification, wall clock
+  double cpu_seconds = 0.0;                 // the same, CPU time of the calling thread
 };
 
 PlaceVerification VerifyPlace(const PlaceScene& query, const PlaceScene& candidate, const PlaceDbOptions& o,

@@ -155,6 +155,23 @@ TEST_F(PlaceRooms, QueryNeverMatchesItselfAndScoreIsZeroOutsideTheCone) {
   EXPECT_GT(ScoreCandidateTransform(s.points, s.points, Rigid3d()).score, 0.5);
 }
 
+TEST_F(PlaceRooms, LoopCandidatesOfASession) {
+  // A session visiting rooms 0, 1, 2, 3, then room 1 again (new noise, 0.3 m from the first visit):
+  // the one loop is (4 -> 1) with about the 0.3 m offset; min_separation 2 keeps neighbours out.
+  std::vector<PlaceScene> seq;
+  for (int i = 0; i < 4; ++i) seq.push_back(db_scenes_[size_t(i)]);
+  seq.push_back(SceneOf(Render(rooms_[1], RoomSpot(rooms_[1], 0.3, 0.0), 77), "db", 4));
+  for (int i = 0; i < 5; ++i) seq[size_t(i)].frame = i;
+  const std::vector<PlaceLoop> loops = PlaceLoopCandidates(seq, PlaceDbOptions{}, 2, 9);
+  ASSERT_EQ(loops.size(), 1u);
+  EXPECT_EQ(loops[0].query, 4);
+  EXPECT_EQ(loops[0].match, 1);
+  EXPECT_GE(loops[0].score_s, 0.5);
+  // Query sensor 0.3 m to the right (world x = sensor x) of the matched scan: p_match = p_query + (0.3, 0, 0).
+  EXPECT_NEAR(loops[0].match_from_query.translation.x(), 0.3, 0.05);
+  EXPECT_LT(loops[0].match_from_query.AngleRad() * 180 / M_PI, 1.0);
+}
+
 TEST_F(PlaceRooms, DatabaseFileRoundTrip) {
   testing::TempDir d;
   PlaceDatabase db;
