@@ -4,7 +4,8 @@
 // with people standing or walking, by scans moved and turned from the spot (tolerance), and by 30
 // rooms not in the database (false acceptance). Also recall@1/3/5 of the two global features and
 // the time per query against 30, 300 and 3000 scenes.
-//   build/bench/retrieval_places [--sizes 30,300,3000] [--rooms 30]
+//   build/bench/retrieval_places [--sizes 30,300,3000] [--rooms 30] [--ranking area|scan_context]
+//                                [--max-candidates 10] [--timing-only 1]
 // Times are the CPU time of the querying thread (ranking + verification; the machine is shared).
 // Prints markdown tables (benchmarks/accuracy/results/2026-12-18-places.md).
 #include <chrono>
@@ -85,100 +86,109 @@ std::vector<int> ParseSizes(const char* s) {
 int main(int argc, char** argv) {
   std::vector<int> sizes = {30, 300, 3000};
   int n_rooms = 30;
+  PlaceDbOptions options;
+  bool timing_only = false;
   for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--ranking")) options.ranking = argv[i + 1];
+    if (!std::strcmp(argv[i], "--timing-only")) timing_only = std::atoi(argv[i + 1]) != 0;
+    if (!std::strcmp(argv[i], "--max-candidates")) options.max_candidates = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--sizes")) sizes = ParseSizes(argv[i + 1]);
     if (!std::strcmp(argv[i], "--rooms")) n_rooms = std::atoi(argv[i + 1]);
   }
   std::vector<SyntheticScene> rooms, others;
   for (const SyntheticSceneOptions& o : MakeSyntheticRooms(n_rooms, 1)) rooms.emplace_back(o);
   for (const SyntheticSceneOptions& o : MakeSyntheticRooms(n_rooms, 2)) others.emplace_back(o);
-  PlaceDatabase db;
+  PlaceDatabase db(options);
   for (int i = 0; i < n_rooms; ++i) db.Add(Scan(rooms[size_t(i)], RoomSpot(rooms[size_t(i)]), 100 + i, {}, "db", i));
 
-  std::printf(
-      "| queries | n | recognised | false acc. | scenes matched | CPU ms/query | recall@1/3/5 Area | "
-      "recall@1/3/5 Scan Context | paper |\n|---|---|---|---|---|---|---|---|---|\n");
-  auto run = [&](const char* name, const char* paper, auto obstacles_of, double dx_max, double yaw_deg, uint64_t salt) {
-    Outcome out;
-    for (int i = 0; i < n_rooms; ++i) {
-      const SyntheticScene& room = rooms[size_t(i)];
-      const uint64_t h = MixSeed64(salt * 1000 + uint64_t(i));
-      const double dir = double(h % 3600) / 3600 * 2 * M_PI;
-      const Rigid3d pose = RoomSpot(room, dx_max * std::cos(dir), dx_max * std::sin(dir), (h & 1 ? 1 : -1) * yaw_deg);
-      out.Add(db, Scan(room, pose, h, obstacles_of(room, pose, h), "q", i), i, h);
-    }
-    out.Print(name, paper);
-    return out;
-  };
-  auto none = [](const SyntheticScene&, const Rigid3d&, uint64_t) { return SyntheticLaserObstacles{}; };
-  run("same spot, no people", "-", none, 0, 0, 1);
-  const double dists[] = {4.0, 3.0, 2.5, 1.5};
-  const char* paper_d[] = {"92.24 %", "91.85 %", "93.23 %", "91.89 %"};
-  for (int k = 0; k < 4; ++k) {
-    char name[64];
-    std::snprintf(name, sizeof name, "1 person at %.1f m", dists[k]);
-    run(
-        name, paper_d[k],
-        [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
-          const std::vector<SyntheticBox> p = StandingPeople(room, pose, 1, dists[k], h);
-          return [p](int) { return p; };
-        },
-        0, 0, 10 + k);
-  }
-  for (int n : {2, 3, 4}) {
-    char name[64];
-    std::snprintf(name, sizeof name, "%d persons at 1.5-4 m", n);
-    run(
-        name,
-        n == 3   ? "91.12 %"
-        : n == 4 ? "72.87 %"
-                 : "-",
-        [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
-          const std::vector<SyntheticBox> p = StandingPeople(room, pose, n, 1.5 + 2.5 * double(h % 1000) / 1000, h);
-          return [p](int) { return p; };
-        },
-        0, 0, 20 + n);
-  }
-  for (int n : {1, 2, 3}) {
-    char name[64];
-    std::snprintf(name, sizeof name, "%d walking (1 m/s, 3 s scan)", n);
-    run(
-        name,
-        n == 1   ? "90.81 % (paper's first walking case)"
-        : n == 2 ? "78.83 % (paper's second)"
-                 : "-",
-        [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
-          const SyntheticScene* r = &room;
-          return [r, pose, h, n](int row) { return WalkingPeople(*r, pose, n, 1.0, kScanSeconds * row / 150.0, h); };
-        },
-        0, 0, 30 + n);
-  }
-  std::printf(
-      "\nTolerance (no people):\n\n| offset | n | recognised | false acc. | scenes matched | CPU ms/query | "
-      "recall@1/3/5 Area | recall@1/3/5 Scan Context | paper |\n|---|---|---|---|---|---|---|---|---|\n");
-  for (double t : {0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2}) {
-    char name[64];
-    std::snprintf(name, sizeof name, "translation %.1f m", t);
-    run(name, t <= 0.8 ? "safe up to 0.8 m" : "-", none, t, 0, 40 + uint64_t(t * 10));
-  }
-  for (double a : {5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0}) {
-    char name[64];
-    std::snprintf(name, sizeof name, "rotation %.0f deg", a);
-    run(name, a <= 20 ? "safe up to 20 deg" : "-", none, 0, a, 60 + uint64_t(a));
-  }
-  // Rooms not in the database: every acceptance is false.
-  {
-    Outcome out;
-    for (int i = 0; i < n_rooms; ++i)
-      out.Add(db, Scan(others[size_t(i)], RoomSpot(others[size_t(i)]), 7000 + i, {}, "other", i), -1, 7000 + i);
+  if (!timing_only) {
     std::printf(
-        "\nRooms not in the database: %d queries, %d accepted (false acceptances), %.2f scenes matched per "
-        "query, %.2f CPU ms per query\n",
-        out.queries, out.wrong, double(out.matched) / out.queries, 1e3 * out.seconds / out.queries);
+        "| queries | n | recognised | false acc. | scenes matched | CPU ms/query | recall@1/3/5 Area | "
+        "recall@1/3/5 Scan Context | paper |\n|---|---|---|---|---|---|---|---|---|\n");
+    auto run = [&](const char* name, const char* paper, auto obstacles_of, double dx_max, double yaw_deg,
+                   uint64_t salt) {
+      Outcome out;
+      for (int i = 0; i < n_rooms; ++i) {
+        const SyntheticScene& room = rooms[size_t(i)];
+        const uint64_t h = MixSeed64(salt * 1000 + uint64_t(i));
+        const double dir = double(h % 3600) / 3600 * 2 * M_PI;
+        const Rigid3d pose = RoomSpot(room, dx_max * std::cos(dir), dx_max * std::sin(dir), (h & 1 ? 1 : -1) * yaw_deg);
+        out.Add(db, Scan(room, pose, h, obstacles_of(room, pose, h), "q", i), i, h);
+      }
+      out.Print(name, paper);
+      return out;
+    };
+    auto none = [](const SyntheticScene&, const Rigid3d&, uint64_t) { return SyntheticLaserObstacles{}; };
+    run("same spot, no people", "-", none, 0, 0, 1);
+    const double dists[] = {4.0, 3.0, 2.5, 1.5};
+    const char* paper_d[] = {"92.24 %", "91.85 %", "93.23 %", "91.89 %"};
+    for (int k = 0; k < 4; ++k) {
+      char name[64];
+      std::snprintf(name, sizeof name, "1 person at %.1f m", dists[k]);
+      run(
+          name, paper_d[k],
+          [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
+            const std::vector<SyntheticBox> p = StandingPeople(room, pose, 1, dists[k], h);
+            return [p](int) { return p; };
+          },
+          0, 0, 10 + k);
+    }
+    for (int n : {2, 3, 4}) {
+      char name[64];
+      std::snprintf(name, sizeof name, "%d persons at 1.5-4 m", n);
+      run(
+          name,
+          n == 3   ? "91.12 %"
+          : n == 4 ? "72.87 %"
+                   : "-",
+          [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
+            const std::vector<SyntheticBox> p = StandingPeople(room, pose, n, 1.5 + 2.5 * double(h % 1000) / 1000, h);
+            return [p](int) { return p; };
+          },
+          0, 0, 20 + n);
+    }
+    for (int n : {1, 2, 3}) {
+      char name[64];
+      std::snprintf(name, sizeof name, "%d walking (1 m/s, 3 s scan)", n);
+      run(
+          name,
+          n == 1   ? "90.81 % (paper's first walking case)"
+          : n == 2 ? "78.83 % (paper's second)"
+                   : "-",
+          [&](const SyntheticScene& room, const Rigid3d& pose, uint64_t h) -> SyntheticLaserObstacles {
+            const SyntheticScene* r = &room;
+            return [r, pose, h, n](int row) { return WalkingPeople(*r, pose, n, 1.0, kScanSeconds * row / 150.0, h); };
+          },
+          0, 0, 30 + n);
+    }
+    std::printf(
+        "\nTolerance (no people):\n\n| offset | n | recognised | false acc. | scenes matched | CPU ms/query | "
+        "recall@1/3/5 Area | recall@1/3/5 Scan Context | paper |\n|---|---|---|---|---|---|---|---|---|\n");
+    for (double t : {0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2}) {
+      char name[64];
+      std::snprintf(name, sizeof name, "translation %.1f m", t);
+      run(name, t <= 0.8 ? "safe up to 0.8 m" : "-", none, t, 0, 40 + uint64_t(t * 10));
+    }
+    for (double a : {5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0}) {
+      char name[64];
+      std::snprintf(name, sizeof name, "rotation %.0f deg", a);
+      run(name, a <= 20 ? "safe up to 20 deg" : "-", none, 0, a, 60 + uint64_t(a));
+    }
+    // Rooms not in the database: every acceptance is false.
+    {
+      Outcome out;
+      for (int i = 0; i < n_rooms; ++i)
+        out.Add(db, Scan(others[size_t(i)], RoomSpot(others[size_t(i)]), 7000 + i, {}, "other", i), -1, 7000 + i);
+      std::printf(
+          "\nRooms not in the database: %d queries, %d accepted (false acceptances), %.2f scenes matched per "
+          "query, %.2f CPU ms per query\n",
+          out.queries, out.wrong, double(out.matched) / out.queries, 1e3 * out.seconds / out.queries);
+    }
   }
   // Time per query against growing databases: more rooms (seeds 3, 4, ...), one spot each.
   std::printf(
-      "\n| scenes | CPU ms/query (mean) | CPU ms/query (max) | scenes matched | recognised |\n|---|---|---|---|---|\n");
+      "\n| scenes | ranking | CPU ms/query (mean) | CPU ms/query (max) | scenes matched | recognised |\n"
+      "|---|---|---|---|---|---|\n");
   std::vector<PlaceScene> queries;
   for (int i = 0; i < n_rooms; ++i) {
     const uint64_t h = MixSeed64(999 + uint64_t(i));
@@ -197,18 +207,24 @@ int main(int argc, char** argv) {
                     int(db.scenes().size())));
       }
     }
-    double total = 0, worst = 0;
-    int matched = 0, ok = 0;
-    for (int i = 0; i < n_rooms; ++i) {
-      const PlaceQueryResult r = db.Query(queries[size_t(i)], 5);
-      total += r.cpu_seconds;
-      worst = std::max(worst, r.cpu_seconds);
-      matched += int(r.verified.size());
-      ok += r.best == i;
+    for (const char* ranking : {"area", "scan_context"}) {
+      PlaceDbOptions ro = options;
+      ro.ranking = ranking;
+      PlaceDatabase view(ro);
+      for (const PlaceScene& sc : db.scenes()) view.Add(sc);
+      double total = 0, worst = 0;
+      int matched = 0, ok = 0;
+      for (int i = 0; i < n_rooms; ++i) {
+        const PlaceQueryResult r = view.Query(queries[size_t(i)], 5);
+        total += r.cpu_seconds;
+        worst = std::max(worst, r.cpu_seconds);
+        matched += int(r.verified.size());
+        ok += r.best == i;
+      }
+      std::printf("| %zu | %s | %.2f | %.2f | %.2f | %d / %d |\n", db.scenes().size(), ranking, 1e3 * total / n_rooms,
+                  1e3 * worst, double(matched) / n_rooms, ok, n_rooms);
+      std::fflush(stdout);
     }
-    std::printf("| %zu | %.2f | %.2f | %.2f | %d / %d |\n", db.scenes().size(), 1e3 * total / n_rooms, 1e3 * worst,
-                double(matched) / n_rooms, ok, n_rooms);
-    std::fflush(stdout);
   }
   return 0;
 }
