@@ -9,6 +9,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/optim/ceres_solve.h"
+#include "pipeline/optim/pose_edge_residual.h"
 #include "pipeline/optim/solver_util.h"
 
 namespace recon {
@@ -49,6 +50,26 @@ struct ReprojectionDepthCost {
   }
   ReprojectionCost reprojection;
   double depth, inv_sigma_depth;  // inv_sigma_depth 0: no depth residual
+};
+
+// A relative-pose prior on two cam_from_world poses: the pose graph's residual (pose_edge_residual.h,
+// which takes world_from_cam), whitened by the edge's square-root information.
+struct PosePriorCost {
+  PosePriorCost(const Rigid3d& j_from_i, const Eigen::Matrix<double, 6, 6>& sqrt_info)
+      : z_q(j_from_i.rotation), z_t(j_from_i.translation), sqrt_info(sqrt_info) {}
+  template <typename T> bool operator()(const T* qi, const T* ti, const T* qj, const T* tj, T* r) const {
+    const Eigen::Quaternion<T> wq_i = Eigen::Map<const Eigen::Quaternion<T>>(qi).conjugate();
+    const Eigen::Quaternion<T> wq_j = Eigen::Map<const Eigen::Quaternion<T>>(qj).conjugate();
+    const Eigen::Matrix<T, 3, 1> wt_i = -(wq_i * Eigen::Map<const Eigen::Matrix<T, 3, 1>>(ti));
+    const Eigen::Matrix<T, 3, 1> wt_j = -(wq_j * Eigen::Map<const Eigen::Matrix<T, 3, 1>>(tj));
+    Eigen::Matrix<T, 6, 1> e;
+    optim_internal::EdgeError(z_q, z_t, wt_i.data(), wq_i.coeffs().data(), wt_j.data(), wq_j.coeffs().data(), e.data());
+    Eigen::Matrix<T, 6, 1>::Map(r) = sqrt_info.cast<T>() * e;
+    return true;
+  }
+  Eigen::Quaterniond z_q;
+  Eigen::Vector3d z_t;
+  Eigen::Matrix<double, 6, 6> sqrt_info;
 };
 
 using optim_internal::UnionFind;
@@ -326,9 +347,11 @@ void ErrorRms(const BaParameters& p, const Landmarks& lm, const Intrinsics& K,
 
 // One residual block per observation (header: reprojection, and depth with use_depth_residual);
 // fills the result's observation counts.
-void AddResiduals(const Landmarks& lm, const Intrinsics& K, const std::vector<BaFrameObservations>& frames,
-                  const BundleAdjustmentOptions& options, BaParameters* p, ceres::Problem* problem,
-                  BundleAdjustmentResult* res) {
+std::vector<ceres::ResidualBlockId> AddResiduals(const Landmarks& lm, const Intrinsics& K,
+                                                 const std::vector<BaFrameObservations>& frames,
+                                                 const BundleAdjustmentOptions& options, BaParameters* p,
+                                                 ceres::Problem* problem, BundleAdjustmentResult* res) {
+  std::vector<ceres::ResidualBlockId> ids;
   const double inv_pix = 1.0 / options.pixel_sigma_px;
   auto loss = [&]() -> ceres::LossFunction* {
     return options.huber_scale > 0 ? new ceres::HuberLoss(options.huber_scale) : nullptr;
@@ -345,36 +368,86 @@ void AddResiduals(const Landmarks& lm, const Intrinsics& K, const std::vector<Ba
       if (options.use_depth_residual) {
         const double d = valid ? frames[o.frame].depth_m[o.kp] : 0.0;
         const double inv_sigma_d = valid ? depth_inv_sigma(d) : 0.0;
-        problem->AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionDepthCost, 3, 4, 3, 3>(
-                                      new ReprojectionDepthCost(uv, K, inv_pix, d, inv_sigma_d)),
-                                  loss(), qf, tf, &p->x[3 * l]);
+        ids.push_back(problem->AddResidualBlock(new ceres::AutoDiffCostFunction<ReprojectionDepthCost, 3, 4, 3, 3>(
+                                                    new ReprojectionDepthCost(uv, K, inv_pix, d, inv_sigma_d)),
+                                                loss(), qf, tf, &p->x[3 * l]));
         if (valid) ++res->num_depth_residuals;
       } else {
-        problem->AddResidualBlock(
+        ids.push_back(problem->AddResidualBlock(
             new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, 3, 3>(new ReprojectionCost(uv, K, inv_pix)), loss(),
-            qf, tf, &p->x[3 * l]);
+            qf, tf, &p->x[3 * l]));
       }
       ++res->num_observations;
     }
     res->landmark_num_observations.push_back(static_cast<int>(lm.obs[l].size()));
   }
   res->num_landmarks = static_cast<int>(lm.world.size());
+  return ids;
 }
 
-// Landmarks eliminated first, the optimised frames' poses free but the anchor's; Levenberg-Marquardt.
-void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t anchor, BaParameters* p,
-           ceres::Problem* problem, BundleAdjustmentResult* res) {
+// The observations' cost (robust loss applied) at the current parameters.
+double ObservationCost(ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& ids) {
+  ceres::Problem::EvaluateOptions eo;
+  eo.residual_blocks = ids;
+  eo.apply_loss_function = true;
+  eo.num_threads = 1;
+  double cost = 0;
+  problem->Evaluate(eo, &cost, nullptr, nullptr, nullptr);
+  return cost;
+}
+
+// The priors between two optimised frames (after the observations, so their pose blocks exist).
+void AddPosePriors(const std::vector<PoseGraphEdge>& priors, BaParameters* p, ceres::Problem* problem,
+                   BundleAdjustmentResult* res) {
+  for (size_t k = 0; k < priors.size(); ++k) {
+    const PoseGraphEdge& e = priors[k];
+    const std::string where = "bundle_adjustment.pose_priors[" + std::to_string(k) + "]";
+    if (e.i >= res->optimised.size() || e.j >= res->optimised.size() || e.i == e.j)
+      throw InputError(where, "frames (" + std::to_string(e.i) + ", " + std::to_string(e.j) + ") invalid");
+    const Eigen::Matrix<double, 6, 6> sqrt_info = optim_internal::SqrtInformation(e.information, where);
+    if (!e.j_from_i.translation.allFinite() || !e.j_from_i.rotation.coeffs().allFinite())
+      throw InputError(where, "relative pose is not finite");
+    if (!res->optimised[e.i] || !res->optimised[e.j]) continue;
+    problem->AddResidualBlock(
+        new ceres::AutoDiffCostFunction<PosePriorCost, 6, 4, 3, 4, 3>(new PosePriorCost(e.j_from_i, sqrt_info)),
+        nullptr, &p->q[4 * e.i], &p->t[3 * e.i], &p->q[4 * e.j], &p->t[3 * e.j]);
+    ++res->num_pose_priors;
+  }
+}
+
+// Sum of the priors' chi2 between optimised frames at the given world_from_cam poses.
+double PriorChi2(const std::vector<PoseGraphEdge>& priors, const std::vector<Rigid3d>& world_from_cam,
+                 const std::vector<bool>& optimised) {
+  double sum = 0;
+  for (const PoseGraphEdge& e : priors)
+    if (optimised[e.i] && optimised[e.j]) sum += PoseGraphEdgeChi2(e, world_from_cam[e.i], world_from_cam[e.j]);
+  return sum;
+}
+
+// Quaternion manifolds on the optimised frames' rotations.
+void SetPoseManifolds(const std::vector<bool>& optimised, BaParameters* p, ceres::Problem* problem) {
+  for (size_t f = 0; f < optimised.size(); ++f)
+    if (optimised[f]) problem->SetManifold(&p->q[4 * f], new ceres::EigenQuaternionManifold);
+}
+
+// Landmarks eliminated first, the optimised frames' poses free but the anchor's (all held with
+// poses_fixed: the structure-only solve); Levenberg-Marquardt.
+void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t anchor, bool poses_fixed,
+           BaParameters* p, ceres::Problem* problem, BundleAdjustmentResult* res) {
   const size_t n = res->optimised.size();
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (size_t l = 0; l < num_landmarks; ++l) ordering->AddElementToGroup(&p->x[3 * l], 0);
   for (size_t f = 0; f < n; ++f) {
     if (!res->optimised[f]) continue;
-    problem->SetManifold(&p->q[4 * f], new ceres::EigenQuaternionManifold);
     ordering->AddElementToGroup(&p->q[4 * f], 1);
     ordering->AddElementToGroup(&p->t[3 * f], 1);
+    for (double* block : {&p->q[4 * f], &p->t[3 * f]}) {
+      if (poses_fixed || f == anchor)
+        problem->SetParameterBlockConstant(block);
+      else
+        problem->SetParameterBlockVariable(block);
+    }
   }
-  problem->SetParameterBlockConstant(&p->q[4 * anchor]);
-  problem->SetParameterBlockConstant(&p->t[3 * anchor]);
 
   // Multi-threaded Schur elimination adds the landmark chunks into the reduced camera matrix in
   // scheduling order (ceres_solve.h: one thread unless allowed).
@@ -383,12 +456,12 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t 
   if (so.linear_solver_type == ceres::ITERATIVE_SCHUR) so.preconditioner_type = ceres::SCHUR_JACOBI;
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
-  res->iterations = static_cast<int>(summary.iterations.size());
-  res->initial_cost = summary.initial_cost;
+  res->iterations += static_cast<int>(summary.iterations.size());
+  if (res->full_report.empty()) res->initial_cost = summary.initial_cost;
   res->final_cost = summary.final_cost;
   res->converged = summary.termination_type == ceres::CONVERGENCE;
-  res->brief_report = summary.BriefReport();
-  res->full_report = summary.FullReport();
+  res->brief_report += (res->brief_report.empty() ? "" : "\n") + summary.BriefReport();
+  res->full_report += (res->full_report.empty() ? "" : "\n# joint solve\n") + summary.FullReport();
 }
 
 }  // namespace
@@ -396,7 +469,8 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t 
 BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
                                            const std::vector<BaFrameObservations>& frames,
                                            const std::vector<BaMatchList>& matches,
-                                           const BundleAdjustmentOptions& options) {
+                                           const BundleAdjustmentOptions& options,
+                                           const std::vector<PoseGraphEdge>& pose_priors) {
   options.Check();
   const size_t n = initial.size();
   const std::vector<size_t> offset = CheckFramesAndNumberNodes(K, initial, frames);
@@ -413,9 +487,18 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
   size_t anchor = 0;
   while (anchor < n && !res.optimised[anchor]) ++anchor;
   ceres::Problem problem;
-  AddResiduals(lm, K, frames, options, &p, &problem, &res);
+  const std::vector<ceres::ResidualBlockId> obs_ids = AddResiduals(lm, K, frames, options, &p, &problem, &res);
+  AddPosePriors(pose_priors, &p, &problem, &res);
+  res.prior_chi2_before = PriorChi2(pose_priors, initial, res.optimised);
   if (problem.NumResidualBlocks() > 0) {
-    Solve(options, lm.world.size(), anchor, &p, &problem, &res);
+    SetPoseManifolds(res.optimised, &p, &problem);
+    if (options.structure_first && !obs_ids.empty())
+      Solve(options, lm.world.size(), anchor, /*poses_fixed=*/true, &p, &problem, &res);
+    res.observation_cost_fixed_poses = ObservationCost(&problem, obs_ids);
+    ErrorRms(p, lm, K, frames, options.use_depth_residual, &res.reprojection_rmse_fixed_poses_px,
+             &res.depth_rmse_fixed_poses_m);
+    Solve(options, lm.world.size(), anchor, /*poses_fixed=*/false, &p, &problem, &res);
+    res.observation_cost_after = ObservationCost(&problem, obs_ids);
   } else {
     res.converged = true;
     res.brief_report = "no residuals: nothing to optimise";
@@ -429,6 +512,7 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
                      Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&p.t[3 * f])));
     res.world_from_cam[f] = cw.Inverse();
   }
+  res.prior_chi2_after = PriorChi2(pose_priors, res.world_from_cam, res.optimised);
   res.landmarks_world.resize(lm.world.size());
   for (size_t l = 0; l < lm.world.size(); ++l) res.landmarks_world[l] = Eigen::Vector3d(&p.x[3 * l]);
   return res;

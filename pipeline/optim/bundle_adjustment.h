@@ -19,6 +19,11 @@
 // in one block per observation with one Huber loss (scale huber_scale, in sigma units, over the
 // norm of the 3 values; none when huber_scale == 0). Without use_depth_residual the block has the
 // 2 reprojection values only.
+// Relative-pose priors (optional): edges of the pose graph BA starts from, each adding the pose
+// graph's residual (optim/pose_graph.h, weighted by the edge's information, no robust loss)
+// between two optimised frames, so a few weak or biased tracks cannot bend the trajectory away
+// from what the pairwise fits measured. Priors touching a frame outside the optimised component
+// are left out.
 // Intrinsics (fx, fy, cx, cy) are fixed; keypoints must already be undistorted.
 // Solver: Ceres SPARSE_SCHUR by default (landmarks eliminated first), Levenberg-Marquardt.
 // Gauge: only frames connected to each other through tracks can be refined together: the largest
@@ -42,6 +47,7 @@
 #include "pipeline/core/camera.h"
 #include "pipeline/core/types.h"
 #include "pipeline/optim/linear_solver.h"
+#include "pipeline/optim/pose_graph.h"
 
 namespace recon {
 
@@ -82,6 +88,9 @@ struct BundleAdjustmentOptions {
   double function_tolerance = 1e-8;    // Ceres relative cost-change tolerance; > 0
   double gradient_tolerance = 1e-12;   // Ceres gradient tolerance; > 0
   double parameter_tolerance = 1e-10;  // Ceres relative step tolerance; > 0
+  // First solve the landmarks alone with every pose held at its initial value, then everything:
+  // the observation cost at the initial poses is then a fair "before" (landmarks fitted to them).
+  bool structure_first = false;
 
   // Throws ConfigError(message, "bundle_adjustment.<field>").
   void Check() const;
@@ -109,6 +118,14 @@ struct BundleAdjustmentResult {
   double reprojection_rmse_after_px = 0.0;   // the same after the solve
   double depth_rmse_before_m = 0.0;          // RMS of z_cam - depth over depth residuals
   double depth_rmse_after_m = 0.0;
+  // At the initial poses with the landmarks fitted to them (structure_first; else the initial landmarks):
+  double observation_cost_fixed_poses = 0.0;  // Ceres cost of the observations (robust loss applied)
+  double reprojection_rmse_fixed_poses_px = 0.0;
+  double depth_rmse_fixed_poses_m = 0.0;
+  double observation_cost_after = 0.0;  // the same cost after the joint solve
+  int num_pose_priors = 0;              // relative-pose priors in the problem
+  double prior_chi2_before = 0.0;       // sum of the priors' chi2 at the initial poses
+  double prior_chi2_after = 0.0;        // the same after the solve
   int iterations = 0;
   double initial_cost = 0.0;
   double final_cost = 0.0;
@@ -117,12 +134,14 @@ struct BundleAdjustmentResult {
   std::string full_report;
 };
 
-// initial_world_from_cam and frames are indexed by frame_id_t (same length).
+// initial_world_from_cam and frames are indexed by frame_id_t (same length). pose_priors: see the
+// top of this file (their kind is ignored); a malformed prior throws InputError("bundle_adjustment.pose_priors[k]").
 BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& intrinsics,
                                            const std::vector<Rigid3d>& initial_world_from_cam,
                                            const std::vector<BaFrameObservations>& frames,
                                            const std::vector<BaMatchList>& matches,
-                                           const BundleAdjustmentOptions& options = {});
+                                           const BundleAdjustmentOptions& options = {},
+                                           const std::vector<PoseGraphEdge>& pose_priors = {});
 
 // The fields of BundleAdjustmentOptions (refine_bundle lists them beside its own "enabled").
 template <class V> void Visit(V& v, BundleAdjustmentOptions& o) {
@@ -134,6 +153,7 @@ template <class V> void Visit(V& v, BundleAdjustmentOptions& o) {
   v("min_track_length", o.min_track_length, "frames", "shorter tracks are dropped", Min(2));
   v("conflict_policy", o.conflict_policy, "", "track with two keypoints in one frame", TrackConflictPolicyChoices());
   v("min_depth_m", o.min_depth_m, "m", "observations nearer than this are dropped", Positive());
+  v("structure_first", o.structure_first, "", "solve the landmarks at the initial poses first, then everything");
   VisitCeresControls(v, o, "Ceres iterations", BundleAdjustmentLinearSolverChoices());
 }
 

@@ -11,6 +11,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/optim/ceres_solve.h"
+#include "pipeline/optim/pose_edge_residual.h"
 #include "pipeline/optim/solver_util.h"
 
 namespace recon {
@@ -19,27 +20,7 @@ namespace {
 using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
-// delta = j_from_i * (world_from_i)^-1 * world_from_j; r = [delta.t ; 2 delta.q.vec()].
-template <typename T>
-void EdgeError(const Eigen::Quaterniond& z_q, const Eigen::Vector3d& z_t, const T* ti, const T* qi, const T* tj,
-               const T* qj, T* e) {
-  const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t_i(ti), t_j(tj);
-  const Eigen::Map<const Eigen::Quaternion<T>> q_i(qi), q_j(qj);
-  const Eigen::Quaternion<T> q_i_inv = q_i.conjugate();
-  const Eigen::Quaternion<T> q_ij = q_i_inv * q_j;
-  const Eigen::Matrix<T, 3, 1> t_ij = q_i_inv * (t_j - t_i);
-  const Eigen::Quaternion<T> zq = z_q.cast<T>();
-  Eigen::Quaternion<T> dq = zq * q_ij;
-  const Eigen::Matrix<T, 3, 1> dt = zq * t_ij + z_t.cast<T>();
-  // q and -q are the same rotation: take the representative with w >= 0 so the error is small.
-  const T sign = dq.w() < T(0) ? T(-1) : T(1);
-  e[0] = dt.x();
-  e[1] = dt.y();
-  e[2] = dt.z();
-  e[3] = T(2) * sign * dq.x();
-  e[4] = T(2) * sign * dq.y();
-  e[5] = T(2) * sign * dq.z();
-}
+using optim_internal::EdgeError;
 
 struct EdgeCost {
   EdgeCost(const Rigid3d& j_from_i, const Matrix6d& sqrt_info)
@@ -76,23 +57,8 @@ struct SwitchPriorCost {
   double sqrt_weight;
 };
 
-// sqrt_info with sqrt_info^T sqrt_info = information, for symmetric PSD information (eigen-based,
-// so singular information, e.g. a plane leaving a direction unconstrained, is allowed).
 Matrix6d SqrtInformation(const Matrix6d& info, size_t edge_index) {
-  const std::string where = "pose_graph.edges[" + std::to_string(edge_index) + "]";
-  if (!info.allFinite()) throw InputError(where, "information matrix has non-finite entries");
-  const double scale = std::max(info.cwiseAbs().maxCoeff(), 1e-300);
-  if ((info - info.transpose()).cwiseAbs().maxCoeff() > 1e-9 * scale)
-    throw InputError(where, "information matrix is not symmetric");
-  Eigen::SelfAdjointEigenSolver<Matrix6d> es(0.5 * (info + info.transpose()));
-  const Vector6d ev = es.eigenvalues();
-  if (ev.minCoeff() < -1e-9 * std::max(ev.maxCoeff(), 0.0) || ev.maxCoeff() <= 0.0) {
-    std::ostringstream os;
-    os << "information matrix is not positive semi-definite (eigenvalues " << ev.transpose() << ")";
-    throw InputError(where, os.str());
-  }
-  const Vector6d sq = ev.cwiseMax(0.0).cwiseSqrt();
-  return sq.asDiagonal() * es.eigenvectors().transpose();
+  return optim_internal::SqrtInformation(info, "pose_graph.edges[" + std::to_string(edge_index) + "]");
 }
 
 using optim_internal::UnionFind;

@@ -16,6 +16,7 @@
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/optim/g2o.h"
+#include "pipeline/optim/graph_consistency.h"
 #include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features_options.h"
 #include "stages/filter_correspondences/filter_correspondences_options.h"
@@ -337,36 +338,110 @@ std::vector<BaMatchList> CollectMatches(const RefineInputs& in, const RefineGrap
   return matches;
 }
 
-// The optimised poses: the pose graph's, and bundle adjustment's where it reached the frame.
+// The optimised poses: the pose graph's, and bundle adjustment's where it reached the frame and
+// the refinement check kept it.
 struct Refined {
   PoseGraphResult pg;
+  std::vector<PoseGraphEdge> edges;  // the graph's edges as solved (information calibrated when enabled)
+  std::optional<InformationCalibration> calibration_before, calibration_after;
   BundleAdjustmentResult ba;
   bool ba_ran = false;
+  RefinementCheck ba_check;
   std::vector<Rigid3d> final_poses;
   std::string ceres_report;
 };
+
+// Class of each graph edge for the information calibration: align_pairs' fits, loop closures.
+std::vector<int> EdgeClasses(const RefineGraph& graph) {
+  std::vector<int> c;
+  for (const PairEdge* s : graph.source) c.push_back(s ? 0 : 1);
+  return c;
+}
+const std::vector<std::string>& EdgeClassNames() {
+  static const std::vector<std::string> names = {"pairwise", "loop_closure"};
+  return names;
+}
+
+// The pose graph, and with calibrate_information its information rescaled by the chi2 of the
+// first solve (graph_consistency.h) and solved again.
+void SolvePoseGraph(const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph, Refined* r) {
+  r->edges = graph.edges;
+  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, in.o.pose_graph);
+  r->ceres_report = "# pose graph\n" + r->pg.full_report;
+  if (!in.o.calibrate_information) return;
+  const std::vector<int> classes = EdgeClasses(graph);
+  r->calibration_before = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
+  r->edges = ScaleInformation(r->edges, classes, *r->calibration_before);
+  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, in.o.pose_graph);
+  r->calibration_after = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
+  r->ceres_report += "\n# pose graph, information calibrated\n" + r->pg.full_report;
+}
+
+// Bundle adjustment from the pose graph, with its active edges as relative-pose priors; its poses
+// replace the graph's only when the refinement check (graph_consistency.h) keeps them.
+void RefineByBundleAdjustment(const RefineInputs& in, const std::vector<BaFrameObservations>& obs,
+                              const std::vector<BaMatchList>& matches, Refined* r) {
+  std::vector<PoseGraphEdge> priors;
+  if (in.o.bundle_adjustment.pose_priors)
+    for (size_t g = 0; g < r->edges.size(); ++g)
+      if (r->pg.edges[g].active) priors.push_back(r->edges[g]);
+  r->ba = RunBundleAdjustment(in.index.intrinsics, r->pg.world_from_cam, obs, matches, in.o.bundle_adjustment.solver,
+                              priors);
+  r->ba_ran = true;
+  // A frame BA could not reach keeps its pose-graph pose; the gauge of BA is its first optimised
+  // frame, which is also fixed in the pose graph's solution, so both live in one world frame.
+  std::vector<Rigid3d> refined = r->pg.world_from_cam;
+  int free_frames = -1;  // the anchor is held fixed
+  for (size_t f = 0; f < refined.size(); ++f)
+    if (r->ba.optimised[f] && r->pg.in_main_component[f]) refined[f] = r->ba.world_from_cam[f], ++free_frames;
+  r->ba_check =
+      CheckRefinement(r->edges, r->pg, refined, std::max(free_frames, 0), r->ba, in.o.bundle_adjustment.keep_quantile);
+  if (r->ba_check.accepted) r->final_poses = refined;
+}
 
 Refined Optimise(const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph, const LoopSearch& ls,
                  const FeatureReader& read_features, StageReport* report) {
   Refined r;
   const auto t_pg = std::chrono::steady_clock::now();
-  r.pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, in.o.pose_graph);
+  SolvePoseGraph(in, initial, graph, &r);
   report->manifest.timings_s["pose_graph"] = SecondsSince(t_pg);
-  r.ceres_report = "# pose graph\n" + r.pg.full_report;
   r.final_poses = r.pg.world_from_cam;
   if (!in.o.bundle_adjustment.enabled) return r;
   const auto t_ba = std::chrono::steady_clock::now();
   const std::vector<BaFrameObservations> obs = CollectObservations(in, initial, ls.kf, read_features);
   const std::vector<BaMatchList> matches = CollectMatches(in, graph, r.pg, ls.loops, obs);
-  r.ba = RunBundleAdjustment(in.index.intrinsics, r.pg.world_from_cam, obs, matches, in.o.bundle_adjustment.solver);
-  r.ba_ran = true;
-  // A frame BA could not reach keeps its pose-graph pose; the gauge of BA is its first optimised
-  // frame, which is also fixed in the pose graph's solution, so both live in one world frame.
-  for (size_t f = 0; f < r.final_poses.size(); ++f)
-    if (r.ba.optimised[f] && r.pg.in_main_component[f]) r.final_poses[f] = r.ba.world_from_cam[f];
+  RefineByBundleAdjustment(in, obs, matches, &r);
   r.ceres_report += "\n# bundle adjustment\n" + r.ba.full_report;
   report->manifest.timings_s["bundle_adjustment"] = SecondsSince(t_ba);
   return r;
+}
+
+// refinement.yaml: the information calibration (chi2 per dof before and after) and the BA check.
+std::string FormatRefinementYaml(const Refined& r) {
+  std::string y = "# refine_bundle's consistency figures (pipeline/optim/graph_consistency.h): no ground truth used\n";
+  auto put_cal = [&](const char* key, const std::optional<InformationCalibration>& c) {
+    if (!c) return;
+    y += fmt::format("{}:\n  residual_dof: {:.0f}\n", key, c->residual_dof);
+    for (const EdgeClassCalibration& k : c->classes)
+      y += fmt::format(
+          "  {}: {{edges: {}, chi2: {:.3f}, dof: {:.3f}, chi2_per_dof: {:.4f}, scale: {:.6g}, calibrated: {}}}\n",
+          k.name, k.edges, k.chi2, k.dof, k.ChiPerDof(), k.scale, k.calibrated);
+  };
+  y += fmt::format("information_calibration: {}\n", r.calibration_before ? "enabled" : "disabled");
+  put_cal("before_calibration", r.calibration_before);
+  put_cal("after_calibration", r.calibration_after);
+  if (r.ba_ran) {
+    const RefinementCheck& c = r.ba_check;
+    y += fmt::format(
+        "bundle_adjustment:\n  kept: {}\n  pose_priors: {}\n  edge_chi2_pose_graph: {:.3f}\n  edge_chi2_refined: "
+        "{:.3f}\n  chi2_increase_bound: {:.3f}\n  free_frames: {}\n  reprojection_rmse_before_px: {:.4f}\n  "
+        "reprojection_rmse_after_px: {:.4f}\n  observation_cost_before: {:.4f}\n  observation_cost_after: {:.4f}\n  "
+        "reason: \"{}\"\n",
+        c.accepted, r.ba.num_pose_priors, c.edge_chi2_graph, c.edge_chi2_refined, c.bound, c.free_frames,
+        c.reprojection_before_px, c.reprojection_after_px, c.observation_cost_before, c.observation_cost_after,
+        c.reason);
+  }
+  return y;
 }
 
 // trajectory.tum, trajectory_pose_graph.tum, graph.g2o, ceres_report.txt, loops.tsv, frames.tsv,
@@ -393,11 +468,12 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
   put("trajectory_pose_graph.tum", FormatTumTrajectory(ToTrajectory(in.index, frames, r.pg.world_from_cam),
                                                        "pose graph only, session " + ctx.session->name));
   // Loops as solved (switched-off ones left out, switch weights applied): a re-solve agrees.
-  const std::vector<PoseGraphEdge> solved = EdgesAsSolved(graph.edges, r.pg.edges);
+  const std::vector<PoseGraphEdge> solved = EdgesAsSolved(r.edges, r.pg.edges);
   put("graph.g2o", FormatG2o(r.final_poses, solved, static_cast<frame_id_t>(frames.front())));
   put("graph_ceres.g2o", FormatG2o(r.final_poses, solved, 0, {.header_and_loop_marks = false, .fix = false}));
   put("ceres_report.txt", r.ceres_report);
   put("loops.tsv", FormatLoopsTsv(ls.loops, r.pg, in.index));
+  put("refinement.yaml", FormatRefinementYaml(r));
   std::string ft = "# frame\ttimestamp_s\tin_optimised_component\tba_optimised\n";
   for (int f : frames)
     ft += fmt::format("{}\t{:.6f}\t{}\t{}\n", f, in.index.frames[f].timestamp_ns * 1e-9, in_component[f] ? 1 : 0,
@@ -432,21 +508,25 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
       active_loops);
   if (!disconnected.empty()) sum += fmt::format(", {} frames disconnected", disconnected.size());
   if (r.ba_ran)
-    sum += fmt::format("; BA {} landmarks, reprojection {:.2f} -> {:.2f} px", r.ba.num_landmarks,
-                       r.ba.reprojection_rmse_before_px, r.ba.reprojection_rmse_after_px);
+    sum += fmt::format("; BA {} landmarks, reprojection {:.2f} -> {:.2f} px, {}", r.ba.num_landmarks,
+                       r.ba_check.reprojection_before_px, r.ba_check.reprojection_after_px,
+                       r.ba_check.accepted ? "kept" : "rejected (pose graph kept)");
+  if (r.calibration_after)
+    for (const EdgeClassCalibration& c : r.calibration_before->classes)
+      if (c.calibrated) sum += fmt::format("; {} chi2/dof {:.1f} -> 1", c.name, c.ChiPerDof());
 }
 
 // Odometry, pose graph and final trajectories against the reference poses (when listed).
 void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPoses& initial, const Refined& r,
               StageReport* report) {
   const std::vector<int>& frames = initial.frames;
-  const EvaluationOutcome ev =
-      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(in.frames_dir),
-                               {{"odometry", "odometry", ToTrajectory(in.index, frames, initial.world_from_cam)},
-                                {"pose_graph", "pose graph", ToTrajectory(in.index, frames, r.pg.world_from_cam)},
-                                {"final", std::string("final (") + (r.ba_ran ? "pose graph + BA" : "pose graph") + ")",
-                                 ToTrajectory(in.index, frames, r.final_poses)}},
-                               in.o.evaluation, &report->manifest.outputs);
+  const EvaluationOutcome ev = WriteEvaluationArtifacts(
+      ctx.stage_dir, ReadListedReference(in.frames_dir),
+      {{"odometry", "odometry", ToTrajectory(in.index, frames, initial.world_from_cam)},
+       {"pose_graph", "pose graph", ToTrajectory(in.index, frames, r.pg.world_from_cam)},
+       {"final", std::string("final (") + (r.ba_ran && r.ba_check.accepted ? "pose graph + BA" : "pose graph") + ")",
+        ToTrajectory(in.index, frames, r.final_poses)}},
+      in.o.evaluation, &report->manifest.outputs);
   if (ev.evaluated)
     report->summary += fmt::format("; ATE RMSE odometry {:.2f} cm, pose graph {:.2f} cm, final {:.2f} cm",
                                    ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100,

@@ -20,7 +20,10 @@
 //    weighted by its 6x6 information; initial poses = the odometry; first frame fixed.
 // 3. Bundle adjustment (optional, pipeline/optim/bundle_adjustment.h): tracks from the kept
 //    matches of every aligned pair and active loop, reprojection + depth residuals, Huber loss,
-//    sparse Schur; initial poses = the pose graph's.
+//    sparse Schur; initial poses = the pose graph's, its active edges as relative-pose priors. The
+//    graph's information is first calibrated from its own chi2 (calibrate_information), and BA's
+//    poses are kept only when they stay within the graph's uncertainty and lower the reprojection
+//    error (pipeline/optim/graph_consistency.h; refinement.yaml and the summary say which).
 // Artifacts (in <workspace>/<session>/50_refined/):
 //   trajectory.tum              refined poses (after BA when enabled, else pose graph), camera-to-
 //                               world, world = first frame's camera, source timestamps; every
@@ -35,6 +38,7 @@
 //                               matches, kept, S, valid pairs, decision and reason; with the
 //                               pose-graph switch and chi2 of accepted ones
 //   frames.tsv                  frame id, timestamp, in the optimised component (1/0)
+//   refinement.yaml             edge chi2 per dof before/after the calibration, the BA check
 //   metrics.json / metrics.txt  with reference poses: ATE/RPE of odometry, pose graph and final
 //   trajectory_top.png, ate_error.png  final trajectory vs reference
 //   manifest.yaml               written last
@@ -75,10 +79,13 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   o.depth_sigma_coeff_per_m = 5e-3;
   o.depth_sigma_min_m = 0.01;
   o.huber_scale = 1.0;
+  o.structure_first = true;  // the refinement check compares against landmarks fitted at the graph's poses
   return o;
 }
 struct BundleAdjustmentStageOptions {
   bool enabled = true;
+  bool pose_priors = true;      // the pose graph's active edges as relative-pose priors in BA
+  double keep_quantile = 0.99;  // BA kept when its edge-chi2 increase is under this chi2 quantile; 1 = always kept
   BundleAdjustmentOptions solver = StageBundleAdjustmentDefaults();
 };
 
@@ -92,6 +99,7 @@ inline Choices<WindowEdges> WindowEdgesChoices() {
 struct RefineBundleOptions {
   LoopDetectionOptions loops;
   WindowEdges window_edges = WindowEdges::kRobust;
+  bool calibrate_information = true;  // rescale edge information by the first solve's chi2 per dof, then re-solve
   PoseGraphOptions pose_graph;
   BundleAdjustmentStageOptions bundle_adjustment;
   TrajectoryMetricsOptions evaluation;
@@ -113,12 +121,17 @@ template <class V> void Visit(V& v, LoopDetectionOptions& o) {
 }
 template <class V> void Visit(V& v, BundleAdjustmentStageOptions& s) {
   v("enabled", s.enabled, "", "run bundle adjustment after the pose graph");
+  v("pose_priors", s.pose_priors, "", "the pose graph's active edges as relative-pose priors");
+  v("keep_quantile", s.keep_quantile, "", "BA kept when its edge-chi2 increase is under this quantile (1 = always)",
+    Range(0.5, 1));
   Visit(v, s.solver);
 }
 template <class V> void Visit(V& v, RefineBundleOptions& o) {
   v.Section("loops", o.loops, "loop closures by place recognition (seed 004)");
   v("window_edges", o.window_edges, "", "non-consecutive align_pairs edges: robust (as loops) or trusted (as odometry)",
     WindowEdgesChoices());
+  v("calibrate_information", o.calibrate_information, "",
+    "rescale each edge class's information so its chi2 matches its dof, then re-solve");
   v.Section("pose_graph", o.pose_graph, "Ceres pose graph (seed 001 global relaxation)");
   v.Section("bundle_adjustment", o.bundle_adjustment, "RGB-D bundle adjustment after the pose graph");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
