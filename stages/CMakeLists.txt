@@ -3,7 +3,7 @@
 # a stage that reads another's options includes its header-only stages/<stage>/<stage>_options.h):
 set(extract_frames_DEPS         recon_sources)
 set(cache_features_DEPS         recon_features)
-set(filter_correspondences_DEPS recon_correspondence)
+set(filter_correspondences_DEPS recon_correspondence recon_registration)  # align_pairs_options.h: its fallback
 set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_features)
 set(refine_bundle_DEPS          recon_optim recon_retrieval recon_eval fmt::fmt recon_features recon_correspondence)
 set(fuse_map_DEPS               recon_fusion recon_eval opencv_imgproc)

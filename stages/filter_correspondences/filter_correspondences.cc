@@ -21,17 +21,27 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/png_fast_write.h"
+#include "stages/align_pairs/align_pairs_options.h"
 
 namespace recon {
 namespace {
 
 constexpr StageId kStage = StageId::kFilterCorrespondences;
 
+// With align_pairs' fallback "icp" a consecutive pair whose features fail is aligned there by
+// depth alone (textureless scenes: the fr3 cabinet), and align_pairs fails the session when too
+// many pairs stay failed after that; here too many failed pairs are then only reported.
+bool FailedPairsRescuedDownstream(const JobSpec& job) {
+  return AlignPairsOptionsFromJob(job).fallback == OdometryFallback::kIcp;
+}
+
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
   FilterCorrespondencesOptions o = FilterCorrespondencesOptionsFromJob(*ctx.job);
-  p.config_hash =
-      ConfigHash(Identity(kStage).name, OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed), *ctx.session);
+  p.config_hash = ConfigHash(Identity(kStage).name,
+                             OptionsToYaml(o) + "\nseed=" + std::to_string(ctx.job->job.seed) +
+                                 (FailedPairsRescuedDownstream(*ctx.job) ? "\nfailed pairs: align_pairs icp" : ""),
+                             *ctx.session);
   return p;
 }
 
@@ -428,7 +438,11 @@ StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& b
                        q.Precision(), q.Recall());
   if (!dropped.empty()) sum << "; laser frames: " << dropped.size() << " pinhole steps skipped";
   report.summary = sum.str();
-  FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
+  if (!FailedPairsRescuedDownstream(*ctx.job))
+    FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
+  else if (np > 0 && tot.failed > o.max_failed_fraction * np)
+    report.summary +=
+        fmt::format("; {} of {} pairs failed: left to align_pairs' depth-only fallback (icp)", tot.failed, np);
   return report;
 }
 
