@@ -270,6 +270,7 @@ stages:
         normalise_by_all: false               # boolean; divide by all pairs instead of the valid ones
         accept_threshold: 0.5                 # number, in [0, 1]; same place when S >= this
     window_edges: robust                      # string, one of robust|trusted; non-consecutive align_pairs edges: robust (as loops) or trusted (as odometry)
+    calibrate_information: true               # boolean; rescale each edge class's information so its chi2 matches its dof, then re-solve
     pose_graph:                               # Ceres pose graph (seed 001 global relaxation)
       robust_loss: huber                      # string, one of huber|cauchy|none; loss on loop edges
       loss_scale: 3.0                         # number, > 0; robust loss scale (Mahalanobis distance)
@@ -290,6 +291,8 @@ stages:
       parameter_tolerance: 1e-12              # number, > 0; Ceres relative step tolerance
     bundle_adjustment:                        # RGB-D bundle adjustment after the pose graph
       enabled: true                           # boolean; run bundle adjustment after the pose graph
+      pose_priors: true                       # boolean; the pose graph's active edges as relative-pose priors
+      keep_quantile: 0.99                     # number, in [0.5, 1]; BA kept when its edge-chi2 increase is under this quantile (1 = always)
       pixel_sigma_px: 1.0                     # number, px, > 0; keypoint position noise
       depth_sigma_coeff_per_m: 0.005          # number, 1/m, >= 0; depth sigma = coeff * z^2
       depth_sigma_min_m: 0.01                 # number, m, > 0; floor of the depth sigma
@@ -298,6 +301,7 @@ stages:
       min_track_length: 2                     # integer, frames, >= 2; shorter tracks are dropped
       conflict_policy: drop                   # string, one of drop|prune; track with two keypoints in one frame
       min_depth_m: 0.05                       # number, m, > 0; observations nearer than this are dropped
+      structure_first: true                   # boolean; solve the landmarks at the initial poses first, then everything
       max_iterations: 50                      # integer, >= 1; Ceres iterations
       num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
       allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)

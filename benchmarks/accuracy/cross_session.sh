@@ -16,22 +16,26 @@ run cross_session_fixed --set stages.align_pairs.sensor_estimate.colour_readout=
   --set stages.align_pairs.sensor_estimate.depth_noise=fixed --set stages.align_pairs.sensor_estimate.depth_readout=fixed
 /usr/bin/python3 - <<'PY'
 import json, os, glob, yaml
-print("| session | sensor model | readout ms | depth noise 1/m | odometry ATE cm | pose graph cm | final cm | RPE rot/frame deg (odometry, final) |")
-print("|---|---|---|---|---|---|---|---|")
+print("| session | sensor model | readout ms | depth noise 1/m | odometry ATE cm | pose graph cm | final cm | BA | RPE rot/frame deg (odometry, final) |")
+print("|---|---|---|---|---|---|---|---|---|")
 for ws, label in (("cross_session_estimated", "estimated"), ("cross_session_fixed", "generic defaults")):
     for sdir in sorted(glob.glob(f"workspace/{ws}/*/")):
         name = os.path.basename(sdir.rstrip("/"))
+        if not os.path.exists(os.path.join(sdir, "job.resolved.yaml")): continue  # the workspace's report/
         est = os.path.join(sdir, "40_pairwise/sensor_estimate.yaml")
         met = os.path.join(sdir, "50_refined/metrics.json")
         if not os.path.exists(met):
-            print(f"| {name} | {label} | | | failed or no reference | | | |"); continue
+            print(f"| {name} | {label} | | | failed or no reference | | | | |"); continue
         e = yaml.safe_load(open(est)) if os.path.exists(est) else {}
         m = json.load(open(met))
         def ate(k): return m.get(k, {}).get("ate", {}).get("trans_m", {}).get("rmse")
         def rot(k): return m.get(k, {}).get("rpe_frames", {}).get("rot_deg", {}).get("rmse")
         f = lambda v, s=100: "-" if v is None else f"{v * s:.2f}"
         r = e.get("colour_readout_s", {}); n = e.get("depth_sigma_coeff_per_m", {})
+        rf = os.path.join(sdir, "50_refined/refinement.yaml")  # refine_bundle's check (graph_consistency.h)
+        ba = (yaml.safe_load(open(rf)) or {}).get("bundle_adjustment", {}) if os.path.exists(rf) else {}
+        ba_s = "-" if not ba else ("kept" if ba.get("kept") else "rejected")
         print(f"| {name} | {label} | {f(r.get('value'), 1e3)}{'' if r.get('estimated') else ' (kept)'} | "
               f"{n.get('value', 0):.4f}{'' if n.get('estimated') else ' (kept)'} | {f(ate('odometry'))} | "
-              f"{f(ate('pose_graph'))} | {f(ate('final'))} | {f(rot('odometry'), 1)}, {f(rot('final'), 1)} |")
+              f"{f(ate('pose_graph'))} | {f(ate('final'))} | {ba_s} | {f(rot('odometry'), 1)}, {f(rot('final'), 1)} |")
 PY

@@ -512,8 +512,12 @@ void WriteRefined(const StageContext& ctx, const RefineInputs& in, const Initial
                        r.ba_check.reprojection_before_px, r.ba_check.reprojection_after_px,
                        r.ba_check.accepted ? "kept" : "rejected (pose graph kept)");
   if (r.calibration_after)
-    for (const EdgeClassCalibration& c : r.calibration_before->classes)
-      if (c.calibrated) sum += fmt::format("; {} chi2/dof {:.1f} -> 1", c.name, c.ChiPerDof());
+    for (size_t k = 0; k < r.calibration_before->classes.size(); ++k) {
+      const EdgeClassCalibration& c = r.calibration_before->classes[k];
+      if (c.calibrated)
+        sum += fmt::format("; {} chi2/dof {:.2f} -> {:.2f}", c.name, c.ChiPerDof(),
+                           r.calibration_after->classes[k].ChiPerDof());
+    }
 }
 
 // Odometry, pose graph and final trajectories against the reference poses (when listed).

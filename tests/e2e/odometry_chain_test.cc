@@ -146,11 +146,19 @@ TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
   EXPECT_FALSE(edges[0].ok);
   EXPECT_EQ(edges[0].reason, "too_few_matches");
   EXPECT_NE(testing::ReadText(d / "ws/s/40_pairwise/trajectory.tum").find("bridged: frame 1"), std::string::npos);
-  // With the default threshold the same failures fail the stage: exit 1, no manifest.
+  // With the default threshold and no depth-only fallback downstream the same failures fail the
+  // stage: exit 1, no manifest.
   const std::string job2 = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
-                                    "  filter_correspondences: {filters: {min_matches: 100000}}\n");
+                                    "  filter_correspondences: {filters: {min_matches: 100000}}\n"
+                                    "  align_pairs: {fallback: constant_velocity}\n");
   EXPECT_EQ(Recon("run " + job2 + " --until align_pairs --quiet", &out), 1) << out;
   EXPECT_FALSE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+  // With align_pairs' default icp fallback they are left to it: the stage completes and says so.
+  const std::string job3 = WriteJob(d, "{preset: far, trajectory: trail, num_frames: 3}",
+                                    "  filter_correspondences: {filters: {min_matches: 100000}}\n");
+  EXPECT_EQ(Recon("run " + job3 + " --until filter_correspondences", &out), 0) << out;
+  EXPECT_TRUE(FileExists(d / "ws/s/30_correspondences/manifest.yaml"));
+  EXPECT_NE(out.find("left to align_pairs' depth-only fallback"), std::string::npos) << out;
 }
 
 TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {

@@ -98,7 +98,10 @@ TEST(RefineBundle, SyntheticLoopIsClosedAndBeatsOdometry) {
   int loop_edges = 0;
   for (const auto& e : g.edges) loop_edges += e.kind == PoseGraphEdge::kLoop;
   const Manifest m = ReadManifest(dir);
-  EXPECT_EQ(loop_edges, m.counts.at("loops_accepted"));
+  // graph.g2o holds the loop-kind edges the solve kept active (loops and robust window edges).
+  EXPECT_EQ(loop_edges,
+            m.counts.at("loops_active") + m.counts.at("window_edges") - m.counts.at("window_edges_inactive"));
+  EXPECT_LE(m.counts.at("loops_active"), m.counts.at("loops_accepted"));
   EXPECT_GT(m.counts.at("loops_active"), 0);
   EXPECT_NE(testing::ReadText(dir + "/ceres_report.txt").find("# bundle adjustment"), std::string::npos);
   EXPECT_EQ(m.counts.at("frames_disconnected"), 0);
