@@ -22,8 +22,8 @@
 //    matches of every aligned pair and active loop, reprojection + depth residuals, Huber loss,
 //    sparse Schur; initial poses = the pose graph's, its active edges as relative-pose priors. The
 //    graph's information is first calibrated from its own chi2 (calibrate_information), and BA's
-//    poses are kept only when they stay within the graph's uncertainty and lower the reprojection
-//    error (pipeline/optim/graph_consistency.h; refinement.yaml and the summary say which).
+//    poses are kept only when they stay within the graph's uncertainty and lower its robust observation
+//    cost (pipeline/optim/graph_consistency.h; refinement.yaml and the summary say which).
 // Artifacts (in <workspace>/<session>/50_refined/):
 //   trajectory.tum              refined poses (after BA when enabled, else pose graph), camera-to-
 //                               world, world = first frame's camera, source timestamps; every
