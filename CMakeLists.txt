@@ -68,6 +68,13 @@ recon_module(optim     DEPS recon_core recon_io recon_config recon_registration 
 recon_module(fusion    DEPS recon_core recon_io recon_config fmt::fmt)
 recon_module(eval      DEPS recon_core recon_io recon_config fmt::fmt opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
 recon_module(stage     DEPS recon_core recon_io recon_config)
+# The manifest records the library versions in clear (pipeline/io/manifest.cc, ToolVersions).
+set(recon_pcl_version none)
+if(RECON_WITH_PCL)
+  set(recon_pcl_version ${PCL_VERSION})
+endif()
+set_property(SOURCE pipeline/io/manifest.cc APPEND PROPERTY COMPILE_DEFINITIONS
+             RECON_CERES_VERSION="${Ceres_VERSION}" RECON_PCL_VERSION="${recon_pcl_version}")
 if(RECON_WITH_PCL AND TARGET recon_registration)
   target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})

@@ -1,9 +1,9 @@
-# Front door: make run | test | build | setup | bench | defaults | clean (calls cmake and ctest).
+# Front door: make run | test | build | setup | bench | reproduce | install | defaults | clean (calls cmake and ctest).
 BUILD ?= build
 JOBS  ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: setup configure build test test-scalar run bench bench-peers defaults clean format format-check fuzz fuzz-build test-sanitize
+.PHONY: setup configure build test test-scalar run bench bench-peers reproduce install defaults clean format format-check fuzz fuzz-build test-sanitize
 
 setup:
 	bash scripts/install-deps
@@ -33,6 +33,16 @@ run: build
 
 bench: build
 	bash benchmarks/run_all.sh $(BUILD)
+
+# The papers' tables (config/experiments) into workspace/reproduce/, with README.md: our rows beside
+# the published ones and the command of each table.
+reproduce: build
+	bash benchmarks/accuracy/reproduce.sh $(BUILD) $(JOBS)
+
+# recon and the stage executables into $(PREFIX)/bin, config/ into $(PREFIX)/share/rgbd-recon/config.
+PREFIX ?= /usr/local
+install: build
+	cmake --install $(BUILD) --prefix $(PREFIX)
 
 bench-peers: build
 	bash scripts/install-deps --peers

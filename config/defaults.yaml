@@ -8,6 +8,7 @@ job:
   threads: 0                                  # integer, threads, >= 0; OpenMP threads per stage, 0 = all cores
   seed: 42                                    # integer; seed of every random generator, mixed with frame/pair ids
   depth_cache_mb: 1024                        # integer, MB, >= 0; decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)
+  sessions_at_once: 0                         # integer, sessions, >= 0; sessions run side by side within the job.threads budget (results unchanged); 0 = auto: as many as there are threads and sessions, 1 = one after another
   slurm:                                      # cluster submission with recon run --executor slurm (no artifact depends on it)
     partition: ""                             # string; sbatch --partition; empty = the cluster's default
     account: ""                               # string; sbatch --account; empty = the user's default

@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 
+#include "apps/cli/help.h"
 #include "apps/cli/process_setup.h"
 #include "pipeline/core/error.h"
 #include "pipeline/driver/defaults_yaml.h"
@@ -36,7 +37,8 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
     app->add_option("job", a->job_file, "job file (YAML)")->required();
   else
     app->add_option("--job", a->job_file, "job file (YAML)")->required();
-  app->add_option("--session", a->run.sessions, "run only these sessions (repeatable; default all)");
+  app->add_option("--session,--sessions", a->run.sessions,
+                  "run only these sessions: names or globs such as 'tum_*' (repeatable; default all)");
   app->add_option("--set", a->sets, "override a job key: stages.extract_frames.max_frames=10 (repeatable)");
   app->add_flag("--force", a->run.force, "rerun even when up to date");
   app->add_option("--threads", a->run.threads, "OpenMP threads (default: job.threads; 0 = all cores)")
@@ -105,7 +107,11 @@ int Parse(CLI::App* app, int argc, char** argv) {
 
 StageId StageNamed(const std::string& name, const char* flag) {
   const std::optional<StageId> id = FindStageId(name);
-  if (!id) throw ConfigError("unknown stage '" + name + "'", flag);
+  if (!id) {
+    std::string list;
+    for (const std::string& n : StageNames()) list += (list.empty() ? "" : ", ") + n;
+    throw ConfigError("unknown stage '" + name + "'; stages: " + list, flag);
+  }
   return *id;
 }
 
@@ -241,7 +247,7 @@ int StageMain(StageId stage, int argc, char** argv) {
 int ReconMain(int argc, char** argv) {
   CheckCpuSupportsBuild();
   PreferPassiveOpenMpWait(argv);
-  CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)"};
+  CLI::App app{"recon: rgbd-recon driver (stages run in order over on-disk artifacts)", "recon"};
   app.set_version_flag("--version", std::string("rgbd-recon ") + RECON_VERSION);
   app.require_subcommand(1);
   CommonArgs run_args, status_args, cancel_args, report_args, verify_args;
@@ -252,6 +258,9 @@ int ReconMain(int argc, char** argv) {
   run->add_option("--until", until, "last stage to run");
   run->add_option("--from", from, "first stage to run (earlier ones must be complete)");
   run->add_option("--only", only, "run just this stage");
+  run->add_option("--sessions-at-once", run_args.run.sessions_at_once,
+                  "sessions run side by side within the thread budget (= job.sessions_at_once; 0 = auto)")
+      ->check(CLI::NonNegativeNumber);
   CLI::App* status = app.add_subcommand("status", "list each stage as up to date, stale (and why) or missing");
   AddCommon(status, &status_args, true);
   AddExecutorFlags(run, &exec_args);
@@ -277,6 +286,15 @@ int ReconMain(int argc, char** argv) {
   eval->add_flag("--sim3", eval_opts.with_scale, "align in Sim(3)");
   CLI::App* defaults = app.add_subcommand("defaults", "print every job key with default, unit and meaning");
   CLI::App* stages = app.add_subcommand("stages", "list the stages, their folders, executables and what they do");
+  std::string help_topic, shell;
+  CLI::App* help = app.add_subcommand("help", "this overview, or a page: recon help TOPIC | COMMAND");
+  help->add_option("topic", help_topic, "stages, job, artifacts, sessions, exit-codes, or a command");
+  CLI::App* completion = app.add_subcommand("completion", "print a shell completion script (bash)");
+  completion->add_option("shell", shell, "bash")->required()->check(CLI::IsMember({"bash"}));
+  if (const std::string unknown = UnknownSubcommand(app, argc, argv); !unknown.empty()) {
+    std::fprintf(stderr, "error: %s\n", unknown.c_str());
+    return kExitUsage;
+  }
   if (const int rc = Parse(&app, argc, argv); rc >= 0) return rc;
   ApplyAliases(&run_args, AllStageDefs());
   ApplyAliases(&status_args, AllStageDefs());
@@ -293,6 +311,14 @@ int ReconMain(int argc, char** argv) {
       return kExitOk;
     }
     if (stages->parsed()) return PrintStages();
+    if (help->parsed()) {
+      std::fputs(HelpPage(app, help_topic).c_str(), stdout);
+      return kExitOk;
+    }
+    if (completion->parsed()) {
+      std::fputs(BashCompletion(app).c_str(), stdout);
+      return kExitOk;
+    }
     if (status->parsed()) return PrintStatus(status_args);
     if (cancel->parsed()) return CancelSubmitted(cancel_args);
     if (report->parsed()) return PrintReport(report_args);

@@ -3,6 +3,7 @@
 # a synthetic scene at 2.5 / 1.5 / 0.8 m and a real session at a similar depth), plus what the paper
 # lacked: precision and recall after each filter against the reference poses, and time per pair.
 #   benchmarks/accuracy/paper_table.sh [BUILD=build]     (runs the experiments first)
+#   WORKSPACE=workspace/reproduce benchmarks/accuracy/paper_table.sh   (workspaces under that folder)
 #   FORCE=1 benchmarks/accuracy/paper_table.sh            (reruns filter_correspondences even when up
 #                                                          to date, for fresh timings)
 # Table 1 (stats.csv, medians over the session's consecutive pairs): SURF matches, after angle,
@@ -15,18 +16,20 @@ set -euo pipefail
 build=${1:-build}
 cd "$(dirname "$0")/../.."
 scenes=(far middle near)
+ws_root=${WORKSPACE:-workspace}
 for scene in "${scenes[@]}"; do
   job=config/experiments/paper_$scene.yaml
-  "$build/bin/recon" run "$job" --until filter_correspondences --quiet >/dev/null
+  ws=(--set "job.workspace=$PWD/$ws_root/paper_$scene")
+  "$build/bin/recon" run "$job" "${ws[@]}" --until filter_correspondences --quiet >/dev/null
   if [ "${FORCE:-0}" = 1 ]; then
-    "$build/bin/recon" run "$job" --only filter_correspondences --force --quiet >/dev/null
+    "$build/bin/recon" run "$job" "${ws[@]}" --only filter_correspondences --force --quiet >/dev/null
   fi
 done
 
 printf '| experiment | session | pairs | SURF matches | after angle | 3-D pairs | after 3 filters | filters ms/pair (median) |\n'
 printf '|---|---|---|---|---|---|---|---|\n'
 for scene in "${scenes[@]}"; do
-  for stats in workspace/paper_$scene/*/30_correspondences/stats.csv; do
+  for stats in $ws_root/paper_$scene/*/30_correspondences/stats.csv; do
     session=$(basename "$(dirname "$(dirname "$stats")")")
     awk -F, -v scene="$scene" -v session="$session" '
       NR == 1 { for (i = 1; i <= NF; ++i) col[$i] = i; next }
@@ -43,7 +46,7 @@ echo
 printf '| experiment | session | checked matches | true | step | kept | precision | recall | removed true | removed false |\n'
 printf '|---|---|---|---|---|---|---|---|---|---|\n'
 for scene in "${scenes[@]}"; do
-  for quality in workspace/paper_$scene/*/30_correspondences/quality.csv; do
+  for quality in $ws_root/paper_$scene/*/30_correspondences/quality.csv; do
     [ -f "$quality" ] || continue
     session=$(basename "$(dirname "$(dirname "$quality")")")
     awk -F, -v scene="$scene" -v session="$session" '

@@ -4,18 +4,21 @@
 # refine_bundle and prints one table of ATE RMSE for odometry only, pose graph, and pose graph +
 # bundle adjustment, with the loop counts, from each session's 50_refined/metrics.json + manifest.
 #   bash benchmarks/accuracy/slam6d_table.sh [BUILD=build] [THREADS=2]
+#   WORKSPACE=workspace/reproduce bash benchmarks/accuracy/slam6d_table.sh   (workspaces under that folder)
 set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
 cd "$(dirname "$0")/../.."
+ws_root=${WORKSPACE:-workspace}
 printf '| scenario | session | frames | loops accepted / active | ATE odometry (cm) | pose graph (cm) | PG + BA (cm) | refine_bundle s |\n'
 printf '|---|---|---|---|---|---|---|---|\n'
 for job in config/experiments/slam6d_*.yaml; do
   scenario=$(basename "$job" .yaml)
   scenario=${scenario#slam6d_}
-  "$build/bin/recon" run "$job" --until refine_bundle --threads "$threads" --quiet >/dev/null 2>&1 ||
+  ws=$ws_root/$(basename "$job" .yaml)
+  "$build/bin/recon" run "$job" --set "job.workspace=$PWD/$ws" --until refine_bundle --threads "$threads" --quiet \
+    >/dev/null 2>&1 ||
     echo "| $scenario | (run failed: $build/bin/recon run $job --until refine_bundle) | | | | | | |"
-  ws=workspace/$(basename "$job" .yaml)
   for dir in "$ws"/*/50_refined; do
     [ -f "$dir/manifest.yaml" ] || continue
     /usr/bin/python3 - "$scenario" "$dir" <<'PY'

@@ -142,8 +142,10 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
     throw ConfigError("missing (the session folder)", key + ".path", file, s.line);
   }  // synthetic without a path: rendered into <workspace>/<session>/00_source (set by LoadJob)
   if (const YAML::Node o = n["optional"]) s.optional = r.Parse<bool>(o, key + ".optional");
+  // Missing input data, not a malformed job: exit 3 (README), still naming the job's key and line.
   if (!IsRenderedSource(s.source) && !DirExists(s.path) && !s.optional)
-    throw ConfigError("session folder '" + s.path + "' does not exist", key + ".path", file, YamlLine(n["path"]));
+    throw InputError(s.path, "session folder does not exist (" + file + ":" + std::to_string(YamlLine(n["path"])) +
+                                 ": key '" + key + ".path'; optional: true skips a missing folder)");
   if (const YAML::Node c = n["camera"]) s.camera = ParseCamera(c, key, file);
   if (const YAML::Node d = n["depth_scale"]) {
     s.depth_scale = r.Parse<double>(d, key + ".depth_scale");

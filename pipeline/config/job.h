@@ -59,6 +59,7 @@ struct JobOptions {
   int threads = 0;                      // OpenMP threads for every stage, 0 = all cores
   int64_t seed = 42;                    // seed of every random generator (mixed with item ids)
   int depth_cache_mb = 1024;            // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
+  int sessions_at_once = 0;             // sessions run side by side, sharing `threads`; 0 = auto (driver/job_runner.h)
   SlurmOptions slurm;                   // only for --executor slurm
 };
 template <class V> void Visit(V& v, JobOptions& o) {
@@ -68,6 +69,10 @@ template <class V> void Visit(V& v, JobOptions& o) {
   v("seed", o.seed, "", "seed of every random generator, mixed with frame/pair ids");
   v("depth_cache_mb", o.depth_cache_mb, "MB",
     "decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)", Min(0));
+  v("sessions_at_once", o.sessions_at_once, "sessions",
+    "sessions run side by side within the job.threads budget (results unchanged); 0 = auto: as many as there are "
+    "threads and sessions, 1 = one after another",
+    Min(0));
   v.Section("slurm", o.slurm, "cluster submission with recon run --executor slurm (no artifact depends on it)");
 }
 

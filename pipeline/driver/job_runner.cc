@@ -2,8 +2,14 @@
 
 #include <omp.h>
 
+#include <fnmatch.h>
+
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <exception>
+#include <mutex>
+#include <thread>
 
 #include "pipeline/core/error.h"
 #include "pipeline/driver/stage_list.h"
@@ -63,15 +69,19 @@ void WriteResolvedJob(const JobSpec& job, const SessionSpec& session) {
 
 std::vector<const SessionSpec*> SelectSessions(const JobSpec& job, const std::vector<std::string>& names) {
   std::vector<const SessionSpec*> out;
-  if (names.empty()) {
-    for (const auto& s : job.sessions) out.push_back(&s);
-    return out;
-  }
+  std::vector<bool> chosen(job.sessions.size(), false);
   for (const auto& n : names) {
-    const SessionSpec* s = job.FindSession(n);
-    if (!s) throw ConfigError("no session named '" + n + "' in the job", "--session", job.file);
-    out.push_back(s);
+    bool any = false;
+    for (size_t i = 0; i < job.sessions.size(); ++i)
+      if (job.sessions[i].name == n || fnmatch(n.c_str(), job.sessions[i].name.c_str(), 0) == 0) any = chosen[i] = true;
+    if (!any) {
+      std::string list;
+      for (const auto& s : job.sessions) list += (list.empty() ? "" : ", ") + s.name;
+      throw ConfigError("no session named '" + n + "' in the job (sessions: " + list + ")", "--session", job.file);
+    }
   }
+  for (size_t i = 0; i < job.sessions.size(); ++i)
+    if (names.empty() || chosen[i]) out.push_back(&job.sessions[i]);
   return out;
 }
 
@@ -135,36 +145,131 @@ int RunStageChunk(const JobSpec& job, const RunOptions& o, StageId stage) {
 
 }  // namespace
 
+SessionSchedule ScheduleSessions(int sessions, int thread_budget, int sessions_at_once) {
+  SessionSchedule p;
+  const int budget = std::max(1, thread_budget);
+  p.at_once = std::max(1, std::min(sessions, sessions_at_once > 0 ? sessions_at_once : budget));
+  for (int i = 0; i < p.at_once; ++i) p.threads.push_back(std::max(1, budget / p.at_once + (i < budget % p.at_once)));
+  return p;
+}
+
+namespace {
+
+// How one session of a bulk run ended.
+struct SessionOutcome {
+  int code = kExitOk;
+  std::string failed_stage;  // the stage that failed, or ""
+  std::string error;         // the error that ended the session before or between its stages, or ""
+  std::exception_ptr interrupted;
+};
+
+// The stages [from, to] of one session; errors are caught into the outcome so the others go on.
+SessionOutcome RunSession(const JobSpec& job, const SessionSpec& s, const RunOptions& o, StageId from, StageId to,
+                          std::mutex* out_mutex) {
+  SessionOutcome out;
+  try {
+    const WorkspaceLock lock(job.SessionDir(s), o.wait_lock);  // one run per session folder
+    RemoveTempFiles(job.SessionDir(s), /*recursive=*/false);   // job.resolved.yaml's; stage folders: RunStage
+    WriteResolvedJob(job, s);
+    for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {
+      const StageDef& def = *AllStageDefs()[i];
+      if (!o.quiet) LogHeading(def.name() + " [" + s.name + "]");
+      const StageReport r = RunStage(def, MakeStageContext(job, s, def.id, o));
+      {
+        const std::lock_guard<std::mutex> l(*out_mutex);
+        PrintReport(r);
+      }
+      if (r.status == StageStatus::kFailed) {
+        // extract_frames reads the raw session: its failing (unreadable, corrupt or missing frames
+        // over max_failed_fraction, or none usable) is bad input; a later stage's is a stage failure.
+        out.code = def.id == StageId::kExtractFrames ? kExitBadInput : kExitStageFailed;
+        out.failed_stage = def.name();
+        break;
+      }
+    }
+  } catch (const Interrupted&) {
+    out.interrupted = std::current_exception();
+    out.code = kExitStageFailed;
+  } catch (const ReconError& e) {
+    out.code = e.exit_code();
+    out.error = e.what();
+  } catch (const std::exception& e) {
+    out.code = kExitStageFailed;
+    out.error = e.what();
+  }
+  if (!out.error.empty()) {
+    const std::lock_guard<std::mutex> l(*out_mutex);
+    std::fprintf(stderr, "error: session %s: %s\n", s.name.c_str(), out.error.c_str());
+  }
+  return out;
+}
+
+}  // namespace
+
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
   if (o.Chunked()) {
     if (from != to)
       throw ConfigError("--items and --merge run one stage: give --only STAGE", o.merge ? "--merge" : "--items");
     return RunStageChunk(job, o, from);
   }
-  int code = kExitOk;
   CheckThreads(o.threads, "--threads");
   InstallStopSignalHandlers();
   for (const auto& skipped : job.skipped_sessions)
     std::fprintf(stdout, "SKIPPED session %s: optional, its folder is missing\n", skipped.c_str());
   if (job.sessions.empty())
     throw ConfigError("no session to run (every optional session's folder is missing)", "sessions", job.file);
-  for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
-    const WorkspaceLock lock(job.SessionDir(*s), o.wait_lock);  // one run per session folder
-    RemoveTempFiles(job.SessionDir(*s), /*recursive=*/false);   // job.resolved.yaml's; stage folders: RunStage
-    WriteResolvedJob(job, *s);
-    SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
-    for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {
-      const StageDef& def = *AllStageDefs()[i];
-      if (!o.quiet) LogHeading(def.name() + " [" + s->name + "]");
-      const StageReport r = RunStage(def, MakeStageContext(job, *s, def.id, o));
-      PrintReport(r);
-      if (r.status == StageStatus::kFailed) {
-        code = kExitStageFailed;
-        break;
-      }
+  const std::vector<const SessionSpec*> sessions = SelectSessions(job, o.sessions);
+  const SessionSchedule plan =
+      ScheduleSessions(static_cast<int>(sessions.size()), ResolveThreads(o.threads >= 0 ? o.threads : job.job.threads),
+                       o.sessions_at_once >= 0 ? o.sessions_at_once : job.job.sessions_at_once);
+  // One budget for the run: the cache is keyed by file, so side-by-side sessions share it safely.
+  SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);
+  std::vector<SessionOutcome> outcomes(sessions.size());
+  std::mutex out_mutex;
+  std::atomic<size_t> next{0};
+  auto worker = [&](int slot) {
+    RunOptions mine = o;
+    mine.threads = plan.threads[slot];
+    for (size_t i; (i = next++) < sessions.size();) {
+      if (plan.at_once == 1) SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // per session
+      outcomes[i] = RunSession(job, *sessions[i], plan.at_once == 1 ? o : mine, from, to, &out_mutex);
+      if (outcomes[i].interrupted) next = sessions.size();  // start no further session
     }
+  };
+  if (plan.at_once == 1) {
+    worker(0);
+  } else {
+    if (!o.quiet) {
+      std::string split;
+      for (int t : plan.threads) split += (split.empty() ? "" : "+") + std::to_string(t);
+      LogInfo(std::to_string(sessions.size()) + " sessions, " + std::to_string(plan.at_once) + " at once (threads " +
+              split + ")");
+    }
+    std::vector<std::thread> pool;
+    for (int w = 0; w < plan.at_once; ++w) pool.emplace_back(worker, w);
+    for (auto& t : pool) t.join();
   }
   SetDepthCacheBudget(0);
+  int code = kExitOk;
+  size_t failed = 0;
+  for (size_t i = 0; i < sessions.size(); ++i) {
+    const SessionOutcome& r = outcomes[i];
+    if (r.interrupted) std::rethrow_exception(r.interrupted);
+    if (r.code != kExitOk && code == kExitOk) code = r.code;
+    failed += r.code != kExitOk;
+  }
+  // With more than one session: each one's outcome, so a failure among many is not missed.
+  if (sessions.size() > 1) {
+    for (size_t i = 0; i < sessions.size(); ++i) {
+      const SessionOutcome& r = outcomes[i];
+      const std::string what = r.code == kExitOk ? "ok"
+                               : r.error.empty() ? "FAILED in " + r.failed_stage
+                                                 : "FAILED (exit " + std::to_string(r.code) + "): " + r.error;
+      std::fprintf(stdout, "job: session %-20s %s\n", sessions[i]->name.c_str(), what.c_str());
+    }
+    std::fprintf(stdout, "job: %zu of %zu sessions failed\n", failed, sessions.size());
+    std::fflush(stdout);
+  }
   return code;
 }
 

@@ -21,23 +21,40 @@ void WriteResolvedJob(const JobSpec& job, const SessionSpec& session);
 int ResolveThreads(int requested);
 
 struct RunOptions {
-  std::vector<std::string> sessions;  // empty: all of the job's
+  std::vector<std::string> sessions;  // names or globs ('tum_*', fnmatch); empty: all of the job's
   bool force = false;
   bool quiet = false;
-  int threads = -1;        // -1: job.threads
-  bool wait_lock = false;  // another run holds the session's lock: wait for it (default: fail at once)
+  int threads = -1;           // -1: job.threads
+  int sessions_at_once = -1;  // -1: job.sessions_at_once
+  bool wait_lock = false;     // another run holds the session's lock: wait for it (default: fail at once)
   // One stage only (stage.h, item ranges): compute just these items into a part, or merge the parts.
   ItemRange items;
   bool merge = false;
   bool Chunked() const { return merge || !items.All(); }
 };
 
-// The job's sessions of those names (all when empty); throws ConfigError for an unknown name.
+// The job's sessions of those names or globs, in job order (all when empty); throws ConfigError for
+// a name or glob that matches none, listing the job's sessions.
 std::vector<const SessionSpec*> SelectSessions(const JobSpec& job, const std::vector<std::string>& names);
 StageContext MakeStageContext(const JobSpec& job, const SessionSpec& session, StageId stage, const RunOptions& o);
 
-// Runs the stages [from, to] of the table for each selected session, skipping those up to date;
-// a failed stage ends its session. Returns the exit code (kExitOk or kExitStageFailed).
+// The thread budget split over sessions run side by side: `at_once` sessions run together, the
+// i-th of them with threads[i] OpenMP threads (together the budget; each at least 1).
+struct SessionSchedule {
+  int at_once = 1;
+  std::vector<int> threads;
+};
+// sessions_at_once 0 (auto): min(sessions, budget) at once, so a budget of T threads runs T small
+// sessions with one thread each instead of one after another with idle cores. Every stage gives
+// byte-identical outputs with any thread count, so the split changes no artifact.
+SessionSchedule ScheduleSessions(int sessions, int thread_budget, int sessions_at_once);
+
+// Runs the stages [from, to] of the table for each selected session, skipping those up to date,
+// sessions side by side as ScheduleSessions says. A failed stage ends its session; a session that
+// fails (a stage, its input, its lock) does not stop the others, and every session's outcome is
+// listed at the end ("job: ..." lines). Returns kExitOk, or the exit code of the first failed
+// session in job order (kExitStageFailed for a failed stage, kExitBadInput for a missing folder,
+// ...). Interrupted (SIGINT/SIGTERM) is rethrown once every session has stopped.
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to);
 
 // One stage's state in one session, as `recon status` prints it.

@@ -25,7 +25,11 @@ std::string Num(double v) { return std::isfinite(v) ? fmt::format("{:.9g}", v) :
 // Stamps are UNIX seconds: microseconds need 16 significant digits.
 std::string Stamp(double v) { return std::isfinite(v) ? fmt::format("{:.6f}", v) : "null"; }
 
+// With no sample the statistics are null, not 0 (a 0 reads as a perfect result).
 std::string StatsJson(const ErrorStats& s) {
+  if (s.count == 0)
+    return "{\"count\": 0, \"rmse\": null, \"mean\": null, \"median\": null, \"std\": null, \"min\": null, "
+           "\"max\": null}";
   return "{\"count\": " + std::to_string(s.count) + ", \"rmse\": " + Num(s.rmse) + ", \"mean\": " + Num(s.mean) +
          ", \"median\": " + Num(s.median) + ", \"std\": " + Num(s.std) + ", \"min\": " + Num(s.min) +
          ", \"max\": " + Num(s.max) + "}";
@@ -280,6 +284,11 @@ std::string TrajectoryEvaluationToText(const TrajectoryEvaluation& e) {
   out += fmt::format("{:<22} {:>6} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n", "metric", "n", "rmse", "mean",
                      "median", "std", "min", "max");
   auto row = [&](const std::string& name, const ErrorStats& s) {
+    if (s.count == 0) {
+      out += fmt::format("{:<22} {:6d} {:>10} {:>10} {:>10} {:>10} {:>10} {:>10}\n", name, 0, "-", "-", "-", "-", "-",
+                         "-");
+      return;
+    }
     out += fmt::format("{:<22} {:6d} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f} {:10.5f}\n", name, s.count, s.rmse,
                        s.mean, s.median, s.std, s.min, s.max);
   };

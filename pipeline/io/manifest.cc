@@ -2,6 +2,9 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <Eigen/Core>
+#include <opencv2/core/version.hpp>
+
 #include <cstdio>
 #include <ctime>
 #include <sstream>
@@ -18,6 +21,31 @@ std::string CanonicalManifestText(const Manifest& m) {
   for (const auto& [k, v] : m.outputs) s << "output:" << k << "=" << v << "\n";
   for (const auto& [k, v] : m.counts) s << "count:" << k << "=" << v << "\n";
   return s.str();  // timings and creation time vary run to run: not part of the digest
+}
+
+// RECON_CERES_VERSION / RECON_PCL_VERSION come from CMake's find_package (CMakeLists.txt), so
+// this file needs neither library's headers.
+#ifndef RECON_CERES_VERSION
+#define RECON_CERES_VERSION "unknown"
+#endif
+#ifndef RECON_PCL_VERSION
+#define RECON_PCL_VERSION "none"
+#endif
+std::map<std::string, std::string> ToolVersions() {
+  const std::string eigen = std::to_string(EIGEN_WORLD_VERSION) + "." + std::to_string(EIGEN_MAJOR_VERSION) + "." +
+                            std::to_string(EIGEN_MINOR_VERSION);
+#if defined(__clang__)
+  const std::string compiler = "clang " __clang_version__;
+#elif defined(__GNUC__)
+  const std::string compiler = "gcc " __VERSION__;
+#else
+  const std::string compiler = "unknown";
+#endif
+  return {{"opencv", CV_VERSION},
+          {"eigen", eigen},
+          {"ceres", RECON_CERES_VERSION},
+          {"pcl", RECON_PCL_VERSION},
+          {"compiler", compiler}};
 }
 
 static std::string UtcNow() {
@@ -51,6 +79,12 @@ void WriteManifest(const std::string& dir, Manifest* m) {
   e << YAML::Key << "outputs" << YAML::Value << YAML::BeginMap;
   for (const auto& [k, v] : m->outputs) e << YAML::Key << k << YAML::Value << v;
   e << YAML::EndMap;
+  if (!m->options_yaml.empty()) e << YAML::Key << "options" << YAML::Value << YAML::Load(m->options_yaml);
+  if (!m->tools.empty()) {
+    e << YAML::Key << "tools" << YAML::Value << YAML::BeginMap;
+    for (const auto& [k, v] : m->tools) e << YAML::Key << k << YAML::Value << v;
+    e << YAML::EndMap;
+  }
   e << YAML::EndMap;
   WriteFileAtomic(JoinPath(dir, kManifestName), std::string(e.c_str()) + "\n");
 }
@@ -70,6 +104,8 @@ Manifest ReadManifest(const std::string& dir) {
     for (const auto& kv : n["timings_s"]) m.timings_s[kv.first.as<std::string>()] = kv.second.as<double>();
     for (const auto& kv : n["inputs"]) m.inputs[kv.first.as<std::string>()] = kv.second.as<std::string>();
     for (const auto& kv : n["outputs"]) m.outputs[kv.first.as<std::string>()] = kv.second.as<std::string>();
+    if (n["options"]) m.options_yaml = YAML::Dump(n["options"]);
+    for (const auto& kv : n["tools"]) m.tools[kv.first.as<std::string>()] = kv.second.as<std::string>();
   } catch (const YAML::Exception& e) {
     throw InputError(path, std::string("corrupt manifest: ") + e.what());
   }

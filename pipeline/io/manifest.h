@@ -23,10 +23,18 @@ struct Manifest {
   std::map<std::string, int64_t> counts;       // e.g. frames, failed
   std::map<std::string, double> timings_s;     // wall-clock seconds per step
   std::string created_utc;                     // ISO 8601; not part of the digest
-  std::string digest;                          // filled by Write/Read
+  // In clear for whoever reads the folder later (config_hash is what decides freshness, so neither
+  // is part of the digest): the stage's resolved options (a YAML map) and the versions of the
+  // libraries and compiler that made the files (ToolVersions()).
+  std::string options_yaml;
+  std::map<std::string, std::string> tools;
+  std::string digest;  // filled by Write/Read
 };
 
 constexpr const char* kManifestName = "manifest.yaml";
+
+// opencv, eigen, ceres, pcl ("none" when built without), compiler: the versions this build uses.
+std::map<std::string, std::string> ToolVersions();
 
 // Computes manifest->digest and writes <dir>/manifest.yaml atomically. Throws OutputError.
 void WriteManifest(const std::string& dir, Manifest* manifest);

@@ -155,6 +155,10 @@ void FinishStageReport(const StageDef& def, const StageContext& ctx, const Stage
   r->manifest.inputs = plan.inputs;
   r->manifest.timings_s["total"] = r->wall_s;
   r->manifest.counts["failed_items"] = static_cast<int64_t>(r->failures.size());
+  YAML::Emitter options;
+  def.resolve(*ctx.job, &options);
+  r->manifest.options_yaml = options.c_str();
+  r->manifest.tools = ToolVersions();
   WriteManifest(ctx.stage_dir, &r->manifest);
 }
 

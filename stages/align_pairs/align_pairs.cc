@@ -558,9 +558,13 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
                                {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);
   if (ev.evaluated) {
     const TrajectoryEvaluation& e = ev.evaluations[0];
-    report.summary += fmt::format("; ATE RMSE {:.2f} cm (max {:.2f} cm), RPE 1 s {:.2f} cm / {:.2f} deg ({} poses)",
-                                  e.ate.trans_m.rmse * 100, e.ate.trans_m.max * 100, e.rpe_seconds.trans_m.rmse * 100,
-                                  e.rpe_seconds.rot_deg.rmse, e.num_associated);
+    // A session shorter than the RPE interval has no RPE pairs: "-", not a 0 that reads as perfect.
+    const std::string rpe =
+        e.rpe_seconds.num_pairs > 0
+            ? fmt::format("{:.2f} cm / {:.2f} deg", e.rpe_seconds.trans_m.rmse * 100, e.rpe_seconds.rot_deg.rmse)
+            : std::string("- (no pairs 1 s apart)");
+    report.summary += fmt::format("; ATE RMSE {:.2f} cm (max {:.2f} cm), RPE 1 s {} ({} poses)",
+                                  e.ate.trans_m.rmse * 100, e.ate.trans_m.max * 100, rpe, e.num_associated);
   } else if (!ev.failure.empty()) {
     report.summary += "; no evaluation (" + ev.failure + ")";
   }

@@ -130,8 +130,6 @@ TEST_F(Fixture, BadJobsNameKeyLineAndReason) {
        "expected an integer, got 'many'"},
       {"missing session path", "schema_version: 1\nsessions:\n  - name: seq\n    source: tum\n", "sessions.seq.path", 3,
        "missing"},
-      {"session path does not exist", "schema_version: 1\nsessions:\n  - {name: s, source: tum, path: ../nope}\n",
-       "sessions.s.path", 3, "does not exist"},
       {"bad enum", "schema_version: 1\nsessions:\n  - {name: s, source: tumm, path: ../data/seq}\n",
        "sessions.s.source", 3, "did you mean 'tum'"},
       {"negative stride", head + "    frames: {stride: -2}\n", "sessions.seq.frames.stride", 6, "must be >= 1, got -2"},
@@ -169,6 +167,20 @@ TEST_F(Fixture, BadJobsNameKeyLineAndReason) {
     EXPECT_EQ(e.file(), job_path);
     EXPECT_NE(std::string(e.what()).find(c.message), std::string::npos) << e.what();
     EXPECT_EQ(e.exit_code(), kExitUsage);
+  }
+}
+
+// A session folder that is not there is missing input (exit 3), named with the job's key and line.
+TEST_F(Fixture, MissingSessionFolderIsBadInput) {
+  testing::WriteText(job_path, "schema_version: 1\nsessions:\n  - {name: s, source: tum, path: ../nope}\n");
+  try {
+    LoadJob(job_path, {}, kStages);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_EQ(e.exit_code(), kExitBadInput);
+    EXPECT_NE(e.path().find("nope"), std::string::npos) << e.what();
+    EXPECT_NE(e.reason().find("does not exist (" + job_path + ":3: key 'sessions.s.path'"), std::string::npos)
+        << e.what();
   }
 }
 

@@ -221,6 +221,12 @@ TEST(TrajectoryMetrics, JsonAndTextHaveTheExpectedContent) {
   ASSERT_NE(row, std::string::npos) << text;
   EXPECT_EQ(text.find("4    0.14142    0.13536    0.12071    0.04097    0.10000    0.20000\n", row), row + 28) << text;
   EXPECT_NE(text.find("RPE 1 s trans [m]"), std::string::npos) << text;
+  // The example spans less than 1 s: no RPE 1 s pair, so its figures are null / "-", not 0.
+  EXPECT_EQ(j["rpe_seconds"]["num_pairs"].get<int>(), 0);
+  EXPECT_EQ(j["rpe_seconds"]["trans_m"]["count"].get<int>(), 0);
+  EXPECT_TRUE(j["rpe_seconds"]["trans_m"]["rmse"].is_null());
+  EXPECT_TRUE(j["rpe_seconds"]["rot_deg"]["max"].is_null());
+  EXPECT_NE(text.find("RPE 1 s trans [m]           0          -"), std::string::npos) << text;
 }
 
 TEST(TrajectoryMetrics, ErrorStatsMatchNumpy) {

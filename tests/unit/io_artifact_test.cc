@@ -7,6 +7,7 @@
 #include <ImfOutputFile.h>
 #include <ImfTiledOutputFile.h>
 #include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
 
 #include <cmath>
 #include <cstring>
@@ -164,6 +165,18 @@ TEST(Manifest, RoundTripAndFreshness) {
   EXPECT_EQ(r.counts.at("frames"), 3);
   EXPECT_EQ(r.inputs.at("source"), "d1");
   EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d1"}}).state, Freshness::kUpToDate);
+  // The options and tool versions in clear round-trip and stay out of the digest (config_hash covers them).
+  m.options_yaml = "detector: surf\nthresholds: {hessian: 100}";
+  m.tools = ToolVersions();
+  const std::string digest = m.digest;
+  WriteManifest(d.path(), &m);
+  EXPECT_EQ(m.digest, digest);
+  const Manifest o = ReadManifest(d.path());
+  EXPECT_EQ(YAML::Load(o.options_yaml)["thresholds"]["hessian"].as<int>(), 100);
+  EXPECT_EQ(o.tools, m.tools);
+  for (const char* k : {"opencv", "eigen", "ceres", "pcl", "compiler"}) EXPECT_FALSE(o.tools.at(k).empty()) << k;
+  EXPECT_EQ(o.tools.at("opencv").substr(0, 2), "4.");
+  EXPECT_NE(ReadFileToString(d / "manifest.yaml").find("options:\n  detector: surf\n"), std::string::npos);
   EXPECT_EQ(CheckFreshness(d.path(), "v2", "abc", {{"source", "d1"}}).reason, "producer version changed (v1 -> v2)");
   EXPECT_EQ(CheckFreshness(d.path(), "v1", "abd", {{"source", "d1"}}).reason, "configuration changed");
   EXPECT_EQ(CheckFreshness(d.path(), "v1", "abc", {{"source", "d2"}}).reason, "input 'source' changed");

@@ -1,0 +1,109 @@
+// The command line as a user meets it: `recon help [TOPIC]`, unknown commands and stages named
+// with the valid list, errors on stderr only, exit code 3 for a missing session folder, the bash
+// completion generated from the CLI, and `cmake --install` into a prefix that then runs.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "pipeline/io/file_util.h"
+#include "pipeline/stage/stage_table.h"
+#include "tests/support/test_support.h"
+
+namespace recon {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::string Recon() { return testing::BinPath("recon"); }
+
+TEST(CliHelp, OverviewAndEveryTopic) {
+  std::string out;
+  ASSERT_EQ(testing::RunRecon("help", &out), 0) << out;
+  for (const char* w : {"run", "status", "report", "verify", "completion", "exit-codes", "artifacts"})
+    EXPECT_NE(out.find(w), std::string::npos) << w << "\n" << out;
+  ASSERT_EQ(testing::RunRecon("help stages", &out), 0) << out;
+  for (const StageIdentity& s : StageTable()) {
+    EXPECT_NE(out.find(s.folder), std::string::npos) << s.folder;
+    EXPECT_NE(out.find(s.binary), std::string::npos) << s.binary;
+  }
+  ASSERT_EQ(testing::RunRecon("help job", &out), 0) << out;
+  EXPECT_NE(out.find("sessions_at_once"), std::string::npos) << out;
+  EXPECT_NE(out.find("max_failed_fraction"), std::string::npos) << out;
+  ASSERT_EQ(testing::RunRecon("help artifacts", &out), 0) << out;
+  EXPECT_NE(out.find("10_frames/"), std::string::npos) << out;
+  EXPECT_NE(out.find("map.pcd"), std::string::npos) << out;
+  ASSERT_EQ(testing::RunRecon("help exit-codes", &out), 0) << out;
+  EXPECT_NE(out.find("3    bad or missing input"), std::string::npos) << out;
+  ASSERT_EQ(testing::RunRecon("help run", &out), 0) << out;  // a command's own flags
+  EXPECT_NE(out.find("--sessions-at-once"), std::string::npos) << out;
+  EXPECT_EQ(testing::RunRecon("help nonsense", &out), 2) << out;
+  EXPECT_NE(out.find("topics: stages, job, artifacts, sessions, exit-codes"), std::string::npos) << out;
+}
+
+TEST(CliHelp, UnknownCommandOrStageNamesTheValidOnesOnStderrOnly) {
+  testing::TempDir d;
+  std::string out;
+  // stdout alone (stderr dropped) stays empty on an error.
+  EXPECT_EQ(testing::RunCommand(Recon() + " frobnicate 2>/dev/null", &out), 2);
+  EXPECT_EQ(out, "");
+  EXPECT_EQ(testing::RunCommand(Recon() + " frobnicate", &out), 2);
+  EXPECT_NE(out.find("unknown command 'frobnicate'; commands: run, status"), std::string::npos) << out;
+  const std::string job = testing::WriteSyntheticJob(d, "{preset: middle, trajectory: trail, num_frames: 3}");
+  EXPECT_EQ(testing::RunCommand(Recon() + " run " + job + " --only fuse 2>/dev/null", &out), 2);
+  EXPECT_EQ(out, "");
+  EXPECT_EQ(testing::RunRecon("run " + job + " --only fuse", &out), 2);
+  EXPECT_NE(out.find("unknown stage 'fuse'; stages: extract_frames, cache_features"), std::string::npos) << out;
+}
+
+TEST(CliHelp, MissingSessionFolderAndCorruptFramesAreBadInput) {
+  testing::TempDir d;
+  std::string out;
+  testing::WriteText(d / "job.yaml",
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: x, source: tum, "
+                     "path: no_such_folder}\n");
+  EXPECT_EQ(testing::RunRecon("run " + (d / "job.yaml") + " --quiet", &out), 3) << out;
+  EXPECT_NE(out.find("no_such_folder"), std::string::npos) << out;
+  // Every depth image corrupt: extract_frames fails on its input.
+  const std::string job = testing::WriteSyntheticJob(d, "{preset: middle, trajectory: trail, num_frames: 3}");
+  ASSERT_EQ(testing::RunRecon("run " + job + " --only extract_frames --quiet", &out), 0) << out;
+  fs::copy(d / "ws/s/00_source", d / "broken", fs::copy_options::recursive);
+  for (const auto& e : fs::directory_iterator(d / "broken/depth")) testing::WriteText(e.path().string(), "not a png");
+  testing::WriteText(d / "job2.yaml",
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: b, source: tum, "
+                     "path: broken}\n");
+  EXPECT_EQ(testing::RunRecon("run " + (d / "job2.yaml") + " --quiet", &out), 3) << out;
+  EXPECT_NE(out.find("corrupt_depth"), std::string::npos) << out;
+}
+
+TEST(CliHelp, BashCompletionFromTheCli) {
+  testing::TempDir d;
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(Recon() + " completion bash > " + (d / "recon.bash"), &out), 0) << out;
+  // What bash offers after `recon ru`, `recon run job.yaml --on`, `recon run job.yaml --only `.
+  auto complete = [&](const std::string& words, int cword) {
+    std::string o;
+    testing::RunCommand("bash -c 'source " + (d / "recon.bash") + "; COMP_WORDS=(" + words +
+                            "); COMP_CWORD=" + std::to_string(cword) + "; _recon_complete; echo ${COMPREPLY[@]}'",
+                        &o);
+    return o;
+  };
+  EXPECT_EQ(complete("recon ru", 1), "run\n");
+  EXPECT_EQ(complete("recon run job.yaml --on", 3), "--only\n");
+  EXPECT_EQ(complete("recon run job.yaml --only fu", 4), "fuse_map\n");
+  EXPECT_NE(complete("recon help ex", 2).find("exit-codes"), std::string::npos);
+}
+
+TEST(CliHelp, InstallIntoAPrefixRuns) {
+  testing::TempDir d;
+  std::string out;
+  const std::string build = fs::path(testing::BinPath("recon")).parent_path().parent_path().string();
+  ASSERT_EQ(testing::RunCommand("cmake --install " + build + " --prefix " + (d / "prefix"), &out), 0) << out;
+  for (const StageIdentity& s : StageTable()) EXPECT_TRUE(FileExists(d / ("prefix/bin/" + s.binary))) << s.binary;
+  EXPECT_TRUE(FileExists(d / "prefix/share/rgbd-recon/config/defaults.yaml"));
+  EXPECT_TRUE(FileExists(d / "prefix/share/rgbd-recon/config/jobs/default.yaml"));
+  ASSERT_EQ(testing::RunCommand("cd / && " + (d / "prefix/bin/recon") + " help", &out), 0) << out;
+  EXPECT_NE(out.find("Commands:"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace recon
