@@ -204,6 +204,20 @@ SessionOutcome RunSession(const JobSpec& job, const SessionSpec& s, const RunOpt
   return out;
 }
 
+// A copy of the job with its own YAML trees: yaml-cpp nodes share storage on copy, and reading a
+// node is not thread-safe (lookups may add to the tree), so each side-by-side session reads its own.
+YAML::Node CloneNode(const YAML::Node& n) { return n.IsDefined() ? YAML::Clone(n) : n; }
+JobSpec IsolatedCopy(const JobSpec& job) {
+  JobSpec copy = job;
+  copy.root.reset(CloneNode(job.root));  // reset(), not operator=, which would write into the job's node
+  for (auto& [name, node] : copy.stages) node.reset(CloneNode(job.stages.at(name)));
+  for (size_t i = 0; i < copy.sessions.size(); ++i) {
+    copy.sessions[i].synthetic.reset(CloneNode(job.sessions[i].synthetic));
+    copy.sessions[i].synthetic_laser.reset(CloneNode(job.sessions[i].synthetic_laser));
+  }
+  return copy;
+}
+
 }  // namespace
 
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to) {
@@ -227,12 +241,17 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
   std::vector<SessionOutcome> outcomes(sessions.size());
   std::mutex out_mutex;
   std::atomic<size_t> next{0};
+  std::vector<JobSpec> copies;  // made here, before any thread reads the job
+  if (plan.at_once > 1)
+    for (int w = 0; w < plan.at_once; ++w) copies.push_back(IsolatedCopy(job));
   auto worker = [&](int slot) {
     RunOptions mine = o;
     mine.threads = plan.threads[slot];
+    const JobSpec& j = plan.at_once == 1 ? job : copies[slot];
     for (size_t i; (i = next++) < sessions.size();) {
       if (plan.at_once == 1) SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // per session
-      outcomes[i] = RunSession(job, *sessions[i], plan.at_once == 1 ? o : mine, from, to, &out_mutex);
+      const SessionSpec& s = j.sessions[sessions[i] - job.sessions.data()];
+      outcomes[i] = RunSession(j, s, plan.at_once == 1 ? o : mine, from, to, &out_mutex);
       if (outcomes[i].interrupted) next = sessions.size();  // start no further session
     }
   };

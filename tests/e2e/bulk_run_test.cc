@@ -72,12 +72,15 @@ TEST(BulkRun, ArtifactsIdenticalSerialOrSideBySideWithOneOrTwoThreads) {
   const std::string job = BulkJob(d, false, "threads: 2");
   std::string out;
   // Serial with one thread, serial with two, side by side (one thread each).
-  const std::vector<std::pair<std::string, std::string>> runs = {{"ws1", " --threads 1 --sessions-at-once 1"},
-                                                                 {"ws2", " --threads 2 --sessions-at-once 1"},
-                                                                 {"wsp", " --threads 2 --sessions-at-once 2"}};
+  const std::vector<std::pair<std::string, std::string>> runs = {
+      {"ws1", " --quiet --threads 1 --sessions-at-once 1"},
+      {"ws2", " --quiet --threads 2 --sessions-at-once 1"},
+      {"wsp", " --threads 2 --sessions-at-once 2"}};  // not quiet: the split is logged
   for (const auto& [ws, flags] : runs) {
-    EXPECT_EQ(testing::RunRecon("run " + job + " --quiet --set job.workspace=" + ws + flags, &out), 0) << out;
-    if (ws == "wsp") EXPECT_NE(out.find("2 at once (threads 1+1)"), std::string::npos) << out;
+    EXPECT_EQ(testing::RunRecon("run " + job + " --set job.workspace=" + ws + flags, &out), 0) << out;
+    if (ws == "wsp") {
+      EXPECT_NE(out.find("2 sessions, 2 at once (threads 1+1)"), std::string::npos) << out;
+    }
   }
   for (const char* s : {"syn_a", "syn_b"})
     for (const char* ws : {"ws2", "wsp"}) {

@@ -221,12 +221,18 @@ TEST(TrajectoryMetrics, JsonAndTextHaveTheExpectedContent) {
   ASSERT_NE(row, std::string::npos) << text;
   EXPECT_EQ(text.find("4    0.14142    0.13536    0.12071    0.04097    0.10000    0.20000\n", row), row + 28) << text;
   EXPECT_NE(text.find("RPE 1 s trans [m]"), std::string::npos) << text;
-  // The example spans less than 1 s: no RPE 1 s pair, so its figures are null / "-", not 0.
-  EXPECT_EQ(j["rpe_seconds"]["num_pairs"].get<int>(), 0);
-  EXPECT_EQ(j["rpe_seconds"]["trans_m"]["count"].get<int>(), 0);
-  EXPECT_TRUE(j["rpe_seconds"]["trans_m"]["rmse"].is_null());
-  EXPECT_TRUE(j["rpe_seconds"]["rot_deg"]["max"].is_null());
-  EXPECT_NE(text.find("RPE 1 s trans [m]           0          -"), std::string::npos) << text;
+  // An RPE interval longer than the trajectory has no pairs: its figures are null / "-", not 0.
+  TrajectoryMetricsOptions long_delta;
+  long_delta.rpe_delta_s = 100;
+  const TrajectoryEvaluation none = EvaluateTrajectory(ex.est, ex.gt, long_delta);
+  const nlohmann::json n = nlohmann::json::parse(TrajectoryEvaluationToJson(none));
+  EXPECT_EQ(n["rpe_seconds"]["num_pairs"].get<int>(), 0);
+  EXPECT_EQ(n["rpe_seconds"]["trans_m"]["count"].get<int>(), 0);
+  EXPECT_TRUE(n["rpe_seconds"]["trans_m"]["rmse"].is_null());
+  EXPECT_TRUE(n["rpe_seconds"]["rot_deg"]["max"].is_null());
+  EXPECT_FALSE(n["rpe_frames"]["trans_m"]["rmse"].is_null());
+  const std::string none_text = TrajectoryEvaluationToText(none);
+  EXPECT_NE(none_text.find("RPE 100 s trans [m]         0          -          -"), std::string::npos) << none_text;
 }
 
 TEST(TrajectoryMetrics, ErrorStatsMatchNumpy) {
