@@ -43,13 +43,13 @@ TEST(CliHelp, OverviewAndEveryTopic) {
 TEST(CliHelp, UnknownCommandOrStageNamesTheValidOnesOnStderrOnly) {
   testing::TempDir d;
   std::string out;
-  // stdout alone (stderr dropped) stays empty on an error.
-  EXPECT_EQ(testing::RunCommand(Recon() + " frobnicate 2>/dev/null", &out), 2);
+  // stdout alone (stderr dropped inside the braces, before RunCommand's 2>&1) stays empty on an error.
+  EXPECT_EQ(testing::RunCommand("{ " + Recon() + " frobnicate 2>/dev/null; }", &out), 2);
   EXPECT_EQ(out, "");
   EXPECT_EQ(testing::RunCommand(Recon() + " frobnicate", &out), 2);
   EXPECT_NE(out.find("unknown command 'frobnicate'; commands: run, status"), std::string::npos) << out;
   const std::string job = testing::WriteSyntheticJob(d, "{preset: middle, trajectory: trail, num_frames: 3}");
-  EXPECT_EQ(testing::RunCommand(Recon() + " run " + job + " --only fuse 2>/dev/null", &out), 2);
+  EXPECT_EQ(testing::RunCommand("{ " + Recon() + " run " + job + " --only fuse 2>/dev/null; }", &out), 2);
   EXPECT_EQ(out, "");
   EXPECT_EQ(testing::RunRecon("run " + job + " --only fuse", &out), 2);
   EXPECT_NE(out.find("unknown stage 'fuse'; stages: extract_frames, cache_features"), std::string::npos) << out;

@@ -36,6 +36,7 @@ TEST(Datasets, TargetFetchesFromAMirrorChecksTheHashAndWritesAJobThatRuns) {
   testing::TempDir d;
   // The mirror: the TUM archive layout (one top folder named as the sequence).
   fs::create_directories(d / "mirror");
+  fs::create_directories(d / "src");
   fs::copy(desk, d / "src/rgbd_dataset_freiburg1_desk", fs::copy_options::recursive);
   std::string out;
   ASSERT_EQ(testing::RunCommand("tar czf " + (d / "mirror/rgbd_dataset_freiburg1_desk.tgz") + " -C " + (d / "src") +
