@@ -61,7 +61,7 @@ TEST(BulkRun, SessionsSelectedByGlob) {
   EXPECT_EQ(testing::RunRecon("run " + job + " --quiet --until extract_frames --sessions 'syn_*'", &out), 0) << out;
   EXPECT_TRUE(FileExists(d / "ws/syn_a/10_frames/manifest.yaml")) << out;
   EXPECT_TRUE(FileExists(d / "ws/syn_b/10_frames/manifest.yaml")) << out;
-  EXPECT_FALSE(fs::exists(d / "ws/tum_empty")) << out;
+  EXPECT_FALSE(fs::exists(d / "ws/tum_empty/10_frames")) << out;  // (the job report still has a page for it)
   // A glob that matches nothing is a usage error that lists the job's sessions.
   EXPECT_EQ(testing::RunRecon("run " + job + " --quiet --sessions 'lab_*'", &out), 2) << out;
   EXPECT_NE(out.find("sessions: syn_a, tum_empty, syn_b"), std::string::npos) << out;
@@ -76,11 +76,13 @@ TEST(BulkRun, ArtifactsIdenticalSerialOrSideBySideWithOneOrTwoThreads) {
       {"ws1", " --quiet --threads 1 --sessions-at-once 1"},
       {"ws2", " --quiet --threads 2 --sessions-at-once 1"},
       {"wsp", " --threads 2 --sessions-at-once 2"}};  // not quiet: the split is logged
+  // Each run in the same folder (config hashes cover the session's absolute paths), then moved aside.
   for (const auto& [ws, flags] : runs) {
-    EXPECT_EQ(testing::RunRecon("run " + job + " --set job.workspace=" + ws + flags, &out), 0) << out;
+    EXPECT_EQ(testing::RunRecon("run " + job + flags, &out), 0) << out;
     if (ws == "wsp") {
       EXPECT_NE(out.find("2 sessions, 2 at once (threads 1+1)"), std::string::npos) << out;
     }
+    fs::rename(d / "ws", d / ws);
   }
   for (const char* s : {"syn_a", "syn_b"})
     for (const char* ws : {"ws2", "wsp"}) {
