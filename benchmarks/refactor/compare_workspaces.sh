@@ -5,7 +5,7 @@
 #                        the output hashes of the files below (compared masked instead)
 #   features.tsv         the seconds column        stats.csv       the *_us columns
 #   ceres_report.txt     the "Time (in seconds)" blocks
-#   stats.yaml           peak_rss_bytes, seconds_per_frame, frames_per_s
+#   stats.yaml           peak_rss_bytes, seconds_per_frame, frames_per_s, threads (of the run, not a result)
 # and report/ folders are left out (the HTML report and metrics.json show the timings; `recon
 # report` rewrites them from the artifacts compared here).
 # Compare two fresh workspaces (rm -rf first): a rerun takes features from the cache, and says so.
@@ -49,7 +49,7 @@ def masked(path):
     if name == "stats.yaml":
         out, skip = [], False
         for l in text.splitlines():
-            if l.startswith(("peak_rss_bytes:", "frames_per_s:")):
+            if l.startswith(("peak_rss_bytes:", "frames_per_s:", "threads:")):
                 continue
             if l.startswith("seconds_per_frame:"):
                 skip = True
