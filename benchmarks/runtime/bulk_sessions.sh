@@ -22,21 +22,22 @@ trap 'rm -rf "$dir"' EXIT
   echo "stages:"
   echo "  fuse_map: {preview: false}"
 } >"$dir/job.yaml"
-run() {  # workspace, flags...
-  local ws=$1
+# Both runs in the same folder (config hashes cover the sessions' absolute paths), then moved aside.
+run() {  # name, flags...
+  local name=$1
   shift
   local t0 t1
   t0=$(date +%s.%N)
-  "$build/bin/recon" run "$dir/job.yaml" --quiet --set "job.workspace=$dir/$ws" "$@" >"$dir/$ws.log" 2>&1
+  "$build/bin/recon" run "$dir/job.yaml" --quiet "$@" >"$dir/$name.log" 2>&1
   t1=$(date +%s.%N)
+  mv "$dir/ws" "$dir/$name"
   echo "$t1 - $t0" | bc
 }
 serial=$(run serial --sessions-at-once 1)
-side=$(run side)
+side=$(run side --sessions-at-once 0)
 echo "4 sessions x $frames frames, $threads threads: one after another $serial s, side by side $side s"
-grep -h "at once" "$dir/side.log" || true
 for s in s1 s2 s3 s4; do
-  bash benchmarks/refactor/compare_workspaces.sh "$dir/serial/$s" "$dir/side/$s" >/dev/null ||
-    { echo "DIFFERENT artifacts in session $s"; exit 1; }
+  bash benchmarks/refactor/compare_workspaces.sh "$dir/serial/$s" "$dir/side/$s" >"$dir/cmp.txt" ||
+    { echo "DIFFERENT artifacts in session $s"; cat "$dir/cmp.txt"; exit 1; }
 done
 echo "artifacts identical in all 4 sessions"
