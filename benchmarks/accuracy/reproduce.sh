@@ -20,9 +20,9 @@ t2=$(date +%s)
 # Our first table's rows (medians over each session's consecutive pairs) beside the paper's one pair.
 beside=$(printf '%s\n' "$paper" | awk -F'|' '
   BEGIN { pub["far"] = "324 | 317 | 278 | 108"; pub["middle"] = "522 | 517 | 435 | 90"; pub["near"] = "1036 | 1024 | 891 | 456" }
-  /^\| (far|middle|near) \|/ { gsub(/ /, "", $2); gsub(/^ +| +$/, "", $3)
-    printf "| %s | paper (one pair) | 1 | %s |\n", $2, pub[$2]
-    printf "| %s | ours: %s | %s | %s | %s | %s | %s |\n", $2, $3, $4, $5, $6, $7, $8 }')
+  /^\| (far|middle|near) \|/ && NF == 10 { gsub(/ /, "", $2); gsub(/^ +| +$/, "", $3)
+    if (!shown[$2]++) printf "| %s | paper (one pair) | 1 | %s |\n", $2, pub[$2]
+    printf "| %s | ours: %s |%s|%s|%s|%s|%s|\n", $2, $3, $4, $5, $6, $7, $8 }')
 
 {
   echo "# Reproduced tables"
