@@ -27,6 +27,9 @@ endif()
 if(RECON_ARCH)
   add_compile_options(-march=${RECON_ARCH})
 endif()
+# Eigen needs one EIGEN_MAX_ALIGN_BYTES in everything linked together: Debian's PCL and Ceres were
+# built for the x86-64 baseline (16), so AVX code here keeps 16 and uses unaligned packets.
+add_compile_definitions(EIGEN_MAX_ALIGN_BYTES=16)
 
 option(RECON_WITH_PCL "Build the PCL-based ICP refinement and PLY read-back" ON)
 option(RECON_BUILD_TESTS "Build unit and e2e tests" ON)
@@ -68,6 +71,13 @@ recon_module(optim     DEPS recon_core recon_io recon_config recon_registration 
 recon_module(fusion    DEPS recon_core recon_io recon_config fmt::fmt)
 recon_module(eval      DEPS recon_core recon_io recon_config fmt::fmt opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
 recon_module(stage     DEPS recon_core recon_io recon_config)
+# The files that instantiate PCL templates are built for the ISA of Debian's PCL: under AVX, PCL's
+# transforms.hpp loads Eigen 4x4 doubles with 32-byte aligned AVX loads, which 16-byte Eigen
+# alignment (above) does not give.
+if(RECON_ARCH)
+  set_source_files_properties(pipeline/registration/icp_pcl.cc pipeline/registration/global_registration.cc
+                              pipeline/sources/laser_scan.cc PROPERTIES COMPILE_OPTIONS "-march=x86-64")
+endif()
 if(RECON_WITH_PCL AND TARGET recon_registration)
   target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})

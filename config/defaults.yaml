@@ -247,6 +247,61 @@ stages:
       rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
+    laser:                                    # laser sessions: ICP on the scans, global registration fallback
+      voxel_size_m: 0.03                      # number, m, > 0; clouds voxel-downsampled before ICP
+      icp:                                    # ICP from the feature fit (coarse radius)
+        method: point_to_plane                # string, one of point_to_point|point_to_plane|generalized; ICP cost
+        max_correspondence_distance_m: 0.1    # number, m, > 0; pairs farther apart are ignored
+        max_iterations: 50                    # integer, >= 1; ICP iterations
+        transformation_epsilon: 1e-10         # number, >= 0; stop when the last step moved less
+        fitness_epsilon: 1e-07                # number, >= 0; stop when the MSE changes relatively less
+        gicp_k_neighbors: 20                  # integer, >= 3; GICP covariance neighbours
+        information_sigma_m: 0.01             # number, m, > 0; noise of one ICP residual for the information
+        information_max_points: 300           # integer, >= 0; the information counts at most this many inliers (0 = all)
+        cloud:                                # how depth images become clouds
+          pixel_stride: 4                     # integer, px, >= 1; sample every n-th pixel
+          voxel_size_m: 0.0                   # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+          min_depth_m: 0.1                    # number, m, >= 0; ignore depth below
+          max_depth_m: 8.0                    # number, m, > 0; ignore depth above
+          compute_normals: true               # boolean; estimate normals (needed by point_to_plane)
+          normal_radius_px: 3                 # integer, px, >= 1; normal window radius
+          normal_max_depth_jump: 0.05         # number, > 0; window pixels off by more than this share of z are ignored
+          normal_min_neighbors: 6             # integer, >= 3; minimum valid window pixels for a normal
+      fine_correspondence_distance_m: 0.04    # number, m, > 0; second ICP from the first's result
+      min_fitness: 0.3                        # number, in [0, 1]; an ICP result with less overlap is a failed pair
+      global_fallback: true                   # boolean; global registration when the features fail or fit poorly
+      global:                                 # global registration (FPFH + RANSAC + ICP)
+        voxel_size_m: 0.15                    # number, m, >= 0; voxel downsampling before the features (0 = off)
+        normal_radius_m: 0.4                  # number, m, > 0; neighbourhood of the normals
+        feature_radius_m: 1.0                 # number, m, > 0; FPFH neighbourhood
+        normal_viewpoint: origin              # string, one of centroid|origin; normals point towards
+        mutual_filter: true                   # boolean; keep only mutually nearest descriptor pairs
+        inlier_distance_m: 0.15               # number, m, > 0; RANSAC inlier threshold
+        edge_similarity: 0.9                  # number, in [1e-06, 0.999999]; prerejection: min ratio of corresponding edge lengths
+        max_iterations: 100000                # integer, >= 1; RANSAC samples at most
+        confidence: 0.9999                    # number, in [1e-06, 1]; adaptive RANSAC stop confidence
+        min_inliers: 8                        # integer, >= 3; success needs this many correspondence inliers
+        seed: 1                               # integer; RANSAC random seed
+        refine_icp: true                      # boolean; ICP refinement after RANSAC
+        min_fitness: 0.3                      # number, in [0, 1]; success needs this ICP fitness
+        icp:                                  # the ICP refinement
+          method: point_to_plane              # string, one of point_to_point|point_to_plane|generalized; ICP cost
+          max_correspondence_distance_m: 0.2  # number, m, > 0; pairs farther apart are ignored
+          max_iterations: 50                  # integer, >= 1; ICP iterations
+          transformation_epsilon: 1e-10       # number, >= 0; stop when the last step moved less
+          fitness_epsilon: 1e-07              # number, >= 0; stop when the MSE changes relatively less
+          gicp_k_neighbors: 20                # integer, >= 3; GICP covariance neighbours
+          information_sigma_m: 0.01           # number, m, > 0; noise of one ICP residual for the information
+          information_max_points: 300         # integer, >= 0; the information counts at most this many inliers (0 = all)
+          cloud:                              # how depth images become clouds
+            pixel_stride: 4                   # integer, px, >= 1; sample every n-th pixel
+            voxel_size_m: 0.0                 # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+            min_depth_m: 0.1                  # number, m, >= 0; ignore depth below
+            max_depth_m: 8.0                  # number, m, > 0; ignore depth above
+            compute_normals: true             # boolean; estimate normals (needed by point_to_plane)
+            normal_radius_px: 3               # integer, px, >= 1; normal window radius
+            normal_max_depth_jump: 0.05       # number, > 0; window pixels off by more than this share of z are ignored
+            normal_min_neighbors: 6           # integer, >= 3; minimum valid window pixels for a normal
   refine_bundle:                            # loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment
     loops:                                    # loop closures by place recognition (seed 004)
       enabled: true                           # boolean; search loop closures by place recognition
@@ -312,6 +367,70 @@ stages:
       rpe_delta_frames: 1                     # integer, frames, >= 1; RPE delta in frames
       rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
+    laser:                                    # laser sessions: metascan and global relaxation (seed 001)
+      metascan: false                         # boolean; each scan registered again to the union of the earlier ones (from the odometry)
+      relax: true                             # boolean; global relaxation: ICP of every overlapping pair, pose graph, repeated
+      voxel_size_m: 0.03                      # number, m, > 0; scans voxel-downsampled
+      metascan_icp:                           # the metascan ICP
+        method: point_to_plane                # string, one of point_to_point|point_to_plane|generalized; ICP cost
+        max_correspondence_distance_m: 0.1    # number, m, > 0; pairs farther apart are ignored
+        max_iterations: 50                    # integer, >= 1; ICP iterations
+        transformation_epsilon: 1e-10         # number, >= 0; stop when the last step moved less
+        fitness_epsilon: 1e-07                # number, >= 0; stop when the MSE changes relatively less
+        gicp_k_neighbors: 20                  # integer, >= 3; GICP covariance neighbours
+        information_sigma_m: 0.01             # number, m, > 0; noise of one ICP residual for the information
+        information_max_points: 300           # integer, >= 0; the information counts at most this many inliers (0 = all)
+        cloud:                                # how depth images become clouds
+          pixel_stride: 4                     # integer, px, >= 1; sample every n-th pixel
+          voxel_size_m: 0.03                  # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+          min_depth_m: 0.1                    # number, m, >= 0; ignore depth below
+          max_depth_m: 8.0                    # number, m, > 0; ignore depth above
+          compute_normals: true               # boolean; estimate normals (needed by point_to_plane)
+          normal_radius_px: 3                 # integer, px, >= 1; normal window radius
+          normal_max_depth_jump: 0.05         # number, > 0; window pixels off by more than this share of z are ignored
+          normal_min_neighbors: 6             # integer, >= 3; minimum valid window pixels for a normal
+      relaxation:                             # global relaxation (pairs, overlap, rounds, pose graph)
+        icp:                                  # the pair ICP
+          method: point_to_plane              # string, one of point_to_point|point_to_plane|generalized; ICP cost
+          max_correspondence_distance_m: 0.05  # number, m, > 0; pairs farther apart are ignored
+          max_iterations: 30                  # integer, >= 1; ICP iterations
+          transformation_epsilon: 1e-10       # number, >= 0; stop when the last step moved less
+          fitness_epsilon: 1e-07              # number, >= 0; stop when the MSE changes relatively less
+          gicp_k_neighbors: 20                # integer, >= 3; GICP covariance neighbours
+          information_sigma_m: 0.01           # number, m, > 0; noise of one ICP residual for the information
+          information_max_points: 300         # integer, >= 0; the information counts at most this many inliers (0 = all)
+          cloud:                              # how depth images become clouds
+            pixel_stride: 4                   # integer, px, >= 1; sample every n-th pixel
+            voxel_size_m: 0.0                 # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+            min_depth_m: 0.1                  # number, m, >= 0; ignore depth below
+            max_depth_m: 8.0                  # number, m, > 0; ignore depth above
+            compute_normals: true             # boolean; estimate normals (needed by point_to_plane)
+            normal_radius_px: 3               # integer, px, >= 1; normal window radius
+            normal_max_depth_jump: 0.05       # number, > 0; window pixels off by more than this share of z are ignored
+            normal_min_neighbors: 6           # integer, >= 3; minimum valid window pixels for a normal
+        min_overlap: 0.3                      # number, in [1e-09, 1]; a pair is an edge when its ICP fitness is at least this
+        max_pair_distance_m: 0.0              # number, m, >= 0; only pairs whose sensors are closer (0 = all)
+        max_rounds: 20                        # integer, >= 1; match-and-solve rounds at most
+        stop_translation_m: 0.0001            # number, m, > 0; stop when no pose moved more
+        stop_rotation_deg: 0.01               # number, deg, > 0; stop when no pose turned more
+        pose_graph:                           # the pose-graph solve
+          robust_loss: huber                  # string, one of huber|cauchy|none; loss on loop edges
+          loss_scale: 3.0                     # number, > 0; robust loss scale (Mahalanobis distance)
+          robust_loss_on_odometry: false      # boolean; also on odometry edges
+          outlier_rejection: switchable       # string, one of switchable|prune|none; wrong-loop handling
+          switch_prior_weight: 16.81          # number, > 0; switchable: weight of the (1 - s)^2 prior
+          switch_inactive_below: 0.5          # number, in [1e-09, 0.999999]; switchable: s below this = inactive
+          switch_warm_start: true             # boolean; switchable: first solve with every switch at 1
+          resolve_without_inactive: true      # boolean; switchable: re-solve without inactive loops
+          prune_chi2_threshold: 16.81         # number, > 0; prune: disable loop edges with chi2 above
+          max_prune_rounds: 3                 # integer, >= 1; prune: rounds at most
+          max_iterations: 100                 # integer, >= 1; Ceres iterations per solve
+          num_threads: 1                      # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
+          allow_thread_nondeterminism: false  # boolean; let Ceres use num_threads (not bit-stable)
+          linear_solver: sparse_normal_cholesky  # string, one of sparse_normal_cholesky|dense_normal_cholesky|dense_qr|cgnr; Ceres linear solver
+          function_tolerance: 1e-12           # number, > 0; Ceres relative cost-change tolerance
+          gradient_tolerance: 1e-14           # number, > 0; Ceres gradient tolerance
+          parameter_tolerance: 1e-12          # number, > 0; Ceres relative step tolerance
   fuse_map:                                 # streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews
     poses: refined                            # string, one of refined|odometry|reference; trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)
     pose_max_dt_s: 0.02                       # number, s, > 0; frame/pose timestamp tolerance

@@ -301,4 +301,28 @@ template <class S> std::vector<OptionRow> ListOptions(const std::string& prefix,
   return l.rows();
 }
 
+// Forwards every field and section to V except the top-level section named `skip`.
+template <class V> struct SkipSectionVisitor {
+  V* v;
+  const char* skip;
+  template <class T, class L> void operator()(const char* k, T& x, const char* u, const char* h, const L& l) {
+    (*v)(k, x, u, h, l);
+  }
+  template <class T> void operator()(const char* k, T& x, const char* u, const char* h) { (*v)(k, x, u, h); }
+  template <class S> void Section(const char* k, S& sub, const char* h) {
+    if (std::string(k) != skip) v->Section(k, sub, h);
+  }
+};
+// OptionsToYaml without the top-level section `skip`: a stage hashes a section only for the
+// sessions that use it (e.g. stages.align_pairs.laser), so adding one leaves the others' hashes.
+template <class S> std::string OptionsToYamlWithout(S s, const char* skip) {
+  YAML::Emitter e;
+  e << YAML::BeginMap;
+  YamlOptionWriter w(&e);
+  SkipSectionVisitor<YamlOptionWriter> sv{&w, skip};
+  Visit(sv, s);
+  e << YAML::EndMap;
+  return e.c_str();
+}
+
 }  // namespace recon

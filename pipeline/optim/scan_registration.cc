@@ -110,6 +110,7 @@ ScanRelaxationResult RelaxScans(const std::vector<RegistrationCloud>& scans,
       edges.push_back(e);
       r.edges.push_back(pairs[k]);
     }
+    r.graph_edges = edges;
     if (edges.empty()) {
       r.converged = true;
       break;

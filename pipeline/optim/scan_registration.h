@@ -48,12 +48,13 @@ struct ScanRelaxationOptions {
 };
 
 struct ScanRelaxationResult {
-  std::vector<Rigid3d> world_from_scan;  // relaxed, first = identity
-  std::vector<FramePair> edges;          // overlapping pairs of the last round (i < j)
-  int rounds = 0;                        // match-and-solve rounds run
-  bool converged = false;                // the last round moved no pose more than the stop thresholds
-  double last_max_translation_m = 0.0;   // largest pose change of the last round, m
-  double last_max_rotation_deg = 0.0;    // deg
+  std::vector<Rigid3d> world_from_scan;    // relaxed, first = identity
+  std::vector<FramePair> edges;            // overlapping pairs of the last round (i < j)
+  std::vector<PoseGraphEdge> graph_edges;  // their pose-graph edges (j_from_i, information; scan indices)
+  int rounds = 0;                          // match-and-solve rounds run
+  bool converged = false;                  // the last round moved no pose more than the stop thresholds
+  double last_max_translation_m = 0.0;     // largest pose change of the last round, m
+  double last_max_rotation_deg = 0.0;      // deg
 };
 
 // initial_world_from_scan: one pose per scan (re-expressed so that the first is the identity).

@@ -1,9 +1,5 @@
 // FPFH + correspondence RANSAC + ICP (see global_registration.h). PCL only for the normals, the
 // descriptors and the descriptor k-d tree.
-// PCL_NO_PRECOMPILE: the PCL templates are instantiated here, with this build's -march, instead of
-// taken from PCL's shared libraries: their Eigen members were allocated there with 16-byte
-// alignment and freed here with the 32-byte (AVX) aligned free, which crashed in ~FPFHEstimation.
-#define PCL_NO_PRECOMPILE
 #include "pipeline/registration/global_registration.h"
 
 #include <pcl/features/fpfh.h>

@@ -429,9 +429,9 @@ SensorEstimate LaserSensorNote(const FrameIndex& index) {
 }
 
 // One laser pair: the closed-form fit of its kept correspondences (keypoints' own points), then
-// ICP on the full clouds from it (coarse, then fine radius). Where the features fail the pair
-// fails (global registration, registration/global_registration.h, is not linked here: see the
-// laser-stages notes).
+// ICP on the full clouds from it (coarse, then fine radius). Where the features give no fit or the
+// ICP overlap stays below min_fitness, global registration (no initial guess) followed by the same
+// ICP; the result with the higher fitness is kept.
 PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, const RegistrationCloud& src,
                         const RegistrationCloud& dst, const LaserAlignOptions& lo) {
   PairEdge e;
@@ -464,6 +464,16 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
   e.method = "svd+icp";
   if (guess) r = icp(*guess);
   if (!guess) r.status = std::string("features: ") + ToString(c.status);
+  if (lo.global_fallback && r.fitness < lo.min_fitness) {
+    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
+    if (g.success) {
+      const IcpResult rg = icp(g.target_from_source);
+      if (rg.fitness > r.fitness) {
+        r = rg;
+        e.method = "global+icp";
+      }
+    }
+  }
   e.ok = r.fitness >= lo.min_fitness;
   e.reason = e.ok ? "ok" : "laser: " + r.status + fmt::format(", fitness {:.3f}", r.fitness);
   e.j_from_i = r.target_from_source;
@@ -479,7 +489,7 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
 // align_pairs for a laser session: every pair by AlignLaserPair, chained into the odometry;
 // no sensor estimate, readmission or capture-timing compensation (camera models).
 StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index) {
-  const LaserAlignOptions lo;
+  const LaserAlignOptions& lo = o.laser;
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<PairCorrespondences> corr =
@@ -517,7 +527,11 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
                            o.fallback == OdometryFallback::kIcp ? OdometryFallback::kConstantVelocity : o.fallback);
   report.manifest.timings_s["align"] = SecondsSince(t0);
   WriteOdometry(ctx, od, &report);
-  report.summary += "; laser: svd + ICP on the clouds, no sensor estimate";
+  int64_t by_global = 0;
+  for (const PairEdge& e : od.edges) by_global += e.ok && e.method == "global+icp";
+  report.manifest.counts["pairs_by_global_registration"] = by_global;
+  report.summary +=
+      fmt::format("; laser: svd + ICP on the clouds ({} pairs by global registration), no sensor estimate", by_global);
   const EvaluationOutcome ev =
       WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
                                {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);
@@ -580,6 +594,13 @@ const StageDef& AlignPairsStage() {
                       {StageId::kCacheFeatures, "features"},
                       {StageId::kFilterCorrespondences, "correspondences"}},
                      AlignPairsOptionsFromJob);
+    d.plan = [](const StageContext& ctx) {
+      StagePlan p;
+      p.config_hash = ConfigHash(
+          Identity(StageId::kAlignPairs).name,
+          AlignPairsHashYaml(AlignPairsOptionsFromJob(*ctx.job), IsLaserSource(ctx.session->source)), *ctx.session);
+      return p;
+    };
     d.execute = Execute;
     return d;
   }();

@@ -6,6 +6,7 @@
 #include "pipeline/stage/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/registration/capture_timing.h"
+#include "pipeline/registration/global_registration.h"
 #include "pipeline/registration/icp.h"
 #include "pipeline/registration/pair_alignment.h"
 #include "pipeline/registration/sensor_estimate.h"
@@ -18,6 +19,64 @@ inline Choices<OdometryFallback> OdometryFallbackChoices() {
   return {{"constant_velocity", OdometryFallback::kConstantVelocity},
           {"identity", OdometryFallback::kIdentity},
           {"icp", OdometryFallback::kIcp}};
+}
+
+// Laser sessions (stages.align_pairs.laser; used by the laser path only, and hashed only for laser
+// sessions): the feature fit refined by ICP on the scans' clouds, with global registration when the
+// features give no fit or the ICP overlap stays low. The ICP radius covers the feature fit's error
+// on room-scale scans.
+struct LaserAlignOptions {
+  double voxel_size_m = 0.03;  // clouds voxel-downsampled before ICP, m; > 0
+  IcpOptions icp = [] {
+    IcpOptions o;
+    o.method = IcpMethod::kPointToPlane;
+    o.max_correspondence_distance_m = 0.1;
+    o.max_iterations = 50;
+    return o;
+  }();
+  // A second ICP at this radius from the first's result (fine matching), m; > 0.
+  double fine_correspondence_distance_m = 0.04;
+  double min_fitness = 0.3;  // an ICP result with less overlap is a failed pair; [0, 1]
+  // Global registration (FPFH + RANSAC + ICP, registration/global_registration.h) when the features
+  // fail or their ICP fitness is below min_fitness; the better-fitting result is kept.
+  bool global_fallback = true;
+  GlobalRegistrationOptions global = [] {
+    GlobalRegistrationOptions g;
+    // Room- and corridor-scale scans: descriptors on a coarser grid than the ICP clouds, radii a
+    // few voxels wide; the ICP radius covers the RANSAC inlier distance.
+    g.voxel_size_m = 0.15;
+    g.normal_radius_m = 0.4;
+    g.feature_radius_m = 1.0;
+    g.normal_viewpoint = NormalViewpoint::kOrigin;
+    g.mutual_filter = true;
+    g.inlier_distance_m = 0.15;
+    g.icp.method = IcpMethod::kPointToPlane;
+    g.icp.max_correspondence_distance_m = 0.2;
+    g.icp.max_iterations = 50;
+    return g;
+  }();
+  // Throws ConfigError naming the field relative to stages.align_pairs.laser.
+  void Check() const {
+    if (!(voxel_size_m > 0)) throw ConfigError("must be > 0", "voxel_size_m");
+    if (!(fine_correspondence_distance_m > 0)) throw ConfigError("must be > 0", "fine_correspondence_distance_m");
+    icp.Check();  // names "icp.<field>"
+    try {
+      global.Check();
+    } catch (const ConfigError& e) {  // global_registration.h names its keys "global_registration.<field>"
+      const std::string k = e.key().rfind("global_registration.", 0) == 0 ? e.key().substr(20) : e.key();
+      throw ConfigError(e.message(), "global." + k);
+    }
+  }
+};
+
+template <class V> void Visit(V& v, LaserAlignOptions& o) {
+  v("voxel_size_m", o.voxel_size_m, "m", "clouds voxel-downsampled before ICP", Positive());
+  v.Section("icp", o.icp, "ICP from the feature fit (coarse radius)");
+  v("fine_correspondence_distance_m", o.fine_correspondence_distance_m, "m", "second ICP from the first's result",
+    Positive());
+  v("min_fitness", o.min_fitness, "", "an ICP result with less overlap is a failed pair", Range(0, 1));
+  v("global_fallback", o.global_fallback, "", "global registration when the features fail or fit poorly");
+  v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
 }
 
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
@@ -39,11 +98,13 @@ struct AlignPairsOptions : PairAlignmentOptions {
   IcpRescueOptions icp_rescue;
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
+  LaserAlignOptions laser;           // laser sessions only (above)
   // Throws ConfigError naming "stages.align_pairs.<field>".
   void Check() const {
     CheckUnder("stages.align_pairs.fit.", [&] { fit.Check(); });
     CheckUnder("stages.align_pairs.", [&] { icp.Check(); });
     CheckUnder("stages.align_pairs.sensor_estimate.", [&] { sensor_estimate.Check(); });
+    CheckUnder("stages.align_pairs.laser.", [&] { laser.Check(); });
   }
 };
 
@@ -64,24 +125,14 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
             "colour readout time and keypoint depth noise estimated from the session (sensor_estimate.yaml)");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
   v("max_failed_fraction", o.max_failed_fraction, "", "share of failed pairs above which the stage fails", Range(0, 1));
+  v.Section("laser", o.laser, "laser sessions: ICP on the scans, global registration fallback");
 }
 
-// Laser sessions (align_pairs and refine_bundle): the feature fit refined by ICP on the scans'
-// clouds. Not job keys yet: fixed here (the ICP radius covers the feature fit's error on
-// room-scale scans).
-struct LaserAlignOptions {
-  double voxel_size_m = 0.03;  // clouds voxel-downsampled before ICP, m
-  IcpOptions icp = [] {
-    IcpOptions o;
-    o.method = IcpMethod::kPointToPlane;
-    o.max_correspondence_distance_m = 0.1;
-    o.max_iterations = 50;
-    return o;
-  }();
-  // A second ICP at this radius from the first's result (fine matching), m.
-  double fine_correspondence_distance_m = 0.04;
-  double min_fitness = 0.3;  // an ICP result with less overlap is a failed pair
-};
+// The options' text in the config hash: the laser section only for laser sessions (RGB-D hashes do
+// not depend on it).
+inline std::string AlignPairsHashYaml(const AlignPairsOptions& o, bool laser_session) {
+  return laser_session ? OptionsToYaml(o) : OptionsToYamlWithout(o, "laser");
+}
 
 inline AlignPairsOptions AlignPairsOptionsFromJob(const JobSpec& job) {
   return StageOptionsFromJob<AlignPairsOptions>(job, StageId::kAlignPairs);

@@ -16,8 +16,10 @@
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/optim/g2o.h"
+#include "pipeline/stage/parallel.h"
 #include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features_options.h"
+#include "stages/extract_frames/laser_frame_files.h"
 #include "stages/filter_correspondences/filter_correspondences_options.h"
 #include "stages/refine_bundle/refine_steps.h"
 
@@ -28,15 +30,18 @@ constexpr StageId kStage = StageId::kRefineBundle;
 
 // Loop verification uses the job's matching / filter chain and alignment options: they are part
 // of this stage's configuration.
-std::string ResolvedYaml(const JobSpec& job) {
-  return OptionsToYaml(RefineBundleOptionsFromJob(job)) + "\n--- filter_correspondences\n" +
+// The laser sections only for laser sessions (RGB-D hashes do not depend on them).
+std::string ResolvedYaml(const JobSpec& job, bool laser_session) {
+  const RefineBundleOptions o = RefineBundleOptionsFromJob(job);
+  return (laser_session ? OptionsToYaml(o) : OptionsToYamlWithout(o, "laser")) + "\n--- filter_correspondences\n" +
          OptionsToYaml(FilterCorrespondencesOptionsFromJob(job)) + "\n--- align_pairs\n" +
-         OptionsToYaml(AlignPairsOptionsFromJob(job)) + "\nseed=" + std::to_string(job.job.seed);
+         AlignPairsHashYaml(AlignPairsOptionsFromJob(job), laser_session) + "\nseed=" + std::to_string(job.job.seed);
 }
 
 StagePlan Plan(const StageContext& ctx) {
   StagePlan p;
-  p.config_hash = ConfigHash(Identity(kStage).name, ResolvedYaml(*ctx.job), *ctx.session);
+  p.config_hash =
+      ConfigHash(Identity(kStage).name, ResolvedYaml(*ctx.job, IsLaserSource(ctx.session->source)), *ctx.session);
   return p;
 }
 
@@ -455,12 +460,13 @@ void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPose
     report->summary += "; no evaluation (" + ev.failure + ")";
 }
 
-// refine_bundle for a laser session: the pose graph over align_pairs' ICP edges (consecutive and
-// window pairs, their ICP information). No loop search by appearance and no bundle adjustment
-// (pinhole reprojection); 50_refined/laser.yaml says so. (optim/scan_registration.h RelaxScans, the
-// relaxation re-matched over all overlapping pairs, is not linked here: see the laser-stages notes.)
+// refine_bundle for a laser session (RefineLaserOptions): metascan and/or global relaxation over
+// the scans' clouds from align_pairs' odometry; with neither, the pose graph of align_pairs' ICP
+// edges. No loop search by appearance and no bundle adjustment (pinhole reprojection);
+// 50_refined/laser.yaml says which method ran.
 StageReport ExecuteLaser(const StageContext& ctx) {
   const RefineBundleOptions o = RefineBundleOptionsFromJob(*ctx.job);
+  const RefineLaserOptions& lo = o.laser;
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const std::string pw_dir = ctx.DirOf(StageId::kAlignPairs);
   const FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
@@ -470,37 +476,90 @@ StageReport ExecuteLaser(const StageContext& ctx) {
       throw InputError(JoinPath(pw_dir, "manifest.yaml"), std::string("does not list ") + f + " (rerun align_pairs)");
   const std::string odo_path = JoinPath(pw_dir, "trajectory.tum");
   const InitialPoses initial = InitialPosesFromOdometry(index, ReadTumTrajectory(odo_path), odo_path);
-  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
-  const RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
   const auto t0 = std::chrono::steady_clock::now();
-  const PoseGraphResult pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, o.pose_graph);
   StageReport report;
-  report.manifest.timings_s["pose_graph"] = SecondsSince(t0);
+  std::vector<Rigid3d> refined = initial.world_from_cam;  // by frame id
+  std::vector<PoseGraphEdge> edges;                       // frame ids
+  std::string method, ceres;
+  int64_t odometry_edges = 0, window_edges = 0;
+  if (lo.metascan || lo.relax) {
+    const int n = static_cast<int>(initial.frames.size());
+    std::vector<RegistrationCloud> scans(n);
+    std::vector<Rigid3d> odometry(n);
+    ParallelForEach(
+        n,
+        [&](int k) {
+          scans[k] = ReadLaserCloud(frames_dir, index, index.frames[initial.frames[k]], lo.voxel_size_m);
+          odometry[k] = initial.world_from_cam[initial.frames[k]];
+        },
+        ctx.stage_dir);
+    ScanSequenceOptions so;
+    so.mode = ScanSequenceMode::kMetascan;
+    so.icp = lo.metascan_icp;
+    so.relax = lo.relax;
+    so.relaxation = lo.relaxation;
+    ScanSequenceResult seq;
+    if (lo.metascan) {
+      seq = RegisterScanSequence(scans, odometry, so);
+    } else {
+      seq.relaxation = RelaxScans(scans, odometry, lo.relaxation);
+      seq.world_from_scan = seq.relaxation.world_from_scan;
+    }
+    // world = first scan's frame, as the odometry's (its first pose is the identity).
+    const Rigid3d world_from_first = odometry.front();
+    for (int k = 0; k < n; ++k) refined[initial.frames[k]] = world_from_first * seq.world_from_scan[k];
+    for (PoseGraphEdge e : seq.relaxation.graph_edges) {
+      e.i = initial.frames[e.i];
+      e.j = initial.frames[e.j];
+      edges.push_back(e);
+    }
+    method = std::string(lo.metascan ? "metascan" : "") + (lo.metascan && lo.relax ? " + " : "") +
+             (lo.relax ? "global relaxation" : "");
+    ceres = "# global relaxation: " + std::to_string(seq.relaxation.rounds) + " rounds, converged " +
+            (seq.relaxation.converged ? "true" : "false") + "\n";
+    report.manifest.counts["relaxation_rounds"] = seq.relaxation.rounds;
+    report.manifest.counts["relaxation_edges"] = static_cast<int64_t>(edges.size());
+    report.summary = fmt::format("{} scans, {}", n, method);
+    if (lo.relax)
+      report.summary += fmt::format(" ({} pair edges, {} rounds{})", edges.size(), seq.relaxation.rounds,
+                                    seq.relaxation.converged ? "" : ", not converged");
+  } else {
+    const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
+    const RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
+    const PoseGraphResult pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, o.pose_graph);
+    refined = pg.world_from_cam;
+    edges = graph.edges;
+    odometry_edges = graph.odometry_edges;
+    window_edges = graph.window_edges;
+    method = "pose graph of the ICP edges";
+    ceres = "# pose graph\n" + pg.full_report;
+    report.summary = fmt::format("{} scans, pose graph of {} odometry + {} window ICP edges", initial.frames.size(),
+                                 graph.odometry_edges, graph.window_edges);
+  }
+  report.summary += "; no BA (laser)";
+  report.manifest.timings_s["refine"] = SecondsSince(t0);
   auto put = [&](const std::string& name, const std::string& text) {
     WriteFileAtomic(JoinPath(ctx.stage_dir, name), text);
     report.manifest.outputs[name] = Sha256Hex(text);
   };
-  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(index, initial.frames, pg.world_from_cam),
+  put("trajectory.tum", FormatTumTrajectory(ToTrajectory(index, initial.frames, refined),
                                             "refined trajectory of session " + ctx.session->name +
-                                                ": sensor-to-world, world = first scan; pose graph of the laser "
-                                                "scans' ICP edges"));
-  put("graph.g2o", FormatG2o(pg.world_from_cam, graph.edges, static_cast<frame_id_t>(initial.frames.front())));
-  put("ceres_report.txt", "# pose graph\n" + pg.full_report);
-  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: pose graph of the ICP edges\n"
-                                "odometry_edges: {}\nwindow_edges: {}\nloop_search: skipped (appearance loops "
-                                "are not verified on laser frames yet)\nbundle_adjustment: skipped (pinhole "
-                                "reprojection; laser frames are not pinhole images)\n",
-                                graph.odometry_edges, graph.window_edges));
+                                                ": sensor-to-world, world = first scan; laser scans, " + method));
+  put("graph.g2o", FormatG2o(refined, edges, static_cast<frame_id_t>(initial.frames.front())));
+  put("ceres_report.txt", ceres);
+  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: {}\nedges: {}\nodometry_edges: {}\n"
+                                "window_edges: {}\nloop_search: skipped (appearance loops are not verified on laser "
+                                "frames yet)\nbundle_adjustment: skipped (pinhole reprojection; laser frames are not "
+                                "pinhole images)\n",
+                                method, edges.size(), odometry_edges, window_edges));
   report.manifest.counts["frames"] = static_cast<int64_t>(initial.frames.size());
-  report.manifest.counts["odometry_edges"] = graph.odometry_edges;
-  report.manifest.counts["window_edges"] = graph.window_edges;
-  report.summary = fmt::format("{} scans, pose graph of {} odometry + {} window ICP edges; no BA (laser)",
-                               initial.frames.size(), graph.odometry_edges, graph.window_edges);
-  const EvaluationOutcome ev = WriteEvaluationArtifacts(
-      ctx.stage_dir, ReadListedReference(frames_dir),
-      {{"odometry", "odometry", ToTrajectory(index, initial.frames, initial.world_from_cam)},
-       {"final", "final (pose graph)", ToTrajectory(index, initial.frames, pg.world_from_cam)}},
-      o.evaluation, &report.manifest.outputs);
+  report.manifest.counts["odometry_edges"] = odometry_edges;
+  report.manifest.counts["window_edges"] = window_edges;
+  const EvaluationOutcome ev =
+      WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
+                               {{"odometry", "odometry", ToTrajectory(index, initial.frames, initial.world_from_cam)},
+                                {"final", "final (" + method + ")", ToTrajectory(index, initial.frames, refined)}},
+                               o.evaluation, &report.manifest.outputs);
   if (ev.evaluated)
     report.summary += fmt::format("; ATE RMSE odometry {:.2f} cm, final {:.2f} cm",
                                   ev.evaluations[0].ate.trans_m.rmse * 100, ev.evaluations[1].ate.trans_m.rmse * 100);
@@ -556,6 +615,12 @@ void RefineBundleOptions::Check() const {
   }
   CheckUnder("stages.refine_bundle.", [&] { pose_graph.Check(); });
   CheckUnder("stages.refine_bundle.", [&] { bundle_adjustment.solver.Check(); });
+  CheckUnder("stages.refine_bundle.laser.", [&] { laser.relaxation.Check(); });  // names "relaxation.<field>"
+  try {
+    laser.metascan_icp.Check();
+  } catch (const ConfigError& e) {  // icp.h names its keys "icp.<field>"
+    throw ConfigError(e.message(), "stages.refine_bundle.laser.metascan_" + e.key());
+  }
 }
 
 RefineBundleOptions RefineBundleOptionsFromJob(const JobSpec& job) {

@@ -46,6 +46,7 @@
 #include "pipeline/stage/stage.h"
 #include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/optim/bundle_adjustment.h"
+#include "pipeline/optim/scan_registration.h"
 #include "pipeline/optim/pose_graph.h"
 #include "pipeline/retrieval/loop_score.h"
 #include "pipeline/retrieval/place_recognition.h"
@@ -89,14 +90,47 @@ inline Choices<WindowEdges> WindowEdgesChoices() {
   return {{"robust", WindowEdges::kRobust}, {"trusted", WindowEdges::kTrusted}};
 }
 
+// Laser sessions (stages.refine_bundle.laser; hashed only for laser sessions), slam6d's global
+// registration (seed 001): from align_pairs' odometry, optionally each scan registered again to the
+// union of the scans before it (metascan), then global relaxation (optim/scan_registration.h
+// RelaxScans: ICP between every overlapping pair, pose graph, re-matched until the poses settle).
+// With neither, the pose graph of align_pairs' ICP edges (stages.refine_bundle.pose_graph).
+struct RefineLaserOptions {
+  bool metascan = false;          // sequential metascan ICP from the odometry before relaxing
+  bool relax = true;              // global relaxation over all overlapping pairs
+  double voxel_size_m = 0.03;     // the scans' clouds voxel-downsampled, m; > 0
+  IcpOptions metascan_icp = [] {  // metascan: icp.cloud.voxel_size_m thins the union
+    IcpOptions o;
+    o.max_correspondence_distance_m = 0.1;
+    o.max_iterations = 50;
+    o.cloud.voxel_size_m = 0.03;
+    return o;
+  }();
+  ScanRelaxationOptions relaxation = [] {
+    ScanRelaxationOptions r;
+    r.icp.max_correspondence_distance_m = 0.05;
+    r.icp.max_iterations = 30;
+    return r;
+  }();
+};
+
 struct RefineBundleOptions {
   LoopDetectionOptions loops;
   WindowEdges window_edges = WindowEdges::kRobust;
   PoseGraphOptions pose_graph;
   BundleAdjustmentStageOptions bundle_adjustment;
   TrajectoryMetricsOptions evaluation;
+  RefineLaserOptions laser;  // laser sessions only (above)
   void Check() const;
 };
+
+template <class V> void Visit(V& v, RefineLaserOptions& o) {
+  v("metascan", o.metascan, "", "each scan registered again to the union of the earlier ones (from the odometry)");
+  v("relax", o.relax, "", "global relaxation: ICP of every overlapping pair, pose graph, repeated");
+  v("voxel_size_m", o.voxel_size_m, "m", "scans voxel-downsampled", Positive());
+  v.Section("metascan_icp", o.metascan_icp, "the metascan ICP");
+  v.Section("relaxation", o.relaxation, "global relaxation (pairs, overlap, rounds, pose graph)");
+}
 
 template <class V> void Visit(V& v, LoopDetectionOptions& o) {
   v("enabled", o.enabled, "", "search loop closures by place recognition");
@@ -122,6 +156,7 @@ template <class V> void Visit(V& v, RefineBundleOptions& o) {
   v.Section("pose_graph", o.pose_graph, "Ceres pose graph (seed 001 global relaxation)");
   v.Section("bundle_adjustment", o.bundle_adjustment, "RGB-D bundle adjustment after the pose graph");
   v.Section("evaluation", o.evaluation, "ATE/RPE against the reference poses (TUM protocol)");
+  v.Section("laser", o.laser, "laser sessions: metascan and global relaxation (seed 001)");
 }
 
 RefineBundleOptions RefineBundleOptionsFromJob(const JobSpec& job);

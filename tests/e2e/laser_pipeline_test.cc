@@ -1,7 +1,10 @@
-// A laser session through all six stages: a synthetic tilting 2-D laser trail (exact poses, 1 cm
-// range noise). (The shared 3DTK scans stop at filter_correspondences: see the results file.) Checks the
-// artifacts RGB-D writes (40_pairwise/trajectory.tum, 50_refined/trajectory.tum, 60_map/map.ply),
-// the laser notes (sensor estimate, skipped filter steps, no BA) and the refined accuracy.
+// Laser sessions through all six stages: a synthetic tilting 2-D laser trail (exact poses, 1 cm
+// range noise), the same without usable features (global registration in align_pairs), and the
+// shared 3DTK scans against slam6d's .frames. Checks the artifacts RGB-D writes
+// (40_pairwise/trajectory.tum, 50_refined/trajectory.tum, 60_map/map.ply), the laser notes (sensor
+// estimate, skipped filter steps, no BA) and the accuracy of odometry and global relaxation.
+// These binaries link global registration (PCL FPFH) next to PCL ICP: the process that crashed
+// when the Eigen alignment of this build and of PCL's libraries differed (top CMakeLists).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,6 +13,7 @@
 #include "pipeline/driver/job_runner.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/manifest.h"
 #include "pipeline/io/ply.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "stages/align_pairs/align_pairs.h"
@@ -24,8 +28,8 @@ namespace recon {
 namespace {
 
 // Runs the six stages in order on the job's first session; returns the session folder.
-std::string RunSixStages(const std::string& job_file) {
-  const JobSpec job = LoadCheckedJob(job_file, {});
+std::string RunSixStages(const std::string& job_file, const std::vector<std::string>& overrides = {}) {
+  const JobSpec job = LoadCheckedJob(job_file, overrides);
   const StageDef* defs[] = {&ExtractFramesStage(), &CacheFeaturesStage(), &FilterCorrespondencesStage(),
                             &AlignPairsStage(),    &RefineBundleStage(),  &FuseMapStage()};
   for (const StageDef* def : defs) {
@@ -102,6 +106,10 @@ TEST(LaserPipeline, SyntheticTrailThroughAllStages) {
   EXPECT_LE(ef.max_step_cm, 1.0);
   EXPECT_LE(ef.max_step_deg, 0.5);
   EXPECT_LE(ef.max_position_cm, 3.0);
+  // Global relaxation (the default) re-matches every overlapping pair: it must not end where the
+  // odometry chain ended.
+  EXPECT_NE(ReadFileToString(s + "/50_refined/laser.yaml").find("method: global relaxation"), std::string::npos);
+  EXPECT_LT(ef.rmse_position_cm, eo.rmse_position_cm);
   // Keypoints carry their pixel's own point (AttachLaserPoints): its norm is the range stored as
   // depth; a pinhole back-projection through the nominal intrinsics would not be.
   const FeatureSet f = ReadFeatureFile(s + "/20_features/000001.feat").features;
@@ -114,6 +122,50 @@ TEST(LaserPipeline, SyntheticTrailThroughAllStages) {
   EXPECT_GT(with_depth, f.size() * 9 / 10);
   const PointCloud map = ReadPlyPointCloud(s + "/60_map/map.ply");
   EXPECT_GT(map.size(), 10000u);
+}
+
+// Three keypoints per scan: no feature fit, every pair of filter_correspondences fails, and
+// align_pairs must register the scans by global registration (no initial guess) and ICP.
+TEST(LaserPipeline, GlobalRegistrationWhereFeaturesFail) {
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - name: las\n    source: synthetic_laser\n"
+                     "    synthetic: {preset: middle, trajectory: trail, num_frames: 4, step_m: 0.1}\n"
+                     "    synthetic_laser: {sensor: tilting_2d, range_sigma_m: 0.01}\n"
+                     "stages:\n  cache_features: {detector: {max_keypoints: 3}}\n"
+                     "  filter_correspondences: {max_failed_fraction: 1}\n");
+  const std::string s = RunSixStages(job);
+  const Manifest m = ReadManifest(s + "/40_pairwise");
+  EXPECT_EQ(m.counts.at("pairs_by_global_registration"), 3);
+  EXPECT_EQ(m.counts.at("pairs_failed"), 0);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  const Errors eo = Compare(ReadTumTrajectory(s + "/40_pairwise/trajectory.tum"), ref);
+  Print("synthetic trail, no features, odometry by global registration", eo);
+  EXPECT_LE(eo.max_step_cm, 1.0);
+  EXPECT_LE(eo.max_step_deg, 0.5);
+}
+
+// slam6d's example scans: features fail on them (filter_correspondences may fail every pair), so
+// align_pairs registers them globally; relaxation refines. Compared with slam6d's own result
+// (.frames: a reference, not ground truth).
+TEST(LaserPipeline, Slam6dExampleScansAgainstFrames) {
+  RECON_REQUIRE_DATASET(data, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(
+      job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: corridor, source: uos, path: " + data +
+               "}\nstages:\n  filter_correspondences: {max_failed_fraction: 1}\n");
+  const std::string s = RunSixStages(job);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  ASSERT_EQ(ref.size(), 3u);
+  const Errors eo = Compare(ReadTumTrajectory(s + "/40_pairwise/trajectory.tum"), ref);
+  const Errors ef = Compare(ReadTumTrajectory(s + "/50_refined/trajectory.tum"), ref);
+  Print("3DTK vs .frames, odometry", eo);
+  Print("3DTK vs .frames, refined", ef);
+  // Scans 1.6 m and 1.8 m apart: a failed registration is off by decimetres and degrees.
+  EXPECT_LE(ef.max_step_cm, 5.0);
+  EXPECT_LE(ef.max_step_deg, 1.5);
 }
 
 }  // namespace
