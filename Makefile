@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: setup configure build test test-scalar run bench bench-peers defaults clean format format-check fuzz fuzz-build test-sanitize
+.PHONY: setup configure build test test-scalar run bench bench-scale bench-peers defaults clean format format-check fuzz fuzz-build test-sanitize
 
 setup:
 	bash scripts/install-deps
@@ -33,6 +33,12 @@ run: build
 
 bench: build
 	bash benchmarks/run_all.sh $(BUILD)
+
+# Scaling (issue 23): synthetic walk sessions of SCALE_FRAMES frames through every stage, one
+# process per stage (time, CPU, peak RSS); table and plot in $(BUILD)/bench-scale/.
+SCALE_FRAMES ?= 1000 5000
+bench-scale: build
+	/usr/bin/python3 benchmarks/scale/run_scale.py --build $(BUILD) --frames $(SCALE_FRAMES) --threads $(JOBS)
 
 bench-peers: build
 	bash scripts/install-deps --peers

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <memory>
+#include <exception>
 #include <numeric>
 
 #include "pipeline/core/error.h"
@@ -80,6 +81,11 @@ void BundleAdjustmentOptions::Check() const {
     throw ConfigError("must be >= 1; got " + std::to_string(max_iterations), "bundle_adjustment.max_iterations");
   if (num_threads < 1)
     throw ConfigError("must be >= 1; got " + std::to_string(num_threads), "bundle_adjustment.num_threads");
+  if (window_frames < 0)
+    throw ConfigError("must be >= 0; got " + std::to_string(window_frames), "bundle_adjustment.window_frames");
+  if (window_context_frames < 0)
+    throw ConfigError("must be >= 0; got " + std::to_string(window_context_frames),
+                      "bundle_adjustment.window_context_frames");
   CheckLinearSolver(linear_solver, BundleAdjustmentLinearSolverChoices(), "bundle_adjustment.linear_solver");
   if (!(function_tolerance > 0))
     throw ConfigError("must be > 0; got " + num(function_tolerance), "bundle_adjustment.function_tolerance");
@@ -361,8 +367,9 @@ void AddResiduals(const Landmarks& lm, const Intrinsics& K, const std::vector<Ba
   res->num_landmarks = static_cast<int>(lm.world.size());
 }
 
-// Landmarks eliminated first, the optimised frames' poses free but the anchor's; Levenberg-Marquardt.
-void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t anchor, BaParameters* p,
+// Landmarks eliminated first, the optimised frames' poses free but the held ones' (the anchor and
+// the constant frames); Levenberg-Marquardt.
+void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, const std::vector<bool>& held, BaParameters* p,
            ceres::Problem* problem, BundleAdjustmentResult* res) {
   const size_t n = res->optimised.size();
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
@@ -373,8 +380,11 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t 
     ordering->AddElementToGroup(&p->q[4 * f], 1);
     ordering->AddElementToGroup(&p->t[3 * f], 1);
   }
-  problem->SetParameterBlockConstant(&p->q[4 * anchor]);
-  problem->SetParameterBlockConstant(&p->t[3 * anchor]);
+  for (size_t f = 0; f < n; ++f) {
+    if (!res->optimised[f] || !held[f]) continue;
+    problem->SetParameterBlockConstant(&p->q[4 * f]);
+    problem->SetParameterBlockConstant(&p->t[3 * f]);
+  }
 
   // Multi-threaded Schur elimination adds the landmark chunks into the reduced camera matrix in
   // scheduling order (ceres_solve.h: one thread unless allowed).
@@ -393,11 +403,14 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, size_t 
 
 }  // namespace
 
-BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
-                                           const std::vector<BaFrameObservations>& frames,
-                                           const std::vector<BaMatchList>& matches,
-                                           const BundleAdjustmentOptions& options) {
-  options.Check();
+namespace {
+
+// One adjustment over all frames; frames with constant[f] (when given) are held at their initial
+// pose and give the gauge when the optimised component holds one, else its first frame is held.
+BundleAdjustmentResult SolveFrames(const Intrinsics& K, const std::vector<Rigid3d>& initial,
+                                   const std::vector<BaFrameObservations>& frames,
+                                   const std::vector<BaMatchList>& matches, const BundleAdjustmentOptions& options,
+                                   const std::vector<bool>& constant) {
   const size_t n = initial.size();
   const std::vector<size_t> offset = CheckFramesAndNumberNodes(K, initial, frames);
   BundleAdjustmentResult res;
@@ -410,12 +423,19 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
 
   BaParameters p(cam_from_world, lm.world);
   ErrorRms(p, lm, K, frames, options.use_depth_residual, &res.reprojection_rmse_before_px, &res.depth_rmse_before_m);
-  size_t anchor = 0;
-  while (anchor < n && !res.optimised[anchor]) ++anchor;
+  std::vector<bool> held(n, false);
+  bool any_constant = false;
+  for (size_t f = 0; f < n && !constant.empty(); ++f)
+    if (res.optimised[f] && constant[f]) held[f] = any_constant = true;
+  if (!any_constant) {
+    size_t anchor = 0;
+    while (anchor < n && !res.optimised[anchor]) ++anchor;
+    if (anchor < n) held[anchor] = true;
+  }
   ceres::Problem problem;
   AddResiduals(lm, K, frames, options, &p, &problem, &res);
   if (problem.NumResidualBlocks() > 0) {
-    Solve(options, lm.world.size(), anchor, &p, &problem, &res);
+    Solve(options, lm.world.size(), held, &p, &problem, &res);
   } else {
     res.converged = true;
     res.brief_report = "no residuals: nothing to optimise";
@@ -424,13 +444,152 @@ BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vecto
 
   res.world_from_cam = initial;
   for (size_t f = 0; f < n; ++f) {
-    if (!res.optimised[f] || f == anchor) continue;  // the anchor was held fixed: keep it bit-exact
+    if (!res.optimised[f] || held[f]) continue;  // held frames keep their initial pose bit-exact
     const Rigid3d cw(Eigen::Quaterniond(Eigen::Map<const Eigen::Vector4d>(&p.q[4 * f])),
                      Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(&p.t[3 * f])));
     res.world_from_cam[f] = cw.Inverse();
   }
   res.landmarks_world.resize(lm.world.size());
   for (size_t l = 0; l < lm.world.size(); ++l) res.landmarks_world[l] = Eigen::Vector3d(&p.x[3 * l]);
+  return res;
+}
+
+// The windows: runs of window_frames consecutive frames with keypoints (frame id order); the last
+// run takes a short remainder (< window_frames / 2) rather than leaving it alone.
+std::vector<std::pair<size_t, size_t>> Windows(const std::vector<size_t>& with_keypoints, int window_frames) {
+  std::vector<std::pair<size_t, size_t>> w;  // [begin, end) into with_keypoints
+  const size_t m = with_keypoints.size(), W = static_cast<size_t>(window_frames);
+  for (size_t b = 0; b < m; b += W) {
+    size_t e = std::min(m, b + W);
+    if (m - e < W / 2) e = m;
+    w.push_back({b, e});
+    if (e == m) break;
+  }
+  return w;
+}
+
+// Adds a window's result (its free frames' poses) into the whole-session result.
+void MergeWindow(const BundleAdjustmentResult& wr, const std::vector<size_t>& local_to_global, size_t num_free,
+                 BundleAdjustmentResult* res, double sums[4]) {
+  for (size_t l = 0; l < num_free; ++l) {
+    const size_t f = local_to_global[l];
+    res->optimised[f] = wr.optimised[l];
+    res->world_from_cam[f] = wr.world_from_cam[l];
+  }
+  res->landmarks_world.insert(res->landmarks_world.end(), wr.landmarks_world.begin(), wr.landmarks_world.end());
+  res->landmark_num_observations.insert(res->landmark_num_observations.end(), wr.landmark_num_observations.begin(),
+                                        wr.landmark_num_observations.end());
+  res->num_landmarks += wr.num_landmarks;
+  res->num_observations += wr.num_observations;
+  res->num_depth_residuals += wr.num_depth_residuals;
+  BaTrackStats& t = res->tracks;
+  t.num_tracks_built += wr.tracks.num_tracks_built;
+  t.num_dropped_conflict += wr.tracks.num_dropped_conflict;
+  t.num_pruned_conflict += wr.tracks.num_pruned_conflict;
+  t.num_dropped_short += wr.tracks.num_dropped_short;
+  t.num_dropped_no_depth += wr.tracks.num_dropped_no_depth;
+  t.num_dropped_observations += wr.tracks.num_dropped_observations;
+  const double no = wr.num_observations, nd = wr.num_depth_residuals;
+  sums[0] += no * wr.reprojection_rmse_before_px * wr.reprojection_rmse_before_px;
+  sums[1] += no * wr.reprojection_rmse_after_px * wr.reprojection_rmse_after_px;
+  sums[2] += nd * wr.depth_rmse_before_m * wr.depth_rmse_before_m;
+  sums[3] += nd * wr.depth_rmse_after_m * wr.depth_rmse_after_m;
+  res->iterations += wr.iterations;
+  res->initial_cost += wr.initial_cost;
+  res->final_cost += wr.final_cost;
+  res->converged = res->converged && wr.converged;
+}
+
+}  // namespace
+
+BundleAdjustmentResult RunBundleAdjustment(const Intrinsics& K, const std::vector<Rigid3d>& initial,
+                                           const std::vector<BaFrameObservations>& frames,
+                                           const std::vector<BaMatchList>& matches,
+                                           const BundleAdjustmentOptions& options) {
+  options.Check();
+  const size_t n = initial.size();
+  CheckFramesAndNumberNodes(K, initial, frames);
+  std::vector<size_t> with_kp;
+  for (size_t f = 0; f < n; ++f)
+    if (!frames[f].keypoints_px.empty()) with_kp.push_back(f);
+  const std::vector<std::pair<size_t, size_t>> windows =
+      options.window_frames > 0 ? Windows(with_kp, options.window_frames) : std::vector<std::pair<size_t, size_t>>{};
+  if (windows.size() <= 1) return SolveFrames(K, initial, frames, matches, options, {});
+
+  // Window w: its frames free (but the first window's first frame, the session's gauge),
+  // window_context_frames frames on either side held at their initial pose, the matches with both
+  // frames in it. Windows share no free frame, so
+  // they are solved independently (in parallel, each on one thread: bit-identical for any count).
+  const int nw = static_cast<int>(windows.size());
+  const size_t ctx = static_cast<size_t>(options.window_context_frames);
+  std::vector<BundleAdjustmentResult> wres(nw);
+  std::vector<std::vector<size_t>> wframes(nw);
+  std::vector<size_t> wfree(nw);
+  std::vector<std::vector<int>> matches_of_window(nw);
+  std::vector<int> window_of(n, -1);
+  for (int w = 0; w < nw; ++w)
+    for (size_t k = windows[w].first; k < windows[w].second; ++k) window_of[with_kp[k]] = w;
+  for (size_t mi = 0; mi < matches.size(); ++mi) {  // a match belongs to the windows of its two frames
+    const BaMatchList& ml = matches[mi];
+    if (ml.i >= n || ml.j >= n || ml.i == ml.j)
+      throw InputError("bundle_adjustment.matches[" + std::to_string(mi) + "]",
+                       "frames (" + std::to_string(ml.i) + ", " + std::to_string(ml.j) + ") invalid for " +
+                           std::to_string(n) + " frames");
+    for (int w : {window_of[ml.i], window_of[ml.j]})
+      if (w >= 0 && (matches_of_window[w].empty() || matches_of_window[w].back() != static_cast<int>(mi)))
+        matches_of_window[w].push_back(static_cast<int>(mi));
+  }
+  std::exception_ptr error;
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int w = 0; w < nw; ++w) {
+    try {
+      const auto [b, e] = windows[w];
+      std::vector<size_t>& g = wframes[w];  // local -> global frame: free frames first, then context
+      for (size_t k = b; k < e; ++k) g.push_back(with_kp[k]);
+      wfree[w] = g.size();
+      for (size_t k = b >= ctx ? b - ctx : 0; k < b; ++k) g.push_back(with_kp[k]);
+      for (size_t k = e; k < std::min(with_kp.size(), e + ctx); ++k) g.push_back(with_kp[k]);
+      std::vector<int> local(n, -1);
+      for (size_t l = 0; l < g.size(); ++l) local[g[l]] = static_cast<int>(l);
+      std::vector<Rigid3d> init_w(g.size());
+      std::vector<BaFrameObservations> frames_w(g.size());
+      std::vector<bool> constant(g.size(), false);
+      for (size_t l = 0; l < g.size(); ++l) {
+        init_w[l] = initial[g[l]];
+        frames_w[l] = frames[g[l]];
+        constant[l] = l >= wfree[w] || (w == 0 && l == 0);  // the session's first frame stays the gauge
+      }
+      std::vector<BaMatchList> matches_w;
+      for (int mi : matches_of_window[w]) {
+        const BaMatchList& ml = matches[mi];
+        if (local[ml.i] < 0 || local[ml.j] < 0) continue;
+        matches_w.push_back({static_cast<frame_id_t>(local[ml.i]), static_cast<frame_id_t>(local[ml.j]), ml.matches});
+      }
+      wres[w] = SolveFrames(K, init_w, frames_w, matches_w, options, constant);
+    } catch (...) {
+#pragma omp critical(bundle_adjustment_window_error)
+      if (!error) error = std::current_exception();
+    }
+  }
+  if (error) std::rethrow_exception(error);
+
+  BundleAdjustmentResult res;
+  res.world_from_cam = initial;
+  res.optimised.assign(n, false);
+  res.converged = true;
+  double sums[4] = {0, 0, 0, 0};
+  for (int w = 0; w < nw; ++w) {
+    MergeWindow(wres[w], wframes[w], wfree[w], &res, sums);
+    res.full_report += "# window " + std::to_string(w) + ": frames " + std::to_string(wframes[w].front()) + "-" +
+                       std::to_string(wframes[w][wfree[w] - 1]) + "\n" + wres[w].full_report + "\n";
+  }
+  res.reprojection_rmse_before_px = res.num_observations ? std::sqrt(sums[0] / res.num_observations) : 0.0;
+  res.reprojection_rmse_after_px = res.num_observations ? std::sqrt(sums[1] / res.num_observations) : 0.0;
+  res.depth_rmse_before_m = res.num_depth_residuals ? std::sqrt(sums[2] / res.num_depth_residuals) : 0.0;
+  res.depth_rmse_after_m = res.num_depth_residuals ? std::sqrt(sums[3] / res.num_depth_residuals) : 0.0;
+  res.brief_report = std::to_string(nw) + " windows of " + std::to_string(options.window_frames) + " frames, " +
+                     std::to_string(res.iterations) + " iterations in all, cost " + std::to_string(res.initial_cost) +
+                     " -> " + std::to_string(res.final_cost);
   return res;
 }
 

@@ -24,6 +24,10 @@
 // Gauge: only frames connected to each other through tracks can be refined together: the largest
 // such component (ties: the one holding the smallest frame id) is optimised with its first frame
 // held fixed; other frames keep their initial pose and are flagged.
+// Windows (window_frames > 0): each window is one such adjustment of its frames, its context
+// frames (and in the first window the first frame) held fixed as the gauge; windows
+// run in parallel, one Ceres thread each. Counts and costs are summed over windows, RMSEs pooled;
+// a landmark seen from two windows is counted in both.
 //
 // Determinism: identical inputs give bit-identical outputs for any num_threads unless
 // allow_thread_nondeterminism is set (see that option; checked 1 vs 2 threads in
@@ -71,8 +75,15 @@ struct BundleAdjustmentOptions {
   int min_track_length = 2;                   // minimum frames per track; >= 2
   TrackConflictPolicy conflict_policy = TrackConflictPolicy::kDrop;  // track with 2 keypoints in one frame
   double min_depth_m = 0.05;  // observations whose initial landmark is nearer (z_cam) are dropped, m; > 0
-  int max_iterations = 50;    // Ceres iterations; >= 1
-  int num_threads = 1;        // Ceres threads, used only with allow_thread_nondeterminism; >= 1
+  // Windowed adjustment (cost linear in the session): runs of window_frames consecutive frames with
+  // keypoints are adjusted separately, each with window_context_frames frames on either side held
+  // at their initial pose (the pose graph's, which carries the loops between windows); a remainder
+  // shorter than half a window joins the last one. 0, or a session of at most 1.5 windows: one
+  // adjustment over all frames (as without windows).
+  int window_frames = 0;           // >= 0
+  int window_context_frames = 10;  // >= 0
+  int max_iterations = 50;         // Ceres iterations; >= 1
+  int num_threads = 1;             // Ceres threads, used only with allow_thread_nondeterminism; >= 1
   // Ceres' multi-threaded Schur elimination sums in scheduling order: with > 1 thread the result
   // changes in its last bits from run to run. false (default): the solve runs on 1 thread, so the
   // result is bit-identical for any num_threads; true: num_threads are used (faster, not bit-stable).
@@ -134,6 +145,9 @@ template <class V> void Visit(V& v, BundleAdjustmentOptions& o) {
   v("min_track_length", o.min_track_length, "frames", "shorter tracks are dropped", Min(2));
   v("conflict_policy", o.conflict_policy, "", "track with two keypoints in one frame", TrackConflictPolicyChoices());
   v("min_depth_m", o.min_depth_m, "m", "observations nearer than this are dropped", Positive());
+  v("window_frames", o.window_frames, "frames", "adjust runs of this many frames separately (0 = all at once)", Min(0));
+  v("window_context_frames", o.window_context_frames, "frames", "frames either side of a window held fixed in it",
+    Min(0));
   VisitCeresControls(v, o, "Ceres iterations", BundleAdjustmentLinearSolverChoices());
 }
 

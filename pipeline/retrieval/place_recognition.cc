@@ -180,8 +180,13 @@ std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>
   for (int q = 0; q < static_cast<int>(d.size()); ++q) {
     std::vector<std::pair<double, int>> sims;
     for (int c = 0; c < q && order[q] - order[c] >= min_separation; ++c) sims.push_back({d[q].dot(d[c]), c});
-    std::stable_sort(sims.begin(), sims.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-    for (int r = 0; r < static_cast<int>(sims.size()) && r < top_k; ++r) {
+    // Only the first top_k are needed: a partial sort (ties: earlier first, as a stable sort of
+    // the candidates in session order gives) instead of sorting all earlier keyframes.
+    const size_t k = std::min(sims.size(), static_cast<size_t>(top_k));
+    std::partial_sort(sims.begin(), sims.begin() + k, sims.end(), [](const auto& a, const auto& b) {
+      return a.first > b.first || (a.first == b.first && a.second < b.second);
+    });
+    for (int r = 0; r < static_cast<int>(k); ++r) {
       if (sims[r].first < min_similarity) break;
       out.push_back({q, sims[r].second, r + 1, sims[r].first});
     }

@@ -144,6 +144,9 @@ void SyntheticOptions::Check() const {
   if (trajectory == "trail")
     Require((num_frames - 1) * step_m <= 12.0, "step_m",
             "such that the trail (num_frames - 1) * step_m is at most 12 m", step_m);
+  if (trajectory == "walk")
+    Require(walk_pass_frames * step_m <= 12.0, "step_m",
+            "such that a walk pass (walk_pass_frames * step_m) is at most 12 m", step_m);
   if (trajectory == "loop")
     Require(num_frames * step_m <= 2.0 * kPi * 0.9, "step_m",
             "such that the loop circumference num_frames * step_m is at most 5.65 m (radius 0.9 m)", step_m);
@@ -179,6 +182,21 @@ std::vector<Rigid3d> MakeTrajectory(const SyntheticOptions& opts) {
     for (int i = 0; i < n; ++i) {
       const Eigen::Vector3d p = anchor + Eigen::Vector3d((i - 0.5 * (n - 1)) * opts.step_m, 0.0, 0.0);
       poses.emplace_back(Eigen::Matrix3d(LevelWorldFromCam() * wb.At(i)), p);
+    }
+  } else if (opts.trajectory == "walk") {
+    // Back and forth along the wall: a triangle wave in x with passes of walk_pass_frames, every
+    // other pass kWalkLaneOffsetM farther from the wall, so revisits see the same places from a
+    // slightly different lane. The span is fixed, so the scene (and its memory) does not grow
+    // with the session.
+    const Wobble wb = MakeWobble(opts, false);
+    const int pf = opts.walk_pass_frames;
+    const double span = pf * opts.step_m;
+    for (int i = 0; i < n; ++i) {
+      const int pass = i / pf;
+      const int k = i % pf;
+      const double s = (pass % 2 == 0 ? k : pf - k) * opts.step_m - 0.5 * span;
+      const double lane = (pass / 2) % 2 == 0 ? 0.0 : -kWalkLaneOffsetM;
+      poses.emplace_back(Eigen::Matrix3d(LevelWorldFromCam() * wb.At(i)), anchor + Eigen::Vector3d(s, lane, 0.0));
     }
   } else {  // loop
     const Wobble wb = MakeWobble(opts, true);
@@ -411,6 +429,7 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
     << "\nnoise.edge_hole_probability = " << Num(n.edge_hole_probability)
     << "\nnoise.edge_jump_fraction = " << Num(n.edge_jump_fraction) << "\nnoise.color_sigma = " << Num(n.color_sigma)
     << "\n";
+  if (o.trajectory == "walk") s << "walk_pass_frames = " << o.walk_pass_frames << "\n";
   if (o.depth_delay_max_s > 0)
     s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
   if (o.rolling_shutter_readout_s > 0)

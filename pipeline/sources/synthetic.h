@@ -13,6 +13,10 @@
 //                  around the preset pose, looking at the wall point in front of its centre, plus a
 //                  wobble that is periodic over the loop; frame i is at angle 2 pi i / num_frames,
 //                  so the last frame is one step before the first (loop closure pair (N-1, 0)).
+//  - "walk":       back and forth parallel to the wall (world +x) in passes of walk_pass_frames
+//                  frames (step_m per frame), every second pair of passes kWalkLaneOffsetM
+//                  farther from the wall, with the trail's wobble: a session of any length that
+//                  keeps revisiting the same places (the scaling benchmark's trajectory).
 // Determinism: everything derives from SyntheticOptions::seed; frame k's noise is seeded by
 // SyntheticFrameSeed(seed, k), so any frame can be regenerated alone, for any thread count.
 #pragma once
@@ -50,13 +54,16 @@ struct SyntheticNoiseOptions {
   void Check() const;
 };
 
+constexpr double kWalkLaneOffsetM = 0.15;  // m, the walk's second lane's extra distance from the wall
+
 struct SyntheticOptions {
   std::string preset = "middle";      // "near" (0.8 m), "middle" (1.5 m), "far" (2.5 m): camera-to-wall distance
-  std::string trajectory = "trail";   // "stationary" | "trail" | "loop"
+  std::string trajectory = "trail";   // "stationary" | "trail" | "loop" | "walk"
   int num_frames = 60;                // frames in the session, >= 1
   Intrinsics intrinsics;              // pinhole, no distortion (default 640x480, 525, 525, 319.5, 239.5)
   double step_m = 0.015;              // camera translation between consecutive frames, m (trail, loop)
   double step_deg = 0.75;             // RMS rotation between consecutive frames from the wobble, deg (trail, loop)
+  int walk_pass_frames = 300;         // frames per pass of the walk (it turns back after each), >= 2
   SyntheticNoiseOptions noise;        // sensor noise (off by default)
   uint64_t seed = 1;                  // scene layout, textures, wobble phases and noise
   double fps = 30.0;                  // frame rate for timestamps, Hz

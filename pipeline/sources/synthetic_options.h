@@ -35,13 +35,15 @@ template <class V> void Visit(V& v, SyntheticNoiseOptions& o) {
 template <class V> void Visit(V& v, SyntheticOptions& o) {
   v("preset", o.preset, "", "camera-to-wall distance: near 0.8 m, middle 1.5 m, far 2.5 m",
     OneOf({"near", "middle", "far"}));
-  v("trajectory", o.trajectory, "", "stationary, trail (straight line) or loop (back to the start)",
-    OneOf({"stationary", "trail", "loop"}));
+  v("trajectory", o.trajectory, "",
+    "stationary, trail (straight line), loop (back to the start) or walk (back and forth, revisits)",
+    OneOf({"stationary", "trail", "loop", "walk"}));
   v("num_frames", o.num_frames, "frames", "frames in the session", Min(1));
   SyntheticIntrinsicsFields k{&o.intrinsics};
   v.Section("camera", k, "pinhole camera of the rendering (no distortion)");
   v("step_m", o.step_m, "m", "camera translation between consecutive frames (trail, loop)", Min(0));
   v("step_deg", o.step_deg, "deg", "RMS rotation between consecutive frames (trail, loop)", Min(0));
+  v("walk_pass_frames", o.walk_pass_frames, "frames", "frames per pass of the walk before it turns back", Min(2));
   v.Section("noise", o.noise, "sensor noise, all seeded");
   v("seed", o.seed, "", "scene layout, textures, trajectory wobble and noise");
   v("fps", o.fps, "Hz", "frame rate of the timestamps", Positive());

@@ -1,12 +1,49 @@
 #include "pipeline/stage/verify.h"
 
+#include <sys/stat.h>
+
 #include <cstdio>
+#include <map>
+#include <mutex>
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/manifest.h"
 
 namespace recon {
+namespace {
+
+// Files this process already found intact, by path, with what stat said then: every stage of a
+// `recon run` checks the folders it reads, and without this the early stages' files would be
+// hashed again by each later stage. A rewrite changes the mtime (ns), size or inode, so it is
+// hashed again.
+struct Verified {
+  off_t size;
+  int64_t mtime_ns;
+  ino_t inode;
+  std::string sha256;
+};
+std::mutex verified_mutex;
+std::map<std::string, Verified> verified_files;
+
+bool StatOf(const std::string& path, Verified* v) {
+  struct stat st {};
+  if (stat(path.c_str(), &st) != 0) return false;
+  v->size = st.st_size;
+  v->mtime_ns = int64_t(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec;
+  v->inode = st.st_ino;
+  return true;
+}
+
+bool KnownIntact(const std::string& path, const std::string& sha256, Verified* now) {
+  if (!StatOf(path, now)) return false;
+  std::lock_guard<std::mutex> lock(verified_mutex);
+  const auto it = verified_files.find(path);
+  return it != verified_files.end() && it->second.sha256 == sha256 && it->second.size == now->size &&
+         it->second.mtime_ns == now->mtime_ns && it->second.inode == now->inode;
+}
+
+}  // namespace
 
 std::vector<OutputProblem> VerifyStageOutputs(const std::string& dir) {
   std::vector<OutputProblem> problems;
@@ -27,7 +64,16 @@ std::vector<OutputProblem> VerifyStageOutputs(const std::string& dir) {
       continue;
     }
     try {
-      if (Sha256File(path) != outputs[i].second) why[i] = "content differs from the SHA-256 in the manifest";
+      Verified now{};
+      if (KnownIntact(path, outputs[i].second, &now)) continue;
+      const std::string sha = Sha256File(path);
+      if (sha != outputs[i].second) {
+        why[i] = "content differs from the SHA-256 in the manifest";
+      } else if (now.mtime_ns != 0) {
+        now.sha256 = sha;
+        std::lock_guard<std::mutex> lock(verified_mutex);
+        verified_files[path] = now;
+      }
     } catch (const InputError& e) {
       why[i] = e.reason();
     }

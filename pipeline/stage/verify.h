@@ -2,6 +2,8 @@
 // manifest recorded. RunStage checks the folders of the stages it reads before executing; on a
 // mismatch it removes that stage's manifest (so the next plain `recon run` recomputes it instead
 // of failing on it forever) and fails naming the file. `recon verify JOB.yaml` checks every folder.
+// Within one process a file is hashed once: later checks trust it while its size, mtime (ns) and
+// inode are those it had when its hash matched (a rewrite changes them; a new process hashes again).
 #pragma once
 
 #include <string>

@@ -20,7 +20,8 @@
 //    weighted by its 6x6 information; initial poses = the odometry; first frame fixed.
 // 3. Bundle adjustment (optional, pipeline/optim/bundle_adjustment.h): tracks from the kept
 //    matches of every aligned pair and active loop, reprojection + depth residuals, Huber loss,
-//    sparse Schur; initial poses = the pose graph's.
+//    sparse Schur; initial poses = the pose graph's; in windows of bundle_adjustment.window_frames
+//    (longer sessions: each window between frames held at the pose graph's poses).
 // Artifacts (in <workspace>/<session>/50_refined/):
 //   trajectory.tum              refined poses (after BA when enabled, else pose graph), camera-to-
 //                               world, world = first frame's camera, source timestamps; every
@@ -75,6 +76,9 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   o.depth_sigma_coeff_per_m = 5e-3;
   o.depth_sigma_min_m = 0.01;
   o.huber_scale = 1.0;
+  // Windows keep the cost linear in the session; sessions up to 300 frames (fr1/rpy's 200, the
+  // default job's) are still adjusted as a whole.
+  o.window_frames = 200;
   return o;
 }
 struct BundleAdjustmentStageOptions {

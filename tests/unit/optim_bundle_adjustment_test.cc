@@ -6,6 +6,8 @@
 #include <cstring>
 #include <random>
 
+#include <omp.h>
+
 #include "pipeline/core/error.h"
 #include "pipeline/optim/bundle_adjustment.h"
 
@@ -143,6 +145,46 @@ TEST(OptimBundleAdjustment, ResultDoesNotDependOnThreadCount) {
   EXPECT_GT(a.iterations, 1);
   EXPECT_GT(a.num_observations, 1000);
   EXPECT_LT(MeanTranslationError(a.world_from_cam, s.gt), 0.2 * MeanTranslationError(init, s.gt));
+}
+
+bool SamePoses(const std::vector<Rigid3d>& a, const std::vector<Rigid3d>& b) {
+  if (a.size() != b.size()) return false;
+  for (size_t k = 0; k < a.size(); ++k)
+    if (std::memcmp(a[k].translation.data(), b[k].translation.data(), 3 * sizeof(double)) != 0 ||
+        std::memcmp(a[k].rotation.coeffs().data(), b[k].rotation.coeffs().data(), 4 * sizeof(double)) != 0)
+      return false;
+  return true;
+}
+
+TEST(OptimBundleAdjustment, WindowsRefineEveryFrameAndAreThreadCountIndependent) {
+  const Scene s = MakeScene(40, 1500, 0.5, 11);
+  const std::vector<Rigid3d> init = Perturb(s.gt, 0.02, 0.01, 12);
+  BundleAdjustmentOptions o;
+  o.window_frames = 10;
+  o.window_context_frames = 2;
+  omp_set_num_threads(1);
+  const BundleAdjustmentResult a = RunBundleAdjustment(s.K, init, s.frames, s.matches, o);
+  omp_set_num_threads(2);
+  const BundleAdjustmentResult b = RunBundleAdjustment(s.K, init, s.frames, s.matches, o);
+  EXPECT_TRUE(SamePoses(a.world_from_cam, b.world_from_cam));
+  EXPECT_NE(a.brief_report.find("4 windows"), std::string::npos) << a.brief_report;
+  EXPECT_NE(a.full_report.find("# window 3: frames 30-39"), std::string::npos);
+  for (bool opt : a.optimised) EXPECT_TRUE(opt);
+  EXPECT_EQ(a.world_from_cam[0].translation, init[0].translation);  // the first window's gauge
+  // Context frames are held at their initial poses, perturbed here like every other frame (in
+  // refine_bundle they are the pose graph's), so windows do not reach the whole adjustment's
+  // accuracy; they still improve on the start.
+  const BundleAdjustmentResult whole = RunBundleAdjustment(s.K, init, s.frames, s.matches);
+  const double t0 = MeanTranslationError(init, s.gt), tw = MeanTranslationError(a.world_from_cam, s.gt);
+  std::printf("pose error %.4f m -> windows %.4f m, whole %.4f m; reprojection %.2f -> %.2f px\n", t0, tw,
+              MeanTranslationError(whole.world_from_cam, s.gt), a.reprojection_rmse_before_px,
+              a.reprojection_rmse_after_px);
+  EXPECT_LT(tw, 0.8 * t0);
+  EXPECT_LT(a.reprojection_rmse_after_px, 0.5 * a.reprojection_rmse_before_px);
+  EXPECT_GT(a.num_landmarks, whole.num_landmarks);  // tracks crossing a window border count in both
+  // A window as long as the session (and up to 1.5 windows) is the whole adjustment, bit for bit.
+  o.window_frames = 30;
+  EXPECT_TRUE(SamePoses(RunBundleAdjustment(s.K, init, s.frames, s.matches, o).world_from_cam, whole.world_from_cam));
 }
 
 // Three frames with (practically) noise-free pixels; hand-made matches exercise the track rules.
