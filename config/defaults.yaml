@@ -29,7 +29,7 @@ sessions:                                     # list, one entry per recorded ses
       stride: 1                               # integer, frames, >= 1; keep every stride-th frame of [first, last]
     synthetic:                                # only with source: synthetic
       preset: middle                          # string, one of near|middle|far; camera-to-wall distance: near 0.8 m, middle 1.5 m, far 2.5 m
-      trajectory: trail                       # string, one of stationary|trail|loop; stationary, trail (straight line) or loop (back to the start)
+      trajectory: trail                       # string, one of stationary|trail|loop|walk; stationary, trail (straight line), loop (back to the start) or walk (back and forth, revisits)
       num_frames: 60                          # integer, frames, >= 1; frames in the session
       camera:                                 # pinhole camera of the rendering (no distortion)
         width: 640                            # integer, px, >= 1; image width
@@ -40,6 +40,7 @@ sessions:                                     # list, one entry per recorded ses
         cy: 239.5                             # number, px; principal point y
       step_m: 0.015                           # number, m, >= 0; camera translation between consecutive frames (trail, loop)
       step_deg: 0.75                          # number, deg, >= 0; RMS rotation between consecutive frames (trail, loop)
+      walk_pass_frames: 300                   # integer, frames, >= 2; frames per pass of the walk before it turns back
       noise:                                  # sensor noise, all seeded
         enabled: false                        # boolean; add Kinect-like sensor noise (false = exact frames)
         depth_sigma0_m: 0.0012                # number, m, >= 0; sigma0 of the axial depth noise sigma0 + k (z - z0)^2
@@ -298,6 +299,8 @@ stages:
       min_track_length: 2                     # integer, frames, >= 2; shorter tracks are dropped
       conflict_policy: drop                   # string, one of drop|prune; track with two keypoints in one frame
       min_depth_m: 0.05                       # number, m, > 0; observations nearer than this are dropped
+      window_frames: 200                      # integer, frames, >= 0; adjust runs of this many frames separately (0 = all at once)
+      window_context_frames: 10               # integer, frames, >= 0; frames either side of a window held fixed in it
       max_iterations: 50                      # integer, >= 1; Ceres iterations
       num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
       allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)
