@@ -45,11 +45,11 @@ SessionCost RunWalk(int frames) {
   };
   c.refine_cpu_s = stage_cpu("recon-refine-bundle");
   c.fuse_cpu_s = stage_cpu("recon-fuse-map");
-  const std::string refined = d / "ws" / "s" / "50_refined";
+  const std::string refined = d / "ws/s/50_refined";
   c.loop_candidates = ReadManifest(refined).counts["loop_candidates"];
   c.ba_report = testing::ReadText(JoinPath(refined, "ceres_report.txt"));
-  c.ate_pose_graph_m = testing::AteRmseFromJson(JoinPath(refined, "metrics.json"), "pose_graph");
-  c.ate_final_m = testing::AteRmseFromJson(JoinPath(refined, "metrics.json"), "final");
+  c.ate_pose_graph_m = testing::AteRmseFromJson(testing::ReadText(JoinPath(refined, "metrics.json")), "pose_graph");
+  c.ate_final_m = testing::AteRmseFromJson(testing::ReadText(JoinPath(refined, "metrics.json")), "final");
   return c;
 }
 
