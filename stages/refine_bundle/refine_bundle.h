@@ -23,7 +23,9 @@
 //    sparse Schur; initial poses = the pose graph's, its active edges as relative-pose priors. The
 //    graph's information is first calibrated from its own chi2 (calibrate_information), and BA's
 //    poses are kept only when they stay within the graph's uncertainty and lower its robust observation
-//    cost (pipeline/optim/graph_consistency.h; refinement.yaml and the summary say which).
+//    cost (pipeline/optim/graph_consistency.h; refinement.yaml and the summary say which). Longer
+//    sessions are adjusted in windows of bundle_adjustment.window_frames, each between frames held at
+//    the pose graph's poses, so the cost stays linear in the session.
 // Artifacts (in <workspace>/<session>/50_refined/):
 //   trajectory.tum              refined poses (after BA when enabled, else pose graph), camera-to-
 //                               world, world = first frame's camera, source timestamps; every
@@ -81,6 +83,9 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   o.depth_sigma_min_m = 0.01;
   o.huber_scale = 1.0;
   o.structure_first = true;  // the refinement check compares against landmarks fitted at the graph's poses
+  // Windows keep the cost linear in the session; sessions up to 300 frames (fr1/rpy's 200, the
+  // default job's) are still adjusted as a whole.
+  o.window_frames = 200;
   return o;
 }
 struct BundleAdjustmentStageOptions {
