@@ -81,9 +81,12 @@ set_property(SOURCE pipeline/io/manifest.cc APPEND PROPERTY COMPILE_DEFINITIONS
 # The files that instantiate PCL templates are built for the ISA of Debian's PCL: under AVX, PCL's
 # transforms.hpp loads Eigen 4x4 doubles with 32-byte aligned AVX loads, which 16-byte Eigen
 # alignment (above) does not give.
+# RECON_PCL_ARCH: that ISA's flag, also for the tests that include PCL (tests/CMakeLists.txt).
+set(RECON_PCL_ARCH "")
 if(RECON_ARCH)
+  set(RECON_PCL_ARCH "-march=x86-64")
   set_source_files_properties(pipeline/registration/icp_pcl.cc pipeline/registration/global_registration.cc
-                              pipeline/sources/laser_scan.cc PROPERTIES COMPILE_OPTIONS "-march=x86-64")
+                              pipeline/sources/laser_scan.cc PROPERTIES COMPILE_OPTIONS "${RECON_PCL_ARCH}")
 endif()
 if(RECON_WITH_PCL AND TARGET recon_registration)
   target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

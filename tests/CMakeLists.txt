@@ -77,6 +77,7 @@ if(RECON_WITH_PCL AND TARGET fuse_map_test)
   target_include_directories(fuse_map_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(fuse_map_test PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(fuse_map_test PRIVATE RECON_TEST_WITH_PCL=1)
+  target_compile_options(fuse_map_test PRIVATE ${RECON_PCL_ARCH})  # PCL's ISA (top CMakeLists.txt)
 endif()
 
 # sources_range_image_test checks our bearing-angle image against pcl::BearingAngleImage.
@@ -84,4 +85,5 @@ if(RECON_WITH_PCL AND TARGET sources_range_image_test)
   target_include_directories(sources_range_image_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(sources_range_image_test PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(sources_range_image_test PRIVATE RECON_TEST_WITH_PCL=1)
+  target_compile_options(sources_range_image_test PRIVATE ${RECON_PCL_ARCH})  # PCL's ISA (top CMakeLists.txt)
 endif()
