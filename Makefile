@@ -63,16 +63,32 @@ FUZZ_FLAGS = -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize
   -I/usr/include/opencv4 -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null)
 FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc
 FUZZ_LIBS = -ldeflate -ljpeg -lcrypto -lopencv_imgcodecs -lopencv_core -lyaml-cpp -lfmt
-FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz
+FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz exr_fuzz laser_scan_fuzz artifact_fuzz
 fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc
 fuzz_srcs_jpeg_fuzz = $(FUZZ_IO)
 fuzz_srcs_job_fuzz = $(FUZZ_IO) pipeline/config/job.cc pipeline/config/options.cc
-fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) pipeline/sources/frame_source.cc pipeline/io/tum_trajectory.cc \
-  pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc pipeline/io/depth_cache.cc
-fuzz_libs_tum_list_fuzz = $(shell pkg-config --libs OpenEXR 2>/dev/null) -lOpenEXRCore-3_1
-$(FUZZ_BUILD)/%: fuzz/%.cc
+FUZZ_EXR = pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc pipeline/io/depth_cache.cc
+FUZZ_EXR_LIBS = $(shell pkg-config --libs OpenEXR 2>/dev/null) -lOpenEXRCore-3_1
+# PCL itself is not instrumented: what is under test is the checks around it and our own parsers.
+FUZZ_LASER = pipeline/sources/laser_scan.cc -DRECON_SOURCES_WITH_PCL=1 -I$(firstword $(wildcard /usr/include/pcl-1.*))
+FUZZ_LASER_LIBS = -lpcl_io -lpcl_common -lpcl_io_ply -lboost_filesystem
+fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) $(FUZZ_EXR) $(FUZZ_LASER) pipeline/sources/frame_source.cc pipeline/io/tum_trajectory.cc
+fuzz_libs_tum_list_fuzz = $(FUZZ_EXR_LIBS) $(FUZZ_LASER_LIBS)
+fuzz_srcs_exr_fuzz = $(FUZZ_IO) $(FUZZ_EXR)
+fuzz_libs_exr_fuzz = $(FUZZ_EXR_LIBS)
+fuzz_srcs_laser_scan_fuzz = $(fuzz_srcs_tum_list_fuzz) pipeline/io/ply.cc '-DRECON_VERSION="fuzz"'
+fuzz_libs_laser_scan_fuzz = $(fuzz_libs_tum_list_fuzz)
+fuzz_srcs_artifact_fuzz = $(FUZZ_IO) $(FUZZ_EXR) pipeline/io/artifact.cc pipeline/io/frame_index.cc \
+  pipeline/features/feature_file.cc pipeline/correspondence/corr_file.cc pipeline/registration/edge_file.cc
+fuzz_libs_artifact_fuzz = $(FUZZ_EXR_LIBS)
+# One rule per target, rebuilt when it or any source (or that source's header) it compiles changes.
+define FUZZ_RULE
+$(FUZZ_BUILD)/$(1): fuzz/$(1).cc fuzz/fuzz_file.h $(filter %.cc,$(fuzz_srcs_$(1))) \
+  $(wildcard $(patsubst %.cc,%.h,$(filter %.cc,$(fuzz_srcs_$(1)))))
 	@mkdir -p $(FUZZ_BUILD)
-	$(FUZZ_CXX) $(FUZZ_FLAGS) -o $@ $< $(fuzz_srcs_$*) $(FUZZ_LIBS) $(fuzz_libs_$*)
+	$(FUZZ_CXX) $(FUZZ_FLAGS) -o $$@ fuzz/$(1).cc $(fuzz_srcs_$(1)) $(FUZZ_LIBS) $(fuzz_libs_$(1))
+endef
+$(foreach t,$(FUZZ_TARGETS),$(eval $(call FUZZ_RULE,$(t))))
 fuzz-build: $(addprefix $(FUZZ_BUILD)/,$(FUZZ_TARGETS))
 fuzz: fuzz-build
 	bash fuzz/seed_corpora.sh $(FUZZ_BUILD)/corpus $(SHARED_DATA)
@@ -82,10 +98,13 @@ fuzz: fuzz-build
 	     -print_final_stats=1 corpus/$$t/ 2>&1 | grep -E "^(#[0-9]+.*DONE|stat::number_of_executed_units|stat::peak_rss|==[0-9]+==ERROR|SUMMARY|cov:)" | tail -4); \
 	done
 
-# ASan + UBSan build of a subset of the suite (the readers, the job loader, the stage framework and
-# the bad-input matrix through the sanitized executables).
-SANITIZE_TESTS = io_color_image_test io_artifact_test io_tum_trajectory_test config_job_test config_options_test \
-  sources_loaders_test stage_parallel_test bad_input_matrix_test
+# ASan + UBSan build of a subset of the suite: the readers (images, EXR, PLY, artifacts, lists,
+# sources), the job loader and limits, the stage framework, and whole small jobs through the
+# sanitized `recon` (the bad-input matrix). Its own target, not part of `make test`: a second tree
+# of the libraries with ASan roughly doubles the build (benchmarks/reliability/results/2026-12-18-fuzz.md).
+SANITIZE_TESTS = io_color_image_test io_artifact_test io_tum_trajectory_test io_exr_depth_test io_ply_test \
+  config_job_test config_options_test config_check_test sources_loaders_test stage_parallel_test stage_table_test \
+  bad_input_matrix_test
 test-sanitize: setup
 	cmake -S . -B $(BUILD)-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRECON_BUILD_BENCHMARKS=OFF \
 	  "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined" \

@@ -215,7 +215,7 @@ def main():
                             t, c = manifest(os.path.join(rd, f"ours.{st}.manifest.yaml"))
                             tot += float(t["total"])
                             if st == "20_features":
-                                reused = int(c.get("frames_reused", 0))
+                                reused = int(float(t.get("frames_reused", c.get("frames_reused", 0))))
                             if st == "40_pairwise":
                                 pairs, fails = int(c["pairs"]), int(c["pairs_failed"])
                         with open(os.path.join(rd, "ours.wall_s")) as f:

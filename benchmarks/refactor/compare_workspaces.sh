@@ -3,7 +3,8 @@
 # except its timing fields, which vary run to run and are masked before comparing:
 #   manifest.yaml        created_utc, timings_s, digest and inputs (digests over the timings), and
 #                        the output hashes of the files below (compared masked instead)
-#   features.tsv         the seconds column        stats.csv       the *_us columns
+#   features.tsv         the seconds column (files before features_timing.tsv)   stats.csv  the *_us columns
+#   features_timing.tsv  left out (seconds, and cache or computed)
 #   ceres_report.txt     the "Time (in seconds)" blocks
 #   stats.yaml           peak_rss_bytes, seconds_per_frame, frames_per_s
 # and report/ folders are left out (the HTML report and metrics.json show the timings; `recon
@@ -63,7 +64,7 @@ def masked(path):
 
 def files(root):
     return {os.path.relpath(os.path.join(d, f), root) for d, _, fs in os.walk(root) for f in fs
-            if "report" not in os.path.relpath(d, root).split(os.sep)}
+            if "report" not in os.path.relpath(d, root).split(os.sep) and f != "features_timing.tsv"}
 
 a, b = sys.argv[1], sys.argv[2]
 fa, fb = files(a), files(b)

@@ -2,7 +2,7 @@
 # Kill trials: runs a small job (tum_fr1_desk_9frames through STAGE) once uninterrupted, then N
 # times killed with SIGKILL at a random moment (seeded) and resumed with a plain `recon run`;
 # every resumed workspace must equal the uninterrupted one (benchmarks/refactor/compare_workspaces.sh,
-# timing fields masked; features.tsv's cache/computed column and the reuse count too, since a
+# timing fields masked: among them cache_features' reuse count and features_timing.tsv, since a
 # resume takes the features the killed run finished from the cache) and hold no temporary file.
 #   benchmarks/reliability/kill_trials.sh BUILD [N=50] [SEED=1] [STAGE=align_pairs]
 # Prints one line per trial and "survived K/N"; exit 0 when all survived.
@@ -32,20 +32,10 @@ sessions:
     path: ../data
     camera: {fx: 517.3, fy: 516.5, cx: 318.6, cy: 255.3, width: 640, height: 480}
 YAML
-# Drops the column named "source" (cache | computed) of features.tsv and the count
-# frames_reused of cache_features' manifest: the legitimate differences of a resumed run (the
-# .feat files the killed run finished are reused, byte-identical).
-mask_features() {
-  sed -i '/^  frames_reused:/d' "$1"/s/20_features/manifest.yaml 2>/dev/null
-  for f in "$1"/s/20_features/features.tsv; do
-    [[ -f $f ]] && awk -F'\t' -v OFS='\t' 'NR==1{for(i=1;i<=NF;i++) if($i=="source") c=i} {if(c) $c=""; print}' "$f" > "$f.m" && mv "$f.m" "$f"
-  done
-}
 t0=$(date +%s.%N)
 "$RECON" run run/job.yaml --until "$STAGE" --quiet > ref.log 2>&1 || { cat ref.log; exit 1; }
 T=$(echo "$(date +%s.%N) - $t0" | bc)
 mv run/ws ref
-mask_features ref
 echo "uninterrupted run: ${T} s"
 survived=0
 for ((k = 0; k < N; k++)); do
@@ -62,7 +52,6 @@ for ((k = 0; k < N; k++)); do
     echo "trial $k (kill at $at s): resume FAILED"; tail -5 trial.log; continue
   fi
   tmp_after=$(find run/ws -name '*.tmp.*' | wc -l)
-  mask_features run/ws
   if diff=$(bash "$ROOT/benchmarks/refactor/compare_workspaces.sh" ref run/ws 2>&1) && [[ $tmp_after -eq 0 ]]; then
     survived=$((survived + 1))
     echo "trial $k (kill at $at s): ok (temporary files left by the kill: $left_tmp, after the resume: 0)"

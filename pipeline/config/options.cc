@@ -13,17 +13,11 @@ std::string Limits::Describe() const {
     for (size_t i = 0; i < choices.size(); ++i) s += (i ? "|" : "") + choices[i];
     return s;
   }
-  std::ostringstream s;
-  if (!std::isinf(min) && !std::isinf(max)) {
-    s << "in [" << min << ", " << max << "]";
-  } else if (!std::isinf(min)) {
-    s << (min_open ? "> " : ">= ") << min;
-  } else if (!std::isinf(max)) {
-    s << "<= " << max;
-  } else {
-    s << "finite";
-  }
-  return s.str();
+  // Shortest round-trip digits: the documented end is the enforced one (0.999999999 is not "1").
+  if (!std::isinf(min) && !std::isinf(max)) return fmt::format("in {}{}, {}]", min_open ? "(" : "[", min, max);
+  if (!std::isinf(min)) return fmt::format("{} {}", min_open ? ">" : ">=", min);
+  if (!std::isinf(max)) return fmt::format("<= {}", max);
+  return "finite";
 }
 
 std::string ClosestKey(const std::string& key, const std::vector<std::string>& candidates) {

@@ -52,8 +52,7 @@ PairCorrespondences ReadCorrFile(const std::string& path) {
   double v[7];
   for (double& x : v) x = r.Get<double>();
   c.j_from_i = Rigid3d(Eigen::Quaterniond(v[6], v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
-  const uint64_t n = r.record_count();
-  if (n > 100000000) throw InputError(path, "corrupt: implausible match count");
+  const uint64_t n = r.RecordCount(4 + 4 + 4 + 1);  // s, t, distance, reason per match
   c.matches.resize(n);
   c.reasons.resize(n);
   for (uint64_t k = 0; k < n; ++k) {

@@ -7,7 +7,12 @@
 namespace recon {
 
 template <class V> void Visit(V& v, MatchOptions& o) {
-  v("ratio", o.ratio, "", "Lowe ratio test (1 = off)", Range(1e-6, 1));
+  // (0, 1]: the field is a float, and float(1e-6) < 1e-6, so a small closed minimum refused itself.
+  v("ratio", o.ratio, "", "Lowe ratio test (1 = off)", [] {
+    Limits l = Range(0, 1);
+    l.min_open = true;
+    return l;
+  }());
   v("mutual", o.mutual, "", "keep only mutual best matches");
   v("method", o.method, "", "nearest-neighbour search",
     Choices<MatchMethod>({{"brute", MatchMethod::kBruteForce}, {"kdtree", MatchMethod::kKdTree}}));

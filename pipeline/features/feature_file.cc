@@ -49,8 +49,10 @@ FeatureFile ReadFeatureFile(const std::string& path, bool with_descriptors) {
   if (kind > 1) throw InputError(path, "corrupt: unknown descriptor kind " + std::to_string(kind));
   fs.kind = static_cast<DescriptorKind>(kind);
   const uint32_t cols = r.Get<uint32_t>();
-  const uint64_t n = r.record_count();
-  if (cols > 4096 || n > 10000000) throw InputError(path, "corrupt: implausible sizes");
+  if (cols > 4096) throw InputError(path, "corrupt: implausible descriptor size " + std::to_string(cols));
+  const int elem = fs.kind == DescriptorKind::kFloat32 ? 4 : 1;
+  // Per keypoint: x, y, size, angle, response, octave, laplacian sign, depth, point, descriptor.
+  const uint64_t n = r.RecordCount(5 * 4 + 2 + 1 + 4 + 3 * 4 + static_cast<size_t>(cols) * elem);
   fs.keypoints.resize(n);
   fs.depth_m.resize(n);
   fs.points_cam.resize(n);

@@ -7,9 +7,11 @@
 #include <unordered_map>
 #include <vector>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
 #include "pipeline/fusion/marching_cubes_table.h"
 #include "pipeline/fusion/voxel_key.h"
+#include "pipeline/fusion/tsdf_options.h"
 
 namespace recon {
 
@@ -69,8 +71,7 @@ inline uint64_t EdgeKey(int64_t gx, int64_t gy, int64_t gz, int axis) {
 }  // namespace
 
 void TsdfOptions::Check() const {
-  if (!(voxel_size_m > 0.0005 && voxel_size_m <= 1.0))
-    throw ConfigError("must be in (0.0005, 1] m, got " + Str(voxel_size_m), "voxel_size_m");
+  CheckLimits(*this);  // the field table's ranges (the documented ones, config/defaults.yaml)
   if (!(truncation_m >= 2.0 * voxel_size_m && truncation_m <= 100.0 * voxel_size_m))
     throw ConfigError("must be in [2, 100] * voxel_size_m (" + Str(voxel_size_m) + "), got " + Str(truncation_m),
                       "truncation_m");

@@ -10,8 +10,10 @@
 #include <sstream>
 #include <unordered_map>
 
+#include "pipeline/config/check.h"
 #include "pipeline/core/error.h"
 #include "pipeline/fusion/voxel_key.h"
+#include "pipeline/fusion/voxel_map_options.h"
 
 namespace recon {
 
@@ -143,8 +145,7 @@ void OutlierRemovalOptions::Check(const std::string& p) const {
 }
 
 void VoxelFusionOptions::Check() const {
-  if (!(voxel_size_m > 0.0005 && voxel_size_m <= 1.0))
-    throw ConfigError("must be in (0.0005, 1] m, got " + Str(voxel_size_m), "voxel_size_m");
+  CheckLimits(*this);  // the field table's ranges (the documented ones, config/defaults.yaml)
   depth_filter.Check("depth_filter.");
   noise.Check("noise.");
   if (normal_radius_px < 1 || normal_radius_px > 10)

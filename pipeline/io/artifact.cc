@@ -109,4 +109,13 @@ void ArtifactReader::ExpectEnd() const {
   if (!AtEnd()) throw InputError(path_, "corrupt: " + std::to_string(data_.size() - pos_) + " unread payload bytes");
 }
 
+uint64_t ArtifactReader::RecordCount(size_t min_record_bytes) const {
+  const uint64_t left = data_.size() - pos_;
+  if (min_record_bytes > 0 && count_ > left / min_record_bytes)
+    throw InputError(path_, "corrupt: " + std::to_string(count_) + " records of at least " +
+                                std::to_string(min_record_bytes) + " bytes do not fit in the " + std::to_string(left) +
+                                " payload bytes left");
+  return count_;
+}
+
 }  // namespace recon

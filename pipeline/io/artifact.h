@@ -74,6 +74,9 @@ class ArtifactReader {
                  uint32_t max_supported_version);
   uint32_t version() const { return version_; }
   uint64_t record_count() const { return count_; }
+  // record_count(), refused (InputError "corrupt") when the rest of the payload cannot hold that
+  // many records of at least min_record_bytes each: a damaged count must never size an allocation.
+  uint64_t RecordCount(size_t min_record_bytes) const;
   const std::string& path() const { return path_; }
   template <class T> T Get() {
     static_assert(std::is_trivially_copyable<T>::value, "Get takes fixed-width values");

@@ -16,6 +16,7 @@
 #include <mutex>
 
 #include "pipeline/core/error.h"
+#include "pipeline/io/color_image.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/exr_fast_read.h"
 #include "pipeline/io/file_util.h"
@@ -69,7 +70,10 @@ cv::Mat ReadDepthExr(const std::string& path) {
   try {
     Imf::InputFile file(path.c_str());
     const Imath::Box2i dw = file.header().dataWindow();
-    const int w = dw.max.x - dw.min.x + 1, h = dw.max.y - dw.min.y + 1;
+    const int64_t w64 = int64_t(dw.max.x) - dw.min.x + 1, h64 = int64_t(dw.max.y) - dw.min.y + 1;
+    if (w64 <= 0 || h64 <= 0 || w64 * h64 > static_cast<int64_t>(kMaxImagePixels))
+      throw InputError(path, "implausible data window " + std::to_string(w64) + " x " + std::to_string(h64));
+    const int w = static_cast<int>(w64), h = static_cast<int>(h64);
     const Imf::ChannelList& ch = file.header().channels();
     std::string name;
     const Imf::Channel* z = nullptr;

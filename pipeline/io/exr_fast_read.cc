@@ -4,6 +4,7 @@
 #include <openexr.h>
 #if defined(__linux__)
 #include <sys/mman.h>
+#include <sys/stat.h>
 #endif
 
 #include <cstdint>
@@ -161,7 +162,17 @@ ExrFastReadResult ReadExrFloatChannel(const std::string& path, const std::vector
   if (z->pixel_type != EXR_PIXEL_FLOAT) return fail(std::string("EXR channel '") + channel + "' is not float32");
   if (z->x_sampling != 1 || z->y_sampling != 1) return fail(std::string("EXR channel '") + channel + "' is subsampled");
   const int64_t w = static_cast<int64_t>(dw.max.x) - dw.min.x + 1, h = static_cast<int64_t>(dw.max.y) - dw.min.y + 1;
-  if (w <= 0 || h <= 0 || w > (1 << 16) || h > (1 << 16)) return fail("implausible data window");
+  // Bounded before the allocation (a few header bytes can claim gigapixels): at most 2^26 pixels
+  // (color_image.h kMaxImagePixels; this file stays free of rgbd-recon headers), and for the
+  // uncompressed, RLE and deflate kinds no more channel bytes than the file can hold (deflate <= 1032:1).
+  if (w <= 0 || h <= 0 || w * h > (int64_t(1) << 26)) return fail("implausible data window");
+  exr_compression_t stored = EXR_COMPRESSION_NONE;
+  struct stat st;
+  if (exr_get_compression(ctxt, 0, &stored) == EXR_ERR_SUCCESS &&
+      (stored == EXR_COMPRESSION_NONE || stored == EXR_COMPRESSION_RLE || stored == EXR_COMPRESSION_ZIPS ||
+       stored == EXR_COMPRESSION_ZIP) &&
+      ::stat(path.c_str(), &st) == 0 && static_cast<int64_t>(st.st_size) * 1032 < w * h * 4)
+    return fail("data window of " + std::to_string(w) + " x " + std::to_string(h) + " larger than the file can hold");
   r.image.create(static_cast<int>(h), static_cast<int>(w), CV_32FC1);
   exr_fast_read_detail::PopulateForWrite(r.image.data, r.image.total() * sizeof(float));
   exr_decode_pipeline_t decoder = EXR_DECODE_PIPELINE_INITIALIZER;

@@ -32,7 +32,10 @@ std::string WriteEdgeFile(const std::string& path, const std::vector<PairEdge>& 
 
 std::vector<PairEdge> ReadEdgeFile(const std::string& path) {
   ArtifactReader r(path, kMagic, kEdgeFileVersion);
-  std::vector<PairEdge> edges(r.record_count());
+  // Per edge at least: i, j, ok, two string lengths, pose (7), information (36), fitness, rmse,
+  // iterations, converged, correspondences, inliers.
+  constexpr size_t kMinEdgeBytes = 4 + 4 + 1 + 4 + 4 + 8 * 7 + 8 * 36 + 8 + 8 + 4 + 1 + 4 + 4;
+  std::vector<PairEdge> edges(r.RecordCount(kMinEdgeBytes));
   for (PairEdge& e : edges) {
     e.pair.i = r.Get<uint32_t>();
     e.pair.j = r.Get<uint32_t>();

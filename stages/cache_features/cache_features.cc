@@ -17,6 +17,7 @@ namespace {
 
 constexpr StageId kStage = StageId::kCacheFeatures;
 constexpr const char* kSchema = "features/1";
+constexpr const char* kTimingFile = "features_timing.tsv";
 
 struct FrameOutcome {
   std::string sha;
@@ -124,8 +125,8 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
     r.failure = failures[i];
     if (r.failure.reason.empty()) {
       r.outputs[FeatureFileName(id)] = out[i].sha;
-      r.rows["features.tsv"] = fmt::format("{}\t{}\t{}\t{:.4f}\t{}\n", id, out[i].keypoints, out[i].with_depth,
-                                           out[i].seconds, out[i].reused ? "cache" : "computed");
+      r.rows["features.tsv"] = fmt::format("{}\t{}\t{}\n", id, out[i].keypoints, out[i].with_depth);
+      r.rows[kTimingFile] = fmt::format("{}\t{:.4f}\t{}\n", id, out[i].seconds, out[i].reused ? "cache" : "computed");
       r.values["reused"] = out[i].reused;
       r.values["keypoints"] = static_cast<double>(out[i].keypoints);
       r.values["detect_seconds"] = out[i].reused ? 0.0 : out[i].seconds;
@@ -140,7 +141,7 @@ StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& b
   const CacheFeaturesOptions o = CacheFeaturesOptionsFromJob(*ctx.job);
   StageReport report;
   const int64_t n = batch.total;
-  std::string tsv = "# id\tkeypoints\twith_depth\tseconds\tsource\n";
+  std::string tsv = "# id\tkeypoints\twith_depth\n", timing = "# id\tseconds\tsource\n";
   int64_t reused = 0, total_kp = 0, zero = 0;
   double detect_s = 0;
   for (const ItemRecord& r : batch.records) {
@@ -155,11 +156,16 @@ StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& b
     zero += kp == 0;
     detect_s += r.values.at("detect_seconds");
     tsv += r.rows.at("features.tsv");
+    timing += r.rows.at(kTimingFile);
   }
   WriteFileAtomic(JoinPath(ctx.stage_dir, "features.tsv"), tsv);
   report.manifest.outputs["features.tsv"] = Sha256Hex(tsv);
+  // Not an output: its seconds and cache/computed column change on every rerun, and outputs are part
+  // of the manifest digest that makes later stages stale.
+  WriteFileAtomic(JoinPath(ctx.stage_dir, kTimingFile), timing);
   report.manifest.counts["frames"] = n - static_cast<int64_t>(report.failures.size());
-  report.manifest.counts["frames_reused"] = reused;
+  // A rerun reuses what the last run computed: a run-varying figure, so with the timings (not in the digest).
+  report.manifest.timings_s["frames_reused"] = static_cast<double>(reused);
   report.manifest.counts["frames_without_features"] = zero;
   report.manifest.counts["keypoints"] = total_kp;
   report.manifest.timings_s["detect_thread_seconds"] = detect_s;

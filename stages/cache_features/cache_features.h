@@ -3,7 +3,9 @@
 // Artifacts (in <workspace>/<session>/20_features/):
 //   NNNNNN.feat      per extracted frame: keypoints, descriptors (one contiguous block), depth at
 //                    each keypoint and its camera-frame 3-D point (pipeline/features/feature_file.h)
-//   features.tsv     per frame: id, keypoints, keypoints with depth, seconds, reused or computed
+//   features.tsv     per frame: id, keypoints, keypoints with depth
+//   features_timing.tsv  per frame: id, seconds, cache or computed (not a manifest output: it changes
+//                    on every rerun, so it is not part of the digest later stages depend on)
 //   manifest.yaml    written last
 // Cache: each .feat carries its key = SHA-256(frame content digest, resolved detector options,
 // producer version). A rerun recomputes only frames whose key differs or whose file is missing or

@@ -83,7 +83,7 @@ TEST(CacheFeatures, WritesFeaturesWithDepthAndCaches) {
   const std::string before = ReadManifest(dir).digest;
   const StageReport changed =
       RunOne(CacheFeaturesStage(), "20_features", job, {"stages.cache_features.detector.max_keypoints=200"});
-  EXPECT_EQ(changed.manifest.counts.at("frames_reused"), 0);
+  EXPECT_EQ(changed.manifest.timings_s.at("frames_reused"), 0);
   EXPECT_NE(ReadManifest(dir).digest, before);
   EXPECT_LE(ReadFeatureFile(dir + "/000002.feat").features.size(), 200u);
   // Back to the defaults, with one .feat corrupted: only that frame is recomputed... after the
@@ -98,8 +98,14 @@ TEST(CacheFeatures, WritesFeaturesWithDepthAndCaches) {
   EXPECT_EQ(again.status, StageStatus::kUpToDate);
   JobSpec j = LoadCheckedJob(job, {});
   StageContext ctx{&j, &j.sessions[0], j.SessionDir(j.sessions[0]), dir, 2, true, true};
+  const std::string before_forced = ReadManifest(dir).digest;
   const StageReport forced = RunStage(CacheFeaturesStage(), ctx);
-  EXPECT_EQ(forced.manifest.counts.at("frames_reused"), 3);
+  EXPECT_EQ(forced.manifest.timings_s.at("frames_reused"), 3);
+  // The same content: the same digest (the timings and the cache/computed column are not in it), so
+  // later stages stay up to date.
+  EXPECT_EQ(ReadManifest(dir).digest, before_forced);
+  EXPECT_EQ(forced.manifest.outputs.count("features_timing.tsv"), 0u);
+  EXPECT_NE(ReadFileToString(dir + "/features_timing.tsv").find("\tcache\n"), std::string::npos);
   EXPECT_NO_THROW(ReadFeatureFile(dir + "/000003.feat"));
 }
 

@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <cstdlib>
+#include <cstring>
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/core/error.h"
@@ -98,6 +99,32 @@ TEST(IoExrDepth, ReadsZAndDepthChannelsAndNamesWhatItLooksFor) {
     const std::string what = e.what();
     for (const char* n : {"'Y'", "'Z'", "'depth'", "'R'"}) EXPECT_NE(what.find(n), std::string::npos) << what;
   }
+}
+
+// Regression (exr_fuzz): a header whose data window claims more pixels than the limit, or than the
+// file's bytes can hold, is refused before the image is allocated, naming the file.
+TEST(IoExrDepth, RefusesADataWindowLargerThanTheFileOrTheLimit) {
+  testing::TempDir dir;
+  const std::string good = dir.path() + "/good.exr";
+  WriteDepthExr(good, Ramp());
+  const std::string bytes = testing::ReadText(good);
+  const size_t at = bytes.find(std::string("dataWindow\0box2i\0", 17));
+  ASSERT_NE(at, std::string::npos);
+  for (const int side : {4000, 9000, 60000}) {
+    std::string claimed = bytes;
+    const int32_t box[4] = {0, 0, side - 1, side - 1};
+    std::memcpy(&claimed[at + 17 + 4], box, sizeof(box));
+    const std::string path = dir.path() + "/claims_" + std::to_string(side) + ".exr";
+    testing::WriteText(path, claimed);
+    try {
+      ReadDepthExr(path);
+      ADD_FAILURE() << side << " x " << side << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("data window"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(ReadDepthExr(good).size(), Ramp().size());
 }
 
 }  // namespace
