@@ -110,7 +110,7 @@ stages:
       mode: consecutive                       # string, one of consecutive|window; consecutive (i, i+1), or window (i with the next `window` frames)
       window: 1                               # integer, frames, >= 1; partners per frame in window mode
     matching:                                 # descriptor matching
-      ratio: 0.8                              # number, in [1e-06, 1]; Lowe ratio test (1 = off)
+      ratio: 0.8                              # number, in (0, 1]; Lowe ratio test (1 = off)
       mutual: true                            # boolean; keep only mutual best matches
       method: brute                           # string, one of brute|kdtree; nearest-neighbour search
       use_laplacian: true                     # boolean; match only keypoints with the same Laplacian sign (SURF)
@@ -165,7 +165,7 @@ stages:
         goodsac_max_kept: 50                  # integer, >= 2; cluster until fewer candidates remain
         goodsac_min_spread_m: 0.05            # number, m, >= 0; minimum source distance inside a sample
         kmeans_rotation_scale_m: 1.0          # number, m/rad, > 0; rotation weight in the K-means feature
-        confidence: 0.9999                    # number, in [1e-06, 1]; adaptive: confidence
+        confidence: 0.9999                    # number, in [1e-06, 0.999999999]; adaptive: confidence
         min_iterations: 10                    # integer, >= 1; adaptive: minimum samples
         max_iterations: 2000                  # integer, >= 1; adaptive: maximum samples
         refine: true                          # boolean; robust refit loop on the inliers
