@@ -226,6 +226,28 @@ LaserScan ReadXyzText(const std::string& path) {
   return s;
 }
 
+// The PCD header is the file's start: comment or keyword lines up to DATA, FIELDS among them. PCL
+// 1.13 SEGVs on a valid header preceded by other bytes (laser_scan_fuzz), so nothing else passes.
+[[maybe_unused]] static bool PcdHeaderLinesValid(const std::string& head) {
+  static const char* const kKeys[] = {"VERSION", "FIELDS", "SIZE",      "TYPE",  "COUNT",
+                                      "WIDTH",   "HEIGHT", "VIEWPOINT", "POINTS"};
+  bool fields = false;
+  for (size_t at = 0; at < head.size();) {
+    const size_t end = head.find('\n', at);
+    if (end == std::string::npos) return false;  // no DATA line within the first 4 KB
+    std::string line = head.substr(at, end - at);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const std::string key = line.substr(0, line.find(' '));
+    if (key == "DATA") return fields;
+    bool known = line.empty() || line[0] == '#';
+    for (const char* k : kKeys) known = known || key == k;
+    if (!known) return false;
+    fields = fields || key == "FIELDS";
+    at = end + 1;
+  }
+  return false;
+}
+
 LaserScan ReadPclCloud(const std::string& path) {
   if (!FileExists(path)) throw InputError(path, "missing point cloud");
 #ifndef RECON_SOURCES_WITH_PCL
@@ -239,9 +261,7 @@ LaserScan ReadPclCloud(const std::string& path) {
     std::string head(4096, '\0');
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<size_t>(in.gcount()));
-    const bool ok = ext == ".pcd"
-                        ? head.find("FIELDS") != std::string::npos && head.find("\nDATA ") != std::string::npos
-                        : head.rfind("ply", 0) == 0;
+    const bool ok = ext == ".pcd" ? PcdHeaderLinesValid(head) : head.rfind("ply", 0) == 0;
     if (!ok) throw InputError(path, "not a " + ext.substr(1) + " file (no header)");
   }
   int rc = -1;

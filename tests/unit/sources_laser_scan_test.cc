@@ -207,6 +207,21 @@ TEST(PclScan, OrganisedPcdWithRingAndIntensityAndAsciiPly) {
   EXPECT_THROW(ReadLaserScan(d / "broken.pcd"), InputError);
 }
 
+// Regression (laser_scan_fuzz): PCL's PCDReader SEGVs on a valid header after other bytes; such a
+// file is refused by our header check first, naming the file.
+TEST(PclScan, HeaderNotAtTheStartIsRefusedBeforePcl) {
+  testing::TempDir d;
+  const std::string input =
+      testing::ReadText(std::string(RECON_SOURCE_DIR) + "/fuzz/regressions/laser_scan_fuzz/pcd_after_junk");
+  testing::WriteText(d / "junk.pcd", input.substr(1));  // the fuzz target's first byte picks the format
+  try {
+    ReadLaserScan(d / "junk.pcd");
+    ADD_FAILURE() << "accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("junk.pcd"), std::string::npos) << e.what();
+  }
+}
+
 TEST(PclScan, SharedCompressedPcdHasRingsAndIntensity) {
   RECON_REQUIRE_DATASET(root, "pjlab_lidar_camera_calib");
   const LaserScan s = ReadLaserScan(root + "/1/calib.pcd");
