@@ -100,8 +100,8 @@ fuzz: fuzz-build
 
 # ASan + UBSan build of a subset of the suite: the readers (images, EXR, PLY, artifacts, lists,
 # sources), the job loader and limits, the stage framework, and whole small jobs through the
-# sanitized `recon` (the bad-input matrix). Its own target, not part of `make test`: a second tree
-# of the libraries with ASan roughly doubles the build (benchmarks/reliability/results/2026-12-18-fuzz.md).
+# sanitized `recon` (the bad-input matrix). Its own target, not part of `make test`: it needs a
+# second tree of every library and stage built with ASan (no cache hits from the Release tree).
 SANITIZE_TESTS = io_color_image_test io_artifact_test io_tum_trajectory_test io_exr_depth_test io_ply_test \
   config_job_test config_options_test config_check_test sources_loaders_test stage_parallel_test stage_table_test \
   bad_input_matrix_test
