@@ -248,6 +248,33 @@ LaserScan ReadXyzText(const std::string& path) {
   return false;
 }
 
+// The PLY header: "ply", then format / element / property / comment / obj_info lines up to
+// end_header, list properties only in a face element. PCL 1.13's PLYReader asserts (aborts) on a
+// list property of the vertex element (laser_scan_fuzz).
+[[maybe_unused]] static bool PlyHeaderLinesValid(const std::string& head) {
+  if (head.rfind("ply\n", 0) != 0 && head.rfind("ply\r\n", 0) != 0) return false;
+  std::string element;
+  for (size_t at = head.find('\n') + 1; at < head.size();) {
+    const size_t end = head.find('\n', at);
+    if (end == std::string::npos) return false;  // no end_header within the first 4 KB
+    std::string line = head.substr(at, end - at);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    std::istringstream words(line);
+    std::string key, a, b;
+    words >> key >> a >> b;
+    if (key == "end_header") return true;
+    if (key == "element") {
+      element = a;
+    } else if (key == "property") {
+      if (a == "list" && element != "face") return false;
+    } else if (key != "format" && key != "comment" && key != "obj_info") {
+      return false;
+    }
+    at = end + 1;
+  }
+  return false;
+}
+
 LaserScan ReadPclCloud(const std::string& path) {
   if (!FileExists(path)) throw InputError(path, "missing point cloud");
 #ifndef RECON_SOURCES_WITH_PCL
@@ -261,7 +288,7 @@ LaserScan ReadPclCloud(const std::string& path) {
     std::string head(4096, '\0');
     in.read(head.data(), static_cast<std::streamsize>(head.size()));
     head.resize(static_cast<size_t>(in.gcount()));
-    const bool ok = ext == ".pcd" ? PcdHeaderLinesValid(head) : head.rfind("ply", 0) == 0;
+    const bool ok = ext == ".pcd" ? PcdHeaderLinesValid(head) : PlyHeaderLinesValid(head);
     if (!ok) throw InputError(path, "not a " + ext.substr(1) + " file (no header)");
   }
   int rc = -1;

@@ -222,6 +222,15 @@ TEST(PclScan, HeaderNotAtTheStartIsRefusedBeforePcl) {
   }
 }
 
+// Regression (laser_scan_fuzz): PCL's PLYReader aborts on a list property of the vertex element.
+TEST(PclScan, PlyListPropertyOutsideFacesIsRefusedBeforePcl) {
+  testing::TempDir d;
+  const std::string input =
+      testing::ReadText(std::string(RECON_SOURCE_DIR) + "/fuzz/regressions/laser_scan_fuzz/ply_vertex_list_property");
+  testing::WriteText(d / "v.ply", input.substr(1));
+  EXPECT_THROW(ReadLaserScan(d / "v.ply"), InputError);
+}
+
 TEST(PclScan, SharedCompressedPcdHasRingsAndIntensity) {
   RECON_REQUIRE_DATASET(root, "pjlab_lidar_camera_calib");
   const LaserScan s = ReadLaserScan(root + "/1/calib.pcd");
