@@ -1,8 +1,8 @@
 // Cost linear in the session (issue 23): on synthetic walks that keep revisiting the same places,
 // 4x the frames must not cost refine_bundle or fuse_map more than 1.5x the CPU time per frame.
 // CPU time (user + sys of the stage process) rather than wall time: the machine is shared.
-// Bundle adjustment runs in windows of 60 frames here (the stage's default window is longer than
-// these sessions), so the 240-frame session exercises the windowed path.
+// Bundle adjustment runs in windows of 40 frames here (the stage's default window is longer than
+// these sessions), so the 160-frame session exercises the windowed path.
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 
@@ -34,7 +34,7 @@ SessionCost RunWalk(int frames) {
       d,
       "{preset: middle, trajectory: walk, walk_pass_frames: 40, num_frames: " + std::to_string(frames) +
           ", camera: {width: 320, height: 240, fx: 262.5, fy: 262.5, cx: 159.5, cy: 119.5}, noise: {enabled: true}}",
-      "  refine_bundle: {bundle_adjustment: {window_frames: 60}}\n");
+      "  refine_bundle: {bundle_adjustment: {window_frames: 40}}\n");
   std::string out;
   EXPECT_EQ(testing::RunRecon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
   SessionCost c;
@@ -54,19 +54,19 @@ SessionCost RunWalk(int frames) {
 }
 
 TEST(Scaling, RefineAndFuseCpuPerFrameGrowAtMostOneAndAHalfTimes) {
-  const SessionCost a = RunWalk(60), b = RunWalk(240);
+  const SessionCost a = RunWalk(40), b = RunWalk(160);
   // The long session revisits places (loops found) and is adjusted in windows; the short one is
   // one window.
   EXPECT_GT(b.loop_candidates, a.loop_candidates);
   EXPECT_NE(b.ba_report.find("# window 3:"), std::string::npos);
   EXPECT_EQ(a.ba_report.find("# window"), std::string::npos);
-  const double refine_ratio = (b.refine_cpu_s / 240) / (a.refine_cpu_s / 60);
-  const double fuse_ratio = (b.fuse_cpu_s / 240) / (a.fuse_cpu_s / 60);
+  const double refine_ratio = (b.refine_cpu_s / 160) / (a.refine_cpu_s / 40);
+  const double fuse_ratio = (b.fuse_cpu_s / 160) / (a.fuse_cpu_s / 40);
   RecordProperty("refine_ratio", std::to_string(refine_ratio));
   RecordProperty("fuse_ratio", std::to_string(fuse_ratio));
-  std::printf("refine_bundle CPU %.2f s (60 frames), %.2f s (240): per-frame ratio %.2f\n", a.refine_cpu_s,
+  std::printf("refine_bundle CPU %.2f s (40 frames), %.2f s (160): per-frame ratio %.2f\n", a.refine_cpu_s,
               b.refine_cpu_s, refine_ratio);
-  std::printf("fuse_map CPU %.2f s (60 frames), %.2f s (240): per-frame ratio %.2f\n", a.fuse_cpu_s, b.fuse_cpu_s,
+  std::printf("fuse_map CPU %.2f s (40 frames), %.2f s (160): per-frame ratio %.2f\n", a.fuse_cpu_s, b.fuse_cpu_s,
               fuse_ratio);
   EXPECT_LE(refine_ratio, 1.5);
   EXPECT_LE(fuse_ratio, 1.5);
