@@ -66,6 +66,7 @@ recon_module(registration   DEPS recon_core recon_io recon_config recon_correspo
 recon_module(retrieval DEPS recon_core recon_io recon_config recon_correspondence recon_registration)
 recon_module(optim     DEPS recon_core recon_io recon_config recon_registration fmt::fmt Ceres::ceres)
 recon_module(fusion    DEPS recon_core recon_io recon_config fmt::fmt)
+recon_module(calib     DEPS recon_core recon_io recon_config recon_sources fmt::fmt Ceres::ceres yaml-cpp opencv_imgproc opencv_imgcodecs opencv_calib3d)
 recon_module(eval      DEPS recon_core recon_io recon_config fmt::fmt opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json)
 recon_module(stage     DEPS recon_core recon_io recon_config)
 if(RECON_WITH_PCL AND TARGET recon_registration)

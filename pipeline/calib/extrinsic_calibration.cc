@@ -1,0 +1,665 @@
+#include "pipeline/calib/extrinsic_calibration.h"
+
+#include <ceres/ceres.h>
+#include <ceres/cubic_interpolation.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Dense>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "pipeline/calib/dlt.h"
+#include "pipeline/core/error.h"
+#include "pipeline/sources/range_image.h"
+
+namespace recon {
+namespace {
+
+constexpr double kDeg = M_PI / 180.0;
+
+double Quantile(std::vector<float> v, double q) {
+  if (v.empty()) return 0;
+  const size_t k = std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())));
+  std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+  return v[k];
+}
+
+Eigen::Matrix3d RotationFromAngleAxis(const Eigen::Vector3d& aa) {
+  const double a = aa.norm();
+  if (a < 1e-15) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(a, aa / a).toRotationMatrix();
+}
+
+// p_cam = Rd (R0 p) + t; the parameters (Rd as angle-axis, t) of a transform near T0.
+Eigen::Matrix4d Compose(const Eigen::Matrix4d& T0, const double* aa, const double* t) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  T.topLeftCorner<3, 3>() = RotationFromAngleAxis(Eigen::Vector3d(aa[0], aa[1], aa[2])) * T0.topLeftCorner<3, 3>();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(t[0], t[1], t[2]);
+  return T;
+}
+
+// Edge distance of a laser point under T (nearest pixel), capped; false when not in front / not in the image.
+bool DistanceAt(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Eigen::Vector3d& p, double min_depth,
+                double* d, Eigen::Vector2d* uv = nullptr) {
+  const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>();
+  if (q.z() < min_depth) return false;
+  const Eigen::Vector2d px = f.camera.Project(q);
+  const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
+  if (u < 0 || v < 0 || u >= f.distance_px.cols || v >= f.distance_px.rows) return false;
+  *d = f.distance_px.at<float>(v, u);
+  if (uv) *uv = px;
+  return true;
+}
+
+// Mean capped edge distance over the frame's laser edges; points out of view count as the cap when
+// they were in view at T_ref (so a transform cannot win by pushing points out of the image).
+double FrameScore(const CalibrationFrame& f, const std::vector<int>& used, const Eigen::Matrix4d& T, double cap,
+                  double min_depth) {
+  double sum = 0;
+  for (int i : used) {
+    double d = 0;
+    sum += DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d) ? std::min(d, cap) : cap;
+  }
+  return used.empty() ? cap : sum / static_cast<double>(used.size());
+}
+
+std::vector<int> InView(const CalibrationFrame& f, const Eigen::Matrix4d& T, double min_depth) {
+  std::vector<int> used;
+  for (size_t i = 0; i < f.laser_edges.size(); ++i) {
+    double d = 0;
+    if (DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d)) used.push_back(static_cast<int>(i));
+  }
+  return used;
+}
+
+using Interp = ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>;
+
+struct EdgeResidual {
+  EdgeResidual(const Eigen::Vector3d& rotated, const Intrinsics& K, const Interp* dt, double cap)
+      : p(rotated), K(K), dt(dt), cap(cap) {}
+  template <typename T> bool operator()(const T* aa, const T* t, T* r) const {
+    const T x[3] = {T(p.x()), T(p.y()), T(p.z())};
+    T q[3];
+    ceres::AngleAxisRotatePoint(aa, x, q);
+    for (int i = 0; i < 3; ++i) q[i] += t[i];
+    if (q[2] < T(0.1)) {
+      r[0] = T(cap);
+      return true;
+    }
+    const T u = K.fx * q[0] / q[2] + K.cx, v = K.fy * q[1] / q[2] + K.cy;
+    if (u < T(0) || v < T(0) || u > T(K.width - 1) || v > T(K.height - 1)) {
+      r[0] = T(cap);
+      return true;
+    }
+    dt->Evaluate(v, u, r);
+    return true;
+  }
+  Eigen::Vector3d p;
+  Intrinsics K;
+  const Interp* dt;
+  double cap;
+};
+
+struct SolveInput {
+  std::vector<int> frames;  // which frames
+  double scale_px = 3;
+};
+
+// One Ceres solve at one scale over the given frames; returns the Hessian J^T J (6x6, aa then t) and the
+// residual count / sum of squares through the out-parameters.
+Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const std::vector<int>& which,
+                           const Eigen::Matrix4d& T0, double scale, const ExtrinsicCalibrationOptions& o,
+                           Eigen::Matrix<double, 6, 6>* H, int* count, double* sum_sq) {
+  const double cap = 3 * scale;
+  std::vector<cv::Mat> capped(frames.size());
+  std::vector<std::unique_ptr<ceres::Grid2D<float, 1>>> grids(frames.size());
+  std::vector<std::unique_ptr<Interp>> interps(frames.size());
+  double aa[3] = {0, 0, 0};
+  double t[3] = {T0(0, 3), T0(1, 3), T0(2, 3)};
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  ceres::CauchyLoss loss(scale);
+  int n = 0;
+  for (int fi : which) {
+    const CalibrationFrame& f = frames[fi];
+    capped[fi] = cv::min(f.distance_px, cap);
+    grids[fi] = std::make_unique<ceres::Grid2D<float, 1>>(capped[fi].ptr<float>(), 0, capped[fi].rows, 0,
+                                                            capped[fi].cols);
+    interps[fi] = std::make_unique<Interp>(*grids[fi]);
+    for (int i : InView(f, T0, o.min_depth_m)) {
+      const Eigen::Vector3d rp = T0.topLeftCorner<3, 3>() * f.laser_edges[i].point;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 3, 3>(
+                                   new EdgeResidual(rp, f.camera, interps[fi].get(), cap)),
+                               &loss, aa, t);
+      ++n;
+    }
+  }
+  *count = n;
+  if (n < 6) {
+    H->setZero();
+    *sum_sq = 0;
+    return T0;
+  }
+  ceres::Solver::Options so;
+  so.max_num_iterations = o.max_iterations;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  ceres::CRSMatrix J;
+  std::vector<double> res;
+  double cost = 0;
+  problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, &res, nullptr, &J);
+  Eigen::MatrixXd Jd = Eigen::MatrixXd::Zero(J.num_rows, J.num_cols);
+  for (int r = 0; r < J.num_rows; ++r)
+    for (int k = J.rows[r]; k < J.rows[r + 1]; ++k) Jd(r, J.cols[k]) = J.values[k];
+  *H = Jd.transpose() * Jd;
+  *sum_sq = 2 * cost;
+  return Compose(T0, aa, t);
+}
+
+void FillFrameResiduals(const CalibrationFrame& f, const Eigen::Matrix4d& initial, const Eigen::Matrix4d& T,
+                        double fine, const ExtrinsicCalibrationOptions& o, CalibrationFrameResult* r) {
+  r->name = f.name;
+  const std::vector<int> used0 = InView(f, initial, o.min_depth_m);
+  r->initial_mean_distance_px = FrameScore(f, used0, initial, 3 * fine, o.min_depth_m);
+  const std::vector<int> used = InView(f, T, o.min_depth_m);
+  r->laser_edges_in_view = static_cast<int>(used.size());
+  r->final_mean_distance_px = FrameScore(f, used, T, 3 * fine, o.min_depth_m);
+  int inl = 0;
+  cv::Mat src = 255 - f.edges, dist, labels;
+  for (int i : used) {
+    double d = 0;
+    Eigen::Vector2d uv;
+    if (DistanceAt(f, T, f.laser_edges[i].point, o.min_depth_m, &d, &uv) && d <= fine) ++inl;
+  }
+  r->inlier_share = used.empty() ? 0 : static_cast<double>(inl) / static_cast<double>(used.size());
+}
+
+// Nearest edge pixel of every pixel (DIST_LABEL_PIXEL labels, mapped to coordinates).
+struct NearestEdge {
+  cv::Mat labels;
+  std::vector<cv::Point> pixel_of_label;
+  explicit NearestEdge(const cv::Mat& edges) {
+    cv::Mat dist;
+    cv::distanceTransform(255 - edges, dist, labels, cv::DIST_L2, 5, cv::DIST_LABEL_PIXEL);
+    pixel_of_label.assign(1, cv::Point(-1, -1));
+    // Labels are assigned to the zero pixels of the source in row-major order, starting at 1.
+    for (int v = 0; v < edges.rows; ++v)
+      for (int u = 0; u < edges.cols; ++u)
+        if (edges.at<uint8_t>(v, u)) pixel_of_label.emplace_back(u, v);
+  }
+  bool Find(const Eigen::Vector2d& p, Eigen::Vector2d* q) const {
+    const int u = static_cast<int>(std::lround(p.x())), v = static_cast<int>(std::lround(p.y()));
+    if (u < 0 || v < 0 || u >= labels.cols || v >= labels.rows) return false;
+    const int l = labels.at<int>(v, u);
+    if (l <= 0 || l >= static_cast<int>(pixel_of_label.size())) return false;
+    *q = Eigen::Vector2d(pixel_of_label[l].x, pixel_of_label[l].y);
+    return true;
+  }
+};
+
+void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const ExtrinsicCalibrationOptions& o,
+                double gate, CalibrationFrameResult* r) {
+  const NearestEdge ne(f.edges);
+  for (int i : InView(f, T, o.min_depth_m)) {
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>();
+    const Eigen::Vector2d uv = f.camera.Project(q);
+    Eigen::Vector2d e;
+    if (ne.Find(uv, &e) && (e - uv).norm() <= gate) r->matches.emplace_back(uv, e);
+  }
+}
+
+}  // namespace
+
+void ExtrinsicCalibrationOptions::Check(const std::string& prefix) const {
+  if (method != "edges" && method != "paper") throw ConfigError("must be edges or paper", prefix + "method");
+  if (scales_px.empty()) throw ConfigError("needs at least one scale", prefix + "scales_px");
+  for (double s : scales_px)
+    if (!(s > 0)) throw ConfigError("scales must be > 0 px", prefix + "scales_px");
+  if (coarse_range_deg > 0 && coarse_step_deg > coarse_range_deg)
+    throw ConfigError("must not exceed coarse_range_deg", prefix + "coarse_step_deg");
+}
+
+double RotationErrorDeg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
+  const Eigen::Matrix3d R = a.topLeftCorner<3, 3>() * b.topLeftCorner<3, 3>().transpose();
+  return std::acos(std::clamp((R.trace() - 1) / 2, -1.0, 1.0)) / kDeg;
+}
+double TranslationErrorM(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b) {
+  return (a.topRightCorner<3, 1>() - b.topRightCorner<3, 1>()).norm();
+}
+
+Eigen::Matrix4d PerturbExtrinsic(const Eigen::Matrix4d& T, double roll_deg, double pitch_deg, double yaw_deg,
+                                 double x_m, double y_m, double z_m) {
+  Eigen::Matrix4d d = Eigen::Matrix4d::Identity();
+  d.topLeftCorner<3, 3>() = (Eigen::AngleAxisd(yaw_deg * kDeg, Eigen::Vector3d::UnitZ()) *
+                             Eigen::AngleAxisd(pitch_deg * kDeg, Eigen::Vector3d::UnitY()) *
+                             Eigen::AngleAxisd(roll_deg * kDeg, Eigen::Vector3d::UnitX()))
+                                .toRotationMatrix();
+  d.topRightCorner<3, 1>() = Eigen::Vector3d(x_m, y_m, z_m);
+  return T * d;
+}
+
+CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                                         const LaserScan& scan, const LaserImageOptions& laser,
+                                         const ExtrinsicCalibrationOptions& o) {
+  CalibrationFrame f;
+  f.name = name;
+  cv::Mat grey;
+  if (image.channels() == 3)
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  else
+    grey = image;
+  f.camera = camera;
+  if (f.camera.width <= 0 || f.camera.height <= 0) {
+    f.camera.width = grey.cols;
+    f.camera.height = grey.rows;
+  }
+  if (grey.cols != f.camera.width || grey.rows != f.camera.height)
+    throw InputError(name, "image is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
+                               ", the camera " + std::to_string(f.camera.width) + "x" +
+                               std::to_string(f.camera.height));
+  if (f.camera.HasDistortion()) {
+    const cv::Matx33d K(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
+    cv::Mat D(1, 5, CV_64F);
+    for (int i = 0; i < 5; ++i) D.at<double>(i) = camera.distortion[i];
+    cv::undistort(grey, f.grey, K, D, K);
+    f.camera.distortion = {0, 0, 0, 0, 0};
+  } else {
+    f.grey = grey.clone();
+  }
+  cv::Mat blurred;
+  if (o.blur_sigma_px > 0)
+    cv::GaussianBlur(f.grey, blurred, cv::Size(0, 0), o.blur_sigma_px);
+  else
+    blurred = f.grey;
+  cv::Mat dx, dy;
+  cv::Sobel(blurred, dx, CV_16S, 1, 0, 3);
+  cv::Sobel(blurred, dy, CV_16S, 0, 1, 3);
+  cv::Mat fx, fy, mag;
+  dx.convertTo(fx, CV_32F);
+  dy.convertTo(fy, CV_32F);
+  cv::cartToPolar(fx, fy, mag, f.gradient_angle);
+  std::vector<float> m;
+  m.reserve(mag.total() / 4 + 1);
+  for (int v = 0; v < mag.rows; v += 2)
+    for (int u = 0; u < mag.cols; u += 2) m.push_back(mag.at<float>(v, u));
+  const double high = std::max(1.0, Quantile(m, o.canny_high_quantile));
+  cv::Canny(dx, dy, f.edges, o.canny_low_ratio * high, high, true);
+  cv::distanceTransform(255 - f.edges, f.distance_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+
+  const RangeImage ri = BuildRangeImage(scan, laser, name);
+  for (int r = 0; r < ri.rows(); ++r) {
+    for (int c = 0; c < ri.cols(); ++c) {
+      if (!ri.valid.at<uint8_t>(r, c)) continue;
+      const float range = ri.range_m.at<float>(r, c);
+      const cv::Vec3f p = ri.points.at<cv::Vec3f>(r, c);
+      f.laser_points.emplace_back(p[0], p[1], p[2]);
+      f.laser_range.push_back(range);
+      // Along a scan line any jump counts; across lines only a larger one (edge_jump_ratio_across_lines):
+      // on a multi-beam sensor neighbouring rings hit the ground metres apart.
+      double best = 0;
+      int best_r = -1, best_c = -1;
+      const int nbr[4][2] = {{r, c - 1}, {r, c + 1}, {r - 1, c}, {r + 1, c}};
+      for (int k = 0; k < 4; ++k) {
+        const int nr = nbr[k][0], nc = nbr[k][1];
+        if (k >= 2 && o.edge_jump_ratio_across_lines <= 0) break;
+        if (nr < 0 || nc < 0 || nr >= ri.rows() || nc >= ri.cols() || !ri.valid.at<uint8_t>(nr, nc)) continue;
+        const double ratio = k < 2 ? o.edge_jump_ratio : o.edge_jump_ratio_across_lines;
+        const double jump = ri.range_m.at<float>(nr, nc) - range;
+        if (jump >= std::max(o.edge_jump_m, ratio * range) && jump > best) {
+          best = jump;
+          best_r = nr;
+          best_c = nc;
+        }
+      }
+      if (best_c >= 0) {
+        // The silhouette lies between the two beams: place the edge point halfway, at the foreground range
+        // (the foreground beam alone would sit inside the object by half a beam spacing on average).
+        const cv::Vec3f q = ri.points.at<cv::Vec3f>(best_r, best_c);
+        const Eigen::Vector3d pf(p[0], p[1], p[2]), pb(q[0], q[1], q[2]);
+        const Eigen::Vector3d mid = (pf.normalized() + pb.normalized()).normalized() * pf.norm();
+        f.laser_edges.push_back({mid, pb});
+      }
+    }
+  }
+  if (o.method == "paper") {
+    const cv::Mat ba = BearingAngleToU8(BearingAngleImage(ri.points, ri.valid));
+    std::vector<cv::Point2f> corners;
+    cv::goodFeaturesToTrack(ba, corners, o.harris_max_corners, o.harris_quality, 3, ri.valid, 3, true, 0.04);
+    for (const auto& c : corners) {
+      const int u = static_cast<int>(std::lround(c.x)), v = static_cast<int>(std::lround(c.y));
+      if (u < 0 || v < 0 || u >= ri.cols() || v >= ri.rows() || !ri.valid.at<uint8_t>(v, u)) continue;
+      const cv::Vec3f p = ri.points.at<cv::Vec3f>(v, u);
+      f.laser_corners.emplace_back(p[0], p[1], p[2]);
+    }
+  }
+  return f;
+}
+
+CalibrationResult CalibrateExtrinsics(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                      const ExtrinsicCalibrationOptions& o) {
+  return o.method == "paper" ? CalibratePaper(frames, initial, o) : CalibrateEdges(frames, initial, o);
+}
+
+CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                 const ExtrinsicCalibrationOptions& o) {
+  o.Check();
+  CalibrationResult res;
+  res.method = "edges";
+  res.initial = initial;
+  Eigen::Matrix4d T = initial;
+  std::vector<int> all(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) all[i] = static_cast<int>(i);
+
+  // Coarse rotation grid about the laser origin (translation kept), scored on the points in view at the start.
+  if (o.coarse_range_deg > 0) {
+    const double cap = 3 * o.scales_px.front();
+    std::vector<std::vector<int>> used(frames.size());
+    for (size_t i = 0; i < frames.size(); ++i) used[i] = InView(frames[i], initial, o.min_depth_m);
+    const int n = static_cast<int>(std::floor(o.coarse_range_deg / o.coarse_step_deg + 1e-9));
+    for (double step : {o.coarse_step_deg, o.coarse_step_deg / 4}) {
+      const Eigen::Matrix4d centre = T;
+      const int m = step == o.coarse_step_deg ? n : 4;
+      double best = 1e300;
+      Eigen::Matrix4d best_T = centre;
+      for (int a = -m; a <= m; ++a)
+        for (int b = -m; b <= m; ++b)
+          for (int c = -m; c <= m; ++c) {
+            const double aa[3] = {a * step * kDeg, b * step * kDeg, c * step * kDeg};
+            const double t[3] = {centre(0, 3), centre(1, 3), centre(2, 3)};
+            const Eigen::Matrix4d Tc = Compose(centre, aa, t);
+            double s = 0;
+            for (size_t i = 0; i < frames.size(); ++i) s += FrameScore(frames[i], used[i], Tc, cap, o.min_depth_m);
+            // Strict improvement: on ties the first grid point in loop order wins (deterministic).
+            if (s < best - 1e-12) {
+              best = s;
+              best_T = Tc;
+            }
+          }
+      T = best_T;
+    }
+  }
+
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+  int count = 0;
+  double sum_sq = 0;
+  for (double scale : o.scales_px) T = SolveScale(frames, all, T, scale, o, &H, &count, &sum_sq);
+  res.camera_from_lidar = T;
+  res.residuals = count;
+  res.rms_residual_px = count > 0 ? std::sqrt(sum_sq / count) : 0;
+  if (count < 12) {
+    res.status = "too few laser edge points in view (" + std::to_string(count) + ")";
+    res.warnings.push_back(res.status);
+    res.camera_from_lidar = initial;
+    return res;
+  }
+  res.converged = true;
+  res.status = "ok";
+
+  // Uncertainty: covariance = s^2 H^-1 (pseudo-inverse for rank-deficient H).
+  const double s2 = sum_sq / std::max(1, count - 6);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(H);
+  Eigen::Matrix<double, 6, 6> Hinv = Eigen::Matrix<double, 6, 6>::Zero();
+  const double lmax = std::max(1e-300, es.eigenvalues().maxCoeff());
+  for (int k = 0; k < 6; ++k)
+    if (es.eigenvalues()(k) > 1e-12 * lmax)
+      Hinv += es.eigenvectors().col(k) * es.eigenvectors().col(k).transpose() / es.eigenvalues()(k);
+  const Eigen::Matrix<double, 6, 6> cov = s2 * Hinv;
+  for (int k = 0; k < 6; ++k) res.stddev[k] = std::sqrt(std::max(0.0, cov(k, k))) / (k < 3 ? kDeg : 1.0);
+
+  // Unconstrained directions: rotations scaled by the median edge depth so both halves are in metres.
+  std::vector<float> depths;
+  for (const auto& f : frames)
+    for (int i : InView(f, T, o.min_depth_m))
+      depths.push_back(static_cast<float>((T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>()).z()));
+  const double D = std::max(0.1, Quantile(depths, 0.5));
+  Eigen::Matrix<double, 6, 6> S = Eigen::Matrix<double, 6, 6>::Identity();
+  for (int k = 0; k < 3; ++k) S(k, k) = 1.0 / D;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> en(S * H * S);
+  const double nmax = std::max(1e-300, en.eigenvalues().maxCoeff());
+  static const char* kNames[6] = {"rotation about camera x", "rotation about camera y", "rotation about camera z",
+                                  "translation along camera x", "translation along camera y",
+                                  "translation along camera z"};
+  for (int k = 0; k < 6; ++k) res.constraint_ratios[k] = en.eigenvalues()(k) / nmax;
+  for (int k = 0; k < 6; ++k) {
+    if (en.eigenvalues()(k) >= o.unconstrained_ratio * nmax) continue;
+    const Eigen::Matrix<double, 6, 1> v = en.eigenvectors().col(k);
+    int j = 0;
+    v.cwiseAbs().maxCoeff(&j);
+    res.warnings.push_back("the scene does not constrain a direction (mostly " + std::string(kNames[j]) +
+                           "; normalised Hessian eigenvalue " + std::to_string(en.eigenvalues()(k) / nmax) +
+                           " of the largest)");
+  }
+
+  const double fine = o.scales_px.back();
+  for (size_t i = 0; i < frames.size(); ++i) {
+    CalibrationFrameResult fr;
+    FillFrameResiduals(frames[i], initial, T, fine, o, &fr);
+    if (frames.size() > 1) {
+      Eigen::Matrix<double, 6, 6> Hi;
+      int ci = 0;
+      double si = 0;
+      const Eigen::Matrix4d Ti = SolveScale(frames, {static_cast<int>(i)}, T, fine, o, &Hi, &ci, &si);
+      fr.alone_rotation_deg = RotationErrorDeg(Ti, T);
+      fr.alone_translation_m = TranslationErrorM(Ti, T);
+    }
+    AddMatches(frames[i], T, o, fine, &fr);
+    res.frames.push_back(std::move(fr));
+  }
+  return res;
+}
+
+
+CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                 const ExtrinsicCalibrationOptions& o) {
+  o.Check();
+  CalibrationResult res;
+  res.method = "paper";
+  res.initial = initial;
+  res.camera_from_lidar = initial;
+  std::vector<Eigen::Vector3d> X_all;
+  std::vector<Eigen::Vector2d> x_all;
+  std::vector<int> frame_of_pair;
+  const Eigen::Matrix3d R0 = initial.topLeftCorner<3, 3>();
+  const Eigen::Vector3d t0 = initial.topRightCorner<3, 1>();
+  for (size_t fi = 0; fi < frames.size(); ++fi) {
+    const CalibrationFrame& f = frames[fi];
+    const NearestEdge ne(f.edges);
+    // Image Harris corners (the thesis' second feature set) for the laser corners.
+    std::vector<cv::Point2f> img_corners;
+    cv::goodFeaturesToTrack(f.grey, img_corners, o.harris_max_corners, o.harris_quality, 5, cv::noArray(), 3, true,
+                            0.04);
+    // Laser features projected with the start: edges (with the projected depth-gradient direction) and corners.
+    struct Src {
+      Eigen::Vector3d X;
+      Eigen::Vector2d s;
+      Eigen::Vector2d dir;  // unit image direction from the edge towards its background (zero for corners)
+      bool corner;
+    };
+    std::vector<Src> src;
+    auto project = [&](const Eigen::Vector3d& X, Eigen::Vector2d* uv) {
+      const Eigen::Vector3d q = R0 * X + t0;
+      if (q.z() < o.min_depth_m) return false;
+      *uv = f.camera.Project(q);
+      return f.camera.InImage(uv->x(), uv->y());
+    };
+    for (const auto& e : f.laser_edges) {
+      Eigen::Vector2d a, b;
+      if (!project(e.point, &a)) continue;
+      const Eigen::Vector3d qb = R0 * e.background + t0;
+      Eigen::Vector2d dir = Eigen::Vector2d::Zero();
+      if (qb.z() > 0.1) {
+        b = f.camera.Project(qb);
+        if ((b - a).norm() > 1e-9) dir = (b - a).normalized();
+      }
+      src.push_back({e.point, a, dir, false});
+    }
+    for (const auto& c : f.laser_corners) {
+      Eigen::Vector2d a;
+      if (project(c, &a)) src.push_back({c, a, Eigen::Vector2d::Zero(), true});
+    }
+    if (src.size() < 8) continue;
+    Eigen::Matrix3d H = Eigen::Matrix3d::Identity();
+    double gate = o.icp_max_distance_px;
+    std::vector<Eigen::Vector2d> s_used, t_used;
+    std::vector<Eigen::Vector3d> X_used;
+    for (int it = 0; it < o.icp_iterations; ++it) {
+      std::vector<Eigen::Vector2d> s, t;
+      std::vector<double> w, dists;
+      std::vector<Eigen::Vector3d> X;
+      for (const Src& p : src) {
+        const Eigen::Vector2d x = ApplyHomography(H, p.s);
+        Eigen::Vector2d target;
+        double weight = 1;
+        if (p.corner) {
+          double best = 1e300;
+          for (const auto& c : img_corners) {
+            const double d = (Eigen::Vector2d(c.x, c.y) - x).squaredNorm();
+            if (d < best) {
+              best = d;
+              target = Eigen::Vector2d(c.x, c.y);
+            }
+          }
+          if (best == 1e300) continue;
+        } else {
+          if (!ne.Find(x, &target)) continue;
+          // w_i: agreement of the image gradient orientation with the projected depth gradient (Dahinden).
+          const float ang = f.gradient_angle.at<float>(static_cast<int>(target.y()), static_cast<int>(target.x()));
+          const Eigen::Vector2d g(std::cos(ang), std::sin(ang));
+          weight = p.dir.squaredNorm() > 0 ? std::abs(g.dot(p.dir)) : 0.5;
+        }
+        const double d = (target - x).norm();
+        if (d > gate || weight <= 0.05) continue;
+        s.push_back(p.s);
+        t.push_back(target);
+        w.push_back(weight);
+        X.push_back(p.X);
+        dists.push_back(d);
+      }
+      if (s.size() < 8) break;
+      const auto Hn = WeightedHomographyDlt(s, t, w);
+      if (!Hn) break;
+      const double change = (*Hn / (*Hn)(2, 2) - H / H(2, 2)).norm();
+      H = *Hn;
+      s_used = s;
+      t_used = t;
+      X_used = X;
+      std::vector<float> df(dists.begin(), dists.end());
+      gate = std::max(2 * o.ransac_reprojection_px, std::min(gate, 2.5 * Quantile(df, 0.5)));
+      if (change < 1e-6) break;
+    }
+    for (size_t i = 0; i < X_used.size(); ++i) {
+      X_all.push_back(X_used[i]);
+      x_all.push_back(t_used[i]);
+      frame_of_pair.push_back(static_cast<int>(fi));
+    }
+  }
+  res.residuals = static_cast<int>(X_all.size());
+  if (X_all.size() < 12) {
+    res.status = "too few registered 2-D/3-D pairs (" + std::to_string(X_all.size()) + ")";
+    res.warnings.push_back(res.status);
+    return res;
+  }
+  // Projection matrix by DLT, R and C from it (the thesis' result), used to start RANSAC PnP.
+  Eigen::Matrix4d T_dlt = initial;
+  if (const auto P = ProjectionMatrixDlt(X_all, x_all)) {
+    T_dlt = DecomposeProjectionMatrix(*P).camera_from_sensor();
+  } else {
+    res.warnings.push_back("projection-matrix DLT failed (degenerate pairs); RANSAC starts from the initial guess");
+  }
+  std::vector<cv::Point3f> obj;
+  std::vector<cv::Point2f> img;
+  for (size_t i = 0; i < X_all.size(); ++i) {
+    obj.emplace_back(X_all[i].x(), X_all[i].y(), X_all[i].z());
+    img.emplace_back(x_all[i].x(), x_all[i].y());
+  }
+  const Intrinsics& K = frames.front().camera;
+  const cv::Matx33d Kc(K.fx, 0, K.cx, 0, K.fy, K.cy, 0, 0, 1);
+  // Start RANSAC from the DLT when it is in front of the camera, else from the initial guess.
+  const bool dlt_ok = RotationErrorDeg(T_dlt, initial) < 30;
+  const Eigen::Matrix4d start = dlt_ok ? T_dlt : initial;
+  if (!dlt_ok) res.warnings.push_back("projection-matrix DLT is more than 30 deg from the start; not used");
+  cv::Mat Rm(3, 3, CV_64F), rvec, tvec(3, 1, CV_64F);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) Rm.at<double>(r, c) = start(r, c);
+    tvec.at<double>(r) = start(r, 3);
+  }
+  cv::Rodrigues(Rm, rvec);
+  std::vector<int> inliers;
+  const bool ok = cv::solvePnPRansac(obj, img, Kc, cv::noArray(), rvec, tvec, true, o.ransac_iterations,
+                                     static_cast<float>(o.ransac_reprojection_px), 0.999, inliers,
+                                     cv::SOLVEPNP_ITERATIVE);
+  if (!ok || inliers.size() < 6) {
+    res.status = "RANSAC PnP found no consensus";
+    res.warnings.push_back(res.status);
+    res.camera_from_lidar = T_dlt;
+    return res;
+  }
+  cv::Rodrigues(rvec, Rm);
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) T(r, c) = Rm.at<double>(r, c);
+    T(r, 3) = tvec.at<double>(r);
+  }
+  res.camera_from_lidar = T;
+  res.converged = true;
+  res.status = "ok: " + std::to_string(inliers.size()) + " of " + std::to_string(obj.size()) + " pairs inliers";
+  double ss = 0;
+  for (int i : inliers) {
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * X_all[i] + T.topRightCorner<3, 1>();
+    ss += (K.Project(q) - x_all[i]).squaredNorm();
+  }
+  res.rms_residual_px = std::sqrt(ss / static_cast<double>(inliers.size()));
+  const double fine = o.scales_px.back();
+  res.frames.resize(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) FillFrameResiduals(frames[i], initial, T, fine, o, &res.frames[i]);
+  for (int i : inliers) {
+    const int fi = frame_of_pair[i];
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * X_all[i] + T.topRightCorner<3, 1>();
+    res.frames[fi].matches.emplace_back(K.Project(q), x_all[i]);
+  }
+  return res;
+}
+
+cv::Mat DrawProjection(const CalibrationFrame& f, const Eigen::Matrix4d& T) {
+  cv::Mat out;
+  cv::cvtColor(f.grey, out, cv::COLOR_GRAY2BGR);
+  out *= 0.6;
+  for (size_t i = 0; i < f.laser_points.size(); ++i) {
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * f.laser_points[i] + T.topRightCorner<3, 1>();
+    if (q.z() < 0.1) continue;
+    const Eigen::Vector2d uv = f.camera.Project(q);
+    if (!f.camera.InImage(uv.x(), uv.y())) continue;
+    // Range on a log scale, 1 m red .. 80 m blue.
+    const double s = std::clamp(std::log(std::max(1.0, static_cast<double>(f.laser_range[i]))) / std::log(80.0), 0.0, 1.0);
+    cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(static_cast<int>(120 * s), 255, 255)), bgr;
+    cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
+    const cv::Vec3b c = bgr.at<cv::Vec3b>(0, 0);
+    cv::circle(out, cv::Point(static_cast<int>(std::lround(uv.x())), static_cast<int>(std::lround(uv.y()))),
+               std::max(1, f.camera.width / 900), cv::Scalar(c[0], c[1], c[2]), cv::FILLED);
+  }
+  return out;
+}
+
+cv::Mat DrawMatches(const CalibrationFrame& f, const CalibrationFrameResult& r) {
+  cv::Mat out;
+  cv::cvtColor(f.grey, out, cv::COLOR_GRAY2BGR);
+  out *= 0.5;
+  out.setTo(cv::Scalar(160, 160, 160), f.edges);
+  for (const auto& [a, b] : r.matches) {
+    const cv::Point pa(static_cast<int>(std::lround(a.x())), static_cast<int>(std::lround(a.y())));
+    const cv::Point pb(static_cast<int>(std::lround(b.x())), static_cast<int>(std::lround(b.y())));
+    cv::line(out, pa, pb, cv::Scalar(0, 255, 255), 1);
+    cv::circle(out, pa, 2, cv::Scalar(0, 255, 0), cv::FILLED);
+    cv::circle(out, pb, 1, cv::Scalar(0, 0, 255), cv::FILLED);
+  }
+  return out;
+}
+
+}  // namespace recon

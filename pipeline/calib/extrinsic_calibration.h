@@ -1,0 +1,167 @@
+// Targetless camera / range-sensor extrinsic calibration (issue 19, seed 002): camera_from_lidar
+// (p_cam = T p_lidar; camera x right, y down, z forward; metres) from natural features of one or
+// more frames of one rig, starting from an initial guess.
+//
+// Both methods work on undistorted images (PrepareCalibrationFrame undistorts with the camera's
+// distortion and keeps K, as OpenCalib does) and on the same features:
+//  - image edges: Canny on the Gaussian-blurred grey image with hysteresis thresholds at quantiles
+//    of the gradient magnitude (so any exposure works), and their Euclidean distance transform;
+//  - laser edges: foreground points of depth discontinuities in the scan's range image
+//    (sources/range_image.h): a point whose neighbour along the scan line lies at least
+//    max(edge_jump_m, edge_jump_ratio * range) farther (across lines: edge_jump_ratio_across_lines);
+//    the edge point is placed halfway between the two beams at the foreground range, and the
+//    background neighbour is kept for the edge's image orientation.
+// Methods:
+//  - "edges" (default): a rotation grid search around the start (coarse_range_deg / coarse_step_deg,
+//    scored by the truncated mean edge distance over all frames), then Ceres on all frames jointly:
+//    residual = distance transform (bicubic) at each projected laser edge point, Cauchy loss, over
+//    the scales in `scales_px` (the distance capped at 3 scales). Parameters: a rotation applied
+//    to the rotated laser points (angle-axis, camera frame, about the laser origin) and the
+//    translation. Standard deviations from the final Gauss-Newton Hessian J^T J scaled by the
+//    residual variance; a direction whose normalised Hessian eigenvalue (rotations times the
+//    median edge depth) is below unconstrained_ratio of the largest gives a warning; each frame is
+//    re-solved alone from the joint estimate (per-frame consistency).
+//  - "paper" (Dahinden): laser edge points and Harris corners of the bearing-angle image are
+//    projected with the start; a weighted 2-D ICP per frame registers them to the Canny edge
+//    pixels and Harris corners of the image, each step a homography by weighted DLT (w_i =
+//    |cos| of the angle between the image gradient at the match and the projected depth gradient);
+//    the registered 2-D/3-D pairs of all frames give the projection matrix by DLT and R, C from it;
+//    then RANSAC PnP (cv::solvePnPRansac, K known) over the same pairs gives the result.
+// Deterministic: no random numbers except OpenCV's RANSAC, which seeds its own fixed generator.
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "pipeline/config/job.h"
+#include "pipeline/config/options.h"
+#include "pipeline/core/camera.h"
+#include "pipeline/sources/laser_scan.h"
+
+namespace recon {
+
+struct ExtrinsicCalibrationOptions {
+  std::string method = "edges";         // edges | paper
+  double blur_sigma_px = 1.5;           // Gaussian blur before Canny, px
+  double canny_high_quantile = 0.90;    // hysteresis high threshold: this quantile of the gradient magnitude
+  double canny_low_ratio = 0.4;         // low threshold = ratio * high
+  double edge_jump_m = 0.3;             // laser edges: minimum depth jump, m
+  double edge_jump_ratio = 0.1;         // ... or this share of the range when larger (along a scan line)
+  double edge_jump_ratio_across_lines = 0.5;  // ... between neighbouring lines (0 = along lines only)
+  double min_depth_m = 1.0;             // laser points nearer to the camera are ignored, m
+  double coarse_range_deg = 5.0;        // edges: grid search half-width per rotation axis, deg (0 = none)
+  double coarse_step_deg = 1.0;         // edges: grid step, deg
+  std::vector<double> scales_px = {20, 8, 3};  // edges: Cauchy scales of the successive solves, px
+  int max_iterations = 50;              // edges: Ceres iterations per scale
+  double unconstrained_ratio = 1e-3;    // edges: warning threshold on the normalised Hessian eigenvalues
+  int harris_max_corners = 400;         // paper: Harris corners per image (and per bearing-angle image)
+  double harris_quality = 0.01;         // paper: corner quality relative to the best
+  int icp_iterations = 30;              // paper: 2-D ICP iterations per frame
+  double icp_max_distance_px = 60;      // paper: first ICP gate, px (then 2.5 x the median match distance)
+  double ransac_reprojection_px = 5;    // paper: PnP RANSAC inlier threshold, px
+  int ransac_iterations = 2000;         // paper: PnP RANSAC iterations
+  // Throws ConfigError naming "<prefix><field>".
+  void Check(const std::string& prefix = "") const;
+};
+template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
+  v("method", o.method, "", "edges (multi-frame edge alignment, Ceres) or paper (Dahinden: 2-D ICP, DLT, RANSAC PnP)",
+    OneOf({"edges", "paper"}));
+  v("blur_sigma_px", o.blur_sigma_px, "px", "Gaussian blur of the image before Canny", Min(0));
+  v("canny_high_quantile", o.canny_high_quantile, "", "Canny high threshold as a quantile of the gradient magnitude",
+    Range(0.5, 0.999));
+  v("canny_low_ratio", o.canny_low_ratio, "", "Canny low threshold / high threshold", Range(0.05, 1));
+  v("edge_jump_m", o.edge_jump_m, "m", "laser depth edges: minimum range jump to a neighbour", Positive());
+  v("edge_jump_ratio", o.edge_jump_ratio, "", "laser depth edges: minimum jump as a share of the range", Min(0));
+  v("edge_jump_ratio_across_lines", o.edge_jump_ratio_across_lines, "",
+    "laser depth edges: minimum jump between neighbouring scan lines as a share of the range (0 = not used)", Min(0));
+  v("min_depth_m", o.min_depth_m, "m", "laser points nearer to the camera are ignored", Min(0));
+  v("coarse_range_deg", o.coarse_range_deg, "deg", "edges: rotation grid search half-width per axis (0 = none)",
+    Range(0, 30));
+  v("coarse_step_deg", o.coarse_step_deg, "deg", "edges: rotation grid step", Range(0.05, 10));
+  v("scales_px", o.scales_px, "px", "edges: Cauchy loss scales of the successive solves (coarse to fine)");
+  v("max_iterations", o.max_iterations, "iterations", "edges: Ceres iterations per scale", Min(1));
+  v("unconstrained_ratio", o.unconstrained_ratio, "",
+    "edges: warn when a normalised Hessian eigenvalue is below this share of the largest", Range(0, 1));
+  v("harris_max_corners", o.harris_max_corners, "corners", "paper: Harris corners per image", Min(1));
+  v("harris_quality", o.harris_quality, "", "paper: Harris corner quality relative to the best", Range(1e-6, 1));
+  v("icp_iterations", o.icp_iterations, "iterations", "paper: 2-D ICP iterations per frame", Min(1));
+  v("icp_max_distance_px", o.icp_max_distance_px, "px", "paper: first ICP match gate", Positive());
+  v("ransac_reprojection_px", o.ransac_reprojection_px, "px", "paper: PnP RANSAC inlier threshold", Positive());
+  v("ransac_iterations", o.ransac_iterations, "iterations", "paper: PnP RANSAC iterations", Min(1));
+}
+
+struct LaserEdgePoint {
+  Eigen::Vector3d point;       // foreground point, laser frame, m
+  Eigen::Vector3d background;  // the farther neighbour across the jump, laser frame, m
+};
+
+// One frame ready for calibration.
+struct CalibrationFrame {
+  std::string name;
+  Intrinsics camera;                   // pinhole (the distortion was applied to the image), width/height set
+  cv::Mat grey;                        // CV_8UC1, undistorted
+  cv::Mat edges;                       // CV_8UC1, 255 = Canny edge
+  cv::Mat distance_px;                 // CV_32FC1, distance to the nearest edge pixel, px
+  cv::Mat gradient_angle;              // CV_32FC1, image gradient orientation, rad
+  std::vector<Eigen::Vector3d> laser_points;  // every valid laser point (for pictures), laser frame
+  std::vector<float> laser_range;             // their ranges, m
+  std::vector<LaserEdgePoint> laser_edges;
+  std::vector<Eigen::Vector3d> laser_corners;  // paper: Harris corners of the bearing-angle image, laser frame
+};
+
+// image: CV_8UC1 or CV_8UC3 (BGR) of camera.width x camera.height (a 0 size in camera is taken from the
+// image). laser: the range image layout of the scan (rings for multi-beam sensors).
+CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                                         const LaserScan& scan, const LaserImageOptions& laser,
+                                         const ExtrinsicCalibrationOptions& o);
+
+struct CalibrationFrameResult {
+  std::string name;
+  int laser_edges_in_view = 0;       // at the estimate
+  double initial_mean_distance_px = 0;  // mean (capped at 3 x the finest scale) edge distance at the start
+  double final_mean_distance_px = 0;    // ... at the estimate
+  double inlier_share = 0;              // share of edge points within the finest scale
+  double alone_rotation_deg = 0;        // edges: the frame solved alone vs the joint estimate
+  double alone_translation_m = 0;
+  std::vector<std::pair<Eigen::Vector2d, Eigen::Vector2d>> matches;  // (laser edge projected, nearest image edge) px
+};
+
+struct CalibrationResult {
+  std::string method;
+  Eigen::Matrix4d initial = Eigen::Matrix4d::Identity();
+  Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();
+  std::array<double, 6> stddev{0, 0, 0, 0, 0, 0};  // rotation about camera x, y, z (deg), translation x, y, z (m)
+  bool converged = false;
+  std::string status;                 // why not converged / a summary
+  double rms_residual_px = 0;         // final RMS residual over the used points
+  int residuals = 0;                  // used points / pairs
+  std::vector<CalibrationFrameResult> frames;
+  std::vector<std::string> warnings;
+  // edges: eigenvalues of the normalised Hessian (rotations times the median edge depth) over the largest,
+  // ascending; the warning compares the smallest with unconstrained_ratio.
+  std::array<double, 6> constraint_ratios{0, 0, 0, 0, 0, 0};
+};
+
+CalibrationResult CalibrateExtrinsics(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                      const ExtrinsicCalibrationOptions& o);
+CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                 const ExtrinsicCalibrationOptions& o);
+CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
+                                 const ExtrinsicCalibrationOptions& o);
+
+// Rotation angle (deg) and translation distance (m) between two rigid 4x4 transforms.
+double RotationErrorDeg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);
+double TranslationErrorM(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);
+// PJLab's perturbation: T * dT with dT = [Rz(yaw) Ry(pitch) Rx(roll) | (x, y, z)], degrees and metres.
+Eigen::Matrix4d PerturbExtrinsic(const Eigen::Matrix4d& T, double roll_deg, double pitch_deg, double yaw_deg,
+                                 double x_m = 0, double y_m = 0, double z_m = 0);
+
+// Pictures: the laser points projected with T coloured by range (near red .. far blue) over the grey image;
+// and the matched edge features (laser edge points green, their nearest image edge red, a line between).
+cv::Mat DrawProjection(const CalibrationFrame& f, const Eigen::Matrix4d& camera_from_lidar);
+cv::Mat DrawMatches(const CalibrationFrame& f, const CalibrationFrameResult& r);
+
+}  // namespace recon
