@@ -70,7 +70,9 @@ int main(int argc, char** argv) {
   const std::string sets = argc > 1 ? argv[1] : "pjlab,kitti,synthetic";
   const std::string data = RECON_SHARED_DATA;
   if (argc > 2) g_pictures = argv[2];
-  std::printf("| set | frames | method | start dT (roll pitch yaw deg) | rot err deg | trans err m | converged | s | warning |\n");
+  std::printf(
+      "| set | frames | method | start dT (roll pitch yaw deg) | rot err deg | trans err m | converged | s | warning "
+      "|\n");
   std::printf("|---|---|---|---|---|---|---|---|---|\n");
   LaserImageOptions rings;
   rings.layout = "rings";

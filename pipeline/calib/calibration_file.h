@@ -19,9 +19,9 @@
 namespace recon {
 
 struct RigCalibration {
-  Intrinsics camera;                    // width = height = 0 unless known
-  Eigen::Matrix4d camera_from_lidar;    // rigid, metres
-  std::string format;                   // "kitti" | "pjlab"
+  Intrinsics camera;                  // width = height = 0 unless known
+  Eigen::Matrix4d camera_from_lidar;  // rigid, metres
+  std::string format;                 // "kitti" | "pjlab"
 };
 
 RigCalibration ReadRigCalibrationFile(const std::string& path);

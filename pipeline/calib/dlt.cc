@@ -7,8 +7,7 @@ namespace recon {
 namespace {
 
 // Similarity moving the centroid to the origin and the mean distance to sqrt(dim).
-template <int D>
-Eigen::Matrix<double, D + 1, D + 1> Normaliser(const std::vector<Eigen::Matrix<double, D, 1>>& p) {
+template <int D> Eigen::Matrix<double, D + 1, D + 1> Normaliser(const std::vector<Eigen::Matrix<double, D, 1>>& p) {
   Eigen::Matrix<double, D, 1> c = Eigen::Matrix<double, D, 1>::Zero();
   for (const auto& q : p) c += q;
   c /= static_cast<double>(p.size());

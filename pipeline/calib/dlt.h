@@ -24,9 +24,9 @@ std::optional<Eigen::Matrix<double, 3, 4>> ProjectionMatrixDlt(const std::vector
                                                                const std::vector<Eigen::Vector2d>& x);
 
 struct ProjectionDecomposition {
-  Eigen::Matrix3d K;                 // upper triangular, K(2,2) = 1, positive focal lengths
+  Eigen::Matrix3d K;                            // upper triangular, K(2,2) = 1, positive focal lengths
   Eigen::Matrix3d camera_from_sensor_rotation;  // R, det +1
-  Eigen::Vector3d centre;            // C: camera centre in the sensor frame, m
+  Eigen::Vector3d centre;                       // C: camera centre in the sensor frame, m
   Eigen::Matrix4d camera_from_sensor() const;   // [R | -R C]
 };
 ProjectionDecomposition DecomposeProjectionMatrix(const Eigen::Matrix<double, 3, 4>& P);

@@ -127,8 +127,8 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
   for (int fi : which) {
     const CalibrationFrame& f = frames[fi];
     capped[fi] = cv::min(f.distance_px, cap);
-    grids[fi] = std::make_unique<ceres::Grid2D<float, 1>>(capped[fi].ptr<float>(), 0, capped[fi].rows, 0,
-                                                            capped[fi].cols);
+    grids[fi] =
+        std::make_unique<ceres::Grid2D<float, 1>>(capped[fi].ptr<float>(), 0, capped[fi].rows, 0, capped[fi].cols);
     interps[fi] = std::make_unique<Interp>(*grids[fi]);
     for (int i : InView(f, T0, o.min_depth_m)) {
       const Eigen::Vector3d rp = T0.topLeftCorner<3, 3>() * f.laser_edges[i].point;
@@ -204,8 +204,8 @@ struct NearestEdge {
   }
 };
 
-void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const ExtrinsicCalibrationOptions& o,
-                double gate, CalibrationFrameResult* r) {
+void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const ExtrinsicCalibrationOptions& o, double gate,
+                CalibrationFrameResult* r) {
   const NearestEdge ne(f.edges);
   for (int i : InView(f, T, o.min_depth_m)) {
     const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>();
@@ -261,9 +261,8 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
     f.camera.height = grey.rows;
   }
   if (grey.cols != f.camera.width || grey.rows != f.camera.height)
-    throw InputError(name, "image is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) +
-                               ", the camera " + std::to_string(f.camera.width) + "x" +
-                               std::to_string(f.camera.height));
+    throw InputError(name, "image is " + std::to_string(grey.cols) + "x" + std::to_string(grey.rows) + ", the camera " +
+                               std::to_string(f.camera.width) + "x" + std::to_string(f.camera.height));
   if (f.camera.HasDistortion()) {
     const cv::Matx33d K(camera.fx, 0, camera.cx, 0, camera.fy, camera.cy, 0, 0, 1);
     cv::Mat D(1, 5, CV_64F);
@@ -417,15 +416,16 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   std::vector<float> depths;
   for (const auto& f : frames)
     for (int i : InView(f, T, o.min_depth_m))
-      depths.push_back(static_cast<float>((T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>()).z()));
+      depths.push_back(
+          static_cast<float>((T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>()).z()));
   const double D = std::max(0.1, Quantile(depths, 0.5));
   Eigen::Matrix<double, 6, 6> S = Eigen::Matrix<double, 6, 6>::Identity();
   for (int k = 0; k < 3; ++k) S(k, k) = 1.0 / D;
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> en(S * H * S);
   const double nmax = std::max(1e-300, en.eigenvalues().maxCoeff());
-  static const char* kNames[6] = {"rotation about camera x", "rotation about camera y", "rotation about camera z",
-                                  "translation along camera x", "translation along camera y",
-                                  "translation along camera z"};
+  static const char* kNames[6] = {"rotation about camera x",    "rotation about camera y",
+                                  "rotation about camera z",    "translation along camera x",
+                                  "translation along camera y", "translation along camera z"};
   for (int k = 0; k < 6; ++k) res.constraint_ratios[k] = en.eigenvalues()(k) / nmax;
   for (int k = 0; k < 6; ++k) {
     if (en.eigenvalues()(k) >= o.unconstrained_ratio * nmax) continue;
@@ -454,7 +454,6 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   }
   return res;
 }
-
 
 CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
                                  const ExtrinsicCalibrationOptions& o) {
@@ -592,9 +591,9 @@ CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, co
   }
   cv::Rodrigues(Rm, rvec);
   std::vector<int> inliers;
-  const bool ok = cv::solvePnPRansac(obj, img, Kc, cv::noArray(), rvec, tvec, true, o.ransac_iterations,
-                                     static_cast<float>(o.ransac_reprojection_px), 0.999, inliers,
-                                     cv::SOLVEPNP_ITERATIVE);
+  const bool ok =
+      cv::solvePnPRansac(obj, img, Kc, cv::noArray(), rvec, tvec, true, o.ransac_iterations,
+                         static_cast<float>(o.ransac_reprojection_px), 0.999, inliers, cv::SOLVEPNP_ITERATIVE);
   if (!ok || inliers.size() < 6) {
     res.status = "RANSAC PnP found no consensus";
     res.warnings.push_back(res.status);
@@ -637,7 +636,8 @@ cv::Mat DrawProjection(const CalibrationFrame& f, const Eigen::Matrix4d& T) {
     const Eigen::Vector2d uv = f.camera.Project(q);
     if (!f.camera.InImage(uv.x(), uv.y())) continue;
     // Range on a log scale, 1 m red .. 80 m blue.
-    const double s = std::clamp(std::log(std::max(1.0, static_cast<double>(f.laser_range[i]))) / std::log(80.0), 0.0, 1.0);
+    const double s =
+        std::clamp(std::log(std::max(1.0, static_cast<double>(f.laser_range[i]))) / std::log(80.0), 0.0, 1.0);
     cv::Mat hsv(1, 1, CV_8UC3, cv::Scalar(static_cast<int>(120 * s), 255, 255)), bgr;
     cv::cvtColor(hsv, bgr, cv::COLOR_HSV2BGR);
     const cv::Vec3b c = bgr.at<cv::Vec3b>(0, 0);

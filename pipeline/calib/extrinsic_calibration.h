@@ -44,25 +44,25 @@
 namespace recon {
 
 struct ExtrinsicCalibrationOptions {
-  std::string method = "edges";         // edges | paper
-  double blur_sigma_px = 1.5;           // Gaussian blur before Canny, px
-  double canny_high_quantile = 0.90;    // hysteresis high threshold: this quantile of the gradient magnitude
-  double canny_low_ratio = 0.4;         // low threshold = ratio * high
-  double edge_jump_m = 0.3;             // laser edges: minimum depth jump, m
-  double edge_jump_ratio = 0.1;         // ... or this share of the range when larger (along a scan line)
-  double edge_jump_ratio_across_lines = 0.5;  // ... between neighbouring lines (0 = along lines only)
-  double min_depth_m = 1.0;             // laser points nearer to the camera are ignored, m
-  double coarse_range_deg = 5.0;        // edges: grid search half-width per rotation axis, deg (0 = none)
-  double coarse_step_deg = 1.0;         // edges: grid step, deg
+  std::string method = "edges";                // edges | paper
+  double blur_sigma_px = 1.5;                  // Gaussian blur before Canny, px
+  double canny_high_quantile = 0.90;           // hysteresis high threshold: this quantile of the gradient magnitude
+  double canny_low_ratio = 0.4;                // low threshold = ratio * high
+  double edge_jump_m = 0.3;                    // laser edges: minimum depth jump, m
+  double edge_jump_ratio = 0.1;                // ... or this share of the range when larger (along a scan line)
+  double edge_jump_ratio_across_lines = 0.5;   // ... between neighbouring lines (0 = along lines only)
+  double min_depth_m = 1.0;                    // laser points nearer to the camera are ignored, m
+  double coarse_range_deg = 5.0;               // edges: grid search half-width per rotation axis, deg (0 = none)
+  double coarse_step_deg = 1.0;                // edges: grid step, deg
   std::vector<double> scales_px = {20, 8, 3};  // edges: Cauchy scales of the successive solves, px
-  int max_iterations = 50;              // edges: Ceres iterations per scale
-  double unconstrained_ratio = 1e-3;    // edges: warning threshold on the normalised Hessian eigenvalues
-  int harris_max_corners = 400;         // paper: Harris corners per image (and per bearing-angle image)
-  double harris_quality = 0.01;         // paper: corner quality relative to the best
-  int icp_iterations = 30;              // paper: 2-D ICP iterations per frame
-  double icp_max_distance_px = 60;      // paper: first ICP gate, px (then 2.5 x the median match distance)
-  double ransac_reprojection_px = 5;    // paper: PnP RANSAC inlier threshold, px
-  int ransac_iterations = 2000;         // paper: PnP RANSAC iterations
+  int max_iterations = 50;                     // edges: Ceres iterations per scale
+  double unconstrained_ratio = 5e-3;           // edges: warning threshold on the normalised Hessian eigenvalues
+  int harris_max_corners = 400;                // paper: Harris corners per image (and per bearing-angle image)
+  double harris_quality = 0.01;                // paper: corner quality relative to the best
+  int icp_iterations = 30;                     // paper: 2-D ICP iterations per frame
+  double icp_max_distance_px = 60;             // paper: first ICP gate, px (then 2.5 x the median match distance)
+  double ransac_reprojection_px = 5;           // paper: PnP RANSAC inlier threshold, px
+  int ransac_iterations = 2000;                // paper: PnP RANSAC iterations
   // Throws ConfigError naming "<prefix><field>".
   void Check(const std::string& prefix = "") const;
 };
@@ -101,11 +101,11 @@ struct LaserEdgePoint {
 // One frame ready for calibration.
 struct CalibrationFrame {
   std::string name;
-  Intrinsics camera;                   // pinhole (the distortion was applied to the image), width/height set
-  cv::Mat grey;                        // CV_8UC1, undistorted
-  cv::Mat edges;                       // CV_8UC1, 255 = Canny edge
-  cv::Mat distance_px;                 // CV_32FC1, distance to the nearest edge pixel, px
-  cv::Mat gradient_angle;              // CV_32FC1, image gradient orientation, rad
+  Intrinsics camera;                          // pinhole (the distortion was applied to the image), width/height set
+  cv::Mat grey;                               // CV_8UC1, undistorted
+  cv::Mat edges;                              // CV_8UC1, 255 = Canny edge
+  cv::Mat distance_px;                        // CV_32FC1, distance to the nearest edge pixel, px
+  cv::Mat gradient_angle;                     // CV_32FC1, image gradient orientation, rad
   std::vector<Eigen::Vector3d> laser_points;  // every valid laser point (for pictures), laser frame
   std::vector<float> laser_range;             // their ranges, m
   std::vector<LaserEdgePoint> laser_edges;
@@ -120,7 +120,7 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
 
 struct CalibrationFrameResult {
   std::string name;
-  int laser_edges_in_view = 0;       // at the estimate
+  int laser_edges_in_view = 0;          // at the estimate
   double initial_mean_distance_px = 0;  // mean (capped at 3 x the finest scale) edge distance at the start
   double final_mean_distance_px = 0;    // ... at the estimate
   double inlier_share = 0;              // share of edge points within the finest scale
@@ -135,9 +135,9 @@ struct CalibrationResult {
   Eigen::Matrix4d camera_from_lidar = Eigen::Matrix4d::Identity();
   std::array<double, 6> stddev{0, 0, 0, 0, 0, 0};  // rotation about camera x, y, z (deg), translation x, y, z (m)
   bool converged = false;
-  std::string status;                 // why not converged / a summary
-  double rms_residual_px = 0;         // final RMS residual over the used points
-  int residuals = 0;                  // used points / pairs
+  std::string status;          // why not converged / a summary
+  double rms_residual_px = 0;  // final RMS residual over the used points
+  int residuals = 0;           // used points / pairs
   std::vector<CalibrationFrameResult> frames;
   std::vector<std::string> warnings;
   // edges: eigenvalues of the normalised Hessian (rotations times the median edge depth) over the largest,

@@ -91,7 +91,8 @@ SyntheticRigFrame RenderSyntheticRigFrame(const SyntheticRigOptions& o, const Ei
   s.height = o.rings;
   s.line_length = cols;
   for (int r = 0; r < o.rings; ++r) {
-    const double el = (o.elevation_max_deg - (o.elevation_max_deg - o.elevation_min_deg) * r / (o.rings - 1)) * M_PI / 180;
+    const double el =
+        (o.elevation_max_deg - (o.elevation_max_deg - o.elevation_min_deg) * r / (o.rings - 1)) * M_PI / 180;
     for (int c = 0; c < cols; ++c) {
       const double az = (o.azimuth_half_deg - c * o.azimuth_step_deg) * M_PI / 180;
       const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));

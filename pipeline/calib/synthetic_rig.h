@@ -17,21 +17,21 @@
 namespace recon {
 
 struct SyntheticRigOptions {
-  Intrinsics camera;                  // pinhole (no distortion)
-  int rings = 64;                     // beams
+  Intrinsics camera;  // pinhole (no distortion)
+  int rings = 64;     // beams
   double elevation_min_deg = -15, elevation_max_deg = 15;
-  double azimuth_half_deg = 50;       // scan covers [-half, +half] about +x
+  double azimuth_half_deg = 50;  // scan covers [-half, +half] about +x
   double azimuth_step_deg = 0.2;
-  double wall_distance_m = 25;        // background wall (plane x = this)
+  double wall_distance_m = 25;  // background wall (plane x = this)
   int boards = 14;
   bool vertical_only = false;
-  double range_sigma_m = 0;           // Gaussian range noise
+  double range_sigma_m = 0;  // Gaussian range noise
   uint64_t seed = 7;
 };
 
 struct SyntheticRigFrame {
-  cv::Mat grey;     // CV_8UC1
-  LaserScan scan;   // organised, laser frame
+  cv::Mat grey;    // CV_8UC1
+  LaserScan scan;  // organised, laser frame
 };
 
 // camera_from_lidar: the rig's true extrinsic (p_cam = T p_lidar).

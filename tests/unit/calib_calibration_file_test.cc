@@ -81,10 +81,10 @@ void ExpectInputError(const std::string& text, const std::string& needle) {
 TEST(RigCalibrationFile, BadFilesNameFileAndLine) {
   const std::string K = "K: 500 0 320 0 500 240 0 0 1\n";
   const std::string T = "T: 1 0 0 0 0 1 0 0 0 0 1 0\n";
-  ExpectInputError(K + "D: 0 0 0\n" + T, "line 2");                   // wrong count
+  ExpectInputError(K + "D: 0 0 0\n" + T, "line 2");                          // wrong count
   ExpectInputError(K + "D: 0 0 0 0\nT: 1 0 0 0 0 1 0 0 0 0 1\n", "line 3");  // 11 numbers
-  ExpectInputError(K + "T: 1 0 0 0 0 1 0 0 0 0 1 x\n", "line 2");    // not a number
-  ExpectInputError(K + "T: 2 0 0 0 0 1 0 0 0 0 1 0\n", "line 2");    // not rigid
+  ExpectInputError(K + "T: 1 0 0 0 0 1 0 0 0 0 1 x\n", "line 2");            // not a number
+  ExpectInputError(K + "T: 2 0 0 0 0 1 0 0 0 0 1 0\n", "line 2");            // not rigid
   ExpectInputError(K + "\nno colon here\n", "line 3");
   ExpectInputError(K, "missing key 'T'");
   ExpectInputError("P2: 700 0 600 0 0 700 180 0 0 0 1 0\nR0_rect: 1 0 0 0 1 0 0 0 1\n", "Tr_velo_to_cam");
