@@ -4,11 +4,15 @@
 // methods, one frame at a time and (PJLab, synthetic) all frames jointly. Prints one table row per
 // run: set, frames, method, perturbation, rotation / translation error against the reference,
 // converged (within 0.5 deg and 5 cm), seconds.
-//   build/bench/calib_extrinsics [sets: pjlab,kitti,synthetic] [picture folder]
+//   build/bench/calib_extrinsics [sets: pjlab,kitti,synthetic] [picture folder|-] [key=value ...]
+// key=value: ExtrinsicCalibrationOptions fields for both methods (YAML values, e.g. scales_px=[20,8,3]).
 // With a picture folder, the all-positive (PJLab protocol) run of each set writes the stage's
 // artifacts (calibration_artifacts.h) to <folder>/<set>_<frames>_<method>/.
+#include <yaml-cpp/yaml.h>
+
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
@@ -17,6 +21,7 @@
 #include "pipeline/calib/calibration_file.h"
 #include "pipeline/calib/extrinsic_calibration.h"
 #include "pipeline/calib/synthetic_rig.h"
+#include "pipeline/config/options.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/sources/laser_scan.h"
 
@@ -25,6 +30,7 @@ using namespace recon;
 namespace {
 
 std::string g_pictures;
+double g_perturb_deg = 3;  // RECON_CALIB_PERTURB_DEG: the perturbation per axis (0 = start at the reference)
 
 struct Summary {
   int runs = 0, converged = 0;
@@ -34,7 +40,9 @@ struct Summary {
 void Run(const std::string& set, const std::string& frames_label, const std::vector<CalibrationFrame>& frames,
          const Eigen::Matrix4d& reference, const ExtrinsicCalibrationOptions& o, Summary* s) {
   for (int k = 0; k < 8; ++k) {
-    const double r = (k & 1) ? -3 : 3, p = (k & 2) ? -3 : 3, y = (k & 4) ? -3 : 3;
+    const double a = g_perturb_deg;
+    const double r = (k & 1) ? -a : a, p = (k & 2) ? -a : a, y = (k & 4) ? -a : a;
+    if (a == 0 && k > 0) break;
     const Eigen::Matrix4d start = PerturbExtrinsic(reference, r, p, y);
     const auto t0 = std::chrono::steady_clock::now();
     const CalibrationResult res = CalibrateExtrinsics(frames, start, o);
@@ -69,7 +77,19 @@ void Report(const std::string& label, const Summary& s) {
 int main(int argc, char** argv) {
   const std::string sets = argc > 1 ? argv[1] : "pjlab,kitti,synthetic";
   const std::string data = RECON_SHARED_DATA;
-  if (argc > 2) g_pictures = argv[2];
+  if (argc > 2 && std::string(argv[2]) != "-") g_pictures = argv[2];
+  if (const char* p = std::getenv("RECON_CALIB_PERTURB_DEG")) g_perturb_deg = std::atof(p);
+  YAML::Node overrides(YAML::NodeType::Map);
+  for (int i = 3; i < argc; ++i) {
+    const std::string a = argv[i];
+    const size_t eq = a.find('=');
+    if (eq == std::string::npos) {
+      std::fprintf(stderr, "expected key=value, got %s\n", a.c_str());
+      return 2;
+    }
+    overrides[a.substr(0, eq)] = YAML::Load(a.substr(eq + 1));
+    std::printf("option %s\n", a.c_str());
+  }
   std::printf(
       "| set | frames | method | start dT (roll pitch yaw deg) | rot err deg | trans err m | converged | s | warning "
       "|\n");
@@ -78,6 +98,7 @@ int main(int argc, char** argv) {
   rings.layout = "rings";
   for (const std::string method : {"edges", "paper"}) {
     ExtrinsicCalibrationOptions o;
+    ReadOptions(overrides, "calib", "command line", &o);
     o.method = method;
     if (sets.find("pjlab") != std::string::npos) {
       const std::string dir = data + "/pjlab_lidar_camera_calib";

@@ -103,16 +103,21 @@ struct EdgeResidual {
   double cap;
 };
 
-struct SolveInput {
-  std::vector<int> frames;  // which frames
-  double scale_px = 3;
+struct TranslationPrior {
+  Eigen::Vector3d t0;
+  double w;
+  template <typename T> bool operator()(const T* t, T* r) const {
+    for (int k = 0; k < 3; ++k) r[k] = T(w) * (t[k] - T(t0(k)));
+    return true;
+  }
 };
 
 // One Ceres solve at one scale over the given frames; returns the Hessian J^T J (6x6, aa then t) and the
 // residual count / sum of squares through the out-parameters.
 Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const std::vector<int>& which,
                            const Eigen::Matrix4d& T0, double scale, const ExtrinsicCalibrationOptions& o,
-                           Eigen::Matrix<double, 6, 6>* H, int* count, double* sum_sq) {
+                           bool fix_translation, const Eigen::Vector3d& t_prior, Eigen::Matrix<double, 6, 6>* H,
+                           int* count, double* sum_sq) {
   const double cap = 3 * scale;
   std::vector<cv::Mat> capped(frames.size());
   std::vector<std::unique_ptr<ceres::Grid2D<float, 1>>> grids(frames.size());
@@ -139,6 +144,13 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
     }
   }
   *count = n;
+  if (fix_translation && n > 0) problem.SetParameterBlockConstant(t);
+  if (!fix_translation && o.translation_prior_m > 0 && n > 0) {
+    const double w = std::sqrt(static_cast<double>(n)) / o.translation_prior_m;
+    const Eigen::Vector3d t_start = t_prior;
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<TranslationPrior, 3, 3>(new TranslationPrior{t_start, w}),
+                             nullptr, t);
+  }
   if (n < 6) {
     H->setZero();
     *sum_sq = 0;
@@ -151,6 +163,7 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
   so.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
+  if (fix_translation) problem.SetParameterBlockVariable(t);  // the Hessian covers all six parameters
   ceres::CRSMatrix J;
   std::vector<double> res;
   double cost = 0;
@@ -291,6 +304,14 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
   const double high = std::max(1.0, Quantile(m, o.canny_high_quantile));
   cv::Canny(dx, dy, f.edges, o.canny_low_ratio * high, high, true);
   cv::distanceTransform(255 - f.edges, f.distance_px, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  if (o.density_window_px > 0) {
+    cv::Mat local;
+    const int w = std::max(3, static_cast<int>(std::lround(o.density_window_px)) | 1);
+    cv::blur(f.distance_px, local, cv::Size(w, w));
+    std::vector<float> all(f.distance_px.begin<float>(), f.distance_px.end<float>());
+    const double median = std::max(1.0, Quantile(all, 0.5));
+    f.distance_px = f.distance_px / cv::max(local, 1.0) * median;
+  }
 
   const RangeImage ri = BuildRangeImage(scan, laser, name);
   for (int r = 0; r < ri.rows(); ++r) {
@@ -388,7 +409,10 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
   int count = 0;
   double sum_sq = 0;
-  for (double scale : o.scales_px) T = SolveScale(frames, all, T, scale, o, &H, &count, &sum_sq);
+  const Eigen::Vector3d t_start = initial.topRightCorner<3, 1>();
+  for (size_t k = 0; k < o.scales_px.size(); ++k)
+    T = SolveScale(frames, all, T, o.scales_px[k], o, static_cast<int>(k) < o.rotation_only_scales, t_start, &H, &count,
+                   &sum_sq);
   res.camera_from_lidar = T;
   res.residuals = count;
   res.rms_residual_px = count > 0 ? std::sqrt(sum_sq / count) : 0;
@@ -445,7 +469,7 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
       Eigen::Matrix<double, 6, 6> Hi;
       int ci = 0;
       double si = 0;
-      const Eigen::Matrix4d Ti = SolveScale(frames, {static_cast<int>(i)}, T, fine, o, &Hi, &ci, &si);
+      const Eigen::Matrix4d Ti = SolveScale(frames, {static_cast<int>(i)}, T, fine, o, false, t_start, &Hi, &ci, &si);
       fr.alone_rotation_deg = RotationErrorDeg(Ti, T);
       fr.alone_translation_m = TranslationErrorM(Ti, T);
     }

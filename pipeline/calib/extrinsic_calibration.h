@@ -56,13 +56,18 @@ struct ExtrinsicCalibrationOptions {
   double coarse_step_deg = 1.0;                // edges: grid step, deg
   std::vector<double> scales_px = {20, 8, 3};  // edges: Cauchy scales of the successive solves, px
   int max_iterations = 50;                     // edges: Ceres iterations per scale
-  double unconstrained_ratio = 5e-3;           // edges: warning threshold on the normalised Hessian eigenvalues
-  int harris_max_corners = 400;                // paper: Harris corners per image (and per bearing-angle image)
-  double harris_quality = 0.01;                // paper: corner quality relative to the best
-  int icp_iterations = 30;                     // paper: 2-D ICP iterations per frame
-  double icp_max_distance_px = 60;             // paper: first ICP gate, px (then 2.5 x the median match distance)
-  double ransac_reprojection_px = 5;           // paper: PnP RANSAC inlier threshold, px
-  int ransac_iterations = 2000;                // paper: PnP RANSAC iterations
+  // Divide the edge distance by its local mean (window density_window_px) times its global median, so that
+  // regions dense with texture edges do not attract the projected laser edges; 0 = raw distances.
+  double density_window_px = 0;
+  int rotation_only_scales = 0;       // edges: the first this many scales keep the translation fixed
+  double translation_prior_m = 0;     // edges: sigma of a prior keeping the translation at the start, m (0 = none)
+  double unconstrained_ratio = 5e-3;  // edges: warning threshold on the normalised Hessian eigenvalues
+  int harris_max_corners = 400;       // paper: Harris corners per image (and per bearing-angle image)
+  double harris_quality = 0.01;       // paper: corner quality relative to the best
+  int icp_iterations = 30;            // paper: 2-D ICP iterations per frame
+  double icp_max_distance_px = 60;    // paper: first ICP gate, px (then 2.5 x the median match distance)
+  double ransac_reprojection_px = 5;  // paper: PnP RANSAC inlier threshold, px
+  int ransac_iterations = 2000;       // paper: PnP RANSAC iterations
   // Throws ConfigError naming "<prefix><field>".
   void Check(const std::string& prefix = "") const;
 };
@@ -83,6 +88,14 @@ template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
   v("coarse_step_deg", o.coarse_step_deg, "deg", "edges: rotation grid step", Range(0.05, 10));
   v("scales_px", o.scales_px, "px", "edges: Cauchy loss scales of the successive solves (coarse to fine)");
   v("max_iterations", o.max_iterations, "iterations", "edges: Ceres iterations per scale", Min(1));
+  v("density_window_px", o.density_window_px, "px",
+    "edges: normalise the edge distance by its local mean over this window (0 = raw distance transform)", Min(0));
+  v("rotation_only_scales", o.rotation_only_scales, "scales",
+    "edges: the first this many scales solve the rotation only (translation fixed at the start)", Min(0));
+  v("translation_prior_m", o.translation_prior_m, "m",
+    "edges: sigma of a prior on the translation at the start (weighted like all edge points moving 1 px per sigma; "
+    "0 = none)",
+    Min(0));
   v("unconstrained_ratio", o.unconstrained_ratio, "",
     "edges: warn when a normalised Hessian eigenvalue is below this share of the largest", Range(0, 1));
   v("harris_max_corners", o.harris_max_corners, "corners", "paper: Harris corners per image", Min(1));
