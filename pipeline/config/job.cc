@@ -16,9 +16,9 @@ namespace recon {
 namespace {
 
 const std::vector<std::string> kTopKeys = {"schema_version", "job", "sessions", "stages"};
-const std::vector<std::string> kSessionKeys = {"name",         "source",      "path",   "optional",
-                                               "camera",       "depth_scale", "frames", "sensor_timing",
-                                               "sensor_noise", "synthetic",   "laser",  "synthetic_laser"};
+const std::vector<std::string> kSessionKeys = {
+    "name",          "source",       "path",      "optional", "camera",          "depth_scale", "frames",
+    "sensor_timing", "sensor_noise", "synthetic", "laser",    "synthetic_laser", "extrinsics",  "calibration_file"};
 // Job spellings of SourceType, in enum order, then aliases.
 const std::vector<std::pair<std::string, SourceType>> kSourceNames = {{"tum", SourceType::kTum},
                                                                       {"sevenscenes", SourceType::kSevenScenes},
@@ -68,7 +68,7 @@ void CheckSessionKeys(const YAML::Node& n, const std::string& where, const std::
   }
 }
 
-// `source`: present, known, and implemented.
+// `source`: present and known.
 SourceType ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std::string& key, const std::string& file,
                        int line) {
   if (!n["source"]) throw ConfigError("missing (one of " + kSourceList + ")", key + ".source", file, line);
@@ -81,10 +81,6 @@ SourceType ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std
                           (close.empty() ? "" : "; did you mean '" + close + "'?"),
                       key + ".source", file, YamlLine(n["source"]));
   }
-  if (it->second == SourceType::kCameraLidar)
-    throw ConfigError(
-        "source '" + source + "' is not implemented yet (" + kSourceList.substr(0, kSourceList.rfind('|')) + " are)",
-        key + ".source", file, YamlLine(n["source"]));
   return it->second;
 }
 
@@ -119,6 +115,46 @@ CameraSpec ParseCamera(const YAML::Node& c, const std::string& key, const std::s
                       file, YamlLine(c));
   }
   return camera;
+}
+
+// camera_lidar sessions: `extrinsics: {camera_from_lidar: [16 numbers, row-major]}` (the initial guess)
+// and `calibration_file:` (KITTI calib or PJLab calib.txt, read by pipeline/calib when the stage runs).
+void ParseCameraLidarKeys(const YAML::Node& n, YamlOptionReader& r, const std::string& key, const std::string& file,
+                          const std::string& dir, SessionSpec* s) {
+  for (const char* k : {"extrinsics", "calibration_file"})
+    if (n[k] && s->source != SourceType::kCameraLidar)
+      throw ConfigError("only sessions with source: camera_lidar take this key", key + "." + k, file, YamlLine(n[k]));
+  if (const YAML::Node c = n["calibration_file"])
+    s->calibration_file = AbsolutePath(JoinPath(dir, r.Parse<std::string>(c, key + ".calibration_file")));
+  if (const YAML::Node e = n["extrinsics"]) {
+    if (!e.IsMap() || !e["camera_from_lidar"] || e.size() != 1)
+      throw ConfigError("expected {camera_from_lidar: [16 numbers, row-major 4x4]}", key + ".extrinsics", file,
+                        YamlLine(e));
+    const YAML::Node m = e["camera_from_lidar"];
+    const std::string mk = key + ".extrinsics.camera_from_lidar";
+    if (!m.IsSequence() || m.size() != 16)
+      throw ConfigError("expected 16 numbers (row-major 4x4)", mk, file, YamlLine(m));
+    for (const auto& v : m) s->camera_from_lidar.push_back(r.Parse<double>(v, mk));
+    const double* t = s->camera_from_lidar.data();
+    if (std::abs(t[12]) + std::abs(t[13]) + std::abs(t[14]) > 1e-9 || std::abs(t[15] - 1) > 1e-9)
+      throw ConfigError("the last row must be 0 0 0 1", mk, file, YamlLine(m));
+    double err = 0;  // R R^T - I
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) {
+        double d = 0;
+        for (int k = 0; k < 3; ++k) d += t[4 * i + k] * t[4 * j + k];
+        err += std::abs(d - (i == j ? 1 : 0));
+      }
+    if (err > 1e-3) throw ConfigError("the top-left 3x3 is not a rotation", mk, file, YamlLine(m));
+  }
+  if (s->source == SourceType::kCameraLidar && s->camera_from_lidar.empty() && s->calibration_file.empty())
+    throw ConfigError(
+        "missing: a camera_lidar session needs extrinsics: {camera_from_lidar: [...]} or "
+        "calibration_file: (the initial guess)",
+        key + ".extrinsics", file, YamlLine(n));
+  if (s->source == SourceType::kCameraLidar && s->camera.from_source && s->calibration_file.empty())
+    throw ConfigError("missing: a camera_lidar session needs a camera block or a calibration_file", key + ".camera",
+                      file, YamlLine(n));
 }
 
 SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& file, const std::string& dir) {
@@ -161,7 +197,8 @@ SessionSpec ParseSession(const YAML::Node& n, size_t index, const std::string& f
     throw ConfigError("only sessions with source: synthetic or synthetic_laser take synthetic options",
                       key + ".synthetic", file, YamlLine(n["synthetic"]));
   s.synthetic = n["synthetic"] ? YAML::Clone(n["synthetic"]) : YAML::Node();
-  if (n["laser"] && !IsLaserSource(s.source))
+  ParseCameraLidarKeys(n, r, key, file, dir, &s);
+  if (n["laser"] && !IsLaserSource(s.source) && s.source != SourceType::kCameraLidar)
     throw ConfigError("only laser sessions (uos, clouds, points, synthetic_laser) take laser options", key + ".laser",
                       file, YamlLine(n["laser"]));
   ReadOptions(n["laser"], key + ".laser", file, &s.laser);
@@ -431,6 +468,18 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     }
     if (s.synthetic_laser && !s.synthetic_laser.IsNull())
       *e << YAML::Key << "synthetic_laser" << YAML::Value << s.synthetic_laser;
+    if (s.source == SourceType::kCameraLidar) {
+      LaserImageOptions lo = s.laser;
+      *e << YAML::Key << "laser" << YAML::Value;
+      EmitOptions(e, lo);
+      if (!s.calibration_file.empty()) *e << YAML::Key << "calibration_file" << YAML::Value << s.calibration_file;
+      if (!s.camera_from_lidar.empty()) {
+        *e << YAML::Key << "extrinsics" << YAML::Value << YAML::BeginMap << YAML::Key << "camera_from_lidar"
+           << YAML::Value << YAML::Flow << YAML::BeginSeq;
+        for (double v : s.camera_from_lidar) *e << v;
+        *e << YAML::EndSeq << YAML::EndMap;
+      }
+    }
     *e << YAML::EndMap;
   }
   *e << YAML::EndSeq;

@@ -102,7 +102,8 @@ template <class V> void Visit(V& v, FrameRangeOptions& o) {
 
 // What a session's folder holds. Laser sources (sources/laser_scan.h): uos (alias uos_scans: slam6d
 // .3d scans), clouds (.pcd/.ply/.xyz/.txt/.bin), points (feature-point images), synthetic_laser
-// (rendered by sources/synthetic_laser.h into a uos folder). camera_lidar is reserved.
+// (rendered by sources/synthetic_laser.h into a uos folder). camera_lidar: images/ + clouds/ of a camera +
+// range-sensor rig (sources/camera_lidar.h), calibrated by the calibrate_extrinsics stage.
 enum class SourceType {
   kTum,
   kSevenScenes,
@@ -158,12 +159,14 @@ struct SessionSpec {
   CameraSpec camera;
   double depth_scale = 0;  // raw depth units per metre; 0 = the source's (TUM 5000, 7-Scenes 1000)
   FrameRangeOptions frames;
-  SensorTiming sensor_timing;    // rolling-shutter readout times (default: global shutter)
-  PointNoiseModel sensor_noise;  // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
-  YAML::Node synthetic;          // options of the synthetic source (bound by sources/synthetic)
-  LaserImageOptions laser;       // laser sources: the range image layout
-  YAML::Node synthetic_laser;    // synthetic_laser: the sensor (bound by sources/synthetic_laser)
-  int line = 0;                  // line of the session in the job file
+  SensorTiming sensor_timing;             // rolling-shutter readout times (default: global shutter)
+  PointNoiseModel sensor_noise;           // noise of a keypoint's 3-D point (default: Kinect, Khoshelham 2012)
+  YAML::Node synthetic;                   // options of the synthetic source (bound by sources/synthetic)
+  LaserImageOptions laser;                // laser sources: the range image layout
+  YAML::Node synthetic_laser;             // synthetic_laser: the sensor (bound by sources/synthetic_laser)
+  std::vector<double> camera_from_lidar;  // camera_lidar: initial extrinsic, row-major 4x4 (16) or empty
+  std::string calibration_file;           // camera_lidar: KITTI calib / PJLab calib.txt (absolute) or empty
+  int line = 0;                           // line of the session in the job file
 };
 
 struct JobSpec {

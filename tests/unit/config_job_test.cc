@@ -156,8 +156,6 @@ TEST_F(Fixture, BadJobsNameKeyLineAndReason) {
       {"synthetic options on a tum session", head + "    synthetic: {preset: near}\n", "sessions.seq.synthetic", 6,
        "only sessions with source: synthetic"},
       {"not YAML", "schema_version: 1\nsessions: [\n", "", 0, "not valid YAML"},
-      {"unimplemented source", "schema_version: 1\nsessions:\n  - {name: s, source: camera_lidar, path: ../data/seq}\n",
-       "sessions.s.source", 3, "not implemented yet"},
   };
   for (const auto& c : cases) {
     SCOPED_TRACE(c.what);
