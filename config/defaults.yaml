@@ -57,6 +57,29 @@ sessions:                                     # list, one entry per recorded ses
       depth_delay_max_s: 0.0                  # number, s, >= 0; depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)
       rolling_shutter_readout_s: 0.0          # number, s, >= 0; rolling-shutter readout of both images, top to bottom row (0 = global shutter)
 stages:
+  calibrate_extrinsics:                     # camera_lidar rig -> camera_from_lidar extrinsic (edges or Dahinden's paper method)
+    method: edges                             # string, one of edges|paper; edges (multi-frame edge alignment, Ceres) or paper (Dahinden: 2-D ICP, DLT, RANSAC PnP)
+    blur_sigma_px: 1.5                        # number, px, >= 0; Gaussian blur of the image before Canny
+    canny_high_quantile: 0.9                  # number, in [0.5, 0.999]; Canny high threshold as a quantile of the gradient magnitude
+    canny_low_ratio: 0.4                      # number, in [0.05, 1]; Canny low threshold / high threshold
+    edge_jump_m: 0.3                          # number, m, > 0; laser depth edges: minimum range jump to a neighbour
+    edge_jump_ratio: 0.1                      # number, >= 0; laser depth edges: minimum jump as a share of the range
+    edge_jump_ratio_across_lines: 0.5         # number, >= 0; laser depth edges: minimum jump between neighbouring scan lines as a share of the range (0 = not used)
+    min_depth_m: 1.0                          # number, m, >= 0; laser points nearer to the camera are ignored
+    coarse_range_deg: 5.0                     # number, deg, in [0, 30]; edges: rotation grid search half-width per axis (0 = none)
+    coarse_step_deg: 1.0                      # number, deg, in [0.05, 10]; edges: rotation grid step
+    scales_px: [20.0, 8.0, 3.0]               # list of numbers, px; edges: Cauchy loss scales of the successive solves (coarse to fine)
+    max_iterations: 50                        # integer, iterations, >= 1; edges: Ceres iterations per scale
+    density_window_px: 0.0                    # number, px, >= 0; edges: normalise the edge distance by its local mean over this window (0 = raw distance transform)
+    rotation_only_scales: 0                   # integer, scales, >= 0; edges: the first this many scales solve the rotation only (translation fixed at the start)
+    translation_prior_m: 0.0                  # number, m, >= 0; edges: sigma of a prior on the translation at the start (weighted like all edge points moving 1 px per sigma; 0 = none)
+    unconstrained_ratio: 0.005                # number, in [0, 1]; edges: warn when a normalised Hessian eigenvalue is below this share of the largest
+    harris_max_corners: 400                   # integer, corners, >= 1; paper: Harris corners per image
+    harris_quality: 0.01                      # number, in [1e-06, 1]; paper: Harris corner quality relative to the best
+    icp_iterations: 30                        # integer, iterations, >= 1; paper: 2-D ICP iterations per frame
+    icp_max_distance_px: 60.0                 # number, px, > 0; paper: first ICP match gate
+    ransac_reprojection_px: 5.0               # number, px, > 0; paper: PnP RANSAC inlier threshold
+    ransac_iterations: 2000                   # integer, iterations, >= 1; paper: PnP RANSAC iterations
   extract_frames:                           # recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses
     max_frames: 0                             # integer, frames, >= 0; stop after this many selected frames (0 = all)
     min_depth_m: 0.1                          # number, m, >= 0; depth below this is set invalid (0)

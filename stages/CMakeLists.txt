@@ -1,6 +1,7 @@
 # One library per stage of the stage table (pipeline/stage/stage_table.h): stages/<name>/*.cc, on
 # the stage framework. What each stage's code uses beyond the framework (no stage links another:
 # a stage that reads another's options includes its header-only stages/<stage>/<stage>_options.h):
+set(calibrate_extrinsics_DEPS   recon_calib recon_sources fmt::fmt opencv_imgcodecs)
 set(extract_frames_DEPS         recon_sources)
 set(cache_features_DEPS         recon_features)
 set(filter_correspondences_DEPS recon_correspondence)

@@ -88,6 +88,15 @@ StageContext MakeStageContext(const JobSpec& job, const SessionSpec& s, StageId 
   return c;
 }
 
+std::string StageSkipReason(const JobSpec& job, const SessionSpec& s, StageId stage) {
+  const bool rig = s.source == SourceType::kCameraLidar;
+  if (stage == StageId::kCalibrateExtrinsics) {
+    if (rig || job.stages.count(Identity(stage).name)) return "";
+    return "not a camera_lidar session";
+  }
+  return rig ? "camera_lidar session: the stages after calibrate_extrinsics do not read rig sessions yet" : "";
+}
+
 namespace {
 
 void PrintReport(const StageReport& r) {
@@ -155,6 +164,11 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
     SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // empty for each session
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {
       const StageDef& def = *AllStageDefs()[i];
+      if (const std::string why = StageSkipReason(job, *s, def.id); !why.empty()) {
+        std::fprintf(stdout, "%-24s %-20s %-10s %s\n", def.name().c_str(), s->name.c_str(), "skipped", why.c_str());
+        if (s->source == SourceType::kCameraLidar) break;  // nothing after calibrate_extrinsics runs for a rig
+        continue;
+      }
       if (!o.quiet) LogHeading(def.name() + " [" + s->name + "]");
       const StageReport r = RunStage(def, MakeStageContext(job, *s, def.id, o));
       PrintReport(r);
@@ -171,6 +185,10 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
 std::vector<StageState> SessionStatus(const JobSpec& job, const SessionSpec& s, const RunOptions& o) {
   std::vector<StageState> states;
   for (const StageDef* def : AllStageDefs()) {
+    if (const std::string why = StageSkipReason(job, s, def->id); !why.empty()) {
+      states.push_back({def->id, {Freshness::kUpToDate, "not run: " + why}});  // nothing to bring up to date
+      continue;
+    }
     StageState st{def->id, StageFreshness(*def, MakeStageContext(job, s, def->id, o))};
     if (st.freshness.state == Freshness::kUpToDate) {
       for (const UpstreamInput& u : def->upstream(job)) {

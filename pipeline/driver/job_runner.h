@@ -41,6 +41,11 @@ StageContext MakeStageContext(const JobSpec& job, const SessionSpec& session, St
 int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to);
 
 // One stage's state in one session, as `recon status` prints it.
+// Why the stage does not run for this session, or "" when it does: calibrate_extrinsics runs for
+// camera_lidar sessions (and for others only when the job names the stage, which the stage then
+// refuses with a ConfigError); the stages after it do not read camera_lidar sessions yet.
+std::string StageSkipReason(const JobSpec& job, const SessionSpec& s, StageId stage);
+
 struct StageState {
   StageId stage;
   FreshnessReport freshness;

@@ -3,6 +3,7 @@
 #include "pipeline/core/error.h"
 #include "stages/align_pairs/align_pairs.h"
 #include "stages/cache_features/cache_features.h"
+#include "stages/calibrate_extrinsics/calibrate_extrinsics.h"
 #include "stages/extract_frames/extract_frames.h"
 #include "stages/filter_correspondences/filter_correspondences.h"
 #include "stages/fuse_map/fuse_map.h"
@@ -13,6 +14,9 @@ namespace recon {
 const StageDef& StageDefinition(StageId id) {
   const StageDef* def = nullptr;
   switch (id) {
+    case StageId::kCalibrateExtrinsics:
+      def = &CalibrateExtrinsicsStage();
+      break;
     case StageId::kExtractFrames:
       def = &ExtractFramesStage();
       break;

@@ -12,6 +12,7 @@
 
 // clang-format off
 #define RECON_STAGE_TABLE(X)                                                                          \
+  X(kCalibrateExtrinsics,   calibrate_extrinsics,   "05_calibration",     "recon-calibrate-extrinsics")   \
   X(kExtractFrames,         extract_frames,         "10_frames",          "recon-extract-frames")         \
   X(kCacheFeatures,         cache_features,         "20_features",        "recon-cache-features")         \
   X(kFilterCorrespondences, filter_correspondences, "30_correspondences", "recon-filter-correspondences") \

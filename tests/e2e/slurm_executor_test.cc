@@ -27,6 +27,9 @@
 namespace recon {
 namespace {
 
+// Stages submitted for an RGB-D session: all but calibrate_extrinsics (camera_lidar sessions only).
+const int kRgbdStages = static_cast<int>(StageTable().size()) - 1;
+
 const std::string kScripts = std::string(RECON_SOURCE_DIR) + "/scripts/slurm";
 
 double Now() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
@@ -123,7 +126,7 @@ TEST_F(SlurmExecutor, AFailedSessionIsReportedTheOtherCompletesAndTheResubmitRun
   t0 = Now();
   ASSERT_EQ(testing::RunRecon("run " + job + " --executor slurm", &out), 0) << out;
   const double submit_s = Now() - t0;
-  EXPECT_EQ(CountOf(out, "submitted "), static_cast<int>(StageTable().size())) << out;
+  EXPECT_EQ(CountOf(out, "submitted "), kRgbdStages) << out;
   EXPECT_NE(out.find("slurm job ids: "), std::string::npos) << out;
   WaitUntilIdle();
   const double done_s = Now() - t0;
@@ -148,8 +151,8 @@ TEST_F(SlurmExecutor, AFailedSessionIsReportedTheOtherCompletesAndTheResubmitRun
   const std::string s1_manifests = Manifests(d / "ws/s1");
   std::filesystem::remove(d / "blocked");
   ASSERT_EQ(testing::RunRecon("run " + job + " --executor slurm --wait", &out), 0) << out;
-  EXPECT_EQ(CountOf(out, "submitted "), static_cast<int>(StageTable().size())) << out;
-  EXPECT_EQ(CountOf(out, "(s2)"), static_cast<int>(StageTable().size())) << out;
+  EXPECT_EQ(CountOf(out, "submitted "), kRgbdStages) << out;
+  EXPECT_EQ(CountOf(out, "(s2)"), kRgbdStages) << out;
   EXPECT_EQ(out.find("(s1"), std::string::npos) << "s1 is up to date and not submitted again:\n" << out;
   EXPECT_EQ(Manifests(d / "ws/s1"), s1_manifests);
   for (const char* s : {"s1", "s2"}) {
@@ -206,7 +209,7 @@ TEST_F(SlurmExecutor, AChunkedSessionIsByteIdenticalToLocal) {
   EXPECT_NE(out.find("cache_features.chunks"), std::string::npos) << out;
   EXPECT_NE(out.find("array 0-2 (s1)"), std::string::npos) << out;
   EXPECT_NE(out.find("filter_correspondences.merge"), std::string::npos) << out;
-  EXPECT_EQ(CountOf(out, "submitted "), static_cast<int>(StageTable().size()) - 1 + 2) << out;
+  EXPECT_EQ(CountOf(out, "submitted "), kRgbdStages - 1 + 2) << out;
   EXPECT_FALSE(std::filesystem::exists(d / "ws/s1/20_features/parts"));
   const std::string cmp = std::string(RECON_SOURCE_DIR) + "/benchmarks/refactor/compare_workspaces.sh " +
                           (d / "ws_local/s1") + " " + (d / "ws/s1");

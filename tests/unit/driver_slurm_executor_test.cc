@@ -184,7 +184,9 @@ TEST(SlurmPlan, FreshWorkspaceSubmitsEveryStageOfTheSelectedSessions) {
   testing::TempDir d;
   const JobSpec job = LoadCheckedJob(WriteTwoSessionJob(d), {});
   std::vector<StageArray> arrays = PlanStageArrays(job, RunOptions{}, StageTable().front().id, StageTable().back().id);
-  ASSERT_EQ(arrays.size(), StageTable().size());
+  // calibrate_extrinsics runs for camera_lidar sessions only: every other stage is submitted.
+  ASSERT_EQ(arrays.size(), StageTable().size() - 1);
+  EXPECT_EQ(arrays.front().stage, StageId::kExtractFrames);
   for (const StageArray& a : arrays) EXPECT_EQ(a.tasks, (std::vector<int>{0, 1}));
   RunOptions only_b;
   only_b.sessions = {"b"};

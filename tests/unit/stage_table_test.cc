@@ -21,7 +21,8 @@ TEST(StageTable, OrderAndUniqueIdentity) {
     EXPECT_TRUE(binaries.insert(t[i].binary).second);
     if (i > 0) EXPECT_LT(t[i - 1].folder, t[i].folder) << "folders sort in run order";
   }
-  EXPECT_EQ(t.front().name, "extract_frames");
+  EXPECT_EQ(t.front().name, "calibrate_extrinsics");
+  EXPECT_EQ(Identity(StageId::kExtractFrames).folder, "10_frames");
   EXPECT_EQ(Identity(StageId::kFuseMap).folder, "60_map");
   EXPECT_FALSE(FindStageId("fuse_maps").has_value());
 }
