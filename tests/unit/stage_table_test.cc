@@ -10,7 +10,7 @@ namespace {
 
 TEST(StageTable, OrderAndUniqueIdentity) {
   const auto& t = StageTable();
-  ASSERT_EQ(t.size(), 6u);
+  ASSERT_EQ(t.size(), 7u);
   std::set<std::string> names, folders, binaries;
   for (size_t i = 0; i < t.size(); ++i) {
     EXPECT_EQ(StageIndex(t[i].id), i);
