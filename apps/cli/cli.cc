@@ -1,6 +1,7 @@
 #include "apps/cli/cli.h"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <functional>
@@ -203,7 +204,12 @@ int PrintStages() {
 void WriteReports(const JobSpec& job, bool print) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<ReportStage> stages;
-  for (const StageDef* d : AllStageDefs()) stages.push_back({d->name(), d->folder()});
+  for (const StageDef* d : AllStageDefs()) {
+    // A stage that no session of the job runs (calibrate_extrinsics on RGB-D jobs) is not a missing one.
+    const bool runs = std::any_of(job.sessions.begin(), job.sessions.end(),
+                                  [&](const SessionSpec& s) { return StageSkipReason(job, s, d->id).empty(); });
+    if (runs) stages.push_back({d->name(), d->folder()});
+  }
   std::vector<ReportSession> sessions;
   for (const SessionSpec& s : job.sessions) sessions.push_back({s.name, job.SessionDir(s), SourceName(s.source)});
   WriteJobReport(job.job.name, job.job.workspace, sessions, job.skipped_sessions, stages);
