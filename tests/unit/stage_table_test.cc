@@ -10,7 +10,7 @@ namespace {
 
 TEST(StageTable, OrderAndUniqueIdentity) {
   const auto& t = StageTable();
-  ASSERT_EQ(t.size(), 6u);
+  ASSERT_EQ(t.size(), 7u);
   std::set<std::string> names, folders, binaries;
   for (size_t i = 0; i < t.size(); ++i) {
     EXPECT_EQ(StageIndex(t[i].id), i);
@@ -21,7 +21,8 @@ TEST(StageTable, OrderAndUniqueIdentity) {
     EXPECT_TRUE(binaries.insert(t[i].binary).second);
     if (i > 0) EXPECT_LT(t[i - 1].folder, t[i].folder) << "folders sort in run order";
   }
-  EXPECT_EQ(t.front().name, "extract_frames");
+  EXPECT_EQ(t.front().name, "calibrate_extrinsics");
+  EXPECT_EQ(Identity(StageId::kExtractFrames).folder, "10_frames");
   EXPECT_EQ(Identity(StageId::kFuseMap).folder, "60_map");
   EXPECT_FALSE(FindStageId("fuse_maps").has_value());
 }
