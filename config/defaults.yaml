@@ -304,7 +304,7 @@ stages:
         inlier_distance_m: 0.15               # number, m, > 0; RANSAC inlier threshold
         edge_similarity: 0.9                  # number, in [1e-06, 0.999999]; prerejection: min ratio of corresponding edge lengths
         max_iterations: 100000                # integer, >= 1; RANSAC samples at most
-        confidence: 0.9999                    # number, in [1e-06, 1]; adaptive RANSAC stop confidence
+        confidence: 0.9999                    # number, in [1e-06, 0.999999999]; adaptive RANSAC stop confidence
         min_inliers: 8                        # integer, >= 3; success needs this many correspondence inliers
         seed: 1                               # integer; RANSAC random seed
         refine_icp: true                      # boolean; ICP refinement after RANSAC
