@@ -52,7 +52,7 @@ TEST(CliHelp, UnknownCommandOrStageNamesTheValidOnesOnStderrOnly) {
   EXPECT_EQ(testing::RunCommand("{ " + Recon() + " run " + job + " --only fuse 2>/dev/null; }", &out), 2);
   EXPECT_EQ(out, "");
   EXPECT_EQ(testing::RunRecon("run " + job + " --only fuse", &out), 2);
-  EXPECT_NE(out.find("unknown stage 'fuse'; stages: extract_frames, cache_features"), std::string::npos) << out;
+  EXPECT_NE(out.find("unknown stage 'fuse'; stages: calibrate_extrinsics, extract_frames, cache_features"), std::string::npos) << out;
 }
 
 TEST(CliHelp, MissingSessionFolderAndCorruptFramesAreBadInput) {

@@ -135,6 +135,7 @@ TEST_F(SlurmExecutor, AFailedSessionIsReportedTheOtherCompletesAndTheResubmitRun
   ASSERT_EQ(testing::RunRecon("status " + job, &status), 0) << status;
   for (const StageIdentity& s : StageTable()) {
     EXPECT_NE(StatusLine(status, "s1", s.name).find("up to date"), std::string::npos) << status;
+    if (s.id == StageId::kCalibrateExtrinsics) continue;  // not run, so not submitted, for an RGB-D session
     EXPECT_NE(StatusLine(status, "s1", s.name).find("COMPLETED"), std::string::npos) << status;
   }
   EXPECT_TRUE(FileExists(d / "ws/s1/60_map/map.ply"));
