@@ -1,5 +1,6 @@
 #include "pipeline/io/manifest.h"
 
+#include <fmt/format.h>
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/Core>
@@ -71,7 +72,8 @@ void WriteManifest(const std::string& dir, Manifest* m) {
   for (const auto& [k, v] : m->counts) e << YAML::Key << k << YAML::Value << v;
   e << YAML::EndMap;
   e << YAML::Key << "timings_s" << YAML::Value << YAML::BeginMap;
-  for (const auto& [k, v] : m->timings_s) e << YAML::Key << k << YAML::Value << v;
+  // Microseconds are plenty for stage timings (yaml-cpp would print 17 digits of clock noise).
+  for (const auto& [k, v] : m->timings_s) e << YAML::Key << k << YAML::Value << fmt::format("{:.6f}", v);
   e << YAML::EndMap;
   e << YAML::Key << "inputs" << YAML::Value << YAML::BeginMap;
   for (const auto& [k, v] : m->inputs) e << YAML::Key << k << YAML::Value << v;
