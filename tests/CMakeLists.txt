@@ -72,18 +72,14 @@ foreach(t ${reliability_tests})
   add_dependencies(${n} recon)
 endforeach()
 
-# fuse_map_test reads map.ply back with PCL (its only PCL include); PCL stays private to it.
-if(RECON_WITH_PCL AND TARGET fuse_map_test)
-  target_include_directories(fuse_map_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-  target_link_libraries(fuse_map_test PRIVATE ${PCL_LIBRARIES})
-  target_compile_definitions(fuse_map_test PRIVATE RECON_TEST_WITH_PCL=1)
-  target_compile_options(fuse_map_test PRIVATE ${RECON_PCL_ARCH})  # PCL's ISA (top CMakeLists.txt)
-endif()
-
-# sources_range_image_test checks our bearing-angle image against pcl::BearingAngleImage.
-if(RECON_WITH_PCL AND TARGET sources_range_image_test)
-  target_include_directories(sources_range_image_test SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-  target_link_libraries(sources_range_image_test PRIVATE ${PCL_LIBRARIES})
-  target_compile_definitions(sources_range_image_test PRIVATE RECON_TEST_WITH_PCL=1)
-  target_compile_options(sources_range_image_test PRIVATE ${RECON_PCL_ARCH})  # PCL's ISA (top CMakeLists.txt)
-endif()
+# The tests that include PCL: fuse_map_test reads map.ply back with it, sources_range_image_test
+# checks our bearing-angle image against pcl::BearingAngleImage. PCL stays private to them, built
+# for PCL's ISA (RECON_PCL_ARCH, top CMakeLists.txt).
+foreach(t fuse_map_test sources_range_image_test)
+  if(RECON_WITH_PCL AND TARGET ${t})
+    target_include_directories(${t} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+    target_link_libraries(${t} PRIVATE ${PCL_LIBRARIES})
+    target_compile_definitions(${t} PRIVATE RECON_TEST_WITH_PCL=1)
+    target_compile_options(${t} PRIVATE ${RECON_PCL_ARCH})
+  endif()
+endforeach()

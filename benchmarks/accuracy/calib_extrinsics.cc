@@ -135,15 +135,8 @@ int main(int argc, char** argv) {
       }
     }
     if (sets.find("synthetic") != std::string::npos) {
-      SyntheticRigOptions rig;
-      rig.camera.width = 640;
-      rig.camera.height = 480;
-      rig.camera.fx = rig.camera.fy = 500;
-      rig.camera.cx = 319.5;
-      rig.camera.cy = 239.5;
-      rig.range_sigma_m = 0.01;
-      Eigen::Matrix4d T = PerturbExtrinsic(ForwardCameraFromLidar(), 1.0, -2.0, 0.5);
-      T.topRightCorner<3, 1>() = Eigen::Vector3d(0.12, -0.25, -0.08);
+      const SyntheticRigOptions rig = VgaSyntheticRig(0.01);
+      const Eigen::Matrix4d T = SyntheticRigTruth();
       std::vector<CalibrationFrame> frames;
       for (int i = 0; i < 20; ++i) {
         const SyntheticRigFrame f = RenderSyntheticRigFrame(rig, T, i);

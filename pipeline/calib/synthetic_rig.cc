@@ -5,6 +5,8 @@
 #include <random>
 #include <vector>
 
+#include "pipeline/calib/extrinsic_calibration.h"
+
 namespace recon {
 namespace {
 
@@ -61,6 +63,23 @@ bool Cast(const std::vector<Board>& boards, double wall, const Eigen::Vector3d& 
 Eigen::Matrix4d ForwardCameraFromLidar() {
   Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
   T.topLeftCorner<3, 3>() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  return T;
+}
+
+SyntheticRigOptions VgaSyntheticRig(double range_sigma_m) {
+  SyntheticRigOptions o;
+  o.camera.width = 640;
+  o.camera.height = 480;
+  o.camera.fx = o.camera.fy = 500;
+  o.camera.cx = 319.5;
+  o.camera.cy = 239.5;
+  o.range_sigma_m = range_sigma_m;
+  return o;
+}
+
+Eigen::Matrix4d SyntheticRigTruth() {
+  Eigen::Matrix4d T = PerturbExtrinsic(ForwardCameraFromLidar(), 1.0, -2.0, 0.5);
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.12, -0.25, -0.08);
   return T;
 }
 

@@ -41,4 +41,10 @@ SyntheticRigFrame RenderSyntheticRigFrame(const SyntheticRigOptions& o, const Ei
 // A typical forward-looking mount: lidar x forward -> camera z, y left -> camera -x, z up -> camera -y.
 Eigen::Matrix4d ForwardCameraFromLidar();
 
+// The rig of the calibration tests and benchmark: a VGA camera (640x480, f = 500 px, centred) with
+// the given range noise, and its true extrinsic, the forward mount turned by (1, -2, 0.5) deg
+// (PerturbExtrinsic) and moved to (0.12, -0.25, -0.08) m.
+SyntheticRigOptions VgaSyntheticRig(double range_sigma_m);
+Eigen::Matrix4d SyntheticRigTruth();
+
 }  // namespace recon

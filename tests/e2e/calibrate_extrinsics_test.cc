@@ -50,15 +50,8 @@ Eigen::Matrix4d ReadMatrix(const YAML::Node& n) {
 
 TEST(CalibrateExtrinsicsStage, SyntheticRigThroughRecon) {
   testing::TempDir d;
-  SyntheticRigOptions rig;
-  rig.camera.width = 640;
-  rig.camera.height = 480;
-  rig.camera.fx = rig.camera.fy = 500;
-  rig.camera.cx = 319.5;
-  rig.camera.cy = 239.5;
-  rig.range_sigma_m = 0.01;
-  Eigen::Matrix4d truth = PerturbExtrinsic(ForwardCameraFromLidar(), 1.0, -2.0, 0.5);
-  truth.topRightCorner<3, 1>() = Eigen::Vector3d(0.12, -0.25, -0.08);
+  const SyntheticRigOptions rig = VgaSyntheticRig(0.01);
+  const Eigen::Matrix4d truth = SyntheticRigTruth();
   const Eigen::Matrix4d start = PerturbExtrinsic(truth, 3, -3, 3, 0.05, -0.05, 0.03);
   const int kFrames = 6;
   MakeDirs(d / "rig/images");

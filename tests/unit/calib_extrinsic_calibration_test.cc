@@ -10,21 +10,8 @@
 namespace recon {
 namespace {
 
-SyntheticRigOptions RigOptions() {
-  SyntheticRigOptions o;
-  o.camera.width = 640;
-  o.camera.height = 480;
-  o.camera.fx = o.camera.fy = 500;
-  o.camera.cx = 319.5;
-  o.camera.cy = 239.5;
-  return o;
-}
-
-Eigen::Matrix4d TrueExtrinsic() {
-  Eigen::Matrix4d T = PerturbExtrinsic(ForwardCameraFromLidar(), 1.0, -2.0, 0.5);
-  T.topRightCorner<3, 1>() = Eigen::Vector3d(0.12, -0.25, -0.08);
-  return T;
-}
+SyntheticRigOptions RigOptions() { return VgaSyntheticRig(0.0); }
+Eigen::Matrix4d TrueExtrinsic() { return SyntheticRigTruth(); }
 
 std::vector<CalibrationFrame> Frames(const SyntheticRigOptions& rig, const ExtrinsicCalibrationOptions& o, int n) {
   LaserImageOptions laser;  // organised: the rig's scan is a rings x azimuth grid
