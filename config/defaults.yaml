@@ -399,6 +399,13 @@ stages:
       rpe_delta_s: 1.0                        # number, s, > 0; RPE delta in seconds
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
     laser:                                    # laser sessions: metascan and global relaxation (seed 001)
+      loops:                                  # loop closures by laser place recognition (seed 004 scene database)
+        enabled: true                         # boolean; loop closures by place recognition on the scans (seed 004)
+        ranking: scan_context                 # string, one of area|scan_context; global feature ranking the scans: area (eq. 6) or scan_context
+        min_separation_frames: 10             # integer, frames, >= 1; candidates lie at least this far back
+        max_candidates: 10                    # integer, >= 1; candidates verified per query at most
+        max_keypoints: 500                    # integer, >= 4; SURF features per bearing-angle image
+        min_fitness: 0.3                      # number, in [1e-09, 1]; a loop is kept when its refined ICP fitness is at least this
       metascan: false                         # boolean; each scan registered again to the union of the earlier ones (from the odometry)
       relax: true                             # boolean; global relaxation: ICP of every overlapping pair, pose graph, repeated
       voxel_size_m: 0.03                      # number, m, > 0; scans voxel-downsampled

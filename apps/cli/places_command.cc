@@ -16,7 +16,7 @@
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/retrieval/place_db.h"
-#include "stages/extract_frames/laser_frame_files.h"
+#include "stages/extract_frames/laser_place_scene.h"
 
 namespace recon {
 namespace {
@@ -63,20 +63,6 @@ SessionFrames OpenFrames(const JobSpec& job, const SessionSpec& s) {
   return f;
 }
 
-cv::Mat ReadImage(const std::string& path, int flags) {
-  cv::Mat m = cv::imread(path, flags);
-  if (m.empty()) throw InputError(path, "cannot read image");
-  return m;
-}
-
-PlaceScene SceneOfFrame(const SessionFrames& f, const FrameEntry& e, const PlaceDbOptions& o,
-                        const std::string& session) {
-  const cv::Mat points = ReadLaserPoints(f.dir, f.index, e);
-  const cv::Mat mask = ReadImage(JoinPath(f.dir, fmt::format("laser/{:06}.mask.png", e.id)), cv::IMREAD_GRAYSCALE);
-  const cv::Mat ba = ReadImage(JoinPath(f.dir, e.color_file), cv::IMREAD_GRAYSCALE);
-  return MakePlaceScene(points, mask, ba, o, session, int(e.id));
-}
-
 PlaceDbOptions OptionsOf(const PlacesArgs& a) {
   PlaceDbOptions o;
   o.ranking = a.ranking;
@@ -99,7 +85,7 @@ int Build(const PlacesArgs& a) {
       if (!replaced.count(s.session)) db.Add(s);
   for (const SessionSpec* s : sessions) {
     const SessionFrames f = OpenFrames(job, *s);
-    for (const FrameEntry* e : f.index.OkFrames()) db.Add(SceneOfFrame(f, *e, o, s->name));
+    for (const FrameEntry* e : f.index.OkFrames()) db.Add(LaserPlaceScene(f.dir, f.index, *e, o, s->name));
   }
   MakeDirs(a.db_dir);
   db.Save(path);
@@ -157,7 +143,7 @@ int Query(const PlacesArgs& a) {
     AddPoses(s->name, f.index, &poses);
     for (const FrameEntry* e : f.index.OkFrames()) {
       const auto t0 = std::chrono::steady_clock::now();
-      const PlaceScene q = SceneOfFrame(f, *e, o, s->name);
+      const PlaceScene q = LaserPlaceScene(f.dir, f.index, *e, o, s->name);
       scene_seconds_total += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       const PlaceQueryResult r = db.Query(q, MixSeed64(qseed++));
       ++n_queries;
@@ -212,9 +198,10 @@ int Query(const PlacesArgs& a) {
           if (ce) {
             std::vector<RejectReason> reasons(v->match_list.size(), RejectReason::kRansac);
             for (int i : v->inliers) reasons[size_t(i)] = RejectReason::kKept;
-            const cv::Mat pic = DrawMatchPicture(ReadImage(JoinPath(f.dir, e->color_file), cv::IMREAD_COLOR),
-                                                 ReadImage(JoinPath(cf.dir, ce->color_file), cv::IMREAD_COLOR),
-                                                 q.pixels, c.pixels, v->match_list, reasons);
+            const cv::Mat pic =
+                DrawMatchPicture(ReadLaserFrameImage(JoinPath(f.dir, e->color_file), cv::IMREAD_COLOR),
+                                 ReadLaserFrameImage(JoinPath(cf.dir, ce->color_file), cv::IMREAD_COLOR), q.pixels,
+                                 c.pixels, v->match_list, reasons);
             std::vector<uchar> png;
             cv::imencode(".png", pic, png);
             WriteFileAtomic(

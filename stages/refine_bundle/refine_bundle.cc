@@ -369,15 +369,15 @@ const std::vector<std::string>& EdgeClassNames() {
 
 // The pose graph, and with calibrate_information its information rescaled by the chi2 of the
 // first solve (graph_consistency.h) and solved again.
-void SolvePoseGraph(const RefineInputs& in, const InitialPoses& initial, const RefineGraph& graph, Refined* r) {
+void SolvePoseGraph(const RefineBundleOptions& o, const InitialPoses& initial, const RefineGraph& graph, Refined* r) {
   r->edges = graph.edges;
-  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, in.o.pose_graph);
+  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, o.pose_graph);
   r->ceres_report = "# pose graph\n" + r->pg.full_report;
-  if (!in.o.calibrate_information) return;
+  if (!o.calibrate_information) return;
   const std::vector<int> classes = EdgeClasses(graph);
   r->calibration_before = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
   r->edges = ScaleInformation(r->edges, classes, *r->calibration_before);
-  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, in.o.pose_graph);
+  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, o.pose_graph);
   r->calibration_after = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
   r->ceres_report += "\n# pose graph, information calibrated\n" + r->pg.full_report;
 }
@@ -408,7 +408,7 @@ Refined Optimise(const RefineInputs& in, const InitialPoses& initial, const Refi
                  const FeatureReader& read_features, StageReport* report) {
   Refined r;
   const auto t_pg = std::chrono::steady_clock::now();
-  SolvePoseGraph(in, initial, graph, &r);
+  SolvePoseGraph(in.o, initial, graph, &r);
   report->manifest.timings_s["pose_graph"] = SecondsSince(t_pg);
   r.final_poses = r.pg.world_from_cam;
   if (!in.o.bundle_adjustment.enabled) return r;
@@ -546,8 +546,8 @@ void Evaluate(const StageContext& ctx, const RefineInputs& in, const InitialPose
 
 // refine_bundle for a laser session (RefineLaserOptions): metascan and/or global relaxation over
 // the scans' clouds from align_pairs' odometry; with neither, the pose graph of align_pairs' ICP
-// edges. No loop search by appearance and no bundle adjustment (pinhole reprojection);
-// 50_refined/laser.yaml says which method ran.
+// edges; place-recognition loops (laser.loops) before either. No bundle adjustment (pinhole
+// reprojection); 50_refined/laser.yaml says which method ran.
 StageReport ExecuteLaser(const StageContext& ctx) {
   const RefineBundleOptions o = RefineBundleOptionsFromJob(*ctx.job);
   const RefineLaserOptions& lo = o.laser;
@@ -566,6 +566,34 @@ StageReport ExecuteLaser(const StageContext& ctx) {
   std::vector<PoseGraphEdge> edges;                       // frame ids
   std::string method, ceres;
   int64_t odometry_edges = 0, window_edges = 0;
+  const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
+  RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
+  // Place-recognition loops join align_pairs' graph; with relaxation or metascan, that graph's
+  // solution is their start (refine_bundle.h).
+  std::vector<LaserLoop> loops;
+  std::vector<PoseGraphEdge> loop_edges;
+  if (lo.loops.enabled) {
+    const auto t_loops = std::chrono::steady_clock::now();
+    loops = FindLaserLoops(frames_dir, index, initial.frames, ctx.session->name, lo.loops, lo.metascan_icp,
+                           lo.relaxation.icp, lo.voxel_size_m, ctx.job->job.seed);
+    // Solved as trusted edges, as the relaxation trusts its ICP pairs: the odometry's ICP information
+    // is as confident as the loops', and the loop-outlier switches would turn off every loop that
+    // disagrees with a drifted chain. graph.g2o still marks them as loops.
+    for (const LaserLoop& L : loops)
+      if (L.accepted) loop_edges.push_back(L.edge), loop_edges.back().kind = PoseGraphEdge::kOdometry;
+    report.manifest.timings_s["loop_detection"] = SecondsSince(t_loops);
+  }
+  graph.edges.insert(graph.edges.end(), loop_edges.begin(), loop_edges.end());
+  graph.source.resize(graph.edges.size(), nullptr);
+  std::vector<Rigid3d> start = initial.world_from_cam;  // by frame id
+  int64_t loops_active = 0;
+  if ((lo.metascan || lo.relax) && !loop_edges.empty()) {
+    Refined pre;
+    SolvePoseGraph(o, initial, graph, &pre);
+    start = pre.pg.world_from_cam;
+    for (size_t g = 0; g < graph.edges.size(); ++g) loops_active += !graph.source[g] && pre.pg.edges[g].active;
+    ceres = "# the relaxation's start: align_pairs' edges and the place loops\n" + pre.ceres_report;
+  }
   if (lo.metascan || lo.relax) {
     const int n = static_cast<int>(initial.frames.size());
     std::vector<RegistrationCloud> scans(n);
@@ -574,7 +602,7 @@ StageReport ExecuteLaser(const StageContext& ctx) {
         n,
         [&](int k) {
           scans[k] = ReadLaserCloud(frames_dir, index, index.frames[initial.frames[k]], lo.voxel_size_m);
-          odometry[k] = initial.world_from_cam[initial.frames[k]];
+          odometry[k] = start[initial.frames[k]];
         },
         ctx.stage_dir);
     ScanSequenceOptions so;
@@ -599,27 +627,36 @@ StageReport ExecuteLaser(const StageContext& ctx) {
     }
     method = std::string(lo.metascan ? "metascan" : "") + (lo.metascan && lo.relax ? " + " : "") +
              (lo.relax ? "global relaxation" : "");
-    ceres = "# global relaxation: " + std::to_string(seq.relaxation.rounds) + " rounds, converged " +
-            (seq.relaxation.converged ? "true" : "false") + "\n";
+    ceres += "# global relaxation: " + std::to_string(seq.relaxation.rounds) + " rounds, converged " +
+             (seq.relaxation.converged ? "true" : "false") + "\n";
     report.manifest.counts["relaxation_rounds"] = seq.relaxation.rounds;
     report.manifest.counts["relaxation_edges"] = static_cast<int64_t>(edges.size());
     report.summary = fmt::format("{} scans, {}", n, method);
     if (lo.relax)
       report.summary += fmt::format(" ({} pair edges, {} rounds{})", edges.size(), seq.relaxation.rounds,
                                     seq.relaxation.converged ? "" : ", not converged");
+    for (const LaserLoop& L : loops)  // the relaxation's start used them
+      if (L.accepted) edges.push_back(L.edge);
   } else {
-    const std::vector<PairEdge> pw_edges = ReadEdgeFile(JoinPath(pw_dir, "edges.bin"));
-    const RefineGraph graph = GraphFromPairwise(pw_edges, initial.position, o.window_edges);
-    const PoseGraphResult pg = OptimizePoseGraph(initial.world_from_cam, graph.edges, o.pose_graph);
-    refined = pg.world_from_cam;
-    edges = graph.edges;
+    Refined pg;
+    SolvePoseGraph(o, initial, graph, &pg);
+    refined = pg.pg.world_from_cam;
+    edges = EdgesAsSolved(pg.edges, pg.pg.edges);
+    for (PoseGraphEdge& e : edges)  // the place loops (appended last, none dropped: trusted) marked as loops
+      if (&e - edges.data() >= static_cast<long>(edges.size() - loop_edges.size())) e.kind = PoseGraphEdge::kLoop;
+    for (size_t g = 0; g < graph.edges.size(); ++g) loops_active += !graph.source[g] && pg.pg.edges[g].active;
     odometry_edges = graph.odometry_edges;
     window_edges = graph.window_edges;
     method = "pose graph of the ICP edges";
-    ceres = "# pose graph\n" + pg.full_report;
+    ceres = pg.ceres_report;
     report.summary = fmt::format("{} scans, pose graph of {} odometry + {} window ICP edges", initial.frames.size(),
                                  graph.odometry_edges, graph.window_edges);
   }
+  int64_t loops_accepted = 0;
+  for (const LaserLoop& L : loops) loops_accepted += L.accepted;
+  if (lo.loops.enabled)
+    report.summary +=
+        fmt::format("; {} place loops, {} accepted by ICP, {} active", loops.size(), loops_accepted, loops_active);
   report.summary += "; no BA (laser)";
   report.manifest.timings_s["refine"] = SecondsSince(t0);
   auto put = [&](const std::string& name, const std::string& text) {
@@ -631,12 +668,19 @@ StageReport ExecuteLaser(const StageContext& ctx) {
                                                 ": sensor-to-world, world = first scan; laser scans, " + method));
   put("graph.g2o", FormatG2o(refined, edges, static_cast<frame_id_t>(initial.frames.front())));
   put("ceres_report.txt", ceres);
-  put("laser.yaml", fmt::format("# refine_bundle on a laser session\nmethod: {}\nedges: {}\nodometry_edges: {}\n"
-                                "window_edges: {}\nloop_search: skipped (appearance loops are not verified on laser "
-                                "frames yet)\nbundle_adjustment: skipped (pinhole reprojection; laser frames are not "
-                                "pinhole images)\n",
-                                method, edges.size(), odometry_edges, window_edges));
+  if (lo.loops.enabled) put("loops.tsv", FormatLaserLoopsTsv(loops, index));
+  put("laser.yaml",
+      fmt::format("# refine_bundle on a laser session\nmethod: {}\nedges: {}\nodometry_edges: {}\n"
+                  "window_edges: {}\nloop_search: {}\nloop_candidates: {}\nloops_accepted: {}\nloops_active: {}\n"
+                  "bundle_adjustment: skipped (pinhole reprojection; laser frames are not "
+                  "pinhole images)\n",
+                  method, edges.size(), odometry_edges, window_edges,
+                  lo.loops.enabled ? "place recognition (laser.loops, loops.tsv)" : "disabled", loops.size(),
+                  loops_accepted, loops_active));
   report.manifest.counts["frames"] = static_cast<int64_t>(initial.frames.size());
+  report.manifest.counts["loop_candidates"] = static_cast<int64_t>(loops.size());
+  report.manifest.counts["loops_accepted"] = loops_accepted;
+  report.manifest.counts["loops_active"] = loops_active;
   report.manifest.counts["odometry_edges"] = odometry_edges;
   report.manifest.counts["window_edges"] = window_edges;
   const EvaluationOutcome ev =
@@ -700,6 +744,7 @@ void RefineBundleOptions::Check() const {
   CheckUnder("stages.refine_bundle.", [&] { pose_graph.Check(); });
   CheckUnder("stages.refine_bundle.", [&] { bundle_adjustment.solver.Check(); });
   CheckUnder("stages.refine_bundle.laser.", [&] { laser.relaxation.Check(); });  // names "relaxation.<field>"
+  laser.loops.Check();
   try {
     laser.metascan_icp.Check();
   } catch (const ConfigError& e) {  // icp.h names its keys "icp.<field>"

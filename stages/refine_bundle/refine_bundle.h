@@ -56,6 +56,7 @@
 #include "pipeline/optim/pose_graph.h"
 #include "pipeline/retrieval/loop_score.h"
 #include "pipeline/retrieval/place_recognition.h"
+#include "stages/refine_bundle/laser_loops.h"
 
 namespace recon {
 
@@ -107,7 +108,11 @@ inline Choices<WindowEdges> WindowEdgesChoices() {
 // union of the scans before it (metascan), then global relaxation (optim/scan_registration.h
 // RelaxScans: ICP between every overlapping pair, pose graph, re-matched until the poses settle).
 // With neither, the pose graph of align_pairs' ICP edges (stages.refine_bundle.pose_graph).
+// Loops (laser_loops.h) found by place recognition join a pose graph of align_pairs' edges first
+// (or the ICP-edge graph itself): its poses are the relaxation's and the metascan's start, so the
+// revisited scans overlap again where the odometry had drifted them apart.
 struct RefineLaserOptions {
+  LaserLoopOptions loops;         // place-recognition loops (laser_loops.h)
   bool metascan = false;          // sequential metascan ICP from the odometry before relaxing
   bool relax = true;              // global relaxation over all overlapping pairs
   double voxel_size_m = 0.03;     // the scans' clouds voxel-downsampled, m; > 0
@@ -138,6 +143,7 @@ struct RefineBundleOptions {
 };
 
 template <class V> void Visit(V& v, RefineLaserOptions& o) {
+  v.Section("loops", o.loops, "loop closures by laser place recognition (seed 004 scene database)");
   v("metascan", o.metascan, "", "each scan registered again to the union of the earlier ones (from the odometry)");
   v("relax", o.relax, "", "global relaxation: ICP of every overlapping pair, pose graph, repeated");
   v("voxel_size_m", o.voxel_size_m, "m", "scans voxel-downsampled", Positive());
