@@ -237,7 +237,8 @@ void AddShared(CLI::App* c, PlacesArgs* a) {
   c->add_option("--db", a->db_dir, "place database folder")->required();
   c->add_option("--session", a->sessions, "only these laser sessions (repeatable; default all laser sessions)");
   c->add_option("--set", a->sets, "override a job key (as for run)");
-  c->add_option("--ranking", a->ranking, "global feature ranking the database: area (default) or scan_context");
+  c->add_option("--ranking", a->ranking,
+                "global feature ranking the database: scan_context (default) or area (the paper's)");
   c->add_option("--max-candidates", a->max_candidates, "candidates verified per query at most (default 10)");
 }
 

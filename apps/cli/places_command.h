@@ -24,7 +24,7 @@ namespace recon {
 struct PlacesArgs {
   CLI::App* build = nullptr;
   CLI::App* query = nullptr;
-  std::string job_file, db_dir, out_dir, ranking = "area";
+  std::string job_file, db_dir, out_dir, ranking = "scan_context";
   std::vector<std::string> sessions, sets, same_world;
   int max_candidates = 10;
   double truth_radius_m = 1.0;

@@ -50,7 +50,7 @@ const char* ToString(PlaceRanking r);  // "area", "scan_context"
 PlaceRanking PlaceRankingFromString(const std::string& s, const std::string& key);
 
 struct PlaceDbOptions {
-  std::string ranking = "area";           // area | scan_context
+  std::string ranking = "scan_context";   // scan_context | area (README: why Scan Context)
   int max_candidates = 10;                // candidates verified per query at most; >= 1
   int max_keypoints = 500;                // SURF features per scene (strongest; paper ~400); >= 4
   int point_window_px = 1;                // a keypoint takes the nearest return within this radius, px

@@ -71,14 +71,15 @@ TEST(PlacesCli, BuildAndQueryAgainstGroundTruth) {
   EXPECT_NE(summary.find("false_acceptances: 0"), std::string::npos) << summary;
   EXPECT_GT(ReadTsv(d / "q/candidates.tsv").size(), 6u);
   // A query session in the database never matches its own frames: room_a against itself finds
-  // only its other spots (0.5 m away), which the 0.25 m truth radius does not count as its place.
+  // another scene (its other spot 0.5 m away, or room_b's same spot: both rooms have the same
+  // walls, only their furniture boxes differ), never the query's own session and frame.
   ASSERT_EQ(testing::RunCommand(recon + " places query " + job + " --db " + (d / "db") + " --out " + (d / "self") +
                                     " --session room_a --truth-radius-m 0.25",
                                 &out),
             0)
       << out;
   for (const auto& r : ReadTsv(d / "self/queries.tsv"))
-    if (r[0] == "room_a" && r[6] == "1") EXPECT_NE(r[3], r[1]);
+    if (r[0] == "room_a" && r[6] == "1") EXPECT_FALSE(r[2] == r[0] && r[3] == r[1]) << "frame " << r[1];
   // Errors: an unknown session is a usage error, a missing database a missing input.
   EXPECT_EQ(testing::RunCommand(recon + " places build " + job + " --db " + (d / "db") + " --session nope", &out), 2);
   EXPECT_EQ(testing::RunCommand(recon + " places query " + job + " --db " + (d / "none") + " --out " + (d / "x"), &out),
