@@ -67,6 +67,7 @@ PlaceDbOptions OptionsOf(const PlacesArgs& a) {
   PlaceDbOptions o;
   o.ranking = a.ranking;
   o.max_candidates = a.max_candidates;
+  o.stop_quantile = a.stop_quantile;
   o.Check();
   return o;
 }
@@ -240,6 +241,9 @@ void AddShared(CLI::App* c, PlacesArgs* a) {
   c->add_option("--ranking", a->ranking,
                 "global feature ranking the database: scan_context (default) or area (the paper's)");
   c->add_option("--max-candidates", a->max_candidates, "candidates verified per query at most (default 10)");
+  c->add_option("--stop-quantile", a->stop_quantile,
+                "after the first candidate, stop verifying beyond this quantile of the database's scene-to-scene "
+                "ranking distances (default 0 = off)");
 }
 
 }  // namespace

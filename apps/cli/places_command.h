@@ -27,6 +27,7 @@ struct PlacesArgs {
   std::string job_file, db_dir, out_dir, ranking = "scan_context";
   std::vector<std::string> sessions, sets, same_world;
   int max_candidates = 10;
+  double stop_quantile = 0.0;  // PlaceDbOptions::stop_quantile (0 = off)
   double truth_radius_m = 1.0;
   bool pictures = false;
 };

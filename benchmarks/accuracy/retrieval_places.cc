@@ -5,7 +5,7 @@
 // rooms not in the database (false acceptance). Also recall@1/3/5 of the two global features and
 // the time per query against 30, 300 and 3000 scenes.
 //   build/bench/retrieval_places [--sizes 30,300,3000] [--rooms 30] [--ranking area|scan_context]
-//                                [--max-candidates 10] [--timing-only 1]
+//                                [--max-candidates 10] [--stop-quantile 0] [--timing-only 1]
 // Times are the CPU time of the querying thread (ranking + verification; the machine is shared).
 // Prints markdown tables (benchmarks/accuracy/results/2026-12-18-places.md).
 #include <chrono>
@@ -92,6 +92,7 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--ranking")) options.ranking = argv[i + 1];
     if (!std::strcmp(argv[i], "--timing-only")) timing_only = std::atoi(argv[i + 1]) != 0;
     if (!std::strcmp(argv[i], "--max-candidates")) options.max_candidates = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--stop-quantile")) options.stop_quantile = std::atof(argv[i + 1]);
     if (!std::strcmp(argv[i], "--sizes")) sizes = ParseSizes(argv[i + 1]);
     if (!std::strcmp(argv[i], "--rooms")) n_rooms = std::atoi(argv[i + 1]);
   }
@@ -100,6 +101,8 @@ int main(int argc, char** argv) {
   for (const SyntheticSceneOptions& o : MakeSyntheticRooms(n_rooms, 2)) others.emplace_back(o);
   PlaceDatabase db(options);
   for (int i = 0; i < n_rooms; ++i) db.Add(Scan(rooms[size_t(i)], RoomSpot(rooms[size_t(i)]), 100 + i, {}, "db", i));
+  std::printf("ranking %s, at most %d verified, stop_quantile %g: stop distance %g\n\n", options.ranking.c_str(),
+              options.max_candidates, options.stop_quantile, db.StopDistance());
 
   if (!timing_only) {
     std::printf(

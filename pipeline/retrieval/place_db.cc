@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstring>
 #include <ctime>
+#include <limits>
+#include <mutex>
 #include <numeric>
 
 #include "pipeline/core/error.h"
@@ -43,6 +45,7 @@ void PlaceDbOptions::Check() const {
   if (context_sectors < 4) throw ConfigError("must be >= 4", "places.context_sectors");
   if (!(context_max_radius_m > 0)) throw ConfigError("must be > 0", "places.context_max_radius_m");
   if (context_preselect < 1) throw ConfigError("must be >= 1", "places.context_preselect");
+  if (!(stop_quantile >= 0 && stop_quantile < 1)) throw ConfigError("must be in [0, 1)", "places.stop_quantile");
   match.Check();
   ransac.Check();
   score.Check();
@@ -213,9 +216,39 @@ PlaceVerification VerifyPlace(const PlaceScene& query, const PlaceScene& candida
   return v;
 }
 
-PlaceDatabase::PlaceDatabase(const PlaceDbOptions& o) : options_(o) { options_.Check(); }
+struct PlaceDatabase::StopCache {
+  std::once_flag once;
+  double distance = std::numeric_limits<double>::infinity();
+};
+
+PlaceDatabase::PlaceDatabase(const PlaceDbOptions& o) : options_(o), stop_(std::make_shared<StopCache>()) {
+  options_.Check();
+}
+
+double PlaceDatabase::StopDistance() const {
+  std::call_once(stop_->once, [&] {
+    const int n = int(scenes_.size());
+    if (options_.stop_quantile <= 0 || n < 2) return;
+    constexpr int kMaxScenes = 200;
+    std::vector<int> pick;
+    for (int k = 0; k < std::min(n, kMaxScenes); ++k) pick.push_back(int(int64_t(k) * n / std::min(n, kMaxScenes)));
+    const bool area = PlaceRankingFromString(options_.ranking, "places.ranking") == PlaceRanking::kArea;
+    std::vector<double> d;
+    for (size_t a = 0; a < pick.size(); ++a)
+      for (size_t b = a + 1; b < pick.size(); ++b) {
+        const PlaceScene& x = scenes_[size_t(pick[a])];
+        const PlaceScene& y = scenes_[size_t(pick[b])];
+        d.push_back(area ? std::abs(x.area_m2 - y.area_m2) : ScanContextDistance(x.context, y.context));
+      }
+    const size_t k = std::min(d.size() - 1, size_t(options_.stop_quantile * double(d.size())));
+    std::nth_element(d.begin(), d.begin() + long(k), d.end());
+    stop_->distance = d[k];
+  });
+  return stop_->distance;
+}
 
 int PlaceDatabase::Add(PlaceScene scene) {
+  stop_ = std::make_shared<StopCache>();
   const int idx = int(scenes_.size());
   const auto pos = std::lower_bound(by_area_.begin(), by_area_.end(), std::make_pair(scene.area_m2, idx));
   by_area_.insert(pos, {scene.area_m2, idx});
@@ -266,11 +299,14 @@ double ThreadCpuSeconds() {
 }  // namespace
 
 PlaceQueryResult PlaceDatabase::Query(const PlaceScene& q, uint64_t seed) const {
+  // Once per database, outside the query's time.
+  const double stop = options_.stop_quantile > 0 ? StopDistance() : std::numeric_limits<double>::infinity();
   const auto t0 = std::chrono::steady_clock::now();
   const double c0 = ThreadCpuSeconds();
   PlaceQueryResult r;
   r.ranked = Rank(q, PlaceRankingFromString(options_.ranking, "places.ranking"), options_.max_candidates);
   for (const PlaceCandidate& c : r.ranked) {
+    if (!r.verified.empty() && c.distance > stop) break;
     PlaceVerification v =
         VerifyPlace(q, scenes_[size_t(c.scene)], options_, MixSeed64(seed ^ (uint64_t(uint32_t(c.scene)) << 20)));
     v.scene = c.scene;

@@ -32,6 +32,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -59,11 +60,15 @@ struct PlaceDbOptions {
   int context_sectors = 60;               // Scan Context sectors over 360 deg; >= 4
   double context_max_radius_m = 12.0;     // Scan Context radius, m; > 0
   int context_preselect = 25;             // candidates preselected by ring key; >= 1
-  MatchOptions match;                     // descriptor matching (Lowe ratio, mutual)
-  RansacOptions ransac = PaperRansac();   // the paper's quadruple RANSAC + GOODSAC
-  LoopScoreOptions score;                 // S (Theta 3 deg, N = 3, accept 0.5)
-  void Check() const;                     // ConfigError naming "places.<field>"
-  static RansacOptions PaperRansac();     // paper method, no tight refits, residual scale none
+  // Early stop: after the first candidate, verification stops at a ranking distance above this
+  // quantile of the distances between the database's own scenes (taken as different places; see
+  // PlaceDatabase::StopDistance). 0 = off (verify up to max_candidates). [0, 1)
+  double stop_quantile = 0.0;
+  MatchOptions match;                    // descriptor matching (Lowe ratio, mutual)
+  RansacOptions ransac = PaperRansac();  // the paper's quadruple RANSAC + GOODSAC
+  LoopScoreOptions score;                // S (Theta 3 deg, N = 3, accept 0.5)
+  void Check() const;                    // ConfigError naming "places.<field>"
+  static RansacOptions PaperRansac();    // paper method, no tight refits, residual scale none
 };
 
 struct PlaceScene {
@@ -132,8 +137,15 @@ class PlaceDatabase {
   const PlaceDbOptions& options() const { return options_; }
   // The first k candidates for the query (itself excluded) by the given global feature.
   std::vector<PlaceCandidate> Rank(const PlaceScene& query, PlaceRanking by, int k) const;
-  // Rank by options().ranking, verify in order, stop at the first accepted.
+  // Rank by options().ranking, verify in order, stop at the first accepted (or, with
+  // stop_quantile > 0, at the first candidate after the first beyond StopDistance()).
   PlaceQueryResult Query(const PlaceScene& query, uint64_t seed) const;
+  // The early-stop distance of options().ranking: the stop_quantile quantile of the ranking
+  // distances between pairs of database scenes, i.e. how close two different places of this
+  // database come (a database holding repeated places, e.g. a session's consecutive scans, has
+  // same-place pairs among them and a stop distance too low). All pairs of at most 200 scenes
+  // (evenly spaced indices); computed once per database, thread safe. +inf when off or < 2 scenes.
+  double StopDistance() const;
   // Binary file (atomic write); Load throws InputError naming the file.
   void Save(const std::string& path) const;
   static PlaceDatabase Load(const std::string& path, const PlaceDbOptions& o);
@@ -142,6 +154,8 @@ class PlaceDatabase {
   PlaceDbOptions options_;
   std::vector<PlaceScene> scenes_;
   std::vector<std::pair<double, int>> by_area_;  // (area, scene) sorted
+  struct StopCache;
+  mutable std::shared_ptr<StopCache> stop_;  // StopDistance, computed on first use; reset by Add
 };
 
 // Loop candidates of a laser session (refine_bundle's laser path): every frame a query against the
@@ -164,6 +178,8 @@ template <class V> void Visit(V& v, PlaceDbOptions& o) {
   v("context_sectors", o.context_sectors, "", "Scan Context sectors", Min(4));
   v("context_max_radius_m", o.context_max_radius_m, "m", "Scan Context radius", Positive());
   v("context_preselect", o.context_preselect, "", "candidates preselected by ring key", Min(1));
+  v("stop_quantile", o.stop_quantile, "",
+    "stop verifying beyond this quantile of the database's scene-to-scene ranking distances (0 = off)", Range(0, 1));
 }
 
 }  // namespace recon

@@ -172,6 +172,43 @@ TEST_F(PlaceRooms, LoopCandidatesOfASession) {
   EXPECT_LT(loops[0].match_from_query.AngleRad() * 180 / M_PI, 1.0);
 }
 
+TEST_F(PlaceRooms, EarlyStopAtTheDatabasesOwnSceneDistances) {
+  // The stop distance is the quantile of the ranking distances between the database's scenes.
+  PlaceDbOptions o;
+  o.ranking = "scan_context";
+  o.stop_quantile = 0.2;
+  PlaceDatabase db(o);
+  for (size_t i = 0; i + 1 < db_scenes_.size(); ++i) db.Add(db_scenes_[i]);
+  auto quantile = [&](size_t n) {
+    std::vector<double> d;
+    for (size_t a = 0; a < n; ++a)
+      for (size_t b = a + 1; b < n; ++b) d.push_back(ScanContextDistance(db_scenes_[a].context, db_scenes_[b].context));
+    std::sort(d.begin(), d.end());
+    return d[size_t(0.2 * double(d.size()))];
+  };
+  EXPECT_EQ(db.StopDistance(), quantile(db_scenes_.size() - 1));
+  db.Add(db_scenes_.back());  // a new scene: estimated again
+  EXPECT_EQ(db.StopDistance(), quantile(db_scenes_.size()));
+  PlaceDbOptions off = o;
+  off.stop_quantile = 0;
+  PlaceDatabase all(off);
+  for (const PlaceScene& s : db_scenes_) all.Add(s);
+  EXPECT_TRUE(std::isinf(all.StopDistance()));
+  for (size_t i = 0; i < rooms_.size(); ++i) {
+    // A database scene queried against the others (its room is not there a second time): after the
+    // first, only candidates within the stop distance are verified.
+    const PlaceQueryResult r = db.Query(db_scenes_[i], 4);
+    const PlaceQueryResult r_all = all.Query(db_scenes_[i], 4);
+    EXPECT_EQ(r.best, -1);
+    ASSERT_FALSE(r.verified.empty());
+    for (size_t k = 1; k < r.verified.size(); ++k) EXPECT_LE(r.verified[k].distance, db.StopDistance());
+    EXPECT_LE(r.verified.size(), r_all.verified.size());
+    // The same spot scanned again is close to its scene: still verified and accepted.
+    const PlaceScene q = SceneOf(Render(rooms_[i], RoomSpot(rooms_[i]), 299 + i), "q", int(i));
+    EXPECT_EQ(db.Query(q, 5).best, int(i));
+  }
+}
+
 TEST_F(PlaceRooms, DatabaseFileRoundTrip) {
   testing::TempDir d;
   PlaceDatabase db;
