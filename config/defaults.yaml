@@ -273,10 +273,10 @@ stages:
       rpe_time_tolerance_s: 0.1               # number, s, > 0; partner of t + delta must be this close
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
     laser:                                    # laser sessions: ICP on the scans, global registration fallback
-      voxel_size_m: 0.03                      # number, m, > 0; clouds voxel-downsampled before ICP
-      icp:                                    # ICP from the feature fit (coarse radius)
+      voxel_size_m: 0.05                      # number, m, > 0; clouds voxel-downsampled before ICP
+      icp:                                    # ICP on the clouds (its radius is replaced by the schedule)
         method: point_to_plane                # string, one of point_to_point|point_to_plane|generalized; ICP cost
-        max_correspondence_distance_m: 0.1    # number, m, > 0; pairs farther apart are ignored
+        max_correspondence_distance_m: 0.05   # number, m, > 0; pairs farther apart are ignored
         max_iterations: 50                    # integer, >= 1; ICP iterations
         transformation_epsilon: 1e-10         # number, >= 0; stop when the last step moved less
         fitness_epsilon: 1e-07                # number, >= 0; stop when the MSE changes relatively less
@@ -292,9 +292,9 @@ stages:
           normal_radius_px: 3                 # integer, px, >= 1; normal window radius
           normal_max_depth_jump: 0.05         # number, > 0; window pixels off by more than this share of z are ignored
           normal_min_neighbors: 6             # integer, >= 3; minimum valid window pixels for a normal
-      fine_correspondence_distance_m: 0.04    # number, m, > 0; second ICP from the first's result
-      min_fitness: 0.3                        # number, in [0, 1]; an ICP result with less overlap is a failed pair
-      global_fallback: true                   # boolean; global registration when the features fail or fit poorly
+      radius_schedule_voxels: [10.0, 4.0, 2.0, 1.0]  # list of numbers, voxels; ICP radii coarse to fine, each from the previous result; fitness at the last
+      min_fitness: 0.3                        # number, in [0, 1]; a result whose better-covered scan has less overlap is a failed pair
+      global_fallback: true                   # boolean; global registration when the features and odometry do not register
       global:                                 # global registration (FPFH + RANSAC + ICP)
         voxel_size_m: 0.15                    # number, m, >= 0; voxel downsampling before the features (0 = off)
         normal_radius_m: 0.4                  # number, m, > 0; neighbourhood of the normals

@@ -12,12 +12,14 @@
 #include "pipeline/core/rigid_fit.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/eval/evaluation_artifacts.h"
+#include "pipeline/eval/trajectory_metrics.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/registration/capture_timing.h"
 #include "pipeline/registration/edge_file.h"
+#include "pipeline/registration/scan_pair.h"
 #include "stages/cache_features/cache_features_options.h"
 #include "stages/extract_frames/laser_frame_files.h"
 
@@ -428,15 +430,16 @@ SensorEstimate LaserSensorNote(const FrameIndex& index) {
   return est;
 }
 
-// One laser pair: the closed-form fit of its kept correspondences (keypoints' own points), then
-// ICP on the full clouds from it (coarse, then fine radius). Where the features give no fit or the
-// ICP overlap stays below min_fitness, global registration (no initial guess) followed by the same
-// ICP; the result with the higher fitness is kept.
+// One laser pair: coarse-to-fine ICP on the clouds (registration/scan_pair.h) from the first
+// initial guess whose result reaches min_fitness: the closed-form fit of the kept correspondences
+// (keypoints' own points), the scans' odometry (when both have it), global registration (no guess).
+// When none does, the best-fitting result is reported as the failure.
 PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, const RegistrationCloud& src,
-                        const RegistrationCloud& dst, const LaserAlignOptions& lo) {
+                        const RegistrationCloud& dst, const std::optional<Rigid3d>& odometry_j_from_i,
+                        const LaserAlignOptions& lo) {
   PairEdge e;
   e.pair = c.pair;
-  std::optional<Rigid3d> guess;
+  std::optional<Rigid3d> feature_guess;
   if (c.status == PairStatus::kOk) {
     const FeatureSet& fs = sets.at(c.pair.i);
     const FeatureSet& ft = sets.at(c.pair.j);
@@ -451,39 +454,56 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
     }
     e.correspondences = static_cast<int>(a.size());
     const RigidFitResult fit = FitRigid(a, b);
-    if (fit.ok()) guess = fit.target_from_source;
+    if (fit.ok()) feature_guess = fit.target_from_source;
   }
-  auto icp = [&](const Rigid3d& from) {
-    IcpResult r = RefineIcp(src, dst, from, lo.icp);
-    IcpOptions fine = lo.icp;
-    fine.max_correspondence_distance_m = lo.fine_correspondence_distance_m;
-    if (r.fitness >= lo.min_fitness) r = RefineIcp(src, dst, r.target_from_source, fine);
-    return r;
-  };
-  IcpResult r;
-  e.method = "svd+icp";
-  if (guess) r = icp(*guess);
-  if (!guess) r.status = std::string("features: ") + ToString(c.status);
-  if (lo.global_fallback && r.fitness < lo.min_fitness) {
-    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
-    if (g.success) {
-      const IcpResult rg = icp(g.target_from_source);
-      if (rg.fitness > r.fitness) {
-        r = rg;
-        e.method = "global+icp";
-      }
+  std::vector<double> radii;
+  for (double v : lo.radius_schedule_voxels) radii.push_back(v * lo.voxel_size_m);
+  IcpResult best;
+  best.status = std::string("features: ") + ToString(c.status);
+  std::string tried;
+  auto attempt = [&](const Rigid3d& guess, const char* method) {
+    const ScanPairResult r = RegisterScanPair(src, dst, guess, lo.icp, radii);
+    tried += fmt::format("{}{} {:.3f}", tried.empty() ? "" : ", ", method, r.icp.fitness);
+    if (r.icp.fitness > best.fitness || e.method.empty()) {
+      best = r.icp;
+      e.method = method;
     }
+    return r.icp.fitness >= lo.min_fitness;
+  };
+  bool ok = feature_guess && attempt(*feature_guess, "svd+icp");
+  if (!ok && odometry_j_from_i) ok = attempt(*odometry_j_from_i, "odometry+icp");
+  if (!ok && lo.global_fallback) {
+    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
+    if (g.success)
+      ok = attempt(g.target_from_source, "global+icp");
+    else
+      tried += std::string(tried.empty() ? "" : ", ") + "global: " + g.status;
   }
-  e.ok = r.fitness >= lo.min_fitness;
-  e.reason = e.ok ? "ok" : "laser: " + r.status + fmt::format(", fitness {:.3f}", r.fitness);
-  e.j_from_i = r.target_from_source;
-  e.information = r.information;
-  e.fitness = r.fitness;
-  e.inlier_rmse_m = r.inlier_rmse_m;
-  e.iterations = r.iterations;
-  e.converged = r.converged;
-  e.inliers = r.num_inliers;
+  if (e.method.empty()) e.method = "none";
+  e.ok = ok;
+  e.reason = ok ? "ok" : "laser: " + (tried.empty() ? best.status : tried) + " (fitness < min_fitness)";
+  e.j_from_i = best.target_from_source;
+  e.information = best.information;
+  e.fitness = best.fitness;
+  e.inlier_rmse_m = best.inlier_rmse_m;
+  e.iterations = best.iterations;
+  e.converged = best.converged;
+  e.inliers = best.num_inliers;
   return e;
+}
+
+// The scans' odometry of 10_frames (sensor_odometry.tum, absent for sources without one) by frame id.
+std::map<frame_id_t, Rigid3d> ReadSensorOdometry(const std::string& frames_dir, const FrameIndex& index) {
+  std::map<frame_id_t, Rigid3d> out;
+  const std::string path = JoinPath(frames_dir, kSensorOdometryName);
+  if (!FileExists(path)) return out;
+  const std::vector<StampedPose> traj = ReadTumTrajectory(path);
+  std::vector<double> stamps;
+  for (const StampedPose& p : traj) stamps.push_back(p.timestamp_s);
+  for (const FrameEntry* f : index.OkFrames())
+    if (const std::optional<size_t> k = NearestStamp(stamps, f->timestamp_ns * 1e-9, 5e-4))
+      out[f->id] = traj[*k].world_from_cam;
+  return out;
 }
 
 // align_pairs for a laser session: every pair by AlignLaserPair, chained into the odometry;
@@ -511,6 +531,7 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
   const std::string sensor_text = FormatSensorEstimate(LaserSensorNote(index));
   WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
   report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
+  const std::map<frame_id_t, Rigid3d> odometry = ReadSensorOdometry(frames_dir, index);
   Odometry od;
   od.edges.resize(corr.size());
   Progress progress(Identity(kStage).name + " " + ctx.session->name, static_cast<int>(corr.size()), "pairs", ctx.quiet);
@@ -518,7 +539,9 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
       static_cast<int>(corr.size()),
       [&](int p) {
         const FramePair pr = corr[p].pair;
-        od.edges[p] = AlignLaserPair(corr[p], sets, clouds.at(pr.i), clouds.at(pr.j), lo);
+        std::optional<Rigid3d> odo;
+        if (odometry.count(pr.i) && odometry.count(pr.j)) odo = odometry.at(pr.j).Inverse() * odometry.at(pr.i);
+        od.edges[p] = AlignLaserPair(corr[p], sets, clouds.at(pr.i), clouds.at(pr.j), odo, lo);
         progress.Tick();
       },
       ctx.stage_dir);
@@ -527,11 +550,16 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
                            o.fallback == OdometryFallback::kIcp ? OdometryFallback::kConstantVelocity : o.fallback);
   report.manifest.timings_s["align"] = SecondsSince(t0);
   WriteOdometry(ctx, od, &report);
-  int64_t by_global = 0;
-  for (const PairEdge& e : od.edges) by_global += e.ok && e.method == "global+icp";
+  int64_t by_global = 0, by_odometry = 0;
+  for (const PairEdge& e : od.edges) {
+    by_global += e.ok && e.method == "global+icp";
+    by_odometry += e.ok && e.method == "odometry+icp";
+  }
   report.manifest.counts["pairs_by_global_registration"] = by_global;
-  report.summary +=
-      fmt::format("; laser: svd + ICP on the clouds ({} pairs by global registration), no sensor estimate", by_global);
+  report.manifest.counts["pairs_from_sensor_odometry"] = by_odometry;
+  report.summary += fmt::format(
+      "; laser: ICP on the clouds ({} pairs from the scans' odometry, {} by global registration), no sensor estimate",
+      by_odometry, by_global);
   const EvaluationOutcome ev =
       WriteEvaluationArtifacts(ctx.stage_dir, ReadListedReference(frames_dir),
                                {{"odometry", "odometry", od.chain.trajectory}}, o.evaluation, &report.manifest.outputs);

@@ -22,23 +22,31 @@ inline Choices<OdometryFallback> OdometryFallbackChoices() {
 }
 
 // Laser sessions (stages.align_pairs.laser; used by the laser path only, and hashed only for laser
-// sessions): the feature fit refined by ICP on the scans' clouds, with global registration when the
-// features give no fit or the ICP overlap stays low. The ICP radius covers the feature fit's error
-// on room-scale scans.
+// sessions): each pair by coarse-to-fine ICP on the scans' clouds (registration/scan_pair.h) from
+// the first initial guess that registers: the feature fit, then the scans' own odometry
+// (10_frames/sensor_odometry.tum, uos .pose), then global registration (no guess).
+// Defaults from the scale of indoor scans (rooms, corridors; surfaces 1-30 m away) by a 0.5-degree
+// scanner, as the laser registration benchmark set them before its first run: voxels of about three
+// point spacings at 2 m; a first radius of ten voxels covers a feature fit's or a wheel odometry's
+// error of tens of cm; the last (one voxel, where the fitness is measured) is the spacing of the
+// downsampled clouds.
 struct LaserAlignOptions {
-  double voxel_size_m = 0.03;  // clouds voxel-downsampled before ICP, m; > 0
+  double voxel_size_m = 0.05;  // clouds voxel-downsampled before ICP, m; > 0
+  // method, iterations, information; its max_correspondence_distance_m is replaced by the schedule.
   IcpOptions icp = [] {
     IcpOptions o;
     o.method = IcpMethod::kPointToPlane;
-    o.max_correspondence_distance_m = 0.1;
     o.max_iterations = 50;
     return o;
   }();
-  // A second ICP at this radius from the first's result (fine matching), m; > 0.
-  double fine_correspondence_distance_m = 0.04;
-  double min_fitness = 0.3;  // an ICP result with less overlap is a failed pair; [0, 1]
-  // Global registration (FPFH + RANSAC + ICP, registration/global_registration.h) when the features
-  // fail or their ICP fitness is below min_fitness; the better-fitting result is kept.
+  // ICP correspondence radii in voxels, coarse to fine, each stage from the previous result; the
+  // fitness is measured at the last one. Each > 0.
+  std::vector<double> radius_schedule_voxels = {10, 4, 2, 1};
+  // A result whose better-covered scan has a smaller inlier fraction at the last radius is a failed
+  // pair; [0, 1].
+  double min_fitness = 0.3;
+  // Global registration (FPFH + RANSAC + ICP, registration/global_registration.h) when neither the
+  // features nor the odometry give a result of min_fitness.
   bool global_fallback = true;
   GlobalRegistrationOptions global = [] {
     GlobalRegistrationOptions g;
@@ -58,7 +66,9 @@ struct LaserAlignOptions {
   // Throws ConfigError naming the field relative to stages.align_pairs.laser.
   void Check() const {
     if (!(voxel_size_m > 0)) throw ConfigError("must be > 0", "voxel_size_m");
-    if (!(fine_correspondence_distance_m > 0)) throw ConfigError("must be > 0", "fine_correspondence_distance_m");
+    if (radius_schedule_voxels.empty()) throw ConfigError("needs at least one radius", "radius_schedule_voxels");
+    for (double r : radius_schedule_voxels)
+      if (!(r > 0)) throw ConfigError("every radius must be > 0", "radius_schedule_voxels");
     icp.Check();  // names "icp.<field>"
     try {
       global.Check();
@@ -71,11 +81,12 @@ struct LaserAlignOptions {
 
 template <class V> void Visit(V& v, LaserAlignOptions& o) {
   v("voxel_size_m", o.voxel_size_m, "m", "clouds voxel-downsampled before ICP", Positive());
-  v.Section("icp", o.icp, "ICP from the feature fit (coarse radius)");
-  v("fine_correspondence_distance_m", o.fine_correspondence_distance_m, "m", "second ICP from the first's result",
-    Positive());
-  v("min_fitness", o.min_fitness, "", "an ICP result with less overlap is a failed pair", Range(0, 1));
-  v("global_fallback", o.global_fallback, "", "global registration when the features fail or fit poorly");
+  v.Section("icp", o.icp, "ICP on the clouds (its radius is replaced by the schedule)");
+  v("radius_schedule_voxels", o.radius_schedule_voxels, "voxels",
+    "ICP radii coarse to fine, each from the previous result; fitness at the last");
+  v("min_fitness", o.min_fitness, "", "a result whose better-covered scan has less overlap is a failed pair",
+    Range(0, 1));
+  v("global_fallback", o.global_fallback, "", "global registration when the features and odometry do not register");
   v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
 }
 

@@ -22,6 +22,7 @@
 #include "pipeline/sources/synthetic.h"
 #include "pipeline/sources/synthetic_laser.h"
 #include "pipeline/sources/synthetic_session.h"
+#include "stages/extract_frames/laser_frame_files.h"
 
 namespace recon {
 namespace {
@@ -400,6 +401,22 @@ std::vector<FrameResult> ExtractAll(const StageContext& ctx, int n, const char* 
   return results;
 }
 
+// The scans' own odometry (uos .pose), re-based on the first scan, for the ok frames that have it:
+// align_pairs' initial guess where the features give none. Absent when no scan has one.
+void WriteSensorOdometry(const std::string& dir, const std::vector<FrameRecord>& frames,
+                         const std::vector<FrameResult>& results, StageReport* report) {
+  std::vector<StampedPose> odometry;
+  for (size_t i = 0; i < frames.size(); ++i)
+    if (results[i].entry.ok() && frames[i].odometry_world_from_cam)
+      odometry.push_back({results[i].entry.timestamp_ns * 1e-9, *frames[i].odometry_world_from_cam});
+  std::remove(JoinPath(dir, kSensorOdometryName).c_str());  // never leave an older run's poses
+  if (odometry.empty()) return;
+  const std::string text =
+      FormatTumTrajectory(odometry, "the scans' odometry (not ground truth), world_from_scan, first scan = world");
+  WriteFileAtomic(JoinPath(dir, kSensorOdometryName), text);
+  report->manifest.outputs[kSensorOdometryName] = Sha256Hex(text);
+}
+
 StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const ExtractFramesOptions& o,
                          std::chrono::steady_clock::time_point t0) {
   const SessionSpec& s = *ctx.session;
@@ -431,6 +448,7 @@ StageReport ExecuteLaser(const StageContext& ctx, const Selection& sel, const Ex
   k.cy = 0.5 * (k.height - 1);
   size_t with_reference = 0;
   const int64_t ok = WriteFrameTables(ctx, k, results, &report, &with_reference);
+  WriteSensorOdometry(ctx.stage_dir, frames, results, &report);
   const std::string ly = LaserYaml(s, size);
   WriteFileAtomic(JoinPath(ctx.stage_dir, "laser.yaml"), ly);
   report.manifest.outputs["laser.yaml"] = Sha256Hex(ly);

@@ -23,6 +23,10 @@
 
 namespace recon {
 
+// 10_frames/sensor_odometry.tum: the scans' own odometry (uos .pose), world = first scan; written
+// only when the source has it.
+inline constexpr const char* kSensorOdometryName = "sensor_odometry.tum";
+
 inline std::string LaserPointsFile(frame_id_t id) { return fmt::format("laser/{:06}.points.f32", id); }
 
 // CV_32FC3, rows x cols of the index. Throws InputError naming the file when it is missing or of

@@ -342,6 +342,16 @@ std::vector<std::pair<std::string, std::string>> DropPinholeSteps(FilterChainOpt
   return dropped;
 }
 
+// Laser sessions: align_pairs registers every pair on the scans' clouds whatever the features gave
+// (from the scans' odometry or by global registration when the fit fails, align_pairs_options.h
+// LaserAlignOptions) and fails the session itself when too many pairs stay unregistered; few
+// feature matches here (bearing-angle images of sparse or repetitive scenes) are only reported.
+void ReportLaserFailedPairs(int64_t failed, int64_t np, double max_failed_fraction, StageReport* report) {
+  if (np > 0 && failed > max_failed_fraction * np)
+    report->summary +=
+        fmt::format("; {} of {} pairs failed: left to align_pairs' registration of the scans", failed, np);
+}
+
 // The stage's options for this session (laser: without the pinhole steps, *dropped says which).
 FilterCorrespondencesOptions SessionOptions(const StageContext& ctx,
                                             std::vector<std::pair<std::string, std::string>>* dropped) {
@@ -438,11 +448,14 @@ StageReport Finish(const StageContext& ctx, const StagePlan&, const ItemBatch& b
                        q.Precision(), q.Recall());
   if (!dropped.empty()) sum << "; laser frames: " << dropped.size() << " pinhole steps skipped";
   report.summary = sum.str();
-  if (!FailedPairsRescuedDownstream(*ctx.job))
+  if (IsLaserSource(ctx.session->source)) {
+    ReportLaserFailedPairs(tot.failed, np, o.max_failed_fraction, &report);
+  } else if (!FailedPairsRescuedDownstream(*ctx.job)) {
     FailAboveFraction(tot.failed, np, o.max_failed_fraction, "pairs", &report);
-  else if (np > 0 && tot.failed > o.max_failed_fraction * np)
+  } else if (np > 0 && tot.failed > o.max_failed_fraction * np) {
     report.summary +=
         fmt::format("; {} of {} pairs failed: left to align_pairs' depth-only fallback (icp)", tot.failed, np);
+  }
   return report;
 }
 

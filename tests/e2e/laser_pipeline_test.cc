@@ -3,6 +3,7 @@
 // shared 3DTK scans against slam6d's .frames. Checks the artifacts RGB-D writes
 // (40_pairwise/trajectory.tum, 50_refined/trajectory.tum, 60_map/map.ply), the laser notes (sensor
 // estimate, skipped filter steps, no BA) and the accuracy of odometry and global relaxation.
+// The 3DTK test is SKIPPED when ../shared/data/3dtk_slam6d_example_scans is absent.
 // These binaries link global registration (PCL FPFH) next to PCL ICP: the process that crashed
 // when the Eigen alignment of this build and of PCL's libraries differed (top CMakeLists).
 #include <gtest/gtest.h>
@@ -144,6 +145,34 @@ TEST(LaserPipeline, GlobalRegistrationWhereFeaturesFail) {
   Print("synthetic trail, no features, odometry by global registration", eo);
   EXPECT_LE(eo.max_step_cm, 1.0);
   EXPECT_LE(eo.max_step_deg, 0.5);
+}
+
+// The 3DTK corridor (three real tilting-SICK scans, uos format with .pose odometry) through all six
+// stages with a job that names only the folder: the bearing-angle features give no fit there, so
+// align_pairs registers each pair from the scans' odometry. Against slam6d's .frames (its own ICP
+// result: a reference, not ground truth). The 2 cm / 0.5 degrees is not reached, neither by
+// the library on the raw scans (benchmarks/accuracy/results/2026-12-18-laser-registration.md); the
+// bound is near what the stages reach (results: 2026-12-18-laser17b-stages.md).
+TEST(LaserPipeline, Slam6dExampleScansAgainstFrames) {
+  RECON_REQUIRE_DATASET(dir, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(
+      job,
+      "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: corridor, source: uos, path: " + dir + "}\n");
+  const std::string s = RunSixStages(job);
+  const Manifest m = ReadManifest(s + "/40_pairwise");
+  EXPECT_EQ(m.counts.at("pairs"), 2);
+  EXPECT_EQ(m.counts.at("pairs_failed"), 0);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  ASSERT_EQ(ref.size(), 3u);
+  const Errors eo = Compare(ReadTumTrajectory(s + "/10_frames/sensor_odometry.tum"), ref);
+  const Errors ef = Compare(ReadTumTrajectory(s + "/50_refined/trajectory.tum"), ref);
+  Print("3DTK corridor, the scans' odometry vs .frames", eo);
+  Print("3DTK corridor, refined vs .frames", ef);
+  EXPECT_LE(ef.max_step_cm, 4.0);
+  EXPECT_LE(ef.max_step_deg, 1.4);
+  EXPECT_LE(ef.max_position_cm, 4.0);
 }
 
 }  // namespace

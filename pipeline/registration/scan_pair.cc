@@ -1,0 +1,40 @@
+#include "pipeline/registration/scan_pair.h"
+
+#include <algorithm>
+
+namespace recon {
+
+ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a_guess,
+                                const IcpOptions& icp, const std::vector<double>& radii_m) {
+  ScanPairResult out;
+  out.icp.target_from_source = b_from_a_guess;
+  if (radii_m.empty()) {
+    out.icp.status = "failed";
+    return out;
+  }
+  IcpOptions o = icp;
+  o.max_correspondence_distance_m = radii_m.front();
+  out.reversed =
+      ScoreAlignment(b, a, b_from_a_guess.Inverse(), o).fitness > ScoreAlignment(a, b, b_from_a_guess, o).fitness;
+  const RegistrationCloud& src = out.reversed ? b : a;
+  const RegistrationCloud& dst = out.reversed ? a : b;
+  Rigid3d dst_from_src = out.reversed ? b_from_a_guess.Inverse() : b_from_a_guess;
+  IcpResult last;
+  for (double r : radii_m) {
+    o.max_correspondence_distance_m = r;
+    last = RefineIcp(src, dst, dst_from_src, o);
+    dst_from_src = last.target_from_source;
+  }
+  const Rigid3d b_from_a = out.reversed ? dst_from_src.Inverse() : dst_from_src;
+  out.icp = ScoreAlignment(a, b, b_from_a, o);  // a -> b score at the last radius
+  const IcpResult ba = ScoreAlignment(b, a, b_from_a.Inverse(), o);
+  out.fitness_ab = out.icp.fitness;
+  out.fitness_ba = ba.fitness;
+  out.icp.fitness = std::max(out.fitness_ab, out.fitness_ba);
+  out.icp.status = last.status;
+  out.icp.converged = last.converged;
+  out.icp.iterations = last.iterations;
+  return out;
+}
+
+}  // namespace recon
