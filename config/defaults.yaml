@@ -327,6 +327,41 @@ stages:
             normal_radius_px: 3               # integer, px, >= 1; normal window radius
             normal_max_depth_jump: 0.05       # number, > 0; window pixels off by more than this share of z are ignored
             normal_min_neighbors: 6           # integer, >= 3; minimum valid window pixels for a normal
+      points:                                 # sparse feature-point images (source: points)
+        icp_method: point_to_point            # string, one of point_to_point|point_to_plane|generalized; ICP cost
+        radius_schedule_m: [0.05]             # list of numbers, m; ICP radii after the initial guess, coarse to fine
+        global:                               # global registration (FPFH + RANSAC + ICP)
+          voxel_size_m: 0.0                   # number, m, >= 0; voxel downsampling before the features (0 = off)
+          normal_radius_m: 0.3                # number, m, > 0; neighbourhood of the normals
+          feature_radius_m: 0.6               # number, m, > 0; FPFH neighbourhood
+          normal_viewpoint: centroid          # string, one of centroid|origin; normals point towards
+          mutual_filter: false                # boolean; keep only mutually nearest descriptor pairs
+          inlier_distance_m: 0.05             # number, m, > 0; RANSAC inlier threshold
+          edge_similarity: 0.9                # number, in [1e-06, 0.999999]; prerejection: min ratio of corresponding edge lengths
+          max_iterations: 100000              # integer, >= 1; RANSAC samples at most
+          confidence: 0.9999                  # number, in [1e-06, 0.999999999]; adaptive RANSAC stop confidence
+          min_inliers: 8                      # integer, >= 3; success needs this many correspondence inliers
+          seed: 1                             # integer; RANSAC random seed
+          refine_icp: true                    # boolean; ICP refinement after RANSAC
+          min_fitness: 0.3                    # number, in [0, 1]; success needs this ICP fitness
+          icp:                                # the ICP refinement
+            method: point_to_point            # string, one of point_to_point|point_to_plane|generalized; ICP cost
+            max_correspondence_distance_m: 0.05  # number, m, > 0; pairs farther apart are ignored
+            max_iterations: 30                # integer, >= 1; ICP iterations
+            transformation_epsilon: 1e-10     # number, >= 0; stop when the last step moved less
+            fitness_epsilon: 1e-07            # number, >= 0; stop when the MSE changes relatively less
+            gicp_k_neighbors: 20              # integer, >= 3; GICP covariance neighbours
+            information_sigma_m: 0.01         # number, m, > 0; noise of one ICP residual for the information
+            information_max_points: 300       # integer, >= 0; the information counts at most this many inliers (0 = all)
+            cloud:                            # how depth images become clouds
+              pixel_stride: 4                 # integer, px, >= 1; sample every n-th pixel
+              voxel_size_m: 0.0               # number, m, >= 0; voxel-grid downsampling after sampling (0 = off)
+              min_depth_m: 0.1                # number, m, >= 0; ignore depth below
+              max_depth_m: 8.0                # number, m, > 0; ignore depth above
+              compute_normals: true           # boolean; estimate normals (needed by point_to_plane)
+              normal_radius_px: 3             # integer, px, >= 1; normal window radius
+              normal_max_depth_jump: 0.05     # number, > 0; window pixels off by more than this share of z are ignored
+              normal_min_neighbors: 6         # integer, >= 3; minimum valid window pixels for a normal
   refine_bundle:                            # loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment
     loops:                                    # loop closures by place recognition (seed 004)
       enabled: true                           # boolean; search loop closures by place recognition

@@ -434,9 +434,28 @@ SensorEstimate LaserSensorNote(const FrameIndex& index) {
 // initial guess whose result reaches min_fitness: the closed-form fit of the kept correspondences
 // (keypoints' own points), the scans' odometry (when both have it), global registration (no guess).
 // When none does, the best-fitting result is reported as the failure.
+// The registration settings of a laser session's pairs: the clouds' (voxels, radii in voxels) or,
+// for sparse feature-point images, those of lo.points.
+struct LaserPairSettings {
+  IcpOptions icp;
+  std::vector<double> radii_m;
+  GlobalRegistrationOptions global;
+};
+
+LaserPairSettings PairSettings(const LaserAlignOptions& lo, bool sparse_points) {
+  LaserPairSettings s{lo.icp, {}, sparse_points ? lo.points.global : lo.global};
+  if (sparse_points) {
+    s.icp.method = lo.points.icp_method;
+    s.radii_m = lo.points.radius_schedule_m;
+  } else {
+    for (double v : lo.radius_schedule_voxels) s.radii_m.push_back(v * lo.voxel_size_m);
+  }
+  return s;
+}
+
 PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, const RegistrationCloud& src,
                         const RegistrationCloud& dst, const std::optional<Rigid3d>& odometry_j_from_i,
-                        const LaserAlignOptions& lo) {
+                        const LaserAlignOptions& lo, const LaserPairSettings& settings) {
   PairEdge e;
   e.pair = c.pair;
   std::optional<Rigid3d> feature_guess;
@@ -456,13 +475,11 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
     const RigidFitResult fit = FitRigid(a, b);
     if (fit.ok()) feature_guess = fit.target_from_source;
   }
-  std::vector<double> radii;
-  for (double v : lo.radius_schedule_voxels) radii.push_back(v * lo.voxel_size_m);
   IcpResult best;
   best.status = std::string("features: ") + ToString(c.status);
   std::string tried;
   auto attempt = [&](const Rigid3d& guess, const char* method) {
-    const ScanPairResult r = RegisterScanPair(src, dst, guess, lo.icp, radii);
+    const ScanPairResult r = RegisterScanPair(src, dst, guess, settings.icp, settings.radii_m);
     tried += fmt::format("{}{} {:.3f}", tried.empty() ? "" : ", ", method, r.icp.fitness);
     if (r.icp.fitness > best.fitness || e.method.empty()) {
       best = r.icp;
@@ -473,7 +490,7 @@ PairEdge AlignLaserPair(const PairCorrespondences& c, const FeatureSets& sets, c
   bool ok = feature_guess && attempt(*feature_guess, "svd+icp");
   if (!ok && odometry_j_from_i) ok = attempt(*odometry_j_from_i, "odometry+icp");
   if (!ok && lo.global_fallback) {
-    const GlobalRegistrationResult g = RegisterGlobal(src, dst, lo.global);
+    const GlobalRegistrationResult g = RegisterGlobal(src, dst, settings.global);
     if (g.success)
       ok = attempt(g.target_from_source, "global+icp");
     else
@@ -517,6 +534,9 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
   FeatureSets sets;
   for (const PairCorrespondences& c : corr) sets[c.pair.i], sets[c.pair.j];  // every pair's frames
   const std::vector<FeatureSets::iterator> slots = Slots(&sets);
+  // Sparse feature-point images: every point as it is (the organised normals need dense neighbours).
+  const bool sparse_points = ctx.session->source == SourceType::kPoints;
+  const LaserPairSettings settings = PairSettings(lo, sparse_points);
   std::map<frame_id_t, RegistrationCloud> clouds;
   for (auto& [id, fs] : sets) clouds[id];
   ParallelForEach(
@@ -524,7 +544,8 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
       [&](int k) {
         const frame_id_t id = slots[k]->first;
         slots[k]->second = ReadFeatureFile(FeatPath(ctx, id), false).features;
-        clouds.at(id) = ReadLaserCloud(frames_dir, index, index.frames[id], lo.voxel_size_m);
+        clouds.at(id) = sparse_points ? ReadLaserReturns(frames_dir, index, index.frames[id])
+                                      : ReadLaserCloud(frames_dir, index, index.frames[id], lo.voxel_size_m);
       },
       ctx.stage_dir);
   StageReport report;
@@ -541,7 +562,7 @@ StageReport ExecuteLaser(const StageContext& ctx, const AlignPairsOptions& o, co
         const FramePair pr = corr[p].pair;
         std::optional<Rigid3d> odo;
         if (odometry.count(pr.i) && odometry.count(pr.j)) odo = odometry.at(pr.j).Inverse() * odometry.at(pr.i);
-        od.edges[p] = AlignLaserPair(corr[p], sets, clouds.at(pr.i), clouds.at(pr.j), odo, lo);
+        od.edges[p] = AlignLaserPair(corr[p], sets, clouds.at(pr.i), clouds.at(pr.j), odo, lo, settings);
         progress.Tick();
       },
       ctx.stage_dir);

@@ -21,6 +21,31 @@ inline Choices<OdometryFallback> OdometryFallbackChoices() {
           {"icp", OdometryFallback::kIcp}};
 }
 
+// Sparse feature-point images (source: points; seed 001: ~300 points per image of objects a few dm
+// across in a scene of a few m): every point (no organised normals, no voxels), global
+// registration and ICP radii of the objects' scale (the values the global-registration tests use
+// for such sets).
+struct SparsePointsAlignOptions {
+  IcpMethod icp_method = IcpMethod::kPointToPoint;  // sparse sets have no reliable local planes
+  std::vector<double> radius_schedule_m = {0.05};   // ICP radii after the initial guess, m; fitness at the last
+  GlobalRegistrationOptions global = [] {
+    GlobalRegistrationOptions g;
+    g.normal_radius_m = 0.3;
+    g.feature_radius_m = 0.6;
+    g.normal_viewpoint = NormalViewpoint::kCentroid;
+    g.inlier_distance_m = 0.05;
+    g.icp.method = IcpMethod::kPointToPoint;
+    g.icp.max_correspondence_distance_m = 0.05;
+    return g;
+  }();
+};
+
+template <class V> void Visit(V& v, SparsePointsAlignOptions& o) {
+  v("icp_method", o.icp_method, "", "ICP cost", IcpMethodChoices());
+  v("radius_schedule_m", o.radius_schedule_m, "m", "ICP radii after the initial guess, coarse to fine");
+  v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
+}
+
 // Laser sessions (stages.align_pairs.laser; used by the laser path only, and hashed only for laser
 // sessions): each pair by coarse-to-fine ICP on the scans' clouds (registration/scan_pair.h) from
 // the first initial guess that registers: the feature fit, then the scans' own odometry
@@ -63,18 +88,24 @@ struct LaserAlignOptions {
     g.icp.max_iterations = 50;
     return g;
   }();
+  SparsePointsAlignOptions points;  // `points` sessions instead of the clouds' settings above
   // Throws ConfigError naming the field relative to stages.align_pairs.laser.
   void Check() const {
+    if (points.radius_schedule_m.empty()) throw ConfigError("needs at least one radius", "points.radius_schedule_m");
+    for (double r : points.radius_schedule_m)
+      if (!(r > 0)) throw ConfigError("every radius must be > 0", "points.radius_schedule_m");
     if (!(voxel_size_m > 0)) throw ConfigError("must be > 0", "voxel_size_m");
     if (radius_schedule_voxels.empty()) throw ConfigError("needs at least one radius", "radius_schedule_voxels");
     for (double r : radius_schedule_voxels)
       if (!(r > 0)) throw ConfigError("every radius must be > 0", "radius_schedule_voxels");
     icp.Check();  // names "icp.<field>"
-    try {
-      global.Check();
-    } catch (const ConfigError& e) {  // global_registration.h names its keys "global_registration.<field>"
-      const std::string k = e.key().rfind("global_registration.", 0) == 0 ? e.key().substr(20) : e.key();
-      throw ConfigError(e.message(), "global." + k);
+    for (const auto& [g, prefix] : {std::pair{&global, "global."}, std::pair{&points.global, "points.global."}}) {
+      try {
+        g->Check();
+      } catch (const ConfigError& e) {  // global_registration.h names its keys "global_registration.<field>"
+        const std::string k = e.key().rfind("global_registration.", 0) == 0 ? e.key().substr(20) : e.key();
+        throw ConfigError(e.message(), prefix + k);
+      }
     }
   }
 };
@@ -88,6 +119,7 @@ template <class V> void Visit(V& v, LaserAlignOptions& o) {
     Range(0, 1));
   v("global_fallback", o.global_fallback, "", "global registration when the features and odometry do not register");
   v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
+  v.Section("points", o.points, "sparse feature-point images (source: points)");
 }
 
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.

@@ -53,6 +53,15 @@ inline std::vector<Eigen::Vector3f> ValidLaserPoints(const cv::Mat& points) {
   return out;
 }
 
+// The frame's returns as they are (sensor frame, m; no normals, no downsampling): for sparse
+// feature-point images, whose points have too few image neighbours for the normals below.
+inline RegistrationCloud ReadLaserReturns(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e) {
+  RegistrationCloud c;
+  for (const Eigen::Vector3f& p : ValidLaserPoints(ReadLaserPoints(frames_dir, index, e)))
+    c.points.push_back(p.cast<double>());
+  return c;
+}
+
 // The frame's returns as a registration cloud (sensor frame, m) with normals from the organised
 // grid: PCA of the returns in the (2 r + 1)^2 pixel window (r = 2) within 5 % of the centre's
 // range (at least 5 cm), oriented towards the sensor; pixels with fewer than 6 such neighbours are

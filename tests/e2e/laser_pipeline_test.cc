@@ -6,6 +6,7 @@
 // The 3DTK test is SKIPPED when ../shared/data/3dtk_slam6d_example_scans is absent.
 // These binaries link global registration (PCL FPFH) next to PCL ICP: the process that crashed
 // when the Eigen alignment of this build and of PCL's libraries differed (top CMakeLists).
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -23,6 +24,7 @@
 #include "stages/filter_correspondences/filter_correspondences.h"
 #include "stages/fuse_map/fuse_map.h"
 #include "stages/refine_bundle/refine_bundle.h"
+#include "tests/support/feature_points.h"
 #include "tests/support/test_support.h"
 
 namespace recon {
@@ -145,6 +147,64 @@ TEST(LaserPipeline, GlobalRegistrationWhereFeaturesFail) {
   Print("synthetic trail, no features, odometry by global registration", eo);
   EXPECT_LE(eo.max_step_cm, 1.0);
   EXPECT_LE(eo.max_step_deg, 0.5);
+}
+
+// Sparse feature-point images (seed 001: ~300 points from a stereo camera; tests/support/
+// feature_points.h) as a `points` session of two images, the second turned by angle_deg and
+// moved: no feature matches and no odometry, so align_pairs must register the pair by global
+// registration alone. Returns 40_pairwise/trajectory.tum's pose of the second image and writes
+// b_from_a into *truth.
+Rigid3d SparsePointsPairThroughAllStages(const testing::TempDir& d, const std::string& name, double angle_deg,
+                                         uint64_t seed, Rigid3d* truth, Manifest* align_manifest) {
+  *truth = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.2, -0.3, 1.0).normalized())),
+      Eigen::Vector3d(0.4, -0.3, 0.1));
+  testing::FeatureWorldOptions w;
+  w.length_m = 2.5;
+  w.width_m = 2.5;
+  w.seed = seed;
+  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
+  testing::FeatureViewOptions v;
+  v.max_range_m = 10.0;
+  const Rigid3d sensor(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1.25, 0, 0.5));
+  const std::string folder = d / name;
+  MakeDirs(folder);
+  for (int k = 0; k < 2; ++k) {
+    v.seed = seed * 2 + 1 + k;
+    std::string text = "# x y z, m\n";
+    for (const Eigen::Vector3d& p : testing::ViewFeatureWorld(world, sensor, v)) {
+      const Eigen::Vector3d q = k == 0 ? p : (*truth) * p;
+      text += fmt::format("{:.6f} {:.6f} {:.6f}\n", q.x(), q.y(), q.z());
+    }
+    testing::WriteText(folder + fmt::format("/scan{:03d}.txt", k), text);
+  }
+  const std::string job = d / (name + ".yaml");
+  testing::WriteText(job, "schema_version: 1\njob: {workspace: " + name + "_ws}\nsessions:\n  - {name: " + name +
+                              ", source: points, path: " + folder +
+                              ", laser: {layout: spherical, elevation_min_deg: -90, elevation_max_deg: 90, "
+                              "resolution_deg: 1}}\n");
+  const std::string s = RunSixStages(job);
+  *align_manifest = ReadManifest(s + "/40_pairwise");
+  const std::vector<StampedPose> odo = ReadTumTrajectory(s + "/40_pairwise/trajectory.tum");
+  EXPECT_EQ(odo.size(), 2u);
+  return odo.size() == 2 ? odo[1].world_from_cam : Rigid3d();
+}
+
+TEST(LaserPipeline, SparsePointSets28And134DegreesWithoutInitialGuess) {
+  testing::TempDir d;
+  for (const auto& [angle, seed] : {std::pair<double, uint64_t>{28.0, 3}, {134.0, 4}}) {
+    Rigid3d truth;
+    Manifest m;
+    const Rigid3d world_from_b =
+        SparsePointsPairThroughAllStages(d, fmt::format("points{:.0f}", angle), angle, seed, &truth, &m);
+    EXPECT_EQ(m.counts["pairs_failed"], 0) << angle;
+    EXPECT_EQ(m.counts["pairs_by_global_registration"], 1) << angle;
+    const Rigid3d err = truth * world_from_b;  // identity when world_from_b = truth^-1
+    std::printf("sparse points, %.0f deg: %.3f cm / %.4f deg from the truth\n", angle, err.translation.norm() * 100,
+                err.AngleRad() * 180 / M_PI);
+    EXPECT_LT(err.translation.norm(), 0.01) << angle;
+    EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << angle;
+  }
 }
 
 // The 3DTK corridor (three real tilting-SICK scans, uos format with .pose odometry) through all six
