@@ -159,20 +159,12 @@ Rigid3d SparsePointsPairThroughAllStages(const testing::TempDir& d, const std::s
   *truth = Rigid3d(
       Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.2, -0.3, 1.0).normalized())),
       Eigen::Vector3d(0.4, -0.3, 0.1));
-  testing::FeatureWorldOptions w;
-  w.length_m = 2.5;
-  w.width_m = 2.5;
-  w.seed = seed;
-  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
-  testing::FeatureViewOptions v;
-  v.max_range_m = 10.0;
-  const Rigid3d sensor(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1.25, 0, 0.5));
+  const testing::SparseViewPair views = testing::SparseFeatureViews(seed);
   const std::string folder = d / name;
   MakeDirs(folder);
   for (int k = 0; k < 2; ++k) {
-    v.seed = seed * 2 + 1 + k;
     std::string text = "# x y z, m\n";
-    for (const Eigen::Vector3d& p : testing::ViewFeatureWorld(world, sensor, v)) {
+    for (const Eigen::Vector3d& p : k == 0 ? views.a : views.b) {
       const Eigen::Vector3d q = k == 0 ? p : (*truth) * p;
       text += fmt::format("{:.6f} {:.6f} {:.6f}\n", q.x(), q.y(), q.z());
     }

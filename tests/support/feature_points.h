@@ -144,4 +144,27 @@ inline std::vector<Rigid3d> PathPoses(const FeatureWorldOptions& w, int count, d
   return out;
 }
 
+// Two ~300-point images of one 2.5 m x 2.5 m strip world from the same sensor pose (1.25, 0, 0.5),
+// independently subsampled and noised (seed 001's registration without an initial guess: the
+// caller moves the second by the motion under test). Deterministic for a given seed.
+struct SparseViewPair {
+  std::vector<Eigen::Vector3d> a, b;
+};
+inline SparseViewPair SparseFeatureViews(uint64_t seed) {
+  FeatureWorldOptions w;
+  w.length_m = 2.5;
+  w.width_m = 2.5;
+  w.seed = seed;
+  const std::vector<Eigen::Vector3d> world = MakeFeatureWorld(w);
+  FeatureViewOptions v;
+  v.max_range_m = 10.0;
+  const Rigid3d sensor(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1.25, 0, 0.5));
+  SparseViewPair p;
+  v.seed = seed * 2 + 1;
+  p.a = ViewFeatureWorld(world, sensor, v);
+  v.seed = seed * 2 + 2;
+  p.b = ViewFeatureWorld(world, sensor, v);
+  return p;
+}
+
 }  // namespace recon::testing

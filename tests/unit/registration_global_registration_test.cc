@@ -23,20 +23,8 @@ struct SparsePair {
   RegistrationCloud a, b;
 };
 SparsePair MakePair(const Rigid3d& b_from_a, uint64_t seed) {
-  testing::FeatureWorldOptions w;
-  w.length_m = 2.5;
-  w.width_m = 2.5;
-  w.seed = seed;
-  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
-  testing::FeatureViewOptions v;
-  v.max_range_m = 10.0;
-  const Rigid3d sensor(Eigen::Quaterniond::Identity(), Eigen::Vector3d(1.25, 0, 0.5));
-  SparsePair p;
-  v.seed = seed * 2 + 1;
-  p.a.points = testing::ViewFeatureWorld(world, sensor, v);
-  v.seed = seed * 2 + 2;
-  p.b = TransformCloud(RegistrationCloud{testing::ViewFeatureWorld(world, sensor, v), {}}, b_from_a);
-  return p;
+  const testing::SparseViewPair v = testing::SparseFeatureViews(seed);
+  return {RegistrationCloud{v.a, {}}, TransformCloud(RegistrationCloud{v.b, {}}, b_from_a)};
 }
 
 GlobalRegistrationOptions SparseOptions() {
