@@ -12,6 +12,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "pipeline/core/error.h"
 #include "pipeline/driver/job_runner.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
@@ -19,6 +20,7 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "stages/align_pairs/align_pairs.h"
+#include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features.h"
 #include "stages/extract_frames/extract_frames.h"
 #include "stages/filter_correspondences/filter_correspondences.h"
@@ -147,6 +149,30 @@ TEST(LaserPipeline, GlobalRegistrationWhereFeaturesFail) {
   Print("synthetic trail, no features, odometry by global registration", eo);
   EXPECT_LE(eo.max_step_cm, 1.0);
   EXPECT_LE(eo.max_step_deg, 0.5);
+}
+
+// The laser keys of align_pairs are checked once and named in full.
+TEST(LaserPipeline, LaserAlignOptionsNameTheirKeys) {
+  auto key_of = [](const AlignPairsOptions& o) {
+    try {
+      o.Check();
+    } catch (const ConfigError& e) {
+      return e.key();
+    }
+    return std::string();
+  };
+  AlignPairsOptions o;
+  EXPECT_EQ(key_of(o), "");
+  o.laser.radius_schedule_voxels = {};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.radius_schedule_voxels");
+  o.laser.radius_schedule_voxels = {4, 0};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.radius_schedule_voxels");
+  o = AlignPairsOptions();
+  o.laser.points.radius_schedule_m = {-0.05};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.points.radius_schedule_m");
+  o = AlignPairsOptions();
+  o.laser.points.global.feature_radius_m = 0.1;  // not above the normal radius
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.points.global.feature_radius_m");
 }
 
 // Sparse feature-point images (seed 001: ~300 points from a stereo camera; tests/support/
