@@ -23,6 +23,10 @@
 
 namespace recon {
 
+// 10_frames/sensor_odometry.tum: the scans' own odometry (uos .pose), world = first scan; written
+// only when the source has it.
+inline constexpr const char* kSensorOdometryName = "sensor_odometry.tum";
+
 inline std::string LaserPointsFile(frame_id_t id) { return fmt::format("laser/{:06}.points.f32", id); }
 
 // CV_32FC3, rows x cols of the index. Throws InputError naming the file when it is missing or of
@@ -47,6 +51,15 @@ inline std::vector<Eigen::Vector3f> ValidLaserPoints(const cv::Mat& points) {
       if (p[0] != 0.f || p[1] != 0.f || p[2] != 0.f) out.emplace_back(p[0], p[1], p[2]);
     }
   return out;
+}
+
+// The frame's returns as they are (sensor frame, m; no normals, no downsampling): for sparse
+// feature-point images, whose points have too few image neighbours for the normals below.
+inline RegistrationCloud ReadLaserReturns(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e) {
+  RegistrationCloud c;
+  for (const Eigen::Vector3f& p : ValidLaserPoints(ReadLaserPoints(frames_dir, index, e)))
+    c.points.push_back(p.cast<double>());
+  return c;
 }
 
 // The frame's returns as a registration cloud (sensor frame, m) with normals from the organised

@@ -3,13 +3,16 @@
 // shared 3DTK scans against slam6d's .frames. Checks the artifacts RGB-D writes
 // (40_pairwise/trajectory.tum, 50_refined/trajectory.tum, 60_map/map.ply), the laser notes (sensor
 // estimate, skipped filter steps, no BA) and the accuracy of odometry and global relaxation.
+// The 3DTK test is SKIPPED when ../shared/data/3dtk_slam6d_example_scans is absent.
 // These binaries link global registration (PCL FPFH) next to PCL ICP: the process that crashed
 // when the Eigen alignment of this build and of PCL's libraries differed (top CMakeLists).
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 
+#include "pipeline/core/error.h"
 #include "pipeline/driver/job_runner.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
@@ -17,11 +20,13 @@
 #include "pipeline/io/ply.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "stages/align_pairs/align_pairs.h"
+#include "stages/align_pairs/align_pairs_options.h"
 #include "stages/cache_features/cache_features.h"
 #include "stages/extract_frames/extract_frames.h"
 #include "stages/filter_correspondences/filter_correspondences.h"
 #include "stages/fuse_map/fuse_map.h"
 #include "stages/refine_bundle/refine_bundle.h"
+#include "tests/support/feature_points.h"
 #include "tests/support/test_support.h"
 
 namespace recon {
@@ -144,6 +149,108 @@ TEST(LaserPipeline, GlobalRegistrationWhereFeaturesFail) {
   Print("synthetic trail, no features, odometry by global registration", eo);
   EXPECT_LE(eo.max_step_cm, 1.0);
   EXPECT_LE(eo.max_step_deg, 0.5);
+}
+
+// The laser keys of align_pairs are checked once and named in full.
+TEST(LaserPipeline, LaserAlignOptionsNameTheirKeys) {
+  auto key_of = [](const AlignPairsOptions& o) {
+    try {
+      o.Check();
+    } catch (const ConfigError& e) {
+      return e.key();
+    }
+    return std::string();
+  };
+  AlignPairsOptions o;
+  EXPECT_EQ(key_of(o), "");
+  o.laser.radius_schedule_voxels = {};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.radius_schedule_voxels");
+  o.laser.radius_schedule_voxels = {4, 0};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.radius_schedule_voxels");
+  o = AlignPairsOptions();
+  o.laser.points.radius_schedule_m = {-0.05};
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.points.radius_schedule_m");
+  o = AlignPairsOptions();
+  o.laser.points.global.feature_radius_m = 0.1;  // not above the normal radius
+  EXPECT_EQ(key_of(o), "stages.align_pairs.laser.points.global.feature_radius_m");
+}
+
+// Sparse feature-point images (seed 001: ~300 points from a stereo camera; tests/support/
+// feature_points.h) as a `points` session of two images, the second turned by angle_deg and
+// moved: no feature matches and no odometry, so align_pairs must register the pair by global
+// registration alone. Returns 40_pairwise/trajectory.tum's pose of the second image and writes
+// b_from_a into *truth.
+Rigid3d SparsePointsPairThroughAllStages(const testing::TempDir& d, const std::string& name, double angle_deg,
+                                         uint64_t seed, Rigid3d* truth, Manifest* align_manifest) {
+  *truth = Rigid3d(
+      Eigen::Quaterniond(Eigen::AngleAxisd(angle_deg * M_PI / 180, Eigen::Vector3d(0.2, -0.3, 1.0).normalized())),
+      Eigen::Vector3d(0.4, -0.3, 0.1));
+  const testing::SparseViewPair views = testing::SparseFeatureViews(seed);
+  const std::string folder = d / name;
+  MakeDirs(folder);
+  for (int k = 0; k < 2; ++k) {
+    std::string text = "# x y z, m\n";
+    for (const Eigen::Vector3d& p : k == 0 ? views.a : views.b) {
+      const Eigen::Vector3d q = k == 0 ? p : (*truth) * p;
+      text += fmt::format("{:.6f} {:.6f} {:.6f}\n", q.x(), q.y(), q.z());
+    }
+    testing::WriteText(folder + fmt::format("/scan{:03d}.txt", k), text);
+  }
+  const std::string job = d / (name + ".yaml");
+  testing::WriteText(job, "schema_version: 1\njob: {workspace: " + name + "_ws}\nsessions:\n  - {name: " + name +
+                              ", source: points, path: " + folder +
+                              ", laser: {layout: spherical, elevation_min_deg: -90, elevation_max_deg: 90, "
+                              "resolution_deg: 1}}\n");
+  const std::string s = RunSixStages(job);
+  *align_manifest = ReadManifest(s + "/40_pairwise");
+  const std::vector<StampedPose> odo = ReadTumTrajectory(s + "/40_pairwise/trajectory.tum");
+  EXPECT_EQ(odo.size(), 2u);
+  return odo.size() == 2 ? odo[1].world_from_cam : Rigid3d();
+}
+
+TEST(LaserPipeline, SparsePointSets28And134DegreesWithoutInitialGuess) {
+  testing::TempDir d;
+  for (const auto& [angle, seed] : {std::pair<double, uint64_t>{28.0, 3}, {134.0, 4}}) {
+    Rigid3d truth;
+    Manifest m;
+    const Rigid3d world_from_b =
+        SparsePointsPairThroughAllStages(d, fmt::format("points{:.0f}", angle), angle, seed, &truth, &m);
+    EXPECT_EQ(m.counts["pairs_failed"], 0) << angle;
+    EXPECT_EQ(m.counts["pairs_by_global_registration"], 1) << angle;
+    const Rigid3d err = truth * world_from_b;  // identity when world_from_b = truth^-1
+    std::printf("sparse points, %.0f deg: %.3f cm / %.4f deg from the truth\n", angle, err.translation.norm() * 100,
+                err.AngleRad() * 180 / M_PI);
+    EXPECT_LT(err.translation.norm(), 0.01) << angle;
+    EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << angle;
+  }
+}
+
+// The 3DTK corridor (three real tilting-SICK scans, uos format with .pose odometry) through all six
+// stages with a job that names only the folder: the bearing-angle features give no fit there, so
+// align_pairs registers each pair from the scans' odometry. Against slam6d's .frames (its own ICP
+// result: a reference, not ground truth). The 2 cm / 0.5 degrees is not reached, neither by
+// the library on the raw scans (benchmarks/accuracy/results/2026-12-18-laser-registration.md); the
+// bound is near what the stages reach (results: 2026-12-18-laser17b-stages.md).
+TEST(LaserPipeline, Slam6dExampleScansAgainstFrames) {
+  RECON_REQUIRE_DATASET(dir, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(
+      job,
+      "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: corridor, source: uos, path: " + dir + "}\n");
+  const std::string s = RunSixStages(job);
+  const Manifest m = ReadManifest(s + "/40_pairwise");
+  EXPECT_EQ(m.counts.at("pairs"), 2);
+  EXPECT_EQ(m.counts.at("pairs_failed"), 0);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  ASSERT_EQ(ref.size(), 3u);
+  const Errors eo = Compare(ReadTumTrajectory(s + "/10_frames/sensor_odometry.tum"), ref);
+  const Errors ef = Compare(ReadTumTrajectory(s + "/50_refined/trajectory.tum"), ref);
+  Print("3DTK corridor, the scans' odometry vs .frames", eo);
+  Print("3DTK corridor, refined vs .frames", ef);
+  EXPECT_LE(ef.max_step_cm, 4.0);
+  EXPECT_LE(ef.max_step_deg, 1.4);
+  EXPECT_LE(ef.max_position_cm, 4.0);
 }
 
 }  // namespace
