@@ -48,19 +48,19 @@ size_t Count(const std::string& text, const std::string& what) {
 TEST(LaserLoops, RevisitsCloseTheDriftAndATrailGetsNone) {
   testing::TempDir d;
   const std::string job = d / "job.yaml";
-  testing::WriteText(job,
-                     "schema_version: 1\njob: {workspace: ws}\nsessions:\n"
-                     "  - name: walk\n    source: synthetic_laser\n"
-                     "    synthetic: {preset: middle, trajectory: walk, num_frames: 16, walk_pass_frames: 8, "
-                     "step_m: 0.3, step_deg: 2}\n"
-                     "    synthetic_laser: {sensor: tilting_2d}\n"
-                     "  - name: trail\n    source: synthetic_laser\n"
-                     "    synthetic: {preset: middle, trajectory: trail, num_frames: 12, step_m: 0.3, step_deg: 2}\n"
-                     "    synthetic_laser: {sensor: tilting_2d}\n"
-                     "stages:\n"
-                     "  align_pairs: {laser: {voxel_size_m: 0.3, icp: {max_iterations: 1}, "
-                     "fine_correspondence_distance_m: 0.3}}\n"
-                     "  refine_bundle: {laser: {relax: false, loops: {min_separation_frames: 4}}}\n");
+  testing::WriteText(
+      job,
+      "schema_version: 1\njob: {workspace: ws}\nsessions:\n"
+      "  - name: walk\n    source: synthetic_laser\n"
+      "    synthetic: {preset: middle, trajectory: walk, num_frames: 16, walk_pass_frames: 8, "
+      "step_m: 0.3, step_deg: 2}\n"
+      "    synthetic_laser: {sensor: tilting_2d}\n"
+      "  - name: trail\n    source: synthetic_laser\n"
+      "    synthetic: {preset: middle, trajectory: trail, num_frames: 12, step_m: 0.3, step_deg: 2}\n"
+      "    synthetic_laser: {sensor: tilting_2d}\n"
+      "stages:\n"
+      "  align_pairs: {laser: {voxel_size_m: 0.3, icp: {max_iterations: 1}, radius_schedule_voxels: [1]}}\n"
+      "  refine_bundle: {laser: {relax: false, loops: {min_separation_frames: 4}}}\n");
   RunJob(job);
   const std::string walk = d / "ws/walk/50_refined";
   const Manifest m = ReadManifest(walk);
