@@ -7,10 +7,7 @@
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
 #include <ImfThreading.h>
-#include <unistd.h>
 
-#include <atomic>
-#include <cerrno>
 #include <cstring>
 #include <cstdio>
 #include <mutex>
@@ -29,12 +26,30 @@ void DisableExrThreads() {
 }
 }  // namespace
 
-void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
+namespace {
+// The EXR encoded into memory, so the caller can hash the bytes it writes without reading the file back.
+class MemoryOStream : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    if (pos_ + n > bytes.size()) bytes.resize(pos_ + n);
+    std::memcpy(bytes.data() + pos_, c, n);
+    pos_ += n;
+  }
+  uint64_t tellp() override { return pos_; }
+  void seekp(uint64_t pos) override { pos_ = pos; }
+  std::vector<char> bytes;
+
+ private:
+  uint64_t pos_ = 0;
+};
+}  // namespace
+
+std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
   RECON_CHECK(depth_m.type() == CV_32FC1);
   DisableExrThreads();
-  static std::atomic<uint64_t> counter{0};
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
   cv::Mat src = depth_m.isContinuous() ? depth_m : depth_m.clone();
+  MemoryOStream os;
   try {
     Imf::Header header(src.cols, src.rows);
     header.compression() = Imf::ZIP_COMPRESSION;
@@ -42,22 +57,18 @@ void WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
     header.insert("units", Imf::StringAttribute("m"));
     header.insert("frame", Imf::StringAttribute("depth along the colour camera's optical axis, registered to the "
                                                 "colour image; 0 = invalid"));
-    Imf::OutputFile file(tmp.c_str(), header);
+    Imf::OutputFile file(os, header);
     Imf::FrameBuffer fb;
     fb.insert(kDepthExrChannels[0], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src.ptr<float>()), sizeof(float),
                                                sizeof(float) * src.cols));
     file.setFrameBuffer(fb);
     file.writePixels(src.rows);
   } catch (const std::exception& e) {
-    std::remove(tmp.c_str());
     throw OutputError(path, std::string("cannot write EXR: ") + e.what());
   }
   ForgetCachedDepth(path);
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int e = errno;
-    std::remove(tmp.c_str());
-    throw OutputError(path, std::string("cannot rename temporary EXR into place: ") + std::strerror(e));
-  }
+  WriteFileAtomic(path, os.bytes.data(), os.bytes.size());
+  return Sha256Hex(os.bytes.data(), os.bytes.size());
 }
 
 cv::Mat ReadDepthExr(const std::string& path) {

@@ -14,8 +14,9 @@
 
 namespace recon {
 
-// depth_m: CV_32FC1. Atomic write (temp + rename). Throws OutputError (path, errno text) on failure.
-void WriteDepthExr(const std::string& path, const cv::Mat& depth_m);
+// depth_m: CV_32FC1. Encoded in memory, then written atomically (temp + rename); returns the
+// SHA-256 (hex) of the bytes written. Throws OutputError (path, errno text) on failure.
+std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m);
 // Returns CV_32FC1 metres from the first float32 channel of kDepthExrChannels the file has (so
 // files of older versions, "Z", and float EXRs written by OpenCV, "Y" or "B G R", read too).
 // Throws InputError(path, reason) when missing, not EXR, or without such a channel.

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <memory>
 #include <exception>
+#include <limits>
 #include <numeric>
 
 #include "pipeline/core/error.h"
@@ -391,6 +392,15 @@ std::vector<ceres::ResidualBlockId> AddResiduals(const Landmarks& lm, const Intr
   return ids;
 }
 
+// The whole problem's cost (observations with their loss, priors) at the current parameters.
+double TotalCost(ceres::Problem* problem) {
+  ceres::Problem::EvaluateOptions eo;
+  eo.num_threads = 1;
+  double cost = 0;
+  problem->Evaluate(eo, &cost, nullptr, nullptr, nullptr);
+  return cost;
+}
+
 // The observations' cost (robust loss applied) at the current parameters.
 double ObservationCost(ceres::Problem* problem, const std::vector<ceres::ResidualBlockId>& ids) {
   ceres::Problem::EvaluateOptions eo;
@@ -438,6 +448,108 @@ double PriorChi2(const std::vector<PoseGraphEdge>& priors, const std::vector<Rig
   return sum;
 }
 
+// The structure-only solve: with every pose held, the landmarks are independent 3-parameter
+// problems, so each is solved alone (Levenberg-Marquardt on its own observations, the same
+// residuals and Huber loss as the joint problem) instead of in one Ceres problem whose single
+// trust region has to suit all landmarks at once. Landmarks in parallel, each solved serially:
+// bit-identical for any thread count. Returns the summed iterations.
+constexpr int kLandmarkMaxIterations = 50;  // per landmark: cheap (3 x 3), so not cut by max_iterations
+
+struct LandmarkResidual {
+  Eigen::Vector3d r;
+  Eigen::Matrix3d J;  // d r / d X (rows: u, v, depth; the depth row 0 without a depth residual)
+};
+
+bool EvaluateObservation(const BaParameters& p, const Obs& o, const Eigen::Vector3d& X, const Intrinsics& K,
+                         const std::vector<BaFrameObservations>& frames, const BundleAdjustmentOptions& options,
+                         LandmarkResidual* out) {
+  const Eigen::Quaterniond q(Eigen::Vector4d::Map(&p.q[4 * o.frame]));
+  const Eigen::Matrix3d R = q.toRotationMatrix();
+  const Eigen::Vector3d pc = R * X + Eigen::Vector3d(&p.t[3 * o.frame]);
+  if (!(pc.z() > 1e-6)) return false;  // as the joint problem's cost: behind the camera
+  const Eigen::Vector2d& uv = frames[o.frame].keypoints_px[o.kp];
+  const double inv_pix = 1.0 / options.pixel_sigma_px, iz = 1.0 / pc.z();
+  Eigen::Matrix3d dr_dp = Eigen::Matrix3d::Zero();
+  out->r.x() = (K.fx * pc.x() * iz + K.cx - uv.x()) * inv_pix;
+  out->r.y() = (K.fy * pc.y() * iz + K.cy - uv.y()) * inv_pix;
+  dr_dp(0, 0) = K.fx * iz * inv_pix;
+  dr_dp(0, 2) = -K.fx * pc.x() * iz * iz * inv_pix;
+  dr_dp(1, 1) = K.fy * iz * inv_pix;
+  dr_dp(1, 2) = -K.fy * pc.y() * iz * iz * inv_pix;
+  out->r.z() = 0;
+  if (options.use_depth_residual && ValidDepth(frames, o)) {
+    const double d = frames[o.frame].depth_m[o.kp];
+    const double isd = 1.0 / std::max(options.depth_sigma_min_m, options.depth_sigma_coeff_per_m * d * d);
+    out->r.z() = (pc.z() - d) * isd;
+    dr_dp(2, 2) = isd;
+  }
+  out->J = dr_dp * R;
+  return true;
+}
+
+// Ceres' HuberLoss(a) on s = |r|^2: rho(s) = s (s <= a^2), 2 a sqrt(s) - a^2 beyond; cost 0.5 rho.
+double HuberRho(double s, double a) { return a <= 0 || s <= a * a ? s : 2 * a * std::sqrt(s) - a * a; }
+
+int RefineLandmarksAtFixedPoses(const Intrinsics& K, const std::vector<BaFrameObservations>& frames,
+                                const BundleAdjustmentOptions& options, const Landmarks& lm, BaParameters* p) {
+  const long num = static_cast<long>(lm.obs.size());
+  const double a = options.huber_scale;
+  long iterations = 0;
+#pragma omp parallel for schedule(dynamic, 256) reduction(+ : iterations)
+  for (long l = 0; l < num; ++l) {
+    const std::vector<Obs>& obs = lm.obs[l];
+    Eigen::Vector3d X(&p->x[3 * l]);
+    // Cost, gradient and Gauss-Newton matrix of the landmark at Y (IRLS weights rho'(s)); false
+    // when an observation falls behind its camera.
+    auto evaluate = [&](const Eigen::Vector3d& Y, double* cost, Eigen::Matrix3d* H, Eigen::Vector3d* g) {
+      *cost = 0;
+      if (H) H->setZero(), g->setZero();
+      LandmarkResidual e;
+      for (const Obs& o : obs) {
+        if (!EvaluateObservation(*p, o, Y, K, frames, options, &e)) return false;
+        const double s = e.r.squaredNorm();
+        *cost += 0.5 * HuberRho(s, a);
+        if (H) {
+          const double w = a <= 0 || s <= a * a ? 1.0 : a / std::sqrt(s);
+          *H += w * e.J.transpose() * e.J;
+          *g += w * e.J.transpose() * e.r;
+        }
+      }
+      return true;
+    };
+    double cost = 0, lambda = 1e-4;
+    Eigen::Matrix3d H;
+    Eigen::Vector3d g;
+    if (!evaluate(X, &cost, &H, &g)) continue;  // cannot happen: InitialiseLandmarks kept z >= min_depth_m
+    int it = 0;
+    while (it < kLandmarkMaxIterations) {
+      ++it;
+      Eigen::Matrix3d A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12);
+      const Eigen::Vector3d dx = -A.ldlt().solve(g);
+      const Eigen::Vector3d Y = X + dx;
+      double new_cost = 0;
+      if (!dx.allFinite() || !evaluate(Y, &new_cost, nullptr, nullptr) || !(new_cost < cost)) {
+        lambda *= 10;
+        if (lambda > 1e16) break;
+        continue;
+      }
+      const double change = cost - new_cost;
+      X = Y;
+      cost = new_cost;
+      lambda = std::max(lambda * 0.1, 1e-12);
+      if (change <= options.function_tolerance * (cost + change) ||
+          dx.norm() <= options.parameter_tolerance * (X.norm() + options.parameter_tolerance))
+        break;
+      evaluate(X, &cost, &H, &g);
+      if (g.lpNorm<Eigen::Infinity>() <= options.gradient_tolerance) break;
+    }
+    iterations += it;
+    Eigen::Vector3d::Map(&p->x[3 * l]) = X;
+  }
+  return static_cast<int>(std::min<long>(iterations, std::numeric_limits<int>::max()));
+}
+
 // Quaternion manifolds on the optimised frames' rotations.
 void SetPoseManifolds(const std::vector<bool>& optimised, BaParameters* p, ceres::Problem* problem) {
   for (size_t f = 0; f < optimised.size(); ++f)
@@ -445,9 +557,9 @@ void SetPoseManifolds(const std::vector<bool>& optimised, BaParameters* p, ceres
 }
 
 // Landmarks eliminated first, the optimised frames' poses free but the held ones' (the anchor and
-// the constant frames; all with poses_fixed: the structure-only solve); Levenberg-Marquardt.
-void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, const std::vector<bool>& held,
-           bool poses_fixed, BaParameters* p, ceres::Problem* problem, BundleAdjustmentResult* res) {
+// the constant frames); Levenberg-Marquardt.
+void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, const std::vector<bool>& held, BaParameters* p,
+           ceres::Problem* problem, BundleAdjustmentResult* res) {
   const size_t n = res->optimised.size();
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (size_t l = 0; l < num_landmarks; ++l) ordering->AddElementToGroup(&p->x[3 * l], 0);
@@ -455,11 +567,9 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, const s
     if (!res->optimised[f]) continue;
     ordering->AddElementToGroup(&p->q[4 * f], 1);
     ordering->AddElementToGroup(&p->t[3 * f], 1);
-    for (double* block : {&p->q[4 * f], &p->t[3 * f]}) {
-      if (poses_fixed || held[f])
-        problem->SetParameterBlockConstant(block);
-      else
-        problem->SetParameterBlockVariable(block);
+    if (held[f]) {
+      problem->SetParameterBlockConstant(&p->q[4 * f]);
+      problem->SetParameterBlockConstant(&p->t[3 * f]);
     }
   }
 
@@ -471,7 +581,6 @@ void Solve(const BundleAdjustmentOptions& options, size_t num_landmarks, const s
   ceres::Solver::Summary summary;
   ceres::Solve(so, problem, &summary);
   res->iterations += static_cast<int>(summary.iterations.size());
-  if (res->full_report.empty()) res->initial_cost = summary.initial_cost;
   res->final_cost = summary.final_cost;
   res->converged = summary.termination_type == ceres::CONVERGENCE;
   res->brief_report += (res->brief_report.empty() ? "" : "\n") + summary.BriefReport();
@@ -515,12 +624,18 @@ BundleAdjustmentResult SolveFrames(const Intrinsics& K, const std::vector<Rigid3
   res.prior_chi2_before = PriorChi2(pose_priors, initial, res.optimised);
   if (problem.NumResidualBlocks() > 0) {
     SetPoseManifolds(res.optimised, &p, &problem);
-    if (options.structure_first && !obs_ids.empty())
-      Solve(options, lm.world.size(), held, /*poses_fixed=*/true, &p, &problem, &res);
+    res.initial_cost = TotalCost(&problem);
+    if (options.structure_first && !obs_ids.empty()) {
+      const int it = RefineLandmarksAtFixedPoses(K, frames, options, lm, &p);
+      res.brief_report = "structure only: " + std::to_string(lm.world.size()) + " landmarks solved alone, " +
+                         std::to_string(it) + " iterations in all, cost " + std::to_string(res.initial_cost) + " -> " +
+                         std::to_string(TotalCost(&problem));
+      res.full_report = "# structure only (landmarks solved alone at the initial poses)\n" + res.brief_report + "\n";
+    }
     res.observation_cost_fixed_poses = ObservationCost(&problem, obs_ids);
     ErrorRms(p, lm, K, frames, options.use_depth_residual, &res.reprojection_rmse_fixed_poses_px,
              &res.depth_rmse_fixed_poses_m);
-    Solve(options, lm.world.size(), held, /*poses_fixed=*/false, &p, &problem, &res);
+    Solve(options, lm.world.size(), held, &p, &problem, &res);
     res.observation_cost_after = ObservationCost(&problem, obs_ids);
   } else {
     res.converged = true;

@@ -101,6 +101,9 @@ struct BundleAdjustmentOptions {
   double parameter_tolerance = 1e-10;  // Ceres relative step tolerance; > 0
   // First solve the landmarks alone with every pose held at its initial value, then everything:
   // the observation cost at the initial poses is then a fair "before" (landmarks fitted to them).
+  // With the poses held the landmarks are independent: each is solved alone (its own
+  // Levenberg-Marquardt, same residuals and loss, the tolerances below, at most 50 iterations), in
+  // parallel over landmarks; iterations counts the joint solve only.
   bool structure_first = false;
 
   // Throws ConfigError(message, "bundle_adjustment.<field>").

@@ -40,7 +40,7 @@ struct ExtractFramesOptions {
   UndistortMode undistort = UndistortMode::kAuto;  // colour and depth
   double association_max_dt_s = 0.02;              // s, TUM rgb<->depth and frame<->ground-truth tolerance
   double max_failed_fraction = 0.1;                // share of unreadable frames above which the stage fails
-  int png_compression = 1;                         // 0..9, zlib level of the colour PNGs (speed vs size)
+  int png_compression = 1;                         // 0..9, deflate level of the colour PNGs (0 = stored)
   void Check() const;
 };
 template <class V> void Visit(V& v, ExtractFramesOptions& o) {
@@ -53,7 +53,7 @@ template <class V> void Visit(V& v, ExtractFramesOptions& o) {
     Positive());
   v("max_failed_fraction", o.max_failed_fraction, "", "share of unreadable frames above which the stage fails",
     Range(0, 1));
-  v("png_compression", o.png_compression, "", "zlib level 0..9 of the colour PNGs", Range(0, 9));
+  v("png_compression", o.png_compression, "", "deflate level 0..9 of the colour PNGs (0 = stored)", Range(0, 9));
 }
 
 // Binds stages.extract_frames of the job (throws ConfigError).

@@ -17,6 +17,7 @@
 
 #include "pipeline/core/error.h"
 #include "pipeline/io/exr_depth.h"
+#include "pipeline/io/file_util.h"
 #include "tests/support/test_support.h"
 
 namespace recon {
@@ -54,7 +55,25 @@ TEST(IoExrDepth, OurFileReadsAsMetresInOurReaderAndInOpenCv) {
   testing::TempDir dir;
   const std::string path = dir / "d.exr";
   const cv::Mat d = Ramp();
-  WriteDepthExr(path, d);
+  // The hash of the bytes encoded in memory is the written file's, and the file is what OpenEXR
+  // writes straight to disk (the same header and pixels through its own file stream).
+  const std::string sha = WriteDepthExr(path, d);
+  EXPECT_EQ(sha, Sha256File(path));
+  {
+    Imf::Header h(d.cols, d.rows);
+    h.compression() = Imf::ZIP_COMPRESSION;
+    h.channels().insert("Y", Imf::Channel(Imf::FLOAT));
+    h.insert("units", Imf::StringAttribute("m"));
+    h.insert("frame", Imf::StringAttribute("depth along the colour camera's optical axis, registered to the "
+                                           "colour image; 0 = invalid"));
+    Imf::OutputFile f((dir / "direct.exr").c_str(), h);
+    Imf::FrameBuffer fb;
+    fb.insert("Y",
+              Imf::Slice(Imf::FLOAT, const_cast<char*>(reinterpret_cast<const char*>(d.ptr<float>())), 4, 4 * d.cols));
+    f.setFrameBuffer(fb);
+    f.writePixels(d.rows);
+  }
+  EXPECT_EQ(sha, Sha256File(dir / "direct.exr"));
   EXPECT_TRUE(SameBits(ReadDepthExr(path), d));
   const cv::Mat cv_read = cv::imread(path, cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(cv_read.empty()) << "OpenCV built without OpenEXR?";

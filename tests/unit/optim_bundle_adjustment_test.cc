@@ -147,6 +147,37 @@ TEST(OptimBundleAdjustment, ResultDoesNotDependOnThreadCount) {
   EXPECT_LT(MeanTranslationError(a.world_from_cam, s.gt), 0.2 * MeanTranslationError(init, s.gt));
 }
 
+TEST(OptimBundleAdjustment, StructureFirstSolvesEachLandmarkAtTheHeldPoses) {
+  // Exact poses and pixels, noisy depths: the landmarks start off the truth (mean back-projected
+  // depth); solved alone against the reprojection residuals at the held poses they reach it.
+  const Scene s = MakeScene(10, 400, 0.0, 5);
+  BundleAdjustmentOptions o;
+  o.structure_first = true;
+  o.use_depth_residual = false;
+  o.max_iterations = 1;  // the joint solve: not what is tested here
+  const BundleAdjustmentResult a = RunBundleAdjustment(s.K, s.gt, s.frames, s.matches, o);
+  std::printf("reprojection RMSE %.6f px at the initial landmarks, %.3g px after the structure solve\n%s\n",
+              a.reprojection_rmse_before_px, a.reprojection_rmse_fixed_poses_px, a.brief_report.c_str());
+  EXPECT_GT(a.num_landmarks, 200);
+  EXPECT_GT(a.reprojection_rmse_before_px, 0.05);
+  EXPECT_LT(a.reprojection_rmse_fixed_poses_px, 1e-6);
+  EXPECT_LT(a.observation_cost_fixed_poses, 1e-10 * a.initial_cost);
+  // With the depth residual and poses off the truth: one landmark per OpenMP iteration, so any
+  // thread count gives the same bits.
+  o.use_depth_residual = true;
+  o.max_iterations = 5;
+  const std::vector<Rigid3d> init = Perturb(s.gt, 0.02, 0.01, 6);
+  omp_set_num_threads(1);
+  const BundleAdjustmentResult b1 = RunBundleAdjustment(s.K, init, s.frames, s.matches, o);
+  omp_set_num_threads(2);
+  const BundleAdjustmentResult b2 = RunBundleAdjustment(s.K, init, s.frames, s.matches, o);
+  EXPECT_LT(b1.observation_cost_fixed_poses, b1.initial_cost);
+  EXPECT_EQ(b1.observation_cost_fixed_poses, b2.observation_cost_fixed_poses);
+  ASSERT_EQ(b1.landmarks_world.size(), b2.landmarks_world.size());
+  for (size_t l = 0; l < b1.landmarks_world.size(); ++l)
+    ASSERT_EQ(0, std::memcmp(b1.landmarks_world[l].data(), b2.landmarks_world[l].data(), 3 * sizeof(double))) << l;
+}
+
 bool SamePoses(const std::vector<Rigid3d>& a, const std::vector<Rigid3d>& b) {
   if (a.size() != b.size()) return false;
   for (size_t k = 0; k < a.size(); ++k)
