@@ -89,7 +89,7 @@ stages:
     undistort: auto                           # string, one of auto|on|off; undistort colour and depth: auto (when the camera has distortion), on, off
     association_max_dt_s: 0.02                # number, s, > 0; TUM rgb/depth and ground-truth association tolerance
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
-    png_compression: 1                        # integer, in [0, 9]; zlib level 0..9 of the colour PNGs
+    png_compression: 1                        # integer, in [0, 9]; deflate level 0..9 of the colour PNGs (0 = stored)
   cache_features:                           # per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached
     detector:                                 # 2-D feature detector and descriptor
       type: surf                              # string, one of surf|orb|sift|akaze; detector: surf (ours), orb, sift, akaze
@@ -378,7 +378,7 @@ stages:
       depth_sigma_min_m: 0.01                 # number, m, > 0; floor of the depth sigma
       use_depth_residual: true                # boolean; add the depth residual where depth is valid
       huber_scale: 1.0                        # number, >= 0; Huber scale in sigma units (0 = least squares)
-      min_track_length: 2                     # integer, frames, >= 2; shorter tracks are dropped
+      min_track_length: 3                     # integer, frames, >= 2; shorter tracks are dropped
       conflict_policy: drop                   # string, one of drop|prune; track with two keypoints in one frame
       min_depth_m: 0.05                       # number, m, > 0; observations nearer than this are dropped
       structure_first: true                   # boolean; solve the landmarks at the initial poses first, then everything
@@ -388,7 +388,7 @@ stages:
       num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
       allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)
       linear_solver: sparse_schur             # string, one of sparse_schur|iterative_schur|dense_schur|sparse_normal_cholesky; Ceres linear solver
-      function_tolerance: 1e-08               # number, > 0; Ceres relative cost-change tolerance
+      function_tolerance: 0.00001             # number, > 0; Ceres relative cost-change tolerance
       gradient_tolerance: 1e-12               # number, > 0; Ceres gradient tolerance
       parameter_tolerance: 1e-10              # number, > 0; Ceres relative step tolerance
     evaluation:                               # ATE/RPE against the reference poses (TUM protocol)

@@ -122,15 +122,16 @@ inline int64_t FastFloor(float x) {
   return (static_cast<float>(i) > x) ? i - 1 : i;
 }
 
-// Four floats processed together (GCC/Clang vector extension: one SSE register).
-constexpr int kLanes = 4;
+// Eight floats processed together (GCC/Clang vector extension: one AVX register with the
+// project's x86-64-v3, two SSE registers on the baseline; the sums are the same either way).
+constexpr int kLanes = 8;
 typedef float Lanes __attribute__((vector_size(kLanes * sizeof(float))));
 inline Lanes Load(const float* p) {
   Lanes v;
   std::memcpy(&v, p, sizeof(v));
   return v;
 }
-inline Lanes Splat(float x) { return Lanes{x, x, x, x}; }
+inline Lanes Splat(float x) { return Lanes{x, x, x, x, x, x, x, x}; }
 
 inline int ShardOf(uint64_t hash) { return static_cast<int>(hash >> (64 - kShardBits)); }
 

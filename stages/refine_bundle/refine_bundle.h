@@ -83,6 +83,12 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   o.depth_sigma_min_m = 0.01;
   o.huber_scale = 1.0;
   o.structure_first = true;  // the refinement check compares against landmarks fitted at the graph's poses
+  // Speed (issue 23; before/after in benchmarks/runtime/results/2026-12-18-rpy-rate.md): two-view
+  // tracks are half the landmarks but constrain little beyond the pose priors of the same pairs;
+  // the joint solve stops once an iteration lowers the cost by less than 1e-5 of it, as the last
+  // iterations move the poses far less than their error.
+  o.min_track_length = 3;
+  o.function_tolerance = 1e-5;
   // Windows keep the cost linear in the session; sessions up to 300 frames (fr1/rpy's 200, the
   // default job's) are still adjusted as a whole.
   o.window_frames = 200;
