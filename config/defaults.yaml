@@ -58,8 +58,10 @@ sessions:                                     # list, one entry per recorded ses
       max_depth_m: 10.0                       # number, m, in [0.1, 13]; depth beyond is invalid (<= 13: 16-bit PNG at scale 5000)
       depth_delay_max_s: 0.0                  # number, s, >= 0; depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)
       rolling_shutter_readout_s: 0.0          # number, s, >= 0; rolling-shutter readout of both images, top to bottom row (0 = global shutter)
+      colour_from_depth: []                   # list of numbers, deg, m; unregistered RGB-D: the colour camera from the depth camera [rx, ry, rz deg, tx, ty, tz m]; the trajectory and camera are the depth's (empty = registered)
+      colour_focal_px: 0.0                    # number, px, >= 0; unregistered RGB-D: the colour camera's focal length (0 = camera's)
 stages:
-  calibrate_extrinsics:                     # camera_lidar rig -> camera_from_lidar extrinsic (edges or Dahinden's paper method)
+  calibrate_extrinsics:                     # camera_lidar rig -> camera_from_lidar; unregistered RGB-D -> colour_from_depth (edges or paper)
     method: edges                             # string, one of edges|paper; edges (multi-frame edge alignment, Ceres) or paper (Dahinden: 2-D ICP, DLT, RANSAC PnP)
     blur_sigma_px: 1.5                        # number, px, >= 0; Gaussian blur of the image before Canny
     canny_high_quantile: 0.9                  # number, in [0.5, 0.999]; Canny high threshold as a quantile of the gradient magnitude
@@ -82,6 +84,12 @@ stages:
     icp_max_distance_px: 60.0                 # number, px, > 0; paper: first ICP match gate
     ransac_reprojection_px: 5.0               # number, px, > 0; paper: PnP RANSAC inlier threshold
     ransac_iterations: 2000                   # integer, iterations, >= 1; paper: PnP RANSAC iterations
+    focal: auto                               # string, one of auto|fixed|estimated; edges: auto (estimated for RGB-D sessions, fixed for rigs), fixed or estimated: the camera's focal length (fx, fy scaled together) as a seventh parameter
+    depth_edge_jump_m: 0.05                   # number, m, > 0; RGB-D depth edges: minimum depth jump to a neighbour
+    depth_edge_jump_ratio: 0.05               # number, >= 0; RGB-D depth edges: minimum jump as a share of the depth
+    depth_min_m: 0.3                          # number, m, >= 0; RGB-D: depth points nearer to the colour camera are ignored
+    focal_search: 0.15                        # number, in [0, 0.5]; edges with the focal estimated: coarse search over +- this share (1% steps)
+    depth_frames: 10                          # integer, frames, >= 1; RGB-D: frames used, evenly spaced over the session's frames
   extract_frames:                           # recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses
     max_frames: 0                             # integer, frames, >= 0; stop after this many selected frames (0 = all)
     min_depth_m: 0.1                          # number, m, >= 0; depth below this is set invalid (0)

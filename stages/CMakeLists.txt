@@ -2,7 +2,7 @@
 # the stage framework. What each stage's code uses beyond the framework (no stage links another:
 # a stage that reads another's options includes its header-only stages/<stage>/<stage>_options.h):
 set(calibrate_extrinsics_DEPS   recon_calib recon_sources fmt::fmt opencv_imgcodecs)
-set(extract_frames_DEPS         recon_sources)
+set(extract_frames_DEPS         recon_sources recon_calib)
 set(cache_features_DEPS         recon_features)
 set(filter_correspondences_DEPS recon_correspondence recon_registration)  # align_pairs_options.h: its fallback
 set(align_pairs_DEPS            recon_registration recon_eval fmt::fmt recon_features)

@@ -23,17 +23,35 @@ void WriteJpeg(const std::string& path, const cv::Mat& img) {
   WriteFileAtomic(path, buf.data(), buf.size());
 }
 
+void EmitCamera(YAML::Emitter* e, const char* key, const Intrinsics& k) {
+  *e << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap;
+  *e << YAML::Key << "fx" << YAML::Value << k.fx << YAML::Key << "fy" << YAML::Value << k.fy;
+  *e << YAML::Key << "cx" << YAML::Value << k.cx << YAML::Key << "cy" << YAML::Value << k.cy;
+  *e << YAML::Key << "width" << YAML::Value << k.width << YAML::Key << "height" << YAML::Value << k.height;
+  *e << YAML::EndMap;
+}
+
 }  // namespace
 
-std::string CalibrationYaml(const CalibrationResult& r) {
+std::string CalibrationYaml(const CalibrationResult& r, const Intrinsics* depth_camera,
+                            const Intrinsics* colour_camera) {
   YAML::Emitter e;
   e.SetDoublePrecision(10);
   e << YAML::BeginMap;
   e << YAML::Key << "method" << YAML::Value << r.method;
   e << YAML::Key << "converged" << YAML::Value << r.converged;
   e << YAML::Key << "status" << YAML::Value << r.status;
-  EmitMatrix(&e, "camera_from_lidar", r.camera_from_lidar);
-  EmitMatrix(&e, "initial_camera_from_lidar", r.initial);
+  const bool rgbd = depth_camera != nullptr;
+  EmitMatrix(&e, rgbd ? "colour_from_depth" : "camera_from_lidar", r.camera_from_lidar);
+  EmitMatrix(&e, rgbd ? "initial_colour_from_depth" : "initial_camera_from_lidar", r.initial);
+  if (rgbd) {
+    EmitCamera(&e, "colour_camera", *colour_camera);
+    EmitCamera(&e, "depth_camera", *depth_camera);
+  }
+  if (r.focal_estimated) {
+    e << YAML::Key << "focal_scale" << YAML::Value << r.focal_scale;
+    e << YAML::Key << "focal_scale_stddev" << YAML::Value << r.focal_scale_stddev;
+  }
   e << YAML::Key << "stddev" << YAML::Value << YAML::BeginMap;
   e << YAML::Key << "rotation_deg" << YAML::Value << YAML::Flow << YAML::BeginSeq << r.stddev[0] << r.stddev[1]
     << r.stddev[2] << YAML::EndSeq;
@@ -80,6 +98,22 @@ void WriteCalibrationArtifacts(const std::string& dir, const CalibrationResult& 
     if (i < r.frames.size()) WriteJpeg(JoinPath(dir, "matches_" + f.name + ".jpg"), DrawMatches(f, r.frames[i]));
   }
   WriteFileAtomic(JoinPath(dir, "extrinsics.yaml"), CalibrationYaml(r));
+}
+
+void WriteDepthCalibrationArtifacts(const std::string& dir, const CalibrationResult& r,
+                                    const std::vector<CalibrationFrame>& frames, const Intrinsics& depth_camera) {
+  MakeDirs(dir);
+  for (const CalibrationFrame& f : frames) {
+    cv::Mat a = DrawEdgeAlignment(f, r.initial), b = DrawEdgeAlignment(f, r.camera_from_lidar, r.focal_scale), both;
+    cv::putText(a, "initial", {10, 30}, cv::FONT_HERSHEY_SIMPLEX, 1.0, {255, 255, 255}, 2);
+    cv::putText(b, "estimated (" + r.method + ")", {10, 30}, cv::FONT_HERSHEY_SIMPLEX, 1.0, {255, 255, 255}, 2);
+    cv::hconcat(a, b, both);
+    WriteJpeg(JoinPath(dir, "edges_" + f.name + ".jpg"), both);
+  }
+  Intrinsics colour = frames.empty() ? depth_camera : frames.front().camera;
+  colour.fx *= r.focal_scale;
+  colour.fy *= r.focal_scale;
+  WriteFileAtomic(JoinPath(dir, "extrinsics.yaml"), CalibrationYaml(r, &depth_camera, &colour));
 }
 
 }  // namespace recon

@@ -42,11 +42,17 @@ Eigen::Matrix4d Compose(const Eigen::Matrix4d& T0, const double* aa, const doubl
 }
 
 // Edge distance of a laser point under T (nearest pixel), capped; false when not in front / not in the image.
+Intrinsics ScaledCamera(Intrinsics k, double focal_scale) {
+  k.fx *= focal_scale;
+  k.fy *= focal_scale;
+  return k;
+}
+
 bool DistanceAt(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Eigen::Vector3d& p, double min_depth,
-                double* d, Eigen::Vector2d* uv = nullptr) {
+                double* d, Eigen::Vector2d* uv = nullptr, double focal_scale = 1) {
   const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>();
   if (q.z() < min_depth) return false;
-  const Eigen::Vector2d px = f.camera.Project(q);
+  const Eigen::Vector2d px = ScaledCamera(f.camera, focal_scale).Project(q);
   const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
   if (u < 0 || v < 0 || u >= f.distance_px.cols || v >= f.distance_px.rows) return false;
   *d = f.distance_px.at<float>(v, u);
@@ -57,20 +63,21 @@ bool DistanceAt(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Eigen
 // Mean capped edge distance over the frame's laser edges; points out of view count as the cap when
 // they were in view at T_ref (so a transform cannot win by pushing points out of the image).
 double FrameScore(const CalibrationFrame& f, const std::vector<int>& used, const Eigen::Matrix4d& T, double cap,
-                  double min_depth) {
+                  double min_depth, double focal_scale = 1) {
   double sum = 0;
   for (int i : used) {
     double d = 0;
-    sum += DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d) ? std::min(d, cap) : cap;
+    sum += DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d, nullptr, focal_scale) ? std::min(d, cap) : cap;
   }
   return used.empty() ? cap : sum / static_cast<double>(used.size());
 }
 
-std::vector<int> InView(const CalibrationFrame& f, const Eigen::Matrix4d& T, double min_depth) {
+std::vector<int> InView(const CalibrationFrame& f, const Eigen::Matrix4d& T, double min_depth, double focal_scale = 1) {
   std::vector<int> used;
   for (size_t i = 0; i < f.laser_edges.size(); ++i) {
     double d = 0;
-    if (DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d)) used.push_back(static_cast<int>(i));
+    if (DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d, nullptr, focal_scale))
+      used.push_back(static_cast<int>(i));
   }
   return used;
 }
@@ -80,7 +87,7 @@ using Interp = ceres::BiCubicInterpolator<ceres::Grid2D<float, 1>>;
 struct EdgeResidual {
   EdgeResidual(const Eigen::Vector3d& rotated, const Intrinsics& K, const Interp* dt, double cap)
       : p(rotated), K(K), dt(dt), cap(cap) {}
-  template <typename T> bool operator()(const T* aa, const T* t, T* r) const {
+  template <typename T> bool operator()(const T* aa, const T* t, const T* focal_scale, T* r) const {
     const T x[3] = {T(p.x()), T(p.y()), T(p.z())};
     T q[3];
     ceres::AngleAxisRotatePoint(aa, x, q);
@@ -89,7 +96,7 @@ struct EdgeResidual {
       r[0] = T(cap);
       return true;
     }
-    const T u = K.fx * q[0] / q[2] + K.cx, v = K.fy * q[1] / q[2] + K.cy;
+    const T u = focal_scale[0] * K.fx * q[0] / q[2] + K.cx, v = focal_scale[0] * K.fy * q[1] / q[2] + K.cy;
     if (u < T(0) || v < T(0) || u > T(K.width - 1) || v > T(K.height - 1)) {
       r[0] = T(cap);
       return true;
@@ -112,18 +119,20 @@ struct TranslationPrior {
   }
 };
 
-// One Ceres solve at one scale over the given frames; returns the Hessian J^T J (6x6, aa then t) and the
-// residual count / sum of squares through the out-parameters.
+// One Ceres solve at one scale over the given frames; returns the Hessian J^T J (7x7: aa, t, focal scale;
+// the focal row and column are zero unless *focal_scale is estimated) and the residual count / sum of
+// squares through the out-parameters. focal_scale: in/out, estimated when estimate_focal.
 Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const std::vector<int>& which,
                            const Eigen::Matrix4d& T0, double scale, const ExtrinsicCalibrationOptions& o,
-                           bool fix_translation, const Eigen::Vector3d& t_prior, Eigen::Matrix<double, 6, 6>* H,
-                           int* count, double* sum_sq) {
+                           bool fix_translation, const Eigen::Vector3d& t_prior, Eigen::Matrix<double, 7, 7>* H,
+                           int* count, double* sum_sq, double* focal_scale, bool estimate_focal) {
   const double cap = 3 * scale;
   std::vector<cv::Mat> capped(frames.size());
   std::vector<std::unique_ptr<ceres::Grid2D<float, 1>>> grids(frames.size());
   std::vector<std::unique_ptr<Interp>> interps(frames.size());
   double aa[3] = {0, 0, 0};
   double t[3] = {T0(0, 3), T0(1, 3), T0(2, 3)};
+  double fs[1] = {*focal_scale};
   ceres::Problem::Options po;
   po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
   ceres::Problem problem(po);
@@ -135,23 +144,24 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
     grids[fi] =
         std::make_unique<ceres::Grid2D<float, 1>>(capped[fi].ptr<float>(), 0, capped[fi].rows, 0, capped[fi].cols);
     interps[fi] = std::make_unique<Interp>(*grids[fi]);
-    for (int i : InView(f, T0, o.min_depth_m)) {
+    for (int i : InView(f, T0, o.min_depth_m, *focal_scale)) {
       const Eigen::Vector3d rp = T0.topLeftCorner<3, 3>() * f.laser_edges[i].point;
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 3, 3>(
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 3, 3, 1>(
                                    new EdgeResidual(rp, f.camera, interps[fi].get(), cap)),
-                               &loss, aa, t);
+                               &loss, aa, t, fs);
       ++n;
     }
   }
   *count = n;
   if (fix_translation && n > 0) problem.SetParameterBlockConstant(t);
+  if (!estimate_focal && n > 0) problem.SetParameterBlockConstant(fs);
   if (!fix_translation && o.translation_prior_m > 0 && n > 0) {
     const double w = std::sqrt(static_cast<double>(n)) / o.translation_prior_m;
     const Eigen::Vector3d t_start = t_prior;
     problem.AddResidualBlock(new ceres::AutoDiffCostFunction<TranslationPrior, 3, 3>(new TranslationPrior{t_start, w}),
                              nullptr, t);
   }
-  if (n < 6) {
+  if (n < 7) {
     H->setZero();
     *sum_sq = 0;
     return T0;
@@ -167,29 +177,32 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
   ceres::CRSMatrix J;
   std::vector<double> res;
   double cost = 0;
-  problem.Evaluate(ceres::Problem::EvaluateOptions(), &cost, &res, nullptr, &J);
-  Eigen::MatrixXd Jd = Eigen::MatrixXd::Zero(J.num_rows, J.num_cols);
+  ceres::Problem::EvaluateOptions eo;
+  eo.parameter_blocks = {aa, t};
+  if (estimate_focal) eo.parameter_blocks.push_back(fs);
+  problem.Evaluate(eo, &cost, &res, nullptr, &J);
+  Eigen::MatrixXd Jd = Eigen::MatrixXd::Zero(J.num_rows, 7);
   for (int r = 0; r < J.num_rows; ++r)
     for (int k = J.rows[r]; k < J.rows[r + 1]; ++k) Jd(r, J.cols[k]) = J.values[k];
   *H = Jd.transpose() * Jd;
   *sum_sq = 2 * cost;
+  *focal_scale = fs[0];
   return Compose(T0, aa, t);
 }
 
 void FillFrameResiduals(const CalibrationFrame& f, const Eigen::Matrix4d& initial, const Eigen::Matrix4d& T,
-                        double fine, const ExtrinsicCalibrationOptions& o, CalibrationFrameResult* r) {
+                        double fine, const ExtrinsicCalibrationOptions& o, CalibrationFrameResult* r,
+                        double focal_scale = 1) {
   r->name = f.name;
   const std::vector<int> used0 = InView(f, initial, o.min_depth_m);
   r->initial_mean_distance_px = FrameScore(f, used0, initial, 3 * fine, o.min_depth_m);
-  const std::vector<int> used = InView(f, T, o.min_depth_m);
+  const std::vector<int> used = InView(f, T, o.min_depth_m, focal_scale);
   r->laser_edges_in_view = static_cast<int>(used.size());
-  r->final_mean_distance_px = FrameScore(f, used, T, 3 * fine, o.min_depth_m);
+  r->final_mean_distance_px = FrameScore(f, used, T, 3 * fine, o.min_depth_m, focal_scale);
   int inl = 0;
-  cv::Mat src = 255 - f.edges, dist, labels;
   for (int i : used) {
     double d = 0;
-    Eigen::Vector2d uv;
-    if (DistanceAt(f, T, f.laser_edges[i].point, o.min_depth_m, &d, &uv) && d <= fine) ++inl;
+    if (DistanceAt(f, T, f.laser_edges[i].point, o.min_depth_m, &d, nullptr, focal_scale) && d <= fine) ++inl;
   }
   r->inlier_share = used.empty() ? 0 : static_cast<double>(inl) / static_cast<double>(used.size());
 }
@@ -218,11 +231,12 @@ struct NearestEdge {
 };
 
 void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const ExtrinsicCalibrationOptions& o, double gate,
-                CalibrationFrameResult* r) {
+                CalibrationFrameResult* r, double focal_scale = 1) {
   const NearestEdge ne(f.edges);
-  for (int i : InView(f, T, o.min_depth_m)) {
+  const Intrinsics K = ScaledCamera(f.camera, focal_scale);
+  for (int i : InView(f, T, o.min_depth_m, focal_scale)) {
     const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>();
-    const Eigen::Vector2d uv = f.camera.Project(q);
+    const Eigen::Vector2d uv = K.Project(q);
     Eigen::Vector2d e;
     if (ne.Find(uv, &e) && (e - uv).norm() <= gate) r->matches.emplace_back(uv, e);
   }
@@ -232,6 +246,10 @@ void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Extri
 
 void ExtrinsicCalibrationOptions::Check(const std::string& prefix) const {
   if (method != "edges" && method != "paper") throw ConfigError("must be edges or paper", prefix + "method");
+  if (focal != "auto" && focal != "fixed" && focal != "estimated")
+    throw ConfigError("must be auto, fixed or estimated", prefix + "focal");
+  if (method == "paper" && focal == "estimated")
+    throw ConfigError("the paper method keeps the focal length (use focal: fixed or method: edges)", prefix + "focal");
   if (scales_px.empty()) throw ConfigError("needs at least one scale", prefix + "scales_px");
   for (double s : scales_px)
     if (!(s > 0)) throw ConfigError("scales must be > 0 px", prefix + "scales_px");
@@ -258,10 +276,12 @@ Eigen::Matrix4d PerturbExtrinsic(const Eigen::Matrix4d& T, double roll_deg, doub
   return T * d;
 }
 
-CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
-                                         const LaserScan& scan, const LaserImageOptions& laser,
-                                         const ExtrinsicCalibrationOptions& o) {
-  CalibrationFrame f;
+namespace {
+
+// The image half of a frame: undistorted grey image, Canny edges, their distance transform, gradient angles.
+void PrepareImage(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                  const ExtrinsicCalibrationOptions& o, CalibrationFrame* out) {
+  CalibrationFrame& f = *out;
   f.name = name;
   cv::Mat grey;
   if (image.channels() == 3)
@@ -312,15 +332,22 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
     const double median = std::max(1.0, Quantile(all, 0.5));
     f.distance_px = f.distance_px / cv::max(local, 1.0) * median;
   }
+}
 
-  const RangeImage ri = BuildRangeImage(scan, laser, name);
+// Depth-discontinuity edge points of an organised grid of sensor points (range_m, valid, points as in
+// RangeImage); keep_points also lists every valid point (for the projection pictures).
+void AddRangeEdges(const RangeImage& ri, double jump_m, double along_ratio, double across_ratio, bool keep_points,
+                   CalibrationFrame* out) {
+  CalibrationFrame& f = *out;
   for (int r = 0; r < ri.rows(); ++r) {
     for (int c = 0; c < ri.cols(); ++c) {
       if (!ri.valid.at<uint8_t>(r, c)) continue;
       const float range = ri.range_m.at<float>(r, c);
       const cv::Vec3f p = ri.points.at<cv::Vec3f>(r, c);
-      f.laser_points.emplace_back(p[0], p[1], p[2]);
-      f.laser_range.push_back(range);
+      if (keep_points) {
+        f.laser_points.emplace_back(p[0], p[1], p[2]);
+        f.laser_range.push_back(range);
+      }
       // Along a scan line any jump counts; across lines only a larger one (edge_jump_ratio_across_lines):
       // on a multi-beam sensor neighbouring rings hit the ground metres apart.
       double best = 0;
@@ -328,11 +355,11 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
       const int nbr[4][2] = {{r, c - 1}, {r, c + 1}, {r - 1, c}, {r + 1, c}};
       for (int k = 0; k < 4; ++k) {
         const int nr = nbr[k][0], nc = nbr[k][1];
-        if (k >= 2 && o.edge_jump_ratio_across_lines <= 0) break;
+        if (k >= 2 && across_ratio <= 0) break;
         if (nr < 0 || nc < 0 || nr >= ri.rows() || nc >= ri.cols() || !ri.valid.at<uint8_t>(nr, nc)) continue;
-        const double ratio = k < 2 ? o.edge_jump_ratio : o.edge_jump_ratio_across_lines;
+        const double ratio = k < 2 ? along_ratio : across_ratio;
         const double jump = ri.range_m.at<float>(nr, nc) - range;
-        if (jump >= std::max(o.edge_jump_m, ratio * range) && jump > best) {
+        if (jump >= std::max(jump_m, ratio * range) && jump > best) {
           best = jump;
           best_r = nr;
           best_c = nc;
@@ -348,6 +375,50 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
       }
     }
   }
+}
+
+}  // namespace
+
+ExtrinsicCalibrationOptions DepthSensorOptions(const ExtrinsicCalibrationOptions& o) {
+  ExtrinsicCalibrationOptions d = o;
+  d.min_depth_m = o.depth_min_m;
+  if (d.focal == "auto") d.focal = o.method == "edges" ? "estimated" : "fixed";
+  return d;
+}
+
+CalibrationFrame PrepareDepthCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                                              const cv::Mat& depth_m, const Intrinsics& depth_camera,
+                                              const ExtrinsicCalibrationOptions& o) {
+  CalibrationFrame f;
+  PrepareImage(name, image, camera, o, &f);
+  if (depth_m.type() != CV_32FC1) throw InputError(name, "depth must be CV_32FC1 metres");
+  // The depth image as an organised grid of depth-camera points; the jump is measured in depth (z), which for
+  // neighbouring pixels differs from the range by a factor that cancels in the ratio test.
+  RangeImage ri;
+  ri.layout = "depth";
+  ri.range_m = cv::Mat::zeros(depth_m.size(), CV_32FC1);
+  ri.valid = cv::Mat::zeros(depth_m.size(), CV_8UC1);
+  ri.points = cv::Mat::zeros(depth_m.size(), CV_32FC3);
+  for (int v = 0; v < depth_m.rows; ++v)
+    for (int u = 0; u < depth_m.cols; ++u) {
+      const float z = depth_m.at<float>(v, u);
+      if (!(z > 0) || !std::isfinite(z)) continue;
+      const Eigen::Vector3d p = depth_camera.Backproject(u, v, z);
+      ri.range_m.at<float>(v, u) = z;
+      ri.valid.at<uint8_t>(v, u) = 255;
+      ri.points.at<cv::Vec3f>(v, u) = cv::Vec3f(static_cast<float>(p.x()), static_cast<float>(p.y()), z);
+    }
+  AddRangeEdges(ri, o.depth_edge_jump_m, o.depth_edge_jump_ratio, o.depth_edge_jump_ratio, false, &f);
+  return f;
+}
+
+CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                                         const LaserScan& scan, const LaserImageOptions& laser,
+                                         const ExtrinsicCalibrationOptions& o) {
+  CalibrationFrame f;
+  PrepareImage(name, image, camera, o, &f);
+  const RangeImage ri = BuildRangeImage(scan, laser, name);
+  AddRangeEdges(ri, o.edge_jump_m, o.edge_jump_ratio, o.edge_jump_ratio_across_lines, true, &f);
   if (o.method == "paper") {
     const cv::Mat ba = BearingAngleToU8(BearingAngleImage(ri.points, ri.valid));
     std::vector<cv::Point2f> corners;
@@ -376,12 +447,32 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   Eigen::Matrix4d T = initial;
   std::vector<int> all(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) all[i] = static_cast<int>(i);
+  const bool estimate_focal = o.focal == "estimated";
+  res.focal_estimated = estimate_focal;
+  double focal_scale = 1;
 
-  // Coarse rotation grid about the laser origin (translation kept), scored on the points in view at the start.
+  // Coarse focal search (1% steps, the start's pose), then a coarse rotation grid about the laser origin
+  // (translation kept), scored on the points in view at the start.
+  const double coarse_cap = 3 * o.scales_px.front();
+  std::vector<std::vector<int>> used0(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) used0[i] = InView(frames[i], initial, o.min_depth_m);
+  if (estimate_focal && o.focal_search > 0) {
+    double best = 1e300;
+    const int m = static_cast<int>(std::lround(o.focal_search * 100));
+    for (int k = -m; k <= m; ++k) {
+      const double fsk = 1 + 0.01 * k;
+      double sc = 0;
+      for (size_t i = 0; i < frames.size(); ++i)
+        sc += FrameScore(frames[i], used0[i], initial, coarse_cap, o.min_depth_m, fsk);
+      if (sc < best - 1e-12) {
+        best = sc;
+        focal_scale = fsk;
+      }
+    }
+  }
   if (o.coarse_range_deg > 0) {
-    const double cap = 3 * o.scales_px.front();
-    std::vector<std::vector<int>> used(frames.size());
-    for (size_t i = 0; i < frames.size(); ++i) used[i] = InView(frames[i], initial, o.min_depth_m);
+    const double cap = coarse_cap;
+    const std::vector<std::vector<int>>& used = used0;
     const int n = static_cast<int>(std::floor(o.coarse_range_deg / o.coarse_step_deg + 1e-9));
     for (double step : {o.coarse_step_deg, o.coarse_step_deg / 4}) {
       const Eigen::Matrix4d centre = T;
@@ -395,7 +486,8 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
             const double t[3] = {centre(0, 3), centre(1, 3), centre(2, 3)};
             const Eigen::Matrix4d Tc = Compose(centre, aa, t);
             double s = 0;
-            for (size_t i = 0; i < frames.size(); ++i) s += FrameScore(frames[i], used[i], Tc, cap, o.min_depth_m);
+            for (size_t i = 0; i < frames.size(); ++i)
+              s += FrameScore(frames[i], used[i], Tc, cap, o.min_depth_m, focal_scale);
             // Strict improvement: on ties the first grid point in loop order wins (deterministic).
             if (s < best - 1e-12) {
               best = s;
@@ -406,14 +498,15 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
     }
   }
 
-  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 7, 7> H7 = Eigen::Matrix<double, 7, 7>::Zero();
   int count = 0;
   double sum_sq = 0;
   const Eigen::Vector3d t_start = initial.topRightCorner<3, 1>();
   for (size_t k = 0; k < o.scales_px.size(); ++k)
-    T = SolveScale(frames, all, T, o.scales_px[k], o, static_cast<int>(k) < o.rotation_only_scales, t_start, &H, &count,
-                   &sum_sq);
+    T = SolveScale(frames, all, T, o.scales_px[k], o, static_cast<int>(k) < o.rotation_only_scales, t_start, &H7,
+                   &count, &sum_sq, &focal_scale, estimate_focal);
   res.camera_from_lidar = T;
+  res.focal_scale = focal_scale;
   res.residuals = count;
   res.rms_residual_px = count > 0 ? std::sqrt(sum_sq / count) : 0;
   if (count < 12) {
@@ -425,21 +518,26 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   res.converged = true;
   res.status = "ok";
 
-  // Uncertainty: covariance = s^2 H^-1 (pseudo-inverse for rank-deficient H).
-  const double s2 = sum_sq / std::max(1, count - 6);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(H);
-  Eigen::Matrix<double, 6, 6> Hinv = Eigen::Matrix<double, 6, 6>::Zero();
+  // Uncertainty: covariance = s^2 H^-1 (pseudo-inverse for rank-deficient H; the focal scale, when estimated,
+  // is the seventh parameter).
+  const int np = estimate_focal ? 7 : 6;
+  const Eigen::MatrixXd Hn = H7.topLeftCorner(np, np);
+  const double s2 = sum_sq / std::max(1, count - np);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(Hn);
+  Eigen::MatrixXd Hinv = Eigen::MatrixXd::Zero(np, np);
   const double lmax = std::max(1e-300, es.eigenvalues().maxCoeff());
-  for (int k = 0; k < 6; ++k)
+  for (int k = 0; k < np; ++k)
     if (es.eigenvalues()(k) > 1e-12 * lmax)
       Hinv += es.eigenvectors().col(k) * es.eigenvectors().col(k).transpose() / es.eigenvalues()(k);
-  const Eigen::Matrix<double, 6, 6> cov = s2 * Hinv;
+  const Eigen::MatrixXd cov = s2 * Hinv;
   for (int k = 0; k < 6; ++k) res.stddev[k] = std::sqrt(std::max(0.0, cov(k, k))) / (k < 3 ? kDeg : 1.0);
+  if (estimate_focal) res.focal_scale_stddev = std::sqrt(std::max(0.0, cov(6, 6)));
+  const Eigen::Matrix<double, 6, 6> H = H7.topLeftCorner<6, 6>();
 
   // Unconstrained directions: rotations scaled by the median edge depth so both halves are in metres.
   std::vector<float> depths;
   for (const auto& f : frames)
-    for (int i : InView(f, T, o.min_depth_m))
+    for (int i : InView(f, T, o.min_depth_m, focal_scale))
       depths.push_back(
           static_cast<float>((T.topLeftCorner<3, 3>() * f.laser_edges[i].point + T.topRightCorner<3, 1>()).z()));
   const double D = std::max(0.1, Quantile(depths, 0.5));
@@ -464,16 +562,17 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   const double fine = o.scales_px.back();
   for (size_t i = 0; i < frames.size(); ++i) {
     CalibrationFrameResult fr;
-    FillFrameResiduals(frames[i], initial, T, fine, o, &fr);
+    FillFrameResiduals(frames[i], initial, T, fine, o, &fr, focal_scale);
     if (frames.size() > 1) {
-      Eigen::Matrix<double, 6, 6> Hi;
+      Eigen::Matrix<double, 7, 7> Hi;
       int ci = 0;
-      double si = 0;
-      const Eigen::Matrix4d Ti = SolveScale(frames, {static_cast<int>(i)}, T, fine, o, false, t_start, &Hi, &ci, &si);
+      double si = 0, fsi = focal_scale;
+      const Eigen::Matrix4d Ti =
+          SolveScale(frames, {static_cast<int>(i)}, T, fine, o, false, t_start, &Hi, &ci, &si, &fsi, false);
       fr.alone_rotation_deg = RotationErrorDeg(Ti, T);
       fr.alone_translation_m = TranslationErrorM(Ti, T);
     }
-    AddMatches(frames[i], T, o, fine, &fr);
+    AddMatches(frames[i], T, o, fine, &fr, focal_scale);
     res.frames.push_back(std::move(fr));
   }
   return res;
@@ -682,6 +781,27 @@ cv::Mat DrawMatches(const CalibrationFrame& f, const CalibrationFrameResult& r) 
     cv::line(out, pa, pb, cv::Scalar(0, 255, 255), 1);
     cv::circle(out, pa, 2, cv::Scalar(0, 255, 0), cv::FILLED);
     cv::circle(out, pb, 1, cv::Scalar(0, 0, 255), cv::FILLED);
+  }
+  return out;
+}
+
+}  // namespace recon
+
+namespace recon {
+
+cv::Mat DrawEdgeAlignment(const CalibrationFrame& f, const Eigen::Matrix4d& T, double focal_scale) {
+  cv::Mat out;
+  cv::cvtColor(f.grey, out, cv::COLOR_GRAY2BGR);
+  out *= 0.4;
+  out.setTo(cv::Scalar(150, 150, 150), f.edges);
+  const Intrinsics K = ScaledCamera(f.camera, focal_scale);
+  for (const LaserEdgePoint& e : f.laser_edges) {
+    const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * e.point + T.topRightCorner<3, 1>();
+    if (q.z() < 0.1) continue;
+    const Eigen::Vector2d uv = K.Project(q);
+    const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+    if (u < 0 || v < 0 || u >= out.cols || v >= out.rows) continue;
+    out.at<cv::Vec3b>(v, u) = cv::Vec3b(0, 255, 0);
   }
   return out;
 }

@@ -27,6 +27,11 @@
 //    |cos| of the angle between the image gradient at the match and the projected depth gradient);
 //    the registered 2-D/3-D pairs of all frames give the projection matrix by DLT and R, C from it;
 //    then RANSAC PnP (cv::solvePnPRansac, K known) over the same pairs gives the result.
+// RGB-D sessions whose depth is not registered to colour (7-Scenes): the depth camera plays the range
+// sensor (PrepareDepthCalibrationFrame): its depth discontinuities are the edge points, the transform is
+// colour_from_depth, and with focal: estimated (auto for RGB-D) the colour camera's focal length is a
+// seventh parameter (fx and fy scaled together; the principal point kept), since only the depth
+// camera's intrinsics are known there.
 // Deterministic: no random numbers except OpenCV's RANSAC, which seeds its own fixed generator.
 #pragma once
 
@@ -68,6 +73,13 @@ struct ExtrinsicCalibrationOptions {
   double icp_max_distance_px = 60;    // paper: first ICP gate, px (then 2.5 x the median match distance)
   double ransac_reprojection_px = 5;  // paper: PnP RANSAC inlier threshold, px
   int ransac_iterations = 2000;       // paper: PnP RANSAC iterations
+  // RGB-D sessions (the depth camera as the range sensor):
+  std::string focal = "auto";           // auto (estimated for RGB-D, fixed for rigs) | fixed | estimated (edges only)
+  double depth_edge_jump_m = 0.05;      // depth edges: minimum depth jump to a 4-neighbour, m
+  double depth_edge_jump_ratio = 0.05;  // ... or this share of the depth when larger
+  double depth_min_m = 0.3;             // RGB-D: points nearer to the colour camera are ignored, m
+  double focal_search = 0.15;           // RGB-D with the focal estimated: coarse search of +- this share, 1% steps
+  int depth_frames = 10;                // RGB-D: frames used, evenly spaced over the session's selected frames
   // Throws ConfigError naming "<prefix><field>".
   void Check(const std::string& prefix = "") const;
 };
@@ -104,7 +116,22 @@ template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
   v("icp_max_distance_px", o.icp_max_distance_px, "px", "paper: first ICP match gate", Positive());
   v("ransac_reprojection_px", o.ransac_reprojection_px, "px", "paper: PnP RANSAC inlier threshold", Positive());
   v("ransac_iterations", o.ransac_iterations, "iterations", "paper: PnP RANSAC iterations", Min(1));
+  v("focal", o.focal, "",
+    "edges: auto (estimated for RGB-D sessions, fixed for rigs), fixed or estimated: the camera's focal length "
+    "(fx, fy scaled together) as a seventh parameter",
+    OneOf({"auto", "fixed", "estimated"}));
+  v("depth_edge_jump_m", o.depth_edge_jump_m, "m", "RGB-D depth edges: minimum depth jump to a neighbour", Positive());
+  v("depth_edge_jump_ratio", o.depth_edge_jump_ratio, "", "RGB-D depth edges: minimum jump as a share of the depth",
+    Min(0));
+  v("depth_min_m", o.depth_min_m, "m", "RGB-D: depth points nearer to the colour camera are ignored", Min(0));
+  v("focal_search", o.focal_search, "", "edges with the focal estimated: coarse search over +- this share (1% steps)",
+    Range(0, 0.5));
+  v("depth_frames", o.depth_frames, "frames", "RGB-D: frames used, evenly spaced over the session's frames", Min(1));
 }
+
+// The options for an RGB-D session (the depth camera as the range sensor): min_depth_m from depth_min_m,
+// focal auto -> estimated.
+ExtrinsicCalibrationOptions DepthSensorOptions(const ExtrinsicCalibrationOptions& o);
 
 struct LaserEdgePoint {
   Eigen::Vector3d point;       // foreground point, laser frame, m
@@ -124,6 +151,14 @@ struct CalibrationFrame {
   std::vector<LaserEdgePoint> laser_edges;
   std::vector<Eigen::Vector3d> laser_corners;  // paper: Harris corners of the bearing-angle image, laser frame
 };
+
+// RGB-D: depth_m CV_32FC1 metres along the depth camera's axis (0 = invalid) of depth_camera (pinhole);
+// the edge points are the foreground pixels of 4-neighbour jumps above max(depth_edge_jump_m,
+// depth_edge_jump_ratio * z), placed halfway towards the background pixel at the foreground depth, in the
+// depth camera's frame. camera: the colour camera (its start; the image's size).
+CalibrationFrame PrepareDepthCalibrationFrame(const std::string& name, const cv::Mat& image, const Intrinsics& camera,
+                                              const cv::Mat& depth_m, const Intrinsics& depth_camera,
+                                              const ExtrinsicCalibrationOptions& o);
 
 // image: CV_8UC1 or CV_8UC3 (BGR) of camera.width x camera.height (a 0 size in camera is taken from the
 // image). laser: the range image layout of the scan (rings for multi-beam sensors).
@@ -156,6 +191,10 @@ struct CalibrationResult {
   // edges: eigenvalues of the normalised Hessian (rotations times the median edge depth) over the largest,
   // ascending; the warning compares the smallest with unconstrained_ratio.
   std::array<double, 6> constraint_ratios{0, 0, 0, 0, 0, 0};
+  // The camera's focal length over the frames' (1 unless focal is estimated) and its standard deviation.
+  bool focal_estimated = false;
+  double focal_scale = 1;
+  double focal_scale_stddev = 0;
 };
 
 CalibrationResult CalibrateExtrinsics(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
@@ -176,5 +215,7 @@ Eigen::Matrix4d PerturbExtrinsic(const Eigen::Matrix4d& T, double roll_deg, doub
 // and the matched edge features (laser edge points green, their nearest image edge red, a line between).
 cv::Mat DrawProjection(const CalibrationFrame& f, const Eigen::Matrix4d& camera_from_lidar);
 cv::Mat DrawMatches(const CalibrationFrame& f, const CalibrationFrameResult& r);
+// RGB-D: the image edges (grey) and the depth edge points projected with T and the focal scale (green).
+cv::Mat DrawEdgeAlignment(const CalibrationFrame& f, const Eigen::Matrix4d& T, double focal_scale = 1);
 
 }  // namespace recon

@@ -84,14 +84,25 @@ SourceType ParseSource(const YAML::Node& n, const YamlOptionReader& r, const std
   return it->second;
 }
 
-// `camera`: from_source, or the intrinsics {fx, fy, cx, cy, width, height, distortion}.
+// `camera`: from_source, or the intrinsics {fx, fy, cx, cy, width, height, distortion}; either may carry
+// depth_registration (a map with only that key keeps the camera from the source).
 CameraSpec ParseCamera(const YAML::Node& c, const std::string& key, const std::string& file) {
   CameraSpec camera;
   if (c.IsScalar() && c.Scalar() == "from_source") {
     camera.from_source = true;
   } else if (c.IsMap()) {
-    camera.from_source = false;
     YamlOptionReader cr(c, key + ".camera", file);
+    cr("depth_registration", camera.depth_registration, "",
+       "none (depth already in the colour camera) or estimated (registered with the calibrate_extrinsics stage's "
+       "colour_from_depth)",
+       OneOf({"none", "estimated"}));
+    bool any = false;
+    for (const char* k : {"fx", "fy", "cx", "cy", "width", "height", "distortion"}) any = any || c[k];
+    camera.from_source = !any;
+    if (camera.from_source) {
+      cr.Finish();
+      return camera;
+    }
     CameraFields f{&camera.intrinsics};
     Visit(cr, f);
     std::vector<double> dist;
@@ -440,8 +451,11 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
     *e << YAML::Key << "source" << YAML::Value << SourceName(s.source);
     *e << YAML::Key << "path" << YAML::Value << s.path;
     *e << YAML::Key << "optional" << YAML::Value << (s.optional ? "true" : "false");
-    if (s.camera.from_source) {
+    if (s.camera.from_source && s.camera.depth_registration == "none") {
       *e << YAML::Key << "camera" << YAML::Value << "from_source";
+    } else if (s.camera.from_source) {
+      *e << YAML::Key << "camera" << YAML::Value << YAML::BeginMap;
+      *e << YAML::Key << "depth_registration" << YAML::Value << s.camera.depth_registration << YAML::EndMap;
     } else {
       const Intrinsics& k = s.camera.intrinsics;
       *e << YAML::Key << "camera" << YAML::Value << YAML::BeginMap;

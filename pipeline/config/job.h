@@ -76,10 +76,13 @@ template <class V> void Visit(V& v, JobOptions& o) {
   v.Section("slurm", o.slurm, "cluster submission with recon run --executor slurm (no artifact depends on it)");
 }
 
-// Camera of a session: "from_source" (default) or explicit values.
+// Camera of a session: "from_source" (default) or explicit values. depth_registration says whether the
+// depth images are already in the colour camera ("none", the default) or must be registered into it with
+// the colour_from_depth extrinsic the calibrate_extrinsics stage estimates ("estimated"; 7-Scenes).
 struct CameraSpec {
   bool from_source = true;
   Intrinsics intrinsics;
+  std::string depth_registration = "none";  // none | estimated
 };
 
 // The sensor (core/sensor.h), per session: capture timing and keypoint point noise.

@@ -101,8 +101,8 @@ StageContext MakeStageContext(const JobSpec& job, const SessionSpec& s, StageId 
 std::string StageSkipReason(const JobSpec& job, const SessionSpec& s, StageId stage) {
   const bool rig = s.source == SourceType::kCameraLidar;
   if (stage == StageId::kCalibrateExtrinsics) {
-    if (rig || job.stages.count(Identity(stage).name)) return "";
-    return "not a camera_lidar session";
+    if (rig || s.camera.depth_registration == "estimated" || job.stages.count(Identity(stage).name)) return "";
+    return "not a camera_lidar session (nor camera.depth_registration: estimated)";
   }
   return rig ? "camera_lidar session: the stages after calibrate_extrinsics do not read rig sessions yet" : "";
 }

@@ -129,6 +129,8 @@ double SyntheticPresetDistanceM(const std::string& preset) {
 void SyntheticOptions::Check() const {
   CheckLimits(*this);  // preset, trajectory, camera, noise, ... against the field tables
   Require(depth_delay_max_s <= 0.5 / fps, "depth_delay_max_s", "in [0, 0.5 / fps] s", depth_delay_max_s);
+  Require(colour_from_depth.empty() || colour_from_depth.size() == 6, "colour_from_depth",
+          "empty or 6 values (rx ry rz deg, tx ty tz m)", static_cast<double>(colour_from_depth.size()));
   Require(num_frames <= 100000, "num_frames", "in [1, 100000]", num_frames);
   const Intrinsics& K = intrinsics;
   Require(K.width >= 16 && K.width <= 8192, "camera.width", "in [16, 8192] px", K.width);
@@ -380,10 +382,33 @@ void SyntheticSession::RenderAt(int index, double delay_s, cv::Mat* color_bgr8, 
   }
 }
 
+Eigen::Matrix4d SyntheticColourFromDepth(const SyntheticOptions& o) {
+  Eigen::Matrix4d T = Eigen::Matrix4d::Identity();
+  if (o.colour_from_depth.size() != 6) return T;
+  const double d = M_PI / 180.0;
+  const std::vector<double>& c = o.colour_from_depth;
+  T.topLeftCorner<3, 3>() =
+      (Eigen::AngleAxisd(c[2] * d, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(c[1] * d, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(c[0] * d, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
+  T.topRightCorner<3, 1>() = Eigen::Vector3d(c[3], c[4], c[5]);
+  return T;
+}
+
+void SyntheticSession::RenderColourCamera(int index, cv::Mat* color_bgr8) const {
+  Intrinsics K = opts_.intrinsics;
+  if (opts_.colour_focal_px > 0) K.fx = K.fy = opts_.colour_focal_px;
+  const Rigid3d world_from_colour =
+      Rigid3d::FromMatrix(trajectory_[size_t(index)].ToMatrix() * SyntheticColourFromDepth(opts_).inverse());
+  cv::Mat unused_depth;
+  scene_->Render(world_from_colour, K, color_bgr8, &unused_depth, opts_.max_depth_m);
+}
+
 void SyntheticSession::RenderFrame(int index, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const {
   RECON_CHECK(index >= 0 && index < opts_.num_frames);
   RenderAt(index, 0.0, color_bgr8, depth_m32f);
   const double delay_s = SyntheticDepthDelayS(opts_, index);
+  if (opts_.colour_from_depth.size() == 6) RenderColourCamera(index, color_bgr8);
   if (delay_s != 0.0) {  // the depth image from where the camera was at the depth's capture time
     cv::Mat unused_color;
     RenderAt(index, delay_s, &unused_color, depth_m32f);
@@ -434,6 +459,11 @@ std::string SyntheticOptionsText(const SyntheticOptions& o) {
     s << "depth_delay_max_s = " << Num(o.depth_delay_max_s) << "\n";  // (older folders have none)
   if (o.rolling_shutter_readout_s > 0)
     s << "rolling_shutter_readout_s = " << Num(o.rolling_shutter_readout_s) << "\n";  // (older folders have none)
+  if (o.colour_from_depth.size() == 6) {
+    s << "colour_from_depth =";
+    for (double c : o.colour_from_depth) s << " " << Num(c);
+    s << "\ncolour_focal_px = " << Num(o.colour_focal_px) << "\n";
+  }
   return s.str();
 }
 

@@ -79,6 +79,13 @@ struct SyntheticOptions {
   // rendered at the pose the camera has rolling_shutter_readout_s * (v - cy) / height after the
   // image's time (its centre row), as core/sensor.h SensorTiming models it. 0 = global shutter. s.
   double rolling_shutter_readout_s = 0.0;
+  // Unregistered RGB-D (a Kinect's raw colour and IR cameras, as 7-Scenes stores them): the trajectory,
+  // the ground truth and `intrinsics` are the depth camera's; the colour image is rendered by a second
+  // camera at colour_from_depth = [rx, ry, rz (deg, applied as Rz Ry Rx), tx, ty, tz (m)] (p_colour =
+  // R p_depth + t) with the focal length colour_focal_px (0 = the depth's) and the same principal point.
+  // Empty = registered (default). Global shutter only (the rolling shutter is not applied to that camera).
+  std::vector<double> colour_from_depth;
+  double colour_focal_px = 0.0;
   // Throws ConfigError("...", "synthetic.<field>") naming the violated constraint and the value.
   void Check() const;
 };
@@ -88,6 +95,9 @@ double SyntheticPresetDistanceM(const std::string& preset);
 
 // Seed of frame `index`'s noise: a 64-bit hash of (session seed, index).
 uint64_t SyntheticFrameSeed(uint64_t session_seed, int index);
+
+// colour_from_depth of the options as a 4x4 (identity when empty).
+Eigen::Matrix4d SyntheticColourFromDepth(const SyntheticOptions& opts);
 
 // Frame timestamp: first_timestamp_s + index / fps, rounded to whole microseconds (the 6 decimals
 // the TUM files carry), so seconds and nanoseconds agree with what a reader parses back.
@@ -130,6 +140,7 @@ class SyntheticSession {
 
  private:
   void RenderAt(int index, double delay_s, cv::Mat* color_bgr8, cv::Mat* depth_m32f) const;
+  void RenderColourCamera(int index, cv::Mat* color_bgr8) const;  // colour_from_depth set
   SyntheticOptions opts_;
   std::unique_ptr<SyntheticScene> scene_;
   std::vector<Rigid3d> trajectory_;

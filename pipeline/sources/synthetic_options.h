@@ -53,6 +53,11 @@ template <class V> void Visit(V& v, SyntheticOptions& o) {
     "depth image taken up to this long before/after the colour (per frame, seeded; TUM fr1: ~0.015)", Min(0));
   v("rolling_shutter_readout_s", o.rolling_shutter_readout_s, "s",
     "rolling-shutter readout of both images, top to bottom row (0 = global shutter)", Min(0));
+  v("colour_from_depth", o.colour_from_depth, "deg, m",
+    "unregistered RGB-D: the colour camera from the depth camera [rx, ry, rz deg, tx, ty, tz m]; the trajectory "
+    "and camera are the depth's (empty = registered)");
+  v("colour_focal_px", o.colour_focal_px, "px", "unregistered RGB-D: the colour camera's focal length (0 = camera's)",
+    Min(0));
 }
 
 }  // namespace recon

@@ -12,8 +12,14 @@
 //   projection_<stem>.jpg     the cloud projected with the initial | estimated extrinsic
 //   matches_<stem>.jpg        matched edge features
 //   manifest.yaml             written last
-// The job runner runs the stage for camera_lidar sessions only (other sessions have nothing to
-// calibrate yet: 7-Scenes colour_from_depth is not implemented) and stops such a session after it.
+// RGB-D sessions with camera.depth_registration: estimated (depth not registered to colour, 7-Scenes):
+// depth_frames frames evenly spaced over the session's selected frames; the depth camera (the session's
+// camera) plays the range sensor, the start is the identity with the colour camera = the depth camera, and
+// the result is colour_from_depth plus the colour camera's intrinsics (focal estimated unless focal: fixed);
+// pictures edges_<frame>.jpg (calib/calibration_artifacts.h). extract_frames then registers each depth
+// image into the colour camera with it (calib/depth_registration.h).
+// The job runner runs the stage for camera_lidar sessions (and stops them after it) and for RGB-D sessions
+// with depth_registration: estimated (their later stages run).
 #pragma once
 
 #include "pipeline/calib/extrinsic_calibration.h"

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "pipeline/calib/depth_registration.h"
 #include "pipeline/core/error.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
@@ -35,7 +36,14 @@ struct Selection {
   SessionSource source;
   Intrinsics intrinsics;
   double depth_scale = 5000;
+  std::optional<DepthRegistration> registration;  // camera.depth_registration: estimated (then intrinsics = colour's)
 };
+
+// camera.depth_registration: estimated: the calibrate_extrinsics stage's colour_from_depth (its file's path).
+std::string DepthRegistrationFile(const StageContext& ctx) {
+  if (ctx.session->camera.depth_registration != "estimated") return "";
+  return JoinPath(ctx.DirOf(StageId::kCalibrateExtrinsics), "extrinsics.yaml");
+}
 
 Intrinsics ResolveIntrinsics(const SessionSpec& s, const SessionSource& src, const std::string& job_file) {
   if (!s.camera.from_source) return s.camera.intrinsics;
@@ -91,6 +99,8 @@ StagePlan Plan(const StageContext& ctx) {
   const SessionSpec& s = *ctx.session;
   StagePlan p;
   p.config_hash = ConfigHash(Identity(kStage).name, OptionsYaml(job, s), s);
+  if (const std::string f = DepthRegistrationFile(ctx); !f.empty())
+    p.inputs["depth_registration"] = FileExists(f) ? Sha256File(f) : "missing";
   if (s.source == SourceType::kSyntheticLaser) {  // as synthetic: the options and the revision
     p.inputs["source"] = "synthetic laser revision " + std::to_string(kSyntheticLaserRevision);
     return p;
@@ -159,6 +169,7 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
   }
   try {
     depth = LoadDepthMetres(rec.depth_path, sel.depth_scale);
+    if (sel.registration) RegisterDepthFrame(*sel.registration, &depth, e.has_pose ? &e.world_from_cam : nullptr);
   } catch (const InputError& err) {
     e.status = FileExists(rec.depth_path) ? FrameStatus::kCorruptDepth : FrameStatus::kMissingDepth;
     r.detail = err.what();
@@ -457,8 +468,12 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
     report.manifest.timings_s["render_synthetic"] = SecondsSince(t0);
   if (s.source == SourceType::kSyntheticLaser && EnsureSyntheticLaserFolder(job, s))
     report.manifest.timings_s["render_synthetic_laser"] = SecondsSince(t0);
-  const Selection sel = Select(job, s, o);
+  Selection sel = Select(job, s, o);
   if (sel.source.laser) return ExecuteLaser(ctx, sel, o, t0);
+  if (const std::string f = DepthRegistrationFile(ctx); !f.empty()) {
+    sel.registration = ReadDepthRegistration(f);
+    sel.intrinsics = sel.registration->colour_camera;
+  }
   const bool undistort =
       o.undistort == UndistortMode::kOn || (o.undistort == UndistortMode::kAuto && sel.intrinsics.HasDistortion());
   Intrinsics out_k = sel.intrinsics;
