@@ -48,34 +48,14 @@ Intrinsics ScaledCamera(Intrinsics k, double focal_scale) {
   return k;
 }
 
-// Orientation bin of a range edge under T: the bin of its image normal (the projected direction from the edge
-// point to its background neighbour, modulo pi); -1 without bins or when the direction is degenerate.
-int EdgeBin(const CalibrationFrame& f, const Eigen::Matrix4d& T, const LaserEdgePoint& e, const Intrinsics& K) {
-  const int bins = static_cast<int>(f.distance_by_bin.size());
-  if (bins == 0) return -1;
-  const Eigen::Vector3d a = T.topLeftCorner<3, 3>() * e.point + T.topRightCorner<3, 1>();
-  const Eigen::Vector3d b = T.topLeftCorner<3, 3>() * e.background + T.topRightCorner<3, 1>();
-  if (a.z() < 0.05 || b.z() < 0.05) return -1;
-  const Eigen::Vector2d d = K.Project(b) - K.Project(a);
-  if (d.norm() < 1e-9) return -1;
-  double ang = std::atan2(d.y(), d.x());
-  if (ang < 0) ang += M_PI;
-  return static_cast<int>(std::lround(ang / (M_PI / bins))) % bins;
-}
-
-const cv::Mat& DistanceMap(const CalibrationFrame& f, int bin) {
-  return bin >= 0 ? f.distance_by_bin[bin] : f.distance_px;
-}
-
-bool DistanceAt(const CalibrationFrame& f, const Eigen::Matrix4d& T, const LaserEdgePoint& e, double min_depth,
+bool DistanceAt(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Eigen::Vector3d& p, double min_depth,
                 double* d, Eigen::Vector2d* uv = nullptr, double focal_scale = 1) {
-  const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * e.point + T.topRightCorner<3, 1>();
+  const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * p + T.topRightCorner<3, 1>();
   if (q.z() < min_depth) return false;
-  const Intrinsics K = ScaledCamera(f.camera, focal_scale);
-  const Eigen::Vector2d px = K.Project(q);
+  const Eigen::Vector2d px = ScaledCamera(f.camera, focal_scale).Project(q);
   const int u = static_cast<int>(std::lround(px.x())), v = static_cast<int>(std::lround(px.y()));
   if (u < 0 || v < 0 || u >= f.distance_px.cols || v >= f.distance_px.rows) return false;
-  *d = DistanceMap(f, EdgeBin(f, T, e, K)).at<float>(v, u);
+  *d = f.distance_px.at<float>(v, u);
   if (uv) *uv = px;
   return true;
 }
@@ -87,7 +67,7 @@ double FrameScore(const CalibrationFrame& f, const std::vector<int>& used, const
   double sum = 0;
   for (int i : used) {
     double d = 0;
-    sum += DistanceAt(f, T, f.laser_edges[i], min_depth, &d, nullptr, focal_scale) ? std::min(d, cap) : cap;
+    sum += DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d, nullptr, focal_scale) ? std::min(d, cap) : cap;
   }
   return used.empty() ? cap : sum / static_cast<double>(used.size());
 }
@@ -96,7 +76,8 @@ std::vector<int> InView(const CalibrationFrame& f, const Eigen::Matrix4d& T, dou
   std::vector<int> used;
   for (size_t i = 0; i < f.laser_edges.size(); ++i) {
     double d = 0;
-    if (DistanceAt(f, T, f.laser_edges[i], min_depth, &d, nullptr, focal_scale)) used.push_back(static_cast<int>(i));
+    if (DistanceAt(f, T, f.laser_edges[i].point, min_depth, &d, nullptr, focal_scale))
+      used.push_back(static_cast<int>(i));
   }
   return used;
 }
@@ -146,10 +127,9 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
                            bool fix_translation, const Eigen::Vector3d& t_prior, Eigen::Matrix<double, 7, 7>* H,
                            int* count, double* sum_sq, double* focal_scale, bool estimate_focal) {
   const double cap = 3 * scale;
-  // Per frame: the capped distance map of all edges (index 0) and of each orientation bin (1 + bin).
-  std::vector<std::vector<cv::Mat>> capped(frames.size());
-  std::vector<std::vector<std::unique_ptr<ceres::Grid2D<float, 1>>>> grids(frames.size());
-  std::vector<std::vector<std::unique_ptr<Interp>>> interps(frames.size());
+  std::vector<cv::Mat> capped(frames.size());
+  std::vector<std::unique_ptr<ceres::Grid2D<float, 1>>> grids(frames.size());
+  std::vector<std::unique_ptr<Interp>> interps(frames.size());
   double aa[3] = {0, 0, 0};
   double t[3] = {T0(0, 3), T0(1, 3), T0(2, 3)};
   double fs[1] = {*focal_scale};
@@ -160,18 +140,14 @@ Eigen::Matrix4d SolveScale(const std::vector<CalibrationFrame>& frames, const st
   int n = 0;
   for (int fi : which) {
     const CalibrationFrame& f = frames[fi];
-    for (int b = -1; b < static_cast<int>(f.distance_by_bin.size()); ++b) {
-      capped[fi].push_back(cv::min(DistanceMap(f, b), cap));
-      const cv::Mat& c = capped[fi].back();
-      grids[fi].push_back(std::make_unique<ceres::Grid2D<float, 1>>(c.ptr<float>(), 0, c.rows, 0, c.cols));
-      interps[fi].push_back(std::make_unique<Interp>(*grids[fi].back()));
-    }
-    const Intrinsics K0 = ScaledCamera(f.camera, *focal_scale);
+    capped[fi] = cv::min(f.distance_px, cap);
+    grids[fi] =
+        std::make_unique<ceres::Grid2D<float, 1>>(capped[fi].ptr<float>(), 0, capped[fi].rows, 0, capped[fi].cols);
+    interps[fi] = std::make_unique<Interp>(*grids[fi]);
     for (int i : InView(f, T0, o.min_depth_m, *focal_scale)) {
       const Eigen::Vector3d rp = T0.topLeftCorner<3, 3>() * f.laser_edges[i].point;
-      const int b = EdgeBin(f, T0, f.laser_edges[i], K0);  // fixed within a solve (the pose moves little)
       problem.AddResidualBlock(new ceres::AutoDiffCostFunction<EdgeResidual, 1, 3, 3, 1>(
-                                   new EdgeResidual(rp, f.camera, interps[fi][b + 1].get(), cap)),
+                                   new EdgeResidual(rp, f.camera, interps[fi].get(), cap)),
                                &loss, aa, t, fs);
       ++n;
     }
@@ -226,7 +202,7 @@ void FillFrameResiduals(const CalibrationFrame& f, const Eigen::Matrix4d& initia
   int inl = 0;
   for (int i : used) {
     double d = 0;
-    if (DistanceAt(f, T, f.laser_edges[i], o.min_depth_m, &d, nullptr, focal_scale) && d <= fine) ++inl;
+    if (DistanceAt(f, T, f.laser_edges[i].point, o.min_depth_m, &d, nullptr, focal_scale) && d <= fine) ++inl;
   }
   r->inlier_share = used.empty() ? 0 : static_cast<double>(inl) / static_cast<double>(used.size());
 }
@@ -355,20 +331,6 @@ void PrepareImage(const std::string& name, const cv::Mat& image, const Intrinsic
     std::vector<float> all(f.distance_px.begin<float>(), f.distance_px.end<float>());
     const double median = std::max(1.0, Quantile(all, 0.5));
     f.distance_px = f.distance_px / cv::max(local, 1.0) * median;
-  }
-  // Orientation bins: bin k holds the edge pixels whose gradient is within 1.5 bin widths of k * pi / bins
-  // (overlapping, so an edge between two bin centres is in both), each with its own distance transform.
-  for (int k = 0; k < o.orientation_bins; ++k) {
-    const double centre = k * M_PI / o.orientation_bins,
-                 min_cos = std::cos(std::min(M_PI / 2, 1.5 * M_PI / o.orientation_bins));
-    cv::Mat mask = cv::Mat::zeros(f.edges.size(), CV_8UC1);
-    for (int v = 0; v < f.edges.rows; ++v)
-      for (int u = 0; u < f.edges.cols; ++u)
-        if (f.edges.at<uint8_t>(v, u) && std::abs(std::cos(f.gradient_angle.at<float>(v, u) - centre)) >= min_cos)
-          mask.at<uint8_t>(v, u) = 255;
-    cv::Mat dist;
-    cv::distanceTransform(255 - mask, dist, cv::DIST_L2, cv::DIST_MASK_PRECISE);
-    f.distance_by_bin.push_back(dist);
   }
 }
 

@@ -80,9 +80,6 @@ struct ExtrinsicCalibrationOptions {
   double depth_min_m = 0.3;             // RGB-D: points nearer to the colour camera are ignored, m
   double focal_search = 0.15;           // RGB-D with the focal estimated: coarse search of +- this share, 1% steps
   int depth_frames = 10;                // RGB-D: frames used, evenly spaced over the session's selected frames
-  // edges: image edges split into this many overlapping gradient-orientation bins, each projected range edge
-  // measured against the bin of its own image normal (texture edges across it do not attract); 0 = all edges.
-  int orientation_bins = 0;
   // Throws ConfigError naming "<prefix><field>".
   void Check(const std::string& prefix = "") const;
 };
@@ -130,10 +127,6 @@ template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
   v("focal_search", o.focal_search, "", "edges with the focal estimated: coarse search over +- this share (1% steps)",
     Range(0, 0.5));
   v("depth_frames", o.depth_frames, "frames", "RGB-D: frames used, evenly spaced over the session's frames", Min(1));
-  v("orientation_bins", o.orientation_bins, "bins",
-    "edges: measure each projected range edge against the image edges of its own orientation, in this many "
-    "overlapping gradient-orientation bins (0 = against all edges)",
-    Range(0, 16));
 }
 
 // The options for an RGB-D session (the depth camera as the range sensor): min_depth_m from depth_min_m,
@@ -152,7 +145,6 @@ struct CalibrationFrame {
   cv::Mat grey;                               // CV_8UC1, undistorted
   cv::Mat edges;                              // CV_8UC1, 255 = Canny edge
   cv::Mat distance_px;                        // CV_32FC1, distance to the nearest edge pixel, px
-  std::vector<cv::Mat> distance_by_bin;       // orientation_bins > 0: the same per gradient-orientation bin
   cv::Mat gradient_angle;                     // CV_32FC1, image gradient orientation, rad
   std::vector<Eigen::Vector3d> laser_points;  // every valid laser point (for pictures), laser frame
   std::vector<float> laser_range;             // their ranges, m
