@@ -464,7 +464,10 @@ void EmitJobHead(YAML::Emitter* e, const JobSpec& job) {
       *e << YAML::Key << "width" << YAML::Value << k.width << YAML::Key << "height" << YAML::Value << k.height;
       *e << YAML::Key << "distortion" << YAML::Value << YAML::Flow << YAML::BeginSeq;
       for (double d : k.distortion) *e << d;
-      *e << YAML::EndSeq << YAML::EndMap;
+      *e << YAML::EndSeq;
+      if (s.camera.depth_registration != "none")
+        *e << YAML::Key << "depth_registration" << YAML::Value << s.camera.depth_registration;
+      *e << YAML::EndMap;
     }
     *e << YAML::Key << "depth_scale" << YAML::Value << s.depth_scale;
     FrameRangeOptions fr = s.frames;
