@@ -76,7 +76,7 @@ FUZZ_CXX ?= clang++-14
 SHARED_DATA ?= ../shared/data
 FUZZ_FLAGS = -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I. \
   -I/usr/include/opencv4 -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null)
-FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc
+FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc pipeline/core/memory_budget.cc
 FUZZ_LIBS = -ldeflate -ljpeg -lcrypto -lopencv_imgcodecs -lopencv_core -lyaml-cpp -lfmt
 FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz exr_fuzz laser_scan_fuzz artifact_fuzz
 fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc

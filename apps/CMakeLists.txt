@@ -28,6 +28,18 @@ target_compile_options(recon PRIVATE ${RECON_WARNINGS})
 # in PREFIX/share/rgbd-recon/config (tests/e2e/install_test.cc).
 install(TARGETS recon RUNTIME DESTINATION bin)
 install(DIRECTORY ${CMAKE_SOURCE_DIR}/config/ DESTINATION share/rgbd-recon/config)
+# The man page and the bash completion, generated from the built recon (apps/cli/help.h) so they
+# describe exactly its command line, and installed where man and bash-completion look.
+set(recon_docs ${CMAKE_BINARY_DIR}/share/man/man1/recon.1 ${CMAKE_BINARY_DIR}/share/bash-completion/completions/recon)
+add_custom_command(OUTPUT ${recon_docs}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/man/man1
+          ${CMAKE_BINARY_DIR}/share/bash-completion/completions
+  COMMAND sh -c "$<TARGET_FILE:recon> help --man > ${CMAKE_BINARY_DIR}/share/man/man1/recon.1"
+  COMMAND sh -c "$<TARGET_FILE:recon> completion bash > ${CMAKE_BINARY_DIR}/share/bash-completion/completions/recon"
+  DEPENDS recon VERBATIM)
+add_custom_target(recon_docs ALL DEPENDS ${recon_docs})
+install(FILES ${CMAKE_BINARY_DIR}/share/man/man1/recon.1 DESTINATION share/man/man1)
+install(FILES ${CMAKE_BINARY_DIR}/share/bash-completion/completions/recon DESTINATION share/bash-completion/completions)
 
 recon_stage_table()
 foreach(id name binary IN ZIP_LISTS RECON_STAGE_IDS RECON_STAGE_NAMES RECON_STAGE_BINARIES)

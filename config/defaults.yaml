@@ -9,6 +9,7 @@ job:
   seed: 42                                    # integer; seed of every random generator, mixed with frame/pair ids
   depth_cache_mb: 1024                        # integer, MB, >= 0; decoded depth images kept in memory between the stages of one run (results unchanged; 0 = off)
   sessions_at_once: 0                         # integer, sessions, >= 0; sessions run side by side within the job.threads budget (results unchanged); 0 = auto: as many as there are threads and sessions, 1 = one after another
+  memory_budget_mb: 0                         # integer, MB, >= 0; largest allocation a stage may make (decoded image, laser cloud, voxel map, TSDF, bundle adjustment), checked against its estimate before allocating; side-by-side sessions share it; 0 = 75 % of the machine's memory (MemTotal or the cgroup limit)
   slurm:                                      # cluster submission with recon run --executor slurm (no artifact depends on it)
     partition: ""                             # string; sbatch --partition; empty = the cluster's default
     account: ""                               # string; sbatch --account; empty = the user's default

@@ -59,6 +59,10 @@ foreach(t ${e2e_tests})
   endif()
   recon_test(${t} DEPS ${RECON_ALL_STAGE_LIBS} recon_driver LABELS e2e)
 endforeach()
+# cli_help_test installs the build tree: the generated man page and completion must exist.
+if(TARGET cli_help_test)
+  add_dependencies(cli_help_test recon_docs)
+endif()
 
 # Reliability tests (tests/reliability): the bad-input matrix, locks, signals, kill trials, run
 # through the real executables (so they depend on them being built).

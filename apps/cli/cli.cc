@@ -45,6 +45,10 @@ void AddCommon(CLI::App* app, CommonArgs* a, bool job_positional) {
   app->add_flag("--force", a->run.force, "rerun even when up to date");
   app->add_option("--threads", a->run.threads, "OpenMP threads (default: job.threads; 0 = all cores)")
       ->check(CLI::NonNegativeNumber);
+  app->add_option_function<int>(
+         "--memory-budget-mb", [a](int mb) { a->sets.push_back("job.memory_budget_mb=" + std::to_string(mb)); },
+         "largest allocation a stage may make, MB (= --set job.memory_budget_mb=N; 0 = 75 % of the memory)")
+      ->check(CLI::NonNegativeNumber);
   app->add_flag("--quiet", a->run.quiet, "no progress lines");
   app->add_flag("--wait-lock", a->run.wait_lock, "when another run works on a session, wait for it instead of failing");
 }
@@ -298,6 +302,8 @@ int ReconMain(int argc, char** argv) {
   std::string help_topic, shell;
   CLI::App* help = app.add_subcommand("help", "this overview, or a page: recon help TOPIC | COMMAND");
   help->add_option("topic", help_topic, "stages, job, artifacts, sessions, exit-codes, or a command");
+  bool help_man = false;
+  help->add_flag("--man", help_man, "print all of it as the recon(1) man page (roff)");
   CLI::App* completion = app.add_subcommand("completion", "print a shell completion script (bash)");
   completion->add_option("shell", shell, "bash")->required()->check(CLI::IsMember({"bash"}));
   if (const std::string unknown = UnknownSubcommand(app, argc, argv); !unknown.empty()) {
@@ -322,7 +328,7 @@ int ReconMain(int argc, char** argv) {
     if (stages->parsed()) return PrintStages();
     if (places->parsed()) return RunPlacesCommand(places_args);
     if (help->parsed()) {
-      std::fputs(HelpPage(app, help_topic).c_str(), stdout);
+      std::fputs((help_man ? ManPage(app) : HelpPage(app, help_topic)).c_str(), stdout);
       return kExitOk;
     }
     if (completion->parsed()) {

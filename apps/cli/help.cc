@@ -1,6 +1,7 @@
 #include "apps/cli/help.h"
 
 #include <CLI/CLI.hpp>
+#include <cctype>
 #include <cstdio>
 
 #include "pipeline/core/error.h"
@@ -45,11 +46,12 @@ std::string StagesPage() {
 }
 
 std::string ExitCodesPage() {
-  char text[1024];
+  char text[1200];
   std::snprintf(text, sizeof text,
                 "Exit codes (recon and every recon-<stage>):\n\n"
                 "  %d    ok, or everything up to date\n"
-                "  %d    a stage failed, a write failed (the message names the path), or the session is locked\n"
+                "  %d    a stage failed, a write failed (the message names the path), the session is locked, or\n"
+                "       a stage's memory estimate is above job.memory_budget_mb (--memory-budget-mb)\n"
                 "  %d    usage or job error (unknown key, flag, stage, session; the key path and line are named)\n"
                 "  %d    bad or missing input: a missing session folder, corrupt frames over max_failed_fraction,\n"
                 "       an output that no longer matches its manifest (recon verify)\n"
@@ -99,6 +101,44 @@ std::string HelpPage(const CLI::App& app, const std::string& topic) {
     if (sub->get_name() == topic) return sub->help();
   throw ConfigError("no help topic '" + topic + "'; topics: " + Join(HelpTopics(), ", ") +
                     "; commands: " + Join(SubcommandNames(app), ", "));
+}
+
+namespace {
+// Text as a roff no-fill block: backslashes escaped, and lines that would read as requests
+// (leading '.' or ') guarded with \&.
+std::string RoffVerbatim(const std::string& text) {
+  std::string out = ".nf\n";
+  size_t begin = 0;
+  while (begin < text.size()) {
+    size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    std::string line = text.substr(begin, end - begin);
+    std::string escaped;
+    for (char c : line) escaped += c == '\\' ? std::string("\\e") : std::string(1, c);
+    if (!escaped.empty() && (escaped[0] == '.' || escaped[0] == '\'')) escaped = "\\&" + escaped;
+    out += escaped + "\n";
+    begin = end + 1;
+  }
+  return out + ".fi\n";
+}
+}  // namespace
+
+std::string ManPage(const CLI::App& app) {
+  std::string out = ".TH RECON 1 \"\" \"rgbd-recon " RECON_VERSION "\" \"User Commands\"\n";
+  std::string what = app.get_description();
+  if (what.rfind("recon: ", 0) == 0) what.erase(0, 7);
+  out += ".SH NAME\nrecon \\- " + what + "\n";
+  out += ".SH SYNOPSIS\n.B recon\n.I COMMAND\n[\\fIARGS\\fR]\n.br\n.B recon help\n[\\fITOPIC\\fR|\\fICOMMAND\\fR]\n";
+  out += ".SH DESCRIPTION\n" + RoffVerbatim(HelpPage(app, ""));
+  out += ".SH COMMANDS\n";
+  for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; }))
+    out += ".SS " + sub->get_name() + "\n" + RoffVerbatim(sub->help());
+  for (const std::string& topic : HelpTopics()) {
+    std::string title = topic == "exit-codes" ? "EXIT STATUS" : topic;
+    for (char& c : title) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+    out += ".SH " + title + "\n" + RoffVerbatim(HelpPage(app, topic));
+  }
+  return out + ".SH SEE ALSO\nREADME.md of rgbd-recon; recon help TOPIC prints each section above.\n";
 }
 
 std::string UnknownSubcommand(const CLI::App& app, int argc, char** argv) {

@@ -20,6 +20,9 @@ std::string HelpPage(const CLI::App& app, const std::string& topic);
 // A bash completion script for app: subcommands, each one's flags, stage names after --only /
 // --from / --until, topics after `help`, file names elsewhere.
 std::string BashCompletion(const CLI::App& app);
+// recon(1) in roff (man -l): the overview, every command's flags and every topic page, as
+// `recon help` prints them; built into share/man/man1/recon.1 by apps/CMakeLists.txt.
+std::string ManPage(const CLI::App& app);
 // "unknown command 'x'; commands: run, status, ..." when argv[1] names no subcommand of app (and
 // is no flag), else "".
 std::string UnknownSubcommand(const CLI::App& app, int argc, char** argv);

@@ -6,6 +6,8 @@
 #   WORKSPACE=workspace/reproduce benchmarks/accuracy/paper_table.sh   (workspaces under that folder)
 #   FORCE=1 benchmarks/accuracy/paper_table.sh            (reruns filter_correspondences even when up
 #                                                          to date, for fresh timings)
+#   SCENES="far" RECON_SET="stages.extract_frames.max_frames=4" ...  (a subset, with extra --set
+#                                                          overrides: tests/e2e/reproduce_test.cc)
 # Table 1 (stats.csv, medians over the session's consecutive pairs): SURF matches, after angle,
 #   3-D pairs (after lift), after the three filters (distance, area, curvature), filter time per pair.
 # Table 2 (quality.csv, summed over the pairs; only matches with depth in both frames can be
@@ -15,11 +17,14 @@
 set -euo pipefail
 build=${1:-build}
 cd "$(dirname "$0")/../.."
-scenes=(far middle near)
+read -r -a scenes <<< "${SCENES:-far middle near}"
 ws_root=${WORKSPACE:-workspace}
+[[ "$ws_root" = /* ]] || ws_root=$PWD/$ws_root
+extra=()
+for kv in ${RECON_SET:-}; do extra+=(--set "$kv"); done
 for scene in "${scenes[@]}"; do
   job=config/experiments/paper_$scene.yaml
-  ws=(--set "job.workspace=$PWD/$ws_root/paper_$scene")
+  ws=(--set "job.workspace=$ws_root/paper_$scene" ${extra[@]+"${extra[@]}"})
   "$build/bin/recon" run "$job" "${ws[@]}" --until filter_correspondences --quiet >/dev/null
   if [ "${FORCE:-0}" = 1 ]; then
     "$build/bin/recon" run "$job" "${ws[@]}" --only filter_correspondences --force --quiet >/dev/null

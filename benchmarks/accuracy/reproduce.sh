@@ -2,6 +2,9 @@
 # `make reproduce`: the paper experiments of config/experiments into workspace/reproduce/, and one
 # README.md there with our rows beside the published ones and the command that made each table.
 #   bash benchmarks/accuracy/reproduce.sh [BUILD=build] [THREADS=2]
+#   REPRODUCE_EXPERIMENTS="paper_far slam6d_stationary" REPRODUCE_OUT=DIR RECON_SET="k=v ..." \
+#     bash benchmarks/accuracy/reproduce.sh ...   (a subset of config/experiments into DIR, every run
+#     with those --set overrides: tests/e2e/reproduce_test.cc checks the README on such a subset)
 # Published figures: seed 000 (RGB-D correspondence refinement), Figs. 5-7 and their text, one
 # frame pair per scene (far ~2.5 m, middle ~1.5 m, near ~0.8 m). Seed 001 (slam6d scenarios) shows
 # its results as pictures only: its table has no published column.
@@ -9,12 +12,25 @@ set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
 cd "$(dirname "$0")/../.."
-out=workspace/reproduce
+out=${REPRODUCE_OUT:-workspace/reproduce}
 mkdir -p "$out"
+# The experiments to run: paper_<scene> go to paper_table.sh, slam6d_<scenario> to slam6d_table.sh.
+experiments=${REPRODUCE_EXPERIMENTS:-$(ls config/experiments | sed -n 's/\.yaml$//p' | tr '\n' ' ')}
+scenes="" scenarios=""
+for e in $experiments; do
+  [ -f "config/experiments/$e.yaml" ] || { echo "reproduce: no config/experiments/$e.yaml" >&2; exit 2; }
+  case $e in
+    paper_*) scenes+=" ${e#paper_}" ;;
+    slam6d_*) scenarios+=" ${e#slam6d_}" ;;
+    *) echo "reproduce: no table for experiment $e" >&2; exit 2 ;;
+  esac
+done
 t0=$(date +%s)
-paper=$(WORKSPACE=$out bash benchmarks/accuracy/paper_table.sh "$build")
+paper=""
+[ -z "$scenes" ] || paper=$(SCENES=$scenes WORKSPACE=$out bash benchmarks/accuracy/paper_table.sh "$build")
 t1=$(date +%s)
-slam=$(WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh "$build" "$threads")
+slam=""
+[ -z "$scenarios" ] || slam=$(SCENARIOS=$scenarios WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh "$build" "$threads")
 t2=$(date +%s)
 
 # Our first table's rows (medians over each session's consecutive pairs) beside the paper's one pair.
@@ -28,11 +44,12 @@ beside=$(printf '%s\n' "$paper" | awk -F'|' '
   echo "# Reproduced tables"
   echo
   echo "Made by \`make reproduce\` ($(date -u +%Y-%m-%dT%H:%MZ), rgbd-recon $(git describe --always --dirty 2>/dev/null || echo unknown),"
-  echo "build \`$build\`). Workspaces: \`$out/<experiment>/\`."
+  echo "build \`$build\`). Workspaces: \`$out/<experiment>/\`. Experiments: $(echo $experiments)${RECON_SET:+ (with --set $RECON_SET)}."
   echo
-  echo "## Correspondence refinement (seed 000): far / middle / near"
+  if [ -n "$scenes" ]; then
+  echo "## Correspondence refinement (seed 000):$scenes"
   echo
-  echo "Command: \`WORKSPACE=$out bash benchmarks/accuracy/paper_table.sh $build\` ($((t1 - t0)) s)."
+  echo "Command: \`SCENES=\"${scenes# }\" WORKSPACE=$out bash benchmarks/accuracy/paper_table.sh $build\` ($((t1 - t0)) s)."
   echo "The paper counts one frame pair per scene; ours are medians over each session's consecutive pairs."
   echo
   echo "| scene | rows | pairs | SURF matches | after angle | 3-D pairs | after 3 filters |"
@@ -43,13 +60,16 @@ beside=$(printf '%s\n' "$paper" | awk -F'|' '
   echo
   printf '%s\n' "$paper"
   echo
+  fi
+  if [ -n "$scenarios" ]; then
   echo "## slam6d scenarios (seed 001)"
   echo
-  echo "Command: \`WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh $build $threads\` ($((t2 - t1)) s)."
+  echo "Command: \`SCENARIOS=\"${scenarios# }\" WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh $build $threads\` ($((t2 - t1)) s)."
   echo "Seed 001 presents these scenarios as pictures; it publishes no numbers to put beside ours."
   echo
   printf '%s\n' "$slam"
   echo
+  fi
   echo "Wall time of \`make reproduce\` (both tables): $((t2 - t0)) s."
 } > "$out/README.md.tmp"
 mv "$out/README.md.tmp" "$out/README.md"

@@ -5,18 +5,28 @@
 # bundle adjustment, with the loop counts, from each session's 50_refined/metrics.json + manifest.
 #   bash benchmarks/accuracy/slam6d_table.sh [BUILD=build] [THREADS=2]
 #   WORKSPACE=workspace/reproduce bash benchmarks/accuracy/slam6d_table.sh   (workspaces under that folder)
+#   SCENARIOS="stationary" RECON_SET="k=v ..." ...   (a subset, with extra --set overrides)
 set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
 cd "$(dirname "$0")/../.."
 ws_root=${WORKSPACE:-workspace}
+[[ "$ws_root" = /* ]] || ws_root=$PWD/$ws_root
+extra=()
+for kv in ${RECON_SET:-}; do extra+=(--set "$kv"); done
+jobs=()
+if [ -n "${SCENARIOS:-}" ]; then
+  for s in $SCENARIOS; do jobs+=("config/experiments/slam6d_$s.yaml"); done
+else
+  jobs=(config/experiments/slam6d_*.yaml)
+fi
 printf '| scenario | session | frames | loops accepted / active | ATE odometry (cm) | pose graph (cm) | PG + BA (cm) | refine_bundle s |\n'
 printf '|---|---|---|---|---|---|---|---|\n'
-for job in config/experiments/slam6d_*.yaml; do
+for job in "${jobs[@]}"; do
   scenario=$(basename "$job" .yaml)
   scenario=${scenario#slam6d_}
   ws=$ws_root/$(basename "$job" .yaml)
-  "$build/bin/recon" run "$job" --set "job.workspace=$PWD/$ws" --until refine_bundle --threads "$threads" --quiet \
+  "$build/bin/recon" run "$job" --set "job.workspace=$ws" ${extra[@]+"${extra[@]}"} --until refine_bundle --threads "$threads" --quiet \
     >/dev/null 2>&1 ||
     echo "| $scenario | (run failed: $build/bin/recon run $job --until refine_bundle) | | | | | | |"
   for dir in "$ws"/*/50_refined; do

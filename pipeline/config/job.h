@@ -60,6 +60,7 @@ struct JobOptions {
   int64_t seed = 42;                    // seed of every random generator (mixed with item ids)
   int depth_cache_mb = 1024;            // MB, decoded depth kept between the stages of a run (io/depth_cache.h)
   int sessions_at_once = 0;             // sessions run side by side, sharing `threads`; 0 = auto (driver/job_runner.h)
+  int memory_budget_mb = 0;             // MB per large structure (core/memory_budget.h); 0 = 75 % of RAM
   SlurmOptions slurm;                   // only for --executor slurm
 };
 template <class V> void Visit(V& v, JobOptions& o) {
@@ -72,6 +73,11 @@ template <class V> void Visit(V& v, JobOptions& o) {
   v("sessions_at_once", o.sessions_at_once, "sessions",
     "sessions run side by side within the job.threads budget (results unchanged); 0 = auto: as many as there are "
     "threads and sessions, 1 = one after another",
+    Min(0));
+  v("memory_budget_mb", o.memory_budget_mb, "MB",
+    "largest allocation a stage may make (decoded image, laser cloud, voxel map, TSDF, bundle adjustment), "
+    "checked against its estimate before allocating; side-by-side sessions share it; 0 = 75 % of the machine's "
+    "memory (MemTotal or the cgroup limit)",
     Min(0));
   v.Section("slurm", o.slurm, "cluster submission with recon run --executor slurm (no artifact depends on it)");
 }

@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
@@ -21,6 +22,17 @@
 #include "pipeline/sources/synthetic_session.h"
 
 namespace recon {
+
+namespace {
+// The memory budget and the depth cache's for `at_once` sessions side by side (memory_budget.h):
+// the budget is split between them, and the cache (which only saves decoding, results unchanged)
+// takes at most half of it so the stages' own structures keep the rest.
+void SetRunBudgets(const JobSpec& job, int at_once) {
+  const uint64_t budget = MemoryBudgetFromMb(job.job.memory_budget_mb) / static_cast<uint64_t>(std::max(1, at_once));
+  SetMemoryBudget(budget);
+  SetDepthCacheBudget(static_cast<size_t>(std::min<uint64_t>(uint64_t(job.job.depth_cache_mb) << 20, budget / 2)));
+}
+}  // namespace
 
 int ResolveThreads(int requested) { return requested > 0 ? requested : std::max(1, omp_get_num_procs()); }
 
@@ -137,7 +149,7 @@ int RunStageChunk(const JobSpec& job, const RunOptions& o, StageId stage) {
   int code = kExitOk;
   for (const SessionSpec* s : SelectSessions(job, o.sessions)) {
     WriteResolvedJob(job, *s);
-    SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);
+    SetRunBudgets(job, 1);
     const StageContext ctx = MakeStageContext(job, *s, stage, o);
     StageReport r;
     if (o.merge) {
@@ -254,7 +266,7 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
       ScheduleSessions(static_cast<int>(sessions.size()), ResolveThreads(o.threads >= 0 ? o.threads : job.job.threads),
                        o.sessions_at_once >= 0 ? o.sessions_at_once : job.job.sessions_at_once);
   // One budget for the run: the cache is keyed by file, so side-by-side sessions share it safely.
-  SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);
+  SetRunBudgets(job, plan.at_once);
   std::vector<SessionOutcome> outcomes(sessions.size());
   std::mutex out_mutex;
   std::atomic<size_t> next{0};
@@ -266,7 +278,7 @@ int RunStages(const JobSpec& job, const RunOptions& o, StageId from, StageId to)
     mine.threads = plan.threads[slot];
     const JobSpec& j = plan.at_once == 1 ? job : copies[slot];
     for (size_t i; (i = next++) < sessions.size();) {
-      if (plan.at_once == 1) SetDepthCacheBudget(static_cast<size_t>(job.job.depth_cache_mb) << 20);  // per session
+      if (plan.at_once == 1) SetRunBudgets(job, 1);  // clears the depth cache per session
       const SessionSpec& s = j.sessions[sessions[i] - job.sessions.data()];
       outcomes[i] = RunSession(j, s, plan.at_once == 1 ? o : mine, from, to, &out_mutex);
       if (outcomes[i].interrupted) next = sessions.size();  // start no further session

@@ -2,12 +2,14 @@
 
 #include <jpeglib.h>
 
+#include <algorithm>
 #include <csetjmp>
 #include <cstdio>
 #include <opencv2/imgcodecs.hpp>
 #include <vector>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/png_fast_read.h"
 
@@ -31,6 +33,34 @@ void JpegEmitMessage(j_common_ptr cinfo, int msg_level) {
 }
 
 bool IsJpeg(const std::vector<uint8_t>& b) { return b.size() >= 3 && b[0] == 0xff && b[1] == 0xd8 && b[2] == 0xff; }
+
+// Width x height a PNG (IHDR) or JPEG (first SOF marker) header announces; 0 when there is none to
+// read here (the decoders then say what is wrong).
+uint64_t HeaderPixels(const std::vector<uint8_t>& b) {
+  auto be16 = [&](size_t i) { return uint64_t(b[i]) << 8 | b[i + 1]; };
+  auto be32 = [&](size_t i) { return be16(i) << 16 | be16(i + 2); };
+  static const uint8_t kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() >= 24 && std::equal(kPng, kPng + 8, b.begin()) && std::equal(b.begin() + 12, b.begin() + 16, "IHDR"))
+    return be32(16) * be32(20);
+  if (!IsJpeg(b)) return 0;
+  for (size_t i = 2; i + 9 < b.size() && b[i] == 0xff;) {
+    const uint8_t m = b[i + 1];
+    if (m == 0xff) {  // fill byte
+      ++i;
+      continue;
+    }
+    if (m >= 0xc0 && m <= 0xcf && m != 0xc4 && m != 0xc8 && m != 0xcc) return be16(i + 5) * be16(i + 7);
+    i += 2 + be16(i + 2);
+  }
+  return 0;
+}
+
+// The decoded image (bytes_per_pixel) beside the file's bytes, against the memory budget, before decoding.
+void RequireDecodeMemory(const std::vector<uint8_t>& bytes, int bytes_per_pixel, const std::string& path) {
+  const uint64_t px = std::min(HeaderPixels(bytes), kMaxImagePixels);  // more is refused by the decoders
+  RequireMemory(bytes.size() + px * bytes_per_pixel, "decoding " + path + " (" + std::to_string(px) + " pixels x " +
+                                                         std::to_string(bytes_per_pixel) + " bytes + the file)");
+}
 
 std::vector<uint8_t> ReadImageBytes(const std::string& path, const char* what) {
   if (DirExists(path)) throw InputError(path, std::string("is a folder, not a ") + what);
@@ -87,6 +117,7 @@ std::string CheckJpegStream(const uint8_t* data, size_t size, uint64_t max_pixel
 
 cv::Mat ReadColorImage(const std::string& path, uint64_t max_pixels) {
   const std::vector<uint8_t> bytes = ReadImageBytes(path, "colour image");
+  RequireDecodeMemory(bytes, 3, path);  // CV_8UC3
   PngFastReadResult png = DecodePngFast(bytes.data(), bytes.size(), max_pixels);
   if (png.status == PngFastReadResult::kOk) return png.image;
   if (png.status == PngFastReadResult::kError) throw InputError(path, "cannot decode colour image: " + png.message);
@@ -102,6 +133,7 @@ cv::Mat ReadColorImage(const std::string& path, uint64_t max_pixels) {
 
 cv::Mat ReadDepthPng16(const std::string& path, uint64_t max_pixels) {
   const std::vector<uint8_t> bytes = ReadImageBytes(path, "depth image");
+  RequireDecodeMemory(bytes, 2, path);  // CV_16UC1
   PngFastReadResult png = DecodePngFast16(bytes.data(), bytes.size(), max_pixels);
   if (png.status == PngFastReadResult::kOk) return png.image;
   if (png.status == PngFastReadResult::kError) throw InputError(path, "cannot decode depth image: " + png.message);

@@ -16,6 +16,7 @@
 #include <mutex>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/color_image.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/exr_fast_read.h"
@@ -74,6 +75,7 @@ cv::Mat ReadDepthExr(const std::string& path) {
     if (w64 <= 0 || h64 <= 0 || w64 * h64 > static_cast<int64_t>(kMaxImagePixels))
       throw InputError(path, "implausible data window " + std::to_string(w64) + " x " + std::to_string(h64));
     const int w = static_cast<int>(w64), h = static_cast<int>(h64);
+    RequireMemory(uint64_t(w64 * h64) * sizeof(float), "decoding " + path + " (data window x 4 bytes)");
     const Imf::ChannelList& ch = file.header().channels();
     std::string name;
     const Imf::Channel* z = nullptr;
@@ -89,7 +91,7 @@ cv::Mat ReadDepthExr(const std::string& path) {
     file.setFrameBuffer(fb);
     file.readPixels(dw.min.y, dw.max.y);
     return depth;
-  } catch (const InputError&) {
+  } catch (const ReconError&) {
     throw;
   } catch (const std::exception& e) {
     throw InputError(path, std::string("corrupt or not an EXR file: ") + e.what());

@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/file_util.h"
 
 namespace recon {
@@ -326,8 +327,14 @@ LaserScan ReadPclCloud(const std::string& path) {
 #endif
 }
 
+// Memory of a cloud, bytes: at most 4 x its file. A point takes 21 bytes here (position, valid,
+// intensity, ring) and at least 6 bytes in a text file ("0 0 0\n") or 12 in a binary one, which
+// PCL's readers hold once more as their own blob and cloud while converting.
+constexpr uint64_t kCloudBytesPerFileByte = 4;
+
 LaserScan ReadLaserScan(const std::string& path) {
   const std::string ext = LowerExtension(path);
+  RequireMemory(FileSizeBytes(path) * kCloudBytesPerFileByte, "reading the laser cloud " + path + " (4 x its size)");
   if (ext == ".3d") return ReadUosScan(path);
   if (ext == ".bin") return ReadKittiBin(path);
   if (ext == ".xyz" || ext == ".txt" || ext == ".pts") return ReadXyzText(path);

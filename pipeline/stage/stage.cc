@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/stage/interrupt.h"
 #include "pipeline/stage/verify.h"
@@ -126,6 +127,7 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   // From here on the folder is incomplete until the new manifest lands.
   std::remove(JoinPath(ctx.stage_dir, kManifestName).c_str());
   StageReport r;
+  ResetLargestMemoryEstimate();
   try {
     if (def.SupportsItems()) {
       RemoveParts(ctx);  // a whole run replaces whatever chunks were there
@@ -135,10 +137,16 @@ StageReport RunStage(const StageDef& def, const StageContext& ctx) {
     } else {
       r = def.execute(ctx, plan);
     }
+  } catch (const MemoryBudgetError& e) {
+    RemoveTempFiles(ctx.stage_dir);
+    throw MemoryBudgetError("stage " + def.name() + ": " + e.what());  // the estimate was made deep in a library
   } catch (...) {
     RemoveTempFiles(ctx.stage_dir);  // interrupted or failed: nothing half-written stays behind
     throw;
   }
+  if (const MemoryEstimate m = LargestMemoryEstimate(); m.bytes > 0 && !ctx.quiet)
+    LogInfo("[" + def.name() + "] " + ctx.session->name + ": largest memory estimate " + FormatMegabytes(m.bytes) +
+            " of the budget " + FormatMegabytes(MemoryBudgetBytes()) + ": " + m.what);
   FinishStageReport(def, ctx, plan, t0, &r);
   return r;
 }

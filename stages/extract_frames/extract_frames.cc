@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
@@ -388,6 +389,8 @@ std::vector<FrameResult> ExtractAll(const StageContext& ctx, int n, const char* 
       [&](int i) {
         try {
           results[i] = extract(i);
+        } catch (const MemoryBudgetError&) {
+          throw;                             // as it is: ParallelForEach rethrows it after the loop
         } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
           fatal[i] = e.what();
         }

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/core/ordered_prefetch.h"
 #include "pipeline/eval/preview.h"
 #include "pipeline/io/file_util.h"
@@ -164,16 +165,23 @@ FuseResult FuseFrames(const StageContext& ctx, const FrameIndex& index, const st
   const int loaders = ctx.threads > 1 ? ctx.threads - 1 : 0;
   std::unique_ptr<OrderedPrefetch<LoadedFrame>> prefetch;
   if (loaders > 0) prefetch = std::make_unique<OrderedPrefetch<LoadedFrame>>(n, loaders, 2 * loaders, load);
+  uint64_t held = 0, max_growth = 0;  // bytes of the map(s) now, and the most one frame added
   for (int i = 0; i < n; ++i) {
     LoadedFrame s = prefetch ? prefetch->Take(i) : load(i);
     const PosedFrame& pf = posed[i];
     r.load_thread_s += s.seconds;
     if (s.failure.reason.empty()) {
       const auto t0 = std::chrono::steady_clock::now();
+      RequireMemory(held + max_growth, std::string(tsdf ? "the voxel map and TSDF" : "the voxel map") + " with frame " +
+                                           std::to_string(pf.entry->id) +
+                                           " (held now + the largest growth of one frame so far)");
       try {
         const VoxelIntegrateStats st =
             voxels->Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
         if (tsdf) tsdf->Integrate(s.frame.color, s.frame.depth_m, s.frame.intrinsics, pf.world_from_cam);
+        const uint64_t now = voxels->MemoryBytes() + (tsdf ? tsdf->MemoryBytes() : 0);
+        max_growth = std::max(max_growth, now > held ? now - held : 0);
+        held = now;
         r.integrated_points += static_cast<int64_t>(st.points_integrated);
         r.fused_poses.push_back(pf.world_from_cam);
         if (!r.first_fused) r.first_fused = pf.entry;

@@ -10,11 +10,13 @@
 #include <sstream>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/correspondence/seeding.h"
 #include "pipeline/eval/evaluation_artifacts.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/optim/bundle_adjustment_memory.h"
 #include "pipeline/optim/g2o.h"
 #include "pipeline/optim/graph_consistency.h"
 #include "pipeline/stage/parallel.h"
@@ -390,6 +392,8 @@ void RefineByBundleAdjustment(const RefineInputs& in, const std::vector<BaFrameO
   if (in.o.bundle_adjustment.pose_priors)
     for (size_t g = 0; g < r->edges.size(); ++g)
       if (r->pg.edges[g].active) priors.push_back(r->edges[g]);
+  RequireMemory(BundleAdjustmentMemoryBytes(obs.size(), matches),
+                "bundle adjustment of " + std::to_string(obs.size()) + " frames (bundle_adjustment_memory.h)");
   r->ba = RunBundleAdjustment(in.index.intrinsics, r->pg.world_from_cam, obs, matches, in.o.bundle_adjustment.solver,
                               priors);
   r->ba_ran = true;

@@ -52,7 +52,9 @@ TEST(CliHelp, UnknownCommandOrStageNamesTheValidOnesOnStderrOnly) {
   EXPECT_EQ(testing::RunCommand("{ " + Recon() + " run " + job + " --only fuse 2>/dev/null; }", &out), 2);
   EXPECT_EQ(out, "");
   EXPECT_EQ(testing::RunRecon("run " + job + " --only fuse", &out), 2);
-  EXPECT_NE(out.find("unknown stage 'fuse'; stages: calibrate_extrinsics, extract_frames, cache_features"), std::string::npos) << out;
+  EXPECT_NE(out.find("unknown stage 'fuse'; stages: calibrate_extrinsics, extract_frames, cache_features"),
+            std::string::npos)
+      << out;
 }
 
 TEST(CliHelp, MissingSessionFolderAndCorruptFramesAreBadInput) {
@@ -103,6 +105,34 @@ TEST(CliHelp, InstallIntoAPrefixRuns) {
   EXPECT_TRUE(FileExists(d / "prefix/share/rgbd-recon/config/jobs/default.yaml"));
   ASSERT_EQ(testing::RunCommand("cd / && " + (d / "prefix/bin/recon") + " help", &out), 0) << out;
   EXPECT_NE(out.find("Commands:"), std::string::npos) << out;
+}
+
+// The man page and the completion that cmake --install puts beside the executables: generated from
+// the built recon at build time (apps/CMakeLists.txt), so they are what the CLI says now.
+TEST(CliHelp, InstallsTheManPageAndTheBashCompletion) {
+  testing::TempDir d;
+  std::string out;
+  const std::string build = fs::path(testing::BinPath("recon")).parent_path().parent_path().string();
+  ASSERT_EQ(testing::RunCommand("cmake --install " + build + " --prefix " + (d / "prefix"), &out), 0) << out;
+  const std::string page = d / "prefix/share/man/man1/recon.1";
+  const std::string completion = d / "prefix/share/bash-completion/completions/recon";
+  ASSERT_TRUE(FileExists(page));
+  ASSERT_TRUE(FileExists(completion));
+  std::string printed;
+  ASSERT_EQ(testing::RunRecon("completion bash", &printed), 0) << printed;
+  EXPECT_EQ(ReadFileToString(completion), printed);
+  // groff with every warning on: the roff is well formed (no output on stderr).
+  ASSERT_EQ(testing::RunCommand("groff -man -Tutf8 -ww -z " + page + " 2>&1", &out), 0) << out;
+  EXPECT_EQ(out, "");
+  ASSERT_EQ(testing::RunCommand("MANWIDTH=120 man -l -P cat " + page + " 2>&1", &out), 0) << out;
+  for (const char* w : {"NAME", "SYNOPSIS", "COMMANDS", "EXIT STATUS", "ARTIFACTS", "--sessions-at-once",
+                        "memory_budget_mb", "130  interrupted"})
+    EXPECT_NE(out.find(w), std::string::npos) << w << "\n" << out;
+  for (const StageIdentity& s : StageTable()) EXPECT_NE(out.find(s.binary), std::string::npos) << s.binary;
+  // The man page holds every help page as recon help prints it, line for line.
+  ASSERT_EQ(testing::RunRecon("help exit-codes", &printed), 0) << printed;
+  const std::string first_line = printed.substr(0, printed.find('\n'));
+  EXPECT_NE(out.find(first_line), std::string::npos) << first_line;
 }
 
 }  // namespace

@@ -1,0 +1,89 @@
+#include "pipeline/core/memory_budget.h"
+
+#include <atomic>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+
+namespace recon {
+namespace {
+
+std::atomic<uint64_t> g_budget{0};  // 0 = not set: the default
+std::mutex g_largest_mutex;
+MemoryEstimate g_largest;
+
+uint64_t MemTotalBytes() {
+  std::ifstream in("/proc/meminfo");
+  std::string key;
+  uint64_t kb = 0;
+  std::string unit;
+  while (in >> key >> kb >> unit)
+    if (key == "MemTotal:") return kb * 1024;
+  return 0;
+}
+
+// cgroup v2 limit of this process's group ("max" or absent = none).
+uint64_t CgroupLimitBytes() {
+  std::ifstream in("/sys/fs/cgroup/memory.max");
+  std::string v;
+  if (!(in >> v) || v == "max") return 0;
+  try {
+    return std::stoull(v);
+  } catch (const std::exception&) {
+    return 0;
+  }
+}
+
+}  // namespace
+
+uint64_t PhysicalMemoryBytes() {
+  static const uint64_t bytes = [] {
+    const uint64_t total = MemTotalBytes(), cgroup = CgroupLimitBytes();
+    if (total == 0) return cgroup;
+    return cgroup > 0 && cgroup < total ? cgroup : total;
+  }();
+  return bytes;
+}
+
+uint64_t MemoryBudgetFromMb(int64_t mb) {
+  if (mb > 0) return static_cast<uint64_t>(mb) << 20;
+  const uint64_t physical = PhysicalMemoryBytes();
+  return physical == 0 ? UINT64_MAX : physical / 100 * kDefaultBudgetPercent;
+}
+
+void SetMemoryBudget(uint64_t bytes) { g_budget.store(bytes, std::memory_order_relaxed); }
+
+uint64_t MemoryBudgetBytes() {
+  const uint64_t b = g_budget.load(std::memory_order_relaxed);
+  return b > 0 ? b : MemoryBudgetFromMb(0);
+}
+
+std::string FormatMegabytes(uint64_t bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.1f MB", static_cast<double>(bytes) / (1 << 20));
+  return buf;
+}
+
+MemoryEstimate LargestMemoryEstimate() {
+  const std::lock_guard<std::mutex> l(g_largest_mutex);
+  return g_largest;
+}
+
+void ResetLargestMemoryEstimate() {
+  const std::lock_guard<std::mutex> l(g_largest_mutex);
+  g_largest = MemoryEstimate();
+}
+
+void RequireMemory(uint64_t estimate_bytes, const std::string& what) {
+  {
+    const std::lock_guard<std::mutex> l(g_largest_mutex);
+    if (estimate_bytes > g_largest.bytes) g_largest = {estimate_bytes, what};
+  }
+  const uint64_t budget = MemoryBudgetBytes();
+  if (estimate_bytes <= budget) return;
+  throw MemoryBudgetError("memory budget exceeded: " + what + " needs an estimated " + FormatMegabytes(estimate_bytes) +
+                          ", the budget is " + FormatMegabytes(budget) + " (" + kMemoryBudgetKey +
+                          "; raise it with --memory-budget-mb N or --set " + kMemoryBudgetKey + "=N, in MB)");
+}
+
+}  // namespace recon
