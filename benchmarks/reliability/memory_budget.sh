@@ -13,6 +13,7 @@ out=${4:-/tmp/recon-memory}
 cd "$(dirname "$0")/../.."
 data=$PWD/../shared/data/$session
 [ -d "$data" ] || { echo "SKIPPED: ../shared/data/$session not found"; exit 0; }
+data=$(cd "$data" && pwd -P)  # as the messages name it
 rm -rf "$out"
 mkdir -p "$out"
 cat > "$out/job.yaml" <<EOF
