@@ -13,6 +13,7 @@
 
 #include "pipeline/calib/depth_registration.h"
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/frame_index.h"
@@ -403,6 +404,8 @@ std::vector<FrameResult> ExtractAll(const StageContext& ctx, int n, const char* 
       [&](int i) {
         try {
           results[i] = extract(i);
+        } catch (const MemoryBudgetError&) {
+          throw;                             // as it is: ParallelForEach rethrows it after the loop
         } catch (const std::exception& e) {  // output I/O failure: fatal for the stage
           fatal[i] = e.what();
         }
