@@ -250,6 +250,8 @@ stages:
       coarse_distance_m: 0.15                 # number, m, > 0; correspondence distance of the first (coarse) ICP run
       min_fitness: 0.6                        # number, in [0, 1]; accept when this share of source points has a close target point
       max_inlier_rmse_m: 0.02                 # number, m, > 0; accept when their RMS distance is below
+    hybrid:                                   # weak or failed feature fits: dense colour+depth alignment, the better kept
+      enabled: true                           # boolean; weak feature fits (failing icp_rescue's depth test) also aligned densely; the best by the shared depth cost kept
     capture_timing:                           # colour/depth capture-time offset compensation (TUM: up to 20 ms)
       compensate: true                        # boolean; resample keypoint depth where the depth image saw it (colour/depth time offset)
       passes: 1                               # integer, in [1, 5]; resample-and-realign passes after the first alignment

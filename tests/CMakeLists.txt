@@ -45,6 +45,10 @@ endforeach()
 if(TARGET retrieval_place_db_test)
   target_link_libraries(retrieval_place_db_test PRIVATE recon_sources)
 endif()
+# Dense RGB-D alignment is checked on rendered synthetic frames (sources/synthetic.h).
+if(TARGET registration_dense_rgbd_test)
+  target_link_libraries(registration_dense_rgbd_test PRIVATE recon_sources)
+endif()
 # Global registration is checked on a real scan read by sources/laser_scan.h.
 if(TARGET registration_global_registration_test)
   target_link_libraries(registration_global_registration_test PRIVATE recon_sources)

@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -17,6 +18,7 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/registration/capture_timing.h"
+#include "pipeline/registration/dense_rgbd.h"
 #include "pipeline/registration/edge_file.h"
 #include "stages/cache_features/cache_features_options.h"
 #include "stages/extract_frames/laser_frame_files.h"
@@ -155,35 +157,134 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
   return c;
 }
 
-// fallback "icp": each failed consecutive pair, in session order, aligned by depth alone from the
-// last measured step (pair_alignment.h RescueByIcp); an accepted result replaces the failed edge.
-// Returns the number of pairs rescued.
-int RescueFailedSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                      const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
+// What the hybrid step did (counts for the manifest and the summary).
+struct HybridCounts {
+  int weak = 0;             // feature fits that failed the depth test
+  int replaced = 0;         // weak feature fits replaced by a dense result
+  int failed_by_dense = 0;  // failed pairs aligned by a dense result
+  int rescued = 0;          // failed pairs aligned by the depth-only ICP rescue
+};
+
+// One candidate motion of a pair under the shared residual (HybridAlignOptions).
+struct Candidate {
+  PairEdge edge;
+  double cost = 1.0;
+  bool accepted = false;
+};
+
+Candidate ScoreCandidate(const PairEdge& e, const RegistrationCloud& src, const RegistrationCloud& dst,
+                         const AlignPairsOptions& o) {
+  Candidate c;
+  c.edge = e;
+  const IcpResult s = ScoreAlignment(src, dst, e.j_from_i, o.icp);
+  c.cost = TruncatedAlignmentCost(s, o.icp.max_correspondence_distance_m);
+  c.accepted = s.fitness >= o.icp_rescue.min_fitness && s.inlier_rmse_m <= o.icp_rescue.max_inlier_rmse_m;
+  if (e.method.rfind("dense", 0) == 0) {  // the dense result's quality is the depth score's
+    c.edge.fitness = s.fitness;
+    c.edge.inlier_rmse_m = s.inlier_rmse_m;
+    c.edge.inliers = s.num_inliers;
+    c.edge.information = s.information;
+  }
+  return c;
+}
+
+PairEdge DenseEdge(const PairEdge& base, const DenseRgbdResult& d, const char* method) {
+  PairEdge e;
+  e.pair = base.pair;
+  e.ok = d.ok;
+  e.reason = d.ok ? "ok" : d.status;
+  e.method = method;
+  e.correspondences = base.correspondences;
+  e.j_from_i = d.j_from_i;
+  e.converged = d.ok;
+  return e;
+}
+
+// Per consecutive pair, in session order (the neighbouring motion is the last measured step):
+// the hybrid alignment of weak feature fits and, with fallback icp, the alignment of failed pairs
+// by the dense candidates and the depth-only ICP rescue (pair_alignment.h RescueByIcp); the kept
+// candidate replaces the edge (HybridAlignOptions).
+HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                         const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
   std::map<std::pair<frame_id_t, frame_id_t>, size_t> by_pair;
   for (size_t k = 0; k < edges->size(); ++k) by_pair[{(*edges)[k].pair.i, (*edges)[k].pair.j}] = k;
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const bool rescue = o.fallback == OdometryFallback::kIcp;
+  HybridCounts n;
+  if (!o.hybrid.enabled && !rescue) return n;
+  auto clouds = [&](const Frame& a, const Frame& b) {
+    return std::make_pair(CloudFromDepth(a.depth_m, a.intrinsics, o.icp.cloud),
+                          CloudFromDepth(b.depth_m, b.intrinsics, o.icp.cloud));
+  };
+  // Weak feature fits (independent per pair: in parallel).
+  std::vector<char> weak(frames.size(), 0);
+  if (o.hybrid.enabled)
+    ParallelForEach(
+        static_cast<int>(frames.size()),
+        [&](int f) {
+          if (f == 0) return;
+          auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+          if (it == by_pair.end() || !(*edges)[it->second].ok) return;
+          const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
+          const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+          const auto [src, dst] = clouds(a, b);
+          weak[f] = !ScoreCandidate((*edges)[it->second], src, dst, o).accepted;
+        },
+        ctx.stage_dir);
   Rigid3d last_motion;
-  int rescued = 0;
   for (size_t f = 1; f < frames.size(); ++f) {
     auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
     if (it == by_pair.end()) continue;
     PairEdge& e = (*edges)[it->second];
-    if (!e.ok) {
-      const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
-      const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+    if ((e.ok && !weak[f]) || (!e.ok && !rescue)) {
+      if (e.ok) last_motion = e.j_from_i;
+      continue;
+    }
+    const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
+    const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+    const auto [src, dst] = clouds(a, b);
+    std::vector<Candidate> cands;
+    if (e.ok) {
+      ++n.weak;
+      cands.push_back(ScoreCandidate(e, src, dst, o));
+      cands.back().accepted = true;  // kept unless a dense result passes the test and scores better
+    }
+    std::string why;
+    if (o.hybrid.enabled) {
+      if (e.ok) {
+        const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from features");
+        if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
+      }
+      const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, last_motion), "dense rgbd from neighbour motion");
+      if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
+      if (!d.ok) why += "; dense: " + d.reason;
+    }
+    // The depth-only rescue only when no colour+depth result passes: ranked by the depth cost, the
+    // depth-only ICP would win by construction (it minimises that cost), not by being right.
+    const bool dense_passed = std::any_of(cands.begin(), cands.end(), [](const Candidate& c) { return c.accepted; });
+    if (!e.ok && !dense_passed) {
       PairEdge r = RescueByIcp(e.pair, a, b, last_motion, o.icp, o.icp_rescue);
       r.correspondences = e.correspondences;
-      if (r.ok) {
-        e = r;
-        ++rescued;
-      } else {
-        e.reason += "; " + r.reason;
-      }
+      if (r.ok) cands.push_back(ScoreCandidate(r, src, dst, o));
+      if (!r.ok) why += "; " + r.reason;
+    }
+    const Candidate* best = nullptr;
+    for (const Candidate& c : cands)
+      if (c.accepted && (best == nullptr || c.cost < best->cost)) best = &c;
+    if (best == nullptr) {
+      if (!e.ok) e.reason += why + (cands.empty() ? "" : "; dense rejected by the depth test");
+    } else if (best->edge.method != e.method || !e.ok) {
+      if (e.ok)
+        ++n.replaced;
+      else if (best->edge.method == "icp rescue")
+        ++n.rescued;
+      else
+        ++n.failed_by_dense;
+      e = best->edge;
     }
     if (e.ok) last_motion = e.j_from_i;
   }
-  return rescued;
+  return n;
 }
 
 // Capture-time compensation (registration/capture_timing.h): every frame's keypoints resampled
@@ -245,7 +346,7 @@ FeatureSets ReadMeasuredFeatures(const StageContext& ctx, const std::vector<Pair
 struct Odometry {
   std::vector<PairEdge> edges;
   Chain chain;
-  int rescued = 0;
+  HybridCounts hybrid;
   int64_t readmitted = 0;
   int compensated_frames = 0;
 };
@@ -256,7 +357,7 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
   Odometry od;
   auto align = [&](const FeatureSets& sets, const std::string& label) {
     od.edges = AlignAll(ctx, o, index, sets, corr, label, &od.readmitted);
-    if (o.fallback == OdometryFallback::kIcp) od.rescued = RescueFailedSteps(ctx, o, index, frames, &od.edges);
+    od.hybrid = HybridSteps(ctx, o, index, frames, &od.edges);
     od.chain = ChainOdometry(frames, od.edges, o.fallback);
   };
   align(measured, "");
@@ -560,11 +661,18 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
   report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
   const Odometry od = AlignAndChain(ctx, o, index, corr, measured);
-  report.manifest.counts["pairs_rescued_by_icp"] = od.rescued;
+  report.manifest.counts["pairs_rescued_by_icp"] = od.hybrid.rescued;
+  report.manifest.counts["pairs_weak_feature_fit"] = od.hybrid.weak;
+  report.manifest.counts["pairs_weak_replaced_by_dense"] = od.hybrid.replaced;
+  report.manifest.counts["pairs_failed_aligned_by_dense"] = od.hybrid.failed_by_dense;
   report.manifest.counts["correspondences_readmitted"] = od.readmitted;
   report.manifest.timings_s["align"] = SecondsSince(t0);
   report.manifest.counts["frames_capture_timing_compensated"] = od.compensated_frames;
   WriteOdometry(ctx, od, &report);
+  report.summary += fmt::format(
+      "; hybrid: {} weak feature fits ({} replaced by dense rgbd), failed pairs aligned by dense rgbd {}, by icp "
+      "rescue {}",
+      od.hybrid.weak, od.hybrid.replaced, od.hybrid.failed_by_dense, od.hybrid.rescued);
   report.summary += "; " + sensor.Summary();
 
   const EvaluationOutcome ev =

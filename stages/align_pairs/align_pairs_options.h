@@ -79,6 +79,22 @@ template <class V> void Visit(V& v, LaserAlignOptions& o) {
   v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
 }
 
+// Hybrid alignment of RGB-D odometry pairs. Principle: every odometry edge, whatever produced it,
+// must explain the pair's depth images by one standard, icp_rescue's acceptance test (min_fitness,
+// max_inlier_rmse_m at icp.max_correspondence_distance_m; the test depth-only edges already meet).
+// A feature fit that fails it is weak: the pair is also aligned densely (registration/dense_rgbd.h,
+// colour + depth) from the feature fit and from the neighbouring (last measured) motion, and the
+// candidate with the lowest truncated depth cost (TruncatedAlignmentCost, the residual all
+// candidates share) is kept among the feature fit and the dense results that pass the test.
+// Failed pairs (fallback icp) get the dense candidates beside the depth-only ICP rescue.
+struct HybridAlignOptions {
+  bool enabled = true;
+};
+template <class V> void Visit(V& v, HybridAlignOptions& o) {
+  v("enabled", o.enabled, "",
+    "weak feature fits (failing icp_rescue's depth test) also aligned densely; the best by the shared depth cost kept");
+}
+
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
   // RANSAC's set-aside matches consistent with the first fit under the noise model join a second
@@ -96,6 +112,7 @@ struct AlignPairsOptions : PairAlignmentOptions {
   // rejected).
   OdometryFallback fallback = OdometryFallback::kIcp;
   IcpRescueOptions icp_rescue;
+  HybridAlignOptions hybrid;  // RGB-D sessions only (above)
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
   LaserAlignOptions laser;           // laser sessions only (above)
@@ -120,6 +137,7 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
     "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
     OdometryFallbackChoices());
   v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
+  v.Section("hybrid", o.hybrid, "weak or failed feature fits: dense colour+depth alignment, the better kept");
   v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
   v.Section("sensor_estimate", o.sensor_estimate,
             "colour readout time and keypoint depth noise estimated from the session (sensor_estimate.yaml)");
