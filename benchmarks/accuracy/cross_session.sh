@@ -2,7 +2,9 @@
 # Cross-session accuracy: the generic job (cross_session.yaml) through refine_bundle, with the
 # sensor model estimated per session (the default) and with it fixed at the generic defaults;
 # prints one table row per session and variant (ATE RMSE of odometry / pose graph / final, per-frame
-# rotation RPE). Usage: benchmarks/accuracy/cross_session.sh [BUILD_DIR]
+# rotation RPE), then the peers on the same extracted frames of every session (cross_session_peers.py:
+# OpenCV RgbdOdometry, and Open3D's hybrid odometry with OPEN3D=1) beside our odometry.
+# Usage: benchmarks/accuracy/cross_session.sh [BUILD_DIR]   (environment: OPEN3D=1 adds Open3D)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 BIN=${1:-build}/bin
@@ -39,3 +41,12 @@ for ws, label in (("cross_session_estimated", "estimated"), ("cross_session_fixe
               f"{n.get('value', 0):.4f}{'' if n.get('estimated') else ' (kept)'} | {f(ate('odometry'))} | "
               f"{f(ate('pose_graph'))} | {f(ate('final'))} | {ba_s} | {f(rot('odometry'), 1)}, {f(rot('final'), 1)} |")
 PY
+PEER=${1:-build}/bench/opencv_rgbd_odometry
+if [[ ! -x "$PEER" ]]; then  # standalone build of the peer (benchmarks/peers/CMakeLists.txt)
+  cmake -S benchmarks/peers -B "${1:-build}/peers" -DCMAKE_BUILD_TYPE=Release >/dev/null
+  cmake --build "${1:-build}/peers" -j2 >/dev/null
+  PEER=${1:-build}/peers/opencv_rgbd_odometry
+fi
+echo
+/usr/bin/python3 benchmarks/accuracy/cross_session_peers.py --recon "$BIN/recon" --peer "$PEER" \
+  ${OPEN3D:+--open3d} workspace/cross_session_estimated

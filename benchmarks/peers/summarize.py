@@ -328,4 +328,5 @@ def main():
     print(text)
 
 
-main()
+if __name__ == "__main__":
+    main()
