@@ -162,27 +162,36 @@ TEST(OdometryChain, FailedPairIsRecordedAndBridged) {
 }
 
 TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
-  // Every feature pair fails; the default fallback aligns the depth images by ICP from the last
-  // measured step (none yet: identity) and the result is close to the true motion.
+  // Every feature pair fails; the default fallback aligns the pair from the last measured step
+  // (none yet: identity) densely by colour and depth (align_pairs hybrid), or, with the hybrid
+  // off, by depth-only ICP; either result is close to the true motion.
   testing::TempDir d;
   const std::string job =
       WriteJob(d, "{preset: middle, trajectory: trail, num_frames: 4, noise: {enabled: true}}",
                "  filter_correspondences: {filters: {min_matches: 100000}, max_failed_fraction: 1.0}\n"
                "  align_pairs: {max_failed_fraction: 1.0}\n");
   std::string out;
-  ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet", &out), 0) << out;
-  const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
-  const auto edges = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
-  ASSERT_EQ(edges.size(), 3u);
-  for (const PairEdge& e : edges) {
-    ASSERT_TRUE(e.ok) << e.reason;
-    EXPECT_EQ(e.method, "icp rescue");
-    const Rigid3d truth = idx.frames[e.pair.j].world_from_cam.Inverse() * idx.frames[e.pair.i].world_from_cam;
-    const Rigid3d err = truth.Inverse() * e.j_from_i;
-    EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << e.pair.i;  // depth alone, walls and boxes: less than features
-    EXPECT_LT(err.translation.norm(), 0.01) << e.pair.i;
+  for (const bool hybrid : {true, false}) {
+    ASSERT_EQ(Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.hybrid.enabled=" +
+                        (hybrid ? "true" : "false"),
+                    &out),
+              0)
+        << out;
+    const FrameIndex idx = ReadFrameIndex(d / "ws/s/10_frames/frames.idx");
+    const auto edges = ReadEdgeFile(d / "ws/s/40_pairwise/edges.bin");
+    ASSERT_EQ(edges.size(), 3u);
+    for (const PairEdge& e : edges) {
+      ASSERT_TRUE(e.ok) << e.reason;
+      EXPECT_EQ(e.method, hybrid ? "dense rgbd from neighbour motion" : "icp rescue");
+      const Rigid3d truth = idx.frames[e.pair.j].world_from_cam.Inverse() * idx.frames[e.pair.i].world_from_cam;
+      const Rigid3d err = truth.Inverse() * e.j_from_i;
+      EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << e.pair.i;  // depth alone, walls and boxes: less than features
+      EXPECT_LT(err.translation.norm(), 0.01) << e.pair.i;
+    }
+    const Manifest m = ReadManifest(d / "ws/s/40_pairwise");
+    EXPECT_EQ(m.counts.at("pairs_rescued_by_icp"), hybrid ? 0 : 3);
+    EXPECT_EQ(m.counts.at("pairs_failed_aligned_by_dense"), hybrid ? 3 : 0);
   }
-  EXPECT_EQ(ReadManifest(d / "ws/s/40_pairwise").counts.at("pairs_rescued_by_icp"), 3);
   // An acceptance test nothing can pass: the pairs stay failed, with both reasons, and are bridged.
   ASSERT_EQ(
       Recon("run " + job + " --until align_pairs --quiet --set stages.align_pairs.icp_rescue.min_fitness=1.0", &out), 0)
