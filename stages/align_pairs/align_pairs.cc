@@ -216,21 +216,15 @@ HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, co
     return std::make_pair(CloudFromDepth(a.depth_m, a.intrinsics, o.icp.cloud),
                           CloudFromDepth(b.depth_m, b.intrinsics, o.icp.cloud));
   };
-  // Weak feature fits (independent per pair: in parallel).
+  // Weak feature fits: those refine_bundle's loop test would not accept.
   std::vector<char> weak(frames.size(), 0);
   if (o.hybrid.enabled)
-    ParallelForEach(
-        static_cast<int>(frames.size()),
-        [&](int f) {
-          if (f == 0) return;
-          auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
-          if (it == by_pair.end() || !(*edges)[it->second].ok) return;
-          const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
-          const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
-          const auto [src, dst] = clouds(a, b);
-          weak[f] = !ScoreCandidate((*edges)[it->second], src, dst, o).accepted;
-        },
-        ctx.stage_dir);
+    for (size_t f = 1; f < frames.size(); ++f) {
+      auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+      if (it == by_pair.end() || !(*edges)[it->second].ok) continue;
+      const PairEdge& e = (*edges)[it->second];
+      weak[f] = e.inliers < o.hybrid.min_inliers || e.inlier_rmse_m > o.hybrid.max_inlier_rmse_m;
+    }
   Rigid3d last_motion;
   for (size_t f = 1; f < frames.size(); ++f) {
     auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});

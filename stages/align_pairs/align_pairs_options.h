@@ -79,20 +79,24 @@ template <class V> void Visit(V& v, LaserAlignOptions& o) {
   v.Section("global", o.global, "global registration (FPFH + RANSAC + ICP)");
 }
 
-// Hybrid alignment of RGB-D odometry pairs. Principle: every odometry edge, whatever produced it,
-// must explain the pair's depth images by one standard, icp_rescue's acceptance test (min_fitness,
-// max_inlier_rmse_m at icp.max_correspondence_distance_m; the test depth-only edges already meet).
-// A feature fit that fails it is weak: the pair is also aligned densely (registration/dense_rgbd.h,
-// colour + depth) from the feature fit and from the neighbouring (last measured) motion, and the
-// candidate with the lowest truncated depth cost (TruncatedAlignmentCost, the residual all
-// candidates share) is kept among the feature fit and the dense results that pass the test.
-// Failed pairs (fallback icp) get the dense candidates beside the depth-only ICP rescue.
+// Hybrid alignment of RGB-D odometry pairs. Principle: an odometry feature fit is weak when the
+// project would not accept it as a loop closure (refine_bundle's loop test, the defaults of
+// stages.refine_bundle.loops.min_inliers / max_inlier_rmse_m: fewer inliers, or a higher inlier
+// RMSE). A weak pair is also aligned densely (registration/dense_rgbd.h, colour + depth) from the
+// feature fit and from the neighbouring (last measured) motion; a dense result replaces the fit
+// when it passes icp_rescue's depth test (the standard depth-only edges meet) and has a lower
+// truncated depth cost (TruncatedAlignmentCost, the residual the candidates share). Failed pairs
+// (fallback icp) get the dense candidates first; the depth-only ICP rescue only when none passes.
 struct HybridAlignOptions {
   bool enabled = true;
+  int min_inliers = 20;             // a feature fit with fewer inliers is weak
+  double max_inlier_rmse_m = 0.02;  // or with a higher inlier RMSE, m
 };
 template <class V> void Visit(V& v, HybridAlignOptions& o) {
-  v("enabled", o.enabled, "",
-    "weak feature fits (failing icp_rescue's depth test) also aligned densely; the best by the shared depth cost kept");
+  v("enabled", o.enabled, "", "weak feature fits also aligned densely; the better by the shared depth cost kept");
+  v("min_inliers", o.min_inliers, "", "a feature fit with fewer inliers is weak (refine_bundle's loop test)", Min(3));
+  v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "or with a higher inlier RMSE (refine_bundle's loop test)",
+    Positive());
 }
 
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
