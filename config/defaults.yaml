@@ -251,7 +251,9 @@ stages:
       min_fitness: 0.6                        # number, in [0, 1]; accept when this share of source points has a close target point
       max_inlier_rmse_m: 0.02                 # number, m, > 0; accept when their RMS distance is below
     hybrid:                                   # weak or failed feature fits: dense colour+depth alignment, the better kept
-      enabled: true                           # boolean; weak feature fits (failing icp_rescue's depth test) also aligned densely; the best by the shared depth cost kept
+      enabled: true                           # boolean; weak feature fits also aligned densely; the better by the shared depth cost kept
+      min_inliers: 20                         # integer, >= 3; a feature fit with fewer inliers is weak (refine_bundle's loop test)
+      max_inlier_rmse_m: 0.02                 # number, m, > 0; or with a higher inlier RMSE (refine_bundle's loop test)
     capture_timing:                           # colour/depth capture-time offset compensation (TUM: up to 20 ms)
       compensate: true                        # boolean; resample keypoint depth where the depth image saw it (colour/depth time offset)
       passes: 1                               # integer, in [1, 5]; resample-and-realign passes after the first alignment

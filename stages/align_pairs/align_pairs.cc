@@ -389,6 +389,17 @@ std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondenc
   return out;
 }
 
+// Sources whose folders carry no frame times: the readers number the frames at a nominal 30 Hz
+// (sources/frame_source.cc: 7-Scenes, Open3D). The readout profile turns the motion between frames
+// into a time shift per image row through the frame intervals; with nominal intervals (frames may
+// be dropped or unevenly spaced) the motion per second is unknown, so a readout in seconds is not
+// identifiable, and the profile's minimum would absorb whatever else grows with the motion (on
+// 7-Scenes the colour/depth misregistration). The readout keeps the job's value there.
+bool HasNominalFrameTimes(SourceType t) { return t == SourceType::kSevenScenes || t == SourceType::kOpen3d; }
+constexpr const char* kNominalTimesNote =
+    "not estimated: the session's frame times are nominal (the source has no timestamps), so a readout time is "
+    "not identifiable; the job's value kept";
+
 // The session's sensor model from its own fits (registration/sensor_estimate.h): the depth noise
 // from a first pass's residuals, then the readout time by the profile of the fits' robust cost
 // over candidate readouts (keypoints resampled at their capture time under the first pass's
@@ -411,6 +422,11 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
   bool want_readout = so.colour_readout == SensorParameterMode::kEstimate;
   if (want_readout && !o.capture_timing.compensate) {
     est.colour_readout_s.note = "not estimated: capture_timing.compensate is off";
+    want_readout = false;
+  }
+  if (want_readout && HasNominalFrameTimes(ctx.session->source)) {
+    est.colour_readout_s.note = kNominalTimesNote;
+    est.depth_readout_s.note = kNominalTimesNote;
     want_readout = false;
   }
   if (!want_noise && !want_readout) return est;
@@ -694,7 +710,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
     StageDef d =
-        MakeStageDef(StageId::kAlignPairs, "pairwise/2",
+        MakeStageDef(StageId::kAlignPairs, "pairwise/3",
                      "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
                      {{StageId::kExtractFrames, "frames"},
                       {StageId::kCacheFeatures, "features"},

@@ -72,5 +72,25 @@ TEST(SensorEstimateE2e, FixedByTheJobIsKept) {
   EXPECT_EQ(e.colour_readout_s.note, "fixed by the job");
 }
 
+// Open3D's sample folder has no timestamps (the reader numbers frames at a nominal 30 Hz): the
+// readout is not estimated, the session's value is kept, and the file and the summary say why.
+TEST(SensorEstimateE2e, NominalFrameTimesKeepTheReadout) {
+  RECON_REQUIRE_DATASET(data, "open3d_testdata_rgbd");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job, "schema_version: 1\njob: {name: t, workspace: " + (d / "ws") +
+                              ", threads: 2}\nsessions:\n  - {name: s, source: open3d, path: " + data +
+                              ", sensor_timing: {colour_readout_s: 0.02}}\n");
+  std::string out;
+  ASSERT_EQ(testing::RunRecon("run " + job + " --until align_pairs", &out), 0) << out;
+  const SensorEstimate e = ReadSensorEstimate(d / "ws/s/40_pairwise/sensor_estimate.yaml");
+  EXPECT_FALSE(e.colour_readout_s.estimated);
+  EXPECT_EQ(e.colour_readout_s.value, 0.02);
+  EXPECT_NE(e.colour_readout_s.note.find("frame times are nominal"), std::string::npos) << e.colour_readout_s.note;
+  EXPECT_TRUE(e.colour_readout_s.profile.empty());
+  EXPECT_TRUE(e.depth_sigma_coeff_per_m.estimated) << e.depth_sigma_coeff_per_m.note;  // the noise still is
+  EXPECT_NE(out.find("frame times are nominal"), std::string::npos) << out;            // the summary says so
+}
+
 }  // namespace
 }  // namespace recon
