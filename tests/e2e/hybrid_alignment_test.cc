@@ -1,7 +1,8 @@
 // align_pairs' hybrid alignment (stages/align_pairs/align_pairs_options.h HybridAlignOptions) on
 // real wide-baseline keyframes: frames 30-33 of the fr3 cabinet keyframes, whose pairs have weak
 // feature fits (6 inliers) and a failed one. The dense candidates must be recorded as the pairs'
-// method and counted, and must lower the odometry error against the reference poses.
+// method and counted, must lower the odometry error against the reference poses, and give the
+// same bytes with 1 and 2 threads.
 #include <gtest/gtest.h>
 
 #include "pipeline/io/manifest.h"
@@ -37,6 +38,14 @@ TEST(HybridAlignment, WeakAndFailedCabinetPairsAreAlignedDenselyAndTheOdometryIm
   EXPECT_GT(m.counts.at("pairs_weak_replaced_by_dense") + m.counts.at("pairs_failed_aligned_by_dense"), 0);
   EXPECT_NE(out.find("hybrid: "), std::string::npos) << out;
   EXPECT_LT(with, without) << "hybrid " << with << " m, without " << without << " m";
+  // Byte-identical with one thread (OpenCV's odometry runs in the sequential part of the step).
+  ASSERT_EQ(testing::RunRecon(
+                "run " + job + " --until align_pairs --quiet --threads 1 --set job.workspace=" + (d / "ws1"), &out),
+            0)
+      << out;
+  EXPECT_EQ(testing::ReadText(d / "ws1/s/40_pairwise/trajectory.tum"),
+            testing::ReadText(d / "ws/s/40_pairwise/trajectory.tum"));
+  EXPECT_EQ(testing::ReadText(d / "ws1/s/40_pairwise/edges.tsv"), tsv);
 }
 
 }  // namespace
