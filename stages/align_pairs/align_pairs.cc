@@ -157,6 +157,8 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
   return c;
 }
 
+constexpr const char* kRescueMethod = "icp rescue";  // pair_alignment.h RescueByIcp's method
+
 // What the hybrid step did (counts for the manifest and the summary).
 struct HybridCounts {
   int weak = 0;             // feature fits that failed the depth test
@@ -200,10 +202,43 @@ PairEdge DenseEdge(const PairEdge& base, const DenseRgbdResult& d, const char* m
   return e;
 }
 
-// Per consecutive pair, in session order (the neighbouring motion is the last measured step):
-// the hybrid alignment of weak feature fits and, with fallback icp, the alignment of failed pairs
-// by the dense candidates and the depth-only ICP rescue (pair_alignment.h RescueByIcp); the kept
-// candidate replaces the edge (HybridAlignOptions).
+// fallback "icp": each failed consecutive pair, in session order, aligned by depth alone from the
+// last measured step (pair_alignment.h RescueByIcp); an accepted result replaces the failed edge.
+// Returns the number of pairs rescued.
+int RescueFailedSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                      const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
+  std::map<std::pair<frame_id_t, frame_id_t>, size_t> by_pair;
+  for (size_t k = 0; k < edges->size(); ++k) by_pair[{(*edges)[k].pair.i, (*edges)[k].pair.j}] = k;
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  Rigid3d last_motion;
+  int rescued = 0;
+  for (size_t f = 1; f < frames.size(); ++f) {
+    auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+    if (it == by_pair.end()) continue;
+    PairEdge& e = (*edges)[it->second];
+    if (!e.ok) {
+      const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
+      const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+      PairEdge r = RescueByIcp(e.pair, a, b, last_motion, o.icp, o.icp_rescue);
+      r.correspondences = e.correspondences;
+      if (r.ok) {
+        e = r;
+        ++rescued;
+      } else {
+        e.reason += "; " + r.reason;
+      }
+    }
+    if (e.ok) last_motion = e.j_from_i;
+  }
+  return rescued;
+}
+
+// The hybrid step, once, after the capture-timing passes (the dense alignment works on the images
+// as captured, so the passes, which resample keypoints, would not change it): per consecutive
+// pair in session order (the neighbouring motion is the last measured step), weak feature fits
+// and, with fallback icp, failed or depth-only-rescued pairs get the dense candidates; the kept
+// candidate replaces the edge (HybridAlignOptions). Before it the chain is the passes' (feature
+// fits, depth-only rescue), so sessions without weak pairs are unchanged by it.
 HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
                          const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
   std::map<std::pair<frame_id_t, frame_id_t>, size_t> by_pair;
@@ -211,70 +246,50 @@ HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, co
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
   const bool rescue = o.fallback == OdometryFallback::kIcp;
   HybridCounts n;
-  if (!o.hybrid.enabled && !rescue) return n;
-  auto clouds = [&](const Frame& a, const Frame& b) {
-    return std::make_pair(CloudFromDepth(a.depth_m, a.intrinsics, o.icp.cloud),
-                          CloudFromDepth(b.depth_m, b.intrinsics, o.icp.cloud));
-  };
-  // Weak feature fits: those refine_bundle's loop test would not accept.
-  std::vector<char> weak(frames.size(), 0);
-  if (o.hybrid.enabled)
-    for (size_t f = 1; f < frames.size(); ++f) {
-      auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
-      if (it == by_pair.end() || !(*edges)[it->second].ok) continue;
-      const PairEdge& e = (*edges)[it->second];
-      weak[f] = e.inliers < o.hybrid.min_inliers || e.inlier_rmse_m > o.hybrid.max_inlier_rmse_m;
-    }
+  for (const PairEdge& e : *edges) n.rescued += e.ok && e.method == kRescueMethod;
+  if (!o.hybrid.enabled) return n;
   Rigid3d last_motion;
   for (size_t f = 1; f < frames.size(); ++f) {
     auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
     if (it == by_pair.end()) continue;
     PairEdge& e = (*edges)[it->second];
-    if ((e.ok && !weak[f]) || (!e.ok && !rescue)) {
+    const bool rescued = e.ok && e.method == kRescueMethod;
+    // Weak: a feature fit refine_bundle's loop test would not accept.
+    const bool weak =
+        e.ok && !rescued && (e.inliers < o.hybrid.min_inliers || e.inlier_rmse_m > o.hybrid.max_inlier_rmse_m);
+    if (!weak && !((rescued || !e.ok) && rescue)) {
       if (e.ok) last_motion = e.j_from_i;
       continue;
     }
     const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
     const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
-    const auto [src, dst] = clouds(a, b);
+    const RegistrationCloud src = CloudFromDepth(a.depth_m, a.intrinsics, o.icp.cloud);
+    const RegistrationCloud dst = CloudFromDepth(b.depth_m, b.intrinsics, o.icp.cloud);
     std::vector<Candidate> cands;
-    if (e.ok) {
+    if (weak) {
       ++n.weak;
       cands.push_back(ScoreCandidate(e, src, dst, o));
       cands.back().accepted = true;  // kept unless a dense result passes the test and scores better
-    }
-    std::string why;
-    if (o.hybrid.enabled) {
-      if (e.ok) {
-        const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from features");
-        if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
-      }
-      const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, last_motion), "dense rgbd from neighbour motion");
+      const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from features");
       if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
-      if (!d.ok) why += "; dense: " + d.reason;
     }
-    // The depth-only rescue only when no colour+depth result passes: ranked by the depth cost, the
-    // depth-only ICP would win by construction (it minimises that cost), not by being right.
-    const bool dense_passed = std::any_of(cands.begin(), cands.end(), [](const Candidate& c) { return c.accepted; });
-    if (!e.ok && !dense_passed) {
-      PairEdge r = RescueByIcp(e.pair, a, b, last_motion, o.icp, o.icp_rescue);
-      r.correspondences = e.correspondences;
-      if (r.ok) cands.push_back(ScoreCandidate(r, src, dst, o));
-      if (!r.ok) why += "; " + r.reason;
-    }
+    const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, last_motion), "dense rgbd from neighbour motion");
+    if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
+    // A depth-only rescue stays only when no colour+depth result passes: ranked by the depth cost,
+    // the depth-only ICP would win by construction (it minimises that cost), not by being right.
     const Candidate* best = nullptr;
     for (const Candidate& c : cands)
       if (c.accepted && (best == nullptr || c.cost < best->cost)) best = &c;
-    if (best == nullptr) {
-      if (!e.ok) e.reason += why + (cands.empty() ? "" : "; dense rejected by the depth test");
-    } else if (best->edge.method != e.method || !e.ok) {
-      if (e.ok)
+    if (best != nullptr && best->edge.method != e.method) {
+      if (weak) {
         ++n.replaced;
-      else if (best->edge.method == "icp rescue")
-        ++n.rescued;
-      else
+      } else {
         ++n.failed_by_dense;
+        n.rescued -= rescued;
+      }
       e = best->edge;
+    } else if (!e.ok) {
+      e.reason += d.ok ? "; dense rejected by the depth test" : "; dense: " + d.reason;
     }
     if (e.ok) last_motion = e.j_from_i;
   }
@@ -351,7 +366,7 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
   Odometry od;
   auto align = [&](const FeatureSets& sets, const std::string& label) {
     od.edges = AlignAll(ctx, o, index, sets, corr, label, &od.readmitted);
-    od.hybrid = HybridSteps(ctx, o, index, frames, &od.edges);
+    if (o.fallback == OdometryFallback::kIcp) RescueFailedSteps(ctx, o, index, frames, &od.edges);
     od.chain = ChainOdometry(frames, od.edges, o.fallback);
   };
   align(measured, "");
@@ -363,6 +378,8 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
       align(sets, " (capture timing)");
     }
   }
+  od.hybrid = HybridSteps(ctx, o, index, frames, &od.edges);
+  if (od.hybrid.weak > 0 || od.hybrid.failed_by_dense > 0) od.chain = ChainOdometry(frames, od.edges, o.fallback);
   return od;
 }
 
@@ -710,7 +727,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
     StageDef d =
-        MakeStageDef(StageId::kAlignPairs, "pairwise/3",
+        MakeStageDef(StageId::kAlignPairs, "pairwise/4",
                      "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
                      {{StageId::kExtractFrames, "frames"},
                       {StageId::kCacheFeatures, "features"},
