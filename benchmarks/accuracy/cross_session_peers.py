@@ -56,6 +56,9 @@ def main():
     p.add_argument("workspace")
     a = p.parse_args()
     here = os.path.dirname(os.path.abspath(__file__))
+    if a.open3d and subprocess.run(["/usr/bin/python3", "-c", "import open3d"], capture_output=True).returncode:
+        print("cross_session_peers.py: python3-open3d missing: Open3D rows skipped", file=sys.stderr)
+        a.open3d = False
     env = dict(os.environ, OMP_WAIT_POLICY="PASSIVE")
     print("| session | method | odometry ATE cm | RPE rot/frame deg | failed pairs | worst pair cm / deg (frames) |")
     print("|---|---|---|---|---|---|")
