@@ -273,6 +273,10 @@ HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, co
       const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from features");
       if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
     }
+    if (rescued) {  // the depth-only result is a start too, as the feature fit is for weak pairs
+      const PairEdge r = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from icp rescue");
+      if (r.ok) cands.push_back(ScoreCandidate(r, src, dst, o));
+    }
     const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, last_motion), "dense rgbd from neighbour motion");
     if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
     // A depth-only rescue stays only when no colour+depth result passes: ranked by the depth cost,
@@ -727,7 +731,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
     StageDef d =
-        MakeStageDef(StageId::kAlignPairs, "pairwise/4",
+        MakeStageDef(StageId::kAlignPairs, "pairwise/5",
                      "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
                      {{StageId::kExtractFrames, "frames"},
                       {StageId::kCacheFeatures, "features"},

@@ -86,7 +86,8 @@ template <class V> void Visit(V& v, LaserAlignOptions& o) {
 // feature fit and from the neighbouring (last measured) motion; a dense result replaces the fit
 // when it passes icp_rescue's depth test (the standard depth-only edges meet) and has a lower
 // truncated depth cost (TruncatedAlignmentCost, the residual the candidates share). Failed pairs
-// (fallback icp) get the dense candidates first; the depth-only ICP rescue only when none passes.
+// (fallback icp) get the dense candidates from the neighbouring motion and from the depth-only ICP
+// rescue's result; the rescue stays only when no dense result passes.
 struct HybridAlignOptions {
   bool enabled = true;
   int min_inliers = 20;             // a feature fit with fewer inliers is weak

@@ -182,7 +182,7 @@ TEST(OdometryChain, FailedPairIsRescuedByIcpOrBridged) {
     ASSERT_EQ(edges.size(), 3u);
     for (const PairEdge& e : edges) {
       ASSERT_TRUE(e.ok) << e.reason;
-      EXPECT_EQ(e.method, hybrid ? "dense rgbd from neighbour motion" : "icp rescue");
+      EXPECT_EQ(e.method.rfind(hybrid ? "dense rgbd from " : "icp rescue", 0), 0u) << e.method;
       const Rigid3d truth = idx.frames[e.pair.j].world_from_cam.Inverse() * idx.frames[e.pair.i].world_from_cam;
       const Rigid3d err = truth.Inverse() * e.j_from_i;
       EXPECT_LT(err.AngleRad() * 180 / M_PI, 0.5) << e.pair.i;  // depth alone, walls and boxes: less than features
