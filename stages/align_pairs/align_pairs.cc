@@ -2,6 +2,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -18,6 +19,7 @@
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/tum_trajectory.h"
 #include "pipeline/registration/capture_timing.h"
+#include "pipeline/registration/dense_rgbd.h"
 #include "pipeline/registration/edge_file.h"
 #include "pipeline/registration/scan_pair.h"
 #include "stages/cache_features/cache_features_options.h"
@@ -157,6 +159,51 @@ Chain ChainOdometry(const std::vector<const FrameEntry*>& frames, const std::vec
   return c;
 }
 
+constexpr const char* kRescueMethod = "icp rescue";  // pair_alignment.h RescueByIcp's method
+
+// What the hybrid step did (counts for the manifest and the summary).
+struct HybridCounts {
+  int weak = 0;             // feature fits that failed the depth test
+  int replaced = 0;         // weak feature fits replaced by a dense result
+  int failed_by_dense = 0;  // failed pairs aligned by a dense result
+  int rescued = 0;          // failed pairs aligned by the depth-only ICP rescue
+};
+
+// One candidate motion of a pair under the shared residual (HybridAlignOptions).
+struct Candidate {
+  PairEdge edge;
+  double cost = 1.0;
+  bool accepted = false;
+};
+
+Candidate ScoreCandidate(const PairEdge& e, const RegistrationCloud& src, const RegistrationCloud& dst,
+                         const AlignPairsOptions& o) {
+  Candidate c;
+  c.edge = e;
+  const IcpResult s = ScoreAlignment(src, dst, e.j_from_i, o.icp);
+  c.cost = TruncatedAlignmentCost(s, o.icp.max_correspondence_distance_m);
+  c.accepted = s.fitness >= o.icp_rescue.min_fitness && s.inlier_rmse_m <= o.icp_rescue.max_inlier_rmse_m;
+  if (e.method.rfind("dense", 0) == 0) {  // the dense result's quality is the depth score's
+    c.edge.fitness = s.fitness;
+    c.edge.inlier_rmse_m = s.inlier_rmse_m;
+    c.edge.inliers = s.num_inliers;
+    c.edge.information = s.information;
+  }
+  return c;
+}
+
+PairEdge DenseEdge(const PairEdge& base, const DenseRgbdResult& d, const char* method) {
+  PairEdge e;
+  e.pair = base.pair;
+  e.ok = d.ok;
+  e.reason = d.ok ? "ok" : d.status;
+  e.method = method;
+  e.correspondences = base.correspondences;
+  e.j_from_i = d.j_from_i;
+  e.converged = d.ok;
+  return e;
+}
+
 // fallback "icp": each failed consecutive pair, in session order, aligned by depth alone from the
 // last measured step (pair_alignment.h RescueByIcp); an accepted result replaces the failed edge.
 // Returns the number of pairs rescued.
@@ -186,6 +233,73 @@ int RescueFailedSteps(const StageContext& ctx, const AlignPairsOptions& o, const
     if (e.ok) last_motion = e.j_from_i;
   }
   return rescued;
+}
+
+// The hybrid step, once, after the capture-timing passes (the dense alignment works on the images
+// as captured, so the passes, which resample keypoints, would not change it): per consecutive
+// pair in session order (the neighbouring motion is the last measured step), weak feature fits
+// and, with fallback icp, failed or depth-only-rescued pairs get the dense candidates; the kept
+// candidate replaces the edge (HybridAlignOptions). Before it the chain is the passes' (feature
+// fits, depth-only rescue), so sessions without weak pairs are unchanged by it.
+HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
+                         const std::vector<const FrameEntry*>& frames, std::vector<PairEdge>* edges) {
+  std::map<std::pair<frame_id_t, frame_id_t>, size_t> by_pair;
+  for (size_t k = 0; k < edges->size(); ++k) by_pair[{(*edges)[k].pair.i, (*edges)[k].pair.j}] = k;
+  const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
+  const bool rescue = o.fallback == OdometryFallback::kIcp;
+  HybridCounts n;
+  for (const PairEdge& e : *edges) n.rescued += e.ok && e.method == kRescueMethod;
+  if (!o.hybrid.enabled) return n;
+  Rigid3d last_motion;
+  for (size_t f = 1; f < frames.size(); ++f) {
+    auto it = by_pair.find({frames[f - 1]->id, frames[f]->id});
+    if (it == by_pair.end()) continue;
+    PairEdge& e = (*edges)[it->second];
+    const bool rescued = e.ok && e.method == kRescueMethod;
+    // Weak: a feature fit refine_bundle's loop test would not accept.
+    const bool weak =
+        e.ok && !rescued && (e.inliers < o.hybrid.min_inliers || e.inlier_rmse_m > o.hybrid.max_inlier_rmse_m);
+    if (!weak && !((rescued || !e.ok) && rescue)) {
+      if (e.ok) last_motion = e.j_from_i;
+      continue;
+    }
+    const Frame a = LoadExtractedFrame(frames_dir, index, *frames[f - 1]);
+    const Frame b = LoadExtractedFrame(frames_dir, index, *frames[f]);
+    const RegistrationCloud src = CloudFromDepth(a.depth_m, a.intrinsics, o.icp.cloud);
+    const RegistrationCloud dst = CloudFromDepth(b.depth_m, b.intrinsics, o.icp.cloud);
+    std::vector<Candidate> cands;
+    if (weak) {
+      ++n.weak;
+      cands.push_back(ScoreCandidate(e, src, dst, o));
+      cands.back().accepted = true;  // kept unless a dense result passes the test and scores better
+      const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from features");
+      if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
+    }
+    if (rescued) {  // the depth-only result is a start too, as the feature fit is for weak pairs
+      const PairEdge r = DenseEdge(e, AlignDenseRgbd(a, b, e.j_from_i), "dense rgbd from icp rescue");
+      if (r.ok) cands.push_back(ScoreCandidate(r, src, dst, o));
+    }
+    const PairEdge d = DenseEdge(e, AlignDenseRgbd(a, b, last_motion), "dense rgbd from neighbour motion");
+    if (d.ok) cands.push_back(ScoreCandidate(d, src, dst, o));
+    // A depth-only rescue stays only when no colour+depth result passes: ranked by the depth cost,
+    // the depth-only ICP would win by construction (it minimises that cost), not by being right.
+    const Candidate* best = nullptr;
+    for (const Candidate& c : cands)
+      if (c.accepted && (best == nullptr || c.cost < best->cost)) best = &c;
+    if (best != nullptr && best->edge.method != e.method) {
+      if (weak) {
+        ++n.replaced;
+      } else {
+        ++n.failed_by_dense;
+        n.rescued -= rescued;
+      }
+      e = best->edge;
+    } else if (!e.ok) {
+      e.reason += d.ok ? "; dense rejected by the depth test" : "; dense: " + d.reason;
+    }
+    if (e.ok) last_motion = e.j_from_i;
+  }
+  return n;
 }
 
 // Capture-time compensation (registration/capture_timing.h): every frame's keypoints resampled
@@ -247,7 +361,7 @@ FeatureSets ReadMeasuredFeatures(const StageContext& ctx, const std::vector<Pair
 struct Odometry {
   std::vector<PairEdge> edges;
   Chain chain;
-  int rescued = 0;
+  HybridCounts hybrid;
   int64_t readmitted = 0;
   int compensated_frames = 0;
 };
@@ -258,7 +372,7 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
   Odometry od;
   auto align = [&](const FeatureSets& sets, const std::string& label) {
     od.edges = AlignAll(ctx, o, index, sets, corr, label, &od.readmitted);
-    if (o.fallback == OdometryFallback::kIcp) od.rescued = RescueFailedSteps(ctx, o, index, frames, &od.edges);
+    if (o.fallback == OdometryFallback::kIcp) RescueFailedSteps(ctx, o, index, frames, &od.edges);
     od.chain = ChainOdometry(frames, od.edges, o.fallback);
   };
   align(measured, "");
@@ -270,6 +384,8 @@ Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, cons
       align(sets, " (capture timing)");
     }
   }
+  od.hybrid = HybridSteps(ctx, o, index, frames, &od.edges);
+  if (od.hybrid.weak > 0 || od.hybrid.failed_by_dense > 0) od.chain = ChainOdometry(frames, od.edges, o.fallback);
   return od;
 }
 
@@ -296,6 +412,17 @@ std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondenc
   return out;
 }
 
+// Sources whose folders carry no frame times: the readers number the frames at a nominal 30 Hz
+// (sources/frame_source.cc: 7-Scenes, Open3D). The readout profile turns the motion between frames
+// into a time shift per image row through the frame intervals; with nominal intervals (frames may
+// be dropped or unevenly spaced) the motion per second is unknown, so a readout in seconds is not
+// identifiable, and the profile's minimum would absorb whatever else grows with the motion (on
+// 7-Scenes the colour/depth misregistration). The readout keeps the job's value there.
+bool HasNominalFrameTimes(SourceType t) { return t == SourceType::kSevenScenes || t == SourceType::kOpen3d; }
+constexpr const char* kNominalTimesNote =
+    "not estimated: the session's frame times are nominal (the source has no timestamps), so a readout time is "
+    "not identifiable; the job's value kept";
+
 // The session's sensor model from its own fits (registration/sensor_estimate.h): the depth noise
 // from a first pass's residuals, then the readout time by the profile of the fits' robust cost
 // over candidate readouts (keypoints resampled at their capture time under the first pass's
@@ -318,6 +445,11 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
   bool want_readout = so.colour_readout == SensorParameterMode::kEstimate;
   if (want_readout && !o.capture_timing.compensate) {
     est.colour_readout_s.note = "not estimated: capture_timing.compensate is off";
+    want_readout = false;
+  }
+  if (want_readout && HasNominalFrameTimes(ctx.session->source)) {
+    est.colour_readout_s.note = kNominalTimesNote;
+    est.depth_readout_s.note = kNominalTimesNote;
     want_readout = false;
   }
   if (!want_noise && !want_readout) return est;
@@ -609,11 +741,18 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
   report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
   const Odometry od = AlignAndChain(ctx, o, index, corr, measured);
-  report.manifest.counts["pairs_rescued_by_icp"] = od.rescued;
+  report.manifest.counts["pairs_rescued_by_icp"] = od.hybrid.rescued;
+  report.manifest.counts["pairs_weak_feature_fit"] = od.hybrid.weak;
+  report.manifest.counts["pairs_weak_replaced_by_dense"] = od.hybrid.replaced;
+  report.manifest.counts["pairs_failed_aligned_by_dense"] = od.hybrid.failed_by_dense;
   report.manifest.counts["correspondences_readmitted"] = od.readmitted;
   report.manifest.timings_s["align"] = SecondsSince(t0);
   report.manifest.counts["frames_capture_timing_compensated"] = od.compensated_frames;
   WriteOdometry(ctx, od, &report);
+  report.summary += fmt::format(
+      "; hybrid: {} weak feature fits ({} replaced by dense rgbd), failed pairs aligned by dense rgbd {}, by icp "
+      "rescue {}",
+      od.hybrid.weak, od.hybrid.replaced, od.hybrid.failed_by_dense, od.hybrid.rescued);
   report.summary += "; " + sensor.Summary();
 
   const EvaluationOutcome ev =
@@ -641,7 +780,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
     StageDef d =
-        MakeStageDef(StageId::kAlignPairs, "pairwise/2",
+        MakeStageDef(StageId::kAlignPairs, "pairwise/5",
                      "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
                      {{StageId::kExtractFrames, "frames"},
                       {StageId::kCacheFeatures, "features"},

@@ -122,6 +122,27 @@ template <class V> void Visit(V& v, LaserAlignOptions& o) {
   v.Section("points", o.points, "sparse feature-point images (source: points)");
 }
 
+// Hybrid alignment of RGB-D odometry pairs. Principle: an odometry feature fit is weak when the
+// project would not accept it as a loop closure (refine_bundle's loop test, the defaults of
+// stages.refine_bundle.loops.min_inliers / max_inlier_rmse_m: fewer inliers, or a higher inlier
+// RMSE). A weak pair is also aligned densely (registration/dense_rgbd.h, colour + depth) from the
+// feature fit and from the neighbouring (last measured) motion; a dense result replaces the fit
+// when it passes icp_rescue's depth test (the standard depth-only edges meet) and has a lower
+// truncated depth cost (TruncatedAlignmentCost, the residual the candidates share). Failed pairs
+// (fallback icp) get the dense candidates from the neighbouring motion and from the depth-only ICP
+// rescue's result; the rescue stays only when no dense result passes.
+struct HybridAlignOptions {
+  bool enabled = true;
+  int min_inliers = 20;             // a feature fit with fewer inliers is weak
+  double max_inlier_rmse_m = 0.02;  // or with a higher inlier RMSE, m
+};
+template <class V> void Visit(V& v, HybridAlignOptions& o) {
+  v("enabled", o.enabled, "", "weak feature fits also aligned densely; the better by the shared depth cost kept");
+  v("min_inliers", o.min_inliers, "", "a feature fit with fewer inliers is weak (refine_bundle's loop test)", Min(3));
+  v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "or with a higher inlier RMSE (refine_bundle's loop test)",
+    Positive());
+}
+
 // fit, refine, icp, information_sigma_m: pipeline/registration/pair_alignment.h.
 struct AlignPairsOptions : PairAlignmentOptions {
   // RANSAC's set-aside matches consistent with the first fit under the noise model join a second
@@ -139,6 +160,7 @@ struct AlignPairsOptions : PairAlignmentOptions {
   // rejected).
   OdometryFallback fallback = OdometryFallback::kIcp;
   IcpRescueOptions icp_rescue;
+  HybridAlignOptions hybrid;  // RGB-D sessions only (above)
   TrajectoryMetricsOptions evaluation;
   double max_failed_fraction = 0.5;  // share of failed pairs above which the stage fails
   LaserAlignOptions laser;           // laser sessions only (above)
@@ -163,6 +185,7 @@ template <class V> void Visit(V& v, AlignPairsOptions& o) {
     "failed consecutive pair: constant_velocity, identity, or icp (ICP from constant velocity)",
     OdometryFallbackChoices());
   v.Section("icp_rescue", o.icp_rescue, "fallback icp: acceptance of the depth-only alignment");
+  v.Section("hybrid", o.hybrid, "weak or failed feature fits: dense colour+depth alignment, the better kept");
   v.Section("capture_timing", o.capture_timing, "colour/depth capture-time offset compensation (TUM: up to 20 ms)");
   v.Section("sensor_estimate", o.sensor_estimate,
             "colour readout time and keypoint depth noise estimated from the session (sensor_estimate.yaml)");
