@@ -68,26 +68,45 @@ RefinementCheck CheckRefinement(const std::vector<PoseGraphEdge>& edges, const P
   c.observation_cost_after = ba.observation_cost_after;
   c.reprojection_before_px = ba.reprojection_rmse_fixed_poses_px;
   c.reprojection_after_px = ba.reprojection_rmse_after_px;
+  std::vector<std::pair<double, double>> chi2;  // per active edge: at the graph's poses, at the refined ones
+  std::vector<size_t> active;
+  double worst_increase = -std::numeric_limits<double>::infinity();
   for (size_t k = 0; k < edges.size(); ++k) {
     if (!pg.edges[k].active) continue;
     const PoseGraphEdge& e = edges[k];
-    c.edge_chi2_graph += PoseGraphEdgeChi2(e, pg.world_from_cam[e.i], pg.world_from_cam[e.j]);
-    c.edge_chi2_refined += PoseGraphEdgeChi2(e, refined_poses[e.i], refined_poses[e.j]);
+    const double before = PoseGraphEdgeChi2(e, pg.world_from_cam[e.i], pg.world_from_cam[e.j]);
+    const double after = PoseGraphEdgeChi2(e, refined_poses[e.i], refined_poses[e.j]);
+    c.edge_chi2_graph += before;
+    c.edge_chi2_refined += after;
+    chi2.push_back({before, after});
+    if (after - before > worst_increase) {
+      worst_increase = after - before;
+      c.worst_edge_chi2_graph = before, c.worst_edge_chi2_refined = after;
+      c.worst_edge_i = e.i, c.worst_edge_j = e.j;
+    }
   }
   if (free_frames <= 0) {
     c.reason = "nothing refined (no free frame)";
     return c;
   }
-  c.bound = quantile >= 1 ? std::numeric_limits<double>::infinity() : Chi2Quantile(6.0 * free_frames, quantile);
+  const bool bounded = quantile < 1;
+  c.bound = bounded ? Chi2Quantile(6.0 * free_frames, quantile) : std::numeric_limits<double>::infinity();
+  c.edge_bound = bounded && !chi2.empty()
+                     ? Chi2Quantile(6.0, std::pow(quantile, 1.0 / static_cast<double>(chi2.size())))
+                     : std::numeric_limits<double>::infinity();
+  for (const auto& [before, after] : chi2) c.edges_beyond += after > std::max(before, c.edge_bound);
   const double increase = c.edge_chi2_refined - c.edge_chi2_graph;
   const bool observations_better = c.observation_cost_after <= c.observation_cost_before;
-  c.accepted = increase <= c.bound && observations_better;
+  c.accepted = increase <= c.bound && c.edges_beyond == 0 && observations_better;
   c.reason = fmt::format(
-      "edge chi2 {:.1f} -> {:.1f} (increase {:.1f}, {} {:.1f} = chi2({}) at {:.2f}); observation cost {:.1f} -> "
-      "{:.1f}{} (reprojection RMS {:.3f} -> {:.3f} px)",
+      "edge chi2 {:.1f} -> {:.1f} (increase {:.1f}, {} {:.1f} = chi2({}) at {:.2f}); {} of {} edges above "
+      "max(their graph chi2, {:.1f} = chi2(6) at {:.2f}^(1/{})), largest increase edge {}-{} {:.1f} -> {:.1f}; "
+      "observation cost {:.1f} -> {:.1f}{} (reprojection RMS {:.3f} -> {:.3f} px)",
       c.edge_chi2_graph, c.edge_chi2_refined, increase, increase <= c.bound ? "within" : "beyond", c.bound,
-      6 * free_frames, quantile, c.observation_cost_before, c.observation_cost_after,
-      observations_better ? "" : " (worse)", c.reprojection_before_px, c.reprojection_after_px);
+      6 * free_frames, quantile, c.edges_beyond, chi2.size(), c.edge_bound, quantile, chi2.size(), c.worst_edge_i,
+      c.worst_edge_j, c.worst_edge_chi2_graph, c.worst_edge_chi2_refined, c.observation_cost_before,
+      c.observation_cost_after, observations_better ? "" : " (worse)", c.reprojection_before_px,
+      c.reprojection_after_px);
   return c;
 }
 

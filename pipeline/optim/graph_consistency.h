@@ -12,7 +12,12 @@
 //
 // Refinement check: under the graph's (calibrated) Gaussian model, moving the poses of m free
 // frames away from the optimum by a step the graph cannot tell from noise raises the edge chi2 by a
-// chi2(6 m) variable. A refinement is kept when that increase stays under its quantile (default
+// chi2(6 m) variable. That sum alone lets a systematic bend through: a move concentrated on a few
+// edges (biased tracks pulling one part of the trajectory) can stay under the chi2(6 m) bound while
+// contradicting those edges by tens of sigma. So each edge is tested too: at a plausible truth an
+// edge's chi2 is a chi2(6) variable, so no active edge may end above
+// max(its chi2 at the graph's optimum, Chi2Quantile(6, quantile^(1/E))) (E active edges, Sidak:
+// the quantile for all edges at once). A refinement is kept when both hold (quantile default
 // 0.99) and the refinement's own error went down (bundle adjustment's robust observation cost,
 // measured against the landmarks fitted at the graph's poses: BundleAdjustmentOptions::
 // structure_first); otherwise the graph's poses are kept. No ground truth is used.
@@ -60,6 +65,11 @@ struct RefinementCheck {
   double edge_chi2_refined = 0.0;        // the same at the refined poses
   double bound = 0.0;                    // Chi2Quantile(6 * free_frames, quantile) for the increase
   int free_frames = 0;                   // frames the refinement could move
+  double edge_bound = 0.0;               // Chi2Quantile(6, quantile^(1/E)): one edge's chi2 at a plausible truth
+  int edges_beyond = 0;                  // active edges the refinement took above max(graph chi2, edge_bound)
+  double worst_edge_chi2_graph = 0.0;    // the edge with the largest chi2 increase: at the graph's poses
+  double worst_edge_chi2_refined = 0.0;  // and at the refined poses
+  frame_id_t worst_edge_i = 0, worst_edge_j = 0;
   double observation_cost_before = 0.0;  // ba.observation_cost_fixed_poses
   double observation_cost_after = 0.0;
   double reprojection_before_px = 0.0;  // ba.reprojection_rmse_fixed_poses_px (reported, not decisive)

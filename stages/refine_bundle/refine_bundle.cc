@@ -443,10 +443,14 @@ std::string FormatRefinementYaml(const Refined& r) {
     const RefinementCheck& c = r.ba_check;
     y += fmt::format(
         "bundle_adjustment:\n  kept: {}\n  pose_priors: {}\n  edge_chi2_pose_graph: {:.3f}\n  edge_chi2_refined: "
-        "{:.3f}\n  chi2_increase_bound: {:.3f}\n  free_frames: {}\n  reprojection_rmse_before_px: {:.4f}\n  "
+        "{:.3f}\n  chi2_increase_bound: {:.3f}\n  free_frames: {}\n  edge_chi2_bound: {:.3f}\n  edges_beyond_bound: "
+        "{}\n  "
+        "largest_increase_edge: {{i: {}, j: {}, chi2_pose_graph: {:.3f}, chi2_refined: {:.3f}}}\n  "
+        "reprojection_rmse_before_px: {:.4f}\n  "
         "reprojection_rmse_after_px: {:.4f}\n  observation_cost_before: {:.4f}\n  observation_cost_after: {:.4f}\n  "
         "reason: \"{}\"\n",
-        c.accepted, r.ba.num_pose_priors, c.edge_chi2_graph, c.edge_chi2_refined, c.bound, c.free_frames,
+        c.accepted, r.ba.num_pose_priors, c.edge_chi2_graph, c.edge_chi2_refined, c.bound, c.free_frames, c.edge_bound,
+        c.edges_beyond, c.worst_edge_i, c.worst_edge_j, c.worst_edge_chi2_graph, c.worst_edge_chi2_refined,
         c.reprojection_before_px, c.reprojection_after_px, c.observation_cost_before, c.observation_cost_after,
         c.reason);
   }

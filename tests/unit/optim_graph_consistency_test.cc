@@ -200,6 +200,45 @@ TEST(GraphConsistency, ConsistentTracksAreKept) {
   EXPECT_LT(err_ba, err_pg);  // the exact tracks improve on the noisy graph
 }
 
+// A bend: the frames after a cut moved rigidly by 6.5 sigma (what biased tracks in one part of a
+// session do). Only the few edges across the cut see it, so the summed increase stays under the
+// chi2(6 m) bound, but those edges contradict it far beyond noise: the per-edge test rejects it.
+// A move of the same summed size spread as noise over every frame is still kept.
+TEST(GraphConsistency, ConcentratedBendUnderTheSummedBoundIsRejected) {
+  const int n = 40, cut = 30;
+  const double sigma_t = 0.003, sigma_r = 0.0015;
+  const std::vector<Rigid3d> gt = Trajectory(n);
+  const std::vector<PoseGraphEdge> edges = NoisyEdges(gt, 3, sigma_t, sigma_r, 1.0, 21);
+  const PoseGraphResult pg = OptimizePoseGraph(Chain(edges, n), edges);
+  BundleAdjustmentResult ba;  // the refinement's own cost fell, as BA's does
+  ba.observation_cost_fixed_poses = 100.0;
+  ba.observation_cost_after = 90.0;
+
+  std::vector<Rigid3d> bent = pg.world_from_cam;
+  for (int f = cut; f < n; ++f) bent[f].translation += Eigen::Vector3d(6.5 * sigma_t, 0, 0);
+  const RefinementCheck check = CheckRefinement(edges, pg, bent, n - 1, ba);
+  EXPECT_LE(check.edge_chi2_refined - check.edge_chi2_graph, check.bound) << check.reason;  // the sum passes
+  EXPECT_GT(check.edges_beyond, 0) << check.reason;
+  EXPECT_FALSE(check.accepted) << check.reason;
+  EXPECT_GE(check.worst_edge_i, cut - 3);
+  EXPECT_LT(check.worst_edge_i, cut);
+  EXPECT_GE(check.worst_edge_j, cut);
+  double err_pg = 0, err_bent = 0;  // and it was worse against the truth
+  for (int f = 1; f < n; ++f) {
+    err_pg += (pg.world_from_cam[f].translation - gt[f].translation).squaredNorm();
+    err_bent += (bent[f].translation - gt[f].translation).squaredNorm();
+  }
+  EXPECT_GT(err_bent, err_pg);
+
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> nd(0.0, 0.3 * sigma_t);
+  std::vector<Rigid3d> jittered = pg.world_from_cam;
+  for (int f = 1; f < n; ++f) jittered[f].translation += Eigen::Vector3d(nd(rng), nd(rng), nd(rng));
+  const RefinementCheck spread = CheckRefinement(edges, pg, jittered, n - 1, ba);
+  EXPECT_EQ(spread.edges_beyond, 0) << spread.reason;
+  EXPECT_TRUE(spread.accepted) << spread.reason;
+}
+
 TEST(GraphConsistency, PriorBundleAdjustmentIsBitIdenticalWithOneAndTwoThreads) {
   const int n = 8;
   const std::vector<Rigid3d> gt = Trajectory(n);
