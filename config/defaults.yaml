@@ -420,7 +420,7 @@ stages:
     bundle_adjustment:                        # RGB-D bundle adjustment after the pose graph
       enabled: true                           # boolean; run bundle adjustment after the pose graph
       pose_priors: true                       # boolean; the pose graph's active edges as relative-pose priors
-      keep_quantile: 0.99                     # number, in [0.5, 1]; BA kept when its edge-chi2 increase is under this quantile (1 = always)
+      keep_quantile: 0.99                     # number, in [0.5, 1]; BA kept when its edge-chi2 increase and each edge's chi2 are under this quantile (1 = always)
       pixel_sigma_px: 1.0                     # number, px, > 0; keypoint position noise
       depth_sigma_coeff_per_m: 0.005          # number, 1/m, >= 0; depth sigma = coeff * z^2
       depth_sigma_min_m: 0.01                 # number, m, > 0; floor of the depth sigma

@@ -97,8 +97,10 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
 }
 struct BundleAdjustmentStageOptions {
   bool enabled = true;
-  bool pose_priors = true;      // the pose graph's active edges as relative-pose priors in BA
-  double keep_quantile = 0.99;  // BA kept when its edge-chi2 increase is under this chi2 quantile; 1 = always kept
+  bool pose_priors = true;  // the pose graph's active edges as relative-pose priors in BA
+  // BA kept when its edge-chi2 increase is under this chi2(6 m) quantile and no edge ends above its chi2(6) quantile
+  // (Sidak over the edges; graph_consistency.h); 1 = always kept
+  double keep_quantile = 0.99;
   BundleAdjustmentOptions solver = StageBundleAdjustmentDefaults();
 };
 
@@ -173,8 +175,8 @@ template <class V> void Visit(V& v, LoopDetectionOptions& o) {
 template <class V> void Visit(V& v, BundleAdjustmentStageOptions& s) {
   v("enabled", s.enabled, "", "run bundle adjustment after the pose graph");
   v("pose_priors", s.pose_priors, "", "the pose graph's active edges as relative-pose priors");
-  v("keep_quantile", s.keep_quantile, "", "BA kept when its edge-chi2 increase is under this quantile (1 = always)",
-    Range(0.5, 1));
+  v("keep_quantile", s.keep_quantile, "",
+    "BA kept when its edge-chi2 increase and each edge's chi2 are under this quantile (1 = always)", Range(0.5, 1));
   Visit(v, s.solver);
 }
 template <class V> void Visit(V& v, RefineBundleOptions& o) {
