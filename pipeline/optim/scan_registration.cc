@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "pipeline/core/error.h"
+#include "pipeline/registration/scan_pair.h"
 
 namespace recon {
 namespace {
@@ -94,7 +95,10 @@ ScanRelaxationResult RelaxScans(const std::vector<RegistrationCloud>& scans,
         continue;
       if (!bounds[p.i].Meets(bounds[p.j], o.icp.max_correspondence_distance_m)) continue;
       tried[k] = 1;
-      icp[k] = RefineIcp(scans[p.i], scans[p.j], W[p.j].Inverse() * W[p.i], o.icp);
+      // Scored both ways as align_pairs does: of two overlapping scans, the one covering more explains
+      // only part of its points by the other, so the earlier scan's fraction alone misses such pairs.
+      const IcpResult fit = RefineIcp(scans[p.i], scans[p.j], W[p.j].Inverse() * W[p.i], o.icp);
+      icp[k] = ScoreScanPair(scans[p.i], scans[p.j], fit.target_from_source, o.icp, fit).icp;
     }
     std::vector<PoseGraphEdge> edges;
     r.edges.clear();

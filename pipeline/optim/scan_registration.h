@@ -13,10 +13,11 @@
 //    than the stop thresholds or max_rounds is reached.
 // Frames: scans in their own sensor frames, metres; poses world_from_scan; the first scan is the
 // world (its pose is the identity and stays fixed).
-// A pair overlaps when its ICP fitness (share of source points with a target point within
-// icp.max_correspondence_distance_m) is >= min_overlap. Pairs farther apart than
-// max_pair_distance_m (sensor positions at the current poses; 0 = no limit), or whose world bounding
-// boxes (grown by the ICP radius) do not meet, are not tried.
+// A pair overlaps when its ICP fitness is >= min_overlap: the larger of both directions' shares
+// of points with a point of the other scan within icp.max_correspondence_distance_m
+// (ScoreScanPair in registration/scan_pair.h, as align_pairs scores laser pairs).
+// Pairs farther apart than max_pair_distance_m (sensor positions at the current poses; 0 = no
+// limit), or whose world bounding boxes (grown by the ICP radius) do not meet, are not tried.
 // Determinism: the pairs' ICP runs in parallel (OpenMP) into fixed slots; the pose graph is
 // bit-identical for any thread count (pose_graph.h), so results are too.
 // Failure: never throws on bad geometry (a scan whose ICP fails keeps its initial guess; a scan with no
@@ -37,7 +38,7 @@ namespace recon {
 
 struct ScanRelaxationOptions {
   IcpOptions icp;                    // the pair ICP (icp.cloud is not used: clouds are given)
-  double min_overlap = 0.3;          // a pair is an edge when its ICP fitness is at least this; (0, 1]
+  double min_overlap = 0.3;          // a pair is an edge when its (two-way) ICP fitness is at least this; (0, 1]
   double max_pair_distance_m = 0.0;  // only pairs whose sensors are closer than this, m; 0 = all pairs
   int max_rounds = 20;               // match-and-solve rounds at most; >= 1
   double stop_translation_m = 1e-4;  // stop when no pose moved more than this in a round, m; > 0

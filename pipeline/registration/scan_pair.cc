@@ -26,14 +26,22 @@ ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCl
     dst_from_src = last.target_from_source;
   }
   const Rigid3d b_from_a = out.reversed ? dst_from_src.Inverse() : dst_from_src;
-  out.icp = ScoreAlignment(a, b, b_from_a, o);  // a -> b score at the last radius
-  const IcpResult ba = ScoreAlignment(b, a, b_from_a.Inverse(), o);
+  const bool reversed = out.reversed;
+  out = ScoreScanPair(a, b, b_from_a, o, last);  // at the last radius
+  out.reversed = reversed;
+  return out;
+}
+
+ScanPairResult ScoreScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a,
+                             const IcpOptions& icp, const IcpResult& fit) {
+  ScanPairResult out;
+  out.icp = ScoreAlignment(a, b, b_from_a, icp);
   out.fitness_ab = out.icp.fitness;
-  out.fitness_ba = ba.fitness;
+  out.fitness_ba = ScoreAlignment(b, a, b_from_a.Inverse(), icp).fitness;
   out.icp.fitness = std::max(out.fitness_ab, out.fitness_ba);
-  out.icp.status = last.status;
-  out.icp.converged = last.converged;
-  out.icp.iterations = last.iterations;
+  out.icp.status = fit.status;
+  out.icp.converged = fit.converged;
+  out.icp.iterations = fit.iterations;
   return out;
 }
 

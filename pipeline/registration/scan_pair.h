@@ -32,4 +32,11 @@ struct ScanPairResult {
 ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a_guess,
                                 const IcpOptions& icp, const std::vector<double>& radii_m);
 
+// The score above for a registered pair (shared with optim/scan_registration.h's relaxation, so both
+// judge overlap alike): a -> b and b -> a at b_from_a within icp.max_correspondence_distance_m;
+// icp = a -> b's score (inlier RMSE, information) with fitness the larger of both directions, and
+// status, converged and iterations taken from fit (the ICP that produced b_from_a). reversed: false.
+ScanPairResult ScoreScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a,
+                             const IcpOptions& icp, const IcpResult& fit);
+
 }  // namespace recon

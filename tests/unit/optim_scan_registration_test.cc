@@ -7,6 +7,7 @@
 #include <random>
 
 #include "pipeline/core/error.h"
+#include "pipeline/registration/scan_pair.h"
 #include "tests/support/feature_points.h"
 
 namespace recon {
@@ -147,6 +148,39 @@ TEST(ScanRegistration, RelaxationIsTheSameWithOneAndTwoThreads) {
   ASSERT_EQ(r1.world_from_scan.size(), r2.world_from_scan.size());
   for (size_t k = 0; k < r1.world_from_scan.size(); ++k)
     EXPECT_EQ(r1.world_from_scan[k].ToMatrix(), r2.world_from_scan[k].ToMatrix()) << k;
+}
+
+// A wide scan and a later, narrow one inside it (a sensor that sees far, then one close to an
+// object): only a small share of the first scan lies near the second, so its one-way fitness is below
+// min_overlap, while nearly all of the second is explained by the first. The pair must be an edge.
+TEST(ScanRegistration, RelaxationScoresAPairOfUnequalCoverageBothWays) {
+  testing::FeatureWorldOptions w;
+  w.length_m = 8.0;
+  w.seed = 31;
+  const std::vector<Eigen::Vector3d> world = testing::MakeFeatureWorld(w);
+  const std::vector<Rigid3d> path = testing::PathPoses(w, 2, 2.0, 0.5);
+  testing::FeatureViewOptions wide, narrow;
+  wide.max_range_m = 9.0;
+  wide.max_points = 100000;
+  wide.seed = 1;
+  narrow.max_range_m = 1.2;
+  narrow.max_points = 100000;
+  narrow.seed = 2;
+  const std::vector<RegistrationCloud> scans = {{testing::ViewFeatureWorld(world, path[0], wide), {}},
+                                                {testing::ViewFeatureWorld(world, path[1], narrow), {}}};
+  const Rigid3d truth = path[0].Inverse() * path[1];  // world_from_scan 1
+  const Rigid3d error(Eigen::Quaterniond(Eigen::AngleAxisd(1.0 * kDeg, Eigen::Vector3d::UnitZ())),
+                      Eigen::Vector3d(0.03, -0.02, 0.01));
+  ScanRelaxationOptions o = SparseOptions(ScanSequenceMode::kPairwise, true).relaxation;
+  o.min_overlap = 0.3;
+  const ScanPairResult s = ScoreScanPair(scans[0], scans[1], truth.Inverse(), o.icp, IcpResult());
+  ASSERT_LT(s.fitness_ab, o.min_overlap);  // the one-way score alone would drop the pair
+  ASSERT_GT(s.fitness_ba, 0.9);
+  const ScanRelaxationResult r = RelaxScans(scans, {Rigid3d(), truth * error}, o);
+  ASSERT_EQ(r.edges.size(), 1u);
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT((r.world_from_scan[1].translation - truth.translation).norm(), 0.005);
+  EXPECT_LT((r.world_from_scan[1].Inverse() * truth).AngleRad() / kDeg, 0.2);
 }
 
 TEST(ScanRegistration, OptionsRoundTripThroughYaml) {
