@@ -456,14 +456,18 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
   const double coarse_cap = 3 * o.scales_px.front();
   std::vector<std::vector<int>> used0(frames.size());
   for (size_t i = 0; i < frames.size(); ++i) used0[i] = InView(frames[i], initial, o.min_depth_m);
+  const auto total_score = [&](const Eigen::Matrix4d& Tc, double fs) {
+    double sum = 0;
+    for (size_t i = 0; i < frames.size(); ++i)
+      sum += FrameScore(frames[i], used0[i], Tc, coarse_cap, o.min_depth_m, fs);
+    return sum;
+  };
   if (estimate_focal && o.focal_search > 0) {
     double best = 1e300;
     const int m = static_cast<int>(std::lround(o.focal_search * 100));
     for (int k = -m; k <= m; ++k) {
       const double fsk = 1 + 0.01 * k;
-      double sc = 0;
-      for (size_t i = 0; i < frames.size(); ++i)
-        sc += FrameScore(frames[i], used0[i], initial, coarse_cap, o.min_depth_m, fsk);
+      const double sc = total_score(initial, fsk);
       if (sc < best - 1e-12) {
         best = sc;
         focal_scale = fsk;
@@ -471,8 +475,6 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
     }
   }
   if (o.coarse_range_deg > 0) {
-    const double cap = coarse_cap;
-    const std::vector<std::vector<int>>& used = used0;
     const int n = static_cast<int>(std::floor(o.coarse_range_deg / o.coarse_step_deg + 1e-9));
     for (double step : {o.coarse_step_deg, o.coarse_step_deg / 4}) {
       const Eigen::Matrix4d centre = T;
@@ -485,9 +487,7 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
             const double aa[3] = {a * step * kDeg, b * step * kDeg, c * step * kDeg};
             const double t[3] = {centre(0, 3), centre(1, 3), centre(2, 3)};
             const Eigen::Matrix4d Tc = Compose(centre, aa, t);
-            double s = 0;
-            for (size_t i = 0; i < frames.size(); ++i)
-              s += FrameScore(frames[i], used[i], Tc, cap, o.min_depth_m, focal_scale);
+            const double s = total_score(Tc, focal_scale);
             // Strict improvement: on ties the first grid point in loop order wins (deterministic).
             if (s < best - 1e-12) {
               best = s;

@@ -15,6 +15,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <cstdlib>
 #include <filesystem>
 #include <sstream>
@@ -172,6 +173,14 @@ TEST_F(SlurmExecutor, ASecondSubmitWhileQueuedIsRefusedAndCancelStopsWhatWasSubm
   const std::string job = WriteTwoSessionJob(d);
   std::string out;
   ASSERT_EQ(testing::RunRecon("run " + job + " --executor slurm", &out), 0) << out;
+  // Held at once, so the small job cannot finish before the cancel (it did, on a fast run): whatever
+  // already runs is not held (scontrol's complaint about it is ignored); the last stages are pending.
+  const size_t ids_at = out.find("slurm job ids: ");
+  ASSERT_NE(ids_at, std::string::npos) << out;
+  const size_t ids_from = ids_at + std::strlen("slurm job ids: ");
+  const std::string ids = out.substr(ids_from, out.find(" (", ids_from) - ids_from);
+  std::string held;
+  testing::RunCommand("scontrol hold " + ids, &held);
   EXPECT_EQ(testing::RunRecon("run " + job + " --executor slurm", &out), 2) << out;
   EXPECT_NE(out.find("recon cancel"), std::string::npos) << out;
   ASSERT_EQ(testing::RunRecon("cancel " + job, &out), 0) << out;
