@@ -470,12 +470,15 @@ namespace {
 
 constexpr int kReach = 2;  // cells of half the radius: neighbours of a centre lie within +-2 cells
 
-// Neighbour grid of ProjectOntoLocalPlanes: cells of half the radius, points sorted by cell.
+// Neighbour grid of ProjectOntoLocalPlanes: cells of half the radius, points sorted by cell key,
+// their attributes stored in that order. The key has x in its low bits, so the cells x-2..x+2 of
+// one (y, z) row are one contiguous range of cells (and of points).
 struct NeighbourGrid {
-  double inv_cell = 0;                                                // 1/m
-  std::vector<uint32_t> order;                                        // point indices by cell key
-  std::unordered_map<uint64_t, std::pair<uint32_t, uint32_t>> range;  // cell key -> [begin, end) in order
-  std::vector<std::pair<uint32_t, uint32_t>> home;                    // the non-empty cells, in key order
+  double inv_cell = 0;                   // 1/m
+  std::vector<uint32_t> order;           // point indices by cell key
+  std::vector<uint64_t> cell_key;        // the non-empty cells, in key order
+  std::vector<uint32_t> cell_begin;      // cell k's points: [cell_begin[k], cell_begin[k + 1]) of order
+  std::vector<float> x, y, z, w, noise;  // position (m), weight and noise variance (m^2), in order
   uint64_t CellKey(const Eigen::Vector3f& p) const {
     int64_t c[3];
     for (int k = 0; k < 3; ++k) c[k] = static_cast<int64_t>(std::floor(p[k] * inv_cell));
@@ -483,8 +486,10 @@ struct NeighbourGrid {
   }
 };
 
-NeighbourGrid MakeNeighbourGrid(const std::vector<Eigen::Vector3f>& points, double radius_m) {
+NeighbourGrid MakeNeighbourGrid(const PointCloud& cloud, const std::vector<float>& weights,
+                                const std::vector<float>& noise_var, double radius_m) {
   NeighbourGrid g;
+  const std::vector<Eigen::Vector3f>& points = cloud.points;
   const size_t n = points.size();
   const double cell_m = 0.5 * radius_m;
   g.inv_cell = 1.0 / cell_m;
@@ -493,47 +498,62 @@ NeighbourGrid MakeNeighbourGrid(const std::vector<Eigen::Vector3f>& points, doub
   g.order.resize(n);
   std::iota(g.order.begin(), g.order.end(), 0u);
   std::stable_sort(g.order.begin(), g.order.end(), [&](uint32_t a, uint32_t b) { return key[a] < key[b]; });
-  g.range.reserve(n / 4 + 1);
-  for (size_t j = 0; j < n;) {
-    size_t e = j;
-    while (e < n && key[g.order[e]] == key[g.order[j]]) ++e;
-    g.range[key[g.order[j]]] = {static_cast<uint32_t>(j), static_cast<uint32_t>(e)};
-    g.home.emplace_back(static_cast<uint32_t>(j), static_cast<uint32_t>(e));
-    j = e;
+  for (size_t j = 0; j < n; ++j)
+    if (j == 0 || key[g.order[j]] != key[g.order[j - 1]]) {
+      g.cell_key.push_back(key[g.order[j]]);
+      g.cell_begin.push_back(static_cast<uint32_t>(j));
+    }
+  g.cell_begin.push_back(static_cast<uint32_t>(n));
+  g.x.resize(n), g.y.resize(n), g.z.resize(n), g.w.resize(n), g.noise.resize(n);
+  for (size_t j = 0; j < n; ++j) {
+    const uint32_t q = g.order[j];
+    g.x[j] = points[q].x(), g.y[j] = points[q].y(), g.z[j] = points[q].z();
+    g.w[j] = weights[q], g.noise[j] = noise_var[q];
   }
   return g;
 }
 
 // Candidate arrays of the cells around one cell, in a fixed order (so every sum below depends
-// only on the centre's cell, not on which thread or cache gathered it).
+// only on the centre's cell, not on which thread or cache gathered it), with each gathered cell's
+// offset from the centre cell and end in the arrays (so KernelSums can skip cells out of reach).
 struct Candidates {
   uint64_t key = kEmptyKey;
+  int64_t centre_cell[3] = {0, 0, 0};
   std::vector<float> x, y, z, w, noise;
-  __attribute__((noinline)) void Gather(uint64_t cell_key, const NeighbourGrid& grid, const PointCloud& cloud,
-                                        const std::vector<float>& weights, const std::vector<float>& noise_var) {
+  std::vector<std::array<int8_t, 3>> cell_offset;
+  std::vector<uint32_t> cell_end;
+  template <typename T> static void Append(std::vector<T>* to, const std::vector<T>& from, uint32_t b, uint32_t e) {
+    to->insert(to->end(), from.begin() + b, from.begin() + e);
+  }
+  __attribute__((noinline)) void Gather(uint64_t cell_key, const NeighbourGrid& grid) {
     key = cell_key;
-    x.clear(), y.clear(), z.clear(), w.clear(), noise.clear();
-    int64_t c[3];
+    x.clear(), y.clear(), z.clear(), w.clear(), noise.clear(), cell_offset.clear(), cell_end.clear();
+    int64_t* c = centre_cell;
     UnpackKey(cell_key, &c[0], &c[1], &c[2]);
+    auto from = grid.cell_key.begin();
     for (int dz = -kReach; dz <= kReach; ++dz)
-      for (int dy = -kReach; dy <= kReach; ++dy)
-        for (int dx = -kReach; dx <= kReach; ++dx) {
-          auto it = grid.range.find(PackKey(c[0] + dx, c[1] + dy, c[2] + dz));
-          if (it == grid.range.end()) continue;
-          for (uint32_t j = it->second.first; j < it->second.second; ++j) {
-            const uint32_t q = grid.order[j];
-            x.push_back(cloud.points[q].x());
-            y.push_back(cloud.points[q].y());
-            z.push_back(cloud.points[q].z());
-            w.push_back(weights[q]);
-            noise.push_back(noise_var[q]);
-          }
+      for (int dy = -kReach; dy <= kReach; ++dy) {
+        // Rows come in increasing key order, so each search starts where the last one ended.
+        const uint64_t lo = PackKey(c[0] - kReach, c[1] + dy, c[2] + dz),
+                       hi = PackKey(c[0] + kReach, c[1] + dy, c[2] + dz);
+        from = std::lower_bound(from, grid.cell_key.end(), lo);
+        for (; from != grid.cell_key.end() && *from <= hi; ++from) {
+          const size_t k = static_cast<size_t>(from - grid.cell_key.begin());
+          const uint32_t b = grid.cell_begin[k], e = grid.cell_begin[k + 1];
+          Append(&x, grid.x, b, e), Append(&y, grid.y, b, e), Append(&z, grid.z, b, e);
+          Append(&w, grid.w, b, e), Append(&noise, grid.noise, b, e);
+          int64_t cx, cy, cz;
+          UnpackKey(*from, &cx, &cy, &cz);
+          cell_offset.push_back({static_cast<int8_t>(cx - c[0]), static_cast<int8_t>(dy), static_cast<int8_t>(dz)});
+          cell_end.push_back(static_cast<uint32_t>(x.size()));
         }
-    // Padding to whole lanes: zero weight, far away.
+      }
+    // Padding to whole lanes: zero weight, far away (part of the last cell).
     while (x.size() % kLanes != 0) {
       x.push_back(1e30f), y.push_back(1e30f), z.push_back(1e30f);
       w.push_back(0.0f), noise.push_back(0.0f);
     }
+    if (!cell_end.empty()) cell_end.back() = static_cast<uint32_t>(x.size());
   }
 };
 
@@ -547,8 +567,10 @@ struct PlaneSums {
 // Sums centred on c (float: offsets are below the radius), in kLanes independent partial sums
 // (candidate j goes to lane j % kLanes; the arrays are padded with zero-weight candidates), added
 // up in lane order: vectorised, and the result does not depend on the machine or thread.
-PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv_r2) {
-  const size_t m = cand.x.size();
+// Blocks of kLanes candidates that lie wholly in cells beyond the radius (box distance, with a
+// margin over float rounding) are skipped: their kernel is exactly 0, so every lane's sum is the
+// same bits as with them.
+PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv_r2, double cell_m) {
   const float* px = cand.x.data();
   const float* py = cand.y.data();
   const float* pz = cand.z.data();
@@ -559,17 +581,32 @@ PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv
   Lanes acc[11];
   for (Lanes& a : acc) a = zero;
   Lanes cnt = zero;
-  for (size_t j = 0; j < m; j += kLanes) {
-    const Lanes dx = Load(px + j) - cx, dy = Load(py + j) - cy, dz = Load(pz + j) - cz;
-    Lanes k = one - (dx * dx + dy * dy + dz * dz) * ir2;
-    k = k > zero ? k : zero;
-    const Lanes w = Load(pw + j) * k * k;  // observation weight x smooth kernel; 0 outside r
-    acc[0] += w;
-    acc[1] += w * Load(pn + j);
-    acc[2] += w * dx, acc[3] += w * dy, acc[4] += w * dz;
-    acc[5] += w * dx * dx, acc[6] += w * dx * dy, acc[7] += w * dx * dz;
-    acc[8] += w * dy * dy, acc[9] += w * dy * dz, acc[10] += w * dz * dz;
-    cnt += w > zero ? one : zero;
+  const double reach2 = 1.0001 / inv_r2;
+  size_t next_block = 0, cell_begin = 0;
+  for (size_t cell = 0; cell < cand.cell_end.size(); ++cell) {
+    const size_t cb = cell_begin, ce = cand.cell_end[cell];
+    cell_begin = ce;
+    double d2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double lo = (cand.centre_cell[a] + cand.cell_offset[cell][a]) * cell_m - c[a], hi = lo + cell_m;
+      const double d = lo > 0 ? lo : (hi < 0 ? -hi : 0.0);
+      d2 += d * d;
+    }
+    if (d2 > reach2) continue;
+    const size_t first = std::max(next_block, cb / kLanes), last = (ce - 1) / kLanes;
+    next_block = last + 1;
+    for (size_t j = first * kLanes; j <= last * kLanes; j += kLanes) {
+      const Lanes dx = Load(px + j) - cx, dy = Load(py + j) - cy, dz = Load(pz + j) - cz;
+      Lanes k = one - (dx * dx + dy * dy + dz * dz) * ir2;
+      k = k > zero ? k : zero;
+      const Lanes w = Load(pw + j) * k * k;  // observation weight x smooth kernel; 0 outside r
+      acc[0] += w;
+      acc[1] += w * Load(pn + j);
+      acc[2] += w * dx, acc[3] += w * dy, acc[4] += w * dz;
+      acc[5] += w * dx * dx, acc[6] += w * dx * dy, acc[7] += w * dx * dz;
+      acc[8] += w * dy * dy, acc[9] += w * dy * dz, acc[10] += w * dz * dz;
+      cnt += w > zero ? one : zero;
+    }
   }
   PlaneSums r;
   for (int a = 0; a < 11; ++a) {
@@ -665,7 +702,8 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
   // Neighbour grid with cells of half the radius: the neighbours of any centre in cell k lie in
   // cells k-2..k+2 (per axis), which are gathered once per cell into contiguous candidate arrays
   // (positions, weights, noise) and scanned for every point whose centre is in that cell.
-  const NeighbourGrid grid = MakeNeighbourGrid(cloud.points, radius_m);
+  const NeighbourGrid grid = MakeNeighbourGrid(cloud, weights, noise_var_m2, radius_m);
+  const double cell_m = 1.0 / grid.inv_cell;
   const float r2 = static_cast<float>(radius_m * radius_m), inv_r2 = 1.0f / r2;
   const double within_voxel_var = voxel_size_m * voxel_size_m / 12.0;
   constexpr int kMaxPasses = 2;
@@ -675,8 +713,8 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
   {
     Candidates at_home, elsewhere;
 #pragma omp for schedule(dynamic, 16)
-    for (long hc = 0; hc < static_cast<long>(grid.home.size()); ++hc) {
-      for (uint32_t hj = grid.home[hc].first; hj < grid.home[hc].second; ++hj) {
+    for (long hc = 0; hc < static_cast<long>(grid.cell_key.size()); ++hc) {
+      for (uint32_t hj = grid.cell_begin[hc]; hj < grid.cell_begin[hc + 1]; ++hj) {
         const uint32_t i = grid.order[hj];
         projected[i] = cloud.points[i];
         normal[i] = cloud.normals[i];
@@ -691,16 +729,16 @@ PointCloud ProjectOntoLocalPlanes(const PointCloud& cloud, const std::vector<flo
           Candidates* cand = &at_home;
           if (ck != at_home.key) {
             if (pass == 0)
-              at_home.Gather(ck, grid, cloud, weights, noise_var_m2);
+              at_home.Gather(ck, grid);
             else {
               cand = &elsewhere;
-              if (ck != elsewhere.key) elsewhere.Gather(ck, grid, cloud, weights, noise_var_m2);
+              if (ck != elsewhere.key) elsewhere.Gather(ck, grid);
             }
           }
           Eigen::Vector3f step, nrm;
           bool repeat = false;
-          if (!PlaneStep(KernelSums(*cand, c, inv_r2), within_voxel_var, converged2, cloud.normals[i], &step, &nrm,
-                         &repeat))
+          if (!PlaneStep(KernelSums(*cand, c, inv_r2, cell_m), within_voxel_var, converged2, cloud.normals[i], &step,
+                         &nrm, &repeat))
             break;
           projected[i] = c = c + step;
           normal[i] = nrm;
