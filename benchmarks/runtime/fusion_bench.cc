@@ -114,7 +114,7 @@ void BM_VoxelExtract(benchmark::State& state) {
   for (auto _ : state) points = map.ExtractPoints().size();
   state.counters["points"] = static_cast<double>(points);
 }
-BENCHMARK(BM_VoxelExtract)->Args({2, 0})->Args({2, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_VoxelExtract)->Args({1, 0})->Args({2, 0})->Args({2, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 #if defined(RECON_BENCH_OPENCV_RGBD)
 void BM_OpenCvHashTsdf(benchmark::State& state) {

@@ -515,19 +515,20 @@ NeighbourGrid MakeNeighbourGrid(const PointCloud& cloud, const std::vector<float
 
 // Candidate arrays of the cells around one cell, in a fixed order (so every sum below depends
 // only on the centre's cell, not on which thread or cache gathered it), with each gathered cell's
-// offset from the centre cell and end in the arrays (so KernelSums can skip cells out of reach).
+// (y, z) row's offset from the centre cell and end in the arrays (so KernelSums can skip rows out
+// of reach).
 struct Candidates {
   uint64_t key = kEmptyKey;
   int64_t centre_cell[3] = {0, 0, 0};
   std::vector<float> x, y, z, w, noise;
-  std::vector<std::array<int8_t, 3>> cell_offset;
-  std::vector<uint32_t> cell_end;
+  std::vector<std::array<int8_t, 2>> row_offset;  // (dy, dz) cells
+  std::vector<uint32_t> row_end;
   template <typename T> static void Append(std::vector<T>* to, const std::vector<T>& from, uint32_t b, uint32_t e) {
     to->insert(to->end(), from.begin() + b, from.begin() + e);
   }
   __attribute__((noinline)) void Gather(uint64_t cell_key, const NeighbourGrid& grid) {
     key = cell_key;
-    x.clear(), y.clear(), z.clear(), w.clear(), noise.clear(), cell_offset.clear(), cell_end.clear();
+    x.clear(), y.clear(), z.clear(), w.clear(), noise.clear(), row_offset.clear(), row_end.clear();
     int64_t* c = centre_cell;
     UnpackKey(cell_key, &c[0], &c[1], &c[2]);
     auto from = grid.cell_key.begin();
@@ -537,23 +538,22 @@ struct Candidates {
         const uint64_t lo = PackKey(c[0] - kReach, c[1] + dy, c[2] + dz),
                        hi = PackKey(c[0] + kReach, c[1] + dy, c[2] + dz);
         from = std::lower_bound(from, grid.cell_key.end(), lo);
-        for (; from != grid.cell_key.end() && *from <= hi; ++from) {
-          const size_t k = static_cast<size_t>(from - grid.cell_key.begin());
-          const uint32_t b = grid.cell_begin[k], e = grid.cell_begin[k + 1];
-          Append(&x, grid.x, b, e), Append(&y, grid.y, b, e), Append(&z, grid.z, b, e);
-          Append(&w, grid.w, b, e), Append(&noise, grid.noise, b, e);
-          int64_t cx, cy, cz;
-          UnpackKey(*from, &cx, &cy, &cz);
-          cell_offset.push_back({static_cast<int8_t>(cx - c[0]), static_cast<int8_t>(dy), static_cast<int8_t>(dz)});
-          cell_end.push_back(static_cast<uint32_t>(x.size()));
-        }
+        const auto to = std::upper_bound(from, grid.cell_key.end(), hi);
+        if (to == from) continue;
+        const uint32_t b = grid.cell_begin[from - grid.cell_key.begin()],
+                       e = grid.cell_begin[to - grid.cell_key.begin()];
+        from = to;
+        Append(&x, grid.x, b, e), Append(&y, grid.y, b, e), Append(&z, grid.z, b, e);
+        Append(&w, grid.w, b, e), Append(&noise, grid.noise, b, e);
+        row_offset.push_back({static_cast<int8_t>(dy), static_cast<int8_t>(dz)});
+        row_end.push_back(static_cast<uint32_t>(x.size()));
       }
-    // Padding to whole lanes: zero weight, far away (part of the last cell).
+    // Padding to whole lanes: zero weight, far away (part of the last row).
     while (x.size() % kLanes != 0) {
       x.push_back(1e30f), y.push_back(1e30f), z.push_back(1e30f);
       w.push_back(0.0f), noise.push_back(0.0f);
     }
-    if (!cell_end.empty()) cell_end.back() = static_cast<uint32_t>(x.size());
+    if (!row_end.empty()) row_end.back() = static_cast<uint32_t>(x.size());
   }
 };
 
@@ -567,7 +567,7 @@ struct PlaneSums {
 // Sums centred on c (float: offsets are below the radius), in kLanes independent partial sums
 // (candidate j goes to lane j % kLanes; the arrays are padded with zero-weight candidates), added
 // up in lane order: vectorised, and the result does not depend on the machine or thread.
-// Blocks of kLanes candidates that lie wholly in cells beyond the radius (box distance, with a
+// Blocks of kLanes candidates that lie wholly in (y, z) rows of cells beyond the radius (box distance, with a
 // margin over float rounding) are skipped: their kernel is exactly 0, so every lane's sum is the
 // same bits as with them.
 PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv_r2, double cell_m) {
@@ -582,13 +582,13 @@ PlaneSums KernelSums(const Candidates& cand, const Eigen::Vector3f& c, float inv
   for (Lanes& a : acc) a = zero;
   Lanes cnt = zero;
   const double reach2 = 1.0001 / inv_r2;
-  size_t next_block = 0, cell_begin = 0;
-  for (size_t cell = 0; cell < cand.cell_end.size(); ++cell) {
-    const size_t cb = cell_begin, ce = cand.cell_end[cell];
-    cell_begin = ce;
+  size_t next_block = 0, row_begin = 0;
+  for (size_t row = 0; row < cand.row_end.size(); ++row) {
+    const size_t cb = row_begin, ce = cand.row_end[row];
+    row_begin = ce;
     double d2 = 0;
-    for (int a = 0; a < 3; ++a) {
-      const double lo = (cand.centre_cell[a] + cand.cell_offset[cell][a]) * cell_m - c[a], hi = lo + cell_m;
+    for (int a = 0; a < 2; ++a) {
+      const double lo = (cand.centre_cell[a + 1] + cand.row_offset[row][a]) * cell_m - c[a + 1], hi = lo + cell_m;
       const double d = lo > 0 ? lo : (hi < 0 ? -hi : 0.0);
       d2 += d * d;
     }
