@@ -67,7 +67,12 @@ std::optional<long> WorkspaceLock::Holder(const std::string& session_dir) {
   if (fd < 0) return std::nullopt;
   std::optional<long> holder;
   if (::flock(fd, LOCK_SH | LOCK_NB) != 0) {
-    if (errno == EWOULDBLOCK) holder = ReadPid(fd);
+    // Held, but the holder may not have written its pid yet: unknown until it has (never 0, which
+    // a caller passing it to kill() would turn into its own process group).
+    if (errno == EWOULDBLOCK) {
+      const long pid = ReadPid(fd);
+      if (pid > 0) holder = pid;
+    }
   } else {
     ::flock(fd, LOCK_UN);
   }

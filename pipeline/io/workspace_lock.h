@@ -22,7 +22,8 @@ class WorkspaceLock {
   WorkspaceLock& operator=(const WorkspaceLock&) = delete;
 
   // The pid of the process holding the lock of that folder, nullopt when none does (or the folder
-  // has no lock file). Does not take the lock (a probe that would take it releases it at once).
+  // has no lock file) or the holder has not written its pid yet (so never 0). Does not take the lock
+  // (a probe that would take it releases it at once).
   static std::optional<long> Holder(const std::string& session_dir);
 
  private:

@@ -905,7 +905,7 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
     holder = WorkspaceLock::Holder(dir / "ws/s");
     if (!holder) std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
-  const bool held = holder.has_value();
+  const bool held = holder.has_value() && *holder > 0;  // kill(0, ...) would stop this whole process group
   // The first run is stopped while the second tries, so that it cannot finish first.
   if (held) ::kill(static_cast<pid_t>(*holder), SIGSTOP);
   const int second_rc = held ? recon("run job.yaml --until extract_frames --quiet") : -1;
