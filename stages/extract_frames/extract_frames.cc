@@ -278,11 +278,9 @@ FrameResult ExtractLaserOne(const FrameRecord& rec, const Selection& sel, const 
     return Sha256Hex(m.data, m.total() * m.elemSize());
   };
   r.color_sha = write_png(e.color_file, ba_bgr);
-  WriteDepthExr(JoinPath(dir, e.depth_file), im.range_m);
-  r.depth_sha = Sha256File(JoinPath(dir, e.depth_file));
+  r.depth_sha = WriteDepthExr(JoinPath(dir, e.depth_file), im.range_m);
   const std::string ba_file = "laser/" + name + ".ba.exr";
-  WriteDepthExr(JoinPath(dir, ba_file), ba);
-  r.laser_files.push_back({ba_file, Sha256File(JoinPath(dir, ba_file))});
+  r.laser_files.push_back({ba_file, WriteDepthExr(JoinPath(dir, ba_file), ba)});
   r.laser_files.push_back({"laser/" + name + ".mask.png", write_png("laser/" + name + ".mask.png", im.valid)});
   r.laser_files.push_back({"laser/" + name + ".points.f32", write_f32("laser/" + name + ".points.f32", im.points)});
   r.laser_files.push_back({"laser/" + name + ".beams.f32", write_f32("laser/" + name + ".beams.f32", im.directions)});
