@@ -13,7 +13,14 @@ if [ -z "$row" ]; then
   exit 2
 fi
 IFS=$'\t' read -r _ source url sha <<<"$row"
-[ -n "$given_sha" ] && sha=$given_sha
+# SHA256= stands in for a value the catalog lacks; it never overrides a recorded one.
+if [ -n "$given_sha" ]; then
+  if [ "$sha" != "-" ] && [ "$given_sha" != "$sha" ]; then
+    echo "error: $name: SHA256=$given_sha differs from the value recorded in $catalog ($sha); refusing" >&2
+    exit 3
+  fi
+  sha=$given_sha
+fi
 if [ "$sha" = "-" ]; then
   echo "error: $name: no SHA-256 recorded in $catalog; refusing to unpack unverified data (measure it on a" \
        "trusted download and record it there, or give SHA256=...)" >&2

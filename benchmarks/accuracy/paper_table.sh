@@ -9,7 +9,8 @@
 #   SCENES="far" RECON_SET="stages.extract_frames.max_frames=4" ...  (a subset, with extra --set
 #                                                          overrides: tests/e2e/reproduce_test.cc)
 # Table 1 (stats.csv, medians over the session's consecutive pairs): SURF matches, after angle,
-#   3-D pairs (after lift), after the three filters (distance, area, curvature), filter time per pair.
+#   3-D pairs (after lift), after the three filters (distance, area, curvature), the true-inlier
+#   precision of those (quality.csv, as table 2's curvature row), filter time per pair.
 # Table 2 (quality.csv, summed over the pairs; only matches with depth in both frames can be
 #   checked): a match is true when the reference motion maps it within true_inlier_m (2 cm);
 #   after each step, precision = true kept / kept and recall = true kept / true matches, and the
@@ -31,19 +32,29 @@ for scene in "${scenes[@]}"; do
   fi
 done
 
-printf '| experiment | session | pairs | SURF matches | after angle | 3-D pairs | after 3 filters | filters ms/pair (median) |\n'
-printf '|---|---|---|---|---|---|---|---|\n'
+printf '| experiment | session | pairs | SURF matches | after angle | 3-D pairs | after 3 filters | precision after 3 filters | filters ms/pair (median) |\n'
+printf '|---|---|---|---|---|---|---|---|---|\n'
 for scene in "${scenes[@]}"; do
   for stats in $ws_root/paper_$scene/*/30_correspondences/stats.csv; do
     session=$(basename "$(dirname "$(dirname "$stats")")")
-    awk -F, -v scene="$scene" -v session="$session" '
+    # True-inlier precision of what the three filters keep, over the session's pairs (quality.csv:
+    # the matches with depth in both frames; "-" without reference poses).
+    precision=-
+    quality=$(dirname "$stats")/quality.csv
+    [ -f "$quality" ] && precision=$(awk -F, '
+      NR == 1 { for (i = 1; i <= NF; ++i) col[$i] = i; next }
+      { kept += $col["with_depth"]; true_kept += $col["true_inliers"]
+        for (s = 1; s <= 5; ++s) { split("angle lift distance area curvature", steps, " ")
+          kept -= $col[steps[s] "_rejected_true"] + $col[steps[s] "_rejected_false"]; true_kept -= $col[steps[s] "_rejected_true"] } }
+      END { if (kept > 0) printf "%.4f", true_kept / kept; else printf "-" }' "$quality")
+    awk -F, -v scene="$scene" -v session="$session" -v precision="$precision" '
       NR == 1 { for (i = 1; i <= NF; ++i) col[$i] = i; next }
       { n++; m[n] = $col["matches"]; a[n] = $col["after_angle"]; l[n] = $col["after_lift"];
         c[n] = $col["after_curvature"]; t[n] = $col["filters_total_us"] / 1000 }
       function median(v, k,   i, j, x) { for (i = 2; i <= k; ++i) { x = v[i]; for (j = i - 1; j >= 1 && v[j] > x; --j) v[j + 1] = v[j]; v[j + 1] = x }
                                           return k % 2 ? v[(k + 1) / 2] : (v[k / 2] + v[k / 2 + 1]) / 2 }
-      END { printf "| %s | %s | %d | %g | %g | %g | %g | %.2f |\n", scene, session, n, median(m, n), median(a, n),
-                   median(l, n), median(c, n), median(t, n) }' "$stats"
+      END { printf "| %s | %s | %d | %g | %g | %g | %g | %s | %.2f |\n", scene, session, n, median(m, n), median(a, n),
+                   median(l, n), median(c, n), precision, median(t, n) }' "$stats"
   done
 done
 

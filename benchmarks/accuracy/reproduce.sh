@@ -36,9 +36,25 @@ t2=$(date +%s)
 # Our first table's rows (medians over each session's consecutive pairs) beside the paper's one pair.
 beside=$(printf '%s\n' "$paper" | awk -F'|' '
   BEGIN { pub["far"] = "324 | 317 | 278 | 108"; pub["middle"] = "522 | 517 | 435 | 90"; pub["near"] = "1036 | 1024 | 891 | 456" }
-  /^\| (far|middle|near) \|/ && NF == 10 { gsub(/ /, "", $2); gsub(/^ +| +$/, "", $3)
-    if (!shown[$2]++) printf "| %s | paper (one pair) | 1 | %s |\n", $2, pub[$2]
-    printf "| %s | ours: %s |%s|%s|%s|%s|%s|\n", $2, $3, $4, $5, $6, $7, $8 }')
+  /^\| (far|middle|near) \|/ && NF == 11 { gsub(/ /, "", $2); gsub(/^ +| +$/, "", $3)
+    if (!shown[$2]++) printf "| %s | paper (one pair) | 1 | %s | – |\n", $2, pub[$2]
+    printf "| %s | ours: %s |%s|%s|%s|%s|%s|%s|\n", $2, $3, $4, $5, $6, $7, $8, $9 }')
+
+# One picture per session that ran, from its report page (written by recon run at the end):
+# "figures EXPERIMENT... FILE-GLOB CAPTION" -> markdown images linking to the session's report.
+figures() {
+  local glob=$1 caption=$2 e dir img
+  shift 2
+  for e in "$@"; do
+    for dir in "$out/$e"/*/report; do
+      img=$(ls "$dir"/$glob 2>/dev/null | head -n 1) || true
+      [ -n "$img" ] || continue
+      local rel=${dir#"$out"/}
+      printf '[![%s: %s %s](%s/%s)](%s/index.html)\n' "$e" "$(basename "$(dirname "$dir")")" "$caption" "$rel" \
+        "$(basename "$img")" "$rel"
+    done
+  done
+}
 
 {
   echo "# Reproduced tables"
@@ -52,9 +68,16 @@ beside=$(printf '%s\n' "$paper" | awk -F'|' '
   echo "Command: \`SCENES=\"${scenes# }\" WORKSPACE=$out bash benchmarks/accuracy/paper_table.sh $build\` ($((t1 - t0)) s)."
   echo "The paper counts one frame pair per scene; ours are medians over each session's consecutive pairs."
   echo
-  echo "| scene | rows | pairs | SURF matches | after angle | 3-D pairs | after 3 filters |"
-  echo "|---|---|---|---|---|---|---|"
+  echo "True-inlier precision: of the matches the three filters keep (with depth in both frames), those the"
+  echo "reference motion maps within 2 cm; the paper has no reference poses for its pairs (–)."
+  echo
+  echo "| scene | rows | pairs | SURF matches | after angle | 3-D pairs | after 3 filters | true-inlier precision after 3 filters |"
+  echo "|---|---|---|---|---|---|---|---|"
   printf '%s\n' "$beside"
+  echo
+  echo "Figures (a correspondence picture per session, kept matches green; each links to the session's report):"
+  echo
+  figures 'pair_*.png' 'correspondences' $(for sc in $scenes; do echo "paper_$sc"; done)
   echo
   echo "Our full tables (with filter time, and precision / recall against the reference motion):"
   echo
@@ -68,6 +91,10 @@ beside=$(printf '%s\n' "$paper" | awk -F'|' '
   echo "Seed 001 presents these scenarios as pictures; it publishes no numbers to put beside ours."
   echo
   printf '%s\n' "$slam"
+  echo
+  echo "Figures (the refined trajectory from above against the reference; each links to the session's report):"
+  echo
+  figures 'trajectory_top.png' 'top view' $(for sc in $scenarios; do echo "slam6d_$sc"; done)
   echo
   fi
   echo "Wall time of \`make reproduce\` (both tables): $((t2 - t0)) s."

@@ -36,16 +36,16 @@ import json, sys, re
 scenario, d = sys.argv[1], sys.argv[2]
 session = d.split('/')[-2]
 m = open(d + '/manifest.yaml').read()
-def count(k):
+def count(k, fmt='%s'):
     r = re.search(r'^\s*' + k + r':\s*([0-9.]+)', m, re.M)
-    return r.group(1) if r else '-'
+    return fmt % float(r.group(1)) if r and fmt != '%s' else r.group(1) if r else '-'
 try:
     j = json.load(open(d + '/metrics.json'))
     ate = ['%.2f' % (100 * j[k]['ate']['trans_m']['rmse']) for k in ('odometry', 'pose_graph', 'final')]
 except (OSError, KeyError):
     ate = ['-'] * 3
 print('| %s | %s | %s | %s / %s | %s | %s | %s | %s |' % (scenario, session, count('frames'), count('loops_accepted'),
-      count('loops_active'), ate[0], ate[1], ate[2], count('total')))
+      count('loops_active'), ate[0], ate[1], ate[2], count('total', '%.2f')))
 PY
   done
 done

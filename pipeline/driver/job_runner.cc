@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <exception>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "pipeline/core/error.h"
@@ -16,6 +17,7 @@
 #include "pipeline/driver/stage_list.h"
 #include "pipeline/io/depth_cache.h"
 #include "pipeline/io/file_util.h"
+#include "pipeline/io/session_error.h"
 #include "pipeline/io/workspace_lock.h"
 #include "pipeline/sources/synthetic_laser.h"
 #include "pipeline/stage/interrupt.h"
@@ -188,9 +190,10 @@ struct SessionOutcome {
 SessionOutcome RunSession(const JobSpec& job, const SessionSpec& s, const RunOptions& o, StageId from, StageId to,
                           std::mutex* out_mutex) {
   SessionOutcome out;
+  std::optional<WorkspaceLock> lock;
   try {
-    const WorkspaceLock lock(job.SessionDir(s), o.wait_lock);  // one run per session folder
-    RemoveTempFiles(job.SessionDir(s), /*recursive=*/false);   // job.resolved.yaml's; stage folders: RunStage
+    lock.emplace(job.SessionDir(s), o.wait_lock);             // one run per session folder
+    RemoveTempFiles(job.SessionDir(s), /*recursive=*/false);  // job.resolved.yaml's; stage folders: RunStage
     WriteResolvedJob(job, s);
     for (size_t i = StageIndex(from); i <= StageIndex(to); ++i) {
       const StageDef& def = *AllStageDefs()[i];
@@ -229,6 +232,21 @@ SessionOutcome RunSession(const JobSpec& job, const SessionSpec& s, const RunOpt
   if (!out.error.empty()) {
     const std::lock_guard<std::mutex> l(*out_mutex);
     std::fprintf(stderr, "error: session %s: %s\n", s.name.c_str(), out.error.c_str());
+  }
+  // Under the lock (a run held off by another's lock leaves that run's record alone): the report
+  // tells a failed session from one never run by this file. Not after an interrupt (its stage
+  // folder without a manifest says so).
+  if (lock && !out.interrupted) {
+    try {
+      if (out.code == kExitOk) {
+        RemoveSessionError(job.SessionDir(s));
+      } else {
+        WriteSessionError(job.SessionDir(s), {out.code, out.failed_stage, out.error});
+      }
+    } catch (const ReconError& e) {
+      const std::lock_guard<std::mutex> l(*out_mutex);
+      std::fprintf(stderr, "warning: session %s: %s\n", s.name.c_str(), e.what());
+    }
   }
   return out;
 }

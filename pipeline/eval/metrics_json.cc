@@ -8,6 +8,7 @@
 #include "pipeline/core/error.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/manifest.h"
+#include "pipeline/io/session_error.h"
 
 namespace recon {
 namespace {
@@ -131,6 +132,29 @@ json MapFigures(const std::string& stats_path) {
   return out;
 }
 
+// align_pairs' sensor estimate (40_pairwise/sensor_estimate.yaml): per parameter its value, sigma,
+// unit, whether it was estimated and the note (why not); null before align_pairs ran.
+json SensorFigures(const std::string& path) {
+  if (!FileExists(path)) return nullptr;
+  json out = json::object();
+  try {
+    const YAML::Node y = YAML::LoadFile(path);
+    out["correspondences"] = y["correspondences"] ? json(y["correspondences"].as<long long>()) : json(nullptr);
+    for (const char* k : {"colour_readout_s", "depth_readout_s", "depth_sigma_coeff_per_m"}) {
+      const YAML::Node p = y[k];
+      if (!p || !p.IsMap()) throw InputError(path, std::string("no ") + k);
+      out[k] = {{"value", p["value"].as<double>()},
+                {"sigma", p["sigma"] ? json(p["sigma"].as<double>()) : json(nullptr)},
+                {"unit", p["unit"] ? p["unit"].as<std::string>() : ""},
+                {"estimated", p["estimated"] && p["estimated"].as<bool>()},
+                {"note", p["note"] ? p["note"].as<std::string>() : ""}};
+    }
+  } catch (const YAML::Exception& e) {
+    throw InputError(path, std::string("not valid YAML: ") + e.what());
+  }
+  return out;
+}
+
 }  // namespace
 
 json MetricAt(const json& j, const std::string& pointer) {
@@ -178,8 +202,15 @@ json SessionMetrics(const std::string& session_dir, const std::string& session_n
   auto stage_dir = [&](const char* stage) { return dir.count(stage) ? dir.at(stage) : std::string(); };
   json j;
   j["session"] = session_name;
-  j["status"] = first_incomplete.is_null() ? "complete" : failed ? "failed" : any ? "partial" : "not run";
+  // The runner's record of a failed last run (io/session_error.h): failed even when the session
+  // stopped before any stage folder existed.
+  const std::optional<SessionError> error = ReadSessionError(session_dir);
+  j["status"] = error || failed ? "failed" : first_incomplete.is_null() ? "complete" : any ? "partial" : "not run";
   j["first_incomplete_stage"] = first_incomplete;
+  j["error"] = error ? json{{"exit_code", error->exit_code},
+                            {"stage", error->stage.empty() ? json(nullptr) : json(error->stage)},
+                            {"message", error->message}}
+                     : json(nullptr);
   j["frames"] = {{"listed", Count(man("extract_frames"), "frames_listed")},
                  {"extracted", Count(man("extract_frames"), "frames")},
                  {"failed", Count(man("extract_frames"), "failed_items")},
@@ -206,6 +237,7 @@ json SessionMetrics(const std::string& session_dir, const std::string& session_n
                 {"accepted", Count(man("refine_bundle"), "loops_accepted")},
                 {"active", Count(man("refine_bundle"), "loops_active")}};
   j["map"] = man("fuse_map") ? MapFigures(JoinPath(stage_dir("fuse_map"), "stats.yaml")) : MapFigures(std::string());
+  j["sensor"] = man("align_pairs") ? SensorFigures(JoinPath(stage_dir("align_pairs"), "sensor_estimate.yaml")) : json();
   j["stages"] = stage_list;
   j["total_s"] = any ? json(total_s) : json(nullptr);
   return j;

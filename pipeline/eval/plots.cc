@@ -208,7 +208,10 @@ void WriteErrorOverTimePng(const std::string& path, const std::vector<double>& t
   else
     cv::circle(img, px.front(), 3, kRed, cv::FILLED);
   std::vector<std::pair<std::string, cv::Scalar>> legend = {{"translational error", kRed}};
-  if (ref_line) legend.emplace_back(fmt::format("{} {:.4g}", o.reference_label, o.reference_line), kBlue);
+  if (ref_line)
+    legend.emplace_back(fmt::format("{} {:.4g}{}{}", o.reference_label, o.reference_line,
+                                    o.reference_unit.empty() ? "" : " ", o.reference_unit),
+                        kBlue);
   DrawLegend(img, f, legend);
   DrawTitle(img, o.title.empty() ? std::string("error over time") : o.title);
   WritePng(path, img);

@@ -32,6 +32,7 @@ struct PlotOptions {
   // Error plot: a dashed horizontal line at this value (e.g. the RMSE) when finite, named in the legend.
   double reference_line = std::numeric_limits<double>::quiet_NaN();
   std::string reference_label = "RMSE";
+  std::string reference_unit;  // after the line's value in the legend when non-empty ("cm")
   // Throws ConfigError naming "plot.<field>" and the value.
   void Check() const;
 };

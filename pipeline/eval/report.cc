@@ -6,7 +6,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <optional>
+#include <tuple>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -191,10 +193,14 @@ TrajectoryPlot DrawTrajectory(const std::string& session_dir, const json& stages
   p.written = "trajectory_top.png";
   (*top_view) = {{"trajectory", p.which}, {"up_axis", AxisName(p.up.axis)}, {"chosen_by", p.up.reason}};
   if (ate) {
+    // In cm, as the tables.
     PlotOptions err;
-    err.reference_line = ate->trans_m.rmse;
+    err.reference_line = 100 * ate->trans_m.rmse;
+    err.reference_unit = "cm";
     err.title = "ATE over time, " + p.which;
-    WriteErrorOverTimePng(JoinPath(out_dir, "ate_error.png"), ate->stamp_s, ate->trans_error_m, err, "ATE [m]");
+    std::vector<double> error_cm;
+    for (double e : ate->trans_error_m) error_cm.push_back(100 * e);
+    WriteErrorOverTimePng(JoinPath(out_dir, "ate_error.png"), ate->stamp_s, error_cm, err, "ATE [cm]");
     p.rmse_m = ate->trans_m.rmse;
   }
   return p;
@@ -288,9 +294,14 @@ std::string LoopTable(const std::string& loops_tsv) {
   const size_t decision = col("decision");
   const std::vector<std::string> shown = {"query",         "candidate", "similarity", "score",       "inliers",
                                           "inlier_rmse_m", "switch",    "active",     "ref_error_m", "ref_error_deg"};
+  const std::map<std::string, std::string> label = {{"inlier_rmse_m", "inlier RMSE [m]"},
+                                                    {"switch", "switch weight"},
+                                                    {"active", "active after the pose graph"},
+                                                    {"ref_error_m", "error vs ground truth [m]"},
+                                                    {"ref_error_deg", "error vs ground truth [deg]"}};
   std::string h = "<table><thead><tr>";
   for (const auto& n : shown)
-    if (static_cast<size_t>(col(n)) < head.size()) h += "<th>" + n + "</th>";
+    if (static_cast<size_t>(col(n)) < head.size()) h += "<th>" + (label.count(n) ? label.at(n) : n) + "</th>";
   h += "</tr></thead><tbody>\n";
   int accepted = 0;
   for (const auto& r : rows) {
@@ -324,6 +335,43 @@ std::string SensorSection(const std::string& resolved_yaml) {
   }
 }
 
+// "exit 3: <message>" or "exit 1 in stage align_pairs" (metrics.json's error).
+std::string ErrorText(const json& e) {
+  std::string t = "exit " + std::to_string(e["exit_code"].get<int>());
+  if (!e["stage"].is_null()) t += " in stage " + e["stage"].get<std::string>();
+  if (!e["message"].get<std::string>().empty()) t += ": " + e["message"].get<std::string>();
+  return t;
+}
+
+// Failed sessions first, then those not complete, then the complete ones.
+int StatusRank(const json& session) {
+  const std::string s = session["status"];
+  return s == "failed" ? 0 : s == "complete" ? 2 : 1;
+}
+
+// 40_pairwise/sensor_estimate.yaml as metrics.json holds it: value +- sigma per parameter, readouts in ms.
+std::string SensorEstimateTable(const json& m) {
+  if (m["sensor"].is_null()) return "<p class=\"note\">no sensor estimate (align_pairs not run)</p>\n";
+  std::string h =
+      "<table><thead><tr><th>parameter</th><th>value</th><th>&plusmn; sigma</th><th>unit</th><th>estimated</th>"
+      "<th>note</th></tr></thead><tbody>\n";
+  const std::tuple<const char*, const char*, double, int> rows[] = {
+      {"colour readout", "colour_readout_s", 1000, 2},
+      {"depth readout", "depth_readout_s", 1000, 2},
+      {"depth noise coefficient (sigma_z = c z^2)", "depth_sigma_coeff_per_m", 1, 6},
+  };
+  for (const auto& [label, key, scale, decimals] : rows) {
+    const std::string b = std::string("/sensor/") + key + "/";
+    const json& p = m["sensor"][key];
+    h += std::string("<tr><th>") + label + "</th>" + Cell(m, b + "value", scale, decimals) +
+         Cell(m, b + "sigma", scale, decimals) + TextCell(scale == 1000 ? "ms" : p.value("unit", "")) +
+         TextCell(p.value("estimated", false) ? "yes" : "no") + TextCell(p.value("note", "")) + "</tr>\n";
+  }
+  h += "<tr><th>correspondences used</th>" + Cell(m, "/sensor/correspondences") +
+       "<td></td><td></td><td></td><td></td></tr>\n";
+  return h + "</tbody></table>\n";
+}
+
 // "000012_000013.png" -> "frames 12 and 13".
 std::string PairCaption(const std::string& file) {
   const size_t us = file.find('_');
@@ -337,21 +385,20 @@ std::string AxisName(int a) { return std::string(a < 0 ? "-" : "+") + "xyz"[std:
 
 UpAxis ChooseUpAxis(const std::vector<StampedPose>& poses) {
   UpAxis out;
-  // Per world axis: the mean of camera -y along it (signed) and of |camera x| along it.
-  Eigen::Vector3d up = Eigen::Vector3d::Zero(), side = Eigen::Vector3d::Zero();
-  for (const StampedPose& p : poses) {
-    up -= p.world_from_cam.R().col(1);
-    side += p.world_from_cam.R().col(0).cwiseAbs();
-  }
+  // Per world axis: the mean of camera -y along it (signed).
+  Eigen::Vector3d up = Eigen::Vector3d::Zero();
+  for (const StampedPose& p : poses) up -= p.world_from_cam.R().col(1);
   if (!poses.empty()) {
-    up /= double(poses.size()), side /= double(poses.size());
+    up /= double(poses.size());
     int k = 0;
     up.cwiseAbs().maxCoeff(&k);
     const double next = std::max(std::abs(up((k + 1) % 3)), std::abs(up((k + 2) % 3)));
     if (std::abs(up(k)) >= kMinUpright && std::abs(up(k)) >= kMinDominance * next) {
       out.axis = (up(k) > 0 ? 1 : -1) * (k + 1);
-      out.reason = fmt::format("cameras upright: mean camera -y {:.2f} along {}, mean |camera x| {:.2f} along it",
-                               std::abs(up(k)), AxisName(out.axis), side(k));
+      out.reason = fmt::format(
+          "the cameras' mean up direction (camera -y, averaged over the poses) is {:.2f} along {} and at most {:.2f} "
+          "along the other axes",
+          std::abs(up(k)), AxisName(out.axis), next);
       return out;
     }
   }
@@ -364,9 +411,9 @@ UpAxis ChooseUpAxis(const std::vector<StampedPose>& poses) {
   if (!poses.empty()) (hi - lo).minCoeff(&k);
   out.axis = k + 1;
   out.reason = fmt::format(
-      "cameras not upright on one world axis (mean camera -y {:.2f} {:.2f} {:.2f}, mean |camera x| {:.2f} {:.2f} "
-      "{:.2f} along x y z): the axis of least position spread",
-      up(0), up(1), up(2), side(0), side(1), side(2));
+      "the cameras' mean up direction (camera -y) is {:.2f} {:.2f} {:.2f} along x y z, no clear world axis: the axis "
+      "of least position spread (its sign arbitrary)",
+      up(0), up(1), up(2));
   return out;
 }
 
@@ -389,6 +436,7 @@ json WriteSessionReport(const ReportSession& session, const std::vector<ReportSt
        Esc(m["status"].get<std::string>()) + "</b>";
   if (!m["first_incomplete_stage"].is_null())
     h += " &mdash; first stage without a manifest: " + Esc(m["first_incomplete_stage"].get<std::string>());
+  if (!m["error"].is_null()) h += "<br>last run: " + Esc(ErrorText(m["error"]));
   h += " &middot; source " + Esc(session.source) +
        " &middot; <a href=\"metrics.json\">metrics.json</a> &middot; <a href=\"../../report/index.html\">job</a></p>\n";
   h += "<h2>Summary</h2>\n" + SummaryTable(m);
@@ -397,8 +445,13 @@ json WriteSessionReport(const ReportSession& session, const std::vector<ReportSt
     h += "<p class=\"note\">no ground truth (or no trajectory yet): no ATE/RPE</p>\n";
   h += TrajectoryTable(m);
   if (!plot.written.empty()) {
-    h += "<p class=\"note\">Top view: " + Esc(plot.which) + " trajectory seen from " + AxisName(plot.up.axis) +
-         " (up axis " + AxisName(plot.up.axis) + ": " + Esc(plot.up.reason) + ").</p>\n";
+    const auto [hor, ver] = AxesViewedFrom(plot.up.axis);
+    const std::string frame = std::isfinite(plot.rmse_m)
+                                  ? " (aligned to the ground truth) in the "
+                                  : " (no ground truth: in its own frame, the first camera's) in the ";
+    h += "<p class=\"note\">Top view: the " + Esc(plot.which) + " trajectory" + frame + std::string(1, "xyz"[hor]) +
+         "-" + std::string(1, "xyz"[ver]) + " plane, seen from " + AxisName(plot.up.axis) +
+         ", the up axis. Up axis chosen from the data: " + Esc(plot.up.reason) + ".</p>\n";
     h += Figure(plot.written, "top view of the " + plot.which + " trajectory, ground truth black, estimate blue");
     if (std::isfinite(plot.rmse_m))
       h += Figure("ate_error.png", fmt::format("translational error over time, RMSE {:.2f} cm", 100 * plot.rmse_m));
@@ -415,14 +468,20 @@ json WriteSessionReport(const ReportSession& session, const std::vector<ReportSt
   h += "<h2>Map</h2>\n";
   bool any_preview = false;
   if (CopyBeside(JoinPath(dir_of("fuse_map"), "preview_top.png"), out, "map_top.png"))
-    h += Figure("map_top.png", "map from above (orthographic, camera path red, scale bar bottom left)"),
+    h += Figure("map_top.png",
+                "map from above: orthographic along the cameras' mean up direction (mean camera -y) in the map's "
+                "frame (the first camera's), camera path red, scale bar bottom left"),
         any_preview = true;
   if (CopyBeside(JoinPath(dir_of("fuse_map"), "preview_camera.png"), out, "map_camera.png"))
     h += Figure("map_camera.png", "map through the first fused camera"), any_preview = true;
   if (!any_preview) h += "<p class=\"note\">no map preview</p>\n";
   h += "<h2>Timings</h2>\n" + TimingTable(m);
+  h += "<h2>Sensor estimate (align_pairs)</h2>\n" + SensorEstimateTable(m);
   const std::string sensor = SensorSection(JoinPath(session.dir, "job.resolved.yaml"));
-  if (!sensor.empty()) h += "<h2>Sensor model (job.resolved.yaml)</h2>\n" + sensor;
+  if (!sensor.empty())
+    h += "<p class=\"note\">The job's sensor model (job.resolved.yaml); align_pairs' estimate above replaces the "
+         "values it estimated, for align_pairs and refine_bundle.</p>\n" +
+         sensor;
   h += "</body></html>\n";
   WriteFileAtomic(JoinPath(out, "metrics.json"), m.dump(1) + "\n");
   WriteFileAtomic(JoinPath(out, "index.html"), h);
@@ -434,12 +493,11 @@ json WriteJobReport(const std::string& job_name, const std::string& workspace,
                     const std::vector<ReportStage>& stages) {
   std::vector<json> per;
   for (const ReportSession& s : sessions) per.push_back(WriteSessionReport(s, stages));
-  // Failures first, otherwise in job order.
+  // Failures first, then sessions not complete, otherwise in job order.
   std::vector<size_t> order(per.size());
   for (size_t k = 0; k < order.size(); ++k) order[k] = k;
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return (per[a]["status"] != "complete") > (per[b]["status"] != "complete");
-  });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return StatusRank(per[a]) < StatusRank(per[b]); });
   json j = {{"job", job_name}, {"sessions", json::array()}, {"skipped_sessions", skipped}};
   for (size_t k : order) j["sessions"].push_back(per[k]);
 
@@ -448,11 +506,23 @@ json WriteJobReport(const std::string& job_name, const std::string& workspace,
       "<p>{} sessions &middot; <a href=\"metrics.json\">metrics.json</a>. Lengths in cm, times in s; "
       "&ndash; = no data. Click a heading to sort (needs JavaScript).</p>\n",
       sessions.size());
+  // What went wrong, above the table (which lists failed sessions first too).
+  std::string failures;
+  for (const json& s : j["sessions"])
+    if (!s["error"].is_null())
+      failures += "<li><a href=\"../" + Esc(s["session"].get<std::string>()) + "/report/index.html\">" +
+                  Esc(s["session"].get<std::string>()) + "</a>: " + Esc(ErrorText(s["error"])) + "</li>\n";
+  if (!failures.empty()) h += "<p>Sessions whose last run failed:</p><ul class=\"failed\">\n" + failures + "</ul>\n";
   h +=
       "<table class=\"sortable\"><thead><tr><th>session</th><th>status</th><th>frames</th><th>failed frames</th>"
       "<th>pairs</th><th>failed pairs</th><th>ATE odometry [cm]</th><th>ATE pose graph [cm]</th><th>ATE final [cm]</th>"
       "<th>RPE final 1 frame [cm]</th><th>loops accepted</th><th>map points</th>";
-  for (const ReportStage& s : stages) h += "<th>" + Esc(s.name) + " [s]</th>";
+  // Stage names may break after '_' so the table fits a screen.
+  for (const ReportStage& s : stages) {
+    std::string name = Esc(s.name);
+    for (size_t at = name.find('_'); at != std::string::npos; at = name.find('_', at + 6)) name.insert(at + 1, "<wbr>");
+    h += "<th>" + name + " [s]</th>";
+  }
   h += "<th>total [s]</th></tr></thead><tbody>\n";
   for (size_t r = 0; r < j["sessions"].size(); ++r) {
     const json& s = j["sessions"][r];

@@ -4,6 +4,8 @@
 // one thread or two (benchmarks/refactor/compare_workspaces.sh masks the timing fields).
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 
 #include "pipeline/io/file_util.h"
@@ -49,9 +51,27 @@ TEST(BulkRun, AFailingSessionIsReportedAndTheOthersComplete) {
   EXPECT_NE(manifest.find("  filters:\n"), std::string::npos) << manifest;
   EXPECT_NE(manifest.find("\ntools:\n"), std::string::npos) << manifest;
   EXPECT_NE(manifest.find("  opencv: 4."), std::string::npos) << manifest;
-  // The job report lists every session, the failed one too.
+  // The job report lists every session, the failed one first, as failed (not "not run": it
+  // stopped before any stage folder existed) with the runner's error, and says so above the table.
   const std::string report = testing::ReadText(d / "ws/report/index.html");
   for (const char* s : {"syn_a", "syn_b", "tum_empty"}) EXPECT_NE(report.find(s), std::string::npos) << s;
+  EXPECT_TRUE(FileExists(d / "ws/tum_empty/run_error.txt")) << out;
+  const nlohmann::json m = nlohmann::json::parse(testing::ReadText(d / "ws/report/metrics.json"));
+  ASSERT_EQ(m["sessions"].size(), 3u);
+  EXPECT_EQ(m["sessions"][0]["session"], "tum_empty");
+  EXPECT_EQ(m["sessions"][0]["status"], "failed");
+  EXPECT_EQ(m["sessions"][0]["error"]["exit_code"], 3);
+  EXPECT_NE(m["sessions"][0]["error"]["message"].get<std::string>().find("rgb.txt"), std::string::npos)
+      << m["sessions"][0]["error"];
+  EXPECT_TRUE(m["sessions"][1]["error"].is_null());
+  const size_t listed = report.find("Sessions whose last run failed");
+  ASSERT_NE(listed, std::string::npos) << report;
+  EXPECT_LT(listed, report.find("<table")) << "failures above the table";
+  EXPECT_NE(report.find("tum_empty</a>: exit 3: ", listed), std::string::npos) << report;
+  // A later run that succeeds clears the record (here: the ok session, once its record is faked).
+  testing::WriteText(d / "ws/syn_a/run_error.txt", "exit_code: 1\nstage: fuse_map\nerror: \n");
+  EXPECT_EQ(testing::RunRecon("run " + job + " --quiet --sessions syn_a", &out), 0) << out;
+  EXPECT_FALSE(FileExists(d / "ws/syn_a/run_error.txt")) << out;
 }
 
 TEST(BulkRun, SessionsSelectedByGlob) {

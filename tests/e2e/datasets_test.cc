@@ -63,6 +63,15 @@ TEST(Datasets, TargetFetchesFromAMirrorChecksTheHashAndWritesAJobThatRuns) {
   EXPECT_FALSE(fs::exists(d / "data/tum-fr1-desk")) << out;
   EXPECT_FALSE(fs::exists(d / "data/tum-fr1-desk.yaml")) << out;
 
+  // SHA256= stands in for a missing value only: it cannot override the recorded right one.
+  EXPECT_NE(
+      testing::RunCommand(
+          Make("tum-fr1-desk CATALOG=" + CatalogWith(d, "tum-fr1-desk", sha) + " SHA256=" + wrong + common), &out),
+      0)
+      << out;
+  EXPECT_NE(out.find("differs from the value recorded"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(d / "data/tum-fr1-desk")) << out;
+
   // The right one: unpacked, a job with the session, and the job runs.
   ASSERT_EQ(testing::RunCommand(Make("tum-fr1-desk CATALOG=" + CatalogWith(d, "tum-fr1-desk", sha) + common), &out), 0)
       << out;
@@ -73,6 +82,41 @@ TEST(Datasets, TargetFetchesFromAMirrorChecksTheHashAndWritesAJobThatRuns) {
       << out;
   EXPECT_TRUE(FileExists(d / "workspace/tum-fr1-desk/tum_fr1_desk_rgbd_dataset_freiburg1_desk/10_frames/manifest.yaml"))
       << out;
+}
+
+// The 3DTK example scans: the GitHub archive of the commit the shared copy came from (top folder
+// 3DTK-<commit>/, scans in dat/), rebuilt from ../shared/data; the job's session is a uos one and
+// extract_frames reads its scans.
+TEST(Datasets, LaserScansFromAMirrorGiveAUosJobThatRuns) {
+  RECON_REQUIRE_DATASET(scans, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string commit = "4cc29d4c69e773703de9c569907b79526f3aa4b1";
+  fs::create_directories(d / "mirror");
+  fs::create_directories(d / ("src/3DTK-" + commit + "/dat"));
+  for (const auto& e : fs::directory_iterator(scans))
+    if (e.path().filename().string().rfind("scan", 0) == 0)
+      fs::copy(e.path(), d / ("src/3DTK-" + commit + "/dat/" + e.path().filename().string()));
+  std::string out;
+  ASSERT_EQ(testing::RunCommand(
+                "tar czf " + (d / ("mirror/" + commit + ".tar.gz")) + " -C " + (d / "src") + " 3DTK-" + commit, &out),
+            0)
+      << out;
+  ASSERT_EQ(testing::RunCommand("sha256sum " + (d / ("mirror/" + commit + ".tar.gz")) + " | cut -c1-64", &out), 0);
+  const std::string sha = out.substr(0, 64);
+  ASSERT_EQ(testing::RunCommand(Make("3dtk-example-scans CATALOG=" + CatalogWith(d, "3dtk-example-scans", sha) +
+                                     " MIRROR=" + (d / "mirror") + " DATA_DIR=" + (d / "data")),
+                                &out),
+            0)
+      << out;
+  const std::string job = testing::ReadText(d / "data/3dtk-example-scans.yaml");
+  EXPECT_NE(job.find("source: uos, path: 3dtk-example-scans/3DTK-" + commit + "/dat}"), std::string::npos) << job;
+  EXPECT_NE(job.find("SHA-256 " + sha), std::string::npos) << job;
+  ASSERT_EQ(testing::RunRecon("run " + (d / "data/3dtk-example-scans.yaml") + " --until extract_frames --quiet", &out),
+            0)
+      << out;
+  const std::string session = "3dtk_example_scans_3DTK_" + commit + "_dat";
+  EXPECT_TRUE(FileExists(d / ("workspace/3dtk-example-scans/" + session + "/10_frames/manifest.yaml"))) << out << "\n"
+                                                                                                        << job;
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
@@ -109,6 +110,20 @@ TEST(Report, PagesLoadInChromiumAndShowTheNumbersOfMetricsJson) {
   const json session_metrics = ReadJson(ws + "/s/report/metrics.json");
   EXPECT_EQ(session_metrics["trajectory"], s["trajectory"]);
   EXPECT_TRUE(session_metrics["top_view"]["up_axis"].is_string());
+  // align_pairs' sensor estimate, in metrics.json and on the page (the numbers checked below).
+  for (const char* k : {"colour_readout_s", "depth_readout_s", "depth_sigma_coeff_per_m"})
+    EXPECT_TRUE(session_metrics["sensor"][k]["value"].is_number()) << k << "\n" << session_metrics["sensor"];
+  const std::string session_html = testing::ReadText(ws + "/s/report/index.html");
+  EXPECT_NE(session_html.find("data-key=\"/sensor/depth_sigma_coeff_per_m/value\""), std::string::npos);
+  // The top view says which plane it shows (horizontal-vertical axis, not mirrored) and from where.
+  const std::string up = session_metrics["top_view"]["up_axis"];
+  const std::map<std::string, std::string> plane_of = {{"+z", "x-y"}, {"-z", "y-x"}, {"+y", "z-x"},
+                                                       {"-y", "x-z"}, {"+x", "y-z"}, {"-x", "z-y"}};
+  ASSERT_TRUE(plane_of.count(up)) << up;
+  const std::string plane = plane_of.at(up);
+  EXPECT_NE(session_html.find("in the " + plane + " plane, seen from " + up + ", the up axis"), std::string::npos)
+      << up << "\n"
+      << session_html;
 
   std::string which;
   if (testing::RunCommand("command -v chromium", &which) != 0) {
@@ -136,6 +151,7 @@ TEST(Report, AJobStoppedEarlyHasNullFiguresNotZeros) {
   EXPECT_TRUE(m["trajectory"]["final"].is_null());
   EXPECT_TRUE(m["loops"]["accepted"].is_null());
   EXPECT_TRUE(m["map"]["points"].is_null());
+  EXPECT_TRUE(m["sensor"]["depth_sigma_coeff_per_m"]["value"].is_number()) << "align_pairs ran";
   // 5 frames at 30 Hz span 0.13 s: no pose pair 1 s apart, so no RPE over 1 s.
   EXPECT_TRUE(m["trajectory"]["odometry"]["rpe_s_trans_rmse_m"].is_null());
   EXPECT_TRUE(m["trajectory"]["odometry"]["rpe_frames_trans_rmse_m"].is_number());

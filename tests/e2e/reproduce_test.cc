@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <sstream>
 
 #include "pipeline/io/file_util.h"
@@ -67,6 +68,32 @@ double ColumnMedian(const std::string& csv, const std::string& column, int* rows
   return v.size() % 2 ? v[v.size() / 2] : (v[v.size() / 2 - 1] + v[v.size() / 2]) / 2;
 }
 
+// The true-inlier precision of the matches left after angle, lift and the three filters, over all
+// pairs of quality.csv (the matches with depth in both frames; a true one is within the reference motion).
+double PrecisionAfterThreeFilters(const std::string& csv) {
+  std::istringstream in(ReadFileToString(csv));
+  std::string line;
+  std::getline(in, line);
+  std::map<std::string, size_t> col;
+  std::istringstream h(line);
+  size_t k = 0;
+  for (std::string c; std::getline(h, c, ',');) col[c] = k++;
+  double kept = 0, kept_true = 0;
+  while (std::getline(in, line)) {
+    std::vector<double> v;
+    std::istringstream f(line);
+    for (std::string c; std::getline(f, c, ',');) v.push_back(std::stod(c));
+    kept += v.at(col.at("with_depth"));
+    kept_true += v.at(col.at("true_inliers"));
+    for (const char* step : {"angle", "lift", "distance", "area", "curvature"}) {
+      const double t = v.at(col.at(std::string(step) + "_rejected_true"));
+      kept -= t + v.at(col.at(std::string(step) + "_rejected_false"));
+      kept_true -= t;
+    }
+  }
+  return kept_true / kept;
+}
+
 TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
   testing::TempDir d;
   const std::string build = fs::path(testing::BinPath("recon")).parent_path().parent_path().string();
@@ -86,7 +113,7 @@ TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
   const auto* paper = FindRow(rows, "far", "paper (one pair)");
   ASSERT_NE(paper, nullptr) << readme;
   EXPECT_EQ(std::vector<std::string>(paper->begin() + 2, paper->end()),
-            (std::vector<std::string>{"1", "324", "317", "278", "108"}));
+            (std::vector<std::string>{"1", "324", "317", "278", "108", "\xe2\x80\x93"}));
   int sessions = 0;
   for (const auto& e : fs::directory_iterator(d / "r/paper_far")) {
     const std::string stats = e.path().string() + "/30_correspondences/stats.csv";
@@ -95,7 +122,7 @@ TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
     const std::string session = e.path().filename().string();
     const auto* ours = FindRow(rows, "far", "ours: " + session);
     ASSERT_NE(ours, nullptr) << session << "\n" << readme;
-    ASSERT_EQ(ours->size(), 7u);
+    ASSERT_EQ(ours->size(), 8u);
     int pairs = 0;
     const char* columns[] = {"matches", "after_angle", "after_lift", "after_curvature"};
     for (int k = 0; k < 4; ++k) {
@@ -104,6 +131,20 @@ TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
     }
     EXPECT_EQ(std::stoi((*ours)[2]), pairs) << session;
     EXPECT_EQ(pairs, 3) << "4 frames, consecutive pairs";
+    const std::string quality = e.path().string() + "/30_correspondences/quality.csv";
+    if (FileExists(quality)) {
+      EXPECT_NEAR(std::stod((*ours)[7]), PrecisionAfterThreeFilters(quality), 5e-5) << session;
+    } else {
+      EXPECT_EQ((*ours)[7], "-") << session << " has no reference poses";
+    }
+    // A picture of the session beside the table, linking to its report page.
+    const std::string link = "(paper_far/" + session + "/report/index.html)";
+    const size_t at = readme.find(link);
+    ASSERT_NE(at, std::string::npos) << session << "\n" << readme;
+    const size_t img = readme.rfind("](paper_far/" + session + "/report/pair_", at);
+    ASSERT_NE(img, std::string::npos) << readme;
+    const std::string file = readme.substr(img + 2, readme.find(')', img) - img - 2);
+    EXPECT_TRUE(FileExists(d / ("r/" + file))) << file;
   }
   EXPECT_GE(sessions, 1);
 
@@ -121,6 +162,14 @@ TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
     EXPECT_EQ((*ours)[2], "4");
     const double ate_cm = 100 * testing::AteRmseFromJson(ReadFileToString(refined + "/metrics.json"), "final");
     EXPECT_NEAR(std::stod((*ours)[6]), ate_cm, 0.0051) << session;
+    // Seconds to two decimals, not the manifest's 36.954515911000001.
+    const std::string secs = (*ours)[7];
+    ASSERT_NE(secs.find('.'), std::string::npos) << secs;
+    EXPECT_EQ(secs.size() - secs.find('.'), 3u) << secs;
+    EXPECT_NEAR(std::stod(secs), ReadManifest(refined).timings_s.at("total"), 0.0051) << session;
+    EXPECT_NE(readme.find("](slam6d_stationary/" + session + "/report/trajectory_top.png)"), std::string::npos)
+        << "the top view beside the slam6d table\n"
+        << readme;
   }
   EXPECT_EQ(sessions, 1);
 }

@@ -8,11 +8,13 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfOutputFile.h>
+#include <ImfRgbaFile.h>
 #include <ImfStringAttribute.h>
 #include <gtest/gtest.h>
 
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/core/error.h"
@@ -117,6 +119,52 @@ TEST(IoExrDepth, ReadsZAndDepthChannelsAndNamesWhatItLooksFor) {
   } catch (const InputError& e) {
     const std::string what = e.what();
     for (const char* n : {"'Y'", "'Z'", "'depth'", "'R'"}) EXPECT_NE(what.find(n), std::string::npos) << what;
+  }
+}
+
+// The readers a user reaches for (issue 20): Python's cv2 (OPENCV_IO_ENABLE_OPENEXR) and imageio
+// must give our float32 metres bit for bit, OpenEXR's RGBA interface (what viewers use) the same
+// depth in half precision. (With a lone "Z", the files of earlier versions, cv2 and imageio read zeros.)
+TEST(IoExrDepth, PythonCv2AndImageioAndTheOpenExrRgbaInterfaceReadMetres) {
+  testing::TempDir dir;
+  const std::string path = dir / "d.exr";
+  const cv::Mat d = Ramp();
+  WriteDepthExr(path, d);
+
+  Imf::RgbaInputFile rgba(path.c_str());
+  const Imath::Box2i dw = rgba.dataWindow();
+  ASSERT_EQ(dw.max.x - dw.min.x + 1, d.cols);
+  std::vector<Imf::Rgba> px(d.total());
+  rgba.setFrameBuffer(px.data(), 1, d.cols);
+  rgba.readPixels(dw.min.y, dw.max.y);
+  for (int y = 0; y < d.rows; ++y)
+    for (int x = 0; x < d.cols; ++x) {
+      const float want = d.at<float>(y, x), got = px[y * d.cols + x].r;
+      ASSERT_NEAR(got, want, want / 1024) << "RGBA interface at " << x << "," << y;  // half: 11-bit mantissa
+      ASSERT_EQ(got, float(px[y * d.cols + x].g)) << "a lone Y is grey: R = G = B";
+    }
+
+  std::string out;
+  if (testing::RunCommand("/usr/bin/python3 -c 'import cv2, imageio, numpy' 2>&1", &out) != 0) {
+    std::printf("SKIPPED: /usr/bin/python3 lacks cv2, imageio or numpy (%s); Python readers not checked\n",
+                out.c_str());
+    return;
+  }
+  const std::string script = dir / "read.py";
+  testing::WriteText(script,
+                     "import sys, numpy as np, cv2, imageio\n"
+                     "np.asarray(cv2.imread(sys.argv[1], cv2.IMREAD_UNCHANGED), np.float32).tofile(sys.argv[2])\n"
+                     "np.asarray(imageio.imread(sys.argv[1]), np.float32).tofile(sys.argv[3])\n");
+  ASSERT_EQ(testing::RunCommand("OPENCV_IO_ENABLE_OPENEXR=1 /usr/bin/python3 " + script + " " + path + " " +
+                                    (dir / "cv2.f32") + " " + (dir / "imageio.f32") + " 2>&1",
+                                &out),
+            0)
+      << out;
+  for (const char* reader : {"cv2", "imageio"}) {
+    const std::string raw = testing::ReadText(dir / (std::string(reader) + ".f32"));
+    ASSERT_EQ(raw.size(), d.total() * sizeof(float)) << reader << " read another shape or channel count";
+    const cv::Mat read(d.rows, d.cols, CV_32FC1, const_cast<char*>(raw.data()));
+    EXPECT_TRUE(SameBits(read, d)) << reader << " must read our depth channel as float metres";
   }
 }
 
