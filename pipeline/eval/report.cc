@@ -73,7 +73,8 @@ table{border-collapse:collapse;margin:0.5em 0 1.5em}
 th,td{border:1px solid #bbb;padding:3px 7px}
 th{background:#eee;text-align:left}
 td.num{text-align:right;font-variant-numeric:tabular-nums}
-.failed,.partial,.notrun{background:#fdd}
+.failed{background:#fdd}
+.partial,.notrun{background:#ffe9b3}
 .complete{background:#dfd}
 figure{display:inline-block;margin:0 1em 1em 0;vertical-align:top}
 figcaption{font-size:90%;color:#444}
