@@ -83,6 +83,9 @@ def main():
     p.add_argument("session")
     p.add_argument("--groundtruth")
     p.add_argument("--worst", type=int, default=10)
+    p.add_argument("--shifts-ms", default="", help="e.g. -10,-5,0,5,10: the odometry against the ground truth "
+                   "interpolated at stamp + shift (needs --groundtruth)")
+    p.add_argument("--extra", action="append", default=[], help="LABEL=TRAJ.tum: another trajectory (a peer's)")
     a = p.parse_args()
     s = a.session
     ref_list = read_tum(os.path.join(s, "10_frames", "reference.tum"))
@@ -91,8 +94,14 @@ def main():
              "pose graph": os.path.join(s, "50_refined", "trajectory_pose_graph.tum"),
              "final": os.path.join(s, "50_refined", "trajectory.tum")}
     trajs = {k: read_tum(v) for k, v in trajs.items() if os.path.exists(v)}
+    for x in a.extra:
+        label, path = x.split("=", 1)
+        trajs[label] = read_tum(path)
     if a.groundtruth:
         refs["interpolated"] = interpolated_gt(a.groundtruth, [t for t, _ in trajs["odometry"]])
+        # A perfect estimate (the ground truth at the frame times) scored as metrics.json scores: the
+        # floor the nearest-sample reference puts under any trajectory's RPE.
+        trajs["ground truth at the frame times"] = sorted((float(k), T) for k, T in refs["interpolated"].items())
     edges = {}
     ids = {}
     for l in open(os.path.join(s, "10_frames", "frames.tsv")):
@@ -109,6 +118,8 @@ def main():
     per = {}
     for tn, est in trajs.items():
         for rn, ref in refs.items():
+            if tn.startswith("ground truth") and rn == "interpolated":
+                continue  # zero by construction
             pe = pair_errors(est, ref)
             per[(tn, rn)] = pe
             err = np.array([x[2] for x in pe])
@@ -121,8 +132,17 @@ def main():
             c = lambda u: float(np.corrcoef(err, u)[0, 1]) if len(err) > 2 and np.std(u) > 0 else float("nan")
             print(f"| {tn} | {rn} | {len(pe)} | {rmse(err):.3f} | {rmse([x[3] for x in pe]):.3f} | "
                   f"{rmse([x[4] for x in pe]):.3f} | {c(rate):.2f} | {c(np.array(inl)):.2f} | {c(np.array(irm)):.2f} |")
+    if a.groundtruth and a.shifts_ms:
+        print("\n| shift ms | odometry rot RPE rmse deg against the ground truth at stamp + shift |\n|---|---|")
+        for ms in [float(x) for x in a.shifts_ms.split(",")]:
+            odo = trajs["odometry"]
+            shifted = interpolated_gt(a.groundtruth, [t + ms / 1e3 for t, _ in odo])
+            ref = {"%.6f" % (float(k) - ms / 1e3): T for k, T in shifted.items()}
+            print(f"| {ms:+g} | {rmse([x[2] for x in pair_errors(odo, ref)]):.3f} |")
     rn = "interpolated" if "interpolated" in refs else "nearest"
     pe = per[("odometry", rn)]
+    if a.worst <= 0:
+        return
     print(f"\nWorst {a.worst} odometry pairs against the {rn} reference:")
     print("| pair | err deg | along | across | gt rotation deg | method | inliers | inlier rmse cm | final err deg |")
     print("|---|---|---|---|---|---|---|---|---|")

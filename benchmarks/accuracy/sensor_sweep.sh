@@ -8,7 +8,8 @@
 # The grids are fixed here, not centred on any estimate. A session's sensor_timing / sensor_noise
 # enter through the frame index, so every value reruns extract_frames and align_pairs alone
 # (--only; features and correspondences do not depend on them).
-# Usage: benchmarks/accuracy/sensor_sweep.sh [BUILD_DIR] [SESSION...]
+# Usage: [READOUTS_MS="0 10 ..."] [NOISES="0.004 ..."] [APPEND=1] benchmarks/accuracy/sensor_sweep.sh [BUILD_DIR] [SESSION...]
+#   (APPEND=1 keeps the rows of an earlier, interrupted sweep in the workspace's sweep.tsv)
 #   (default sessions: tum_fr1_rpy_450_649 tum_fr1_desk_9frames; workspace $SWEEP_WS or workspace/sensor_sweep)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -18,12 +19,12 @@ SESSIONS=("$@")
 [[ ${#SESSIONS[@]} -gt 0 ]] || SESSIONS=(tum_fr1_rpy_450_649 tum_fr1_desk_9frames)
 JOB=benchmarks/accuracy/cross_session.yaml
 WS=${SWEEP_WS:-$PWD/workspace/sensor_sweep}
-READOUTS_MS="0 10 20 25 30 35 40 50 60"
-NOISES="0.004 0.008 0.012 0.016 0.020 0.024 0.032"
+READOUTS_MS=${READOUTS_MS:-0 10 20 25 30 35 40 50 60}  # or a subset of the grid from the environment
+NOISES=${NOISES:-0.004 0.008 0.012 0.016 0.020 0.024 0.032}
 EST=stages.align_pairs.sensor_estimate
 OUT=$WS/sweep.tsv
 mkdir -p "$WS"
-echo -e "# session\tparameter\tvalue\todometry_ate_m\trot_rpe_deg" >"$OUT"
+[[ -s $OUT && -n ${APPEND:-} ]] || echo -e "# session\tparameter\tvalue\todometry_ate_m\trot_rpe_deg" >"$OUT"
 score() {  # session parameter value
   local d=$WS/$1
   "$BIN/recon" eval "$d/40_pairwise/trajectory.tum" "$d/10_frames/reference.tum" --json "$WS/eval.json" >/dev/null
