@@ -2,7 +2,7 @@
 """Peer columns of the cross-session table (called by cross_session.sh after its runs).
 
     cross_session_peers.py --recon BUILD/bin/recon --peer BUILD/bench/opencv_rgbd_odometry \
-        [--open3d] [--threads 2] WORKSPACE
+        [--open3d] [--threads 2] [--reuse] WORKSPACE
 
 For every session folder of WORKSPACE (the cross-session job's, after align_pairs), on the same
 extracted frames (10_frames): OpenCV 4.6 cv::rgbd::RgbdOdometry (benchmarks/peers/
@@ -12,7 +12,8 @@ Per method: ATE RMSE (cm) and per-frame rotation RPE (RMSE, deg) by `recon eval`
 10_frames/reference.tum, the pairs the method reported failed, and the worst pair: the consecutive
 pair whose estimated motion is farthest from the reference's (translation cm / rotation deg, the
 frame ids). The peers do not flag gross errors, so the worst pair shows what they pass silently.
-Peer outputs go to WORKSPACE/SESSION/peers/ (outside the repository).
+Peer outputs go to WORKSPACE/SESSION/peers/ (outside the repository); --reuse scores a peer's
+trajectory and summary already there instead of running the peer again.
 """
 import argparse
 import json
@@ -53,6 +54,7 @@ def main():
     p.add_argument("--peer", required=True)
     p.add_argument("--open3d", action="store_true")
     p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--reuse", action="store_true", help="score peer outputs already in SESSION/peers/")
     p.add_argument("workspace")
     a = p.parse_args()
     here = os.path.dirname(os.path.abspath(__file__))
@@ -73,16 +75,20 @@ def main():
         pd = os.path.join(sdir, "peers")
         os.makedirs(pd, exist_ok=True)
         rows = [("ours (align_pairs)", ours, None)]
+        have = lambda *f: a.reuse and all(os.path.exists(x) for x in f)
         cv_tum, cv_json = os.path.join(pd, "opencv_rgbd.tum"), os.path.join(pd, "opencv_rgbd.json")
-        subprocess.run([a.peer, "--frames", frames, "--method", "rgbd", "--threads", str(a.threads), "--out", cv_tum,
-                        "--json", cv_json], check=True, stdout=subprocess.DEVNULL, env=env)
+        if not have(cv_tum, cv_json):
+            subprocess.run([a.peer, "--frames", frames, "--method", "rgbd", "--threads", str(a.threads), "--out", cv_tum,
+                            "--json", cv_json], check=True, stdout=subprocess.DEVNULL, env=env)
         rows.append(("OpenCV RgbdOdometry", cv_tum, cv_json))
-        if a.open3d:
+        o3_tum, o3_json = os.path.join(pd, "open3d_hybrid.tum"), os.path.join(pd, "open3d_hybrid.json")
+        if a.open3d and have(o3_tum, o3_json):
+            rows.append(("Open3D hybrid odometry", o3_tum, o3_json))
+        elif a.open3d:
             npy = os.path.join(pd, "depth_npy")
             os.makedirs(npy, exist_ok=True)
             subprocess.run([a.peer, "--frames", frames, "--export-depth-npy", npy], check=True,
                            stdout=subprocess.DEVNULL)
-            o3_tum, o3_json = os.path.join(pd, "open3d_hybrid.tum"), os.path.join(pd, "open3d_hybrid.json")
             subprocess.run(["/usr/bin/python3", os.path.join(here, "..", "peers", "open3d_odometry.py"), "--frames",
                             frames, "--depth-npy", npy, "--jacobian", "hybrid", "--threads", str(a.threads),
                             "--max-pairs", "0", "--out", o3_tum, "--json", o3_json], check=True,

@@ -12,7 +12,7 @@ the ground truth interpolated at the frame stamps (slerp / linear), which separa
 the estimate from the reference's own sampling error (a 100 Hz reference is up to 5 ms from a
 frame: at fr1's angular rates that alone is tenths of a degree per pair).
 Prints the RMSE per stage and reference, the error's split into the part along the ground-truth
-rotation axis and the part across it, its correlation with the pair's angular rate, inliers and
+rotation axis and the part across it, the rotation scale (see scale()), its correlation with the pair's angular rate, inliers and
 inlier RMSE (edges.tsv), and the worst pairs.
 """
 import argparse
@@ -74,6 +74,13 @@ def pair_errors(est, ref):
     return out
 
 
+def scale(pe):
+    """Estimated / reference rotation summed over the pairs, along the reference axis: < 1 = the
+    estimate turns too little (a bias the per-pair RMSE hides and the trajectory accumulates)."""
+    g = sum(x[5] for x in pe)
+    return 1 + sum(x[3] for x in pe) / g if g > 0 else float("nan")
+
+
 def rmse(v):
     return float(np.sqrt(np.mean(np.square(v)))) if len(v) else float("nan")
 
@@ -113,8 +120,8 @@ def main():
             f = l.rstrip("\n").split("\t")
             edges[(int(f[0]), int(f[1]))] = (f[4], int(f[6]), float(f[10]))
     print("| trajectory | reference | pairs | rot RPE rmse deg | along gt axis rmse | across rmse | "
-          "corr(err, gt rate) | corr(err, 1/inliers) | corr(err, inlier rmse) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "rotation scale | corr(err, gt rate) | corr(err, 1/inliers) | corr(err, inlier rmse) |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     per = {}
     for tn, est in trajs.items():
         for rn, ref in refs.items():
@@ -131,7 +138,7 @@ def main():
                 irm.append(e[2])
             c = lambda u: float(np.corrcoef(err, u)[0, 1]) if len(err) > 2 and np.std(u) > 0 else float("nan")
             print(f"| {tn} | {rn} | {len(pe)} | {rmse(err):.3f} | {rmse([x[3] for x in pe]):.3f} | "
-                  f"{rmse([x[4] for x in pe]):.3f} | {c(rate):.2f} | {c(np.array(inl)):.2f} | {c(np.array(irm)):.2f} |")
+                  f"{rmse([x[4] for x in pe]):.3f} | {scale(pe):.3f} | {c(rate):.2f} | {c(np.array(inl)):.2f} | {c(np.array(irm)):.2f} |")
     if a.groundtruth and a.shifts_ms:
         print("\n| shift ms | odometry rot RPE rmse deg against the ground truth at stamp + shift |\n|---|---|")
         for ms in [float(x) for x in a.shifts_ms.split(",")]:
