@@ -9,7 +9,8 @@
 # enter through the frame index, so every value reruns extract_frames and align_pairs alone
 # (--only; features and correspondences do not depend on them).
 # Usage: [READOUTS_MS="0 10 ..."] [NOISES="0.004 ..."] [APPEND=1] benchmarks/accuracy/sensor_sweep.sh [BUILD_DIR] [SESSION...]
-#   (APPEND=1 keeps the rows of an earlier, interrupted sweep in the workspace's sweep.tsv)
+#   (APPEND=1 keeps the rows of an earlier, interrupted sweep in the workspace's sweep.tsv and its
+#   estimate, and runs only the values given)
 #   (default sessions: tum_fr1_rpy_450_649 tum_fr1_desk_9frames; workspace $SWEEP_WS or workspace/sensor_sweep)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -33,11 +34,15 @@ score() {  # session parameter value
 }
 for s in "${SESSIONS[@]}"; do
   run() { "$BIN/recon" run "$JOB" --session "$s" --quiet --set "job.workspace=$WS" "$@" >>"$WS/log.txt" 2>&1; }
-  run --until align_pairs  # the estimate: the cross-session job's default run
-  read -r R C < <(/usr/bin/python3 -c "import yaml,sys; e=yaml.safe_load(open(sys.argv[1])); \
+  R=$(awk -F'\t' -v s="$s" '$1 == s && $2 == "estimate_readout_s" {v = $3} END {print v}' "$OUT")
+  C=$(awk -F'\t' -v s="$s" '$1 == s && $2 == "estimate_noise_per_m" {v = $3} END {print v}' "$OUT")
+  if [[ -z ${APPEND:-} || -z $R || -z $C ]]; then
+    run --until align_pairs  # the estimate: the cross-session job's default run
+    read -r R C < <(/usr/bin/python3 -c "import yaml,sys; e=yaml.safe_load(open(sys.argv[1])); \
 print(e['colour_readout_s']['value'], e['depth_sigma_coeff_per_m']['value'])" "$WS/$s/40_pairwise/sensor_estimate.yaml")
-  score "$s" estimate_readout_s "$R"
-  score "$s" estimate_noise_per_m "$C"
+    score "$s" estimate_readout_s "$R"
+    score "$s" estimate_noise_per_m "$C"
+  fi
   fixed=(--set "$EST.colour_readout=fixed" --set "$EST.depth_noise=fixed" --set "$EST.depth_readout=fixed")
   for ms in $READOUTS_MS; do
     r=$(/usr/bin/python3 -c "print($ms / 1000)")
