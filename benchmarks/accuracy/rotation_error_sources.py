@@ -146,6 +146,10 @@ def main():
             shifted = interpolated_gt(a.groundtruth, [t + ms / 1e3 for t, _ in odo])
             ref = {"%.6f" % (float(k) - ms / 1e3): T for k, T in shifted.items()}
             print(f"| {ms:+g} | {rmse([x[2] for x in pair_errors(odo, ref)]):.3f} |")
+    rates = np.array([x[5] / max(x[6], 1e-6) for x in per[("odometry", "nearest")]])
+    if len(rates):
+        print(f"\nReference angular rate between consecutive frames: mean {rates.mean():.1f}, "
+              f"rms {np.sqrt(np.mean(rates ** 2)):.1f}, max {rates.max():.1f} deg/s")
     rn = "interpolated" if "interpolated" in refs else "nearest"
     pe = per[("odometry", rn)]
     if a.worst <= 0:
