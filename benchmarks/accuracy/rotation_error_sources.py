@@ -150,6 +150,11 @@ def main():
     if len(rates):
         print(f"\nReference angular rate between consecutive frames: mean {rates.mean():.1f}, "
               f"rms {np.sqrt(np.mean(rates ** 2)):.1f}, max {rates.max():.1f} deg/s")
+    if a.groundtruth:
+        gt_t = np.array([float(l.split()[0]) for l in open(a.groundtruth) if l.strip() and not l.startswith("#")])
+        dt = np.array([np.min(np.abs(gt_t - t)) for t, _ in ref_list])
+        print(f"Nearest ground-truth sample from the frame stamps: rms {1e3 * np.sqrt(np.mean(dt ** 2)):.2f} ms, "
+              f"max {1e3 * dt.max():.2f} ms")
     rn = "interpolated" if "interpolated" in refs else "nearest"
     pe = per[("odometry", rn)]
     if a.worst <= 0:
