@@ -5,9 +5,12 @@
 #   REPRODUCE_EXPERIMENTS="paper_far slam6d_stationary" REPRODUCE_OUT=DIR RECON_SET="k=v ..." \
 #     bash benchmarks/accuracy/reproduce.sh ...   (a subset of config/experiments into DIR, every run
 #     with those --set overrides: tests/e2e/reproduce_test.cc checks the README on such a subset)
+#   REPRODUCE_BENCH_ARGS="--rooms 3" ...  (appended to every benchmark experiment's arguments)
 # Published figures: seed 000 (RGB-D correspondence refinement), Figs. 5-7 and their text, one
 # frame pair per scene (far ~2.5 m, middle ~1.5 m, near ~0.8 m). Seed 001 (slam6d scenarios) shows
-# its results as pictures only: its table has no published column.
+# its results as pictures only: its table has no published column. Seeds 004 (laser place
+# recognition) and 002 (camera / range-sensor calibration) run as benchmark programs
+# (config/experiments/{zhuang,dahinden}_*.yaml name the program and its arguments).
 set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
@@ -16,12 +19,13 @@ out=${REPRODUCE_OUT:-workspace/reproduce}
 mkdir -p "$out"
 # The experiments to run: paper_<scene> go to paper_table.sh, slam6d_<scenario> to slam6d_table.sh.
 experiments=${REPRODUCE_EXPERIMENTS:-$(ls config/experiments | sed -n 's/\.yaml$//p' | tr '\n' ' ')}
-scenes="" scenarios=""
+scenes="" scenarios="" programs=""
 for e in $experiments; do
   [ -f "config/experiments/$e.yaml" ] || { echo "reproduce: no config/experiments/$e.yaml" >&2; exit 2; }
   case $e in
     paper_*) scenes+=" ${e#paper_}" ;;
     slam6d_*) scenarios+=" ${e#slam6d_}" ;;
+    zhuang_* | dahinden_*) programs+=" $e" ;;
     *) echo "reproduce: no table for experiment $e" >&2; exit 2 ;;
   esac
 done
@@ -32,6 +36,20 @@ t1=$(date +%s)
 slam=""
 [ -z "$scenarios" ] || slam=$(SCENARIOS=$scenarios WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh "$build" "$threads")
 t2=$(date +%s)
+# "benchmark: NAME" and "args: ..." of a benchmark experiment's file.
+field() { sed -n "s/^$2: *//p" "config/experiments/$1.yaml"; }
+declare -A bench_out bench_cmd bench_secs
+for e in $programs; do
+  program=$(field "$e" benchmark)
+  [ -x "$build/bench/$program" ] || { echo "reproduce: $build/bench/$program not built (config/experiments/$e.yaml)" >&2; exit 2; }
+  args="$(field "$e" args) ${REPRODUCE_BENCH_ARGS:-}"
+  bench_cmd[$e]="$build/bench/$program ${args% }"
+  s0=$(date +%s)
+  # shellcheck disable=SC2086  # args are words by design
+  bench_out[$e]=$(OMP_NUM_THREADS=$threads "$build/bench/$program" $args)
+  bench_secs[$e]=$(($(date +%s) - s0))
+done
+t3=$(date +%s)
 
 # Our first table's rows (medians over each session's consecutive pairs) beside the paper's one pair.
 beside=$(printf '%s\n' "$paper" | awk -F'|' '
@@ -97,7 +115,23 @@ figures() {
   figures 'trajectory_top.png' 'top view' $(for sc in $scenarios; do echo "slam6d_$sc"; done)
   echo
   fi
-  echo "Wall time of \`make reproduce\` (both tables): $((t2 - t0)) s."
+  for e in $programs; do
+  case $e in
+    zhuang_*) echo "## Laser place recognition (seed 004): $e"
+      echo
+      echo "Synthetic rooms stand in for the paper's office building; the last column of each table is the paper's figure." ;;
+    dahinden_*) echo "## Camera / range-sensor calibration (seed 002): $e"
+      echo
+      echo "Errors against each set's reference extrinsic, from the reference perturbed by 3 degrees about every axis;"
+      echo "method edges is our default, paper the thesis' method (weighted 2-D ICP, homography and projection DLT)." ;;
+  esac
+  echo
+  echo "Command: \`OMP_NUM_THREADS=$threads ${bench_cmd[$e]}\` (${bench_secs[$e]} s)."
+  echo
+  printf '%s\n' "${bench_out[$e]}"
+  echo
+  done
+  echo "Wall time of \`make reproduce\` (all tables): $((t3 - t0)) s."
 } > "$out/README.md.tmp"
 mv "$out/README.md.tmp" "$out/README.md"
-echo "reproduce: $out/README.md ($((t2 - t0)) s)"
+echo "reproduce: $out/README.md ($((t3 - t0)) s)"

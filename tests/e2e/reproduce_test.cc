@@ -174,5 +174,34 @@ TEST(Reproduce, TheReadmeHasARowPerExperimentWithOurCounts) {
   EXPECT_EQ(sessions, 1);
 }
 
+// A benchmark experiment (config/experiments/zhuang_places.yaml names the program and its arguments):
+// its tables land in the README under the seed's heading, the paper's figures in their last column.
+TEST(Reproduce, ABenchmarkExperimentPutsItsTablesBesideThePapersFigures) {
+  testing::TempDir d;
+  const std::string build = fs::path(testing::BinPath("recon")).parent_path().parent_path().string();
+  std::string out;
+  const int rc = testing::RunCommand(
+      "REPRODUCE_EXPERIMENTS=zhuang_places REPRODUCE_BENCH_ARGS='--rooms 3' REPRODUCE_OUT=" + (d / "r") + " bash " +
+          std::string(RECON_SOURCE_DIR) + "/benchmarks/accuracy/reproduce.sh " + build + " 2 2>&1",
+      &out);
+  ASSERT_EQ(rc, 0) << out;
+  const std::string readme = ReadFileToString(d / "r/README.md");
+  EXPECT_NE(readme.find("## Laser place recognition (seed 004): zhuang_places"), std::string::npos) << readme;
+  EXPECT_NE(readme.find("/bench/retrieval_places --sizes 30 --rooms 3`"), std::string::npos) << readme;
+  EXPECT_EQ(readme.find("## Correspondence refinement"), std::string::npos) << "a table not asked for\n" << readme;
+  const auto rows = TableRows(readme);
+  const std::pair<const char*, const char*> published[] = {
+      {"1 person at 4.0 m", "92.24 %"}, {"3 persons at 1.5-4 m", "91.12 %"}, {"translation 0.8 m", "safe up to 0.8 m"}};
+  for (const auto& [query, paper] : published) {
+    const auto* row = FindRow(rows, query, "3");
+    ASSERT_NE(row, nullptr) << query << "\n" << readme;
+    ASSERT_EQ(row->size(), 9u) << query;
+    EXPECT_EQ(row->back(), paper) << query;
+    const double recognised = std::stod((*row)[2]);
+    EXPECT_GE(recognised, 0.0) << query;
+    EXPECT_LE(recognised, 100.0) << query;
+  }
+}
+
 }  // namespace
 }  // namespace recon
