@@ -4,8 +4,6 @@
 #include <ImfFrameBuffer.h>
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
-#include <ImfOutputFile.h>
-#include <ImfStringAttribute.h>
 #include <ImfThreading.h>
 
 #include <cstring>
@@ -16,6 +14,7 @@
 #include "pipeline/core/memory_budget.h"
 #include "pipeline/io/color_image.h"
 #include "pipeline/io/depth_cache.h"
+#include "pipeline/io/exr_fast_write.h"
 #include "pipeline/io/exr_fast_read.h"
 #include "pipeline/io/file_util.h"
 
@@ -25,51 +24,27 @@ void DisableExrThreads() {
   static std::once_flag once;
   std::call_once(once, [] { Imf::setGlobalThreadCount(0); });
 }
-}  // namespace
 
-namespace {
-// The EXR encoded into memory, so the caller can hash the bytes it writes without reading the file back.
-class MemoryOStream : public Imf::OStream {
- public:
-  MemoryOStream() : Imf::OStream("memory") {}
-  void write(const char c[], int n) override {
-    if (pos_ + n > bytes.size()) bytes.resize(pos_ + n);
-    std::memcpy(bytes.data() + pos_, c, n);
-    pos_ += n;
-  }
-  uint64_t tellp() override { return pos_; }
-  void seekp(uint64_t pos) override { pos_ = pos; }
-  std::vector<char> bytes;
-
- private:
-  uint64_t pos_ = 0;
-};
+// The frame attribute says what the values are; readers that list attributes show it.
+const std::vector<std::pair<std::string, std::string>> kDepthExrAttributes = {
+    {"units", "m"},
+    {"frame", "depth along the colour camera's optical axis, registered to the colour image; 0 = invalid"}};
+// libdeflate's fastest level: the depth write was most of extract_frames' CPU, and the files are only
+// slightly larger than at higher levels (figures: benchmarks/runtime/results/2026-12-18-rpy-rate.md).
+constexpr int kDepthExrDeflateLevel = 1;
 }  // namespace
 
 std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
   RECON_CHECK(depth_m.type() == CV_32FC1);
-  DisableExrThreads();
-  cv::Mat src = depth_m.isContinuous() ? depth_m : depth_m.clone();
-  MemoryOStream os;
+  std::vector<uint8_t> bytes;
   try {
-    Imf::Header header(src.cols, src.rows);
-    header.compression() = Imf::ZIP_COMPRESSION;
-    header.channels().insert(kDepthExrChannels[0], Imf::Channel(Imf::FLOAT));
-    header.insert("units", Imf::StringAttribute("m"));
-    header.insert("frame", Imf::StringAttribute("depth along the colour camera's optical axis, registered to the "
-                                                "colour image; 0 = invalid"));
-    Imf::OutputFile file(os, header);
-    Imf::FrameBuffer fb;
-    fb.insert(kDepthExrChannels[0], Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(src.ptr<float>()), sizeof(float),
-                                               sizeof(float) * src.cols));
-    file.setFrameBuffer(fb);
-    file.writePixels(src.rows);
+    bytes = EncodeExrFloatChannel(depth_m, kDepthExrChannels[0], kDepthExrAttributes, kDepthExrDeflateLevel);
   } catch (const std::exception& e) {
-    throw OutputError(path, std::string("cannot write EXR: ") + e.what());
+    throw OutputError(path, std::string("cannot encode EXR: ") + e.what());
   }
   ForgetCachedDepth(path);
-  WriteFileAtomic(path, os.bytes.data(), os.bytes.size());
-  return Sha256Hex(os.bytes.data(), os.bytes.size());
+  WriteFileAtomic(path, bytes.data(), bytes.size());
+  return Sha256Hex(bytes.data(), bytes.size());
 }
 
 cv::Mat ReadDepthExr(const std::string& path) {

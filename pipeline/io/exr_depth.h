@@ -2,8 +2,8 @@
 // OpenCV (cv::imread with OPENCV_IO_ENABLE_OPENEXR), imageio and OpenEXR's RGBA interface read a
 // lone "Y" as the grey value, i.e. metres, where a lone "Z" reads as all zeros without an error
 // (figures: benchmarks/runtime/results/2026-12-18-exr-readers.md). Header attributes "units" ("m")
-// and "frame" say what the values are. Written with the OpenEXR API (OpenCV 4.6 disables its EXR
-// codec by default), ZIP compression (lossless: the round trip is bit-exact). Read through OpenEXR's core C API
+// and "frame" say what the values are. Written by exr_fast_write.h (OpenEXR's file layout and ZIP
+// compression, deflated by libdeflate; lossless: the round trip is bit-exact). Read through OpenEXR's core C API
 // (exr_fast_read.h; tiled files through the C++ API). Only exr_depth.cc and exr_fast_read.h include OpenEXR headers.
 // Thread safe: OpenEXR's own thread pool is disabled so OpenMP loops stay deterministic.
 #pragma once

@@ -1,25 +1,12 @@
 #include "pipeline/io/png_fast_write.h"
 
-#include <libdeflate.h>
-
-#include <array>
 #include <cstring>
-#include <memory>
 #include <stdexcept>
+
+#include "pipeline/io/libdeflate_thread.h"
 
 namespace recon {
 namespace {
-
-struct CompressorFree {
-  void operator()(libdeflate_compressor* c) const { libdeflate_free_compressor(c); }
-};
-
-libdeflate_compressor* ThreadCompressor(int level) {
-  thread_local std::array<std::unique_ptr<libdeflate_compressor, CompressorFree>, 13> c;
-  if (!c[level]) c[level].reset(libdeflate_alloc_compressor(level));
-  if (!c[level]) throw std::bad_alloc();
-  return c[level].get();
-}
 
 void PutBe32(uint32_t v, uint8_t* p) {
   p[0] = static_cast<uint8_t>(v >> 24);

@@ -186,14 +186,17 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
     return r;
   }
   if (undistort) {
-    cv::Mat c2, d2;
+    // Per-thread outputs, reused frame after frame: fresh image buffers are fresh pages, each
+    // faulted in on first write. Nothing of this frame's images outlives the call.
+    thread_local cv::Mat c2, d2;
     cv::remap(color, c2, map1, map2, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
     // Nearest neighbour: interpolating across a depth edge would invent surfaces.
     cv::remap(depth, d2, map1, map2, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
     color = c2;
     depth = d2;
   }
-  std::vector<float> valid;
+  thread_local std::vector<float> valid;
+  valid.clear();
   valid.reserve(depth.total());
   for (int v = 0; v < depth.rows; ++v) {
     float* row = depth.ptr<float>(v);

@@ -1,5 +1,5 @@
 // Depth EXR files (io/exr_depth.h) that other tools read right: our writer's one "Y" channel comes
-// back bit for bit through our reader and through OpenCV's cv::imread (OPENCV_IO_ENABLE_OPENEXR),
+// back bit for bit through our reader, OpenEXR's C++ reader and OpenCV's cv::imread (OPENCV_IO_ENABLE_OPENEXR),
 // with "units" and "frame" in the header; our reader takes a float EXR that OpenCV wrote (grey or
 // BGR) and files whose depth channel is "Z" (older versions) or "depth", and names the channels it
 // looks for when a file has none of them.
@@ -11,6 +11,7 @@
 #include <ImfStringAttribute.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <opencv2/imgcodecs.hpp>
@@ -50,13 +51,32 @@ void WriteChannels(const std::string& path, const cv::Mat& d, const std::vector<
   f.writePixels(d.rows);
 }
 
+// The header's last attribute is "units" (attributes are in name order), value "m", then the end byte.
+size_t HeaderEnd(const std::string& exr) {
+  const std::string units("units\0string\0\1\0\0\0m\0", 19);
+  const size_t at = exr.find(units);
+  return at == std::string::npos ? exr.size() : at + units.size();
+}
+
+// Through OpenEXR's C++ scanline reader (its own zlib inflate and predictor), not ours.
+cv::Mat ReadWithOpenExr(const std::string& path) {
+  Imf::InputFile f(path.c_str());
+  const Imath::Box2i dw = f.header().dataWindow();
+  cv::Mat d(dw.max.y - dw.min.y + 1, dw.max.x - dw.min.x + 1, CV_32FC1, cv::Scalar(-1));
+  Imf::FrameBuffer fb;
+  fb.insert("Y", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(d.ptr<float>()), 4, 4 * d.cols));
+  f.setFrameBuffer(fb);
+  f.readPixels(dw.min.y, dw.max.y);
+  return d;
+}
+
 TEST(IoExrDepth, OurFileReadsAsMetresInOurReaderAndInOpenCv) {
   ASSERT_TRUE(kExrEnabled);
   testing::TempDir dir;
   const std::string path = dir / "d.exr";
   const cv::Mat d = Ramp();
-  // The hash of the bytes encoded in memory is the written file's, and the file is what OpenEXR
-  // writes straight to disk (the same header and pixels through its own file stream).
+  // The hash of the bytes encoded in memory is the written file's; the header (up to the chunk
+  // offset table) is byte for byte the one OpenEXR writes for the same image and attributes.
   const std::string sha = WriteDepthExr(path, d);
   EXPECT_EQ(sha, Sha256File(path));
   {
@@ -73,7 +93,11 @@ TEST(IoExrDepth, OurFileReadsAsMetresInOurReaderAndInOpenCv) {
     f.setFrameBuffer(fb);
     f.writePixels(d.rows);
   }
-  EXPECT_EQ(sha, Sha256File(dir / "direct.exr"));
+  const std::string ours = ReadFileToString(path), direct = ReadFileToString(dir / "direct.exr");
+  const size_t header_end = HeaderEnd(direct);
+  ASSERT_LT(header_end, direct.size());
+  EXPECT_EQ(ours.substr(0, header_end), direct.substr(0, header_end));
+  EXPECT_TRUE(SameBits(ReadWithOpenExr(path), d));
   EXPECT_TRUE(SameBits(ReadDepthExr(path), d));
   const cv::Mat cv_read = cv::imread(path, cv::IMREAD_UNCHANGED);
   ASSERT_FALSE(cv_read.empty()) << "OpenCV built without OpenEXR?";
@@ -90,6 +114,36 @@ TEST(IoExrDepth, OurFileReadsAsMetresInOurReaderAndInOpenCv) {
   const auto* frame = f.header().findTypedAttribute<Imf::StringAttribute>("frame");
   ASSERT_NE(frame, nullptr);
   EXPECT_NE(frame->value().find("colour camera"), std::string::npos);
+}
+
+// Chunks that do not shrink are stored raw (noise), next to deflated ones (a smooth band), in an
+// image whose last chunk is partial and whose rows are a view with padding: every reader gets the bits.
+TEST(IoExrDepth, RawAndDeflatedChunksReadBackInEveryReader) {
+  ASSERT_TRUE(kExrEnabled);
+  testing::TempDir dir;
+  cv::Mat padded(45, 80, CV_32FC1);
+  cv::RNG rng(7);
+  for (int y = 0; y < padded.rows; ++y)
+    for (int x = 0; x < padded.cols; ++x) {
+      uint32_t bits = static_cast<uint32_t>(rng.next());
+      float v;
+      std::memcpy(&v, &bits, 4);
+      if (!std::isfinite(v)) v = 1.5f;
+      padded.at<float>(y, x) = y < 16 ? v : 0.5f + 0.001f * (x + y);
+    }
+  const cv::Mat d = padded(cv::Rect(3, 0, 71, 45));  // not continuous
+  const std::string path = dir / "mixed.exr";
+  WriteDepthExr(path, d);
+  EXPECT_TRUE(SameBits(ReadDepthExr(path), d));
+  EXPECT_TRUE(SameBits(ReadWithOpenExr(path), d));
+  EXPECT_TRUE(SameBits(cv::imread(path, cv::IMREAD_UNCHANGED), d));
+  // The noise chunk is stored raw: its 16 rows x 71 x 4 bytes follow the first chunk's header.
+  const std::string bytes = ReadFileToString(path);
+  int32_t size0 = 0;
+  const size_t at = HeaderEnd(bytes) + 3 * 8 + 4;  // 3 chunk offsets, the chunk's y
+  ASSERT_LT(at + 4, bytes.size());
+  std::memcpy(&size0, bytes.data() + at, 4);
+  EXPECT_EQ(size0, 16 * 71 * 4);
 }
 
 TEST(IoExrDepth, ReadsFloatExrWrittenByOpenCv) {
