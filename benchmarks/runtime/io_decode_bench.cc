@@ -1,15 +1,24 @@
 // Decoding cost of one extracted frame, one thread: the colour PNG (zlib level 1, as
 // extract_frames writes it) through cv::imdecode and through png_fast_read.h, the depth EXR (ZIP)
 // through the pipeline's reader, SHA-256 of a feature-file-sized buffer (what every artifact
-// write pays), and the encoding of a match picture (cv::imencode vs png_fast_write.h). The frame is the first of
+// write pays), the encoding of a match picture (cv::imencode vs png_fast_write.h), the depth EXR's
+// encoding (OpenEXR's writer with its zlib vs exr_fast_write.h) and the decoding of one raw TUM
+// frame (colour and depth PNG as extract_frames reads them: its input floor). The frame is the first of
 // ../shared/data/tum_fr1_rpy_450_649 (a synthetic 640x480 image when the data is absent; the PNG numbers then mean
 // less). Compare the PNG pair as a ratio:
 //   io_decode_bench --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+#include <ImfChannelList.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfIO.h>
+#include <ImfOutputFile.h>
+#include <ImfThreading.h>
 #include <benchmark/benchmark.h>
 
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstring>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -17,6 +26,7 @@
 #include <vector>
 
 #include "pipeline/io/exr_depth.h"
+#include "pipeline/io/exr_fast_write.h"
 #include "pipeline/io/file_util.h"
 #include "pipeline/io/png_fast_read.h"
 #include "pipeline/io/png_fast_write.h"
@@ -112,6 +122,74 @@ void BM_DepthExr(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(recon::ReadDepthExr(path).data);
 }
 BENCHMARK(BM_DepthExr)->Unit(benchmark::kMillisecond);
+
+const cv::Mat& FirstDepth() {
+  static const cv::Mat d = [] {
+    const std::string f = FirstOf(kSession / "depth");
+    return f.empty() ? cv::Mat(480, 640, CV_32FC1, cv::Scalar(1.5f)) : recon::LoadDepthMetres(f, 5000.0);
+  }();
+  return d;
+}
+
+class MemoryOStream : public Imf::OStream {
+ public:
+  MemoryOStream() : Imf::OStream("memory") {}
+  void write(const char c[], int n) override {
+    if (pos_ + n > bytes.size()) bytes.resize(pos_ + n);
+    std::memcpy(bytes.data() + pos_, c, n);
+    pos_ += n;
+  }
+  uint64_t tellp() override { return pos_; }
+  void seekp(uint64_t pos) override { pos_ = pos; }
+  std::vector<char> bytes;
+
+ private:
+  uint64_t pos_ = 0;
+};
+
+// OpenEXR's own writer (ZIP, its zlib, no thread pool): what WriteDepthExr used before exr_fast_write.h.
+void BM_DepthExrWriteOpenExr(benchmark::State& state) {
+  Imf::setGlobalThreadCount(0);
+  cv::Mat d = FirstDepth().clone();
+  size_t bytes = 0;
+  for (auto _ : state) {
+    MemoryOStream os;
+    Imf::Header header(d.cols, d.rows);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    header.channels().insert("Y", Imf::Channel(Imf::FLOAT));
+    Imf::OutputFile file(os, header);
+    Imf::FrameBuffer fb;
+    fb.insert("Y", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(d.ptr<float>()), 4, 4 * d.cols));
+    file.setFrameBuffer(fb);
+    file.writePixels(d.rows);
+    bytes = os.bytes.size();
+  }
+  state.counters["bytes"] = static_cast<double>(bytes);
+}
+BENCHMARK(BM_DepthExrWriteOpenExr)->Unit(benchmark::kMillisecond);
+
+// exr_fast_write.h at libdeflate level N (WriteDepthExr uses 1).
+void BM_DepthExrWriteFast(benchmark::State& state) {
+  const cv::Mat& d = FirstDepth();
+  size_t bytes = 0;
+  for (auto _ : state) bytes = recon::EncodeExrFloatChannel(d, "Y", {}, static_cast<int>(state.range(0))).size();
+  state.counters["bytes"] = static_cast<double>(bytes);
+}
+BENCHMARK(BM_DepthExrWriteFast)->Arg(1)->Arg(4)->Arg(6)->Unit(benchmark::kMillisecond);
+
+// One raw frame of the session as extract_frames reads it (colour PNG to BGR, 16-bit depth PNG to metres).
+void BM_TumFrameDecode(benchmark::State& state) {
+  const std::string c = FirstOf(kSession / "rgb"), d = FirstOf(kSession / "depth");
+  if (c.empty() || d.empty()) {
+    state.SkipWithError("SKIPPED: ../shared/data/tum_fr1_rpy_450_649 not found");
+    return;
+  }
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(recon::LoadColor(c).data);
+    benchmark::DoNotOptimize(recon::LoadDepthMetres(d, 5000.0).data);
+  }
+}
+BENCHMARK(BM_TumFrameDecode)->Unit(benchmark::kMillisecond);
 
 void BM_Sha256(benchmark::State& state) {
   const std::vector<uint8_t> bytes(static_cast<size_t>(state.range(0)), 0x5a);
