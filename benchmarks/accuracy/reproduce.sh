@@ -9,8 +9,8 @@
 # Published figures: seed 000 (RGB-D correspondence refinement), Figs. 5-7 and their text, one
 # frame pair per scene (far ~2.5 m, middle ~1.5 m, near ~0.8 m). Seed 001 (slam6d scenarios) shows
 # its results as pictures only: its table has no published column. Seeds 004 (laser place
-# recognition) and 002 (camera / range-sensor calibration) run as benchmark programs
-# (config/experiments/{zhuang,dahinden}_*.yaml name the program and its arguments).
+# recognition), 002 (camera / range-sensor calibration) and 001's real laser scans run as benchmark
+# programs: an experiment file with "benchmark:" names the program, its "args:", a "title:" and a "note:".
 set -euo pipefail
 build=${1:-build}
 threads=${2:-2}
@@ -22,10 +22,10 @@ experiments=${REPRODUCE_EXPERIMENTS:-$(ls config/experiments | sed -n 's/\.yaml$
 scenes="" scenarios="" programs=""
 for e in $experiments; do
   [ -f "config/experiments/$e.yaml" ] || { echo "reproduce: no config/experiments/$e.yaml" >&2; exit 2; }
+  if grep -q '^benchmark:' "config/experiments/$e.yaml"; then programs+=" $e"; continue; fi
   case $e in
     paper_*) scenes+=" ${e#paper_}" ;;
     slam6d_*) scenarios+=" ${e#slam6d_}" ;;
-    zhuang_* | dahinden_*) programs+=" $e" ;;
     *) echo "reproduce: no table for experiment $e" >&2; exit 2 ;;
   esac
 done
@@ -36,7 +36,7 @@ t1=$(date +%s)
 slam=""
 [ -z "$scenarios" ] || slam=$(SCENARIOS=$scenarios WORKSPACE=$out bash benchmarks/accuracy/slam6d_table.sh "$build" "$threads")
 t2=$(date +%s)
-# "benchmark: NAME" and "args: ..." of a benchmark experiment's file.
+# One field ("benchmark", "args", "title", "note") of a benchmark experiment's file.
 field() { sed -n "s/^$2: *//p" "config/experiments/$1.yaml"; }
 declare -A bench_out bench_cmd bench_secs
 for e in $programs; do
@@ -116,15 +116,9 @@ figures() {
   echo
   fi
   for e in $programs; do
-  case $e in
-    zhuang_*) echo "## Laser place recognition (seed 004): $e"
-      echo
-      echo "Synthetic rooms stand in for the paper's office building; the last column of each table is the paper's figure." ;;
-    dahinden_*) echo "## Camera / range-sensor calibration (seed 002): $e"
-      echo
-      echo "Errors against each set's reference extrinsic, from the reference perturbed by 3 degrees about every axis;"
-      echo "method edges is our default, paper the thesis' method (weighted 2-D ICP, homography and projection DLT)." ;;
-  esac
+  echo "## $(field "$e" title): $e"
+  echo
+  echo "$(field "$e" note)"
   echo
   echo "Command: \`OMP_NUM_THREADS=$threads ${bench_cmd[$e]}\` (${bench_secs[$e]} s)."
   echo
