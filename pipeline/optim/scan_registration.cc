@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "pipeline/core/error.h"
+#include "pipeline/correspondence/knn.h"
 #include "pipeline/registration/scan_pair.h"
 
 namespace recon {
@@ -52,6 +53,7 @@ void ScanRelaxationOptions::Check() const {
   };
   if (!(min_overlap > 0 && min_overlap <= 1)) fail("min_overlap", "must be in (0, 1]", min_overlap);
   if (!(max_pair_distance_m >= 0)) fail("max_pair_distance_m", "must be >= 0 (m; 0 = all pairs)", max_pair_distance_m);
+  if (max_neighbours < 0) fail("max_neighbours", "must be >= 0 (0 = no limit)", max_neighbours);
   if (max_rounds < 1) fail("max_rounds", "must be >= 1", max_rounds);
   if (!(stop_translation_m > 0)) fail("stop_translation_m", "must be > 0 (m)", stop_translation_m);
   if (!(stop_rotation_deg > 0)) fail("stop_rotation_deg", "must be > 0 (deg)", stop_rotation_deg);
@@ -64,6 +66,51 @@ void ScanSequenceOptions::Check() const {
   if (global_initial) global.Check();
   if (relax) relaxation.Check();
 }
+
+namespace {
+
+// The pairs the relaxation tries (scan_registration.h): each scan's nearest scans by sensor position
+// at the initial poses (a k-d tree), up to max_neighbours of them that are within max_pair_distance_m
+// and whose world bounds meet; i < j, sorted, each pair once.
+std::vector<FramePair> CandidatePairs(const std::vector<RegistrationCloud>& scans, const std::vector<Rigid3d>& W,
+                                      const ScanRelaxationOptions& o) {
+  const int n = int(scans.size());
+  std::vector<Bounds> bounds(n);
+  for (int k = 0; k < n; ++k) bounds[k] = WorldBounds(scans[k], W[k]);
+  auto usable = [&](int i, int j) {
+    if (o.max_pair_distance_m > 0 && (W[i].translation - W[j].translation).norm() > o.max_pair_distance_m) return false;
+    return bounds[i].Meets(bounds[j], o.icp.max_correspondence_distance_m);
+  };
+  std::vector<FramePair> pairs;
+  if (o.max_neighbours == 0 || o.max_neighbours >= n - 1) {
+    for (int i = 0; i < n; ++i)
+      for (int j = i + 1; j < n; ++j)
+        if (usable(i, j)) pairs.push_back({frame_id_t(i), frame_id_t(j)});
+    return pairs;
+  }
+  // Scans that fail the tests do not use up the budget: a few times the budget are ranked.
+  const int k = std::min(n - 1, 4 * o.max_neighbours);
+  std::vector<Eigen::Vector3d> positions(n);
+  for (int i = 0; i < n; ++i) positions[i] = W[i].translation;
+  std::vector<int> nn;
+  NearestNeighbours(positions, k, &nn);
+  for (int i = 0; i < n; ++i) {
+    int taken = 0;
+    for (int m = 0; m < k && taken < o.max_neighbours; ++m) {
+      const int j = nn[size_t(i) * k + m];
+      if (!usable(i, j)) continue;
+      ++taken;
+      pairs.push_back({frame_id_t(std::min(i, j)), frame_id_t(std::max(i, j))});
+    }
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  return pairs;
+}
+
+bool Failed(const IcpResult& r) { return r.status == "failed" || r.status == "too_few_points"; }
+
+}  // namespace
 
 ScanRelaxationResult RelaxScans(const std::vector<RegistrationCloud>& scans,
                                 const std::vector<Rigid3d>& initial_world_from_scan, const ScanRelaxationOptions& o) {
@@ -78,38 +125,48 @@ ScanRelaxationResult RelaxScans(const std::vector<RegistrationCloud>& scans,
     r.converged = true;
     return r;
   }
-  std::vector<FramePair> pairs;
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j) pairs.push_back({frame_id_t(i), frame_id_t(j)});
-
+  const std::vector<FramePair> pairs = CandidatePairs(scans, r.world_from_scan, o);
+  r.pairs_tried = int64_t(pairs.size());
+  // Per pair: still an edge (passed the overlap test in the first round), the ICP's direction (the
+  // better-covered scan as source, fixed in the first round) and the last round's result.
+  std::vector<char> alive(pairs.size(), 1), reversed(pairs.size(), 0);
+  std::vector<IcpResult> edge(pairs.size());
+  const std::vector<double> radius = {o.icp.max_correspondence_distance_m};
   for (r.rounds = 1; r.rounds <= o.max_rounds; ++r.rounds) {
     const std::vector<Rigid3d>& W = r.world_from_scan;
+    const bool first = r.rounds == 1;
     std::vector<IcpResult> icp(pairs.size());
-    std::vector<char> tried(pairs.size(), 0);
-    std::vector<Bounds> bounds(n);
-    for (int k = 0; k < n; ++k) bounds[k] = WorldBounds(scans[k], W[k]);
 #pragma omp parallel for schedule(dynamic)
     for (int k = 0; k < int(pairs.size()); ++k) {
-      const FramePair& p = pairs[k];
-      if (o.max_pair_distance_m > 0 && (W[p.i].translation - W[p.j].translation).norm() > o.max_pair_distance_m)
-        continue;
-      if (!bounds[p.i].Meets(bounds[p.j], o.icp.max_correspondence_distance_m)) continue;
-      tried[k] = 1;
-      // Scored both ways as align_pairs does: of two overlapping scans, the one covering more explains
-      // only part of its points by the other, so the earlier scan's fraction alone misses such pairs.
-      const IcpResult fit = RefineIcp(scans[p.i], scans[p.j], W[p.j].Inverse() * W[p.i], o.icp);
-      icp[k] = ScoreScanPair(scans[p.i], scans[p.j], fit.target_from_source, o.icp, fit).icp;
+      if (!alive[k]) continue;
+      const RegistrationCloud& a = scans[pairs[k].i];
+      const RegistrationCloud& b = scans[pairs[k].j];
+      // Later rounds continue each pair's ICP from its last edge: it is where that ICP stopped, and the
+      // moved poses only change which points pair up once the pose graph has spread the errors.
+      const Rigid3d guess = first ? W[pairs[k].j].Inverse() * W[pairs[k].i] : edge[k].target_from_source;
+      if (first) reversed[k] = BIsBetterCovered(a, b, guess, o.icp);
+      icp[k] = RegisterScanPairDirected(a, b, guess, o.icp, radius, reversed[k]).icp;
+    }
+    for (size_t k = 0; k < pairs.size(); ++k) {
+      if (!alive[k]) continue;
+      ++r.icp_runs;
+      r.icp_iterations += icp[k].iterations;
+      if (first) {
+        alive[k] = !Failed(icp[k]) && icp[k].num_inliers >= 3 && icp[k].fitness >= o.min_overlap;
+        if (alive[k]) edge[k] = icp[k];
+      } else if (!Failed(icp[k]) && icp[k].num_inliers >= 3) {
+        edge[k] = icp[k];  // a failed re-run keeps the pair's last edge
+      }
     }
     std::vector<PoseGraphEdge> edges;
     r.edges.clear();
     for (size_t k = 0; k < pairs.size(); ++k) {
-      if (!tried[k] || icp[k].num_inliers < 3 || icp[k].fitness < o.min_overlap) continue;
-      if (icp[k].status == "failed" || icp[k].status == "too_few_points") continue;
+      if (!alive[k]) continue;
       PoseGraphEdge e;
       e.i = pairs[k].i;
       e.j = pairs[k].j;
-      e.j_from_i = icp[k].target_from_source;
-      e.information = icp[k].information;
+      e.j_from_i = edge[k].target_from_source;
+      e.information = edge[k].information;
       e.kind = PoseGraphEdge::kOdometry;
       edges.push_back(e);
       r.edges.push_back(pairs[k]);

@@ -5,19 +5,23 @@
 //    (kMetascan); the initial guess is the odometry when given, else global registration to the
 //    predecessor (registration/global_registration.h) when global_initial, else the predecessor's
 //    pose (no motion);
-//  - global relaxation (Lu-Milios style, "global matching"): ICP between every overlapping pair
-//    (i, j) from the current poses gives an edge j_from_i with its information (icp.h's point-to-
-//    plane or point-to-point Hessian); all edges go into the Ceres pose graph (optim/pose_graph.h,
-//    every edge trusted: kind kOdometry, so no loop-outlier handling), which moves all poses at
-//    once; then the pairs are matched again with the new closest points, until no pose moves more
-//    than the stop thresholds or max_rounds is reached.
+//  - global relaxation (Lu-Milios style, "global matching"): ICP between overlapping pairs (i, j)
+//    from the current poses gives an edge j_from_i with its information (icp.h's point-to-plane or
+//    point-to-point Hessian); all edges go into the Ceres pose graph (optim/pose_graph.h, every
+//    edge trusted: kind kOdometry, so no loop-outlier handling), which moves all poses at once; then
+//    each pair's ICP continues from its last edge with the new closest points, until no pose moves
+//    more than the stop thresholds or max_rounds is reached.
+// Pairs (chosen once, at the initial poses): each scan's max_neighbours nearest scans by sensor
+// position (a k-d tree) that are within max_pair_distance_m (0 = no limit) and whose world bounding
+// boxes (grown by the ICP radius) meet; a pair whose first-round ICP fitness reaches min_overlap is an
+// edge in every later round, the others are not tried again. A pair's ICP source is the scan the
+// other covers better at the first round's guess (registration/scan_pair.h, as align_pairs), kept
+// for the later rounds.
 // Frames: scans in their own sensor frames, metres; poses world_from_scan; the first scan is the
 // world (its pose is the identity and stays fixed).
 // A pair overlaps when its ICP fitness is >= min_overlap: the larger of both directions' shares
 // of points with a point of the other scan within icp.max_correspondence_distance_m
 // (ScoreScanPair in registration/scan_pair.h, as align_pairs scores laser pairs).
-// Pairs farther apart than max_pair_distance_m (sensor positions at the current poses; 0 = no
-// limit), or whose world bounding boxes (grown by the ICP radius) do not meet, are not tried.
 // Determinism: the pairs' ICP runs in parallel (OpenMP) into fixed slots; the pose graph is
 // bit-identical for any thread count (pose_graph.h), so results are too.
 // Failure: never throws on bad geometry (a scan whose ICP fails keeps its initial guess; a scan with no
@@ -40,6 +44,7 @@ struct ScanRelaxationOptions {
   IcpOptions icp;                    // the pair ICP (icp.cloud is not used: clouds are given)
   double min_overlap = 0.3;          // a pair is an edge when its (two-way) ICP fitness is at least this; (0, 1]
   double max_pair_distance_m = 0.0;  // only pairs whose sensors are closer than this, m; 0 = all pairs
+  int max_neighbours = 8;            // each scan tries its this many nearest scans at most; 0 = no limit
   int max_rounds = 20;               // match-and-solve rounds at most; >= 1
   double stop_translation_m = 1e-4;  // stop when no pose moved more than this in a round, m; > 0
   double stop_rotation_deg = 0.01;   // ... and no pose turned more than this, deg; > 0
@@ -52,6 +57,9 @@ struct ScanRelaxationResult {
   std::vector<Rigid3d> world_from_scan;    // relaxed, first = identity
   std::vector<FramePair> edges;            // overlapping pairs of the last round (i < j)
   std::vector<PoseGraphEdge> graph_edges;  // their pose-graph edges (j_from_i, information; scan indices)
+  int64_t pairs_tried = 0;                 // candidate pairs registered in the first round
+  int64_t icp_runs = 0;                    // pair registrations over all rounds
+  int64_t icp_iterations = 0;              // their ICP iterations
   int rounds = 0;                          // match-and-solve rounds run
   bool converged = false;                  // the last round moved no pose more than the stop thresholds
   double last_max_translation_m = 0.0;     // largest pose change of the last round, m
@@ -93,6 +101,7 @@ template <class V> void Visit(V& v, ScanRelaxationOptions& o) {
   v.Section("icp", o.icp, "the pair ICP");
   v("min_overlap", o.min_overlap, "", "a pair is an edge when its ICP fitness is at least this", Range(1e-9, 1));
   v("max_pair_distance_m", o.max_pair_distance_m, "m", "only pairs whose sensors are closer (0 = all)", Min(0));
+  v("max_neighbours", o.max_neighbours, "", "each scan tries its this many nearest scans at most (0 = all)", Min(0));
   v("max_rounds", o.max_rounds, "", "match-and-solve rounds at most", Min(1));
   v("stop_translation_m", o.stop_translation_m, "m", "stop when no pose moved more", Positive());
   v("stop_rotation_deg", o.stop_rotation_deg, "deg", "stop when no pose turned more", Positive());

@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <tuple>
 
@@ -83,6 +84,52 @@ RegistrationCloud CloudFromDepth(const cv::Mat& depth_m, const Intrinsics& K, co
   }
   if (o.voxel_size_m > 0) return VoxelDownsample(cloud, o.voxel_size_m);
   return cloud;
+}
+
+RegistrationCloud WithRadiusNormals(const RegistrationCloud& cloud, double radius_m, int min_neighbours) {
+  RECON_CHECK(radius_m > 0 && min_neighbours >= 3);
+  const double inv = 1.0 / radius_m, r2 = radius_m * radius_m;
+  auto cell = [&](const Eigen::Vector3d& p) {
+    return std::array<int64_t, 3>{int64_t(std::floor(p.x() * inv)), int64_t(std::floor(p.y() * inv)),
+                                  int64_t(std::floor(p.z() * inv))};
+  };
+  // Points sorted by cell (then index): each cell is a contiguous range.
+  std::vector<std::pair<std::array<int64_t, 3>, uint32_t>> keyed(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) keyed[i] = {cell(cloud.points[i]), uint32_t(i)};
+  std::sort(keyed.begin(), keyed.end());
+  auto range_of = [&](const std::array<int64_t, 3>& c) {
+    const auto lo = std::lower_bound(keyed.begin(), keyed.end(), std::make_pair(c, uint32_t(0)));
+    auto hi = lo;
+    while (hi != keyed.end() && hi->first == c) ++hi;
+    return std::make_pair(lo, hi);
+  };
+  RegistrationCloud out;
+  std::vector<uint32_t> nb;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3d& p = cloud.points[i];
+    const std::array<int64_t, 3> c = cell(p);
+    nb.clear();
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          const auto [lo, hi] = range_of({c[0] + dx, c[1] + dy, c[2] + dz});
+          for (auto it = lo; it != hi; ++it)
+            if ((cloud.points[it->second] - p).squaredNorm() <= r2) nb.push_back(it->second);
+        }
+    if (int(nb.size()) < min_neighbours) continue;
+    std::sort(nb.begin(), nb.end());
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (uint32_t k : nb) mean += cloud.points[k];
+    mean /= double(nb.size());
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (uint32_t k : nb) cov += (cloud.points[k] - mean) * (cloud.points[k] - mean).transpose();
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(cov);
+    Eigen::Vector3d n = es.eigenvectors().col(0).normalized();
+    if (n.dot(p) > 0) n = -n;  // towards the origin
+    out.points.push_back(p);
+    out.normals.push_back(n);
+  }
+  return out;
 }
 
 RegistrationCloud VoxelDownsample(const RegistrationCloud& cloud, double voxel_size_m) {

@@ -49,6 +49,13 @@ RegistrationCloud CloudFromDepth(const cv::Mat& depth_m, const Intrinsics& intri
 // voxel index, so it does not depend on the input order within a voxel.
 RegistrationCloud VoxelDownsample(const RegistrationCloud& cloud, double voxel_size_m);
 
+// Normals by PCA of the points within radius_m of each point (itself included; points with fewer
+// than min_neighbours such points are dropped), oriented towards the origin (the sensor, for a cloud
+// in its own frame). On a voxel-downsampled scan a support of a few voxels averages the range noise
+// that small image windows leave in the normals (point-to-plane ICP slides along them).
+// Deterministic (neighbours summed in index order); radius_m > 0, min_neighbours >= 3.
+RegistrationCloud WithRadiusNormals(const RegistrationCloud& cloud, double radius_m, int min_neighbours);
+
 // a_from_b applied to points and (rotated) normals.
 RegistrationCloud TransformCloud(const RegistrationCloud& cloud_in_b, const Rigid3d& a_from_b);
 

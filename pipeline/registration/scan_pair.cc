@@ -4,8 +4,22 @@
 
 namespace recon {
 
+bool BIsBetterCovered(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a,
+                      const IcpOptions& icp) {
+  return ScoreAlignment(b, a, b_from_a.Inverse(), icp).fitness > ScoreAlignment(a, b, b_from_a, icp).fitness;
+}
+
 ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a_guess,
                                 const IcpOptions& icp, const std::vector<double>& radii_m) {
+  if (radii_m.empty()) return RegisterScanPairDirected(a, b, b_from_a_guess, icp, radii_m, false);
+  IcpOptions o = icp;
+  o.max_correspondence_distance_m = radii_m.front();
+  return RegisterScanPairDirected(a, b, b_from_a_guess, icp, radii_m, BIsBetterCovered(a, b, b_from_a_guess, o));
+}
+
+ScanPairResult RegisterScanPairDirected(const RegistrationCloud& a, const RegistrationCloud& b,
+                                        const Rigid3d& b_from_a_guess, const IcpOptions& icp,
+                                        const std::vector<double>& radii_m, bool reversed) {
   ScanPairResult out;
   out.icp.target_from_source = b_from_a_guess;
   if (radii_m.empty()) {
@@ -13,20 +27,16 @@ ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCl
     return out;
   }
   IcpOptions o = icp;
-  o.max_correspondence_distance_m = radii_m.front();
-  out.reversed =
-      ScoreAlignment(b, a, b_from_a_guess.Inverse(), o).fitness > ScoreAlignment(a, b, b_from_a_guess, o).fitness;
-  const RegistrationCloud& src = out.reversed ? b : a;
-  const RegistrationCloud& dst = out.reversed ? a : b;
-  Rigid3d dst_from_src = out.reversed ? b_from_a_guess.Inverse() : b_from_a_guess;
+  const RegistrationCloud& src = reversed ? b : a;
+  const RegistrationCloud& dst = reversed ? a : b;
+  Rigid3d dst_from_src = reversed ? b_from_a_guess.Inverse() : b_from_a_guess;
   IcpResult last;
   for (double r : radii_m) {
     o.max_correspondence_distance_m = r;
     last = RefineIcp(src, dst, dst_from_src, o);
     dst_from_src = last.target_from_source;
   }
-  const Rigid3d b_from_a = out.reversed ? dst_from_src.Inverse() : dst_from_src;
-  const bool reversed = out.reversed;
+  const Rigid3d b_from_a = reversed ? dst_from_src.Inverse() : dst_from_src;
   out = ScoreScanPair(a, b, b_from_a, o, last);  // at the last radius
   out.reversed = reversed;
   return out;

@@ -32,6 +32,17 @@ struct ScanPairResult {
 ScanPairResult RegisterScanPair(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a_guess,
                                 const IcpOptions& icp, const std::vector<double>& radii_m);
 
+// The source rule above: true when b is the better-covered scan under b_from_a (b's inlier fraction
+// in a within icp.max_correspondence_distance_m is the larger; ties: false, a is the source).
+bool BIsBetterCovered(const RegistrationCloud& a, const RegistrationCloud& b, const Rigid3d& b_from_a,
+                      const IcpOptions& icp);
+
+// RegisterScanPair with the direction given (reversed: b is the source), e.g. kept from an earlier
+// call on the same pair so that repeated registrations of it do not flip between two minima.
+ScanPairResult RegisterScanPairDirected(const RegistrationCloud& a, const RegistrationCloud& b,
+                                        const Rigid3d& b_from_a_guess, const IcpOptions& icp,
+                                        const std::vector<double>& radii_m, bool reversed);
+
 // The score above for a registered pair (shared with optim/scan_registration.h's relaxation, so both
 // judge overlap alike): a -> b and b -> a at b_from_a within icp.max_correspondence_distance_m;
 // icp = a -> b's score (inlier RMSE, information) with fitness the larger of both directions, and

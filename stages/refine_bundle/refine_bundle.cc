@@ -639,9 +639,12 @@ StageReport ExecuteLaser(const StageContext& ctx) {
              (seq.relaxation.converged ? "true" : "false") + "\n";
     report.manifest.counts["relaxation_rounds"] = seq.relaxation.rounds;
     report.manifest.counts["relaxation_edges"] = static_cast<int64_t>(edges.size());
+    report.manifest.counts["relaxation_pairs_tried"] = seq.relaxation.pairs_tried;
+    report.manifest.counts["relaxation_icp_iterations"] = seq.relaxation.icp_iterations;
     report.summary = fmt::format("{} scans, {}", n, method);
     if (lo.relax)
-      report.summary += fmt::format(" ({} pair edges, {} rounds{})", edges.size(), seq.relaxation.rounds,
+      report.summary += fmt::format(" ({} pair edges of {} tried, {} rounds, {} ICP iterations{})", edges.size(),
+                                    seq.relaxation.pairs_tried, seq.relaxation.rounds, seq.relaxation.icp_iterations,
                                     seq.relaxation.converged ? "" : ", not converged");
     for (const LaserLoop& L : loops)  // the relaxation's start used them
       if (L.accepted) edges.push_back(L.edge);

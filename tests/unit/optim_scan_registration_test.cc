@@ -95,6 +95,37 @@ TEST(ScanRegistration, RelaxationReducesTheLoopErrorOfPairwiseAndMetascan) {
   }
 }
 
+// Each scan tries its max_neighbours nearest scans only: on a loop whose scans overlap several
+// others, a budget of 3 bounds the registered pairs by 3 n (all pairs: n (n - 1) / 2), and the
+// relaxation still closes the loop about as well as with every pair.
+TEST(ScanRegistration, RelaxationBoundsItsPairsByANeighbourBudget) {
+  const Loop l = MakeLoop(16, 23);
+  const int n = int(l.scans.size());
+  ScanSequenceOptions o = SparseOptions(ScanSequenceMode::kPairwise, true);
+  o.relaxation.max_neighbours = 0;
+  const ScanSequenceResult all = RegisterScanSequence(l.scans, l.odometry, o);
+  o.relaxation.max_neighbours = 3;
+  const ScanSequenceResult bounded = RegisterScanSequence(l.scans, l.odometry, o);
+  const ScanRelaxationResult& a = all.relaxation;
+  const ScanRelaxationResult& b = bounded.relaxation;
+  EXPECT_LE(b.pairs_tried, 3 * n);
+  EXPECT_LT(b.pairs_tried, a.pairs_tried);
+  EXPECT_LE(int64_t(b.edges.size()), b.pairs_tried);
+  EXPECT_LT(b.icp_runs, a.icp_runs);
+  EXPECT_TRUE(b.converged) << b.rounds << " rounds";
+  bool closes = false;
+  for (const FramePair& p : b.edges) closes = closes || (p.i == 0 && int(p.j) + 1 == n);
+  EXPECT_TRUE(closes);
+  const double err_all = MaxPositionErrorM(all.world_from_scan, l.truth);
+  const double err_bounded = MaxPositionErrorM(bounded.world_from_scan, l.truth);
+  EXPECT_LT(err_bounded, 0.05);
+  EXPECT_LT(err_bounded, 1.5 * err_all + 0.005) << "all pairs " << err_all;
+  std::printf(
+      "all pairs: %lld tried, %zu edges, %lld ICP runs, %.4f m; budget 3: %lld tried, %zu edges, %lld runs, %.4f m\n",
+      (long long)a.pairs_tried, a.edges.size(), (long long)a.icp_runs, err_all, (long long)b.pairs_tried,
+      b.edges.size(), (long long)b.icp_runs, err_bounded);
+}
+
 TEST(ScanRegistration, SequenceWithoutOdometryUsesGlobalRegistration) {
   // Three images, 1 m and 40 degrees apart: no usable guess without odometry.
   testing::FeatureWorldOptions w;
