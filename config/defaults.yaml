@@ -496,6 +496,7 @@ stages:
             normal_min_neighbors: 6           # integer, >= 3; minimum valid window pixels for a normal
         min_overlap: 0.3                      # number, in [1e-09, 1]; a pair is an edge when its ICP fitness is at least this
         max_pair_distance_m: 0.0              # number, m, >= 0; only pairs whose sensors are closer (0 = all)
+        max_neighbours: 8                     # integer, >= 0; each scan tries its this many nearest scans at most (0 = all)
         max_rounds: 20                        # integer, >= 1; match-and-solve rounds at most
         stop_translation_m: 0.0001            # number, m, > 0; stop when no pose moved more
         stop_rotation_deg: 0.01               # number, deg, > 0; stop when no pose turned more
