@@ -105,11 +105,9 @@ TEST(LaserPipeline, SyntheticTrailThroughAllStages) {
   const Errors eo = Compare(odo, ref), ef = Compare(fin, ref);
   Print("synthetic trail, odometry", eo);
   Print("synthetic trail, refined", ef);
-  // The figure for 1 cm range noise is scan-to-scan <= 1 cm and <= 0.2 degrees; the
-  // rotation is not reached yet (benchmarks/accuracy/results/2026-12-18-laser-pipeline.md), so
-  // the rotation bound here is the 0.5 degrees a 3 cm voxel point-to-plane ICP must meet on a room.
+  // The figure for 1 cm range noise: scan-to-scan <= 1 cm and <= 0.2 degrees.
   EXPECT_LE(ef.max_step_cm, 1.0);
-  EXPECT_LE(ef.max_step_deg, 0.5);
+  EXPECT_LE(ef.max_step_deg, 0.2);
   EXPECT_LE(ef.max_position_cm, 3.0);
   // Global relaxation (the default) re-matches every overlapping pair: it must not end where the
   // odometry chain ended.

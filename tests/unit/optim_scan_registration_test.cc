@@ -99,7 +99,7 @@ TEST(ScanRegistration, RelaxationReducesTheLoopErrorOfPairwiseAndMetascan) {
 // others, a budget of 3 bounds the registered pairs by 3 n (all pairs: n (n - 1) / 2), and the
 // relaxation still closes the loop about as well as with every pair.
 TEST(ScanRegistration, RelaxationBoundsItsPairsByANeighbourBudget) {
-  const Loop l = MakeLoop(16, 23);
+  const Loop l = MakeLoop(16, 21);
   const int n = int(l.scans.size());
   ScanSequenceOptions o = SparseOptions(ScanSequenceMode::kPairwise, true);
   o.relaxation.max_neighbours = 0;
