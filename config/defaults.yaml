@@ -457,6 +457,7 @@ stages:
       metascan: false                         # boolean; each scan registered again to the union of the earlier ones (from the odometry)
       relax: true                             # boolean; global relaxation: ICP of every overlapping pair, pose graph, repeated
       voxel_size_m: 0.03                      # number, m, > 0; scans voxel-downsampled
+      normal_radius_m: 0.09                   # number, m, >= 0; metascan and relaxation: normals re-estimated on the voxels within this radius (0 = the scan grid's)
       metascan_icp:                           # the metascan ICP
         method: point_to_plane                # string, one of point_to_point|point_to_plane|generalized; ICP cost
         max_correspondence_distance_m: 0.1    # number, m, > 0; pairs farther apart are ignored

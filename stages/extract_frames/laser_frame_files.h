@@ -65,11 +65,12 @@ inline RegistrationCloud ReadLaserReturns(const std::string& frames_dir, const F
 // The frame's returns as a registration cloud (sensor frame, m) with normals from the organised
 // grid: PCA of the returns in the (2 r + 1)^2 pixel window (r = 2) within 5 % of the centre's
 // range (at least 5 cm), oriented towards the sensor; pixels with fewer than 6 such neighbours are
-// dropped. When voxel_size_m > 0, voxel-downsampled (registration/cloud.h VoxelDownsample) and the
-// normals estimated again on the voxels within 3 voxel sizes (at least 6 voxels, else dropped).
+// dropped. When voxel_size_m > 0, voxel-downsampled (registration/cloud.h VoxelDownsample), and when
+// also normal_radius_m > 0 the normals estimated again on the voxels within that radius (at least 6
+// voxels, else dropped; registration/cloud.h WithRadiusNormals).
 // (ICP would otherwise estimate the normals with PCL's NormalEstimation, unordered and slower.)
 inline RegistrationCloud ReadLaserCloud(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e,
-                                        double voxel_size_m) {
+                                        double voxel_size_m, double normal_radius_m = 0.0) {
   const cv::Mat pts = ReadLaserPoints(frames_dir, index, e);
   constexpr int kRadius = 2, kMinNeighbours = 6;
   auto at = [&](int v, int u) {
@@ -104,9 +105,9 @@ inline RegistrationCloud ReadLaserCloud(const std::string& frames_dir, const Fra
       c.normals.push_back(normal.normalized());
     }
   if (voxel_size_m <= 0) return c;
-  // On the voxels the normals come again from 3 voxels around (registration/cloud.h WithRadiusNormals):
-  // the 5 x 5 window's normals carry the range noise, which biases point-to-plane ICP along weak directions.
-  return WithRadiusNormals(VoxelDownsample(c, voxel_size_m), 3 * voxel_size_m, kMinNeighbours);
+  c = VoxelDownsample(c, voxel_size_m);
+  // The 5 x 5 window's normals carry the range noise, which biases point-to-plane ICP along weak directions.
+  return normal_radius_m > 0 ? WithRadiusNormals(c, normal_radius_m, kMinNeighbours) : c;
 }
 
 }  // namespace recon

@@ -609,7 +609,8 @@ StageReport ExecuteLaser(const StageContext& ctx) {
     ParallelForEach(
         n,
         [&](int k) {
-          scans[k] = ReadLaserCloud(frames_dir, index, index.frames[initial.frames[k]], lo.voxel_size_m);
+          scans[k] =
+              ReadLaserCloud(frames_dir, index, index.frames[initial.frames[k]], lo.voxel_size_m, lo.normal_radius_m);
           odometry[k] = start[initial.frames[k]];
         },
         ctx.stage_dir);

@@ -124,6 +124,7 @@ struct RefineLaserOptions {
   bool metascan = false;          // sequential metascan ICP from the odometry before relaxing
   bool relax = true;              // global relaxation over all overlapping pairs
   double voxel_size_m = 0.03;     // the scans' clouds voxel-downsampled, m; > 0
+  double normal_radius_m = 0.09;  // normals re-estimated on the voxels within this radius, m; 0 = grid normals
   IcpOptions metascan_icp = [] {  // metascan: icp.cloud.voxel_size_m thins the union
     IcpOptions o;
     o.max_correspondence_distance_m = 0.1;
@@ -155,6 +156,8 @@ template <class V> void Visit(V& v, RefineLaserOptions& o) {
   v("metascan", o.metascan, "", "each scan registered again to the union of the earlier ones (from the odometry)");
   v("relax", o.relax, "", "global relaxation: ICP of every overlapping pair, pose graph, repeated");
   v("voxel_size_m", o.voxel_size_m, "m", "scans voxel-downsampled", Positive());
+  v("normal_radius_m", o.normal_radius_m, "m",
+    "metascan and relaxation: normals re-estimated on the voxels within this radius (0 = the scan grid's)", Min(0));
   v.Section("metascan_icp", o.metascan_icp, "the metascan ICP");
   v.Section("relaxation", o.relaxation, "global relaxation (pairs, overlap, rounds, pose graph)");
 }
