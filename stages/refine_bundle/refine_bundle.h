@@ -114,7 +114,7 @@ inline Choices<WindowEdges> WindowEdgesChoices() {
 // Laser sessions (stages.refine_bundle.laser; hashed only for laser sessions), slam6d's global
 // registration (seed 001): from align_pairs' odometry, optionally each scan registered again to the
 // union of the scans before it (metascan), then global relaxation (optim/scan_registration.h
-// RelaxScans: ICP between every overlapping pair, pose graph, re-matched until the poses settle).
+// RelaxScans: ICP between overlapping pairs of nearby scans, pose graph, re-matched until the poses settle).
 // With neither, the pose graph of align_pairs' ICP edges (stages.refine_bundle.pose_graph).
 // Loops (laser_loops.h) found by place recognition join a pose graph of align_pairs' edges first
 // (or the ICP-edge graph itself): its poses are the relaxation's and the metascan's start, so the
