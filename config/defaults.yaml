@@ -457,6 +457,7 @@ stages:
       metascan: false                         # boolean; each scan registered again to the union of the earlier ones (from the odometry)
       relax: true                             # boolean; global relaxation: ICP of every overlapping pair, pose graph, repeated
       voxel_size_m: 0.03                      # number, m, > 0; scans voxel-downsampled
+      normal_radius_m: 0.09                   # number, m, >= 0; metascan and relaxation: normals re-estimated on the voxels within this radius (0 = the scan grid's)
       metascan_icp:                           # the metascan ICP
         method: point_to_plane                # string, one of point_to_point|point_to_plane|generalized; ICP cost
         max_correspondence_distance_m: 0.1    # number, m, > 0; pairs farther apart are ignored
@@ -496,6 +497,7 @@ stages:
             normal_min_neighbors: 6           # integer, >= 3; minimum valid window pixels for a normal
         min_overlap: 0.3                      # number, in [1e-09, 1]; a pair is an edge when its ICP fitness is at least this
         max_pair_distance_m: 0.0              # number, m, >= 0; only pairs whose sensors are closer (0 = all)
+        max_neighbours: 8                     # integer, >= 0; each scan tries its this many nearest scans at most (0 = all)
         max_rounds: 20                        # integer, >= 1; match-and-solve rounds at most
         stop_translation_m: 0.0001            # number, m, > 0; stop when no pose moved more
         stop_rotation_deg: 0.01               # number, deg, > 0; stop when no pose turned more

@@ -114,7 +114,7 @@ inline Choices<WindowEdges> WindowEdgesChoices() {
 // Laser sessions (stages.refine_bundle.laser; hashed only for laser sessions), slam6d's global
 // registration (seed 001): from align_pairs' odometry, optionally each scan registered again to the
 // union of the scans before it (metascan), then global relaxation (optim/scan_registration.h
-// RelaxScans: ICP between every overlapping pair, pose graph, re-matched until the poses settle).
+// RelaxScans: ICP between overlapping pairs of nearby scans, pose graph, re-matched until the poses settle).
 // With neither, the pose graph of align_pairs' ICP edges (stages.refine_bundle.pose_graph).
 // Loops (laser_loops.h) found by place recognition join a pose graph of align_pairs' edges first
 // (or the ICP-edge graph itself): its poses are the relaxation's and the metascan's start, so the
@@ -124,6 +124,7 @@ struct RefineLaserOptions {
   bool metascan = false;          // sequential metascan ICP from the odometry before relaxing
   bool relax = true;              // global relaxation over all overlapping pairs
   double voxel_size_m = 0.03;     // the scans' clouds voxel-downsampled, m; > 0
+  double normal_radius_m = 0.09;  // normals re-estimated on the voxels within this radius, m; 0 = grid normals
   IcpOptions metascan_icp = [] {  // metascan: icp.cloud.voxel_size_m thins the union
     IcpOptions o;
     o.max_correspondence_distance_m = 0.1;
@@ -155,6 +156,8 @@ template <class V> void Visit(V& v, RefineLaserOptions& o) {
   v("metascan", o.metascan, "", "each scan registered again to the union of the earlier ones (from the odometry)");
   v("relax", o.relax, "", "global relaxation: ICP of every overlapping pair, pose graph, repeated");
   v("voxel_size_m", o.voxel_size_m, "m", "scans voxel-downsampled", Positive());
+  v("normal_radius_m", o.normal_radius_m, "m",
+    "metascan and relaxation: normals re-estimated on the voxels within this radius (0 = the scan grid's)", Min(0));
   v.Section("metascan_icp", o.metascan_icp, "the metascan ICP");
   v.Section("relaxation", o.relaxation, "global relaxation (pairs, overlap, rounds, pose graph)");
 }
