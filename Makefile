@@ -78,7 +78,7 @@ FUZZ_FLAGS = -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize
   -I/usr/include/opencv4 -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null)
 FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc pipeline/core/memory_budget.cc
 FUZZ_LIBS = -ldeflate -ljpeg -lcrypto -lopencv_imgcodecs -lopencv_core -lyaml-cpp -lfmt
-FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz exr_fuzz laser_scan_fuzz artifact_fuzz
+FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz exr_fuzz laser_scan_fuzz artifact_fuzz manifest_fuzz
 fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc
 fuzz_srcs_jpeg_fuzz = $(FUZZ_IO)
 fuzz_srcs_job_fuzz = $(FUZZ_IO) pipeline/config/job.cc pipeline/config/options.cc
@@ -96,6 +96,7 @@ fuzz_libs_laser_scan_fuzz = $(fuzz_libs_tum_list_fuzz)
 fuzz_srcs_artifact_fuzz = $(FUZZ_IO) $(FUZZ_EXR) pipeline/io/artifact.cc pipeline/io/frame_index.cc \
   pipeline/features/feature_file.cc pipeline/correspondence/corr_file.cc pipeline/registration/edge_file.cc
 fuzz_libs_artifact_fuzz = $(FUZZ_EXR_LIBS)
+fuzz_srcs_manifest_fuzz = $(FUZZ_IO) pipeline/io/manifest.cc
 # One rule per target, rebuilt when it or any source (or that source's header) it compiles changes.
 define FUZZ_RULE
 $(FUZZ_BUILD)/$(1): fuzz/$(1).cc fuzz/fuzz_file.h $(filter %.cc,$(fuzz_srcs_$(1))) \

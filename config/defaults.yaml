@@ -91,6 +91,7 @@ stages:
     depth_min_m: 0.3                          # number, m, >= 0; RGB-D: depth points nearer to the colour camera are ignored
     focal_search: 0.15                        # number, in [0, 0.5]; edges with the focal estimated: coarse search over +- this share (1% steps)
     depth_frames: 10                          # integer, frames, >= 1; RGB-D: frames used, evenly spaced over the session's frames
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   extract_frames:                           # recorded or synthetic session -> colour PNG, depth EXR (m), intrinsics, reference poses
     max_frames: 0                             # integer, frames, >= 0; stop after this many selected frames (0 = all)
     min_depth_m: 0.1                          # number, m, >= 0; depth below this is set invalid (0)
@@ -99,6 +100,7 @@ stages:
     association_max_dt_s: 0.02                # number, s, > 0; TUM rgb/depth and ground-truth association tolerance
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
     png_compression: 1                        # integer, in [0, 9]; deflate level 0..9 of the colour PNGs (0 = stored)
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   cache_features:                           # per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached
     detector:                                 # 2-D feature detector and descriptor
       type: surf                              # string, one of surf|orb|sift|akaze; detector: surf (ours), orb, sift, akaze
@@ -139,6 +141,7 @@ stages:
         octave_layers: 4                      # integer, >= 1; sublevels per octave
     depth_window_px: 2                        # integer, px, in [0, 10]; radius of the window searched for a valid depth at a keypoint
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   filter_correspondences:                   # pairs, matching, angle/distance/area/curvature filters and RANSAC; counts and pictures
     pairs:                                    # which frame pairs
       mode: consecutive                       # string, one of consecutive|window; consecutive (i, i+1), or window (i with the next `window` frames)
@@ -216,6 +219,7 @@ stages:
     picture_every: 50                         # integer, pairs, >= 0; draw every n-th pair as a PNG (0 = none)
     true_inlier_m: 0.02                       # number, m, > 0; with reference poses: true inlier distance for precision/recall
     max_failed_fraction: 0.5                  # number, in [0, 1]; share of failed pairs above which the stage fails
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   align_pairs:                              # closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE
     fit:                                      # closed-form SVD fit iterated to an MSE threshold (seed 000 step 9)
       max_mse_m2: 0.0004                      # number, m^2, > 0; converged when the inliers' mean squared residual is below
@@ -375,6 +379,7 @@ stages:
               normal_radius_px: 3             # integer, px, >= 1; normal window radius
               normal_max_depth_jump: 0.05     # number, > 0; window pixels off by more than this share of z are ignored
               normal_min_neighbors: 6         # integer, >= 3; minimum valid window pixels for a normal
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   refine_bundle:                            # loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment
     loops:                                    # loop closures by place recognition (seed 004)
       enabled: true                           # boolean; search loop closures by place recognition
@@ -517,6 +522,7 @@ stages:
           function_tolerance: 1e-12           # number, > 0; Ceres relative cost-change tolerance
           gradient_tolerance: 1e-14           # number, > 0; Ceres gradient tolerance
           parameter_tolerance: 1e-12          # number, > 0; Ceres relative step tolerance
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   fuse_map:                                 # streams posed frames into a voxel map (map.ply) and optionally a TSDF mesh; previews
     poses: refined                            # string, one of refined|odometry|reference; trajectory: refined (50_refined), odometry (40_pairwise), reference (10_frames ground truth)
     pose_max_dt_s: 0.02                       # number, s, > 0; frame/pose timestamp tolerance
@@ -554,3 +560,4 @@ stages:
     preview_max_px: 1024                      # integer, px, in [64, 8192]; longer side of preview_top.png
     preview_top_clip_m: 0.5                   # number, m, >= 0; top view leaves out points this far above the highest camera
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
+    memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's

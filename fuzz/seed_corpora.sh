@@ -4,7 +4,7 @@
 set -euo pipefail
 OUT=$1
 DATA=$2
-mkdir -p "$OUT"/{png_fuzz,jpeg_fuzz,job_fuzz,tum_list_fuzz,exr_fuzz,laser_scan_fuzz,artifact_fuzz}
+mkdir -p "$OUT"/{png_fuzz,jpeg_fuzz,job_fuzz,tum_list_fuzz,exr_fuzz,laser_scan_fuzz,artifact_fuzz,manifest_fuzz}
 # Committed small seeds (real artifacts of a 9-frame run, tiny EXRs): fuzz/seeds/<target>/
 for d in fuzz/seeds/*/; do cp "$d"* "$OUT/$(basename "$d")/"; done
 tum=$DATA/tum_fr1_desk_9frames

@@ -10,6 +10,7 @@
 #include <set>
 #include <thread>
 
+#include "pipeline/config/stage_common.h"
 #include "pipeline/io/file_util.h"
 
 namespace recon {
@@ -258,7 +259,36 @@ const SessionSpec* JobSpec::FindSession(const std::string& name) const {
 std::string JobSpec::SessionDir(const SessionSpec& s) const { return JoinPath(job.workspace, s.name); }
 YAML::Node JobSpec::StageNode(const std::string& stage) const {
   auto it = stages.find(stage);
-  return it == stages.end() ? YAML::Node() : it->second;
+  if (it == stages.end()) return YAML::Node();
+  if (!it->second.IsMap()) return it->second;
+  // The stage's own options only: the common keys are the framework's (stage_common.h).
+  YAML::Node own(YAML::NodeType::Map);
+  bool stripped = false;
+  for (const auto& kv : it->second) {
+    if (kv.first.IsScalar() && IsStageCommonKey(kv.first.Scalar()))
+      stripped = true;
+    else
+      own[kv.first] = kv.second;
+  }
+  return stripped ? own : it->second;
+}
+
+bool IsStageCommonKey(const std::string& key) {
+  static const std::vector<OptionRow> rows = ListOptions("", StageCommonOptions{});
+  for (const OptionRow& r : rows)
+    if (r.key == key) return true;
+  return false;
+}
+
+StageCommonOptions StageCommonOptionsFromJob(const JobSpec& job, const std::string& stage) {
+  StageCommonOptions o;
+  auto it = job.stages.find(stage);
+  if (it == job.stages.end() || !it->second.IsMap()) return o;
+  YAML::Node common(YAML::NodeType::Map);
+  for (const auto& kv : it->second)
+    if (kv.first.IsScalar() && IsStageCommonKey(kv.first.Scalar())) common[kv.first] = kv.second;
+  ReadOptions(common, "stages." + stage, job.file, &o);
+  return o;
 }
 
 void ApplyOverride(YAML::Node* root, const std::string& assignment) {

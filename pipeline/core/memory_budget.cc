@@ -4,11 +4,18 @@
 #include <cstdio>
 #include <fstream>
 #include <mutex>
+#include <utility>
 
 namespace recon {
 namespace {
 
 std::atomic<uint64_t> g_budget{0};  // 0 = not set: the default
+std::atomic<int> g_shares{1};
+thread_local StageMemoryBudget t_stage_budget;  // bytes 0: none
+std::mutex g_stage_mutex;
+StageMemoryBudget g_stage_budget;  // the process-wide stage budget (bytes 0: none)
+std::atomic<uint64_t (*)()> g_held_probe{nullptr};
+std::atomic<const char*> g_held_what{""};
 std::mutex g_largest_mutex;
 MemoryEstimate g_largest;
 
@@ -53,9 +60,45 @@ uint64_t MemoryBudgetFromMb(int64_t mb) {
 
 void SetMemoryBudget(uint64_t bytes) { g_budget.store(bytes, std::memory_order_relaxed); }
 
+void SetMemoryBudgetShares(int sessions_at_once) {
+  g_shares.store(sessions_at_once > 1 ? sessions_at_once : 1, std::memory_order_relaxed);
+}
+
+int MemoryBudgetShares() { return g_shares.load(std::memory_order_relaxed); }
+
+StageMemoryBudget CurrentStageMemoryBudget() {
+  if (t_stage_budget.bytes > 0) return t_stage_budget;
+  const std::lock_guard<std::mutex> l(g_stage_mutex);
+  return g_stage_budget;
+}
+
 uint64_t MemoryBudgetBytes() {
+  if (const StageMemoryBudget s = CurrentStageMemoryBudget(); s.bytes > 0) return s.bytes;
   const uint64_t b = g_budget.load(std::memory_order_relaxed);
   return b > 0 ? b : MemoryBudgetFromMb(0);
+}
+
+ScopedStageMemoryBudget::ScopedStageMemoryBudget(StageMemoryBudget budget, bool process_wide)
+    : saved_(std::move(t_stage_budget)), process_wide_(process_wide) {
+  if (process_wide_) {
+    const std::lock_guard<std::mutex> l(g_stage_mutex);
+    saved_process_ = g_stage_budget;
+    g_stage_budget = budget;
+  }
+  t_stage_budget = std::move(budget);
+}
+
+ScopedStageMemoryBudget::~ScopedStageMemoryBudget() {
+  t_stage_budget = std::move(saved_);
+  if (process_wide_) {
+    const std::lock_guard<std::mutex> l(g_stage_mutex);
+    g_stage_budget = std::move(saved_process_);
+  }
+}
+
+void SetHeldMemoryProbe(uint64_t (*probe)(), const char* what) {
+  g_held_what.store(what ? what : "", std::memory_order_relaxed);
+  g_held_probe.store(probe, std::memory_order_release);
 }
 
 std::string FormatMegabytes(uint64_t bytes) {
@@ -81,9 +124,12 @@ void RequireMemory(uint64_t estimate_bytes, const std::string& what) {
   }
   const uint64_t budget = MemoryBudgetBytes();
   if (estimate_bytes <= budget) return;
+  const std::string raise =
+      t_stage_budget.bytes > 0
+          ? t_stage_budget.key + "; raise it with --set " + t_stage_budget.key
+          : std::string(kMemoryBudgetKey) + "; raise it with --memory-budget-mb N or --set " + kMemoryBudgetKey;
   throw MemoryBudgetError("memory budget exceeded: " + what + " needs an estimated " + FormatMegabytes(estimate_bytes) +
-                          ", the budget is " + FormatMegabytes(budget) + " (" + kMemoryBudgetKey +
-                          "; raise it with --memory-budget-mb N or --set " + kMemoryBudgetKey + "=N, in MB)");
+                          ", the budget is " + FormatMegabytes(budget) + " (" + raise + "=N, in MB)");
 }
 
 }  // namespace recon

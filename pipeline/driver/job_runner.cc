@@ -30,6 +30,7 @@ namespace {
 void SetRunBudgets(const JobSpec& job, int at_once) {
   const uint64_t budget = MemoryBudgetFromMb(job.job.memory_budget_mb) / static_cast<uint64_t>(std::max(1, at_once));
   SetMemoryBudget(budget);
+  SetMemoryBudgetShares(at_once);  // a stage's own budget is split the same way
   SetDepthCacheBudget(static_cast<size_t>(std::min<uint64_t>(uint64_t(job.job.depth_cache_mb) << 20, budget / 2)));
 }
 }  // namespace
@@ -42,6 +43,7 @@ JobSpec LoadCheckedJob(const std::string& path, const std::vector<std::string>& 
     for (const StageDef* def : AllStageDefs()) {
       YAML::Emitter e;
       def->resolve(job, &e);  // throws ConfigError on a bad section
+      StageCommonOptionsFromJob(job, def->name());
     }
     for (const auto& s : job.sessions) {
       if (s.source == SourceType::kSynthetic) ResolvedSyntheticYaml(job, s);

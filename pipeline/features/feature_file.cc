@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/artifact.h"
 
 namespace recon {
@@ -53,6 +54,8 @@ FeatureFile ReadFeatureFile(const std::string& path, bool with_descriptors) {
   const int elem = fs.kind == DescriptorKind::kFloat32 ? 4 : 1;
   // Per keypoint: x, y, size, angle, response, octave, laplacian sign, depth, point, descriptor.
   const uint64_t n = r.RecordCount(5 * 4 + 2 + 1 + 4 + 3 * 4 + static_cast<size_t>(cols) * elem);
+  RequireMemory(n * (sizeof(Keypoint) + 4 + 12 + (with_descriptors ? size_t(cols) * elem : 0)),
+                "reading the " + std::to_string(n) + " features of " + path);
   fs.keypoints.resize(n);
   fs.depth_m.resize(n);
   fs.points_cam.resize(n);

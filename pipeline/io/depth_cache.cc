@@ -3,6 +3,7 @@
 #include <map>
 #include <mutex>
 
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/exr_depth.h"
 #include "pipeline/io/file_util.h"
 
@@ -36,6 +37,9 @@ void SetDepthCacheBudget(size_t bytes) {
   c.entries.clear();
   c.bytes = 0;
   c.budget = bytes;
+  // What the cache holds counts against the memory budget (core/memory_budget.h).
+  SetHeldMemoryProbe(bytes > 0 ? +[]() -> uint64_t { return DepthCacheBytes(); } : nullptr,
+                     "the depth cache (job.depth_cache_mb)");
 }
 
 size_t DepthCacheBytes() {
@@ -57,10 +61,12 @@ cv::Mat ReadDepthExrCached(const std::string& path) {
   Cache& c = TheCache();
   uint64_t size = 0;
   int64_t mtime_ns = 0;
+  bool off;
   {
     std::lock_guard<std::mutex> lock(c.mutex);
-    if (c.budget == 0) return ReadDepthExr(path);
+    off = c.budget == 0;
   }
+  if (off) return ReadDepthExr(path);  // not under the lock: decoding may ask the budget, whose probe locks
   const bool have_stat = StatFile(path, &size, &mtime_ns);
   if (have_stat) {
     std::lock_guard<std::mutex> lock(c.mutex);

@@ -49,7 +49,7 @@ namespace {
 // Reads the whole file into *out (resized to fit), in one read of its size when it is regular.
 template <class Buffer> void ReadWholeFile(const std::string& path, Buffer* out) {
   FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) throw InputError(path, "cannot open (missing or unreadable)");
+  if (!f) throw InputError(path, std::string("cannot open: ") + (errno == ENOENT ? "missing" : std::strerror(errno)));
   struct stat st;
   const size_t expect = ::fstat(::fileno(f), &st) == 0 && st.st_size > 0 ? static_cast<size_t>(st.st_size) : 0;
   out->resize(expect);

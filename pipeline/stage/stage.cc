@@ -97,8 +97,17 @@ FreshnessReport StageFreshness(const StageDef& def, const StageContext& ctx) {
   return CheckFreshness(ctx.stage_dir, def.producer, plan.config_hash, plan.inputs);
 }
 
+StageMemoryBudget StageMemoryBudgetOf(const JobSpec& job, StageId stage) {
+  const std::string& name = Identity(stage).name;
+  const int mb = StageCommonOptionsFromJob(job, name).memory_budget_mb;
+  if (mb <= 0) return {};
+  return {MemoryBudgetFromMb(mb) / static_cast<uint64_t>(MemoryBudgetShares()), "stages." + name + ".memory_budget_mb"};
+}
+
 StageReport RunStage(const StageDef& def, const StageContext& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
+  // One session at a time: the stage's budget is the process's too (its own threads see it).
+  const ScopedStageMemoryBudget budget(StageMemoryBudgetOf(*ctx.job, def.id), MemoryBudgetShares() == 1);
   omp_set_num_threads(ctx.threads);
   ThrowIfStopRequested();
   // Left by a run killed mid-write; the caller holds the session's lock, so nobody writes them now.

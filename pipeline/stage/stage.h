@@ -31,6 +31,8 @@
 
 #include "pipeline/config/job.h"
 #include "pipeline/config/options.h"
+#include "pipeline/config/stage_common.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/io/manifest.h"
 #include "pipeline/stage/parallel.h"
 #include "pipeline/stage/progress.h"
@@ -180,7 +182,9 @@ StageDef MakeStageDef(StageId id, const std::string& schema, std::string summary
   };
   d.list_options = [] {
     O defaults;  // default member initialisers (not O{}: GCC 12 warns on aggregates with a base)
-    return ListOptions("", defaults);
+    std::vector<OptionRow> rows = ListOptions("", defaults);
+    for (OptionRow& r : ListOptions("", StageCommonOptions{})) rows.push_back(std::move(r));  // every stage's
+    return rows;
   };
   return d;
 }
@@ -192,6 +196,9 @@ void FailAboveFraction(int64_t failed, int64_t total, double max_fraction, const
 // The stage's own plan plus the digests of its upstream stages. Throws InputError naming the
 // folder and the stage to run when an upstream folder is incomplete.
 StagePlan PlanStage(const StageDef& def, const StageContext& ctx);
+// The stage's own memory budget from stages.<stage>.memory_budget_mb, divided between the sessions
+// run side by side (bytes 0 when the key is 0: the job's budget applies). RunStage installs it.
+StageMemoryBudget StageMemoryBudgetOf(const JobSpec& job, StageId stage);
 // Plan, compare with the manifest, execute if needed, write the manifest. Throws ReconError on a
 // bad job or input that stops the whole stage; per-item problems are in report.failures.
 StageReport RunStage(const StageDef& def, const StageContext& ctx);

@@ -182,6 +182,8 @@ FuseResult FuseFrames(const StageContext& ctx, const FrameIndex& index, const st
         const uint64_t now = voxels->MemoryBytes() + (tsdf ? tsdf->MemoryBytes() : 0);
         max_growth = std::max(max_growth, now > held ? now - held : 0);
         held = now;
+        RequireMemory(held, std::string(tsdf ? "the voxel map and TSDF" : "the voxel map") + " after frame " +
+                                std::to_string(pf.entry->id));  // the first frame has no growth to go by
         r.integrated_points += static_cast<int64_t>(st.points_integrated);
         r.fused_poses.push_back(pf.world_from_cam);
         if (!r.first_fused) r.first_fused = pf.entry;
@@ -276,6 +278,11 @@ std::string FuseStatsYaml(const StageContext& ctx, const FuseMapOptions& o, cons
 // fuse_map for a laser session: every posed scan's returns (laser/NNNNNN.points.f32) in world
 // coordinates, averaged per voxel (fusion VoxelMeanPoints at voxel.voxel_size_m, voxel.min_observations).
 // The depth filter, surface projection, TSDF mesh and previews are for pinhole depth images: not run.
+// Per laser return: its world point (12 bytes) and at most one voxel of VoxelMeanPoints' std::map
+// (24-byte key + 32-byte sum + 32 bytes of tree node), checked before each scan joins.
+constexpr uint64_t kLaserFuseBytesPerPoint = 12 + 24 + 32 + 32;
+constexpr const char* kLaserFuseWhat = "the laser returns with the next scan and their voxels (100 bytes each)";
+
 StageReport ExecuteLaser(const StageContext& ctx, const FuseMapOptions& o, const FrameIndex& index,
                          const std::vector<PosedFrame>& posed, int64_t without_pose) {
   const std::string frames_dir = ctx.DirOf(StageId::kExtractFrames);
@@ -285,8 +292,9 @@ StageReport ExecuteLaser(const StageContext& ctx, const FuseMapOptions& o, const
   int64_t fused = 0;
   for (const PosedFrame& pf : posed) {
     try {
-      for (const Eigen::Vector3f& p : ValidLaserPoints(ReadLaserPoints(frames_dir, index, *pf.entry)))
-        world.push_back((pf.world_from_cam * p.cast<double>()).cast<float>());
+      const std::vector<Eigen::Vector3f> scan = ValidLaserPoints(ReadLaserPoints(frames_dir, index, *pf.entry));
+      RequireMemory((world.size() + scan.size()) * kLaserFuseBytesPerPoint, kLaserFuseWhat);
+      for (const Eigen::Vector3f& p : scan) world.push_back((pf.world_from_cam * p.cast<double>()).cast<float>());
       ++fused;
     } catch (const InputError& e) {
       report.failures.push_back({static_cast<int64_t>(pf.entry->id), "unreadable_frame", e.what()});

@@ -100,5 +100,69 @@ TEST(MemoryBudget, AStageOverTheBudgetFailsAloneAndTheStagesBeforeItStay) {
   EXPECT_EQ(ReadManifest(d / "ws/s/60_map").counts.at("memory_bytes"), map_bytes) << "the same map";
 }
 
+// stages.<stage>.memory_budget_mb: one stage's own budget in place of the job's, validated with the
+// job before anything runs, and not part of the stage's config (changing it reruns nothing).
+TEST(MemoryBudget, AStageBudgetAppliesToThatStageOnly) {
+  testing::TempDir d;
+  const std::string job = testing::WriteSyntheticJob(d, kSynthetic);
+  std::string out;
+  EXPECT_EQ(testing::RunRecon("run " + job + " --set stages.fuse_map.memory_budget_mb=-1 --quiet", &out), 2) << out;
+  EXPECT_NE(out.find("stages.fuse_map.memory_budget_mb"), std::string::npos) << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/10_frames/manifest.yaml")) << "refused before any stage ran";
+
+  // 1 MB for fuse_map alone: every stage before it runs under the default budget, fuse_map fails
+  // naming its own key (not the job's).
+  EXPECT_EQ(testing::RunRecon("run " + job + " --set stages.fuse_map.memory_budget_mb=1 --quiet", &out), 1) << out;
+  // (The first estimate over 1 MB is its first colour frame's decoding, on a prefetch thread.)
+  EXPECT_NE(out.find("error: session s: stage fuse_map: memory budget exceeded: "), std::string::npos) << out;
+  for (const char* w : {"the budget is 1.0 MB", "--set stages.fuse_map.memory_budget_mb=N"})
+    EXPECT_NE(out.find(w), std::string::npos) << w << "\n" << out;
+  EXPECT_EQ(out.find("job.memory_budget_mb"), std::string::npos) << out;
+  EXPECT_FALSE(FileExists(d / "ws/s/60_map/manifest.yaml"));
+  for (const char* f : {"10_frames", "20_features", "30_correspondences", "40_pairwise", "50_refined"})
+    EXPECT_TRUE(FileExists(d / ("ws/s/" + std::string(f) + "/manifest.yaml"))) << f;
+
+  // Enough for fuse_map: only it runs, under its own budget; another value reruns nothing.
+  ASSERT_EQ(testing::RunRecon("run " + job + " --set stages.fuse_map.memory_budget_mb=4096", &out), 0) << out;
+  EXPECT_TRUE(std::regex_search(out, std::regex("refine_bundle +s +up to date"))) << out;
+  EXPECT_TRUE(std::regex_search(out, std::regex("\\[fuse_map\\] s: largest memory estimate [0-9.]+ MB of the budget "
+                                                "4096.0 MB")))
+      << out;
+  ASSERT_EQ(testing::RunRecon("run " + job + " --set stages.fuse_map.memory_budget_mb=2048 --quiet", &out), 0) << out;
+  EXPECT_TRUE(std::regex_search(out, std::regex("fuse_map +s +up to date"))) << out;
+
+  // A stage budget above a tiny job budget: extract_frames decodes its images under its own 64 MB,
+  // and the next stage that decodes one fails under the job's 1 MB.
+  EXPECT_EQ(
+      testing::RunRecon(
+          "run " + job + " --force --quiet --memory-budget-mb 1 --set stages.extract_frames.memory_budget_mb=64", &out),
+      1)
+      << out;
+  EXPECT_TRUE(FileExists(d / "ws/s/10_frames/manifest.yaml")) << out;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex("stage ([a-z_]+): memory budget exceeded"))) << out;
+  EXPECT_NE(m[1], "extract_frames") << out;
+  EXPECT_NE(out.find("the budget is 1.0 MB (job.memory_budget_mb"), std::string::npos) << out;
+}
+
+// A laser session's fuse_map: the scans' returns and their voxels are checked before each scan
+// joins (the 3DTK corridor: three scans of about 63000 returns each).
+TEST(MemoryBudget, TheLaserVoxelMapIsChecked) {
+  RECON_REQUIRE_DATASET(dir, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job,
+                     "schema_version: 1\njob: {workspace: ws, threads: 2}\nsessions:\n  - {name: c, source: uos, "
+                     "path: " +
+                         dir + "}\n");
+  std::string out;
+  EXPECT_EQ(testing::RunRecon("run " + job + " --set stages.fuse_map.memory_budget_mb=1 --quiet", &out), 1) << out;
+  EXPECT_NE(out.find("error: session c: stage fuse_map: memory budget exceeded: the laser returns with the next scan"),
+            std::string::npos)
+      << out;
+  EXPECT_FALSE(FileExists(d / "ws/c/60_map/manifest.yaml"));
+  EXPECT_TRUE(FileExists(d / "ws/c/50_refined/manifest.yaml"));
+}
+
 }  // namespace
 }  // namespace recon

@@ -173,6 +173,7 @@ class BadInputMatrix : public ::testing::Test {
     const int rc = RunCommandIn(root, c.args + " --quiet", &out);
     EXPECT_EQ(rc, c.exit_code) << out;
     for (const std::string& e : c.expect) EXPECT_NE(out.find(e), std::string::npos) << "'" << e << "' not in:\n" << out;
+    EXPECT_EQ(out.find("libpng"), std::string::npos) << "a decoder's own noise on the output:\n" << out;
     bool after_failing = c.failing_folder.empty();
     for (const char* f : kStageFolders) {
       after_failing = after_failing || c.failing_folder == f;
@@ -858,6 +859,29 @@ TEST_F(BadInputMatrix, DamagedArtifacts) {
        "cache_features",
        "20_features",
        "run job.yaml --until filter_correspondences"},
+      // The "old manifest copied over outputs made with other options": the outputs no
+      // longer hash to what the manifest lists, so the stage reading them refuses them and the
+      // producer recomputes.
+      {"an old manifest over outputs made with other options",
+       "tum",
+       [&](const std::string& root) {
+         const std::string m = root + "/ws/s/20_features/manifest.yaml", old = ReadText(m);
+         std::string log;
+         ASSERT_EQ(RunCommandIn(root,
+                                "run job.yaml --only cache_features --force --quiet --set "
+                                "stages.cache_features.depth_window_px=0",
+                                &log),
+                   0)
+             << log;
+         ASSERT_NE(ReadText(m), old) << "the other options must give other features";
+         WriteText(m, old);
+       },
+       "run job.yaml --only filter_correspondences --force",
+       3,
+       {"20_features/", ".feat", "differs", recompute},
+       "cache_features",
+       "20_features",
+       "run job.yaml --until filter_correspondences"},
       {"recon verify names a damaged file",
        "tum",
        [&](const std::string& root) { flip(first(root, "20_features", ".feat")); },
@@ -927,6 +951,22 @@ TEST_F(BadInputMatrix, LockAndTempFiles) {
   EXPECT_NE(out.find("cache_features           ok"), std::string::npos) << out;
   for (const auto& e : fs::recursive_directory_iterator(dir / "ws"))
     EXPECT_FALSE(IsTempFileName(e.path().filename().string())) << e.path();
+}
+
+// Permission denied is named as such, not as a missing file (root reads any file: skipped there).
+TEST_F(BadInputMatrix, UnreadableFileIsNamedAsSuch) {
+  if (tum_.empty()) GTEST_SKIP() << "SKIPPED: ../shared/data/tum_fr1_desk_9frames not found";
+  if (::geteuid() == 0) GTEST_SKIP() << "running as root: permissions do not stop reads";
+  TempDir dir;
+  LinkCopy(tum_, dir / "data");
+  WriteText(dir / "job.yaml", Job(kTumCamera));
+  fs::permissions(dir / "data/rgb.txt", fs::perms::none);
+  std::string out;
+  EXPECT_EQ(RunCommandIn(dir.path(), "run job.yaml --until extract_frames --quiet", &out), 3) << out;
+  EXPECT_NE(out.find("rgb.txt"), std::string::npos) << out;
+  EXPECT_NE(out.find("Permission denied"), std::string::npos) << out;
+  EXPECT_EQ(out.find("missing"), std::string::npos) << out;
+  fs::permissions(dir / "data/rgb.txt", fs::perms::owner_read | fs::perms::owner_write);
 }
 
 TEST_F(BadInputMatrix, SigtermStopsAtAnItemBoundary) {

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <thread>
 
 #include "pipeline/core/memory_budget.h"
 #include "pipeline/io/color_image.h"
@@ -56,6 +57,64 @@ TEST(MemoryBudget, RefusesAnEstimateAboveTheBudgetNamingItAndTheKey) {
   }
   EXPECT_EQ(LargestMemoryEstimate().bytes, (10u << 20) + 1);
   EXPECT_EQ(LargestMemoryEstimate().what, "the test structure");
+}
+
+uint64_t g_held_for_test = 0;
+
+// A stage's own budget (stages.<stage>.memory_budget_mb) replaces the job's on the thread that
+// installed it and names its own key; process-wide, on threads that have none; removed after.
+TEST(MemoryBudget, AStageBudgetReplacesTheJobsWhileItIsInstalled) {
+  const BudgetScope scope(10 << 20);
+  auto message = [](uint64_t bytes) {
+    try {
+      RequireMemory(bytes, "the test structure");
+    } catch (const MemoryBudgetError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  {
+    const ScopedStageMemoryBudget stage({2 << 20, "stages.fuse_map.memory_budget_mb"});
+    EXPECT_EQ(MemoryBudgetBytes(), 2u << 20);
+    const std::string m = message(3 << 20);
+    for (const char* w : {"the budget is 2.0 MB",
+                          "(stages.fuse_map.memory_budget_mb; raise it with --set "
+                          "stages.fuse_map.memory_budget_mb=N, in MB)"})
+      EXPECT_NE(m.find(w), std::string::npos) << w << " in: " << m;
+    EXPECT_EQ(m.find("job.memory_budget_mb"), std::string::npos) << m;
+    uint64_t other_thread = 0;
+    std::thread([&] { other_thread = MemoryBudgetBytes(); }).join();
+    EXPECT_EQ(other_thread, 10u << 20) << "not process-wide: another thread keeps the job's";
+    {
+      const ScopedStageMemoryBudget larger({64 << 20, "stages.extract_frames.memory_budget_mb"}, true);
+      EXPECT_EQ(message(30 << 20), "") << "a stage budget may be larger than the job's";
+      std::thread([&] { other_thread = MemoryBudgetBytes(); }).join();
+      EXPECT_EQ(other_thread, 64u << 20) << "process-wide: every thread without one of its own";
+    }
+    EXPECT_EQ(MemoryBudgetBytes(), 2u << 20) << "the outer one is back";
+  }
+  EXPECT_EQ(MemoryBudgetBytes(), 10u << 20);
+  std::thread([&] { EXPECT_EQ(MemoryBudgetBytes(), 10u << 20); }).join();
+  EXPECT_NE(message(11 << 20).find("(job.memory_budget_mb; raise it"), std::string::npos);
+}
+
+// What a cache holds (its probe) counts against the budget and is named in the error.
+TEST(MemoryBudget, HeldMemoryOfTheProbeCountsAgainstTheBudget) {
+  const BudgetScope scope(10 << 20);
+  g_held_for_test = 6 << 20;
+  SetHeldMemoryProbe(
+      +[]() -> uint64_t { return g_held_for_test; }, "the test cache (test.key)");
+  EXPECT_NO_THROW(RequireMemory(4 << 20, "four MB"));
+  try {
+    RequireMemory((4 << 20) + 1, "just over four MB");
+    ADD_FAILURE() << "no error";
+  } catch (const MemoryBudgetError& e) {
+    EXPECT_NE(std::string(e.what()).find("with 6.0 MB held by the test cache (test.key), the budget is 10.0 MB"),
+              std::string::npos)
+        << e.what();
+  }
+  SetHeldMemoryProbe(nullptr, nullptr);
+  EXPECT_NO_THROW(RequireMemory(9 << 20, "nine MB without the probe"));
 }
 
 TEST(MemoryBudget, ImageDecodersCheckTheHeaderSizeFirst) {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/stage/parallel.h"
 
 namespace recon {
@@ -19,6 +20,21 @@ TEST(ParallelForEach, RunsEveryItemIntoItsSlot) {
   ParallelForEach(
       101, [&](int i) { out[i] = i * i; }, "loop");
   for (int i = 0; i < 101; ++i) EXPECT_EQ(out[i], i * i);
+}
+
+// The stage's own memory budget reaches every worker (it is installed per thread by RunStage).
+TEST(ParallelForEach, EveryItemSeesTheStagesMemoryBudget) {
+  omp_set_num_threads(2);
+  std::vector<uint64_t> seen(64, 0);
+  {
+    const ScopedStageMemoryBudget stage({3 << 20, "stages.cache_features.memory_budget_mb"});
+    ParallelForEach(
+        64, [&](int i) { seen[i] = MemoryBudgetBytes(); }, "loop");
+  }
+  for (int i = 0; i < 64; ++i) EXPECT_EQ(seen[i], 3u << 20) << i;
+  ParallelForEach(
+      64, [&](int i) { seen[i] = CurrentStageMemoryBudget().bytes; }, "loop");
+  for (int i = 0; i < 64; ++i) EXPECT_EQ(seen[i], 0u) << "removed from the workers too: " << i;
 }
 
 TEST(ParallelForEach, FirstFailureInItemOrderKeepsItsType) {
