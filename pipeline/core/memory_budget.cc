@@ -123,13 +123,17 @@ void RequireMemory(uint64_t estimate_bytes, const std::string& what) {
     if (estimate_bytes > g_largest.bytes) g_largest = {estimate_bytes, what};
   }
   const uint64_t budget = MemoryBudgetBytes();
-  if (estimate_bytes <= budget) return;
-  const std::string raise =
-      t_stage_budget.bytes > 0
-          ? t_stage_budget.key + "; raise it with --set " + t_stage_budget.key
-          : std::string(kMemoryBudgetKey) + "; raise it with --memory-budget-mb N or --set " + kMemoryBudgetKey;
+  uint64_t (*probe)() = g_held_probe.load(std::memory_order_acquire);
+  const uint64_t held = probe ? probe() : 0;
+  if (estimate_bytes <= budget && held <= budget - estimate_bytes) return;
+  const StageMemoryBudget stage = CurrentStageMemoryBudget();
+  const std::string raise = stage.bytes > 0 ? stage.key + "; raise it with --set " + stage.key
+                                            : std::string(kMemoryBudgetKey) +
+                                                  "; raise it with --memory-budget-mb N or --set " + kMemoryBudgetKey;
+  const std::string held_text =
+      held > 0 ? " with " + FormatMegabytes(held) + " held by " + g_held_what.load(std::memory_order_relaxed) : "";
   throw MemoryBudgetError("memory budget exceeded: " + what + " needs an estimated " + FormatMegabytes(estimate_bytes) +
-                          ", the budget is " + FormatMegabytes(budget) + " (" + raise + "=N, in MB)");
+                          held_text + ", the budget is " + FormatMegabytes(budget) + " (" + raise + "=N, in MB)");
 }
 
 }  // namespace recon

@@ -12,6 +12,7 @@
 #include <stdexcept>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/correspondence/draw_matches.h"
 #include "pipeline/correspondence/pair_matcher.h"
@@ -399,6 +400,10 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
         try {
           if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
           ProcessPair(ctx, o, index, frames_dir, static_cast<int>(first) + p, pr, *ps, *pt, &out[p]);
+        } catch (const MemoryBudgetError&) {
+          preparer.Release(fi);  // not a bad pair: the stage fails with it, exit 1 (core/memory_budget.h)
+          preparer.Release(fj);
+          throw;
         } catch (const std::exception& e) {
           out[p].error = e.what();
         }

@@ -131,6 +131,7 @@ std::vector<LoopOutcome> VerifyLoopCandidates(const std::vector<LoopCandidate>& 
                                   [&] { return LoadPairFramesIfNeeded(frames_dir, index, L.pair, options.alignment); });
     } catch (const std::exception& ex) {
       L.error = ex.what();
+      L.over_budget = dynamic_cast<const MemoryBudgetError*>(&ex) != nullptr;
     }
     progress.Tick();
   }
@@ -279,6 +280,8 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
   report->manifest.timings_s["loop_ranking"] = SecondsSince(t_loops);
   ls.loops = VerifyLoopCandidates(cands, ls.kf, in.index, in.frames_dir, LoopVerificationFromJob(in), ctx.job->job.seed,
                                   Identity(kStage).name + " " + ctx.session->name + " loop candidates", ctx.quiet);
+  for (const LoopOutcome& L : ls.loops)
+    if (L.over_budget) throw MemoryBudgetError(L.error);
   for (const LoopOutcome& L : ls.loops)
     if (!L.error.empty())
       throw InputError(ctx.stage_dir,

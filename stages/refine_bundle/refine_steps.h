@@ -65,8 +65,9 @@ struct LoopOutcome {
   LoopCandidate candidate;
   FramePair pair;  // i = candidate (earlier), j = query
   LoopVerification verification;
-  int graph_edge = -1;  // index in the pose graph edges (accepted loops)
-  std::string error;    // what VerifyPair threw
+  int graph_edge = -1;       // index in the pose graph edges (accepted loops)
+  std::string error;         // what VerifyPair threw
+  bool over_budget = false;  // error is a MemoryBudgetError: the stage fails with it (exit 1), not as bad input
 };
 
 // Verifies every candidate (OpenMP, one slot each); errors are left in LoopOutcome::error.
