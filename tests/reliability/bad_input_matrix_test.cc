@@ -960,13 +960,13 @@ TEST_F(BadInputMatrix, UnreadableFileIsNamedAsSuch) {
   TempDir dir;
   LinkCopy(tum_, dir / "data");
   WriteText(dir / "job.yaml", Job(kTumCamera));
-  fs::permissions(dir / "data/rgb.txt", fs::perms::none);
+  fs::permissions(dir / "data/associations.txt", fs::perms::none);  // the list the TUM reader takes first
   std::string out;
   EXPECT_EQ(RunCommandIn(dir.path(), "run job.yaml --until extract_frames --quiet", &out), 3) << out;
-  EXPECT_NE(out.find("rgb.txt"), std::string::npos) << out;
+  EXPECT_NE(out.find("associations.txt"), std::string::npos) << out;
   EXPECT_NE(out.find("Permission denied"), std::string::npos) << out;
   EXPECT_EQ(out.find("missing"), std::string::npos) << out;
-  fs::permissions(dir / "data/rgb.txt", fs::perms::owner_read | fs::perms::owner_write);
+  fs::permissions(dir / "data/associations.txt", fs::perms::owner_read | fs::perms::owner_write);
 }
 
 TEST_F(BadInputMatrix, SigtermStopsAtAnItemBoundary) {
