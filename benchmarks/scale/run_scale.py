@@ -7,9 +7,14 @@ landmarks) come from the stage manifests. Writes a Markdown table and a PNG of C
 against frames (log x).
 
   /usr/bin/python3 benchmarks/scale/run_scale.py --build build --frames 1000 5000 [--threads 2]
-      [--out benchmarks/runtime/results/scale] [--workspace build/bench-scale]
+      [--out benchmarks/runtime/results/scale] [--workspace build/bench-scale] [--stages refine_bundle fuse_map]
+
+--stages reruns only the named stages on a workspace whose earlier stages are already there (e.g. a
+refine_bundle change measured on the same upstream artifacts); each row is also kept in
+<workspace>/walk_<N>.<stage>.json, and the table and plot are made of every row found there.
 """
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -24,8 +29,14 @@ COUNT_KEYS = {
     "filter_correspondences": ["pairs"],
     "align_pairs": ["edges_ok", "edges"],
     "refine_bundle": ["keyframes", "loop_candidates", "loops_accepted", "odometry_edges", "window_edges",
-                      "ba_landmarks", "ba_observations"],
+                      "ba_landmarks", "ba_observations", "loop_index_clusters", "loop_index_scored",
+                      "loop_index_exhaustive", "loop_index_budget_limited"],
     "fuse_map": ["voxels", "points"],
+}
+
+TIMING_KEYS = {
+    "refine_bundle": ["loop_vocabulary", "loop_describe", "loop_index", "loop_ranking", "loop_verification",
+                      "loop_detection", "pose_graph", "bundle_adjustment"],
 }
 
 
@@ -71,7 +82,10 @@ def counts(stage_dir, stage):
         return {}
     m = yaml.safe_load(open(path)) or {}
     c = m.get("counts", {}) or {}
-    return {k: c[k] for k in COUNT_KEYS.get(stage, []) if k in c}
+    out = {k: c[k] for k in COUNT_KEYS.get(stage, []) if k in c}
+    t = m.get("timings_s", {}) or {}  # the stage's own wall-time split
+    out.update({f"{k} s": round(t[k], 2) for k in TIMING_KEYS.get(stage, []) if k in t})
+    return out
 
 
 def plot(results, stage_names, path):
@@ -114,6 +128,7 @@ def main():
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--workspace", default="build/bench-scale")
     ap.add_argument("--out", default="build/bench-scale/scale")
+    ap.add_argument("--stages", nargs="+", default=None, help="run only these stages (default: all)")
     a = ap.parse_args()
     build = os.path.abspath(a.build)
     ws = os.path.abspath(a.workspace)
@@ -126,12 +141,18 @@ def main():
         session = f"walk_{n}"
         results[n], extra[n] = {}, {}
         for name, folder, exe in rows:
+            row_file = os.path.join(ws, f"{session}.{name}.json")
+            if a.stages and name not in a.stages:
+                if os.path.exists(row_file):
+                    results[n][name] = json.load(open(row_file))
+                continue
             r = run_stage(build, exe, job, session, a.threads)
             r["counts"] = counts(os.path.join(ws, session, folder), name)
             results[n][name] = r
+            json.dump(r, open(row_file, "w"))
             print(f"{n} frames {name}: wall {r['wall_s']:.1f} s, cpu {r['cpu_s']:.1f} s, "
                   f"{1000 * r['cpu_s'] / n:.2f} cpu ms/frame, peak {r['rss_mb']:.0f} MB {r['counts']}", flush=True)
-    names = [r[0] for r in rows]
+    names = [r[0] for r in rows if all(r[0] in results[n] for n in results)]
     lines = ["| frames | stage | wall s | CPU s | CPU ms/frame | peak RSS MB | counts |", "|---|---|---|---|---|---|---|"]
     for n in sorted(results):
         for s in names:

@@ -69,17 +69,19 @@ std::vector<int> Nearest(const Eigen::MatrixXf& x, const Eigen::MatrixXf& c, std
 
 }  // namespace
 
+int64_t BowVocabulary::TrainingStep(int64_t total, const VocabularyOptions& o) {
+  return std::max<int64_t>(1, (total + o.max_training_descriptors - 1) / o.max_training_descriptors);
+}
+
 BowVocabulary BowVocabulary::Train(const std::vector<cv::Mat>& descriptors, const VocabularyOptions& o, uint64_t seed) {
   o.Check();
-  BowVocabulary v;
   int64_t total = 0;
+  int width = 0;
+  bool binary = false;
   for (const cv::Mat& d : descriptors) {
     if (d.empty()) continue;
-    if (v.width_ == 0) {
-      v.width_ = d.cols;
-      v.binary_ = d.type() == CV_8U;
-    }
-    if (d.cols != v.width_ || (d.type() == CV_8U) != v.binary_)
+    if (width == 0) width = d.cols, binary = d.type() == CV_8U;
+    if (d.cols != width || (d.type() == CV_8U) != binary)
       throw InputError("place_recognition", "keyframe descriptors differ in width or kind");
     total += d.rows;
   }
@@ -87,18 +89,27 @@ BowVocabulary BowVocabulary::Train(const std::vector<cv::Mat>& descriptors, cons
     throw InputError("place_recognition", "only " + std::to_string(total) +
                                               " descriptors in the keyframes, fewer than " + std::to_string(o.words) +
                                               " vocabulary words");
-  const int64_t step = std::max<int64_t>(1, (total + o.max_training_descriptors - 1) / o.max_training_descriptors);
-  const int dim = v.binary_ ? v.width_ * 8 : v.width_;
-  std::vector<Eigen::VectorXf> rows;
+  const int64_t step = TrainingStep(total, o);
+  cv::Mat sample;
   int64_t g = 0;
   for (const cv::Mat& d : descriptors) {
     if (d.empty()) continue;
-    const Eigen::MatrixXf f = DescriptorsAsFloat(d);
-    for (int r = 0; r < f.rows(); ++r, ++g)
-      if (g % step == 0) rows.push_back(f.row(r).transpose());
+    for (int r = 0; r < d.rows; ++r, ++g)
+      if (g % step == 0) sample.push_back(d.row(r));
   }
-  Eigen::MatrixXf x(rows.size(), dim);
-  for (size_t r = 0; r < rows.size(); ++r) x.row(r) = rows[r].transpose();
+  return TrainOnSample(sample, o, seed);
+}
+
+BowVocabulary BowVocabulary::TrainOnSample(const cv::Mat& sample, const VocabularyOptions& o, uint64_t seed) {
+  o.Check();
+  if (sample.rows < o.words)
+    throw InputError("place_recognition", "only " + std::to_string(sample.rows) + " training descriptors, fewer than " +
+                                              std::to_string(o.words) + " vocabulary words");
+  BowVocabulary v;
+  v.width_ = sample.cols;
+  v.binary_ = sample.type() == CV_8U;
+  const Eigen::MatrixXf x = DescriptorsAsFloat(sample);
+  const int dim = static_cast<int>(x.cols());
 
   // k-means++ seeding.
   std::mt19937_64 rng(seed ^ 0x9e3779b97f4a7c15ULL);
@@ -152,17 +163,27 @@ std::vector<int> BowVocabulary::Assign(const cv::Mat& desc) const {
   return Nearest(DescriptorsAsFloat(desc), centres_);
 }
 
+Eigen::VectorXf BowVocabulary::TermFrequencies(const cv::Mat& desc) const {
+  Eigen::VectorXf tf = Eigen::VectorXf::Zero(words());
+  const std::vector<int> a = Assign(desc);
+  for (int w : a) tf[w] += 1.f;
+  if (!a.empty()) tf /= static_cast<float>(a.size());
+  return tf;
+}
+
 std::vector<Eigen::VectorXf> BowVocabulary::Describe(const std::vector<cv::Mat>& descriptors) const {
-  const int k = words();
-  std::vector<Eigen::VectorXf> tf(descriptors.size(), Eigen::VectorXf::Zero(k));
+  std::vector<Eigen::VectorXf> tf;
+  for (const cv::Mat& d : descriptors) tf.push_back(TermFrequencies(d));
+  return WeightTermFrequencies(std::move(tf));
+}
+
+std::vector<Eigen::VectorXf> BowVocabulary::WeightTermFrequencies(std::vector<Eigen::VectorXf> tf) {
+  if (tf.empty()) return tf;
+  const int k = static_cast<int>(tf.front().size());
   Eigen::VectorXf df = Eigen::VectorXf::Zero(k);
-  for (size_t f = 0; f < descriptors.size(); ++f) {
-    const std::vector<int> a = Assign(descriptors[f]);
-    for (int w : a) tf[f][w] += 1.f;
-    if (!a.empty()) tf[f] /= static_cast<float>(a.size());
-    for (int w = 0; w < k; ++w) df[w] += tf[f][w] > 0 ? 1.f : 0.f;
-  }
-  const float n = static_cast<float>(descriptors.size());
+  for (const Eigen::VectorXf& h : tf)
+    for (int w = 0; w < k; ++w) df[w] += h[w] > 0 ? 1.f : 0.f;
+  const float n = static_cast<float>(tf.size());
   Eigen::VectorXf idf(k);
   for (int w = 0; w < k; ++w) idf[w] = df[w] > 0 ? std::log((n + 1.f) / df[w]) : 0.f;
   for (auto& h : tf) {
@@ -173,24 +194,127 @@ std::vector<Eigen::VectorXf> BowVocabulary::Describe(const std::vector<cv::Mat>&
   return tf;
 }
 
-std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>& d, const std::vector<int>& order,
-                                              int min_separation, int top_k, double min_similarity) {
-  if (order.size() != d.size()) throw InputError("place_recognition", "order and descriptors differ in length");
-  std::vector<LoopCandidate> out;
-  for (int q = 0; q < static_cast<int>(d.size()); ++q) {
-    std::vector<std::pair<double, int>> sims;
-    for (int c = 0; c < q && order[q] - order[c] >= min_separation; ++c) sims.push_back({d[q].dot(d[c]), c});
-    // Only the first top_k are needed: a partial sort (ties: earlier first, as a stable sort of
-    // the candidates in session order gives) instead of sorting all earlier keyframes.
-    const size_t k = std::min(sims.size(), static_cast<size_t>(top_k));
-    std::partial_sort(sims.begin(), sims.begin() + k, sims.end(), [](const auto& a, const auto& b) {
-      return a.first > b.first || (a.first == b.first && a.second < b.second);
-    });
-    for (int r = 0; r < static_cast<int>(k); ++r) {
-      if (sims[r].first < min_similarity) break;
-      out.push_back({q, sims[r].second, r + 1, sims[r].first});
+void LoopIndexOptions::Check() const {
+  if (!(cluster_similarity > 0 && cluster_similarity <= 1))
+    throw ConfigError("must be in (0, 1], got " + std::to_string(cluster_similarity), "cluster_similarity");
+  if (max_scored < 0) throw ConfigError("must be >= 0, got " + std::to_string(max_scored), "max_scored");
+}
+
+namespace {
+
+// Descriptors grouped in session order; members ascending, the leader first.
+struct Cluster {
+  int leader = 0;
+  bool zero_leader = false;  // a frame without descriptors: no angle, never pruned
+  std::vector<int> members;
+  std::vector<float> min_sim;  // prefix minimum of the members' cosine to the leader
+};
+
+std::vector<Cluster> ClusterInOrder(const std::vector<Eigen::VectorXf>& d, double join) {
+  std::vector<Cluster> clusters;
+  for (int i = 0; i < static_cast<int>(d.size()); ++i) {
+    int best = -1;
+    float best_sim = 0;
+    if (d[i].squaredNorm() > 0)
+      for (int k = 0; k < static_cast<int>(clusters.size()); ++k) {
+        if (clusters[k].zero_leader) continue;
+        const float s = d[i].dot(d[clusters[k].leader]);
+        if (best < 0 || s > best_sim) best = k, best_sim = s;
+      }
+    if (best >= 0 && best_sim >= join) {
+      Cluster& c = clusters[best];
+      c.members.push_back(i);
+      c.min_sim.push_back(std::min(c.min_sim.back(), best_sim));
+    } else {
+      clusters.push_back({i, d[i].squaredNorm() == 0, {i}, {1.f}});
     }
   }
+  return clusters;
+}
+
+// cos of the smallest angle between q and a member: angle(q, leader) - largest angle(member, leader).
+double SimilarityBound(float q_dot_leader, float min_member_sim) {
+  const double a = std::acos(std::clamp(static_cast<double>(q_dot_leader), -1.0, 1.0));
+  const double b = std::acos(std::clamp(static_cast<double>(min_member_sim), -1.0, 1.0));
+  return a <= b ? 1.0 : std::cos(a - b);
+}
+
+}  // namespace
+
+std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>& d, const std::vector<int>& order,
+                                              int min_separation, int top_k, double min_similarity,
+                                              const LoopIndexOptions& index, LoopRankingStats* stats) {
+  if (order.size() != d.size()) throw InputError("place_recognition", "order and descriptors differ in length");
+  index.Check();
+  const std::vector<Cluster> clusters = ClusterInOrder(d, index.cluster_similarity);
+  // Pruning margin: the bound and the similarities are float sums, off by far less.
+  constexpr double kMargin = 1e-4;
+  const auto better = [](const std::pair<double, int>& a, const std::pair<double, int>& b) {
+    return a.first > b.first || (a.first == b.first && a.second < b.second);
+  };
+  LoopRankingStats st;
+  st.clusters = static_cast<int64_t>(clusters.size());
+  std::vector<LoopCandidate> out;
+  struct Visit {
+    float leader_sim;
+    int cluster;
+    double bound, later_bound;
+  };
+  std::vector<Visit> visit;
+  std::vector<std::pair<double, int>> best;
+  int eligible_end = 0;  // the earlier positions far enough back form a prefix (order increases)
+  for (int q = 0; q < static_cast<int>(d.size()); ++q) {
+    while (eligible_end < q && order[q] - order[eligible_end] >= min_separation) ++eligible_end;
+    ++st.queries;
+    st.eligible += eligible_end;
+    // Clusters by their leader's similarity (the likeliest places first, which is what the budget
+    // spends on), each with its bound and the largest bound of it and the ones after it.
+    visit.clear();
+    for (int k = 0; k < static_cast<int>(clusters.size()); ++k) {
+      const Cluster& c = clusters[k];
+      if (c.leader >= eligible_end) break;  // clusters are created in session order
+      const int n =
+          static_cast<int>(std::lower_bound(c.members.begin(), c.members.end(), eligible_end) - c.members.begin());
+      const float lead = c.zero_leader ? 0.f : d[q].dot(d[c.leader]);
+      visit.push_back({lead, k, c.zero_leader ? 1.0 : SimilarityBound(lead, c.min_sim[n - 1]), 0.0});
+    }
+    std::sort(visit.begin(), visit.end(), [](const Visit& a, const Visit& b) {
+      return a.leader_sim > b.leader_sim || (a.leader_sim == b.leader_sim && a.cluster < b.cluster);
+    });
+    for (int v = static_cast<int>(visit.size()) - 1; v >= 0; --v)
+      visit[v].later_bound =
+          std::max(visit[v].bound, v + 1 < static_cast<int>(visit.size()) ? visit[v + 1].later_bound : 0.0);
+    best.clear();
+    int64_t scored = 0;
+    bool limited = false;
+    for (const Visit& v : visit) {
+      const double threshold =
+          static_cast<int>(best.size()) == top_k ? std::max(min_similarity, best.back().first) : min_similarity;
+      if (v.later_bound + kMargin < threshold) break;  // no member of this or any later cluster can enter
+      if (v.bound + kMargin < threshold) continue;     // nor of this one
+      for (int m : clusters[v.cluster].members) {
+        if (m >= eligible_end) break;
+        if (index.max_scored > 0 && scored == index.max_scored) {
+          limited = true;
+          break;
+        }
+        const std::pair<double, int> s{d[q].dot(d[m]), m};
+        ++scored;
+        if (static_cast<int>(best.size()) < top_k || better(s, best.back())) {
+          best.insert(std::upper_bound(best.begin(), best.end(), s, better), s);
+          if (static_cast<int>(best.size()) > top_k) best.pop_back();
+        }
+      }
+      if (limited) break;
+    }
+    st.scored += scored;
+    st.budget_limited += limited;
+    for (int r = 0; r < static_cast<int>(best.size()); ++r) {
+      if (best[r].first < min_similarity) break;
+      out.push_back({q, best[r].second, r + 1, best[r].first});
+    }
+  }
+  if (stats) *stats = st;
   return out;
 }
 

@@ -15,6 +15,15 @@
 // e.g. the frame's position in the session), by
 // similarity descending (ties: earlier position first); the first top_k with similarity >=
 // min_similarity are candidates.
+// Index (no all-pairs scoring): the descriptors are grouped in session order into clusters, each
+// led by its first descriptor; a descriptor joins the most similar leader when its cosine to it is
+// >= cluster_similarity, else leads a new cluster. A query visits the clusters by its similarity
+// to their leaders and skips a cluster whose upper bound (angle to the leader minus the cluster's
+// largest member angle, spherical triangle inequality) is below the k-th best similarity so far
+// (or min_similarity), and stops when no later cluster's bound reaches it: the result is then the
+// exhaustive ranking's, bit for bit. A query also stops after max_scored members (the per-query
+// budget): then it is the best of what was scored, and counted as budget-limited. Cost per query: one dot product per
+// cluster plus at most max_scored; the clusters grow with the places seen, not with how often they are revisited.
 // Measured: tests/unit/retrieval_place_recognition_test.cc (synthetic loop: the true revisit is in the
 // top K). Determinism: bit-identical for any thread count (no threads inside; the order of the
 // inputs fixes everything). Failure behaviour: bad options throw ConfigError; descriptors of
@@ -41,11 +50,19 @@ class BowVocabulary {
  public:
   // descriptors: one CV_32F or CV_8U matrix (rows = keypoints) per keyframe, all of the same width.
   static BowVocabulary Train(const std::vector<cv::Mat>& descriptors, const VocabularyOptions& options, uint64_t seed);
+  // The same in pieces, for descriptors streamed from files: Train uses every TrainingStep-th row
+  // over all frames in order (total = the frames' rows), and TrainOnSample on those rows (one
+  // matrix of the frames' type and width) gives the same vocabulary.
+  static int64_t TrainingStep(int64_t total, const VocabularyOptions& options);
+  static BowVocabulary TrainOnSample(const cv::Mat& sample, const VocabularyOptions& options, uint64_t seed);
   int words() const { return static_cast<int>(centres_.rows()); }
   // Word index of each row of desc (nearest centre).
   std::vector<int> Assign(const cv::Mat& desc) const;
   // TF-IDF weighted, L2-normalised histograms, one per frame (idf from these frames).
   std::vector<Eigen::VectorXf> Describe(const std::vector<cv::Mat>& descriptors) const;
+  // Describe in pieces: a frame's term frequencies, then all frames' weighted together.
+  Eigen::VectorXf TermFrequencies(const cv::Mat& desc) const;
+  static std::vector<Eigen::VectorXf> WeightTermFrequencies(std::vector<Eigen::VectorXf> tf);
 
  private:
   Eigen::MatrixXf centres_;  // K x D
@@ -63,11 +80,32 @@ struct LoopCandidate {
   double similarity = 0;
 };
 
+struct LoopIndexOptions {
+  double cluster_similarity = 0.8;  // cosine to a cluster's leader to join it; in (0, 1]
+  int max_scored = 1000;            // members scored per query at most; 0 = no budget (exhaustive)
+  void Check() const;               // ConfigError("...", "<field>")
+};
+
+struct LoopRankingStats {
+  int64_t queries = 0;
+  int64_t clusters = 0;
+  int64_t scored = 0;          // similarities computed over all queries
+  int64_t eligible = 0;        // what the exhaustive ranking would have computed
+  int64_t budget_limited = 0;  // queries stopped by max_scored (their result may differ from the exhaustive one)
+};
+
 // For every query position, its candidates as described above, queries in order.
-// order: one increasing value per descriptor (same length).
+// order: one increasing value per descriptor (same length); descriptors L2-normalised or zero.
 std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>& descriptors,
                                               const std::vector<int>& order, int min_separation, int top_k,
-                                              double min_similarity);
+                                              double min_similarity, const LoopIndexOptions& index = {},
+                                              LoopRankingStats* stats = nullptr);
+
+template <class V> void Visit(V& v, LoopIndexOptions& o) {
+  v("cluster_similarity", o.cluster_similarity, "", "BoW cosine to a cluster's leader to join its cluster",
+    Range(0, 1));
+  v("max_scored", o.max_scored, "", "keyframes scored per query at most (0 = all)", Min(0));
+}
 
 template <class V> void Visit(V& v, VocabularyOptions& o) {
   v("words", o.words, "", "visual words (k-means centres)", Min(2));

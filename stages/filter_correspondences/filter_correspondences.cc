@@ -3,17 +3,16 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <memory>
-#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
 #include "pipeline/core/error.h"
 #include "pipeline/correspondence/corr_file.h"
 #include "pipeline/correspondence/draw_matches.h"
+#include "pipeline/correspondence/frame_preparer.h"
 #include "pipeline/correspondence/pair_matcher.h"
 #include "pipeline/correspondence/pair_quality.h"
 #include "pipeline/correspondence/seeding.h"
@@ -51,7 +50,7 @@ struct PairOutcome {
   FilterChainResult chain;
   MatchStats match_stats;
   double match_us = 0;
-  std::string sha, picture_sha, error;
+  std::string sha, picture_sha;
 };
 
 std::vector<FramePair> SelectPairs(const std::vector<frame_id_t>& ids, const PairSelectionOptions& o) {
@@ -61,79 +60,6 @@ std::vector<FramePair> SelectPairs(const std::vector<frame_id_t>& ids, const Pai
     for (size_t b = a + 1; b <= a + static_cast<size_t>(k) && b < ids.size(); ++b) pairs.push_back({ids[a], ids[b]});
   return pairs;
 }
-
-// Per frame, once: features, lifted points (from the .feat depth), curvatures. A frame is
-// prepared when its first pair needs it and released after its last pair, so the few frames in
-// use at a time live in memory that released frames used before (fresh pages are slow on VMs).
-// Thread safe: pairs on any thread call Prepare / Release.
-class FramePreparer {
- public:
-  FramePreparer(const std::vector<const FrameEntry*>& frames, const std::vector<FramePair>& pairs,
-                const FrameIndex& index, const std::string& frames_dir, const std::string& feat_dir,
-                const FilterChainOptions& chain)
-      : frames_(frames),
-        index_(index),
-        frames_dir_(frames_dir),
-        feat_dir_(feat_dir),
-        chain_(chain),
-        prepared_(frames.size()),
-        slot_of_(index.frames.size() + 1, -1),
-        uses_(new std::atomic<int>[frames.size()]),
-        once_(new std::once_flag[frames.size()]),
-        error_(frames.size()),
-        seconds_(frames.size(), 0.0) {
-    for (size_t f = 0; f < frames.size(); ++f) {
-      slot_of_[frames[f]->id] = static_cast<int>(f);
-      uses_[f] = 0;
-    }
-    for (const FramePair& pr : pairs) {
-      ++uses_[slot_of_[pr.i]];
-      ++uses_[slot_of_[pr.j]];
-    }
-  }
-  int SlotOf(frame_id_t id) const { return slot_of_[id]; }
-  // The prepared frame of slot f, or null when it cannot be read (Error(f) says why).
-  const PreparedFrame* Prepare(int f) {
-    std::call_once(once_[f], [&] {
-      const auto t0 = std::chrono::steady_clock::now();
-      try {
-        FeatureSet features = ReadFeatureFile(JoinPath(feat_dir_, FeatureFileName(frames_[f]->id))).features;
-        const cv::Mat depth = ChainNeedsCurvature(chain_) ? LoadExtractedDepth(frames_dir_, *frames_[f]) : cv::Mat();
-        prepared_[f] = PrepareFrame(std::move(features), depth, index_.intrinsics, chain_);
-      } catch (const std::exception& e) {
-        error_[f] = e.what();
-      }
-      seconds_[f] = SecondsSince(t0);
-    });
-    return error_[f].empty() ? &prepared_[f] : nullptr;
-  }
-  // One pair of slot f is done; the last one frees the frame.
-  void Release(int f) {
-    if (--uses_[f] == 0) prepared_[f] = PreparedFrame();
-  }
-  // Throws InputError(feat_dir) for the first unreadable frame, naming its file.
-  void ThrowFirstError() const {
-    for (const std::string& e : error_)
-      if (!e.empty()) throw InputError(feat_dir_, e);
-  }
-  double ThreadSeconds() const {
-    double s = 0;
-    for (double t : seconds_) s += t;
-    return s;
-  }
-
- private:
-  const std::vector<const FrameEntry*>& frames_;
-  const FrameIndex& index_;
-  const std::string frames_dir_, feat_dir_;
-  const FilterChainOptions& chain_;
-  std::vector<PreparedFrame> prepared_;
-  std::vector<int> slot_of_;
-  std::unique_ptr<std::atomic<int>[]> uses_;
-  std::unique_ptr<std::once_flag[]> once_;
-  std::vector<std::string> error_;
-  std::vector<double> seconds_;
-};
 
 // pictures/NNNNNN_NNNNNN.png of pair pr as in the paper's Figs. 5-7; returns "<rel path> <sha>".
 std::string WritePairPicture(const std::string& stage_dir, const std::string& frames_dir, const FrameIndex& index,
@@ -386,7 +312,10 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
   const int np = static_cast<int>(pairs.size());
 
   FramePreparer preparer(frames, pairs, index, frames_dir, feat_dir, o.filters);
-  std::vector<PairOutcome> out(np);
+  // Each pair's outcome (its matches, reasons, chain) becomes its record at once: only the pairs in
+  // flight hold theirs.
+  std::vector<ItemRecord> records(np);
+  std::vector<std::string> errors(np);
   MakeDirs(JoinPath(ctx.stage_dir, "pictures"));
   Progress progress(Identity(kStage).name + " " + ctx.session->name, np, "pairs", ctx.quiet);
   ParallelForEach(
@@ -398,9 +327,11 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
         const PreparedFrame* pt = preparer.Prepare(fj);
         try {
           if (!ps || !pt) throw std::runtime_error("unreadable frame");  // reported with its file below
-          ProcessPair(ctx, o, index, frames_dir, static_cast<int>(first) + p, pr, *ps, *pt, &out[p]);
+          PairOutcome out;
+          ProcessPair(ctx, o, index, frames_dir, static_cast<int>(first) + p, pr, *ps, *pt, &out);
+          records[p] = PairRecord(o, first + p, pr, out);
         } catch (const std::exception& e) {
-          out[p].error = e.what();
+          errors[p] = e.what();
         }
         preparer.Release(fi);
         preparer.Release(fj);
@@ -410,12 +341,11 @@ ItemBatch Compute(const StageContext& ctx, const StagePlan&) {
   progress.Done();
   preparer.ThrowFirstError();  // an unreadable frame fails the stage, naming its file (before its pairs do)
   batch.timings_s["prepare_thread_seconds"] = preparer.ThreadSeconds();
-  for (int p = 0; p < np; ++p) {
-    if (!out[p].error.empty())
+  for (int p = 0; p < np; ++p)
+    if (!errors[p].empty())
       throw InputError(ctx.stage_dir,
-                       "pair " + std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j) + ": " + out[p].error);
-    batch.records.push_back(PairRecord(o, first + p, pairs[p], out[p]));
-  }
+                       "pair " + std::to_string(pairs[p].i) + "-" + std::to_string(pairs[p].j) + ": " + errors[p]);
+  batch.records = std::move(records);
   return batch;
 }
 

@@ -113,26 +113,51 @@ FeatureSet FeatureReader::operator()(frame_id_t id) const {
 }
 
 std::vector<LoopOutcome> VerifyLoopCandidates(const std::vector<LoopCandidate>& candidates, const Keyframes& kf,
-                                              const FrameIndex& index, const std::string& frames_dir,
-                                              const LoopVerificationOptions& options, uint64_t job_seed,
-                                              const std::string& progress_label, bool quiet) {
+                                              const KeyframeSource& src, const LoopVerificationOptions& options,
+                                              uint64_t job_seed, const std::string& progress_label, bool quiet) {
+  // Queries per chunk: their candidates mostly share earlier places, so few frames are prepared twice.
+  constexpr int kChunkQueries = 128;
   const int nc = static_cast<int>(candidates.size());
   std::vector<LoopOutcome> loops(nc);
-  Progress progress(progress_label, nc, "pairs", quiet);
-#pragma omp parallel for schedule(dynamic, 1)
   for (int c = 0; c < nc; ++c) {
-    LoopOutcome& L = loops[c];
-    L.candidate = candidates[c];
-    L.pair = {static_cast<frame_id_t>(kf.ids[L.candidate.candidate]),
-              static_cast<frame_id_t>(kf.ids[L.candidate.query])};
-    try {
-      L.verification = VerifyPair(kf.prepared[L.candidate.candidate], kf.prepared[L.candidate.query], L.pair,
-                                  PairSeed(job_seed, L.pair.i, L.pair.j), index.intrinsics, index.noise, options,
-                                  [&] { return LoadPairFramesIfNeeded(frames_dir, index, L.pair, options.alignment); });
-    } catch (const std::exception& ex) {
-      L.error = ex.what();
+    loops[c].candidate = candidates[c];
+    loops[c].pair = {static_cast<frame_id_t>(kf.ids[candidates[c].candidate]),
+                     static_cast<frame_id_t>(kf.ids[candidates[c].query])};
+  }
+  Progress progress(progress_label, nc, "pairs", quiet);
+  for (int begin = 0; begin < nc;) {
+    int end = begin, queries = 0;
+    for (; end < nc && (queries < kChunkQueries || candidates[end].query == candidates[end - 1].query); ++end)
+      queries += end == begin || candidates[end].query != candidates[end - 1].query;
+    std::vector<FramePair> pairs;
+    std::vector<const FrameEntry*> frames;
+    std::set<frame_id_t> seen;
+    for (int c = begin; c < end; ++c) {
+      pairs.push_back(loops[c].pair);
+      for (frame_id_t id : {loops[c].pair.i, loops[c].pair.j})
+        if (seen.insert(id).second) frames.push_back(&src.index->frames[id]);
     }
-    progress.Tick();
+    FramePreparer preparer(frames, pairs, *src.index, src.frames_dir, src.feat_dir, src.chain, src.read);
+#pragma omp parallel for schedule(dynamic, 1)
+    for (int c = begin; c < end; ++c) {
+      LoopOutcome& L = loops[c];
+      const int si = preparer.SlotOf(L.pair.i), sj = preparer.SlotOf(L.pair.j);
+      const PreparedFrame* pi = preparer.Prepare(si);
+      const PreparedFrame* pj = preparer.Prepare(sj);
+      try {
+        if (!pi || !pj) throw std::runtime_error("unreadable keyframe");  // named by ThrowFirstError below
+        L.verification = VerifyPair(
+            *pi, *pj, L.pair, PairSeed(job_seed, L.pair.i, L.pair.j), src.index->intrinsics, src.index->noise, options,
+            [&] { return LoadPairFramesIfNeeded(src.frames_dir, *src.index, L.pair, options.alignment); });
+      } catch (const std::exception& ex) {
+        L.error = ex.what();
+      }
+      preparer.Release(si);
+      preparer.Release(sj);
+      progress.Tick();
+    }
+    preparer.ThrowFirstError();
+    begin = end;
   }
   progress.Done();
   return loops;
@@ -214,39 +239,79 @@ std::optional<CaptureTimingCompensator> MakeCaptureTiming(const StageContext& ct
                                                  in.ao.capture_timing.min_delay_s);
 }
 
-Keyframes PrepareKeyframes(const RefineInputs& in, const InitialPoses& initial, const FeatureReader& read_features) {
+Keyframes SelectKeyframes(const RefineInputs& in, const InitialPoses& initial) {
   Keyframes kf;
   kf.slot.assign(in.index.frames.size(), -1);
   for (size_t p = 0; p < initial.frames.size(); p += in.o.loops.keyframe_every)
     if (in.feat_manifest.outputs.count(FeatureFileName(initial.frames[p]))) kf.ids.push_back(initial.frames[p]);
-  const int nk = static_cast<int>(kf.ids.size());
-  kf.prepared.resize(nk);
-  for (int k = 0; k < nk; ++k) kf.slot[kf.ids[k]] = k;
-  ParallelForEach(
-      nk,
-      [&](int k) {
-        const FrameEntry& e = in.index.frames[kf.ids[k]];
-        const cv::Mat depth = ChainNeedsCurvature(in.fo.filters) ? LoadExtractedDepth(in.frames_dir, e) : cv::Mat();
-        kf.prepared[k] = PrepareFrame(read_features(e.id), depth, in.index.intrinsics, in.fo.filters);
-      },
-      in.feat_dir);
+  for (int k = 0; k < static_cast<int>(kf.ids.size()); ++k) kf.slot[kf.ids[k]] = k;
   return kf;
 }
 
-// Candidates by bag-of-words similarity (none when there are too few descriptors to train on).
-std::vector<LoopCandidate> RankKeyframes(const Keyframes& kf, const std::vector<int>& position,
-                                         const LoopDetectionOptions& o, uint64_t seed) {
-  std::vector<cv::Mat> descs;
-  std::vector<int> order;
-  int64_t total_desc = 0;
-  for (size_t k = 0; k < kf.ids.size(); ++k) {
-    descs.push_back(kf.prepared[k].features.descriptors);
-    order.push_back(position[kf.ids[k]]);
-    total_desc += descs.back().rows;
+// The keyframes' bag-of-words descriptors (place_recognition.h), their feature files read three
+// times (row counts, the vocabulary's training sample, the word histograms) so that no keyframe's
+// descriptors stay in memory; the same vocabulary and histograms as from all descriptors at once.
+// Empty when there are too few descriptors to train on.
+std::vector<Eigen::VectorXf> DescribeKeyframes(const RefineInputs& in, const Keyframes& kf, const VocabularyOptions& o,
+                                               uint64_t seed, StageReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int nk = static_cast<int>(kf.ids.size());
+  auto path = [&](int k) { return JoinPath(in.feat_dir, FeatureFileName(kf.ids[k])); };
+  std::vector<int64_t> offset(nk + 1, 0);
+  ParallelForEach(
+      nk, [&](int k) { offset[k + 1] = static_cast<int64_t>(ReadFeatureFile(path(k), false).features.size()); },
+      in.feat_dir);
+  for (int k = 0; k < nk; ++k) offset[k + 1] += offset[k];
+  if (nk < 2 || offset[nk] < o.words) return {};
+  const int64_t step = BowVocabulary::TrainingStep(offset[nk], o);
+  std::vector<cv::Mat> sample(nk);
+  ParallelForEach(
+      nk,
+      [&](int k) {
+        const cv::Mat d = ReadFeatureFile(path(k)).features.descriptors;
+        if (d.rows != offset[k + 1] - offset[k]) throw InputError(path(k), "descriptor rows differ from keypoints");
+        for (int r = 0; r < d.rows; ++r)
+          if ((offset[k] + r) % step == 0) sample[k].push_back(d.row(r));
+      },
+      in.feat_dir);
+  cv::Mat rows;
+  for (const cv::Mat& m : sample) {
+    if (m.empty()) continue;
+    if (!rows.empty() && (m.cols != rows.cols || m.type() != rows.type()))
+      throw InputError("place_recognition", "keyframe descriptors differ in width or kind");
+    rows.push_back(m);
   }
-  if (descs.size() < 2 || total_desc < o.vocabulary.words) return {};
-  const BowVocabulary vocab = BowVocabulary::Train(descs, o.vocabulary, seed);
-  return RankLoopCandidates(vocab.Describe(descs), order, o.min_separation_frames, o.top_k, o.min_similarity);
+  sample.clear();
+  const BowVocabulary vocab = BowVocabulary::TrainOnSample(rows, o, seed);
+  report->manifest.timings_s["loop_vocabulary"] = SecondsSince(t0);
+  const auto t1 = std::chrono::steady_clock::now();
+  std::vector<Eigen::VectorXf> tf(nk);
+  ParallelForEach(
+      nk, [&](int k) { tf[k] = vocab.TermFrequencies(ReadFeatureFile(path(k)).features.descriptors); }, in.feat_dir);
+  report->manifest.timings_s["loop_describe"] = SecondsSince(t1);
+  return BowVocabulary::WeightTermFrequencies(std::move(tf));
+}
+
+// Candidates by bag-of-words similarity through the index (none when there are too few
+// descriptors to train on); the index's work in the counts.
+std::vector<LoopCandidate> RankKeyframes(const RefineInputs& in, const Keyframes& kf, const std::vector<int>& position,
+                                         uint64_t seed, StageReport* report) {
+  const LoopDetectionOptions& o = in.o.loops;
+  const std::vector<Eigen::VectorXf> bow = DescribeKeyframes(in, kf, o.vocabulary, seed, report);
+  if (bow.empty()) return {};
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<int> order;
+  for (int id : kf.ids) order.push_back(position[id]);
+  LoopRankingStats st;
+  std::vector<LoopCandidate> c =
+      RankLoopCandidates(bow, order, o.min_separation_frames, o.top_k, o.min_similarity, o.index, &st);
+  report->manifest.timings_s["loop_index"] = SecondsSince(t0);
+  auto& counts = report->manifest.counts;
+  counts["loop_index_clusters"] = st.clusters;
+  counts["loop_index_scored"] = st.scored;
+  counts["loop_index_exhaustive"] = st.eligible;
+  counts["loop_index_budget_limited"] = st.budget_limited;
+  return c;
 }
 
 // The job's matching and filter chain (with the loops' RANSAC distance), S, and align_pairs' fit.
@@ -274,11 +339,14 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
   ls.kf.slot.assign(in.index.frames.size(), -1);
   if (!in.o.loops.enabled) return ls;
   const auto t_loops = std::chrono::steady_clock::now();
-  ls.kf = PrepareKeyframes(in, initial, read_features);
-  const std::vector<LoopCandidate> cands = RankKeyframes(ls.kf, initial.position, in.o.loops, ctx.job->job.seed);
+  ls.kf = SelectKeyframes(in, initial);
+  const std::vector<LoopCandidate> cands = RankKeyframes(in, ls.kf, initial.position, ctx.job->job.seed, report);
   report->manifest.timings_s["loop_ranking"] = SecondsSince(t_loops);
-  ls.loops = VerifyLoopCandidates(cands, ls.kf, in.index, in.frames_dir, LoopVerificationFromJob(in), ctx.job->job.seed,
+  const auto t_verify = std::chrono::steady_clock::now();
+  const KeyframeSource src{&in.index, in.frames_dir, in.feat_dir, in.fo.filters, read_features};
+  ls.loops = VerifyLoopCandidates(cands, ls.kf, src, LoopVerificationFromJob(in), ctx.job->job.seed,
                                   Identity(kStage).name + " " + ctx.session->name + " loop candidates", ctx.quiet);
+  report->manifest.timings_s["loop_verification"] = SecondsSince(t_verify);
   for (const LoopOutcome& L : ls.loops)
     if (!L.error.empty())
       throw InputError(ctx.stage_dir,
@@ -288,25 +356,20 @@ LoopSearch SearchLoops(const StageContext& ctx, const RefineInputs& in, const In
   return ls;
 }
 
-// Every frame's keypoints (keyframes' from memory, the others read) for bundle adjustment.
+// Every frame's keypoints for bundle adjustment.
 std::vector<BaFrameObservations> CollectObservations(const RefineInputs& in, const InitialPoses& initial,
-                                                     const Keyframes& kf, const FeatureReader& read_features) {
+                                                     const FeatureReader& read_features) {
   std::vector<BaFrameObservations> obs(in.index.frames.size());
   ParallelForEach(
       static_cast<int>(initial.frames.size()),
       [&](int p) {
         const frame_id_t id = static_cast<frame_id_t>(initial.frames[p]);
         if (!in.feat_manifest.outputs.count(FeatureFileName(id))) return;
-        FeatureSet read;
-        const FeatureSet* fs = kf.slot[id] >= 0 ? &kf.prepared[kf.slot[id]].features : nullptr;
-        if (!fs) {
-          read = read_features(id);
-          fs = &read;
-        }
+        const FeatureSet fs = read_features(id);
         BaFrameObservations& ob = obs[id];
-        for (size_t k = 0; k < fs->size(); ++k) {
-          ob.keypoints_px.push_back({fs->keypoints[k].x, fs->keypoints[k].y});
-          ob.depth_m.push_back(fs->HasDepth(k) ? fs->depth_m[k] : 0.0);
+        for (size_t k = 0; k < fs.size(); ++k) {
+          ob.keypoints_px.push_back({fs.keypoints[k].x, fs.keypoints[k].y});
+          ob.depth_m.push_back(fs.HasDepth(k) ? fs.depth_m[k] : 0.0);
         }
       },
       in.feat_dir);
@@ -417,7 +480,7 @@ Refined Optimise(const RefineInputs& in, const InitialPoses& initial, const Refi
   r.final_poses = r.pg.world_from_cam;
   if (!in.o.bundle_adjustment.enabled) return r;
   const auto t_ba = std::chrono::steady_clock::now();
-  const std::vector<BaFrameObservations> obs = CollectObservations(in, initial, ls.kf, read_features);
+  const std::vector<BaFrameObservations> obs = CollectObservations(in, initial, read_features);
   const std::vector<BaMatchList> matches = CollectMatches(in, graph, r.pg, ls.loops, obs);
   RefineByBundleAdjustment(in, obs, matches, &r);
   r.ceres_report += "\n# bundle adjustment\n" + r.ba.full_report;
@@ -743,6 +806,7 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 void RefineBundleOptions::Check() const {
   CheckUnder("stages.refine_bundle.loops.vocabulary.", [&] { loops.vocabulary.Check(); });
+  CheckUnder("stages.refine_bundle.loops.index.", [&] { loops.index.Check(); });
   try {
     loops.score.Check();
   } catch (const ConfigError& e) {  // loop_score.h names its keys "loop_score.<field>"

@@ -4,7 +4,8 @@
 // 1. Loop closures by place recognition (pipeline/retrieval/place_recognition.h): every
 //    keyframe_every-th frame with features is a keyframe; a bag-of-words vocabulary is trained on
 //    the keyframes' descriptors; each keyframe ranks the keyframes at least min_separation_frames
-//    earlier by TF-IDF cosine similarity, and the top_k are verified with the job's own matching
+//    earlier by TF-IDF cosine similarity (through the index of loops.index: exact unless a query
+//    reaches its budget), and the top_k are verified with the job's own matching
 //    and filter chain (stages.filter_correspondences: ratio test, angle/distance/area/curvature
 //    filters, seed 004's RANSAC), then scored with seed 004's S (loop_score.h: cone neighbourhood,
 //    Butterworth range weight, Gaussian penalty below 17 valid pairs) over the matches with depth
@@ -70,6 +71,7 @@ struct LoopDetectionOptions {
   int min_inliers = 20;                    // accepted loops need this many inliers of the alignment fit
   double max_inlier_rmse_m = 0.02;         // m, and at most this inlier RMSE
   VocabularyOptions vocabulary;
+  LoopIndexOptions index;  // candidate search in bounded time per keyframe (place_recognition.h)
   LoopScoreOptions score;
 };
 
@@ -170,6 +172,7 @@ template <class V> void Visit(V& v, LoopDetectionOptions& o) {
   v("min_inliers", o.min_inliers, "", "an accepted loop needs this many inliers of the alignment fit", Min(3));
   v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "and an inlier RMSE at most this", Positive());
   v.Section("vocabulary", o.vocabulary, "bag-of-words vocabulary trained on the session's keyframes");
+  v.Section("index", o.index, "candidate search: keyframe clusters scored best bound first, a budget per query");
   v.Section("score", o.score, "seed 004's place-recognition score S");
 }
 template <class V> void Visit(V& v, BundleAdjustmentStageOptions& s) {

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/correspondence/frame_preparer.h"
 #include "pipeline/correspondence/pair_matcher.h"
 #include "pipeline/io/frame_index.h"
 #include "pipeline/io/manifest.h"
@@ -53,11 +54,19 @@ struct FeatureReader {
   FeatureSet operator()(frame_id_t id) const;
 };
 
-// The keyframes (every keyframe_every-th frame with a feature file) prepared for matching.
+// The keyframes (every keyframe_every-th frame with a feature file).
 struct Keyframes {
-  std::vector<int> ids;                 // frame ids, session order
-  std::vector<PreparedFrame> prepared;  // one per id
-  std::vector<int> slot;                // frame id -> index in ids (-1: not a keyframe)
+  std::vector<int> ids;   // frame ids, session order
+  std::vector<int> slot;  // frame id -> index in ids (-1: not a keyframe)
+};
+
+// Where verification's prepared keyframes come from (frame_preparer.h): features through read,
+// depth for curvatures from frames_dir.
+struct KeyframeSource {
+  const FrameIndex* index = nullptr;
+  std::string frames_dir, feat_dir;
+  FilterChainOptions chain;
+  FramePreparer::FeatureRead read;
 };
 
 // One verified loop candidate.
@@ -69,11 +78,13 @@ struct LoopOutcome {
   std::string error;    // what VerifyPair threw
 };
 
-// Verifies every candidate (OpenMP, one slot each); errors are left in LoopOutcome::error.
+// Verifies every candidate (OpenMP, one slot each), in chunks of consecutive queries: a chunk's
+// frames are prepared when its first pair needs them and released after its last one, so memory
+// follows the chunk, not the session (a frame that is a candidate in several chunks is prepared
+// in each). Errors are left in LoopOutcome::error; an unreadable keyframe throws InputError(feat_dir).
 std::vector<LoopOutcome> VerifyLoopCandidates(const std::vector<LoopCandidate>& candidates, const Keyframes& kf,
-                                              const FrameIndex& index, const std::string& frames_dir,
-                                              const LoopVerificationOptions& options, uint64_t job_seed,
-                                              const std::string& progress_label, bool quiet);
+                                              const KeyframeSource& source, const LoopVerificationOptions& options,
+                                              uint64_t job_seed, const std::string& progress_label, bool quiet);
 
 // Appends every accepted loop to the graph (as a loop-kind edge) and records its index.
 void AddLoopEdges(std::vector<LoopOutcome>* loops, RefineGraph* graph);
