@@ -389,7 +389,7 @@ stages:
         words: 256                            # integer, >= 2; visual words (k-means centres)
         max_training_descriptors: 20000       # integer, >= 2; k-means on at most this many descriptors
         iterations: 10                        # integer, >= 1; Lloyd iterations
-      index:                                  # candidate search: keyframe clusters scored best bound first, a budget per query
+      index:                                  # candidate search: keyframe clusters, most similar leader first, a budget per query
         cluster_similarity: 0.8               # number, in [0, 1]; BoW cosine to a cluster's leader to join its cluster
         max_scored: 1000                      # integer, >= 0; keyframes scored per query at most (0 = all)
       score:                                  # seed 004's place-recognition score S

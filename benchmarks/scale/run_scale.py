@@ -51,7 +51,7 @@ def stages(build):
     return rows
 
 
-def write_job(path, workspace, frames, threads):
+def write_job(path, workspace, frames, threads, depth_cache_mb=None):
     job = {
         "schema_version": 1,
         "job": {"name": "scale", "workspace": workspace, "threads": threads, "seed": 42},
@@ -61,6 +61,8 @@ def write_job(path, workspace, frames, threads):
             "synthetic": {"preset": "middle", "trajectory": "walk", "num_frames": frames, "noise": {"enabled": True}},
         }],
     }
+    if depth_cache_mb is not None:  # job.depth_cache_mb: decoded depth kept in memory (default 1024 MB)
+        job["job"]["depth_cache_mb"] = depth_cache_mb
     with open(path, "w") as f:
         yaml.safe_dump(job, f, sort_keys=False)
 
@@ -129,6 +131,8 @@ def main():
     ap.add_argument("--workspace", default="build/bench-scale")
     ap.add_argument("--out", default="build/bench-scale/scale")
     ap.add_argument("--stages", nargs="+", default=None, help="run only these stages (default: all)")
+    ap.add_argument("--depth-cache-mb", type=int, default=None,
+                    help="job.depth_cache_mb (default: the job's, 1024): peak RSS includes what the cache holds")
     a = ap.parse_args()
     build = os.path.abspath(a.build)
     ws = os.path.abspath(a.workspace)
@@ -137,7 +141,7 @@ def main():
     results, extra = {}, {}
     for n in a.frames:
         job = os.path.join(ws, f"walk_{n}.yaml")
-        write_job(job, ws, n, a.threads)
+        write_job(job, ws, n, a.threads, a.depth_cache_mb)
         session = f"walk_{n}"
         results[n], extra[n] = {}, {}
         for name, folder, exe in rows:

@@ -172,7 +172,7 @@ template <class V> void Visit(V& v, LoopDetectionOptions& o) {
   v("min_inliers", o.min_inliers, "", "an accepted loop needs this many inliers of the alignment fit", Min(3));
   v("max_inlier_rmse_m", o.max_inlier_rmse_m, "m", "and an inlier RMSE at most this", Positive());
   v.Section("vocabulary", o.vocabulary, "bag-of-words vocabulary trained on the session's keyframes");
-  v.Section("index", o.index, "candidate search: keyframe clusters scored best bound first, a budget per query");
+  v.Section("index", o.index, "candidate search: keyframe clusters, most similar leader first, a budget per query");
   v.Section("score", o.score, "seed 004's place-recognition score S");
 }
 template <class V> void Visit(V& v, BundleAdjustmentStageOptions& s) {
