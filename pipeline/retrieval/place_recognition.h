@@ -22,12 +22,14 @@
 // largest member angle, spherical triangle inequality) is below the k-th best similarity so far
 // (or min_similarity), and stops when no later cluster's bound reaches it: the result is then the
 // exhaustive ranking's, bit for bit. A query also stops after max_scored members (the per-query
-// budget): then it is the best of what was scored, and counted as budget-limited. Cost per query: one dot product per
-// cluster plus at most max_scored; the clusters grow with the places seen, not with how often they are revisited.
-// Measured: tests/unit/retrieval_place_recognition_test.cc (synthetic loop: the true revisit is in the
-// top K). Determinism: bit-identical for any thread count (no threads inside; the order of the
-// inputs fixes everything). Failure behaviour: bad options throw ConfigError; descriptors of
-// different widths or kinds throw InputError("place_recognition", ...).
+// budget): then it is the best of what was scored, and counted as budget-limited. Cost per query
+// (and per keyframe clustered): one dot product per cluster, plus at most max_scored; the clusters
+// grow with the places seen, not with how often they are revisited.
+// Measured: tests/unit/retrieval_place_recognition_test.cc (synthetic loop: the true revisit is in
+// the top K; the index equals the exhaustive ranking; with a budget the revisits are still found);
+// sessions: benchmarks/runtime/results/2026-12-18-scale.md. Determinism: bit-identical for any
+// thread count (no threads inside; the order of the inputs fixes everything). Failure behaviour: bad options throw
+// ConfigError; descriptors of different widths or kinds throw InputError("place_recognition", ...).
 #pragma once
 
 #include <Eigen/Core>
