@@ -15,6 +15,7 @@
 //   factorisation's fill (as much again): 576.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -30,6 +31,21 @@ inline uint64_t BundleAdjustmentMemoryBytes(size_t frames, const std::vector<BaM
   uint64_t m = 0;
   for (const BaMatchList& l : matches) m += l.matches.size();
   return 2 * m * kBaBytesPerObservation + m * kBaBytesPerLandmark + uint64_t(frames) * frames * kBaBytesPerFramePair;
+}
+
+// Windowed adjustment (options.window_frames > 0, session over 1.5 windows): `concurrent` windows
+// live at once, each with its frames and context frames on either side (the last window may be 1.5
+// windows long) and the matches touching them; a match is in the windows of its two frames, so the
+// windows in memory hold about 2 x concurrent x window / frames of the session's matches.
+inline uint64_t BundleAdjustmentMemoryBytes(size_t frames, const std::vector<BaMatchList>& matches,
+                                            const BundleAdjustmentOptions& o, int concurrent) {
+  if (o.window_frames <= 0 || 2 * frames <= 3 * static_cast<size_t>(o.window_frames))
+    return BundleAdjustmentMemoryBytes(frames, matches);
+  const uint64_t c = static_cast<uint64_t>(std::max(concurrent, 1));
+  const uint64_t window = (3 * uint64_t(o.window_frames) + 1) / 2 + 2 * uint64_t(std::max(o.window_context_frames, 0));
+  const double share = std::min(1.0, 2.0 * double(c) * double(window) / double(frames));
+  return static_cast<uint64_t>(share * double(BundleAdjustmentMemoryBytes(0, matches))) +
+         c * window * window * kBaBytesPerFramePair;
 }
 
 }  // namespace recon

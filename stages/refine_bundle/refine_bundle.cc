@@ -1,6 +1,7 @@
 #include "stages/refine_bundle/refine_bundle.h"
 
 #include <fmt/format.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -455,7 +456,7 @@ void RefineByBundleAdjustment(const RefineInputs& in, const std::vector<BaFrameO
   if (in.o.bundle_adjustment.pose_priors)
     for (size_t g = 0; g < r->edges.size(); ++g)
       if (r->pg.edges[g].active) priors.push_back(r->edges[g]);
-  RequireMemory(BundleAdjustmentMemoryBytes(obs.size(), matches),
+  RequireMemory(BundleAdjustmentMemoryBytes(obs.size(), matches, in.o.bundle_adjustment.solver, omp_get_max_threads()),
                 "bundle adjustment of " + std::to_string(obs.size()) + " frames (bundle_adjustment_memory.h)");
   r->ba = RunBundleAdjustment(in.index.intrinsics, r->pg.world_from_cam, obs, matches, in.o.bundle_adjustment.solver,
                               priors);
