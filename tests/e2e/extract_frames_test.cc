@@ -3,7 +3,6 @@
 // CLI contract (exit codes, resolved job).
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
@@ -96,9 +95,7 @@ TEST(ExtractFrames, TumDeskUpToDateRerunAndUndistortion) {
   const std::string job = d / "job.yaml";
   testing::WriteText(
       job, "schema_version: 1\njob: {workspace: ws}\nsessions:\n  - {name: desk, source: tum, path: " + data + "}\n");
-  const auto t0 = std::chrono::steady_clock::now();
   const StageRun first = RunExtract(job);
-  const double t_first = SecondsSince(t0);
   ASSERT_EQ(first.report.status, StageStatus::kOk) << first.report.summary;
   const FrameIndex idx = ReadFrameIndex(d / "ws/desk/10_frames/frames.idx");
   ASSERT_EQ(idx.frames.size(), 9u);
@@ -110,11 +107,18 @@ TEST(ExtractFrames, TumDeskUpToDateRerunAndUndistortion) {
   const Frame f0 = LoadExtractedFrame(d / "ws/desk/10_frames", idx, idx.frames[0]);
   EXPECT_EQ(f0.depth_m.at<float>(0, 0), 0.0f);
 
-  const auto t1 = std::chrono::steady_clock::now();
+  // Up to date means nothing is rewritten (files, not a wall-time ratio, which a loaded machine breaks).
+  const std::string frames = d / "ws/desk/10_frames";
+  std::vector<std::pair<fs::path, fs::file_time_type>> written;
+  for (const auto& e : fs::recursive_directory_iterator(frames))
+    if (e.is_regular_file()) written.emplace_back(e.path(), fs::last_write_time(e.path()));
+  ASSERT_GT(written.size(), 9u);
   const StageRun second = RunExtract(job);
-  const double t_second = SecondsSince(t1);
   EXPECT_EQ(second.report.status, StageStatus::kUpToDate);
-  EXPECT_LT(t_second, 0.1 * t_first) << t_second << " s vs " << t_first << " s";
+  size_t files = 0;
+  for (const auto& e : fs::recursive_directory_iterator(frames)) files += e.is_regular_file();
+  EXPECT_EQ(files, written.size());
+  for (const auto& [path, time] : written) EXPECT_EQ(fs::last_write_time(path), time) << path << " rewritten";
 
   const StageRun third = RunExtract(job, {"stages.extract_frames.max_depth_m=2.0"});
   EXPECT_EQ(third.report.status, StageStatus::kOk);  // a changed option reruns
