@@ -395,7 +395,7 @@ stages:
         max_training_descriptors: 20000       # integer, >= 2; k-means on at most this many descriptors
         iterations: 10                        # integer, >= 1; Lloyd iterations
       index:                                  # candidate search: keyframe clusters, most similar leader first, a budget per query
-        cluster_similarity: 0.8               # number, in [0, 1]; BoW cosine to a cluster's leader to join its cluster
+        cluster_similarity: 0.8               # number, in (0, 1]; BoW cosine to a cluster's leader to join its cluster
         max_scored: 1000                      # integer, >= 0; keyframes scored per query at most (0 = all)
       score:                                  # seed 004's place-recognition score S
         cone_angle_deg: 3.0                   # number, deg, in [1e-06, 179.999]; Theta: cone half-angle of a valid pair

@@ -104,8 +104,10 @@ std::vector<LoopCandidate> RankLoopCandidates(const std::vector<Eigen::VectorXf>
                                               LoopRankingStats* stats = nullptr);
 
 template <class V> void Visit(V& v, LoopIndexOptions& o) {
+  Limits above_zero_to_one = Range(0, 1);  // (0, 1]: a cosine of 0 would put every keyframe in one cluster
+  above_zero_to_one.min_open = true;
   v("cluster_similarity", o.cluster_similarity, "", "BoW cosine to a cluster's leader to join its cluster",
-    Range(0, 1));
+    above_zero_to_one);
   v("max_scored", o.max_scored, "", "keyframes scored per query at most (0 = all)", Min(0));
 }
 
