@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "pipeline/core/error.h"
+#include "pipeline/core/memory_budget.h"
 #include "pipeline/features/feature_file.h"
 #include "pipeline/io/file_util.h"
 
@@ -22,6 +23,7 @@ FramePreparer::FramePreparer(const std::vector<const FrameEntry*>& frames, const
       uses_(new std::atomic<int>[frames.size()]),
       once_(new std::once_flag[frames.size()]),
       error_(frames.size()),
+      over_budget_(frames.size(), 0),
       seconds_(frames.size(), 0.0) {
   for (size_t f = 0; f < frames.size(); ++f) {
     slot_of_[frames[f]->id] = static_cast<int>(f);
@@ -43,6 +45,7 @@ const PreparedFrame* FramePreparer::Prepare(int f) {
       prepared_[f] = PrepareFrame(std::move(features), depth, index_.intrinsics, chain_);
     } catch (const std::exception& e) {
       error_[f] = e.what();
+      over_budget_[f] = dynamic_cast<const MemoryBudgetError*>(&e) != nullptr;
     }
     seconds_[f] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   });
@@ -54,8 +57,11 @@ void FramePreparer::Release(int f) {
 }
 
 void FramePreparer::ThrowFirstError() const {
-  for (const std::string& e : error_)
-    if (!e.empty()) throw InputError(feat_dir_, e);
+  for (size_t f = 0; f < error_.size(); ++f) {
+    if (error_[f].empty()) continue;
+    if (over_budget_[f]) throw MemoryBudgetError(error_[f]);
+    throw InputError(feat_dir_, error_[f]);
+  }
 }
 
 double FramePreparer::ThreadSeconds() const {

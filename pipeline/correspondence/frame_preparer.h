@@ -3,7 +3,8 @@
 // so only the frames of the pairs in flight are in memory (not the session's). Released frames'
 // memory is reused by the next ones (fresh pages are slow on VMs). Thread safe: pairs on any
 // thread call Prepare / Release. Errors: an unreadable frame gives a null Prepare and
-// ThrowFirstError's InputError(feat_dir, ...).
+// ThrowFirstError's InputError(feat_dir, ...); a frame over the memory budget its MemoryBudgetError
+// (core/memory_budget.h: the stage fails, exit 1, not bad input).
 #pragma once
 
 #include <atomic>
@@ -46,6 +47,7 @@ class FramePreparer {
   std::unique_ptr<std::atomic<int>[]> uses_;
   std::unique_ptr<std::once_flag[]> once_;
   std::vector<std::string> error_;
+  std::vector<char> over_budget_;  // error_ is a MemoryBudgetError's (char: written from several threads)
   std::vector<double> seconds_;
 };
 
