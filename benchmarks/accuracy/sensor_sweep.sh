@@ -44,19 +44,20 @@ print(e['colour_readout_s']['value'], e['depth_sigma_coeff_per_m']['value'])" "$
     score "$s" estimate_noise_per_m "$C"
   fi
   fixed=(--set "$EST.colour_readout=fixed" --set "$EST.depth_noise=fixed" --set "$EST.depth_readout=fixed")
+  # One sweep point: both stages with readout $1 s and noise $2 /m fixed.
+  run_fixed() {
+    for st in extract_frames align_pairs; do
+      run --only $st "${fixed[@]}" --set "sessions.$s.sensor_timing={colour_readout_s: $1, depth_readout_s: $1}" \
+        --set "sessions.$s.sensor_noise={depth_sigma_coeff_per_m: $2}"
+    done
+  }
   for ms in $READOUTS_MS; do
     r=$(/usr/bin/python3 -c "print($ms / 1000)")
-    for st in extract_frames align_pairs; do
-      run --only $st "${fixed[@]}" --set "sessions.$s.sensor_timing={colour_readout_s: $r, depth_readout_s: $r}" \
-        --set "sessions.$s.sensor_noise={depth_sigma_coeff_per_m: $C}"
-    done
+    run_fixed "$r" "$C"
     score "$s" readout_s "$r"
   done
   for c in $NOISES; do
-    for st in extract_frames align_pairs; do
-      run --only $st "${fixed[@]}" --set "sessions.$s.sensor_timing={colour_readout_s: $R, depth_readout_s: $R}" \
-        --set "sessions.$s.sensor_noise={depth_sigma_coeff_per_m: $c}"
-    done
+    run_fixed "$R" "$c"
     score "$s" noise_per_m "$c"
   done
 done
