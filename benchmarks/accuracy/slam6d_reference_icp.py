@@ -20,9 +20,14 @@ last lines, the metric of tests/e2e/laser_pipeline_test.cc.
 With --compare TUM... (a session's 40_pairwise/ or 50_refined/trajectory.tum: right-handed, metres, as
 pipeline/sources/laser_scan.cc converts uos) each trajectory's steps are printed against the .frames and
 against this run's final (slam6d's own ICP carried to its iteration limit) poses.
+With --consistency, each step's clouds are scored at every pose set (.frames, this run's final, the
+--compare trajectories) in both directions: slam6d's own cost (RMS of closest points within -d) and the
+point-to-plane RMS and share of points within 5 cm (normals of the model within 10 cm); then the
+point-to-plane Hessian at this run's final step (its weakest direction, the corridor axis) and the
+point-to-plane RMS with the later scan moved along that direction.
   /usr/bin/python3 benchmarks/accuracy/slam6d_reference_icp.py ../shared/data/3dtk_slam6d_example_scans \
       [--dist 25] [--iter 50] [--eps 1e-5] [--reduce 0] [--metascan] [--trustpose] [--max-range 3000] \
-      [--compare WS/SESSION/50_refined/trajectory.tum ...]
+      [--compare WS/SESSION/50_refined/trajectory.tum ...] [--consistency]
 """
 import argparse
 import glob
@@ -144,6 +149,64 @@ def print_steps(name, P, ref):
           f'; max {max(e[0] for e in errs):.3f} cm / {max(e[1] for e in errs):.4f} deg')
 
 
+def normals_of(p, radius):
+    import open3d as o3d
+    pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
+    pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=radius, max_nn=30))
+    return np.asarray(pc.normals)
+
+
+class StepScorer:
+    """Scores a step (pose of scan b in scan a's frame) on the two scans' clouds, both directions."""
+
+    def __init__(self, a, b, dist):
+        self.pts, self.dist = (a, b), dist
+        self.trees = (cKDTree(a), cKDTree(b))
+        self.normals = (normals_of(a, 10.0), normals_of(b, 10.0))
+
+    def one_way(self, m, data):
+        d, idx = self.trees[m].query(data, distance_upper_bound=self.dist)
+        ok = np.isfinite(d)
+        p2p = np.sqrt(np.mean(d[ok] ** 2))
+        r = np.einsum('ij,ij->i', data[ok] - self.pts[m][idx[ok]], self.normals[m][idx[ok]])
+        near = np.abs(r) < 5.0
+        return p2p, np.sqrt(np.mean(r[np.abs(r) < 10.0] ** 2)), near.sum() / len(data)
+
+    def score(self, a_from_b):
+        f = self.one_way(0, apply(a_from_b, self.pts[1]))
+        r = self.one_way(1, apply(np.linalg.inv(a_from_b), self.pts[0]))
+        return [(x + y) / 2 for x, y in zip(f, r)]
+
+    def hessian(self, a_from_b):
+        data = apply(a_from_b, self.pts[1])
+        d, idx = self.trees[0].query(data, distance_upper_bound=10.0)
+        ok = np.isfinite(d)
+        n, q = self.normals[0][idx[ok]], data[ok]
+        J = np.hstack([n, np.cross(q, n)])
+        return J.T @ J
+
+
+def consistency(local, sets, dist):
+    for i in range(len(local) - 1):
+        sc = StepScorer(local[i], local[i + 1], dist)
+        print(f'step {i}->{i + 1}: slam6d cost (RMS of closest points within {dist:g} cm) / point-to-plane RMS within '
+              f'10 cm / share within 5 cm, mean of both directions')
+        for name, P in sets:
+            p2p, p2pl, share = sc.score(np.linalg.inv(P[i]) @ P[i + 1])
+            print(f'  {name}: {p2p:.4f} cm / {p2pl:.4f} cm / {share:.4f}')
+        final = np.linalg.inv(sets[1][1][i]) @ sets[1][1][i + 1]
+        w, V = np.linalg.eigh(sc.hessian(final)[:3, :3])
+        axis = V[:, 0] * np.sign(V[2, 0] or 1)
+        print(f'  translation Hessian eigenvalues (point-to-plane, per point, at the final step) '
+              f'{", ".join(f"{x / w.sum():.4f}" for x in w)} of the trace; weakest direction {np.round(axis, 3)}')
+        row = []
+        for off in (-8, -4, -2, -1, 0, 1, 2, 4, 8):
+            M = np.eye(4)
+            M[:3, 3] = off * axis
+            row.append(f'{off:+d} cm {sc.score(M @ final)[1]:.4f}')
+        print('  point-to-plane RMS (cm) with scan b moved along it: ' + ', '.join(row))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument('folder')
@@ -155,12 +218,22 @@ def main():
     ap.add_argument('--trustpose', action='store_true', help='-p: no odometry extrapolation')
     ap.add_argument('--max-range', type=float, default=0.0, help='drop points farther than this, cm (0 = keep)')
     ap.add_argument('--compare', nargs='*', default=[], help='pipeline TUM trajectories to compare')
+    ap.add_argument('--points-from', default='', help="a session's 10_frames: its laser/*.points.f32 as the scans")
+    ap.add_argument('--consistency', action='store_true', help='score every pose set on the clouds')
     a = ap.parse_args()
 
     stems = sorted(f[:-3] for f in glob.glob(os.path.join(a.folder, 'scan*.3d')))
     pose = [read_pose(s + '.pose') for s in stems]
     frames = [read_frames(s + '.frames') for s in stems]
-    local = [reduce_voxels(read_scan(s + '.3d', a.max_range), a.reduce) for s in stems]
+    if a.points_from:  # the pipeline's per-pixel points (right-handed, m) back to uos
+        local = []
+        for k in range(len(stems)):
+            q = np.fromfile(os.path.join(a.points_from, 'laser', f'{k:06d}.points.f32'), dtype=np.float32)
+            q = q.reshape(-1, 3).astype(np.float64)
+            q = q[np.any(q != 0, axis=1)] * np.array([100.0, -100.0, 100.0])
+            local.append(reduce_voxels(q[np.linalg.norm(q, axis=1) < a.max_range] if a.max_range > 0 else q, a.reduce))
+    else:
+        local = [reduce_voxels(read_scan(s + '.3d', a.max_range), a.reduce) for s in stems]
     T = [p.copy() for p in pose]
     first = [T[0].copy()]
     info = ['world']
@@ -187,11 +260,15 @@ def main():
     for name, P in (('final', T), ('first iteration unless converged (the .frames rule)', rule),
                     ('odometry (.pose)', pose)):
         print_steps(name, P, last)
+    sets = [('.frames', last), ('this run\'s final', T), ('odometry (.pose)', pose)]
     for path in a.compare:
         P = read_tum_as_uos(path)
+        sets.append((path, P))
         print(f'{path}:')
         print_steps('vs .frames', P, last)
         print_steps('vs this run\'s final', P, T)
+    if a.consistency:
+        consistency(local, sets, a.dist)
 
 
 if __name__ == '__main__':
