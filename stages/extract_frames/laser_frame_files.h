@@ -66,8 +66,8 @@ inline RegistrationCloud ReadLaserReturns(const std::string& frames_dir, const F
 // grid: PCA of the returns in the (2 r + 1)^2 pixel window (r = 2) within 5 % of the centre's
 // range (at least 5 cm), oriented towards the sensor; pixels with fewer than 6 such neighbours are
 // dropped. When voxel_size_m > 0, voxel-downsampled (registration/cloud.h VoxelDownsample), and when
-// also normal_radius_m > 0 the normals estimated again on the voxels within that radius (at least 6
-// voxels, else dropped; registration/cloud.h WithRadiusNormals).
+// also normal_radius_m > 0 the normals estimated again on the voxels within that radius (registration/cloud.h
+// WithRadiusNormals; a voxel with fewer than 6 there keeps its window normal).
 // (ICP would otherwise estimate the normals with PCL's NormalEstimation, unordered and slower.)
 inline RegistrationCloud ReadLaserCloud(const std::string& frames_dir, const FrameIndex& index, const FrameEntry& e,
                                         double voxel_size_m, double normal_radius_m = 0.0) {
@@ -106,8 +106,21 @@ inline RegistrationCloud ReadLaserCloud(const std::string& frames_dir, const Fra
     }
   if (voxel_size_m <= 0) return c;
   c = VoxelDownsample(c, voxel_size_m);
+  if (normal_radius_m <= 0) return c;
   // The 5 x 5 window's normals carry the range noise, which biases point-to-plane ICP along weak directions.
-  return normal_radius_m > 0 ? WithRadiusNormals(c, normal_radius_m, kMinNeighbours) : c;
+  // A voxel with fewer than kMinNeighbours voxels within the radius (every return beyond about radius /
+  // angular step, where the scan's spacing outgrows the radius) keeps its window normal instead of being
+  // dropped: the far returns hold the rotations with a lever arm of metres (a corridor's pitch).
+  const RegistrationCloud wide = WithRadiusNormals(c, normal_radius_m, kMinNeighbours);
+  RegistrationCloud out;
+  out.points = c.points;
+  out.normals.reserve(c.size());
+  size_t k = 0;  // WithRadiusNormals keeps the input order of the voxels it keeps
+  for (size_t i = 0; i < c.size(); ++i) {
+    const bool kept = k < wide.size() && wide.points[k] == c.points[i];
+    out.normals.push_back(kept ? wide.normals[k++] : c.normals[i]);
+  }
+  return out;
 }
 
 }  // namespace recon
