@@ -246,13 +246,45 @@ TEST(LaserPipeline, Slam6dExampleScansAgainstFrames) {
   const Errors ef = Compare(ReadTumTrajectory(s + "/50_refined/trajectory.tum"), ref);
   Print("3DTK corridor, the scans' odometry vs .frames", eo);
   Print("3DTK corridor, refined vs .frames", ef);
-  // .frames is slam6d's ICP result, not ground truth, on a corridor (weak along its axis). The
-  // relaxation's better-covered source and its normals on the voxels, which bring the synthetic trail
-  // to its ground truth, move these steps further from it (results/2026-12-18-laser17d-relaxation.md):
-  // the bound is the agreement a correct registration of this corridor keeps, not the 2 cm / 0.5 deg.
-  EXPECT_LE(ef.max_step_cm, 6.0);
-  EXPECT_LE(ef.max_step_deg, 2.5);
+  // .frames is slam6d's ICP, not ground truth, and scan002's line is its first iteration only (the next
+  // test); on this corridor the axis and the pitch are weakly held, and slam6d's own ICP moves 2-8 cm when
+  // its points are thinned (results/2026-12-18-laser-pipeline.md, "3DTK against slam6d"). The bound is
+  // what the default keeps, not the 2 cm / 0.5 deg.
+  EXPECT_LE(ef.max_step_cm, 5.5);
+  EXPECT_LE(ef.max_step_deg, 2.2);
   EXPECT_LE(ef.max_position_cm, 7.0);
+}
+
+// The same scans with slam6d's own settings (config/jobs/slam6d_3dtk.yaml: point-to-point ICP within
+// 25 cm, 50 iterations, every return, odometry start, metascan). slam6d converged scan001, so .frames
+// holds its end pose: that step is held to the 2 cm / 0.5 deg. Scan002 hit slam6d's 50
+// iterations and .frames kept only its first-iteration pose (slam6d writes the end pose when it
+// converges), which no converged registration reproduces: that step is bounded near what the settings reach.
+TEST(LaserPipeline, Slam6dSettingsReproduceTheStepSlam6dConverged) {
+  RECON_REQUIRE_DATASET(dir, "3dtk_slam6d_example_scans");
+  testing::TempDir d;
+  std::string text = testing::ReadText(std::string(RECON_SOURCE_DIR) + "/config/jobs/slam6d_3dtk.yaml");
+  for (const auto& [from, to] :
+       {std::pair<std::string, std::string>{"../../../shared/data/3dtk_slam6d_example_scans", dir},
+        {"../../workspace/slam6d_3dtk", "ws"}}) {
+    const size_t at = text.find(from);
+    ASSERT_NE(at, std::string::npos) << from;
+    text.replace(at, from.size(), to);
+  }
+  const std::string job = d / "job.yaml";
+  testing::WriteText(job, text);
+  const std::string s = RunSixStages(job);
+  const std::vector<StampedPose> ref = ReadTumTrajectory(s + "/10_frames/reference.tum");
+  const std::vector<StampedPose> fin = ReadTumTrajectory(s + "/50_refined/trajectory.tum");
+  ASSERT_EQ(ref.size(), 3u);
+  ASSERT_EQ(fin.size(), 3u);
+  for (int k = 1; k < 3; ++k) {
+    const Errors e = Compare({fin[k - 1], fin[k]}, {ref[k - 1], ref[k]});
+    std::printf("3DTK slam6d settings vs .frames, step %d->%d: %.3f cm / %.4f deg\n", k - 1, k, e.max_step_cm,
+                e.max_step_deg);
+    EXPECT_LE(e.max_step_cm, k == 1 ? 2.0 : 3.5);
+    EXPECT_LE(e.max_step_deg, k == 1 ? 0.5 : 1.2);
+  }
 }
 
 }  // namespace
