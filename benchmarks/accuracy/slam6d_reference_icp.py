@@ -197,7 +197,7 @@ def consistency(local, sets, dist):
         final = np.linalg.inv(sets[1][1][i]) @ sets[1][1][i + 1]
         w, V = np.linalg.eigh(sc.hessian(final)[:3, :3])
         axis = V[:, 0] * np.sign(V[2, 0] or 1)
-        print(f'  translation Hessian eigenvalues (point-to-plane, per point, at the final step) '
+        print(f'  translation Hessian eigenvalues (point-to-plane, at the final step) '
               f'{", ".join(f"{x / w.sum():.4f}" for x in w)} of the trace; weakest direction {np.round(axis, 3)}')
         row = []
         for off in (-8, -4, -2, -1, 0, 1, 2, 4, 8):
