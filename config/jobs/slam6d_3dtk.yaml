@@ -2,10 +2,10 @@
 # with its defaults, the run that wrote the scans' .frames: benchmarks/accuracy/slam6d_reference_icp.py
 # reproduces those files): point-to-point ICP, closest points within 25 cm (-d 25), at most 50 iterations
 # (-i 50) without an early stop (slam6d's --epsICP 1e-5 cm rarely stops it first), no reduction (2 mm voxels
-# keep every return; 1 cm voxels already move the steps by ~2 cm), the scan grid's normals (radius normals
-# drop the sparse far returns, which hold the pitch), each pair from the scans' .pose odometry (slam6d's extrapolation gives
-# the same relative start), then each scan against the union of the scans before it (--metascan), no
+# keep every return), the scan grid's normals, each pair from the scans' .pose odometry (slam6d's extrapolation
+# gives the same relative start), then each scan against the union of the scans before it (--metascan), no
 # global relaxation (slam6d's default -I 0). Run: build/bin/recon run config/jobs/slam6d_3dtk.yaml
+# What each setting does to the result: benchmarks/accuracy/results/2026-12-18-laser-pipeline.md (3DTK section).
 schema_version: 1
 job: {name: slam6d_3dtk, workspace: ../../workspace/slam6d_3dtk}
 sessions:
