@@ -240,7 +240,7 @@ void AddShared(CLI::App* c, PlacesArgs* a) {
   c->add_option("--set", a->sets, "override a job key (as for run)");
   c->add_option("--ranking", a->ranking,
                 "global feature ranking the database: scan_context (default) or area (the paper's)");
-  c->add_option("--max-candidates", a->max_candidates, "candidates verified per query at most (default 10)");
+  c->add_option("--max-candidates", a->max_candidates, "candidates verified per query at most (default 3)");
   c->add_option("--stop-quantile", a->stop_quantile,
                 "after the first candidate, stop verifying beyond this quantile of the database's scene-to-scene "
                 "ranking distances (default 0 = off)");

@@ -26,7 +26,7 @@ struct PlacesArgs {
   CLI::App* query = nullptr;
   std::string job_file, db_dir, out_dir, ranking = "scan_context";
   std::vector<std::string> sessions, sets, same_world;
-  int max_candidates = 10;
+  int max_candidates = 3;      // PlaceDbOptions::max_candidates
   double stop_quantile = 0.0;  // PlaceDbOptions::stop_quantile (0 = off)
   double truth_radius_m = 1.0;
   bool pictures = false;

@@ -35,6 +35,12 @@ RansacOptions PlaceDbOptions::PaperRansac() {
   return r;
 }
 
+MatchOptions PlaceDbOptions::PlaceMatch() {
+  MatchOptions m;
+  m.ratio = 0.9f;
+  return m;
+}
+
 void PlaceDbOptions::Check() const {
   PlaceRankingFromString(ranking, "places.ranking");
   if (max_candidates < 1) throw ConfigError("must be >= 1", "places.max_candidates");
@@ -45,6 +51,8 @@ void PlaceDbOptions::Check() const {
   if (context_sectors < 4) throw ConfigError("must be >= 4", "places.context_sectors");
   if (!(context_max_radius_m > 0)) throw ConfigError("must be > 0", "places.context_max_radius_m");
   if (context_preselect < 1) throw ConfigError("must be >= 1", "places.context_preselect");
+  if (!(context_augment_step_m >= 0)) throw ConfigError("must be >= 0", "places.context_augment_step_m");
+  if (context_augment_steps < 1) throw ConfigError("must be >= 1", "places.context_augment_steps");
   if (!(stop_quantile >= 0 && stop_quantile < 1)) throw ConfigError("must be in [0, 1)", "places.stop_quantile");
   match.Check();
   ransac.Check();
@@ -94,8 +102,15 @@ double ScanLineArea(const cv::Mat& points, const cv::Mat& valid, double alpha_ra
   return best;
 }
 
-void ScanContext(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptions& o, Eigen::MatrixXf* context,
-                 Eigen::VectorXf* ring_key) {
+namespace {
+
+// The returns in the context's horizontal basis (x along the projected forward axis, y = up x x)
+// and their heights above the scan's lowest return, m.
+struct HorizontalReturns {
+  std::vector<Eigen::Vector3f> xyh;
+};
+
+HorizontalReturns ReturnsOf(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptions& o) {
   CheckImages(points, valid);
   const Eigen::Vector3d up = o.up.normalized();
   // Horizontal basis: the sensor's forward axis (z, or x when z is nearly vertical) projected.
@@ -105,40 +120,74 @@ void ScanContext(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptio
   for (int r = 0; r < points.rows; ++r)
     for (int c = 0; c < points.cols; ++c)
       if (Valid(valid, r, c)) low = std::min(low, At(points, r, c).dot(up));
-  context->setZero(o.context_rings, o.context_sectors);
+  HorizontalReturns h;
   for (int r = 0; r < points.rows; ++r)
     for (int c = 0; c < points.cols; ++c) {
       if (!Valid(valid, r, c)) continue;
       const Eigen::Vector3d p = At(points, r, c);
-      const double x = p.dot(e1), y = p.dot(e2), rho = std::hypot(x, y);
-      if (rho >= o.context_max_radius_m) continue;
-      const int ring = std::min(o.context_rings - 1, int(rho / o.context_max_radius_m * o.context_rings));
-      const double az = std::atan2(y, x) + M_PI;  // [0, 2 pi]
-      const int sector = std::min(o.context_sectors - 1, int(az / (2 * M_PI) * o.context_sectors));
-      float& cell = (*context)(ring, sector);
-      cell = std::max(cell, float(p.dot(up) - low + 1e-3));  // + 1 mm: a return at the lowest height is not empty
+      // + 1 mm: a return at the lowest height is not an empty cell.
+      h.xyh.emplace_back(float(p.dot(e1)), float(p.dot(e2)), float(p.dot(up) - low + 1e-3));
     }
+  return h;
+}
+
+void ContextOf(const HorizontalReturns& h, const Eigen::Vector2d& offset, const PlaceDbOptions& o,
+               Eigen::MatrixXf* context, Eigen::VectorXf* ring_key) {
+  context->setZero(o.context_rings, o.context_sectors);
+  for (const Eigen::Vector3f& p : h.xyh) {
+    const double x = p.x() - offset.x(), y = p.y() - offset.y(), rho = std::hypot(x, y);
+    if (rho >= o.context_max_radius_m) continue;
+    const int ring = std::min(o.context_rings - 1, int(rho / o.context_max_radius_m * o.context_rings));
+    const double az = std::atan2(y, x) + M_PI;  // [0, 2 pi]
+    const int sector = std::min(o.context_sectors - 1, int(az / (2 * M_PI) * o.context_sectors));
+    float& cell = (*context)(ring, sector);
+    cell = std::max(cell, p.z());
+  }
   ring_key->setZero(o.context_rings);
   for (int i = 0; i < o.context_rings; ++i)
     (*ring_key)[i] = float((context->row(i).array() > 0).count()) / float(o.context_sectors);
 }
 
+}  // namespace
+
+void ScanContext(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptions& o, Eigen::MatrixXf* context,
+                 Eigen::VectorXf* ring_key, const Eigen::Vector2d& offset) {
+  ContextOf(ReturnsOf(points, valid, o), offset, o, context, ring_key);
+}
+
+std::vector<Eigen::Vector2d> ContextAugmentOffsets(const PlaceDbOptions& o) {
+  std::vector<Eigen::Vector2d> out;
+  if (!(o.context_augment_step_m > 0)) return out;
+  const int k = o.context_augment_steps;
+  for (int a = -k; a <= k; ++a)
+    for (int b = -k; b <= k; ++b)
+      if (a != 0 || b != 0) out.push_back(o.context_augment_step_m * Eigen::Vector2d(a, b));
+  return out;
+}
+
 double ScanContextDistance(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b) {
   RECON_CHECK(a.rows() == b.rows() && a.cols() == b.cols());
   const int n = int(a.cols());
-  Eigen::VectorXf na(n), nb(n);
+  // Column cosines of every column pair at once (one small matrix product), then each shift sums
+  // its diagonal over the columns occupied in both.
+  Eigen::MatrixXf an = a, bn = b;
+  std::vector<uint8_t> occ_a(static_cast<size_t>(n)), occ_b(static_cast<size_t>(n));
   for (int j = 0; j < n; ++j) {
-    na[j] = a.col(j).norm();
-    nb[j] = b.col(j).norm();
+    const float x = a.col(j).norm(), y = b.col(j).norm();
+    occ_a[size_t(j)] = x > 0;
+    occ_b[size_t(j)] = y > 0;
+    if (x > 0) an.col(j) /= x;
+    if (y > 0) bn.col(j) /= y;
   }
+  const Eigen::MatrixXf cosines = an.transpose() * bn;
   double best = 2.0;
   for (int shift = 0; shift < n; ++shift) {
     double sum = 0.0;
     int used = 0;
     for (int j = 0; j < n; ++j) {
       const int k = (j + shift) % n;
-      if (na[j] <= 0 || nb[k] <= 0) continue;
-      sum += 1.0 - double(a.col(j).dot(b.col(k))) / (double(na[j]) * nb[k]);
+      if (!occ_a[size_t(j)] || !occ_b[size_t(k)]) continue;
+      sum += 1.0 - double(cosines(j, k));
       ++used;
     }
     // Few overlapping columns are no evidence: need at least a sixth of the sectors.
@@ -179,7 +228,13 @@ PlaceScene MakePlaceScene(const cv::Mat& points, const cv::Mat& valid, const cv:
   }
   s.alpha_rad = ScanAngularResolution(points, valid);
   s.area_m2 = ScanLineArea(points, valid, s.alpha_rad);
-  ScanContext(points, valid, o, &s.context, &s.ring_key);
+  const HorizontalReturns h = ReturnsOf(points, valid, o);
+  ContextOf(h, Eigen::Vector2d::Zero(), o, &s.context, &s.ring_key);
+  for (const Eigen::Vector2d& offset : ContextAugmentOffsets(o)) {
+    s.augmented_contexts.emplace_back();
+    s.augmented_ring_keys.emplace_back();
+    ContextOf(h, offset, o, &s.augmented_contexts.back(), &s.augmented_ring_keys.back());
+  }
   return s;
 }
 
@@ -274,17 +329,27 @@ std::vector<PlaceCandidate> PlaceDatabase::Rank(const PlaceScene& q, PlaceRankin
     return out;
   }
   // Scan Context: preselect by ring key, order the preselection by the full distance.
+  // A scene's distances are the minima over its contexts (the augmented ones included).
   std::vector<PlaceCandidate> pre;
-  for (int i = 0; i < int(scenes_.size()); ++i)
-    if (!self(i) && scenes_[size_t(i)].ring_key.size() == q.ring_key.size())
-      pre.push_back({i, double((scenes_[size_t(i)].ring_key - q.ring_key).norm())});
+  for (int i = 0; i < int(scenes_.size()); ++i) {
+    const PlaceScene& s = scenes_[size_t(i)];
+    if (self(i) || s.ring_key.size() != q.ring_key.size()) continue;
+    double d = (s.ring_key - q.ring_key).norm();
+    for (const Eigen::VectorXf& rk : s.augmented_ring_keys) d = std::min(d, double((rk - q.ring_key).norm()));
+    pre.push_back({i, d});
+  }
   auto less = [](const PlaceCandidate& a, const PlaceCandidate& b) {
     return a.distance < b.distance || (a.distance == b.distance && a.scene < b.scene);
   };
   const size_t m = std::min(pre.size(), size_t(std::max(k, options_.context_preselect)));
   std::partial_sort(pre.begin(), pre.begin() + long(m), pre.end(), less);
   pre.resize(m);
-  for (PlaceCandidate& c : pre) c.distance = ScanContextDistance(q.context, scenes_[size_t(c.scene)].context);
+  for (PlaceCandidate& c : pre) {
+    const PlaceScene& s = scenes_[size_t(c.scene)];
+    c.distance = ScanContextDistance(q.context, s.context);
+    for (const Eigen::MatrixXf& a : s.augmented_contexts)
+      c.distance = std::min(c.distance, ScanContextDistance(q.context, a));
+  }
   std::sort(pre.begin(), pre.end(), less);
   if (int(pre.size()) > k) pre.resize(size_t(k));
   return pre;
@@ -325,10 +390,11 @@ PlaceQueryResult PlaceDatabase::Query(const PlaceScene& q, uint64_t seed) const 
 
 // File layout (little endian): "RPLACEDB" u32 version, u32 scenes; per scene: u32 session length +
 // bytes, i32 frame, f64 max_range, alpha, area, i32 rings, sectors, f32 context, f32 ring key,
-// i32 keypoints, i32 descriptor width, per keypoint f32 x y, i8 laplacian, f64 point xyz, f32 descriptor.
+// (version 2: i32 augmented contexts, each f32 context and f32 ring key), i32 keypoints, i32 descriptor width, per
+// keypoint f32 x y, i8 laplacian, f64 point xyz, f32 descriptor.
 namespace {
 constexpr char kMagic[8] = {'R', 'P', 'L', 'A', 'C', 'E', 'D', 'B'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 1 (no augmented contexts) is still read
 
 template <class T> void Put(std::string* b, const T& v) { b->append(reinterpret_cast<const char*>(&v), sizeof(T)); }
 
@@ -366,6 +432,11 @@ void PlaceDatabase::Save(const std::string& path) const {
     Put(&b, int32_t(s.context.cols()));
     for (int i = 0; i < s.context.size(); ++i) Put(&b, s.context.data()[i]);
     for (int i = 0; i < s.ring_key.size(); ++i) Put(&b, s.ring_key[i]);
+    Put(&b, int32_t(s.augmented_contexts.size()));
+    for (size_t a = 0; a < s.augmented_contexts.size(); ++a) {
+      for (int i = 0; i < s.augmented_contexts[a].size(); ++i) Put(&b, s.augmented_contexts[a].data()[i]);
+      for (int i = 0; i < s.augmented_ring_keys[a].size(); ++i) Put(&b, s.augmented_ring_keys[a][i]);
+    }
     Put(&b, int32_t(s.points.size()));
     Put(&b, int32_t(s.descriptors.cols));
     for (size_t k = 0; k < s.points.size(); ++k) {
@@ -384,7 +455,8 @@ PlaceDatabase PlaceDatabase::Load(const std::string& path, const PlaceDbOptions&
   const std::vector<uint8_t> bytes = ReadFileBytes(path);
   if (bytes.size() < 16 || std::memcmp(bytes.data(), kMagic, 8) != 0) throw InputError(path, "not a place database");
   Reader rd{bytes, path, 8};
-  if (rd.Get<uint32_t>() != kVersion) throw InputError(path, "unsupported place database version");
+  const uint32_t version = rd.Get<uint32_t>();
+  if (version != 1 && version != kVersion) throw InputError(path, "unsupported place database version");
   const uint32_t n = rd.Get<uint32_t>();
   PlaceDatabase db(o);
   for (uint32_t i = 0; i < n; ++i) {
@@ -402,6 +474,14 @@ PlaceDatabase PlaceDatabase::Load(const std::string& path, const PlaceDbOptions&
     for (int k = 0; k < s.context.size(); ++k) s.context.data()[k] = rd.Get<float>();
     s.ring_key.resize(rings);
     for (int k = 0; k < rings; ++k) s.ring_key[k] = rd.Get<float>();
+    const int augmented = version >= 2 ? rd.Count(1 << 12) : 0;
+    for (int a = 0; a < augmented; ++a) {
+      s.augmented_contexts.emplace_back(rings, sectors);
+      for (int k = 0; k < s.augmented_contexts.back().size(); ++k)
+        s.augmented_contexts.back().data()[k] = rd.Get<float>();
+      s.augmented_ring_keys.emplace_back(rings);
+      for (int k = 0; k < rings; ++k) s.augmented_ring_keys.back()[k] = rd.Get<float>();
+    }
     const int kp = rd.Count(1 << 20), width = rd.Count(1 << 12);
     s.descriptors.create(kp, width, CV_32F);
     for (int k = 0; k < kp; ++k) {

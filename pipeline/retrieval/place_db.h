@@ -18,6 +18,10 @@
 //    (1 - cosine) of the sector columns occupied in both. Ring key = occupied share of each ring
 //    (yaw invariant): candidates are preselected by ring-key distance, then ordered by Scan Context
 //    distance.
+//    Translation: Scan Context is not invariant to moving the scanner (a ring is a distance from it).
+//    With context_augment_step_m > 0 a scene also holds the Scan Contexts of its own returns seen
+//    from virtual scanners on a horizontal grid around it (Scan Context++'s augmentation; occlusion
+//    is not modelled); a scene's ranking distance is the minimum over its contexts.
 // Ranking (kArea): scenes by |Area_query - Area_scene| ascending (ties: lower scene index), from a
 // sorted index (O(log n) plus the candidates taken). A scene with the query's session and frame is
 // never a candidate (a query never matches itself).
@@ -52,7 +56,7 @@ PlaceRanking PlaceRankingFromString(const std::string& s, const std::string& key
 
 struct PlaceDbOptions {
   std::string ranking = "scan_context";   // scan_context | area (README: why Scan Context)
-  int max_candidates = 10;                // candidates verified per query at most; >= 1
+  int max_candidates = 3;                 // candidates verified per query at most; >= 1 (results file: why 3)
   int max_keypoints = 500;                // SURF features per scene (strongest; paper ~400); >= 4
   int point_window_px = 1;                // a keypoint takes the nearest return within this radius, px
   Eigen::Vector3d up = {0.0, -1.0, 0.0};  // sensor-frame up axis (camera convention: -y)
@@ -60,15 +64,23 @@ struct PlaceDbOptions {
   int context_sectors = 60;               // Scan Context sectors over 360 deg; >= 4
   double context_max_radius_m = 12.0;     // Scan Context radius, m; > 0
   int context_preselect = 25;             // candidates preselected by ring key; >= 1
+  // Virtual scanner offsets of the augmented Scan Contexts: a grid of this step, -k..k steps along
+  // both horizontal axes ((2k + 1)^2 - 1 extra contexts per scene). Step 0 = none. Default chosen
+  // on the seed-1 rooms (benchmarks/accuracy/results/2026-12-18-places.md).
+  double context_augment_step_m = 0.5;  // m; >= 0
+  int context_augment_steps = 1;        // k; >= 1
   // Early stop: after the first candidate, verification stops at a ranking distance above this
   // quantile of the distances between the database's own scenes (taken as different places; see
   // PlaceDatabase::StopDistance). 0 = off (verify up to max_candidates). [0, 1)
   double stop_quantile = 0.0;
-  MatchOptions match;                    // descriptor matching (Lowe ratio, mutual)
+  MatchOptions match = PlaceMatch();     // descriptor matching (Lowe ratio, mutual)
   RansacOptions ransac = PaperRansac();  // the paper's quadruple RANSAC + GOODSAC
   LoopScoreOptions score;                // S (Theta 3 deg, N = 3, accept 0.5)
   void Check() const;                    // ConfigError naming "places.<field>"
   static RansacOptions PaperRansac();    // paper method, no tight refits, residual scale none
+  // Lowe ratio 0.9 (matching.h: 0.8): bearing-angle images of a scanner moved by the paper's 0.8 m
+  // keep too few 0.8-ratio matches for S's 17 valid pairs (results file: chosen on the seed-1 rooms).
+  static MatchOptions PlaceMatch();
 };
 
 struct PlaceScene {
@@ -83,14 +95,21 @@ struct PlaceScene {
   double area_m2 = 0.0;                 // Area (eq. 6)
   Eigen::MatrixXf context;              // rings x sectors, m
   Eigen::VectorXf ring_key;             // rings
+  // The augmented contexts and their ring keys (seen from the virtual offsets), empty when off.
+  std::vector<Eigen::MatrixXf> augmented_contexts;
+  std::vector<Eigen::VectorXf> augmented_ring_keys;
 };
 
 // Area of eqs. 4-6 (see the header). points CV_32FC3 (sensor frame, m), valid CV_8UC1.
 double ScanAngularResolution(const cv::Mat& points, const cv::Mat& valid);
 double ScanLineArea(const cv::Mat& points, const cv::Mat& valid, double alpha_rad);
-// Scan Context and its ring key of the returns.
+// Scan Context and its ring key of the returns, seen from a virtual scanner at offset (m, in the
+// horizontal basis of the context: the sensor's forward axis projected, then up x forward).
 void ScanContext(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptions& o, Eigen::MatrixXf* context,
-                 Eigen::VectorXf* ring_key);
+                 Eigen::VectorXf* ring_key, const Eigen::Vector2d& offset = Eigen::Vector2d::Zero());
+// The virtual scanner offsets of the augmented contexts, in PlaceScene::augmented_contexts' order
+// (row-major over the grid -k..k x -k..k without the centre), m; empty when augmentation is off.
+std::vector<Eigen::Vector2d> ContextAugmentOffsets(const PlaceDbOptions& o);
 // Yaw-invariant distance of two Scan Contexts, in [0, 2]; 2 when no sector column overlaps.
 double ScanContextDistance(const Eigen::MatrixXf& a, const Eigen::MatrixXf& b);
 
@@ -178,6 +197,9 @@ template <class V> void Visit(V& v, PlaceDbOptions& o) {
   v("context_sectors", o.context_sectors, "", "Scan Context sectors", Min(4));
   v("context_max_radius_m", o.context_max_radius_m, "m", "Scan Context radius", Positive());
   v("context_preselect", o.context_preselect, "", "candidates preselected by ring key", Min(1));
+  v("context_augment_step_m", o.context_augment_step_m, "m",
+    "grid step of the virtual scanner offsets of a scene's extra Scan Contexts (0 = none)", Min(0));
+  v("context_augment_steps", o.context_augment_steps, "", "grid steps each side of the scene's spot", Min(1));
   v("stop_quantile", o.stop_quantile, "",
     "stop verifying beyond this quantile of the database's scene-to-scene ranking distances (0 = off)", Range(0, 1));
 }

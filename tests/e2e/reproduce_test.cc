@@ -195,7 +195,7 @@ TEST(Reproduce, ABenchmarkExperimentPutsItsTablesBesideThePapersFigures) {
   for (const auto& [query, paper] : published) {
     const auto* row = FindRow(rows, query, "3");
     ASSERT_NE(row, nullptr) << query << "\n" << readme;
-    ASSERT_EQ(row->size(), 9u) << query;
+    ASSERT_EQ(row->size(), 11u) << query;
     EXPECT_EQ(row->back(), paper) << query;
     const double recognised = std::stod((*row)[2]);
     EXPECT_GE(recognised, 0.0) << query;

@@ -126,6 +126,22 @@ TEST_F(PlaceRooms, RankingPutsTheTrueRoomFirstAndVerificationAcceptsIt) {
   }
 }
 
+TEST_F(PlaceRooms, ScansMovedByTheToleranceRankTheirRoomFirst) {
+  // The paper's tolerance, 0.8 m from the database spot (two directions per room): with the
+  // default augmented contexts the Scan Context ranking puts the true room first.
+  PlaceDatabase db;
+  for (const PlaceScene& s : db_scenes_) db.Add(s);
+  for (size_t i = 0; i < rooms_.size(); ++i)
+    for (const double dir_deg : {35.0 + 60.0 * double(i), 215.0 + 60.0 * double(i)}) {
+      const double d = dir_deg * M_PI / 180;
+      const Rigid3d pose = RoomSpot(rooms_[i], 0.8 * std::cos(d), 0.8 * std::sin(d));
+      const PlaceScene q = SceneOf(Render(rooms_[i], pose, 51 + i), "q", int(i));
+      const std::vector<PlaceCandidate> ranked = db.Rank(q, PlaceRanking::kScanContext, 1);
+      ASSERT_EQ(ranked.size(), 1u);
+      EXPECT_EQ(ranked[0].scene, int(i)) << "room " << i << ", direction " << dir_deg << " deg";
+    }
+}
+
 TEST_F(PlaceRooms, NoAcceptanceBetweenDifferentRooms) {
   // Every room against every other room: matched, RANSAC run, scored; none reaches S >= 0.5.
   for (size_t i = 0; i < db_scenes_.size(); ++i)
@@ -170,6 +186,43 @@ TEST_F(PlaceRooms, LoopCandidatesOfASession) {
   // Query sensor 0.3 m to the right (world x = sensor x) of the matched scan: p_match = p_query + (0.3, 0, 0).
   EXPECT_NEAR(loops[0].match_from_query.translation.x(), 0.3, 0.05);
   EXPECT_LT(loops[0].match_from_query.AngleRad() * 180 / M_PI, 1.0);
+}
+
+TEST_F(PlaceRooms, AugmentedContextsSeeTheSceneFromMovedScanners) {
+  // The augmented context of offset o is the scene seen by a scanner moved by o: a scan really taken
+  // 0.5 m ahead of (world +y, the sensor's forward axis) or 0.5 m left of (world -x) the database
+  // spot is nearest to the augmented context of that offset among all of the scene's contexts.
+  PlaceDbOptions o;
+  o.context_augment_step_m = 0.5;
+  o.context_augment_steps = 1;
+  const std::vector<Eigen::Vector2d> offsets = ContextAugmentOffsets(o);
+  ASSERT_EQ(offsets.size(), 8u);
+  for (size_t i = 0; i < 3; ++i) {
+    const Scan at_spot = Render(rooms_[i], RoomSpot(rooms_[i]), 21 + i);
+    const PlaceScene scene = SceneOf(at_spot, "db", int(i), o);
+    ASSERT_EQ(scene.augmented_contexts.size(), offsets.size());
+    ASSERT_EQ(scene.augmented_ring_keys.size(), offsets.size());
+    const struct {
+      double dx, dy;
+      Eigen::Vector2d offset;  // forward, left in the sensor's horizontal plane
+    } moves[] = {{0.0, 0.5, {0.5, 0.0}}, {-0.5, 0.0, {0.0, 0.5}}, {0.0, -0.5, {-0.5, 0.0}}};
+    for (const auto& m : moves) {
+      const PlaceScene moved = SceneOf(Render(rooms_[i], RoomSpot(rooms_[i], m.dx, m.dy), 31 + i), "q", 0, o);
+      size_t best = offsets.size();  // the centred context
+      double best_d = ScanContextDistance(moved.context, scene.context);
+      for (size_t k = 0; k < offsets.size(); ++k) {
+        const double d = ScanContextDistance(moved.context, scene.augmented_contexts[k]);
+        if (d < best_d) best_d = d, best = k;
+      }
+      ASSERT_LT(best, offsets.size()) << "room " << i << ": the centred context is nearest";
+      EXPECT_LT((offsets[best] - m.offset).norm(), 1e-9)
+          << "room " << i << " move (" << m.dx << ", " << m.dy << "): nearest offset " << offsets[best].transpose();
+    }
+    // Seen from the spot itself an augmented context is no closer than the centred one.
+    const PlaceScene again = SceneOf(Render(rooms_[i], RoomSpot(rooms_[i]), 41 + i), "q", 0, o);
+    for (const Eigen::MatrixXf& a : scene.augmented_contexts)
+      EXPECT_GT(ScanContextDistance(again.context, a), ScanContextDistance(again.context, scene.context));
+  }
 }
 
 TEST_F(PlaceRooms, EarlyStopAtTheDatabasesOwnSceneDistances) {
@@ -223,6 +276,9 @@ TEST_F(PlaceRooms, DatabaseFileRoundTrip) {
     EXPECT_EQ(a.points, b.points);
     EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0);
     EXPECT_EQ(a.context, b.context);
+    ASSERT_EQ(a.augmented_contexts.size(), 8u);  // the default augmentation
+    EXPECT_EQ(a.augmented_contexts, b.augmented_contexts);
+    EXPECT_EQ(a.augmented_ring_keys, b.augmented_ring_keys);
     EXPECT_EQ(db.Query(a, 4).best, back.Query(b, 4).best);
   }
   testing::WriteText(d / "bad.db", "not a database");
