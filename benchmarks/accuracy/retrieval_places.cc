@@ -233,8 +233,8 @@ int main(int argc, char** argv) {
   // Time per query against growing databases: more rooms (seeds 3, 4, ...), one spot each.
   if (has("timing")) {
     std::printf(
-        "\n| scenes | ranking | CPU ms/query (mean) | CPU ms/query (max) | scenes matched | recognised |\n"
-        "|---|---|---|---|---|---|\n");
+        "\n| scenes | ranking | CPU ms/query (mean) | CPU ms/query (max) | scenes matched | recognised | recall@max |\n"
+        "|---|---|---|---|---|---|---|\n");
     std::vector<PlaceScene> queries;
     for (int i = 0; i < n_rooms; ++i) {
       const uint64_t h = MixSeed64(999 + uint64_t(i));
@@ -259,16 +259,17 @@ int main(int argc, char** argv) {
         PlaceDatabase view(ro);
         for (const PlaceScene& sc : db.scenes()) view.Add(sc);
         double total = 0, worst = 0;
-        int matched = 0, ok = 0;
+        int matched = 0, ok = 0, in_ranking = 0;
         for (int i = 0; i < n_rooms; ++i) {
           const PlaceQueryResult r = view.Query(queries[size_t(i)], 5);
+          for (const PlaceCandidate& c : r.ranked) in_ranking += c.scene == i;
           total += r.cpu_seconds;
           worst = std::max(worst, r.cpu_seconds);
           matched += int(r.verified.size());
           ok += r.best == i;
         }
-        std::printf("| %zu | %s | %.2f | %.2f | %.2f | %d / %d |\n", db.scenes().size(), ranking, 1e3 * total / n_rooms,
-                    1e3 * worst, double(matched) / n_rooms, ok, n_rooms);
+        std::printf("| %zu | %s | %.2f | %.2f | %.2f | %d / %d | %d / %d |\n", db.scenes().size(), ranking,
+                    1e3 * total / n_rooms, 1e3 * worst, double(matched) / n_rooms, ok, n_rooms, in_ranking, n_rooms);
         std::fflush(stdout);
       }
     }
