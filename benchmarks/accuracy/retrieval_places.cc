@@ -8,7 +8,7 @@
 //   build/bench/retrieval_places [--sizes 30,300,3000] [--rooms 30] [--ranking area|scan_context]
 //                                [--max-candidates 3] [--stop-quantile 0] [--timing-only 1] [--seed 1]
 //                                [--groups people,tolerance,unknown,timing] [--augment-step 0.5] [--augment-steps 1]
-//                                [--ratio 0.9] [--max-keypoints 500] [--why 0]
+//                                [--ratio 0.9] [--max-keypoints 500] [--preselect 25] [--why 0]
 // Times are the CPU time of the querying thread (ranking + verification; the machine is shared).
 // Prints markdown tables (benchmarks/accuracy/results/2026-12-18-places.md).
 #include <chrono>
@@ -123,6 +123,7 @@ int main(int argc, char** argv) {
     if (!std::strcmp(argv[i], "--augment-steps")) options.context_augment_steps = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--ratio")) options.match.ratio = float(std::atof(argv[i + 1]));
     if (!std::strcmp(argv[i], "--max-keypoints")) options.max_keypoints = std::atoi(argv[i + 1]);
+    if (!std::strcmp(argv[i], "--preselect")) options.context_preselect = std::atoi(argv[i + 1]);
     if (!std::strcmp(argv[i], "--why")) g_why = std::atoi(argv[i + 1]) != 0;
     if (!std::strcmp(argv[i], "--seed")) seed = uint64_t(std::atoll(argv[i + 1]));
     if (!std::strcmp(argv[i], "--groups")) groups = argv[i + 1];

@@ -63,7 +63,9 @@ struct PlaceDbOptions {
   int context_rings = 20;                 // Scan Context rings; >= 1
   int context_sectors = 60;               // Scan Context sectors over 360 deg; >= 4
   double context_max_radius_m = 12.0;     // Scan Context radius, m; > 0
-  int context_preselect = 25;             // candidates preselected by ring key; >= 1
+  // Scenes preselected by ring key (each scene's nearest of its contexts); the augmented contexts give
+  // every scene 9 ring keys, so among thousands of scenes 25 lost the true one (results file). >= 1
+  int context_preselect = 100;
   // Virtual scanner offsets of the augmented Scan Contexts: a grid of this step, -k..k steps along
   // both horizontal axes ((2k + 1)^2 - 1 extra contexts per scene). Step 0 = none. Default chosen
   // on the seed-1 rooms (benchmarks/accuracy/results/2026-12-18-places.md).
