@@ -135,5 +135,35 @@ TEST(CliHelp, InstallsTheManPageAndTheBashCompletion) {
   EXPECT_NE(out.find(first_line), std::string::npos) << first_line;
 }
 
+// libgomp must start with the passive wait policy (GOMP_SPINCOUNT 0) unless the user chose one, and
+// without the process re-executing itself (one libgomp start = one display block) when the
+// environment has a "_" slot to lend (apps/cli/process_setup.cc); without one it re-executes.
+TEST(CliHelp, OpenMpStartsPassiveWithoutReexecution) {
+  auto count = [](const std::string& s, const std::string& what) {
+    size_t n = 0;
+    for (size_t at = s.find(what); at != std::string::npos; at = s.find(what, at + 1)) ++n;
+    return n;
+  };
+  const std::string begin = "OPENMP DISPLAY ENVIRONMENT BEGIN";
+  std::string out;
+  ASSERT_EQ(
+      testing::RunCommand("env -u OMP_WAIT_POLICY _=/bin/sh OMP_DISPLAY_ENV=verbose " + Recon() + " --version", &out),
+      0)
+      << out;
+  EXPECT_EQ(count(out, begin), 1u) << out;
+  EXPECT_EQ(count(out, "GOMP_SPINCOUNT = '0'"), 1u) << out;
+  ASSERT_EQ(testing::RunCommand(
+                "env _=/bin/sh OMP_WAIT_POLICY=active OMP_DISPLAY_ENV=verbose " + Recon() + " --version", &out),
+            0)
+      << out;
+  EXPECT_EQ(count(out, begin), 1u) << out;
+  EXPECT_EQ(count(out, "GOMP_SPINCOUNT = '0'"), 0u) << out;
+  ASSERT_EQ(testing::RunCommand("env -u OMP_WAIT_POLICY -u _ OMP_DISPLAY_ENV=verbose " + Recon() + " --version", &out),
+            0)
+      << out;
+  EXPECT_EQ(count(out, begin), 2u) << out;
+  EXPECT_GT(out.rfind("GOMP_SPINCOUNT = '0'"), out.rfind(begin)) << out;
+}
+
 }  // namespace
 }  // namespace recon
