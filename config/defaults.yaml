@@ -100,6 +100,7 @@ stages:
     association_max_dt_s: 0.02                # number, s, > 0; TUM rgb/depth and ground-truth association tolerance
     max_failed_fraction: 0.1                  # number, in [0, 1]; share of unreadable frames above which the stage fails
     png_compression: 1                        # integer, in [0, 9]; deflate level 0..9 of the colour PNGs (0 = stored)
+    exr_compression: 1                        # integer, in [0, 9]; deflate level 0..9 of the depth EXRs (0 = stored)
     memory_budget_mb: 0                       # integer, MB, >= 0; this stage's own memory budget, in place of job.memory_budget_mb (divided the same way between side-by-side sessions; no artifact depends on it); 0 = the job's
   cache_features:                           # per-frame keypoints, descriptors and keypoint depth (SURF ours, ORB, SIFT, AKAZE), cached
     detector:                                 # 2-D feature detector and descriptor

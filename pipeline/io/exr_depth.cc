@@ -29,16 +29,13 @@ void DisableExrThreads() {
 const std::vector<std::pair<std::string, std::string>> kDepthExrAttributes = {
     {"units", "m"},
     {"frame", "depth along the colour camera's optical axis, registered to the colour image; 0 = invalid"}};
-// libdeflate's fastest level: the depth write was most of extract_frames' CPU, and the files are only
-// slightly larger than at higher levels (figures: benchmarks/runtime/results/2026-12-18-rpy-rate.md).
-constexpr int kDepthExrDeflateLevel = 1;
 }  // namespace
 
-std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m) {
+std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m, int deflate_level) {
   RECON_CHECK(depth_m.type() == CV_32FC1);
   std::vector<uint8_t> bytes;
   try {
-    bytes = EncodeExrFloatChannel(depth_m, kDepthExrChannels[0], kDepthExrAttributes, kDepthExrDeflateLevel);
+    bytes = EncodeExrFloatChannel(depth_m, kDepthExrChannels[0], kDepthExrAttributes, deflate_level);
   } catch (const std::exception& e) {
     throw OutputError(path, std::string("cannot encode EXR: ") + e.what());
   }

@@ -14,9 +14,13 @@
 
 namespace recon {
 
-// depth_m: CV_32FC1. Encoded in memory, then written atomically (temp + rename); returns the
-// SHA-256 (hex) of the bytes written. Throws OutputError (path, errno text) on failure.
-std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m);
+// libdeflate's fastest level: the depth write was most of extract_frames' CPU, and the files are only
+// slightly larger than at higher levels (figures: benchmarks/runtime/results/2026-12-18-rpy-rate.md).
+inline constexpr int kDepthExrDeflateLevel = 1;
+// depth_m: CV_32FC1. Encoded in memory (deflate_level 0..12: exr_fast_write.h; 0 = chunks stored raw),
+// then written atomically (temp + rename); returns the SHA-256 (hex) of the bytes written. Throws
+// OutputError (path, errno text) on failure.
+std::string WriteDepthExr(const std::string& path, const cv::Mat& depth_m, int deflate_level = kDepthExrDeflateLevel);
 // Returns CV_32FC1 metres from the first float32 channel of kDepthExrChannels the file has (so
 // files of older versions, "Z", and float EXRs written by OpenCV, "Y" or "B G R", read too).
 // Throws InputError(path, reason) when missing, not EXR, or without such a channel.

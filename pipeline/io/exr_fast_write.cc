@@ -57,7 +57,7 @@ std::vector<uint8_t> EncodeExrFloatChannel(const cv::Mat& image, const std::stri
                                            int level) {
   if (image.empty() || image.type() != CV_32FC1)
     throw std::invalid_argument("EncodeExrFloatChannel: needs a non-empty CV_32FC1 image");
-  if (level < 1 || level > 12) throw std::invalid_argument("EncodeExrFloatChannel: level must be in 1..12");
+  if (level < 0 || level > 12) throw std::invalid_argument("EncodeExrFloatChannel: level must be in 0..12");
   if (channel.empty()) throw std::invalid_argument("EncodeExrFloatChannel: empty channel name");
   const int w = image.cols, h = image.rows;
   std::vector<uint8_t> out = Bytes<uint32_t, uint32_t>(20000630, 2);  // magic; version 2, single-part scanline
@@ -82,20 +82,24 @@ std::vector<uint8_t> EncodeExrFloatChannel(const cv::Mat& image, const std::stri
   const int chunks = (h + kRowsPerZipChunk - 1) / kRowsPerZipChunk;
   const size_t table = out.size();
   out.resize(table + sizeof(uint64_t) * chunks);
-  libdeflate_compressor* c = ThreadCompressor(level);
+  // Level 0: every chunk stored raw, as OpenEXR stores a chunk that would not shrink.
+  libdeflate_compressor* c = level > 0 ? ThreadCompressor(level) : nullptr;
   const size_t max_raw = size_t{4} * w * kRowsPerZipChunk;
   thread_local std::vector<uint8_t> raw, split, predicted, z;
   raw.resize(max_raw);
   split.resize(max_raw);
   predicted.resize(max_raw);
-  z.resize(libdeflate_zlib_compress_bound(c, max_raw));
-  out.reserve(out.size() + h * size_t{4} * w / 2);
+  if (c) z.resize(libdeflate_zlib_compress_bound(c, max_raw));
+  out.reserve(out.size() + h * size_t{4} * w / (c ? 2 : 1) + chunks * size_t{8});
   for (int k = 0; k < chunks; ++k) {
     const int y0 = k * kRowsPerZipChunk, rows = std::min(kRowsPerZipChunk, h - y0);
     const size_t n = size_t{4} * w * rows;
     for (int r = 0; r < rows; ++r) std::memcpy(raw.data() + size_t{4} * w * r, image.ptr<float>(y0 + r), size_t{4} * w);
-    SplitAndPredict(raw.data(), n, split.data(), predicted.data());
-    const size_t zsize = libdeflate_zlib_compress(c, predicted.data(), n, z.data(), z.size());
+    size_t zsize = 0;
+    if (c) {
+      SplitAndPredict(raw.data(), n, split.data(), predicted.data());
+      zsize = libdeflate_zlib_compress(c, predicted.data(), n, z.data(), z.size());
+    }
     const bool packed = zsize > 0 && zsize < n;  // else stored raw (a reader tells by the size)
     const uint64_t at = out.size();
     std::memcpy(out.data() + table + sizeof(uint64_t) * k, &at, sizeof(at));

@@ -19,7 +19,8 @@
 namespace recon {
 
 // image: CV_32FC1 (any stride). channel: the channel's name (e.g. "Y"). string_attributes: extra
-// header attributes of type "string" (name, value). level: libdeflate level 1..12. Returns the
+// header attributes of type "string" (name, value). level: libdeflate level 1..12, or 0 for
+// every chunk stored raw (no deflate: ~5x the bytes, the fastest to write and read). Returns the
 // file's bytes. Throws std::invalid_argument for another image type, an empty image or a bad level.
 std::vector<uint8_t> EncodeExrFloatChannel(const cv::Mat& image, const std::string& channel,
                                            const std::vector<std::pair<std::string, std::string>>& string_attributes,

@@ -32,7 +32,7 @@ std::vector<uint8_t> EncodePngFast(const cv::Mat& image, int level) {
   if (image.empty()) throw std::invalid_argument("EncodePngFast: empty image");
   if (image.type() != CV_8UC1 && image.type() != CV_8UC3)
     throw std::invalid_argument("EncodePngFast: only 8-bit grey or BGR images");
-  if (level < 1 || level > 12) throw std::invalid_argument("EncodePngFast: level must be in 1..12");
+  if (level < 0 || level > 12) throw std::invalid_argument("EncodePngFast: level must be in 0..12");
   const int w = image.cols, h = image.rows, ch = image.channels();
   const size_t row_bytes = static_cast<size_t>(w) * ch, stride = row_bytes + 1;
   // Filtered rows: filter byte 2 ("Up"), then each byte minus the one above (as RGB for colour).

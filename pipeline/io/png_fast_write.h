@@ -15,7 +15,8 @@
 
 namespace recon {
 
-// level: libdeflate compression level 1 (fastest) .. 12. Throws std::invalid_argument for another
+// level: libdeflate compression level 0 (stored: no compression, the fastest to write and read),
+// 1 (the fastest that compresses) .. 12. Throws std::invalid_argument for another
 // image type or an empty image.
 std::vector<uint8_t> EncodePngFast(const cv::Mat& image, int level = 1);
 

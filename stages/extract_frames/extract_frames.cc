@@ -215,15 +215,12 @@ FrameResult ExtractOne(const FrameRecord& rec, const Selection& sel, const Extra
   }
   std::nth_element(valid.begin(), valid.begin() + valid.size() / 2, valid.end());
   e.median_depth_m = valid[valid.size() / 2];
-  std::vector<uchar> png;
-  if (o.png_compression > 0)
-    png = EncodePngFast(color, o.png_compression);  // libdeflate: about 2.5x faster than cv::imencode
-  else
-    cv::imencode(".png", color, png, {cv::IMWRITE_PNG_COMPRESSION, 0});
+  // libdeflate: about 2.5x faster than cv::imencode; level 0 stores (every later read a copy).
+  const std::vector<uchar> png = EncodePngFast(color, o.png_compression);
   const std::string cpath = JoinPath(dir, e.color_file), dpath = JoinPath(dir, e.depth_file);
   WriteFileAtomic(cpath, png.data(), png.size());
   r.color_sha = Sha256Hex(png.data(), png.size());
-  r.depth_sha = WriteDepthExr(dpath, depth);
+  r.depth_sha = WriteDepthExr(dpath, depth, o.exr_compression);
   e.content_digest = Sha256Hex(r.color_sha + r.depth_sha);
   return r;
 }

@@ -41,6 +41,7 @@ struct ExtractFramesOptions {
   double association_max_dt_s = 0.02;              // s, TUM rgb<->depth and frame<->ground-truth tolerance
   double max_failed_fraction = 0.1;                // share of unreadable frames above which the stage fails
   int png_compression = 1;                         // 0..9, deflate level of the colour PNGs (0 = stored)
+  int exr_compression = 1;                         // 0..9, deflate level of the depth EXRs (0 = stored)
   void Check() const;
 };
 template <class V> void Visit(V& v, ExtractFramesOptions& o) {
@@ -54,6 +55,7 @@ template <class V> void Visit(V& v, ExtractFramesOptions& o) {
   v("max_failed_fraction", o.max_failed_fraction, "", "share of unreadable frames above which the stage fails",
     Range(0, 1));
   v("png_compression", o.png_compression, "", "deflate level 0..9 of the colour PNGs (0 = stored)", Range(0, 9));
+  v("exr_compression", o.exr_compression, "", "deflate level 0..9 of the depth EXRs (0 = stored)", Range(0, 9));
 }
 
 // Binds stages.extract_frames of the job (throws ConfigError).

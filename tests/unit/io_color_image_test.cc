@@ -158,12 +158,12 @@ TEST(PngFastRead, EveryFilterTypeAndSplitImageData) {
 }
 
 // The fast writer's files decode to the exact pixels, through OpenCV and through the fast reader,
-// for colour and grey, odd sizes, one row / column and every level; other types are refused.
+// for colour and grey, odd sizes, one row / column and every level (0 = stored); other types are refused.
 TEST(PngFastWrite, DecodesToTheExactPixels) {
   for (const cv::Size size : {cv::Size(97, 61), cv::Size(1, 1), cv::Size(1, 40), cv::Size(33, 1)}) {
     for (const int channels : {1, 3}) {
       const cv::Mat img = TestImage(size.height, size.width, channels, 7);
-      for (const int level : {1, 6, 12}) {
+      for (const int level : {0, 1, 6, 12}) {
         const std::vector<uint8_t> png = EncodePngFast(img, level);
         const cv::Mat back = cv::imdecode(png, cv::IMREAD_UNCHANGED);
         EXPECT_TRUE(SameImage(back, img)) << size << " channels " << channels << " level " << level;
@@ -178,7 +178,11 @@ TEST(PngFastWrite, DecodesToTheExactPixels) {
   EXPECT_THROW(EncodePngFast(cv::Mat()), std::invalid_argument);
   EXPECT_THROW(EncodePngFast(cv::Mat(4, 4, CV_16UC1, cv::Scalar(1))), std::invalid_argument);
   EXPECT_THROW(EncodePngFast(cv::Mat(4, 4, CV_8UC4, cv::Scalar(1))), std::invalid_argument);
-  EXPECT_THROW(EncodePngFast(TestImage(4, 4, 3, 1), 0), std::invalid_argument);
+  EXPECT_THROW(EncodePngFast(TestImage(4, 4, 3, 1), -1), std::invalid_argument);
+  EXPECT_THROW(EncodePngFast(TestImage(4, 4, 3, 1), 13), std::invalid_argument);
+  // Level 0 stores: the file is larger than the pixels (zlib framing, filter bytes).
+  const cv::Mat big = TestImage(48, 64, 3, 3);
+  EXPECT_GT(EncodePngFast(big, 0).size(), big.total() * 3);
 }
 
 TEST(PngFastRead, LeavesOtherKindsToOpenCv) {

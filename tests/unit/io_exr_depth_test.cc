@@ -148,6 +148,26 @@ TEST(IoExrDepth, RawAndDeflatedChunksReadBackInEveryReader) {
   EXPECT_EQ(size0, 16 * 71 * 4);
 }
 
+// Level 0 (stages.extract_frames.exr_compression: 0) stores every chunk raw: the file is the header,
+// the offsets and the chunks' pixels, and every reader gets the bits.
+TEST(IoExrDepth, StoredChunksAtLevelZeroReadBackInEveryReader) {
+  ASSERT_TRUE(kExrEnabled);
+  testing::TempDir dir;
+  cv::Mat d(45, 71, CV_32FC1);
+  for (int y = 0; y < d.rows; ++y)
+    for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) = (x + y) % 7 == 0 ? 0.0f : 0.5f + 0.001f * (x + y);
+  const std::string stored = dir / "stored.exr", packed = dir / "packed.exr";
+  WriteDepthExr(stored, d, 0);
+  WriteDepthExr(packed, d);
+  EXPECT_TRUE(SameBits(ReadDepthExr(stored), d));
+  EXPECT_TRUE(SameBits(ReadWithOpenExr(stored), d));
+  EXPECT_TRUE(SameBits(cv::imread(stored, cv::IMREAD_UNCHANGED), d));
+  const std::string bytes = ReadFileToString(stored);
+  const size_t chunks = 3;  // 16 + 16 + 13 rows
+  EXPECT_EQ(bytes.size(), HeaderEnd(bytes) + chunks * 8 + chunks * 8 + d.total() * 4);
+  EXPECT_LT(ReadFileToString(packed).size(), bytes.size() / 2);
+}
+
 TEST(IoExrDepth, ReadsFloatExrWrittenByOpenCv) {
   testing::TempDir dir;
   const cv::Mat d = Ramp();
