@@ -5,8 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <functional>
 #include <map>
+#include <memory>
 #include <optional>
+#include <set>
 #include <sstream>
 
 #include "pipeline/core/error.h"
@@ -98,22 +101,155 @@ PairEdge AlignOne(const StageContext& ctx, const AlignPairsOptions& o, const Fra
   return second;
 }
 
-// Aligns every pair (OpenMP, one pair per iteration; each result lands in its own slot).
-// *readmitted: the total of AlignOne's.
+// The cached features of a frame resampled by the last of the passes' compensators that applies to
+// it (a frame a later pass leaves alone keeps its earlier resampling); none: as cached.
+using Resampling = std::vector<const CaptureTimingCompensator*>;
+
+FeatureSet Resampled(FeatureSet fs, frame_id_t id, const Resampling& r) {
+  for (auto it = r.rbegin(); it != r.rend(); ++it)
+    if ((*it)->Apply(id, &fs)) break;
+  return fs;
+}
+
+// The pair files listed in the correspondences manifest (sorted).
+std::vector<std::string> CorrFiles(const std::string& corr_dir) {
+  const Manifest corr_manifest = ReadManifest(corr_dir);
+  std::vector<std::string> corr_files;
+  for (const auto& [file, digest] : corr_manifest.outputs)
+    if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
+  if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
+  return corr_files;
+}
+
+// The session's pairs and the features of their frames, handed out a chunk of pairs at a time: the
+// pair files are sorted by frame ids, so a chunk's pairs share most of their frames, and no pass
+// holds every pair's matches or every frame's features (the stage's memory stays flat in the
+// session's length). A Spread subset is read once and held instead (the readout profile's pairs,
+// aligned once per candidate readout).
+class PairSource {
+ public:
+  using ChunkFn =
+      std::function<void(size_t first, const std::vector<PairCorrespondences>& corr, const FeatureSets& sets)>;
+
+  PairSource(const StageContext& ctx, std::vector<std::string> files)
+      : ctx_(&ctx), corr_dir_(ctx.DirOf(StageId::kFilterCorrespondences)), files_(std::move(files)) {}
+
+  size_t size() const { return files_.size(); }
+
+  // Pairs k * size() / n for k < n (n <= size()), read now and held.
+  PairSource Spread(size_t n) const {
+    PairSource sub(*ctx_, {});
+    for (size_t k = 0; k < n; ++k) sub.files_.push_back(files_[k * files_.size() / n]);
+    sub.resident_ = std::make_shared<Chunk>(sub.Read(0, sub.files_.size(), {}));
+    return sub;
+  }
+
+  // fn on every chunk in session order, the features resampled by r.
+  void ForEachChunk(const Resampling& r, const ChunkFn& fn) const {
+    if (resident_) {
+      FeatureSets sets = resident_->sets;
+      const std::vector<FeatureSets::iterator> slots = Slots(&sets);
+      ParallelForEach(
+          static_cast<int>(slots.size()),
+          [&](int k) { slots[k]->second = Resampled(resident_->sets.at(slots[k]->first), slots[k]->first, r); },
+          ctx_->stage_dir);
+      fn(0, resident_->corr, sets);
+      return;
+    }
+    for (size_t first = 0; first < files_.size(); first += kChunkPairs) {
+      const Chunk c = Read(first, std::min(files_.size(), first + kChunkPairs), r);
+      fn(first, c.corr, c.sets);
+    }
+  }
+
+  // The frames of the pairs with matches (status ok), ascending; known once ForEachChunk has run.
+  const std::set<frame_id_t>& MatchedFrames() const { return matched_frames_; }
+
+ private:
+  // Enough pairs per chunk that the threads stay busy and the frames shared with the next chunk
+  // (read twice) are few; few enough that a chunk's features are a few tens of MB.
+  static constexpr size_t kChunkPairs = 64;
+
+  struct Chunk {
+    std::vector<PairCorrespondences> corr;
+    FeatureSets sets;  // the frames of the pairs with matches
+  };
+
+  Chunk Read(size_t begin, size_t end, const Resampling& r) const {
+    Chunk c;
+    c.corr.resize(end - begin);
+    ParallelForEach(
+        static_cast<int>(end - begin), [&](int p) { c.corr[p] = ReadCorrFile(JoinPath(corr_dir_, files_[begin + p])); },
+        ctx_->stage_dir);
+    for (const PairCorrespondences& pc : c.corr)
+      if (pc.status == PairStatus::kOk)
+        c.sets[pc.pair.i], c.sets[pc.pair.j];  // the map's shape is fixed before the fill
+    const std::vector<FeatureSets::iterator> slots = Slots(&c.sets);
+    ParallelForEach(
+        static_cast<int>(slots.size()),
+        [&](int k) {
+          const frame_id_t id = slots[k]->first;
+          slots[k]->second = Resampled(ReadFeatureFile(FeatPath(*ctx_, id), false).features, id, r);
+        },
+        ctx_->stage_dir);
+    for (const auto& [id, fs] : c.sets) matched_frames_.insert(id);
+    return c;
+  }
+
+  const StageContext* ctx_;
+  std::string corr_dir_;
+  std::vector<std::string> files_;
+  std::shared_ptr<const Chunk> resident_;        // Spread: the pairs and their cached features
+  mutable std::set<frame_id_t> matched_frames_;  // filled as the chunks are read
+};
+
+// The kept correspondences of the pairs that fitted, each under its pair's motion (the residuals
+// the sensor estimate works on).
+std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondences>& corr, const FeatureSets& sets,
+                                             const std::vector<PairEdge>& edges) {
+  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
+  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
+  std::vector<FittedCorrespondence> out;
+  for (const PairCorrespondences& c : corr) {
+    auto it = by_pair.find({c.pair.i, c.pair.j});
+    if (c.status != PairStatus::kOk || it == by_pair.end() || !it->second->ok) continue;
+    const FeatureSet& fs = sets.at(c.pair.i);
+    const FeatureSet& ft = sets.at(c.pair.j);
+    const Eigen::Matrix3d R = it->second->j_from_i.R();
+    for (size_t k = 0; k < c.matches.size(); ++k) {
+      const Match& m = c.matches[k];
+      if (c.reasons[k] != RejectReason::kKept || !fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
+      out.push_back(
+          {fs.points_cam[m.s].cast<double>(), ft.points_cam[m.t].cast<double>(), R, it->second->j_from_i.translation});
+    }
+  }
+  return out;
+}
+
+// Aligns every pair of `pairs` (OpenMP, one pair per iteration; each result lands in its own slot),
+// chunk by chunk, the features resampled by r. *readmitted: the total of AlignOne's. fitted: when
+// given, gets the pairs' FittedKept, in pair order.
 std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                               const FeatureSets& sets, const std::vector<PairCorrespondences>& corr,
-                               const std::string& label, int64_t* readmitted) {
-  const int np = static_cast<int>(corr.size());
+                               const PairSource& pairs, const Resampling& r, const std::string& label,
+                               int64_t* readmitted, std::vector<FittedCorrespondence>* fitted = nullptr) {
+  const int np = static_cast<int>(pairs.size());
   std::vector<PairEdge> edges(np);
   std::vector<int> added(np, 0);
+  if (fitted) fitted->clear();
   Progress progress(Identity(kStage).name + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
-  ParallelForEach(
-      np,
-      [&](int p) {
-        edges[p] = AlignOne(ctx, o, index, sets, corr[p], &added[p]);
-        progress.Tick();
-      },
-      ctx.stage_dir);
+  pairs.ForEachChunk(r, [&](size_t first, const std::vector<PairCorrespondences>& corr, const FeatureSets& sets) {
+    ParallelForEach(
+        static_cast<int>(corr.size()),
+        [&](int p) {
+          edges[first + p] = AlignOne(ctx, o, index, sets, corr[p], &added[first + p]);
+          progress.Tick();
+        },
+        ctx.stage_dir);
+    if (!fitted) return;
+    const std::vector<PairEdge> chunk(edges.begin() + first, edges.begin() + first + corr.size());
+    const std::vector<FittedCorrespondence> f = FittedKept(corr, sets, chunk);
+    fitted->insert(fitted->end(), f.begin(), f.end());
+  });
   progress.Done();
   *readmitted = 0;
   for (int a : added) *readmitted += a;
@@ -302,58 +438,27 @@ HybridCounts HybridSteps(const StageContext& ctx, const AlignPairsOptions& o, co
   return n;
 }
 
-// Capture-time compensation (registration/capture_timing.h): every frame's keypoints resampled
-// from its cached features with the motion of `chain`. Returns the number of frames changed.
-int CompensateCaptureTiming(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                            const std::vector<const FrameEntry*>& frames, const Chain& chain,
-                            const FeatureSets& measured, FeatureSets* sets) {
+// Capture-time compensation (registration/capture_timing.h) under the motion of `chain`: resamples a
+// frame's keypoints from its cached features (PairSource applies it as the chunks are read).
+std::unique_ptr<CaptureTimingCompensator> Compensator(const StageContext& ctx, const AlignPairsOptions& o,
+                                                      const FrameIndex& index,
+                                                      const std::vector<const FrameEntry*>& frames,
+                                                      const Chain& chain) {
   std::vector<Rigid3d> poses;
   for (const StampedPose& p : chain.trajectory) poses.push_back(p.world_from_cam);
-  const CaptureTimingCompensator comp(index, ctx.DirOf(StageId::kExtractFrames), frames, poses, chain.link_ok,
-                                      CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px,
-                                      o.capture_timing.min_delay_s);
-  const std::vector<FeatureSets::iterator> slots = Slots(sets);
-  std::vector<int> changed(slots.size(), 0);
-  ParallelForEach(
-      static_cast<int>(slots.size()),
-      [&](int k) {
-        FeatureSet fs = measured.at(slots[k]->first);  // always from the cached (uncompensated) points
-        if (comp.Apply(slots[k]->first, &fs)) {
-          slots[k]->second = std::move(fs);
-          changed[k] = 1;
-        }
-      },
-      ctx.stage_dir);
-  int total = 0;
-  for (int c : changed) total += c;
-  return total;
+  return std::make_unique<CaptureTimingCompensator>(
+      index, ctx.DirOf(StageId::kExtractFrames), frames, poses, chain.link_ok,
+      CacheFeaturesOptionsFromJob(*ctx.job).depth_window_px, o.capture_timing.min_delay_s);
 }
 
 // The pair files listed in the correspondences manifest (sorted), read in parallel.
 std::vector<PairCorrespondences> ReadCorrespondences(const std::string& corr_dir, const std::string& error_path) {
-  const Manifest corr_manifest = ReadManifest(corr_dir);
-  std::vector<std::string> corr_files;
-  for (const auto& [file, digest] : corr_manifest.outputs)
-    if (file.size() > 5 && file.substr(file.size() - 5) == ".corr") corr_files.push_back(file);  // sorted (std::map)
-  if (corr_files.empty()) throw InputError(corr_dir, "no pair files (.corr) listed in the manifest");
+  const std::vector<std::string> corr_files = CorrFiles(corr_dir);
   std::vector<PairCorrespondences> corr(corr_files.size());
   ParallelForEach(
       static_cast<int>(corr.size()), [&](int p) { corr[p] = ReadCorrFile(JoinPath(corr_dir, corr_files[p])); },
       error_path);
   return corr;
-}
-
-// The cached features of the frames of the pairs with matches.
-FeatureSets ReadMeasuredFeatures(const StageContext& ctx, const std::vector<PairCorrespondences>& corr) {
-  FeatureSets measured;  // the map's shape is fixed before the fill
-  for (const PairCorrespondences& c : corr)
-    if (c.status == PairStatus::kOk) measured[c.pair.i], measured[c.pair.j];
-  const std::vector<FeatureSets::iterator> slots = Slots(&measured);
-  ParallelForEach(
-      static_cast<int>(slots.size()),
-      [&](int k) { slots[k]->second = ReadFeatureFile(FeatPath(ctx, slots[k]->first), false).features; },
-      ctx.stage_dir);
-  return measured;
 }
 
 // Every pair aligned, failed steps rescued (fallback icp) and the odometry chained; then, with
@@ -367,49 +472,30 @@ struct Odometry {
 };
 
 Odometry AlignAndChain(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
-                       const std::vector<PairCorrespondences>& corr, const FeatureSets& measured) {
+                       const PairSource& pairs) {
   const std::vector<const FrameEntry*> frames = index.OkFrames();
   Odometry od;
-  auto align = [&](const FeatureSets& sets, const std::string& label) {
-    od.edges = AlignAll(ctx, o, index, sets, corr, label, &od.readmitted);
+  Resampling resampling;
+  std::vector<std::unique_ptr<CaptureTimingCompensator>> passes;
+  auto align = [&](const std::string& label) {
+    od.edges = AlignAll(ctx, o, index, pairs, resampling, label, &od.readmitted);
     if (o.fallback == OdometryFallback::kIcp) RescueFailedSteps(ctx, o, index, frames, &od.edges);
     od.chain = ChainOdometry(frames, od.edges, o.fallback);
   };
-  align(measured, "");
+  align("");
   if (o.capture_timing.compensate) {
-    FeatureSets sets = measured;
     for (int pass = 0; pass < o.capture_timing.passes; ++pass) {
-      od.compensated_frames = CompensateCaptureTiming(ctx, o, index, frames, od.chain, measured, &sets);
+      passes.push_back(Compensator(ctx, o, index, frames, od.chain));
+      od.compensated_frames = 0;
+      for (frame_id_t f : pairs.MatchedFrames()) od.compensated_frames += passes.back()->Applies(f);
       if (od.compensated_frames == 0) break;
-      align(sets, " (capture timing)");
+      resampling.push_back(passes.back().get());
+      align(" (capture timing)");
     }
   }
   od.hybrid = HybridSteps(ctx, o, index, frames, &od.edges);
   if (od.hybrid.weak > 0 || od.hybrid.failed_by_dense > 0) od.chain = ChainOdometry(frames, od.edges, o.fallback);
   return od;
-}
-
-// The kept correspondences of the pairs that fitted, each under its pair's motion (the residuals
-// the sensor estimate works on).
-std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondences>& corr, const FeatureSets& sets,
-                                             const std::vector<PairEdge>& edges) {
-  std::map<std::pair<frame_id_t, frame_id_t>, const PairEdge*> by_pair;
-  for (const PairEdge& e : edges) by_pair[{e.pair.i, e.pair.j}] = &e;
-  std::vector<FittedCorrespondence> out;
-  for (const PairCorrespondences& c : corr) {
-    auto it = by_pair.find({c.pair.i, c.pair.j});
-    if (c.status != PairStatus::kOk || it == by_pair.end() || !it->second->ok) continue;
-    const FeatureSet& fs = sets.at(c.pair.i);
-    const FeatureSet& ft = sets.at(c.pair.j);
-    const Eigen::Matrix3d R = it->second->j_from_i.R();
-    for (size_t k = 0; k < c.matches.size(); ++k) {
-      const Match& m = c.matches[k];
-      if (c.reasons[k] != RejectReason::kKept || !fs.HasDepth(m.s) || !ft.HasDepth(m.t)) continue;
-      out.push_back(
-          {fs.points_cam[m.s].cast<double>(), ft.points_cam[m.t].cast<double>(), R, it->second->j_from_i.translation});
-    }
-  }
-  return out;
 }
 
 // Sources whose folders carry no frame times: the readers number the frames at a nominal 30 Hz
@@ -427,8 +513,7 @@ constexpr const char* kNominalTimesNote =
 // from a first pass's residuals, then the readout time by the profile of the fits' robust cost
 // over candidate readouts (keypoints resampled at their capture time under the first pass's
 // motion), then the depth noise again at that readout. *index gets the estimate's values.
-SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& o,
-                              const std::vector<PairCorrespondences>& corr, const FeatureSets& measured,
+SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& o, const PairSource& pairs,
                               FrameIndex* index) {
   const SensorEstimateOptions& so = o.sensor_estimate;
   SensorEstimate est;
@@ -456,35 +541,32 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
   // Noise bounds: from the sensor's random error alone to 100 times the Kinect's.
   constexpr double kCoeffLo = 1e-4, kCoeffHi = 0.15;
   int64_t unused = 0;
-  std::vector<PairEdge> edges = AlignAll(ctx, o, *index, measured, corr, " (sensor estimate)", &unused);
-  std::vector<FittedCorrespondence> kept = FittedKept(corr, measured, edges);
+  std::vector<FittedCorrespondence> kept;
+  std::vector<PairEdge> edges = AlignAll(ctx, o, *index, pairs, {}, " (sensor estimate)", &unused, &kept);
   est.correspondences = static_cast<int>(kept.size());
   if (want_noise) {
     est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
     index->noise.depth_sigma_coeff_per_m = est.depth_sigma_coeff_per_m.value;
   }
+  std::vector<FittedCorrespondence>().swap(kept);  // not held through the profile
   if (!want_readout) return est;
   const std::vector<const FrameEntry*> frames = index->OkFrames();
   const Chain chain = ChainOdometry(frames, edges, o.fallback);
   // The profile on an evenly spread subset of the pairs, so that its cost stays bounded.
-  std::vector<PairCorrespondences> sub;
-  const size_t n_sub = std::min<size_t>(corr.size(), static_cast<size_t>(so.max_pairs));
-  for (size_t k = 0; k < n_sub; ++k) sub.push_back(corr[k * corr.size() / n_sub]);
-  FeatureSets sub_measured;
-  for (const PairCorrespondences& c : sub)
-    if (c.status == PairStatus::kOk)
-      for (frame_id_t f : {c.pair.i, c.pair.j}) sub_measured.emplace(f, measured.at(f));
-  const size_t sub_kept = FittedKept(sub, measured, edges).size();
+  const PairSource sub = pairs.Spread(std::min<size_t>(pairs.size(), static_cast<size_t>(so.max_pairs)));
+  size_t sub_kept = 0;
+  sub.ForEachChunk({}, [&](size_t, const std::vector<PairCorrespondences>& corr, const FeatureSets& measured) {
+    sub_kept += FittedKept(corr, measured, edges).size();
+  });
   std::vector<std::pair<double, double>> profile;
   for (int k = 0; k < so.readout_steps; ++k) {
     const double r = so.readout_max_s * k / (so.readout_steps - 1);
     FrameIndex candidate = *index;
     candidate.timing.colour_readout_s = r;
     if (so.depth_readout == DepthReadoutMode::kTied) candidate.timing.depth_readout_s = r;
-    FeatureSets sets = sub_measured;
-    CompensateCaptureTiming(ctx, o, candidate, frames, chain, sub_measured, &sets);
-    const std::vector<PairEdge> e = AlignAll(ctx, o, candidate, sets, sub, " (sensor estimate)", &unused);
-    const std::vector<FittedCorrespondence> fitted = FittedKept(sub, sets, e);
+    const std::unique_ptr<CaptureTimingCompensator> comp = Compensator(ctx, o, candidate, frames, chain);
+    std::vector<FittedCorrespondence> fitted;
+    AlignAll(ctx, o, candidate, sub, {comp.get()}, " (sensor estimate)", &unused, &fitted);
     // Per correspondence, scaled to the first pass's count: resampling drops keypoints whose
     // shifted position has no depth, which must not count as a better fit.
     const double mean =
@@ -502,10 +584,8 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
     index->timing.depth_readout_s = est.depth_readout_s.value;
   }
   if (want_noise && est.colour_readout_s.estimated) {  // the noise that is left once the readout is compensated
-    FeatureSets sets = measured;
-    CompensateCaptureTiming(ctx, o, *index, frames, chain, measured, &sets);
-    edges = AlignAll(ctx, o, *index, sets, corr, " (sensor estimate)", &unused);
-    kept = FittedKept(corr, sets, edges);
+    const std::unique_ptr<CaptureTimingCompensator> comp = Compensator(ctx, o, *index, frames, chain);
+    AlignAll(ctx, o, *index, pairs, {comp.get()}, " (sensor estimate)", &unused, &kept);
     est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
     index->noise.depth_sigma_coeff_per_m = est.depth_sigma_coeff_per_m.value;
   }
@@ -732,15 +812,14 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
   const std::string corr_dir = ctx.DirOf(StageId::kFilterCorrespondences);
   FrameIndex index = ReadFrameIndex(JoinPath(frames_dir, kFrameIndexName));
   const auto t0 = std::chrono::steady_clock::now();
-  const std::vector<PairCorrespondences> corr = ReadCorrespondences(corr_dir, ctx.stage_dir);
-  const FeatureSets measured = ReadMeasuredFeatures(ctx, corr);
+  const PairSource pairs(ctx, CorrFiles(corr_dir));
   StageReport report;
-  const SensorEstimate sensor = EstimateSensor(ctx, o, corr, measured, &index);
+  const SensorEstimate sensor = EstimateSensor(ctx, o, pairs, &index);
   report.manifest.timings_s["sensor_estimate"] = SecondsSince(t0);
   const std::string sensor_text = FormatSensorEstimate(sensor);
   WriteFileAtomic(JoinPath(ctx.stage_dir, kSensorEstimateName), sensor_text);
   report.manifest.outputs[kSensorEstimateName] = Sha256Hex(sensor_text);
-  const Odometry od = AlignAndChain(ctx, o, index, corr, measured);
+  const Odometry od = AlignAndChain(ctx, o, index, pairs);
   report.manifest.counts["pairs_rescued_by_icp"] = od.hybrid.rescued;
   report.manifest.counts["pairs_weak_feature_fit"] = od.hybrid.weak;
   report.manifest.counts["pairs_weak_replaced_by_dense"] = od.hybrid.replaced;
