@@ -2,6 +2,7 @@
 // closures (target <= 1 s) and RGB-D bundle adjustment over 200 frames (target <= 10 s on 2 cores).
 //
 //   build-*/bench/optim_pose_graph_bench --benchmark_repetitions=3 --benchmark_report_aggregates_only=true
+//   build/bench/optim_pose_graph_bench --benchmark_filter=Walk   (the session-length scan below)
 //
 // Synthetic inputs, generated once per process with fixed seeds:
 //  - pose graph: 5 laps of 200 frames around a 4 m circle with a height wave; odometry edges with
@@ -21,6 +22,9 @@
 #include <cstring>
 #include <map>
 #include <random>
+#include <sstream>
+#include <string>
+#include <sys/resource.h>
 
 #include "pipeline/core/rigid_fit.h"
 #include "pipeline/optim/bundle_adjustment.h"
@@ -255,6 +259,92 @@ BENCHMARK(BM_BundleAdjustment200Frames)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Iterations(1);
+
+// Cost against session length (issue 23): a walk of N frames back and forth along a line in passes
+// of 300 frames (the synthetic "walk" trajectory's shape), odometry with noise and a yaw/scale bias,
+// every frame after the first pass closing loops to the frames at the same place in the last three
+// passes (about 3 loops per frame, as refine_bundle accepts on walk_1000/5000); default options.
+// Printed: CPU time per frame, solves, iterations. Arg: frames.
+struct Walk {
+  std::vector<Rigid3d> gt, init;
+  std::vector<PoseGraphEdge> edges;
+};
+
+Walk MakeWalk(int n) {
+  constexpr int kPass = 300;
+  Walk w;
+  for (int k = 0; k < n; ++k) {
+    const int pass = k / kPass, s = k % kPass;
+    const double x = (pass % 2 == 0 ? s : kPass - 1 - s) * 0.01;  // 3 m along the wall, then back
+    const double yaw = 0.3 * std::sin(0.02 * k);
+    w.gt.emplace_back(Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitY())),
+                      Eigen::Vector3d(x, 0.05 * std::sin(0.05 * k), 0.02 * std::cos(0.03 * k)));
+  }
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> nt(0, 0.002), nr(0, 0.002);
+  w.init.push_back(w.gt[0]);
+  for (int k = 0; k + 1 < n; ++k) {
+    Rigid3d z = w.gt[k + 1].Inverse() * w.gt[k];
+    z.translation *= 1.003;
+    z = RotVec(Eigen::Vector3d(0.00005, 0.0002, 0), Eigen::Vector3d::Zero()) * z;
+    z = RotVec(Eigen::Vector3d(nr(rng), nr(rng), nr(rng)), Eigen::Vector3d(nt(rng), nt(rng), nt(rng))) * z;
+    PoseGraphEdge e;
+    e.i = k;
+    e.j = k + 1;
+    e.j_from_i = z;
+    e.information = Info(0.002, 0.002);
+    w.edges.push_back(e);
+    w.init.push_back(w.init.back() * z.Inverse());
+  }
+  std::normal_distribution<double> lt(0, 0.001), lr(0, 0.001);
+  for (int k = kPass; k < n; ++k) {
+    const int pass = k / kPass, s = k % kPass;
+    for (int back = 1; back <= 3 && back <= pass; ++back) {
+      const int p = pass - back;
+      const int same = p % 2 == pass % 2 ? s : kPass - 1 - s;  // the frame of pass p at this place
+      PoseGraphEdge e;
+      e.i = p * kPass + same;
+      e.j = k;
+      e.j_from_i = RotVec(Eigen::Vector3d(lr(rng), lr(rng), lr(rng)), Eigen::Vector3d(lt(rng), lt(rng), lt(rng))) *
+                   (w.gt[e.j].Inverse() * w.gt[e.i]);
+      e.information = Info(0.001, 0.001);
+      e.kind = PoseGraphEdge::kLoop;
+      w.edges.push_back(e);
+    }
+  }
+  return w;
+}
+
+double CpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_utime.tv_usec * 1e-6 + u.ru_stime.tv_sec + u.ru_stime.tv_usec * 1e-6;
+}
+
+void BM_PoseGraphWalk(benchmark::State& state) {
+  const int n = static_cast<int>(state.range(0));
+  const Walk w = MakeWalk(n);
+  const PoseGraphOptions o;
+  for (auto _ : state) {
+    const double c0 = CpuSeconds();
+    const PoseGraphResult r = OptimizePoseGraph(w.init, w.edges, o);
+    const double cpu = CpuSeconds() - c0;
+    std::fprintf(stderr,
+                 "walk %d frames, %zu edges: CPU %.2f s (%.3f ms/frame), %d solves, %d iterations, ATE %.4f -> "
+                 "%.4f m, inactive loops %d\n%s",
+                 n, w.edges.size(), cpu, 1000 * cpu / n, r.num_solves, r.iterations, Ate(w.init, w.gt),
+                 Ate(r.world_from_cam, w.gt), r.num_inactive_loop_edges, r.brief_report.c_str());
+    // Ceres' time split of each solve (linear solver against residual and Jacobian evaluation).
+    std::istringstream report(r.full_report);
+    for (std::string line; std::getline(report, line);)
+      if (line.find("Linear solver  ") != std::string::npos ||
+          line.find("Jacobian & residual evaluation") != std::string::npos || line.find("Total  ") != std::string::npos)
+        std::fprintf(stderr, "  %s\n", line.c_str());
+    state.counters["cpu_ms_per_frame"] = 1000 * cpu / n;
+    state.counters["iterations"] = r.iterations;
+  }
+}
+BENCHMARK(BM_PoseGraphWalk)->Arg(1000)->Arg(5000)->Iterations(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace recon
