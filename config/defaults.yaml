@@ -422,7 +422,7 @@ stages:
       num_threads: 1                          # integer, >= 1; Ceres threads (only with allow_thread_nondeterminism)
       allow_thread_nondeterminism: false      # boolean; let Ceres use num_threads (not bit-stable)
       linear_solver: sparse_normal_cholesky   # string, one of sparse_normal_cholesky|dense_normal_cholesky|dense_qr|cgnr; Ceres linear solver
-      function_tolerance: 1e-12               # number, > 0; Ceres relative cost-change tolerance
+      function_tolerance: 0.000001            # number, > 0; Ceres relative cost-change tolerance
       gradient_tolerance: 1e-14               # number, > 0; Ceres gradient tolerance
       parameter_tolerance: 1e-12              # number, > 0; Ceres relative step tolerance
     bundle_adjustment:                        # RGB-D bundle adjustment after the pose graph

@@ -446,7 +446,11 @@ void SolvePoseGraph(const RefineBundleOptions& o, const InitialPoses& initial, c
   const std::vector<int> classes = EdgeClasses(graph);
   r->calibration_before = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
   r->edges = ScaleInformation(r->edges, classes, *r->calibration_before);
-  r->pg = OptimizePoseGraph(initial.world_from_cam, r->edges, o.pose_graph);
+  // The calibrated solve starts where the first ended: the drift is spread already, so the switches
+  // are released at once (the held-switch solve is for a start with the whole drift in it).
+  PoseGraphOptions calibrated = o.pose_graph;
+  calibrated.switch_warm_start = false;
+  r->pg = OptimizePoseGraph(r->pg.world_from_cam, r->edges, calibrated);
   r->calibration_after = CalibrateEdgeInformation(r->edges, classes, EdgeClassNames(), r->pg);
   r->ceres_report += "\n# pose graph, information calibrated\n" + r->pg.full_report;
 }

@@ -97,6 +97,15 @@ inline BundleAdjustmentOptions StageBundleAdjustmentDefaults() {
   o.window_frames = 200;
   return o;
 }
+// The stage's pose graph: Ceres stops once an iteration lowers the cost by less than 1e-6 of it
+// (issue 23: on sessions that revisit places many times each iteration's factorisation grows faster
+// than the session, and the last iterations of a 1e-12 tolerance move the poses far less than their error).
+inline PoseGraphOptions StagePoseGraphDefaults() {
+  PoseGraphOptions o;
+  o.function_tolerance = 1e-6;
+  return o;
+}
+
 struct BundleAdjustmentStageOptions {
   bool enabled = true;
   bool pose_priors = true;  // the pose graph's active edges as relative-pose priors in BA
@@ -146,7 +155,7 @@ struct RefineBundleOptions {
   LoopDetectionOptions loops;
   WindowEdges window_edges = WindowEdges::kRobust;
   bool calibrate_information = true;  // rescale edge information by the first solve's chi2 per dof, then re-solve
-  PoseGraphOptions pose_graph;
+  PoseGraphOptions pose_graph = StagePoseGraphDefaults();
   BundleAdjustmentStageOptions bundle_adjustment;
   TrajectoryMetricsOptions evaluation;
   RefineLaserOptions laser;  // laser sessions only (above)
