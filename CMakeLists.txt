@@ -79,16 +79,6 @@ if(RECON_WITH_PCL)
 endif()
 set_property(SOURCE pipeline/io/manifest.cc APPEND PROPERTY COMPILE_DEFINITIONS
              RECON_CERES_VERSION="${Ceres_VERSION}" RECON_PCL_VERSION="${recon_pcl_version}")
-# The files that instantiate PCL templates are built for the ISA of Debian's PCL: under AVX, PCL's
-# transforms.hpp loads Eigen 4x4 doubles with 32-byte aligned AVX loads, which 16-byte Eigen
-# alignment (above) does not give.
-# RECON_PCL_ARCH: that ISA's flag, also for the tests that include PCL (tests/CMakeLists.txt).
-set(RECON_PCL_ARCH "")
-if(RECON_ARCH)
-  set(RECON_PCL_ARCH "-march=x86-64")
-  set_source_files_properties(pipeline/registration/icp_pcl.cc pipeline/registration/global_registration.cc
-                              pipeline/sources/laser_scan.cc PROPERTIES COMPILE_OPTIONS "${RECON_PCL_ARCH}")
-endif()
 if(RECON_WITH_PCL AND TARGET recon_registration)
   target_include_directories(recon_registration SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(recon_registration PRIVATE ${PCL_LIBRARIES})
@@ -99,6 +89,21 @@ if(RECON_WITH_PCL AND TARGET recon_sources)
   target_include_directories(recon_sources SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
   target_link_libraries(recon_sources PRIVATE ${PCL_LIBRARIES})
   target_compile_definitions(recon_sources PRIVATE RECON_SOURCES_WITH_PCL=1)
+endif()
+# The files that instantiate PCL templates are built for the ISA of Debian's PCL: under AVX, PCL's
+# transforms.hpp loads Eigen 4x4 doubles with 32-byte aligned AVX loads, which 16-byte Eigen
+# alignment (above) does not give (and GICP calls it directly, so it cannot be kept out). Their Eigen,
+# PCL and std template copies stay private to them (recon_private_isa, cmake/recon_helpers.cmake): the
+# same templates built for x86-64-v3 elsewhere have other packet sizes, and a shared weak symbol let the
+# linker run one ISA's copy for the other's callers (an ASan stack-buffer-overflow in Eigen's gemm under
+# PCL's point-to-plane ICP). RECON_PCL_ARCH: that ISA's flag, also for the tests that include PCL
+# (tests/CMakeLists.txt); empty when everything is built for it anyway.
+set(RECON_PCL_ARCH "")
+if(RECON_ARCH AND NOT RECON_ARCH STREQUAL "x86-64")
+  set(RECON_PCL_ARCH "-march=x86-64")
+  recon_private_isa(recon_registration ${RECON_PCL_ARCH} pipeline/registration/icp_pcl.cc
+                    pipeline/registration/global_registration.cc)
+  recon_private_isa(recon_sources ${RECON_PCL_ARCH} pipeline/sources/laser_scan.cc)
 endif()
 
 # Stages: one library per row of pipeline/stage/stage_table.h (stages/<stage>/*.cc); above them the

@@ -3,7 +3,7 @@ BUILD ?= build
 JOBS  ?= 2
 CMAKE_FLAGS ?= -DCMAKE_BUILD_TYPE=Release
 
-.PHONY: setup configure build test test-scalar run bench bench-scale bench-peers reproduce install defaults clean format format-check fuzz fuzz-build test-sanitize
+.PHONY: setup configure build test test-scalar run bench bench-scale bench-peers reproduce install defaults clean format format-check fuzz fuzz-build test-fuzz test-sanitize
 
 setup:
 	bash scripts/install-deps
@@ -14,8 +14,9 @@ configure: setup
 build: configure
 	cmake --build $(BUILD) -j$(JOBS)
 
-# The whole test suite (unit + e2e), through ctest, after the scalar build's tests.
-test: build test-scalar
+# The whole test suite (unit + e2e), through ctest, after the scalar build's tests and the fuzzers'
+# 30 s runs (test-fuzz, below).
+test: build test-scalar test-fuzz
 	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) --timeout 600
 
 # The SIMD code's scalar branches: the tests of the modules with AVX2/SSE2 paths (SURF, matching,
@@ -65,54 +66,60 @@ format-check:
 	clang-format-14 --dry-run --Werror $(CXX_SOURCES)
 
 clean:
-	rm -rf $(BUILD) $(BUILD)-x86-64
+	rm -rf $(BUILD) $(BUILD)-x86-64 $(FUZZ_BUILD)
 
 # libFuzzer targets (fuzz/*_fuzz.cc; clang-14, ASan + UBSan), built straight from the sources they
-# test. `make fuzz` runs each FUZZ_SECONDS (default 30) from seed corpora made of real files
-# (../shared/data, config/jobs) and fails on a crash; the crash input lands in $(FUZZ_BUILD)/.
+# test, each source compiled once into $(FUZZ_BUILD)/obj/ (no ccache). `make fuzz` runs each target
+# FUZZ_SECONDS (default 300), `make test-fuzz` (part of `make test`) FUZZ_CI_SECONDS (30), FUZZ_JOBS at a
+# time, from fresh seed corpora made of real files (../shared/data, config/jobs, fuzz/seeds) and the past
+# crash inputs (fuzz/regressions); both fail on a crash, leak, UB report, timeout or out-of-memory
+# (fuzz/run_fuzzers.sh; the input lands in $(FUZZ_BUILD)/artifacts/).
 FUZZ_BUILD ?= build-fuzz
-FUZZ_SECONDS ?= 30
+FUZZ_SECONDS ?= 300
+FUZZ_CI_SECONDS ?= 30
+FUZZ_JOBS ?= $(JOBS)
 FUZZ_CXX ?= clang++-14
 SHARED_DATA ?= ../shared/data
-FUZZ_FLAGS = -std=c++17 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -I. \
-  -I/usr/include/opencv4 -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null)
+FUZZ_SANITIZE = -fsanitize=address,undefined -fno-sanitize-recover=undefined
+# PCL itself is not instrumented: what is under test is the checks around it and our own parsers.
+FUZZ_CFLAGS = -std=c++17 -g -O1 $(FUZZ_SANITIZE) -fsanitize=fuzzer-no-link -I. -I/usr/include/opencv4 \
+  -I/usr/include/eigen3 $(shell pkg-config --cflags OpenEXR 2>/dev/null) \
+  -I$(firstword $(wildcard /usr/include/pcl-1.*)) -DRECON_SOURCES_WITH_PCL=1 '-DRECON_VERSION="fuzz"'
 FUZZ_IO = pipeline/io/file_util.cc pipeline/io/png_fast_read.cc pipeline/io/color_image.cc pipeline/core/memory_budget.cc
 FUZZ_LIBS = -ldeflate -ljpeg -lcrypto -lopencv_imgcodecs -lopencv_core -lyaml-cpp -lfmt
 FUZZ_TARGETS = png_fuzz jpeg_fuzz job_fuzz tum_list_fuzz exr_fuzz laser_scan_fuzz artifact_fuzz manifest_fuzz
 fuzz_srcs_png_fuzz = pipeline/io/png_fast_read.cc
 fuzz_srcs_jpeg_fuzz = $(FUZZ_IO)
 fuzz_srcs_job_fuzz = $(FUZZ_IO) pipeline/config/job.cc pipeline/config/options.cc
-FUZZ_EXR = pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc pipeline/io/depth_cache.cc
+FUZZ_EXR = pipeline/io/exr_depth.cc pipeline/io/exr_fast_read.cc pipeline/io/exr_fast_write.cc pipeline/io/depth_cache.cc
 FUZZ_EXR_LIBS = $(shell pkg-config --libs OpenEXR 2>/dev/null) -lOpenEXRCore-3_1
-# PCL itself is not instrumented: what is under test is the checks around it and our own parsers.
-FUZZ_LASER = pipeline/sources/laser_scan.cc -DRECON_SOURCES_WITH_PCL=1 -I$(firstword $(wildcard /usr/include/pcl-1.*))
 FUZZ_LASER_LIBS = -lpcl_io -lpcl_common -lpcl_io_ply -lboost_filesystem
-fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) $(FUZZ_EXR) $(FUZZ_LASER) pipeline/sources/frame_source.cc pipeline/io/tum_trajectory.cc
+fuzz_srcs_tum_list_fuzz = $(FUZZ_IO) $(FUZZ_EXR) pipeline/sources/laser_scan.cc pipeline/sources/frame_source.cc \
+  pipeline/io/tum_trajectory.cc
 fuzz_libs_tum_list_fuzz = $(FUZZ_EXR_LIBS) $(FUZZ_LASER_LIBS)
 fuzz_srcs_exr_fuzz = $(FUZZ_IO) $(FUZZ_EXR)
 fuzz_libs_exr_fuzz = $(FUZZ_EXR_LIBS)
-fuzz_srcs_laser_scan_fuzz = $(fuzz_srcs_tum_list_fuzz) pipeline/io/ply.cc '-DRECON_VERSION="fuzz"'
+fuzz_srcs_laser_scan_fuzz = $(fuzz_srcs_tum_list_fuzz) pipeline/io/ply.cc
 fuzz_libs_laser_scan_fuzz = $(fuzz_libs_tum_list_fuzz)
 fuzz_srcs_artifact_fuzz = $(FUZZ_IO) $(FUZZ_EXR) pipeline/io/artifact.cc pipeline/io/frame_index.cc \
   pipeline/features/feature_file.cc pipeline/correspondence/corr_file.cc pipeline/registration/edge_file.cc
 fuzz_libs_artifact_fuzz = $(FUZZ_EXR_LIBS)
 fuzz_srcs_manifest_fuzz = $(FUZZ_IO) pipeline/io/manifest.cc
-# One rule per target, rebuilt when it or any source (or that source's header) it compiles changes.
+$(FUZZ_BUILD)/obj/%.o: %.cc
+	@mkdir -p $(dir $@)
+	$(FUZZ_CXX) $(FUZZ_CFLAGS) -MMD -MP -c $< -o $@
+-include $(shell find $(FUZZ_BUILD)/obj -name '*.d' 2>/dev/null)
 define FUZZ_RULE
-$(FUZZ_BUILD)/$(1): fuzz/$(1).cc fuzz/fuzz_file.h $(filter %.cc,$(fuzz_srcs_$(1))) \
-  $(wildcard $(patsubst %.cc,%.h,$(filter %.cc,$(fuzz_srcs_$(1)))))
-	@mkdir -p $(FUZZ_BUILD)
-	$(FUZZ_CXX) $(FUZZ_FLAGS) -o $$@ fuzz/$(1).cc $(fuzz_srcs_$(1)) $(FUZZ_LIBS) $(fuzz_libs_$(1))
+$(FUZZ_BUILD)/$(1): $(addprefix $(FUZZ_BUILD)/obj/,$(patsubst %.cc,%.o,fuzz/$(1).cc $(fuzz_srcs_$(1))))
+	$(FUZZ_CXX) -fsanitize=fuzzer $(FUZZ_SANITIZE) -o $$@ $$^ $(FUZZ_LIBS) $(fuzz_libs_$(1))
 endef
 $(foreach t,$(FUZZ_TARGETS),$(eval $(call FUZZ_RULE,$(t))))
-fuzz-build: $(addprefix $(FUZZ_BUILD)/,$(FUZZ_TARGETS))
+fuzz-build:
+	$(MAKE) -j$(JOBS) $(addprefix $(FUZZ_BUILD)/,$(FUZZ_TARGETS))
 fuzz: fuzz-build
-	bash fuzz/seed_corpora.sh $(FUZZ_BUILD)/corpus $(SHARED_DATA)
-	set -e; for t in $(FUZZ_TARGETS); do \
-	  echo "== $$t ($(FUZZ_SECONDS) s)"; \
-	  (cd $(FUZZ_BUILD) && ./$$t -max_total_time=$(FUZZ_SECONDS) -rss_limit_mb=2048 -max_len=1048576 \
-	     -print_final_stats=1 corpus/$$t/ 2>&1 | grep -E "^(#[0-9]+.*DONE|stat::number_of_executed_units|stat::peak_rss|==[0-9]+==ERROR|SUMMARY|cov:)" | tail -4); \
-	done
+	bash fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) $(FUZZ_JOBS) $(SHARED_DATA) $(FUZZ_TARGETS)
+test-fuzz: fuzz-build
+	bash fuzz/run_fuzzers.sh $(FUZZ_BUILD) $(FUZZ_CI_SECONDS) $(FUZZ_JOBS) $(SHARED_DATA) $(FUZZ_TARGETS)
 
 # ASan + UBSan build of a subset of the suite: the readers (images, EXR, PLY, artifacts, lists,
 # sources), the job loader and limits, the stage framework, and whole small jobs through the

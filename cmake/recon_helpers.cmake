@@ -70,3 +70,49 @@ function(recon_test file)
     RECON_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
   gtest_discover_tests(${tname} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${T_LABELS}")
 endfunction()
+
+# recon_private_isa(TARGET ARCH SOURCES...): builds SOURCES (files of TARGET, a library or an executable)
+# with ARCH (another -march than the rest) and adds them back to TARGET as one relocatable object in which
+# only their strong definitions (our functions) stay global. Their weak copies of inline and template code
+# (Eigen, PCL, std) become local and leave their COMDAT groups, so the linker can never keep one ISA's copy
+# of a template for the callers built for the other ISA (Eigen's packet sizes and buffers differ between
+# them). The partial link is cmake/private_isa_object.cmake; tests/reliability/isa_symbols_check.py checks it.
+function(recon_private_isa target arch)
+  set(abs)
+  foreach(s ${ARGN})
+    list(APPEND abs ${CMAKE_SOURCE_DIR}/${s})
+  endforeach()
+  get_target_property(srcs ${target} SOURCES)
+  set(kept)
+  foreach(s ${srcs})
+    get_filename_component(a ${s} ABSOLUTE BASE_DIR ${CMAKE_CURRENT_SOURCE_DIR})
+    if(NOT a IN_LIST abs)
+      list(APPEND kept ${s})
+    endif()
+  endforeach()
+  set_property(TARGET ${target} PROPERTY SOURCES ${kept})
+  set_property(TARGET ${target} PROPERTY LINKER_LANGUAGE CXX)
+  set(obj ${target}_private_isa)
+  add_library(${obj} OBJECT ${abs})
+  # The same compile settings as TARGET (its own and its dependencies'), then ARCH after the global -march.
+  get_target_property(deps ${target} LINK_LIBRARIES)
+  if(deps)
+    target_link_libraries(${obj} PRIVATE ${deps})
+  endif()
+  target_include_directories(${obj} PRIVATE $<TARGET_PROPERTY:${target},INCLUDE_DIRECTORIES>)
+  if(RECON_WITH_PCL)
+    target_include_directories(${obj} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+  endif()
+  target_compile_definitions(${obj} PRIVATE $<TARGET_PROPERTY:${target},COMPILE_DEFINITIONS>)
+  target_compile_options(${obj} PRIVATE $<TARGET_PROPERTY:${target},COMPILE_OPTIONS> ${arch})
+  set(out ${CMAKE_CURRENT_BINARY_DIR}/${obj}.o)
+  add_custom_command(OUTPUT ${out}
+    COMMAND ${CMAKE_COMMAND} -DOUT=${out} -DLD=${CMAKE_LINKER} -DNM=${CMAKE_NM} -DOBJCOPY=${CMAKE_OBJCOPY}
+            "-DOBJECTS=$<TARGET_OBJECTS:${obj}>" -P ${CMAKE_SOURCE_DIR}/cmake/private_isa_object.cmake
+    DEPENDS $<TARGET_OBJECTS:${obj}> ${CMAKE_SOURCE_DIR}/cmake/private_isa_object.cmake
+    COMMENT "Partial link of ${obj} (${arch}), its weak definitions made local"
+    VERBATIM)
+  set_source_files_properties(${out} PROPERTIES EXTERNAL_OBJECT TRUE GENERATED TRUE)
+  target_sources(${target} PRIVATE ${out})
+  add_dependencies(${target} ${obj})
+endfunction()

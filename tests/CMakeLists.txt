@@ -79,15 +79,26 @@ foreach(t ${reliability_tests})
   recon_test(${t} DEPS recon_io LABELS reliability)
   add_dependencies(${n} recon)
 endforeach()
+# No global symbol defined for two -march settings (the PCL files' template copies stay private):
+# a script over the objects of this tree (tests/reliability/isa_symbols_check.sh says how).
+if(NOT RECON_TESTS OR isa_symbols_check IN_LIST RECON_TESTS)
+  add_test(NAME isa_symbols_check
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/reliability/isa_symbols_check.sh ${CMAKE_BINARY_DIR} ${CMAKE_NM})
+  set_tests_properties(isa_symbols_check PROPERTIES LABELS reliability)
+endif()
 
 # The tests that include PCL: fuse_map_test reads map.ply back with it, sources_range_image_test
 # checks our bearing-angle image against pcl::BearingAngleImage. PCL stays private to them, built
-# for PCL's ISA (RECON_PCL_ARCH, top CMakeLists.txt).
+# for PCL's ISA (RECON_PCL_ARCH, top CMakeLists.txt) with their template copies private to them.
 foreach(t fuse_map_test sources_range_image_test)
   if(RECON_WITH_PCL AND TARGET ${t})
     target_include_directories(${t} SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
     target_link_libraries(${t} PRIVATE ${PCL_LIBRARIES})
     target_compile_definitions(${t} PRIVATE RECON_TEST_WITH_PCL=1)
-    target_compile_options(${t} PRIVATE ${RECON_PCL_ARCH})
+    if(RECON_PCL_ARCH)
+      get_target_property(src ${t} SOURCES)
+      file(RELATIVE_PATH src ${CMAKE_SOURCE_DIR} ${src})
+      recon_private_isa(${t} ${RECON_PCL_ARCH} ${src})
+    endif()
   endif()
 endforeach()

@@ -1,0 +1,45 @@
+# cmake -DOUT=x.o -DLD=ld -DNM=nm -DOBJCOPY=objcopy "-DOBJECTS=a.o;b.o" -P private_isa_object.cmake
+# Links OBJECTS into one relocatable OUT in which only strong global definitions (nm types T, D, R, B)
+# stay global; weak and COMDAT definitions (code, vtables, typeinfo) become local and their section
+# groups are dropped, so no other object's copy can replace them (recon_private_isa in
+# recon_helpers.cmake says why). Unique data (nm type u: statics of inline functions and templates)
+# is made weak instead, so it binds to the program's one instance (its layout does not depend on the
+# ISA); their names are listed in OUT.shared (tests/reliability/isa_symbols_check.sh skips them).
+foreach(v OUT LD NM OBJCOPY OBJECTS)
+  if(NOT ${v})
+    message(FATAL_ERROR "private_isa_object.cmake: ${v} not given")
+  endif()
+endforeach()
+set(partial ${OUT}.partial.o)
+execute_process(COMMAND ${LD} -r -o ${partial} ${OBJECTS} RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${LD} -r failed (${rc})")
+endif()
+execute_process(COMMAND ${NM} --defined-only --extern-only -P ${partial} OUTPUT_VARIABLE syms RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${NM} ${partial} failed (${rc})")
+endif()
+string(REGEX MATCHALL "[^\n]+" lines "${syms}")
+# objcopy ignores an empty keep list (nothing is localized then): one name that is never defined.
+set(keep "recon_private_isa_keep_list\n")
+set(shared "")
+foreach(line IN LISTS lines)
+  if(line MATCHES "^([^ ]+) [TDRB]( |$)")
+    string(APPEND keep "${CMAKE_MATCH_1}\n")
+  elseif(line MATCHES "^([^ ]+) u( |$)")
+    string(APPEND shared "${CMAKE_MATCH_1}\n")
+  endif()
+endforeach()
+file(WRITE ${OUT}.keep "${keep}${shared}")
+file(WRITE ${OUT}.shared "${shared}")
+set(weaken "")
+if(shared)
+  set(weaken --weaken-symbols=${OUT}.shared)  # objcopy fails on an empty list
+endif()
+execute_process(COMMAND ${OBJCOPY} --keep-global-symbols=${OUT}.keep ${weaken} --remove-section=.group ${partial}
+                        ${OUT}.tmp RESULT_VARIABLE rc)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "${OBJCOPY} failed (${rc})")
+endif()
+file(RENAME ${OUT}.tmp ${OUT})
+file(REMOVE ${partial})
