@@ -46,7 +46,7 @@ step() {  # label args...
 step run run "$out/job.yaml"
 grep -E '^ *[a-z_]+ +(rpy30|corridor|synth) +' "$out/run.log" | sed 's/^/    /'
 step rerun run "$out/job.yaml" --quiet
-echo "    stages not up to date on the rerun: $(grep -E '^ *[a-z_]+ +(rpy30|corridor|synth) +' "$out/rerun.log" | grep -vc 'up to date')"
+echo "    stages not up to date on the rerun (skipped ones aside): $(grep -E '^ *[a-z_]+ +(rpy30|corridor|synth) +' "$out/rerun.log" | grep -v 'up to date' | grep -vc ' skipped ')"
 step verify verify "$out/job.yaml"
 echo "sanitizer reports in total: $total (logs in $out)"
 [ "$total" -eq 0 ]
