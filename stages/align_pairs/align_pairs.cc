@@ -858,8 +858,9 @@ StageReport Execute(const StageContext& ctx, const StagePlan&) {
 
 const StageDef& AlignPairsStage() {
   static const StageDef def = [] {
+    // pairwise/6: laser clouds keep the far returns' window normals (results change without an option).
     StageDef d =
-        MakeStageDef(StageId::kAlignPairs, "pairwise/5",
+        MakeStageDef(StageId::kAlignPairs, "pairwise/6",
                      "closed-form SVD per pair, iterated to an MSE threshold, optional ICP; odometry + ATE/RPE",
                      {{StageId::kExtractFrames, "frames"},
                       {StageId::kCacheFeatures, "features"},

@@ -843,7 +843,8 @@ RefineBundleOptions RefineBundleOptionsFromJob(const JobSpec& job) {
 const StageDef& RefineBundleStage() {
   static const StageDef def = [] {
     // refined/3: graph.g2o as solved (no switched-off loops, switch weights), graph_ceres.g2o.
-    StageDef d = MakeStageDef(StageId::kRefineBundle, "refined/3",
+    // refined/4: laser clouds keep far returns' window normals; places rank by offset Scan Contexts.
+    StageDef d = MakeStageDef(StageId::kRefineBundle, "refined/4",
                               "loop closures (place recognition + seed 004 score), Ceres pose graph, bundle adjustment",
                               {{StageId::kExtractFrames, "frames"},
                                {StageId::kCacheFeatures, "features"},
