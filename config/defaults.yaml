@@ -63,7 +63,7 @@ sessions:                                     # list, one entry per recorded ses
       colour_focal_px: 0.0                    # number, px, >= 0; unregistered RGB-D: the colour camera's focal length (0 = camera's)
 stages:
   calibrate_extrinsics:                     # camera_lidar rig -> camera_from_lidar; unregistered RGB-D -> colour_from_depth (edges or paper)
-    method: edges                             # string, one of edges|paper; edges (multi-frame edge alignment, Ceres) or paper (Dahinden: 2-D ICP, DLT, RANSAC PnP)
+    method: edges                             # string, one of edges|paper|mi; edges (multi-frame edge alignment, Ceres), paper (Dahinden: 2-D ICP, DLT, RANSAC PnP) or mi (mutual information of laser intensity and image grey level, grid search)
     blur_sigma_px: 1.5                        # number, px, >= 0; Gaussian blur of the image before Canny
     canny_high_quantile: 0.9                  # number, in [0.5, 0.999]; Canny high threshold as a quantile of the gradient magnitude
     canny_low_ratio: 0.4                      # number, in [0.05, 1]; Canny low threshold / high threshold
@@ -85,6 +85,16 @@ stages:
     icp_max_distance_px: 60.0                 # number, px, > 0; paper: first ICP match gate
     ransac_reprojection_px: 5.0               # number, px, > 0; paper: PnP RANSAC inlier threshold
     ransac_iterations: 2000                   # integer, iterations, >= 1; paper: PnP RANSAC iterations
+    mi_bins: 32                               # integer, bins, in [4, 256]; mi: joint histogram bins per axis
+    mi_smoothing_bins: 1.0                    # number, bins, >= 0; mi: Gaussian sigma of the joint histogram smoothing (0 = none)
+    mi_bias_correction: true                  # boolean; mi: subtract the Miller-Madow bias of the histogram estimate (it grows as points leave the view)
+    mi_edge_weight: 0.0                       # number, >= 0; mi: combine with the edges score: MI times (mean edge distance at the start / at the candidate)^this (0 = MI alone)
+    mi_max_range_m: 25.0                      # number, m, > 0; mi: laser points farther from the laser are ignored
+    mi_range_deg: 5.0                         # number, deg, in [0, 30]; mi: rotation grid half-width per axis
+    mi_step_deg: 0.5                          # number, deg, in [0.01, 10]; mi: rotation grid step
+    mi_refinements: 2                         # integer, grids, in [0, 6]; mi: finer rotation grids, each at a quarter of the step
+    mi_translation_range_m: 0.0               # number, m, in [0, 2]; mi: translation grid half-width per axis (0 = the start's translation is kept)
+    mi_translation_step_m: 0.02               # number, m, in [0.001, 1]; mi: translation grid step
     focal: auto                               # string, one of auto|fixed|estimated; edges: auto (estimated for RGB-D sessions, fixed for rigs), fixed or estimated: the camera's focal length (fx, fy scaled together) as a seventh parameter
     depth_edge_jump_m: 0.05                   # number, m, > 0; RGB-D depth edges: minimum depth jump to a neighbour
     depth_edge_jump_ratio: 0.05               # number, >= 0; RGB-D depth edges: minimum jump as a share of the depth

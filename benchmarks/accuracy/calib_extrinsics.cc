@@ -5,7 +5,11 @@
 // run: set, frames, method, perturbation, rotation / translation error against the reference,
 // converged (within 0.5 deg and 5 cm), seconds.
 //   build/bench/calib_extrinsics [sets: pjlab,kitti,synthetic] [picture folder|-] [key=value ...]
-// key=value: ExtrinsicCalibrationOptions fields for both methods (YAML values, e.g. scales_px=[20,8,3]).
+// key=value: ExtrinsicCalibrationOptions fields for every method (YAML values, e.g. scales_px=[20,8,3]);
+// method=<m> runs that method only (default: edges, paper, mi).
+// RECON_CALIB_CURVES=1: instead, the cost curves of edges (mean capped edge distance, lower is better) and mi
+// (mutual information, higher is better) of each real frame along roll, pitch and yaw of T * dT about the
+// reference (-5 ... +5 deg in 0.5 deg steps), with the argmin / argmax per axis.
 // With a picture folder, the all-positive (PJLab protocol) run of each set writes the stage's
 // artifacts (calibration_artifacts.h) to <folder>/<set>_<frames>_<method>/.
 #include <yaml-cpp/yaml.h>
@@ -31,6 +35,28 @@ namespace {
 
 std::string g_pictures;
 double g_perturb_deg = 3;  // RECON_CALIB_PERTURB_DEG: the perturbation per axis (0 = start at the reference)
+bool g_curves = false;     // RECON_CALIB_CURVES: print cost curves instead of calibrating
+
+void Curves(const std::string& label, const CalibrationFrame& f, const Eigen::Matrix4d& reference,
+            const ExtrinsicCalibrationOptions& o) {
+  static const char* kAxis[3] = {"roll", "pitch", "yaw"};
+  for (int axis = 0; axis < 3; ++axis) {
+    std::vector<double> angles, edges, mi;
+    for (int k = -10; k <= 10; ++k) {
+      double d[3] = {0, 0, 0};
+      d[axis] = 0.5 * k;
+      const Eigen::Matrix4d T = PerturbExtrinsic(reference, d[0], d[1], d[2]);
+      angles.push_back(0.5 * k);
+      edges.push_back(EdgeAlignmentScore(f, reference, T, o));
+      mi.push_back(MutualInformationScore(f, T, o));
+    }
+    const size_t e = std::min_element(edges.begin(), edges.end()) - edges.begin();
+    const size_t m = std::max_element(mi.begin(), mi.end()) - mi.begin();
+    std::printf("| %s | %s | %+.1f | %+.1f |", label.c_str(), kAxis[axis], angles[e], angles[m]);
+    for (size_t i = 0; i < angles.size(); ++i) std::printf(" %.2f/%.4f", edges[i], mi[i]);
+    std::printf(" |\n");
+  }
+}
 
 struct Summary {
   int runs = 0, converged = 0;
@@ -39,6 +65,10 @@ struct Summary {
 
 void Run(const std::string& set, const std::string& frames_label, const std::vector<CalibrationFrame>& frames,
          const Eigen::Matrix4d& reference, const ExtrinsicCalibrationOptions& o, Summary* s) {
+  if (g_curves) {
+    if (frames.size() == 1) Curves(set + " " + frames_label, frames[0], reference, o);
+    return;
+  }
   for (int k = 0; k < 8; ++k) {
     const double a = g_perturb_deg;
     const double r = (k & 1) ? -a : a, p = (k & 2) ? -a : a, y = (k & 4) ? -a : a;
@@ -79,6 +109,7 @@ int main(int argc, char** argv) {
   const std::string data = RECON_SHARED_DATA;
   if (argc > 2 && std::string(argv[2]) != "-") g_pictures = argv[2];
   if (const char* p = std::getenv("RECON_CALIB_PERTURB_DEG")) g_perturb_deg = std::atof(p);
+  g_curves = std::getenv("RECON_CALIB_CURVES") != nullptr;
   YAML::Node overrides(YAML::NodeType::Map);
   for (int i = 3; i < argc; ++i) {
     const std::string a = argv[i];
@@ -90,13 +121,21 @@ int main(int argc, char** argv) {
     overrides[a.substr(0, eq)] = YAML::Load(a.substr(eq + 1));
     std::printf("option %s\n", a.c_str());
   }
-  std::printf(
-      "| set | frames | method | start dT (roll pitch yaw deg) | rot err deg | trans err m | converged | s | warning "
-      "|\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|\n");
+  if (g_curves) {
+    std::printf("| frame | axis | edges argmin deg | mi argmax deg | edges px / mi nats at -5 ... +5 deg |\n");
+    std::printf("|---|---|---|---|---|\n");
+  } else {
+    std::printf(
+        "| set | frames | method | start dT (roll pitch yaw deg) | rot err deg | trans err m | converged | s | "
+        "warning |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|\n");
+  }
+  std::vector<std::string> methods = {"edges", "paper", "mi"};
+  if (overrides["method"]) methods = {overrides["method"].as<std::string>()};
+  if (g_curves) methods = {"mi"};
   LaserImageOptions rings;
   rings.layout = "rings";
-  for (const std::string method : {"edges", "paper"}) {
+  for (const std::string& method : methods) {
     ExtrinsicCalibrationOptions o;
     ReadOptions(overrides, "calib", "command line", &o);
     o.method = method;
@@ -139,7 +178,9 @@ int main(int argc, char** argv) {
       const Eigen::Matrix4d T = SyntheticRigTruth();
       std::vector<CalibrationFrame> frames;
       for (int i = 0; i < 20; ++i) {
-        const SyntheticRigFrame f = RenderSyntheticRigFrame(rig, T, i);
+        SyntheticRigOptions rig_i = rig;
+        rig_i.reflectance = method == "mi";
+        const SyntheticRigFrame f = RenderSyntheticRigFrame(rig_i, T, i);
         frames.push_back(
             PrepareCalibrationFrame("s" + std::to_string(i), f.grey, rig.camera, f.scan, LaserImageOptions(), o));
       }

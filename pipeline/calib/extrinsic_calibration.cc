@@ -1,6 +1,7 @@
 #include "pipeline/calib/extrinsic_calibration.h"
 
 #include <ceres/ceres.h>
+#include <fmt/format.h>
 #include <ceres/cubic_interpolation.h>
 #include <ceres/rotation.h>
 
@@ -245,11 +246,16 @@ void AddMatches(const CalibrationFrame& f, const Eigen::Matrix4d& T, const Extri
 }  // namespace
 
 void ExtrinsicCalibrationOptions::Check(const std::string& prefix) const {
-  if (method != "edges" && method != "paper") throw ConfigError("must be edges or paper", prefix + "method");
+  if (method != "edges" && method != "paper" && method != "mi")
+    throw ConfigError("must be edges, paper or mi", prefix + "method");
   if (focal != "auto" && focal != "fixed" && focal != "estimated")
     throw ConfigError("must be auto, fixed or estimated", prefix + "focal");
-  if (method == "paper" && focal == "estimated")
-    throw ConfigError("the paper method keeps the focal length (use focal: fixed or method: edges)", prefix + "focal");
+  if (method != "edges" && focal == "estimated")
+    throw ConfigError("only method: edges estimates the focal length (use focal: fixed)", prefix + "focal");
+  if (method == "mi" && mi_range_deg > 0 && mi_step_deg > mi_range_deg)
+    throw ConfigError("must not exceed mi_range_deg", prefix + "mi_step_deg");
+  if (method == "mi" && mi_translation_range_m > 0 && mi_translation_step_m > mi_translation_range_m)
+    throw ConfigError("must not exceed mi_translation_range_m", prefix + "mi_translation_step_m");
   if (scales_px.empty()) throw ConfigError("needs at least one scale", prefix + "scales_px");
   for (double s : scales_px)
     if (!(s > 0)) throw ConfigError("scales must be > 0 px", prefix + "scales_px");
@@ -419,6 +425,13 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
   PrepareImage(name, image, camera, o, &f);
   const RangeImage ri = BuildRangeImage(scan, laser, name);
   AddRangeEdges(ri, o.edge_jump_m, o.edge_jump_ratio, o.edge_jump_ratio_across_lines, true, &f);
+  if (o.method == "mi" && scan.intensity.size() == scan.size()) {
+    for (size_t i = 0; i < scan.size(); ++i) {
+      if (!scan.valid.empty() && !scan.valid[i]) continue;
+      f.intensity_points.push_back(scan.points[i]);
+      f.intensity.push_back(scan.intensity[i]);
+    }
+  }
   if (o.method == "paper") {
     const cv::Mat ba = BearingAngleToU8(BearingAngleImage(ri.points, ri.valid));
     std::vector<cv::Point2f> corners;
@@ -435,6 +448,7 @@ CalibrationFrame PrepareCalibrationFrame(const std::string& name, const cv::Mat&
 
 CalibrationResult CalibrateExtrinsics(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
                                       const ExtrinsicCalibrationOptions& o) {
+  if (o.method == "mi") return CalibrateMutualInformation(frames, initial, o);
   return o.method == "paper" ? CalibratePaper(frames, initial, o) : CalibrateEdges(frames, initial, o);
 }
 
@@ -745,6 +759,259 @@ CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, co
     const int fi = frame_of_pair[i];
     const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * X_all[i] + T.topRightCorner<3, 1>();
     res.frames[fi].matches.emplace_back(K.Project(q), x_all[i]);
+  }
+  return res;
+}
+
+namespace {
+
+// One frame as mi scores it: the laser points within mi_max_range_m that may enter the view during the search,
+// their intensity bins (rank over the frame's points within range, ties sharing a rank, so any intensity scale
+// and distribution bins alike) and the image as grey-level bins.
+struct MiFrame {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<uint8_t> intensity_bin;
+  cv::Mat grey_bin;  // CV_8UC1
+  Intrinsics camera;
+  // mi_edge_weight > 0: the frame, its laser edges in view at the start and their edges score there.
+  const CalibrationFrame* frame = nullptr;
+  std::vector<int> edges_used;
+  double edges_start = 1;
+};
+
+MiFrame PrepareMiFrame(const CalibrationFrame& f, const Eigen::Matrix4d& initial,
+                       const ExtrinsicCalibrationOptions& o) {
+  if (f.intensity_points.empty())
+    throw InputError(f.name, "the laser scan has no intensity channel (method: mi needs it)");
+  MiFrame m;
+  m.camera = f.camera;
+  if (o.mi_edge_weight > 0) {
+    m.frame = &f;
+    m.edges_used = InView(f, initial, o.min_depth_m);
+    m.edges_start = std::max(1e-3, FrameScore(f, m.edges_used, initial, 3 * o.scales_px.front(), o.min_depth_m));
+  }
+  const int bins = o.mi_bins;
+  f.grey.convertTo(m.grey_bin, CV_8U, bins / 256.0, 0);  // rounds; clamp the top bin below
+  m.grey_bin = cv::min(m.grey_bin, bins - 1);
+  // A point may enter the view when a rotation by the whole search range (all axes) and the translation range
+  // bring it in: a margin of that angle in pixels around the image.
+  const double reach = (std::sqrt(3.0) * o.mi_range_deg + 1) * kDeg;
+  const double margin = std::max(f.camera.fx, f.camera.fy) * std::tan(std::min(reach, 1.2));
+  const Eigen::Matrix3f R = initial.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f t = initial.topRightCorner<3, 1>().cast<float>();
+  std::vector<float> values;
+  for (size_t i = 0; i < f.intensity_points.size(); ++i) {
+    const Eigen::Vector3f& p = f.intensity_points[i];
+    if (p.norm() > o.mi_max_range_m) continue;
+    const Eigen::Vector3f q = R * p + t;
+    if (q.z() < o.min_depth_m) continue;
+    const double u = f.camera.fx * q.x() / q.z() + f.camera.cx, v = f.camera.fy * q.y() / q.z() + f.camera.cy;
+    if (u < -margin || v < -margin || u > f.camera.width + margin || v > f.camera.height + margin) continue;
+    m.points.push_back(p);
+    values.push_back(f.intensity[i]);
+  }
+  std::vector<float> sorted = values;
+  std::sort(sorted.begin(), sorted.end());
+  const double n = static_cast<double>(sorted.size());
+  for (float x : values) {
+    const double lo = static_cast<double>(std::lower_bound(sorted.begin(), sorted.end(), x) - sorted.begin());
+    const double hi = static_cast<double>(std::upper_bound(sorted.begin(), sorted.end(), x) - sorted.begin());
+    m.intensity_bin.push_back(static_cast<uint8_t>(std::min<double>(bins - 1, std::floor(0.5 * (lo + hi) / n * bins))));
+  }
+  return m;
+}
+
+double Entropy(const double* p, int n, int stride) {
+  double h = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = p[i * stride];
+    if (x > 0) h -= x * std::log(x);
+  }
+  return h;
+}
+
+double MiScore(const MiFrame& m, const Eigen::Matrix4d& T, const ExtrinsicCalibrationOptions& o) {
+  const int bins = o.mi_bins;
+  cv::Mat H = cv::Mat::zeros(bins, bins, CV_64F);
+  const Eigen::Matrix3f R = T.topLeftCorner<3, 3>().cast<float>();
+  const Eigen::Vector3f t = T.topRightCorner<3, 1>().cast<float>();
+  const float fx = static_cast<float>(m.camera.fx), fy = static_cast<float>(m.camera.fy);
+  const float cx = static_cast<float>(m.camera.cx), cy = static_cast<float>(m.camera.cy);
+  const float min_z = static_cast<float>(o.min_depth_m);
+  const int w = m.grey_bin.cols, h = m.grey_bin.rows;
+  int n = 0;
+  for (size_t i = 0; i < m.points.size(); ++i) {
+    const Eigen::Vector3f q = R * m.points[i] + t;
+    if (q.z() < min_z) continue;
+    const int u = static_cast<int>(std::lround(fx * q.x() / q.z() + cx));
+    const int v = static_cast<int>(std::lround(fy * q.y() / q.z() + cy));
+    if (u < 0 || v < 0 || u >= w || v >= h) continue;
+    H.at<double>(m.intensity_bin[i], m.grey_bin.at<uint8_t>(v, u)) += 1;
+    ++n;
+  }
+  if (n < 50) return 0;
+  // Miller-Madow: the plug-in estimate exceeds the true MI by about (occupied joint - occupied marginal cells + 1)
+  // / 2n, which grows as points leave the view and would reward transforms that push them out.
+  double bias = 0;
+  if (o.mi_bias_correction) {
+    int kxy = 0, kx = 0, ky = 0;
+    for (int a = 0; a < bins; ++a) {
+      bool row = false, col = false;
+      for (int b = 0; b < bins; ++b) {
+        kxy += H.at<double>(a, b) > 0;
+        row |= H.at<double>(a, b) > 0;
+        col |= H.at<double>(b, a) > 0;
+      }
+      kx += row;
+      ky += col;
+    }
+    bias = (kxy - kx - ky + 1) / (2.0 * n);
+  }
+  if (o.mi_smoothing_bins > 0) cv::GaussianBlur(H, H, cv::Size(0, 0), o.mi_smoothing_bins);
+  H /= cv::sum(H)[0];
+  std::vector<double> pi(bins, 0), pg(bins, 0);
+  for (int a = 0; a < bins; ++a)
+    for (int b = 0; b < bins; ++b) {
+      pi[a] += H.at<double>(a, b);
+      pg[b] += H.at<double>(a, b);
+    }
+  const double mi =
+      Entropy(pi.data(), bins, 1) + Entropy(pg.data(), bins, 1) - Entropy(H.ptr<double>(), bins * bins, 1) - bias;
+  if (!m.frame) return mi;
+  // Combined with edges' score relative to the start: scale-free, so neither term needs a unit weight.
+  const double e = FrameScore(*m.frame, m.edges_used, T, 3 * o.scales_px.front(), o.min_depth_m);
+  return mi * std::pow(m.edges_start / std::max(1e-3, e), o.mi_edge_weight);
+}
+
+// Best transform of a grid about `centre`: rotations (angle-axis in the camera frame, about the laser origin) or
+// translations, m steps each way per axis. Strict improvement only: on ties the first grid point in loop order
+// wins (deterministic). *border: the best lies on the grid's outer layer.
+Eigen::Matrix4d MiGrid(const std::vector<MiFrame>& frames, const Eigen::Matrix4d& centre, bool rotation, double step,
+                       int m, const ExtrinsicCalibrationOptions& o, double* best_score, bool* border = nullptr) {
+  const auto score = [&](const Eigen::Matrix4d& T) {
+    double s = 0;
+    for (const MiFrame& f : frames) s += MiScore(f, T, o);
+    return s;
+  };
+  double best = score(centre);
+  Eigen::Matrix4d best_T = centre;
+  int best_k = 0;
+  for (int a = -m; a <= m; ++a)
+    for (int b = -m; b <= m; ++b)
+      for (int c = -m; c <= m; ++c) {
+        if (a == 0 && b == 0 && c == 0) continue;
+        Eigen::Matrix4d T = centre;
+        if (rotation) {
+          const double aa[3] = {a * step * kDeg, b * step * kDeg, c * step * kDeg};
+          const double t[3] = {centre(0, 3), centre(1, 3), centre(2, 3)};
+          T = Compose(centre, aa, t);
+        } else {
+          T.topRightCorner<3, 1>() += step * Eigen::Vector3d(a, b, c);
+        }
+        const double s = score(T);
+        if (s > best + 1e-12) {
+          best = s;
+          best_T = T;
+          best_k = std::max({std::abs(a), std::abs(b), std::abs(c)});
+        }
+      }
+  *best_score = best;
+  if (border) *border = m > 0 && best_k == m;
+  return best_T;
+}
+
+// The whole mi search from `start` (coarse: the full rotation grid; else only the refinements around start).
+Eigen::Matrix4d MiSearch(const std::vector<MiFrame>& frames, const Eigen::Matrix4d& start, bool coarse,
+                         const ExtrinsicCalibrationOptions& o, double* score, bool* border) {
+  Eigen::Matrix4d T = start;
+  *border = false;
+  const auto refine_rotation = [&](double step) {
+    for (int k = 0; k < o.mi_refinements; ++k) {
+      step /= 4;
+      T = MiGrid(frames, T, true, step, 4, o, score);
+    }
+  };
+  if (coarse && o.mi_range_deg > 0) {
+    const int n = static_cast<int>(std::floor(o.mi_range_deg / o.mi_step_deg + 1e-9));
+    T = MiGrid(frames, T, true, o.mi_step_deg, n, o, score, border);
+    refine_rotation(o.mi_step_deg);
+  } else {
+    refine_rotation(o.mi_step_deg);
+  }
+  if (o.mi_translation_range_m > 0) {
+    const int n = static_cast<int>(std::floor(o.mi_translation_range_m / o.mi_translation_step_m + 1e-9));
+    T = MiGrid(frames, T, false, coarse ? o.mi_translation_step_m : o.mi_translation_step_m / 4, coarse ? n : 4, o,
+               score);
+    if (coarse) T = MiGrid(frames, T, false, o.mi_translation_step_m / 4, 4, o, score);
+    refine_rotation(o.mi_step_deg);
+  }
+  return T;
+}
+
+}  // namespace
+
+double EdgeAlignmentScore(const CalibrationFrame& f, const Eigen::Matrix4d& T_points, const Eigen::Matrix4d& T,
+                          const ExtrinsicCalibrationOptions& o) {
+  return FrameScore(f, InView(f, T_points, o.min_depth_m), T, 3 * o.scales_px.front(), o.min_depth_m);
+}
+
+double MutualInformationScore(const CalibrationFrame& f, const Eigen::Matrix4d& T,
+                              const ExtrinsicCalibrationOptions& o) {
+  return MiScore(PrepareMiFrame(f, T, o), T, o);
+}
+
+CalibrationResult CalibrateMutualInformation(const std::vector<CalibrationFrame>& frames,
+                                             const Eigen::Matrix4d& initial, const ExtrinsicCalibrationOptions& o) {
+  o.Check();
+  CalibrationResult res;
+  res.method = "mi";
+  res.initial = initial;
+  res.camera_from_lidar = initial;
+  std::vector<MiFrame> mf;
+  for (const CalibrationFrame& f : frames) mf.push_back(PrepareMiFrame(f, initial, o));
+  double start_score = 0;
+  for (const MiFrame& m : mf) start_score += MiScore(m, initial, o);
+  double score = start_score;
+  bool border = false;
+  const Eigen::Matrix4d T = MiSearch(mf, initial, true, o, &score, &border);
+  res.camera_from_lidar = T;
+  int in_view = 0;
+  for (const MiFrame& m : mf)
+    for (const Eigen::Vector3f& p : m.points) {
+      const Eigen::Vector3d q = T.topLeftCorner<3, 3>() * p.cast<double>() + T.topRightCorner<3, 1>();
+      if (q.z() < o.min_depth_m) continue;
+      const Eigen::Vector2d uv = m.camera.Project(q);
+      in_view += uv.x() >= 0 && uv.y() >= 0 && uv.x() < m.camera.width && uv.y() < m.camera.height;
+    }
+  res.residuals = in_view;
+  if (score <= 0) {
+    res.status = "too few laser points with intensity in view";
+    res.warnings.push_back(res.status);
+    res.camera_from_lidar = initial;
+    return res;
+  }
+  res.converged = true;
+  res.status = fmt::format(
+      "ok: mutual information {:.4f} nats at the estimate, {:.4f} at the start (sum over {} "
+      "frames); no standard deviations (not a likelihood)",
+      score, start_score, frames.size());
+  if (border)
+    res.warnings.push_back(
+        "the mutual information peaks at the edge of the rotation grid (mi_range_deg): the start "
+        "may be farther off than the search reaches");
+  const double fine = o.scales_px.back();
+  for (size_t i = 0; i < frames.size(); ++i) {
+    CalibrationFrameResult fr;
+    FillFrameResiduals(frames[i], initial, T, fine, o, &fr);
+    if (frames.size() > 1) {
+      double si = 0;
+      bool bi = false;
+      const Eigen::Matrix4d Ti = MiSearch({mf[i]}, T, false, o, &si, &bi);
+      fr.alone_rotation_deg = RotationErrorDeg(Ti, T);
+      fr.alone_translation_m = TranslationErrorM(Ti, T);
+    }
+    AddMatches(frames[i], T, o, fine, &fr);
+    res.frames.push_back(std::move(fr));
   }
   return res;
 }

@@ -27,6 +27,16 @@
 //    |cos| of the angle between the image gradient at the match and the projected depth gradient);
 //    the registered 2-D/3-D pairs of all frames give the projection matrix by DLT and R, C from it;
 //    then RANSAC PnP (cv::solvePnPRansac, K known) over the same pairs gives the result.
+//  - "mi" (Pandey et al. 2012): mutual information between the laser intensity (rank-normalised per frame)
+//    and the grey level of the undistorted image at the projected points (nearest pixel), from a
+//    mi_bins x mi_bins joint histogram smoothed by a Gaussian of mi_smoothing_bins, less the Miller-Madow bias
+//    of that estimate (mi_bias_correction: it depends on the number of points in view); the sum over frames is
+//    maximised by a rotation grid about the laser origin (camera frame, +-mi_range_deg in mi_step_deg), refined
+//    mi_refinements times at a quarter of the step; the translation is held unless mi_translation_range_m > 0
+//    (then a translation grid and a second rotation refinement follow). Only points within mi_max_range_m
+//    count: far returns are sparse, dim and land on few pixels. It needs the scan's intensity channel. No
+//    standard deviations (the score is not a likelihood); each frame is re-searched alone from the joint
+//    estimate (per-frame consistency).
 // RGB-D sessions whose depth is not registered to colour (7-Scenes): the depth camera plays the range
 // sensor (PrepareDepthCalibrationFrame): its depth discontinuities are the edge points, the transform is
 // colour_from_depth, and with focal: estimated (auto for RGB-D) the colour camera's focal length is a
@@ -49,7 +59,7 @@
 namespace recon {
 
 struct ExtrinsicCalibrationOptions {
-  std::string method = "edges";                // edges | paper
+  std::string method = "edges";                // edges | paper | mi
   double blur_sigma_px = 1.5;                  // Gaussian blur before Canny, px
   double canny_high_quantile = 0.90;           // hysteresis high threshold: this quantile of the gradient magnitude
   double canny_low_ratio = 0.4;                // low threshold = ratio * high
@@ -64,15 +74,25 @@ struct ExtrinsicCalibrationOptions {
   // Divide the edge distance by its local mean (window density_window_px) times its global median, so that
   // regions dense with texture edges do not attract the projected laser edges; 0 = raw distances.
   double density_window_px = 0;
-  int rotation_only_scales = 0;       // edges: the first this many scales keep the translation fixed
-  double translation_prior_m = 0;     // edges: sigma of a prior keeping the translation at the start, m (0 = none)
-  double unconstrained_ratio = 5e-3;  // edges: warning threshold on the normalised Hessian eigenvalues
-  int harris_max_corners = 400;       // paper: Harris corners per image (and per bearing-angle image)
-  double harris_quality = 0.01;       // paper: corner quality relative to the best
-  int icp_iterations = 30;            // paper: 2-D ICP iterations per frame
-  double icp_max_distance_px = 60;    // paper: first ICP gate, px (then 2.5 x the median match distance)
-  double ransac_reprojection_px = 5;  // paper: PnP RANSAC inlier threshold, px
-  int ransac_iterations = 2000;       // paper: PnP RANSAC iterations
+  int rotation_only_scales = 0;         // edges: the first this many scales keep the translation fixed
+  double translation_prior_m = 0;       // edges: sigma of a prior keeping the translation at the start, m (0 = none)
+  double unconstrained_ratio = 5e-3;    // edges: warning threshold on the normalised Hessian eigenvalues
+  int harris_max_corners = 400;         // paper: Harris corners per image (and per bearing-angle image)
+  double harris_quality = 0.01;         // paper: corner quality relative to the best
+  int icp_iterations = 30;              // paper: 2-D ICP iterations per frame
+  double icp_max_distance_px = 60;      // paper: first ICP gate, px (then 2.5 x the median match distance)
+  double ransac_reprojection_px = 5;    // paper: PnP RANSAC inlier threshold, px
+  int ransac_iterations = 2000;         // paper: PnP RANSAC iterations
+  int mi_bins = 32;                     // mi: joint histogram bins per axis (intensity rank, grey level)
+  double mi_smoothing_bins = 1.0;       // mi: Gaussian sigma of the joint histogram's smoothing, bins
+  bool mi_bias_correction = true;       // mi: subtract the Miller-Madow estimate of the histogram's bias
+  double mi_edge_weight = 0;            // mi: score = MI * (edge distance at the start / at T)^this (0 = MI alone)
+  double mi_max_range_m = 25;           // mi: laser points farther from the laser are ignored, m
+  double mi_range_deg = 5;              // mi: rotation grid half-width per axis, deg
+  double mi_step_deg = 0.5;             // mi: rotation grid step, deg
+  int mi_refinements = 2;               // mi: finer grids (step / 4, half-width = the previous step)
+  double mi_translation_range_m = 0;    // mi: translation grid half-width per axis, m (0 = translation held)
+  double mi_translation_step_m = 0.02;  // mi: translation grid step, m
   // RGB-D sessions (the depth camera as the range sensor):
   std::string focal = "auto";           // auto (estimated for RGB-D, fixed for rigs) | fixed | estimated (edges only)
   double depth_edge_jump_m = 0.05;      // depth edges: minimum depth jump to a 4-neighbour, m
@@ -84,8 +104,10 @@ struct ExtrinsicCalibrationOptions {
   void Check(const std::string& prefix = "") const;
 };
 template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
-  v("method", o.method, "", "edges (multi-frame edge alignment, Ceres) or paper (Dahinden: 2-D ICP, DLT, RANSAC PnP)",
-    OneOf({"edges", "paper"}));
+  v("method", o.method, "",
+    "edges (multi-frame edge alignment, Ceres), paper (Dahinden: 2-D ICP, DLT, RANSAC PnP) or mi (mutual information "
+    "of laser intensity and image grey level, grid search)",
+    OneOf({"edges", "paper", "mi"}));
   v("blur_sigma_px", o.blur_sigma_px, "px", "Gaussian blur of the image before Canny", Min(0));
   v("canny_high_quantile", o.canny_high_quantile, "", "Canny high threshold as a quantile of the gradient magnitude",
     Range(0.5, 0.999));
@@ -116,6 +138,23 @@ template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
   v("icp_max_distance_px", o.icp_max_distance_px, "px", "paper: first ICP match gate", Positive());
   v("ransac_reprojection_px", o.ransac_reprojection_px, "px", "paper: PnP RANSAC inlier threshold", Positive());
   v("ransac_iterations", o.ransac_iterations, "iterations", "paper: PnP RANSAC iterations", Min(1));
+  v("mi_bins", o.mi_bins, "bins", "mi: joint histogram bins per axis", Range(4, 256));
+  v("mi_smoothing_bins", o.mi_smoothing_bins, "bins", "mi: Gaussian sigma of the joint histogram smoothing (0 = none)",
+    Min(0));
+  v("mi_bias_correction", o.mi_bias_correction, "",
+    "mi: subtract the Miller-Madow bias of the histogram estimate (it grows as points leave the view)");
+  v("mi_edge_weight", o.mi_edge_weight, "",
+    "mi: combine with the edges score: MI times (mean edge distance at the start / at the candidate)^this (0 = MI "
+    "alone)",
+    Min(0));
+  v("mi_max_range_m", o.mi_max_range_m, "m", "mi: laser points farther from the laser are ignored", Positive());
+  v("mi_range_deg", o.mi_range_deg, "deg", "mi: rotation grid half-width per axis", Range(0, 30));
+  v("mi_step_deg", o.mi_step_deg, "deg", "mi: rotation grid step", Range(0.01, 10));
+  v("mi_refinements", o.mi_refinements, "grids", "mi: finer rotation grids, each at a quarter of the step",
+    Range(0, 6));
+  v("mi_translation_range_m", o.mi_translation_range_m, "m",
+    "mi: translation grid half-width per axis (0 = the start's translation is kept)", Range(0, 2));
+  v("mi_translation_step_m", o.mi_translation_step_m, "m", "mi: translation grid step", Range(0.001, 1));
   v("focal", o.focal, "",
     "edges: auto (estimated for RGB-D sessions, fixed for rigs), fixed or estimated: the camera's focal length "
     "(fx, fy scaled together) as a seventh parameter",
@@ -150,6 +189,9 @@ struct CalibrationFrame {
   std::vector<float> laser_range;             // their ranges, m
   std::vector<LaserEdgePoint> laser_edges;
   std::vector<Eigen::Vector3d> laser_corners;  // paper: Harris corners of the bearing-angle image, laser frame
+  // mi: the valid laser points of a scan with an intensity channel (laser frame) and their intensities.
+  std::vector<Eigen::Vector3f> intensity_points;
+  std::vector<float> intensity;
 };
 
 // RGB-D: depth_m CV_32FC1 metres along the depth camera's axis (0 = invalid) of depth_camera (pinhole);
@@ -203,6 +245,16 @@ CalibrationResult CalibrateEdges(const std::vector<CalibrationFrame>& frames, co
                                  const ExtrinsicCalibrationOptions& o);
 CalibrationResult CalibratePaper(const std::vector<CalibrationFrame>& frames, const Eigen::Matrix4d& initial,
                                  const ExtrinsicCalibrationOptions& o);
+// Throws InputError naming the frame when its scan had no intensity.
+CalibrationResult CalibrateMutualInformation(const std::vector<CalibrationFrame>& frames,
+                                             const Eigen::Matrix4d& initial, const ExtrinsicCalibrationOptions& o);
+// edges' coarse score of one frame under T: the mean edge distance (capped at 3 x the first scale) of the laser
+// edge points in view under T_points (points leaving the view count as the cap), px; lower is better.
+double EdgeAlignmentScore(const CalibrationFrame& f, const Eigen::Matrix4d& T_points, const Eigen::Matrix4d& T,
+                          const ExtrinsicCalibrationOptions& o);
+// mi's score of one frame under T (nats; 0 with fewer than 50 points in view).
+double MutualInformationScore(const CalibrationFrame& f, const Eigen::Matrix4d& camera_from_lidar,
+                              const ExtrinsicCalibrationOptions& o);
 
 // Rotation angle (deg) and translation distance (m) between two rigid 4x4 transforms.
 double RotationErrorDeg(const Eigen::Matrix4d& a, const Eigen::Matrix4d& b);

@@ -121,9 +121,11 @@ SyntheticRigFrame RenderSyntheticRigFrame(const SyntheticRigOptions& o, const Ei
         if (o.range_sigma_m > 0) t += o.range_sigma_m * N(rng);
         s.points.push_back((t * d).cast<float>());
         s.valid.push_back(1);
+        if (o.reflectance) s.intensity.push_back(static_cast<float>((g * 37 + 11) % 251));
       } else {
         s.points.push_back(Eigen::Vector3f::Zero());
         s.valid.push_back(0);
+        if (o.reflectance) s.intensity.push_back(0);
       }
     }
   }

@@ -4,6 +4,7 @@
 // exact) and by a spinning laser with `rings` beams (laser frame x forward, y left, z up; organised
 // scan rows = beams, highest first, columns = azimuth from +azimuth_half_deg decreasing).
 // `vertical_only`: boards taller than the view (a scene that leaves the vertical direction free).
+// `reflectance`: the scan carries an intensity per point (see SyntheticRigOptions).
 // Deterministic in (seed, frame).
 #pragma once
 
@@ -26,6 +27,9 @@ struct SyntheticRigOptions {
   int boards = 14;
   bool vertical_only = false;
   double range_sigma_m = 0;  // Gaussian range noise
+  // Fill scan.intensity with each surface's reflectance: a fixed function of its grey value that is not
+  // monotone (as with real materials), so only a statistical dependence links the two. Off: no intensity.
+  bool reflectance = false;
   uint64_t seed = 7;
 };
 
