@@ -3,6 +3,10 @@
 # curve over -5 ... +5 deg in 0.5 deg steps and the mean |argmax|. MI: laser intensity (rank-normalised) vs
 # grey level; Levinson & Thrun 2013: per-ring range jumps vs an exp-decay inverse distance transform of edges.
 #   /usr/bin/python3 benchmarks/accuracy/calib_cost_curves.py
+#   /usr/bin/python3 benchmarks/accuracy/calib_cost_curves.py grid3d kitti 000001 -3,3,3
+# grid3d: the 3-D rotation grid (+-5 deg, 0.5 deg, T * dT about the start T_ref * dT(roll,pitch,yaw)) of the
+# committed mi score (32 bins, sigma 1, Miller-Madow, <= 25 m) and of 2 MI / (H_laser + H_grey): where each
+# peaks and with how many points in view, beside the reference.
 import os, sys, numpy as np, cv2, open3d as o3d
 
 D = os.path.join(os.path.dirname(os.path.abspath(__file__)), '../../../shared/data')
@@ -145,11 +149,46 @@ def run_levinson(data, gamma, maxrange):
             errs.append(ANGLES[int(np.argmax(vals))])
     report(f'levinson gamma {gamma} r<{maxrange:g}', errs)
 
+def grid3d(s, n, st):
+    import itertools
+    K, T, grey, P, I, ring = load(s, n); h, w = grey.shape
+    m = np.linalg.norm(P, axis=1) < 25; P = P[m]; I = I[m]
+    Tstart = T @ rot(*st)
+    pc = P @ Tstart[:3, :3].T + Tstart[:3, 3]; keep = pc[:, 2] > 1; P = P[keep]; In = grey_norm_intensity(I[keep])
+    bins = 32
+    ib = np.minimum(bins - 1, (In * bins / 256).astype(int))
+    def scores(Tc):
+        uv, ok = project(K, Tc, P, h, w)
+        g = grey[np.round(uv[ok, 1]).astype(int), np.round(uv[ok, 0]).astype(int)].astype(int) * bins // 256
+        H = np.zeros((bins, bins)); np.add.at(H, (ib[ok], g), 1); N = ok.sum()
+        kxy = (H > 0).sum(); kx = (H.sum(1) > 0).sum(); ky = (H.sum(0) > 0).sum()
+        H = cv2.GaussianBlur(H.astype(np.float64), (0, 0), 1.0); p = H / H.sum()
+        e = lambda q: -np.sum(q[q > 0] * np.log(q[q > 0]))
+        hx, hy, hxy = e(p.sum(1)), e(p.sum(0)), e(p)
+        v = hx + hy - hxy - (kxy - kx - ky + 1) / (2 * N)
+        return v, 2 * v / (hx + hy), N
+    def err(Tc):
+        R = Tc[:3, :3] @ T[:3, :3].T
+        return np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+    best = {'mi': (-1, None, 0), 'ecc': (-1, None, 0)}
+    for a, b, c in itertools.product(ANGLES, ANGLES, ANGLES):
+        Tc = Tstart @ rot(a, b, c)
+        v, ecc, N = scores(Tc)
+        if v > best['mi'][0]: best['mi'] = (v, Tc, N)
+        if ecc > best['ecc'][0]: best['ecc'] = (ecc, Tc, N)
+    v0, ecc0, N0 = scores(T)
+    print(s, n, st, 'reference: mi %.4f ecc %.4f N %d' % (v0, ecc0, N0))
+    for k, (v, Tc, N) in best.items():
+        print(' best', k, '%.4f' % v, 'at %.2f deg from the reference' % err(Tc), 'N', N)
+
 if __name__ == '__main__':
     for d in ('pjlab_lidar_camera_calib', 'kitti_object_velodyne_camera'):
         if not os.path.isdir(os.path.join(D, d)):
             print(f'SKIPPED: ../shared/data/{d} not found')
             sys.exit(0)
+    if len(sys.argv) > 1 and sys.argv[1] == 'grid3d':
+        grid3d(sys.argv[2], sys.argv[3], [float(x) for x in sys.argv[4].split(',')])
+        sys.exit(0)
     data = {k: load(*k) for k in SETS}
     print('argmax per (frame, axis): PJLab 1 r p y, PJLab 2 r p y, KITTI 000000 r p y, KITTI 000001 r p y')
     run_mi(data, 'mi32', mi)
