@@ -89,6 +89,7 @@ stages:
     mi_smoothing_bins: 1.0                    # number, bins, >= 0; mi: Gaussian sigma of the joint histogram smoothing (0 = none)
     mi_bias_correction: true                  # boolean; mi: subtract the Miller-Madow bias of the histogram estimate (it grows as points leave the view)
     mi_edge_weight: 0.0                       # number, >= 0; mi: combine with the edges score: MI times (mean edge distance at the start / at the candidate)^this (0 = MI alone)
+    mi_occlusion_cell_px: 0.0                 # number, px, >= 0; mi: drop points more than max(0.5 m, 10 %) behind the nearest point of their image cell of this size (hidden from the camera; 0 = off)
     mi_max_range_m: 25.0                      # number, m, > 0; mi: laser points farther from the laser are ignored
     mi_range_deg: 5.0                         # number, deg, in [0, 30]; mi: rotation grid half-width per axis
     mi_step_deg: 0.5                          # number, deg, in [0.01, 10]; mi: rotation grid step

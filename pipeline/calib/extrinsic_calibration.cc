@@ -839,14 +839,31 @@ double MiScore(const MiFrame& m, const Eigen::Matrix4d& T, const ExtrinsicCalibr
   const float cx = static_cast<float>(m.camera.cx), cy = static_cast<float>(m.camera.cy);
   const float min_z = static_cast<float>(o.min_depth_m);
   const int w = m.grey_bin.cols, h = m.grey_bin.rows;
-  int n = 0;
+  // Occlusion (mi_occlusion_cell_px > 0): the laser sees past foreground objects where the camera, from
+  // elsewhere, does not; a point more than max(0.5 m, 10 %) behind the nearest point of its image cell is hidden.
+  const int cell = static_cast<int>(std::lround(o.mi_occlusion_cell_px));
+  const int gw = cell > 0 ? w / cell + 1 : 0;
+  std::vector<float> zmin(cell > 0 ? static_cast<size_t>(gw) * (h / cell + 1) : 0, 1e30f);
+  std::vector<std::array<float, 4>> hits;  // z, cell, intensity bin, grey bin
+  hits.reserve(m.points.size());
   for (size_t i = 0; i < m.points.size(); ++i) {
     const Eigen::Vector3f q = R * m.points[i] + t;
     if (q.z() < min_z) continue;
     const int u = static_cast<int>(std::lround(fx * q.x() / q.z() + cx));
     const int v = static_cast<int>(std::lround(fy * q.y() / q.z() + cy));
     if (u < 0 || v < 0 || u >= w || v >= h) continue;
-    H.at<double>(m.intensity_bin[i], m.grey_bin.at<uint8_t>(v, u)) += 1;
+    const int c = cell > 0 ? (v / cell) * gw + u / cell : 0;
+    if (cell > 0) zmin[c] = std::min(zmin[c], q.z());
+    hits.push_back({q.z(), static_cast<float>(c), static_cast<float>(m.intensity_bin[i]),
+                    static_cast<float>(m.grey_bin.at<uint8_t>(v, u))});
+  }
+  int n = 0;
+  for (const auto& k : hits) {
+    if (cell > 0) {
+      const float z0 = zmin[static_cast<size_t>(k[1])];
+      if (k[0] > z0 + std::max(0.5f, 0.1f * z0)) continue;
+    }
+    H.at<double>(static_cast<int>(k[2]), static_cast<int>(k[3])) += 1;
     ++n;
   }
   if (n < 50) return 0;

@@ -30,7 +30,8 @@
 //  - "mi" (Pandey et al. 2012): mutual information between the laser intensity (rank-normalised per frame)
 //    and the grey level of the undistorted image at the projected points (nearest pixel), from a
 //    mi_bins x mi_bins joint histogram smoothed by a Gaussian of mi_smoothing_bins, less the Miller-Madow bias
-//    of that estimate (mi_bias_correction: it depends on the number of points in view); the sum over frames is
+//    of that estimate (mi_bias_correction: it depends on the number of points in view), optionally without the
+//    points hidden from the camera behind nearer ones (mi_occlusion_cell_px); the sum over frames is
 //    maximised by a rotation grid about the laser origin (camera frame, +-mi_range_deg in mi_step_deg), refined
 //    mi_refinements times at a quarter of the step; the translation is held unless mi_translation_range_m > 0
 //    (then a translation grid and a second rotation refinement follow). Only points within mi_max_range_m
@@ -87,6 +88,7 @@ struct ExtrinsicCalibrationOptions {
   double mi_smoothing_bins = 1.0;       // mi: Gaussian sigma of the joint histogram's smoothing, bins
   bool mi_bias_correction = true;       // mi: subtract the Miller-Madow estimate of the histogram's bias
   double mi_edge_weight = 0;            // mi: score = MI * (edge distance at the start / at T)^this (0 = MI alone)
+  double mi_occlusion_cell_px = 0;      // mi: occlusion test cell size, px (0 = every point in view counts)
   double mi_max_range_m = 25;           // mi: laser points farther from the laser are ignored, m
   double mi_range_deg = 5;              // mi: rotation grid half-width per axis, deg
   double mi_step_deg = 0.5;             // mi: rotation grid step, deg
@@ -146,6 +148,10 @@ template <class V> void Visit(V& v, ExtrinsicCalibrationOptions& o) {
   v("mi_edge_weight", o.mi_edge_weight, "",
     "mi: combine with the edges score: MI times (mean edge distance at the start / at the candidate)^this (0 = MI "
     "alone)",
+    Min(0));
+  v("mi_occlusion_cell_px", o.mi_occlusion_cell_px, "px",
+    "mi: drop points more than max(0.5 m, 10 %) behind the nearest point of their image cell of this size (hidden "
+    "from the camera; 0 = off)",
     Min(0));
   v("mi_max_range_m", o.mi_max_range_m, "m", "mi: laser points farther from the laser are ignored", Positive());
   v("mi_range_deg", o.mi_range_deg, "deg", "mi: rotation grid half-width per axis", Range(0, 30));

@@ -1,6 +1,7 @@
 // method: mi (mutual information of laser intensity and image grey level) on the synthetic rig with a
 // reflectance channel: it recovers a known rotation offset from the 3-degree start (translation held); the
-// reflectance leaves the rest of a render unchanged; a scan without intensity is refused; on KITTI 000000 (the
+// reflectance leaves the rest of a render unchanged; a scan without intensity is refused; the occlusion test
+// raises the MI at the truth; on KITTI 000000 (the
 // one real frame where mi meets the figure from every 3-degree start, results file) the PJLab protocol
 // start (+3 +3 +3 deg) ends within 0.5 deg of the reference.
 #include <gtest/gtest.h>
@@ -49,6 +50,20 @@ TEST(MutualInformation, RecoversSyntheticRotation) {
   EXPECT_GT(MutualInformationScore(frames[0], truth, o), MutualInformationScore(frames[0], start, o));
   ASSERT_EQ(r.frames.size(), frames.size());
   for (const auto& f : r.frames) EXPECT_LT(f.alone_rotation_deg, 0.5);
+}
+
+TEST(MutualInformation, OcclusionTestDropsHiddenPoints) {
+  // With the wall in range, the laser (0.25 m from the camera) sees wall beside the boards' edges where the
+  // camera sees the board: those pairs only blur the histogram at the truth, and the occlusion test drops them.
+  ExtrinsicCalibrationOptions o;
+  o.method = "mi";
+  o.mi_max_range_m = 40;
+  const auto frames = Frames(ReflectanceRig(), o, 1);
+  const double plain = MutualInformationScore(frames[0], SyntheticRigTruth(), o);
+  o.mi_occlusion_cell_px = 8;
+  const double occluded = MutualInformationScore(frames[0], SyntheticRigTruth(), o);
+  std::printf("synthetic frame 0 at the truth: MI %.4f nats, with the occlusion test %.4f\n", plain, occluded);
+  EXPECT_GT(occluded, plain);
 }
 
 TEST(MutualInformation, KittiFrameFromTheProtocolStart) {
