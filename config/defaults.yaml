@@ -290,6 +290,7 @@ stages:
       readout_max_s: 0.06                     # number, s, > 0; largest readout time tried
       readout_steps: 7                        # integer, in [3, 61]; readout times tried on the grid 0 .. readout_max_s
       max_pairs: 150                          # integer, pairs, >= 10; the readout profile refits at most this many pairs, evenly spread
+      noise_max_pairs: 1000                   # integer, pairs, >= 10; the depth-noise fit uses the kept correspondences of at most this many pairs, evenly spread
       min_correspondences: 200                # integer, >= 10; fewer kept correspondences: keep the session's values
       min_profile_range: 2.0                  # number, > 0; a profile flatter than this (NLL units) leaves its parameter at the session's value
       huber_scale: 3.0                        # number, > 0; Huber scale of the readout cost, in units of the residual's sigma

@@ -46,9 +46,12 @@ struct SensorEstimateOptions {
   SensorParameterMode colour_readout = SensorParameterMode::kEstimate;
   SensorParameterMode depth_noise = SensorParameterMode::kEstimate;
   DepthReadoutMode depth_readout = DepthReadoutMode::kTied;
-  double readout_max_s = 0.06;    // candidates 0 .. readout_max_s, s; > 0
-  int readout_steps = 7;          // candidates on the grid (including 0); >= 3
-  int max_pairs = 150;            // the readout profile refits at most this many pairs (evenly spread); >= 10
+  double readout_max_s = 0.06;  // candidates 0 .. readout_max_s, s; > 0
+  int readout_steps = 7;        // candidates on the grid (including 0); >= 3
+  int max_pairs = 150;          // the readout profile refits at most this many pairs (evenly spread); >= 10
+  // The depth noise is fitted to the kept correspondences of at most this many pairs (evenly spread), so
+  // that the correspondences held for it (each pair keeps hundreds) do not grow with the session. >= 10
+  int noise_max_pairs = 1000;
   int min_correspondences = 200;  // fewer kept correspondences: nothing is estimated; >= 10
   // A profile whose cost changes by less than this (in units of the NLL, i.e. a likelihood ratio
   // of e^-x) over the whole grid does not constrain its parameter.
@@ -70,6 +73,8 @@ template <class V> void Visit(V& v, SensorEstimateOptions& o) {
   v("readout_max_s", o.readout_max_s, "s", "largest readout time tried", Positive());
   v("readout_steps", o.readout_steps, "", "readout times tried on the grid 0 .. readout_max_s", Range(3, 61));
   v("max_pairs", o.max_pairs, "pairs", "the readout profile refits at most this many pairs, evenly spread", Min(10));
+  v("noise_max_pairs", o.noise_max_pairs, "pairs",
+    "the depth-noise fit uses the kept correspondences of at most this many pairs, evenly spread", Min(10));
   v("min_correspondences", o.min_correspondences, "", "fewer kept correspondences: keep the session's values", Min(10));
   v("min_profile_range", o.min_profile_range, "",
     "a profile flatter than this (NLL units) leaves its parameter at the session's value", Positive());

@@ -228,13 +228,17 @@ std::vector<FittedCorrespondence> FittedKept(const std::vector<PairCorrespondenc
 
 // Aligns every pair of `pairs` (OpenMP, one pair per iteration; each result lands in its own slot),
 // chunk by chunk, the features resampled by r. *readmitted: the total of AlignOne's. fitted: when
-// given, gets the pairs' FittedKept, in pair order.
+// given, gets FittedKept of at most fitted_max_pairs pairs (k * size / n for k < n, as Spread), in pair order.
 std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions& o, const FrameIndex& index,
                                const PairSource& pairs, const Resampling& r, const std::string& label,
-                               int64_t* readmitted, std::vector<FittedCorrespondence>* fitted = nullptr) {
+                               int64_t* readmitted, std::vector<FittedCorrespondence>* fitted = nullptr,
+                               size_t fitted_max_pairs = std::numeric_limits<size_t>::max()) {
   const int np = static_cast<int>(pairs.size());
   std::vector<PairEdge> edges(np);
   std::vector<int> added(np, 0);
+  std::vector<char> fit_pair(np, 0);
+  const size_t n_fit = std::min<size_t>(np, fitted_max_pairs);
+  for (size_t k = 0; k < n_fit; ++k) fit_pair[k * np / n_fit] = 1;
   if (fitted) fitted->clear();
   Progress progress(Identity(kStage).name + " " + ctx.session->name + label, np, "pairs", ctx.quiet);
   pairs.ForEachChunk(r, [&](size_t first, const std::vector<PairCorrespondences>& corr, const FeatureSets& sets) {
@@ -246,7 +250,9 @@ std::vector<PairEdge> AlignAll(const StageContext& ctx, const AlignPairsOptions&
         },
         ctx.stage_dir);
     if (!fitted) return;
-    const std::vector<PairEdge> chunk(edges.begin() + first, edges.begin() + first + corr.size());
+    std::vector<PairEdge> chunk(edges.begin() + first, edges.begin() + first + corr.size());
+    for (size_t p = 0; p < chunk.size(); ++p)
+      chunk[p].ok = chunk[p].ok && fit_pair[first + p];  // FittedKept skips them
     const std::vector<FittedCorrespondence> f = FittedKept(corr, sets, chunk);
     fitted->insert(fitted->end(), f.begin(), f.end());
   });
@@ -542,7 +548,8 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
   constexpr double kCoeffLo = 1e-4, kCoeffHi = 0.15;
   int64_t unused = 0;
   std::vector<FittedCorrespondence> kept;
-  std::vector<PairEdge> edges = AlignAll(ctx, o, *index, pairs, {}, " (sensor estimate)", &unused, &kept);
+  std::vector<PairEdge> edges = AlignAll(ctx, o, *index, pairs, {}, " (sensor estimate)", &unused, &kept,
+                                         static_cast<size_t>(so.noise_max_pairs));
   est.correspondences = static_cast<int>(kept.size());
   if (want_noise) {
     est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
@@ -585,7 +592,8 @@ SensorEstimate EstimateSensor(const StageContext& ctx, const AlignPairsOptions& 
   }
   if (want_noise && est.colour_readout_s.estimated) {  // the noise that is left once the readout is compensated
     const std::unique_ptr<CaptureTimingCompensator> comp = Compensator(ctx, o, *index, frames, chain);
-    AlignAll(ctx, o, *index, pairs, {comp.get()}, " (sensor estimate)", &unused, &kept);
+    AlignAll(ctx, o, *index, pairs, {comp.get()}, " (sensor estimate)", &unused, &kept,
+             static_cast<size_t>(so.noise_max_pairs));
     est.depth_sigma_coeff_per_m = EstimateDepthNoise(kept, index->intrinsics, index->noise, kCoeffLo, kCoeffHi, so);
     index->noise.depth_sigma_coeff_per_m = est.depth_sigma_coeff_per_m.value;
   }

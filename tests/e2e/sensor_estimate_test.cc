@@ -33,6 +33,22 @@ TEST(SensorEstimateE2e, RecoversTheRenderedReadoutTime) {
   EXPECT_NE(manifest.find("sensor_estimate.yaml"), std::string::npos);
 }
 
+// The depth-noise fit on an evenly spread subset of the pairs (noise_max_pairs, so that a long
+// session's correspondences are not all held): fewer correspondences, about the same estimate.
+TEST(SensorEstimateE2e, NoiseFitOnASpreadSubsetOfPairs) {
+  testing::TempDir all, some;
+  const std::string session = std::string(kTrail) + ", rolling_shutter_readout_s: 0.03}";
+  const SensorEstimate e = Estimate(all, session);
+  const SensorEstimate s = Estimate(some, session, " --set stages.align_pairs.sensor_estimate.noise_max_pairs=10");
+  ASSERT_TRUE(e.depth_sigma_coeff_per_m.estimated && s.depth_sigma_coeff_per_m.estimated)
+      << s.depth_sigma_coeff_per_m.note;
+  // 10 of the 23 pairs.
+  EXPECT_GT(s.correspondences, e.correspondences * 3 / 10);
+  EXPECT_LT(s.correspondences, e.correspondences * 6 / 10);
+  EXPECT_NEAR(s.depth_sigma_coeff_per_m.value, e.depth_sigma_coeff_per_m.value, 0.2 * e.depth_sigma_coeff_per_m.value);
+  EXPECT_NEAR(s.colour_readout_s.value, 0.03, 0.003);
+}
+
 TEST(SensorEstimateE2e, GlobalShutterGivesZeroAndThreadsAgree) {
   testing::TempDir a, b;
   const SensorEstimate e = Estimate(a, std::string(kTrail) + "}", " --threads 1");
