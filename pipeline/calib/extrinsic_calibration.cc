@@ -844,7 +844,12 @@ double MiScore(const MiFrame& m, const Eigen::Matrix4d& T, const ExtrinsicCalibr
   const int cell = static_cast<int>(std::lround(o.mi_occlusion_cell_px));
   const int gw = cell > 0 ? w / cell + 1 : 0;
   std::vector<float> zmin(cell > 0 ? static_cast<size_t>(gw) * (h / cell + 1) : 0, 1e30f);
-  std::vector<std::array<float, 4>> hits;  // z, cell, intensity bin, grey bin
+  struct Hit {
+    float z;
+    int cell;
+    uint8_t intensity_bin, grey_bin;
+  };
+  std::vector<Hit> hits;
   hits.reserve(m.points.size());
   for (size_t i = 0; i < m.points.size(); ++i) {
     const Eigen::Vector3f q = R * m.points[i] + t;
@@ -854,16 +859,15 @@ double MiScore(const MiFrame& m, const Eigen::Matrix4d& T, const ExtrinsicCalibr
     if (u < 0 || v < 0 || u >= w || v >= h) continue;
     const int c = cell > 0 ? (v / cell) * gw + u / cell : 0;
     if (cell > 0) zmin[c] = std::min(zmin[c], q.z());
-    hits.push_back({q.z(), static_cast<float>(c), static_cast<float>(m.intensity_bin[i]),
-                    static_cast<float>(m.grey_bin.at<uint8_t>(v, u))});
+    hits.push_back({q.z(), c, m.intensity_bin[i], m.grey_bin.at<uint8_t>(v, u)});
   }
   int n = 0;
-  for (const auto& k : hits) {
+  for (const Hit& k : hits) {
     if (cell > 0) {
-      const float z0 = zmin[static_cast<size_t>(k[1])];
-      if (k[0] > z0 + std::max(0.5f, 0.1f * z0)) continue;
+      const float z0 = zmin[static_cast<size_t>(k.cell)];
+      if (k.z > z0 + std::max(0.5f, 0.1f * z0)) continue;
     }
-    H.at<double>(static_cast<int>(k[2]), static_cast<int>(k[3])) += 1;
+    H.at<double>(k.intensity_bin, k.grey_bin) += 1;
     ++n;
   }
   if (n < 50) return 0;
@@ -951,10 +955,8 @@ Eigen::Matrix4d MiSearch(const std::vector<MiFrame>& frames, const Eigen::Matrix
   if (coarse && o.mi_range_deg > 0) {
     const int n = static_cast<int>(std::floor(o.mi_range_deg / o.mi_step_deg + 1e-9));
     T = MiGrid(frames, T, true, o.mi_step_deg, n, o, score, border);
-    refine_rotation(o.mi_step_deg);
-  } else {
-    refine_rotation(o.mi_step_deg);
   }
+  refine_rotation(o.mi_step_deg);
   if (o.mi_translation_range_m > 0) {
     const int n = static_cast<int>(std::floor(o.mi_translation_range_m / o.mi_translation_step_m + 1e-9));
     T = MiGrid(frames, T, false, coarse ? o.mi_translation_step_m : o.mi_translation_step_m / 4, coarse ? n : 4, o,

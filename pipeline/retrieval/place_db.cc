@@ -105,10 +105,8 @@ double ScanLineArea(const cv::Mat& points, const cv::Mat& valid, double alpha_ra
 namespace {
 
 // The returns in the context's horizontal basis (x along the projected forward axis, y = up x x)
-// and their heights above the scan's lowest return, m.
-struct HorizontalReturns {
-  std::vector<Eigen::Vector3f> xyh;
-};
+// and their heights above the scan's lowest return (z), m.
+using HorizontalReturns = std::vector<Eigen::Vector3f>;
 
 HorizontalReturns ReturnsOf(const cv::Mat& points, const cv::Mat& valid, const PlaceDbOptions& o) {
   CheckImages(points, valid);
@@ -126,7 +124,7 @@ HorizontalReturns ReturnsOf(const cv::Mat& points, const cv::Mat& valid, const P
       if (!Valid(valid, r, c)) continue;
       const Eigen::Vector3d p = At(points, r, c);
       // + 1 mm: a return at the lowest height is not an empty cell.
-      h.xyh.emplace_back(float(p.dot(e1)), float(p.dot(e2)), float(p.dot(up) - low + 1e-3));
+      h.emplace_back(float(p.dot(e1)), float(p.dot(e2)), float(p.dot(up) - low + 1e-3));
     }
   return h;
 }
@@ -134,7 +132,7 @@ HorizontalReturns ReturnsOf(const cv::Mat& points, const cv::Mat& valid, const P
 void ContextOf(const HorizontalReturns& h, const Eigen::Vector2d& offset, const PlaceDbOptions& o,
                Eigen::MatrixXf* context, Eigen::VectorXf* ring_key) {
   context->setZero(o.context_rings, o.context_sectors);
-  for (const Eigen::Vector3f& p : h.xyh) {
+  for (const Eigen::Vector3f& p : h) {
     const double x = p.x() - offset.x(), y = p.y() - offset.y(), rho = std::hypot(x, y);
     if (rho >= o.context_max_radius_m) continue;
     const int ring = std::min(o.context_rings - 1, int(rho / o.context_max_radius_m * o.context_rings));
